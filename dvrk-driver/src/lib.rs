@@ -1,0 +1,1 @@
+//! `dvrk-driver`: being written (see ARCHITECTURE.md).

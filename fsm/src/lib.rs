@@ -1,0 +1,1 @@
+//! `mts-fsm`: being written (see ARCHITECTURE.md).

@@ -1,0 +1,1 @@
+//! `hil-tests`: being written (see ARCHITECTURE.md).

@@ -1,0 +1,1 @@
+//! `needle-planner`: being written (see ARCHITECTURE.md).

@@ -1,0 +1,1 @@
+//! `mts-sim`: being written (see ARCHITECTURE.md).

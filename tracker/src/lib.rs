@@ -1,0 +1,1 @@
+//! `needle-tracker`: being written (see ARCHITECTURE.md).
