@@ -1,1 +1,5 @@
-//! `mts-sim`: being written (see ARCHITECTURE.md).
+//! `mts-sim`: the simulated lab (see ARCHITECTURE.md).
+//!
+//! - [`boards`]: simulated QLA/DQLA boards serving the dVRK protocol on real sockets.
+
+pub mod boards;
