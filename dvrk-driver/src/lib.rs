@@ -1,1 +1,17 @@
-//! `dvrk-driver`: being written (see ARCHITECTURE.md).
+//! `dvrk-driver`: a host-side driver for the JHU dVRK FPGA1394/QLA controller boards.
+//!
+//! Layers, bottom up:
+//! - [`wire`]: checked zero-copy views and `Repr` parse/emit for every packet the boards speak
+//!   (IEEE-1394 async packets, CRC-32/BZIP2, the Ethernet control word and trailing bytes, raw
+//!   Ethernet frames, real-time block layouts, the hub buffer) and the typed register map.
+//!   Usable by a host and by a (simulated) board alike.
+//!
+//! ```
+//! use dvrk_driver::wire::{crc::crc32_bzip2, packet::{Kind, Repr}, CrcMode};
+//! assert_eq!(crc32_bzip2(b"123456789"), 0xFC89_1918);
+//! let repr = Repr::request(0xFFC0, 0xFFD0, 1, Kind::QuadRead { offset: 4 });
+//! let mut buf = [0u8; 16];
+//! repr.emit(&mut buf, CrcMode::Full).unwrap();
+//! assert_eq!(&buf[12..], &0x9111_E555u32.to_be_bytes());
+//! ```
+pub mod wire;
