@@ -1,1 +1,2 @@
-//! `needle-planner`: being written (see ARCHITECTURE.md).
+//! `needle-planner`: suture needle path planning (being written).
+pub mod lie;

@@ -1,0 +1,2 @@
+//! Planner benches: being written.
+fn main() {}

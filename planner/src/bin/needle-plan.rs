@@ -1,0 +1,2 @@
+//! `needle-plan`: being written.
+fn main() {}
