@@ -395,6 +395,37 @@ impl Board {
         }
     }
 
+    /// Set the initial plant reading of `axis`: the encoder counter reads the preload value
+    /// (0x800000 at power-up) at this position.
+    pub(crate) fn init_sense(&mut self, axis: usize, sense: ActuatorSense) {
+        if let Some(a) = self.axes.get_mut(axis) {
+            a.sense = sense;
+            a.last_count = sense.encoder_counts;
+            a.plant_at_preload = sense.encoder_counts;
+            a.enc_overflow = false;
+        }
+    }
+
+    /// Reboot (status write 0x00300000): back to power-up state, keeping what the sensors see.
+    pub(crate) fn reboot(&mut self, now: SimTime) {
+        let cfg = self.cfg;
+        let node = self.node_id;
+        let udp = self.udp_mode;
+        let senses: Vec<ActuatorSense> = self.axes.iter().map(|a| a.sense).collect();
+        let faults: Vec<AxisFault> = self.axes.iter().map(|a| a.fault).collect();
+        *self = Board::new(cfg);
+        self.node_id = node;
+        self.udp_mode = udp;
+        self.now = now;
+        self.last_write = now;
+        self.last_rt_read = now;
+        for (i, s) in senses.into_iter().enumerate() {
+            self.init_sense(i, s);
+            self.axes[i].fault = faults[i];
+            self.axes[i].last_edge = now;
+        }
+    }
+
     /// Advance the board's own timers (watchdog, supply, interlocks) to `now`.
     pub fn advance(&mut self, now: SimTime) {
         if now < self.now {

@@ -1,0 +1,134 @@
+//! The `mts-sim boards` subcommand: serve the simulated boards of named arms until stopped.
+//!
+//! Board ids follow the dVRK convention (MTML 0–1, MTMR 2–3, ECM 4–5, PSM1 6–7, PSM2 8–9,
+//! PSM3 10–11; two QLAs per arm, or one DQLA at the first id with `--dqla`).
+
+use super::{
+    board_ip, serve_raw, serve_udp, shared, BoardConfig, BoardKind, ClockMode, Rig, RigConfig, UdpConfig, UdpMode,
+};
+use std::net::Ipv4Addr;
+use std::time::Duration;
+
+/// Arguments of `mts-sim boards`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct BoardsArgs {
+    /// Arm whose boards to serve (repeatable): PSM1, PSM2, PSM3, MTML, MTMR, ECM.
+    #[arg(long = "arm", required = true)]
+    pub arms: Vec<String>,
+    /// Base IP address (board b answers at base + b).
+    #[arg(long = "udp", default_value = "127.0.0.100")]
+    pub udp: Ipv4Addr,
+    /// UDP port.
+    #[arg(long, default_value_t = 1394)]
+    pub port: u16,
+    /// `library`: wildcard socket with broadcast + multicast (what the dVRK host library needs);
+    /// `per-board`: one unicast socket per board address.
+    #[arg(long, default_value = "library", value_parser = ["library", "per-board"])]
+    pub listen: String,
+    /// Topology: `ethernet-only` (FPGA V3, node = board id) or `bridge` (hub + FireWire, V2).
+    #[arg(long, default_value = "ethernet-only", value_parser = ["ethernet-only", "bridge"])]
+    pub topology: String,
+    /// One DQLA board per arm instead of two QLAs.
+    #[arg(long)]
+    pub dqla: bool,
+    /// Also serve raw Ethernet frames on this interface (AF_PACKET, needs root).
+    #[arg(long)]
+    pub raw: Option<String>,
+    /// `wall` clock, or `lockstep` (virtual time advances one period per real-time write cycle).
+    #[arg(long, default_value = "wall", value_parser = ["wall", "lockstep"])]
+    pub clock: String,
+    /// Control period of the lockstep clock, µs.
+    #[arg(long, default_value_t = 667)]
+    pub period_us: u64,
+    /// Stop after this many seconds (default: run until killed).
+    #[arg(long)]
+    pub duration_s: Option<f64>,
+}
+
+/// First board id of a named arm.
+pub fn arm_first_board(name: &str) -> Option<u8> {
+    match name.to_ascii_uppercase().as_str() {
+        "MTML" => Some(0),
+        "MTMR" => Some(2),
+        "ECM" => Some(4),
+        "PSM1" => Some(6),
+        "PSM2" => Some(8),
+        "PSM3" => Some(10),
+        _ => None,
+    }
+}
+
+/// Board configurations for the named arms.
+///
+/// # Errors
+/// An unknown arm name.
+pub fn arm_boards(arms: &[String], dqla: bool) -> anyhow::Result<Vec<(String, BoardConfig)>> {
+    let mut out = Vec::new();
+    for a in arms {
+        let first = arm_first_board(a).ok_or_else(|| anyhow::anyhow!("unknown arm {a:?} (PSM1-3, MTML, MTMR, ECM)"))?;
+        if dqla {
+            out.push((a.to_ascii_uppercase(), BoardConfig::new(first, BoardKind::Dqla)));
+        } else {
+            out.push((a.to_ascii_uppercase(), BoardConfig::new(first, BoardKind::Qla)));
+            out.push((a.to_ascii_uppercase(), BoardConfig::new(first + 1, BoardKind::Qla)));
+        }
+    }
+    Ok(out)
+}
+
+/// Run `mts-sim boards`.
+///
+/// # Errors
+/// Unknown arm, duplicate arm, sockets that cannot be bound.
+pub fn run(args: BoardsArgs) -> anyhow::Result<()> {
+    let named = arm_boards(&args.arms, args.dqla)?;
+    let cfgs: Vec<BoardConfig> = named.iter().map(|(_, c)| *c).collect();
+    let rc = if args.topology == "bridge" { RigConfig::bridge(cfgs) } else { RigConfig::ethernet_only(cfgs) };
+    let rig = Rig::new(rc)?;
+    let mode = if args.clock == "lockstep" {
+        ClockMode::Lockstep { period: Duration::from_micros(args.period_us.max(1)) }
+    } else {
+        ClockMode::Wall
+    };
+    let topology = rig.topology();
+    let hub = rig.hub_id();
+    let sim = shared(rig, mode);
+    let udp_mode = if args.listen == "per-board" { UdpMode::PerBoard } else { UdpMode::LibraryCompatible };
+    let server = serve_udp(&sim, UdpConfig { base: args.udp, port: args.port, mode: udp_mode })?;
+    let raw = match &args.raw {
+        Some(iface) => Some(serve_raw(&sim, iface)?),
+        None => None,
+    };
+    println!("mts-sim boards: {topology:?} topology, hub board {hub}, {:?} clock, firmware Rev 9", mode);
+    for (arm, c) in &named {
+        println!(
+            "  {arm:5} board {:2} {:?} ({} axes) at {}:{}",
+            c.id,
+            c.kind,
+            c.kind.axes(),
+            board_ip(args.udp, c.id),
+            args.port
+        );
+    }
+    for (id, ep) in server.endpoints().iter().chain(raw.iter().flat_map(|r| r.endpoints())) {
+        println!("  serving board {id:2}: {ep}");
+    }
+    for n in server.notes() {
+        println!("  note: {n}");
+    }
+    use std::io::Write;
+    let _ = std::io::stdout().flush();
+    match args.duration_s {
+        Some(s) => std::thread::sleep(Duration::from_secs_f64(s.max(0.0))),
+        None => loop {
+            std::thread::sleep(Duration::from_secs(3600));
+        },
+    }
+    let stats = super::lock(&sim).rig().stats();
+    println!("mts-sim boards: stopped; {stats:?}");
+    server.shutdown();
+    if let Some(r) = raw {
+        r.shutdown();
+    }
+    Ok(())
+}

@@ -1,0 +1,361 @@
+//! Serving a [`Rig`] to hosts over real transports: UDP (per-board addresses, or the dVRK host
+//! library's broadcast/multicast start-up as well), raw Ethernet on an interface (AF_PACKET),
+//! and in-process.
+//!
+//! A served rig lives in a [`SharedSim`] (rig + clock behind a mutex) so tests can inspect it or
+//! inject faults while hosts talk to it. Each server runs on its own threads until
+//! [`ServerHandle::shutdown`] (or drop). While idle, servers advance the rig every few
+//! milliseconds so the watchdog trips on the wall clock even when no packet arrives.
+
+use super::clock::{Clock, ClockMode};
+use super::rig::{Arrival, Rig, Topology};
+use super::sys::{PacketSocket, PktInfoSocket};
+use dvrk_driver::wire::eth::{board_mac, Frame, FrameRepr, Mac, MULTICAST_IP, MULTICAST_MAC, UDP_PORT};
+use std::io;
+use std::net::{Ipv4Addr, SocketAddr, SocketAddrV4, UdpSocket};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+/// Receive timeout of the serving threads (also the idle advance period).
+pub const IDLE_TICK: Duration = Duration::from_millis(2);
+
+/// A rig together with the clock that serves it.
+#[derive(Debug)]
+pub struct Sim {
+    rig: Rig,
+    clock: Clock,
+}
+
+impl Sim {
+    /// Wrap a rig with a clock of the given mode.
+    pub fn new(rig: Rig, mode: ClockMode) -> Self {
+        Self { rig, clock: Clock::new(mode) }
+    }
+    /// Handle one request payload at the clock's current time (see [`Rig::handle`]); the
+    /// lockstep clock then accounts for real-time writes.
+    pub fn handle(&mut self, arrival: Arrival, payload: &[u8]) -> Option<&[u8]> {
+        let now = self.clock.now();
+        let n = self.rig.handle(arrival, payload, now).map(|r| r.len());
+        self.clock.observe(self.rig.last_rt_writes(), self.rig.board_mask());
+        n.map(|n| self.rig.response(n))
+    }
+    /// Advance the rig to the clock's current time.
+    pub fn tick(&mut self) {
+        let now = self.clock.now();
+        self.rig.advance(now);
+    }
+    /// The rig.
+    pub fn rig(&self) -> &Rig {
+        &self.rig
+    }
+    /// The rig, mutably (fault injection).
+    pub fn rig_mut(&mut self) -> &mut Rig {
+        &mut self.rig
+    }
+    /// The clock.
+    pub fn clock(&self) -> &Clock {
+        &self.clock
+    }
+}
+
+/// A [`Sim`] shared between serving threads and the caller.
+pub type SharedSim = Arc<Mutex<Sim>>;
+
+/// Wrap a rig and clock for serving.
+pub fn shared(rig: Rig, mode: ClockMode) -> SharedSim {
+    Arc::new(Mutex::new(Sim::new(rig, mode)))
+}
+
+/// Lock a shared sim, ignoring poisoning (a panicked server thread leaves a usable state).
+pub fn lock(sim: &SharedSim) -> MutexGuard<'_, Sim> {
+    sim.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// How the UDP server listens.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum UdpMode {
+    /// One socket per board at `base + id` (Ethernet-only) or one at `base` (bridge): unicast
+    /// only, any number of rigs on different base addresses can coexist.
+    PerBoard,
+    /// One socket at `0.0.0.0:port` with IP_PKTINFO: boards are told apart by destination
+    /// address, subnet broadcasts and multicast 224.0.0.100 reach the hub, replies come from the
+    /// board's own address. What the dVRK host library needs (`dvrk-protocol.md` §1.7).
+    LibraryCompatible,
+}
+
+/// UDP serving configuration.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct UdpConfig {
+    /// Address of board 0 (board *b* is at base + b in its last octet), e.g. 127.0.0.100.
+    pub base: Ipv4Addr,
+    /// UDP port (1394 for real boards; tests may use others).
+    pub port: u16,
+    /// Listening mode.
+    pub mode: UdpMode,
+}
+
+impl UdpConfig {
+    /// Per-board sockets at `base + id`, port 1394.
+    pub fn per_board(base: Ipv4Addr) -> Self {
+        Self { base, port: UDP_PORT, mode: UdpMode::PerBoard }
+    }
+    /// Library-compatible wildcard socket on port 1394.
+    pub fn library(base: Ipv4Addr) -> Self {
+        Self { base, port: UDP_PORT, mode: UdpMode::LibraryCompatible }
+    }
+}
+
+/// Address of board `id` given the base address (id added to the last octet).
+pub fn board_ip(base: Ipv4Addr, id: u8) -> Ipv4Addr {
+    let o = base.octets();
+    Ipv4Addr::new(o[0], o[1], o[2], o[3].wrapping_add(id))
+}
+
+/// A running server. Stops its threads on [`ServerHandle::shutdown`] or drop.
+#[derive(Debug)]
+pub struct ServerHandle {
+    stop: Arc<AtomicBool>,
+    threads: Vec<JoinHandle<()>>,
+    endpoints: Vec<(u8, String)>,
+    notes: Vec<String>,
+}
+
+impl ServerHandle {
+    /// What is served: (board id, endpoint) pairs, e.g. `(1, "udp 127.0.0.101:1394")`.
+    pub fn endpoints(&self) -> &[(u8, String)] {
+        &self.endpoints
+    }
+    /// One-line notes about facilities that were not available (e.g. no multicast route).
+    pub fn notes(&self) -> &[String] {
+        &self.notes
+    }
+    /// Stop and join the serving threads.
+    pub fn shutdown(mut self) {
+        self.stop_join();
+    }
+    fn stop_join(&mut self) {
+        self.stop.store(true, Ordering::SeqCst);
+        for t in self.threads.drain(..) {
+            let _ = t.join();
+        }
+    }
+}
+
+impl Drop for ServerHandle {
+    fn drop(&mut self) {
+        self.stop_join();
+    }
+}
+
+fn is_timeout(e: &io::Error) -> bool {
+    matches!(e.kind(), io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut | io::ErrorKind::Interrupted)
+}
+
+/// Serve `sim` over UDP.
+///
+/// # Errors
+/// Binding a socket fails (address not local, port in use, ...).
+pub fn serve_udp(sim: &SharedSim, cfg: UdpConfig) -> io::Result<ServerHandle> {
+    let (ids, hub, topology) = {
+        let g = lock(sim);
+        (g.rig().boards().iter().map(|b| b.id()).collect::<Vec<_>>(), g.rig().hub_id(), g.rig().topology())
+    };
+    let stop = Arc::new(AtomicBool::new(false));
+    let mut h = ServerHandle { stop: stop.clone(), threads: Vec::new(), endpoints: Vec::new(), notes: Vec::new() };
+    match cfg.mode {
+        UdpMode::PerBoard => {
+            let served: Vec<u8> = match topology {
+                Topology::EthernetOnly => ids.clone(),
+                Topology::Bridge => vec![hub],
+            };
+            for id in served {
+                let addr = SocketAddrV4::new(board_ip(cfg.base, id), cfg.port);
+                let sock = UdpSocket::bind(addr)?;
+                sock.set_read_timeout(Some(IDLE_TICK))?;
+                let local = sock.local_addr()?;
+                h.endpoints.push((id, format!("udp {local}")));
+                let (sim, stop) = (sim.clone(), stop.clone());
+                h.threads.push(std::thread::spawn(move || udp_board_loop(sock, id, sim, stop)));
+            }
+            if topology == Topology::Bridge {
+                for &id in ids.iter().filter(|&&i| i != hub) {
+                    h.endpoints.push((id, format!("via hub {} over FireWire", hub)));
+                }
+            }
+        }
+        UdpMode::LibraryCompatible => {
+            let sock = PktInfoSocket::bind(cfg.port, IDLE_TICK)?;
+            let port = sock.local_port()?;
+            if let Err(e) = sock.join_multicast(MULTICAST_IP) {
+                h.notes.push(format!(
+                    "multicast {MULTICAST_IP} not joined ({e}); add a route, e.g. `ip route add 224.0.0.0/4 dev lo`"
+                ));
+            }
+            let addrs: Vec<(u8, Ipv4Addr)> = match topology {
+                Topology::EthernetOnly => ids.iter().map(|&i| (i, board_ip(cfg.base, i))).collect(),
+                Topology::Bridge => vec![(hub, cfg.base)],
+            };
+            for &(id, ip) in &addrs {
+                h.endpoints.push((id, format!("udp {ip}:{port} (wildcard socket, broadcast + multicast)")));
+            }
+            if topology == Topology::Bridge {
+                for &id in ids.iter().filter(|&&i| i != hub) {
+                    h.endpoints.push((id, format!("via hub {} over FireWire", hub)));
+                }
+            }
+            let hub_ip = addrs.iter().find(|(i, _)| *i == hub).map(|(_, ip)| *ip).unwrap_or(cfg.base);
+            let (sim, stop) = (sim.clone(), stop.clone());
+            h.threads.push(std::thread::spawn(move || udp_library_loop(sock, addrs, hub_ip, sim, stop)));
+        }
+    }
+    Ok(h)
+}
+
+fn udp_board_loop(sock: UdpSocket, id: u8, sim: SharedSim, stop: Arc<AtomicBool>) {
+    let mut buf = [0u8; 4096];
+    while !stop.load(Ordering::Relaxed) {
+        match sock.recv_from(&mut buf) {
+            Ok((n, peer)) => {
+                let mut g = lock(&sim);
+                if let Some(r) = g.handle(Arrival::Board(id), &buf[..n]) {
+                    let _ = sock.send_to(r, peer);
+                }
+            }
+            Err(e) if is_timeout(&e) => lock(&sim).tick(),
+            Err(_) => std::thread::sleep(IDLE_TICK),
+        }
+    }
+}
+
+fn udp_library_loop(
+    sock: PktInfoSocket,
+    addrs: Vec<(u8, Ipv4Addr)>,
+    hub_ip: Ipv4Addr,
+    sim: SharedSim,
+    stop: Arc<AtomicBool>,
+) {
+    let mut buf = [0u8; 4096];
+    while !stop.load(Ordering::Relaxed) {
+        match sock.recv(&mut buf) {
+            Ok(info) => {
+                let (arrival, src) = if let Some(&(id, ip)) = addrs.iter().find(|(_, ip)| *ip == info.dst) {
+                    (Arrival::Board(id), ip)
+                } else if info.dst.is_multicast() || info.dst.is_broadcast() || info.dst.octets()[3] == 255 {
+                    (Arrival::Broadcast, hub_ip)
+                } else {
+                    continue;
+                };
+                let mut g = lock(&sim);
+                if let Some(r) = g.handle(arrival, &buf[..info.len]) {
+                    let _ = sock.send_from(r, info.peer, src);
+                }
+            }
+            Err(e) if is_timeout(&e) => lock(&sim).tick(),
+            Err(_) => std::thread::sleep(IDLE_TICK),
+        }
+    }
+}
+
+/// Serve `sim` as raw Ethernet frames (dst MAC, src MAC, 16-bit length) on interface `iface`
+/// (e.g. one end of a veth pair). Boards answer at FA:61:0E:13:94:id; frames to
+/// FB:61:0E:13:94:FF or ff:ff:ff:ff:ff:ff are broadcasts. In bridge topology only the hub's MAC
+/// is served. Needs CAP_NET_RAW.
+///
+/// # Errors
+/// The interface does not exist or the raw socket cannot be opened.
+pub fn serve_raw(sim: &SharedSim, iface: &str) -> io::Result<ServerHandle> {
+    let (ids, hub, topology) = {
+        let g = lock(sim);
+        (g.rig().boards().iter().map(|b| b.id()).collect::<Vec<_>>(), g.rig().hub_id(), g.rig().topology())
+    };
+    let sock = PacketSocket::open(iface, IDLE_TICK)?;
+    let served: Vec<u8> = match topology {
+        Topology::EthernetOnly => ids.clone(),
+        Topology::Bridge => vec![hub],
+    };
+    let stop = Arc::new(AtomicBool::new(false));
+    let mut h = ServerHandle { stop: stop.clone(), threads: Vec::new(), endpoints: Vec::new(), notes: Vec::new() };
+    for &id in &served {
+        let m = board_mac(id);
+        h.endpoints.push((
+            id,
+            format!("eth {iface} {:02x}:{:02x}:{:02x}:{:02x}:{:02x}:{:02x}", m[0], m[1], m[2], m[3], m[4], m[5]),
+        ));
+    }
+    let sim = sim.clone();
+    h.threads.push(std::thread::spawn(move || raw_loop(sock, served, hub, sim, stop)));
+    Ok(h)
+}
+
+fn raw_loop(sock: PacketSocket, served: Vec<u8>, hub: u8, sim: SharedSim, stop: Arc<AtomicBool>) {
+    let mut buf = [0u8; 2048];
+    let mut out = [0u8; 2048];
+    while !stop.load(Ordering::Relaxed) {
+        match sock.recv(&mut buf) {
+            Ok(n) => {
+                let Ok(frame) = Frame::new_checked(&buf[..n]) else { continue };
+                let dst = frame.dst();
+                let (arrival, me): (Arrival, Mac) =
+                    if let Some(&id) = served.iter().find(|&&id| board_mac(id) == dst) {
+                        (Arrival::Board(id), dst)
+                    } else if dst == MULTICAST_MAC || dst == [0xFF; 6] {
+                        (Arrival::Broadcast, board_mac(hub))
+                    } else {
+                        continue;
+                    };
+                let peer = frame.src();
+                let mut g = lock(&sim);
+                if let Some(r) = g.handle(arrival, frame.payload()) {
+                    let repr = FrameRepr { dst: peer, src: me, length: r.len() as u16 };
+                    let total = repr.buffer_len().max(60);
+                    if total <= out.len() && repr.emit(&mut out[..total]).is_ok() {
+                        out[14..14 + r.len()].copy_from_slice(r);
+                        out[14 + r.len()..total].fill(0);
+                        drop(g);
+                        let _ = sock.send(&out[..total]);
+                    }
+                }
+            }
+            Err(e) if is_timeout(&e) => lock(&sim).tick(),
+            Err(_) => std::thread::sleep(IDLE_TICK),
+        }
+    }
+}
+
+/// An in-process link to a shared sim: requests go straight to [`Sim::handle`], no sockets.
+#[derive(Debug, Clone)]
+pub struct InProcess {
+    sim: SharedSim,
+    arrival: Arrival,
+}
+
+impl InProcess {
+    /// A link whose requests arrive at `arrival` (a board's address, or broadcast).
+    pub fn new(sim: &SharedSim, arrival: Arrival) -> Self {
+        Self { sim: sim.clone(), arrival }
+    }
+    /// The same sim seen at another address.
+    pub fn at(&self, arrival: Arrival) -> Self {
+        Self { sim: self.sim.clone(), arrival }
+    }
+    /// Send one request payload; copies the response (if any) into `out` and returns its length.
+    /// Returns `None` when the boards stay silent or `out` is too short.
+    pub fn exchange(&self, payload: &[u8], out: &mut [u8]) -> Option<usize> {
+        let mut g = lock(&self.sim);
+        let r = g.handle(self.arrival, payload)?;
+        let dst = out.get_mut(..r.len())?;
+        dst.copy_from_slice(r);
+        Some(r.len())
+    }
+    /// The shared sim.
+    pub fn sim(&self) -> &SharedSim {
+        &self.sim
+    }
+}
+
+/// Socket address of board `id` in per-board UDP serving.
+pub fn board_socket_addr(cfg: &UdpConfig, id: u8) -> SocketAddr {
+    SocketAddr::V4(SocketAddrV4::new(board_ip(cfg.base, id), cfg.port))
+}

@@ -1,0 +1,258 @@
+//! The few socket calls std does not offer: UDP with `IP_PKTINFO` (to learn a datagram's
+//! destination address and to answer from a chosen source address) and `AF_PACKET` raw sockets.
+//! Linux only.
+#![allow(unsafe_code)]
+
+use std::io;
+use std::mem::{size_of, zeroed};
+use std::net::{Ipv4Addr, SocketAddrV4, UdpSocket};
+use std::os::fd::{AsRawFd, FromRawFd, OwnedFd, RawFd};
+use std::time::Duration;
+
+fn cvt(r: libc::c_int) -> io::Result<libc::c_int> {
+    if r < 0 {
+        Err(io::Error::last_os_error())
+    } else {
+        Ok(r)
+    }
+}
+
+fn setsockopt_int(fd: RawFd, level: libc::c_int, name: libc::c_int, v: libc::c_int) -> io::Result<()> {
+    // SAFETY: `v` lives for the call; the length matches its type; fd is a valid socket.
+    cvt(unsafe {
+        libc::setsockopt(fd, level, name, (&v as *const libc::c_int).cast(), size_of::<libc::c_int>() as libc::socklen_t)
+    })?;
+    Ok(())
+}
+
+fn set_rcvtimeo(fd: RawFd, d: Duration) -> io::Result<()> {
+    let tv = libc::timeval { tv_sec: d.as_secs() as libc::time_t, tv_usec: d.subsec_micros() as libc::suseconds_t };
+    // SAFETY: `tv` lives for the call and the length matches; fd is a valid socket.
+    cvt(unsafe {
+        libc::setsockopt(
+            fd,
+            libc::SOL_SOCKET,
+            libc::SO_RCVTIMEO,
+            (&tv as *const libc::timeval).cast(),
+            size_of::<libc::timeval>() as libc::socklen_t,
+        )
+    })?;
+    Ok(())
+}
+
+/// A UDP socket bound to a wildcard address that reports each datagram's destination address
+/// and can reply from a chosen local source address.
+#[derive(Debug)]
+pub(crate) struct PktInfoSocket {
+    sock: UdpSocket,
+}
+
+/// One received datagram's addressing.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct RecvInfo {
+    pub(crate) len: usize,
+    pub(crate) peer: SocketAddrV4,
+    pub(crate) dst: Ipv4Addr,
+}
+
+impl PktInfoSocket {
+    /// Bind `0.0.0.0:port` (SO_REUSEADDR, SO_BROADCAST, IP_PKTINFO) with a receive timeout.
+    pub(crate) fn bind(port: u16, timeout: Duration) -> io::Result<Self> {
+        // SAFETY: plain socket(2) call; the result is checked and owned below.
+        let fd = cvt(unsafe { libc::socket(libc::AF_INET, libc::SOCK_DGRAM | libc::SOCK_CLOEXEC, 0) })?;
+        // SAFETY: fd was just returned by socket(2) and is owned by nobody else.
+        let owned = unsafe { OwnedFd::from_raw_fd(fd) };
+        setsockopt_int(fd, libc::SOL_SOCKET, libc::SO_REUSEADDR, 1)?;
+        setsockopt_int(fd, libc::SOL_SOCKET, libc::SO_BROADCAST, 1)?;
+        setsockopt_int(fd, libc::IPPROTO_IP, libc::IP_PKTINFO, 1)?;
+        let mut sa: libc::sockaddr_in = unsafe_zeroed_sockaddr_in();
+        sa.sin_family = libc::AF_INET as libc::sa_family_t;
+        sa.sin_port = port.to_be();
+        sa.sin_addr = libc::in_addr { s_addr: 0 };
+        // SAFETY: `sa` is a valid sockaddr_in for the duration of the call.
+        cvt(unsafe {
+            libc::bind(fd, (&sa as *const libc::sockaddr_in).cast(), size_of::<libc::sockaddr_in>() as libc::socklen_t)
+        })?;
+        set_rcvtimeo(fd, timeout)?;
+        Ok(Self { sock: UdpSocket::from(owned) })
+    }
+
+    /// Join an IPv4 multicast group on the interface the routing table picks.
+    pub(crate) fn join_multicast(&self, group: Ipv4Addr) -> io::Result<()> {
+        self.sock.join_multicast_v4(&group, &Ipv4Addr::UNSPECIFIED)
+    }
+
+    /// Local port.
+    pub(crate) fn local_port(&self) -> io::Result<u16> {
+        Ok(self.sock.local_addr()?.port())
+    }
+
+    /// Receive one datagram (times out per the socket's receive timeout).
+    pub(crate) fn recv(&self, buf: &mut [u8]) -> io::Result<RecvInfo> {
+        let fd = self.sock.as_raw_fd();
+        let mut peer: libc::sockaddr_in = unsafe_zeroed_sockaddr_in();
+        let mut iov = libc::iovec { iov_base: buf.as_mut_ptr().cast(), iov_len: buf.len() };
+        let mut cbuf = [0u64; 16];
+        // SAFETY: msghdr is plain data; all-zero is a valid initial value.
+        let mut msg: libc::msghdr = unsafe { zeroed() };
+        msg.msg_name = (&mut peer as *mut libc::sockaddr_in).cast();
+        msg.msg_namelen = size_of::<libc::sockaddr_in>() as libc::socklen_t;
+        msg.msg_iov = &mut iov;
+        msg.msg_iovlen = 1;
+        msg.msg_control = cbuf.as_mut_ptr().cast();
+        msg.msg_controllen = size_of::<[u64; 16]>() as _;
+        // SAFETY: every pointer in `msg` refers to a live local buffer of the stated length.
+        let n = unsafe { libc::recvmsg(fd, &mut msg, 0) };
+        if n < 0 {
+            return Err(io::Error::last_os_error());
+        }
+        let mut dst = Ipv4Addr::UNSPECIFIED;
+        // SAFETY: CMSG_* walk the control buffer the kernel just filled, bounded by
+        // msg_controllen; we read an in_pktinfo only from an IP_PKTINFO cmsg, unaligned.
+        unsafe {
+            let mut c = libc::CMSG_FIRSTHDR(&msg);
+            while !c.is_null() {
+                if (*c).cmsg_level == libc::IPPROTO_IP && (*c).cmsg_type == libc::IP_PKTINFO {
+                    let info: libc::in_pktinfo = std::ptr::read_unaligned(libc::CMSG_DATA(c).cast());
+                    dst = Ipv4Addr::from(u32::from_be(info.ipi_addr.s_addr));
+                }
+                c = libc::CMSG_NXTHDR(&msg, c);
+            }
+        }
+        let peer = SocketAddrV4::new(Ipv4Addr::from(u32::from_be(peer.sin_addr.s_addr)), u16::from_be(peer.sin_port));
+        Ok(RecvInfo { len: n as usize, peer, dst })
+    }
+
+    /// Send `data` to `peer` with source address `src`.
+    pub(crate) fn send_from(&self, data: &[u8], peer: SocketAddrV4, src: Ipv4Addr) -> io::Result<()> {
+        let fd = self.sock.as_raw_fd();
+        let mut to: libc::sockaddr_in = unsafe_zeroed_sockaddr_in();
+        to.sin_family = libc::AF_INET as libc::sa_family_t;
+        to.sin_port = peer.port().to_be();
+        to.sin_addr = libc::in_addr { s_addr: u32::from(*peer.ip()).to_be() };
+        let mut iov = libc::iovec { iov_base: data.as_ptr() as *mut libc::c_void, iov_len: data.len() };
+        let mut cbuf = [0u64; 8];
+        // SAFETY: msghdr is plain data; all-zero is a valid initial value.
+        let mut msg: libc::msghdr = unsafe { zeroed() };
+        msg.msg_name = (&mut to as *mut libc::sockaddr_in).cast();
+        msg.msg_namelen = size_of::<libc::sockaddr_in>() as libc::socklen_t;
+        msg.msg_iov = &mut iov;
+        msg.msg_iovlen = 1;
+        msg.msg_control = cbuf.as_mut_ptr().cast();
+        // SAFETY: CMSG_SPACE is a pure size computation.
+        msg.msg_controllen = unsafe { libc::CMSG_SPACE(size_of::<libc::in_pktinfo>() as u32) } as _;
+        // SAFETY: the control buffer (64 bytes) is larger than CMSG_SPACE(in_pktinfo) (32 bytes);
+        // we write one cmsg header and its in_pktinfo payload inside it, unaligned-safe.
+        unsafe {
+            let c = libc::CMSG_FIRSTHDR(&msg);
+            (*c).cmsg_level = libc::IPPROTO_IP;
+            (*c).cmsg_type = libc::IP_PKTINFO;
+            (*c).cmsg_len = libc::CMSG_LEN(size_of::<libc::in_pktinfo>() as u32) as _;
+            let info = libc::in_pktinfo {
+                ipi_ifindex: 0,
+                ipi_spec_dst: libc::in_addr { s_addr: u32::from(src).to_be() },
+                ipi_addr: libc::in_addr { s_addr: 0 },
+            };
+            std::ptr::write_unaligned(libc::CMSG_DATA(c).cast(), info);
+        }
+        // SAFETY: every pointer in `msg` refers to a live local buffer of the stated length.
+        let n = unsafe { libc::sendmsg(fd, &msg, 0) };
+        if n < 0 {
+            return Err(io::Error::last_os_error());
+        }
+        Ok(())
+    }
+}
+
+fn unsafe_zeroed_sockaddr_in() -> libc::sockaddr_in {
+    // SAFETY: sockaddr_in is plain data; all-zero is valid.
+    unsafe { zeroed() }
+}
+
+/// An `AF_PACKET` raw socket bound to one interface, seeing every frame on it.
+#[derive(Debug)]
+pub(crate) struct PacketSocket {
+    fd: OwnedFd,
+    ifindex: i32,
+}
+
+impl PacketSocket {
+    /// Open a raw socket on `iface` (needs CAP_NET_RAW) with a receive timeout.
+    pub(crate) fn open(iface: &str, timeout: Duration) -> io::Result<Self> {
+        let name = std::ffi::CString::new(iface).map_err(|_| io::Error::from(io::ErrorKind::InvalidInput))?;
+        // SAFETY: `name` is a valid NUL-terminated string for the call.
+        let ifindex = unsafe { libc::if_nametoindex(name.as_ptr()) } as i32;
+        if ifindex == 0 {
+            return Err(io::Error::last_os_error());
+        }
+        let proto = (libc::ETH_P_ALL as u16).to_be() as libc::c_int;
+        // SAFETY: plain socket(2) call; the result is checked and owned below.
+        let fd = cvt(unsafe { libc::socket(libc::AF_PACKET, libc::SOCK_RAW | libc::SOCK_CLOEXEC, proto) })?;
+        // SAFETY: fd was just returned by socket(2) and is owned by nobody else.
+        let owned = unsafe { OwnedFd::from_raw_fd(fd) };
+        // SAFETY: sockaddr_ll is plain data; all-zero is valid.
+        let mut sll: libc::sockaddr_ll = unsafe { zeroed() };
+        sll.sll_family = libc::AF_PACKET as u16;
+        sll.sll_protocol = (libc::ETH_P_ALL as u16).to_be();
+        sll.sll_ifindex = ifindex;
+        // SAFETY: `sll` is a valid sockaddr_ll for the duration of the call.
+        cvt(unsafe {
+            libc::bind(fd, (&sll as *const libc::sockaddr_ll).cast(), size_of::<libc::sockaddr_ll>() as libc::socklen_t)
+        })?;
+        set_rcvtimeo(fd, timeout)?;
+        Ok(Self { fd: owned, ifindex })
+    }
+
+    /// Receive one incoming frame (outgoing frames on the interface are skipped).
+    pub(crate) fn recv(&self, buf: &mut [u8]) -> io::Result<usize> {
+        loop {
+            // SAFETY: sockaddr_ll is plain data; all-zero is valid.
+            let mut sll: libc::sockaddr_ll = unsafe { zeroed() };
+            let mut len = size_of::<libc::sockaddr_ll>() as libc::socklen_t;
+            // SAFETY: buf and sll are live for the call with the stated lengths.
+            let n = unsafe {
+                libc::recvfrom(
+                    self.fd.as_raw_fd(),
+                    buf.as_mut_ptr().cast(),
+                    buf.len(),
+                    0,
+                    (&mut sll as *mut libc::sockaddr_ll).cast(),
+                    &mut len,
+                )
+            };
+            if n < 0 {
+                return Err(io::Error::last_os_error());
+            }
+            if sll.sll_pkttype == libc::PACKET_OUTGOING as u8 {
+                continue;
+            }
+            return Ok(n as usize);
+        }
+    }
+
+    /// Send one complete frame (the caller pads to the 60-byte minimum).
+    pub(crate) fn send(&self, frame: &[u8]) -> io::Result<()> {
+        // SAFETY: sockaddr_ll is plain data; all-zero is valid.
+        let mut sll: libc::sockaddr_ll = unsafe { zeroed() };
+        sll.sll_family = libc::AF_PACKET as u16;
+        sll.sll_ifindex = self.ifindex;
+        sll.sll_halen = 6;
+        let n = frame.len().min(6);
+        sll.sll_addr[..n].copy_from_slice(&frame[..n]);
+        // SAFETY: frame and sll are live for the call with the stated lengths.
+        let r = unsafe {
+            libc::sendto(
+                self.fd.as_raw_fd(),
+                frame.as_ptr().cast(),
+                frame.len(),
+                0,
+                (&sll as *const libc::sockaddr_ll).cast(),
+                size_of::<libc::sockaddr_ll>() as libc::socklen_t,
+            )
+        };
+        if r < 0 {
+            return Err(io::Error::last_os_error());
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,27 @@
+//! `mts-sim`: the simulated lab.
+//!
+//! - `mts-sim boards --arm PSM1 --arm PSM2 [--udp BASE_IP]`: serve simulated dVRK boards.
+//! - `mts-sim run ...`: the end-to-end task (added by the world/runner engineer).
+
+use clap::{Parser, Subcommand};
+
+#[derive(Debug, Parser)]
+#[command(name = "mts-sim", about = "Simulated dVRK lab for multi-throw suturing")]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Debug, Subcommand)]
+enum Cmd {
+    /// Serve the simulated QLA/DQLA boards of the named arms until stopped.
+    Boards(mts_sim::boards::cli::BoardsArgs),
+    // `Run(...)`: the end-to-end runner adds its subcommand here.
+}
+
+fn main() -> anyhow::Result<()> {
+    let cli = Cli::parse();
+    match cli.cmd {
+        Cmd::Boards(args) => mts_sim::boards::cli::run(args),
+    }
+}
