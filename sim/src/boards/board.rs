@@ -8,6 +8,7 @@
 //! (`space<<12 | channel<<4 | reg`).
 
 use super::plant::{ActuatorCommand, ActuatorSense};
+use dvrk_driver::wire::rt::{RtFormat, RtLayout, RtReadRepr, RtWriteRepr, MAX_MOTORS};
 use std::time::Duration;
 
 /// Simulated time: elapsed time since the rig started.
@@ -75,14 +76,6 @@ impl BoardKind {
             BoardKind::Qla => 0x514C_4131,
             BoardKind::Dqla => 0x4451_4C41,
         }
-    }
-    /// Length of the Rev 8/9 real-time block read in quadlets (4 + 2M + 5E).
-    pub fn rt_read_quadlets(self) -> usize {
-        4 + 7 * self.axes()
-    }
-    /// Length of the Rev 8/9 real-time block write in quadlets (header + M DAC + control).
-    pub fn rt_write_quadlets(self) -> usize {
-        self.axes() + 2
     }
 }
 
@@ -656,7 +649,7 @@ impl Board {
         // Returns (full-cycle period ticks, overflow, direction positive).
         let v = a.sense.encoder_velocity_cps;
         const MAX: u32 = 0x03FF_FFFF;
-        if !(v.abs() > 0.0) || !v.is_finite() {
+        if v == 0.0 || !v.is_finite() {
             return (MAX, true, a.last_dir_pos);
         }
         let p = 4.0 * SYSCLK_HZ as f64 / v.abs();
@@ -779,11 +772,9 @@ impl Board {
         if chan == 0 {
             match reg {
                 0 => return self.write_status(v, now, false),
-                1 => {
-                    if v & (1 << 12) == 0 {
-                        let phy_reg = (v >> 8) & 0xF;
-                        self.phy_data = if phy_reg == 0 { ((self.node_id as u32) << 2) | 0x2 } else { 0 };
-                    }
+                1 if v & (1 << 12) == 0 => {
+                    let phy_reg = (v >> 8) & 0xF;
+                    self.phy_data = if phy_reg == 0 { ((self.node_id as u32) << 2) | 0x2 } else { 0 };
                 }
                 3 => {
                     self.watchdog_period = v & 0xFFFF;
@@ -838,52 +829,53 @@ impl Board {
         StatusEffect::Applied
     }
 
-    /// Fill `out` with the Rev 8/9 real-time block (`kind.rt_read_quadlets()` quadlets) at time
-    /// `now`, and restart the timestamp counter. Returns the number of quadlets written (0 if
-    /// `out` is too short).
-    pub fn rt_block(&mut self, now: SimTime, out: &mut [u32]) -> usize {
-        let n = self.cfg.kind.rt_read_quadlets();
-        if out.len() < n {
-            return 0;
+    /// The wire layout of this board's Rev 8/9 real-time blocks.
+    pub fn rt_layout(&self) -> RtLayout {
+        match self.cfg.kind {
+            BoardKind::Qla => RtLayout::QLA,
+            BoardKind::Dqla => RtLayout::DQLA,
         }
+    }
+
+    /// Sample the Rev 8/9 real-time block read at time `now` and restart the timestamp counter
+    /// (quadlet 0 = sysclk ticks since the previous real-time read or query, minus 1).
+    pub fn rt_read(&mut self, now: SimTime) -> RtReadRepr {
         self.advance(now);
-        let m = self.axes.len();
+        let mut r = RtReadRepr::zeroed(self.rt_layout());
         let dt = ticks(now.saturating_sub(self.last_rt_read));
         self.last_rt_read = now;
-        out[0] = (dt as u32).wrapping_sub(1);
-        out[1] = self.status();
-        out[2] = self.digital_inputs();
-        out[3] = self.temperature();
-        for (i, a) in self.axes.iter().enumerate() {
-            out[4 + i] = self.adc(a);
-            out[4 + m + i] = self.enc_pos(a);
-            out[4 + 2 * m + i] = self.enc_period(a);
-            out[4 + 3 * m + i] = self.enc_qtr(a, 0);
-            out[4 + 4 * m + i] = self.enc_qtr(a, 5);
-            out[4 + 5 * m + i] = self.enc_running(a);
-            out[4 + 6 * m + i] = self.motor_status(a);
+        r.timestamp = (dt as u32).wrapping_sub(1);
+        r.status = self.status();
+        r.digital_inputs = self.digital_inputs();
+        r.temperature = self.temperature();
+        for (i, a) in self.axes.iter().enumerate().take(MAX_MOTORS) {
+            r.adc[i] = self.adc(a);
+            r.enc_position[i] = self.enc_pos(a);
+            r.enc_period[i] = self.enc_period(a);
+            r.enc_qtr1[i] = self.enc_qtr(a, 0);
+            r.enc_qtr5[i] = self.enc_qtr(a, 5);
+            r.enc_running[i] = self.enc_running(a);
+            r.motor_status[i] = self.motor_status(a);
         }
         for a in &mut self.axes {
             a.dir_changed = false;
         }
-        n
+        r
     }
 
-    /// Apply one Rev 8/9 real-time write block addressed to this board: `header` (id<<8 | len),
-    /// `axes` DAC quadlets, one control quadlet. Returns false (and changes nothing) when the
-    /// header's id or length does not match this board.
-    pub(crate) fn rt_write(&mut self, block: &[u32], now: SimTime) -> bool {
-        let n = self.cfg.kind.rt_write_quadlets();
-        let Some(&header) = block.first() else { return false };
-        if block.len() != n || (header >> 8) & 0xFF != self.cfg.id as u32 || (header & 0xFF) as usize != n {
+    /// Apply one Rev 8/9 real-time write block (DAC quadlets, then the control quadlet, of which
+    /// only bits 19:0 act). Returns false (and changes nothing) when the block's board id or
+    /// motor count does not match this board.
+    pub(crate) fn rt_write(&mut self, w: &RtWriteRepr, now: SimTime) -> bool {
+        let m = self.axes.len();
+        if w.board_id != self.cfg.id || w.layout.motors as usize != m || w.layout.format != RtFormat::Rev8 {
             return false;
         }
         self.advance(now);
-        let m = self.axes.len();
         for i in 0..m {
-            self.write_dac_quadlet(i, block[1 + i], now);
+            self.write_dac_quadlet(i, w.dac[i], now);
         }
-        self.write_status(block[1 + m], now, true);
+        self.write_status(w.control, now, true);
         self.advance(now);
         true
     }
@@ -1032,31 +1024,29 @@ mod tests {
     }
 
     #[test]
-    fn rt_block_layout_and_timestamp() {
+    fn rt_read_layout_and_timestamp() {
         let mut b = Board::new(BoardConfig::new(2, BoardKind::Dqla));
-        let mut q = [0u32; 64];
-        assert_eq!(b.rt_block(ms(1), &mut q), 60);
-        assert_eq!(b.rt_block(ms(2), &mut q), 60);
-        assert_eq!(q[0], 49_152 - 1);
-        assert_eq!(q[1], b.status());
-        assert_eq!(q[4 + 8] & 0xFF_FFFF, 0x80_0000);
-        assert_eq!(q[4] & 0xFFFF, 0x8000);
-        assert!(b.rt_block(ms(3), &mut q[..59]) == 0);
+        let _ = b.rt_read(ms(1));
+        let r = b.rt_read(ms(2));
+        assert_eq!(r.layout.read_quadlets(), 60);
+        assert_eq!(r.timestamp, 49_152 - 1);
+        assert_eq!(r.status, b.status());
+        assert_eq!(r.enc_position[7] & 0xFF_FFFF, 0x80_0000);
+        assert_eq!(r.adc[0] & 0xFFFF, 0x8000);
     }
 
     #[test]
     fn rt_write_checks_header_and_applies() {
         let mut b = Board::new(BoardConfig::new(1, BoardKind::Qla));
-        let mut blk = [0u32; 6];
-        blk[0] = (1 << 8) | 6;
-        blk[1] = (1 << 31) | 0x9000;
-        blk[2] = 0x1234; // no valid bit: ignored
-        assert!(b.rt_write(&blk, ms(1)));
+        let mut w = RtWriteRepr::idle(RtLayout::QLA, 1);
+        w.dac[0] = (1 << 31) | 0x9000;
+        w.dac[1] = 0x1234; // no valid bit: ignored
+        assert!(b.rt_write(&w, ms(1)));
         assert_eq!(b.dac(0), Some(0x9000));
         assert_eq!(b.dac(1), Some(0x8000));
-        blk[0] = (2 << 8) | 6;
-        blk[1] = (1 << 31) | 0x1000;
-        assert!(!b.rt_write(&blk, ms(2)));
+        w.board_id = 2;
+        w.dac[0] = (1 << 31) | 0x1000;
+        assert!(!b.rt_write(&w, ms(2)));
         assert_eq!(b.dac(0), Some(0x9000));
     }
 

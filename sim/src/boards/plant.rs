@@ -187,7 +187,7 @@ impl Plant for MotorInertiaPlant {
     }
 
     fn step(&mut self, commands: &[ActuatorCommand], dt_s: f64) {
-        if !(dt_s > 0.0) || !dt_s.is_finite() {
+        if dt_s.is_nan() || dt_s <= 0.0 || !dt_s.is_finite() {
             return;
         }
         let n_sub = (dt_s / Self::MAX_SUBSTEP_S - 1e-9).ceil().clamp(1.0, 1.0e7) as u64;

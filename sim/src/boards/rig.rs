@@ -23,6 +23,9 @@ use dvrk_driver::wire::eth::{split_request, ControlWord, Extra, EXTRA_LEN};
 use dvrk_driver::wire::packet::{
     emit_block_header, node_id, Kind, Rcode, Repr, BROADCAST_NODE, LOCAL_BUS, MAX_BLOCK_DATA,
 };
+use dvrk_driver::wire::rt::{
+    BroadcastQuery, HubHeader, RtFormat, RtWriteBlocks, RtWriteRepr, MAX_READ_QUADLETS,
+};
 use dvrk_driver::wire::CrcMode;
 use std::time::Duration;
 
@@ -436,7 +439,7 @@ impl Rig {
             }
             _ => false,
         };
-        if is_write && (broadcast_node || (special && (node == 0 || broadcast_node))) {
+        if is_write && (broadcast_node || (special && node == 0)) {
             let targets = self.broadcast_targets(arrival, rx, cw);
             self.apply_broadcast_write(req, targets, now);
             if special && self.topology == Topology::EthernetOnly && matches!(req.kind, Kind::QuadWrite { .. }) {
@@ -493,13 +496,13 @@ impl Rig {
             }
             Kind::BlockWrite { offset, data } => {
                 self.boards[target].note_write(now);
-                if offset & 0xFFFF == 0 && offset >> 16 == 0 {
-                    let n = (data.len() / 4).min(self.scratch.len());
-                    for (i, c) in data.chunks_exact(4).take(n).enumerate() {
-                        self.scratch[i] = u32::from_be_bytes([c[0], c[1], c[2], c[3]]);
-                    }
+                if offset == 0 {
                     let id = self.boards[target].id();
-                    if self.boards[target].rt_write(&self.scratch[..n], now) {
+                    let applied = match RtWriteRepr::parse(RtFormat::Rev8, data) {
+                        Ok(w) if w.layout.write_len() == data.len() => self.boards[target].rt_write(&w, now),
+                        _ => false,
+                    };
+                    if applied {
                         self.stats.rt_writes += 1;
                         self.last_rt_writes |= 1 << id;
                     }
@@ -533,11 +536,12 @@ impl Rig {
                 }
                 self.scratch[..nq].fill(0);
                 if offset == 0 {
-                    let kind_len = self.boards[target].config().kind.rt_read_quadlets();
-                    let mut tmp = [0u32; 64];
-                    let got = self.boards[target].rt_block(now, &mut tmp[..kind_len]);
-                    let k = got.min(nq);
-                    self.scratch[..k].copy_from_slice(&tmp[..k]);
+                    let r = self.boards[target].rt_read(now);
+                    let mut tmp = [0u8; 4 * MAX_READ_QUADLETS];
+                    let got = r.emit(&mut tmp).unwrap_or(0) / 4;
+                    for (i, c) in tmp.chunks_exact(4).take(got.min(nq)).enumerate() {
+                        self.scratch[i] = u32::from_be_bytes([c[0], c[1], c[2], c[3]]);
+                    }
                 } else {
                     for i in 0..nq {
                         self.scratch[i] = self.read_quadlet(target, offset + 4 * i as u64, now);
@@ -576,26 +580,15 @@ impl Rig {
         }
         match req.kind {
             Kind::BlockWrite { offset, data } if offset == BROADCAST_WRITE_OFFSET => {
-                // Concatenated Rev 8+ blocks: header (id<<8 | len) + DAC quadlets + control.
-                let nq = (data.len() / 4).min(self.scratch.len());
-                for (i, c) in data.chunks_exact(4).take(nq).enumerate() {
-                    self.scratch[i] = u32::from_be_bytes([c[0], c[1], c[2], c[3]]);
-                }
-                let mut at = 0;
-                while at < nq {
-                    let header = self.scratch[at];
-                    let len = (header & 0xFF) as usize;
-                    if len == 0 || at + len > nq {
-                        break;
-                    }
-                    let id = ((header >> 8) & 0xFF) as u8;
-                    if let Some(bi) = self.index_of(id) {
-                        if targets.contains(bi) && self.boards[bi].rt_write(&self.scratch[at..at + len], now) {
+                // Concatenated Rev 8+ blocks; each board walks the headers to find its own.
+                for blk in RtWriteBlocks::new(RtFormat::Rev8, data) {
+                    let Ok(w) = blk else { break };
+                    if let Some(bi) = self.index_of(w.board_id) {
+                        if targets.contains(bi) && self.boards[bi].rt_write(&w, now) {
                             self.stats.rt_writes += 1;
-                            self.last_rt_writes |= 1 << id;
+                            self.last_rt_writes |= 1 << w.board_id;
                         }
                     }
-                    at += len;
                 }
             }
             Kind::QuadWrite { offset, data }
@@ -628,8 +621,8 @@ impl Rig {
     /// into the hub buffer, in board-id order.
     fn broadcast_query(&mut self, data: u32, targets: BoardSet, now: SimTime) {
         self.stats.queries += 1;
-        let seq = (data >> 16) as u16;
-        let mask = (data & 0xFFFF) as u16;
+        let q = BroadcastQuery::from_quadlet(data);
+        let (seq, mask) = (q.sequence, q.board_mask);
         self.hub.seq = seq;
         self.hub.mask = mask;
         self.hub.query_time = now;
@@ -642,20 +635,28 @@ impl Rig {
         }
         let mut at = 0;
         let mut k = 0u64;
-        let mut block = [0u32; 64];
+        let mut block = [0u8; 4 * MAX_READ_QUADLETS];
         for bi in 0..self.boards.len() {
             let id = self.boards[bi].id();
             if mask & (1 << id) == 0 || !targets.contains(bi) {
                 continue;
             }
-            let n = self.boards[bi].config().kind.rt_read_quadlets();
+            let n = self.boards[bi].rt_layout().read_quadlets();
             if at + n + 2 > self.hub.buf.len() {
                 break;
             }
-            let got = self.boards[bi].rt_block(now, &mut block[..n]);
-            let update = self.hub_update_ticks(k);
-            self.hub.buf[at] = (((got + 1) as u32) << 24) | (((seq & 0xFF) as u32) << 16) | (update & 0x7FFF);
-            self.hub.buf[at + 1..at + 1 + got].copy_from_slice(&block[..got]);
+            let r = self.boards[bi].rt_read(now);
+            let got = r.emit(&mut block).unwrap_or(0) / 4;
+            let header = HubHeader {
+                size_quadlets: (got + 1) as u8,
+                sequence: seq,
+                seq_mismatch: false,
+                update_time: self.hub_update_ticks(k) as u16,
+            };
+            self.hub.buf[at] = header.to_quadlet(RtFormat::Rev8);
+            for (i, c) in block.chunks_exact(4).take(got).enumerate() {
+                self.hub.buf[at + 1 + i] = u32::from_be_bytes([c[0], c[1], c[2], c[3]]);
+            }
             at += got + 1;
             k += 1;
         }
