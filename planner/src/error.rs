@@ -1,0 +1,109 @@
+//! Typed errors of the planner.
+
+use crate::problem::{PlanStatus, Violations};
+
+/// Everything that can go wrong when planning.
+///
+/// Bad input names the offending field; a problem without a plan says why, with the solver's
+/// status and the worst constraint violations of the best trajectory it found.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum PlanError {
+    /// An input field is out of its domain (NaN, negative length, too few points, ...).
+    #[error("invalid input `{field}`: {reason}")]
+    InvalidInput {
+        /// Path of the field, e.g. `spline[2].z` or `pitch`.
+        field: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// A solver setting is out of its domain.
+    #[error("invalid setting `{field}`: {reason}")]
+    InvalidSettings {
+        /// Name of the setting.
+        field: &'static str,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// A stay-out zone could not be built.
+    #[error("invalid stay-out zone: {reason}")]
+    InvalidZone {
+        /// What is wrong with it.
+        reason: &'static str,
+    },
+    /// No needle of the catalogue reaches the requested suture depth.
+    #[error(
+        "field `{field}`: depth {depth} m is beyond what any catalogue needle reaches \
+         (deepest {deepest} m for chord {chord} m)"
+    )]
+    DepthUnreachable {
+        /// The input field holding the depth.
+        field: &'static str,
+        /// Requested depth below the tissue surface, m (including the safety margin).
+        depth: f64,
+        /// Deepest depth any catalogue needle reaches with this chord, m.
+        deepest: f64,
+        /// Entry–exit distance, m.
+        chord: f64,
+    },
+    /// The optimisation ended without a plan that satisfies every constraint.
+    #[error("no plan: solver ended with {status:?}; worst violations {violations:?}")]
+    NoPlan {
+        /// How the solver ended.
+        status: PlanStatus,
+        /// Worst violation of each constraint group of the best trajectory found.
+        violations: Violations,
+    },
+    /// The convex solver (clarabel) refused the subproblem.
+    #[error("convex solver set-up failed: {message}")]
+    Solver {
+        /// The solver's message.
+        message: String,
+    },
+    /// A re-plan was asked for at a step outside the plan.
+    #[error("re-plan step {step} is outside the plan's {steps} steps")]
+    StepOutOfRange {
+        /// Requested step.
+        step: usize,
+        /// Steps in the plan.
+        steps: usize,
+    },
+}
+
+/// Checks that `v` is finite, naming `field` otherwise.
+pub(crate) fn finite(field: &str, v: f64) -> Result<f64, PlanError> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(PlanError::InvalidInput {
+            field: field.to_string(),
+            reason: format!("{v} is not a finite number"),
+        })
+    }
+}
+
+/// Checks that `v` is finite and strictly positive.
+pub(crate) fn positive(field: &str, v: f64) -> Result<f64, PlanError> {
+    finite(field, v)?;
+    if v > 0.0 {
+        Ok(v)
+    } else {
+        Err(PlanError::InvalidInput {
+            field: field.to_string(),
+            reason: format!("{v} must be > 0"),
+        })
+    }
+}
+
+/// Checks that `v` is finite and not negative.
+pub(crate) fn non_negative(field: &str, v: f64) -> Result<f64, PlanError> {
+    finite(field, v)?;
+    if v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(PlanError::InvalidInput {
+            field: field.to_string(),
+            reason: format!("{v} must be >= 0"),
+        })
+    }
+}

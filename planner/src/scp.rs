@@ -1,0 +1,1020 @@
+//! The sequential convex programming (SCP) solver of one throw.
+//!
+//! Decision variables (in units scaled by the entry–exit distance `L`, origin at the entry):
+//! a right increment `δ_t ∈ se(3)` per pose (`X_t ← X_t exp(δ_t^)`), the step-length and
+//! curvature increments `dΔ`, `dκ`, and the curvature deviations `γ̄_t ∈ R²` (about the tip's
+//! `y` and `z` axes). Each iteration linearises the non-convex constraints at the current
+//! trajectory, adds ℓ1 penalties with slack variables (kinematics 4.2, needle length 4.4,
+//! collision 4.5, ε-balls 4.6), keeps the convex ones hard (`|γ̄_t| ≤ γ_t` as a second-order
+//! cone, curvature and step bounds, the trust region), and solves the convex subproblem with
+//! clarabel, reusing one solver through `update_*` (the sparsity pattern is fixed per throw).
+//! Steps are accepted by the ratio of actual to predicted merit improvement (TrajOpt's rules);
+//! the penalty grows while constraints stay violated. The final iterate is rolled out through
+//! the kinematic model so the returned poses satisfy it exactly.
+
+use std::f64::consts::TAU;
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus,
+    SupportedConeT,
+};
+use nalgebra::{
+    Isometry3, Matrix3, Point3, Translation3, UnitQuaternion, Vector3, Vector6,
+};
+
+use crate::error::PlanError;
+use crate::lie::{
+    adjoint, hat3, se3_exp, se3_left_jacobian, se3_log, se3_right_jacobian_inv, so3_log,
+    so3_right_jacobian_inv,
+};
+use crate::problem::{
+    JacobianMode, PlanStatus, PoseConstraint, Settings, SolveStats, ThrowSpec, Violations,
+};
+
+/// Twist of one step: `[Δ, 0, 0, 0, Δ γ̄ʸ, Δ (κ + γ̄ᶻ)]` (tip frame).
+pub(crate) fn step_twist(delta: f64, kappa: f64, g: [f64; 2]) -> Vector6<f64> {
+    Vector6::new(delta, 0.0, 0.0, 0.0, delta * g[0], delta * (kappa + g[1]))
+}
+
+/// A trajectory with its controls (world frame, SI).
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Trajectory {
+    pub(crate) poses: Vec<Isometry3<f64>>,
+    pub(crate) delta: f64,
+    pub(crate) kappa: f64,
+    pub(crate) dev: Vec<[f64; 2]>,
+}
+
+impl Trajectory {
+    /// The same trajectory moved rigidly by `m` (world ← world).
+    pub(crate) fn moved(&self, m: &Isometry3<f64>) -> Trajectory {
+        Trajectory {
+            poses: self.poses.iter().map(|p| m * p).collect(),
+            ..self.clone()
+        }
+    }
+}
+
+/// Curvature range and length constraint of the needle for one solve.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct NeedleBounds {
+    pub(crate) kappa_min: f64,
+    pub(crate) kappa_max: f64,
+    /// Arc fraction for the length constraint (4.4).
+    pub(crate) arc_fraction: f64,
+}
+
+/// Result of one solve (world frame, SI).
+#[derive(Debug, Clone)]
+pub(crate) struct SolveOutcome {
+    pub(crate) traj: Trajectory,
+    pub(crate) gamma: Vec<f64>,
+    pub(crate) status: PlanStatus,
+    pub(crate) stats: SolveStats,
+}
+
+/// Scaled state.
+#[derive(Clone)]
+struct St {
+    x: Vec<Isometry3<f64>>,
+    d: f64,
+    k: f64,
+    g: Vec<[f64; 2]>,
+}
+
+struct Problem<'a> {
+    spec: &'a ThrowSpec,
+    set: &'a Settings,
+    o: Vector3<f64>,
+    l: f64,
+    t: usize,
+    entry: Isometry3<f64>,
+    exit: Isometry3<f64>,
+    gam: Vec<f64>,
+    kmin: f64,
+    kmax: f64,
+    frac: f64,
+    grip: f64,
+    inserted: f64,
+    ds: f64,
+    t_des: Vector3<f64>,
+    dmin: f64,
+    dmax: f64,
+    // layout
+    nx: usize,
+    i_d: usize,
+    i_k: usize,
+    i_g: usize,
+    s_kin: usize,
+    s_in: usize,
+    n_in: usize,
+    s_out: usize,
+    n_out: usize,
+    s_len: usize,
+    s_col: usize,
+    n: usize,
+}
+
+/// Number of box components and whether rotations are included.
+fn ball_dims(c: &PoseConstraint) -> (usize, bool) {
+    match c {
+        PoseConstraint::Position { .. } => (3, false),
+        PoseConstraint::Pose { .. } => (6, true),
+        PoseConstraint::Fixed => (0, false),
+    }
+}
+
+/// The ε box of a constraint, shrunk a little so the roll-out cannot push a pose out of it.
+fn ball_eps(c: &PoseConstraint, l: f64, tol: f64) -> (f64, f64) {
+    let shrink = |e: f64, t: f64| e - (0.1 * e).min(100.0 * t);
+    match *c {
+        PoseConstraint::Position { tolerance } => (shrink(tolerance, tol) / l, 0.0),
+        PoseConstraint::Pose {
+            position_tolerance,
+            orientation_tolerance,
+        } => (
+            shrink(position_tolerance, tol) / l,
+            shrink(orientation_tolerance, tol),
+        ),
+        PoseConstraint::Fixed => (0.0, 0.0),
+    }
+}
+
+/// Residual of a pose against a target: position (scaled) then rotation vector.
+fn pose_residual(x: &Isometry3<f64>, target: &Isometry3<f64>) -> Vector6<f64> {
+    let p = x.translation.vector - target.translation.vector;
+    let w = so3_log(&(target.rotation.inverse() * x.rotation));
+    Vector6::new(p.x, p.y, p.z, w.x, w.y, w.z)
+}
+
+impl<'a> Problem<'a> {
+    fn new(spec: &'a ThrowSpec, set: &'a Settings, nb: &NeedleBounds) -> Self {
+        let o = spec.entry.translation.vector;
+        let l = (spec.exit.translation.vector - o).norm().max(1e-6);
+        let scale = |x: &Isometry3<f64>| {
+            Isometry3::from_parts(
+                Translation3::from((x.translation.vector - o) / l),
+                x.rotation,
+            )
+        };
+        let t = set.steps;
+        let gam: Vec<f64> = spec.gamma.bounds(t).iter().map(|g| g * l).collect();
+        let nx = 6 * (t + 1);
+        let i_d = nx;
+        let i_k = nx + 1;
+        let i_g = nx + 2;
+        let s_kin = i_g + 2 * t;
+        let (n_in, _) = ball_dims(&spec.entry_constraint);
+        let (n_out, _) = ball_dims(&spec.exit_constraint);
+        let s_in = s_kin + 6 * t;
+        let s_out = s_in + n_in;
+        let s_len = s_out + n_out;
+        let s_col = s_len + 1;
+        let n = s_col + t * spec.zones.len();
+        Problem {
+            spec,
+            set,
+            o,
+            l,
+            t,
+            entry: scale(&spec.entry),
+            exit: scale(&spec.exit),
+            gam,
+            kmin: nb.kappa_min * l,
+            kmax: nb.kappa_max * l,
+            frac: nb.arc_fraction,
+            grip: spec.grip_length / l,
+            inserted: spec.inserted_length / l,
+            ds: spec.safety_margin / l,
+            t_des: spec.entry.rotation * Vector3::x(),
+            dmin: 1e-4 / t as f64,
+            dmax: 10.0 / t as f64,
+            nx,
+            i_d,
+            i_k,
+            i_g,
+            s_kin,
+            s_in,
+            n_in,
+            s_out,
+            n_out,
+            s_len,
+            s_col,
+            n,
+        }
+    }
+
+    fn kappa_fixed(&self) -> bool {
+        self.kmax - self.kmin <= 1e-12 * self.kmax.max(1.0)
+    }
+
+    fn world(&self, p: &Vector3<f64>) -> Point3<f64> {
+        Point3::from(self.o + p * self.l)
+    }
+
+    fn kin_residual(&self, st: &St, t: usize) -> Vector6<f64> {
+        let u = step_twist(st.d, st.k, st.g[t]);
+        se3_log(&(se3_exp(&(-u)) * st.x[t].inverse() * st.x[t + 1]))
+    }
+
+    /// Needle length constraint value (scaled, ≤ 0 when satisfied).
+    fn length_value(&self, st: &St) -> f64 {
+        self.t as f64 * st.d + 2.0 * self.grip + self.inserted - TAU * self.frac / st.k.max(1e-9)
+    }
+
+    fn sagitta(&self, st: &St, t: usize) -> f64 {
+        let g = st.g[t];
+        let kt = (st.k + g[1]).hypot(g[0]);
+        st.d * st.d * kt / 8.0
+    }
+
+    /// Scaled signed distance of segment t to zone z (with normal and position).
+    fn seg_sd(&self, st: &St, t: usize, z: usize) -> (f64, Vector3<f64>, f64) {
+        let a = self.world(&st.x[t].translation.vector);
+        let b = self.world(&st.x[t + 1].translation.vector);
+        let s = self.spec.zones[z].segment_distance(&a, &b);
+        (s.distance / self.l, s.normal, s.along)
+    }
+
+    fn cost(&self, st: &St) -> f64 {
+        let t0 = st.x[0].rotation * Vector3::x();
+        let dev: f64 = st.g.iter().map(|g| g[0] * g[0] + g[1] * g[1]).sum();
+        self.set.weight_length * self.t as f64 * st.d
+            + self.set.weight_entry * (t0 - self.t_des).norm_squared()
+            + self.set.weight_deviation * dev / self.t as f64
+    }
+
+    /// Sum of (scaled) constraint violations, as penalised in the merit function.
+    fn violation_sum(&self, st: &St) -> f64 {
+        let mut v = 0.0;
+        for t in 0..self.t {
+            v += self.kin_residual(st, t).abs().sum();
+        }
+        for (c, x, target) in [
+            (&self.spec.entry_constraint, &st.x[0], &self.entry),
+            (&self.spec.exit_constraint, &st.x[self.t], &self.exit),
+        ] {
+            let (ep, er) = ball_eps(c, self.l, self.set.constraint_tolerance);
+            let (dims, _) = ball_dims(c);
+            let r = pose_residual(x, target);
+            for i in 0..dims {
+                let e = if i < 3 { ep } else { er };
+                v += (r[i].abs() - e).max(0.0);
+            }
+        }
+        v += self.length_value(st).max(0.0);
+        for t in 0..self.t {
+            let sag = self.sagitta(st, t);
+            for z in 0..self.spec.zones.len() {
+                let (sd, _, _) = self.seg_sd(st, t, z);
+                v += (self.ds + sag - sd).max(0.0);
+            }
+        }
+        v
+    }
+
+    fn merit(&self, st: &St, mu: f64) -> f64 {
+        self.cost(st) + mu * self.violation_sum(st)
+    }
+
+    /// Jacobian of the kinematic residual of step t w.r.t. (δ_t, δ_{t+1}, dΔ, dκ, γ̄ʸ, γ̄ᶻ).
+    fn kin_jacobian(&self, st: &St, t: usize) -> (Vector6<f64>, [Vector6<f64>; 16]) {
+        let e = self.kin_residual(st, t);
+        let mut cols = [Vector6::zeros(); 16];
+        match self.set.jacobians {
+            JacobianMode::Analytic => {
+                let g = st.g[t];
+                let u = step_twist(st.d, st.k, g);
+                let dmat = st.x[t].inverse() * st.x[t + 1];
+                let jinv = se3_right_jacobian_inv(&e);
+                let m = jinv * adjoint(&dmat.inverse());
+                let ju = -(m * se3_left_jacobian(&u));
+                for i in 0..6 {
+                    cols[i] = -m.column(i).into_owned();
+                    cols[6 + i] = jinv.column(i).into_owned();
+                }
+                let du_dd = Vector6::new(1.0, 0.0, 0.0, 0.0, g[0], st.k + g[1]);
+                let du_dk = Vector6::new(0.0, 0.0, 0.0, 0.0, 0.0, st.d);
+                let du_gy = Vector6::new(0.0, 0.0, 0.0, 0.0, st.d, 0.0);
+                cols[12] = ju * du_dd;
+                cols[13] = ju * du_dk;
+                cols[14] = ju * du_gy;
+                cols[15] = ju * du_dk;
+            }
+            JacobianMode::CentralDifference => {
+                let h = self.set.fd_step;
+                for (i, col) in cols.iter_mut().enumerate() {
+                    let f = |s: f64| {
+                        let mut p = St {
+                            x: vec![st.x[t], st.x[t + 1]],
+                            d: st.d,
+                            k: st.k,
+                            g: vec![st.g[t]],
+                        };
+                        let mut dv = Vector6::zeros();
+                        if i < 12 {
+                            dv[i % 6] = s;
+                            let j = i / 6;
+                            p.x[j] *= se3_exp(&dv);
+                        } else if i == 12 {
+                            p.d += s;
+                        } else if i == 13 {
+                            p.k += s;
+                        } else {
+                            p.g[0][i - 14] += s;
+                        }
+                        self.kin_residual(&p, 0)
+                    };
+                    *col = (f(h) - f(-h)) / (2.0 * h);
+                }
+            }
+        }
+        (e, cols)
+    }
+}
+
+/// Rows of one cone group: triplets (local row, column, value) and right-hand sides.
+#[derive(Default)]
+struct Rows {
+    trip: Vec<(usize, usize, f64)>,
+    b: Vec<f64>,
+}
+
+impl Rows {
+    fn row(&mut self, entries: &[(usize, f64)], b: f64) {
+        let r = self.b.len();
+        for &(c, v) in entries {
+            self.trip.push((r, c, v));
+        }
+        self.b.push(b);
+    }
+}
+
+struct Qp {
+    p: CscMatrix<f64>,
+    q: Vec<f64>,
+    a: CscMatrix<f64>,
+    b: Vec<f64>,
+    cones: Vec<SupportedConeT<f64>>,
+    // the linear and quadratic model of the entry cost: t0 ≈ a + B ω_0
+    ent_a: Vector3<f64>,
+    ent_b: Matrix3<f64>,
+}
+
+fn clarabel_settings() -> DefaultSettings<f64> {
+    DefaultSettingsBuilder::default()
+        .verbose(false)
+        .presolve_enable(false)
+        .input_sparse_dropzeros(false)
+        .max_iter(100)
+        .tol_gap_abs(1e-9)
+        .tol_gap_rel(1e-9)
+        .tol_feas(1e-9)
+        .build()
+        .unwrap_or_default()
+}
+
+impl Problem<'_> {
+    /// Builds the convex subproblem at `st` with penalty `mu` and trust region `tau`.
+    fn build_qp(&self, st: &St, mu: f64, tau: f64) -> Qp {
+        let t_n = self.t;
+        let n = self.n;
+        let mut zero = Rows::default();
+        let mut nn = Rows::default();
+        let mut soc = Rows::default();
+        let mut soc_sizes = Vec::new();
+
+        // --- equalities
+        for (c, idx, _) in [
+            (&self.spec.entry_constraint, 0usize, 0),
+            (&self.spec.exit_constraint, t_n, 1),
+        ] {
+            if matches!(c, PoseConstraint::Fixed) {
+                for i in 0..6 {
+                    zero.row(&[(6 * idx + i, 1.0)], 0.0);
+                }
+            }
+        }
+        for t in 0..t_n {
+            if self.gam[t] <= 1e-12 {
+                zero.row(&[(self.i_g + 2 * t, 1.0)], 0.0);
+                zero.row(&[(self.i_g + 2 * t + 1, 1.0)], 0.0);
+            }
+        }
+        let kfix = self.kappa_fixed();
+        if kfix {
+            zero.row(&[(self.i_k, 1.0)], 0.0);
+        }
+
+        // --- kinematics |e + J dx| <= s
+        for t in 0..t_n {
+            let (e, cols) = self.kin_jacobian(st, t);
+            let vars: [usize; 16] = {
+                let mut v = [0usize; 16];
+                for (i, vi) in v.iter_mut().enumerate().take(6) {
+                    *vi = 6 * t + i;
+                }
+                for i in 0..6 {
+                    v[6 + i] = 6 * (t + 1) + i;
+                }
+                v[12] = self.i_d;
+                v[13] = self.i_k;
+                v[14] = self.i_g + 2 * t;
+                v[15] = self.i_g + 2 * t + 1;
+                v
+            };
+            // γ̄ are absolute variables: e + J_γ (γ̄ - γ̄_cur)
+            let e_shift = e - cols[14] * st.g[t][0] - cols[15] * st.g[t][1];
+            for k in 0..6 {
+                let s = self.s_kin + 6 * t + k;
+                let mut ent: Vec<(usize, f64)> = (0..16).map(|i| (vars[i], cols[i][k])).collect();
+                ent.push((s, -1.0));
+                nn.row(&ent, -e_shift[k]);
+                for en in ent.iter_mut().take(16) {
+                    en.1 = -en.1;
+                }
+                nn.row(&ent, e_shift[k]);
+            }
+        }
+
+        // --- entry / exit boxes
+        for (c, idx, target, s0) in [
+            (&self.spec.entry_constraint, 0usize, &self.entry, self.s_in),
+            (&self.spec.exit_constraint, t_n, &self.exit, self.s_out),
+        ] {
+            let (dims, _) = ball_dims(c);
+            if dims == 0 {
+                continue;
+            }
+            let (ep, er) = ball_eps(c, self.l, self.set.constraint_tolerance);
+            let x = &st.x[idx];
+            let r = pose_residual(x, target);
+            let rm = x.rotation.to_rotation_matrix().into_inner();
+            let w = Vector3::new(r[3], r[4], r[5]);
+            let jr = so3_right_jacobian_inv(&w);
+            for i in 0..dims {
+                let (row, col0, e): (Vec<f64>, usize, f64) = if i < 3 {
+                    ((0..3).map(|j| rm[(i, j)]).collect(), 6 * idx, ep)
+                } else {
+                    ((0..3).map(|j| jr[(i - 3, j)]).collect(), 6 * idx + 3, er)
+                };
+                let s = s0 + i;
+                let mut ent: Vec<(usize, f64)> =
+                    (0..3).map(|j| (col0 + j, row[j])).collect();
+                ent.push((s, -1.0));
+                nn.row(&ent, e - r[i]);
+                for en in ent.iter_mut().take(3) {
+                    en.1 = -en.1;
+                }
+                nn.row(&ent, e + r[i]);
+                nn.row(&[(s, -1.0)], 0.0);
+            }
+        }
+
+        // --- needle length: g + T dΔ + (2π f / κ²) dκ <= s
+        {
+            let g = self.length_value(st);
+            let dk = TAU * self.frac / (st.k * st.k).max(1e-18);
+            nn.row(
+                &[(self.i_d, t_n as f64), (self.i_k, dk), (self.s_len, -1.0)],
+                -g,
+            );
+            nn.row(&[(self.s_len, -1.0)], 0.0);
+        }
+
+        // --- collisions: sd + n·(dp) >= ds + sag - s
+        for t in 0..t_n {
+            let sag = self.sagitta(st, t);
+            let ra = st.x[t].rotation.to_rotation_matrix().into_inner();
+            let rb = st.x[t + 1].rotation.to_rotation_matrix().into_inner();
+            for z in 0..self.spec.zones.len() {
+                let (sd, nrm, along) = self.seg_sd(st, t, z);
+                let ga = ra.transpose() * nrm * (1.0 - along);
+                let gb = rb.transpose() * nrm * along;
+                let s = self.s_col + t * self.spec.zones.len() + z;
+                let mut ent = Vec::with_capacity(7);
+                for j in 0..3 {
+                    ent.push((6 * t + j, -ga[j]));
+                }
+                for j in 0..3 {
+                    ent.push((6 * (t + 1) + j, -gb[j]));
+                }
+                ent.push((s, -1.0));
+                nn.row(&ent, sd - self.ds - sag);
+                nn.row(&[(s, -1.0)], 0.0);
+            }
+        }
+
+        // --- bounds on κ and Δ
+        if !kfix {
+            nn.row(&[(self.i_k, 1.0)], self.kmax - st.k);
+            nn.row(&[(self.i_k, -1.0)], st.k - self.kmin);
+        }
+        nn.row(&[(self.i_d, 1.0)], self.dmax - st.d);
+        nn.row(&[(self.i_d, -1.0)], st.d - self.dmin);
+
+        // --- trust region
+        for i in 0..self.nx {
+            nn.row(&[(i, 1.0)], tau);
+            nn.row(&[(i, -1.0)], tau);
+        }
+        let tau_d = tau * (2.0 / t_n as f64);
+        nn.row(&[(self.i_d, 1.0)], tau_d);
+        nn.row(&[(self.i_d, -1.0)], tau_d);
+        let tau_k = tau * 4.0;
+        if !kfix {
+            nn.row(&[(self.i_k, 1.0)], tau_k);
+            nn.row(&[(self.i_k, -1.0)], tau_k);
+        }
+        for t in 0..t_n {
+            if self.gam[t] > 1e-12 {
+                for j in 0..2 {
+                    let c = self.i_g + 2 * t + j;
+                    nn.row(&[(c, 1.0)], tau_k + st.g[t][j]);
+                    nn.row(&[(c, -1.0)], tau_k - st.g[t][j]);
+                }
+            }
+        }
+
+        // --- |γ̄_t| <= γ_t as second-order cones
+        for t in 0..t_n {
+            if self.gam[t] > 1e-12 {
+                soc.row(&[], self.gam[t]);
+                soc.row(&[(self.i_g + 2 * t, -1.0)], 0.0);
+                soc.row(&[(self.i_g + 2 * t + 1, -1.0)], 0.0);
+                soc_sizes.push(3);
+            }
+        }
+
+        // --- assemble A, b, cones
+        let mz = zero.b.len();
+        let mn = nn.b.len();
+        let ms = soc.b.len();
+        let m = mz + mn + ms;
+        let cap = zero.trip.len() + nn.trip.len() + soc.trip.len();
+        let (mut ii, mut jj, mut vv) = (
+            Vec::with_capacity(cap),
+            Vec::with_capacity(cap),
+            Vec::with_capacity(cap),
+        );
+        for (rows, off) in [(&zero, 0), (&nn, mz), (&soc, mz + mn)] {
+            for &(r, c, v) in &rows.trip {
+                ii.push(r + off);
+                jj.push(c);
+                vv.push(v);
+            }
+        }
+        let a = CscMatrix::new_from_triplets(m, n, ii, jj, vv);
+        let mut b = zero.b;
+        b.extend(nn.b);
+        b.extend(soc.b);
+        let mut cones = Vec::new();
+        if mz > 0 {
+            cones.push(SupportedConeT::ZeroConeT(mz));
+        }
+        cones.push(SupportedConeT::NonnegativeConeT(mn));
+        for s in soc_sizes {
+            cones.push(SupportedConeT::SecondOrderConeT(s));
+        }
+
+        // --- cost
+        let mut q = vec![0.0; n];
+        q[self.i_d] = self.set.weight_length * t_n as f64;
+        for qi in q.iter_mut().skip(self.s_kin) {
+            *qi = mu;
+        }
+        let r0 = st.x[0].rotation.to_rotation_matrix().into_inner();
+        let ent_a = r0 * Vector3::x() - self.t_des;
+        let ent_b = -(r0 * hat3(&Vector3::x()));
+        let wi = self.set.weight_entry;
+        let lin = ent_b.transpose() * ent_a * (2.0 * wi);
+        let quad = ent_b.transpose() * ent_b * (2.0 * wi);
+        for j in 0..3 {
+            q[3 + j] += lin[j];
+        }
+        let (mut pi, mut pj, mut pv) = (Vec::new(), Vec::new(), Vec::new());
+        for r in 0..3 {
+            for c in r..3 {
+                pi.push(3 + r);
+                pj.push(3 + c);
+                pv.push(quad[(r, c)]);
+            }
+        }
+        let wd = 2.0 * self.set.weight_deviation / t_n as f64;
+        for i in 0..2 * t_n {
+            pi.push(self.i_g + i);
+            pj.push(self.i_g + i);
+            pv.push(wd);
+        }
+        let p = CscMatrix::new_from_triplets(n, n, pi, pj, pv);
+        Qp {
+            p,
+            q,
+            a,
+            b,
+            cones,
+            ent_a,
+            ent_b,
+        }
+    }
+
+    /// Model merit of the QP solution `x` (the convexified merit).
+    fn model_merit(&self, st: &St, qp: &Qp, x: &[f64], mu: f64) -> f64 {
+        let w = Vector3::new(x[3], x[4], x[5]);
+        let t0 = qp.ent_a + qp.ent_b * w;
+        let dev: f64 = (0..2 * self.t).map(|i| x[self.i_g + i].powi(2)).sum();
+        let slack: f64 = x[self.s_kin..].iter().map(|s| s.max(0.0)).sum();
+        self.set.weight_length * self.t as f64 * (st.d + x[self.i_d])
+            + self.set.weight_entry * t0.norm_squared()
+            + self.set.weight_deviation * dev / self.t as f64
+            + mu * slack
+    }
+
+    fn apply(&self, st: &St, x: &[f64]) -> St {
+        let mut out = st.clone();
+        for t in 0..=self.t {
+            let d = Vector6::from_column_slice(&x[6 * t..6 * t + 6]);
+            out.x[t] = st.x[t] * se3_exp(&d);
+        }
+        out.d = (st.d + x[self.i_d]).max(self.dmin);
+        out.k = if self.kappa_fixed() {
+            st.k
+        } else {
+            (st.k + x[self.i_k]).clamp(self.kmin, self.kmax)
+        };
+        for t in 0..self.t {
+            out.g[t] = [x[self.i_g + 2 * t], x[self.i_g + 2 * t + 1]];
+        }
+        out
+    }
+
+    /// Integrates the controls from `X_0`.
+    fn rollout(&self, st: &St) -> St {
+        let mut out = st.clone();
+        for t in 0..self.t {
+            out.x[t + 1] = out.x[t] * se3_exp(&step_twist(st.d, st.k, st.g[t]));
+        }
+        out
+    }
+
+    /// Violations in SI units; collisions checked on `sweep_samples` points per arc.
+    fn violations(&self, st: &St) -> Violations {
+        let l = self.l;
+        let mut v = Violations::default();
+        for t in 0..self.t {
+            let e = self.kin_residual(st, t);
+            for i in 0..6 {
+                let s = if i < 3 { l } else { 1.0 };
+                v.kinematic = v.kinematic.max(e[i].abs() * s);
+            }
+        }
+        for (c, x, target, out) in [
+            (&self.spec.entry_constraint, &st.x[0], &self.entry, &mut v.entry),
+            (&self.spec.exit_constraint, &st.x[self.t], &self.exit, &mut v.exit),
+        ] {
+            let r = pose_residual(x, target);
+            let (ep, er, dims) = match *c {
+                PoseConstraint::Position { tolerance } => (tolerance, 0.0, 3),
+                PoseConstraint::Pose {
+                    position_tolerance,
+                    orientation_tolerance,
+                } => (position_tolerance, orientation_tolerance, 6),
+                PoseConstraint::Fixed => (0.0, 0.0, 6),
+            };
+            for i in 0..dims {
+                let (val, e) = if i < 3 { (r[i].abs() * l, ep) } else { (r[i].abs(), er) };
+                *out = out.max(val - e);
+            }
+        }
+        v.needle_length = (self.length_value(st) * l).max(0.0);
+        let ns = self.set.sweep_samples;
+        for t in 0..self.t {
+            let u = step_twist(st.d, st.k, st.g[t]);
+            for j in 0..=ns {
+                if j == ns && t + 1 < self.t {
+                    continue;
+                }
+                let x = st.x[t] * se3_exp(&(u * (j as f64 / ns as f64)));
+                let p = self.world(&x.translation.vector);
+                for z in &self.spec.zones {
+                    let sd = z.point_distance(&p).distance;
+                    v.collision = v.collision.max(self.spec.safety_margin - sd);
+                }
+            }
+        }
+        for t in 0..self.t {
+            let g = st.g[t];
+            v.gamma = v.gamma.max((g[0].hypot(g[1]) - self.gam[t]) / l);
+        }
+        v.entry = v.entry.max(0.0);
+        v.exit = v.exit.max(0.0);
+        v.gamma = v.gamma.max(0.0);
+        v.collision = v.collision.max(0.0);
+        v
+    }
+
+    /// Initial trajectory: the circular arc leaving the entry along its tangent and reaching
+    /// the exit position (straight if the tangent points at the exit).
+    fn init_arc(&self) -> St {
+        let t_n = self.t;
+        let p0 = self.entry.translation.vector;
+        let c = self.exit.translation.vector - p0;
+        let tan = self.entry.rotation * Vector3::x();
+        let mut z = tan.cross(&c);
+        if z.norm() < 1e-9 * c.norm() {
+            z = self.entry.rotation * Vector3::z();
+        }
+        let z = z.normalize();
+        let tan = (tan - z * z.dot(&tan)).normalize();
+        let phi = tan.cross(&c).dot(&z).atan2(tan.dot(&c)).clamp(0.0, std::f64::consts::PI - 0.05);
+        let (k, len) = if phi < 1e-6 {
+            (0.0, c.norm())
+        } else {
+            let r = c.norm() / (2.0 * phi.sin());
+            (1.0 / r, 2.0 * phi * r)
+        };
+        let y = z.cross(&tan);
+        let rot = UnitQuaternion::from_rotation_matrix(
+            &nalgebra::Rotation3::from_basis_unchecked(&[tan, y, z]),
+        );
+        let x0 = if matches!(self.spec.entry_constraint, PoseConstraint::Fixed) {
+            self.entry
+        } else {
+            Isometry3::from_parts(Translation3::from(p0), rot)
+        };
+        let d = (len / t_n as f64).clamp(self.dmin, self.dmax);
+        let u = step_twist(d, k, [0.0, 0.0]);
+        let mut x = Vec::with_capacity(t_n + 1);
+        x.push(x0);
+        for t in 0..t_n {
+            let next = x[t] * se3_exp(&u);
+            x.push(next);
+        }
+        let kc = k.clamp(self.kmin, self.kmax);
+        let g = (0..t_n)
+            .map(|t| [0.0, (k - kc).clamp(-self.gam[t], self.gam[t])])
+            .collect();
+        St { x, d, k: kc, g }
+    }
+
+    fn scale_traj(&self, tr: &Trajectory) -> Option<St> {
+        if tr.poses.len() != self.t + 1 || tr.dev.len() != self.t {
+            return None;
+        }
+        let l = self.l;
+        let x = tr
+            .poses
+            .iter()
+            .map(|p| {
+                Isometry3::from_parts(
+                    Translation3::from((p.translation.vector - self.o) / l),
+                    p.rotation,
+                )
+            })
+            .collect();
+        let g = tr
+            .dev
+            .iter()
+            .zip(&self.gam)
+            .map(|(g, &b)| {
+                let (gy, gz) = (g[0] * l, g[1] * l);
+                let n = gy.hypot(gz);
+                if n > b && n > 0.0 {
+                    [gy * b / n, gz * b / n]
+                } else {
+                    [gy, gz]
+                }
+            })
+            .collect();
+        let mut st = St {
+            x,
+            d: (tr.delta / l).clamp(self.dmin, self.dmax),
+            k: (tr.kappa * l).clamp(self.kmin, self.kmax),
+            g,
+        };
+        if matches!(self.spec.entry_constraint, PoseConstraint::Fixed) {
+            st.x[0] = self.entry;
+        }
+        Some(st)
+    }
+
+    fn unscale(&self, st: &St) -> Trajectory {
+        Trajectory {
+            poses: st.x.iter().map(|p| {
+                Isometry3::from_parts(
+                    Translation3::from(self.o + p.translation.vector * self.l),
+                    p.rotation,
+                )
+            })
+            .collect(),
+            delta: st.d * self.l,
+            kappa: st.k / self.l,
+            dev: st.g.iter().map(|g| [g[0] / self.l, g[1] / self.l]).collect(),
+        }
+    }
+}
+
+/// Solves one throw with the needle's curvature bounds `nb`, from `init` if given.
+///
+/// # Errors
+/// [`PlanError::Solver`] if clarabel refuses the subproblem set-up.
+pub(crate) fn solve(
+    spec: &ThrowSpec,
+    set: &Settings,
+    nb: &NeedleBounds,
+    init: Option<&Trajectory>,
+) -> Result<SolveOutcome, PlanError> {
+    let start = std::time::Instant::now();
+    let pb = Problem::new(spec, set, nb);
+    let mut st = init.and_then(|i| pb.scale_traj(i)).unwrap_or_else(|| pb.init_arc());
+    if let PoseConstraint::Fixed = spec.exit_constraint {
+        // nothing: the exit pose is reached through the constraint δ_T = 0 only if X_T starts
+        // there
+        st.x[pb.t] = pb.exit;
+    }
+    let mut mu = set.penalty_initial;
+    let mut tau = set.trust_initial;
+    let mut stats = SolveStats::default();
+    let mut solver: Option<DefaultSolver<f64>> = None;
+    let mut status = PlanStatus::MaxIterations;
+    let tol = set.constraint_tolerance;
+    let mut numerical = false;
+
+    'penalty: loop {
+        let mut level_done = false;
+        while !level_done {
+            if stats.iterations >= set.max_iterations || stats.qp_solves >= set.max_qp_solves {
+                break 'penalty;
+            }
+            stats.iterations += 1;
+            let merit_x = pb.merit(&st, mu);
+            loop {
+                if stats.qp_solves >= set.max_qp_solves {
+                    break 'penalty;
+                }
+                let qp = pb.build_qp(&st, mu, tau);
+                let ok = match solver.as_mut() {
+                    Some(s) => s.update_P(&qp.p.nzval).is_ok()
+                        && s.update_q(&qp.q).is_ok()
+                        && s.update_A(&qp.a.nzval).is_ok()
+                        && s.update_b(&qp.b).is_ok(),
+                    None => false,
+                };
+                if !ok {
+                    solver = Some(
+                        DefaultSolver::new(&qp.p, &qp.q, &qp.a, &qp.b, &qp.cones, clarabel_settings())
+                            .map_err(|e| PlanError::Solver {
+                                message: e.to_string(),
+                            })?,
+                    );
+                }
+                let Some(s) = solver.as_mut() else {
+                    return Err(PlanError::Solver {
+                        message: "no solver".into(),
+                    });
+                };
+                s.solve();
+                stats.qp_solves += 1;
+                let qs = s.solution.status;
+                if !matches!(qs, SolverStatus::Solved | SolverStatus::AlmostSolved) {
+                    // shrink and retry; give up when the region is tiny
+                    tau *= set.trust_shrink;
+                    if tau < set.trust_min {
+                        numerical = true;
+                        break 'penalty;
+                    }
+                    continue;
+                }
+                let x = s.solution.x.clone();
+                let model = pb.model_merit(&st, &qp, &x, mu);
+                let approx = merit_x - model;
+                if approx < set.min_improvement * merit_x.abs().max(1.0) {
+                    level_done = true;
+                    break;
+                }
+                let trial = pb.apply(&st, &x);
+                let exact = merit_x - pb.merit(&trial, mu);
+                if exact / approx > set.accept_ratio {
+                    st = trial;
+                    tau = (tau * set.trust_expand).min(set.trust_max);
+                    break;
+                }
+                tau *= set.trust_shrink;
+                if tau < set.trust_min {
+                    level_done = true;
+                    break;
+                }
+            }
+        }
+        let v = pb.violations(&st);
+        if v.max() <= tol {
+            status = PlanStatus::Converged;
+            break;
+        }
+        if stats.penalty_increases >= set.max_penalty_increases {
+            status = PlanStatus::Infeasible;
+            break;
+        }
+        mu *= set.penalty_growth;
+        stats.penalty_increases += 1;
+        tau = tau.max(set.trust_initial * 0.1);
+    }
+    stats.kinematic_residual_scp = pb.violations(&st).kinematic;
+    let rolled = pb.rollout(&st);
+    let v = pb.violations(&rolled);
+    if numerical && v.max() > tol {
+        status = PlanStatus::NumericalError;
+    } else if v.max() <= tol {
+        status = PlanStatus::Converged;
+    } else if status == PlanStatus::Converged {
+        status = PlanStatus::Infeasible;
+    }
+    stats.violations = v;
+    stats.penalty = mu;
+    stats.solve_time = start.elapsed().as_secs_f64();
+    Ok(SolveOutcome {
+        traj: pb.unscale(&rolled),
+        gamma: pb.gam.iter().map(|g| g / pb.l).collect(),
+        status,
+        stats,
+    })
+}
+
+/// Kinematic residuals of a world-frame trajectory (largest component, m or rad).
+pub(crate) fn kinematic_residual(tr: &Trajectory) -> f64 {
+    let mut worst: f64 = 0.0;
+    for t in 0..tr.dev.len().min(tr.poses.len().saturating_sub(1)) {
+        let u = step_twist(tr.delta, tr.kappa, tr.dev[t]);
+        let e = se3_log(&(se3_exp(&(-u)) * tr.poses[t].inverse() * tr.poses[t + 1]));
+        worst = worst.max(e.amax());
+    }
+    worst
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::problem::GammaSchedule;
+    use nalgebra::Matrix6;
+
+    fn spec() -> ThrowSpec {
+        // entry at the origin going down (-z), exit 10 mm along +x going up
+        let down = UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_basis_unchecked(&[
+            -Vector3::z(),
+            Vector3::x(),
+            -Vector3::y(),
+        ]));
+        let up = UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_basis_unchecked(&[
+            Vector3::z(),
+            -Vector3::x(),
+            -Vector3::y(),
+        ]));
+        let mut s = ThrowSpec::new(
+            Isometry3::from_parts(Translation3::new(0.0, 0.0, 0.0), down),
+            Isometry3::from_parts(Translation3::new(0.01, 0.0, 0.0), up),
+        );
+        s.gamma = GammaSchedule::Linear { initial: 50.0 };
+        s
+    }
+
+    #[test]
+    fn analytic_and_numeric_jacobians_agree() {
+        let s = spec();
+        let set = Settings::default();
+        let nb = NeedleBounds {
+            kappa_min: 10.0,
+            kappa_max: 500.0,
+            arc_fraction: 0.5,
+        };
+        let pb = Problem::new(&s, &set, &nb);
+        let mut st = pb.init_arc();
+        // perturb so the residuals are not zero
+        for (t, x) in st.x.iter_mut().enumerate() {
+            let f = t as f64;
+            *x *= se3_exp(&Vector6::new(0.01 * f.sin(), 0.02, -0.01 * f, 0.05, -0.1 * f.cos(), 0.07));
+        }
+        for (t, g) in st.g.iter_mut().enumerate() {
+            *g = [0.1 * t as f64, -0.2];
+        }
+        let set_fd = Settings {
+            jacobians: JacobianMode::CentralDifference,
+            ..Settings::default()
+        };
+        let pb_fd = Problem::new(&s, &set_fd, &nb);
+        for t in [0, 5, 19] {
+            let (_, a) = pb.kin_jacobian(&st, t);
+            let (_, f) = pb_fd.kin_jacobian(&st, t);
+            for i in 0..16 {
+                assert!((a[i] - f[i]).norm() < 1e-6, "t={t} col={i}: {:?} vs {:?}", a[i], f[i]);
+            }
+        }
+    }
+
+    #[test]
+    fn adjoint_inverse_is_consistent() {
+        let x = se3_exp(&Vector6::new(0.1, 0.2, 0.3, 0.4, 0.5, 0.6));
+        let m: Matrix6<f64> = adjoint(&x) * adjoint(&x.inverse());
+        assert!((m - Matrix6::identity()).norm() < 1e-12);
+    }
+}

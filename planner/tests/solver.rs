@@ -1,0 +1,172 @@
+//! The SCP solver on real problems: every check is on a plan the solver produced, recomputed
+//! here from the returned poses and controls (not from the solver's own statistics).
+
+use nalgebra::{Isometry3, Point3, Vector3, Vector6};
+use needle_planner::lie::{se3_exp, se3_log};
+use needle_planner::zones::StayOutZone;
+use needle_planner::{
+    plan_throw, replan_from, tip_pose, GammaSchedule, NeedleModel, NeedleSpec, PlanError,
+    PlanStatus, PoseConstraint, Settings, ThrowPlan, ThrowSpec,
+};
+
+fn wound_throw(chord: f64, depth: f64) -> ThrowSpec {
+    let entry = tip_pose(Point3::origin(), -Vector3::z(), -Vector3::y());
+    let exit = tip_pose(Point3::new(chord, 0.0, 0.0), Vector3::z(), -Vector3::y());
+    let mut s = ThrowSpec::new(entry, exit);
+    let w = 0.2 * chord;
+    s.zones.push(
+        StayOutZone::aabb(
+            Point3::new(0.5 * chord - 0.5 * w, -0.005, -depth),
+            Point3::new(0.5 * chord + 0.5 * w, 0.005, 0.005),
+        )
+        .unwrap(),
+    );
+    s
+}
+
+/// Recomputes every constraint of the SPP from the plan's poses and controls.
+fn check_plan(plan: &ThrowPlan, tol: f64) {
+    let spec = &plan.spec;
+    let t_n = plan.steps();
+    assert_eq!(plan.deviations.len(), t_n);
+    // kinematics (4.2)
+    for t in 0..t_n {
+        let u = Vector6::new(
+            plan.step_length,
+            0.0,
+            0.0,
+            0.0,
+            plan.step_length * plan.deviations[t][0],
+            plan.step_length * (plan.curvature + plan.deviations[t][1]),
+        );
+        let e = se3_log(&(se3_exp(&(-u)) * plan.poses[t].inverse() * plan.poses[t + 1]));
+        assert!(e.amax() <= 1e-6, "kinematic residual {} at step {t}", e.amax());
+    }
+    // γ bounds (4.3), monotone
+    for t in 0..t_n {
+        let g = plan.deviations[t];
+        assert!(g[0].hypot(g[1]) <= plan.gamma_bounds[t] + tol, "gamma at {t}");
+        if t > 0 {
+            assert!(plan.gamma_bounds[t] <= plan.gamma_bounds[t - 1]);
+        }
+    }
+    // needle length (4.4)
+    let len = plan.trajectory_length + 2.0 * spec.grip_length + spec.inserted_length;
+    assert!(len <= plan.needle.length() + tol, "needle too short: {len} > {}", plan.needle.length());
+    assert!((plan.curvature - 1.0 / plan.needle.radius).abs() < 1e-9 * plan.curvature);
+    // collisions (4.5) on densely resampled arcs
+    for t in 0..t_n {
+        for j in 0..=40 {
+            let x = plan.pose_at((t as f64 + j as f64 / 40.0) * plan.step_length);
+            let p = Point3::from(x.translation.vector);
+            for z in &spec.zones {
+                let sd = z.point_distance(&p).distance;
+                assert!(sd >= spec.safety_margin - tol, "sd {sd} at step {t}.{j}");
+            }
+        }
+    }
+    // entry/exit ε-balls (4.6)
+    for (c, x, target) in [
+        (&spec.entry_constraint, &plan.poses[0], &spec.entry),
+        (&spec.exit_constraint, &plan.poses[t_n], &spec.exit),
+    ] {
+        let dp = x.translation.vector - target.translation.vector;
+        let dr = (target.rotation.inverse() * x.rotation).scaled_axis();
+        match *c {
+            PoseConstraint::Position { tolerance } => assert!(dp.amax() <= tolerance + tol),
+            PoseConstraint::Pose { position_tolerance, orientation_tolerance } => {
+                assert!(dp.amax() <= position_tolerance + tol, "position error {}", dp.amax());
+                assert!(dr.amax() <= orientation_tolerance + tol, "orientation error {}", dr.amax());
+            }
+            PoseConstraint::Fixed => assert!(dp.amax() < 1e-9 && dr.amax() < 1e-9),
+        }
+    }
+}
+
+#[test]
+fn plans_under_a_wound_with_a_catalogue_needle() {
+    let spec = wound_throw(0.010, 0.003);
+    let plan = plan_throw(&spec, &Settings::default()).expect("plan");
+    assert_eq!(plan.status, PlanStatus::Converged);
+    check_plan(&plan, 1e-6);
+    let choice = plan.needle_choice.as_ref().expect("catalogue choice");
+    assert!(!choice.reason.is_empty());
+    // the needle is a catalogue needle: whole millimetres
+    let mm = plan.needle.length() * 1e3;
+    assert!((mm - mm.round()).abs() < 1e-6, "{mm}");
+    // the path passes below the wound (depth 3 mm + margin)
+    let deepest = plan.poses.iter().map(|p| p.translation.z).fold(0.0, f64::min);
+    assert!(deepest <= -0.0035 + 1e-6, "deepest {deepest}");
+    eprintln!(
+        "needle {:.0} mm {} ; TL {:.2} mm ; {} its, {} QPs, {:.1} ms",
+        mm,
+        plan.needle.arc_fraction,
+        plan.trajectory_length * 1e3,
+        plan.stats.iterations,
+        plan.stats.qp_solves,
+        plan.stats.solve_time * 1e3
+    );
+}
+
+#[test]
+fn continuous_curvature_with_gamma_schedule() {
+    let mut spec = wound_throw(0.012, 0.002);
+    spec.needle = NeedleModel::Continuous { arc_fraction: 0.5, min_radius: 0.002, max_radius: 0.05 };
+    spec.gamma = GammaSchedule::Linear { initial: 100.0 };
+    spec.exit_constraint = PoseConstraint::Position { tolerance: 1e-4 };
+    let plan = plan_throw(&spec, &Settings::default()).expect("plan");
+    check_plan(&plan, 1e-6);
+}
+
+#[test]
+fn replans_from_a_perturbed_measured_pose() {
+    let spec = wound_throw(0.010, 0.003);
+    let set = Settings::default();
+    let plan = plan_throw(&spec, &set).expect("plan");
+    let k = 6;
+    // the tracker sees the needle 0.2 mm off and tilted by 0.02 rad
+    let measured = plan.poses[k] * se3_exp(&Vector6::new(0.0, 2e-4, 1e-4, 0.0, 0.01, 0.02));
+    let mut spec2 = spec.clone();
+    spec2.gamma = GammaSchedule::Zero;
+    let re = replan_from(&plan, k, &measured, &set);
+    // with γ = 0 and a fixed needle the re-plan may be infeasible; with deviation it is not
+    let mut p2 = plan.clone();
+    p2.gamma_bounds = vec![200.0; plan.steps()];
+    let re2 = replan_from(&p2, k, &measured, &set).expect("re-plan with deviation allowed");
+    assert_eq!(re2.start_step, k);
+    assert!((re2.poses[0].translation.vector - measured.translation.vector).norm() < 1e-12);
+    check_plan(&re2, 1e-6);
+    if let Err(e) = re {
+        assert!(matches!(e, PlanError::NoPlan { .. }), "{e}");
+    }
+    assert!(matches!(
+        replan_from(&plan, plan.steps(), &measured, &set),
+        Err(PlanError::StepOutOfRange { .. })
+    ));
+}
+
+#[test]
+fn impossible_depth_is_reported_not_faked() {
+    // 40 mm deep wound, 10 mm bite, needle fixed at radius 6 mm: no plan exists
+    let mut spec = wound_throw(0.010, 0.040);
+    spec.needle = NeedleModel::Fixed(NeedleSpec { radius: 0.006, arc_fraction: 0.5 });
+    match plan_throw(&spec, &Settings::default()) {
+        Err(PlanError::NoPlan { violations, .. }) => assert!(violations.max() > 1e-6),
+        other => panic!("expected NoPlan, got {other:?}"),
+    }
+}
+
+#[test]
+fn bad_input_is_a_typed_error() {
+    let mut spec = wound_throw(0.010, 0.003);
+    spec.grip_length = f64::NAN;
+    match plan_throw(&spec, &Settings::default()) {
+        Err(PlanError::InvalidInput { field, .. }) => assert_eq!(field, "grip_length"),
+        other => panic!("{other:?}"),
+    }
+    assert!(matches!(
+        Settings::builder().steps(1).build(),
+        Err(PlanError::InvalidSettings { field: "steps", .. })
+    ));
+    let _ = Isometry3::<f64>::identity();
+}
