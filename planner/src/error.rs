@@ -60,6 +60,14 @@ pub enum PlanError {
         /// The solver's message.
         message: String,
     },
+    /// One throw of a multi-throw plan has no plan.
+    #[error("throw {throw}: {source}")]
+    ThrowFailed {
+        /// Index of the throw along the wound (0 = first).
+        throw: usize,
+        /// Why.
+        source: Box<PlanError>,
+    },
     /// A re-plan was asked for at a step outside the plan.
     #[error("re-plan step {step} is outside the plan's {steps} steps")]
     StepOutOfRange {

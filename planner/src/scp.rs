@@ -86,6 +86,9 @@ struct St {
 struct Problem<'a> {
     spec: &'a ThrowSpec,
     set: &'a Settings,
+    /// The exit constraint (a fixed exit becomes a tight pose box: the exit is reached by the
+    /// controls, not set).
+    exit_c: PoseConstraint,
     o: Vector3<f64>,
     l: f64,
     t: usize,
@@ -108,9 +111,7 @@ struct Problem<'a> {
     i_g: usize,
     s_kin: usize,
     s_in: usize,
-    n_in: usize,
     s_out: usize,
-    n_out: usize,
     s_len: usize,
     s_col: usize,
     n: usize,
@@ -166,8 +167,15 @@ impl<'a> Problem<'a> {
         let i_g = nx + 2;
         let s_kin = i_g + 2 * t;
         let (n_in, _) = ball_dims(&spec.entry_constraint);
-        let (n_out, _) = ball_dims(&spec.exit_constraint);
-        let s_in = s_kin + 6 * t;
+        let exit_c = match spec.exit_constraint {
+            PoseConstraint::Fixed => PoseConstraint::Pose {
+                position_tolerance: 1e-3 * set.constraint_tolerance,
+                orientation_tolerance: 1e-3 * set.constraint_tolerance,
+            },
+            c => c,
+        };
+        let (n_out, _) = ball_dims(&exit_c);
+        let s_in = s_kin;
         let s_out = s_in + n_in;
         let s_len = s_out + n_out;
         let s_col = s_len + 1;
@@ -175,6 +183,7 @@ impl<'a> Problem<'a> {
         Problem {
             spec,
             set,
+            exit_c,
             o,
             l,
             t,
@@ -196,9 +205,7 @@ impl<'a> Problem<'a> {
             i_g,
             s_kin,
             s_in,
-            n_in,
             s_out,
-            n_out,
             s_len,
             s_col,
             n,
@@ -230,9 +237,19 @@ impl<'a> Problem<'a> {
     }
 
     /// Scaled signed distance of segment t to zone z (with normal and position).
+    /// Whether the first pose is given (re-planning): the needle is already there, so the
+    /// margin is required from the next pose on.
+    fn start_fixed(&self) -> bool {
+        matches!(self.spec.entry_constraint, PoseConstraint::Fixed)
+    }
+
     fn seg_sd(&self, st: &St, t: usize, z: usize) -> (f64, Vector3<f64>, f64) {
-        let a = self.world(&st.x[t].translation.vector);
         let b = self.world(&st.x[t + 1].translation.vector);
+        if t == 0 && self.start_fixed() {
+            let s = self.spec.zones[z].point_distance(&b);
+            return (s.distance / self.l, s.normal, 1.0);
+        }
+        let a = self.world(&st.x[t].translation.vector);
         let s = self.spec.zones[z].segment_distance(&a, &b);
         (s.distance / self.l, s.normal, s.along)
     }
@@ -253,7 +270,7 @@ impl<'a> Problem<'a> {
         }
         for (c, x, target) in [
             (&self.spec.entry_constraint, &st.x[0], &self.entry),
-            (&self.spec.exit_constraint, &st.x[self.t], &self.exit),
+            (&self.exit_c, &st.x[self.t], &self.exit),
         ] {
             let (ep, er) = ball_eps(c, self.l, self.set.constraint_tolerance);
             let (dims, _) = ball_dims(c);
@@ -386,14 +403,9 @@ impl Problem<'_> {
         let mut soc_sizes = Vec::new();
 
         // --- equalities
-        for (c, idx, _) in [
-            (&self.spec.entry_constraint, 0usize, 0),
-            (&self.spec.exit_constraint, t_n, 1),
-        ] {
-            if matches!(c, PoseConstraint::Fixed) {
-                for i in 0..6 {
-                    zero.row(&[(6 * idx + i, 1.0)], 0.0);
-                }
+        if matches!(self.spec.entry_constraint, PoseConstraint::Fixed) {
+            for i in 0..6 {
+                zero.row(&[(i, 1.0)], 0.0);
             }
         }
         for t in 0..t_n {
@@ -407,41 +419,31 @@ impl Problem<'_> {
             zero.row(&[(self.i_k, 1.0)], 0.0);
         }
 
-        // --- kinematics |e + J dx| <= s
+        // --- kinematics, linearised as hard equalities: e + J dx = 0 (the iterate is always
+        // rolled out, so e = 0 up to round-off and the linear system is always feasible)
         for t in 0..t_n {
             let (e, cols) = self.kin_jacobian(st, t);
-            let vars: [usize; 16] = {
-                let mut v = [0usize; 16];
-                for (i, vi) in v.iter_mut().enumerate().take(6) {
-                    *vi = 6 * t + i;
-                }
-                for i in 0..6 {
-                    v[6 + i] = 6 * (t + 1) + i;
-                }
-                v[12] = self.i_d;
-                v[13] = self.i_k;
-                v[14] = self.i_g + 2 * t;
-                v[15] = self.i_g + 2 * t + 1;
-                v
-            };
+            let mut vars = [0usize; 16];
+            for i in 0..6 {
+                vars[i] = 6 * t + i;
+                vars[6 + i] = 6 * (t + 1) + i;
+            }
+            vars[12] = self.i_d;
+            vars[13] = self.i_k;
+            vars[14] = self.i_g + 2 * t;
+            vars[15] = self.i_g + 2 * t + 1;
             // γ̄ are absolute variables: e + J_γ (γ̄ - γ̄_cur)
             let e_shift = e - cols[14] * st.g[t][0] - cols[15] * st.g[t][1];
             for k in 0..6 {
-                let s = self.s_kin + 6 * t + k;
-                let mut ent: Vec<(usize, f64)> = (0..16).map(|i| (vars[i], cols[i][k])).collect();
-                ent.push((s, -1.0));
-                nn.row(&ent, -e_shift[k]);
-                for en in ent.iter_mut().take(16) {
-                    en.1 = -en.1;
-                }
-                nn.row(&ent, e_shift[k]);
+                let ent: Vec<(usize, f64)> = (0..16).map(|i| (vars[i], cols[i][k])).collect();
+                zero.row(&ent, -e_shift[k]);
             }
         }
 
         // --- entry / exit boxes
         for (c, idx, target, s0) in [
             (&self.spec.entry_constraint, 0usize, &self.entry, self.s_in),
-            (&self.spec.exit_constraint, t_n, &self.exit, self.s_out),
+            (&self.exit_c, t_n, &self.exit, self.s_out),
         ] {
             let (dims, _) = ball_dims(c);
             if dims == 0 {
@@ -671,7 +673,7 @@ impl Problem<'_> {
         }
         for (c, x, target, out) in [
             (&self.spec.entry_constraint, &st.x[0], &self.entry, &mut v.entry),
-            (&self.spec.exit_constraint, &st.x[self.t], &self.exit, &mut v.exit),
+            (&self.exit_c, &st.x[self.t], &self.exit, &mut v.exit),
         ] {
             let r = pose_residual(x, target);
             let (ep, er, dims) = match *c {
@@ -692,7 +694,7 @@ impl Problem<'_> {
         for t in 0..self.t {
             let u = step_twist(st.d, st.k, st.g[t]);
             for j in 0..=ns {
-                if j == ns && t + 1 < self.t {
+                if (j == ns && t + 1 < self.t) || (t == 0 && j < ns && self.start_fixed()) {
                     continue;
                 }
                 let x = st.x[t] * se3_exp(&(u * (j as f64 / ns as f64)));
@@ -827,12 +829,8 @@ pub(crate) fn solve(
 ) -> Result<SolveOutcome, PlanError> {
     let start = std::time::Instant::now();
     let pb = Problem::new(spec, set, nb);
-    let mut st = init.and_then(|i| pb.scale_traj(i)).unwrap_or_else(|| pb.init_arc());
-    if let PoseConstraint::Fixed = spec.exit_constraint {
-        // nothing: the exit pose is reached through the constraint δ_T = 0 only if X_T starts
-        // there
-        st.x[pb.t] = pb.exit;
-    }
+    let st0 = init.and_then(|i| pb.scale_traj(i)).unwrap_or_else(|| pb.init_arc());
+    let mut st = pb.rollout(&st0);
     let mut mu = set.penalty_initial;
     let mut tau = set.trust_initial;
     let mut stats = SolveStats::default();
@@ -889,11 +887,18 @@ pub(crate) fn solve(
                 let x = s.solution.x.clone();
                 let model = pb.model_merit(&st, &qp, &x, mu);
                 let approx = merit_x - model;
+                if trace() {
+                    let trial = pb.rollout(&pb.apply(&st, &x));
+                    eprintln!(
+                        "it {} qp {} mu {mu:.1e} tau {tau:.2e} merit {merit_x:.6e} approx {approx:.3e} exact {:.3e} viol {:.3e} qp_iters {} qp_time {:.2}ms",
+                        stats.iterations, stats.qp_solves, merit_x - pb.merit(&trial, mu), pb.violation_sum(&st), s.solution.iterations, s.solution.solve_time * 1e3
+                    );
+                }
                 if approx < set.min_improvement * merit_x.abs().max(1.0) {
                     level_done = true;
                     break;
                 }
-                let trial = pb.apply(&st, &x);
+                let trial = pb.rollout(&pb.apply(&st, &x));
                 let exact = merit_x - pb.merit(&trial, mu);
                 if exact / approx > set.accept_ratio {
                     st = trial;
@@ -941,15 +946,8 @@ pub(crate) fn solve(
     })
 }
 
-/// Kinematic residuals of a world-frame trajectory (largest component, m or rad).
-pub(crate) fn kinematic_residual(tr: &Trajectory) -> f64 {
-    let mut worst: f64 = 0.0;
-    for t in 0..tr.dev.len().min(tr.poses.len().saturating_sub(1)) {
-        let u = step_twist(tr.delta, tr.kappa, tr.dev[t]);
-        let e = se3_log(&(se3_exp(&(-u)) * tr.poses[t].inverse() * tr.poses[t + 1]));
-        worst = worst.max(e.amax());
-    }
-    worst
+fn trace() -> bool {
+    std::env::var_os("NEEDLE_PLANNER_TRACE").is_some()
 }
 
 #[cfg(test)]

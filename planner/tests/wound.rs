@@ -1,0 +1,94 @@
+//! Multi-throw planning and the wound JSON: plans produced by the solver, checked here.
+
+use nalgebra::{Point3, Vector3};
+use needle_planner::{plan_wound, throw_specs, PlanError, PoseSpec, Settings, WoundSpec};
+
+fn wound(spline: Vec<[f64; 3]>) -> WoundSpec {
+    WoundSpec {
+        spline,
+        depth: 0.002,
+        width: 0.002,
+        pitch: 0.003,
+        entry: PoseSpec { position: [-0.004, 0.0, 0.0], tangent: [0.0, 0.0, -1.0], plane_normal: [0.0, -1.0, 0.0] },
+        exit: PoseSpec { position: [0.004, 0.0, 0.0], tangent: [0.0, 0.0, 1.0], plane_normal: [0.0, -1.0, 0.0] },
+        surface_normal: [0.0, 0.0, 1.0],
+        grip_length: 0.003,
+        safety_margin: 0.0005,
+        gamma0: None,
+        catalogue: None,
+        orthogonal_exit: false,
+        previous_throw_obstacle: true,
+    }
+}
+
+#[test]
+fn curved_wound_gets_one_throw_per_pitch_and_every_throw_clears_the_wound() {
+    // a gently curved 9 mm wound
+    let w = wound(vec![[0.0, 0.0, 0.0], [0.0005, 0.003, 0.0], [0.0015, 0.006, 0.0], [0.003, 0.009, 0.0]]);
+    let specs = throw_specs(&w).unwrap();
+    let n_expected = (needle_planner::WoundSpline::new(&w.spline).unwrap().length() / w.pitch).floor() as usize + 1;
+    assert_eq!(specs.len(), n_expected);
+    // entries are translated copies of the first (constant orientation), `pitch` apart in arc length
+    for s in &specs {
+        assert!((s.entry.rotation.angle_to(&specs[0].entry.rotation)) < 1e-12);
+    }
+    let plan = plan_wound(&w, &Settings::default()).expect("plan");
+    assert_eq!(plan.throws.len(), n_expected);
+    for (j, t) in plan.throws.iter().enumerate() {
+        assert_eq!(t.needle, plan.needle, "one needle for the whole wound");
+        // recheck the wound clearance on a dense resampling of the returned arcs
+        for i in 0..=400 {
+            let p = t.pose_at(t.trajectory_length * i as f64 / 400.0);
+            let q = Point3::from(p.translation.vector);
+            for z in &t.spec.zones {
+                assert!(z.point_distance(&q).distance >= w.safety_margin - 1e-6, "throw {j}");
+            }
+        }
+        let e = (t.poses[0].translation.vector - t.spec.entry.translation.vector).amax();
+        let x = (t.poses[t.steps()].translation.vector - t.spec.exit.translation.vector).amax();
+        assert!(e <= 1e-4 + 1e-9 && x <= 1e-4 + 1e-9, "throw {j}: {e} {x}");
+        // orthogonal entry: the first tangent points into the tissue
+        let t0 = t.poses[0].rotation * Vector3::x();
+        assert!(t0.dot(&-Vector3::z()) > 0.999, "throw {j}");
+    }
+    assert!(plan.thread_per_throw() > std::f64::consts::TAU * plan.needle.radius);
+}
+
+#[test]
+fn bad_wounds_are_typed_errors_naming_the_field() {
+    let field_of = |w: &WoundSpec| match throw_specs(w) {
+        Err(PlanError::InvalidInput { field, .. }) => field,
+        Err(PlanError::DepthUnreachable { field, .. }) => field.to_string(),
+        other => panic!("expected an input error, got {other:?}"),
+    };
+    let mut w = wound(vec![[0.0, 0.0, 0.0]]);
+    assert_eq!(field_of(&w), "spline");
+    w.spline = vec![[0.0, 0.0, 0.0], [0.0, f64::NAN, 0.0]];
+    assert_eq!(field_of(&w), "spline[1][1]");
+    w.spline = vec![[0.0, 0.0, 0.0], [0.0, 0.006, 0.0]];
+    w.pitch = 0.0;
+    assert_eq!(field_of(&w), "pitch");
+    w.pitch = -1.0;
+    assert_eq!(field_of(&w), "pitch");
+    w.pitch = 0.003;
+    w.entry.position[2] = f64::INFINITY;
+    assert_eq!(field_of(&w), "entry.position[2]");
+    w.entry.position[2] = 0.0;
+    w.depth = 0.5;
+    assert_eq!(field_of(&w), "depth");
+    w.depth = f64::NAN;
+    assert_eq!(field_of(&w), "depth");
+}
+
+#[test]
+fn wound_json_round_trip_uses_defaults() {
+    let json = r#"{
+        "spline": [[0,0,0],[0,0.006,0]], "depth": 0.002, "width": 0.002, "pitch": 0.003,
+        "entry": {"position": [-0.004,0,0], "tangent": [0,0,-1], "plane_normal": [0,-1,0]},
+        "exit":  {"position": [0.004,0,0],  "tangent": [0,0,1],  "plane_normal": [0,-1,0]}
+    }"#;
+    let w: WoundSpec = serde_json::from_str(json).unwrap();
+    assert_eq!(w.grip_length, 0.003);
+    assert!(w.previous_throw_obstacle);
+    assert_eq!(throw_specs(&w).unwrap().len(), 3);
+}
