@@ -1,0 +1,288 @@
+//! [`ArcPlanner`]: a geometric [`ThrowPlanner`] that follows the needle's natural curvature.
+//!
+//! Each throw's tip path is the arc of the needle's circle through the entry and exit points,
+//! in the plane across the wound (spanned by the across-wound direction and the surface normal),
+//! its centre above the surface. The depth this gives, r − √(r² − (l/2)²), must match the
+//! requested depth within a tolerance, else the throw is infeasible (the SCP planner of
+//! `needle-planner` instead bends the path within the γ-cone). Re-planning continues the natural
+//! arc from the measured tip pose and is infeasible when that arc misses the exit point.
+//!
+//! Throws are spaced `pitch` apart along the wound polyline, centred on it.
+
+use crate::planning::{PlanError, SurgeonInput, ThrowPlan, ThrowPlanner};
+use mts_hal::SutureNeedle;
+use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+
+/// A constant-curvature planner (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ArcPlanner {
+    /// Arc length between consecutive tip poses, m.
+    pub step: f64,
+    /// How far the requested depth may differ from the arc's, m.
+    pub depth_tolerance: f64,
+    /// Needle arc driven past the exit point so that the tip can be grasped, rad.
+    pub protrusion: f64,
+    /// A re-planned arc must pass the exit point within this distance, m.
+    pub exit_tolerance: f64,
+}
+
+impl Default for ArcPlanner {
+    fn default() -> Self {
+        Self {
+            step: 1e-3,
+            depth_tolerance: 3e-3,
+            protrusion: 0.5,
+            exit_tolerance: 3e-3,
+        }
+    }
+}
+
+/// Point and unit tangent of a polyline at arc length `s` (clamped to the ends).
+fn along(path: &[Point3<f64>], s: f64) -> (Point3<f64>, Vector3<f64>) {
+    let mut left = s.max(0.0);
+    for w in path.windows(2) {
+        let seg = w[1] - w[0];
+        let len = seg.norm();
+        if len <= 1e-12 {
+            continue;
+        }
+        if left <= len {
+            return (w[0] + seg * (left / len), seg / len);
+        }
+        left -= len;
+    }
+    let n = path.len();
+    let seg = path[n - 1] - path[n - 2];
+    (path[n - 1], seg.normalize())
+}
+
+/// Tip frame on a circle of centre `c` in the plane (u, v), at angle θ, moving towards +θ.
+fn tip_frame(
+    c: &Point3<f64>,
+    u: &Vector3<f64>,
+    v: &Vector3<f64>,
+    r: f64,
+    theta: f64,
+) -> Isometry3<f64> {
+    let radial = u * theta.cos() + v * theta.sin();
+    let x = -u * theta.sin() + v * theta.cos();
+    let y = -radial;
+    let z = x.cross(&y);
+    let rot = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z]));
+    Isometry3::from_parts(
+        Translation3::from(c.coords + radial * r),
+        UnitQuaternion::from_rotation_matrix(&rot),
+    )
+}
+
+impl ArcPlanner {
+    fn throw_count(&self, input: &SurgeonInput) -> usize {
+        input
+            .throws
+            .unwrap_or_else(|| ((input.wound_length() / input.pitch).floor() as usize).max(1))
+    }
+
+    fn plan_one(
+        &self,
+        input: &SurgeonInput,
+        needle: &SutureNeedle,
+        index: usize,
+        s: f64,
+    ) -> Result<ThrowPlan, PlanError> {
+        let r = needle.radius;
+        let half = 0.5 * input.width;
+        if half >= r {
+            return Err(PlanError::Infeasible {
+                reason: format!(
+                    "suture width {:.1} mm exceeds the needle's diameter {:.1} mm",
+                    input.width * 1e3,
+                    2e3 * r
+                ),
+            });
+        }
+        let h = (r * r - half * half).sqrt();
+        let depth = r - h;
+        if (depth - input.depth).abs() > self.depth_tolerance {
+            return Err(PlanError::Infeasible {
+                reason: format!(
+                    "a natural arc of radius {:.1} mm over width {:.1} mm reaches {:.1} mm deep, \
+                     {:.1} mm requested",
+                    r * 1e3,
+                    input.width * 1e3,
+                    depth * 1e3,
+                    input.depth * 1e3
+                ),
+            });
+        }
+        let (c, t) = along(&input.wound_path, s);
+        let n0 = input.surface_normal.normalize();
+        let n = (n0 - t * t.dot(&n0)).try_normalize(1e-9).ok_or_else(|| {
+            PlanError::InvalidInput {
+                field: "surface_normal",
+                reason: "parallel to the wound".into(),
+            }
+        })?;
+        let across = t.cross(&n);
+        let centre = c + n * h;
+        let theta_entry = (-h).atan2(-half);
+        let theta_exit = (-h).atan2(half);
+        let entry = tip_frame(&centre, &across, &n, r, theta_entry);
+        let exit = tip_frame(&centre, &across, &n, r, theta_exit);
+        let theta_end = theta_exit + self.protrusion;
+        let sweep = theta_end - theta_entry;
+        if sweep > needle.arc_angle {
+            return Err(PlanError::Infeasible {
+                reason: format!(
+                    "the throw needs {sweep:.2} rad of needle, the needle has {:.2}",
+                    needle.arc_angle
+                ),
+            });
+        }
+        let steps = ((sweep * r) / self.step).ceil().max(1.0) as usize;
+        let tip_path = (0..=steps)
+            .map(|k| {
+                let th = theta_entry + sweep * k as f64 / steps as f64;
+                tip_frame(&centre, &across, &n, r, th)
+            })
+            .collect();
+        Ok(ThrowPlan {
+            index,
+            entry,
+            exit,
+            tip_path,
+            needle: *needle,
+        })
+    }
+}
+
+impl ThrowPlanner for ArcPlanner {
+    fn plan_throws(
+        &mut self,
+        input: &SurgeonInput,
+        needle: &SutureNeedle,
+    ) -> Result<Vec<ThrowPlan>, PlanError> {
+        input.validate()?;
+        let n = self.throw_count(input);
+        let span = (n - 1) as f64 * input.pitch;
+        let length = input.wound_length();
+        if span > length + 1e-9 {
+            return Err(PlanError::Infeasible {
+                reason: format!(
+                    "{n} throws at {:.1} mm pitch need {:.1} mm of wound, it is {:.1} mm",
+                    input.pitch * 1e3,
+                    span * 1e3,
+                    length * 1e3
+                ),
+            });
+        }
+        let start = 0.5 * (length - span);
+        (0..n)
+            .map(|j| self.plan_one(input, needle, j, start + j as f64 * input.pitch))
+            .collect()
+    }
+
+    fn replan(
+        &mut self,
+        plan: &ThrowPlan,
+        progress: usize,
+        tip_in_world: &Isometry3<f64>,
+    ) -> Result<Vec<Isometry3<f64>>, PlanError> {
+        let r = plan.needle.radius;
+        let last = plan.tip_path.len().saturating_sub(1);
+        let remaining = last.saturating_sub(progress).max(1);
+        let centre = tip_in_world * Point3::new(0.0, r, 0.0);
+        let axis = tip_in_world.rotation * Vector3::z_axis();
+        let dphi = self.step / r;
+        let exit = Point3::from(plan.exit.translation.vector);
+        let mut best = f64::INFINITY;
+        let path: Vec<Isometry3<f64>> = (0..=remaining)
+            .map(|k| {
+                let rot = UnitQuaternion::from_axis_angle(&axis, dphi * k as f64);
+                let about = Translation3::from(centre.coords)
+                    * rot
+                    * Translation3::from(-centre.coords);
+                let x = about * tip_in_world;
+                best = best.min((Point3::from(x.translation.vector) - exit).norm());
+                x
+            })
+            .collect();
+        if best > self.exit_tolerance {
+            return Err(PlanError::Infeasible {
+                reason: format!(
+                    "the natural arc from the measured tip passes {:.1} mm from the exit point",
+                    best * 1e3
+                ),
+            });
+        }
+        Ok(path)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn input() -> SurgeonInput {
+        SurgeonInput {
+            wound_path: vec![Point3::new(-0.006, 0.0, 0.2), Point3::new(0.006, 0.0, 0.2)],
+            width: 0.0237,
+            depth: 0.005,
+            pitch: 0.003,
+            surface_normal: Vector3::new(0.0, 0.0, -1.0),
+            throws: Some(4),
+        }
+    }
+
+    #[test]
+    fn throws_cross_the_wound_at_the_pitch() {
+        let needle = SutureNeedle::default();
+        let plans = ArcPlanner::default()
+            .plan_throws(&input(), &needle)
+            .unwrap();
+        assert_eq!(plans.len(), 4);
+        for (j, p) in plans.iter().enumerate() {
+            let e = p.entry.translation.vector;
+            let x = p.exit.translation.vector;
+            assert!(((x - e).norm() - 0.0237).abs() < 1e-9);
+            // the wound runs along x: entry/exit spread across it (along y), on the surface
+            assert!((e.x - (-0.0045 + 0.003 * j as f64)).abs() < 1e-9, "{e}");
+            assert!((e.z - 0.2).abs() < 1e-9 && (x.z - 0.2).abs() < 1e-9);
+            // deepest point of the path: depth ≈ 5 mm below the surface (z grows away from camera)
+            let deepest = p
+                .tip_path
+                .iter()
+                .map(|t| t.translation.vector.z)
+                .fold(f64::MIN, f64::max);
+            assert!((deepest - 0.2 - 0.005).abs() < 3e-4, "deepest {deepest}");
+            // consecutive poses follow the needle curvature
+            for w in p.tip_path.windows(2) {
+                let rel = w[0].inverse() * w[1];
+                assert!(rel.translation.vector.x > 0.0);
+            }
+            assert!(p.exit_index() > 0 && p.exit_index() < p.tip_path.len() - 1);
+        }
+    }
+
+    #[test]
+    fn infeasible_depth_and_replan() {
+        let needle = SutureNeedle::default();
+        let mut bad = input();
+        bad.depth = 0.012;
+        assert!(matches!(
+            ArcPlanner::default().plan_throws(&bad, &needle),
+            Err(PlanError::Infeasible { .. })
+        ));
+        let mut planner = ArcPlanner::default();
+        let plan = planner.plan_throws(&input(), &needle).unwrap().remove(0);
+        // from a pose on the plan, the natural arc re-traces it
+        let k = 5;
+        let rest = planner.replan(&plan, k, &plan.tip_path[k]).unwrap();
+        let d = (rest.last().unwrap().translation.vector
+            - plan.tip_path.last().unwrap().translation.vector)
+            .norm();
+        assert!(d < 1e-3, "{d}");
+        // from a pose 5 mm off, the arc misses the exit
+        let off = Translation3::new(0.0, 0.005, 0.0) * plan.tip_path[k];
+        assert!(planner.replan(&plan, k, &off).is_err());
+    }
+}

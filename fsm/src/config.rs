@@ -1,0 +1,410 @@
+//! Settings of the state machine ([`TaskConfig`]), with the report's values as defaults and a
+//! [`TaskConfig::validate`] that every constructor runs.
+
+use mts_hal::limits::WorkspaceBox;
+use mts_hal::{SnapJaw, SutureNeedle};
+use nalgebra::Isometry3;
+use serde::{Deserialize, Serialize};
+use std::time::Duration;
+
+/// Robot speeds (tool tip), m/s and rad/s.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Speeds {
+    /// Top speed for free-space motion, m/s. Report: 3 cm/s.
+    pub free: f64,
+    /// Speed while the needle is in tissue (insertion, pull about the centre), m/s.
+    pub tissue: f64,
+    /// Top angular speed of the tool tip, rad/s.
+    pub angular: f64,
+    /// Jaw opening/closing speed, rad/s.
+    pub jaw: f64,
+}
+
+impl Default for Speeds {
+    fn default() -> Self {
+        Self {
+            free: 0.03,
+            tissue: 0.01,
+            angular: 0.5,
+            jaw: 2.0,
+        }
+    }
+}
+
+/// How estimates are used and checked.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PerceptionConfig {
+    /// Estimates with a lower quality are treated as "not found".
+    pub min_quality: f64,
+    /// Captures tried after a miss before the step fails.
+    pub retries: u32,
+    /// Wait between retries, s.
+    pub retry_wait: f64,
+    /// Weight of a measurement against the SNAP rest-pose prior of the grasp (0..1).
+    pub gain_with_snap: f64,
+    /// Weight of a measurement against the nominal grasp without SNAP (0..1).
+    pub gain_without_snap: f64,
+    /// A measured needle farther than this from where the grasp says it is means the grasp did
+    /// not hold (or the estimate is wrong), m.
+    pub consistency_translation: f64,
+    /// Same for orientation, rad.
+    pub consistency_rotation: f64,
+}
+
+impl Default for PerceptionConfig {
+    fn default() -> Self {
+        Self {
+            min_quality: 0.3,
+            retries: 3,
+            retry_wait: 0.1,
+            gain_with_snap: 0.5,
+            gain_without_snap: 1.0,
+            // a few times the report's tracking spread (Table 7.1: ≤ 2.2 mm, ≤ 4.7°)
+            consistency_translation: 0.008,
+            consistency_rotation: 25f64.to_radians(),
+        }
+    }
+}
+
+/// Insertion (S2) with rolling-horizon re-planning.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct InsertionConfig {
+    /// Rolling horizon: trajectory poses executed between two perception/re-plan checks.
+    pub horizon: usize,
+    /// Re-plan when the perceived tip is farther than this from the plan, m.
+    pub replan_threshold: f64,
+    /// Abort the insertion (N.I.) when the perceived tip is farther than this from the plan, m.
+    pub abort_deviation: f64,
+    /// At the end, the tip must be within this of the planned final tip position, m.
+    pub exit_tolerance: f64,
+    /// Distance before the entry pose (back along the tip tangent) where the approach ends, m.
+    pub approach_distance: f64,
+}
+
+impl Default for InsertionConfig {
+    fn default() -> Self {
+        Self {
+            horizon: 5,
+            replan_threshold: 0.001,
+            abort_deviation: 0.008,
+            exit_tolerance: 0.004,
+            approach_distance: 0.005,
+        }
+    }
+}
+
+/// Grasp (S3), pull (S4) and hand-off (S5) geometry.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct HandlingConfig {
+    /// Arc parameter (rad from `N_S`) where the right arm holds the needle, near `N_S`. `None`:
+    /// the SNAP's smallest graspable parameter + 0.05 rad.
+    pub suture_grasp_s: Option<f64>,
+    /// Arc parameter where the left arm grasps near `N_T`. `None`: the largest graspable − 0.05.
+    pub tip_grasp_s: Option<f64>,
+    /// Pre-grasp stand-off along the jaw axis, m.
+    pub approach_distance: f64,
+    /// Retreat of a released jaw along its axis, m.
+    pub retreat_distance: f64,
+    /// Small rotation about the centre that tests a grasp before the real pull, rad.
+    pub verify_angle: f64,
+    /// Extra rotation past the point where `N_S` leaves the tissue, rad.
+    pub exit_margin: f64,
+    /// Spacing of way-points along the pull about the centre, rad.
+    pub waypoint_angle: f64,
+    /// Angle of the pull direction from the surface normal towards the exit side, rad.
+    pub pull_elevation: f64,
+}
+
+impl Default for HandlingConfig {
+    fn default() -> Self {
+        Self {
+            suture_grasp_s: None,
+            tip_grasp_s: None,
+            approach_distance: 0.006,
+            retreat_distance: 0.012,
+            verify_angle: 0.08,
+            exit_margin: 0.2,
+            waypoint_angle: 0.035,
+            pull_elevation: 45f64.to_radians(),
+        }
+    }
+}
+
+/// The suture thread and the running thread budget (section 6.1).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ThreadConfig {
+    /// Thread length from the needle's suture end, m.
+    pub length: f64,
+    /// Tail left out of the first entry point, m.
+    pub tail: f64,
+    /// Longest pull away from the exit point the workspace allows, m.
+    pub max_pull: f64,
+}
+
+impl Default for ThreadConfig {
+    fn default() -> Self {
+        // four throws of the report's needle use ≈ 4 × 104 mm by the helical-loop estimate
+        Self {
+            length: 0.5,
+            tail: 0.03,
+            max_pull: 0.05,
+        }
+    }
+}
+
+/// Bounded recovery: how many times each failure class may be retried within one throw.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RecoveryLimits {
+    /// N.I.: retract, re-orient, re-insert.
+    pub insertion: u32,
+    /// G.P.: release, re-estimate, re-grasp.
+    pub grasp: u32,
+    /// H.O.: release, re-estimate, hand off again.
+    pub handoff: u32,
+    /// Disable/enable cycles after an arm fault, over the whole task.
+    pub arm_resets: u32,
+}
+
+impl Default for RecoveryLimits {
+    fn default() -> Self {
+        Self {
+            insertion: 1,
+            grasp: 2,
+            handoff: 2,
+            arm_resets: 2,
+        }
+    }
+}
+
+/// Safety limits wrapped around one arm (the HAL decorators).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ArmSafety {
+    /// Tool-tip box in the arm's base frame.
+    pub workspace: WorkspaceBox,
+    /// Joint range margin, rad or m.
+    pub joint_margin: f64,
+    /// Largest tool-tip speed of streamed set points, m/s.
+    pub max_tip_speed: f64,
+}
+
+impl Default for ArmSafety {
+    fn default() -> Self {
+        Self {
+            workspace: WorkspaceBox {
+                min: [-0.3, -0.3, -0.3],
+                max: [0.3, 0.3, 0.3],
+            },
+            joint_margin: 0.0,
+            max_tip_speed: 0.06,
+        }
+    }
+}
+
+/// Everything the state machine is told.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TaskConfig {
+    /// The needle held by the arms.
+    pub needle: SutureNeedle,
+    /// SNAP geometry on each jaw, or `None` for plain flat jaws.
+    pub snap: Option<SnapJaw>,
+    /// Speeds.
+    pub speeds: Speeds,
+    /// Control period: one `step()` per period, s.
+    pub period: f64,
+    /// Perception use.
+    pub perception: PerceptionConfig,
+    /// Insertion.
+    pub insertion: InsertionConfig,
+    /// Grasp, pull and hand-off geometry.
+    pub handling: HandlingConfig,
+    /// Thread.
+    pub thread: ThreadConfig,
+    /// Recovery bounds.
+    pub recovery: RecoveryLimits,
+    /// Safety limits of the right arm (holds `N_S`, inserts).
+    pub right_safety: ArmSafety,
+    /// Safety limits of the left arm (grasps `N_T`, pulls).
+    pub left_safety: ArmSafety,
+    /// The jaw frame of `mts_hal::gripper` in the arm's tool-tip frame (identity when the driver
+    /// reports the jaw frame as the tip).
+    pub jaw_in_tip: Isometry3<f64>,
+    /// A motion whose measured pose is not within this of its goal is still settling, m.
+    pub settle_tolerance: f64,
+    /// Longest settling time after a motion's last set point, s.
+    pub settle_timeout: f64,
+    /// The whole task is stopped after this long, s.
+    pub max_task_time: f64,
+}
+
+impl Default for TaskConfig {
+    fn default() -> Self {
+        Self {
+            needle: SutureNeedle::default(),
+            snap: Some(SnapJaw::default()),
+            speeds: Speeds::default(),
+            period: 0.01,
+            perception: PerceptionConfig::default(),
+            insertion: InsertionConfig::default(),
+            handling: HandlingConfig::default(),
+            thread: ThreadConfig::default(),
+            recovery: RecoveryLimits::default(),
+            right_safety: ArmSafety::default(),
+            left_safety: ArmSafety::default(),
+            jaw_in_tip: Isometry3::identity(),
+            settle_tolerance: 0.002,
+            settle_timeout: 2.0,
+            max_task_time: 1800.0,
+        }
+    }
+}
+
+/// A setting that cannot work.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("invalid setting {field}: {reason}")]
+pub struct ConfigError {
+    /// Which setting.
+    pub field: &'static str,
+    /// Why.
+    pub reason: String,
+}
+
+impl TaskConfig {
+    /// The control period as a [`Duration`].
+    pub fn period_duration(&self) -> Duration {
+        Duration::from_secs_f64(self.period)
+    }
+
+    /// Checks every setting.
+    ///
+    /// # Errors
+    /// [`ConfigError`] naming the first bad field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let pos = |field: &'static str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(ConfigError {
+                    field,
+                    reason: format!("{v} must be finite and positive"),
+                })
+            }
+        };
+        let unit = |field: &'static str, v: f64| {
+            if (0.0..=1.0).contains(&v) {
+                Ok(())
+            } else {
+                Err(ConfigError {
+                    field,
+                    reason: format!("{v} must lie in [0, 1]"),
+                })
+            }
+        };
+        pos("needle.radius", self.needle.radius)?;
+        pos("needle.arc_angle", self.needle.arc_angle)?;
+        pos("speeds.free", self.speeds.free)?;
+        pos("speeds.tissue", self.speeds.tissue)?;
+        pos("speeds.angular", self.speeds.angular)?;
+        pos("speeds.jaw", self.speeds.jaw)?;
+        pos("period", self.period)?;
+        if self.period > 1.0 {
+            return Err(ConfigError {
+                field: "period",
+                reason: "a control period above 1 s is not a control loop".into(),
+            });
+        }
+        unit("perception.min_quality", self.perception.min_quality)?;
+        unit("perception.gain_with_snap", self.perception.gain_with_snap)?;
+        unit(
+            "perception.gain_without_snap",
+            self.perception.gain_without_snap,
+        )?;
+        pos("perception.retry_wait", self.perception.retry_wait)?;
+        pos(
+            "perception.consistency_translation",
+            self.perception.consistency_translation,
+        )?;
+        pos(
+            "perception.consistency_rotation",
+            self.perception.consistency_rotation,
+        )?;
+        if self.insertion.horizon == 0 {
+            return Err(ConfigError {
+                field: "insertion.horizon",
+                reason: "must be at least one pose".into(),
+            });
+        }
+        pos("insertion.replan_threshold", self.insertion.replan_threshold)?;
+        pos("insertion.abort_deviation", self.insertion.abort_deviation)?;
+        pos("insertion.exit_tolerance", self.insertion.exit_tolerance)?;
+        pos(
+            "insertion.approach_distance",
+            self.insertion.approach_distance,
+        )?;
+        pos("handling.approach_distance", self.handling.approach_distance)?;
+        pos("handling.retreat_distance", self.handling.retreat_distance)?;
+        pos("handling.verify_angle", self.handling.verify_angle)?;
+        pos("handling.waypoint_angle", self.handling.waypoint_angle)?;
+        if !(self.handling.exit_margin.is_finite() && self.handling.exit_margin >= 0.0) {
+            return Err(ConfigError {
+                field: "handling.exit_margin",
+                reason: "must be finite and non-negative".into(),
+            });
+        }
+        pos("thread.length", self.thread.length)?;
+        pos("thread.max_pull", self.thread.max_pull)?;
+        if !(self.thread.tail >= 0.0 && self.thread.tail < self.thread.length) {
+            return Err(ConfigError {
+                field: "thread.tail",
+                reason: "must be non-negative and shorter than the thread".into(),
+            });
+        }
+        for (field, s) in [
+            ("right_safety.max_tip_speed", &self.right_safety),
+            ("left_safety.max_tip_speed", &self.left_safety),
+        ] {
+            pos(field, s.max_tip_speed)?;
+            if s.max_tip_speed < self.speeds.free {
+                return Err(ConfigError {
+                    field,
+                    reason: format!(
+                        "{} m/s is below the free-space speed {} m/s: every motion would be refused",
+                        s.max_tip_speed, self.speeds.free
+                    ),
+                });
+            }
+        }
+        pos("settle_tolerance", self.settle_tolerance)?;
+        pos("settle_timeout", self.settle_timeout)?;
+        pos("max_task_time", self.max_task_time)?;
+        if let Some(snap) = &self.snap {
+            snap.graspable_range(&self.needle)
+                .map_err(|e| ConfigError {
+                    field: "snap",
+                    reason: e.to_string(),
+                })?;
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_validate_and_bad_values_are_named() {
+        TaskConfig::default().validate().unwrap();
+        let mut c = TaskConfig::default();
+        c.speeds.free = 0.1; // above the guard's tip speed
+        assert_eq!(
+            c.validate().unwrap_err().field,
+            "right_safety.max_tip_speed"
+        );
+        let mut c = TaskConfig::default();
+        c.period = f64::NAN;
+        assert_eq!(c.validate().unwrap_err().field, "period");
+        let mut c = TaskConfig::default();
+        c.needle = SutureNeedle::from_length(0.01, 0.5, 0.3e-3);
+        assert_eq!(c.validate().unwrap_err().field, "snap");
+    }
+}

@@ -1,0 +1,144 @@
+//! Pose helpers the state machine is built from: interpolation, alignment of the needle plane with
+//! the image plane, rotation of a needle about its centre of curvature, arc parameters, and the
+//! helical-loop thread estimate. Pure functions on `nalgebra` types, SI units.
+
+use mts_hal::SutureNeedle;
+use nalgebra::{Isometry3, Point3, Translation3, Unit, UnitQuaternion, Vector3};
+
+/// Interpolates from `a` to `b` by `f` in [0, 1]: translation linearly, rotation along the
+/// shortest geodesic (never panics, also at 180°).
+pub fn interpolate(a: &Isometry3<f64>, b: &Isometry3<f64>, f: f64) -> Isometry3<f64> {
+    let f = f.clamp(0.0, 1.0);
+    let t = a.translation.vector.lerp(&b.translation.vector, f);
+    let d = a.rotation.inverse() * b.rotation;
+    let r = a.rotation * UnitQuaternion::from_scaled_axis(d.scaled_axis() * f);
+    Isometry3::from_parts(Translation3::from(t), r)
+}
+
+/// Distance between two poses: (translation in m, rotation angle in rad).
+pub fn pose_error(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, f64) {
+    (
+        (a.translation.vector - b.translation.vector).norm(),
+        a.rotation.angle_to(&b.rotation),
+    )
+}
+
+/// Blends `prior` towards `measured` with `gain` in [0, 1] (0 keeps the prior, 1 takes the
+/// measurement), translation and rotation alike.
+pub fn blend(prior: &Isometry3<f64>, measured: &Isometry3<f64>, gain: f64) -> Isometry3<f64> {
+    interpolate(prior, measured, gain)
+}
+
+/// The smallest world rotation that turns the needle plane parallel to the image plane: it takes
+/// the needle normal (`z` of `needle_in_world`) onto `±view_axis` (whichever sign is nearer),
+/// applied about the centre of curvature. Returns the new needle pose.
+pub fn align_with_image_plane(
+    needle_in_world: &Isometry3<f64>,
+    view_axis: &Vector3<f64>,
+) -> Isometry3<f64> {
+    let n = needle_in_world.rotation * Vector3::z();
+    let mut target = view_axis.normalize();
+    if n.dot(&target) < 0.0 {
+        target = -target;
+    }
+    let rot = UnitQuaternion::rotation_between(&n, &target).unwrap_or_else(|| {
+        // n = −target cannot happen after the sign choice; identity when n = target
+        UnitQuaternion::identity()
+    });
+    Isometry3::from_parts(needle_in_world.translation, rot * needle_in_world.rotation)
+}
+
+/// The needle pose after rotating it about its own centre of curvature and plane normal by `phi`
+/// (rad, positive = tip first). Every material point at arc parameter `s` moves to where `s + phi`
+/// was.
+pub fn rotate_about_centre(needle_in_world: &Isometry3<f64>, phi: f64) -> Isometry3<f64> {
+    needle_in_world * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), phi)
+}
+
+/// Arc parameter (rad, in (−π, π]) of the needle point nearest `point`, and the point's distance
+/// from the needle's circle (m). The arc runs from `s = 0` (`N_S`) to `s = arc_angle` (`N_T`).
+pub fn arc_parameter(
+    needle: &SutureNeedle,
+    needle_in_world: &Isometry3<f64>,
+    point: &Point3<f64>,
+) -> (f64, f64) {
+    let p = needle_in_world.inverse() * point;
+    let rho = (p.x * p.x + p.y * p.y).sqrt();
+    let s = p.y.atan2(p.x);
+    let dist = ((rho - needle.radius).powi(2) + p.z * p.z).sqrt();
+    (s, dist)
+}
+
+/// Length of one turn of a helix of radius `radius` and pitch `pitch` (m): the report's
+/// conservative estimate of the thread one throw uses, √((2πr)² + w²).
+pub fn helix_turn_length(radius: f64, pitch: f64) -> f64 {
+    ((std::f64::consts::TAU * radius).powi(2) + pitch * pitch).sqrt()
+}
+
+/// `pose` moved by `distance` along its own `axis` (a unit vector in the pose's frame).
+pub fn offset_along(pose: &Isometry3<f64>, axis: &Vector3<f64>, distance: f64) -> Isometry3<f64> {
+    pose * Translation3::from(axis * distance)
+}
+
+/// A unit vector, or `None` for a (near) zero one.
+pub fn unit(v: &Vector3<f64>) -> Option<Unit<Vector3<f64>>> {
+    Unit::try_new(*v, 1e-12)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::PI;
+
+    #[test]
+    fn interpolation_ends_and_half_turn() {
+        let a = Isometry3::identity();
+        let b = Isometry3::from_parts(
+            Translation3::new(0.02, 0.0, -0.01),
+            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), PI),
+        );
+        let m = interpolate(&a, &b, 0.5);
+        assert!((m.translation.vector - Vector3::new(0.01, 0.0, -0.005)).norm() < 1e-12);
+        assert!((m.rotation.angle() - PI / 2.0).abs() < 1e-9);
+        let e = interpolate(&a, &b, 1.0);
+        assert!(pose_error(&e, &b).0 < 1e-12 && pose_error(&e, &b).1 < 1e-9);
+    }
+
+    #[test]
+    fn alignment_puts_normal_on_view_axis_and_keeps_centre() {
+        let n = Isometry3::from_parts(
+            Translation3::new(0.01, 0.02, 0.2),
+            UnitQuaternion::from_euler_angles(0.4, -0.3, 1.0),
+        );
+        let a = align_with_image_plane(&n, &Vector3::z());
+        let z = a.rotation * Vector3::z();
+        assert!(z.cross(&Vector3::z()).norm() < 1e-9, "normal {z}");
+        assert_eq!(a.translation, n.translation);
+        // the smallest rotation: no more than the angle between the normal and the axis
+        let before = (n.rotation * Vector3::z()).angle(&Vector3::z());
+        assert!(a.rotation.angle_to(&n.rotation) <= before.min(PI - before) + 1e-9);
+    }
+
+    #[test]
+    fn rotation_about_centre_moves_points_along_the_arc() {
+        let needle = SutureNeedle::default();
+        let n = Isometry3::from_parts(
+            Translation3::new(0.0, 0.01, 0.15),
+            UnitQuaternion::from_euler_angles(0.2, 0.1, -0.5),
+        );
+        let phi = 0.3;
+        let r = rotate_about_centre(&n, phi);
+        let moved = r * needle.point_at(0.5);
+        let expected = n * needle.point_at(0.8);
+        assert!((moved - expected).norm() < 1e-12);
+        let (s, d) = arc_parameter(&needle, &n, &expected);
+        assert!((s - 0.8).abs() < 1e-9 && d < 1e-12);
+    }
+
+    #[test]
+    fn helix_length_by_hand() {
+        // r = 16.55 mm, w = 3 mm: sqrt((2π·16.55)² + 9) mm = 104.03 mm
+        let l = helix_turn_length(0.01655, 0.003);
+        assert!((l - 0.104_03).abs() < 1e-4, "{l}");
+    }
+}

@@ -1,0 +1,211 @@
+//! Streaming Cartesian motion: one [`Lane`] per arm holds a queue of segments (way-point moves,
+//! jaw moves, waits) and, once per control period, sends the next `servo_cp` set point, moving
+//! the tool tip at most `speed · period` and `angular · period` towards the next way-point
+//! (linear in position, geodesic in rotation). A move ends when the measured pose is within the
+//! settle tolerance of its last way-point. The queue is pre-allocated; a tick allocates nothing.
+
+use crate::geometry::interpolate;
+use mts_hal::{Arm, Error, ErrorKind, Gripper, HalError, OperatingState};
+use nalgebra::Isometry3;
+use std::collections::VecDeque;
+use std::time::Duration;
+
+/// One queued action of an arm.
+#[derive(Debug, Clone)]
+pub(crate) enum Segment {
+    /// Through way-points (tool tip in the arm's base frame) at `speed` m/s.
+    Move {
+        waypoints: Vec<Isometry3<f64>>,
+        speed: f64,
+    },
+    /// Jaw to `angle` rad.
+    Jaw { angle: f64 },
+    /// Do nothing for a while.
+    Wait { duration: Duration },
+}
+
+#[derive(Debug)]
+enum Active {
+    Move {
+        waypoints: Vec<Isometry3<f64>>,
+        next: usize,
+        setpoint: Option<Isometry3<f64>>,
+        speed: f64,
+        reached_at: Option<Duration>,
+    },
+    Jaw {
+        angle: f64,
+        until: Option<Duration>,
+    },
+    Wait {
+        duration: Duration,
+        until: Option<Duration>,
+    },
+}
+
+/// Per-tick motion parameters.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct MotionParams {
+    pub(crate) period: f64,
+    pub(crate) angular: f64,
+    pub(crate) jaw_speed: f64,
+    pub(crate) settle_tolerance: f64,
+    pub(crate) settle_timeout: Duration,
+}
+
+/// The motion queue of one arm.
+#[derive(Debug)]
+pub(crate) struct Lane {
+    queue: VecDeque<Segment>,
+    active: Option<Active>,
+    /// The last streamed set point (base frame).
+    last_setpoint: Option<Isometry3<f64>>,
+}
+
+impl Lane {
+    pub(crate) fn new() -> Self {
+        Self {
+            queue: VecDeque::with_capacity(16),
+            active: None,
+            last_setpoint: None,
+        }
+    }
+
+    pub(crate) fn push(&mut self, segment: Segment) {
+        self.queue.push_back(segment);
+    }
+
+    pub(crate) fn is_idle(&self) -> bool {
+        self.active.is_none() && self.queue.is_empty()
+    }
+
+    /// Drops everything queued (after a failure).
+    pub(crate) fn clear(&mut self) {
+        self.queue.clear();
+        self.active = None;
+        self.last_setpoint = None;
+    }
+
+    /// Whether a move is being streamed right now.
+    pub(crate) fn is_moving(&self) -> bool {
+        matches!(self.active, Some(Active::Move { .. }))
+    }
+
+    /// Advances one control period.
+    pub(crate) fn tick<A>(
+        &mut self,
+        arm: &mut A,
+        now: Duration,
+        p: &MotionParams,
+    ) -> Result<(), HalError>
+    where
+        A: Arm + Gripper,
+        A::Error: Error,
+    {
+        let erase = |e: A::Error| HalError::from_error(&e);
+        if self.active.is_none() {
+            self.active = match self.queue.pop_front() {
+                None => return Ok(()),
+                Some(Segment::Move { waypoints, speed }) => Some(Active::Move {
+                    waypoints,
+                    next: 0,
+                    setpoint: self.last_setpoint,
+                    speed,
+                    reached_at: None,
+                }),
+                Some(Segment::Jaw { angle }) => Some(Active::Jaw { angle, until: None }),
+                Some(Segment::Wait { duration }) => Some(Active::Wait {
+                    duration,
+                    until: None,
+                }),
+            };
+        }
+        let done = match self.active.as_mut() {
+            None => true,
+            Some(Active::Wait { duration, until }) => {
+                let end = *until.get_or_insert(now + *duration);
+                now >= end
+            }
+            Some(Active::Jaw { angle, until }) => match until {
+                None => {
+                    let current = arm
+                        .jaw_setpoint_js()
+                        .map_err(erase)?
+                        .position
+                        .first()
+                        .copied()
+                        .unwrap_or(*angle);
+                    arm.jaw_move_jp(*angle).map_err(erase)?;
+                    let dt = (current - *angle).abs() / p.jaw_speed;
+                    *until = Some(now + Duration::from_secs_f64(dt.max(p.period)));
+                    false
+                }
+                Some(end) => now >= *end && !arm.operating_state().map_err(erase)?.is_busy,
+            },
+            Some(Active::Move {
+                waypoints,
+                next,
+                setpoint,
+                speed,
+                reached_at,
+            }) => {
+                let mut sp = match setpoint {
+                    Some(s) => *s,
+                    None => arm.setpoint_cp().map_err(erase)?.tip_in_base,
+                };
+                if *next < waypoints.len() {
+                    // spend one period of motion, carrying what is left over to the next point
+                    let mut budget = p.period;
+                    while budget > 0.0 && *next < waypoints.len() {
+                        let target = &waypoints[*next];
+                        let d = (target.translation.vector - sp.translation.vector).norm();
+                        let a = sp.rotation.angle_to(&target.rotation);
+                        let need = (d / *speed).max(a / p.angular);
+                        if need <= budget {
+                            sp = *target;
+                            *next += 1;
+                            budget -= need;
+                        } else {
+                            sp = interpolate(&sp, target, budget / need);
+                            budget = 0.0;
+                        }
+                    }
+                    arm.servo_cp(&sp).map_err(erase)?;
+                    *setpoint = Some(sp);
+                    self.last_setpoint = Some(sp);
+                    false
+                } else {
+                    let reached = *reached_at.get_or_insert(now);
+                    let status = arm.operating_state().map_err(erase)?;
+                    if status.state == OperatingState::Fault {
+                        return Err(HalError::new(
+                            ErrorKind::Fault,
+                            status.fault_reason.unwrap_or_else(|| "arm in FAULT".into()),
+                        ));
+                    }
+                    let m = arm.measured_cp().map_err(erase)?.tip_in_base;
+                    let err = (m.translation.vector - sp.translation.vector).norm();
+                    if err <= p.settle_tolerance {
+                        true
+                    } else if now >= reached + p.settle_timeout {
+                        return Err(HalError::new(
+                            ErrorKind::Timeout,
+                            format!(
+                                "{} did not reach its goal: {:.2} mm off after {:.1} s",
+                                arm.name(),
+                                err * 1e3,
+                                p.settle_timeout.as_secs_f64()
+                            ),
+                        ));
+                    } else {
+                        false
+                    }
+                }
+            }
+        };
+        if done {
+            self.active = None;
+        }
+        Ok(())
+    }
+}

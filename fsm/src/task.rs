@@ -1,0 +1,1468 @@
+//! [`SutureTask`]: the multi-throw suturing state machine of Figure 6.1.
+//!
+//! ```text
+//!  Idle ─start()→ Plan ──→ per throw: S1 orient → S2 insert → S3 grasp → S4 pull → S5 hand-off ─┐
+//!                  │                    ▲  ▲          ▲                              │          │
+//!                  │ infeasible         │  └── N.I. ──┼── recover (retract/release) ─┘          │
+//!                  ▼                    │   G.P./H.O. ┘   (bounded attempts)                    │
+//!                Failed ◄── final failure                 next throw ◄──────────────────────────┘
+//! ```
+//!
+//! The machine is driven by [`SutureTask::step`], once per control period: each call streams
+//! one set point to each moving arm and, when both arms are idle, runs the next piece of logic of
+//! the current state (perceive, decide, queue motions). Nothing blocks, so a simulator can step it
+//! in lockstep; [`SutureTask::run`] is the plain loop that sleeps on the [`Clock`] between steps.
+//!
+//! Both arms are wrapped in the HAL's safety decorators (joint limits, streamed tip speed, a
+//! workspace box) before the machine touches them. Every transition is logged with the clock's
+//! time and a reason; failures are classified N.I. (S1, S2), G.P. (S3, S4) or H.O. (S5), retried
+//! a bounded number of times when the cause allows it, and summarised in the [`RunReport`].
+
+use crate::config::{ArmSafety, ConfigError, TaskConfig};
+use crate::geometry::{
+    align_with_image_plane, arc_parameter, blend, helix_turn_length, offset_along, pose_error,
+    rotate_about_centre,
+};
+use crate::motion::{Lane, MotionParams, Segment};
+use crate::perception::{NeedleEstimate, NeedleHint, NeedlePerception};
+use crate::planning::{SurgeonInput, ThrowPlan, ThrowPlanner};
+use crate::report::{
+    FailureCause, FailureMode, FailureRecord, ReplanRecord, Role, RunReport, TaskOutcome,
+    ThrowOutcome, ThrowReport, Transition,
+};
+use mts_hal::limits::{JointLimitGuard, VelocityLimitGuard, WorkspaceLimitGuard};
+use mts_hal::{
+    Arm, Clock, Error, ErrorKind, Gripper, HalError, OperatingState, SnapJaw, StateCommand,
+    StereoCamera, StereoFrame, TrajectoryLimits,
+};
+use nalgebra::{Isometry3, Point3, Translation3, Vector3};
+use std::sync::Arc;
+use std::time::Duration;
+
+/// An arm as the state machine holds it: wrapped in the joint-limit, velocity and workspace
+/// decorators of [`mts_hal::limits`].
+pub type Guarded<A> =
+    WorkspaceLimitGuard<VelocityLimitGuard<JointLimitGuard<A>, Arc<dyn Clock>>>;
+
+/// What [`SutureTask::step`] reports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TaskStatus {
+    /// Call `step` again after one period.
+    Running,
+    /// Finished (success or failure): see [`SutureTask::report`].
+    Finished,
+}
+
+/// Errors of setting the machine up (failures during the task go into the report instead).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TaskError {
+    /// A setting is unusable.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// The camera calibration has no registration for an arm.
+    #[error("the stereo calibration has no camera-to-robot registration for arm {arm}")]
+    NoRegistration {
+        /// The arm's name.
+        arm: String,
+    },
+    /// An arm refused the set-up commands.
+    #[error("arm {arm} refused set-up: {error}")]
+    Arm {
+        /// The arm's name.
+        arm: String,
+        /// The HAL error.
+        error: HalError,
+    },
+    /// `start` was called while a task runs.
+    #[error("a task is already running")]
+    AlreadyRunning,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum OrientStage {
+    Locate,
+    Refine,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum InsertStage {
+    Approach,
+    Advance,
+    Exit,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum GraspStage {
+    Locate,
+    Close,
+    Release,
+    Verify,
+    Check,
+    Pulling,
+}
+
+/// What follows a successful grasp by the left arm.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum AfterGrasp {
+    /// Pull through the tissue about the centre of curvature, then S4.
+    Pull,
+    /// The needle is already out (re-grasp after a failed hand-off): straight to S5.
+    HandOff,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum PullStage {
+    Start,
+    Check,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum HandOffStage {
+    Align,
+    Locate,
+    Exchange,
+    Separate,
+    Check,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum RecoverStage {
+    Reset,
+    Retreat,
+    Resume,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Phase {
+    Idle,
+    Plan,
+    Orient(OrientStage),
+    Insert(InsertStage),
+    Grasp(GraspStage, AfterGrasp),
+    Pull(PullStage),
+    HandOff(HandOffStage),
+    Recover(FailureMode, RecoverStage),
+    Done,
+    Failed,
+}
+
+impl Phase {
+    fn label(&self) -> String {
+        match self {
+            Phase::Idle => "idle".into(),
+            Phase::Plan => "plan".into(),
+            Phase::Orient(s) => format!("S1 orient/{s:?}").to_lowercase(),
+            Phase::Insert(s) => format!("S2 insert/{s:?}").to_lowercase(),
+            Phase::Grasp(s, a) => format!("S3 grasp/{s:?} (then {a:?})").to_lowercase(),
+            Phase::Pull(s) => format!("S4 pull/{s:?}").to_lowercase(),
+            Phase::HandOff(s) => format!("S5 hand-off/{s:?}").to_lowercase(),
+            Phase::Recover(m, s) => format!("recover {}/{s:?}", m.label()).to_lowercase(),
+            Phase::Done => "done".into(),
+            Phase::Failed => "failed".into(),
+        }
+    }
+
+    fn step_name(&self) -> &'static str {
+        match self {
+            Phase::Orient(_) => "S1",
+            Phase::Insert(_) => "S2",
+            Phase::Grasp(..) => "S3",
+            Phase::Pull(_) => "S4",
+            Phase::HandOff(_) => "S5",
+            Phase::Recover(..) => "recovery",
+            _ => "plan",
+        }
+    }
+
+    /// The report's failure class of a failure in this state.
+    fn failure_mode(&self) -> FailureMode {
+        match self {
+            Phase::Orient(_) | Phase::Insert(_) => FailureMode::NeedleInsertion,
+            Phase::Grasp(..) | Phase::Pull(_) => FailureMode::GraspPull,
+            Phase::HandOff(_) => FailureMode::HandOff,
+            Phase::Recover(m, _) => *m,
+            Phase::Idle | Phase::Plan | Phase::Done | Phase::Failed => FailureMode::Planning,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, Default)]
+struct Attempts {
+    insertion: u32,
+    grasp: u32,
+    handoff: u32,
+}
+
+/// The multi-throw suturing state machine over two arms `A` (right = index 0, left = index 1),
+/// a stereo camera `S`, a planner `P` and a needle perception `N`.
+///
+/// To mix arms of different drivers, use `A = Box<dyn Manipulator<Error = HalError>>` (see
+/// [`crate::Manipulator`] and [`crate::ErasedManipulator`]).
+pub struct SutureTask<A, S, P, N>
+where
+    A: Arm + Gripper,
+    S: StereoCamera,
+    P: ThrowPlanner,
+    N: NeedlePerception,
+{
+    cfg: TaskConfig,
+    snap: SnapJaw,
+    suture_s: f64,
+    tip_s: f64,
+    arms: [Guarded<A>; 2],
+    base_in_world: [Isometry3<f64>; 2],
+    lanes: [Lane; 2],
+    camera: S,
+    frame: StereoFrame,
+    planner: P,
+    perception: N,
+    clock: Arc<dyn Clock>,
+    params: MotionParams,
+    input: Option<SurgeonInput>,
+    plans: Vec<ThrowPlan>,
+    path: Vec<Isometry3<f64>>,
+    progress: usize,
+    check_due: bool,
+    approach_goals: Vec<Isometry3<f64>>,
+    inserted: Vec<Isometry3<f64>>,
+    throw: usize,
+    phase: Phase,
+    holder: Option<Role>,
+    needle_in_jaw: Isometry3<f64>,
+    grasp_needle: Isometry3<f64>,
+    pending_free: f64,
+    last_estimate: Option<NeedleEstimate>,
+    regrasped: bool,
+    misses: u32,
+    attempts: Attempts,
+    pending: Option<FailureCause>,
+    thread_free: f64,
+    report: RunReport,
+    started_at: Duration,
+    last_step: Duration,
+    throw_started: Duration,
+}
+
+impl<A, S, P, N> std::fmt::Debug for SutureTask<A, S, P, N>
+where
+    A: Arm + Gripper,
+    S: StereoCamera,
+    P: ThrowPlanner,
+    N: NeedlePerception,
+{
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SutureTask")
+            .field("phase", &self.phase.label())
+            .field("throw", &self.throw)
+            .field("holder", &self.holder)
+            .finish_non_exhaustive()
+    }
+}
+
+fn guard<A: Arm + Gripper>(arm: A, safety: &ArmSafety, clock: Arc<dyn Clock>, period: f64) -> Guarded<A> {
+    let joints = JointLimitGuard::new(arm, safety.joint_margin);
+    let speed = VelocityLimitGuard::new(
+        joints,
+        clock,
+        1.0,
+        safety.max_tip_speed,
+        Duration::from_secs_f64(period),
+    );
+    WorkspaceLimitGuard::new(speed, safety.workspace)
+}
+
+fn secs(d: Duration) -> f64 {
+    d.as_secs_f64()
+}
+
+fn pos(p: &Isometry3<f64>) -> [f64; 3] {
+    let v = p.translation.vector;
+    [v.x, v.y, v.z]
+}
+
+impl<A, S, P, N> SutureTask<A, S, P, N>
+where
+    A: Arm + Gripper,
+    S: StereoCamera,
+    P: ThrowPlanner,
+    N: NeedlePerception,
+{
+    /// Sets the machine up: validates `config`, looks up each arm's camera registration by its
+    /// name in the camera's calibration, wraps both arms in the safety decorators and sets their
+    /// trajectory limits to the configured speeds. The right arm is assumed to hold the needle
+    /// at `N_S` (the SNAP rest pose at `handling.suture_grasp_s`), as at the start of Figure 6.1.
+    ///
+    /// # Errors
+    /// [`TaskError::Config`], [`TaskError::NoRegistration`], or [`TaskError::Arm`] if an arm
+    /// refuses its trajectory limits.
+    pub fn new(
+        config: TaskConfig,
+        right: A,
+        left: A,
+        camera: S,
+        planner: P,
+        perception: N,
+        clock: Arc<dyn Clock>,
+    ) -> Result<Self, TaskError> {
+        config.validate()?;
+        let snap = config.snap.unwrap_or_default();
+        let (lo, hi) = snap
+            .graspable_range(&config.needle)
+            .map_err(|e| ConfigError {
+                field: "snap",
+                reason: e.to_string(),
+            })?;
+        let suture_s = config.handling.suture_grasp_s.unwrap_or(lo + 0.05);
+        let tip_s = config.handling.tip_grasp_s.unwrap_or(hi - 0.05);
+        for (field, s) in [
+            ("handling.suture_grasp_s", suture_s),
+            ("handling.tip_grasp_s", tip_s),
+        ] {
+            if !(s >= lo && s <= hi) {
+                return Err(ConfigError {
+                    field,
+                    reason: format!("{s} rad is outside the graspable range [{lo}, {hi}] rad"),
+                }
+                .into());
+            }
+        }
+        let registration = |arm: &A| {
+            camera
+                .calibration()
+                .registration(arm.name())
+                .map(|cam_in_base| cam_in_base.inverse())
+                .ok_or_else(|| TaskError::NoRegistration {
+                    arm: arm.name().to_string(),
+                })
+        };
+        let base_in_world = [registration(&right)?, registration(&left)?];
+        let mut arms = [
+            guard(right, &config.right_safety, clock.clone(), config.period),
+            guard(left, &config.left_safety, clock.clone(), config.period),
+        ];
+        for arm in arms.iter_mut() {
+            let limits = TrajectoryLimits {
+                linear_speed: config.speeds.free,
+                angular_speed: config.speeds.angular,
+                ..arm.trajectory_limits()
+            };
+            arm.set_trajectory_limits(limits)
+                .map_err(|e| TaskError::Arm {
+                    arm: arm.name().to_string(),
+                    error: HalError::from_error(&e),
+                })?;
+        }
+        let needle_in_jaw = snap
+            .needle_in_jaw(&config.needle, suture_s)
+            .map_err(|e| ConfigError {
+                field: "handling.suture_grasp_s",
+                reason: e.to_string(),
+            })?;
+        let params = MotionParams {
+            period: config.period,
+            angular: config.speeds.angular,
+            jaw_speed: config.speeds.jaw,
+            settle_tolerance: config.settle_tolerance,
+            settle_timeout: Duration::from_secs_f64(config.settle_timeout),
+        };
+        let report = RunReport {
+            outcome: TaskOutcome::Running,
+            throws_planned: 0,
+            throws_completed: 0,
+            throws_attempted: 0,
+            total_time: 0.0,
+            throws: Vec::new(),
+            transitions: Vec::new(),
+            thread_budget: config.thread.length - config.thread.tail,
+            thread_remaining: config.thread.length - config.thread.tail,
+            snap: config.snap.is_some(),
+            top_speed: config.speeds.free,
+            arm_resets: 0,
+        };
+        let now = clock.now();
+        Ok(Self {
+            thread_free: config.thread.length - config.thread.tail,
+            snap,
+            suture_s,
+            tip_s,
+            arms,
+            base_in_world,
+            lanes: [Lane::new(), Lane::new()],
+            camera,
+            frame: StereoFrame::default(),
+            planner,
+            perception,
+            clock,
+            params,
+            input: None,
+            plans: Vec::new(),
+            path: Vec::with_capacity(256),
+            progress: 0,
+            check_due: false,
+            approach_goals: Vec::with_capacity(4),
+            inserted: Vec::with_capacity(256),
+            throw: 0,
+            phase: Phase::Idle,
+            holder: Some(Role::Right),
+            needle_in_jaw,
+            grasp_needle: Isometry3::identity(),
+            pending_free: 0.0,
+            last_estimate: None,
+            regrasped: false,
+            misses: 0,
+            attempts: Attempts::default(),
+            pending: None,
+            report,
+            started_at: now,
+            last_step: now,
+            throw_started: now,
+            cfg: config,
+        })
+    }
+
+    /// Starts a task for the surgeon's `input`: the next [`SutureTask::step`] plans the throws.
+    ///
+    /// # Errors
+    /// [`TaskError::AlreadyRunning`] if a task is under way.
+    pub fn start(&mut self, input: SurgeonInput) -> Result<(), TaskError> {
+        if !matches!(self.phase, Phase::Idle | Phase::Done | Phase::Failed) {
+            return Err(TaskError::AlreadyRunning);
+        }
+        self.input = Some(input);
+        self.perception.reset();
+        let now = self.clock.now();
+        self.started_at = now;
+        self.last_step = now;
+        self.report.transitions.clear();
+        self.report.throws.clear();
+        self.report.outcome = TaskOutcome::Running;
+        self.transition(Phase::Plan, "surgeon input received".into());
+        Ok(())
+    }
+
+    /// Runs the task to its end: `start(input)`, then `step()` once per control period, sleeping
+    /// on the clock until each next period (a virtual clock jumps there).
+    ///
+    /// # Errors
+    /// As [`SutureTask::start`].
+    pub fn run(&mut self, input: SurgeonInput) -> Result<&RunReport, TaskError> {
+        self.start(input)?;
+        let period = self.cfg.period_duration();
+        let mut deadline = self.clock.now();
+        loop {
+            if self.step() == TaskStatus::Finished {
+                break;
+            }
+            deadline += period;
+            self.clock.sleep_until(deadline);
+        }
+        Ok(&self.report)
+    }
+
+    /// The report so far (complete once `step` returned [`TaskStatus::Finished`]).
+    pub fn report(&self) -> &RunReport {
+        &self.report
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &TaskConfig {
+        &self.cfg
+    }
+
+    /// The plans of the throws (empty before planning).
+    pub fn plans(&self) -> &[ThrowPlan] {
+        &self.plans
+    }
+
+    /// The current state, e.g. `"s2 insert/advance"`.
+    pub fn state_label(&self) -> String {
+        self.phase.label()
+    }
+
+    /// Index of the current throw.
+    pub fn current_throw(&self) -> usize {
+        self.throw
+    }
+
+    /// Which arm the machine believes holds the needle.
+    pub fn holder(&self) -> Option<Role> {
+        self.holder
+    }
+
+    /// The raw arm inside its safety decorators (for a simulator or a test).
+    pub fn arm_mut(&mut self, role: Role) -> &mut A {
+        self.arms[role.index()].inner().inner().inner()
+    }
+
+    /// The camera.
+    pub fn camera_mut(&mut self) -> &mut S {
+        &mut self.camera
+    }
+
+    /// The perception.
+    pub fn perception_mut(&mut self) -> &mut N {
+        &mut self.perception
+    }
+
+    /// The planner.
+    pub fn planner_mut(&mut self) -> &mut P {
+        &mut self.planner
+    }
+
+    /// One control period: streams the next set point of every moving arm, and when both arms
+    /// are idle runs the next piece of the current state's logic. Never blocks.
+    pub fn step(&mut self) -> TaskStatus {
+        if matches!(self.phase, Phase::Idle | Phase::Done | Phase::Failed) {
+            return TaskStatus::Finished;
+        }
+        let now = self.clock.now();
+        self.account(now);
+        if secs(now.saturating_sub(self.started_at)) > self.cfg.max_task_time {
+            self.fail(FailureCause::TaskTimeout, None);
+            return self.status();
+        }
+        for (i, role) in [Role::Right, Role::Left].into_iter().enumerate() {
+            if let Err(e) = self.lanes[i].tick(&mut self.arms[i], now, &self.params) {
+                self.fail(arm_cause(role, e), None);
+                return self.status();
+            }
+        }
+        if matches!(self.phase, Phase::Insert(_)) && self.lanes[0].is_moving() {
+            if let Ok(tip) = self.held_tip_in_world(Role::Right) {
+                if let Some(r) = self.report.throws.get_mut(self.throw) {
+                    r.executed_tip_path.push(pos(&tip));
+                }
+            }
+        }
+        if self.lanes.iter().all(|l| l.is_idle()) {
+            if let Err(cause) = self.advance() {
+                let mode = match cause {
+                    FailureCause::ThreadExhausted { .. } => Some(FailureMode::Thread),
+                    FailureCause::PlannerInfeasible { .. } if self.phase == Phase::Plan => {
+                        Some(FailureMode::Planning)
+                    }
+                    _ => None,
+                };
+                self.fail(cause, mode);
+            }
+        }
+        self.status()
+    }
+
+    fn status(&self) -> TaskStatus {
+        if matches!(self.phase, Phase::Done | Phase::Failed) {
+            TaskStatus::Finished
+        } else {
+            TaskStatus::Running
+        }
+    }
+
+    fn account(&mut self, now: Duration) {
+        let dt = secs(now.saturating_sub(self.last_step));
+        self.last_step = now;
+        self.report.total_time = secs(now.saturating_sub(self.started_at));
+        let Some(r) = self.report.throws.get_mut(self.throw) else {
+            return;
+        };
+        let t = &mut r.step_times;
+        match self.phase {
+            Phase::Orient(_) => t.orient += dt,
+            Phase::Insert(_) => t.insert += dt,
+            Phase::Grasp(..) => t.grasp += dt,
+            Phase::Pull(_) => t.pull += dt,
+            Phase::HandOff(_) => t.handoff += dt,
+            Phase::Recover(..) => t.recovery += dt,
+            _ => {}
+        }
+    }
+
+    fn transition(&mut self, to: Phase, reason: String) {
+        let time = secs(self.clock.now().saturating_sub(self.started_at));
+        let throw = match to {
+            Phase::Idle | Phase::Plan => None,
+            _ => Some(self.throw),
+        };
+        self.report.transitions.push(Transition {
+            time,
+            throw,
+            from: self.phase.label(),
+            to: to.label(),
+            reason,
+        });
+        self.phase = to;
+    }
+
+    // ---------------------------------------------------------------- frames and beliefs
+
+    fn jaw_in_world(&mut self, role: Role) -> Result<Isometry3<f64>, FailureCause> {
+        let i = role.index();
+        let m = self.arms[i]
+            .measured_cp()
+            .map_err(|e| arm_cause(role, HalError::from_error(&e)))?;
+        Ok(self.base_in_world[i] * m.tip_in_base * self.cfg.jaw_in_tip)
+    }
+
+    fn goal_in_base(&self, role: Role, jaw_in_world: &Isometry3<f64>) -> Isometry3<f64> {
+        self.base_in_world[role.index()].inverse() * jaw_in_world * self.cfg.jaw_in_tip.inverse()
+    }
+
+    fn queue_move(&mut self, role: Role, jaw_goals_in_world: &[Isometry3<f64>], speed: f64) {
+        let waypoints = jaw_goals_in_world
+            .iter()
+            .map(|g| self.goal_in_base(role, g))
+            .collect();
+        self.lanes[role.index()].push(Segment::Move { waypoints, speed });
+    }
+
+    fn queue_jaw(&mut self, role: Role, angle: f64) {
+        self.lanes[role.index()].push(Segment::Jaw { angle });
+    }
+
+    fn queue_retreat(&mut self, role: Role) -> Result<(), FailureCause> {
+        let jaw = self.jaw_in_world(role)?;
+        let back = offset_along(&jaw, &Vector3::z(), -self.cfg.handling.retreat_distance);
+        self.queue_move(role, &[back], self.cfg.speeds.free);
+        Ok(())
+    }
+
+    fn believed_needle(&mut self, role: Role) -> Result<Isometry3<f64>, FailureCause> {
+        Ok(self.jaw_in_world(role)? * self.needle_in_jaw)
+    }
+
+    fn held_tip_in_world(&mut self, role: Role) -> Result<Isometry3<f64>, FailureCause> {
+        Ok(self.believed_needle(role)? * self.cfg.needle.tip_in_needle())
+    }
+
+    fn predicted_needle(&mut self) -> Isometry3<f64> {
+        match self.holder {
+            Some(role) => match self.believed_needle(role) {
+                Ok(n) => n,
+                Err(_) => self
+                    .last_estimate
+                    .as_ref()
+                    .map(|e| e.needle_in_world)
+                    .unwrap_or_else(Isometry3::identity),
+            },
+            None => self
+                .last_estimate
+                .as_ref()
+                .map(|e| e.needle_in_world)
+                .unwrap_or_else(Isometry3::identity),
+        }
+    }
+
+    fn gain(&self) -> f64 {
+        if self.cfg.snap.is_some() {
+            self.cfg.perception.gain_with_snap
+        } else {
+            self.cfg.perception.gain_without_snap
+        }
+    }
+
+    /// Pulls the grasp belief of `role` towards the measurement.
+    fn fuse(&mut self, est: &NeedleEstimate, role: Role) -> Result<(), FailureCause> {
+        let jaw = self.jaw_in_world(role)?;
+        let measured = jaw.inverse() * est.needle_in_world;
+        self.needle_in_jaw = blend(&self.needle_in_jaw, &measured, self.gain());
+        Ok(())
+    }
+
+    /// Fails with [`FailureCause::GraspNotHeld`] when the measured needle is not where the
+    /// grasp belief of `role` puts it.
+    fn check_held(&mut self, est: &NeedleEstimate, role: Role) -> Result<(), FailureCause> {
+        let expected = self.believed_needle(role)?;
+        let (t, r) = pose_error(&expected, &est.needle_in_world);
+        let p = &self.cfg.perception;
+        if t > p.consistency_translation || r > p.consistency_rotation {
+            return Err(FailureCause::GraspNotHeld {
+                role,
+                translation: t,
+                rotation: r,
+            });
+        }
+        Ok(())
+    }
+
+    fn grasp_rest(&self, s: f64) -> Result<Isometry3<f64>, FailureCause> {
+        self.snap
+            .needle_in_jaw(&self.cfg.needle, s)
+            .map_err(|e| FailureCause::Geometry {
+                reason: e.to_string(),
+            })
+    }
+
+    // ---------------------------------------------------------------- perception
+
+    /// One capture and estimate: `Ok(None)` on a miss (not found or low quality).
+    fn perceive_once(&mut self) -> Result<Result<NeedleEstimate, String>, FailureCause> {
+        let hint = NeedleHint {
+            predicted_needle_in_world: self.predicted_needle(),
+            held: self.holder.is_some(),
+            regrasped: self.regrasped,
+            time: self.clock.now(),
+        };
+        self.camera
+            .capture_into(&mut self.frame)
+            .map_err(|e| FailureCause::Camera {
+                kind: e.kind(),
+                message: e.to_string(),
+            })?;
+        let result = self
+            .perception
+            .estimate(&self.frame, self.camera.calibration(), Some(&hint));
+        Ok(match result {
+            Ok(e) if e.quality >= self.cfg.perception.min_quality && finite(&e) => {
+                self.regrasped = false;
+                self.last_estimate = Some(e.clone());
+                Ok(e)
+            }
+            Ok(e) if !finite(&e) => Err("estimate is not finite".to_string()),
+            Ok(e) => Err(format!(
+                "quality {:.2} below {:.2}",
+                e.quality, self.cfg.perception.min_quality
+            )),
+            Err(err) => Err(err.to_string()),
+        })
+    }
+
+    /// Perceives with bounded retries: `Ok(None)` means a retry wait was queued (call again
+    /// when idle), an error that the retries are used up.
+    fn perceive(&mut self) -> Result<Option<NeedleEstimate>, FailureCause> {
+        match self.perceive_once()? {
+            Ok(e) => {
+                self.misses = 0;
+                Ok(Some(e))
+            }
+            Err(reason) => {
+                self.misses += 1;
+                if self.misses > self.cfg.perception.retries {
+                    self.misses = 0;
+                    Err(FailureCause::PerceptionLost { reason })
+                } else {
+                    self.lanes[0].push(Segment::Wait {
+                        duration: Duration::from_secs_f64(self.cfg.perception.retry_wait),
+                    });
+                    Ok(None)
+                }
+            }
+        }
+    }
+
+    // ---------------------------------------------------------------- the states
+
+    fn advance(&mut self) -> Result<(), FailureCause> {
+        match self.phase {
+            Phase::Idle | Phase::Done | Phase::Failed => Ok(()),
+            Phase::Plan => self.plan(),
+            Phase::Orient(s) => self.orient(s),
+            Phase::Insert(s) => self.insert(s),
+            Phase::Grasp(s, after) => self.grasp(s, after),
+            Phase::Pull(s) => self.pull(s),
+            Phase::HandOff(s) => self.hand_off(s),
+            Phase::Recover(mode, s) => self.recover(mode, s),
+        }
+    }
+
+    fn plan(&mut self) -> Result<(), FailureCause> {
+        let Some(input) = self.input.clone() else {
+            return Err(FailureCause::Geometry {
+                reason: "no surgeon input".into(),
+            });
+        };
+        let plans = self
+            .planner
+            .plan_throws(&input, &self.cfg.needle)
+            .map_err(|e| FailureCause::PlannerInfeasible {
+                reason: e.to_string(),
+            })?;
+        if plans.is_empty() || plans.iter().any(|p| p.tip_path.len() < 2) {
+            return Err(FailureCause::PlannerInfeasible {
+                reason: "the planner returned no throw or an empty trajectory".into(),
+            });
+        }
+        self.report.throws_planned = plans.len();
+        self.report.throws = (0..plans.len()).map(ThrowReport::new).collect();
+        for (r, p) in self.report.throws.iter_mut().zip(&plans) {
+            r.planned_tip_path = p.tip_path.iter().map(pos).collect();
+        }
+        let n = plans.len();
+        self.plans = plans;
+        self.throw = 0;
+        self.begin_throw(format!("{n} throws planned"))
+    }
+
+    fn entry_spacing(&self, j: usize) -> f64 {
+        let pitch = self.input.as_ref().map(|i| i.pitch).unwrap_or(0.0);
+        if j == 0 {
+            return pitch;
+        }
+        let a = self.plans[j - 1].entry.translation.vector;
+        let b = self.plans[j].entry.translation.vector;
+        (b - a).norm()
+    }
+
+    fn begin_throw(&mut self, reason: String) -> Result<(), FailureCause> {
+        let needed = helix_turn_length(self.cfg.needle.radius, self.entry_spacing(self.throw));
+        self.attempts = Attempts::default();
+        self.throw_started = self.clock.now();
+        self.report.throws_attempted = self.throw + 1;
+        if let Some(r) = self.report.throws.get_mut(self.throw) {
+            r.start = secs(self.throw_started.saturating_sub(self.started_at));
+        }
+        self.transition(Phase::Orient(OrientStage::Locate), reason);
+        if needed > self.thread_free {
+            return Err(FailureCause::ThreadExhausted {
+                needed,
+                available: self.thread_free,
+            });
+        }
+        Ok(())
+    }
+
+    fn orient(&mut self, stage: OrientStage) -> Result<(), FailureCause> {
+        let Some(est) = self.perceive()? else {
+            return Ok(());
+        };
+        // With a SNAP the grasp prior is sharp, so a far-off estimate means the needle is not in
+        // the groove; a flat jaw has no such prior and the estimate is taken as it comes.
+        if self.cfg.snap.is_some() {
+            self.check_held(&est, Role::Right)?;
+        }
+        self.fuse(&est, Role::Right)?;
+        match stage {
+            OrientStage::Locate => {
+                let needle = self.believed_needle(Role::Right)?;
+                let aligned = align_with_image_plane(&needle, &Vector3::z());
+                let goal = aligned * self.needle_in_jaw.inverse();
+                self.queue_move(Role::Right, &[goal], self.cfg.speeds.free);
+                self.transition(
+                    Phase::Orient(OrientStage::Refine),
+                    "needle located; aligning its plane with the image plane".into(),
+                );
+            }
+            OrientStage::Refine => {
+                self.transition(
+                    Phase::Insert(InsertStage::Approach),
+                    "needle pose re-estimated in the image plane".into(),
+                );
+            }
+        }
+        Ok(())
+    }
+
+    fn tip_in_jaw(&self) -> Isometry3<f64> {
+        self.needle_in_jaw * self.cfg.needle.tip_in_needle()
+    }
+
+    fn insert(&mut self, stage: InsertStage) -> Result<(), FailureCause> {
+        match stage {
+            InsertStage::Approach => {
+                self.path.clear();
+                self.path.extend_from_slice(&self.plans[self.throw].tip_path);
+                self.progress = 0;
+                self.check_due = false;
+                self.inserted.clear();
+                let tip_in_jaw_inv = self.tip_in_jaw().inverse();
+                let x0 = self.path[0];
+                let pre = offset_along(&x0, &Vector3::x(), -self.cfg.insertion.approach_distance);
+                let goals = [pre * tip_in_jaw_inv, x0 * tip_in_jaw_inv];
+                let in_base = goals.map(|g| self.goal_in_base(Role::Right, &g));
+                self.approach_goals.clear();
+                self.approach_goals.extend_from_slice(&in_base);
+                self.queue_move(Role::Right, &goals, self.cfg.speeds.free);
+                self.transition(
+                    Phase::Insert(InsertStage::Advance),
+                    "approaching the entry pose".into(),
+                );
+                Ok(())
+            }
+            InsertStage::Advance => {
+                let last = self.path.len() - 1;
+                if self.check_due {
+                    self.check_due = false;
+                    self.rolling_check(last)?;
+                }
+                if self.progress >= last {
+                    self.transition(
+                        Phase::Insert(InsertStage::Exit),
+                        "trajectory executed".into(),
+                    );
+                    return Ok(());
+                }
+                let end = (self.progress + self.cfg.insertion.horizon).min(last);
+                let tip_in_jaw_inv = self.tip_in_jaw().inverse();
+                let goals: Vec<Isometry3<f64>> = self.path[self.progress + 1..=end]
+                    .iter()
+                    .map(|x| x * tip_in_jaw_inv)
+                    .collect();
+                for g in &goals {
+                    let b = self.goal_in_base(Role::Right, g);
+                    self.inserted.push(b);
+                }
+                self.queue_move(Role::Right, &goals, self.cfg.speeds.tissue);
+                self.progress = end;
+                self.check_due = true;
+                Ok(())
+            }
+            InsertStage::Exit => {
+                let Some(est) = self.perceive()? else {
+                    return Ok(());
+                };
+                let planned = self.path[self.path.len() - 1];
+                let error = (est.tip_in_world.translation.vector - planned.translation.vector)
+                    .norm();
+                if let Some(r) = self.report.throws.get_mut(self.throw) {
+                    r.exit_error = Some(error);
+                    r.perceived_tip_path.push(pos(&est.tip_in_world));
+                }
+                if error > self.cfg.insertion.exit_tolerance {
+                    return Err(FailureCause::ExitOffTarget { error });
+                }
+                self.transition(
+                    Phase::Grasp(GraspStage::Locate, AfterGrasp::Pull),
+                    format!("needle tip out {:.2} mm from the planned pose", error * 1e3),
+                );
+                Ok(())
+            }
+        }
+    }
+
+    /// The rolling-horizon check: perceive the tip, correct the grasp belief, re-plan the rest
+    /// of the throw when the tip left the plan.
+    fn rolling_check(&mut self, last: usize) -> Result<(), FailureCause> {
+        let time = secs(self.clock.now().saturating_sub(self.started_at));
+        let est = match self.perceive_once()? {
+            Ok(e) => e,
+            Err(reason) => {
+                // in tissue the needle is partly hidden: carry on open loop
+                if let Some(r) = self.report.throws.get_mut(self.throw) {
+                    r.replans.push(ReplanRecord {
+                        time,
+                        index: self.progress,
+                        deviation: f64::NAN,
+                        replanned: false,
+                        planner_error: Some(format!("no estimate: {reason}")),
+                    });
+                }
+                return Ok(());
+            }
+        };
+        let planned = self.path[self.progress];
+        let deviation =
+            (est.tip_in_world.translation.vector - planned.translation.vector).norm();
+        if let Some(r) = self.report.throws.get_mut(self.throw) {
+            r.perceived_tip_path.push(pos(&est.tip_in_world));
+        }
+        if deviation > self.cfg.insertion.abort_deviation {
+            return Err(FailureCause::TrackingDeviation {
+                deviation,
+                index: self.progress,
+            });
+        }
+        self.fuse(&est, Role::Right)?;
+        let mut record = ReplanRecord {
+            time,
+            index: self.progress,
+            deviation,
+            replanned: false,
+            planner_error: None,
+        };
+        if deviation > self.cfg.insertion.replan_threshold && self.progress < last {
+            let plan = &self.plans[self.throw];
+            match self.planner.replan(plan, self.progress, &est.tip_in_world) {
+                Ok(rest) if rest.len() >= 2 => {
+                    self.path.truncate(self.progress + 1);
+                    // the measured pose replaces the planned one at `progress`
+                    self.path[self.progress] = rest[0];
+                    self.path.extend_from_slice(&rest[1..]);
+                    record.replanned = true;
+                }
+                Ok(_) => record.planner_error = Some("empty re-plan".into()),
+                Err(e) => record.planner_error = Some(e.to_string()),
+            }
+        }
+        if let Some(r) = self.report.throws.get_mut(self.throw) {
+            r.replans.push(record);
+        }
+        Ok(())
+    }
+
+    fn grasp(&mut self, stage: GraspStage, after: AfterGrasp) -> Result<(), FailureCause> {
+        let free = self.cfg.speeds.free;
+        match stage {
+            GraspStage::Locate => {
+                let Some(est) = self.perceive()? else {
+                    return Ok(());
+                };
+                let rest = self.grasp_rest(self.tip_s)?;
+                self.grasp_needle = est.needle_in_world;
+                let goal = est.needle_in_world * rest.inverse();
+                let pre = offset_along(&goal, &Vector3::z(), -self.cfg.handling.approach_distance);
+                self.queue_jaw(Role::Left, mts_hal::gripper::JAW_OPEN_RAD);
+                self.queue_move(Role::Left, &[pre, goal], free);
+                self.transition(
+                    Phase::Grasp(GraspStage::Close, after),
+                    "needle tip located; left arm approaching N_T".into(),
+                );
+            }
+            GraspStage::Close => {
+                self.queue_jaw(Role::Left, mts_hal::gripper::JAW_CLOSED_RAD);
+                self.transition(
+                    Phase::Grasp(GraspStage::Release, after),
+                    "left jaw closing on N_T".into(),
+                );
+            }
+            GraspStage::Release => {
+                let jaw = self.jaw_in_world(Role::Left)?;
+                let previous = self.holder;
+                self.needle_in_jaw = if self.cfg.snap.is_some() {
+                    self.grasp_rest(self.tip_s)?
+                } else {
+                    jaw.inverse() * self.grasp_needle
+                };
+                self.holder = Some(Role::Left);
+                self.regrasped = true;
+                if previous == Some(Role::Right) {
+                    self.queue_jaw(Role::Right, mts_hal::gripper::JAW_OPEN_RAD);
+                    self.queue_retreat(Role::Right)?;
+                }
+                self.transition(
+                    Phase::Grasp(GraspStage::Verify, after),
+                    "left holds; right released N_S".into(),
+                );
+            }
+            GraspStage::Verify => {
+                let needle = self.believed_needle(Role::Left)?;
+                let turned = rotate_about_centre(&needle, self.cfg.handling.verify_angle);
+                let goal = turned * self.needle_in_jaw.inverse();
+                self.queue_move(Role::Left, &[goal], self.cfg.speeds.tissue);
+                self.transition(
+                    Phase::Grasp(GraspStage::Check, after),
+                    "test pull about the centre of curvature".into(),
+                );
+            }
+            GraspStage::Check => {
+                let Some(est) = self.perceive()? else {
+                    return Ok(());
+                };
+                self.check_held(&est, Role::Left)?;
+                self.fuse(&est, Role::Left)?;
+                if after == AfterGrasp::HandOff {
+                    self.transition(
+                        Phase::HandOff(HandOffStage::Align),
+                        "needle re-grasped at N_T".into(),
+                    );
+                    return Ok(());
+                }
+                let exit = Point3::from(self.plans[self.throw].exit.translation.vector);
+                let (s_exit, dist) = arc_parameter(&self.cfg.needle, &est.needle_in_world, &exit);
+                let on_arc = dist < 2.0 * self.cfg.insertion.exit_tolerance
+                    && s_exit > -self.cfg.handling.exit_margin
+                    && s_exit < self.cfg.needle.arc_angle;
+                let phi = if on_arc {
+                    (s_exit + self.cfg.handling.exit_margin).max(0.0)
+                } else {
+                    0.0
+                };
+                let needle = self.believed_needle(Role::Left)?;
+                let n = (phi / self.cfg.handling.waypoint_angle).ceil() as usize;
+                let inv = self.needle_in_jaw.inverse();
+                let goals: Vec<Isometry3<f64>> = (1..=n)
+                    .map(|k| rotate_about_centre(&needle, phi * k as f64 / n as f64) * inv)
+                    .collect();
+                self.queue_move(Role::Left, &goals, self.cfg.speeds.tissue);
+                self.transition(
+                    Phase::Grasp(GraspStage::Pulling, after),
+                    format!("grasp holds; pulling {phi:.2} rad about the centre of curvature"),
+                );
+            }
+            GraspStage::Pulling => {
+                self.transition(
+                    Phase::Pull(PullStage::Start),
+                    "needle pulled out of the tissue".into(),
+                );
+            }
+        }
+        Ok(())
+    }
+
+    fn pull(&mut self, stage: PullStage) -> Result<(), FailureCause> {
+        let plan = &self.plans[self.throw];
+        let exit = plan.exit.translation.vector;
+        let entry = plan.entry.translation.vector;
+        match stage {
+            PullStage::Start => {
+                let helix = helix_turn_length(self.cfg.needle.radius, self.entry_spacing(self.throw));
+                let free_after = self.thread_free - helix;
+                if free_after < 0.0 {
+                    return Err(FailureCause::ThreadExhausted {
+                        needed: helix,
+                        available: self.thread_free,
+                    });
+                }
+                let d = free_after.min(self.cfg.thread.max_pull);
+                let normal = self
+                    .input
+                    .as_ref()
+                    .map(|i| i.surface_normal.normalize())
+                    .unwrap_or_else(|| -Vector3::z());
+                let across = (exit - entry) - normal * normal.dot(&(exit - entry));
+                let across = across.try_normalize(1e-9).unwrap_or_else(Vector3::zeros);
+                let e = self.cfg.handling.pull_elevation;
+                let dir = (normal * e.cos() + across * e.sin()).normalize();
+                let jaw = self.jaw_in_world(Role::Left)?;
+                let suture_end = (jaw * self.needle_in_jaw * self.cfg.needle.suture_end_in_needle())
+                    .translation
+                    .vector;
+                let target = exit + dir * d;
+                let goal = Translation3::from(target - suture_end) * jaw;
+                self.queue_move(Role::Left, &[goal], self.cfg.speeds.free);
+                self.pending_free = free_after;
+                if let Some(r) = self.report.throws.get_mut(self.throw) {
+                    r.thread.helix_estimate = helix;
+                    r.thread.free_after = free_after;
+                    r.thread.pull_distance = d;
+                    r.thread.slack = free_after - d;
+                }
+                self.transition(
+                    Phase::Pull(PullStage::Check),
+                    format!(
+                        "pulling {:.1} mm away from the exit (helical loop {:.1} mm, {:.1} mm free)",
+                        d * 1e3,
+                        helix * 1e3,
+                        free_after * 1e3
+                    ),
+                );
+            }
+            PullStage::Check => {
+                let Some(est) = self.perceive()? else {
+                    return Ok(());
+                };
+                self.check_held(&est, Role::Left)?;
+                self.fuse(&est, Role::Left)?;
+                let measured = (est.suture_end_in_world.translation.vector - exit).norm();
+                self.thread_free = self.pending_free;
+                self.report.thread_remaining = self.thread_free;
+                if let Some(r) = self.report.throws.get_mut(self.throw) {
+                    r.thread.measured_pull = measured;
+                }
+                self.transition(
+                    Phase::HandOff(HandOffStage::Align),
+                    "suture taut by the thread estimate".into(),
+                );
+            }
+        }
+        Ok(())
+    }
+
+    fn hand_off(&mut self, stage: HandOffStage) -> Result<(), FailureCause> {
+        let free = self.cfg.speeds.free;
+        match stage {
+            HandOffStage::Align => {
+                let needle = self.believed_needle(Role::Left)?;
+                let aligned = align_with_image_plane(&needle, &Vector3::z());
+                let goal = aligned * self.needle_in_jaw.inverse();
+                self.queue_move(Role::Left, &[goal], free);
+                self.transition(
+                    Phase::HandOff(HandOffStage::Locate),
+                    "left arm aligning the needle with the image plane".into(),
+                );
+            }
+            HandOffStage::Locate => {
+                let Some(est) = self.perceive()? else {
+                    return Ok(());
+                };
+                self.check_held(&est, Role::Left)?;
+                self.fuse(&est, Role::Left)?;
+                let rest = self.grasp_rest(self.suture_s)?;
+                self.grasp_needle = est.needle_in_world;
+                let goal = est.needle_in_world * rest.inverse();
+                let pre = offset_along(&goal, &Vector3::z(), -self.cfg.handling.approach_distance);
+                self.queue_jaw(Role::Right, mts_hal::gripper::JAW_OPEN_RAD);
+                self.queue_move(Role::Right, &[pre, goal], free);
+                self.transition(
+                    Phase::HandOff(HandOffStage::Exchange),
+                    "N_S located; right arm approaching".into(),
+                );
+            }
+            HandOffStage::Exchange => {
+                // simultaneous engage / disengage: both jaw commands start in the same period
+                self.queue_jaw(Role::Right, mts_hal::gripper::JAW_CLOSED_RAD);
+                self.queue_jaw(Role::Left, mts_hal::gripper::JAW_OPEN_RAD);
+                self.transition(
+                    Phase::HandOff(HandOffStage::Separate),
+                    "right engaging at N_S while left disengages at N_T".into(),
+                );
+            }
+            HandOffStage::Separate => {
+                let jaw = self.jaw_in_world(Role::Right)?;
+                self.needle_in_jaw = if self.cfg.snap.is_some() {
+                    self.grasp_rest(self.suture_s)?
+                } else {
+                    jaw.inverse() * self.grasp_needle
+                };
+                self.holder = Some(Role::Right);
+                self.regrasped = true;
+                self.queue_retreat(Role::Left)?;
+                let normal = self
+                    .input
+                    .as_ref()
+                    .map(|i| i.surface_normal.normalize())
+                    .unwrap_or_else(|| -Vector3::z());
+                let lift =
+                    Translation3::from(normal * self.cfg.handling.retreat_distance) * jaw;
+                self.queue_move(Role::Right, &[lift], free);
+                self.transition(
+                    Phase::HandOff(HandOffStage::Check),
+                    "arms separating".into(),
+                );
+            }
+            HandOffStage::Check => {
+                let Some(est) = self.perceive()? else {
+                    return Ok(());
+                };
+                self.check_held(&est, Role::Right)?;
+                self.fuse(&est, Role::Right)?;
+                self.finish_throw()?;
+            }
+        }
+        Ok(())
+    }
+
+    fn finish_throw(&mut self) -> Result<(), FailureCause> {
+        let now = self.clock.now();
+        if let Some(r) = self.report.throws.get_mut(self.throw) {
+            r.outcome = ThrowOutcome::Success;
+            r.duration = secs(now.saturating_sub(self.throw_started));
+        }
+        self.report.throws_completed += 1;
+        if self.throw + 1 >= self.plans.len() {
+            self.report.outcome = TaskOutcome::Success;
+            self.report.total_time = secs(now.saturating_sub(self.started_at));
+            self.transition(Phase::Done, "all throws completed".into());
+            return Ok(());
+        }
+        let done = self.throw;
+        self.throw += 1;
+        self.begin_throw(format!("throw {done} completed; needle back at N_S"))
+    }
+
+    // ---------------------------------------------------------------- failures and recovery
+
+    fn fail(&mut self, cause: FailureCause, mode: Option<FailureMode>) {
+        let mode = mode.unwrap_or_else(|| self.phase.failure_mode());
+        let step = self.phase.step_name().to_string();
+        for lane in self.lanes.iter_mut() {
+            lane.clear();
+        }
+        for arm in self.arms.iter_mut() {
+            // best effort: a faulted arm refuses, and holds anyway
+            let _ = arm.hold();
+        }
+        let (count, limit) = match mode {
+            FailureMode::NeedleInsertion => {
+                self.attempts.insertion += 1;
+                (self.attempts.insertion, self.cfg.recovery.insertion)
+            }
+            FailureMode::GraspPull => {
+                self.attempts.grasp += 1;
+                (self.attempts.grasp, self.cfg.recovery.grasp)
+            }
+            FailureMode::HandOff => {
+                self.attempts.handoff += 1;
+                (self.attempts.handoff, self.cfg.recovery.handoff)
+            }
+            FailureMode::Planning | FailureMode::Thread => (1, 0),
+        };
+        let resets_left = self.report.arm_resets < self.cfg.recovery.arm_resets;
+        let needs_reset = matches!(
+            cause,
+            FailureCause::Arm {
+                kind: ErrorKind::Fault,
+                ..
+            }
+        );
+        let retried =
+            cause.is_recoverable() && count <= limit && (!needs_reset || resets_left);
+        let time = secs(self.clock.now().saturating_sub(self.started_at));
+        let record = FailureRecord {
+            time,
+            throw: self.throw,
+            step,
+            mode,
+            cause: cause.clone(),
+            attempt: count,
+            retried,
+        };
+        if let Some(r) = self.report.throws.get_mut(self.throw) {
+            r.failures.push(record);
+        }
+        if retried {
+            self.pending = Some(cause.clone());
+            self.transition(
+                Phase::Recover(mode, RecoverStage::Reset),
+                format!("{} failure ({cause:?}); retry {count} of {limit}", mode.label()),
+            );
+            return;
+        }
+        let now = self.clock.now();
+        if let Some(r) = self.report.throws.get_mut(self.throw) {
+            r.outcome = ThrowOutcome::Failed;
+            r.failure_mode = Some(mode);
+            r.duration = secs(now.saturating_sub(self.throw_started));
+        }
+        self.report.total_time = secs(now.saturating_sub(self.started_at));
+        self.report.outcome = TaskOutcome::Failed {
+            throw: self.throw,
+            mode,
+            cause: cause.clone(),
+        };
+        self.transition(
+            Phase::Failed,
+            format!("{} failure ({cause:?}); no retry left", mode.label()),
+        );
+    }
+
+    fn reset_arms(&mut self) -> Result<(), FailureCause> {
+        for (i, role) in [Role::Right, Role::Left].into_iter().enumerate() {
+            let arm = &mut self.arms[i];
+            let err = |e: HalError| arm_cause(role, e);
+            let status = arm
+                .operating_state()
+                .map_err(|e| err(HalError::from_error(&e)))?;
+            if status.state != OperatingState::Fault {
+                continue;
+            }
+            for cmd in [StateCommand::Disable, StateCommand::Enable] {
+                arm.state_command(cmd)
+                    .map_err(|e| err(HalError::from_error(&e)))?;
+            }
+            if !status.is_homed {
+                arm.state_command(StateCommand::Home)
+                    .map_err(|e| err(HalError::from_error(&e)))?;
+            }
+            self.report.arm_resets += 1;
+        }
+        Ok(())
+    }
+
+    fn recover(&mut self, mode: FailureMode, stage: RecoverStage) -> Result<(), FailureCause> {
+        match stage {
+            RecoverStage::Reset => {
+                let faulted = matches!(
+                    self.pending,
+                    Some(FailureCause::Arm {
+                        kind: ErrorKind::Fault,
+                        ..
+                    })
+                );
+                if faulted {
+                    self.reset_arms()?;
+                    self.lanes[0].push(Segment::Wait {
+                        duration: Duration::from_millis(500),
+                    });
+                }
+                self.transition(
+                    Phase::Recover(mode, RecoverStage::Retreat),
+                    if faulted {
+                        "arms disabled and re-enabled".into()
+                    } else {
+                        "arms holding".into()
+                    },
+                );
+            }
+            RecoverStage::Retreat => {
+                for (i, role) in [Role::Right, Role::Left].into_iter().enumerate() {
+                    let s = self.arms[i]
+                        .operating_state()
+                        .map_err(|e| arm_cause(role, HalError::from_error(&e)))?;
+                    if s.state != OperatingState::Enabled {
+                        return Err(FailureCause::Arm {
+                            role,
+                            kind: ErrorKind::NotReady,
+                            message: format!("{:?} after recovery", s.state),
+                        });
+                    }
+                }
+                let reason = match mode {
+                    FailureMode::NeedleInsertion => {
+                        if self.holder == Some(Role::Right) && !self.inserted.is_empty() {
+                            let mut back: Vec<Isometry3<f64>> =
+                                self.inserted.iter().rev().skip(1).copied().collect();
+                            back.extend(self.approach_goals.iter().rev().copied());
+                            self.lanes[0].push(Segment::Move {
+                                waypoints: back,
+                                speed: self.cfg.speeds.tissue,
+                            });
+                            self.inserted.clear();
+                            "retracting the needle along the executed path"
+                        } else {
+                            "nothing to retract"
+                        }
+                    }
+                    FailureMode::GraspPull => {
+                        self.queue_jaw(Role::Left, mts_hal::gripper::JAW_OPEN_RAD);
+                        self.queue_retreat(Role::Left)?;
+                        if self.holder == Some(Role::Left) {
+                            self.holder = None;
+                        }
+                        "left arm released and retreated"
+                    }
+                    FailureMode::HandOff => {
+                        self.queue_jaw(Role::Right, mts_hal::gripper::JAW_OPEN_RAD);
+                        self.queue_retreat(Role::Right)?;
+                        if self.holder == Some(Role::Right) {
+                            self.holder = None;
+                        }
+                        "right arm released and retreated"
+                    }
+                    FailureMode::Planning | FailureMode::Thread => "no recovery",
+                };
+                self.transition(Phase::Recover(mode, RecoverStage::Resume), reason.into());
+            }
+            RecoverStage::Resume => {
+                self.pending = None;
+                let (to, reason) = match mode {
+                    FailureMode::NeedleInsertion => (
+                        Phase::Orient(OrientStage::Locate),
+                        "re-orienting for a new insertion",
+                    ),
+                    FailureMode::GraspPull => (
+                        Phase::Grasp(GraspStage::Locate, AfterGrasp::Pull),
+                        "re-grasping at N_T",
+                    ),
+                    FailureMode::HandOff if self.holder == Some(Role::Left) => (
+                        Phase::HandOff(HandOffStage::Align),
+                        "left still holds: hand-off again",
+                    ),
+                    FailureMode::HandOff => (
+                        Phase::Grasp(GraspStage::Locate, AfterGrasp::HandOff),
+                        "needle released by both: left re-grasps at N_T",
+                    ),
+                    FailureMode::Planning | FailureMode::Thread => {
+                        (Phase::Failed, "unrecoverable")
+                    }
+                };
+                self.transition(to, reason.into());
+            }
+        }
+        Ok(())
+    }
+}
+
+fn finite(e: &NeedleEstimate) -> bool {
+    [&e.needle_in_world, &e.tip_in_world, &e.suture_end_in_world]
+        .iter()
+        .all(|p| {
+            p.translation.vector.iter().all(|v| v.is_finite())
+                && p.rotation.coords.iter().all(|v| v.is_finite())
+        })
+}
+
+fn arm_cause(role: Role, e: HalError) -> FailureCause {
+    FailureCause::Arm {
+        role,
+        kind: e.kind,
+        message: e.message,
+    }
+}
