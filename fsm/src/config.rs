@@ -122,7 +122,7 @@ impl Default for HandlingConfig {
             tip_grasp_s: None,
             approach_distance: 0.006,
             retreat_distance: 0.012,
-            verify_angle: 0.08,
+            verify_angle: 0.3,
             exit_margin: 0.2,
             waypoint_angle: 0.035,
             pull_elevation: 45f64.to_radians(),

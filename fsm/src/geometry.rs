@@ -11,7 +11,8 @@ pub fn interpolate(a: &Isometry3<f64>, b: &Isometry3<f64>, f: f64) -> Isometry3<
     let f = f.clamp(0.0, 1.0);
     let t = a.translation.vector.lerp(&b.translation.vector, f);
     let d = a.rotation.inverse() * b.rotation;
-    let r = a.rotation * UnitQuaternion::from_scaled_axis(d.scaled_axis() * f);
+    let mut r = a.rotation * UnitQuaternion::from_scaled_axis(d.scaled_axis() * f);
+    r.renormalize();
     Isometry3::from_parts(Translation3::from(t), r)
 }
 

@@ -211,6 +211,8 @@ where
     tip_s: f64,
     arms: [Guarded<A>; 2],
     base_in_world: [Isometry3<f64>; 2],
+    correction: [Isometry3<f64>; 2],
+    before_motion: Option<Isometry3<f64>>,
     lanes: [Lane; 2],
     camera: S,
     frame: StereoFrame,
@@ -387,6 +389,8 @@ where
             tip_s,
             arms,
             base_in_world,
+            correction: [Isometry3::identity(); 2],
+            before_motion: None,
             lanes: [Lane::new(), Lane::new()],
             camera,
             frame: StereoFrame::default(),
@@ -599,11 +603,17 @@ where
         let m = self.arms[i]
             .measured_cp()
             .map_err(|e| arm_cause(role, HalError::from_error(&e)))?;
-        Ok(self.base_in_world[i] * m.tip_in_base * self.cfg.jaw_in_tip)
+        Ok(self.correction[i] * self.base_in_world[i] * m.tip_in_base * self.cfg.jaw_in_tip)
     }
 
     fn goal_in_base(&self, role: Role, jaw_in_world: &Isometry3<f64>) -> Isometry3<f64> {
-        self.base_in_world[role.index()].inverse() * jaw_in_world * self.cfg.jaw_in_tip.inverse()
+        let i = role.index();
+        let mut g = (self.correction[i] * self.base_in_world[i]).inverse()
+            * jaw_in_world
+            * self.cfg.jaw_in_tip.inverse();
+        // long products drift off the unit sphere; the safety guards insist on unit rotations
+        g.rotation.renormalize();
+        g
     }
 
     fn queue_move(&mut self, role: Role, jaw_goals_in_world: &[Isometry3<f64>], speed: f64) {
@@ -659,21 +669,50 @@ where
         }
     }
 
-    /// Pulls the grasp belief of `role` towards the measurement.
+    /// Pulls the belief of `role` towards the measurement. With a SNAP the grasp is known (the
+    /// rest pose), so the discrepancy is registration and kinematic error: it goes into the
+    /// arm's world-frame correction (applied about the needle's centre), which then serves
+    /// every later pose of that arm. Without a SNAP the grasp itself is unknown and the
+    /// discrepancy goes into the needle-in-jaw belief.
     fn fuse(&mut self, est: &NeedleEstimate, role: Role) -> Result<(), FailureCause> {
         let jaw = self.jaw_in_world(role)?;
-        let measured = jaw.inverse() * est.needle_in_world;
-        self.needle_in_jaw = blend(&self.needle_in_jaw, &measured, self.gain());
+        let gain = self.gain();
+        if self.cfg.snap.is_some() {
+            let believed = jaw * self.needle_in_jaw;
+            let delta = believed.inverse() * est.needle_in_world;
+            let partial = blend(&Isometry3::identity(), &delta, gain);
+            let i = role.index();
+            let mut c = believed * partial * believed.inverse() * self.correction[i];
+            c.rotation.renormalize();
+            self.correction[i] = c;
+        } else {
+            let measured = jaw.inverse() * est.needle_in_world;
+            self.needle_in_jaw = blend(&self.needle_in_jaw, &measured, gain);
+            self.needle_in_jaw.rotation.renormalize();
+        }
         Ok(())
     }
 
     /// Fails with [`FailureCause::GraspNotHeld`] when the measured needle is not where the
-    /// grasp belief of `role` puts it.
-    fn check_held(&mut self, est: &NeedleEstimate, role: Role) -> Result<(), FailureCause> {
+    /// belief of `role` puts it (largest distance of `N_S`, mid-arc and `N_T`, and rotation), or,
+    /// given where the needle was before the last motion, when it is nearer to that than to
+    /// where the jaw should have carried it.
+    fn check_held(
+        &mut self,
+        est: &NeedleEstimate,
+        role: Role,
+        before: Option<Isometry3<f64>>,
+    ) -> Result<(), FailureCause> {
         let expected = self.believed_needle(role)?;
-        let (t, r) = pose_error(&expected, &est.needle_in_world);
+        let t = needle_distance(&self.cfg.needle, &expected, &est.needle_in_world);
+        let r = pose_error(&expected, &est.needle_in_world).1;
         let p = &self.cfg.perception;
-        if t > p.consistency_translation || r > p.consistency_rotation {
+        // "it stayed where it was" only means something if the jaw should have moved it
+        let stayed = before.is_some_and(|b| {
+            needle_distance(&self.cfg.needle, &b, &expected) > 0.5 * p.consistency_translation
+                && needle_distance(&self.cfg.needle, &b, &est.needle_in_world) <= t
+        });
+        if t > p.consistency_translation || r > p.consistency_rotation || stayed {
             return Err(FailureCause::GraspNotHeld {
                 role,
                 translation: t,
@@ -823,12 +862,15 @@ where
         let Some(est) = self.perceive()? else {
             return Ok(());
         };
-        // With a SNAP the grasp prior is sharp, so a far-off estimate means the needle is not in
-        // the groove; a flat jaw has no such prior and the estimate is taken as it comes.
-        if self.cfg.snap.is_some() {
-            self.check_held(&est, Role::Right)?;
+        // The first estimate calibrates the belief; after the alignment move the needle must
+        // have moved with the jaw as predicted. With a SNAP that also means "still in the
+        // groove"; a flat jaw only has the looser test of rigid motion.
+        if stage == OrientStage::Refine {
+            let before = self.before_motion;
+            self.check_held(&est, Role::Right, before)?;
         }
         self.fuse(&est, Role::Right)?;
+        self.before_motion = Some(est.needle_in_world);
         match stage {
             OrientStage::Locate => {
                 let needle = self.believed_needle(Role::Right)?;
@@ -1045,7 +1087,8 @@ where
                 let Some(est) = self.perceive()? else {
                     return Ok(());
                 };
-                self.check_held(&est, Role::Left)?;
+                let before = Some(self.grasp_needle);
+                self.check_held(&est, Role::Left, before)?;
                 self.fuse(&est, Role::Left)?;
                 if after == AfterGrasp::HandOff {
                     self.transition(
@@ -1116,6 +1159,7 @@ where
                     .vector;
                 let target = exit + dir * d;
                 let goal = Translation3::from(target - suture_end) * jaw;
+                self.before_motion = Some(jaw * self.needle_in_jaw);
                 self.queue_move(Role::Left, &[goal], self.cfg.speeds.free);
                 self.pending_free = free_after;
                 if let Some(r) = self.report.throws.get_mut(self.throw) {
@@ -1138,7 +1182,8 @@ where
                 let Some(est) = self.perceive()? else {
                     return Ok(());
                 };
-                self.check_held(&est, Role::Left)?;
+                let before = self.before_motion;
+                self.check_held(&est, Role::Left, before)?;
                 self.fuse(&est, Role::Left)?;
                 let measured = (est.suture_end_in_world.translation.vector - exit).norm();
                 self.thread_free = self.pending_free;
@@ -1160,6 +1205,7 @@ where
         match stage {
             HandOffStage::Align => {
                 let needle = self.believed_needle(Role::Left)?;
+                self.before_motion = Some(needle);
                 let aligned = align_with_image_plane(&needle, &Vector3::z());
                 let goal = aligned * self.needle_in_jaw.inverse();
                 self.queue_move(Role::Left, &[goal], free);
@@ -1172,7 +1218,8 @@ where
                 let Some(est) = self.perceive()? else {
                     return Ok(());
                 };
-                self.check_held(&est, Role::Left)?;
+                let before = self.before_motion;
+                self.check_held(&est, Role::Left, before)?;
                 self.fuse(&est, Role::Left)?;
                 let rest = self.grasp_rest(self.suture_s)?;
                 self.grasp_needle = est.needle_in_world;
@@ -1221,7 +1268,8 @@ where
                 let Some(est) = self.perceive()? else {
                     return Ok(());
                 };
-                self.check_held(&est, Role::Right)?;
+                let before = Some(self.grasp_needle);
+                self.check_held(&est, Role::Right, before)?;
                 self.fuse(&est, Role::Right)?;
                 self.finish_throw()?;
             }
@@ -1448,6 +1496,21 @@ where
         }
         Ok(())
     }
+}
+
+/// Largest distance between corresponding points (`N_S`, mid-arc, `N_T`) of two needle poses, m.
+fn needle_distance(
+    needle: &mts_hal::SutureNeedle,
+    a: &Isometry3<f64>,
+    b: &Isometry3<f64>,
+) -> f64 {
+    [0.0, 0.5 * needle.arc_angle, needle.arc_angle]
+        .iter()
+        .map(|&s| {
+            let p = needle.point_at(s);
+            (a * p - b * p).norm()
+        })
+        .fold(0.0, f64::max)
 }
 
 fn finite(e: &NeedleEstimate) -> bool {

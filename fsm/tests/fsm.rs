@@ -1,0 +1,666 @@
+//! The state machine against the HAL doubles, in a small kinematic world (tests/common), with
+//! failures injected at each step.
+
+mod common;
+
+use common::*;
+use mts_fsm::{
+    ArcPlanner, ErasedManipulator, FailureCause, FailureMode, Manipulator, PlanError, Role,
+    RunReport, SurgeonInput, SutureTask, TaskConfig, TaskOutcome, TaskStatus, ThrowOutcome,
+    ThrowPlan, ThrowPlanner,
+};
+use mts_hal::mock::{Command, IdealStereoCamera, ManualClock};
+use mts_hal::{ErrorKind, HalError, SutureNeedle};
+use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+use std::sync::Arc;
+use std::time::Duration;
+
+type Task<P = ArcPlanner> = SutureTask<WorldArm, IdealStereoCamera, P, TruthPerception>;
+
+struct Harness<P: ThrowPlanner = ArcPlanner> {
+    task: Task<P>,
+    world: Shared,
+    clock: Arc<ManualClock>,
+    period: Duration,
+}
+
+fn harness_with<P: ThrowPlanner>(cfg: TaskConfig, base_error: Isometry3<f64>, planner: P) -> Harness<P> {
+    let r = rig(&cfg, base_error);
+    let world = r.world.clone();
+    let clock = r.clock.clone();
+    let c: Arc<dyn mts_hal::Clock> = clock.clone();
+    let period = cfg.period_duration();
+    let task = SutureTask::new(cfg, r.right, r.left, r.camera, planner, r.perception, c).unwrap();
+    Harness {
+        task,
+        world,
+        clock,
+        period,
+    }
+}
+
+fn harness(cfg: TaskConfig) -> Harness {
+    harness_with(cfg, Isometry3::identity(), ArcPlanner::default())
+}
+
+impl<P: ThrowPlanner> Harness<P> {
+    fn start(&mut self) {
+        self.task.start(input()).unwrap();
+    }
+
+    /// Steps (advancing the clock one period each) until `until` holds for the state label or
+    /// the task ends; returns whether `until` was met.
+    fn run_until(&mut self, until: impl Fn(&str, usize) -> bool) -> bool {
+        for _ in 0..2_000_000 {
+            if until(&self.task.state_label(), self.task.current_throw()) {
+                return true;
+            }
+            if self.task.step() == TaskStatus::Finished {
+                return false;
+            }
+            self.clock.advance(self.period);
+        }
+        panic!("task did not finish");
+    }
+
+    fn finish(&mut self) -> RunReport {
+        assert!(!self.run_until(|_, _| false));
+        self.task.report().clone()
+    }
+}
+
+fn failures(report: &RunReport) -> Vec<(FailureMode, FailureCause, bool)> {
+    report
+        .throws
+        .iter()
+        .flat_map(|t| t.failures.iter())
+        .map(|f| (f.mode, f.cause.clone(), f.retried))
+        .collect()
+}
+
+#[test]
+fn four_throws_succeed_with_every_step_logged() {
+    let cfg = TaskConfig::default();
+    let helix = mts_fsm::geometry::helix_turn_length(cfg.needle.radius, 0.003);
+    let mut h = harness(cfg.clone());
+    h.start();
+    let report = h.finish();
+    assert_eq!(report.outcome, TaskOutcome::Success, "{:#?}", failures(&report));
+    assert_eq!(report.throws_planned, 4);
+    assert_eq!(report.throws_completed, 4);
+    assert_eq!(report.throws_attempted, 4);
+    for t in &report.throws {
+        assert_eq!(t.outcome, ThrowOutcome::Success);
+        assert!(t.failures.is_empty());
+        let s = t.step_times;
+        for (name, v) in [
+            ("orient", s.orient),
+            ("insert", s.insert),
+            ("grasp", s.grasp),
+            ("pull", s.pull),
+            ("handoff", s.handoff),
+        ] {
+            assert!(v > 0.0, "throw {} step {name} took no time", t.index);
+        }
+        assert!((s.total() - t.duration).abs() < 0.05, "{} vs {}", s.total(), t.duration);
+        assert!(t.exit_error.unwrap() < 1e-6, "ideal world: exit error {:?}", t.exit_error);
+        assert!(!t.executed_tip_path.is_empty() && !t.perceived_tip_path.is_empty());
+        assert!((t.thread.helix_estimate - helix).abs() < 1e-6);
+        // the suture end was pulled to the commanded distance from the exit
+        assert!(
+            (t.thread.measured_pull - t.thread.pull_distance).abs() < 1e-6,
+            "{:?}",
+            t.thread
+        );
+    }
+    // the budget shrinks by one helical loop per throw; the pull is capped by the workspace
+    let budget = cfg.thread.length - cfg.thread.tail;
+    assert!((report.thread_remaining - (budget - 4.0 * helix)).abs() < 1e-9);
+    assert!((report.throws[3].thread.free_after - (budget - 4.0 * helix)).abs() < 1e-9);
+    assert!(report.throws[0].thread.pull_distance <= cfg.thread.max_pull + 1e-12);
+    // every step of every throw appears in the transition log, in order, with increasing time
+    for j in 0..4 {
+        let labels: Vec<&str> = report
+            .transitions
+            .iter()
+            .filter(|t| t.throw == Some(j))
+            .map(|t| t.to.as_str())
+            .collect();
+        let mut k = 0;
+        for step in ["s1 ", "s2 ", "s3 ", "s4 ", "s5 "] {
+            let found = labels[k..].iter().position(|l| l.starts_with(step));
+            let Some(i) = found else {
+                panic!("throw {j}: no {step} after index {k} in {labels:?}");
+            };
+            k += i;
+        }
+    }
+    assert!(report.transitions.windows(2).all(|w| w[0].time <= w[1].time));
+    assert_eq!(report.transitions.last().unwrap().to, "done");
+    // task time is the sum of the throws (planning takes no clock time here)
+    let sum: f64 = report.throws.iter().map(|t| t.duration).sum();
+    assert!((report.total_time - sum).abs() < 0.1, "{} vs {sum}", report.total_time);
+    // the report round-trips through JSON
+    let json = serde_json::to_string(&report).unwrap();
+    let back: RunReport = serde_json::from_str(&json).unwrap();
+    assert_eq!(back.throws_completed, 4);
+    assert!(json.contains("\"step_times\""));
+}
+
+#[test]
+fn streamed_set_points_respect_the_speed_limit() {
+    let mut cfg = TaskConfig::default();
+    cfg.speeds.free = 0.02;
+    cfg.speeds.tissue = 0.005;
+    let mut h = harness(cfg.clone());
+    h.start();
+    let report = h.finish();
+    assert_eq!(report.outcome, TaskOutcome::Success);
+    let step_max = cfg.speeds.free * cfg.period * (1.0 + 1e-9);
+    for role in [Role::Right, Role::Left] {
+        let log = &h.task.arm_mut(role).inner.log;
+        let points: Vec<Vector3<f64>> = log
+            .iter()
+            .filter_map(|c| match c {
+                Command::ServoCp(p) => Some(p.translation.vector),
+                _ => None,
+            })
+            .collect();
+        assert!(points.len() > 100);
+        let fastest = points
+            .windows(2)
+            .map(|w| (w[1] - w[0]).norm())
+            .fold(0.0, f64::max);
+        assert!(fastest <= step_max, "{role:?}: {fastest} m per period > {step_max}");
+    }
+    // the slower robot takes longer than at the report's 3 cm/s
+    let mut fast = harness(TaskConfig::default());
+    fast.start();
+    let fast = fast.finish();
+    assert!(report.total_time > 1.2 * fast.total_time, "{} vs {}", report.total_time, fast.total_time);
+}
+
+#[test]
+fn perception_corrects_a_registration_error() {
+    // the right arm's true base is 2.5 mm and 2° off its registration: open loop, every jaw
+    // goal would be off; the estimates pull the grasp belief onto the truth
+    let err = Isometry3::from_parts(
+        nalgebra::Translation3::new(0.0015, -0.002, 0.0005),
+        UnitQuaternion::from_axis_angle(&Vector3::y_axis(), 2f64.to_radians()),
+    );
+    let mut h = harness_with(TaskConfig::default(), err, ArcPlanner::default());
+    h.start();
+    let report = h.finish();
+    assert_eq!(report.outcome, TaskOutcome::Success, "{:#?}", failures(&report));
+    let worst = |t: &mts_fsm::ThrowReport| {
+        t.replans
+            .iter()
+            .map(|r| r.deviation)
+            .filter(|d| d.is_finite())
+            .fold(0.0, f64::max)
+    };
+    for t in &report.throws {
+        let e = t.exit_error.unwrap();
+        assert!(e < TaskConfig::default().insertion.exit_tolerance, "throw {}: {e}", t.index);
+    }
+    // the first throw's insertion still saw part of the error and re-planned; the arm's
+    // world-frame correction learnt there serves the later throws
+    assert!(worst(&report.throws[0]) > 1e-4);
+    assert!(report.throws[0].replans.iter().any(|r| r.replanned));
+    assert!(worst(&report.throws[3]) < 0.5 * worst(&report.throws[0]));
+}
+
+#[test]
+fn arm_fault_during_insertion_is_reset_and_retried() {
+    let mut h = harness(TaskConfig::default());
+    h.start();
+    assert!(h.run_until(|s, j| j == 1 && s == "s2 insert/advance"));
+    // a few periods into the insertion of throw 1
+    for _ in 0..30 {
+        h.task.step();
+        h.clock.advance(h.period);
+    }
+    h.task.arm_mut(Role::Right).inner.trip("watchdog");
+    let report = h.finish();
+    assert_eq!(report.outcome, TaskOutcome::Success, "{:#?}", failures(&report));
+    let f = failures(&report);
+    assert_eq!(f.len(), 1, "{f:#?}");
+    assert_eq!(f[0].0, FailureMode::NeedleInsertion);
+    assert!(matches!(
+        f[0].1,
+        FailureCause::Arm {
+            role: Role::Right,
+            kind: ErrorKind::Fault,
+            ..
+        }
+    ));
+    assert!(f[0].2, "retried");
+    assert_eq!(report.arm_resets, 1);
+    assert_eq!(report.throws[1].failures[0].step, "S2");
+    assert!(report.throws[1].step_times.recovery > 0.0);
+    // the arm was disabled and enabled again
+    let log = &h.task.arm_mut(Role::Right).inner.log;
+    assert!(log.contains(&Command::State(mts_hal::StateCommand::Disable)));
+    assert!(log.contains(&Command::State(mts_hal::StateCommand::Enable)));
+}
+
+#[test]
+fn lost_communication_is_final() {
+    let mut h = harness(TaskConfig::default());
+    h.start();
+    assert!(h.run_until(|s, j| j == 0 && s.starts_with("s3 grasp/close")));
+    h.task.arm_mut(Role::Left).inner.fail_next(ErrorKind::CommunicationLost);
+    let report = h.finish();
+    match &report.outcome {
+        TaskOutcome::Failed { throw, mode, cause } => {
+            assert_eq!(*throw, 0);
+            assert_eq!(*mode, FailureMode::GraspPull);
+            assert!(matches!(
+                cause,
+                FailureCause::Arm {
+                    role: Role::Left,
+                    kind: ErrorKind::CommunicationLost,
+                    ..
+                }
+            ));
+        }
+        o => panic!("{o:?}"),
+    }
+    assert_eq!(report.throws_completed, 0);
+    assert_eq!(report.throws_attempted, 1);
+    assert!(!failures(&report)[0].2, "not retried");
+    assert_eq!(report.throws[1].outcome, ThrowOutcome::NotAttempted);
+}
+
+#[test]
+fn perception_loss_in_orientation_is_retried_then_bounded() {
+    // a loss shorter than the capture retries is absorbed without a failure
+    let cfg = TaskConfig::default();
+    let mut h = harness(cfg.clone());
+    h.task.perception_mut().lose_next = cfg.perception.retries;
+    h.start();
+    let report = h.finish();
+    assert_eq!(report.outcome, TaskOutcome::Success);
+    assert!(failures(&report).is_empty());
+
+    // one more miss is an N.I. failure, recovered by a new orientation
+    let mut h = harness(cfg.clone());
+    h.task.perception_mut().lose_next = cfg.perception.retries + 1;
+    h.start();
+    let report = h.finish();
+    assert_eq!(report.outcome, TaskOutcome::Success);
+    let f = failures(&report);
+    assert_eq!(f.len(), 1);
+    assert_eq!(f[0].0, FailureMode::NeedleInsertion);
+    assert!(matches!(f[0].1, FailureCause::PerceptionLost { .. }));
+
+    // a blind tracker: 1 + recovery.insertion N.I. failures, then the task stops
+    let mut h = harness(cfg.clone());
+    h.task.perception_mut().blind = true;
+    h.start();
+    let report = h.finish();
+    let f = failures(&report);
+    assert_eq!(f.len() as u32, 1 + cfg.recovery.insertion, "{f:#?}");
+    assert!(f.iter().all(|x| x.0 == FailureMode::NeedleInsertion));
+    assert!(!f.last().unwrap().2);
+    assert!(matches!(
+        report.outcome,
+        TaskOutcome::Failed {
+            mode: FailureMode::NeedleInsertion,
+            ..
+        }
+    ));
+    // each failure used the capture retries: 1 + retries captures
+    let calls = h.task.perception_mut().calls as u32;
+    assert_eq!(calls, f.len() as u32 * (1 + cfg.perception.retries));
+}
+
+#[test]
+fn missed_grasp_is_detected_by_perception_and_regrasped() {
+    let cfg = TaskConfig::default();
+    let mut h = harness(cfg.clone());
+    h.world.borrow_mut().grasp_misses[1] = 1;
+    h.start();
+    let report = h.finish();
+    assert_eq!(report.outcome, TaskOutcome::Success, "{:#?}", failures(&report));
+    let f = failures(&report);
+    assert_eq!(f.len(), 1, "{f:#?}");
+    assert_eq!(f[0].0, FailureMode::GraspPull);
+    assert!(matches!(
+        f[0].1,
+        FailureCause::GraspNotHeld {
+            role: Role::Left,
+            ..
+        }
+    ));
+    assert_eq!(report.throws[0].failures[0].step, "S3");
+
+    // the left jaw never holds: bounded G.P. retries, then failure
+    let mut h = harness(cfg.clone());
+    h.world.borrow_mut().grasp_misses[1] = 100;
+    h.start();
+    let report = h.finish();
+    let f = failures(&report);
+    assert_eq!(f.len() as u32, 1 + cfg.recovery.grasp);
+    assert!(f.iter().all(|x| x.0 == FailureMode::GraspPull));
+    assert!(matches!(
+        report.outcome,
+        TaskOutcome::Failed {
+            throw: 0,
+            mode: FailureMode::GraspPull,
+            ..
+        }
+    ));
+}
+
+#[test]
+fn needle_dropped_during_the_pull_is_regrasped() {
+    let mut h = harness(TaskConfig::default());
+    h.start();
+    assert!(h.run_until(|s, j| j == 2 && s == "s4 pull/check"));
+    // the needle slips out of the left jaw while it is pulled away
+    h.world.borrow_mut().holders[1] = None;
+    let report = h.finish();
+    assert_eq!(report.outcome, TaskOutcome::Success, "{:#?}", failures(&report));
+    let f = &report.throws[2].failures;
+    assert_eq!(f.len(), 1);
+    assert_eq!(f[0].mode, FailureMode::GraspPull);
+    assert_eq!(f[0].step, "S4");
+    assert!(matches!(f[0].cause, FailureCause::GraspNotHeld { .. }));
+}
+
+#[test]
+fn failed_hand_off_is_classified_and_recovered() {
+    let cfg = TaskConfig::default();
+    let mut h = harness(cfg.clone());
+    h.start();
+    assert!(h.run_until(|s, j| j == 1 && s.starts_with("s5 hand-off/")));
+    h.world.borrow_mut().grasp_misses[0] = 1;
+    let report = h.finish();
+    assert_eq!(report.outcome, TaskOutcome::Success, "{:#?}", failures(&report));
+    let f = &report.throws[1].failures;
+    assert_eq!(f.len(), 1, "{f:#?}");
+    assert_eq!(f[0].mode, FailureMode::HandOff);
+    assert_eq!(f[0].step, "S5");
+    assert!(matches!(
+        f[0].cause,
+        FailureCause::GraspNotHeld {
+            role: Role::Right,
+            ..
+        }
+    ));
+    // the recovery went through a re-grasp by the left arm
+    assert!(report
+        .transitions
+        .iter()
+        .any(|t| t.throw == Some(1) && t.to.starts_with("s3 grasp/locate (then handoff)")));
+
+    let mut h = harness(cfg.clone());
+    h.start();
+    assert!(h.run_until(|s, j| j == 0 && s.starts_with("s5 hand-off/")));
+    h.world.borrow_mut().grasp_misses[0] = 100;
+    let report = h.finish();
+    assert!(matches!(
+        report.outcome,
+        TaskOutcome::Failed {
+            throw: 0,
+            mode: FailureMode::HandOff,
+            ..
+        }
+    ));
+    let ho = failures(&report)
+        .iter()
+        .filter(|x| x.0 == FailureMode::HandOff)
+        .count() as u32;
+    assert_eq!(ho, 1 + cfg.recovery.handoff);
+}
+
+#[test]
+fn slip_during_insertion_is_replanned_or_aborted() {
+    // a 1.5 mm slip in the jaw half-way down: the rolling-horizon check sees it, corrects the
+    // grasp belief and re-plans; the throw still exits on target
+    let mut h = harness(TaskConfig::default());
+    {
+        let mut w = h.world.borrow_mut();
+        w.slip_depth = 0.002;
+        w.slip = Some(shift(0.0, 0.0015, 0.0));
+    }
+    h.start();
+    let report = h.finish();
+    assert_eq!(report.outcome, TaskOutcome::Success, "{:#?}", failures(&report));
+    let t = &report.throws[0];
+    assert!(t.replans.iter().any(|r| r.replanned && r.deviation > 1e-3), "{:#?}", t.replans);
+    assert!(t.exit_error.unwrap() < TaskConfig::default().insertion.exit_tolerance);
+
+    // a 12 mm slip in the jaw: tracking deviation (N.I.); the retry recalibrates on the
+    // slipped needle, but a jaw-frame slip is not a world-frame error, so the bounded retries
+    // end in an N.I. failure
+    let cfg = TaskConfig::default();
+    let mut h = harness(cfg.clone());
+    {
+        let mut w = h.world.borrow_mut();
+        w.slip_depth = 0.002;
+        w.slip = Some(shift(0.012, 0.0, 0.0));
+    }
+    h.start();
+    let report = h.finish();
+    let f = failures(&report);
+    assert!(matches!(f[0].1, FailureCause::TrackingDeviation { .. }), "{f:#?}");
+    assert_eq!(f[0].0, FailureMode::NeedleInsertion);
+    assert!(f[0].2 && !f.last().unwrap().2);
+    assert!(f.iter().all(|x| x.0 == FailureMode::NeedleInsertion));
+    assert_eq!(f.len() as u32, 1 + cfg.recovery.insertion);
+    assert!(matches!(
+        report.outcome,
+        TaskOutcome::Failed {
+            throw: 0,
+            mode: FailureMode::NeedleInsertion,
+            ..
+        }
+    ));
+}
+
+/// A planner whose re-plans always fail, and that can refuse to plan at all.
+struct Stubborn {
+    inner: ArcPlanner,
+    refuse: bool,
+    replans: usize,
+}
+
+impl ThrowPlanner for Stubborn {
+    fn plan_throws(
+        &mut self,
+        input: &SurgeonInput,
+        needle: &SutureNeedle,
+    ) -> Result<Vec<ThrowPlan>, PlanError> {
+        if self.refuse {
+            return Err(PlanError::Infeasible {
+                reason: "scripted".into(),
+            });
+        }
+        self.inner.plan_throws(input, needle)
+    }
+    fn replan(
+        &mut self,
+        _: &ThrowPlan,
+        _: usize,
+        _: &Isometry3<f64>,
+    ) -> Result<Vec<Isometry3<f64>>, PlanError> {
+        self.replans += 1;
+        Err(PlanError::NotConverged { iterations: 50 })
+    }
+}
+
+#[test]
+fn planner_refusals() {
+    // no plan: the task stops before any motion
+    let planner = Stubborn {
+        inner: ArcPlanner::default(),
+        refuse: true,
+        replans: 0,
+    };
+    let mut h = harness_with(TaskConfig::default(), Isometry3::identity(), planner);
+    h.start();
+    let report = h.finish();
+    assert!(matches!(
+        report.outcome,
+        TaskOutcome::Failed {
+            mode: FailureMode::Planning,
+            cause: FailureCause::PlannerInfeasible { .. },
+            ..
+        }
+    ));
+    assert_eq!(report.throws_attempted, 0);
+    let moved = |c: &Command| matches!(c, Command::ServoCp(_) | Command::MoveCp(_) | Command::Jaw(_));
+    assert!(!h.task.arm_mut(Role::Right).inner.log.iter().any(moved));
+
+    // an infeasible depth for the real geometry is refused too
+    let mut h = harness(TaskConfig::default());
+    let mut bad = input();
+    bad.depth = 0.015;
+    h.task.start(bad).unwrap();
+    let report = h.finish();
+    assert!(matches!(
+        report.outcome,
+        TaskOutcome::Failed {
+            mode: FailureMode::Planning,
+            ..
+        }
+    ));
+
+    // a refused re-plan is logged and the insertion goes on with the old plan
+    let planner = Stubborn {
+        inner: ArcPlanner::default(),
+        refuse: false,
+        replans: 0,
+    };
+    let mut h = harness_with(TaskConfig::default(), Isometry3::identity(), planner);
+    {
+        let mut w = h.world.borrow_mut();
+        w.slip_depth = 0.002;
+        w.slip = Some(shift(0.0, 0.0015, 0.0));
+    }
+    h.start();
+    let report = h.finish();
+    assert!(h.task.planner_mut().replans > 0);
+    let refused = report.throws[0]
+        .replans
+        .iter()
+        .filter(|r| !r.replanned && r.planner_error.as_deref().is_some_and(|e| e.contains("converge")))
+        .count();
+    assert!(refused > 0, "{:#?}", report.throws[0].replans);
+}
+
+#[test]
+fn thread_budget_stops_the_task() {
+    let mut cfg = TaskConfig::default();
+    let helix = mts_fsm::geometry::helix_turn_length(cfg.needle.radius, 0.003);
+    // room for two loops and a half
+    cfg.thread.tail = 0.02;
+    cfg.thread.length = 0.02 + 2.5 * helix;
+    let mut h = harness(cfg.clone());
+    h.start();
+    let report = h.finish();
+    assert_eq!(report.throws_completed, 2);
+    match &report.outcome {
+        TaskOutcome::Failed {
+            throw: 2,
+            mode: FailureMode::Thread,
+            cause: FailureCause::ThreadExhausted { needed, available },
+        } => {
+            assert!((needed - helix).abs() < 1e-9);
+            assert!((available - 0.5 * helix).abs() < 1e-9);
+        }
+        o => panic!("{o:?}"),
+    }
+    // the pull distance shrinks as the thread is used
+    let d0 = report.throws[0].thread.free_after;
+    let d1 = report.throws[1].thread.free_after;
+    assert!((d0 - d1 - helix).abs() < 1e-9);
+}
+
+#[test]
+fn runs_on_erased_arms_through_run_loop() {
+    let cfg = TaskConfig::default();
+    let r = rig(&cfg, Isometry3::identity());
+    let c: Arc<dyn mts_hal::Clock> = r.clock.clone();
+    let right: Box<dyn Manipulator<Error = HalError>> = ErasedManipulator::boxed(r.right);
+    let left: Box<dyn Manipulator<Error = HalError>> = ErasedManipulator::boxed(r.left);
+    let mut task = SutureTask::new(
+        cfg.clone(),
+        right,
+        left,
+        r.camera,
+        Box::new(ArcPlanner::default()) as Box<dyn ThrowPlanner>,
+        r.perception,
+        c,
+    )
+    .unwrap();
+    let report = task.run(input()).unwrap();
+    assert_eq!(report.outcome, TaskOutcome::Success);
+    // the clock the loop slept on moved by the task's time
+    let now = mts_hal::Clock::now(&*r.clock).as_secs_f64();
+    assert!((now - report.total_time).abs() < 2.0 * cfg.period);
+}
+
+#[test]
+fn workspace_guard_refuses_and_classifies() {
+    // the left arm's box excludes the tissue: its approach is refused (limit violated, G.P.)
+    let mut cfg = TaskConfig::default();
+    cfg.left_safety.workspace = mts_hal::limits::WorkspaceBox {
+        min: [-0.3, -0.3, -0.3],
+        max: [0.3, 0.3, 0.0],
+    };
+    let mut h = harness(cfg.clone());
+    h.start();
+    let report = h.finish();
+    let f = failures(&report);
+    assert!(!f.is_empty());
+    assert!(f.iter().all(|x| x.0 == FailureMode::GraspPull
+        && matches!(x.1, FailureCause::Arm { role: Role::Left, kind: ErrorKind::LimitViolated, .. })));
+    assert_eq!(f.len() as u32, 1 + cfg.recovery.grasp);
+    assert_eq!(report.throws_completed, 0);
+}
+
+#[test]
+fn set_up_errors_are_typed() {
+    let cfg = TaskConfig::default();
+    let mut r = rig(&cfg, Isometry3::identity());
+    r.camera = IdealStereoCamera::new(mts_hal::StereoCalibration {
+        registrations: Vec::new(),
+        ..calibration()
+    });
+    let c: Arc<dyn mts_hal::Clock> = r.clock.clone();
+    let e = SutureTask::new(cfg.clone(), r.right, r.left, r.camera, ArcPlanner::default(), r.perception, c)
+        .unwrap_err();
+    assert_eq!(
+        e,
+        mts_fsm::TaskError::NoRegistration {
+            arm: "PSM1".into()
+        }
+    );
+    let mut bad = cfg.clone();
+    bad.handling.tip_grasp_s = Some(10.0);
+    let r = rig(&cfg, Isometry3::identity());
+    let c: Arc<dyn mts_hal::Clock> = r.clock.clone();
+    let e = SutureTask::new(bad, r.right, r.left, r.camera, ArcPlanner::default(), r.perception, c)
+        .unwrap_err();
+    assert!(matches!(e, mts_fsm::TaskError::Config(ref c) if c.field == "handling.tip_grasp_s"));
+}
+
+#[test]
+fn hints_carry_the_kinematic_prediction() {
+    let mut h = harness(TaskConfig::default());
+    h.start();
+    let report = h.finish();
+    assert_eq!(report.outcome, TaskOutcome::Success);
+    let hints = &h.task.perception_mut().hints;
+    assert!(hints.len() > 20);
+    // in an ideal world the prediction equals the truth the perception returned, while held
+    assert!(hints.iter().all(|x| x.held));
+    assert!(hints.iter().any(|x| x.regrasped));
+    let truth = h.world.borrow().needle_in_world;
+    let last = hints.last().unwrap();
+    let (dt, _) = mts_fsm::geometry::pose_error(&last.predicted_needle_in_world, &truth);
+    assert!(dt < 0.02);
+}
