@@ -296,7 +296,8 @@ impl<T: Arm + ?Sized> Arm for Box<T> {
 }
 
 /// Wraps any arm so that its errors become [`HalError`] (kind and message kept), giving arms of
-/// different drivers one type: `Box<dyn Arm<Error = HalError>>`.
+/// different drivers one type: `Box<dyn Arm<Error = HalError>>`. If the arm is also a
+/// [`crate::Gripper`], so is the wrapper.
 #[derive(Debug)]
 pub struct ErasedArm<A>(pub A);
 
@@ -355,5 +356,20 @@ impl<A: Arm> Arm for ErasedArm<A> {
     }
     fn set_trajectory_limits(&mut self, limits: TrajectoryLimits) -> Result<(), HalError> {
         erase!(self.0.set_trajectory_limits(limits))
+    }
+}
+
+impl<A: Arm + crate::Gripper> crate::Gripper for ErasedArm<A> {
+    fn jaw_measured_js(&mut self) -> Result<JointState, HalError> {
+        erase!(self.0.jaw_measured_js())
+    }
+    fn jaw_setpoint_js(&mut self) -> Result<JointState, HalError> {
+        erase!(self.0.jaw_setpoint_js())
+    }
+    fn jaw_servo_jp(&mut self, angle: f64) -> Result<(), HalError> {
+        erase!(self.0.jaw_servo_jp(angle))
+    }
+    fn jaw_move_jp(&mut self, angle: f64) -> Result<(), HalError> {
+        erase!(self.0.jaw_move_jp(angle))
     }
 }

@@ -53,35 +53,26 @@ pub trait Gripper: ErrorType {
     }
 }
 
-impl<T: Gripper + ?Sized> Gripper for &mut T {
-    fn jaw_measured_js(&mut self) -> Result<JointState, Self::Error> {
-        (**self).jaw_measured_js()
-    }
-    fn jaw_setpoint_js(&mut self) -> Result<JointState, Self::Error> {
-        (**self).jaw_setpoint_js()
-    }
-    fn jaw_servo_jp(&mut self, angle: f64) -> Result<(), Self::Error> {
-        (**self).jaw_servo_jp(angle)
-    }
-    fn jaw_move_jp(&mut self, angle: f64) -> Result<(), Self::Error> {
-        (**self).jaw_move_jp(angle)
-    }
+macro_rules! forward_gripper {
+    ($($ty:ty),*) => {$(
+        impl<T: Gripper + ?Sized> Gripper for $ty {
+            fn jaw_measured_js(&mut self) -> Result<JointState, Self::Error> {
+                (**self).jaw_measured_js()
+            }
+            fn jaw_setpoint_js(&mut self) -> Result<JointState, Self::Error> {
+                (**self).jaw_setpoint_js()
+            }
+            fn jaw_servo_jp(&mut self, angle: f64) -> Result<(), Self::Error> {
+                (**self).jaw_servo_jp(angle)
+            }
+            fn jaw_move_jp(&mut self, angle: f64) -> Result<(), Self::Error> {
+                (**self).jaw_move_jp(angle)
+            }
+        }
+    )*};
 }
 
-impl<T: Gripper + ?Sized> Gripper for Box<T> {
-    fn jaw_measured_js(&mut self) -> Result<JointState, Self::Error> {
-        (**self).jaw_measured_js()
-    }
-    fn jaw_setpoint_js(&mut self) -> Result<JointState, Self::Error> {
-        (**self).jaw_setpoint_js()
-    }
-    fn jaw_servo_jp(&mut self, angle: f64) -> Result<(), Self::Error> {
-        (**self).jaw_servo_jp(angle)
-    }
-    fn jaw_move_jp(&mut self, angle: f64) -> Result<(), Self::Error> {
-        (**self).jaw_move_jp(angle)
-    }
-}
+forward_gripper!(&mut T, Box<T>);
 
 /// Why a SNAP rest pose does not exist.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -140,8 +140,8 @@ macro_rules! pass_through {
 
 /// Implements `Gripper` for a decorator by forwarding to `inner`.
 macro_rules! gripper_pass_through {
-    ($ty:ident) => {
-        impl<A: Arm + Gripper> Gripper for $ty<A> {
+    ($ty:ident $(, $gen:ident : $bound:ident)*) => {
+        impl<A: Arm + Gripper $(, $gen: $bound)*> Gripper for $ty<A $(, $gen)*> {
             fn jaw_measured_js(&mut self) -> Result<JointState, Self::Error> {
                 self.inner.jaw_measured_js().map_err(GuardError::Device)
             }
@@ -347,20 +347,7 @@ impl<A: Arm, C: Clock> Arm for VelocityLimitGuard<A, C> {
     }
 }
 
-impl<A: Arm + Gripper, C: Clock> Gripper for VelocityLimitGuard<A, C> {
-    fn jaw_measured_js(&mut self) -> Result<JointState, Self::Error> {
-        self.inner.jaw_measured_js().map_err(GuardError::Device)
-    }
-    fn jaw_setpoint_js(&mut self) -> Result<JointState, Self::Error> {
-        self.inner.jaw_setpoint_js().map_err(GuardError::Device)
-    }
-    fn jaw_servo_jp(&mut self, angle: f64) -> Result<(), Self::Error> {
-        self.inner.jaw_servo_jp(angle).map_err(GuardError::Device)
-    }
-    fn jaw_move_jp(&mut self, angle: f64) -> Result<(), Self::Error> {
-        self.inner.jaw_move_jp(angle).map_err(GuardError::Device)
-    }
-}
+gripper_pass_through!(VelocityLimitGuard, C: Clock);
 
 /// An axis-aligned box in the arm's base frame, m.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
