@@ -1,0 +1,649 @@
+//! The real-time cycle: decode block reads into per-axis state, encode block writes, and run
+//! one of the three protocols over all boards, without allocating per cycle.
+//!
+//! The arm layer calls, every control period:
+//! ```ignore
+//! ctl.read(&mut port)?;                 // fills ctl.states()
+//! let cmd = ctl.command_mut(board_index);
+//! cmd.set_current(axis, dac_bits);      // raw DAC bits (0x8000 = 0 A)
+//! ctl.write(&mut port)?;                // sends, then clears the commands
+//! ```
+
+use super::{BoardInfo, Discovery, Error, Result};
+use crate::transport::{Dest, Expect, Port, Topology, Transport};
+use crate::wire::{
+    packet::{Packet, Tcode, BROADCAST_NODE},
+    regs::{self, dac, encoder, motor_status, status, HUB_DATA},
+    rt::{
+        BroadcastQuery, HubBuffer, RtFormat, RtLayout, RtRead, RtReadRepr, RtWriteRepr, MAX_BOARDS,
+        MAX_MOTORS, MAX_READ_QUADLETS,
+    },
+};
+use std::time::Duration;
+
+/// The three real-time protocols of the host library.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum RtProtocol {
+    /// `sequential-read-write`: one block read and one block write per board
+    SequentialReadWrite,
+    /// `sequential-read-broadcast-write`: one block read per board, one broadcast write
+    SequentialReadBroadcastWrite,
+    /// `broadcast-query-read-write`: broadcast query, one hub read, one broadcast write
+    BroadcastQueryReadWrite,
+}
+
+impl std::str::FromStr for RtProtocol {
+    type Err = &'static str;
+    fn from_str(s: &str) -> core::result::Result<Self, Self::Err> {
+        match s {
+            "srw" | "sequential-read-write" => Ok(Self::SequentialReadWrite),
+            "srbw" | "sequential-read-broadcast-write" => Ok(Self::SequentialReadBroadcastWrite),
+            "bqrw" | "broadcast-query-read-write" => Ok(Self::BroadcastQueryReadWrite),
+            _ => Err("expected srw, srbw or bqrw"),
+        }
+    }
+}
+
+/// One axis of a decoded real-time read (raw values).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct AxisState {
+    /// encoder position, counts, offset 0x800000 removed (24-bit signed range)
+    pub encoder: i32,
+    /// encoder overflow (sticky until preload)
+    pub encoder_overflow: bool,
+    /// encoder period register (26-bit period at 49.152 MHz, Rev 7+)
+    pub period: u32,
+    /// period overflow (bit 31): the axis is (nearly) still
+    pub period_overflow: bool,
+    /// direction bit of the period register
+    pub direction: bool,
+    /// velocity estimate from the period, counts/s (0 on overflow or direction change);
+    /// positive when the direction bit is set (sign convention unconfirmed)
+    pub velocity: f64,
+    /// latest quarter-cycle period register
+    pub qtr1: u32,
+    /// quarter-cycle period 5 edges ago
+    pub qtr5: u32,
+    /// running counter since the last edge
+    pub running: u32,
+    /// pot ADC bits (16-bit unsigned)
+    pub pot: u16,
+    /// motor current ADC bits (16-bit unsigned, 0x8000 = 0 A)
+    pub current: u16,
+    /// amplifier on
+    pub amp_on: bool,
+    /// amplifier enable requested (Rev 8+ motor status)
+    pub amp_requested: bool,
+    /// amplifier fault (Rev 8+ motor status)
+    pub amp_fault: bool,
+    /// FPGA current-safety trip
+    pub safety_trip: bool,
+    /// last DAC setpoint the board applied (Rev 8+ motor status 15:0)
+    pub setpoint: u16,
+    /// motor status register (Rev 8+; 0 on Rev 7)
+    pub motor_status: u32,
+    /// home switch input
+    pub home: bool,
+    /// positive limit input
+    pub pos_limit: bool,
+    /// negative limit input
+    pub neg_limit: bool,
+}
+
+/// One board's decoded real-time read.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BoardState {
+    /// board id
+    pub board_id: u8,
+    /// axes in use (4 QLA, 8 DQLA)
+    pub num_axes: u8,
+    /// ticks since the previous real-time read, minus 1 (49.152 MHz)
+    pub timestamp: u32,
+    /// status register
+    pub status: u32,
+    /// digital inputs register
+    pub digital_inputs: u32,
+    /// temperature sensors, raw bytes (QLA: [s1, s2, 0, 0]; DQLA adds two)
+    pub temperature: [u8; 4],
+    /// per-axis state
+    pub axes: [AxisState; MAX_MOTORS],
+    /// whether the last cycle refreshed this state
+    pub valid: bool,
+    /// the raw block
+    pub raw: RtReadRepr,
+}
+
+impl BoardState {
+    /// An empty state for a board of `layout`.
+    pub fn new(board_id: u8, layout: RtLayout) -> Self {
+        Self {
+            board_id,
+            num_axes: layout.motors,
+            timestamp: 0,
+            status: 0,
+            digital_inputs: 0,
+            temperature: [0; 4],
+            axes: [AxisState::default(); MAX_MOTORS],
+            valid: false,
+            raw: RtReadRepr::zeroed(layout),
+        }
+    }
+    /// Watchdog timeout flag (status bit 23).
+    pub fn watchdog_timeout(&self) -> bool {
+        self.status & status::WATCHDOG_TIMEOUT != 0
+    }
+    /// Board power enabled (status bit 18).
+    pub fn power_enabled(&self) -> bool {
+        self.status & status::POWER_ENABLE != 0
+    }
+    /// Motor voltage good (status bit 19).
+    pub fn motor_voltage_good(&self) -> bool {
+        self.status & status::MV_GOOD != 0
+    }
+    /// Safety relay feedback (status bit 17).
+    pub fn relay_closed(&self) -> bool {
+        self.status & status::RELAY_FEEDBACK != 0
+    }
+    /// Timestamp in seconds (ticks + 1 at 49.152 MHz).
+    pub fn timestamp_s(&self) -> f64 {
+        (self.timestamp as f64 + 1.0) / regs::SYSCLK_HZ
+    }
+
+    /// Decode a block read of `layout` into `self`.
+    ///
+    /// # Errors
+    /// [`Error::WrongBoard`] if the block's status reports another board id;
+    /// [`Error::Wire`] if the block is short.
+    pub fn decode(&mut self, layout: RtLayout, block: &[u8]) -> Result<()> {
+        let v = RtRead::new_checked(block, layout)?;
+        let got = status::board_id(v.status());
+        if got != self.board_id {
+            return Err(Error::WrongBoard {
+                expected: self.board_id,
+                got,
+            });
+        }
+        self.raw.parse_into(&v);
+        let r = &self.raw;
+        self.num_axes = layout.motors;
+        self.timestamp = r.timestamp;
+        self.status = r.status;
+        self.digital_inputs = r.digital_inputs;
+        let t = r.temperature;
+        self.temperature = [(t >> 8) as u8, t as u8, (t >> 24) as u8, (t >> 16) as u8];
+        let din = r.digital_inputs;
+        for i in 0..layout.motors as usize {
+            let a = &mut self.axes[i];
+            let adc = r.adc[i];
+            a.pot = (adc >> 16) as u16;
+            a.current = adc as u16;
+            let e = r.enc_position[i.min(layout.encoders as usize - 1)];
+            let has_enc = i < layout.encoders as usize;
+            a.encoder = if has_enc { encoder::position(e) } else { 0 };
+            a.encoder_overflow = has_enc && encoder::overflow(e);
+            let p = if has_enc { r.enc_period[i] } else { 0 };
+            a.period = encoder::period(p);
+            a.period_overflow = encoder::period_overflow(p);
+            a.direction = encoder::direction(p);
+            a.velocity = velocity(p);
+            a.qtr1 = if has_enc { r.enc_qtr1[i] } else { 0 };
+            a.qtr5 = if has_enc { r.enc_qtr5[i] } else { 0 };
+            a.running = if has_enc { r.enc_running[i] } else { 0 };
+            let (home, pos, neg) = if i < 4 {
+                (i, 4 + i, 8 + i)
+            } else {
+                (16 + i - 4, 20 + i - 4, 24 + i - 4)
+            };
+            a.home = i < 8 && din & (1 << home) != 0;
+            a.pos_limit = i < 8 && din & (1 << pos) != 0;
+            a.neg_limit = i < 8 && din & (1 << neg) != 0;
+            match layout.format {
+                RtFormat::Rev8 => {
+                    let m = r.motor_status[i];
+                    a.motor_status = m;
+                    a.amp_on = m & motor_status::AMP_ON != 0;
+                    a.amp_requested = m & motor_status::ENABLE_REQUESTED != 0;
+                    a.amp_fault = m & motor_status::AMP_FAULT != 0;
+                    a.safety_trip = m & motor_status::SAFETY_TRIP != 0;
+                    a.setpoint = motor_status::setpoint(m);
+                }
+                RtFormat::Rev7 => {
+                    a.motor_status = 0;
+                    a.amp_on = status::amp_on(r.status) & (1 << i) != 0;
+                    a.amp_requested = status::amp_enable(r.status) & (1 << i) != 0;
+                    a.amp_fault = a.amp_requested && !a.amp_on;
+                    a.safety_trip = status::safety_trip(r.status) & (1 << i) != 0;
+                    a.setpoint = 0;
+                }
+            }
+        }
+        self.valid = true;
+        Ok(())
+    }
+}
+
+/// Velocity in counts/s from a Rev 7+ period register: 4 counts per full period at
+/// 49.152 MHz; 0 on overflow, direction change or a zero period.
+pub fn velocity(period_reg: u32) -> f64 {
+    let p = encoder::period(period_reg);
+    if p == 0 || encoder::period_overflow(period_reg) || encoder::dir_change(period_reg) {
+        return 0.0;
+    }
+    let v = 4.0 * regs::SYSCLK_HZ / p as f64;
+    if encoder::direction(period_reg) {
+        v
+    } else {
+        -v
+    }
+}
+
+/// One board's command for the next real-time write.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BoardCommand {
+    /// DAC setpoints (raw bits, 0x8000 = 0 A)
+    pub dac: [u16; MAX_MOTORS],
+    /// bit i: `dac[i]` is valid this cycle
+    pub valid: u16,
+    /// bit i: request an amp-enable change on axis i this cycle
+    pub amp_mask: u16,
+    /// bit i: enable (1) or disable (0) axis i (where `amp_mask` is set)
+    pub amp_value: u16,
+    /// control quadlet (a masked status write; only bits 19:0 act), 0 = none
+    pub control: u32,
+    /// control mode of valid setpoints (Rev 8+: 0 current, 1 voltage)
+    pub mode: u8,
+}
+
+impl Default for BoardCommand {
+    fn default() -> Self {
+        Self {
+            dac: [regs::DAC_ZERO; MAX_MOTORS],
+            valid: 0,
+            amp_mask: 0,
+            amp_value: 0,
+            control: 0,
+            mode: 0,
+        }
+    }
+}
+
+impl BoardCommand {
+    /// Command `bits` on `axis` this cycle.
+    pub fn set_dac(&mut self, axis: usize, bits: u16) {
+        if axis < MAX_MOTORS {
+            self.dac[axis] = bits;
+            self.valid |= 1 << axis;
+        }
+    }
+    /// Request amplifier `axis` on or off this cycle.
+    pub fn set_amp(&mut self, axis: usize, on: bool) {
+        if axis < MAX_MOTORS {
+            self.amp_mask |= 1 << axis;
+            if on {
+                self.amp_value |= 1 << axis;
+            } else {
+                self.amp_value &= !(1 << axis);
+            }
+        }
+    }
+    /// Back to "nothing valid" (a pure watchdog refresh).
+    pub fn clear(&mut self) {
+        *self = Self::default();
+    }
+
+    /// Encode for `layout` and `board_id`.
+    pub fn to_repr(&self, layout: RtLayout, board_id: u8) -> RtWriteRepr {
+        let mut r = RtWriteRepr::idle(layout, board_id);
+        r.control = self.control & 0x000F_FFFF;
+        for i in 0..layout.motors as usize {
+            let en = (self.amp_mask & (1 << i) != 0).then_some(self.amp_value & (1 << i) != 0);
+            let valid = self.valid & (1 << i) != 0;
+            r.dac[i] = match layout.format {
+                RtFormat::Rev8 => {
+                    if valid || en.is_some() {
+                        let q = dac::command(self.dac[i], self.mode, en);
+                        if valid {
+                            q
+                        } else {
+                            q & !dac::VALID
+                        }
+                    } else {
+                        0
+                    }
+                }
+                RtFormat::Rev7 => {
+                    if valid {
+                        dac::command_rev7(self.dac[i], board_id)
+                    } else {
+                        ((board_id as u32) << 24) | self.dac[i] as u32
+                    }
+                }
+            };
+        }
+        if layout.format == RtFormat::Rev7 && self.amp_mask != 0 {
+            // Rev 7 enables amplifiers through the control quadlet (status write)
+            r.control |= status::write_amps(self.amp_mask as u8, self.amp_value as u8);
+        }
+        r
+    }
+}
+
+/// Counters of the real-time loop.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct RtStats {
+    /// cycles completed (read + write)
+    pub cycles: u64,
+    /// board reads that failed (timeout, wrong board, stale hub entry)
+    pub read_errors: u64,
+    /// hub entries rejected for a sequence mismatch or absence
+    pub stale_hub: u64,
+}
+
+/// Runs the real-time cycle over discovered boards. All buffers are allocated in `new`.
+pub struct RtController {
+    boards: Vec<BoardInfo>,
+    states: Vec<BoardState>,
+    commands: Vec<BoardCommand>,
+    protocol: RtProtocol,
+    topology: Topology,
+    hub_node: u8,
+    sequence: u16,
+    read_buf: Vec<u8>,
+    hub_len: usize,
+    write_len: usize,
+    broadcast_dest: Dest,
+    query_wait: Duration,
+    stats: RtStats,
+}
+
+impl RtController {
+    /// Set up for the boards of `found` with `protocol`.
+    ///
+    /// # Errors
+    /// [`Error::NoBoards`]; [`Error::MixedFirmware`] when a broadcast protocol meets a mix of
+    /// Rev 7 and Rev 8+ boards.
+    pub fn new(found: &Discovery, protocol: RtProtocol) -> Result<Self> {
+        if found.boards.is_empty() {
+            return Err(Error::NoBoards);
+        }
+        let boards = found.boards.clone();
+        let f0 = boards[0].layout.format;
+        if protocol != RtProtocol::SequentialReadWrite
+            && boards.iter().any(|b| b.layout.format != f0)
+        {
+            return Err(Error::MixedFirmware { protocol });
+        }
+        let hub_board = found.hub_board.unwrap_or(boards[0].board_id);
+        let hub_node = boards
+            .iter()
+            .find(|b| b.board_id == hub_board)
+            .map_or(boards[0].node, |b| b.node);
+        let hub_len = match f0 {
+            RtFormat::Rev8 => HubBuffer::len_for(boards.iter().map(|b| b.layout.read_quadlets())),
+            RtFormat::Rev7 => 4 * (29 * boards.len() + 1),
+        };
+        let write_len = boards.iter().map(|b| b.layout.write_len()).sum();
+        let all9 = boards.iter().all(|b| b.firmware >= 9);
+        let broadcast_dest = match found.topology {
+            Topology::EthernetOnly if all9 => Dest::Multicast,
+            Topology::EthernetOnly => Dest::Broadcast,
+            Topology::Bridge { .. } => Dest::Node(hub_node),
+        };
+        let states = boards
+            .iter()
+            .map(|b| BoardState::new(b.board_id, b.layout))
+            .collect();
+        let nb = boards.len() as u64;
+        let query_wait = match found.topology {
+            Topology::EthernetOnly => Duration::from_micros(3 + 38 * (nb - 1)),
+            Topology::Bridge { .. } => Duration::from_micros(10 + 10 * (nb - 1)),
+        };
+        Ok(Self {
+            commands: vec![BoardCommand::default(); boards.len()],
+            states,
+            protocol,
+            topology: found.topology,
+            hub_node,
+            sequence: 0,
+            read_buf: vec![0; hub_len.max(4 * MAX_READ_QUADLETS)],
+            hub_len,
+            write_len,
+            broadcast_dest,
+            query_wait,
+            stats: RtStats::default(),
+            boards,
+        })
+    }
+
+    /// The boards, in board-id order (indices match `states` and `commands`).
+    pub fn boards(&self) -> &[BoardInfo] {
+        &self.boards
+    }
+    /// Decoded states of the last read.
+    pub fn states(&self) -> &[BoardState] {
+        &self.states
+    }
+    /// Command of board `index` for the next write.
+    pub fn command_mut(&mut self, index: usize) -> Option<&mut BoardCommand> {
+        self.commands.get_mut(index)
+    }
+    /// All commands.
+    pub fn commands_mut(&mut self) -> &mut [BoardCommand] {
+        &mut self.commands
+    }
+    /// Index of board `board_id`.
+    pub fn index_of(&self, board_id: u8) -> Option<usize> {
+        self.boards.iter().position(|b| b.board_id == board_id)
+    }
+    /// The protocol.
+    pub fn protocol(&self) -> RtProtocol {
+        self.protocol
+    }
+    /// Counters.
+    pub fn stats(&self) -> RtStats {
+        self.stats
+    }
+    /// Override where broadcasts go (default: multicast for Rev 9+ Ethernet-only, subnet
+    /// broadcast for older Ethernet-only, the hub in bridge mode).
+    pub fn set_broadcast_dest(&mut self, d: Dest) {
+        self.broadcast_dest = d;
+    }
+    /// Override the wait between broadcast query and hub read (bridge mode).
+    pub fn set_query_wait(&mut self, w: Duration) {
+        self.query_wait = w;
+    }
+
+    fn broadcast_node(&self) -> u8 {
+        match self.topology {
+            Topology::EthernetOnly => BROADCAST_NODE,
+            Topology::Bridge { .. } => 0,
+        }
+    }
+
+    /// Read every board per the protocol and decode into [`RtController::states`]. A board
+    /// whose read fails keeps `valid == false`; the first error is returned after all boards
+    /// were tried.
+    ///
+    /// # Errors
+    /// The first per-board error (timeout, wrong board, stale hub entry, transport).
+    pub fn read<T: Transport>(&mut self, port: &mut Port<T>) -> Result<()> {
+        for s in &mut self.states {
+            s.valid = false;
+        }
+        match self.protocol {
+            RtProtocol::SequentialReadWrite | RtProtocol::SequentialReadBroadcastWrite => {
+                let mut first = None;
+                for i in 0..self.boards.len() {
+                    let b = self.boards[i];
+                    let n = b.layout.read_len();
+                    let r = port
+                        .read_block(b.node, 0, &mut self.read_buf[..n])
+                        .map_err(|e| Error::from_transport(b.node, e))
+                        .and_then(|_| self.states[i].decode(b.layout, &self.read_buf[..n]));
+                    if let Err(e) = r {
+                        self.stats.read_errors += 1;
+                        first.get_or_insert(e);
+                    }
+                }
+                first.map_or(Ok(()), Err)
+            }
+            RtProtocol::BroadcastQueryReadWrite => self.read_hub(port),
+        }
+    }
+
+    fn read_hub<T: Transport>(&mut self, port: &mut Port<T>) -> Result<()> {
+        self.sequence = BroadcastQuery::next_sequence(self.sequence);
+        let mask = self
+            .boards
+            .iter()
+            .fold(0u16, |m, b| m | (1 << (b.board_id as u16 & 0xF)));
+        let q = BroadcastQuery {
+            sequence: self.sequence,
+            board_mask: mask,
+        };
+        let bnode = self.broadcast_node();
+        let hub = self.hub_node;
+        let len = self.hub_len;
+        let kind = crate::wire::packet::Kind::QuadWrite {
+            offset: regs::BROADCAST_QUERY,
+            data: q.to_quadlet(),
+        };
+        let expect = Expect {
+            tcode: Tcode::BlockResponse,
+            node: Some(hub),
+            len,
+        };
+        let buf = &mut self.read_buf[..len];
+        let res = match self.topology {
+            Topology::EthernetOnly => {
+                // the hub answers the query itself with the same tl
+                let tl = port
+                    .send_only(self.broadcast_dest, bnode, kind)
+                    .map_err(|e| Error::from_transport(bnode, e))?;
+                port.await_response(Dest::Node(hub), tl, expect, |p| {
+                    buf.copy_from_slice(&Packet::new_unchecked(p).data()[..len])
+                })
+            }
+            Topology::Bridge { .. } => {
+                port.send_only(self.broadcast_dest, bnode, kind)
+                    .map_err(|e| Error::from_transport(bnode, e))?;
+                if !self.query_wait.is_zero() {
+                    std::thread::sleep(self.query_wait);
+                }
+                port.read_block(hub, HUB_DATA as u64, buf)
+            }
+        };
+        if let Err(e) = res {
+            self.stats.read_errors += self.boards.len() as u64;
+            return Err(Error::from_transport(hub, e));
+        }
+        let format = self.boards[0].layout.format;
+        let hb = HubBuffer::new_checked(format, &self.read_buf[..len])?;
+        let want_seq = match format {
+            RtFormat::Rev8 => self.sequence & 0xFF,
+            RtFormat::Rev7 => self.sequence,
+        };
+        for e in hb.entries() {
+            let e = e?;
+            let Some(id) = e.board_id() else { continue };
+            let Some(i) = self.boards.iter().position(|b| b.board_id == id) else {
+                continue;
+            };
+            if e.header.sequence != want_seq || e.header.seq_mismatch {
+                self.stats.stale_hub += 1;
+                continue;
+            }
+            let layout = self.boards[i].layout;
+            if self.states[i].decode(layout, e.block).is_err() {
+                self.stats.read_errors += 1;
+            }
+        }
+        match self.states.iter().find(|s| !s.valid) {
+            Some(s) => {
+                self.stats.read_errors += 1;
+                Err(Error::StaleHub { board: s.board_id })
+            }
+            None => Ok(()),
+        }
+    }
+
+    /// Write every board's command per the protocol, then clear the commands (valid and
+    /// enable bits are consumed once, as on the host library).
+    ///
+    /// # Errors
+    /// Transport errors.
+    pub fn write<T: Transport>(&mut self, port: &mut Port<T>) -> Result<()> {
+        let r = match self.protocol {
+            RtProtocol::SequentialReadWrite => {
+                let mut res = Ok(());
+                for i in 0..self.boards.len() {
+                    let b = self.boards[i];
+                    let repr = self.commands[i].to_repr(b.layout, b.board_id);
+                    let r = port
+                        .write_block_with(Dest::Node(b.node), b.node, 0, repr.buffer_len(), |d| {
+                            let _ = repr.emit(d);
+                        })
+                        .map_err(|e| Error::from_transport(b.node, e));
+                    if res.is_ok() {
+                        res = r;
+                    }
+                }
+                res
+            }
+            _ => {
+                let bnode = self.broadcast_node();
+                let (boards, commands) = (&self.boards, &self.commands);
+                port.write_block_with(
+                    self.broadcast_dest,
+                    bnode,
+                    regs::BROADCAST_WRITE,
+                    self.write_len,
+                    |d| {
+                        let mut at = 0;
+                        for (b, c) in boards.iter().zip(commands) {
+                            let repr = c.to_repr(b.layout, b.board_id);
+                            at += repr.emit(&mut d[at..]).unwrap_or(0);
+                        }
+                    },
+                )
+                .map_err(|e| Error::from_transport(bnode, e))
+            }
+        };
+        for c in &mut self.commands {
+            c.clear();
+        }
+        self.stats.cycles += 1;
+        r
+    }
+
+    /// One full cycle: [`RtController::read`] then [`RtController::write`] (the write happens
+    /// even if a read failed, to keep the watchdog fed).
+    ///
+    /// # Errors
+    /// The read error if any, else the write error.
+    pub fn cycle<T: Transport>(&mut self, port: &mut Port<T>) -> Result<()> {
+        let r = self.read(port);
+        let w = self.write(port);
+        r.and(w)
+    }
+}
+
+/// Encode all boards' commands into one broadcast buffer (no allocation); returns bytes.
+///
+/// # Errors
+/// [`Error::Wire`] if `out` is too short.
+pub fn encode_broadcast(
+    boards: &[BoardInfo],
+    commands: &[BoardCommand],
+    out: &mut [u8],
+) -> Result<usize> {
+    let mut at = 0;
+    for (b, c) in boards.iter().zip(commands) {
+        let start = at.min(out.len());
+        at += c.to_repr(b.layout, b.board_id).emit(&mut out[start..])?;
+    }
+    Ok(at)
+}
+
+/// Most boards one controller handles.
+pub const MAX_CONTROLLER_BOARDS: usize = MAX_BOARDS;
