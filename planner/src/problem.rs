@@ -331,7 +331,7 @@ impl Default for Settings {
             penalty_growth: 10.0,
             max_penalty_increases: 4,
             constraint_tolerance: 1e-6,
-            min_improvement: 1e-4,
+            min_improvement: 1e-3,
             jacobians: JacobianMode::Analytic,
             fd_step: 1e-6,
             sweep_samples: 16,

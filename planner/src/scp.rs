@@ -385,9 +385,9 @@ fn clarabel_settings() -> DefaultSettings<f64> {
         .presolve_enable(false)
         .input_sparse_dropzeros(false)
         .max_iter(100)
-        .tol_gap_abs(1e-9)
-        .tol_gap_rel(1e-9)
-        .tol_feas(1e-9)
+        .tol_gap_abs(1e-8)
+        .tol_gap_rel(1e-8)
+        .tol_feas(1e-8)
         .build()
         .unwrap_or_default()
 }
@@ -516,15 +516,16 @@ impl Problem<'_> {
         nn.row(&[(self.i_d, 1.0)], self.dmax - st.d);
         nn.row(&[(self.i_d, -1.0)], st.d - self.dmin);
 
-        // --- trust region
-        for i in 0..self.nx {
+        // --- trust region: on the free first pose and on the controls (the other poses follow
+        // from them through the linearised kinematics)
+        for i in 0..6 {
             nn.row(&[(i, 1.0)], tau);
             nn.row(&[(i, -1.0)], tau);
         }
         let tau_d = tau * (2.0 / t_n as f64);
         nn.row(&[(self.i_d, 1.0)], tau_d);
         nn.row(&[(self.i_d, -1.0)], tau_d);
-        let tau_k = tau * 4.0;
+        let tau_k = tau * 2.0;
         if !kfix {
             nn.row(&[(self.i_k, 1.0)], tau_k);
             nn.row(&[(self.i_k, -1.0)], tau_k);
@@ -646,7 +647,17 @@ impl Problem<'_> {
             (st.k + x[self.i_k]).clamp(self.kmin, self.kmax)
         };
         for t in 0..self.t {
-            out.g[t] = [x[self.i_g + 2 * t], x[self.i_g + 2 * t + 1]];
+            let b = self.gam[t];
+            let g = [x[self.i_g + 2 * t], x[self.i_g + 2 * t + 1]];
+            let n = g[0].hypot(g[1]);
+            // project onto |γ̄| ≤ γ_t (the interior-point solution may sit a hair outside)
+            out.g[t] = if b <= 1e-12 {
+                [0.0, 0.0]
+            } else if n > b {
+                [g[0] * b / n, g[1] * b / n]
+            } else {
+                g
+            };
         }
         out
     }
@@ -841,12 +852,12 @@ pub(crate) fn solve(
 
     'penalty: loop {
         let mut level_done = false;
+        let mut merit_x = pb.merit(&st, mu);
         while !level_done {
             if stats.iterations >= set.max_iterations || stats.qp_solves >= set.max_qp_solves {
                 break 'penalty;
             }
             stats.iterations += 1;
-            let merit_x = pb.merit(&st, mu);
             loop {
                 if stats.qp_solves >= set.max_qp_solves {
                     break 'penalty;
@@ -899,9 +910,11 @@ pub(crate) fn solve(
                     break;
                 }
                 let trial = pb.rollout(&pb.apply(&st, &x));
-                let exact = merit_x - pb.merit(&trial, mu);
+                let merit_trial = pb.merit(&trial, mu);
+                let exact = merit_x - merit_trial;
                 if exact / approx > set.accept_ratio {
                     st = trial;
+                    merit_x = merit_trial;
                     tau = (tau * set.trust_expand).min(set.trust_max);
                     break;
                 }

@@ -1,2 +1,110 @@
-//! `needle-plan`: being written.
-fn main() {}
+//! `needle-plan`: plans every throw of a wound described in JSON and writes the plan as JSON
+//! and an SVG side view.
+//!
+//! ```text
+//! needle-plan planner/examples/wound.json --out plan.json --svg plan.svg
+//! ```
+//!
+//! The input is a [`needle_planner::WoundSpec`] (SI units, world frame; see the crate docs for
+//! the frames). Bad input is reported as a typed error naming the field, with exit status 2;
+//! a wound without a plan exits with status 3.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::Parser;
+use needle_planner::output::{wound_svg, MultiThrowPlanJson};
+use needle_planner::{plan_wound, PlanError, Settings, WoundSpec};
+
+/// Plan suture needle paths for every throw of a wound.
+#[derive(Parser, Debug)]
+#[command(version, about)]
+struct Args {
+    /// Wound description (JSON).
+    wound: PathBuf,
+    /// Where to write the plan (JSON); stdout if omitted.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Where to write the SVG side view.
+    #[arg(long)]
+    svg: Option<PathBuf>,
+    /// Steps per throw (T).
+    #[arg(long, default_value_t = 20)]
+    steps: usize,
+}
+
+fn run(args: &Args) -> Result<(), (u8, String)> {
+    let text = std::fs::read_to_string(&args.wound)
+        .map_err(|e| (2, format!("cannot read {}: {e}", args.wound.display())))?;
+    let wound: WoundSpec = serde_json::from_str(&text).map_err(|e| {
+        let field = field_at(&text, e.line(), e.column())
+            .map(|f| format!(" (field `{f}`)"))
+            .unwrap_or_default();
+        (2, format!("invalid wound JSON {}{field}: {e}", args.wound.display()))
+    })?;
+    let settings = Settings::builder()
+        .steps(args.steps)
+        .build()
+        .map_err(|e| (2, e.to_string()))?;
+    let plan = plan_wound(&wound, &settings).map_err(|e| {
+        let code = match &e {
+            PlanError::InvalidInput { .. }
+            | PlanError::InvalidSettings { .. }
+            | PlanError::DepthUnreachable { .. } => 2,
+            _ => 3,
+        };
+        (code, format!("error: {e}"))
+    })?;
+    let json = serde_json::to_string_pretty(&MultiThrowPlanJson::of(&plan))
+        .map_err(|e| (3, e.to_string()))?;
+    match &args.out {
+        Some(p) => std::fs::write(p, json).map_err(|e| (3, format!("cannot write {}: {e}", p.display())))?,
+        None => println!("{json}"),
+    }
+    if let Some(p) = &args.svg {
+        std::fs::write(p, wound_svg(&plan)).map_err(|e| (3, format!("cannot write {}: {e}", p.display())))?;
+    }
+    eprintln!(
+        "{} throws, needle {:.0} mm {} circle; {}",
+        plan.throws.len(),
+        plan.needle.length() * 1e3,
+        needle_planner::plan::fraction_name(plan.needle.arc_fraction),
+        plan.throws
+            .iter()
+            .map(|t| format!("TL {:.2} mm ({:.0} ms)", t.trajectory_length * 1e3, t.stats.solve_time * 1e3))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    Ok(())
+}
+
+/// The JSON key whose value is at (or just before) `line`:`column` (1-based), for error
+/// messages about values serde cannot name (`NaN`, `null`, syntax errors).
+fn field_at(text: &str, line: usize, column: usize) -> Option<String> {
+    let mut before = String::new();
+    for (i, l) in text.lines().enumerate() {
+        if i + 1 < line {
+            before.push_str(l);
+            before.push('\n');
+        } else if i + 1 == line {
+            before.push_str(&l[..column.min(l.len())]);
+            break;
+        }
+    }
+    let colon = before.rfind(':')?;
+    let head = &before[..colon];
+    let end = head.rfind('"')?;
+    let start = head[..end].rfind('"')?;
+    Some(head[start + 1..end].to_string())
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    match run(&args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err((code, msg)) => {
+            eprintln!("{msg}");
+            ExitCode::from(code)
+        }
+    }
+}

@@ -1,0 +1,124 @@
+//! Random-throw benchmark: ≥ 200 seeded random feasible throws (random wound curvature, depth,
+//! width, bite and entry-pose perturbation), each planned by the SCP solver and then checked
+//! independently of the solver's statistics: kinematic residual recomputed from the poses and
+//! controls, entry/exit inside their ε-boxes, and `sd ≥ d_s` on arcs resampled 50× per step.
+//!
+//! `cargo run --release -p needle-planner --example random_throws -- [count] [seed]`
+
+use std::time::Instant;
+
+use nalgebra::{Point3, UnitQuaternion, Vector3, Vector6};
+use needle_planner::lie::{se3_exp, se3_log};
+use needle_planner::{
+    plan_throw, throw_specs, NeedleModel, PoseConstraint, PoseSpec, Settings, WoundSpec,
+};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+fn main() -> anyhow::Result<()> {
+    let count: usize = std::env::args().nth(1).map(|s| s.parse()).transpose()?.unwrap_or(200);
+    let seed: u64 = std::env::args().nth(2).map(|s| s.parse()).transpose()?.unwrap_or(7);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let set = Settings::default();
+    let mut times = Vec::new();
+    let (mut ok, mut converged) = (0usize, 0usize);
+    let (mut worst_kin, mut worst_ball, mut worst_sd) = (0.0f64, 0.0f64, 0.0f64);
+    let mut zones_total = 0usize;
+    let mut failures = Vec::new();
+    for i in 0..count {
+        let bite: f64 = rng.random_range(0.008..0.016);
+        let depth = bite * rng.random_range(0.12..0.3);
+        let width = bite * rng.random_range(0.1..0.25);
+        // wound curvature: a 3-point spline bending sideways by up to ±30 % of its length
+        let len = 0.012;
+        let bend = len * rng.random_range(-0.3..0.3);
+        let spline = vec![[0.0, -0.5 * len, 0.0], [bend, 0.0, 0.0], [0.0, 0.5 * len, 0.0]];
+        // entry pose perturbation: tilt up to 0.15 rad, position ±0.3 mm
+        let tilt = UnitQuaternion::from_scaled_axis(Vector3::new(
+            rng.random_range(-0.15..0.15),
+            rng.random_range(-0.15..0.15),
+            0.0,
+        ));
+        let down = tilt * -Vector3::z();
+        let n = tilt * -Vector3::y();
+        let dx = rng.random_range(-3e-4..3e-4);
+        let wound = WoundSpec {
+            spline,
+            depth,
+            width,
+            pitch: len,
+            entry: PoseSpec { position: [bend - 0.5 * bite + dx, 0.0, 0.0], tangent: down.into(), plane_normal: n.into() },
+            exit: PoseSpec { position: [bend + 0.5 * bite, 0.0, 0.0], tangent: [0.0, 0.0, 1.0], plane_normal: [0.0, -1.0, 0.0] },
+            surface_normal: [0.0, 0.0, 1.0],
+            grip_length: 0.002,
+            safety_margin: 0.0003,
+            gamma0: None,
+            catalogue: None,
+            orthogonal_exit: false,
+            previous_throw_obstacle: false,
+        };
+        let mut spec = throw_specs(&wound)?.remove(0);
+        spec.needle = NeedleModel::Continuous { arc_fraction: 0.5, min_radius: 0.002, max_radius: 0.05 };
+        zones_total += spec.zones.len();
+        let t0 = Instant::now();
+        let res = plan_throw(&spec, &set);
+        let dt = t0.elapsed().as_secs_f64();
+        times.push(dt);
+        let plan = match res {
+            Ok(p) => p,
+            Err(e) => {
+                failures.push(format!("#{i}: {e}"));
+                continue;
+            }
+        };
+        converged += 1;
+        // independent checks
+        let mut kin: f64 = 0.0;
+        for t in 0..plan.steps() {
+            let u = Vector6::new(plan.step_length, 0.0, 0.0, 0.0,
+                plan.step_length * plan.deviations[t][0],
+                plan.step_length * (plan.curvature + plan.deviations[t][1]));
+            let e = se3_log(&(se3_exp(&(-u)) * plan.poses[t].inverse() * plan.poses[t + 1]));
+            kin = kin.max(e.amax());
+        }
+        let ball = |x: &nalgebra::Isometry3<f64>, target: &nalgebra::Isometry3<f64>, c: &PoseConstraint| {
+            let dp = (x.translation.vector - target.translation.vector).amax();
+            let dr = (target.rotation.inverse() * x.rotation).scaled_axis().amax();
+            match *c {
+                PoseConstraint::Position { tolerance } => (dp - tolerance).max(0.0),
+                PoseConstraint::Pose { position_tolerance, orientation_tolerance } =>
+                    (dp - position_tolerance).max(dr - orientation_tolerance).max(0.0),
+                PoseConstraint::Fixed => dp.max(dr),
+            }
+        };
+        let b = ball(&plan.poses[0], &spec.entry, &spec.entry_constraint)
+            .max(ball(&plan.poses[plan.steps()], &spec.exit, &spec.exit_constraint));
+        let mut sd_v: f64 = 0.0;
+        let m = 50 * plan.steps();
+        for j in 0..=m {
+            let p = plan.pose_at(plan.trajectory_length * j as f64 / m as f64);
+            let q = Point3::from(p.translation.vector);
+            for z in &spec.zones {
+                sd_v = sd_v.max(spec.safety_margin - z.point_distance(&q).distance);
+            }
+        }
+        worst_kin = worst_kin.max(kin);
+        worst_ball = worst_ball.max(b);
+        worst_sd = worst_sd.max(sd_v);
+        if kin <= 1e-6 && b <= 1e-6 && sd_v <= 1e-6 {
+            ok += 1;
+        } else {
+            failures.push(format!("#{i}: converged but check failed: kin {kin:.2e} ball {b:.2e} sd {sd_v:.2e}"));
+        }
+    }
+    times.sort_by(f64::total_cmp);
+    let q = |f: f64| times[((times.len() - 1) as f64 * f).round() as usize] * 1e3;
+    println!("random throws: {count} (seed {seed}), T = {}, mean zones per throw {:.1}", set.steps, zones_total as f64 / count as f64);
+    println!("converged {converged}/{count}; converged and verified {ok}/{count} ({:.1} %)", 100.0 * ok as f64 / count as f64);
+    println!("time per throw: median {:.1} ms, p95 {:.1} ms, max {:.1} ms", q(0.5), q(0.95), q(1.0));
+    println!("worst kinematic residual {worst_kin:.2e} (m/rad), worst entry/exit excess {worst_ball:.2e}, worst d_s - sd {worst_sd:.2e} m");
+    for f in failures.iter().take(10) {
+        println!("  {f}");
+    }
+    Ok(())
+}
