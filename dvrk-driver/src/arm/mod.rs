@@ -1,0 +1,28 @@
+//! The arm layer: from board counts to a CRTK arm.
+//!
+//! | module | what |
+//! |---|---|
+//! | [`config`] | [`config::ArmConfig`]: per-arm IO config in SI (ours, and the dVRK's sawRobotIO1394 JSON) |
+//! | [`io`] | [`io::ArmIo`]: counts/bits ↔ SI and actuators ↔ joints through the coupling (one place) |
+//! | [`kinematics`] | [`kinematics::PsmKinematics`]: modified-DH FK, Jacobian, IK of the PSM + large needle driver |
+//! | [`control`] | [`control::Controller`]: states, power sequences, bias, homing, PID, trajectories, safety checks |
+//! | [`link`] | [`link::RtLink`]: real-time block read/write per board; [`link::UdpLink`], [`link::LossyLink`] |
+//! | [`psm`] | [`psm::IoPort`] (the IO thread) and [`psm::Psm`], which implements `mts_hal::Arm + Gripper` |
+//!
+//! Start an arm: load an [`config::ArmConfig`], open a link to its boards, and
+//! [`psm::IoPort::start`] the IO loop on the wall clock ([`psm::LoopOptions::wall`]) or in
+//! lockstep with simulated boards ([`psm::LoopOptions::lockstep`]); then use the returned
+//! [`psm::Psm`]s through the HAL traits (see [`psm`] for an example).
+
+pub mod config;
+pub mod control;
+pub mod io;
+pub mod kinematics;
+pub mod link;
+pub mod psm;
+
+pub use config::ArmConfig;
+pub use control::{ArmState, FaultReason};
+pub use kinematics::PsmKinematics;
+pub use link::{LinkSwitch, LossyLink, RtLink, UdpLink};
+pub use psm::{IoPort, LoopClock, LoopOptions, LoopStats, Psm, PsmError};

@@ -1,0 +1,953 @@
+//! The IO loop and the [`Psm`] handle.
+//!
+//! [`IoPort::start`] spawns one thread per port (one [`RtLink`]) that runs every arm on that
+//! port at a fixed rate: read every board's real-time block, run each arm's [`Controller`]
+//! (conversions, checks, states, PID, trajectories), write every board, publish a snapshot.
+//! Nothing is allocated per cycle. Two clocks ([`LoopClock`]):
+//! - `Wall`: cycles start on deadlines of the OS monotonic clock (default 1.5 kHz);
+//! - `Lockstep`: no sleeping, time advances one period per cycle; against simulated boards
+//!   whose lockstep clock advances one period per round of real-time writes, the run is
+//!   deterministic and as fast as the machine allows.
+//!
+//! Each [`Psm`] implements [`mts_hal::Arm`] and [`mts_hal::Gripper`]; it is `Clone + Send +
+//! Sync`, so other threads (the task's state machine) hold their own clones. Commands go
+//! through a small queue to the IO thread; queries read the last snapshot.
+//!
+//! ```no_run
+//! use dvrk_driver::arm::{config::ArmConfig, link::UdpLink, psm::{IoPort, LoopOptions}};
+//! use mts_hal::{Arm, StateCommand};
+//! let cfg = ArmConfig::from_file("dvrk-driver/config/psm1-sim.json")?;
+//! let link = UdpLink::boards_at("127.0.0.100".parse()?)?;
+//! let (port, mut arms) = IoPort::start(Box::new(link), vec![cfg], LoopOptions::wall())?;
+//! let psm = &mut arms[0];
+//! psm.state_command(StateCommand::Home)?;
+//! while !psm.operating_state()?.is_ready() { std::thread::sleep(std::time::Duration::from_millis(10)); }
+//! println!("{:?}", psm.measured_cp()?.tip_in_base);
+//! port.stop();
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+use super::config::{ArmConfig, BoardType, ConfigError, MAX_ACTUATORS};
+use super::control::{
+    ArmState, Controller, FaultReason, Inputs, Outputs, Request, Snapshot, MAX_ARM_BOARDS,
+};
+use super::kinematics::{joints6, IkError, PsmKinematics, PSM_JOINTS};
+use super::link::RtLink;
+use crate::wire::rt::{RtLayout, RtRead, RtWriteRepr, MAX_MOTORS};
+use mts_hal::{
+    Arm, CartesianState, ErrorKind, ErrorType, Gripper, JointInfo, JointKind, JointState,
+    OperatingStatus, StateCommand, TrajectoryLimits,
+};
+use nalgebra::Isometry3;
+use std::collections::VecDeque;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+/// Which clock the IO loop runs on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LoopClock {
+    /// Deadlines on the OS monotonic clock.
+    Wall,
+    /// Virtual time, one period per cycle, no sleeping.
+    Lockstep,
+}
+
+/// Options of the IO loop.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LoopOptions {
+    /// Clock.
+    pub clock: LoopClock,
+    /// Period, s; `None` = the first arm's `timing.period` (1/1500 s by default).
+    pub period: Option<f64>,
+    /// Wall clock only: busy-wait this long before each deadline instead of sleeping, for
+    /// lower jitter at the cost of CPU.
+    pub spin: Duration,
+}
+
+impl LoopOptions {
+    /// Wall clock at the configured rate, no spinning.
+    pub fn wall() -> Self {
+        Self {
+            clock: LoopClock::Wall,
+            period: None,
+            spin: Duration::ZERO,
+        }
+    }
+    /// Lockstep with simulated boards.
+    pub fn lockstep() -> Self {
+        Self {
+            clock: LoopClock::Lockstep,
+            period: None,
+            spin: Duration::ZERO,
+        }
+    }
+}
+
+/// Errors of the arm API.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PsmError {
+    /// The arm is not in a state that accepts the command.
+    #[error("{arm}: not ready for {command} in state {state:?}")]
+    NotReady {
+        /// Arm name.
+        arm: String,
+        /// The command.
+        command: &'static str,
+        /// The state.
+        state: ArmState,
+    },
+    /// The arm is in FAULT.
+    #[error("{arm}: in FAULT: {reason}")]
+    Fault {
+        /// Arm name.
+        arm: String,
+        /// Why.
+        reason: FaultReason,
+    },
+    /// Bad argument (length, NaN).
+    #[error("{arm}: invalid argument: {what}")]
+    Invalid {
+        /// Arm name.
+        arm: String,
+        /// What is wrong.
+        what: String,
+    },
+    /// A joint goal is outside its limits.
+    #[error("{arm}: joint {joint} goal {value} outside [{lower}, {upper}]")]
+    JointLimit {
+        /// Arm name.
+        arm: String,
+        /// Joint name.
+        joint: String,
+        /// Requested value.
+        value: f64,
+        /// Lower limit.
+        lower: f64,
+        /// Upper limit.
+        upper: f64,
+    },
+    /// A Cartesian goal has no inverse kinematics solution within the limits.
+    #[error("{arm}: goal unreachable: {source}")]
+    Unreachable {
+        /// Arm name.
+        arm: String,
+        /// IK failure.
+        #[source]
+        source: IkError,
+    },
+    /// The IO loop is not running.
+    #[error("{arm}: IO loop stopped")]
+    Stopped {
+        /// Arm name.
+        arm: String,
+    },
+}
+
+impl mts_hal::Error for PsmError {
+    fn kind(&self) -> ErrorKind {
+        match self {
+            PsmError::NotReady { .. } => ErrorKind::NotReady,
+            PsmError::Fault { .. } => ErrorKind::Fault,
+            PsmError::Invalid { .. } => ErrorKind::InvalidArgument,
+            PsmError::JointLimit { .. } | PsmError::Unreachable { .. } => {
+                ErrorKind::LimitViolated
+            }
+            PsmError::Stopped { .. } => ErrorKind::CommunicationLost,
+        }
+    }
+}
+
+/// Errors starting an IO port.
+#[derive(Debug, thiserror::Error)]
+pub enum StartError {
+    /// An arm's config is invalid.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// Two arms use the same board, or more than 4 boards per arm.
+    #[error("board {board} used twice or too many boards")]
+    Boards {
+        /// Board id.
+        board: u8,
+    },
+    /// The thread could not be spawned.
+    #[error("cannot spawn the IO thread: {0}")]
+    Spawn(#[from] std::io::Error),
+}
+
+/// Timing statistics of the IO loop.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoopStats {
+    /// Cycles run.
+    pub cycles: u64,
+    /// Cycles whose work ended after the next deadline (wall clock).
+    pub missed_deadlines: u64,
+    /// Cycles with at least one failed read.
+    pub failed_cycles: u64,
+    /// Median start lateness, s.
+    pub jitter_p50: f64,
+    /// 99th-percentile start lateness, s.
+    pub jitter_p99: f64,
+    /// Largest start lateness, s.
+    pub jitter_max: f64,
+    /// Mean work time per cycle (read, control, write), s.
+    pub mean_work: f64,
+    /// Wall time the loop ran, s.
+    pub wall_time: f64,
+    /// Loop time (virtual in lockstep) at the end, s.
+    pub loop_time: f64,
+}
+
+const JITTER_BUCKET_S: f64 = 1e-6;
+const JITTER_BUCKETS: usize = 20_000;
+
+struct Stats {
+    cycles: u64,
+    missed: u64,
+    failed: u64,
+    hist: Vec<u32>,
+    max_late: f64,
+    work_sum: f64,
+    wall: f64,
+    time: f64,
+}
+
+impl Stats {
+    fn report(&self) -> LoopStats {
+        let total: u64 = self.hist.iter().map(|&c| c as u64).sum();
+        let pct = |p: f64| {
+            let want = (p * total as f64).ceil() as u64;
+            let mut acc = 0u64;
+            for (i, &c) in self.hist.iter().enumerate() {
+                acc += c as u64;
+                if acc >= want.max(1) {
+                    return i as f64 * JITTER_BUCKET_S;
+                }
+            }
+            self.max_late
+        };
+        LoopStats {
+            cycles: self.cycles,
+            missed_deadlines: self.missed,
+            failed_cycles: self.failed,
+            jitter_p50: if total > 0 { pct(0.5) } else { 0.0 },
+            jitter_p99: if total > 0 { pct(0.99) } else { 0.0 },
+            jitter_max: self.max_late,
+            mean_work: if self.cycles > 0 {
+                self.work_sum / self.cycles as f64
+            } else {
+                0.0
+            },
+            wall_time: self.wall,
+            loop_time: self.time,
+        }
+    }
+}
+
+struct ArmShared {
+    inbox: Mutex<VecDeque<Request>>,
+    snapshot: Mutex<Snapshot>,
+    sent: AtomicU64,
+    applied: AtomicU64,
+}
+
+struct PortShared {
+    stop: AtomicBool,
+    running: AtomicBool,
+    stall_ns: AtomicU64,
+    time_ns: AtomicU64,
+    lockstep: bool,
+    epoch: Instant,
+    stats: Mutex<Stats>,
+}
+
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// The IO loop's clock as a [`mts_hal::Clock`]: wall time since the port started, or the
+/// lockstep virtual time (then `sleep_until` waits for the loop to get there).
+#[derive(Clone)]
+pub struct PortClock(Arc<PortShared>);
+
+impl std::fmt::Debug for PortClock {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PortClock")
+            .field("lockstep", &self.0.lockstep)
+            .finish()
+    }
+}
+
+impl mts_hal::Clock for PortClock {
+    fn now(&self) -> Duration {
+        if self.0.lockstep {
+            Duration::from_nanos(self.0.time_ns.load(Ordering::Acquire))
+        } else {
+            self.0.epoch.elapsed()
+        }
+    }
+    fn sleep_until(&self, deadline: Duration) {
+        if !self.0.lockstep {
+            let now = self.now();
+            if deadline > now {
+                std::thread::sleep(deadline - now);
+            }
+            return;
+        }
+        while self.now() < deadline && self.0.running.load(Ordering::Acquire) {
+            std::thread::sleep(Duration::from_micros(50));
+        }
+    }
+}
+
+/// A running IO port (its thread). Stop it with [`IoPort::stop`] (or drop).
+pub struct IoPort {
+    shared: Arc<PortShared>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl std::fmt::Debug for IoPort {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("IoPort")
+            .field("running", &self.shared.running.load(Ordering::Relaxed))
+            .finish()
+    }
+}
+
+struct BoardSlot {
+    id: u8,
+    layout: RtLayout,
+    read: Vec<u8>,
+    write: Vec<u8>,
+}
+
+struct ArmSlot {
+    ctl: Controller,
+    shared: Arc<ArmShared>,
+    boards: Vec<BoardSlot>,
+    inputs: Inputs,
+    outputs: Outputs,
+    popped: u64,
+}
+
+impl IoPort {
+    /// Starts the IO thread for `arms` on `link` and returns a [`Psm`] per arm (same order).
+    ///
+    /// # Errors
+    /// [`StartError::Config`] for an invalid config, [`StartError::Boards`] when two arms share
+    /// a board, [`StartError::Spawn`].
+    pub fn start(
+        link: Box<dyn RtLink>,
+        arms: Vec<ArmConfig>,
+        opts: LoopOptions,
+    ) -> Result<(IoPort, Vec<Psm>), StartError> {
+        let mut used: Vec<u8> = Vec::new();
+        for cfg in &arms {
+            cfg.validate(&cfg.name)?;
+            if cfg.boards.len() > MAX_ARM_BOARDS {
+                return Err(StartError::Boards {
+                    board: cfg.boards[MAX_ARM_BOARDS].id,
+                });
+            }
+            for b in &cfg.boards {
+                if used.contains(&b.id) {
+                    return Err(StartError::Boards { board: b.id });
+                }
+                used.push(b.id);
+            }
+        }
+        let period = opts
+            .period
+            .or_else(|| arms.first().map(|a| a.timing.period))
+            .unwrap_or(1.0 / 1500.0)
+            .clamp(1e-5, 0.1);
+        let port = Arc::new(PortShared {
+            stop: AtomicBool::new(false),
+            running: AtomicBool::new(true),
+            stall_ns: AtomicU64::new(0),
+            time_ns: AtomicU64::new(0),
+            lockstep: opts.clock == LoopClock::Lockstep,
+            epoch: Instant::now(),
+            stats: Mutex::new(Stats {
+                cycles: 0,
+                missed: 0,
+                failed: 0,
+                hist: vec![0; JITTER_BUCKETS],
+                max_late: 0.0,
+                work_sum: 0.0,
+                wall: 0.0,
+                time: 0.0,
+            }),
+        });
+        let mut slots = Vec::new();
+        let mut psms = Vec::new();
+        for cfg in arms {
+            let ctl = Controller::new(&cfg);
+            let shared = Arc::new(ArmShared {
+                inbox: Mutex::new(VecDeque::with_capacity(256)),
+                snapshot: Mutex::new(ctl.snapshot()),
+                sent: AtomicU64::new(0),
+                applied: AtomicU64::new(0),
+            });
+            let boards = cfg
+                .boards
+                .iter()
+                .map(|b| {
+                    let layout = match b.kind {
+                        BoardType::Qla => RtLayout::QLA,
+                        BoardType::Dqla => RtLayout::DQLA,
+                    };
+                    BoardSlot {
+                        id: b.id,
+                        layout,
+                        read: vec![0; layout.read_len()],
+                        write: vec![0; layout.write_len()],
+                    }
+                })
+                .collect();
+            psms.push(Psm::new(&cfg, shared.clone(), port.clone()));
+            slots.push(ArmSlot {
+                ctl,
+                shared,
+                boards,
+                inputs: Inputs::default(),
+                outputs: Outputs::default(),
+                popped: 0,
+            });
+        }
+        let mut link = link;
+        if let Some(a) = slots.first() {
+            link.set_timeout(Duration::from_secs_f64(a.ctl.config().timing.read_timeout));
+        }
+        let p2 = port.clone();
+        let thread = std::thread::Builder::new()
+            .name("dvrk-io".into())
+            .spawn(move || io_loop(link, slots, p2, period, opts))?;
+        Ok((
+            IoPort {
+                shared: port,
+                thread: Some(thread),
+            },
+            psms,
+        ))
+    }
+
+    /// Timing statistics so far.
+    pub fn stats(&self) -> LoopStats {
+        lock(&self.shared.stats).report()
+    }
+
+    /// The loop's clock.
+    pub fn clock(&self) -> PortClock {
+        PortClock(self.shared.clone())
+    }
+
+    /// Fault injection: the IO thread stops for `d` (wall time) at the start of its next cycle,
+    /// as a host that stalls. On the lockstep clock no loop time passes meanwhile.
+    pub fn inject_stall(&self, d: Duration) {
+        self.shared
+            .stall_ns
+            .store(d.as_nanos() as u64, Ordering::SeqCst);
+    }
+
+    /// Whether the IO thread runs.
+    pub fn is_running(&self) -> bool {
+        self.shared.running.load(Ordering::Acquire)
+    }
+
+    /// Stops the thread (the boards' watchdogs then turn the amplifiers off) and returns the
+    /// statistics.
+    pub fn stop(mut self) -> LoopStats {
+        self.stop_join();
+        self.stats()
+    }
+
+    fn stop_join(&mut self) {
+        self.shared.stop.store(true, Ordering::SeqCst);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+impl Drop for IoPort {
+    fn drop(&mut self) {
+        self.stop_join();
+    }
+}
+
+fn read_arm(link: &mut dyn RtLink, arm: &mut ArmSlot) {
+    let n = arm.ctl.config().actuators.len().min(MAX_ACTUATORS);
+    for (bi, b) in arm.boards.iter_mut().enumerate() {
+        let ok = link.read_block(b.id, &mut b.read).is_ok();
+        let inb = &mut arm.inputs.boards[bi];
+        inb.ok = false;
+        if !ok {
+            continue;
+        }
+        let Ok(view) = RtRead::new_checked(&b.read[..], b.layout) else {
+            continue;
+        };
+        inb.ok = true;
+        inb.status = view.status();
+        inb.temperature = view.temperature();
+        for i in 0..n {
+            let (board, axis) = arm.ctl.actuator_channel(i);
+            if board != bi {
+                continue;
+            }
+            let a = &mut arm.inputs.actuators[i];
+            let ax = axis as usize;
+            a.encoder = view.enc_position(ax).unwrap_or(0);
+            a.adc = view.adc(ax).unwrap_or(0);
+            a.motor_status = view.motor_status(ax).unwrap_or(0);
+        }
+    }
+}
+
+fn write_arm(link: &mut dyn RtLink, arm: &mut ArmSlot) {
+    let n = arm.ctl.config().actuators.len().min(MAX_ACTUATORS);
+    for (bi, b) in arm.boards.iter_mut().enumerate() {
+        let mut w = RtWriteRepr::idle(b.layout, b.id);
+        for i in 0..n {
+            let (board, axis) = arm.ctl.actuator_channel(i);
+            if board == bi && (axis as usize) < MAX_MOTORS {
+                w.dac[axis as usize] = arm.outputs.dac[i];
+            }
+        }
+        w.control = arm.outputs.control[bi];
+        if w.emit(&mut b.write).is_ok() {
+            let _ = link.write_block(b.id, &b.write);
+        }
+    }
+    for q in arm.outputs.quadlets.iter().flatten() {
+        if let Some(b) = arm.boards.get(q.board) {
+            let _ = link.write_quadlet(b.id, q.addr, q.value);
+        }
+    }
+}
+
+fn io_loop(
+    mut link: Box<dyn RtLink>,
+    mut arms: Vec<ArmSlot>,
+    port: Arc<PortShared>,
+    period: f64,
+    opts: LoopOptions,
+) {
+    let start = Instant::now();
+    let period_d = Duration::from_secs_f64(period);
+    let mut next = start;
+    let mut cycle: u64 = 0;
+    let mut last_time = 0.0;
+    let lockstep = opts.clock == LoopClock::Lockstep;
+    while !port.stop.load(Ordering::Acquire) {
+        let stall = port.stall_ns.swap(0, Ordering::AcqRel);
+        if stall > 0 {
+            std::thread::sleep(Duration::from_nanos(stall));
+        }
+        let cycle_start = Instant::now();
+        let late = if lockstep {
+            0.0
+        } else {
+            cycle_start.saturating_duration_since(next).as_secs_f64()
+        };
+        let time = if lockstep {
+            cycle as f64 * period
+        } else {
+            port.epoch.elapsed().as_secs_f64()
+        };
+        let dt = if cycle == 0 { period } else { time - last_time };
+        last_time = time;
+        let mut failed = false;
+        for arm in arms.iter_mut() {
+            read_arm(&mut *link, arm);
+            arm.inputs.time = time;
+            arm.inputs.dt = dt;
+            if let Ok(mut q) = arm.shared.inbox.try_lock() {
+                while let Some(r) = q.pop_front() {
+                    arm.ctl.request(r);
+                    arm.popped += 1;
+                }
+            }
+            let inputs = arm.inputs;
+            arm.ctl.step(&inputs, &mut arm.outputs);
+            failed |= !arm.inputs.boards[..arm.boards.len()].iter().all(|b| b.ok);
+        }
+        for arm in arms.iter_mut() {
+            write_arm(&mut *link, arm);
+            *lock(&arm.shared.snapshot) = arm.ctl.snapshot();
+            // published after the snapshot, so a caller never sees its command applied with an
+            // old snapshot
+            arm.shared.applied.fetch_add(arm.popped, Ordering::AcqRel);
+            arm.popped = 0;
+        }
+        cycle += 1;
+        if lockstep {
+            port.time_ns
+                .store((cycle as f64 * period * 1e9) as u64, Ordering::Release);
+        }
+        let work = cycle_start.elapsed().as_secs_f64();
+        {
+            let mut s = lock(&port.stats);
+            s.cycles = cycle;
+            s.failed += failed as u64;
+            s.work_sum += work;
+            s.wall = start.elapsed().as_secs_f64();
+            s.time = time;
+            if !lockstep {
+                let b = ((late / JITTER_BUCKET_S) as usize).min(JITTER_BUCKETS - 1);
+                s.hist[b] += 1;
+                s.max_late = s.max_late.max(late);
+            }
+        }
+        if !lockstep {
+            next += period_d;
+            let now = Instant::now();
+            if now > next {
+                let mut s = lock(&port.stats);
+                s.missed += 1;
+                // skip the deadlines already passed instead of bursting to catch up
+                while next + period_d < now {
+                    next += period_d;
+                }
+            } else {
+                let until = next - now;
+                if until > opts.spin {
+                    std::thread::sleep(until - opts.spin);
+                }
+                while Instant::now() < next {
+                    std::hint::spin_loop();
+                }
+            }
+        }
+    }
+    port.running.store(false, Ordering::Release);
+}
+
+/// A PSM driven by an [`IoPort`]: implements [`Arm`] (6 joints) and [`Gripper`] (the jaw).
+/// Cheap to clone; every clone talks to the same arm.
+#[derive(Clone)]
+pub struct Psm {
+    name: String,
+    joints: Vec<JointInfo>,
+    jaw_limits: (f64, f64),
+    kin: PsmKinematics,
+    limits: TrajectoryLimits,
+    arm: Arc<ArmShared>,
+    port: Arc<PortShared>,
+}
+
+impl std::fmt::Debug for Psm {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Psm").field("name", &self.name).finish()
+    }
+}
+
+impl ErrorType for Psm {
+    type Error = PsmError;
+}
+
+impl Psm {
+    fn new(cfg: &ArmConfig, arm: Arc<ArmShared>, port: Arc<PortShared>) -> Self {
+        let joints = cfg
+            .joints
+            .iter()
+            .take(PSM_JOINTS)
+            .map(|j| JointInfo {
+                name: j.name.clone(),
+                kind: match j.kind {
+                    super::kinematics::LinkKind::Revolute => JointKind::Revolute,
+                    super::kinematics::LinkKind::Prismatic => JointKind::Prismatic,
+                },
+                lower: j.lower,
+                upper: j.upper,
+                max_velocity: j.max_velocity,
+            })
+            .collect();
+        let jaw_limits = cfg
+            .joints
+            .get(PSM_JOINTS)
+            .map(|j| (j.lower, j.upper))
+            .unwrap_or(cfg.kinematics.jaw_limits);
+        Self {
+            name: cfg.name.clone(),
+            joints,
+            jaw_limits,
+            kin: cfg.kinematics,
+            limits: TrajectoryLimits::default(),
+            arm,
+            port,
+        }
+    }
+
+    /// The last snapshot of the controller.
+    pub fn snapshot(&self) -> Snapshot {
+        *lock(&self.arm.snapshot)
+    }
+
+    /// The arm's kinematics.
+    pub fn kinematics(&self) -> &PsmKinematics {
+        &self.kin
+    }
+
+    /// The IO loop's clock (timestamps of this arm's states).
+    pub fn clock(&self) -> PortClock {
+        PortClock(self.port.clone())
+    }
+
+    fn send(&self, r: Request) -> Result<(), PsmError> {
+        if !self.port.running.load(Ordering::Acquire) {
+            return Err(PsmError::Stopped {
+                arm: self.name.clone(),
+            });
+        }
+        let mut q = lock(&self.arm.inbox);
+        if q.len() >= 256 {
+            // the oldest command is dropped (a flood of servo set points); count it as applied
+            q.pop_front();
+            self.arm.applied.fetch_add(1, Ordering::AcqRel);
+        }
+        self.arm.sent.fetch_add(1, Ordering::AcqRel);
+        q.push_back(r);
+        Ok(())
+    }
+
+    fn ready(&self, command: &'static str) -> Result<Snapshot, PsmError> {
+        if !self.port.running.load(Ordering::Acquire) {
+            return Err(PsmError::Stopped {
+                arm: self.name.clone(),
+            });
+        }
+        let s = self.snapshot();
+        match s.state {
+            ArmState::Homed => Ok(s),
+            ArmState::Fault => Err(PsmError::Fault {
+                arm: self.name.clone(),
+                reason: s.fault.unwrap_or(FaultReason::AmplifierOff { actuator: 0 }),
+            }),
+            state => Err(PsmError::NotReady {
+                arm: self.name.clone(),
+                command,
+                state,
+            }),
+        }
+    }
+
+    fn check_joints(&self, q: &[f64]) -> Result<[f64; PSM_JOINTS], PsmError> {
+        let Some(q6) = joints6(q) else {
+            return Err(PsmError::Invalid {
+                arm: self.name.clone(),
+                what: format!("{} joint values for {PSM_JOINTS} joints", q.len()),
+            });
+        };
+        for (j, v) in self.joints.iter().zip(q6) {
+            if !v.is_finite() {
+                return Err(PsmError::Invalid {
+                    arm: self.name.clone(),
+                    what: format!("joint {} is not finite", j.name),
+                });
+            }
+            if v < j.lower || v > j.upper {
+                return Err(PsmError::JointLimit {
+                    arm: self.name.clone(),
+                    joint: j.name.clone(),
+                    value: v,
+                    lower: j.lower,
+                    upper: j.upper,
+                });
+            }
+        }
+        Ok(q6)
+    }
+
+    fn ik(&self, goal: &Isometry3<f64>, s: &Snapshot) -> Result<[f64; PSM_JOINTS], PsmError> {
+        mts_hal::error::check_pose("goal", goal).map_err(|e| PsmError::Invalid {
+            arm: self.name.clone(),
+            what: e.message,
+        })?;
+        let mut seed = [0.0; PSM_JOINTS];
+        seed.copy_from_slice(&s.setpoint[..PSM_JOINTS]);
+        self.kin
+            .inverse(goal, &seed)
+            .map(|sol| sol.q)
+            .map_err(|source| PsmError::Unreachable {
+                arm: self.name.clone(),
+                source,
+            })
+    }
+
+    fn stamp(t: f64) -> Duration {
+        if t > 0.0 && t.is_finite() {
+            Duration::from_secs_f64(t)
+        } else {
+            Duration::ZERO
+        }
+    }
+
+    fn js(&self, s: &Snapshot, setpoint: bool, range: std::ops::Range<usize>) -> JointState {
+        let src = if setpoint { &s.setpoint } else { &s.position };
+        JointState {
+            position: src[range.clone()].to_vec(),
+            velocity: if setpoint {
+                Vec::new()
+            } else {
+                s.velocity[range.clone()].to_vec()
+            },
+            effort: if setpoint {
+                Vec::new()
+            } else {
+                s.effort[range].to_vec()
+            },
+            timestamp: Self::stamp(if setpoint { s.time } else { s.measured_time }),
+        }
+    }
+}
+
+impl Arm for Psm {
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn configuration_js(&self) -> &[JointInfo] {
+        &self.joints
+    }
+
+    fn operating_state(&mut self) -> Result<OperatingStatus, PsmError> {
+        let s = self.snapshot();
+        let pending = self.arm.applied.load(Ordering::Acquire) < self.arm.sent.load(Ordering::Acquire);
+        Ok(OperatingStatus {
+            state: s.state.crtk(),
+            is_homed: s.is_homed,
+            is_busy: s.is_busy || pending,
+            fault_reason: s.fault.map(|f| f.to_string()),
+        })
+    }
+
+    fn state_command(&mut self, command: StateCommand) -> Result<(), PsmError> {
+        self.send(Request::State(command))
+    }
+
+    fn measured_js(&mut self) -> Result<JointState, PsmError> {
+        let s = self.snapshot();
+        Ok(self.js(&s, false, 0..PSM_JOINTS))
+    }
+
+    fn setpoint_js(&mut self) -> Result<JointState, PsmError> {
+        let s = self.snapshot();
+        Ok(self.js(&s, true, 0..PSM_JOINTS))
+    }
+
+    fn measured_cp(&mut self) -> Result<CartesianState, PsmError> {
+        let s = self.snapshot();
+        let mut q = [0.0; PSM_JOINTS];
+        q.copy_from_slice(&s.position[..PSM_JOINTS]);
+        Ok(CartesianState {
+            tip_in_base: self.kin.forward(&q),
+            timestamp: Self::stamp(s.measured_time),
+        })
+    }
+
+    fn setpoint_cp(&mut self) -> Result<CartesianState, PsmError> {
+        let s = self.snapshot();
+        let mut q = [0.0; PSM_JOINTS];
+        q.copy_from_slice(&s.setpoint[..PSM_JOINTS]);
+        Ok(CartesianState {
+            tip_in_base: self.kin.forward(&q),
+            timestamp: Self::stamp(s.time),
+        })
+    }
+
+    fn servo_jp(&mut self, position: &[f64]) -> Result<(), PsmError> {
+        let q = self.check_joints(position)?;
+        self.ready("servo_jp")?;
+        self.send(Request::ServoJp(q))
+    }
+
+    fn servo_cp(&mut self, tip_in_base: &Isometry3<f64>) -> Result<(), PsmError> {
+        let s = self.ready("servo_cp")?;
+        let q = self.ik(tip_in_base, &s)?;
+        self.send(Request::ServoJp(q))
+    }
+
+    fn move_jp(&mut self, goal: &[f64]) -> Result<(), PsmError> {
+        let q = self.check_joints(goal)?;
+        self.ready("move_jp")?;
+        self.send(Request::MoveJp(q))
+    }
+
+    fn move_cp(&mut self, goal_tip_in_base: &Isometry3<f64>) -> Result<(), PsmError> {
+        let s = self.ready("move_cp")?;
+        self.ik(goal_tip_in_base, &s)?;
+        self.send(Request::MoveCp(*goal_tip_in_base))
+    }
+
+    fn hold(&mut self) -> Result<(), PsmError> {
+        self.send(Request::Hold)
+    }
+
+    fn trajectory_limits(&self) -> TrajectoryLimits {
+        self.limits
+    }
+
+    fn set_trajectory_limits(&mut self, limits: TrajectoryLimits) -> Result<(), PsmError> {
+        let ok = [limits.linear_speed, limits.angular_speed, limits.joint_speed_ratio]
+            .iter()
+            .all(|v| v.is_finite() && *v > 0.0)
+            && limits.joint_speed_ratio <= 1.0;
+        if !ok {
+            return Err(PsmError::Invalid {
+                arm: self.name.clone(),
+                what: format!("trajectory limits {limits:?}"),
+            });
+        }
+        self.limits = limits;
+        self.send(Request::Limits(limits))
+    }
+}
+
+impl Gripper for Psm {
+    fn jaw_measured_js(&mut self) -> Result<JointState, PsmError> {
+        let s = self.snapshot();
+        Ok(self.js(&s, false, PSM_JOINTS..PSM_JOINTS + 1))
+    }
+
+    fn jaw_setpoint_js(&mut self) -> Result<JointState, PsmError> {
+        let s = self.snapshot();
+        Ok(self.js(&s, true, PSM_JOINTS..PSM_JOINTS + 1))
+    }
+
+    fn jaw_servo_jp(&mut self, angle: f64) -> Result<(), PsmError> {
+        self.check_jaw(angle)?;
+        self.ready("jaw_servo_jp")?;
+        self.send(Request::JawServoJp(angle))
+    }
+
+    fn jaw_move_jp(&mut self, angle: f64) -> Result<(), PsmError> {
+        self.check_jaw(angle)?;
+        self.ready("jaw_move_jp")?;
+        self.send(Request::JawMoveJp(angle))
+    }
+}
+
+impl Psm {
+    fn check_jaw(&self, angle: f64) -> Result<(), PsmError> {
+        if !angle.is_finite() {
+            return Err(PsmError::Invalid {
+                arm: self.name.clone(),
+                what: "jaw angle is not finite".into(),
+            });
+        }
+        let (lo, hi) = self.jaw_limits;
+        if angle < lo || angle > hi {
+            return Err(PsmError::JointLimit {
+                arm: self.name.clone(),
+                joint: "jaw".into(),
+                value: angle,
+                lower: lo,
+                upper: hi,
+            });
+        }
+        Ok(())
+    }
+}
