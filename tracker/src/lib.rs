@@ -1,1 +1,58 @@
-//! `needle-tracker`: being written (see ARCHITECTURE.md).
+//! # needle-tracker: stereo pose of a yellow suture needle
+//!
+//! Section 5.2 of the report: the needle is painted yellow and seen by a calibrated stereo pair.
+//! Per frame, [`Tracker::update`]
+//!
+//! 1. segments each image in HSV with OpenCV ([`segment`]: hue band, saturation floor, adaptive
+//!    value floor, opening/closing, connected components);
+//! 2. fits the needle's elliptical projection by **affine Coherent Point Drift** of 12 points
+//!    sampled on the needle model to the needle pixels ([`cpd`]; the rigid variant aligns the
+//!    model with the prior first);
+//! 3. samples each fitted ellipse where the segmentation supports it, pairs left and right
+//!    samples by intersecting epipolar lines with the right ellipse, and triangulates;
+//! 4. fits a plane (the normal), a free circle (rejects fits whose radius contradicts the
+//!    needle's), a fixed-radius circle (the centre), and finds the visible ends, giving the
+//!    needle frame `N`, the tip `N_T` and the suture end `N_S` with a covariance;
+//! 5. filters the tip pose with a Kalman filter ([`kalman`]) whose prediction follows the holding
+//!    gripper's commanded motion, and declares the track lost after N missed frames.
+//!
+//! Frames and conventions are `mts_hal`'s: OpenCV camera axes, the needle frame of
+//! [`mts_hal::needle`], poses in the left camera frame and, through a registration, in a robot
+//! base. Which end is the tip is decided by the prior (the caller's [`Prior::Needle`], e.g. the
+//! grasp geometry, or the filter's state); without either the estimate says
+//! [`TipSource::Unresolved`].
+//!
+//! ```
+//! use needle_tracker::{synth, Prior, Tracker, TrackerConfig};
+//! use mts_hal::SutureNeedle;
+//!
+//! let cal = synth::report_rig();
+//! let truth = synth::random_pose(3);
+//! let frame = synth::render(&cal, &synth::Scene::new(truth, 3)).unwrap();
+//! let mut tracker = Tracker::new(cal, SutureNeedle::default(), TrackerConfig::default()).unwrap();
+//! // a prior 3 mm off, as from the arm's kinematics
+//! let mut guess = truth;
+//! guess.translation.vector.x += 0.003;
+//! let prior = Prior::Needle { needle_in_left: guess, position_sigma: 0.005 };
+//! let est = tracker.update(&frame, Some(&prior)).unwrap();
+//! let tip_true = truth * SutureNeedle::default().tip_in_needle();
+//! let err = (est.tip_in_left.translation.vector - tip_true.translation.vector).norm();
+//! assert!(err < 2e-3, "tip error {err} m");
+//! ```
+
+pub mod cpd;
+pub mod error;
+mod geometry;
+pub mod kalman;
+pub mod segment;
+pub mod synth;
+mod tracker;
+
+pub use cpd::{Cpd, CpdConfig, CpdResult, CpdStatus, Transform};
+pub use error::{ConfigError, CpdError, Side, TrackError};
+pub use kalman::{FilterStatus, KalmanConfig, PoseFilter, UpdateOutcome};
+pub use segment::{HsvBand, SearchRegion, Segmentation, SegmentationConfig};
+pub use tracker::{
+    FitQuality, NeedleEstimate, Prior, StereoConfig, TipSource, Tracker, TrackerConfig,
+    WorldPoses,
+};

@@ -1,0 +1,407 @@
+//! Needle segmentation with OpenCV: HSV thresholds, morphology, connected components.
+//!
+//! The needle is painted yellow. A pixel is a needle candidate when its hue lies in a band
+//! ([`HsvBand`], OpenCV hue units 0–180, so yellow ≈ 30) and its saturation and value exceed
+//! floors. The value floor is **adaptive**: besides the absolute floor, a candidate must reach
+//! `value_relative` × the `value_percentile` of the candidates' values, so the threshold follows
+//! exposure changes instead of being tuned to one scene. Opening removes speckle, closing bridges
+//! specular highlights (white, so rejected by the saturation floor) and the wire's thin shadows;
+//! connected components smaller than `min_component_px`, or than `min_component_fraction` of the
+//! largest component, are dropped (clutter); all others are kept, since occluders split the needle.
+//!
+//! Work is done on an image reduced by `downsample` (INTER_AREA), and the point set handed to
+//! CPD is thinned on a grid; coordinates are returned in full-resolution pixels.
+
+use mts_hal::Image;
+use nalgebra::Point2;
+use opencv::core::{self, Mat, Point, Rect, Scalar, Size};
+use opencv::imgproc;
+use opencv::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{ConfigError, Side, TrackError};
+
+/// A box in HSV space (OpenCV units: hue 0–180, saturation and value 0–255).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct HsvBand {
+    /// Lowest hue (inclusive).
+    pub hue_min: u8,
+    /// Highest hue (inclusive).
+    pub hue_max: u8,
+    /// Saturation floor.
+    pub saturation_min: u8,
+    /// Absolute value floor.
+    pub value_min: u8,
+}
+
+impl HsvBand {
+    /// Yellow paint under white to warm light: hue 16–42 (32°–84°), S ≥ 80, V ≥ 50.
+    pub fn yellow() -> Self {
+        Self {
+            hue_min: 16,
+            hue_max: 42,
+            saturation_min: 80,
+            value_min: 50,
+        }
+    }
+}
+
+/// Segmentation settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SegmentationConfig {
+    /// The needle paint.
+    pub needle: HsvBand,
+    /// Adaptive value floor: fraction of the candidates' `value_percentile` (0 disables).
+    pub value_relative: f64,
+    /// Percentile (0–1) of candidate values used by the adaptive floor.
+    pub value_percentile: f64,
+    /// Image reduction factor before thresholding (1 = full resolution, 2 = half).
+    pub downsample: u32,
+    /// Opening kernel size, px of the reduced image (0 disables).
+    pub open_px: i32,
+    /// Closing kernel size, px of the reduced image (0 disables).
+    pub close_px: i32,
+    /// Smallest component kept, px of the reduced image.
+    pub min_component_px: i32,
+    /// Components smaller than this fraction of the largest are dropped as clutter.
+    pub min_component_fraction: f64,
+    /// Fewest needle pixels (reduced image) for a detection.
+    pub min_needle_px: usize,
+    /// Most points handed to CPD per image.
+    pub max_points: usize,
+}
+
+impl Default for SegmentationConfig {
+    fn default() -> Self {
+        Self {
+            needle: HsvBand::yellow(),
+            value_relative: 0.35,
+            value_percentile: 0.9,
+            downsample: 2,
+            open_px: 2,
+            close_px: 3,
+            min_component_px: 6,
+            min_component_fraction: 0.04,
+            min_needle_px: 25,
+            max_points: 320,
+        }
+    }
+}
+
+impl SegmentationConfig {
+    /// Checks the ranges.
+    ///
+    /// # Errors
+    /// [`ConfigError::OutOfRange`] naming the field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let bad = |field, reason| Err(ConfigError::OutOfRange { field, reason });
+        if self.needle.hue_min > self.needle.hue_max || self.needle.hue_max > 180 {
+            return bad("segmentation.needle.hue", "0 ≤ hue_min ≤ hue_max ≤ 180");
+        }
+        if !(0.0..1.0).contains(&self.value_relative) {
+            return bad("segmentation.value_relative", "0 ≤ x < 1");
+        }
+        if !(0.0..=1.0).contains(&self.value_percentile) {
+            return bad("segmentation.value_percentile", "0 ≤ x ≤ 1");
+        }
+        if !(1..=8).contains(&self.downsample) {
+            return bad("segmentation.downsample", "1 ≤ x ≤ 8");
+        }
+        if self.open_px < 0 || self.close_px < 0 || self.min_component_px < 1 {
+            return bad("segmentation kernel/area", "non-negative kernels, area ≥ 1");
+        }
+        if !(0.0..=1.0).contains(&self.min_component_fraction) {
+            return bad("segmentation.min_component_fraction", "0 ≤ x ≤ 1");
+        }
+        if self.max_points < 16 || self.min_needle_px < 4 {
+            return bad("segmentation.max_points/min_needle_px", "≥ 16 / ≥ 4");
+        }
+        Ok(())
+    }
+}
+
+/// A rectangular search region in full-resolution pixels.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SearchRegion {
+    /// Left edge, px.
+    pub u_min: f64,
+    /// Top edge, px.
+    pub v_min: f64,
+    /// Right edge, px.
+    pub u_max: f64,
+    /// Bottom edge, px.
+    pub v_max: f64,
+}
+
+/// The needle pixels of one image.
+#[derive(Debug, Clone, Default)]
+pub struct Segmentation {
+    /// Thinned needle points for CPD, full-resolution pixels (distorted image).
+    pub points: Vec<Point2<f64>>,
+    /// Needle pixels in the reduced mask after filtering.
+    pub pixels: usize,
+    /// Connected components kept.
+    pub components: usize,
+    /// The adaptive value floor used (0–255).
+    pub value_floor: u8,
+    /// The reduced-resolution filtered mask (CV_8UC1, 255 = needle).
+    pub mask: Mat,
+    /// Reduction factor of `mask`.
+    pub downsample: u32,
+}
+
+impl Segmentation {
+    /// True if the full-resolution pixel `(u, v)` has a needle pixel within `radius_px`.
+    pub fn near_needle(&self, u: f64, v: f64, radius_px: f64) -> bool {
+        let f = self.downsample.max(1) as f64;
+        let (cu, cv) = ((u - (f - 1.0) / 2.0) / f, (v - (f - 1.0) / 2.0) / f);
+        let r = (radius_px / f).ceil() as i32;
+        let (w, h) = (self.mask.cols(), self.mask.rows());
+        let (iu, iv) = (cu.round() as i32, cv.round() as i32);
+        for dv in -r..=r {
+            for du in -r..=r {
+                let (x, y) = (iu + du, iv + dv);
+                if x < 0 || y < 0 || x >= w || y >= h || du * du + dv * dv > r * r {
+                    continue;
+                }
+                if matches!(self.mask.at_2d::<u8>(y, x), Ok(&p) if p > 0) {
+                    return true;
+                }
+            }
+        }
+        false
+    }
+}
+
+/// Reusable segmentation buffers (no per-frame allocation of the big images after the first).
+#[derive(Debug, Default)]
+pub(crate) struct Segmenter {
+    rgb: Mat,
+    small: Mat,
+    hsv: Mat,
+    mask: Mat,
+    tmp: Mat,
+    labels: Mat,
+    stats: Mat,
+    centroids: Mat,
+}
+
+fn rgb_to_mat(img: &Image, out: &mut Mat) -> Result<(), TrackError> {
+    let (w, h) = (img.width as i32, img.height as i32);
+    if out.rows() != h || out.cols() != w || out.typ() != core::CV_8UC3 {
+        *out = Mat::new_rows_cols_with_default(h, w, core::CV_8UC3, Scalar::all(0.0))?;
+    }
+    let bytes = out.data_bytes_mut()?;
+    if bytes.len() != img.data.len() {
+        return Err(TrackError::OpenCv {
+            message: "Mat buffer size differs from image".into(),
+        });
+    }
+    bytes.copy_from_slice(&img.data);
+    Ok(())
+}
+
+impl Segmenter {
+    /// Segments one image. `region` restricts the components kept to those touching it.
+    pub(crate) fn segment(
+        &mut self,
+        img: &Image,
+        side: Side,
+        cfg: &SegmentationConfig,
+        region: Option<&SearchRegion>,
+    ) -> Result<Segmentation, TrackError> {
+        rgb_to_mat(img, &mut self.rgb)?;
+        let f = cfg.downsample.max(1) as i32;
+        let src = if f > 1 {
+            let size = Size::new(img.width as i32 / f, img.height as i32 / f);
+            imgproc::resize(&self.rgb, &mut self.small, size, 0.0, 0.0, imgproc::INTER_AREA)?;
+            &self.small
+        } else {
+            &self.rgb
+        };
+        imgproc::cvt_color(src, &mut self.hsv, imgproc::COLOR_RGB2HSV, 0)?;
+        let b = &cfg.needle;
+        let lo = Scalar::new(
+            b.hue_min as f64,
+            b.saturation_min as f64,
+            b.value_min as f64,
+            0.0,
+        );
+        let hi = Scalar::new(b.hue_max as f64, 255.0, 255.0, 0.0);
+        core::in_range(&self.hsv, &lo, &hi, &mut self.mask)?;
+
+        // adaptive value floor from the candidates' value distribution
+        let mut value_floor = b.value_min;
+        if cfg.value_relative > 0.0 {
+            let mut hist = [0usize; 256];
+            let mut count = 0usize;
+            let hsv = self.hsv.data_bytes()?;
+            let m = self.mask.data_bytes()?;
+            for (i, &mv) in m.iter().enumerate() {
+                if mv > 0 {
+                    if let Some(&v) = hsv.get(i * 3 + 2) {
+                        hist[v as usize] += 1;
+                        count += 1;
+                    }
+                }
+            }
+            if count > 0 {
+                let target = (cfg.value_percentile * count as f64).ceil() as usize;
+                let mut acc = 0;
+                let mut pv = 255usize;
+                for (v, &c) in hist.iter().enumerate() {
+                    acc += c;
+                    if acc >= target.max(1) {
+                        pv = v;
+                        break;
+                    }
+                }
+                let adaptive = (cfg.value_relative * pv as f64).round() as u8;
+                if adaptive > value_floor {
+                    value_floor = adaptive;
+                    let lo2 = Scalar::new(
+                        b.hue_min as f64,
+                        b.saturation_min as f64,
+                        value_floor as f64,
+                        0.0,
+                    );
+                    core::in_range(&self.hsv, &lo2, &hi, &mut self.mask)?;
+                }
+            }
+        }
+
+        let anchor = Point::new(-1, -1);
+        let border = imgproc::morphology_default_border_value()?;
+        if cfg.open_px > 0 {
+            let k = imgproc::get_structuring_element(
+                imgproc::MORPH_ELLIPSE,
+                Size::new(cfg.open_px, cfg.open_px),
+                anchor,
+            )?;
+            imgproc::morphology_ex(
+                &self.mask,
+                &mut self.tmp,
+                imgproc::MORPH_OPEN,
+                &k,
+                anchor,
+                1,
+                core::BORDER_CONSTANT,
+                border,
+            )?;
+            std::mem::swap(&mut self.mask, &mut self.tmp);
+        }
+        if cfg.close_px > 0 {
+            let k = imgproc::get_structuring_element(
+                imgproc::MORPH_ELLIPSE,
+                Size::new(cfg.close_px, cfg.close_px),
+                anchor,
+            )?;
+            imgproc::morphology_ex(
+                &self.mask,
+                &mut self.tmp,
+                imgproc::MORPH_CLOSE,
+                &k,
+                anchor,
+                1,
+                core::BORDER_CONSTANT,
+                border,
+            )?;
+            std::mem::swap(&mut self.mask, &mut self.tmp);
+        }
+
+        let n = imgproc::connected_components_with_stats(
+            &self.mask,
+            &mut self.labels,
+            &mut self.stats,
+            &mut self.centroids,
+            8,
+            core::CV_32S,
+        )?;
+        // component 0 is the background
+        let mut areas = Vec::with_capacity(n.max(0) as usize);
+        for l in 1..n {
+            let area = *self.stats.at_2d::<i32>(l, imgproc::CC_STAT_AREA)?;
+            let rect = Rect::new(
+                *self.stats.at_2d::<i32>(l, imgproc::CC_STAT_LEFT)?,
+                *self.stats.at_2d::<i32>(l, imgproc::CC_STAT_TOP)?,
+                *self.stats.at_2d::<i32>(l, imgproc::CC_STAT_WIDTH)?,
+                *self.stats.at_2d::<i32>(l, imgproc::CC_STAT_HEIGHT)?,
+            );
+            let inside = region.is_none_or(|r| {
+                let ff = f as f64;
+                let (x0, y0) = (rect.x as f64 * ff, rect.y as f64 * ff);
+                let (x1, y1) = (x0 + rect.width as f64 * ff, y0 + rect.height as f64 * ff);
+                x1 >= r.u_min && x0 <= r.u_max && y1 >= r.v_min && y0 <= r.v_max
+            });
+            areas.push((l, area, inside));
+        }
+        let largest = areas
+            .iter()
+            .filter(|a| a.2)
+            .map(|a| a.1)
+            .max()
+            .unwrap_or(0);
+        let min_area = (cfg.min_component_px as f64)
+            .max(cfg.min_component_fraction * largest as f64)
+            .ceil() as i32;
+        let mut keep = vec![false; n.max(1) as usize];
+        let mut pixels = 0usize;
+        let mut components = 0usize;
+        for &(l, area, inside) in &areas {
+            if inside && area >= min_area {
+                keep[l as usize] = true;
+                pixels += area as usize;
+                components += 1;
+            }
+        }
+        if pixels < cfg.min_needle_px {
+            return Err(TrackError::NoNeedle {
+                side,
+                pixels,
+                needed: cfg.min_needle_px,
+            });
+        }
+
+        // filtered mask and thinned point list
+        let (w, h) = (self.mask.cols(), self.mask.rows());
+        let step = ((pixels as f64 / cfg.max_points as f64).sqrt().floor() as i32).max(1);
+        let mut filtered = Mat::new_rows_cols_with_default(h, w, core::CV_8UC1, Scalar::all(0.0))?;
+        let mut pts = Vec::with_capacity(cfg.max_points * 2);
+        {
+            let labels = self.labels.data_typed::<i32>()?;
+            let out = filtered.data_bytes_mut()?;
+            for y in 0..h {
+                for x in 0..w {
+                    let i = (y * w + x) as usize;
+                    let l = labels.get(i).copied().unwrap_or(0);
+                    if l > 0 && keep.get(l as usize).copied().unwrap_or(false) {
+                        if let Some(o) = out.get_mut(i) {
+                            *o = 255;
+                        }
+                        if x % step == 0 && y % step == 0 {
+                            let ff = f as f64;
+                            pts.push(Point2::new(
+                                x as f64 * ff + (ff - 1.0) / 2.0,
+                                y as f64 * ff + (ff - 1.0) / 2.0,
+                            ));
+                        }
+                    }
+                }
+            }
+        }
+        if pts.len() > cfg.max_points {
+            let stride = pts.len() as f64 / cfg.max_points as f64;
+            pts = (0..cfg.max_points)
+                .filter_map(|i| pts.get((i as f64 * stride) as usize).copied())
+                .collect();
+        }
+        Ok(Segmentation {
+            points: pts,
+            pixels,
+            components,
+            value_floor,
+            mask: filtered,
+            downsample: f as u32,
+        })
+    }
+}
