@@ -3,3 +3,4 @@
 //! - [`boards`]: simulated QLA/DQLA boards serving the dVRK protocol on real sockets.
 
 pub mod boards;
+pub mod world;
