@@ -4,3 +4,4 @@
 
 pub mod boards;
 pub mod world;
+pub mod render;
