@@ -9,6 +9,7 @@
 //!
 //! Throws are spaced `pitch` apart along the wound polyline, centred on it.
 
+use crate::geometry::{natural_arc, polyline_at as along};
 use crate::planning::{PlanError, SurgeonInput, ThrowPlan, ThrowPlanner};
 use mts_hal::SutureNeedle;
 use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
@@ -35,25 +36,6 @@ impl Default for ArcPlanner {
             exit_tolerance: 3e-3,
         }
     }
-}
-
-/// Point and unit tangent of a polyline at arc length `s` (clamped to the ends).
-fn along(path: &[Point3<f64>], s: f64) -> (Point3<f64>, Vector3<f64>) {
-    let mut left = s.max(0.0);
-    for w in path.windows(2) {
-        let seg = w[1] - w[0];
-        let len = seg.norm();
-        if len <= 1e-12 {
-            continue;
-        }
-        if left <= len {
-            return (w[0] + seg * (left / len), seg / len);
-        }
-        left -= len;
-    }
-    let n = path.len();
-    let seg = path[n - 1] - path[n - 2];
-    (path[n - 1], seg.normalize())
 }
 
 /// Tip frame on a circle of centre `c` in the plane (u, v), at angle θ, moving towards +θ.
@@ -184,28 +166,19 @@ impl ThrowPlanner for ArcPlanner {
     fn replan(
         &mut self,
         plan: &ThrowPlan,
+        path: &[Isometry3<f64>],
         progress: usize,
         tip_in_world: &Isometry3<f64>,
     ) -> Result<Vec<Isometry3<f64>>, PlanError> {
         let r = plan.needle.radius;
-        let last = plan.tip_path.len().saturating_sub(1);
+        let last = path.len().saturating_sub(1);
         let remaining = last.saturating_sub(progress).max(1);
-        let centre = tip_in_world * Point3::new(0.0, r, 0.0);
-        let axis = tip_in_world.rotation * Vector3::z_axis();
-        let dphi = self.step / r;
         let exit = Point3::from(plan.exit.translation.vector);
-        let mut best = f64::INFINITY;
-        let path: Vec<Isometry3<f64>> = (0..=remaining)
-            .map(|k| {
-                let rot = UnitQuaternion::from_axis_angle(&axis, dphi * k as f64);
-                let about = Translation3::from(centre.coords)
-                    * rot
-                    * Translation3::from(-centre.coords);
-                let x = about * tip_in_world;
-                best = best.min((Point3::from(x.translation.vector) - exit).norm());
-                x
-            })
-            .collect();
+        let path = natural_arc(tip_in_world, r, self.step, remaining);
+        let best = path
+            .iter()
+            .map(|x| (Point3::from(x.translation.vector) - exit).norm())
+            .fold(f64::INFINITY, f64::min);
         if best > self.exit_tolerance {
             return Err(PlanError::Infeasible {
                 reason: format!(
@@ -276,13 +249,15 @@ mod tests {
         let plan = planner.plan_throws(&input(), &needle).unwrap().remove(0);
         // from a pose on the plan, the natural arc re-traces it
         let k = 5;
-        let rest = planner.replan(&plan, k, &plan.tip_path[k]).unwrap();
+        let rest = planner
+            .replan(&plan, &plan.tip_path, k, &plan.tip_path[k])
+            .unwrap();
         let d = (rest.last().unwrap().translation.vector
             - plan.tip_path.last().unwrap().translation.vector)
             .norm();
         assert!(d < 1e-3, "{d}");
         // from a pose 5 mm off, the arc misses the exit
         let off = Translation3::new(0.0, 0.005, 0.0) * plan.tip_path[k];
-        assert!(planner.replan(&plan, k, &off).is_err());
+        assert!(planner.replan(&plan, &plan.tip_path, k, &off).is_err());
     }
 }

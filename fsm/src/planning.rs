@@ -152,16 +152,18 @@ pub trait ThrowPlanner {
         needle: &SutureNeedle,
     ) -> Result<Vec<ThrowPlan>, PlanError>;
 
-    /// Rolling-horizon re-plan: the rest of `plan`'s trajectory from the measured tip pose
-    /// `tip_in_world` (world frame), reached after executing `plan.tip_path[..=progress]`.
-    /// Returns the new remaining tip poses (the first one near `tip_in_world`), ending beyond the
-    /// same exit point.
+    /// Rolling-horizon re-plan: the rest of the throw from the measured tip pose
+    /// `tip_in_world` (world frame), reached after executing `path[..=progress]`, where `path`
+    /// is the trajectory being executed (`plan.tip_path`, or it spliced with earlier re-plans).
+    /// Returns the new remaining tip poses (the first one at or near `tip_in_world`), ending
+    /// beyond the same exit point.
     ///
     /// # Errors
     /// [`PlanError::Infeasible`] if the exit cannot be reached from there.
     fn replan(
         &mut self,
         plan: &ThrowPlan,
+        path: &[Isometry3<f64>],
         progress: usize,
         tip_in_world: &Isometry3<f64>,
     ) -> Result<Vec<Isometry3<f64>>, PlanError>;
@@ -178,10 +180,11 @@ impl<T: ThrowPlanner + ?Sized> ThrowPlanner for &mut T {
     fn replan(
         &mut self,
         plan: &ThrowPlan,
+        path: &[Isometry3<f64>],
         progress: usize,
         tip_in_world: &Isometry3<f64>,
     ) -> Result<Vec<Isometry3<f64>>, PlanError> {
-        (**self).replan(plan, progress, tip_in_world)
+        (**self).replan(plan, path, progress, tip_in_world)
     }
 }
 
@@ -196,9 +199,10 @@ impl<T: ThrowPlanner + ?Sized> ThrowPlanner for Box<T> {
     fn replan(
         &mut self,
         plan: &ThrowPlan,
+        path: &[Isometry3<f64>],
         progress: usize,
         tip_in_world: &Isometry3<f64>,
     ) -> Result<Vec<Isometry3<f64>>, PlanError> {
-        (**self).replan(plan, progress, tip_in_world)
+        (**self).replan(plan, path, progress, tip_in_world)
     }
 }

@@ -1011,7 +1011,10 @@ where
         };
         if deviation > self.cfg.insertion.replan_threshold && self.progress < last {
             let plan = &self.plans[self.throw];
-            match self.planner.replan(plan, self.progress, &est.tip_in_world) {
+            match self
+                .planner
+                .replan(plan, &self.path, self.progress, &est.tip_in_world)
+            {
                 Ok(rest) if rest.len() >= 2 => {
                     self.path.truncate(self.progress + 1);
                     // the measured pose replaces the planned one at `progress`

@@ -483,6 +483,7 @@ impl ThrowPlanner for Stubborn {
     fn replan(
         &mut self,
         _: &ThrowPlan,
+        _: &[Isometry3<f64>],
         _: usize,
         _: &Isometry3<f64>,
     ) -> Result<Vec<Isometry3<f64>>, PlanError> {

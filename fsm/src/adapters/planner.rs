@@ -1,0 +1,291 @@
+//! [`ScpPlanner`]: the SCP needle path planner of `needle-planner` as a [`ThrowPlanner`].
+//!
+//! The surgeon's input becomes a `needle_planner::WoundSpec`: the first throw is centred so that
+//! the throws sit symmetrically on the wound polyline, `pitch` apart; its entry and exit lie
+//! `width / 2` either side of the wound, across it, with an orthogonal entry (tangent into the
+//! tissue) and the needle plane across the wound. The catalogue is narrowed to the needle the
+//! arms hold, so the planner plans for it. Each planned throw ends at the exit point; the adapter
+//! continues it along the needle's natural arc by `protrusion` (as much as the needle's length
+//! allows) so that the tip stands out for the re-grasp.
+//!
+//! Re-planning calls `needle_planner::replan_from` on the plan being executed (the original or
+//! the latest re-plan of that throw), from the measured tip pose.
+
+use crate::geometry::{natural_arc, polyline_at, polyline_trim, pose_error};
+use crate::planning::{PlanError, SurgeonInput, ThrowPlan, ThrowPlanner};
+use mts_hal::SutureNeedle;
+use nalgebra::Isometry3;
+use needle_planner as np;
+
+/// The SCP planner behind the state machine's [`ThrowPlanner`] (see the module docs).
+#[derive(Debug, Clone)]
+pub struct ScpPlanner {
+    /// Solver settings.
+    pub settings: np::Settings,
+    /// Needle length each gripper needs at each end, m (`l_g`, eq. 4.4).
+    pub grip_length: f64,
+    /// Margin to the wound volume, m.
+    pub safety_margin: f64,
+    /// Width of the wound's opening (the stay-out volume across the centre line), m.
+    pub wound_opening: f64,
+    /// Needle arc driven past the exit point, m (limited by the needle's length).
+    pub protrusion: f64,
+    /// Require an orthogonal exit as well as an orthogonal entry.
+    pub orthogonal_exit: bool,
+    /// Treat each planned throw as an obstacle for the next.
+    pub previous_throw_obstacle: bool,
+    /// `γ_0` of the linear curvature-deviation schedule, 1/m (`None`: 4 / bite).
+    pub gamma0: Option<f64>,
+    originals: Vec<np::ThrowPlan>,
+    current: Option<(usize, np::ThrowPlan, usize)>,
+}
+
+impl Default for ScpPlanner {
+    fn default() -> Self {
+        Self {
+            settings: np::Settings::default(),
+            grip_length: 0.003,
+            safety_margin: 0.0005,
+            wound_opening: 0.001,
+            protrusion: 0.008,
+            orthogonal_exit: false,
+            previous_throw_obstacle: true,
+            gamma0: None,
+            originals: Vec::new(),
+            current: None,
+        }
+    }
+}
+
+fn convert(e: np::PlanError) -> PlanError {
+    match e {
+        np::PlanError::InvalidInput { .. }
+        | np::PlanError::InvalidSettings { .. }
+        | np::PlanError::InvalidZone { .. } => PlanError::Other(e.to_string()),
+        _ => PlanError::Infeasible {
+            reason: e.to_string(),
+        },
+    }
+}
+
+impl ScpPlanner {
+    /// The planner's own plans of the last `plan_throws` (statistics, needle choice).
+    pub fn scp_plans(&self) -> &[np::ThrowPlan] {
+        &self.originals
+    }
+
+    /// The planner's wound specification for `input` (what [`ThrowPlanner::plan_throws`]
+    /// solves).
+    ///
+    /// # Errors
+    /// [`PlanError::InvalidInput`] for unusable input.
+    pub fn wound_spec(
+        &self,
+        input: &SurgeonInput,
+        needle: &SutureNeedle,
+    ) -> Result<np::WoundSpec, PlanError> {
+        input.validate()?;
+        let length = input.wound_length();
+        let k = input
+            .throws
+            .unwrap_or_else(|| ((length / input.pitch).floor() as usize).max(1));
+        let span = (k - 1) as f64 * input.pitch;
+        if span > length + 1e-9 {
+            return Err(PlanError::Infeasible {
+                reason: format!(
+                    "{k} throws at {:.1} mm pitch need {:.1} mm of wound, it is {:.1} mm",
+                    input.pitch * 1e3,
+                    span * 1e3,
+                    length * 1e3
+                ),
+            });
+        }
+        let s0 = 0.5 * (length - span);
+        let (c, t) = polyline_at(&input.wound_path, s0);
+        let n0 = input.surface_normal.normalize();
+        let n = (n0 - t * t.dot(&n0))
+            .try_normalize(1e-9)
+            .ok_or(PlanError::InvalidInput {
+                field: "surface_normal",
+                reason: "parallel to the wound".into(),
+            })?;
+        let across = t.cross(&n);
+        let half = 0.5 * input.width;
+        let plane_normal: [f64; 3] = (-t).into();
+        let entry = np::PoseSpec {
+            position: (c - across * half).coords.into(),
+            tangent: (-n).into(),
+            plane_normal,
+        };
+        let exit = np::PoseSpec {
+            position: (c + across * half).coords.into(),
+            tangent: n.into(),
+            plane_normal,
+        };
+        // end the wound half a pitch after the last throw so the planner places exactly k
+        let spline = polyline_trim(&input.wound_path, s0 + span + 0.5 * input.pitch)
+            .iter()
+            .map(|p| [p.x, p.y, p.z])
+            .collect();
+        let fraction = needle.arc_angle / std::f64::consts::TAU;
+        Ok(np::WoundSpec {
+            spline,
+            depth: input.depth,
+            width: self.wound_opening,
+            pitch: input.pitch,
+            entry,
+            exit,
+            surface_normal: n0.into(),
+            grip_length: self.grip_length,
+            safety_margin: self.safety_margin,
+            gamma0: self.gamma0,
+            catalogue: Some(np::NeedleCatalogue {
+                min_length: needle.length(),
+                max_length: needle.length(),
+                length_step: 1e-3,
+                fractions: vec![fraction],
+            }),
+            orthogonal_exit: self.orthogonal_exit,
+            previous_throw_obstacle: self.previous_throw_obstacle,
+        })
+    }
+
+    /// The plan's poses continued past the exit along the natural arc.
+    fn extended(&self, p: &np::ThrowPlan, needle: &SutureNeedle) -> Vec<Isometry3<f64>> {
+        let mut poses = p.poses.clone();
+        let inserted = p.spec.inserted_length + p.trajectory_length;
+        let room = (needle.length() - inserted - self.grip_length).max(0.0);
+        let ext = self.protrusion.min(room);
+        if let (Some(last), true) = (p.poses.last(), p.step_length > 0.0) {
+            let n = (ext / p.step_length).round() as usize;
+            if n > 0 {
+                let arc = natural_arc(last, 1.0 / p.curvature, p.step_length, n);
+                poses.extend_from_slice(&arc[1..]);
+            }
+        }
+        poses
+    }
+}
+
+impl ThrowPlanner for ScpPlanner {
+    fn plan_throws(
+        &mut self,
+        input: &SurgeonInput,
+        needle: &SutureNeedle,
+    ) -> Result<Vec<ThrowPlan>, PlanError> {
+        let wound = self.wound_spec(input, needle)?;
+        let multi = np::plan_wound(&wound, &self.settings).map_err(convert)?;
+        if (multi.needle.radius - needle.radius).abs() > 1e-6 * needle.radius {
+            return Err(PlanError::Other(format!(
+                "the planner chose a {:.1} mm needle, the arms hold a {:.1} mm one",
+                multi.needle.length() * 1e3,
+                needle.length() * 1e3
+            )));
+        }
+        let k = input.throws.unwrap_or(multi.throws.len());
+        if multi.throws.len() < k {
+            return Err(PlanError::Infeasible {
+                reason: format!("{k} throws asked, {} fit", multi.throws.len()),
+            });
+        }
+        self.originals = multi.throws.into_iter().take(k).collect();
+        self.current = None;
+        let plans = self
+            .originals
+            .iter()
+            .enumerate()
+            .map(|(index, p)| {
+                let tip_path = self.extended(p, needle);
+                ThrowPlan {
+                    index,
+                    entry: p.poses.first().copied().unwrap_or(p.spec.entry),
+                    exit: p.poses.last().copied().unwrap_or(p.spec.exit),
+                    tip_path,
+                    needle: *needle,
+                }
+            })
+            .collect();
+        Ok(plans)
+    }
+
+    fn replan(
+        &mut self,
+        plan: &ThrowPlan,
+        path: &[Isometry3<f64>],
+        progress: usize,
+        tip_in_world: &Isometry3<f64>,
+    ) -> Result<Vec<Isometry3<f64>>, PlanError> {
+        let original = self.originals.get(plan.index).ok_or_else(|| {
+            PlanError::Other(format!("throw {} was not planned here", plan.index))
+        })?;
+        // continue from the latest re-plan of this throw if the executed path still follows it
+        let (base, step) = match &self.current {
+            Some((index, p, offset))
+                if *index == plan.index
+                    && progress >= *offset
+                    && path.get(*offset).zip(p.poses.first()).is_some_and(|(a, b)| {
+                        let (t, r) = pose_error(a, b);
+                        t < 1e-9 && r < 1e-9
+                    }) =>
+            {
+                (p, progress - offset)
+            }
+            _ => (original, progress),
+        };
+        if step >= base.steps() {
+            return Err(PlanError::Infeasible {
+                reason: "the tip is past the planned exit: nothing left to re-plan".into(),
+            });
+        }
+        let new = np::replan_from(base, step, tip_in_world, &self.settings).map_err(convert)?;
+        let rest = self.extended(&new, &plan.needle);
+        self.current = Some((plan.index, new, progress));
+        Ok(rest)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Point3, Vector3};
+
+    #[test]
+    fn plans_the_report_wound_with_the_held_needle() {
+        let needle = SutureNeedle::default();
+        let input = SurgeonInput {
+            wound_path: vec![Point3::new(-0.004, 0.0, 0.2), Point3::new(0.004, 0.0, 0.2)],
+            width: 0.02,
+            depth: 0.004,
+            pitch: 0.003,
+            surface_normal: Vector3::new(0.0, 0.0, -1.0),
+            throws: Some(2),
+        };
+        let mut planner = ScpPlanner::default();
+        let plans = match planner.plan_throws(&input, &needle) {
+            Ok(p) => p,
+            Err(e) => panic!("{e}"),
+        };
+        assert_eq!(plans.len(), 2);
+        for (j, p) in plans.iter().enumerate() {
+            let e = p.tip_path[0].translation.vector;
+            // entries 3 mm apart along the wound (x), 10 mm to one side (y), on the surface
+            assert!((e.x - (-0.0015 + 0.003 * j as f64)).abs() < 2e-4, "{e}");
+            assert!((e.z - 0.2).abs() < 2e-4);
+            // the path dips below the surface (z grows into the tissue) at least the depth
+            let deepest = p.tip_path.iter().map(|x| x.translation.vector.z).fold(0.0, f64::max);
+            assert!(deepest > 0.2 + input.depth, "deepest {deepest}");
+            // continued past the exit
+            assert!(p.exit_index() < p.tip_path.len() - 1);
+        }
+        // a re-plan from a pose on the plan reaches the same exit
+        let p = &plans[0];
+        let k = 3;
+        let rest = planner.replan(p, &p.tip_path, k, &p.tip_path[k]).unwrap();
+        let exit = p.exit.translation.vector;
+        let nearest = rest
+            .iter()
+            .map(|x| (x.translation.vector - exit).norm())
+            .fold(f64::INFINITY, f64::min);
+        assert!(nearest < 1e-3, "{nearest}");
+    }
+}
