@@ -3,5 +3,6 @@
 //! - [`boards`]: simulated QLA/DQLA boards serving the dVRK protocol on real sockets.
 
 pub mod boards;
+pub mod plant;
 pub mod world;
 pub mod render;

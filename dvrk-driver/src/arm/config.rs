@@ -471,10 +471,10 @@ impl ArmConfig {
             pid(60.0, 300.0, 3.0, 1.5),
             pid(60.0, 300.0, 3.0, 1.5),
             pid(1500.0, 8000.0, 60.0, 6.0),
-            pid(0.4, 2.0, 0.008, 0.1),
-            pid(0.4, 2.0, 0.008, 0.1),
-            pid(0.4, 2.0, 0.008, 0.1),
-            pid(0.3, 1.0, 0.006, 0.1),
+            pid(1.0, 10.0, 0.015, 0.1),
+            pid(1.0, 10.0, 0.015, 0.1),
+            pid(1.0, 10.0, 0.015, 0.1),
+            pid(0.8, 8.0, 0.012, 0.1),
         ];
         Self {
             name: name.into(),
@@ -908,7 +908,7 @@ mod tests {
     fn example_file_parses_and_matches_default() {
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/config/psm1-sim.json");
         let cfg = ArmConfig::from_file(path).unwrap();
-        assert_eq!(cfg, ArmConfig::psm_default("PSM1", 0, 1));
+        assert_eq!(cfg, ArmConfig::psm_default("PSM1", 6, 7));
         // the doc's SI conversion of the encoder scale
         assert!((cfg.actuators[0].encoder.scale - -7.723e-6).abs() < 1e-9);
     }
@@ -989,7 +989,8 @@ mod write_example {
     #[test]
     #[ignore]
     fn write_psm1_sim_json() {
-        let cfg = super::ArmConfig::psm_default("PSM1", 0, 1);
+        // boards 6 and 7: PSM1 in the dVRK numbering (what `mts-sim boards --arm PSM1` serves)
+        let cfg = super::ArmConfig::psm_default("PSM1", 6, 7);
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/config/psm1-sim.json");
         std::fs::create_dir_all(concat!(env!("CARGO_MANIFEST_DIR"), "/config")).unwrap();
         std::fs::write(path, serde_json::to_string_pretty(&cfg).unwrap() + "\n").unwrap();

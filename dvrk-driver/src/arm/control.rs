@@ -404,6 +404,7 @@ pub struct Controller {
     motion: ArmMotion,
     jaw_motion: Option<JawMotion>,
     ik_failed: bool,
+    last_servo_time: f64,
     // safety
     over_current: [u32; MAX_ACTUATORS],
     pot_bad_since: [Option<f64>; MAX_ACTUATORS],
@@ -480,6 +481,7 @@ impl Controller {
             motion: ArmMotion::None,
             jaw_motion: None,
             ik_failed: false,
+            last_servo_time: f64::NEG_INFINITY,
             over_current: [0; MAX_ACTUATORS],
             pot_bad_since: [None; MAX_ACTUATORS],
             failures: 0,
@@ -581,10 +583,19 @@ impl Controller {
             _ if !self.ready_for_motion() => {}
             Request::ServoJp(q) => {
                 self.motion = ArmMotion::None;
+                // velocity feed-forward from consecutive set points of a stream (< 50 ms apart)
+                let dt = self.time - self.last_servo_time;
+                let streaming = dt > 0.0 && dt < 0.05;
                 for (j, v) in q.iter().enumerate() {
-                    self.q_set[j] = v.clamp(self.cfg.joints[j].lower, self.cfg.joints[j].upper);
-                    self.qd_set[j] = 0.0;
+                    let v = v.clamp(self.cfg.joints[j].lower, self.cfg.joints[j].upper);
+                    self.qd_set[j] = if streaming {
+                        (v - self.q_set[j]) / dt
+                    } else {
+                        0.0
+                    };
+                    self.q_set[j] = v;
                 }
+                self.last_servo_time = self.time;
             }
             Request::JawServoJp(a) => {
                 self.jaw_motion = None;
@@ -1021,7 +1032,11 @@ impl Controller {
     fn advance_trajectories(&mut self) {
         let t = self.time;
         match self.motion {
-            ArmMotion::None => {}
+            ArmMotion::None => {
+                if t - self.last_servo_time > 0.05 {
+                    self.qd_set[..PSM_JOINTS].fill(0.0);
+                }
+            }
             ArmMotion::Joint { start, goal, prof } => {
                 let (s, sd) = prof.at(t);
                 for j in 0..PSM_JOINTS {

@@ -1,0 +1,396 @@
+//! The full arm stack over UDP loopback: `dvrk_driver::arm` (config → IO loop → controller →
+//! `mts_hal::Arm`) against simulated Rev 9 QLA boards (`mts_sim::boards`) whose registers are
+//! driven by the PSM plant (`mts_sim::plant`). Lockstep clock where possible (deterministic and
+//! fast), wall clock for the faults that need real time to pass (host stall, link death).
+
+use dvrk_driver::arm::control::{ArmState, FaultReason};
+use dvrk_driver::arm::kinematics::PsmKinematics;
+use dvrk_driver::arm::link::{LossyLink, RtLink, UdpLink};
+use dvrk_driver::arm::psm::{IoPort, LoopOptions, Psm};
+use dvrk_driver::arm::ArmConfig;
+use mts_hal::{Arm, Clock, Gripper, OperatingState, StateCommand};
+use mts_sim::boards::{
+    self, AxisFault, BoardConfig, BoardKind, ClockMode, Rig, RigConfig, ServerHandle, SharedSim,
+    UdpConfig, UdpMode,
+};
+use mts_sim::plant::{PlantHandle, PsmPlant, PsmPlantConfig};
+use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+use std::net::Ipv4Addr;
+use std::time::{Duration, Instant};
+
+const PERIOD: f64 = 1.0 / 1500.0;
+
+struct Bench {
+    sim: SharedSim,
+    server: Option<ServerHandle>,
+    plants: Vec<PlantHandle>,
+    port: Option<IoPort>,
+    arms: Vec<Psm>,
+}
+
+fn base(net: u8) -> Ipv4Addr {
+    Ipv4Addr::new(127, 0, net, 100)
+}
+
+/// `n_arms` PSMs (two QLAs each, boards 2k and 2k+1) on one rig served at 127.0.`net`.100+id.
+fn bench(
+    net: u8,
+    n_arms: usize,
+    clock: ClockMode,
+    plant_cfg: impl Fn(usize) -> PsmPlantConfig,
+    arm_cfg: impl Fn(&mut ArmConfig),
+    wrap: impl FnOnce(UdpLink) -> Box<dyn RtLink>,
+    opts: LoopOptions,
+) -> Bench {
+    let mut boards_cfg = Vec::new();
+    let mut cfgs = Vec::new();
+    for k in 0..n_arms {
+        let (a, b) = (2 * k as u8, 2 * k as u8 + 1);
+        boards_cfg.push(BoardConfig::new(a, BoardKind::Qla));
+        boards_cfg.push(BoardConfig::new(b, BoardKind::Qla));
+        let mut c = ArmConfig::psm_default(&format!("PSM{}", k + 1), a, b);
+        arm_cfg(&mut c);
+        cfgs.push(c);
+    }
+    let mut rig = Rig::new(RigConfig::ethernet_only(boards_cfg)).unwrap();
+    let mut plants = Vec::new();
+    for (k, c) in cfgs.iter().enumerate() {
+        let p = PsmPlant::new(c, plant_cfg(k));
+        plants.push(p.handle());
+        let ch: Vec<(u8, usize)> = c.actuators.iter().map(|a| (a.board, a.axis as usize)).collect();
+        rig.attach_plant(Box::new(p), &ch).unwrap();
+    }
+    let sim = boards::shared(rig, clock);
+    let ucfg = UdpConfig {
+        base: base(net),
+        port: 1394,
+        mode: UdpMode::PerBoard,
+    };
+    let server = boards::serve_udp(&sim, ucfg).unwrap();
+    let link = UdpLink::new(base(net), 1394).unwrap();
+    let (port, arms) = IoPort::start(wrap(link), cfgs, opts).unwrap();
+    Bench {
+        sim,
+        server: Some(server),
+        plants,
+        port: Some(port),
+        arms,
+    }
+}
+
+fn lockstep() -> ClockMode {
+    ClockMode::Lockstep {
+        period: Duration::from_secs_f64(PERIOD),
+    }
+}
+
+fn ideal_sensors(seed: u64) -> PsmPlantConfig {
+    PsmPlantConfig {
+        pot_offset: [0.0; 7],
+        pot_noise: [0.0; 7],
+        seed,
+        ..Default::default()
+    }
+}
+
+/// Waits (wall time, bounded) until `pred` holds for the arm's status.
+fn wait_for(arm: &mut Psm, what: &str, wall: Duration, pred: impl Fn(&mts_hal::OperatingStatus) -> bool) {
+    let t0 = Instant::now();
+    loop {
+        let s = arm.operating_state().unwrap();
+        if pred(&s) {
+            return;
+        }
+        assert!(
+            t0.elapsed() < wall,
+            "{}: timed out waiting for {what}: {s:?} {:?}",
+            arm.name(),
+            arm.snapshot()
+        );
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
+fn home(arm: &mut Psm) {
+    arm.state_command(StateCommand::Home).unwrap();
+    wait_for(arm, "homed", Duration::from_secs(60), |s| {
+        s.is_ready() || s.state == OperatingState::Fault
+    });
+    let s = arm.operating_state().unwrap();
+    assert!(s.is_ready(), "{} not homed: {s:?}", arm.name());
+}
+
+fn settle(arm: &Psm, sim_s: f64) {
+    let c = arm.clock();
+    c.sleep(Duration::from_secs_f64(sim_s));
+}
+
+fn wait_motion(arm: &mut Psm) {
+    wait_for(arm, "motion end", Duration::from_secs(60), |s| {
+        !s.is_busy || s.state == OperatingState::Fault
+    });
+    assert_eq!(arm.operating_state().unwrap().state, OperatingState::Enabled, "{:?}", arm.snapshot());
+}
+
+fn amps_off(sim: &SharedSim) -> bool {
+    let g = boards::lock(sim);
+    g.rig().boards().iter().all(|b| (0..b.axes()).all(|a| !b.amp_on(a)))
+}
+
+fn wait_amps_off(b: &Bench) {
+    let t0 = Instant::now();
+    while !amps_off(&b.sim) {
+        assert!(t0.elapsed() < Duration::from_secs(10), "amplifiers still on");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+fn fault_of(arm: &mut Psm, wall: Duration) -> FaultReason {
+    wait_for(arm, "fault", wall, |s| s.state == OperatingState::Fault);
+    let s = arm.snapshot();
+    assert_eq!(s.state, ArmState::Fault);
+    s.fault.unwrap()
+}
+
+fn pose_error(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, f64) {
+    (
+        (a.translation.vector - b.translation.vector).norm(),
+        a.rotation.angle_to(&b.rotation),
+    )
+}
+
+#[test]
+fn psm_powers_biases_homes_moves_and_streams_over_udp() {
+    let mut b = bench(1, 1, lockstep(), |_| ideal_sensors(7), |_| {}, |l| Box::new(l), LoopOptions::lockstep());
+    let arm = &mut b.arms[0].clone();
+    assert_eq!(arm.operating_state().unwrap().state, OperatingState::Disabled);
+    // motion before homing is refused
+    assert_eq!(
+        mts_hal::Error::kind(&arm.move_jp(&[0.0, 0.0, 0.1, 0.0, 0.0, 0.0]).unwrap_err()),
+        mts_hal::ErrorKind::NotReady
+    );
+    home(arm);
+    // after the bias, measured joints are the plant's (ideal pots, no kinematic error)
+    let truth = b.plants[0].truth();
+    let js = arm.measured_js().unwrap();
+    assert!(js.timestamp > Duration::ZERO);
+    for j in 0..6 {
+        assert!((js.position[j] - truth.joints[j]).abs() < 2e-3, "joint {j}: {} vs {}", js.position[j], truth.joints[j]);
+    }
+
+    // move_jp
+    let goal = [0.3, -0.2, 0.14, 0.5, 0.3, -0.4];
+    arm.move_jp(&goal).unwrap();
+    assert!(arm.operating_state().unwrap().is_busy);
+    wait_motion(arm);
+    settle(arm, 0.5);
+    let js = arm.measured_js().unwrap();
+    for j in 0..6 {
+        assert!((js.position[j] - goal[j]).abs() < 2e-3, "move_jp joint {j}: {} vs {}", js.position[j], goal[j]);
+    }
+    // out of limits: refused
+    let e = arm.move_jp(&[0.0, 0.0, 0.5, 0.0, 0.0, 0.0]).unwrap_err();
+    assert_eq!(mts_hal::Error::kind(&e), mts_hal::ErrorKind::LimitViolated);
+
+    // move_cp to a grid of tool poses
+    let kin = PsmKinematics::large_needle_driver();
+    let center = kin.forward(&[0.0, 0.0, 0.13, 0.0, 0.0, 0.0]);
+    arm.set_trajectory_limits(mts_hal::TrajectoryLimits {
+        linear_speed: 0.1,
+        angular_speed: 1.0,
+        joint_speed_ratio: 1.0,
+    })
+    .unwrap();
+    let mut worst = (0.0f64, 0.0f64, 0.0f64);
+    for (k, (dx, dy, dz)) in [(-0.02, -0.02, 0.0), (0.02, -0.02, 0.01), (0.02, 0.02, -0.01), (-0.02, 0.02, 0.0), (0.0, 0.0, 0.02)]
+        .into_iter()
+        .enumerate()
+    {
+        let rot = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 0.2 * (k as f64 - 2.0))
+            * center.rotation;
+        let goal = Isometry3::from_parts((center.translation.vector + Vector3::new(dx, dy, dz)).into(), rot);
+        arm.move_cp(&goal).unwrap();
+        wait_motion(arm);
+        settle(arm, 0.6);
+        let m = arm.measured_cp().unwrap().tip_in_base;
+        let (ep, er) = pose_error(&m, &goal);
+        let (tp, _) = pose_error(&b.plants[0].truth().tip_in_base, &goal);
+        worst = (worst.0.max(ep), worst.1.max(er), worst.2.max(tp));
+    }
+    assert!(worst.0 < 1e-4 && worst.1 < 0.1f64.to_radians(), "move_cp error {worst:?}");
+    assert!(worst.2 < 3e-4, "true tip error {worst:?}");
+    println!("move_cp worst error: {:.1} µm, {:.4}°, true tip {:.1} µm", worst.0 * 1e6, worst.1.to_degrees(), worst.2 * 1e6);
+
+    // servo_jp streaming: a 1 Hz sine on yaw, one set point per 2 ms of loop time
+    let clock = arm.clock();
+    let q0 = arm.setpoint_js().unwrap().position;
+    let t0 = clock.now();
+    let mut max_err: f64 = 0.0;
+    for i in 0..500 {
+        let t = i as f64 * 0.002;
+        let mut q = q0.clone();
+        q[0] += 0.1 * (std::f64::consts::TAU * t).sin();
+        arm.servo_jp(&q).unwrap();
+        clock.sleep_until(t0 + Duration::from_secs_f64(t + 0.002));
+        if i > 50 {
+            let m = arm.measured_js().unwrap().position[0];
+            max_err = max_err.max((m - q[0]).abs());
+        }
+    }
+    assert!(max_err < 0.02, "servo_jp tracking error {max_err} rad");
+
+    // jaw
+    arm.jaw_move_jp(0.8).unwrap();
+    wait_motion(arm);
+    settle(arm, 0.3);
+    let jaw = arm.jaw_measured_js().unwrap().position[0];
+    assert!((jaw - 0.8).abs() < 5e-3, "jaw {jaw}");
+    assert!((b.plants[0].truth().jaw - 0.8).abs() < 5e-3);
+
+    // disable: amplifiers off
+    arm.state_command(StateCommand::Disable).unwrap();
+    wait_for(arm, "disabled", Duration::from_secs(5), |s| s.state == OperatingState::Disabled && !s.is_busy);
+    wait_amps_off(&b);
+    let stats = b.port.take().unwrap().stop();
+    assert!(stats.cycles > 1000);
+    b.server.take().unwrap().shutdown();
+}
+
+#[test]
+fn two_psms_power_home_and_move_over_udp() {
+    let mut b = bench(2, 2, lockstep(), |k| ideal_sensors(10 + k as u64), |_| {}, |l| Box::new(l), LoopOptions::lockstep());
+    let (mut a1, mut a2) = (b.arms[0].clone(), b.arms[1].clone());
+    a1.state_command(StateCommand::Home).unwrap();
+    a2.state_command(StateCommand::Home).unwrap();
+    home(&mut a1);
+    home(&mut a2);
+    // move both at once, from two threads
+    let goals = [[0.2, 0.1, 0.15, 0.0, 0.2, 0.0], [-0.3, -0.1, 0.1, 0.4, 0.0, 0.3]];
+    let hs: Vec<_> = [a1.clone(), a2.clone()]
+        .into_iter()
+        .zip(goals)
+        .map(|(mut a, g)| {
+            std::thread::spawn(move || {
+                a.move_jp(&g).unwrap();
+                wait_motion(&mut a);
+                settle(&a, 0.4);
+                a.measured_js().unwrap().position
+            })
+        })
+        .collect();
+    for (h, (g, plant)) in hs.into_iter().zip(goals.iter().zip(&b.plants)) {
+        let q = h.join().unwrap();
+        let truth = plant.truth();
+        for j in 0..6 {
+            assert!((q[j] - g[j]).abs() < 2e-3, "joint {j}: {} vs {}", q[j], g[j]);
+            assert!((truth.joints[j] - g[j]).abs() < 3e-3, "true joint {j}");
+        }
+    }
+    b.port.take().unwrap().stop();
+}
+
+#[test]
+fn ten_percent_loss_is_tolerated_and_disable_ends_safe() {
+    let b = bench(
+        3,
+        1,
+        lockstep(),
+        |_| ideal_sensors(3),
+        |_| {},
+        |l| Box::new(LossyLink::new(l, 0.10, 42)),
+        LoopOptions::lockstep(),
+    );
+    let arm = &mut b.arms[0].clone();
+    home(arm);
+    let goal = [0.2, 0.2, 0.12, -0.3, 0.2, 0.1];
+    arm.move_jp(&goal).unwrap();
+    wait_motion(arm);
+    settle(arm, 0.5);
+    let q = arm.measured_js().unwrap().position;
+    for j in 0..6 {
+        assert!((q[j] - goal[j]).abs() < 3e-3, "joint {j}");
+    }
+    let s = arm.snapshot();
+    assert!(s.failed_cycles > 100, "loss was injected ({} failed cycles)", s.failed_cycles);
+    arm.state_command(StateCommand::Disable).unwrap();
+    wait_for(arm, "disabled", Duration::from_secs(5), |s| s.state == OperatingState::Disabled);
+    wait_amps_off(&b);
+}
+
+#[test]
+fn stuck_encoder_faults_on_pot_mismatch() {
+    let b = bench(4, 1, lockstep(), |_| PsmPlantConfig::default(), |_| {}, |l| Box::new(l), LoopOptions::lockstep());
+    let arm = &mut b.arms[0].clone();
+    home(arm);
+    b.plants[0].set_stuck_encoder(0, true);
+    let mut g = arm.setpoint_js().unwrap().position;
+    g[0] += 0.3;
+    arm.move_jp(&g).unwrap();
+    let f = fault_of(arm, Duration::from_secs(30));
+    assert!(matches!(f, FaultReason::PotEncoderMismatch { actuator: 0, .. }), "{f}");
+    wait_amps_off(&b);
+    // motion commands now report the fault
+    let e = arm.move_jp(&g).unwrap_err();
+    assert_eq!(mts_hal::Error::kind(&e), mts_hal::ErrorKind::Fault);
+}
+
+#[test]
+fn over_current_faults() {
+    let b = bench(5, 1, lockstep(), |_| PsmPlantConfig::default(), |_| {}, |l| Box::new(l), LoopOptions::lockstep());
+    let arm = &mut b.arms[0].clone();
+    home(arm);
+    boards::lock(&b.sim)
+        .rig_mut()
+        .board_mut(0)
+        .unwrap()
+        .set_fault(1, AxisFault { current_offset_a: 2.5 });
+    let f = fault_of(arm, Duration::from_secs(30));
+    assert!(
+        matches!(f, FaultReason::OverCurrent { actuator: 1, .. } | FaultReason::FpgaCurrentTrip { actuator: 1 }),
+        "{f}"
+    );
+    wait_amps_off(&b);
+}
+
+fn wall_cfg(c: &mut ArmConfig) {
+    c.timing.bias_samples = 300;
+    // a loaded CI machine must not trip the IO-period check before the injected fault
+    c.safety.io_period_factor = 20.0;
+}
+
+#[test]
+fn host_stall_longer_than_watchdog_faults_on_watchdog() {
+    let b = bench(6, 1, ClockMode::Wall, |_| PsmPlantConfig::default(), wall_cfg, |l| Box::new(l), LoopOptions::wall());
+    let arm = &mut b.arms[0].clone();
+    home(arm);
+    b.port.as_ref().unwrap().inject_stall(Duration::from_millis(80));
+    let f = fault_of(arm, Duration::from_secs(10));
+    assert!(matches!(f, FaultReason::WatchdogTimeout { .. }), "{f}");
+    wait_amps_off(&b);
+}
+
+#[test]
+fn link_death_faults_and_the_watchdog_turns_the_amps_off() {
+    let mut switch = None;
+    let b = bench(
+        7,
+        1,
+        ClockMode::Wall,
+        |_| PsmPlantConfig::default(),
+        wall_cfg,
+        |l| {
+            let l = LossyLink::new(l, 0.0, 1);
+            switch = Some(l.switch());
+            Box::new(l)
+        },
+        LoopOptions::wall(),
+    );
+    let arm = &mut b.arms[0].clone();
+    home(arm);
+    assert!(!amps_off(&b.sim));
+    switch.unwrap().kill();
+    let f = fault_of(arm, Duration::from_secs(10));
+    assert!(matches!(f, FaultReason::CommunicationLost { .. }), "{f}");
+    wait_amps_off(&b);
+    assert!(boards::lock(&b.sim).rig().boards().iter().all(|b| b.watchdog_timed_out()));
+}
