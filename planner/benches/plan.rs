@@ -28,9 +28,10 @@ fn benches(c: &mut Criterion) {
         p.stats.iterations,
         p.stats.qp_solves
     );
-    c.bench_function(&format!("plan_throw fixed needle T=20 zones={zones}"), |b| {
-        b.iter(|| plan_throw(&fixed, &set).expect("plan"))
-    });
+    c.bench_function(
+        &format!("plan_throw fixed needle T=20 zones={zones}"),
+        |b| b.iter(|| plan_throw(&fixed, &set).expect("plan")),
+    );
     c.bench_function("plan_throw catalogue choice T=20", |b| {
         b.iter(|| plan_throw(&cat_spec, &set).expect("plan"))
     });

@@ -20,7 +20,10 @@ use needle_planner::{
 };
 
 fn main() -> anyhow::Result<()> {
-    let out: PathBuf = std::env::args().nth(1).map(PathBuf::from).unwrap_or_else(|| "planner/out".into());
+    let out: PathBuf = std::env::args()
+        .nth(1)
+        .map(PathBuf::from)
+        .unwrap_or_else(|| "planner/out".into());
     std::fs::create_dir_all(&out)?;
 
     // 10 mm bite across a 2 mm wide, 1.5 mm deep wound; 0.3 mm margin
@@ -31,20 +34,47 @@ fn main() -> anyhow::Result<()> {
         Point3::new(0.5 * chord - 0.001, -0.004, -0.0015),
         Point3::new(0.5 * chord + 0.001, 0.004, 0.01),
     )?;
-    let pose = PoseConstraint::Pose { position_tolerance: 1e-5, orientation_tolerance: 1e-3 };
+    let pose = PoseConstraint::Pose {
+        position_tolerance: 1e-5,
+        orientation_tolerance: 1e-3,
+    };
     let position = PoseConstraint::Position { tolerance: 1e-5 };
     let base = {
         let mut s = ThrowSpec::new(entry, exit);
         s.zones = vec![wound];
         s.safety_margin = 0.0003;
         s.grip_length = 0.0005;
-        s.needle = NeedleModel::Continuous { arc_fraction: 0.625, min_radius: 0.001, max_radius: 0.05 };
+        s.needle = NeedleModel::Continuous {
+            arc_fraction: 0.625,
+            min_radius: 0.001,
+            max_radius: 0.05,
+        };
         s
     };
     let cases: [(&str, PoseConstraint, PoseConstraint, GammaSchedule, f64); 3] = [
-        ("#1 gamma=0, orthogonal entry+exit", pose, pose, GammaSchedule::Zero, 0.1),
-        ("#2 orthogonal entry, decreasing gamma", pose, position, GammaSchedule::Linear { initial: 4.0 / chord }, 0.1),
-        ("#3 no pose constraints", position, position, GammaSchedule::Zero, 0.0),
+        (
+            "#1 gamma=0, orthogonal entry+exit",
+            pose,
+            pose,
+            GammaSchedule::Zero,
+            0.1,
+        ),
+        (
+            "#2 orthogonal entry, decreasing gamma",
+            pose,
+            position,
+            GammaSchedule::Linear {
+                initial: 4.0 / chord,
+            },
+            0.1,
+        ),
+        (
+            "#3 no pose constraints",
+            position,
+            position,
+            GammaSchedule::Zero,
+            0.0,
+        ),
     ];
     let colours = ["#1f77b4", "#d62728", "#2ca02c"];
     let mut plans = Vec::new();
@@ -58,7 +88,10 @@ fn main() -> anyhow::Result<()> {
         plans.push((name, plan));
     }
     let tl1 = plans[0].1.trajectory_length;
-    println!("{:<40} {:>8} {:>8} {:>9} {:>9} {:>8} {:>6} {:>5} {:>8}", "trajectory", "TL mm", "TL/TL1", "SNV", "SNV/TL1", "r mm", "depth", "QPs", "ms");
+    println!(
+        "{:<40} {:>8} {:>8} {:>9} {:>9} {:>8} {:>6} {:>5} {:>8}",
+        "trajectory", "TL mm", "TL/TL1", "SNV", "SNV/TL1", "r mm", "depth", "QPs", "ms"
+    );
     let mut paths = Vec::new();
     for (i, (name, p)) in plans.iter().enumerate() {
         let depth = p.poses.iter().map(|x| -x.translation.z).fold(0.0, f64::max);
@@ -75,18 +108,37 @@ fn main() -> anyhow::Result<()> {
             p.stats.solve_time * 1e3
         );
         let path = SvgPath::of_plan(name, colours[i], p);
-        let svg = side_view_svg(name, &Point3::origin(), &Vector3::x(), &Vector3::z(), std::slice::from_ref(&path), &p.spec.zones);
+        let svg = side_view_svg(
+            name,
+            &Point3::origin(),
+            &Vector3::x(),
+            &Vector3::z(),
+            std::slice::from_ref(&path),
+            &p.spec.zones,
+        );
         std::fs::write(out.join(format!("figure-4-2-{}.svg", i + 1)), svg)?;
         paths.push(path);
     }
-    let svg = side_view_svg("Figure 4.2: three SPP trajectories", &Point3::origin(), &Vector3::x(), &Vector3::z(), &paths, &plans[0].1.spec.zones);
+    let svg = side_view_svg(
+        "Figure 4.2: three SPP trajectories",
+        &Point3::origin(),
+        &Vector3::x(),
+        &Vector3::z(),
+        &paths,
+        &plans[0].1.spec.zones,
+    );
     std::fs::write(out.join("figure-4-2.svg"), svg)?;
-    println!("(report: TL/TL1 = 1, 0.72, 0.70; SNV 0, 0.242, 0)  SVGs in {}", out.display());
+    println!(
+        "(report: TL/TL1 = 1, 0.72, 0.70; SNV 0, 0.242, 0)  SVGs in {}",
+        out.display()
+    );
     let tl: Vec<f64> = plans.iter().map(|(_, p)| p.trajectory_length).collect();
     println!(
         "ordering TL1 > TL2 > TL3: {}; SNV zero/non-zero/zero: {}",
         tl[0] > tl[1] && tl[1] > tl[2],
-        plans[0].1.swept_volume == 0.0 && plans[1].1.swept_volume > 0.0 && plans[2].1.swept_volume == 0.0
+        plans[0].1.swept_volume == 0.0
+            && plans[1].1.swept_volume > 0.0
+            && plans[2].1.swept_volume == 0.0
     );
     Ok(())
 }

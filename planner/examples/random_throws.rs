@@ -16,14 +16,36 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 fn main() -> anyhow::Result<()> {
-    let count: usize = std::env::args().nth(1).map(|s| s.parse()).transpose()?.unwrap_or(200);
-    let seed: u64 = std::env::args().nth(2).map(|s| s.parse()).transpose()?.unwrap_or(7);
+    let count: usize = std::env::args()
+        .nth(1)
+        .map(|s| s.parse())
+        .transpose()?
+        .unwrap_or(200);
+    let seed: u64 = std::env::args()
+        .nth(2)
+        .map(|s| s.parse())
+        .transpose()?
+        .unwrap_or(7);
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let set = Settings::default();
+    // settings may be overridden for experiments: NP_PENALTY, NP_ACCEPT, NP_TRUST, NP_STEPS
+    let env = |k: &str, d: f64| {
+        std::env::var(k)
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(d)
+    };
+    let d = Settings::default();
+    let set = Settings::builder()
+        .penalty_initial(env("NP_PENALTY", d.penalty_initial))
+        .accept_ratio(env("NP_ACCEPT", d.accept_ratio))
+        .trust_initial(env("NP_TRUST", d.trust_initial))
+        .steps(env("NP_STEPS", d.steps as f64) as usize)
+        .build()?;
     let mut times = Vec::new();
     let (mut ok, mut converged) = (0usize, 0usize);
     let (mut worst_kin, mut worst_ball, mut worst_sd) = (0.0f64, 0.0f64, 0.0f64);
     let mut zones_total = 0usize;
+    let mut qps = Vec::new();
     let mut failures = Vec::new();
     for i in 0..count {
         let bite: f64 = rng.random_range(0.008..0.016);
@@ -32,7 +54,11 @@ fn main() -> anyhow::Result<()> {
         // wound curvature: a 3-point spline bending sideways by up to ±30 % of its length
         let len = 0.012;
         let bend = len * rng.random_range(-0.3..0.3);
-        let spline = vec![[0.0, -0.5 * len, 0.0], [bend, 0.0, 0.0], [0.0, 0.5 * len, 0.0]];
+        let spline = vec![
+            [0.0, -0.5 * len, 0.0],
+            [bend, 0.0, 0.0],
+            [0.0, 0.5 * len, 0.0],
+        ];
         // entry pose perturbation: tilt up to 0.15 rad, position ±0.3 mm
         let tilt = UnitQuaternion::from_scaled_axis(Vector3::new(
             rng.random_range(-0.15..0.15),
@@ -47,8 +73,16 @@ fn main() -> anyhow::Result<()> {
             depth,
             width,
             pitch: len,
-            entry: PoseSpec { position: [bend - 0.5 * bite + dx, 0.0, 0.0], tangent: down.into(), plane_normal: n.into() },
-            exit: PoseSpec { position: [bend + 0.5 * bite, 0.0, 0.0], tangent: [0.0, 0.0, 1.0], plane_normal: [0.0, -1.0, 0.0] },
+            entry: PoseSpec {
+                position: [bend - 0.5 * bite + dx, 0.0, 0.0],
+                tangent: down.into(),
+                plane_normal: n.into(),
+            },
+            exit: PoseSpec {
+                position: [bend + 0.5 * bite, 0.0, 0.0],
+                tangent: [0.0, 0.0, 1.0],
+                plane_normal: [0.0, -1.0, 0.0],
+            },
             surface_normal: [0.0, 0.0, 1.0],
             grip_length: 0.002,
             safety_margin: 0.0003,
@@ -58,7 +92,11 @@ fn main() -> anyhow::Result<()> {
             previous_throw_obstacle: false,
         };
         let mut spec = throw_specs(&wound)?.remove(0);
-        spec.needle = NeedleModel::Continuous { arc_fraction: 0.5, min_radius: 0.002, max_radius: 0.05 };
+        spec.needle = NeedleModel::Continuous {
+            arc_fraction: 0.5,
+            min_radius: 0.002,
+            max_radius: 0.05,
+        };
         zones_total += spec.zones.len();
         let t0 = Instant::now();
         let res = plan_throw(&spec, &set);
@@ -72,27 +110,44 @@ fn main() -> anyhow::Result<()> {
             }
         };
         converged += 1;
+        qps.push(plan.stats.qp_solves);
         // independent checks
         let mut kin: f64 = 0.0;
         for t in 0..plan.steps() {
-            let u = Vector6::new(plan.step_length, 0.0, 0.0, 0.0,
+            let u = Vector6::new(
+                plan.step_length,
+                0.0,
+                0.0,
+                0.0,
                 plan.step_length * plan.deviations[t][0],
-                plan.step_length * (plan.curvature + plan.deviations[t][1]));
+                plan.step_length * (plan.curvature + plan.deviations[t][1]),
+            );
             let e = se3_log(&(se3_exp(&(-u)) * plan.poses[t].inverse() * plan.poses[t + 1]));
             kin = kin.max(e.amax());
         }
-        let ball = |x: &nalgebra::Isometry3<f64>, target: &nalgebra::Isometry3<f64>, c: &PoseConstraint| {
+        let ball = |x: &nalgebra::Isometry3<f64>,
+                    target: &nalgebra::Isometry3<f64>,
+                    c: &PoseConstraint| {
             let dp = (x.translation.vector - target.translation.vector).amax();
-            let dr = (target.rotation.inverse() * x.rotation).scaled_axis().amax();
+            let dr = (target.rotation.inverse() * x.rotation)
+                .scaled_axis()
+                .amax();
             match *c {
                 PoseConstraint::Position { tolerance } => (dp - tolerance).max(0.0),
-                PoseConstraint::Pose { position_tolerance, orientation_tolerance } =>
-                    (dp - position_tolerance).max(dr - orientation_tolerance).max(0.0),
+                PoseConstraint::Pose {
+                    position_tolerance,
+                    orientation_tolerance,
+                } => (dp - position_tolerance)
+                    .max(dr - orientation_tolerance)
+                    .max(0.0),
                 PoseConstraint::Fixed => dp.max(dr),
             }
         };
-        let b = ball(&plan.poses[0], &spec.entry, &spec.entry_constraint)
-            .max(ball(&plan.poses[plan.steps()], &spec.exit, &spec.exit_constraint));
+        let b = ball(&plan.poses[0], &spec.entry, &spec.entry_constraint).max(ball(
+            &plan.poses[plan.steps()],
+            &spec.exit,
+            &spec.exit_constraint,
+        ));
         let mut sd_v: f64 = 0.0;
         let m = 50 * plan.steps();
         for j in 0..=m {
@@ -108,14 +163,36 @@ fn main() -> anyhow::Result<()> {
         if kin <= 1e-6 && b <= 1e-6 && sd_v <= 1e-6 {
             ok += 1;
         } else {
-            failures.push(format!("#{i}: converged but check failed: kin {kin:.2e} ball {b:.2e} sd {sd_v:.2e}"));
+            failures.push(format!(
+                "#{i}: converged but check failed: kin {kin:.2e} ball {b:.2e} sd {sd_v:.2e}"
+            ));
         }
     }
     times.sort_by(f64::total_cmp);
     let q = |f: f64| times[((times.len() - 1) as f64 * f).round() as usize] * 1e3;
-    println!("random throws: {count} (seed {seed}), T = {}, mean zones per throw {:.1}", set.steps, zones_total as f64 / count as f64);
-    println!("converged {converged}/{count}; converged and verified {ok}/{count} ({:.1} %)", 100.0 * ok as f64 / count as f64);
-    println!("time per throw: median {:.1} ms, p95 {:.1} ms, max {:.1} ms", q(0.5), q(0.95), q(1.0));
+    println!(
+        "random throws: {count} (seed {seed}), T = {}, mean zones per throw {:.1}",
+        set.steps,
+        zones_total as f64 / count as f64
+    );
+    println!(
+        "converged {converged}/{count}; converged and verified {ok}/{count} ({:.1} %)",
+        100.0 * ok as f64 / count as f64
+    );
+    qps.sort();
+    if !qps.is_empty() {
+        println!(
+            "QP solves per throw: median {}, max {}",
+            qps[qps.len() / 2],
+            qps[qps.len() - 1]
+        );
+    }
+    println!(
+        "time per throw: median {:.1} ms, p95 {:.1} ms, max {:.1} ms",
+        q(0.5),
+        q(0.95),
+        q(1.0)
+    );
     println!("worst kinematic residual {worst_kin:.2e} (m/rad), worst entry/exit excess {worst_ball:.2e}, worst d_s - sd {worst_sd:.2e} m");
     for f in failures.iter().take(10) {
         println!("  {f}");

@@ -104,7 +104,10 @@ fn jac_coeffs(theta: f64) -> (f64, f64) {
         (0.5 - t2 / 24.0, 1.0 / 6.0 - t2 / 120.0)
     } else {
         let t2 = theta * theta;
-        ((1.0 - theta.cos()) / t2, (theta - theta.sin()) / (t2 * theta))
+        (
+            (1.0 - theta.cos()) / t2,
+            (theta - theta.sin()) / (t2 * theta),
+        )
     }
 }
 
@@ -188,7 +191,10 @@ fn se3_q(v: &Vector3<f64>, w: &Vector3<f64>) -> Matrix3<f64> {
     let wv = wh * vh;
     let vw = vh * wh;
     let wvw = wv * wh;
-    vh * 0.5 + (wv + vw + wvw) * c1 + (wh * wv + vw * wh - wvw * 3.0) * c2 + (wvw * wh + wh * wvw) * c3
+    vh * 0.5
+        + (wv + vw + wvw) * c1
+        + (wh * wv + vw * wh - wvw * 3.0) * c2
+        + (wvw * wh + wh * wvw) * c3
 }
 
 /// SE(3) left Jacobian `J_l(ξ)`: `exp(ξ + dξ) ≈ exp(J_l(ξ) dξ) exp(ξ)`.
@@ -238,13 +244,22 @@ mod tests {
     fn samples() -> Vec<Vector6<f64>> {
         let axis = Vector3::new(0.3, -0.5, 0.81).normalize();
         let v = Vector3::new(0.02, -0.01, 0.015);
-        [0.0, 1e-9, 1e-5, 2e-4, 0.3, 1.0, 2.5, std::f64::consts::PI - 1e-5]
-            .iter()
-            .map(|&a| {
-                let w = axis * a;
-                tw([v.x, v.y, v.z, w.x, w.y, w.z])
-            })
-            .collect()
+        [
+            0.0,
+            1e-9,
+            1e-5,
+            2e-4,
+            0.3,
+            1.0,
+            2.5,
+            std::f64::consts::PI - 1e-5,
+        ]
+        .iter()
+        .map(|&a| {
+            let w = axis * a;
+            tw([v.x, v.y, v.z, w.x, w.y, w.z])
+        })
+        .collect()
     }
 
     #[test]
@@ -280,7 +295,10 @@ mod tests {
             Vector3::y(),
             Vector3::new(1.0, 1.0, -1.0).normalize(),
         ] {
-            let q = UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_normalize(axis), std::f64::consts::PI);
+            let q = UnitQuaternion::from_axis_angle(
+                &nalgebra::Unit::new_normalize(axis),
+                std::f64::consts::PI,
+            );
             let x = Isometry3::from_parts(Translation3::new(0.1, 0.2, -0.3), q);
             let xi = se3_log(&x);
             let w = Vector3::new(xi[3], xi[4], xi[5]);
@@ -323,8 +341,14 @@ mod tests {
         for xi in samples().into_iter().take(7) {
             let jr = se3_right_jacobian(&xi);
             let jl = se3_left_jacobian(&xi);
-            assert!((jr - numeric_right_jacobian(&xi)).norm() < 1e-7, "Jr xi={xi:?}");
-            assert!((jl - numeric_left_jacobian(&xi)).norm() < 1e-7, "Jl xi={xi:?}");
+            assert!(
+                (jr - numeric_right_jacobian(&xi)).norm() < 1e-7,
+                "Jr xi={xi:?}"
+            );
+            assert!(
+                (jl - numeric_left_jacobian(&xi)).norm() < 1e-7,
+                "Jl xi={xi:?}"
+            );
         }
     }
 
@@ -370,7 +394,10 @@ mod tests {
         for a in [1e-12, 1e-8, 5e-5, 1.5e-4] {
             let w = Vector3::new(a, -2.0 * a, 0.5 * a);
             let back = so3_log(&so3_exp(&w));
-            assert!((back - w).norm() <= 1e-14 * w.norm().max(1e-300) + 1e-20, "a={a}");
+            assert!(
+                (back - w).norm() <= 1e-14 * w.norm().max(1e-300) + 1e-20,
+                "a={a}"
+            );
         }
     }
 }

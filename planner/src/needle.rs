@@ -66,9 +66,8 @@ impl NeedleSpec {
         // going backwards by angle a along the arc: rotate about the centre by -a about z
         let centre = Vector3::new(0.0, self.radius, 0.0);
         let rot = nalgebra::UnitQuaternion::from_axis_angle(&Vector3::z_axis(), -a);
-        let to_end = nalgebra::Translation3::from(centre)
-            * rot
-            * nalgebra::Translation3::from(-centre);
+        let to_end =
+            nalgebra::Translation3::from(centre) * rot * nalgebra::Translation3::from(-centre);
         tip_pose * to_end
     }
 }
@@ -128,7 +127,10 @@ impl NeedleCatalogue {
     /// Smallest and largest radius in the catalogue, m (`None` if it is empty).
     pub fn radius_range(&self) -> Option<(f64, f64)> {
         let needles = self.needles();
-        let lo = needles.iter().map(|n| n.radius).fold(f64::INFINITY, f64::min);
+        let lo = needles
+            .iter()
+            .map(|n| n.radius)
+            .fold(f64::INFINITY, f64::min);
         let hi = needles.iter().map(|n| n.radius).fold(0.0, f64::max);
         (lo.is_finite() && hi > 0.0).then_some((lo, hi))
     }
@@ -194,7 +196,10 @@ mod tests {
 
     #[test]
     fn reach_of_a_semicircle_needle() {
-        let n = NeedleSpec { radius: 0.01, arc_fraction: 0.5 };
+        let n = NeedleSpec {
+            radius: 0.01,
+            arc_fraction: 0.5,
+        };
         // chord = diameter: the arc is the semicircle, depth r
         let d = reachable_depth(&n, 0.02, 0.0).unwrap();
         assert!((d - 0.01).abs() < 1e-9);

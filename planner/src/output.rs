@@ -194,8 +194,12 @@ pub fn side_view_svg(
         xs.push(x);
         ys.push(y);
     }
-    let (mut x0, mut x1) = xs.iter().fold((0.0f64, 0.0f64), |a, &x| (a.0.min(x), a.1.max(x)));
-    let (mut y0, mut y1) = ys.iter().fold((0.0f64, 0.0f64), |a, &y| (a.0.min(y), a.1.max(y)));
+    let (mut x0, mut x1) = xs
+        .iter()
+        .fold((0.0f64, 0.0f64), |a, &x| (a.0.min(x), a.1.max(x)));
+    let (mut y0, mut y1) = ys
+        .iter()
+        .fold((0.0f64, 0.0f64), |a, &y| (a.0.min(y), a.1.max(y)));
     let pad = 0.15 * (x1 - x0).max(y1 - y0).max(1e-3);
     x0 -= pad;
     x1 += pad;
@@ -273,7 +277,9 @@ pub fn side_view_svg(
 
 /// Side views of every throw of a multi-throw plan, in its first throw's plane.
 pub fn wound_svg(plan: &MultiThrowPlan) -> String {
-    let colours = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b"];
+    let colours = [
+        "#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b",
+    ];
     let Some(first) = plan.throws.first() else {
         return String::from("<svg xmlns=\"http://www.w3.org/2000/svg\"/>\n");
     };
@@ -283,7 +289,11 @@ pub fn wound_svg(plan: &MultiThrowPlan) -> String {
     let chord = x.translation.vector - e.translation.vector;
     let normal = e.rotation * Vector3::z();
     let up = chord.cross(&normal);
-    let up = if up.dot(&-(e.rotation * Vector3::x())) < 0.0 { -up } else { up };
+    let up = if up.dot(&-(e.rotation * Vector3::x())) < 0.0 {
+        -up
+    } else {
+        up
+    };
     let paths: Vec<SvgPath> = plan
         .throws
         .iter()

@@ -166,42 +166,22 @@ fn plan_inner(
             let r_opt = 1.0 / cont.traj.kappa;
             let tl = cont.traj.dev.len() as f64 * cont.traj.delta;
             let required = tl + 2.0 * spec.grip_length + spec.inserted_length;
-            let mut cands: Vec<NeedleSpec> = cat
-                .needles()
-                .into_iter()
-                .filter(|n| n.length() >= required - 1e-9)
-                .collect();
-            cands.sort_by(|a, b| {
-                let ka = (a.radius / r_opt).ln().abs();
-                let kb = (b.radius / r_opt).ln().abs();
-                ka.total_cmp(&kb).then(a.length().total_cmp(&b.length()))
-            });
+            let cands = catalogue_candidates(cat, r_opt, required);
             let mut tried = Vec::new();
             let mut last = None;
             for n in cands.into_iter().take(6) {
                 let mut fixed = spec.clone();
                 fixed.needle = NeedleModel::Fixed(n);
-                let out = scp::solve(&fixed, settings, &bounds_of(&fixed.needle), Some(&cont.traj))?;
+                let out = scp::solve(
+                    &fixed,
+                    settings,
+                    &bounds_of(&fixed.needle),
+                    Some(&cont.traj),
+                )?;
                 tried.push((n, out.status));
                 if out.status == PlanStatus::Converged {
-                    let reason = format!(
-                        "continuous optimum: radius {:.2} mm, path {:.2} mm, so the needle must be \
-                         at least {:.2} mm long (path + 2 x {:.1} mm grip); chose the {:.0} mm {} \
-                         circle needle (radius {:.2} mm), the closest curvature among long-enough \
-                         catalogue needles{}; its fixed-curvature re-plan converged",
-                        r_opt * 1e3,
-                        tl * 1e3,
-                        required * 1e3,
-                        spec.grip_length * 1e3,
-                        n.length() * 1e3,
-                        fraction_name(n.arc_fraction),
-                        n.radius * 1e3,
-                        if tried.len() > 1 {
-                            format!(" for which a plan exists ({} tried)", tried.len())
-                        } else {
-                            String::new()
-                        }
-                    );
+                    let reason =
+                        choice_reason(r_opt, tl, required, spec.grip_length, &n, tried.len(), 1);
                     let choice = NeedleChoice {
                         needle: n,
                         optimal_radius: r_opt,
@@ -225,6 +205,61 @@ fn plan_inner(
             })
         }
     }
+}
+
+/// Catalogue needles at least `required` long, closest in curvature to `r_opt` first (ties:
+/// shorter first).
+pub(crate) fn catalogue_candidates(
+    cat: &crate::needle::NeedleCatalogue,
+    r_opt: f64,
+    required: f64,
+) -> Vec<NeedleSpec> {
+    let mut cands: Vec<NeedleSpec> = cat
+        .needles()
+        .into_iter()
+        .filter(|n| n.length() >= required - 1e-9)
+        .collect();
+    cands.sort_by(|a, b| {
+        let ka = (a.radius / r_opt).ln().abs();
+        let kb = (b.radius / r_opt).ln().abs();
+        ka.total_cmp(&kb).then(a.length().total_cmp(&b.length()))
+    });
+    cands
+}
+
+/// The sentence of a [`NeedleChoice`].
+pub(crate) fn choice_reason(
+    r_opt: f64,
+    tl: f64,
+    required: f64,
+    grip: f64,
+    n: &NeedleSpec,
+    tried: usize,
+    throws: usize,
+) -> String {
+    format!(
+        "continuous optimum: radius {:.2} mm, longest path {:.2} mm, so the needle must be at \
+         least {:.2} mm long (path + 2 x {:.1} mm grip); chose the {:.0} mm {} circle needle \
+         (radius {:.2} mm), the closest curvature among long-enough catalogue needles{}; its \
+         fixed-curvature plan{} converged",
+        r_opt * 1e3,
+        tl * 1e3,
+        required * 1e3,
+        grip * 1e3,
+        n.length() * 1e3,
+        fraction_name(n.arc_fraction),
+        n.radius * 1e3,
+        if tried > 1 {
+            format!(" for which a plan exists ({tried} tried)")
+        } else {
+            String::new()
+        },
+        if throws > 1 {
+            format!("s of all {throws} throws")
+        } else {
+            String::new()
+        }
+    )
 }
 
 /// A fraction of a circle as people write it (3/8, 1/2, ...).

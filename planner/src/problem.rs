@@ -209,7 +209,11 @@ impl ThrowSpec {
     /// which no needle of at most half a circle can cover with grip length left over.)
     pub fn new(entry: Isometry3<f64>, exit: Isometry3<f64>) -> Self {
         let chord = (exit.translation.vector - entry.translation.vector).norm();
-        let gamma0 = if chord > 0.0 && chord.is_finite() { 4.0 / chord } else { 0.0 };
+        let gamma0 = if chord > 0.0 && chord.is_finite() {
+            4.0 / chord
+        } else {
+            0.0
+        };
         Self {
             entry,
             exit,
@@ -321,13 +325,13 @@ impl Default for Settings {
             weight_deviation: 1e-4,
             max_iterations: 60,
             max_qp_solves: 150,
-            trust_initial: 0.1,
+            trust_initial: 0.3,
             trust_min: 1e-5,
             trust_max: 1.0,
             trust_shrink: 0.3,
             trust_expand: 2.0,
             accept_ratio: 0.25,
-            penalty_initial: 10.0,
+            penalty_initial: 2.0,
             penalty_growth: 10.0,
             max_penalty_increases: 4,
             constraint_tolerance: 1e-6,
@@ -430,7 +434,11 @@ macro_rules! setter {
 impl SettingsBuilder {
     setter!(steps, usize, "Number of steps `T`.");
     setter!(weight_length, f64, "`α_Δ`, weight of the path length.");
-    setter!(weight_entry, f64, "`α_I`, weight of the entry-orthogonality cost.");
+    setter!(
+        weight_entry,
+        f64,
+        "`α_I`, weight of the entry-orthogonality cost."
+    );
     setter!(weight_deviation, f64, "Weight of `Σ|γ̄_t|²`.");
     setter!(max_iterations, usize, "SCP iterations at most.");
     setter!(max_qp_solves, usize, "Convex subproblems at most.");
@@ -444,7 +452,11 @@ impl SettingsBuilder {
     setter!(penalty_growth, f64, "Penalty growth factor.");
     setter!(max_penalty_increases, usize, "Penalty increases at most.");
     setter!(constraint_tolerance, f64, "Constraint tolerance (m, rad).");
-    setter!(min_improvement, f64, "Relative improvement that stops a penalty level.");
+    setter!(
+        min_improvement,
+        f64,
+        "Relative improvement that stops a penalty level."
+    );
     setter!(jacobians, JacobianMode, "Kinematic Jacobian mode.");
     setter!(fd_step, f64, "Finite-difference step.");
     setter!(sweep_samples, usize, "Samples per step for swept checking.");
@@ -595,7 +607,11 @@ impl ThrowPlan {
     pub fn pose_at(&self, s: f64) -> Isometry3<f64> {
         let t_max = self.steps();
         if t_max == 0 || self.step_length <= 0.0 {
-            return self.poses.first().copied().unwrap_or_else(Isometry3::identity);
+            return self
+                .poses
+                .first()
+                .copied()
+                .unwrap_or_else(Isometry3::identity);
         }
         let x = (s / self.step_length).clamp(0.0, t_max as f64);
         let t = (x.floor() as usize).min(t_max - 1);

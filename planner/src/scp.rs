@@ -16,12 +16,9 @@ use std::f64::consts::TAU;
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
-    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus,
-    SupportedConeT,
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
-use nalgebra::{
-    Isometry3, Matrix3, Point3, Translation3, UnitQuaternion, Vector3, Vector6,
-};
+use nalgebra::{Isometry3, Matrix3, Point3, Translation3, UnitQuaternion, Vector3, Vector6};
 
 use crate::error::PlanError;
 use crate::lie::{
@@ -105,7 +102,6 @@ struct Problem<'a> {
     dmin: f64,
     dmax: f64,
     // layout
-    nx: usize,
     i_d: usize,
     i_k: usize,
     i_g: usize,
@@ -199,7 +195,6 @@ impl<'a> Problem<'a> {
             t_des: spec.entry.rotation * Vector3::x(),
             dmin: 1e-4 / t as f64,
             dmax: 10.0 / t as f64,
-            nx,
             i_d,
             i_k,
             i_g,
@@ -385,9 +380,12 @@ fn clarabel_settings() -> DefaultSettings<f64> {
         .presolve_enable(false)
         .input_sparse_dropzeros(false)
         .max_iter(100)
-        .tol_gap_abs(1e-8)
-        .tol_gap_rel(1e-8)
+        .tol_gap_abs(1e-7)
+        .tol_gap_rel(1e-7)
         .tol_feas(1e-8)
+        .iterative_refinement_reltol(1e-10)
+        .iterative_refinement_abstol(1e-10)
+        .iterative_refinement_max_iter(4)
         .build()
         .unwrap_or_default()
 }
@@ -462,8 +460,7 @@ impl Problem<'_> {
                     ((0..3).map(|j| jr[(i - 3, j)]).collect(), 6 * idx + 3, er)
                 };
                 let s = s0 + i;
-                let mut ent: Vec<(usize, f64)> =
-                    (0..3).map(|j| (col0 + j, row[j])).collect();
+                let mut ent: Vec<(usize, f64)> = (0..3).map(|j| (col0 + j, row[j])).collect();
                 ent.push((s, -1.0));
                 nn.row(&ent, e - r[i]);
                 for en in ent.iter_mut().take(3) {
@@ -683,7 +680,12 @@ impl Problem<'_> {
             }
         }
         for (c, x, target, out) in [
-            (&self.spec.entry_constraint, &st.x[0], &self.entry, &mut v.entry),
+            (
+                &self.spec.entry_constraint,
+                &st.x[0],
+                &self.entry,
+                &mut v.entry,
+            ),
             (&self.exit_c, &st.x[self.t], &self.exit, &mut v.exit),
         ] {
             let r = pose_residual(x, target);
@@ -696,7 +698,11 @@ impl Problem<'_> {
                 PoseConstraint::Fixed => (0.0, 0.0, 6),
             };
             for i in 0..dims {
-                let (val, e) = if i < 3 { (r[i].abs() * l, ep) } else { (r[i].abs(), er) };
+                let (val, e) = if i < 3 {
+                    (r[i].abs() * l, ep)
+                } else {
+                    (r[i].abs(), er)
+                };
                 *out = out.max(val - e);
             }
         }
@@ -740,7 +746,11 @@ impl Problem<'_> {
         }
         let z = z.normalize();
         let tan = (tan - z * z.dot(&tan)).normalize();
-        let phi = tan.cross(&c).dot(&z).atan2(tan.dot(&c)).clamp(0.0, std::f64::consts::PI - 0.05);
+        let phi = tan
+            .cross(&c)
+            .dot(&z)
+            .atan2(tan.dot(&c))
+            .clamp(0.0, std::f64::consts::PI - 0.05);
         let (k, len) = if phi < 1e-6 {
             (0.0, c.norm())
         } else {
@@ -748,9 +758,10 @@ impl Problem<'_> {
             (1.0 / r, 2.0 * phi * r)
         };
         let y = z.cross(&tan);
-        let rot = UnitQuaternion::from_rotation_matrix(
-            &nalgebra::Rotation3::from_basis_unchecked(&[tan, y, z]),
-        );
+        let rot =
+            UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_basis_unchecked(&[
+                tan, y, z,
+            ]));
         let x0 = if matches!(self.spec.entry_constraint, PoseConstraint::Fixed) {
             self.entry
         } else {
@@ -769,6 +780,56 @@ impl Problem<'_> {
             .map(|t| [0.0, (k - kc).clamp(-self.gam[t], self.gam[t])])
             .collect();
         St { x, d, k: kc, g }
+    }
+
+    /// Constant-curvature arcs from the entry position to the exit position with sagitta
+    /// `h = k/10` of the chord (k = 1..5), in the plane of the chord and the entry tangent.
+    fn init_sagitta_arcs(&self) -> Vec<St> {
+        let t_n = self.t;
+        let p0 = self.entry.translation.vector;
+        let c = self.exit.translation.vector - p0;
+        let cl = c.norm();
+        let chat = c / cl;
+        let tan = self.entry.rotation * Vector3::x();
+        let d = tan - chat * chat.dot(&tan);
+        let Some(dhat) = d.try_normalize(1e-9) else {
+            return Vec::new();
+        };
+        let mut out = Vec::new();
+        for k in 1..=5 {
+            let h = cl * k as f64 / 10.0;
+            let r = (h * h + cl * cl / 4.0) / (2.0 * h);
+            let phi = (cl / (2.0 * r)).clamp(-1.0, 1.0).asin();
+            let phi = if h > cl / 2.0 {
+                std::f64::consts::PI - phi
+            } else {
+                phi
+            };
+            let t0 = chat * phi.cos() + dhat * phi.sin();
+            // curving from t0 towards the chord: the centre is on the -dhat side... turning
+            // about z' = t0 × (centre direction)
+            let y0 = (chat * phi.sin() - dhat * phi.cos()).normalize();
+            let z0 = t0.cross(&y0);
+            let rot = UnitQuaternion::from_rotation_matrix(
+                &nalgebra::Rotation3::from_basis_unchecked(&[t0, y0, z0]),
+            );
+            let mut x = vec![Isometry3::from_parts(Translation3::from(p0), rot)];
+            if matches!(self.spec.entry_constraint, PoseConstraint::Fixed) {
+                x[0] = self.entry;
+            }
+            let len = 2.0 * phi * r;
+            let dd = (len / t_n as f64).clamp(self.dmin, self.dmax);
+            let kc = (1.0 / r).clamp(self.kmin, self.kmax);
+            let g: Vec<[f64; 2]> = (0..t_n)
+                .map(|t| [0.0, (1.0 / r - kc).clamp(-self.gam[t], self.gam[t])])
+                .collect();
+            for t in 0..t_n {
+                let next = x[t] * se3_exp(&step_twist(dd, kc, g[t]));
+                x.push(next);
+            }
+            out.push(St { x, d: dd, k: kc, g });
+        }
+        out
     }
 
     fn scale_traj(&self, tr: &Trajectory) -> Option<St> {
@@ -814,16 +875,23 @@ impl Problem<'_> {
 
     fn unscale(&self, st: &St) -> Trajectory {
         Trajectory {
-            poses: st.x.iter().map(|p| {
-                Isometry3::from_parts(
-                    Translation3::from(self.o + p.translation.vector * self.l),
-                    p.rotation,
-                )
-            })
-            .collect(),
+            poses: st
+                .x
+                .iter()
+                .map(|p| {
+                    Isometry3::from_parts(
+                        Translation3::from(self.o + p.translation.vector * self.l),
+                        p.rotation,
+                    )
+                })
+                .collect(),
             delta: st.d * self.l,
             kappa: st.k / self.l,
-            dev: st.g.iter().map(|g| [g[0] / self.l, g[1] / self.l]).collect(),
+            dev: st
+                .g
+                .iter()
+                .map(|g| [g[0] / self.l, g[1] / self.l])
+                .collect(),
         }
     }
 }
@@ -840,8 +908,23 @@ pub(crate) fn solve(
 ) -> Result<SolveOutcome, PlanError> {
     let start = std::time::Instant::now();
     let pb = Problem::new(spec, set, nb);
-    let st0 = init.and_then(|i| pb.scale_traj(i)).unwrap_or_else(|| pb.init_arc());
-    let mut st = pb.rollout(&st0);
+    let mut st = match init.and_then(|i| pb.scale_traj(i)) {
+        Some(s) => pb.rollout(&s),
+        None => {
+            // the tangent arc, or a shallower arc through both points if its merit is lower
+            let mut best = pb.rollout(&pb.init_arc());
+            let mut best_m = pb.merit(&best, set.penalty_initial);
+            for cand in pb.init_sagitta_arcs() {
+                let c = pb.rollout(&cand);
+                let m = pb.merit(&c, set.penalty_initial);
+                if m < best_m {
+                    best = c;
+                    best_m = m;
+                }
+            }
+            best
+        }
+    };
     let mut mu = set.penalty_initial;
     let mut tau = set.trust_initial;
     let mut stats = SolveStats::default();
@@ -864,18 +947,27 @@ pub(crate) fn solve(
                 }
                 let qp = pb.build_qp(&st, mu, tau);
                 let ok = match solver.as_mut() {
-                    Some(s) => s.update_P(&qp.p.nzval).is_ok()
-                        && s.update_q(&qp.q).is_ok()
-                        && s.update_A(&qp.a.nzval).is_ok()
-                        && s.update_b(&qp.b).is_ok(),
+                    Some(s) => {
+                        s.update_P(&qp.p.nzval).is_ok()
+                            && s.update_q(&qp.q).is_ok()
+                            && s.update_A(&qp.a.nzval).is_ok()
+                            && s.update_b(&qp.b).is_ok()
+                    }
                     None => false,
                 };
                 if !ok {
                     solver = Some(
-                        DefaultSolver::new(&qp.p, &qp.q, &qp.a, &qp.b, &qp.cones, clarabel_settings())
-                            .map_err(|e| PlanError::Solver {
-                                message: e.to_string(),
-                            })?,
+                        DefaultSolver::new(
+                            &qp.p,
+                            &qp.q,
+                            &qp.a,
+                            &qp.b,
+                            &qp.cones,
+                            clarabel_settings(),
+                        )
+                        .map_err(|e| PlanError::Solver {
+                            message: e.to_string(),
+                        })?,
                     );
                 }
                 let Some(s) = solver.as_mut() else {
@@ -971,16 +1063,18 @@ mod tests {
 
     fn spec() -> ThrowSpec {
         // entry at the origin going down (-z), exit 10 mm along +x going up
-        let down = UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_basis_unchecked(&[
-            -Vector3::z(),
-            Vector3::x(),
-            -Vector3::y(),
-        ]));
-        let up = UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_basis_unchecked(&[
-            Vector3::z(),
-            -Vector3::x(),
-            -Vector3::y(),
-        ]));
+        let down =
+            UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_basis_unchecked(&[
+                -Vector3::z(),
+                Vector3::x(),
+                -Vector3::y(),
+            ]));
+        let up =
+            UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_basis_unchecked(&[
+                Vector3::z(),
+                -Vector3::x(),
+                -Vector3::y(),
+            ]));
         let mut s = ThrowSpec::new(
             Isometry3::from_parts(Translation3::new(0.0, 0.0, 0.0), down),
             Isometry3::from_parts(Translation3::new(0.01, 0.0, 0.0), up),
@@ -1003,7 +1097,14 @@ mod tests {
         // perturb so the residuals are not zero
         for (t, x) in st.x.iter_mut().enumerate() {
             let f = t as f64;
-            *x *= se3_exp(&Vector6::new(0.01 * f.sin(), 0.02, -0.01 * f, 0.05, -0.1 * f.cos(), 0.07));
+            *x *= se3_exp(&Vector6::new(
+                0.01 * f.sin(),
+                0.02,
+                -0.01 * f,
+                0.05,
+                -0.1 * f.cos(),
+                0.07,
+            ));
         }
         for (t, g) in st.g.iter_mut().enumerate() {
             *g = [0.1 * t as f64, -0.2];
@@ -1017,7 +1118,12 @@ mod tests {
             let (_, a) = pb.kin_jacobian(&st, t);
             let (_, f) = pb_fd.kin_jacobian(&st, t);
             for i in 0..16 {
-                assert!((a[i] - f[i]).norm() < 1e-6, "t={t} col={i}: {:?} vs {:?}", a[i], f[i]);
+                assert!(
+                    (a[i] - f[i]).norm() < 1e-6,
+                    "t={t} col={i}: {:?} vs {:?}",
+                    a[i],
+                    f[i]
+                );
             }
         }
     }

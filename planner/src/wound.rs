@@ -14,8 +14,12 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{finite, positive, PlanError};
 use crate::needle::{NeedleCatalogue, NeedleSpec};
-use crate::plan::{plan_throw, plan_throw_warm};
-use crate::problem::{GammaSchedule, NeedleModel, PoseConstraint, Settings, ThrowPlan, ThrowSpec};
+
+use crate::plan::{catalogue_candidates, choice_reason, plan_throw, plan_throw_warm};
+use crate::problem::{
+    GammaSchedule, NeedleChoice, NeedleModel, PlanStatus, PoseConstraint, Settings, ThrowPlan,
+    ThrowSpec,
+};
 use crate::tip_pose;
 use crate::zones::{wound_zones, StayOutZone};
 
@@ -209,7 +213,10 @@ impl WoundSpline {
     /// Point at arc length `s` (clamped), m.
     pub fn point_at(&self, s: f64) -> Point3<f64> {
         let s = s.clamp(0.0, self.length());
-        let i = self.arc.partition_point(|a| *a < s).clamp(1, self.arc.len() - 1);
+        let i = self
+            .arc
+            .partition_point(|a| *a < s)
+            .clamp(1, self.arc.len() - 1);
         let (a0, a1) = (self.arc[i - 1], self.arc[i]);
         let f = if a1 > a0 { (s - a0) / (a1 - a0) } else { 0.0 };
         self.samples[i - 1] + (self.samples[i] - self.samples[i - 1]) * f
@@ -221,7 +228,11 @@ impl WoundSpline {
         for (i, w) in self.samples.windows(2).enumerate() {
             let d = w[1] - w[0];
             let l2 = d.norm_squared();
-            let f = if l2 > 0.0 { ((p - w[0]).dot(&d) / l2).clamp(0.0, 1.0) } else { 0.0 };
+            let f = if l2 > 0.0 {
+                ((p - w[0]).dot(&d) / l2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
             let q = w[0] + d * f;
             let dist = (p - q).norm();
             if dist < best.0 {
@@ -386,11 +397,15 @@ fn path_obstacle(plan: &ThrowPlan, thickness: f64) -> Option<StayOutZone> {
     StayOutZone::convex_hull(&pts).ok()
 }
 
-/// Plans every throw of a wound.
+/// Plans every throw of a wound with one needle.
 ///
-/// The first throw chooses the needle from the catalogue; the others use that needle, each
-/// warm-started from the previous throw, with the previous throw's path (thickened by the
-/// margin) as an extra obstacle if [`WoundSpec::previous_throw_obstacle`] is set.
+/// First every throw is planned with the curvature free over the catalogue's radius range
+/// (each warm-started from the previous throw); this gives the optimal radius (of the first
+/// throw) and the longest path. Then the catalogue needles long enough for the longest path
+/// plus grips are tried, closest curvature first: every throw is re-planned with that needle's
+/// curvature fixed (warm-started from its continuous plan, with the previous throw's path as
+/// an obstacle if [`WoundSpec::previous_throw_obstacle`] is set); the first needle for which
+/// every throw converges is chosen, with the reason in each throw's `needle_choice`.
 ///
 /// # Errors
 /// As [`throw_specs`]; [`PlanError::ThrowFailed`] naming the throw that has no plan.
@@ -398,40 +413,111 @@ pub fn plan_wound(wound: &WoundSpec, settings: &Settings) -> Result<MultiThrowPl
     settings.validate()?;
     let specs = throw_specs(wound)?;
     let spline = WoundSpline::new(&wound.spline)?;
-    let mut throws: Vec<ThrowPlan> = Vec::with_capacity(specs.len());
-    let mut needle = None;
-    for (j, mut spec) in specs.into_iter().enumerate() {
+    let catalogue = wound.catalogue.clone().unwrap_or_default();
+    let obstacle = |prev: Option<&ThrowPlan>, spec: &mut ThrowSpec| {
+        if let (true, Some(p)) = (wound.previous_throw_obstacle, prev) {
+            if let Some(z) = path_obstacle(p, 0.25 * wound.safety_margin.max(1e-5)) {
+                spec.zones.push(z);
+            }
+        }
+    };
+    // 1. continuous curvature for every throw
+    let (lo, hi) = catalogue.radius_range().unwrap_or((1e-3, 1.0));
+    let fmax = catalogue.fractions.iter().copied().fold(0.0, f64::max);
+    let mut cont: Vec<ThrowPlan> = Vec::with_capacity(specs.len());
+    for (j, spec) in specs.iter().enumerate() {
+        let mut s = spec.clone();
+        s.needle = NeedleModel::Continuous {
+            arc_fraction: fmax,
+            min_radius: lo,
+            max_radius: hi,
+        };
+        obstacle(cont.last(), &mut s);
         let wrap = |e: PlanError| PlanError::ThrowFailed {
             throw: j,
             source: Box::new(e),
         };
-        let plan = match (throws.last(), needle) {
-            (Some(prev), Some(n)) => {
-                spec.needle = NeedleModel::Fixed(n);
-                if wound.previous_throw_obstacle {
-                    if let Some(z) = path_obstacle(prev, 0.25 * wound.safety_margin.max(1e-5)) {
-                        spec.zones.push(z);
-                    }
-                }
-                let mut p = plan_throw_warm(&spec, settings, prev).map_err(wrap)?;
-                p.needle_choice = prev.needle_choice.clone();
-                p
-            }
-            _ => plan_throw(&spec, settings).map_err(wrap)?,
+        let p = match cont.last() {
+            Some(prev) => plan_throw_warm(&s, settings, prev).map_err(wrap)?,
+            None => plan_throw(&s, settings).map_err(wrap)?,
         };
-        needle = Some(plan.needle);
-        throws.push(plan);
+        cont.push(p);
     }
-    let needle = needle.ok_or(PlanError::InvalidInput {
-        field: "spline".into(),
-        reason: "no throw fits on the wound".into(),
-    })?;
-    Ok(MultiThrowPlan {
-        throws,
-        needle,
-        wound_length: spline.length(),
-        pitch: wound.pitch,
-    })
+    let Some(first) = cont.first() else {
+        return Err(PlanError::InvalidInput {
+            field: "spline".into(),
+            reason: "no throw fits on the wound".into(),
+        });
+    };
+    let r_opt = first.needle.radius;
+    let tl = cont.iter().map(|p| p.trajectory_length).fold(0.0, f64::max);
+    let required = tl + 2.0 * wound.grip_length;
+    // 2. one catalogue needle for all throws
+    let mut tried = Vec::new();
+    let mut last_err = None;
+    for n in catalogue_candidates(&catalogue, r_opt, required)
+        .into_iter()
+        .take(4)
+    {
+        let mut throws: Vec<ThrowPlan> = Vec::with_capacity(specs.len());
+        let mut failed = None;
+        for (j, spec) in specs.iter().enumerate() {
+            let mut s = spec.clone();
+            s.needle = NeedleModel::Fixed(n);
+            obstacle(throws.last(), &mut s);
+            match plan_throw_warm(&s, settings, &cont[j]) {
+                Ok(p) => throws.push(p),
+                Err(e) => {
+                    failed = Some(PlanError::ThrowFailed {
+                        throw: j,
+                        source: Box::new(e),
+                    });
+                    break;
+                }
+            }
+        }
+        let status = if failed.is_none() {
+            PlanStatus::Converged
+        } else {
+            PlanStatus::Infeasible
+        };
+        tried.push((n, status));
+        if let Some(e) = failed {
+            last_err = Some(e);
+            continue;
+        }
+        let choice = NeedleChoice {
+            needle: n,
+            optimal_radius: r_opt,
+            required_length: required,
+            tried: tried.clone(),
+            reason: choice_reason(
+                r_opt,
+                tl,
+                required,
+                wound.grip_length,
+                &n,
+                tried.len(),
+                throws.len(),
+            ),
+        };
+        for t in &mut throws {
+            t.needle_choice = Some(choice.clone());
+        }
+        return Ok(MultiThrowPlan {
+            throws,
+            needle: n,
+            wound_length: spline.length(),
+            pitch: wound.pitch,
+        });
+    }
+    Err(last_err.unwrap_or(PlanError::NoPlan {
+        status: PlanStatus::Infeasible,
+        violations: crate::problem::Violations {
+            needle_length: required,
+            ..Default::default()
+        },
+    }))
 }
 
 #[cfg(test)]

@@ -64,7 +64,10 @@ impl StayOutZone {
                 reason: "fewer than 4 vertices",
             });
         }
-        if points.iter().any(|p| !p.coords.iter().all(|c| c.is_finite())) {
+        if points
+            .iter()
+            .any(|p| !p.coords.iter().all(|c| c.is_finite()))
+        {
             return Err(PlanError::InvalidZone {
                 reason: "vertex is not finite",
             });

@@ -43,7 +43,8 @@ fn example_wound_gives_a_plan_and_an_svg() {
         svg.to_str().unwrap(),
     ]);
     assert_eq!(code, 0, "{err}");
-    let plan: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let plan: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     let throws = plan["throws"].as_array().unwrap();
     assert_eq!(throws.len(), 4, "9 mm wound at 3 mm pitch");
     for t in throws {

@@ -40,19 +40,30 @@ fn check_plan(plan: &ThrowPlan, tol: f64) {
             plan.step_length * (plan.curvature + plan.deviations[t][1]),
         );
         let e = se3_log(&(se3_exp(&(-u)) * plan.poses[t].inverse() * plan.poses[t + 1]));
-        assert!(e.amax() <= 1e-6, "kinematic residual {} at step {t}", e.amax());
+        assert!(
+            e.amax() <= 1e-6,
+            "kinematic residual {} at step {t}",
+            e.amax()
+        );
     }
     // γ bounds (4.3), monotone
     for t in 0..t_n {
         let g = plan.deviations[t];
-        assert!(g[0].hypot(g[1]) <= plan.gamma_bounds[t] + tol, "gamma at {t}");
+        assert!(
+            g[0].hypot(g[1]) <= plan.gamma_bounds[t] + tol,
+            "gamma at {t}"
+        );
         if t > 0 {
             assert!(plan.gamma_bounds[t] <= plan.gamma_bounds[t - 1]);
         }
     }
     // needle length (4.4)
     let len = plan.trajectory_length + 2.0 * spec.grip_length + spec.inserted_length;
-    assert!(len <= plan.needle.length() + tol, "needle too short: {len} > {}", plan.needle.length());
+    assert!(
+        len <= plan.needle.length() + tol,
+        "needle too short: {len} > {}",
+        plan.needle.length()
+    );
     assert!((plan.curvature - 1.0 / plan.needle.radius).abs() < 1e-9 * plan.curvature);
     // collisions (4.5) on densely resampled arcs
     let fixed_start = matches!(spec.entry_constraint, PoseConstraint::Fixed);
@@ -78,9 +89,20 @@ fn check_plan(plan: &ThrowPlan, tol: f64) {
         let dr = (target.rotation.inverse() * x.rotation).scaled_axis();
         match *c {
             PoseConstraint::Position { tolerance } => assert!(dp.amax() <= tolerance + tol),
-            PoseConstraint::Pose { position_tolerance, orientation_tolerance } => {
-                assert!(dp.amax() <= position_tolerance + tol, "position error {}", dp.amax());
-                assert!(dr.amax() <= orientation_tolerance + tol, "orientation error {}", dr.amax());
+            PoseConstraint::Pose {
+                position_tolerance,
+                orientation_tolerance,
+            } => {
+                assert!(
+                    dp.amax() <= position_tolerance + tol,
+                    "position error {}",
+                    dp.amax()
+                );
+                assert!(
+                    dr.amax() <= orientation_tolerance + tol,
+                    "orientation error {}",
+                    dr.amax()
+                );
             }
             PoseConstraint::Fixed => assert!(dp.amax() < 1e-9 && dr.amax() < 1e-9),
         }
@@ -99,7 +121,11 @@ fn plans_under_a_wound_with_a_catalogue_needle() {
     let mm = plan.needle.length() * 1e3;
     assert!((mm - mm.round()).abs() < 1e-6, "{mm}");
     // the path passes below the wound (depth 3 mm + margin)
-    let deepest = plan.poses.iter().map(|p| p.translation.z).fold(0.0, f64::min);
+    let deepest = plan
+        .poses
+        .iter()
+        .map(|p| p.translation.z)
+        .fold(0.0, f64::min);
     assert!(deepest <= -0.0035 + 1e-6, "deepest {deepest}");
     eprintln!(
         "needle {:.0} mm {} ; TL {:.2} mm ; {} its, {} QPs, {:.1} ms",
@@ -115,7 +141,11 @@ fn plans_under_a_wound_with_a_catalogue_needle() {
 #[test]
 fn continuous_curvature_with_gamma_schedule() {
     let mut spec = wound_throw(0.012, 0.002);
-    spec.needle = NeedleModel::Continuous { arc_fraction: 0.5, min_radius: 0.002, max_radius: 0.05 };
+    spec.needle = NeedleModel::Continuous {
+        arc_fraction: 0.5,
+        min_radius: 0.002,
+        max_radius: 0.05,
+    };
     spec.gamma = GammaSchedule::Linear { initial: 100.0 };
     spec.exit_constraint = PoseConstraint::Position { tolerance: 1e-4 };
     let plan = plan_throw(&spec, &Settings::default()).expect("plan");
@@ -158,7 +188,10 @@ fn replans_from_a_perturbed_measured_pose() {
 fn impossible_depth_is_reported_not_faked() {
     // 40 mm deep wound, 10 mm bite, needle fixed at radius 6 mm: no plan exists
     let mut spec = wound_throw(0.010, 0.040);
-    spec.needle = NeedleModel::Fixed(NeedleSpec { radius: 0.006, arc_fraction: 0.5 });
+    spec.needle = NeedleModel::Fixed(NeedleSpec {
+        radius: 0.006,
+        arc_fraction: 0.5,
+    });
     match plan_throw(&spec, &Settings::default()) {
         Err(PlanError::NoPlan { violations, .. }) => assert!(violations.max() > 1e-6),
         other => panic!("expected NoPlan, got {other:?}"),

@@ -9,8 +9,16 @@ fn wound(spline: Vec<[f64; 3]>) -> WoundSpec {
         depth: 0.002,
         width: 0.002,
         pitch: 0.003,
-        entry: PoseSpec { position: [-0.004, 0.0, 0.0], tangent: [0.0, 0.0, -1.0], plane_normal: [0.0, -1.0, 0.0] },
-        exit: PoseSpec { position: [0.004, 0.0, 0.0], tangent: [0.0, 0.0, 1.0], plane_normal: [0.0, -1.0, 0.0] },
+        entry: PoseSpec {
+            position: [-0.004, 0.0, 0.0],
+            tangent: [0.0, 0.0, -1.0],
+            plane_normal: [0.0, -1.0, 0.0],
+        },
+        exit: PoseSpec {
+            position: [0.004, 0.0, 0.0],
+            tangent: [0.0, 0.0, 1.0],
+            plane_normal: [0.0, -1.0, 0.0],
+        },
         surface_normal: [0.0, 0.0, 1.0],
         grip_length: 0.003,
         safety_margin: 0.0005,
@@ -24,9 +32,19 @@ fn wound(spline: Vec<[f64; 3]>) -> WoundSpec {
 #[test]
 fn curved_wound_gets_one_throw_per_pitch_and_every_throw_clears_the_wound() {
     // a gently curved 9 mm wound
-    let w = wound(vec![[0.0, 0.0, 0.0], [0.0005, 0.003, 0.0], [0.0015, 0.006, 0.0], [0.003, 0.009, 0.0]]);
+    let w = wound(vec![
+        [0.0, 0.0, 0.0],
+        [0.0005, 0.003, 0.0],
+        [0.0015, 0.006, 0.0],
+        [0.003, 0.009, 0.0],
+    ]);
     let specs = throw_specs(&w).unwrap();
-    let n_expected = (needle_planner::WoundSpline::new(&w.spline).unwrap().length() / w.pitch).floor() as usize + 1;
+    let n_expected = (needle_planner::WoundSpline::new(&w.spline)
+        .unwrap()
+        .length()
+        / w.pitch)
+        .floor() as usize
+        + 1;
     assert_eq!(specs.len(), n_expected);
     // entries are translated copies of the first (constant orientation), `pitch` apart in arc length
     for s in &specs {
@@ -41,7 +59,10 @@ fn curved_wound_gets_one_throw_per_pitch_and_every_throw_clears_the_wound() {
             let p = t.pose_at(t.trajectory_length * i as f64 / 400.0);
             let q = Point3::from(p.translation.vector);
             for z in &t.spec.zones {
-                assert!(z.point_distance(&q).distance >= w.safety_margin - 1e-6, "throw {j}");
+                assert!(
+                    z.point_distance(&q).distance >= w.safety_margin - 1e-6,
+                    "throw {j}"
+                );
             }
         }
         let e = (t.poses[0].translation.vector - t.spec.entry.translation.vector).amax();

@@ -40,7 +40,10 @@ fn run(args: &Args) -> Result<(), (u8, String)> {
         let field = field_at(&text, e.line(), e.column())
             .map(|f| format!(" (field `{f}`)"))
             .unwrap_or_default();
-        (2, format!("invalid wound JSON {}{field}: {e}", args.wound.display()))
+        (
+            2,
+            format!("invalid wound JSON {}{field}: {e}", args.wound.display()),
+        )
     })?;
     let settings = Settings::builder()
         .steps(args.steps)
@@ -58,11 +61,13 @@ fn run(args: &Args) -> Result<(), (u8, String)> {
     let json = serde_json::to_string_pretty(&MultiThrowPlanJson::of(&plan))
         .map_err(|e| (3, e.to_string()))?;
     match &args.out {
-        Some(p) => std::fs::write(p, json).map_err(|e| (3, format!("cannot write {}: {e}", p.display())))?,
+        Some(p) => std::fs::write(p, json)
+            .map_err(|e| (3, format!("cannot write {}: {e}", p.display())))?,
         None => println!("{json}"),
     }
     if let Some(p) = &args.svg {
-        std::fs::write(p, wound_svg(&plan)).map_err(|e| (3, format!("cannot write {}: {e}", p.display())))?;
+        std::fs::write(p, wound_svg(&plan))
+            .map_err(|e| (3, format!("cannot write {}: {e}", p.display())))?;
     }
     eprintln!(
         "{} throws, needle {:.0} mm {} circle; {}",
@@ -71,7 +76,11 @@ fn run(args: &Args) -> Result<(), (u8, String)> {
         needle_planner::plan::fraction_name(plan.needle.arc_fraction),
         plan.throws
             .iter()
-            .map(|t| format!("TL {:.2} mm ({:.0} ms)", t.trajectory_length * 1e3, t.stats.solve_time * 1e3))
+            .map(|t| format!(
+                "TL {:.2} mm ({:.0} ms)",
+                t.trajectory_length * 1e3,
+                t.stats.solve_time * 1e3
+            ))
             .collect::<Vec<_>>()
             .join(", ")
     );
