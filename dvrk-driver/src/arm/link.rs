@@ -68,6 +68,14 @@ pub trait RtLink: Send {
     /// # Errors
     /// As [`RtLink::write_block`].
     fn write_quadlet(&mut self, board: u8, addr: u16, value: u32) -> Result<(), LinkError>;
+    /// Broadcast real-time write (the `srbw` protocol's write): `data` is the concatenation of
+    /// every board's Rev 8+ block (each with its `id << 8 | len` header), sent once as a block
+    /// write to node 0 at offset 0xFFFF_FFFF_0000 through board `via`; each board picks its
+    /// own block.
+    ///
+    /// # Errors
+    /// As [`RtLink::write_block`].
+    fn write_broadcast(&mut self, via: u8, data: &[u8]) -> Result<(), LinkError>;
     /// Sets the receive timeout of reads.
     fn set_timeout(&mut self, timeout: Duration);
 }
@@ -81,6 +89,9 @@ impl<L: RtLink + ?Sized> RtLink for Box<L> {
     }
     fn write_quadlet(&mut self, board: u8, addr: u16, value: u32) -> Result<(), LinkError> {
         (**self).write_quadlet(board, addr, value)
+    }
+    fn write_broadcast(&mut self, via: u8, data: &[u8]) -> Result<(), LinkError> {
+        (**self).write_broadcast(via, data)
     }
     fn set_timeout(&mut self, timeout: Duration) {
         (**self).set_timeout(timeout)
@@ -144,8 +155,12 @@ impl UdpLink {
     }
 
     fn send(&mut self, board: u8, kind: Kind<'_>) -> Result<u8, LinkError> {
+        self.send_to_node(board, board, kind)
+    }
+
+    fn send_to_node(&mut self, board: u8, node: u8, kind: Kind<'_>) -> Result<u8, LinkError> {
         let tl = self.next_tl();
-        let repr = Repr::request(node_id(board), HOST_ETH_ID, tl, kind);
+        let repr = Repr::request(node_id(node), HOST_ETH_ID, tl, kind);
         ControlWord::new(true)
             .emit(&mut self.tx[..CONTROL_LEN])
             .map_err(|_| LinkError::BadResponse {
@@ -239,6 +254,18 @@ impl RtLink for UdpLink {
             Kind::QuadWrite {
                 offset: addr as u64,
                 data: value,
+            },
+        )
+        .map(|_| ())
+    }
+
+    fn write_broadcast(&mut self, via: u8, data: &[u8]) -> Result<(), LinkError> {
+        self.send_to_node(
+            via,
+            0,
+            Kind::BlockWrite {
+                offset: crate::wire::regs::BROADCAST_WRITE,
+                data,
             },
         )
         .map(|_| ())
@@ -345,6 +372,15 @@ impl<L: RtLink> RtLink for LossyLink<L> {
             return Ok(());
         }
         self.inner.write_quadlet(board, addr, value)
+    }
+    fn write_broadcast(&mut self, via: u8, data: &[u8]) -> Result<(), LinkError> {
+        if self.switch.is_killed() {
+            return Err(LinkError::Closed);
+        }
+        if self.drop_now() {
+            return Ok(());
+        }
+        self.inner.write_broadcast(via, data)
     }
     fn set_timeout(&mut self, timeout: Duration) {
         self.inner.set_timeout(timeout)

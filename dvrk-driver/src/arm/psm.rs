@@ -64,6 +64,9 @@ pub struct LoopOptions {
     /// Wall clock only: busy-wait this long before each deadline instead of sleeping, for
     /// lower jitter at the cost of CPU.
     pub spin: Duration,
+    /// Write all boards with one broadcast block write (`srbw`, the dVRK default) instead of
+    /// one block write per board (`srw`). Rev 8+ boards only.
+    pub broadcast_write: bool,
 }
 
 impl LoopOptions {
@@ -73,6 +76,7 @@ impl LoopOptions {
             clock: LoopClock::Wall,
             period: None,
             spin: Duration::ZERO,
+            broadcast_write: true,
         }
     }
     /// Lockstep with simulated boards.
@@ -81,6 +85,7 @@ impl LoopOptions {
             clock: LoopClock::Lockstep,
             period: None,
             spin: Duration::ZERO,
+            broadcast_write: true,
         }
     }
 }
@@ -506,8 +511,11 @@ fn read_arm(link: &mut dyn RtLink, arm: &mut ArmSlot) {
     }
 }
 
-fn write_arm(link: &mut dyn RtLink, arm: &mut ArmSlot) {
+/// Emits the arm's real-time blocks; with `bcast`, appends them to `bcast` (its filled length
+/// in `*at`) instead of sending one block write per board.
+fn write_arm(link: &mut dyn RtLink, arm: &mut ArmSlot, bcast: Option<(&mut [u8], &mut usize)>) {
     let n = arm.ctl.config().actuators.len().min(MAX_ACTUATORS);
+    let mut bcast = bcast;
     for (bi, b) in arm.boards.iter_mut().enumerate() {
         let mut w = RtWriteRepr::idle(b.layout, b.id);
         for i in 0..n {
@@ -518,7 +526,18 @@ fn write_arm(link: &mut dyn RtLink, arm: &mut ArmSlot) {
         }
         w.control = arm.outputs.control[bi];
         if w.emit(&mut b.write).is_ok() {
-            let _ = link.write_block(b.id, &b.write);
+            match bcast.as_mut() {
+                Some((buf, at)) => {
+                    let len = b.write.len();
+                    if let Some(dst) = buf.get_mut(**at..**at + len) {
+                        dst.copy_from_slice(&b.write);
+                        **at += len;
+                    }
+                }
+                None => {
+                    let _ = link.write_block(b.id, &b.write);
+                }
+            }
         }
     }
     for q in arm.outputs.quadlets.iter().flatten() {
@@ -541,6 +560,16 @@ fn io_loop(
     let mut cycle: u64 = 0;
     let mut last_time = 0.0;
     let lockstep = opts.clock == LoopClock::Lockstep;
+    let total: usize = arms
+        .iter()
+        .flat_map(|a| a.boards.iter().map(|b| b.write.len()))
+        .sum();
+    let mut bcast = vec![0u8; total];
+    let via = arms
+        .first()
+        .and_then(|a| a.boards.first())
+        .map(|b| b.id)
+        .unwrap_or(0);
     while !port.stop.load(Ordering::Acquire) {
         let stall = port.stall_ns.swap(0, Ordering::AcqRel);
         if stall > 0 {
@@ -574,13 +603,22 @@ fn io_loop(
             arm.ctl.step(&inputs, &mut arm.outputs);
             failed |= !arm.inputs.boards[..arm.boards.len()].iter().all(|b| b.ok);
         }
+        let mut at = 0;
         for arm in arms.iter_mut() {
-            write_arm(&mut *link, arm);
+            let bc = if opts.broadcast_write {
+                Some((&mut bcast[..], &mut at))
+            } else {
+                None
+            };
+            write_arm(&mut *link, arm, bc);
             *lock(&arm.shared.snapshot) = arm.ctl.snapshot();
             // published after the snapshot, so a caller never sees its command applied with an
             // old snapshot
             arm.shared.applied.fetch_add(arm.popped, Ordering::AcqRel);
             arm.popped = 0;
+        }
+        if opts.broadcast_write && at > 0 {
+            let _ = link.write_broadcast(via, &bcast[..at]);
         }
         cycle += 1;
         if lockstep {

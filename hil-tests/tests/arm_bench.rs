@@ -1,0 +1,214 @@
+//! Arm-layer benchmarks over UDP loopback (ignored by default; they print figures):
+//!
+//! ```text
+//! cargo test -p hil-tests --release --test arm_bench -- --ignored --nocapture --test-threads 1
+//! ARM_BENCH_WALL_S=60 cargo test -p hil-tests --release --test arm_bench wall_clock -- --ignored --nocapture
+//! ```
+//! - `lockstep_speed`: two PSMs (4 QLA boards), lockstep: simulated seconds per wall second.
+//! - `wall_clock_two_psms`: two PSMs at 1.5 kHz on the wall clock: start jitter p50/p99/max,
+//!   missed deadlines (`ARM_BENCH_WALL_S` seconds, default 10).
+//! - `max_sustained_rate`: the highest wall-clock rate with < 1 % missed deadlines and no fault.
+//! - `move_cp_accuracy`: final `move_cp` error on the plant with ideal sensors, no kinematic error.
+//! - `serve_psm1_for_the_circle_example`: serves PSM1's boards (6, 7) with the PSM plant at
+//!   127.0.0.106/107:1394 for `ARM_SERVE_S` seconds (default 30), for `examples/circle.rs`.
+
+use dvrk_driver::arm::kinematics::PsmKinematics;
+use dvrk_driver::arm::link::UdpLink;
+use dvrk_driver::arm::psm::{IoPort, LoopOptions, Psm};
+use dvrk_driver::arm::ArmConfig;
+use mts_hal::{Arm, Clock, OperatingState, StateCommand};
+use mts_sim::boards::{self, BoardConfig, BoardKind, ClockMode, Rig, RigConfig, ServerHandle, SharedSim, UdpConfig, UdpMode};
+use mts_sim::plant::{attach_psm, PsmPlantConfig};
+use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+use std::net::Ipv4Addr;
+use std::time::{Duration, Instant};
+
+const PERIOD: f64 = 1.0 / 1500.0;
+
+fn serve(net: u8, n_arms: usize, clock: ClockMode, first_board: u8, ideal: bool) -> (SharedSim, ServerHandle, Vec<ArmConfig>) {
+    let mut bc = Vec::new();
+    let mut cfgs = Vec::new();
+    for k in 0..n_arms {
+        let a = first_board + 2 * k as u8;
+        bc.push(BoardConfig::new(a, BoardKind::Qla));
+        bc.push(BoardConfig::new(a + 1, BoardKind::Qla));
+        cfgs.push(ArmConfig::psm_default(&format!("PSM{}", k + 1), a, a + 1));
+    }
+    let mut rig = Rig::new(RigConfig::ethernet_only(bc)).unwrap();
+    for (k, c) in cfgs.iter().enumerate() {
+        let mut pc = PsmPlantConfig { seed: k as u64 + 1, ..Default::default() };
+        if ideal {
+            pc.pot_offset = [0.0; 7];
+            pc.pot_noise = [0.0; 7];
+        }
+        attach_psm(&mut rig, c, pc).unwrap();
+    }
+    let sim = boards::shared(rig, clock);
+    let server = boards::serve_udp(
+        &sim,
+        UdpConfig { base: Ipv4Addr::new(127, 0, net, 100), port: 1394, mode: UdpMode::PerBoard },
+    )
+    .unwrap();
+    (sim, server, cfgs)
+}
+
+fn home_all(arms: &mut [Psm]) {
+    for a in arms.iter_mut() {
+        a.state_command(StateCommand::Home).unwrap();
+    }
+    let t0 = Instant::now();
+    for a in arms.iter_mut() {
+        loop {
+            let s = a.operating_state().unwrap();
+            if s.is_ready() {
+                break;
+            }
+            assert!(s.state != OperatingState::Fault && t0.elapsed() < Duration::from_secs(60), "{s:?}");
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+}
+
+fn lockstep() -> ClockMode {
+    ClockMode::Lockstep { period: Duration::from_secs_f64(PERIOD) }
+}
+
+#[test]
+#[ignore]
+fn lockstep_speed() {
+    let (_sim, server, cfgs) = serve(20, 2, lockstep(), 0, false);
+    let link = UdpLink::new(Ipv4Addr::new(127, 0, 20, 100), 1394).unwrap();
+    let (port, mut arms) = IoPort::start(Box::new(link), cfgs, LoopOptions::lockstep()).unwrap();
+    home_all(&mut arms);
+    let s0 = port.stats();
+    let clock = port.clock();
+    let goal = [[0.3, 0.2, 0.15, 0.5, 0.2, 0.1], [-0.3, -0.2, 0.1, -0.5, -0.2, -0.1]];
+    for (a, g) in arms.iter_mut().zip(goal) {
+        a.move_jp(&g).unwrap();
+    }
+    clock.sleep(Duration::from_secs(5));
+    let s1 = port.stats();
+    let sim_s = s1.loop_time - s0.loop_time;
+    let wall_s = s1.wall_time - s0.wall_time;
+    println!(
+        "lockstep, 2 PSMs / 4 QLA over UDP: {:.2} sim s in {:.2} wall s = {:.1}x real time ({:.1} µs per cycle)",
+        sim_s,
+        wall_s,
+        sim_s / wall_s,
+        wall_s / (s1.cycles - s0.cycles) as f64 * 1e6
+    );
+    assert!(sim_s > 4.9);
+    port.stop();
+    server.shutdown();
+}
+
+fn wall_run(net: u8, period: f64, seconds: f64, spin: Duration) -> (dvrk_driver::arm::LoopStats, bool) {
+    let (_sim, server, mut cfgs) = serve(net, 2, ClockMode::Wall, 0, false);
+    for c in &mut cfgs {
+        c.timing.period = period;
+        c.timing.bias_samples = 300;
+    }
+    let link = UdpLink::new(Ipv4Addr::new(127, 0, net, 100), 1394).unwrap();
+    let opts = LoopOptions { period: Some(period), spin, ..LoopOptions::wall() };
+    let (port, mut arms) = IoPort::start(Box::new(link), cfgs, opts).unwrap();
+    home_all(&mut arms);
+    let s0 = port.stats();
+    let goal = [[0.3, 0.2, 0.15, 0.5, 0.2, 0.1], [-0.3, -0.2, 0.1, -0.5, -0.2, -0.1]];
+    for (a, g) in arms.iter_mut().zip(goal) {
+        a.move_jp(&g).unwrap();
+    }
+    std::thread::sleep(Duration::from_secs_f64(seconds));
+    let faulted = arms.iter().any(|a| a.snapshot().fault.is_some());
+    let mut s = port.stop();
+    s.cycles -= s0.cycles;
+    s.missed_deadlines -= s0.missed_deadlines;
+    server.shutdown();
+    (s, faulted)
+}
+
+#[test]
+#[ignore]
+fn wall_clock_two_psms() {
+    let secs: f64 = std::env::var("ARM_BENCH_WALL_S").ok().and_then(|v| v.parse().ok()).unwrap_or(10.0);
+    for spin in [Duration::ZERO, Duration::from_micros(200)] {
+        let (s, faulted) = wall_run(21, PERIOD, secs, spin);
+        println!(
+            "wall clock 1.5 kHz, 2 PSMs / 4 QLA, {secs} s, spin {spin:?}: {} cycles, {} missed deadlines, jitter p50 {:.1} µs p99 {:.1} µs max {:.1} µs, mean work {:.1} µs, fault: {faulted}",
+            s.cycles,
+            s.missed_deadlines,
+            s.jitter_p50 * 1e6,
+            s.jitter_p99 * 1e6,
+            s.jitter_max * 1e6,
+            s.mean_work * 1e6
+        );
+    }
+}
+
+#[test]
+#[ignore]
+fn max_sustained_rate() {
+    let mut best = 0.0;
+    for (k, hz) in [1500.0, 3000.0, 5000.0, 7000.0, 10000.0, 14000.0].into_iter().enumerate() {
+        let (s, faulted) = wall_run(22 + k as u8, 1.0 / hz, 3.0, Duration::from_micros(100));
+        let miss = s.missed_deadlines as f64 / s.cycles.max(1) as f64;
+        println!(
+            "{hz:6.0} Hz: {} cycles, {:.2} % missed, p99 jitter {:.1} µs, mean work {:.1} µs, fault {faulted}",
+            s.cycles,
+            100.0 * miss,
+            s.jitter_p99 * 1e6,
+            s.mean_work * 1e6
+        );
+        if miss < 0.01 && !faulted {
+            best = hz;
+        }
+    }
+    println!("max sustained rate (2 PSMs, < 1 % missed, no fault): {best} Hz");
+}
+
+#[test]
+#[ignore]
+fn move_cp_accuracy() {
+    let (_sim, server, cfgs) = serve(30, 1, lockstep(), 0, true);
+    let link = UdpLink::new(Ipv4Addr::new(127, 0, 30, 100), 1394).unwrap();
+    let (port, mut arms) = IoPort::start(Box::new(link), cfgs, LoopOptions::lockstep()).unwrap();
+    home_all(&mut arms);
+    let arm = &mut arms[0];
+    let kin = PsmKinematics::large_needle_driver();
+    let centre = kin.forward(&[0.0, 0.0, 0.13, 0.0, 0.0, 0.0]);
+    let clock = port.clock();
+    let (mut worst_p, mut worst_r, mut n) = (0.0f64, 0.0f64, 0);
+    for dx in [-0.03, 0.0, 0.03] {
+        for dy in [-0.03, 0.0, 0.03] {
+            for (dz, ang) in [(-0.02, 0.3), (0.02, -0.3)] {
+                let r = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), ang) * centre.rotation;
+                let goal = Isometry3::from_parts((centre.translation.vector + Vector3::new(dx, dy, dz)).into(), r);
+                arm.move_cp(&goal).unwrap();
+                while arm.operating_state().unwrap().is_busy {
+                    std::thread::sleep(Duration::from_millis(1));
+                }
+                clock.sleep(Duration::from_millis(600));
+                let m = arm.measured_cp().unwrap().tip_in_base;
+                worst_p = worst_p.max((m.translation.vector - goal.translation.vector).norm());
+                worst_r = worst_r.max(m.rotation.angle_to(&goal.rotation));
+                n += 1;
+            }
+        }
+    }
+    println!(
+        "move_cp accuracy over {n} poses (±3 cm, ±2 cm, ±0.3 rad), 0.6 s settle: worst {:.1} µm, {:.4}°",
+        worst_p * 1e6,
+        worst_r.to_degrees()
+    );
+    port.stop();
+    server.shutdown();
+}
+
+#[test]
+#[ignore]
+fn serve_psm1_for_the_circle_example() {
+    let secs: f64 = std::env::var("ARM_SERVE_S").ok().and_then(|v| v.parse().ok()).unwrap_or(30.0);
+    let (_sim, server, _) = serve(0, 1, ClockMode::Wall, 6, false);
+    println!("serving PSM1 boards 6, 7 with the PSM plant at 127.0.0.106/107:1394 for {secs} s");
+    std::thread::sleep(Duration::from_secs_f64(secs));
+    server.shutdown();
+}
