@@ -155,7 +155,8 @@ pub struct CpdResult {
     pub sigma2: f64,
     /// σ² after every iteration (the first entry is the initial value).
     pub sigma2_history: Vec<f64>,
-    /// Final negative log-likelihood.
+    /// Final negative log-likelihood of the data under the mixture, up to a constant that
+    /// depends only on N, M, D and w (so results on the same data compare).
     pub neg_log_likelihood: f64,
     /// EM iterations run.
     pub iterations: usize,
@@ -329,7 +330,10 @@ impl Cpd {
             p1 = p.column_sum();
             let pt1 = p.row_sum_tr();
             np = p1.sum();
-            nll = -log_sum + np * df / 2.0 * sigma2.ln();
+            // CPD2's objective for the stopping test; the full negative log-likelihood (up to a
+            // constant) for the result, so that fits from different starts compare
+            let obj = -log_sum + np * df / 2.0 * sigma2.ln();
+            nll = -log_sum + n as f64 * df / 2.0 * sigma2.ln();
             if np < 1e-12 {
                 return Err(CpdError::Degenerate);
             }
@@ -390,7 +394,7 @@ impl Cpd {
                 sigma2_floor
             };
             history.push(sigma2);
-            let ntol = ((nll_prev - nll) / nll).abs();
+            let ntol = ((nll_prev - obj) / obj).abs();
             if ntol < self.config.tolerance {
                 status = CpdStatus::Converged;
                 break;
@@ -399,7 +403,7 @@ impl Cpd {
                 status = CpdStatus::VarianceCollapsed;
                 break;
             }
-            nll_prev = nll;
+            nll_prev = obj;
         }
         if transform.linear().iter().any(|v| !v.is_finite()) {
             return Err(CpdError::NonFinite);
@@ -429,6 +433,27 @@ fn nearest_rotation(b: &DMatrix<f64>) -> Result<(DMatrix<f64>, f64), CpdError> {
     let mut c = DMatrix::<f64>::identity(d, d);
     c[(d - 1, d - 1)] = (&u * &vt).determinant().signum();
     Ok((&u * c * &vt, s))
+}
+
+/// Mean over the data of the squared distance to the nearest model point: a σ² start that keeps
+/// a good initial alignment local (the all-pairs mean first collapses the model to the centroid).
+pub fn nearest_sq_distance(x: &DMatrix<f64>, ty: &DMatrix<f64>) -> f64 {
+    let (n, d) = x.shape();
+    let m = ty.nrows();
+    let mut s = 0.0;
+    for j in 0..n {
+        let mut best = f64::MAX;
+        for i in 0..m {
+            let mut d2 = 0.0;
+            for k in 0..d {
+                let e = x[(j, k)] - ty[(i, k)];
+                d2 += e * e;
+            }
+            best = best.min(d2);
+        }
+        s += best;
+    }
+    s / (n.max(1) * d) as f64
 }
 
 fn mean_pair_sq_distance(x: &DMatrix<f64>, y: &DMatrix<f64>) -> f64 {

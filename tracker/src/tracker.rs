@@ -614,13 +614,32 @@ impl Tracker {
         }
         let cpd = Cpd::new(self.config.cpd);
         let reg = |e| TrackError::Registration { side, source: e };
-        let mut best: Option<CpdResult> = None;
-        fn consider(best: &mut Option<CpdResult>, r: CpdResult) {
-            if best
-                .as_ref()
-                .is_none_or(|b| r.neg_log_likelihood < b.neg_log_likelihood)
-            {
-                *best = Some(r);
+        // candidates are scored by how many data points lie on their ellipse (CPD's likelihood
+        // with 12 narrow Gaussians hardly separates a right ellipse from a wrong one)
+        let gate = 4.0f64;
+        let score = |t: &Transform| -> usize {
+            let b = t.linear();
+            let tt = t.translation();
+            let samples: Vec<Vector2<f64>> = (0..240)
+                .map(|k| {
+                    let th = std::f64::consts::TAU * k as f64 / 240.0;
+                    Vector2::new(
+                        b[(0, 0)] * th.cos() + b[(0, 1)] * th.sin() + tt[0],
+                        b[(1, 0)] * th.cos() + b[(1, 1)] * th.sin() + tt[1],
+                    )
+                })
+                .collect();
+            (0..n)
+                .filter(|&i| {
+                    let p = Vector2::new(x[(i, 0)], x[(i, 1)]);
+                    samples.iter().any(|q| (q - p).norm_squared() < gate * gate)
+                })
+                .count()
+        };
+        let mut best: Option<(usize, CpdResult)> = None;
+        fn consider(best: &mut Option<(usize, CpdResult)>, sc: usize, r: CpdResult) {
+            if best.as_ref().is_none_or(|b| sc > b.0) {
+                *best = Some((sc, r));
             }
         }
         let mut last_err = None;
@@ -653,7 +672,10 @@ impl Tracker {
                     match cpd.rigid(&x, &self.model, Some(&init), Some(s2)) {
                         Ok(r) => match cpd.affine(&x, &self.model, Some(&r.transform), Some(r.sigma2))
                         {
-                            Ok(a) => consider(&mut best, a),
+                            Ok(a) => {
+                                let sc = score(&a.transform);
+                                consider(&mut best, sc, a)
+                            }
                             Err(e) => last_err = Some(e),
                         },
                         Err(e) => last_err = Some(e),
@@ -661,19 +683,28 @@ impl Tracker {
                 }
             }
         }
-        if best.is_none() {
-            for init in pca_inits(&x, self.needle.arc_angle) {
-                let rigid = cpd.rigid(&x, &self.model, Some(&init), None);
-                let start = match &rigid {
-                    Ok(r) => r.transform.clone(),
-                    Err(_) => init,
-                };
-                match cpd.affine(&x, &self.model, Some(&start), rigid.ok().map(|r| r.sigma2)) {
-                    Ok(a) => consider(&mut best, a),
+        let enough = |b: &Option<(usize, CpdResult)>| b.as_ref().is_some_and(|b| b.0 * 10 >= n * 8);
+        if !enough(&best) {
+            let mut inits = Vec::with_capacity(3);
+            if let Some(d) = direct_ellipse_init(&x) {
+                inits.push(d);
+            }
+            inits.extend(pca_inits(&x, self.needle.arc_angle));
+            for init in inits {
+                let s2 = crate::cpd::nearest_sq_distance(&x, &init.apply(&self.model)).max(4.0);
+                match cpd.affine(&x, &self.model, Some(&init), Some(s2)) {
+                    Ok(a) => {
+                        let sc = score(&a.transform);
+                        consider(&mut best, sc, a)
+                    }
                     Err(e) => last_err = Some(e),
+                }
+                if enough(&best) {
+                    break;
                 }
             }
         }
+        let best = best.map(|b| b.1);
         let Some(best) = best else {
             return Err(reg(last_err.unwrap_or(crate::error::CpdError::Degenerate)));
         };
@@ -688,11 +719,45 @@ impl Tracker {
                 reason: "fitted ellipse is degenerate (line or point)",
             });
         }
-        Ok(EllipseFit {
+        let sigma_px = best.sigma2.sqrt();
+        let mut fit = EllipseFit {
             b: bm,
             t: Vector2::new(t[0], t[1]),
-            sigma_px: best.sigma2.sqrt(),
-        })
+            sigma_px,
+        };
+        // CPD's 12 Gaussians select the inliers; a direct ellipse fit to them sets the geometry,
+        // re-phased to CPD's parameterisation (nearest orthogonal change of parameter)
+        let gate = (3.0 * sigma_px).max(4.0);
+        let samples: Vec<Vector2<f64>> = (0..360)
+            .map(|k| fit.at(std::f64::consts::TAU * k as f64 / 360.0))
+            .collect();
+        let inl: Vec<usize> = (0..n)
+            .filter(|&i| {
+                let p = Vector2::new(x[(i, 0)], x[(i, 1)]);
+                samples.iter().any(|q| (q - p).norm_squared() < gate * gate)
+            })
+            .collect();
+        if inl.len() >= 12 {
+            let xi = DMatrix::from_fn(inl.len(), 2, |r, c| x[(inl[r], c)]);
+            if let Some(Transform::Affine { b: bf, t: tf }) = direct_ellipse_init(&xi) {
+                let bf = Matrix2::new(bf[(0, 0)], bf[(0, 1)], bf[(1, 0)], bf[(1, 1)]);
+                let tf = Vector2::new(tf[0], tf[1]);
+                let centre_shift = (tf - fit.t).norm();
+                let size_ratio = bf.norm() / fit.b.norm();
+                if let Some(binv) = bf.try_inverse() {
+                    let svd = (binv * fit.b).svd(true, true);
+                    if let (Some(u), Some(vt)) = (svd.u, svd.v_t) {
+                        let q = u * vt;
+                        // accept only a refinement, not a different ellipse
+                        if centre_shift < 0.5 * fit.b.norm() && (0.5..2.0).contains(&size_ratio) {
+                            fit.b = bf * q;
+                            fit.t = tf;
+                        }
+                    }
+                }
+            }
+        }
+        Ok(fit)
     }
 
     /// Samples the left ellipse where it is on the needle, finds each sample's epipolar match on
@@ -801,6 +866,43 @@ impl Tracker {
         let sc = &self.config.stereo;
         let r = self.needle.radius;
         let alpha = self.needle.arc_angle;
+        // trim mismatched correspondences: distance to a free circle fit, twice
+        let mut kept: Vec<Point3<f64>> = pts.to_vec();
+        for _ in 0..2 {
+            let Some((cen, nrm, _)) = fit_plane(&kept) else { break };
+            let (u1, u2) = plane_basis(&nrm);
+            let q: Vec<Vector2<f64>> = kept
+                .iter()
+                .map(|p| {
+                    let d = p.coords - cen.coords;
+                    Vector2::new(d.dot(&u1), d.dot(&u2))
+                })
+                .collect();
+            let Some((cc, rr)) = fit_circle_2d(&q) else { break };
+            let centre3 = cen.coords + u1 * cc.x + u2 * cc.y;
+            let res: Vec<f64> = kept
+                .iter()
+                .map(|p| {
+                    let (h, dr) = circle_residual(p, &centre3, &nrm, rr);
+                    (h * h + dr * dr).sqrt()
+                })
+                .collect();
+            let mut sorted = res.clone();
+            sorted.sort_by(f64::total_cmp);
+            let med = sorted[sorted.len() / 2];
+            let lim = (4.0 * med).max(0.3e-3);
+            let next: Vec<Point3<f64>> = kept
+                .iter()
+                .zip(&res)
+                .filter(|(_, e)| **e <= lim)
+                .map(|(p, _)| *p)
+                .collect();
+            if next.len() < sc.min_points || next.len() == kept.len() {
+                break;
+            }
+            kept = next;
+        }
+        let pts = &kept[..];
         let (centroid, normal, _) = fit_plane(pts).ok_or(TrackError::DegenerateFit {
             reason: "triangulated points are collinear",
         })?;
@@ -1068,6 +1170,105 @@ fn affine_ls(model: &DMatrix<f64>, target: &DMatrix<f64>) -> Option<Transform> {
     Some(Transform::Affine { b, t })
 }
 
+/// A start from a direct least-squares ellipse fit (Fitzgibbon, Pilu & Fisher 1999, in the
+/// numerically stable form of Halíř & Flusser 1998) to the points: the ellipse `B (cos, sin) + t`
+/// with `B` rotated so that the model arc starts where the data's arc starts.
+pub(crate) fn direct_ellipse_init(x: &DMatrix<f64>) -> Option<Transform> {
+    let n = x.nrows();
+    if n < 6 {
+        return None;
+    }
+    let nf = n as f64;
+    let m = Vector2::new(x.column(0).sum() / nf, x.column(1).sum() / nf);
+    let mut spread = 0.0;
+    for row in x.row_iter() {
+        spread += (Vector2::new(row[0], row[1]) - m).norm_squared();
+    }
+    let sc = (spread / nf).sqrt().max(1e-9);
+    let mut s1 = Matrix3::zeros();
+    let mut s2 = Matrix3::zeros();
+    let mut s3 = Matrix3::zeros();
+    for row in x.row_iter() {
+        let (px, py) = ((row[0] - m.x) / sc, (row[1] - m.y) / sc);
+        let d1 = Vector3::new(px * px, px * py, py * py);
+        let d2 = Vector3::new(px, py, 1.0);
+        s1 += d1 * d1.transpose();
+        s2 += d1 * d2.transpose();
+        s3 += d2 * d2.transpose();
+    }
+    let t = -(s3.try_inverse()? * s2.transpose());
+    let mm = s1 + s2 * t;
+    let mp = Matrix3::from_rows(&[
+        (mm.row(2) / 2.0).into_owned(),
+        (-mm.row(1)).into_owned(),
+        (mm.row(0) / 2.0).into_owned(),
+    ]);
+    let mut best: Option<Vector3<f64>> = None;
+    for lam in mp.complex_eigenvalues().iter() {
+        if lam.im.abs() > 1e-9 * lam.re.abs().max(1.0) {
+            continue;
+        }
+        let svd = (mp - Matrix3::identity() * lam.re).svd(false, true);
+        let vt = svd.v_t?;
+        let (imin, _) = svd.singular_values.argmin();
+        let v: Vector3<f64> = vt.row(imin).transpose();
+        if 4.0 * v.x * v.z - v.y * v.y > 0.0 {
+            best = Some(v);
+        }
+    }
+    let a1 = best?;
+    let a2 = t * a1;
+    let (a, b, c, d, e, f) = (a1.x, a1.y, a1.z, a2.x, a2.y, a2.z);
+    let centre = Matrix2::new(2.0 * a, b, b, 2.0 * c)
+        .try_inverse()?
+        * Vector2::new(-d, -e);
+    let fc = a * centre.x * centre.x
+        + b * centre.x * centre.y
+        + c * centre.y * centre.y
+        + d * centre.x
+        + e * centre.y
+        + f;
+    let q = Matrix2::new(a, b / 2.0, b / 2.0, c).symmetric_eigen();
+    let (l1, l2) = (q.eigenvalues[0], q.eigenvalues[1]);
+    if !(-fc / l1 > 0.0 && -fc / l2 > 0.0) {
+        return None;
+    }
+    let bm = q.eigenvectors * Matrix2::new((-fc / l1).sqrt(), 0.0, 0.0, (-fc / l2).sqrt()) * sc;
+    let tt = centre * sc + m;
+    let binv = bm.try_inverse()?;
+    // where the data's arc starts: after the largest angular gap
+    let mut ang: Vec<f64> = x
+        .row_iter()
+        .map(|r| {
+            let u = binv * (Vector2::new(r[0], r[1]) - tt);
+            u.y.atan2(u.x)
+        })
+        .collect();
+    ang.sort_by(f64::total_cmp);
+    let mut gap = 0.0;
+    let mut start = ang[0];
+    for i in 0..ang.len() {
+        let next = if i + 1 < ang.len() {
+            ang[i + 1]
+        } else {
+            ang[0] + std::f64::consts::TAU
+        };
+        if next - ang[i] > gap {
+            gap = next - ang[i];
+            start = next;
+        }
+    }
+    let rot = Matrix2::new(start.cos(), -start.sin(), start.sin(), start.cos());
+    let b0 = bm * rot;
+    if !b0.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    Some(Transform::Affine {
+        b: DMatrix::from_row_slice(2, 2, &[b0[(0, 0)], b0[(0, 1)], b0[(1, 0)], b0[(1, 1)]]),
+        t: DVector::from_vec(vec![tt.x, tt.y]),
+    })
+}
+
 /// Two similarity starts from the data's principal axes: chord along the major axis, bulge on
 /// either side.
 fn pca_inits(x: &DMatrix<f64>, alpha: f64) -> Vec<Transform> {
@@ -1113,4 +1314,92 @@ fn pca_inits(x: &DMatrix<f64>, alpha: f64) -> Vec<Transform> {
         });
     }
     out
+}
+
+#[cfg(test)]
+mod diag {
+    use super::*;
+    use crate::synth;
+
+    #[test]
+    #[ignore]
+    fn diag() {
+        let cal = synth::report_rig();
+        let needle = SutureNeedle::default();
+        for seed in 0..6u64 {
+            let truth = synth::random_pose(seed);
+            let frame = synth::render(&cal, &synth::Scene::new(truth, seed)).unwrap();
+            let mut t = Tracker::new(cal.clone(), needle, TrackerConfig::default()).unwrap();
+            if seed == 4 {
+                use opencv::prelude::*;
+                let mut m = opencv::core::Mat::new_rows_cols_with_default(960, 1280, opencv::core::CV_8UC3, opencv::core::Scalar::all(0.0)).unwrap();
+                m.data_bytes_mut().unwrap().copy_from_slice(&frame.left.data);
+                let mut bgr = opencv::core::Mat::default();
+                opencv::imgproc::cvt_color(&m, &mut bgr, opencv::imgproc::COLOR_RGB2BGR, 0).unwrap();
+                opencv::imgcodecs::imwrite("/tmp/seed4_left.png", &bgr, &opencv::core::Vector::new()).unwrap();
+            }
+            let t0 = std::time::Instant::now();
+            let mut segs = vec![];
+            for i in 0..2 {
+                let img = if i == 0 { &frame.left } else { &frame.right };
+                let s = t.seg[i].segment(img, Side::Left, &t.config.segmentation, None).unwrap();
+                segs.push(s);
+            }
+            let t1 = t0.elapsed();
+            let mut fits = vec![];
+            for i in 0..2 {
+                let cam = if i == 0 { &cal.left } else { &cal.right };
+                let f = t.fit_ellipse(&segs[i], cam, Side::Left, None).unwrap();
+                // truth: distance of projected true arc points to fitted ellipse (min over θ)
+                let to = if i == 0 { Isometry3::identity() } else { cal.left_in_right };
+                let mut worst: f64 = 0.0;
+                for p in needle.sample(20) {
+                    let q = to * (truth * p);
+                    let u = to_undist_px(cam, &Vector2::new(q.x / q.z, q.y / q.z));
+                    let dmin = (0..720).map(|k| (f.at(k as f64 * 0.00872664626) - u).norm()).fold(f64::MAX, f64::min);
+                    worst = worst.max(dmin);
+                }
+                println!("seed {seed} img {i}: {} px, {} pts, comps {}, vfloor {}, σ {:.2}px, worst true-arc dist {:.2}px, B {:?}",
+                    segs[i].pixels, segs[i].points.len(), segs[i].components, segs[i].value_floor, f.sigma_px, worst, f.b.as_slice());
+                if seed == 4 && i == 0 {
+                    use opencv::prelude::*;
+                    let mut m = opencv::core::Mat::default();
+                    opencv::imgproc::resize(&segs[0].mask, &mut m, opencv::core::Size::new(1280, 960), 0.0, 0.0, opencv::imgproc::INTER_NEAREST).unwrap();
+                    let mut c = opencv::core::Mat::default();
+                    opencv::imgproc::cvt_color(&m, &mut c, opencv::imgproc::COLOR_GRAY2BGR, 0).unwrap();
+                    for k in 0..360 {
+                        let q = f.at(k as f64 * 0.01745329);
+                        let px = distort_to_px(cam, &from_undist_px(cam, &q));
+                        opencv::imgproc::circle(&mut c, opencv::core::Point::new(px.x as i32, px.y as i32), 1, opencv::core::Scalar::new(0.0, 0.0, 255.0, 0.0), -1, 8, 0).unwrap();
+                    }
+                    for p in needle.sample(30) {
+                        let px = cam.project(&(truth * p)).unwrap();
+                        opencv::imgproc::circle(&mut c, opencv::core::Point::new(px.x as i32, px.y as i32), 2, opencv::core::Scalar::new(0.0, 255.0, 0.0, 0.0), -1, 8, 0).unwrap();
+                    }
+                    for p in &segs[0].points {
+                        opencv::imgproc::circle(&mut c, opencv::core::Point::new(p.x as i32, p.y as i32), 0, opencv::core::Scalar::new(255.0, 0.0, 0.0, 0.0), -1, 8, 0).unwrap();
+                    }
+                    let roi = opencv::core::Mat::roi(&c, opencv::core::Rect::new(600, 250, 400, 300)).unwrap();
+                    opencv::imgcodecs::imwrite("/tmp/seed4_mask.png", &roi, &opencv::core::Vector::new()).unwrap();
+                }
+                fits.push(f);
+            }
+            let t2 = t0.elapsed();
+            let r = t.correspond(&fits[0], &fits[1], &segs[0], &segs[1]);
+            let t3 = t0.elapsed();
+            match r {
+                Ok(pts) => {
+                    let dist: Vec<f64> = pts.iter().map(|p| {
+                        let q = truth.inverse() * p;
+                        let rr = (q.x * q.x + q.y * q.y).sqrt();
+                        ((rr - needle.radius).powi(2) + q.z * q.z).sqrt() * 1e3
+                    }).collect();
+                    let mean = dist.iter().sum::<f64>() / dist.len() as f64;
+                    println!("   {} pts, mean dist to true circle {:.3} mm, max {:.3}", pts.len(), mean, dist.iter().cloned().fold(0.0, f64::max));
+                }
+                Err(e) => println!("   correspond: {e}"),
+            }
+            println!("   times seg {:?} fit {:?} corr {:?}", t1, t2 - t1, t3 - t2);
+        }
+    }
 }
