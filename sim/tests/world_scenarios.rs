@@ -1,0 +1,331 @@
+//! Scenarios of the simulated world through its public API: insertion along the needle's arc,
+//! the failure cases of Figure 3.1, tissue deflection, hand-off, thread, and the qualitative
+//! result of Table 7.2.
+
+use mts_hal::SutureNeedle;
+use mts_sim::world::pickup::{run_pickups, PickupConfig};
+use mts_sim::world::{
+    ArmInput, EventKind, LossCause, NeedleSupport, Side, ThrowFailure, ThrowOutcome, World, WorldConfig,
+};
+use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+
+/// A needle frame in the plane `x = x0` (normal −x), centre at height `zc`, rotated by `theta`
+/// about its normal: arc point `s` sits at angle `φ = s + θ` from straight below the centre,
+/// travelling from the left (+y) side towards the right (−y) as `φ` grows.
+fn needle_pose(x0: f64, yc: f64, zc: f64, theta: f64) -> Isometry3<f64> {
+    let u = -Vector3::z();
+    let v = -Vector3::y();
+    let z = -Vector3::x();
+    let x_n = u * theta.cos() + v * theta.sin();
+    let y_n = -u * theta.sin() + v * theta.cos();
+    let rot = Rotation3::from_basis_unchecked(&[x_n, y_n, z]);
+    Isometry3::from_parts(Translation3::new(x0, yc, zc), UnitQuaternion::from_rotation_matrix(&rot))
+}
+
+struct Rig {
+    world: World,
+    t: f64,
+    /// needle_in_jaw of the grasps we command.
+    nj: [Isometry3<f64>; 2],
+    jaw_in_tip: [Isometry3<f64>; 2],
+    jaw: [f64; 2],
+    tip: [Isometry3<f64>; 2],
+}
+
+const CLOSED: f64 = -0.17;
+const OPEN: f64 = 1.0;
+
+impl Rig {
+    fn new(cfg: WorldConfig) -> Self {
+        let n = cfg.needle;
+        let nj0 = cfg.arms[0].jaw.needle_in_jaw(&n, 0.35).unwrap();
+        let nj1 = cfg.arms[1].jaw.needle_in_jaw(&n, n.arc_angle - 0.35).unwrap();
+        let jaw_in_tip = [cfg.arms[0].jaw_in_tip, cfg.arms[1].jaw_in_tip];
+        let mut cfg = cfg;
+        cfg.initial_needle = mts_sim::world::InitialNeedle::InJaw { arm: 0, grasp_s: 0.35 };
+        Self {
+            world: World::new(cfg).unwrap(),
+            t: 0.0,
+            nj: [nj0, nj1],
+            jaw_in_tip,
+            jaw: [CLOSED, OPEN],
+            tip: [Isometry3::identity(), Isometry3::translation(-0.1, 0.0, 0.1)],
+        }
+    }
+
+    /// Puts arm `arm`'s tip where it would hold the needle at `needle` (its nominal grasp).
+    fn hold_at(&mut self, arm: usize, needle: &Isometry3<f64>) {
+        self.tip[arm] = needle * self.nj[arm].inverse() * self.jaw_in_tip[arm].inverse();
+    }
+
+    fn step(&mut self) -> Vec<EventKind> {
+        self.t += 0.002;
+        let inputs = [0, 1].map(|i| ArmInput {
+            tip_in_world: self.tip[i],
+            jaw_angle: self.jaw[i],
+        });
+        self.world.step(self.t, &inputs).unwrap().iter().map(|e| e.kind).collect()
+    }
+
+    /// Drives the needle (held by `arm`) through `theta` from `from` to `to` in steps of
+    /// `dtheta`, with the centre drifting sideways (+y) by `drift` in total.
+    fn drive(&mut self, arm: usize, x0: f64, zc: f64, from: f64, to: f64, drift: f64) -> Vec<EventKind> {
+        let n = ((to - from).abs() / 0.002).ceil().max(1.0) as usize;
+        let mut ev = Vec::new();
+        for k in 0..=n {
+            let f = k as f64 / n as f64;
+            let th = from + (to - from) * f;
+            let p = needle_pose(x0, drift * f, zc, th);
+            self.hold_at(arm, &p);
+            ev.extend(self.step());
+        }
+        ev
+    }
+}
+
+/// θ such that the tip is at φ.
+fn theta_for_tip(phi: f64) -> f64 {
+    phi - SutureNeedle::default().arc_angle
+}
+
+#[test]
+fn tangent_insertion_succeeds_and_records_the_throw() {
+    let mut rig = Rig::new(WorldConfig::default());
+    let r = SutureNeedle::default().radius;
+    let zc = 0.0125;
+    let alpha = (zc / r).acos();
+    let ev = rig.drive(0, 0.0, zc, theta_for_tip(-alpha - 0.1), theta_for_tip(alpha + 0.5), 0.0);
+    assert!(ev.iter().any(|e| matches!(e, EventKind::TissueEntered { throw: 0, side: Side::Left })));
+    assert!(ev.iter().any(|e| matches!(e, EventKind::WoundCrossed { throw: 0 })));
+    assert!(ev.iter().any(|e| matches!(e, EventKind::TissueExited { throw: 0, side: Side::Right })));
+    let rec = &rig.world.throws()[0];
+    let half = r * alpha.sin();
+    let entry = rec.entry.unwrap().point;
+    let exit = rec.exit.unwrap().point;
+    assert!((entry - Point3::new(0.0, half, 0.0)).norm() < 0.3e-3, "entry {entry}");
+    assert!((exit - Point3::new(0.0, -half, 0.0)).norm() < 0.3e-3, "exit {exit}");
+    assert!((rec.bite_width.unwrap() - 2.0 * half).abs() < 0.5e-3);
+    assert!((rec.max_depth - (r - zc)).abs() < 0.3e-3, "depth {}", rec.max_depth);
+    assert!(rec.max_deflection < 0.05e-3, "tangent motion barely deflects: {}", rec.max_deflection);
+    assert!(rec.max_protrusion > 6e-3);
+    assert_eq!(rig.world.needle_support(), NeedleSupport::Held);
+
+    // hand-off: arm 1 engages at N_T while arm 0 disengages, in the same step
+    let theta = theta_for_tip(alpha + 0.5);
+    let p = needle_pose(0.0, 0.0, zc, theta);
+    rig.hold_at(1, &p);
+    rig.jaw = [OPEN, CLOSED];
+    let ev = rig.step();
+    assert!(ev.iter().any(|e| matches!(e, EventKind::Grasped { arm: 1, seated: true, .. })), "{ev:?}");
+    assert!(ev.iter().any(|e| matches!(e, EventKind::Released { arm: 0 })));
+    assert_eq!(rig.world.holders(), [false, true]);
+    assert!(!ev.iter().any(|e| matches!(e, EventKind::NeedleDropped)));
+    // pull through about the centre with arm 1
+    let ev = rig.drive(1, 0.0, zc, theta, alpha + 0.3, 0.0);
+    assert!(ev.iter().any(|e| matches!(e, EventKind::NeedleThrough { throw: 0 })), "{ev:?}");
+    let rec = &rig.world.throws()[0];
+    assert_eq!(rec.outcome(&rig.world.config().criteria), ThrowOutcome::Succeeded);
+    let th = rec.thread.expect("thread record once through");
+    assert!(th.consumed > 2.0 * half, "channel longer than the chord");
+    let mut line = Vec::new();
+    rig.world.thread_polyline(&mut line);
+    assert!(line.len() > 10);
+}
+
+#[test]
+fn entry_orientation_error_is_magnified_at_the_exit() {
+    let r = SutureNeedle::default().radius;
+    let zc = 0.0125;
+    let alpha = (zc / r).acos();
+    let run = |tilt: f64| {
+        let mut rig = Rig::new(WorldConfig::default());
+        // rotate the whole circle by `tilt` about the entry point: same entry, wrong orientation
+        let entry = Point3::new(0.0, r * alpha.sin(), 0.0);
+        let n = ((2.0 * alpha + 0.6) / 0.002) as usize;
+        for k in 0..=n {
+            let th = theta_for_tip(-alpha - 0.1) + (2.0 * alpha + 0.6) * k as f64 / n as f64;
+            let p = needle_pose(0.0, 0.0, zc, th);
+            let q = mts_sim::world::rotate_about(&p, &entry, &Vector3::x_axis(), tilt);
+            rig.hold_at(0, &q);
+            rig.step();
+        }
+        let rec = rig.world.throws()[0].clone();
+        (rec.entry.unwrap().point, rec.exit.unwrap().point)
+    };
+    let (e0, x0) = run(0.0);
+    let (e1, x1) = run(5f64.to_radians());
+    let entry_err = (e1 - e0).norm();
+    let exit_err = (x1 - x0).norm();
+    assert!(entry_err < 0.3e-3, "entry {entry_err}");
+    assert!(exit_err > 1.0e-3 && exit_err > 4.0 * entry_err, "exit {exit_err} vs entry {entry_err}");
+}
+
+#[test]
+fn steering_against_the_curvature_deflects_tissue() {
+    let r = SutureNeedle::default().radius;
+    let zc = 0.0125;
+    let alpha = (zc / r).acos();
+    let mut a = Rig::new(WorldConfig::default());
+    a.drive(0, 0.0, zc, theta_for_tip(-alpha - 0.1), theta_for_tip(alpha + 0.5), 0.0);
+    let mut b = Rig::new(WorldConfig::default());
+    let drift = 1.5e-3;
+    b.drive(0, 0.0, zc, theta_for_tip(-alpha - 0.1), theta_for_tip(alpha + 0.5), drift);
+    let ra = &a.world.throws()[0];
+    let rb = &b.world.throws()[0];
+    assert!(rb.max_deflection > 0.2e-3, "deflection {}", rb.max_deflection);
+    assert!(rb.max_deflection > 10.0 * ra.max_deflection);
+    // the exit moved with the drift, but by less than the drift: the tissue gave way
+    let shift = rb.exit.unwrap().point.y - ra.exit.unwrap().point.y;
+    assert!(shift > 0.1e-3 && shift < drift, "shift {shift}");
+}
+
+#[test]
+fn figure_3_1_failures() {
+    let r = SutureNeedle::default().radius;
+    let crit = WorldConfig::default().criteria;
+    // (2) too shallow: centre high above the surface
+    let zc = 0.0155;
+    let alpha = (zc / r).acos();
+    let mut rig = Rig::new(WorldConfig::default());
+    rig.drive(0, 0.0, zc, theta_for_tip(-alpha - 0.1), theta_for_tip(alpha + 0.6), 0.0);
+    rig.world.end_throw();
+    assert!(matches!(
+        rig.world.throws()[0].outcome(&crit),
+        ThrowOutcome::Failed(ThrowFailure::TooShallow { .. })
+    ));
+    // (5) too deep: the exit lies beyond the needle's reach, it passes under the wound
+    let zc = 0.005;
+    let alpha = (zc / r).acos();
+    let mut rig = Rig::new(WorldConfig::default());
+    // stop with the suture end N_S (at φ = θ) just short of the entry (φ = −α)
+    rig.drive(0, 0.0, zc, theta_for_tip(-alpha - 0.1), -alpha - 0.05, 0.0);
+    rig.world.end_throw();
+    let rec = &rig.world.throws()[0];
+    assert!(rec.exit.is_none());
+    assert!(rec.max_depth > 0.005, "passes below the cleft: {}", rec.max_depth);
+    assert_eq!(rec.outcome(&crit), ThrowOutcome::Failed(ThrowFailure::NoExit));
+    // (1) not connecting: needle plane parallel to the wound, all on the left side
+    let mut rig = Rig::new(WorldConfig::default());
+    let zc = 0.0125;
+    let alpha = (zc / r).acos();
+    let turn = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::FRAC_PI_2);
+    let steps = ((2.0 * alpha + 0.6) / 0.002) as usize;
+    for k in 0..=steps {
+        let th = theta_for_tip(-alpha - 0.1) + (2.0 * alpha + 0.6) * k as f64 / steps as f64;
+        let p = needle_pose(0.0, 0.0, zc, th);
+        let q = Translation3::new(0.0, 0.006, 0.0) * Isometry3::from_parts(Translation3::identity(), turn) * p;
+        rig.hold_at(0, &q);
+        rig.step();
+    }
+    let rec = &rig.world.throws()[0];
+    assert_eq!(rec.entry_side, Some(Side::Left));
+    assert_eq!(rec.exit_side, Some(Side::Left));
+    assert_eq!(rec.outcome(&crit), ThrowOutcome::Failed(ThrowFailure::NotConnecting));
+}
+
+#[test]
+fn dragging_the_needle_sideways_tears_the_skin_or_loses_the_grasp() {
+    let r = SutureNeedle::default().radius;
+    let zc = 0.0125;
+    let alpha = (zc / r).acos();
+    let mut rig = Rig::new(WorldConfig::default());
+    let th = theta_for_tip(0.0);
+    rig.drive(0, 0.0, zc, theta_for_tip(-alpha - 0.1), th, 0.0);
+    // now drag 8 mm along the wound (x) without advancing
+    let mut ev = Vec::new();
+    for k in 0..=400 {
+        let p = needle_pose(8e-3 * k as f64 / 400.0, 0.0, zc, th);
+        rig.hold_at(0, &p);
+        ev.extend(rig.step());
+    }
+    let torn = ev.iter().any(|e| matches!(e, EventKind::TissueTorn { .. }));
+    let lost = ev.iter().any(|e| matches!(e, EventKind::GraspLost { cause: LossCause::TissueForce, .. } | EventKind::Slipped { .. }));
+    assert!(torn || lost, "{ev:?}");
+    assert!(rig.world.throws()[0].lateral_cut_area > 0.0);
+}
+
+#[test]
+fn inconsistent_hand_off_stresses_the_needle() {
+    let r = SutureNeedle::default().radius;
+    let zc = 0.0125;
+    let alpha = (zc / r).acos();
+    for (err_deg, expect_loss) in [(12.0f64, false), (24.0, true)] {
+        let mut rig = Rig::new(WorldConfig::default());
+        let th = theta_for_tip(alpha + 0.5);
+        rig.drive(0, 0.0, zc, theta_for_tip(-alpha - 0.1), th, 0.0);
+        let p = needle_pose(0.0, 0.0, zc, th);
+        rig.hold_at(1, &p);
+        // arm 1 closes with a yaw error (inside the SNAP capture region): the groove re-seats
+        // the needle relative to arm 1, which arm 0 (still closed) resists
+        rig.tip[1] = rig.tip[1] * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), err_deg.to_radians());
+        rig.jaw = [CLOSED, CLOSED];
+        let ev = rig.step();
+        assert!(ev.iter().any(|e| matches!(e, EventKind::Grasped { arm: 1, .. })), "{ev:?}");
+        assert!(ev.iter().any(|e| matches!(e, EventKind::HandOffStress { .. })), "{err_deg}: {ev:?}");
+        let lost = ev.iter().any(|e| matches!(e, EventKind::GraspLost { cause: LossCause::HandOffStress, .. }));
+        assert_eq!(lost, expect_loss, "{err_deg}: {ev:?}");
+    }
+}
+
+#[test]
+fn thread_tightens_after_the_throw() {
+    let mut cfg = WorldConfig::default();
+    cfg.thread.length = 0.08;
+    let r = cfg.needle.radius;
+    let mut rig = Rig::new(cfg);
+    let zc = 0.0125;
+    let alpha = (zc / r).acos();
+    let th = theta_for_tip(alpha + 0.5);
+    rig.drive(0, 0.0, zc, theta_for_tip(-alpha - 0.1), th, 0.0);
+    let p = needle_pose(0.0, 0.0, zc, th);
+    rig.hold_at(1, &p);
+    rig.jaw = [OPEN, CLOSED];
+    rig.step();
+    rig.drive(1, 0.0, zc, th, alpha + 0.3, 0.0);
+    assert!(rig.world.throws()[0].needle_through);
+    // pull straight up and away until taut
+    let start = rig.tip[1];
+    let mut ev = Vec::new();
+    for k in 0..2000 {
+        rig.tip[1] = Translation3::new(0.0, -2e-5 * k as f64, 4e-5 * k as f64) * start;
+        ev.extend(rig.step());
+        if rig.world.thread_tension() > 0.5 {
+            break;
+        }
+    }
+    assert!(ev.iter().any(|e| matches!(e, EventKind::ThreadTaut { throw: 0, .. })), "{ev:?}");
+    let th = rig.world.throws()[0].thread.unwrap();
+    assert!(th.slack < 1e-3, "{th:?}");
+    assert!(th.pulled_through > 0.02, "{th:?}");
+    assert!(rig.world.thread_remaining() < 1e-3);
+}
+
+#[test]
+fn dropped_needle_lies_on_the_table() {
+    let mut rig = Rig::new(WorldConfig::default());
+    rig.hold_at(0, &Isometry3::translation(0.0, 0.0, 0.05));
+    rig.step();
+    rig.jaw[0] = OPEN;
+    let ev = rig.step();
+    assert!(ev.iter().any(|e| matches!(e, EventKind::NeedleDropped)));
+    assert_eq!(rig.world.needle_support(), NeedleSupport::Resting);
+    assert!(rig.world.needle_in_world().translation.z < 1e-3);
+}
+
+#[test]
+fn table_7_2_snap_removes_orientation_spread() {
+    // stationary: SNAP reduces the orientation spread by a large factor
+    let (_, flat) = run_pickups(&PickupConfig::stationary(false, 11)).unwrap();
+    let (_, snap) = run_pickups(&PickupConfig::stationary(true, 11)).unwrap();
+    assert_eq!(flat.success_rate, 1.0);
+    assert_eq!(snap.success_rate, 1.0);
+    let worst = |s: &[f64; 6]| s[3].max(s[4]).max(s[5]);
+    assert!(worst(&flat.std) > 3.0 * worst(&snap.std), "flat {:?} snap {:?}", flat.std, snap.std);
+    // perturbed: the flat jaw keeps the perturbations (±30° in 10° steps: std ≈ 12° on the
+    // perturbed axes), the SNAP takes them out on the axes its groove constrains
+    let (_, flat) = run_pickups(&PickupConfig::perturbed(false, 11)).unwrap();
+    let (_, snap) = run_pickups(&PickupConfig::perturbed(true, 11)).unwrap();
+    assert!(flat.std[4] > 7.0 && flat.std[5] > 7.0, "flat {:?}", flat.std);
+    assert!(snap.std[4] < 0.3 * flat.std[4] && snap.std[5] < 0.3 * flat.std[5], "snap {:?} flat {:?}", snap.std, flat.std);
+    assert!(snap.success_rate >= 0.75 && snap.success_rate <= 1.0);
+}
