@@ -12,8 +12,9 @@
 //!   request handler (request bytes and time in, response bytes out) built on
 //!   `dvrk_driver::wire`. Fuzz it directly.
 //! - [`clock`]: wall clock or the deterministic lockstep clock.
-//! - [`serve`]: UDP (per-board or dVRK-library-compatible), raw Ethernet (AF_PACKET) and
-//!   in-process serving of a [`SharedSim`].
+//! - [`serve`]: UDP (per-board or dVRK-library-compatible), raw Ethernet (AF_PACKET), CAN FD
+//!   (in-memory bus or any `embedded-can` interface) and in-process serving of a [`SharedSim`]
+//!   ([`InProcess`] implements the driver's `mem::Responder`).
 //!
 //! # Example: two QLA boards on loopback UDP, lockstep clock
 //! ```no_run
@@ -60,5 +61,5 @@ pub use clock::{Clock, ClockMode, LockstepClock};
 pub use plant::{ActuatorCommand, ActuatorSense, MotorInertiaPlant, MotorParams, Plant};
 pub use rig::{Arrival, Rig, RigConfig, RigError, RigStats, Topology};
 pub use serve::{
-    board_ip, lock, serve_raw, serve_udp, shared, InProcess, ServerHandle, SharedSim, Sim, UdpConfig, UdpMode,
+    board_ip, lock, serve_can, serve_raw, serve_udp, shared, InProcess, ServerHandle, SharedSim, Sim, UdpConfig, UdpMode,
 };

@@ -1,6 +1,6 @@
 //! Serving a [`Rig`] to hosts over real transports: UDP (per-board addresses, or the dVRK host
 //! library's broadcast/multicast start-up as well), raw Ethernet on an interface (AF_PACKET),
-//! and in-process.
+//! the in-memory (or any `embedded-can`) CAN FD bus, and in-process.
 //!
 //! A served rig lives in a [`SharedSim`] (rig + clock behind a mutex) so tests can inspect it or
 //! inject faults while hosts talk to it. Each server runs on its own threads until
@@ -10,6 +10,10 @@
 use super::clock::{Clock, ClockMode};
 use super::rig::{Arrival, Rig, Topology};
 use super::sys::{PacketSocket, PktInfoSocket};
+use dvrk_driver::transport::can::{node_of_request, request_id, response_id, IsoTp};
+use dvrk_driver::transport::mem::Responder;
+use dvrk_driver::transport::{Dest, PeerAddr};
+use dvrk_driver::wire::packet::BROADCAST_NODE;
 use dvrk_driver::wire::eth::{board_mac, Frame, FrameRepr, Mac, MULTICAST_IP, MULTICAST_MAC, UDP_PORT};
 use std::io;
 use std::net::{Ipv4Addr, SocketAddr, SocketAddrV4, UdpSocket};
@@ -76,8 +80,8 @@ pub fn lock(sim: &SharedSim) -> MutexGuard<'_, Sim> {
 /// How the UDP server listens.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum UdpMode {
-    /// One socket per board at `base + id` (Ethernet-only) or one at `base` (bridge): unicast
-    /// only, any number of rigs on different base addresses can coexist.
+    /// One socket per board at `base + id` (Ethernet-only) or one for the hub at `base`
+    /// (bridge): unicast only; any number of rigs on different base addresses can coexist.
     PerBoard,
     /// One socket at `0.0.0.0:port` with IP_PKTINFO: boards are told apart by destination
     /// address, subnet broadcasts and multicast 224.0.0.100 reach the hub, replies come from the
@@ -171,7 +175,9 @@ pub fn serve_udp(sim: &SharedSim, cfg: UdpConfig) -> io::Result<ServerHandle> {
                 Topology::Bridge => vec![hub],
             };
             for id in served {
-                let addr = SocketAddrV4::new(board_ip(cfg.base, id), cfg.port);
+                // Bridge: the hub answers at the base address the host was given.
+                let ip = if topology == Topology::Bridge { cfg.base } else { board_ip(cfg.base, id) };
+                let addr = SocketAddrV4::new(ip, cfg.port);
                 let sock = UdpSocket::bind(addr)?;
                 sock.set_read_timeout(Some(IDLE_TICK))?;
                 let local = sock.local_addr()?;
@@ -352,6 +358,87 @@ impl InProcess {
     /// The shared sim.
     pub fn sim(&self) -> &SharedSim {
         &self.sim
+    }
+}
+
+impl Responder for InProcess {
+    /// Board side of `dvrk_driver::transport::mem::MemTransport`: `Dest::Node(n)` arrives at
+    /// board *n*'s address (bridge: at the hub, which forwards by node id), broadcast and
+    /// multicast at the broadcast address; replies come from `PeerAddr::Node(n)` (broadcast:
+    /// the hub's node).
+    fn handle(&mut self, dest: Dest, payload: &[u8], reply: &mut dyn FnMut(PeerAddr, &[u8])) {
+        let mut g = lock(&self.sim);
+        let hub = g.rig().hub_id();
+        let hub_node = g.rig().board(hub).map(|b| b.node_id()).unwrap_or(0);
+        let (arrival, peer) = match (dest, g.rig().topology()) {
+            (Dest::Node(n), Topology::EthernetOnly) if n != BROADCAST_NODE => (Arrival::Board(n), n),
+            (Dest::Node(n), Topology::Bridge) if n != BROADCAST_NODE => (Arrival::Board(hub), n),
+            _ => (Arrival::Broadcast, hub_node),
+        };
+        if let Some(r) = g.handle(arrival, payload) {
+            reply(PeerAddr::Node(peer), r);
+        }
+    }
+}
+
+/// Serve `sim` on a CAN FD bus through the driver's ISO 15765-2-style segmentation
+/// (`dvrk_driver::transport::can`): requests on 0x600 + node (0x63F broadcast), responses on
+/// 0x700 + node (node-63 reads are answered by the hub). `can` is any `embedded-can`
+/// non-blocking interface: a `MemCanNode` of an in-memory bus, or a SocketCAN socket.
+pub fn serve_can<C>(sim: &SharedSim, can: C, name: &str) -> ServerHandle
+where
+    C: embedded_can::nb::Can + Send + 'static,
+{
+    let stop = Arc::new(AtomicBool::new(false));
+    let mut h = ServerHandle { stop: stop.clone(), threads: Vec::new(), endpoints: Vec::new(), notes: Vec::new() };
+    {
+        let g = lock(sim);
+        for b in g.rig().boards() {
+            h.endpoints.push((b.id(), format!("can {name} ids {:#05x}/{:#05x}", 0x600 + b.node_id() as u16, 0x700 + b.node_id() as u16)));
+        }
+    }
+    let sim = sim.clone();
+    h.threads.push(std::thread::spawn(move || can_loop(IsoTp::new(can), sim, stop)));
+    h
+}
+
+fn can_loop<C: embedded_can::nb::Can>(mut tp: IsoTp<C>, sim: SharedSim, stop: Arc<AtomicBool>) {
+    let mut buf = [0u8; 4096];
+    let mut out = [0u8; 4096];
+    while !stop.load(Ordering::Relaxed) {
+        let got = tp.recv(&mut buf, IDLE_TICK, |id| {
+            node_of_request(id).map(|n| (n != BROADCAST_NODE).then(|| response_id(n)))
+        });
+        let (n, id) = match got {
+            Ok(v) => v,
+            Err(_) => {
+                lock(&sim).tick();
+                continue;
+            }
+        };
+        let node = node_of_request(id).unwrap_or(BROADCAST_NODE);
+        let reply = {
+            let mut g = lock(&sim);
+            let hub = g.rig().hub_id();
+            let hub_node = g.rig().board(hub).map(|b| b.node_id()).unwrap_or(0);
+            let (arrival, responder) = if node == BROADCAST_NODE {
+                (Arrival::Broadcast, hub_node)
+            } else if g.rig().topology() == Topology::Bridge {
+                (Arrival::Board(hub), node)
+            } else {
+                (Arrival::Board(node), node)
+            };
+            match g.handle(arrival, &buf[..n]) {
+                Some(r) if r.len() <= out.len() => {
+                    out[..r.len()].copy_from_slice(r);
+                    Some((r.len(), responder))
+                }
+                _ => None,
+            }
+        };
+        if let Some((len, responder)) = reply {
+            let _ = tp.send(response_id(responder), Some(request_id(responder)), &out[..len], Duration::from_millis(20));
+        }
     }
 }
 
