@@ -5,6 +5,10 @@
 //!   (IEEE-1394 async packets, CRC-32/BZIP2, the Ethernet control word and trailing bytes, raw
 //!   Ethernet frames, real-time block layouts, the hub buffer) and the typed register map.
 //!   Usable by a host and by a (simulated) board alike.
+//! - [`transport`]: one `Transport` trait (UDP, raw Ethernet, CAN FD, in-memory), wrappers
+//!   (fault injection, pcap, tracing) and the request/response matcher `Port`.
+//! - [`board`]: discovery, register access, power/amp/watchdog, and the allocation-free
+//!   real-time cycle (`board::rt::RtController`) over the three protocols.
 //!
 //! ```
 //! use dvrk_driver::wire::{crc::crc32_bzip2, packet::{Kind, Repr}, CrcMode};
@@ -14,4 +18,7 @@
 //! repr.emit(&mut buf, CrcMode::Full).unwrap();
 //! assert_eq!(&buf[12..], &0x9111_E555u32.to_be_bytes());
 //! ```
+pub mod board;
+pub mod transport;
 pub mod wire;
+pub mod arm;

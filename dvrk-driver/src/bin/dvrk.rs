@@ -1,0 +1,392 @@
+//! `dvrk`: command-line access to dVRK FPGA1394/QLA boards.
+//!
+//! ```text
+//! dvrk --port udp:169.254.0.100 scan
+//! dvrk --port udp:127.0.0.100 read 0 4
+//! dvrk --port eth:eth1 write 0 0x3 0x1680
+//! dvrk --port udp:127.0.0.100 --pcap cap.pcap block-read 0 0 32
+//! dvrk --port udp:127.0.0.100 monitor --protocol srbw
+//! ```
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand};
+use dvrk_driver::board::{
+    self,
+    rt::{BoardState, RtController, RtProtocol},
+    DiscoverOptions, Discovery,
+};
+use dvrk_driver::transport::{self, pcap::PcapWriter, trace::Tracer, Port, Transport};
+use dvrk_driver::wire::regs;
+use std::io::BufWriter;
+use std::net::Ipv4Addr;
+use std::time::{Duration, Instant};
+
+#[derive(Parser, Debug)]
+#[command(name = "dvrk", version, about = "dVRK FPGA1394/QLA board tool")]
+struct Cli {
+    /// transport: udp:IP[:PORT] | eth:IFACE | can:IFACE
+    #[arg(long, short, default_value = "udp:169.254.0.100")]
+    port: String,
+    /// write every packet sent and received to this pcap file
+    #[arg(long)]
+    pcap: Option<std::path::PathBuf>,
+    /// reply timeout in milliseconds
+    #[arg(long, default_value_t = 20)]
+    timeout_ms: u64,
+    /// log packets (tracing, RUST_LOG=dvrk_driver=debug for details)
+    #[arg(long, short)]
+    verbose: bool,
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand, Debug)]
+enum Cmd {
+    /// discover boards: id, hardware, firmware, FPGA generation, topology
+    Scan {
+        /// first broadcast this base IP to the boards (register 11)
+        #[arg(long)]
+        assign_ip: Option<Ipv4Addr>,
+    },
+    /// read a quadlet register
+    Read {
+        /// node (board id in Ethernet-only mode; 63 = hub)
+        node: String,
+        /// register address (e.g. 4, 0x45)
+        addr: String,
+    },
+    /// write a quadlet register
+    Write {
+        /// node
+        node: String,
+        /// register address
+        addr: String,
+        /// value
+        value: String,
+    },
+    /// block read (default: the real-time block at 0)
+    BlockRead {
+        /// node
+        node: String,
+        /// start address
+        #[arg(default_value = "0")]
+        addr: String,
+        /// quadlets (default: the board's real-time block size)
+        quadlets: Option<usize>,
+    },
+    /// live per-axis view in the manner of qladisp
+    Monitor {
+        /// srw | srbw | bqrw
+        #[arg(long, default_value = "srbw")]
+        protocol: String,
+        /// refresh rate, Hz
+        #[arg(long, default_value_t = 20.0)]
+        rate: f64,
+        /// print this many plain-text snapshots instead of the terminal UI
+        #[arg(long)]
+        plain: Option<u32>,
+        /// also send idle real-time writes (keeps the watchdog fed)
+        #[arg(long)]
+        write: bool,
+    },
+}
+
+fn num(s: &str) -> Result<u64> {
+    let s = s.trim();
+    let v = if let Some(h) = s.strip_prefix("0x").or_else(|| s.strip_prefix("0X")) {
+        u64::from_str_radix(h, 16)
+    } else {
+        s.parse()
+    };
+    v.with_context(|| format!("not a number: {s:?}"))
+}
+
+fn open_port(cli: &Cli) -> Result<Port<Box<dyn Transport + Send>>> {
+    let mut t: Box<dyn Transport + Send> = transport::open(&cli.port)?;
+    if let Some(path) = &cli.pcap {
+        let f = std::fs::File::create(path).with_context(|| format!("creating {path:?}"))?;
+        t = Box::new(PcapWriter::new(t, BufWriter::new(f))?);
+    }
+    if cli.verbose {
+        t = Box::new(Tracer::new(t));
+    }
+    let mut p = Port::new(t);
+    p.set_timeout(Duration::from_millis(cli.timeout_ms));
+    Ok(p)
+}
+
+fn print_scan(d: &Discovery) {
+    println!("topology: {:?}, hub board: {:?}", d.topology, d.hub_board);
+    println!(
+        "{:>5} {:>4} {:>6} {:>4} {:>5} {:>10}  layout",
+        "board", "node", "hw", "fw", "fpga", "git"
+    );
+    for b in &d.boards {
+        println!(
+            "{:>5} {:>4} {:>6} {:>4} {:>5} {:>#10x}  {}M/{}E {:?}",
+            b.board_id,
+            b.node,
+            format!("{:?}", b.hw),
+            b.firmware,
+            format!("{:?}", b.fpga),
+            b.git,
+            b.layout.motors,
+            b.layout.encoders,
+            b.layout.format
+        );
+    }
+}
+
+fn discover<T: Transport>(port: &mut Port<T>, assign_ip: Option<Ipv4Addr>) -> Result<Discovery> {
+    let opts = DiscoverOptions {
+        assign_ip,
+        ..DiscoverOptions::default()
+    };
+    Ok(board::discover(port, &opts)?)
+}
+
+fn main() -> Result<()> {
+    let cli = Cli::parse();
+    if cli.verbose {
+        tracing_subscriber::fmt()
+            .with_env_filter(
+                tracing_subscriber::EnvFilter::try_from_default_env()
+                    .unwrap_or_else(|_| "dvrk_driver=debug".into()),
+            )
+            .with_writer(std::io::stderr)
+            .init();
+    }
+    let mut port = open_port(&cli)?;
+    match &cli.cmd {
+        Cmd::Scan { assign_ip } => {
+            let d = discover(&mut port, *assign_ip)?;
+            print_scan(&d);
+        }
+        Cmd::Read { node, addr } => {
+            let v = board::read_reg(&mut port, num(node)? as u8, num(addr)? as u16)?;
+            println!("{v:#010x} ({v})");
+        }
+        Cmd::Write { node, addr, value } => {
+            board::write_reg(
+                &mut port,
+                num(node)? as u8,
+                num(addr)? as u16,
+                num(value)? as u32,
+            )?;
+        }
+        Cmd::BlockRead {
+            node,
+            addr,
+            quadlets,
+        } => {
+            let node = num(node)? as u8;
+            let n = match quadlets {
+                Some(q) => *q,
+                None => {
+                    let hw = board::read_reg(&mut port, node, 4)?;
+                    let fw = board::read_reg(&mut port, node, 7)?;
+                    board::layout_for(node, regs::HwVersion::from_reg(hw), fw)?.read_quadlets()
+                }
+            };
+            let mut buf = vec![0u8; 4 * n];
+            board::read_block(&mut port, node, num(addr)? as u16, &mut buf)?;
+            for (i, q) in buf.chunks(4).enumerate() {
+                let v = u32::from_be_bytes([q[0], q[1], q[2], q[3]]);
+                print!("{v:08x}{}", if i % 8 == 7 { "\n" } else { " " });
+            }
+            if n % 8 != 0 {
+                println!();
+            }
+        }
+        Cmd::Monitor {
+            protocol,
+            rate,
+            plain,
+            write,
+        } => {
+            let proto: RtProtocol = protocol.parse().map_err(anyhow::Error::msg)?;
+            if !(*rate > 0.0 && rate.is_finite()) {
+                bail!("rate must be positive");
+            }
+            let d = discover(&mut port, None)?;
+            let mut ctl = RtController::new(&d, proto)?;
+            monitor(&mut port, &mut ctl, &d, *rate, *plain, *write)?;
+        }
+    }
+    eprintln!("{}", summary(port.stats()));
+    Ok(())
+}
+
+fn summary(s: &transport::PortStats) -> String {
+    format!(
+        "requests {} accepted {} timeouts {} rejected {} (tl {} tcode {} node {} len {} peer {} malformed {})",
+        s.requests,
+        s.accepted,
+        s.timeouts,
+        s.rejected(),
+        s.rejected_tl,
+        s.rejected_tcode,
+        s.rejected_node,
+        s.rejected_len,
+        s.rejected_peer,
+        s.rejected_malformed
+    )
+}
+
+fn axis_rows(st: &BoardState) -> Vec<[String; 8]> {
+    (0..st.num_axes as usize)
+        .map(|i| {
+            let a = &st.axes[i];
+            [
+                format!("{}", i + 1),
+                format!("{}{}", a.encoder, if a.encoder_overflow { "!" } else { "" }),
+                format!("{:.0}", a.velocity),
+                format!("{:04x}", a.pot),
+                format!("{:04x}", a.current),
+                format!("{:04x}", a.setpoint),
+                format!(
+                    "{}{}{}",
+                    if a.amp_on { "ON" } else { "off" },
+                    if a.amp_fault { " FAULT" } else { "" },
+                    if a.safety_trip { " TRIP" } else { "" }
+                ),
+                format!(
+                    "{}{}{}",
+                    if a.home { "H" } else { "-" },
+                    if a.pos_limit { "+" } else { "-" },
+                    if a.neg_limit { "-" } else { "." }
+                ),
+            ]
+        })
+        .collect()
+}
+
+fn board_line(st: &BoardState) -> String {
+    format!(
+        "board {}  status {:08x}  power {}  relay {}  mv {}  watchdog {}  temp {}/{} °C  dt {:.3} ms{}",
+        st.board_id,
+        st.status,
+        if st.power_enabled() { "on" } else { "off" },
+        if st.relay_closed() { "closed" } else { "open" },
+        if st.motor_voltage_good() { "good" } else { "low" },
+        if st.watchdog_timeout() { "TIMEOUT" } else { "ok" },
+        st.temperature[0] as f64 / 2.0,
+        st.temperature[1] as f64 / 2.0,
+        st.timestamp_s() * 1e3,
+        if st.valid { "" } else { "  (stale)" },
+    )
+}
+
+const HEADERS: [&str; 8] = [
+    "axis",
+    "encoder",
+    "vel cnt/s",
+    "pot",
+    "cur",
+    "dac",
+    "amp",
+    "H+-",
+];
+
+fn step<T: Transport>(port: &mut Port<T>, ctl: &mut RtController, write: bool) -> Option<String> {
+    let r = ctl.read(port);
+    if write {
+        let _ = ctl.write(port);
+    }
+    r.err().map(|e| e.to_string())
+}
+
+fn monitor<T: Transport>(
+    port: &mut Port<T>,
+    ctl: &mut RtController,
+    d: &Discovery,
+    rate: f64,
+    plain: Option<u32>,
+    write: bool,
+) -> Result<()> {
+    let period = Duration::from_secs_f64(1.0 / rate);
+    if let Some(n) = plain {
+        for _ in 0..n {
+            let err = step(port, ctl, write);
+            for st in ctl.states() {
+                println!("{}", board_line(st));
+                println!("  {}", HEADERS.join("\t"));
+                for r in axis_rows(st) {
+                    println!("  {}", r.join("\t"));
+                }
+            }
+            if let Some(e) = err {
+                println!("error: {e}");
+            }
+            std::thread::sleep(period);
+        }
+        return Ok(());
+    }
+    use crossterm::event::{self, Event, KeyCode};
+    use ratatui::{
+        layout::{Constraint, Layout},
+        style::{Modifier, Style},
+        widgets::{Block, Borders, Paragraph, Row, Table},
+    };
+    let mut term = ratatui::init();
+    let res = (|| -> Result<()> {
+        let mut last_err = String::new();
+        loop {
+            let t0 = Instant::now();
+            if let Some(e) = step(port, ctl, write) {
+                last_err = e;
+            }
+            let states = ctl.states().to_vec();
+            let stats = summary(port.stats());
+            let title = format!(
+                "dvrk monitor — {:?}, {:?} — q to quit",
+                d.topology,
+                ctl.protocol()
+            );
+            term.draw(|f| {
+                let n = states.len();
+                let mut cons = vec![Constraint::Length(1)];
+                for st in &states {
+                    cons.push(Constraint::Length(st.num_axes as u16 + 4));
+                }
+                cons.push(Constraint::Length(2));
+                let areas = Layout::vertical(cons).split(f.area());
+                f.render_widget(
+                    Paragraph::new(title.clone())
+                        .style(Style::default().add_modifier(Modifier::BOLD)),
+                    areas[0],
+                );
+                for (k, st) in states.iter().enumerate() {
+                    let rows = axis_rows(st).into_iter().map(Row::new);
+                    let widths = [
+                        Constraint::Length(5),
+                        Constraint::Length(10),
+                        Constraint::Length(10),
+                        Constraint::Length(6),
+                        Constraint::Length(6),
+                        Constraint::Length(6),
+                        Constraint::Length(14),
+                        Constraint::Length(4),
+                    ];
+                    let table = Table::new(rows, widths)
+                        .header(
+                            Row::new(HEADERS).style(Style::default().add_modifier(Modifier::BOLD)),
+                        )
+                        .block(Block::default().borders(Borders::ALL).title(board_line(st)));
+                    f.render_widget(table, areas[1 + k]);
+                }
+                f.render_widget(Paragraph::new(format!("{stats}\n{last_err}")), areas[n + 1]);
+            })?;
+            let wait = period.saturating_sub(t0.elapsed());
+            if event::poll(wait)? {
+                if let Event::Key(k) = event::read()? {
+                    if matches!(k.code, KeyCode::Char('q') | KeyCode::Esc) {
+                        return Ok(());
+                    }
+                }
+            }
+        }
+    })();
+    ratatui::restore();
+    res
+}
