@@ -39,11 +39,17 @@ fn bench(c: &mut Criterion) {
     let alpha = needle.arc_angle;
     let model = DMatrix::from_fn(12, 2, |i, k| {
         let s = alpha * i as f64 / 11.0;
-        if k == 0 { s.cos() } else { s.sin() }
+        if k == 0 {
+            s.cos()
+        } else {
+            s.sin()
+        }
     });
     let mut state = 1u64;
     let mut rnd = move || {
-        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         (state >> 11) as f64 / (1u64 << 53) as f64
     };
     let n_in = 256;

@@ -87,9 +87,13 @@ pub(crate) fn fit_plane(pts: &[Point3<f64>]) -> Option<(Point3<f64>, Vector3<f64
     let eig = cov.symmetric_eigen();
     let mut idx = [0usize, 1, 2];
     idx.sort_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]));
-    let (l0, l1) = (eig.eigenvalues[idx[0]], eig.eigenvalues[idx[1]]);
-    // a line (second eigenvalue ≈ smallest) gives no plane
-    if l1 <= 4.0 * l0.max(0.0) + 1e-18 {
+    let (l0, l1, l2) = (
+        eig.eigenvalues[idx[0]],
+        eig.eigenvalues[idx[1]],
+        eig.eigenvalues[idx[2]],
+    );
+    // a line (second eigenvalue ≪ largest) gives no plane
+    if l1 <= 1e-4 * l2 || l2 <= 0.0 {
         return None;
     }
     let normal = eig.eigenvectors.column(idx[0]).into_owned().normalize();

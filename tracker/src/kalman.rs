@@ -47,8 +47,8 @@ impl Default for KalmanConfig {
             rotation_noise: 0.1,
             held_position_per_m: 0.1,
             held_rotation_per_rad: 0.1,
-            min_measurement_position: 0.2e-3,
-            min_measurement_rotation: 0.5f64.to_radians(),
+            min_measurement_position: 1.0e-3,
+            min_measurement_rotation: 4f64.to_radians(),
             gate: 22.46,
             lost_after: 5,
         }
@@ -180,10 +180,8 @@ impl PoseFilter {
             // the translation of Δ also moves the position error through R_Δ only (Δ known)
             self.cov = f * self.cov * f.transpose();
             let p = delta * nalgebra::Point3::from(self.pose.translation.vector);
-            self.pose = Isometry3::from_parts(
-                Translation3::from(p),
-                delta.rotation * self.pose.rotation,
-            );
+            self.pose =
+                Isometry3::from_parts(Translation3::from(p), delta.rotation * self.pose.rotation);
             let moved = delta.translation.vector.norm();
             let turned = delta.rotation.angle();
             let sp = c.held_position_per_m * moved + c.held_rotation_per_rad * turned * 0.01;

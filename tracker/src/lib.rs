@@ -53,6 +53,5 @@ pub use error::{ConfigError, CpdError, Side, TrackError};
 pub use kalman::{FilterStatus, KalmanConfig, PoseFilter, UpdateOutcome};
 pub use segment::{HsvBand, SearchRegion, Segmentation, SegmentationConfig};
 pub use tracker::{
-    FitQuality, NeedleEstimate, Prior, StereoConfig, TipSource, Tracker, TrackerConfig,
-    WorldPoses,
+    FitQuality, NeedleEstimate, Prior, StereoConfig, TipSource, Tracker, TrackerConfig, WorldPoses,
 };

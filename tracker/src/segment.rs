@@ -214,7 +214,14 @@ impl Segmenter {
         let f = cfg.downsample.max(1) as i32;
         let src = if f > 1 {
             let size = Size::new(img.width as i32 / f, img.height as i32 / f);
-            imgproc::resize(&self.rgb, &mut self.small, size, 0.0, 0.0, imgproc::INTER_AREA)?;
+            imgproc::resize(
+                &self.rgb,
+                &mut self.small,
+                size,
+                0.0,
+                0.0,
+                imgproc::INTER_AREA,
+            )?;
             &self.small
         } else {
             &self.rgb
@@ -335,12 +342,7 @@ impl Segmenter {
             });
             areas.push((l, area, inside));
         }
-        let largest = areas
-            .iter()
-            .filter(|a| a.2)
-            .map(|a| a.1)
-            .max()
-            .unwrap_or(0);
+        let largest = areas.iter().filter(|a| a.2).map(|a| a.1).max().unwrap_or(0);
         let min_area = (cfg.min_component_px as f64)
             .max(cfg.min_component_fraction * largest as f64)
             .ceil() as i32;

@@ -190,11 +190,11 @@ fn draw(
         } else {
             rng.range(110.0, 340.0)
         };
-        let col = rgb(
-            hsv_to_rgb(hue, rng.range(0.2, 0.9), rng.range(0.2, 0.9)),
-            e,
+        let col = rgb(hsv_to_rgb(hue, rng.range(0.2, 0.9), rng.range(0.2, 0.9)), e);
+        let c = Point::new(
+            rng.range(0.0, w as f64) as i32,
+            rng.range(0.0, h as f64) as i32,
         );
-        let c = Point::new(rng.range(0.0, w as f64) as i32, rng.range(0.0, h as f64) as i32);
         match rng.next_u64() % 3 {
             0 => imgproc::circle(
                 &mut img,
@@ -232,7 +232,10 @@ fn draw(
         }
     }
     for _ in 0..6 {
-        let c = Point::new(rng.range(0.0, w as f64) as i32, rng.range(0.0, h as f64) as i32);
+        let c = Point::new(
+            rng.range(0.0, w as f64) as i32,
+            rng.range(0.0, h as f64) as i32,
+        );
         imgproc::circle(
             &mut img,
             c,
@@ -302,11 +305,14 @@ fn draw(
     if shaft {
         let sm = alpha * 0.5;
         let p = to_cam * (scene.needle_in_left * needle.point_at(sm));
-        let t = to_cam.rotation * (scene.needle_in_left.rotation * Vector3::new(-sm.sin(), sm.cos(), 0.0));
-        let half = needle.radius * alpha * match scene.occlusion {
-            Occlusion::Shaft { fraction } => fraction / 2.0,
-            _ => 0.0,
-        };
+        let t = to_cam.rotation
+            * (scene.needle_in_left.rotation * Vector3::new(-sm.sin(), sm.cos(), 0.0));
+        let half = needle.radius
+            * alpha
+            * match scene.occlusion {
+                Occlusion::Shaft { fraction } => fraction / 2.0,
+                _ => 0.0,
+            };
         if let Some(q) = cam.project(&p) {
             // a bar across the needle, as wide as the hidden part
             let a = cam.project(&(p + t * half));
@@ -364,7 +370,11 @@ pub fn render(calibration: &StereoCalibration, scene: &Scene) -> Result<StereoFr
 /// plane normal within 60° of facing the left camera) for seed `seed`.
 pub fn random_pose(seed: u64) -> Isometry3<f64> {
     let mut r = SplitMix::new(seed.wrapping_mul(31).wrapping_add(7));
-    let t = Vector3::new(r.range(-0.03, 0.04), r.range(-0.03, 0.03), r.range(0.21, 0.29));
+    let t = Vector3::new(
+        r.range(-0.03, 0.04),
+        r.range(-0.03, 0.03),
+        r.range(0.21, 0.29),
+    );
     // normal roughly toward the camera (−z), tilted up to 60°
     let tilt = r.range(0.0, 60f64.to_radians());
     let az = r.range(0.0, std::f64::consts::TAU);

@@ -14,8 +14,8 @@ use serde::{Deserialize, Serialize};
 use crate::cpd::{Cpd, CpdConfig, CpdResult, Transform};
 use crate::error::{ConfigError, Side, TrackError};
 use crate::geometry::{
-    circle_residual, distort_to_px, essential, fit_circle_2d, fit_plane, plane_basis,
-    triangulate, undistort,
+    circle_residual, distort_to_px, essential, fit_circle_2d, fit_plane, plane_basis, triangulate,
+    undistort,
 };
 use crate::kalman::{FilterStatus, KalmanConfig, PoseFilter, UpdateOutcome};
 use crate::segment::{SearchRegion, Segmentation, SegmentationConfig, Segmenter};
@@ -347,9 +347,11 @@ impl Tracker {
             });
         }
         let world = match &config.world_robot {
-            Some(r) => Some(*calibration.registration(r).ok_or_else(|| {
-                ConfigError::NoRegistration { robot: r.clone() }
-            })?),
+            Some(r) => Some(
+                *calibration
+                    .registration(r)
+                    .ok_or_else(|| ConfigError::NoRegistration { robot: r.clone() })?,
+            ),
             None => None,
         };
         let m = config.stereo.model_points;
@@ -670,14 +672,15 @@ impl Tracker {
                     let spx = (sigma * cam.intrinsics.fx / z).max(3.0);
                     let s2 = (spx * spx).max(9.0);
                     match cpd.rigid(&x, &self.model, Some(&init), Some(s2)) {
-                        Ok(r) => match cpd.affine(&x, &self.model, Some(&r.transform), Some(r.sigma2))
-                        {
-                            Ok(a) => {
-                                let sc = score(&a.transform);
-                                consider(&mut best, sc, a)
+                        Ok(r) => {
+                            match cpd.affine(&x, &self.model, Some(&r.transform), Some(r.sigma2)) {
+                                Ok(a) => {
+                                    let sc = score(&a.transform);
+                                    consider(&mut best, sc, a)
+                                }
+                                Err(e) => last_err = Some(e),
                             }
-                            Err(e) => last_err = Some(e),
-                        },
+                        }
                         Err(e) => last_err = Some(e),
                     }
                 }
@@ -869,7 +872,9 @@ impl Tracker {
         // trim mismatched correspondences: distance to a free circle fit, twice
         let mut kept: Vec<Point3<f64>> = pts.to_vec();
         for _ in 0..2 {
-            let Some((cen, nrm, _)) = fit_plane(&kept) else { break };
+            let Some((cen, nrm, _)) = fit_plane(&kept) else {
+                break;
+            };
             let (u1, u2) = plane_basis(&nrm);
             let q: Vec<Vector2<f64>> = kept
                 .iter()
@@ -878,7 +883,9 @@ impl Tracker {
                     Vector2::new(d.dot(&u1), d.dot(&u2))
                 })
                 .collect();
-            let Some((cc, rr)) = fit_circle_2d(&q) else { break };
+            let Some((cc, rr)) = fit_circle_2d(&q) else {
+                break;
+            };
             let centre3 = cen.coords + u1 * cc.x + u2 * cc.y;
             let res: Vec<f64> = kept
                 .iter()
@@ -1031,11 +1038,7 @@ impl Tracker {
             let ex = b1;
             let ey = z.cross(&ex);
             // visible interval in this orientation's angle ψ (CCW about z)
-            let lo = if sgn > 0.0 {
-                phi_a
-            } else {
-                -(phi_a + extent)
-            };
+            let lo = if sgn > 0.0 { phi_a } else { -(phi_a + extent) };
             // admissible suture-end angles: [lo + extent − α, lo]
             let (amin, amax) = if extent <= alpha {
                 (lo + extent - alpha, lo)
@@ -1119,7 +1122,8 @@ impl Tracker {
         let tip = needle_pose * tip_in_needle;
         let d = tip.translation.vector - c;
         let mut jt = Matrix6::identity();
-        jt.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-d.cross_matrix()));
+        jt.fixed_view_mut::<3, 3>(0, 3)
+            .copy_from(&(-d.cross_matrix()));
         let tip_cov = jt * needle_cov * jt.transpose();
         Ok(Measurement {
             needle: needle_pose,
@@ -1161,11 +1165,7 @@ fn affine_ls(model: &DMatrix<f64>, target: &DMatrix<f64>) -> Option<Transform> {
     }
     let sol = a.svd(true, true).solve(target, 1e-12).ok()?;
     // sol is 3 × 2: rows (bᵀ; tᵀ)
-    let b = DMatrix::from_row_slice(
-        2,
-        2,
-        &[sol[(0, 0)], sol[(1, 0)], sol[(0, 1)], sol[(1, 1)]],
-    );
+    let b = DMatrix::from_row_slice(2, 2, &[sol[(0, 0)], sol[(1, 0)], sol[(0, 1)], sol[(1, 1)]]);
     let t = DVector::from_vec(vec![sol[(2, 0)], sol[(2, 1)]]);
     Some(Transform::Affine { b, t })
 }
@@ -1219,9 +1219,7 @@ pub(crate) fn direct_ellipse_init(x: &DMatrix<f64>) -> Option<Transform> {
     let a1 = best?;
     let a2 = t * a1;
     let (a, b, c, d, e, f) = (a1.x, a1.y, a1.z, a2.x, a2.y, a2.z);
-    let centre = Matrix2::new(2.0 * a, b, b, 2.0 * c)
-        .try_inverse()?
-        * Vector2::new(-d, -e);
+    let centre = Matrix2::new(2.0 * a, b, b, 2.0 * c).try_inverse()? * Vector2::new(-d, -e);
     let fc = a * centre.x * centre.x
         + b * centre.x * centre.y
         + c * centre.y * centre.y
@@ -1314,92 +1312,4 @@ fn pca_inits(x: &DMatrix<f64>, alpha: f64) -> Vec<Transform> {
         });
     }
     out
-}
-
-#[cfg(test)]
-mod diag {
-    use super::*;
-    use crate::synth;
-
-    #[test]
-    #[ignore]
-    fn diag() {
-        let cal = synth::report_rig();
-        let needle = SutureNeedle::default();
-        for seed in 0..6u64 {
-            let truth = synth::random_pose(seed);
-            let frame = synth::render(&cal, &synth::Scene::new(truth, seed)).unwrap();
-            let mut t = Tracker::new(cal.clone(), needle, TrackerConfig::default()).unwrap();
-            if seed == 4 {
-                use opencv::prelude::*;
-                let mut m = opencv::core::Mat::new_rows_cols_with_default(960, 1280, opencv::core::CV_8UC3, opencv::core::Scalar::all(0.0)).unwrap();
-                m.data_bytes_mut().unwrap().copy_from_slice(&frame.left.data);
-                let mut bgr = opencv::core::Mat::default();
-                opencv::imgproc::cvt_color(&m, &mut bgr, opencv::imgproc::COLOR_RGB2BGR, 0).unwrap();
-                opencv::imgcodecs::imwrite("/tmp/seed4_left.png", &bgr, &opencv::core::Vector::new()).unwrap();
-            }
-            let t0 = std::time::Instant::now();
-            let mut segs = vec![];
-            for i in 0..2 {
-                let img = if i == 0 { &frame.left } else { &frame.right };
-                let s = t.seg[i].segment(img, Side::Left, &t.config.segmentation, None).unwrap();
-                segs.push(s);
-            }
-            let t1 = t0.elapsed();
-            let mut fits = vec![];
-            for i in 0..2 {
-                let cam = if i == 0 { &cal.left } else { &cal.right };
-                let f = t.fit_ellipse(&segs[i], cam, Side::Left, None).unwrap();
-                // truth: distance of projected true arc points to fitted ellipse (min over θ)
-                let to = if i == 0 { Isometry3::identity() } else { cal.left_in_right };
-                let mut worst: f64 = 0.0;
-                for p in needle.sample(20) {
-                    let q = to * (truth * p);
-                    let u = to_undist_px(cam, &Vector2::new(q.x / q.z, q.y / q.z));
-                    let dmin = (0..720).map(|k| (f.at(k as f64 * 0.00872664626) - u).norm()).fold(f64::MAX, f64::min);
-                    worst = worst.max(dmin);
-                }
-                println!("seed {seed} img {i}: {} px, {} pts, comps {}, vfloor {}, σ {:.2}px, worst true-arc dist {:.2}px, B {:?}",
-                    segs[i].pixels, segs[i].points.len(), segs[i].components, segs[i].value_floor, f.sigma_px, worst, f.b.as_slice());
-                if seed == 4 && i == 0 {
-                    use opencv::prelude::*;
-                    let mut m = opencv::core::Mat::default();
-                    opencv::imgproc::resize(&segs[0].mask, &mut m, opencv::core::Size::new(1280, 960), 0.0, 0.0, opencv::imgproc::INTER_NEAREST).unwrap();
-                    let mut c = opencv::core::Mat::default();
-                    opencv::imgproc::cvt_color(&m, &mut c, opencv::imgproc::COLOR_GRAY2BGR, 0).unwrap();
-                    for k in 0..360 {
-                        let q = f.at(k as f64 * 0.01745329);
-                        let px = distort_to_px(cam, &from_undist_px(cam, &q));
-                        opencv::imgproc::circle(&mut c, opencv::core::Point::new(px.x as i32, px.y as i32), 1, opencv::core::Scalar::new(0.0, 0.0, 255.0, 0.0), -1, 8, 0).unwrap();
-                    }
-                    for p in needle.sample(30) {
-                        let px = cam.project(&(truth * p)).unwrap();
-                        opencv::imgproc::circle(&mut c, opencv::core::Point::new(px.x as i32, px.y as i32), 2, opencv::core::Scalar::new(0.0, 255.0, 0.0, 0.0), -1, 8, 0).unwrap();
-                    }
-                    for p in &segs[0].points {
-                        opencv::imgproc::circle(&mut c, opencv::core::Point::new(p.x as i32, p.y as i32), 0, opencv::core::Scalar::new(255.0, 0.0, 0.0, 0.0), -1, 8, 0).unwrap();
-                    }
-                    let roi = opencv::core::Mat::roi(&c, opencv::core::Rect::new(600, 250, 400, 300)).unwrap();
-                    opencv::imgcodecs::imwrite("/tmp/seed4_mask.png", &roi, &opencv::core::Vector::new()).unwrap();
-                }
-                fits.push(f);
-            }
-            let t2 = t0.elapsed();
-            let r = t.correspond(&fits[0], &fits[1], &segs[0], &segs[1]);
-            let t3 = t0.elapsed();
-            match r {
-                Ok(pts) => {
-                    let dist: Vec<f64> = pts.iter().map(|p| {
-                        let q = truth.inverse() * p;
-                        let rr = (q.x * q.x + q.y * q.y).sqrt();
-                        ((rr - needle.radius).powi(2) + q.z * q.z).sqrt() * 1e3
-                    }).collect();
-                    let mean = dist.iter().sum::<f64>() / dist.len() as f64;
-                    println!("   {} pts, mean dist to true circle {:.3} mm, max {:.3}", pts.len(), mean, dist.iter().cloned().fold(0.0, f64::max));
-                }
-                Err(e) => println!("   correspond: {e}"),
-            }
-            println!("   times seg {:?} fit {:?} corr {:?}", t1, t2 - t1, t3 - t2);
-        }
-    }
 }
