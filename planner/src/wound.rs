@@ -373,7 +373,8 @@ pub fn throw_specs(wound: &WoundSpec) -> Result<Vec<ThrowSpec>, PlanError> {
         // the wound pieces near this throw
         let a = Point3::from(e.translation.vector);
         let b = Point3::from(x.translation.vector);
-        let reach = chord + wound.depth + wound.width;
+        // pieces farther from the bite than a pitch cannot meet this throw's (planar) path
+        let reach = 0.5 * wound.pitch + wound.safety_margin;
         spec.zones = all_zones
             .iter()
             .filter(|z| z.segment_distance(&a, &b).distance < reach)

@@ -175,7 +175,8 @@ impl StayOutZone {
 /// Convex pieces of the wound volume: the wound is the spline `spline` (points on the tissue
 /// surface, m), `width` wide (m, across the wound) and `depth` deep (m, along `-up`), extended
 /// `above` metres over the surface so that no path can pass over it. One convex piece per
-/// spline segment, each lengthened by `width/2` at both ends so neighbours overlap at bends.
+/// spline segment, each lengthened by `min(width/2, length/4)` at both ends so neighbours
+/// overlap at bends.
 ///
 /// # Errors
 /// [`PlanError::InvalidZone`] for a degenerate piece (zero width/depth, repeated points).
@@ -197,7 +198,7 @@ pub fn wound_zones(
         }
         let t = t / len;
         let side = up.cross(&t);
-        let ext = t * (0.5 * width);
+        let ext = t * (0.5 * width).min(0.25 * len);
         let mut pts = Vec::with_capacity(8);
         for (p, e) in [(w[0], -ext), (w[1], ext)] {
             for s in [-0.5 * width, 0.5 * width] {
