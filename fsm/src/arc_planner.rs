@@ -98,12 +98,13 @@ impl ArcPlanner {
         }
         let (c, t) = along(&input.wound_path, s);
         let n0 = input.surface_normal.normalize();
-        let n = (n0 - t * t.dot(&n0)).try_normalize(1e-9).ok_or_else(|| {
-            PlanError::InvalidInput {
-                field: "surface_normal",
-                reason: "parallel to the wound".into(),
-            }
-        })?;
+        let n =
+            (n0 - t * t.dot(&n0))
+                .try_normalize(1e-9)
+                .ok_or_else(|| PlanError::InvalidInput {
+                    field: "surface_normal",
+                    reason: "parallel to the wound".into(),
+                })?;
         let across = t.cross(&n);
         let centre = c + n * h;
         let theta_entry = (-h).atan2(-half);

@@ -333,14 +333,20 @@ impl TaskConfig {
                 reason: "must be at least one pose".into(),
             });
         }
-        pos("insertion.replan_threshold", self.insertion.replan_threshold)?;
+        pos(
+            "insertion.replan_threshold",
+            self.insertion.replan_threshold,
+        )?;
         pos("insertion.abort_deviation", self.insertion.abort_deviation)?;
         pos("insertion.exit_tolerance", self.insertion.exit_tolerance)?;
         pos(
             "insertion.approach_distance",
             self.insertion.approach_distance,
         )?;
-        pos("handling.approach_distance", self.handling.approach_distance)?;
+        pos(
+            "handling.approach_distance",
+            self.handling.approach_distance,
+        )?;
         pos("handling.retreat_distance", self.handling.retreat_distance)?;
         pos("handling.verify_angle", self.handling.verify_angle)?;
         pos("handling.waypoint_angle", self.handling.waypoint_angle)?;

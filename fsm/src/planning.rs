@@ -75,7 +75,10 @@ impl SurgeonInput {
 
     /// Length of the wound polyline, m.
     pub fn wound_length(&self) -> f64 {
-        self.wound_path.windows(2).map(|w| (w[1] - w[0]).norm()).sum()
+        self.wound_path
+            .windows(2)
+            .map(|w| (w[1] - w[0]).norm())
+            .sum()
     }
 }
 

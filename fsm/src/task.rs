@@ -41,8 +41,7 @@ use std::time::Duration;
 
 /// An arm as the state machine holds it: wrapped in the joint-limit, velocity and workspace
 /// decorators of [`mts_hal::limits`].
-pub type Guarded<A> =
-    WorkspaceLimitGuard<VelocityLimitGuard<JointLimitGuard<A>, Arc<dyn Clock>>>;
+pub type Guarded<A> = WorkspaceLimitGuard<VelocityLimitGuard<JointLimitGuard<A>, Arc<dyn Clock>>>;
 
 /// What [`SutureTask::step`] reports.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -261,7 +260,12 @@ where
     }
 }
 
-fn guard<A: Arm + Gripper>(arm: A, safety: &ArmSafety, clock: Arc<dyn Clock>, period: f64) -> Guarded<A> {
+fn guard<A: Arm + Gripper>(
+    arm: A,
+    safety: &ArmSafety,
+    clock: Arc<dyn Clock>,
+    period: f64,
+) -> Guarded<A> {
     let joints = JointLimitGuard::new(arm, safety.joint_margin);
     let speed = VelocityLimitGuard::new(
         joints,
@@ -354,12 +358,12 @@ where
                     error: HalError::from_error(&e),
                 })?;
         }
-        let needle_in_jaw = snap
-            .needle_in_jaw(&config.needle, suture_s)
-            .map_err(|e| ConfigError {
-                field: "handling.suture_grasp_s",
-                reason: e.to_string(),
-            })?;
+        let needle_in_jaw =
+            snap.needle_in_jaw(&config.needle, suture_s)
+                .map_err(|e| ConfigError {
+                    field: "handling.suture_grasp_s",
+                    reason: e.to_string(),
+                })?;
         let params = MotionParams {
             period: config.period,
             angular: config.speeds.angular,
@@ -844,17 +848,18 @@ where
         let needed = helix_turn_length(self.cfg.needle.radius, self.entry_spacing(self.throw));
         self.attempts = Attempts::default();
         self.throw_started = self.clock.now();
-        self.report.throws_attempted = self.throw + 1;
         if let Some(r) = self.report.throws.get_mut(self.throw) {
             r.start = secs(self.throw_started.saturating_sub(self.started_at));
         }
-        self.transition(Phase::Orient(OrientStage::Locate), reason);
+        // a throw the thread cannot cover is not attempted
         if needed > self.thread_free {
             return Err(FailureCause::ThreadExhausted {
                 needed,
                 available: self.thread_free,
             });
         }
+        self.report.throws_attempted = self.throw + 1;
+        self.transition(Phase::Orient(OrientStage::Locate), reason);
         Ok(())
     }
 
@@ -900,7 +905,8 @@ where
         match stage {
             InsertStage::Approach => {
                 self.path.clear();
-                self.path.extend_from_slice(&self.plans[self.throw].tip_path);
+                self.path
+                    .extend_from_slice(&self.plans[self.throw].tip_path);
                 self.progress = 0;
                 self.check_due = false;
                 self.inserted.clear();
@@ -951,8 +957,8 @@ where
                     return Ok(());
                 };
                 let planned = self.path[self.path.len() - 1];
-                let error = (est.tip_in_world.translation.vector - planned.translation.vector)
-                    .norm();
+                let error =
+                    (est.tip_in_world.translation.vector - planned.translation.vector).norm();
                 if let Some(r) = self.report.throws.get_mut(self.throw) {
                     r.exit_error = Some(error);
                     r.perceived_tip_path.push(pos(&est.tip_in_world));
@@ -990,8 +996,7 @@ where
             }
         };
         let planned = self.path[self.progress];
-        let deviation =
-            (est.tip_in_world.translation.vector - planned.translation.vector).norm();
+        let deviation = (est.tip_in_world.translation.vector - planned.translation.vector).norm();
         if let Some(r) = self.report.throws.get_mut(self.throw) {
             r.perceived_tip_path.push(pos(&est.tip_in_world));
         }
@@ -1138,7 +1143,8 @@ where
         let entry = plan.entry.translation.vector;
         match stage {
             PullStage::Start => {
-                let helix = helix_turn_length(self.cfg.needle.radius, self.entry_spacing(self.throw));
+                let helix =
+                    helix_turn_length(self.cfg.needle.radius, self.entry_spacing(self.throw));
                 let free_after = self.thread_free - helix;
                 if free_after < 0.0 {
                     return Err(FailureCause::ThreadExhausted {
@@ -1157,9 +1163,10 @@ where
                 let e = self.cfg.handling.pull_elevation;
                 let dir = (normal * e.cos() + across * e.sin()).normalize();
                 let jaw = self.jaw_in_world(Role::Left)?;
-                let suture_end = (jaw * self.needle_in_jaw * self.cfg.needle.suture_end_in_needle())
-                    .translation
-                    .vector;
+                let suture_end =
+                    (jaw * self.needle_in_jaw * self.cfg.needle.suture_end_in_needle())
+                        .translation
+                        .vector;
                 let target = exit + dir * d;
                 let goal = Translation3::from(target - suture_end) * jaw;
                 self.before_motion = Some(jaw * self.needle_in_jaw);
@@ -1259,8 +1266,7 @@ where
                     .as_ref()
                     .map(|i| i.surface_normal.normalize())
                     .unwrap_or_else(|| -Vector3::z());
-                let lift =
-                    Translation3::from(normal * self.cfg.handling.retreat_distance) * jaw;
+                let lift = Translation3::from(normal * self.cfg.handling.retreat_distance) * jaw;
                 self.queue_move(Role::Right, &[lift], free);
                 self.transition(
                     Phase::HandOff(HandOffStage::Check),
@@ -1302,7 +1308,11 @@ where
 
     fn fail(&mut self, cause: FailureCause, mode: Option<FailureMode>) {
         let mode = mode.unwrap_or_else(|| self.phase.failure_mode());
-        let step = self.phase.step_name().to_string();
+        let step = match mode {
+            FailureMode::Planning | FailureMode::Thread => mode.label(),
+            _ => self.phase.step_name(),
+        }
+        .to_string();
         for lane in self.lanes.iter_mut() {
             lane.clear();
         }
@@ -1333,8 +1343,7 @@ where
                 ..
             }
         );
-        let retried =
-            cause.is_recoverable() && count <= limit && (!needs_reset || resets_left);
+        let retried = cause.is_recoverable() && count <= limit && (!needs_reset || resets_left);
         let time = secs(self.clock.now().saturating_sub(self.started_at));
         let record = FailureRecord {
             time,
@@ -1352,7 +1361,10 @@ where
             self.pending = Some(cause.clone());
             self.transition(
                 Phase::Recover(mode, RecoverStage::Reset),
-                format!("{} failure ({cause:?}); retry {count} of {limit}", mode.label()),
+                format!(
+                    "{} failure ({cause:?}); retry {count} of {limit}",
+                    mode.label()
+                ),
             );
             return;
         }
@@ -1490,9 +1502,7 @@ where
                         Phase::Grasp(GraspStage::Locate, AfterGrasp::HandOff),
                         "needle released by both: left re-grasps at N_T",
                     ),
-                    FailureMode::Planning | FailureMode::Thread => {
-                        (Phase::Failed, "unrecoverable")
-                    }
+                    FailureMode::Planning | FailureMode::Thread => (Phase::Failed, "unrecoverable"),
                 };
                 self.transition(to, reason.into());
             }
@@ -1502,11 +1512,7 @@ where
 }
 
 /// Largest distance between corresponding points (`N_S`, mid-arc, `N_T`) of two needle poses, m.
-fn needle_distance(
-    needle: &mts_hal::SutureNeedle,
-    a: &Isometry3<f64>,
-    b: &Isometry3<f64>,
-) -> f64 {
+fn needle_distance(needle: &mts_hal::SutureNeedle, a: &Isometry3<f64>, b: &Isometry3<f64>) -> f64 {
     [0.0, 0.5 * needle.arc_angle, needle.arc_angle]
         .iter()
         .map(|&s| {

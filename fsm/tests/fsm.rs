@@ -24,7 +24,11 @@ struct Harness<P: ThrowPlanner = ArcPlanner> {
     period: Duration,
 }
 
-fn harness_with<P: ThrowPlanner>(cfg: TaskConfig, base_error: Isometry3<f64>, planner: P) -> Harness<P> {
+fn harness_with<P: ThrowPlanner>(
+    cfg: TaskConfig,
+    base_error: Isometry3<f64>,
+    planner: P,
+) -> Harness<P> {
     let r = rig(&cfg, base_error);
     let world = r.world.clone();
     let clock = r.clock.clone();
@@ -85,7 +89,12 @@ fn four_throws_succeed_with_every_step_logged() {
     let mut h = harness(cfg.clone());
     h.start();
     let report = h.finish();
-    assert_eq!(report.outcome, TaskOutcome::Success, "{:#?}", failures(&report));
+    assert_eq!(
+        report.outcome,
+        TaskOutcome::Success,
+        "{:#?}",
+        failures(&report)
+    );
     assert_eq!(report.throws_planned, 4);
     assert_eq!(report.throws_completed, 4);
     assert_eq!(report.throws_attempted, 4);
@@ -102,8 +111,17 @@ fn four_throws_succeed_with_every_step_logged() {
         ] {
             assert!(v > 0.0, "throw {} step {name} took no time", t.index);
         }
-        assert!((s.total() - t.duration).abs() < 0.05, "{} vs {}", s.total(), t.duration);
-        assert!(t.exit_error.unwrap() < 1e-6, "ideal world: exit error {:?}", t.exit_error);
+        assert!(
+            (s.total() - t.duration).abs() < 0.05,
+            "{} vs {}",
+            s.total(),
+            t.duration
+        );
+        assert!(
+            t.exit_error.unwrap() < 1e-6,
+            "ideal world: exit error {:?}",
+            t.exit_error
+        );
         assert!(!t.executed_tip_path.is_empty() && !t.perceived_tip_path.is_empty());
         assert!((t.thread.helix_estimate - helix).abs() < 1e-6);
         // the suture end was pulled to the commanded distance from the exit
@@ -135,11 +153,18 @@ fn four_throws_succeed_with_every_step_logged() {
             k += i;
         }
     }
-    assert!(report.transitions.windows(2).all(|w| w[0].time <= w[1].time));
+    assert!(report
+        .transitions
+        .windows(2)
+        .all(|w| w[0].time <= w[1].time));
     assert_eq!(report.transitions.last().unwrap().to, "done");
     // task time is the sum of the throws (planning takes no clock time here)
     let sum: f64 = report.throws.iter().map(|t| t.duration).sum();
-    assert!((report.total_time - sum).abs() < 0.1, "{} vs {sum}", report.total_time);
+    assert!(
+        (report.total_time - sum).abs() < 0.1,
+        "{} vs {sum}",
+        report.total_time
+    );
     // the report round-trips through JSON
     let json = serde_json::to_string(&report).unwrap();
     let back: RunReport = serde_json::from_str(&json).unwrap();
@@ -171,13 +196,21 @@ fn streamed_set_points_respect_the_speed_limit() {
             .windows(2)
             .map(|w| (w[1] - w[0]).norm())
             .fold(0.0, f64::max);
-        assert!(fastest <= step_max, "{role:?}: {fastest} m per period > {step_max}");
+        assert!(
+            fastest <= step_max,
+            "{role:?}: {fastest} m per period > {step_max}"
+        );
     }
     // the slower robot takes longer than at the report's 3 cm/s
     let mut fast = harness(TaskConfig::default());
     fast.start();
     let fast = fast.finish();
-    assert!(report.total_time > 1.2 * fast.total_time, "{} vs {}", report.total_time, fast.total_time);
+    assert!(
+        report.total_time > 1.2 * fast.total_time,
+        "{} vs {}",
+        report.total_time,
+        fast.total_time
+    );
 }
 
 #[test]
@@ -191,7 +224,12 @@ fn perception_corrects_a_registration_error() {
     let mut h = harness_with(TaskConfig::default(), err, ArcPlanner::default());
     h.start();
     let report = h.finish();
-    assert_eq!(report.outcome, TaskOutcome::Success, "{:#?}", failures(&report));
+    assert_eq!(
+        report.outcome,
+        TaskOutcome::Success,
+        "{:#?}",
+        failures(&report)
+    );
     let worst = |t: &mts_fsm::ThrowReport| {
         t.replans
             .iter()
@@ -201,7 +239,11 @@ fn perception_corrects_a_registration_error() {
     };
     for t in &report.throws {
         let e = t.exit_error.unwrap();
-        assert!(e < TaskConfig::default().insertion.exit_tolerance, "throw {}: {e}", t.index);
+        assert!(
+            e < TaskConfig::default().insertion.exit_tolerance,
+            "throw {}: {e}",
+            t.index
+        );
     }
     // the first throw's insertion still saw part of the error and re-planned; the arm's
     // world-frame correction learnt there serves the later throws
@@ -222,7 +264,12 @@ fn arm_fault_during_insertion_is_reset_and_retried() {
     }
     h.task.arm_mut(Role::Right).inner.trip("watchdog");
     let report = h.finish();
-    assert_eq!(report.outcome, TaskOutcome::Success, "{:#?}", failures(&report));
+    assert_eq!(
+        report.outcome,
+        TaskOutcome::Success,
+        "{:#?}",
+        failures(&report)
+    );
     let f = failures(&report);
     assert_eq!(f.len(), 1, "{f:#?}");
     assert_eq!(f[0].0, FailureMode::NeedleInsertion);
@@ -249,7 +296,10 @@ fn lost_communication_is_final() {
     let mut h = harness(TaskConfig::default());
     h.start();
     assert!(h.run_until(|s, j| j == 0 && s.starts_with("s3 grasp/close")));
-    h.task.arm_mut(Role::Left).inner.fail_next(ErrorKind::CommunicationLost);
+    h.task
+        .arm_mut(Role::Left)
+        .inner
+        .fail_next(ErrorKind::CommunicationLost);
     let report = h.finish();
     match &report.outcome {
         TaskOutcome::Failed { throw, mode, cause } => {
@@ -322,7 +372,12 @@ fn missed_grasp_is_detected_by_perception_and_regrasped() {
     h.world.borrow_mut().grasp_misses[1] = 1;
     h.start();
     let report = h.finish();
-    assert_eq!(report.outcome, TaskOutcome::Success, "{:#?}", failures(&report));
+    assert_eq!(
+        report.outcome,
+        TaskOutcome::Success,
+        "{:#?}",
+        failures(&report)
+    );
     let f = failures(&report);
     assert_eq!(f.len(), 1, "{f:#?}");
     assert_eq!(f[0].0, FailureMode::GraspPull);
@@ -361,7 +416,12 @@ fn needle_dropped_during_the_pull_is_regrasped() {
     // the needle slips out of the left jaw while it is pulled away
     h.world.borrow_mut().holders[1] = None;
     let report = h.finish();
-    assert_eq!(report.outcome, TaskOutcome::Success, "{:#?}", failures(&report));
+    assert_eq!(
+        report.outcome,
+        TaskOutcome::Success,
+        "{:#?}",
+        failures(&report)
+    );
     let f = &report.throws[2].failures;
     assert_eq!(f.len(), 1);
     assert_eq!(f[0].mode, FailureMode::GraspPull);
@@ -377,7 +437,12 @@ fn failed_hand_off_is_classified_and_recovered() {
     assert!(h.run_until(|s, j| j == 1 && s.starts_with("s5 hand-off/")));
     h.world.borrow_mut().grasp_misses[0] = 1;
     let report = h.finish();
-    assert_eq!(report.outcome, TaskOutcome::Success, "{:#?}", failures(&report));
+    assert_eq!(
+        report.outcome,
+        TaskOutcome::Success,
+        "{:#?}",
+        failures(&report)
+    );
     let f = &report.throws[1].failures;
     assert_eq!(f.len(), 1, "{f:#?}");
     assert_eq!(f[0].mode, FailureMode::HandOff);
@@ -427,9 +492,18 @@ fn slip_during_insertion_is_replanned_or_aborted() {
     }
     h.start();
     let report = h.finish();
-    assert_eq!(report.outcome, TaskOutcome::Success, "{:#?}", failures(&report));
+    assert_eq!(
+        report.outcome,
+        TaskOutcome::Success,
+        "{:#?}",
+        failures(&report)
+    );
     let t = &report.throws[0];
-    assert!(t.replans.iter().any(|r| r.replanned && r.deviation > 1e-3), "{:#?}", t.replans);
+    assert!(
+        t.replans.iter().any(|r| r.replanned && r.deviation > 1e-3),
+        "{:#?}",
+        t.replans
+    );
     assert!(t.exit_error.unwrap() < TaskConfig::default().insertion.exit_tolerance);
 
     // a 12 mm slip in the jaw: tracking deviation (N.I.); the retry recalibrates on the
@@ -445,7 +519,10 @@ fn slip_during_insertion_is_replanned_or_aborted() {
     h.start();
     let report = h.finish();
     let f = failures(&report);
-    assert!(matches!(f[0].1, FailureCause::TrackingDeviation { .. }), "{f:#?}");
+    assert!(
+        matches!(f[0].1, FailureCause::TrackingDeviation { .. }),
+        "{f:#?}"
+    );
     assert_eq!(f[0].0, FailureMode::NeedleInsertion);
     assert!(f[0].2 && !f.last().unwrap().2);
     assert!(f.iter().all(|x| x.0 == FailureMode::NeedleInsertion));
@@ -512,7 +589,12 @@ fn planner_refusals() {
         }
     ));
     assert_eq!(report.throws_attempted, 0);
-    let moved = |c: &Command| matches!(c, Command::ServoCp(_) | Command::MoveCp(_) | Command::Jaw(_));
+    let moved = |c: &Command| {
+        matches!(
+            c,
+            Command::ServoCp(_) | Command::MoveCp(_) | Command::Jaw(_)
+        )
+    };
     assert!(!h.task.arm_mut(Role::Right).inner.log.iter().any(moved));
 
     // an infeasible depth for the real geometry is refused too
@@ -547,7 +629,12 @@ fn planner_refusals() {
     let refused = report.throws[0]
         .replans
         .iter()
-        .filter(|r| !r.replanned && r.planner_error.as_deref().is_some_and(|e| e.contains("converge")))
+        .filter(|r| {
+            !r.replanned
+                && r.planner_error
+                    .as_deref()
+                    .is_some_and(|e| e.contains("converge"))
+        })
         .count();
     assert!(refused > 0, "{:#?}", report.throws[0].replans);
 }
@@ -563,6 +650,7 @@ fn thread_budget_stops_the_task() {
     h.start();
     let report = h.finish();
     assert_eq!(report.throws_completed, 2);
+    assert_eq!(report.throws_attempted, 2);
     match &report.outcome {
         TaskOutcome::Failed {
             throw: 2,
@@ -618,7 +706,14 @@ fn workspace_guard_refuses_and_classifies() {
     let f = failures(&report);
     assert!(!f.is_empty());
     assert!(f.iter().all(|x| x.0 == FailureMode::GraspPull
-        && matches!(x.1, FailureCause::Arm { role: Role::Left, kind: ErrorKind::LimitViolated, .. })));
+        && matches!(
+            x.1,
+            FailureCause::Arm {
+                role: Role::Left,
+                kind: ErrorKind::LimitViolated,
+                ..
+            }
+        )));
     assert_eq!(f.len() as u32, 1 + cfg.recovery.grasp);
     assert_eq!(report.throws_completed, 0);
 }
@@ -632,20 +727,31 @@ fn set_up_errors_are_typed() {
         ..calibration()
     });
     let c: Arc<dyn mts_hal::Clock> = r.clock.clone();
-    let e = SutureTask::new(cfg.clone(), r.right, r.left, r.camera, ArcPlanner::default(), r.perception, c)
-        .unwrap_err();
-    assert_eq!(
-        e,
-        mts_fsm::TaskError::NoRegistration {
-            arm: "PSM1".into()
-        }
-    );
+    let e = SutureTask::new(
+        cfg.clone(),
+        r.right,
+        r.left,
+        r.camera,
+        ArcPlanner::default(),
+        r.perception,
+        c,
+    )
+    .unwrap_err();
+    assert_eq!(e, mts_fsm::TaskError::NoRegistration { arm: "PSM1".into() });
     let mut bad = cfg.clone();
     bad.handling.tip_grasp_s = Some(10.0);
     let r = rig(&cfg, Isometry3::identity());
     let c: Arc<dyn mts_hal::Clock> = r.clock.clone();
-    let e = SutureTask::new(bad, r.right, r.left, r.camera, ArcPlanner::default(), r.perception, c)
-        .unwrap_err();
+    let e = SutureTask::new(
+        bad,
+        r.right,
+        r.left,
+        r.camera,
+        ArcPlanner::default(),
+        r.perception,
+        c,
+    )
+    .unwrap_err();
     assert!(matches!(e, mts_fsm::TaskError::Config(ref c) if c.field == "handling.tip_grasp_s"));
 }
 
@@ -664,4 +770,71 @@ fn hints_carry_the_kinematic_prediction() {
     let last = hints.last().unwrap();
     let (dt, _) = mts_fsm::geometry::pose_error(&last.predicted_needle_in_world, &truth);
     assert!(dt < 0.02);
+}
+
+#[cfg(feature = "planner")]
+#[test]
+fn four_throws_with_the_scp_planner() {
+    use mts_fsm::adapters::planner::ScpPlanner;
+    let err = Isometry3::from_parts(
+        nalgebra::Translation3::new(0.001, -0.001, 0.0005),
+        UnitQuaternion::from_axis_angle(&Vector3::y_axis(), 1f64.to_radians()),
+    );
+    let mut h = harness_with(TaskConfig::default(), err, ScpPlanner::default());
+    h.start();
+    let report = h.finish();
+    assert_eq!(
+        report.outcome,
+        TaskOutcome::Success,
+        "{:#?}",
+        failures(&report)
+    );
+    assert_eq!(report.throws_completed, 4);
+    let scp = h.task.planner_mut().scp_plans();
+    assert_eq!(scp.len(), 4);
+    assert!(scp.iter().all(|p| p.stats.violations.max() <= 1e-4));
+    // the registration error made the first insertion re-plan through the SCP solver
+    assert!(
+        report.throws[0].replans.iter().any(|r| r.replanned),
+        "{:#?}",
+        report.throws[0].replans
+    );
+    for t in &report.throws {
+        assert!(t.exit_error.unwrap() < TaskConfig::default().insertion.exit_tolerance);
+    }
+}
+
+#[test]
+fn flat_jaws_rely_on_perception_for_the_grasp() {
+    let mut cfg = TaskConfig::default();
+    cfg.snap = None;
+    let mut h = harness(cfg.clone());
+    {
+        // without a SNAP the needle sits 12° and 1 mm off the nominal grasp
+        let mut w = h.world.borrow_mut();
+        let nj = w.holders[0].unwrap();
+        let jaw = w.needle_in_world * nj.inverse();
+        let pert = Isometry3::from_parts(
+            nalgebra::Translation3::new(0.0, 0.0, 0.001),
+            UnitQuaternion::from_axis_angle(&Vector3::y_axis(), 12f64.to_radians()),
+        );
+        w.holders[0] = Some(pert * nj);
+        w.needle_in_world = jaw * pert * nj;
+    }
+    h.start();
+    let report = h.finish();
+    assert_eq!(
+        report.outcome,
+        TaskOutcome::Success,
+        "{:#?}",
+        failures(&report)
+    );
+    assert!(!report.snap);
+    for t in &report.throws {
+        assert!(
+            t.exit_error.unwrap() < cfg.insertion.exit_tolerance,
+            "{:?}",
+            t.exit_error
+        );
+    }
 }

@@ -223,10 +223,13 @@ impl ThrowPlanner for ScpPlanner {
             Some((index, p, offset))
                 if *index == plan.index
                     && progress >= *offset
-                    && path.get(*offset).zip(p.poses.first()).is_some_and(|(a, b)| {
-                        let (t, r) = pose_error(a, b);
-                        t < 1e-9 && r < 1e-9
-                    }) =>
+                    && path
+                        .get(*offset)
+                        .zip(p.poses.first())
+                        .is_some_and(|(a, b)| {
+                            let (t, r) = pose_error(a, b);
+                            t < 1e-9 && r < 1e-9
+                        }) =>
             {
                 (p, progress - offset)
             }
@@ -272,7 +275,11 @@ mod tests {
             assert!((e.x - (-0.0015 + 0.003 * j as f64)).abs() < 2e-4, "{e}");
             assert!((e.z - 0.2).abs() < 2e-4);
             // the path dips below the surface (z grows into the tissue) at least the depth
-            let deepest = p.tip_path.iter().map(|x| x.translation.vector.z).fold(0.0, f64::max);
+            let deepest = p
+                .tip_path
+                .iter()
+                .map(|x| x.translation.vector.z)
+                .fold(0.0, f64::max);
             assert!(deepest > 0.2 + input.depth, "deepest {deepest}");
             // continued past the exit
             assert!(p.exit_index() < p.tip_path.len() - 1);

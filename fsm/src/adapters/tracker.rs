@@ -91,3 +91,46 @@ impl NeedlePerception for TrackerPerception {
         self.tracker.reset();
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mts_hal::SutureNeedle;
+    use std::time::Duration;
+
+    #[test]
+    fn estimates_a_rendered_needle_from_the_hint() {
+        let cal = nt::synth::report_rig();
+        let truth = nt::synth::random_pose(5);
+        let frame = match nt::synth::render(&cal, &nt::synth::Scene::new(truth, 5)) {
+            Ok(f) => f,
+            Err(e) => panic!("render: {e}"),
+        };
+        let needle = SutureNeedle::default();
+        let tracker = nt::Tracker::new(cal.clone(), needle, nt::TrackerConfig::default()).unwrap();
+        let mut p = TrackerPerception::new(tracker);
+        let mut guess = truth;
+        guess.translation.vector.y += 0.003;
+        let hint = NeedleHint {
+            predicted_needle_in_world: guess,
+            held: true,
+            regrasped: true,
+            time: Duration::ZERO,
+        };
+        let est = p.estimate(&frame, &cal, Some(&hint)).unwrap();
+        let tip = truth * needle.tip_in_needle();
+        let err = (est.tip_in_world.translation.vector - tip.translation.vector).norm();
+        assert!(err < 2e-3, "tip error {err} m");
+        assert!(est.quality > 0.0 && est.quality <= 1.0);
+        // a black frame has no needle: "not found", not a crash
+        let black = mts_hal::StereoFrame {
+            left: mts_hal::Image::new(frame.left.width, frame.left.height),
+            right: mts_hal::Image::new(frame.right.width, frame.right.height),
+            timestamp: Duration::from_millis(40),
+        };
+        assert!(matches!(
+            p.estimate(&black, &cal, Some(&hint)),
+            Err(PerceptionError::NotFound { .. })
+        ));
+    }
+}

@@ -9,9 +9,9 @@ use mts_fsm::{
 };
 use mts_hal::mock::{IdealArm, IdealStereoCamera, ManualClock};
 use mts_hal::{
-    Arm, CameraModel, CartesianState, Clock, Distortion, ErrorType, Gripper, HalError,
-    Intrinsics, JointInfo, JointState, OperatingStatus, RobotRegistration, SnapJaw,
-    StateCommand, StereoCalibration, StereoFrame, SutureNeedle, TrajectoryLimits,
+    Arm, CameraModel, CartesianState, Clock, Distortion, ErrorType, Gripper, HalError, Intrinsics,
+    JointInfo, JointState, OperatingStatus, RobotRegistration, SnapJaw, StateCommand,
+    StereoCalibration, StereoFrame, SutureNeedle, TrajectoryLimits,
 };
 use nalgebra::{Isometry3, Point3, Translation3, Vector3};
 use std::cell::RefCell;
@@ -288,7 +288,10 @@ pub fn rig(config: &TaskConfig, base_error: Isometry3<f64>) -> Rig {
     let rest = snap.needle_in_jaw(&config.needle, s).unwrap();
     let bases = [base_error * right_base(), left_base()];
     let jaw_r = Isometry3::new(Vector3::new(0.01, 0.0, 0.17), Vector3::new(0.3, 0.2, 0.1));
-    let jaw_l = Isometry3::new(Vector3::new(-0.03, 0.01, 0.17), Vector3::new(-0.2, 0.1, 0.0));
+    let jaw_l = Isometry3::new(
+        Vector3::new(-0.03, 0.01, 0.17),
+        Vector3::new(-0.2, 0.1, 0.0),
+    );
     let world = Rc::new(RefCell::new(World {
         needle: config.needle,
         snap: config.snap,
@@ -312,7 +315,9 @@ pub fn rig(config: &TaskConfig, base_error: Isometry3<f64>) -> Rig {
         world: world.clone(),
         index: 1,
     };
-    left.inner.jaw_move_jp(mts_hal::gripper::JAW_OPEN_RAD).unwrap();
+    left.inner
+        .jaw_move_jp(mts_hal::gripper::JAW_OPEN_RAD)
+        .unwrap();
     let perception = TruthPerception {
         world: world.clone(),
         bias: Isometry3::identity(),
@@ -333,5 +338,8 @@ pub fn rig(config: &TaskConfig, base_error: Isometry3<f64>) -> Rig {
 
 /// A small translation.
 pub fn shift(x: f64, y: f64, z: f64) -> Isometry3<f64> {
-    Isometry3::from_parts(Translation3::new(x, y, z), nalgebra::UnitQuaternion::identity())
+    Isometry3::from_parts(
+        Translation3::new(x, y, z),
+        nalgebra::UnitQuaternion::identity(),
+    )
 }
