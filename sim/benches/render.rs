@@ -14,11 +14,22 @@ fn scene() -> Scene {
     let pose = Isometry3::new(Vector3::new(0.0, 0.0, 0.03), Vector3::new(0.9, 0.2, 0.3));
     let needle = NeedleInstance::new(SutureNeedle::default(), pose);
     let ns = needle.point_in_world(0.0);
-    scene.thread.points_in_world = vec![ns, Point3::new(-0.02, 0.0, 0.0102), Point3::new(-0.04, -0.01, 0.0102)];
+    scene.thread.points_in_world = vec![
+        ns,
+        Point3::new(-0.02, 0.0, 0.0102),
+        Point3::new(-0.04, -0.01, 0.0102),
+    ];
     let jaw = Isometry3::new(ns.coords, Vector3::new(2.3, 0.4, 0.0));
-    scene.tools.extend(ToolShape::needle_driver(&jaw, 0.0, 0.25));
-    let jaw2 = Isometry3::new(Vector3::new(-0.03, 0.01, 0.03), Vector3::new(-2.2, 0.3, 0.0));
-    scene.tools.extend(ToolShape::needle_driver(&jaw2, 0.5, 0.25));
+    scene
+        .tools
+        .extend(ToolShape::needle_driver(&jaw, 0.0, 0.25));
+    let jaw2 = Isometry3::new(
+        Vector3::new(-0.03, 0.01, 0.03),
+        Vector3::new(-2.2, 0.3, 0.0),
+    );
+    scene
+        .tools
+        .extend(ToolShape::needle_driver(&jaw2, 0.5, 0.25));
     scene.needle = Some(needle);
     scene
 }
@@ -31,16 +42,23 @@ fn bench(c: &mut Criterion) {
     c.bench_function("render stereo pair 1280x960 (cached background)", |b| {
         b.iter(|| {
             seed += 1;
-            r.render_into(black_box(&scene), seed, &mut frame).expect("valid scene");
+            r.render_into(black_box(&scene), seed, &mut frame)
+                .expect("valid scene");
         })
     });
     let mut quiet = scene.clone();
     quiet.sensor = mts_sim::render::SensorModel::ideal();
     c.bench_function("render stereo pair, no sensor noise", |b| {
-        b.iter(|| r.render_into(black_box(&quiet), 0, &mut frame).expect("valid scene"))
+        b.iter(|| {
+            r.render_into(black_box(&quiet), 0, &mut frame)
+                .expect("valid scene")
+        })
     });
     c.bench_function("needle visibility (100 samples)", |b| {
-        b.iter(|| r.needle_visibility(black_box(&scene), 100).expect("valid scene"))
+        b.iter(|| {
+            r.needle_visibility(black_box(&scene), 100)
+                .expect("valid scene")
+        })
     });
     let mut g = c.benchmark_group("background");
     g.sample_size(10);

@@ -7,9 +7,9 @@
 //! tissue phantom, the violet thread running from the needle to a stitch in the wound, a second
 //! needle driver waiting on the other side, clutter on the drape.
 
-use mts_hal::SutureNeedle;
+use mts_hal::{Image, SutureNeedle};
 use mts_sim::render::{
-    OcclusionAnchor, Renderer, Scene, Side, StereoRig, ToolShape, NeedleInstance,
+    NeedleInstance, OcclusionAnchor, Renderer, Scene, Side, StereoRig, ToolShape,
 };
 use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
@@ -21,6 +21,22 @@ fn frame_from(z: Vector3<f64>, x_hint: Vector3<f64>, origin: Point3<f64>) -> Iso
         Translation3::from(origin.coords),
         UnitQuaternion::from_rotation_matrix(&Rotation3::from_basis_unchecked(&[x, y, z])),
     )
+}
+
+/// A `zoom`× nearest-neighbour enlargement of the `w`×`h` region of `img` centred on `(cu, cv)`.
+fn zoomed(img: &Image, cu: f64, cv: f64, w: u32, h: u32, zoom: u32) -> Image {
+    let u0 = (cu - w as f64 / 2.0).clamp(0.0, (img.width - w) as f64) as u32;
+    let v0 = (cv - h as f64 / 2.0).clamp(0.0, (img.height - h) as f64) as u32;
+    let mut out = Image::new(w * zoom, h * zoom);
+    for y in 0..h * zoom {
+        for x in 0..w * zoom {
+            if let Some(p) = img.pixel(u0 + x / zoom, v0 + y / zoom) {
+                let i = ((y * w * zoom + x) * 3) as usize;
+                out.data[i..i + 3].copy_from_slice(&p);
+            }
+        }
+    }
+    out
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -46,8 +62,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let grasp = needle.needle.frame_at(0.25);
     let grasp_in_world = needle_in_world * grasp;
     let jaw_z = Vector3::new(-0.55, 0.25, -0.8);
-    let jaw_in_world = frame_from(jaw_z, grasp_in_world.rotation * Vector3::z(), Point3::from(grasp_in_world.translation.vector));
-    scene.tools.extend(ToolShape::needle_driver(&jaw_in_world, 0.0, 0.25));
+    let jaw_in_world = frame_from(
+        jaw_z,
+        grasp_in_world.rotation * Vector3::z(),
+        Point3::from(grasp_in_world.translation.vector),
+    );
+    scene
+        .tools
+        .extend(ToolShape::needle_driver(&jaw_in_world, 0.0, 0.25));
 
     // the left needle driver waits, open, on the other side
     let left_jaw = frame_from(
@@ -55,7 +77,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         Vector3::new(0.0, 0.0, 1.0),
         Point3::new(-0.035, 0.01, 0.03),
     );
-    scene.tools.extend(ToolShape::needle_driver(&left_jaw, 0.6, 0.25));
+    scene
+        .tools
+        .extend(ToolShape::needle_driver(&left_jaw, 0.6, 0.25));
 
     // the thread from N_S down to a stitch in the wound and along the tissue
     let ns = needle.point_in_world(0.0);
@@ -95,6 +119,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         100.0 * vis.visible_fraction(Side::Right)
     );
     let _ = frame2;
+    // a 4× crop around the needle, to judge the wire's edges and shading
+    if let Some(q) = renderer.rig().project(
+        Side::Left,
+        &scene
+            .needle
+            .as_ref()
+            .map(|n| n.point_in_world(1.2))
+            .unwrap_or_default(),
+    ) {
+        let z = zoomed(&frame.left, q.x, q.y, 200, 150, 4);
+        let path = format!("{prefix}_left_zoom.png");
+        mts_sim::render::write_png(&path, &z)?;
+        println!("wrote {path}");
+    }
 
     // the same scene with 30 % of the arc hidden at the tip
     let (occ, vis) = renderer.fit_arc_occluder(&scene, 0.3, OcclusionAnchor::Tip)?;

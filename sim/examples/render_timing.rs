@@ -11,7 +11,11 @@ use nalgebra::{Isometry3, Point3, Vector3};
 fn cpu_seconds(start: &std::time::Instant) -> f64 {
     std::fs::read_to_string("/proc/thread-self/schedstat")
         .ok()
-        .and_then(|s| s.split_whitespace().next().and_then(|t| t.parse::<f64>().ok()))
+        .and_then(|s| {
+            s.split_whitespace()
+                .next()
+                .and_then(|t| t.parse::<f64>().ok())
+        })
         .map(|ns| ns * 1e-9)
         .unwrap_or_else(|| start.elapsed().as_secs_f64())
 }
@@ -27,9 +31,16 @@ fn scene() -> Scene {
         Point3::new(-0.04, -0.01, 0.0102),
     ];
     let jaw = Isometry3::new(ns.coords, Vector3::new(2.3, 0.4, 0.0));
-    scene.tools.extend(ToolShape::needle_driver(&jaw, 0.0, 0.25));
-    let jaw2 = Isometry3::new(Vector3::new(-0.03, 0.01, 0.03), Vector3::new(-2.2, 0.3, 0.0));
-    scene.tools.extend(ToolShape::needle_driver(&jaw2, 0.5, 0.25));
+    scene
+        .tools
+        .extend(ToolShape::needle_driver(&jaw, 0.0, 0.25));
+    let jaw2 = Isometry3::new(
+        Vector3::new(-0.03, 0.01, 0.03),
+        Vector3::new(-2.2, 0.3, 0.0),
+    );
+    scene
+        .tools
+        .extend(ToolShape::needle_driver(&jaw2, 0.5, 0.25));
     scene.needle = Some(needle);
     scene
 }
@@ -46,11 +57,26 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut r = Renderer::new(StereoRig::report_default())?;
     let mut frame = r.render(&scene, 0)?;
     let t1 = cpu_seconds(&wall);
-    println!("first frame (background ray cast, both cameras): {:.0} ms CPU", (t1 - t0) * 1e3);
+    println!(
+        "first frame (background ray cast, both cameras): {:.0} ms CPU",
+        (t1 - t0) * 1e3
+    );
     for (name, sc) in [
         ("full scene", scene.clone()),
-        ("no sensor noise", Scene { sensor: SensorModel::ideal(), ..scene.clone() }),
-        ("no tools", Scene { tools: Vec::new(), ..scene.clone() }),
+        (
+            "no sensor noise",
+            Scene {
+                sensor: SensorModel::ideal(),
+                ..scene.clone()
+            },
+        ),
+        (
+            "no tools",
+            Scene {
+                tools: Vec::new(),
+                ..scene.clone()
+            },
+        ),
     ] {
         let t0 = cpu_seconds(&wall);
         for k in 0..frames {
@@ -62,13 +88,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             r.render_into(&s, k, &mut frame)?;
         }
         let t1 = cpu_seconds(&wall);
-        println!("{name}: {:.2} ms CPU per stereo pair ({frames} frames)", (t1 - t0) * 1e3 / frames as f64);
+        println!(
+            "{name}: {:.2} ms CPU per stereo pair ({frames} frames)",
+            (t1 - t0) * 1e3 / frames as f64
+        );
     }
     let t0 = cpu_seconds(&wall);
     for _ in 0..frames {
         std::hint::black_box(r.needle_visibility(&scene, 100)?);
     }
     let t1 = cpu_seconds(&wall);
-    println!("needle_visibility(100): {:.2} ms CPU", (t1 - t0) * 1e3 / frames as f64);
+    println!(
+        "needle_visibility(100): {:.2} ms CPU",
+        (t1 - t0) * 1e3 / frames as f64
+    );
     Ok(())
 }

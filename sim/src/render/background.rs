@@ -1,7 +1,7 @@
 //! The static background (table, clutter, tissue phantom), ray cast once per pixel and cached.
 
 use super::colour::{fbm, hsv_to_rgb, rgb_to_linear, value_noise, Codec};
-use super::raster::{LinMaterial, Lights, View};
+use super::raster::{Lights, LinMaterial, View};
 use super::scene::{Backdrop, Lighting, Material, TissuePhantom};
 use mts_hal::Distortion;
 use nalgebra::{Isometry3, Point3, Vector2, Vector3};
@@ -126,7 +126,11 @@ struct Hit {
 }
 
 impl StaticScene {
-    pub(crate) fn new(backdrop: &Backdrop, tissue: Option<&TissuePhantom>, lighting: &Lighting) -> Self {
+    pub(crate) fn new(
+        backdrop: &Backdrop,
+        tissue: Option<&TissuePhantom>,
+        lighting: &Lighting,
+    ) -> Self {
         let table_in_world = backdrop.table_in_world;
         let tissue = tissue.map(|t| {
             (
@@ -181,7 +185,11 @@ impl StaticScene {
                 }
                 let ta = (min[k] - lo[k]) / ld[k];
                 let tb = (max[k] - lo[k]) / ld[k];
-                let (tn, tf, s) = if ta < tb { (ta, tb, -1.0) } else { (tb, ta, 1.0) };
+                let (tn, tf, s) = if ta < tb {
+                    (ta, tb, -1.0)
+                } else {
+                    (tb, ta, 1.0)
+                };
                 if tn > t0 {
                     t0 = tn;
                     axis = k;
@@ -216,7 +224,8 @@ impl StaticScene {
             // rotate by −yaw, then scale to the unit sphere
             let lo = Vector3::new(cy * rel.x + sy * rel.y, -sy * rel.x + cy * rel.y, rel.z)
                 .component_div(&b.axes);
-            let ld = Vector3::new(cy * d.x + sy * d.y, -sy * d.x + cy * d.y, d.z).component_div(&b.axes);
+            let ld =
+                Vector3::new(cy * d.x + sy * d.y, -sy * d.x + cy * d.y, d.z).component_div(&b.axes);
             let a = ld.norm_squared();
             let bb = lo.dot(&ld);
             let c = lo.norm_squared() - 1.0;
@@ -264,7 +273,8 @@ impl StaticScene {
                 let weave = 1.0
                     + 0.05
                         * ((p.x * std::f64::consts::TAU / 1.1e-3).sin()
-                            * (p.y * std::f64::consts::TAU / 1.1e-3).sin()) as f32;
+                            * (p.y * std::f64::consts::TAU / 1.1e-3).sin())
+                            as f32;
                 m.albedo = m.albedo.map(|c| c * n * weave);
             }
             Kind::Blob(_) => {
@@ -322,7 +332,11 @@ fn polyline_distance(pts: &[nalgebra::Point2<f64>], q: Vector2<f64>) -> f64 {
         let b = w[1].coords;
         let ab = b - a;
         let l2 = ab.norm_squared();
-        let t = if l2 > 0.0 { ((q - a).dot(&ab) / l2).clamp(0.0, 1.0) } else { 0.0 };
+        let t = if l2 > 0.0 {
+            ((q - a).dot(&ab) / l2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
         best = best.min((q - (a + ab * t)).norm());
     }
     best
@@ -397,7 +411,10 @@ mod tests {
         for &(x, y) in &[(0.0, 0.0), (0.3, -0.2), (-0.4, 0.3), (0.1, 0.05)] {
             let (xd, yd) = d.distort(x, y);
             let (xu, yu) = undistort(&d, xd, yd);
-            assert!((xu - x).abs() < 1e-9 && (yu - y).abs() < 1e-9, "{x} {y} -> {xu} {yu}");
+            assert!(
+                (xu - x).abs() < 1e-9 && (yu - y).abs() < 1e-9,
+                "{x} {y} -> {xu} {yu}"
+            );
         }
     }
 

@@ -63,8 +63,8 @@ mod visibility;
 #[cfg(test)]
 mod tests;
 
-
 pub use camera::{SharedScene, SimStereoCamera};
+pub use colour::rgb8_to_hsv_opencv;
 pub use io::{write_png, write_stereo_png};
 pub use renderer::{render, Renderer};
 pub use rig::{Side, StereoRig};
@@ -72,7 +72,6 @@ pub use scene::{
     Backdrop, Clutter, DirectionalLight, Lighting, Material, NeedleInstance, Rgb, Scene,
     SensorModel, Thread, TissuePhantom, ToolShape,
 };
-pub use colour::rgb8_to_hsv_opencv;
 pub use visibility::{arc_occluder, ArcVisibility, NeedleVisibility, OcclusionAnchor};
 
 pub use mts_hal::{StereoCamera, StereoFrame};

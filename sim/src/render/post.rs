@@ -25,44 +25,74 @@ pub(crate) fn vignette(view: &View, strength: f32) -> Vec<f32> {
     out
 }
 
+/// Vignetting factors as Q15 fixed point (32768 = 1).
+pub(crate) fn vignette_q15(vig: &[f32]) -> Vec<u16> {
+    vig.iter()
+        .map(|&v| (v.clamp(0.0, 1.0) * 32768.0).round().min(65535.0) as u16)
+        .collect()
+}
+
 /// Applies the sensor to `rgb` in place: `value · gain · vignette + noise`, `gain` in sRGB
-/// terms (already raised to 1/2.2), noise from `noise_seed`.
-pub(crate) fn apply(rgb: &mut [u8], vig: &[f32], gain: f32, sensor: &SensorModel, noise_seed: u64) {
-    let mut sigma = [0.0f32; 256];
+/// terms (already raised to 1/2.2), noise from `noise_seed`. Integer arithmetic: gain and
+/// vignetting in Q8, noise in 1/16 of a standard deviation.
+pub(crate) fn apply(
+    rgb: &mut [u8],
+    vig_q15: &[u16],
+    gain: f32,
+    sensor: &SensorModel,
+    noise_seed: u64,
+) {
+    // noise standard deviation per signal level, Q4
+    let mut sigma = [0i32; 256];
     for (v, s) in sigma.iter_mut().enumerate() {
-        *s = (sensor.read_noise * sensor.read_noise + sensor.shot_noise * v as f32).sqrt();
+        let sd = (sensor.read_noise * sensor.read_noise + sensor.shot_noise * v as f32).sqrt();
+        *s = (sd * 16.0).round().min(4000.0) as i32;
     }
-    let noisy = sensor.read_noise > 0.0 || sensor.shot_noise > 0.0;
-    let table = &gaussian_table()[..4096];
-    let mask = 4095;
-    let mut rng = WyRand(noise_seed);
-    if !noisy && gain == 1.0 && vig.iter().all(|&v| v == 1.0) {
+    let noisy = sigma.iter().any(|&s| s > 0);
+    let gain_q8 = (gain * 256.0).round().clamp(0.0, 65535.0) as u32;
+    if !noisy && gain_q8 == 256 && vig_q15.iter().all(|&v| v == 32768) {
         return;
     }
+    let table = noise_table_q4();
+    let mut rng = WyRand(noise_seed);
     if noisy {
-        // five 12-bit noise indices per random word
+        // four 16-bit noise-table indices per random word
         let mut r = 0u64;
         let mut left = 0;
-        for (p, &vg) in rgb.chunks_exact_mut(3).zip(vig.iter()) {
-            let f = gain * vg;
+        for (p, &vq) in rgb.chunks_exact_mut(3).zip(vig_q15.iter()) {
+            let f = ((vq as u32 * gain_q8) >> 15) as i32;
             for c in p.iter_mut() {
                 if left == 0 {
                     r = rng.next_u64();
-                    left = 5;
+                    left = 4;
                 }
-                let n = table[(r as usize) & mask];
-                r >>= 12;
+                let n = table[(r & 0xffff) as usize] as i32;
+                r >>= 16;
                 left -= 1;
-                let x = *c as f32 * f + sigma[*c as usize] * n + 0.5;
-                *c = x.clamp(0.0, 255.0) as u8;
+                let v = *c as i32;
+                let y = (v * f + sigma[*c as usize] * n + 128) >> 8;
+                *c = y.clamp(0, 255) as u8;
             }
         }
     } else {
-        for (p, &vg) in rgb.chunks_exact_mut(3).zip(vig.iter()) {
-            let f = gain * vg;
+        for (p, &vq) in rgb.chunks_exact_mut(3).zip(vig_q15.iter()) {
+            let f = (vq as u32 * gain_q8) >> 15;
             for c in p.iter_mut() {
-                *c = (*c as f32 * f + 0.5).clamp(0.0, 255.0) as u8;
+                *c = ((*c as u32 * f + 128) >> 8).min(255) as u8;
             }
         }
     }
+}
+
+/// 65536 standard normal samples in 1/16 units (clamped to ±7.9 σ).
+fn noise_table_q4() -> &'static [i8; 65536] {
+    static T: std::sync::OnceLock<Box<[i8; 65536]>> = std::sync::OnceLock::new();
+    T.get_or_init(|| {
+        let g = gaussian_table();
+        let mut t = Box::new([0i8; 65536]);
+        for (o, &x) in t.iter_mut().zip(g.iter()) {
+            *o = (x * 16.0).round().clamp(-127.0, 127.0) as i8;
+        }
+        t
+    })
 }

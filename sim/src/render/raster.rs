@@ -110,7 +110,7 @@ impl Lights {
             let hn = hv.norm();
             let s = if hn > 1e-12 && m.specular > 0.0 {
                 let ndh = (n.dot(&hv) / hn).max(0.0) as f32;
-                m.specular * ndh.powf(m.shininess)
+                m.specular * ndh.powi(m.shininess as i32)
             } else {
                 0.0
             };
@@ -139,49 +139,127 @@ pub(crate) struct Vert {
     pub(crate) n: Vector3<f64>,
 }
 
-/// A triangle in the camera frame.
+/// A triangle in the camera frame with its vertices' shaded linear colours (Gouraud).
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Tri {
-    pub(crate) v: [Vert; 3],
-    pub(crate) material: LinMaterial,
+    pub(crate) p: [Point3<f64>; 3],
+    pub(crate) c: [[f32; 3]; 3],
+}
+
+impl Tri {
+    /// Shades the vertices of `v` with `m` under `lights` (camera frame).
+    pub(crate) fn shaded(v: [Vert; 3], m: &LinMaterial, lights: &Lights) -> Self {
+        let c = v.map(|v| lights.shade(m, &v.n, &(-v.p.coords.normalize())));
+        Self {
+            p: v.map(|v| v.p),
+            c,
+        }
+    }
+}
+
+/// A depth buffer filled lazily, row by row, from the cached background depth: only rows that
+/// something dynamic touches are copied each frame.
+pub(crate) struct DepthBuf<'a> {
+    depth: &'a mut [f32],
+    background: Option<&'a [f32]>,
+    valid: &'a mut [bool],
+    w: usize,
+}
+
+impl<'a> DepthBuf<'a> {
+    /// `valid` has one flag per row; all are reset (the buffer starts as the background).
+    pub(crate) fn new(
+        depth: &'a mut [f32],
+        background: Option<&'a [f32]>,
+        valid: &'a mut [bool],
+        w: usize,
+    ) -> Self {
+        valid.fill(false);
+        Self {
+            depth,
+            background,
+            valid,
+            w,
+        }
+    }
+
+    /// Row `y`, made valid first.
+    #[inline]
+    pub(crate) fn row(&mut self, y: usize) -> &mut [f32] {
+        let r = y * self.w..(y + 1) * self.w;
+        if !self.valid[y] {
+            match self.background {
+                Some(bg) => self.depth[r.clone()].copy_from_slice(&bg[r.clone()]),
+                None => self.depth[r.clone()].fill(f32::INFINITY),
+            }
+            self.valid[y] = true;
+        }
+        &mut self.depth[r]
+    }
+
+    /// Depth at pixel `(x, y)`.
+    #[inline]
+    pub(crate) fn get(&mut self, x: usize, y: usize) -> f32 {
+        self.row(y)[x]
+    }
 }
 
 /// Colour and depth targets of one camera.
-pub(crate) struct Targets<'a> {
+pub(crate) struct Targets<'a, 'b> {
     pub(crate) rgb: &'a mut [u8],
-    pub(crate) depth: &'a mut [f32],
+    pub(crate) depth: &'a mut DepthBuf<'b>,
 }
 
 /// Rasterises a triangle with a z-buffer; `rgb = None` writes depth only.
 pub(crate) fn raster_triangle(
     view: &View,
     rgb: Option<&mut [u8]>,
-    depth: &mut [f32],
+    depth: &mut DepthBuf<'_>,
     tri: &Tri,
-    lights: &Lights,
     codec: &Codec,
 ) {
     let mut s = [[0.0f64; 2]; 3];
-    for (k, v) in tri.v.iter().enumerate() {
-        match view.project(&v.p) {
+    for (k, p) in tri.p.iter().enumerate() {
+        match view.project(p) {
             Some(q) => s[k] = q,
             None => return,
         }
     }
-    let area = (s[1][0] - s[0][0]) * (s[2][1] - s[0][1]) - (s[1][1] - s[0][1]) * (s[2][0] - s[0][0]);
+    let area =
+        (s[1][0] - s[0][0]) * (s[2][1] - s[0][1]) - (s[1][1] - s[0][1]) * (s[2][0] - s[0][0]);
     if !area.is_finite() || area.abs() < 1e-9 {
         return;
     }
-    let xmin = s.iter().map(|q| q[0]).fold(f64::INFINITY, f64::min).ceil().max(0.0);
-    let xmax = s.iter().map(|q| q[0]).fold(f64::NEG_INFINITY, f64::max).floor().min(view.w as f64 - 1.0);
-    let ymin = s.iter().map(|q| q[1]).fold(f64::INFINITY, f64::min).ceil().max(0.0);
-    let ymax = s.iter().map(|q| q[1]).fold(f64::NEG_INFINITY, f64::max).floor().min(view.h as f64 - 1.0);
+    let xmin = s
+        .iter()
+        .map(|q| q[0])
+        .fold(f64::INFINITY, f64::min)
+        .ceil()
+        .max(0.0);
+    let xmax = s
+        .iter()
+        .map(|q| q[0])
+        .fold(f64::NEG_INFINITY, f64::max)
+        .floor()
+        .min(view.w as f64 - 1.0);
+    let ymin = s
+        .iter()
+        .map(|q| q[1])
+        .fold(f64::INFINITY, f64::min)
+        .ceil()
+        .max(0.0);
+    let ymax = s
+        .iter()
+        .map(|q| q[1])
+        .fold(f64::NEG_INFINITY, f64::max)
+        .floor()
+        .min(view.h as f64 - 1.0);
     if xmin > xmax || ymin > ymax {
         return;
     }
     let (y0, y1) = (ymin as usize, ymax as usize);
     let inv_area = 1.0 / area;
-    let iz = [1.0 / tri.v[0].p.z, 1.0 / tri.v[1].p.z, 1.0 / tri.v[2].p.z];
+    let iz = [1.0 / tri.p[0].z, 1.0 / tri.p[1].z, 1.0 / tri.p[2].z];
     // barycentric b_k(x, y) = (A_k x + B_k y + C_k) / area for the edge opposite vertex k
     let coef = |a: [f64; 2], b: [f64; 2]| {
         let ka = -(b[1] - a[1]);
@@ -221,6 +299,7 @@ pub(crate) fn raster_triangle(
             continue;
         }
         let row = y * view.w;
+        let drow = depth.row(y);
         for x in lo as usize..=hi as usize {
             let xf = x as f64;
             let b0 = (e[0][0] * xf + e[0][1] * yf + e[0][2]).max(0.0);
@@ -231,20 +310,17 @@ pub(crate) fn raster_triangle(
             let w2 = b2 * iz[2];
             let z = 1.0 / (w0 + w1 + w2);
             let i = row + x;
-            if z as f32 >= depth[i] {
+            if z as f32 >= drow[x] {
                 continue;
             }
-            depth[i] = z as f32;
+            drow[x] = z as f32;
             if let Some(rgb) = rgb.as_deref_mut() {
-                let (w0, w1, w2) = (w0 * z, w1 * z, w2 * z);
-                let p = tri.v[0].p.coords * w0 + tri.v[1].p.coords * w1 + tri.v[2].p.coords * w2;
-                let n = (tri.v[0].n * w0 + tri.v[1].n * w1 + tri.v[2].n * w2).normalize();
-                let v = -p.normalize();
-                let c = lights.shade(&tri.material, &n, &v);
+                let (w0, w1, w2) = ((w0 * z) as f32, (w1 * z) as f32, (w2 * z) as f32);
                 let o = i * 3;
-                rgb[o] = codec.encode(c[0]);
-                rgb[o + 1] = codec.encode(c[1]);
-                rgb[o + 2] = codec.encode(c[2]);
+                for k in 0..3 {
+                    rgb[o + k] =
+                        codec.encode(tri.c[0][k] * w0 + tri.c[1][k] * w1 + tri.c[2][k] * w2);
+                }
             }
         }
     }
@@ -274,7 +350,12 @@ impl Layer {
     fn mark(&mut self, r: [usize; 4]) {
         self.dirty = Some(match self.dirty {
             None => r,
-            Some(d) => [d[0].min(r[0]), d[1].min(r[1]), d[2].max(r[2]), d[3].max(r[3])],
+            Some(d) => [
+                d[0].min(r[0]),
+                d[1].min(r[1]),
+                d[2].max(r[2]),
+                d[3].max(r[3]),
+            ],
         });
     }
 
@@ -296,13 +377,13 @@ impl Layer {
     }
 
     /// Blends the layer over the targets where it is nearer than the depth buffer, writes depth
-    /// where coverage exceeds one half, and clears the layer. With `rgb = None` only depth and
-    /// the returned per-pixel visibility matter.
-    pub(crate) fn composite(&mut self, t: &mut Targets<'_>, codec: &Codec) {
+    /// where coverage exceeds one half, and clears the layer.
+    pub(crate) fn composite(&mut self, t: &mut Targets<'_, '_>, codec: &Codec) {
         let Some([x0, y0, x1, y1]) = self.dirty.take() else {
             return;
         };
         for y in y0..=y1 {
+            let drow = t.depth.row(y);
             for x in x0..=x1 {
                 let i = y * self.w + x;
                 let c = self.cov[i];
@@ -311,7 +392,7 @@ impl Layer {
                 }
                 self.cov[i] = 0.0;
                 let d = self.depth[i];
-                if d >= t.depth[i] {
+                if d >= drow[x] {
                     continue;
                 }
                 let col = self.col[i];
@@ -321,7 +402,7 @@ impl Layer {
                     t.rgb[o + k] = codec.encode(c * col[k] + (1.0 - c) * bg);
                 }
                 if c > 0.5 {
-                    t.depth[i] = d;
+                    drow[x] = d;
                 }
             }
         }

@@ -3,7 +3,9 @@
 use super::background::{self, Background, StaticScene};
 use super::colour::{mix64, Codec};
 use super::post;
-use super::raster::{raster_triangle, raster_tube, Layer, Lights, LinMaterial, Targets, Tri, Vert, View};
+use super::raster::{
+    raster_triangle, raster_tube, DepthBuf, Layer, Lights, LinMaterial, Targets, Tri, Vert, View,
+};
 use super::rig::{Side, StereoRig};
 use super::scene::{Backdrop, Lighting, NeedleInstance, Scene, Thread, TissuePhantom, ToolShape};
 use super::RenderError;
@@ -24,9 +26,10 @@ struct CameraState {
     view: View,
     cam_in_world: Isometry3<f64>,
     background: Option<Background>,
-    vignette: Vec<f32>,
+    vignette: Vec<u16>,
     vignette_strength: f32,
     depth: Vec<f32>,
+    depth_rows: Vec<bool>,
     layer: Layer,
 }
 
@@ -81,6 +84,7 @@ impl Renderer {
                 vignette: Vec::new(),
                 vignette_strength: f32::NAN,
                 depth: vec![f32::INFINITY; w * h],
+                depth_rows: vec![false; h],
                 layer: Layer::new(w, h),
             }
         };
@@ -138,10 +142,17 @@ impl Renderer {
             self.draw_camera(k, scene, image, &codec);
             let cam = &mut self.cams[k];
             if cam.vignette_strength != scene.sensor.vignetting {
-                cam.vignette = post::vignette(&cam.view, scene.sensor.vignetting);
+                cam.vignette =
+                    post::vignette_q15(&post::vignette(&cam.view, scene.sensor.vignetting));
                 cam.vignette_strength = scene.sensor.vignetting;
             }
-            post::apply(&mut image.data, &cam.vignette, gain, &scene.sensor, mix64(noise_seed));
+            post::apply(
+                &mut image.data,
+                &cam.vignette,
+                gain,
+                &scene.sensor,
+                mix64(noise_seed),
+            );
         }
         Ok(())
     }
@@ -171,41 +182,65 @@ impl Renderer {
         image.height = h as u32;
         image.data.clear();
         match &cam.background {
-            Some(bg) => {
-                image.data.extend_from_slice(&bg.rgb);
-                cam.depth.copy_from_slice(&bg.depth);
-            }
-            None => {
-                image.data.resize(w * h * 3, 0);
-                cam.depth.fill(f32::INFINITY);
-            }
+            Some(bg) => image.data.extend_from_slice(&bg.rgb),
+            None => image.data.resize(w * h * 3, 0),
         }
+        let mut depth = DepthBuf::new(
+            &mut cam.depth,
+            cam.background.as_ref().map(|b| &b.depth[..]),
+            &mut cam.depth_rows,
+            w,
+        );
         let lights = Lights::in_frame(&scene.lighting, &cam.cam_in_world);
-        tessellate_tools(&scene.tools, &cam.view.world_to_cam, &mut self.tris);
+        tessellate_tools(
+            &scene.tools,
+            &cam.view.world_to_cam,
+            &lights,
+            &mut self.tris,
+        );
         for t in &self.tris {
-            raster_triangle(&cam.view, Some(&mut image.data), &mut cam.depth, t, &lights, codec);
+            raster_triangle(&cam.view, Some(&mut image.data), &mut depth, t, codec);
         }
         let mut targets = Targets {
             rgb: &mut image.data,
-            depth: &mut cam.depth,
+            depth: &mut depth,
         };
         // thread first, the needle over it
         if thread_polyline(&scene.thread, &cam.view, &mut self.pts, &mut self.radii) {
             let m = LinMaterial::from(&scene.thread.material);
-            raster_tube(&cam.view, &mut cam.layer, &self.pts, &self.radii, &m, &lights);
+            raster_tube(
+                &cam.view,
+                &mut cam.layer,
+                &self.pts,
+                &self.radii,
+                &m,
+                &lights,
+            );
             cam.layer.composite(&mut targets, codec);
         }
         if let Some(n) = &scene.needle {
             needle_polyline(n, &cam.view, &mut self.pts, &mut self.radii);
             let m = LinMaterial::from(&n.material);
-            raster_tube(&cam.view, &mut cam.layer, &self.pts, &self.radii, &m, &lights);
+            raster_tube(
+                &cam.view,
+                &mut cam.layer,
+                &self.pts,
+                &self.radii,
+                &m,
+                &lights,
+            );
             cam.layer.composite(&mut targets, codec);
         }
     }
 
-    /// Fills the depth buffer of camera `side` with background and tools (no colour) and
-    /// returns it with the camera's view.
-    pub(crate) fn occluder_depth(&mut self, scene: &Scene, side: Side) -> (&View, &[f32]) {
+    /// Runs `f` on the view and the depth buffer (background and tools, no colour) of the
+    /// camera of `side`.
+    pub(crate) fn with_occluder_depth<R>(
+        &mut self,
+        scene: &Scene,
+        side: Side,
+        f: impl FnOnce(&View, &mut DepthBuf<'_>) -> R,
+    ) -> R {
         self.ensure_background(scene);
         let k = match side {
             Side::Left => 0,
@@ -213,16 +248,23 @@ impl Renderer {
         };
         let codec = Codec::get();
         let cam = &mut self.cams[k];
-        match &cam.background {
-            Some(bg) => cam.depth.copy_from_slice(&bg.depth),
-            None => cam.depth.fill(f32::INFINITY),
-        }
+        let mut depth = DepthBuf::new(
+            &mut cam.depth,
+            cam.background.as_ref().map(|b| &b.depth[..]),
+            &mut cam.depth_rows,
+            cam.view.w,
+        );
         let lights = Lights::in_frame(&scene.lighting, &cam.cam_in_world);
-        tessellate_tools(&scene.tools, &cam.view.world_to_cam, &mut self.tris);
+        tessellate_tools(
+            &scene.tools,
+            &cam.view.world_to_cam,
+            &lights,
+            &mut self.tris,
+        );
         for t in &self.tris {
-            raster_triangle(&cam.view, None, &mut cam.depth, t, &lights, &codec);
+            raster_triangle(&cam.view, None, &mut depth, t, &codec);
         }
-        (&cam.view, &cam.depth)
+        f(&cam.view, &mut depth)
     }
 }
 
@@ -235,7 +277,12 @@ fn rand_distr_normal(rng: &mut ChaCha8Rng) -> f32 {
 }
 
 /// Samples the needle's centre line densely enough (≤ ~2 px per segment) in the camera frame.
-fn needle_polyline(n: &NeedleInstance, view: &View, pts: &mut Vec<Point3<f64>>, radii: &mut Vec<f64>) {
+fn needle_polyline(
+    n: &NeedleInstance,
+    view: &View,
+    pts: &mut Vec<Point3<f64>>,
+    radii: &mut Vec<f64>,
+) {
     let to_cam = view.world_to_cam * n.needle_in_world;
     let arc = n.needle.arc_angle;
     // projected length estimate from 9 samples
@@ -261,7 +308,12 @@ fn needle_polyline(n: &NeedleInstance, view: &View, pts: &mut Vec<Point3<f64>>, 
 
 /// The thread's polyline in the camera frame, long segments split into ≤ 2 mm pieces (so lens
 /// distortion bends them). False if there is nothing to draw.
-fn thread_polyline(t: &Thread, view: &View, pts: &mut Vec<Point3<f64>>, radii: &mut Vec<f64>) -> bool {
+fn thread_polyline(
+    t: &Thread,
+    view: &View,
+    pts: &mut Vec<Point3<f64>>,
+    radii: &mut Vec<f64>,
+) -> bool {
     pts.clear();
     radii.clear();
     if t.points_in_world.len() < 2 {
@@ -284,12 +336,17 @@ fn thread_polyline(t: &Thread, view: &View, pts: &mut Vec<Point3<f64>>, radii: &
 }
 
 /// Tessellates the tools into camera-frame triangles, dropping back faces.
-fn tessellate_tools(tools: &[ToolShape], world_to_cam: &Isometry3<f64>, out: &mut Vec<Tri>) {
+fn tessellate_tools(
+    tools: &[ToolShape],
+    world_to_cam: &Isometry3<f64>,
+    lights: &Lights,
+    out: &mut Vec<Tri>,
+) {
     out.clear();
     let mut push = |v: [Vert; 3], face_n: Vector3<f64>, m: &LinMaterial| {
         let c = (v[0].p.coords + v[1].p.coords + v[2].p.coords) / 3.0;
         if face_n.dot(&c) < 0.0 {
-            out.push(Tri { v, material: *m });
+            out.push(Tri::shaded(v, m, lights));
         }
     };
     for tool in tools {
@@ -308,7 +365,11 @@ fn tessellate_tools(tools: &[ToolShape], world_to_cam: &Isometry3<f64>, out: &mu
                     continue;
                 }
                 let ax = axis / len;
-                let helper = if ax.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+                let helper = if ax.x.abs() < 0.9 {
+                    Vector3::x()
+                } else {
+                    Vector3::y()
+                };
                 let e1 = ax.cross(&helper).normalize();
                 let e2 = ax.cross(&e1);
                 const SIDES: usize = 24;
@@ -322,10 +383,22 @@ fn tessellate_tools(tools: &[ToolShape], world_to_cam: &Isometry3<f64>, out: &mu
                     let c1 = a + axis * ((r + 1) as f64 / rings as f64);
                     for j in 0..SIDES {
                         let (n0, n1) = (dir(j), dir(j + 1));
-                        let v00 = Vert { p: c0 + n0 * *radius, n: n0 };
-                        let v01 = Vert { p: c0 + n1 * *radius, n: n1 };
-                        let v10 = Vert { p: c1 + n0 * *radius, n: n0 };
-                        let v11 = Vert { p: c1 + n1 * *radius, n: n1 };
+                        let v00 = Vert {
+                            p: c0 + n0 * *radius,
+                            n: n0,
+                        };
+                        let v01 = Vert {
+                            p: c0 + n1 * *radius,
+                            n: n1,
+                        };
+                        let v10 = Vert {
+                            p: c1 + n0 * *radius,
+                            n: n0,
+                        };
+                        let v11 = Vert {
+                            p: c1 + n1 * *radius,
+                            n: n1,
+                        };
                         let fnrm = (n0 + n1).normalize();
                         push([v00, v10, v11], fnrm, &m);
                         push([v00, v11, v01], fnrm, &m);
@@ -334,8 +407,14 @@ fn tessellate_tools(tools: &[ToolShape], world_to_cam: &Isometry3<f64>, out: &mu
                 for (c, n) in [(a, -ax), (b, ax)] {
                     let centre = Vert { p: c, n };
                     for j in 0..SIDES {
-                        let v0 = Vert { p: c + dir(j) * *radius, n };
-                        let v1 = Vert { p: c + dir(j + 1) * *radius, n };
+                        let v0 = Vert {
+                            p: c + dir(j) * *radius,
+                            n,
+                        };
+                        let v1 = Vert {
+                            p: c + dir(j + 1) * *radius,
+                            n,
+                        };
                         push([centre, v0, v1], n, &m);
                     }
                 }
@@ -361,7 +440,12 @@ fn tessellate_tools(tools: &[ToolShape], world_to_cam: &Isometry3<f64>, out: &mu
                             to_cam * Point3::from(p)
                         };
                         let n = to_cam.rotation * nl;
-                        let c = [corner(-1.0, -1.0), corner(1.0, -1.0), corner(1.0, 1.0), corner(-1.0, 1.0)];
+                        let c = [
+                            corner(-1.0, -1.0),
+                            corner(1.0, -1.0),
+                            corner(1.0, 1.0),
+                            corner(-1.0, 1.0),
+                        ];
                         let vt = |p: Point3<f64>| Vert { p, n };
                         push([vt(c[0]), vt(c[1]), vt(c[2])], n, &m);
                         push([vt(c[0]), vt(c[2]), vt(c[3])], n, &m);

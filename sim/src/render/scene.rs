@@ -14,7 +14,7 @@ pub struct Material {
     pub colour: Rgb,
     /// Specular strength (0 = matte).
     pub specular: f32,
-    /// Blinn–Phong exponent (larger = sharper highlight).
+    /// Blinn–Phong exponent (larger = sharper highlight; used rounded down to an integer).
     pub shininess: f32,
 }
 
@@ -243,7 +243,11 @@ impl ToolShape {
     /// convention: `jaw_in_world` has `z` along the jaws towards their tips and `y` the closing
     /// direction; `opening` is the jaw angle, rad (0 = closed). The shaft runs back along `−z`
     /// for `shaft_length` m.
-    pub fn needle_driver(jaw_in_world: &Isometry3<f64>, opening: f64, shaft_length: f64) -> Vec<Self> {
+    pub fn needle_driver(
+        jaw_in_world: &Isometry3<f64>,
+        opening: f64,
+        shaft_length: f64,
+    ) -> Vec<Self> {
         let w = |x: f64, y: f64, z: f64| jaw_in_world * Point3::new(x, y, z);
         let pivot_z = -0.004;
         let wrist_end = -0.011;
@@ -267,7 +271,9 @@ impl ToolShape {
             let rot = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), -sign * half);
             let pivot = Isometry3::from_parts(Translation3::new(0.0, 0.0, pivot_z), rot);
             let centre_in_pivot = Translation3::new(0.0, y_off, 0.005 - pivot_z * 0.0);
-            let pose = jaw_in_world * pivot * Isometry3::from_parts(centre_in_pivot, UnitQuaternion::identity());
+            let pose = jaw_in_world
+                * pivot
+                * Isometry3::from_parts(centre_in_pivot, UnitQuaternion::identity());
             parts.push(ToolShape::jaw(pose, Vector3::new(0.0013, 0.0011, 0.0055)));
         }
         parts
@@ -383,9 +389,9 @@ impl Default for Clutter {
     fn default() -> Self {
         Self {
             seed: 3,
-            blobs: 16,
-            distractors: 4,
-            spread: 0.2,
+            blobs: 18,
+            distractors: 5,
+            spread: 0.15,
             keep_out: [-0.07, 0.07, -0.05, 0.045],
         }
     }
@@ -522,7 +528,6 @@ impl Default for Scene {
 }
 
 impl Scene {
-
     /// Checks every value.
     ///
     /// # Errors

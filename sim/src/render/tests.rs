@@ -7,7 +7,9 @@ use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vecto
 
 /// Half-resolution default rig (640×480, f = 800 px): keeps tests fast.
 fn small_rig() -> StereoRig {
-    StereoRig::report_default().scaled(0.5).expect("valid factor")
+    StereoRig::report_default()
+        .scaled(0.5)
+        .expect("valid factor")
 }
 
 /// A needle whose plane faces the middle of the rig, centre `height` m above the tissue top.
@@ -31,7 +33,10 @@ fn yellow(p: [u8; 3]) -> bool {
 }
 
 fn count(img: &Image, f: impl Fn([u8; 3]) -> bool) -> usize {
-    img.data.chunks_exact(3).filter(|p| f([p[0], p[1], p[2]])).count()
+    img.data
+        .chunks_exact(3)
+        .filter(|p| f([p[0], p[1], p[2]]))
+        .count()
 }
 
 fn image(frame: &StereoFrame, side: Side) -> &Image {
@@ -55,7 +60,10 @@ fn a_known_point_lands_on_the_expected_pixel() {
     plain.sensor = SensorModel::ideal();
     let base = r.render(&plain, 0).expect("scene");
     // a 3 mm white cube off-centre (where distortion moves pixels by several px)
-    for p in [Point3::new(0.04, 0.03, 0.03), Point3::new(-0.05, -0.02, 0.02)] {
+    for p in [
+        Point3::new(0.04, 0.03, 0.03),
+        Point3::new(-0.05, -0.02, 0.02),
+    ] {
         let mut scene = plain.clone();
         scene.tools.push(ToolShape::Cuboid {
             pose: Isometry3::translation(p.x, p.y, p.z),
@@ -81,7 +89,10 @@ fn a_known_point_lands_on_the_expected_pixel() {
             // projected centre (perspective shifts it slightly)
             let (cu, cv) = (su / n, sv / n);
             let err = ((cu - expected.x).powi(2) + (cv - expected.y).powi(2)).sqrt();
-            assert!(err < 0.6, "{side:?}: centroid ({cu:.2}, {cv:.2}) vs {expected}");
+            assert!(
+                err < 0.6,
+                "{side:?}: centroid ({cu:.2}, {cv:.2}) vs {expected}"
+            );
         }
     }
 }
@@ -115,12 +126,17 @@ fn needle_pixels_are_yellow_and_where_expected() {
             // skip the tapered tip
             let s = 0.95 * n.needle.arc_angle * i as f64 / samples as f64;
             let q = rig.project(side, &n.point_in_world(s)).expect("in front");
-            let p = img.pixel(q.x.round() as u32, q.y.round() as u32).expect("in image");
+            let p = img
+                .pixel(q.x.round() as u32, q.y.round() as u32)
+                .expect("in image");
             if yellow(p) {
                 on += 1;
             }
         }
-        assert!(on as f64 >= 0.9 * (samples + 1) as f64, "{side:?}: {on} of {samples} yellow");
+        assert!(
+            on as f64 >= 0.9 * (samples + 1) as f64,
+            "{side:?}: {on} of {samples} yellow"
+        );
         let (mut inside, mut outside) = (0, 0);
         for (k, p) in img.data.chunks_exact(3).enumerate() {
             if yellow([p[0], p[1], p[2]]) {
@@ -133,7 +149,10 @@ fn needle_pixels_are_yellow_and_where_expected() {
         }
         // area: 39 mm × 0.9 mm at ≈ 0.27 m with f = 800 px ≈ 115 × 2.7 px
         assert!(inside > 150, "{side:?}: only {inside} yellow pixels");
-        assert!(outside * 50 < inside, "{side:?}: {outside} yellow pixels away from the needle");
+        assert!(
+            outside * 50 < inside,
+            "{side:?}: {outside} yellow pixels away from the needle"
+        );
     }
 }
 
@@ -186,7 +205,10 @@ fn occluders_hide_the_needle_and_the_fraction_helper_agrees_with_pixels() {
     for (target, anchor) in [(0.3, OcclusionAnchor::Tip), (0.6, OcclusionAnchor::Middle)] {
         let (occ, vis) = r.fit_arc_occluder(&scene, target, anchor).expect("fit");
         let occ = occ.expect("fraction > 0");
-        assert!((vis.mean_occluded_fraction() - target).abs() < 0.03, "{target}: {vis:?}");
+        assert!(
+            (vis.mean_occluded_fraction() - target).abs() < 0.03,
+            "{target}: {vis:?}"
+        );
         for side in Side::BOTH {
             assert!((vis.occluded_fraction(side) - target).abs() < 0.12);
         }
@@ -198,7 +220,10 @@ fn occluders_hide_the_needle_and_the_fraction_helper_agrees_with_pixels() {
         let px = count(&f.left, yellow) as f64;
         let seen = px / full_px;
         let expected = vis.visible_fraction(Side::Left);
-        assert!((seen - expected).abs() < 0.1, "pixels {seen:.2} vs helper {expected:.2}");
+        assert!(
+            (seen - expected).abs() < 0.1,
+            "pixels {seen:.2} vs helper {expected:.2}"
+        );
     }
     // a shaft straight across the camera's view of the whole needle hides it
     let c = scene.needle.as_ref().expect("needle").point_in_world(1.2);
@@ -234,10 +259,18 @@ fn a_needle_inside_tissue_is_hidden_there() {
     for a in &vis.samples {
         let p = scene.needle.as_ref().expect("needle").point_in_world(a.s);
         if p.z < 0.0095 {
-            assert!(!a.left && !a.right, "s = {} below the surface but visible", a.s);
+            assert!(
+                !a.left && !a.right,
+                "s = {} below the surface but visible",
+                a.s
+            );
         }
         if p.z > 0.0115 {
-            assert!(a.left && a.right, "s = {} above the surface but hidden", a.s);
+            assert!(
+                a.left && a.right,
+                "s = {} above the surface but hidden",
+                a.s
+            );
         }
     }
     let f = vis.visible_fraction(Side::Left);
@@ -267,11 +300,18 @@ fn same_seed_same_bytes_other_seed_other_noise() {
         .map(|(&x, &y)| x as i32 - y as i32)
         .collect();
     let changed = diff.iter().filter(|&&d| d != 0).count();
-    assert!(changed * 2 > diff.len(), "only {changed} of {} bytes changed", diff.len());
+    assert!(
+        changed * 2 > diff.len(),
+        "only {changed} of {} bytes changed",
+        diff.len()
+    );
     // without noise and jitter the seed does not matter
     let mut ideal = scene.clone();
     ideal.sensor = SensorModel::ideal();
-    assert_eq!(r.render(&ideal, 1).expect("scene"), r.render(&ideal, 2).expect("scene"));
+    assert_eq!(
+        r.render(&ideal, 1).expect("scene"),
+        r.render(&ideal, 2).expect("scene")
+    );
 }
 
 #[test]
@@ -330,16 +370,37 @@ fn bad_input_is_a_typed_error() {
         n.needle_in_world.translation.x = f64::NAN;
     }
     let e = r.render(&scene, 0).unwrap_err();
-    assert!(matches!(e, RenderError::InvalidInput { what: "needle_in_world", .. }), "{e}");
-    assert_eq!(mts_hal::Error::kind(&e), mts_hal::ErrorKind::InvalidArgument);
+    assert!(
+        matches!(
+            e,
+            RenderError::InvalidInput {
+                what: "needle_in_world",
+                ..
+            }
+        ),
+        "{e}"
+    );
+    assert_eq!(
+        mts_hal::Error::kind(&e),
+        mts_hal::ErrorKind::InvalidArgument
+    );
     let mut bad = rig.clone();
     bad.calibration.left.intrinsics.width = 0;
-    assert!(matches!(Renderer::new(bad), Err(RenderError::ImageSize { .. })));
+    assert!(matches!(
+        Renderer::new(bad),
+        Err(RenderError::ImageSize { .. })
+    ));
     assert!(StereoRig::converging(Point3::origin(), 0.3, 0.2, 2.0).is_err());
     let mut t = Scene::default();
-    t.tools.push(ToolShape::shaft(Point3::origin(), Point3::new(0.0, 0.0, 0.1), -1.0));
+    t.tools.push(ToolShape::shaft(
+        Point3::origin(),
+        Point3::new(0.0, 0.0, 0.1),
+        -1.0,
+    ));
     assert!(r.render(&t, 0).is_err());
-    assert!(r.fit_arc_occluder(&Scene::default(), 0.3, OcclusionAnchor::Tip).is_err());
+    assert!(r
+        .fit_arc_occluder(&Scene::default(), 0.3, OcclusionAnchor::Tip)
+        .is_err());
 }
 
 #[test]
@@ -349,7 +410,9 @@ fn png_files_round_trip() {
     let dir = std::env::temp_dir().join(format!("mts-render-test-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let (l, _r) = write_stereo_png(dir.join("pair"), &frame).expect("write");
-    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&l).expect("open")));
+    let decoder = png::Decoder::new(std::io::BufReader::new(
+        std::fs::File::open(&l).expect("open"),
+    ));
     let mut reader = decoder.read_info().expect("png");
     let mut buf = vec![0; reader.output_buffer_size().expect("size")];
     let info = reader.next_frame(&mut buf).expect("frame");

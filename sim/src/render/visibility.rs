@@ -111,7 +111,8 @@ pub fn arc_occluder(rig: &StereoRig, needle: &NeedleInstance, s0: f64, s1: f64) 
         pts.insert(0, circle(-reach));
     }
     let n = pts.len() - 1;
-    let centroid = Point3::from(pts.iter().map(|p| p.coords).sum::<Vector3<f64>>() / pts.len() as f64);
+    let centroid =
+        Point3::from(pts.iter().map(|p| p.coords).sum::<Vector3<f64>>() / pts.len() as f64);
     let mid_cam = Point3::from(
         0.5 * (rig.camera_in_world(Side::Left).translation.vector
             + rig.camera_in_world(Side::Right).translation.vector),
@@ -138,7 +139,11 @@ pub fn arc_occluder(rig: &StereoRig, needle: &NeedleInstance, s0: f64, s1: f64) 
     let margin = 0.5 * needle.needle.wire_diameter + 3e-4;
     let thickness = 1e-3;
     let front = hi[2] + margin + 1.5e-3;
-    let centre_local = Vector3::new(0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), front + 0.5 * thickness);
+    let centre_local = Vector3::new(
+        0.5 * (lo[0] + hi[0]),
+        0.5 * (lo[1] + hi[1]),
+        front + 0.5 * thickness,
+    );
     let centre = centroid + x * centre_local.x + y * centre_local.y + z * centre_local.z;
     let rot = UnitQuaternion::from_rotation_matrix(&Rotation3::from_basis_unchecked(&[x, y, z]));
     ToolShape::jaw(
@@ -181,25 +186,25 @@ impl Renderer {
             })
             .collect();
         for side in Side::BOTH {
-            let (view, depth) = self.occluder_depth(scene, side);
-            let to_cam = view.world_to_cam * n.needle_in_world;
-            for a in &mut out {
-                let c = to_cam * n.needle.point_at(a.s);
-                let r = n.wire_radius_at(a.s);
-                let front = c - c.coords.normalize() * r;
-                let seen = view.project(&c).is_some_and(|q| {
-                    let (u, v) = (q[0].round(), q[1].round());
-                    if u < 0.0 || v < 0.0 || u >= view.w as f64 || v >= view.h as f64 {
-                        return false;
+            self.with_occluder_depth(scene, side, |view, depth| {
+                let to_cam = view.world_to_cam * n.needle_in_world;
+                for a in &mut out {
+                    let c = to_cam * n.needle.point_at(a.s);
+                    let r = n.wire_radius_at(a.s);
+                    let front = c - c.coords.normalize() * r;
+                    let seen = view.project(&c).is_some_and(|q| {
+                        let (u, v) = (q[0].round(), q[1].round());
+                        if u < 0.0 || v < 0.0 || u >= view.w as f64 || v >= view.h as f64 {
+                            return false;
+                        }
+                        (front.z as f32) < depth.get(u as usize, v as usize)
+                    });
+                    match side {
+                        Side::Left => a.left = seen,
+                        Side::Right => a.right = seen,
                     }
-                    let i = v as usize * view.w + u as usize;
-                    (front.z as f32) < depth[i]
-                });
-                match side {
-                    Side::Left => a.left = seen,
-                    Side::Right => a.right = seen,
                 }
-            }
+            });
         }
         Ok(NeedleVisibility { samples: out })
     }
@@ -239,15 +244,16 @@ impl Renderer {
         let mut trial = scene.clone();
         let (s0, s1) = anchor.range(arc, fraction);
         trial.tools.push(arc_occluder(&rig, &needle, s0, s1));
-        let mut eval = |f: f64, r: &mut Self| -> Result<(ToolShape, NeedleVisibility), RenderError> {
-            let (s0, s1) = anchor.range(arc, f);
-            let occ = arc_occluder(&rig, &needle, s0, s1);
-            if let Some(last) = trial.tools.last_mut() {
-                *last = occ.clone();
-            }
-            let vis = r.needle_visibility(&trial, SAMPLES)?;
-            Ok((occ, vis))
-        };
+        let mut eval =
+            |f: f64, r: &mut Self| -> Result<(ToolShape, NeedleVisibility), RenderError> {
+                let (s0, s1) = anchor.range(arc, f);
+                let occ = arc_occluder(&rig, &needle, s0, s1);
+                if let Some(last) = trial.tools.last_mut() {
+                    *last = occ.clone();
+                }
+                let vis = r.needle_visibility(&trial, SAMPLES)?;
+                Ok((occ, vis))
+            };
         let (mut lo, mut hi) = (0.0, 1.0);
         let mut best = eval(fraction, self)?;
         let mut best_err = (best.1.mean_occluded_fraction() - fraction).abs();
