@@ -126,7 +126,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         if t > 0.2 {
             worst = worst.max(err);
         }
-        if k % 50 == 0 {
+        if k.is_multiple_of(50) {
             let p = m.tip_in_base.translation.vector;
             println!(
                 "t={:7.3} s  measured_cp = ({:+.5}, {:+.5}, {:+.5}) m  error {:6.1} µm",

@@ -17,7 +17,10 @@ use dvrk_driver::arm::link::UdpLink;
 use dvrk_driver::arm::psm::{IoPort, LoopOptions, Psm};
 use dvrk_driver::arm::ArmConfig;
 use mts_hal::{Arm, Clock, OperatingState, StateCommand};
-use mts_sim::boards::{self, BoardConfig, BoardKind, ClockMode, Rig, RigConfig, ServerHandle, SharedSim, UdpConfig, UdpMode};
+use mts_sim::boards::{
+    self, BoardConfig, BoardKind, ClockMode, Rig, RigConfig, ServerHandle, SharedSim, UdpConfig,
+    UdpMode,
+};
 use mts_sim::plant::{attach_psm, PsmPlantConfig};
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 use std::net::Ipv4Addr;
@@ -25,7 +28,13 @@ use std::time::{Duration, Instant};
 
 const PERIOD: f64 = 1.0 / 1500.0;
 
-fn serve(net: u8, n_arms: usize, clock: ClockMode, first_board: u8, ideal: bool) -> (SharedSim, ServerHandle, Vec<ArmConfig>) {
+fn serve(
+    net: u8,
+    n_arms: usize,
+    clock: ClockMode,
+    first_board: u8,
+    ideal: bool,
+) -> (SharedSim, ServerHandle, Vec<ArmConfig>) {
     let mut bc = Vec::new();
     let mut cfgs = Vec::new();
     for k in 0..n_arms {
@@ -36,7 +45,10 @@ fn serve(net: u8, n_arms: usize, clock: ClockMode, first_board: u8, ideal: bool)
     }
     let mut rig = Rig::new(RigConfig::ethernet_only(bc)).unwrap();
     for (k, c) in cfgs.iter().enumerate() {
-        let mut pc = PsmPlantConfig { seed: k as u64 + 1, ..Default::default() };
+        let mut pc = PsmPlantConfig {
+            seed: k as u64 + 1,
+            ..Default::default()
+        };
         if ideal {
             pc.pot_offset = [0.0; 7];
             pc.pot_noise = [0.0; 7];
@@ -46,7 +58,11 @@ fn serve(net: u8, n_arms: usize, clock: ClockMode, first_board: u8, ideal: bool)
     let sim = boards::shared(rig, clock);
     let server = boards::serve_udp(
         &sim,
-        UdpConfig { base: Ipv4Addr::new(127, 0, net, 100), port: 1394, mode: UdpMode::PerBoard },
+        UdpConfig {
+            base: Ipv4Addr::new(127, 0, net, 100),
+            port: 1394,
+            mode: UdpMode::PerBoard,
+        },
     )
     .unwrap();
     (sim, server, cfgs)
@@ -63,14 +79,19 @@ fn home_all(arms: &mut [Psm]) {
             if s.is_ready() {
                 break;
             }
-            assert!(s.state != OperatingState::Fault && t0.elapsed() < Duration::from_secs(60), "{s:?}");
+            assert!(
+                s.state != OperatingState::Fault && t0.elapsed() < Duration::from_secs(60),
+                "{s:?}"
+            );
             std::thread::sleep(Duration::from_millis(2));
         }
     }
 }
 
 fn lockstep() -> ClockMode {
-    ClockMode::Lockstep { period: Duration::from_secs_f64(PERIOD) }
+    ClockMode::Lockstep {
+        period: Duration::from_secs_f64(PERIOD),
+    }
 }
 
 #[test]
@@ -82,7 +103,10 @@ fn lockstep_speed() {
     home_all(&mut arms);
     let s0 = port.stats();
     let clock = port.clock();
-    let goal = [[0.3, 0.2, 0.15, 0.5, 0.2, 0.1], [-0.3, -0.2, 0.1, -0.5, -0.2, -0.1]];
+    let goal = [
+        [0.3, 0.2, 0.15, 0.5, 0.2, 0.1],
+        [-0.3, -0.2, 0.1, -0.5, -0.2, -0.1],
+    ];
     for (a, g) in arms.iter_mut().zip(goal) {
         a.move_jp(&g).unwrap();
     }
@@ -102,18 +126,30 @@ fn lockstep_speed() {
     server.shutdown();
 }
 
-fn wall_run(net: u8, period: f64, seconds: f64, spin: Duration) -> (dvrk_driver::arm::LoopStats, bool) {
+fn wall_run(
+    net: u8,
+    period: f64,
+    seconds: f64,
+    spin: Duration,
+) -> (dvrk_driver::arm::LoopStats, bool) {
     let (_sim, server, mut cfgs) = serve(net, 2, ClockMode::Wall, 0, false);
     for c in &mut cfgs {
         c.timing.period = period;
         c.timing.bias_samples = 300;
     }
     let link = UdpLink::new(Ipv4Addr::new(127, 0, net, 100), 1394).unwrap();
-    let opts = LoopOptions { period: Some(period), spin, ..LoopOptions::wall() };
+    let opts = LoopOptions {
+        period: Some(period),
+        spin,
+        ..LoopOptions::wall()
+    };
     let (port, mut arms) = IoPort::start(Box::new(link), cfgs, opts).unwrap();
     home_all(&mut arms);
     let s0 = port.stats();
-    let goal = [[0.3, 0.2, 0.15, 0.5, 0.2, 0.1], [-0.3, -0.2, 0.1, -0.5, -0.2, -0.1]];
+    let goal = [
+        [0.3, 0.2, 0.15, 0.5, 0.2, 0.1],
+        [-0.3, -0.2, 0.1, -0.5, -0.2, -0.1],
+    ];
     for (a, g) in arms.iter_mut().zip(goal) {
         a.move_jp(&g).unwrap();
     }
@@ -129,7 +165,10 @@ fn wall_run(net: u8, period: f64, seconds: f64, spin: Duration) -> (dvrk_driver:
 #[test]
 #[ignore]
 fn wall_clock_two_psms() {
-    let secs: f64 = std::env::var("ARM_BENCH_WALL_S").ok().and_then(|v| v.parse().ok()).unwrap_or(10.0);
+    let secs: f64 = std::env::var("ARM_BENCH_WALL_S")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(10.0);
     for spin in [Duration::ZERO, Duration::from_micros(200)] {
         let (s, faulted) = wall_run(21, PERIOD, secs, spin);
         println!(
@@ -148,7 +187,10 @@ fn wall_clock_two_psms() {
 #[ignore]
 fn max_sustained_rate() {
     let mut best = 0.0;
-    for (k, hz) in [1500.0, 3000.0, 5000.0, 7000.0, 10000.0, 14000.0].into_iter().enumerate() {
+    for (k, hz) in [1500.0, 3000.0, 5000.0, 7000.0, 10000.0, 14000.0]
+        .into_iter()
+        .enumerate()
+    {
         let (s, faulted) = wall_run(22 + k as u8, 1.0 / hz, 3.0, Duration::from_micros(100));
         let miss = s.missed_deadlines as f64 / s.cycles.max(1) as f64;
         println!(
@@ -181,7 +223,10 @@ fn move_cp_accuracy() {
         for dy in [-0.03, 0.0, 0.03] {
             for (dz, ang) in [(-0.02, 0.3), (0.02, -0.3)] {
                 let r = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), ang) * centre.rotation;
-                let goal = Isometry3::from_parts((centre.translation.vector + Vector3::new(dx, dy, dz)).into(), r);
+                let goal = Isometry3::from_parts(
+                    (centre.translation.vector + Vector3::new(dx, dy, dz)).into(),
+                    r,
+                );
                 arm.move_cp(&goal).unwrap();
                 while arm.operating_state().unwrap().is_busy {
                     std::thread::sleep(Duration::from_millis(1));
@@ -206,7 +251,10 @@ fn move_cp_accuracy() {
 #[test]
 #[ignore]
 fn serve_psm1_for_the_circle_example() {
-    let secs: f64 = std::env::var("ARM_SERVE_S").ok().and_then(|v| v.parse().ok()).unwrap_or(30.0);
+    let secs: f64 = std::env::var("ARM_SERVE_S")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(30.0);
     let (_sim, server, _) = serve(0, 1, ClockMode::Wall, 6, false);
     println!("serving PSM1 boards 6, 7 with the PSM plant at 127.0.0.106/107:1394 for {secs} s");
     std::thread::sleep(Duration::from_secs_f64(secs));

@@ -3,6 +3,8 @@
 //! driven by the PSM plant (`mts_sim::plant`). Lockstep clock where possible (deterministic and
 //! fast), wall clock for the faults that need real time to pass (host stall, link death).
 
+#![allow(clippy::needless_range_loop)]
+
 use dvrk_driver::arm::control::{ArmState, FaultReason};
 use dvrk_driver::arm::kinematics::PsmKinematics;
 use dvrk_driver::arm::link::{LossyLink, RtLink, UdpLink};
@@ -57,7 +59,11 @@ fn bench(
     for (k, c) in cfgs.iter().enumerate() {
         let p = PsmPlant::new(c, plant_cfg(k));
         plants.push(p.handle());
-        let ch: Vec<(u8, usize)> = c.actuators.iter().map(|a| (a.board, a.axis as usize)).collect();
+        let ch: Vec<(u8, usize)> = c
+            .actuators
+            .iter()
+            .map(|a| (a.board, a.axis as usize))
+            .collect();
         rig.attach_plant(Box::new(p), &ch).unwrap();
     }
     let sim = boards::shared(rig, clock);
@@ -94,7 +100,12 @@ fn ideal_sensors(seed: u64) -> PsmPlantConfig {
 }
 
 /// Waits (wall time, bounded) until `pred` holds for the arm's status.
-fn wait_for(arm: &mut Psm, what: &str, wall: Duration, pred: impl Fn(&mts_hal::OperatingStatus) -> bool) {
+fn wait_for(
+    arm: &mut Psm,
+    what: &str,
+    wall: Duration,
+    pred: impl Fn(&mts_hal::OperatingStatus) -> bool,
+) {
     let t0 = Instant::now();
     loop {
         let s = arm.operating_state().unwrap();
@@ -129,18 +140,29 @@ fn wait_motion(arm: &mut Psm) {
     wait_for(arm, "motion end", Duration::from_secs(60), |s| {
         !s.is_busy || s.state == OperatingState::Fault
     });
-    assert_eq!(arm.operating_state().unwrap().state, OperatingState::Enabled, "{:?}", arm.snapshot());
+    assert_eq!(
+        arm.operating_state().unwrap().state,
+        OperatingState::Enabled,
+        "{:?}",
+        arm.snapshot()
+    );
 }
 
 fn amps_off(sim: &SharedSim) -> bool {
     let g = boards::lock(sim);
-    g.rig().boards().iter().all(|b| (0..b.axes()).all(|a| !b.amp_on(a)))
+    g.rig()
+        .boards()
+        .iter()
+        .all(|b| (0..b.axes()).all(|a| !b.amp_on(a)))
 }
 
 fn wait_amps_off(b: &Bench) {
     let t0 = Instant::now();
     while !amps_off(&b.sim) {
-        assert!(t0.elapsed() < Duration::from_secs(10), "amplifiers still on");
+        assert!(
+            t0.elapsed() < Duration::from_secs(10),
+            "amplifiers still on"
+        );
         std::thread::sleep(Duration::from_millis(2));
     }
 }
@@ -161,9 +183,20 @@ fn pose_error(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, f64) {
 
 #[test]
 fn psm_powers_biases_homes_moves_and_streams_over_udp() {
-    let mut b = bench(1, 1, lockstep(), |_| ideal_sensors(7), |_| {}, |l| Box::new(l), LoopOptions::lockstep());
+    let mut b = bench(
+        1,
+        1,
+        lockstep(),
+        |_| ideal_sensors(7),
+        |_| {},
+        |l| Box::new(l),
+        LoopOptions::lockstep(),
+    );
     let arm = &mut b.arms[0].clone();
-    assert_eq!(arm.operating_state().unwrap().state, OperatingState::Disabled);
+    assert_eq!(
+        arm.operating_state().unwrap().state,
+        OperatingState::Disabled
+    );
     // motion before homing is refused
     assert_eq!(
         mts_hal::Error::kind(&arm.move_jp(&[0.0, 0.0, 0.1, 0.0, 0.0, 0.0]).unwrap_err()),
@@ -175,7 +208,12 @@ fn psm_powers_biases_homes_moves_and_streams_over_udp() {
     let js = arm.measured_js().unwrap();
     assert!(js.timestamp > Duration::ZERO);
     for j in 0..6 {
-        assert!((js.position[j] - truth.joints[j]).abs() < 2e-3, "joint {j}: {} vs {}", js.position[j], truth.joints[j]);
+        assert!(
+            (js.position[j] - truth.joints[j]).abs() < 2e-3,
+            "joint {j}: {} vs {}",
+            js.position[j],
+            truth.joints[j]
+        );
     }
 
     // move_jp
@@ -186,7 +224,12 @@ fn psm_powers_biases_homes_moves_and_streams_over_udp() {
     settle(arm, 0.5);
     let js = arm.measured_js().unwrap();
     for j in 0..6 {
-        assert!((js.position[j] - goal[j]).abs() < 2e-3, "move_jp joint {j}: {} vs {}", js.position[j], goal[j]);
+        assert!(
+            (js.position[j] - goal[j]).abs() < 2e-3,
+            "move_jp joint {j}: {} vs {}",
+            js.position[j],
+            goal[j]
+        );
     }
     // out of limits: refused
     let e = arm.move_jp(&[0.0, 0.0, 0.5, 0.0, 0.0, 0.0]).unwrap_err();
@@ -202,13 +245,22 @@ fn psm_powers_biases_homes_moves_and_streams_over_udp() {
     })
     .unwrap();
     let mut worst = (0.0f64, 0.0f64, 0.0f64);
-    for (k, (dx, dy, dz)) in [(-0.02, -0.02, 0.0), (0.02, -0.02, 0.01), (0.02, 0.02, -0.01), (-0.02, 0.02, 0.0), (0.0, 0.0, 0.02)]
-        .into_iter()
-        .enumerate()
+    for (k, (dx, dy, dz)) in [
+        (-0.02, -0.02, 0.0),
+        (0.02, -0.02, 0.01),
+        (0.02, 0.02, -0.01),
+        (-0.02, 0.02, 0.0),
+        (0.0, 0.0, 0.02),
+    ]
+    .into_iter()
+    .enumerate()
     {
         let rot = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 0.2 * (k as f64 - 2.0))
             * center.rotation;
-        let goal = Isometry3::from_parts((center.translation.vector + Vector3::new(dx, dy, dz)).into(), rot);
+        let goal = Isometry3::from_parts(
+            (center.translation.vector + Vector3::new(dx, dy, dz)).into(),
+            rot,
+        );
         arm.move_cp(&goal).unwrap();
         wait_motion(arm);
         settle(arm, 0.6);
@@ -217,9 +269,17 @@ fn psm_powers_biases_homes_moves_and_streams_over_udp() {
         let (tp, _) = pose_error(&b.plants[0].truth().tip_in_base, &goal);
         worst = (worst.0.max(ep), worst.1.max(er), worst.2.max(tp));
     }
-    assert!(worst.0 < 1e-4 && worst.1 < 0.1f64.to_radians(), "move_cp error {worst:?}");
+    assert!(
+        worst.0 < 1e-4 && worst.1 < 0.1f64.to_radians(),
+        "move_cp error {worst:?}"
+    );
     assert!(worst.2 < 3e-4, "true tip error {worst:?}");
-    println!("move_cp worst error: {:.1} µm, {:.4}°, true tip {:.1} µm", worst.0 * 1e6, worst.1.to_degrees(), worst.2 * 1e6);
+    println!(
+        "move_cp worst error: {:.1} µm, {:.4}°, true tip {:.1} µm",
+        worst.0 * 1e6,
+        worst.1.to_degrees(),
+        worst.2 * 1e6
+    );
 
     // servo_jp streaming: a 1 Hz sine on yaw, one set point per 2 ms of loop time
     let clock = arm.clock();
@@ -249,7 +309,9 @@ fn psm_powers_biases_homes_moves_and_streams_over_udp() {
 
     // disable: amplifiers off
     arm.state_command(StateCommand::Disable).unwrap();
-    wait_for(arm, "disabled", Duration::from_secs(5), |s| s.state == OperatingState::Disabled && !s.is_busy);
+    wait_for(arm, "disabled", Duration::from_secs(5), |s| {
+        s.state == OperatingState::Disabled && !s.is_busy
+    });
     wait_amps_off(&b);
     let stats = b.port.take().unwrap().stop();
     assert!(stats.cycles > 1000);
@@ -258,14 +320,25 @@ fn psm_powers_biases_homes_moves_and_streams_over_udp() {
 
 #[test]
 fn two_psms_power_home_and_move_over_udp() {
-    let mut b = bench(2, 2, lockstep(), |k| ideal_sensors(10 + k as u64), |_| {}, |l| Box::new(l), LoopOptions::lockstep());
+    let mut b = bench(
+        2,
+        2,
+        lockstep(),
+        |k| ideal_sensors(10 + k as u64),
+        |_| {},
+        |l| Box::new(l),
+        LoopOptions::lockstep(),
+    );
     let (mut a1, mut a2) = (b.arms[0].clone(), b.arms[1].clone());
     a1.state_command(StateCommand::Home).unwrap();
     a2.state_command(StateCommand::Home).unwrap();
     home(&mut a1);
     home(&mut a2);
     // move both at once, from two threads
-    let goals = [[0.2, 0.1, 0.15, 0.0, 0.2, 0.0], [-0.3, -0.1, 0.1, 0.4, 0.0, 0.3]];
+    let goals = [
+        [0.2, 0.1, 0.15, 0.0, 0.2, 0.0],
+        [-0.3, -0.1, 0.1, 0.4, 0.0, 0.3],
+    ];
     let hs: Vec<_> = [a1.clone(), a2.clone()]
         .into_iter()
         .zip(goals)
@@ -282,7 +355,12 @@ fn two_psms_power_home_and_move_over_udp() {
         let q = h.join().unwrap();
         let truth = plant.truth();
         for j in 0..6 {
-            assert!((q[j] - g[j]).abs() < 2e-3, "joint {j}: {} vs {}", q[j], g[j]);
+            assert!(
+                (q[j] - g[j]).abs() < 2e-3,
+                "joint {j}: {} vs {}",
+                q[j],
+                g[j]
+            );
             assert!((truth.joints[j] - g[j]).abs() < 3e-3, "true joint {j}");
         }
     }
@@ -311,15 +389,29 @@ fn ten_percent_loss_is_tolerated_and_disable_ends_safe() {
         assert!((q[j] - goal[j]).abs() < 3e-3, "joint {j}");
     }
     let s = arm.snapshot();
-    assert!(s.failed_cycles > 100, "loss was injected ({} failed cycles)", s.failed_cycles);
+    assert!(
+        s.failed_cycles > 100,
+        "loss was injected ({} failed cycles)",
+        s.failed_cycles
+    );
     arm.state_command(StateCommand::Disable).unwrap();
-    wait_for(arm, "disabled", Duration::from_secs(5), |s| s.state == OperatingState::Disabled);
+    wait_for(arm, "disabled", Duration::from_secs(5), |s| {
+        s.state == OperatingState::Disabled
+    });
     wait_amps_off(&b);
 }
 
 #[test]
 fn stuck_encoder_faults_on_pot_mismatch() {
-    let b = bench(4, 1, lockstep(), |_| PsmPlantConfig::default(), |_| {}, |l| Box::new(l), LoopOptions::lockstep());
+    let b = bench(
+        4,
+        1,
+        lockstep(),
+        |_| PsmPlantConfig::default(),
+        |_| {},
+        |l| Box::new(l),
+        LoopOptions::lockstep(),
+    );
     let arm = &mut b.arms[0].clone();
     home(arm);
     b.plants[0].set_stuck_encoder(0, true);
@@ -327,7 +419,10 @@ fn stuck_encoder_faults_on_pot_mismatch() {
     g[0] += 0.3;
     arm.move_jp(&g).unwrap();
     let f = fault_of(arm, Duration::from_secs(30));
-    assert!(matches!(f, FaultReason::PotEncoderMismatch { actuator: 0, .. }), "{f}");
+    assert!(
+        matches!(f, FaultReason::PotEncoderMismatch { actuator: 0, .. }),
+        "{f}"
+    );
     wait_amps_off(&b);
     // motion commands now report the fault
     let e = arm.move_jp(&g).unwrap_err();
@@ -336,17 +431,34 @@ fn stuck_encoder_faults_on_pot_mismatch() {
 
 #[test]
 fn over_current_faults() {
-    let b = bench(5, 1, lockstep(), |_| PsmPlantConfig::default(), |_| {}, |l| Box::new(l), LoopOptions::lockstep());
+    let b = bench(
+        5,
+        1,
+        lockstep(),
+        |_| PsmPlantConfig::default(),
+        |_| {},
+        |l| Box::new(l),
+        LoopOptions::lockstep(),
+    );
     let arm = &mut b.arms[0].clone();
     home(arm);
     boards::lock(&b.sim)
         .rig_mut()
         .board_mut(0)
         .unwrap()
-        .set_fault(1, AxisFault { current_offset_a: 2.5 });
+        .set_fault(
+            1,
+            AxisFault {
+                current_offset_a: 2.5,
+            },
+        );
     let f = fault_of(arm, Duration::from_secs(30));
     assert!(
-        matches!(f, FaultReason::OverCurrent { actuator: 1, .. } | FaultReason::FpgaCurrentTrip { actuator: 1 }),
+        matches!(
+            f,
+            FaultReason::OverCurrent { actuator: 1, .. }
+                | FaultReason::FpgaCurrentTrip { actuator: 1 }
+        ),
         "{f}"
     );
     wait_amps_off(&b);
@@ -360,10 +472,21 @@ fn wall_cfg(c: &mut ArmConfig) {
 
 #[test]
 fn host_stall_longer_than_watchdog_faults_on_watchdog() {
-    let b = bench(6, 1, ClockMode::Wall, |_| PsmPlantConfig::default(), wall_cfg, |l| Box::new(l), LoopOptions::wall());
+    let b = bench(
+        6,
+        1,
+        ClockMode::Wall,
+        |_| PsmPlantConfig::default(),
+        wall_cfg,
+        |l| Box::new(l),
+        LoopOptions::wall(),
+    );
     let arm = &mut b.arms[0].clone();
     home(arm);
-    b.port.as_ref().unwrap().inject_stall(Duration::from_millis(80));
+    b.port
+        .as_ref()
+        .unwrap()
+        .inject_stall(Duration::from_millis(80));
     let f = fault_of(arm, Duration::from_secs(10));
     assert!(matches!(f, FaultReason::WatchdogTimeout { .. }), "{f}");
     wait_amps_off(&b);
@@ -392,5 +515,9 @@ fn link_death_faults_and_the_watchdog_turns_the_amps_off() {
     let f = fault_of(arm, Duration::from_secs(10));
     assert!(matches!(f, FaultReason::CommunicationLost { .. }), "{f}");
     wait_amps_off(&b);
-    assert!(boards::lock(&b.sim).rig().boards().iter().all(|b| b.watchdog_timed_out()));
+    assert!(boards::lock(&b.sim)
+        .rig()
+        .boards()
+        .iter()
+        .all(|b| b.watchdog_timed_out()));
 }

@@ -663,7 +663,10 @@ impl ArmConfig {
                 ("dac.offset", a.dac.offset),
                 ("adc.offset", a.adc.offset),
                 ("pot_bits_to_volts.offset", a.pot_bits_to_volts.offset),
-                ("pot_volts_to_position.offset", a.pot_volts_to_position.offset),
+                (
+                    "pot_volts_to_position.offset",
+                    a.pot_volts_to_position.offset,
+                ),
             ] {
                 if !v.is_finite() {
                     return bad(f(name), "must be finite");
@@ -686,7 +689,10 @@ impl ArmConfig {
             }
         }
         if self.coupling.len() != n || self.coupling.iter().any(|r| r.len() != n) {
-            return bad("coupling".into(), "must be a square matrix, one row per actuator");
+            return bad(
+                "coupling".into(),
+                "must be a square matrix, one row per actuator",
+            );
         }
         if self.coupling.iter().flatten().any(|v| !v.is_finite()) {
             return bad("coupling".into(), "has a non-finite entry");
@@ -756,7 +762,10 @@ impl ArmConfig {
             return bad("timing.period".into(), "above 100 ms");
         }
         if t.watchdog * 49.152e6 / 256.0 > 65535.0 {
-            return bad("timing.watchdog".into(), "above the 16-bit register (341 ms)");
+            return bad(
+                "timing.watchdog".into(),
+                "above the 16-bit register (341 ms)",
+            );
         }
         if t.bias_samples == 0 || t.max_read_failures == 0 {
             return bad("timing.bias_samples".into(), "counts must be ≥ 1");
@@ -918,12 +927,18 @@ mod tests {
         let mut v = serde_json::to_value(ArmConfig::psm_default("PSM1", 0, 1)).unwrap();
         v["actuators"][3]["max_current"] = serde_json::json!(-1.0);
         let e = ArmConfig::from_json_str(&v.to_string(), "x.json").unwrap_err();
-        assert!(matches!(&e, ConfigError::Invalid { file, field, .. }
-            if file == "x.json" && field == "actuators[3].max_current"), "{e}");
+        assert!(
+            matches!(&e, ConfigError::Invalid { file, field, .. }
+            if file == "x.json" && field == "actuators[3].max_current"),
+            "{e}"
+        );
         v["actuators"][3]["max_current"] = serde_json::json!("big");
         let e = ArmConfig::from_json_str(&v.to_string(), "x.json").unwrap_err();
-        assert!(matches!(&e, ConfigError::Parse { field, .. }
-            if field == "actuators[3].max_current"), "{e}");
+        assert!(
+            matches!(&e, ConfigError::Parse { field, .. }
+            if field == "actuators[3].max_current"),
+            "{e}"
+        );
         let e = ArmConfig::from_file("/nonexistent/psm.json").unwrap_err();
         assert!(matches!(e, ConfigError::Read { .. }));
         let mut c = ArmConfig::psm_default("PSM1", 0, 1);
@@ -962,7 +977,10 @@ mod tests {
             "potentiometers": {"tolerances": tol}
         }]});
         let cfg = ArmConfig::from_saw_robot_io_str(&doc.to_string(), "saw.json", None).unwrap();
-        assert_eq!(cfg.boards.iter().map(|b| b.id).collect::<Vec<_>>(), vec![6, 7]);
+        assert_eq!(
+            cfg.boards.iter().map(|b| b.id).collect::<Vec<_>>(),
+            vec![6, 7]
+        );
         assert_eq!(cfg.actuators[2].kind, LinkKind::Prismatic);
         assert_eq!(cfg.actuators[5].board, 7);
         assert_eq!(cfg.actuators[5].axis, 1);
@@ -976,9 +994,12 @@ mod tests {
             .as_object_mut()
             .unwrap()
             .remove("maximum-current");
-        let e = ArmConfig::from_saw_robot_io_str(&broken.to_string(), "saw.json", None)
-            .unwrap_err();
-        assert!(e.to_string().contains("robots[0].actuators[4].drive"), "{e}");
+        let e =
+            ArmConfig::from_saw_robot_io_str(&broken.to_string(), "saw.json", None).unwrap_err();
+        assert!(
+            e.to_string().contains("robots[0].actuators[4].drive"),
+            "{e}"
+        );
     }
 }
 

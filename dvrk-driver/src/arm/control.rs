@@ -15,6 +15,9 @@
 //! The encoder bias is kept in software (an offset added to the encoder position) rather than
 //! written as a preload, so that a lost write on a lossy link cannot corrupt it.
 
+// index loops over several per-joint arrays read clearer than zipped iterators here
+#![allow(clippy::needless_range_loop)]
+
 use super::config::{ArmConfig, MAX_ACTUATORS};
 use super::io::ArmIo;
 use super::kinematics::{PsmKinematics, PSM_JOINTS};
@@ -852,10 +855,15 @@ impl Controller {
                 return self.fault(FaultReason::WatchdogTimeout { board: id });
             }
             let t = inp.boards[b].temperature;
-            let hottest = [(t >> 8) & 0xFF, t & 0xFF, (t >> 24) & 0xFF, (t >> 16) & 0xFF]
-                .into_iter()
-                .map(|v| v as f64 / 2.0)
-                .fold(0.0, f64::max);
+            let hottest = [
+                (t >> 8) & 0xFF,
+                t & 0xFF,
+                (t >> 24) & 0xFF,
+                (t >> 16) & 0xFF,
+            ]
+            .into_iter()
+            .map(|v| v as f64 / 2.0)
+            .fold(0.0, f64::max);
             if hottest >= self.cfg.safety.temperature_error {
                 return self.fault(FaultReason::Temperature {
                     board: id,
@@ -879,7 +887,8 @@ impl Controller {
             let limit = if enabled {
                 sc.current_factor * self.io.max_current(i) + sc.current_margin
             } else {
-                sc.current_factor * self.io.max_current(i) + sc.current_margin
+                // powering: amplifiers not yet on, no current expected
+                sc.current_disabled
             };
             let meas = self.current[i];
             if meas.abs() > limit {
@@ -1247,13 +1256,18 @@ mod tests {
         let s = c.snapshot();
         assert!(s.is_homed && !s.is_busy);
         // pots read 0 everywhere, so the biased joints are ~0
-        assert!(s.position.iter().all(|v| v.abs() < 2e-3), "{:?}", s.position);
+        assert!(
+            s.position.iter().all(|v| v.abs() < 2e-3),
+            "{:?}",
+            s.position
+        );
     }
 
     #[test]
     fn each_check_faults_with_its_reason_and_powers_off() {
         type Inject = fn(&mut Inputs);
-        let cases: [(Inject, fn(&FaultReason) -> bool); 6] = [
+        type Expect = fn(&FaultReason) -> bool;
+        let cases: [(Inject, Expect); 6] = [
             (
                 |i| i.boards[1].temperature = 140 << 8,
                 |f| matches!(f, FaultReason::Temperature { board: 1, .. }),
@@ -1316,6 +1330,9 @@ mod tests {
             inp.dt = 0.003;
             c.step(&inp, &mut out);
         }
-        assert!(matches!(c.snapshot().fault, Some(FaultReason::IoPeriod { .. })));
+        assert!(matches!(
+            c.snapshot().fault,
+            Some(FaultReason::IoPeriod { .. })
+        ));
     }
 }

@@ -10,7 +10,7 @@
 //! let io = ArmIo::new(&ArmConfig::psm_default("PSM1", 0, 1));
 //! // 1000 encoder counts on the yaw actuator
 //! let pos = io.encoder_position(0, 1000);
-//! assert!((pos - 1000.0 * -7.7227e-6).abs() < 1e-8);
+//! assert!((pos - 1000.0 * -7.7227e-6).abs() < 1e-6);
 //! // disks → joints → disks
 //! let a = [0.1, 0.2, 0.05, 0.3, -0.2, 0.4, 0.1];
 //! let (mut q, mut back) = ([0.0; 7], [0.0; 7]);

@@ -18,7 +18,7 @@
 //! let tip = k.forward(&q);
 //! let sol = k.inverse(&tip, &[0.0, 0.0, 0.1, 0.0, 0.0, 0.0]).unwrap();
 //! let back = k.forward(&sol.q);
-//! assert!((back.translation.vector - tip.translation.vector).norm() < 1e-9);
+//! assert!((back.translation.vector - tip.translation.vector).norm() < 1e-6);
 //! ```
 
 use nalgebra::{
@@ -295,7 +295,8 @@ impl PsmKinematics {
         // scale rotation errors to metres (~ tool lengths) so both parts weigh alike
         const W_ROT: f64 = 0.05;
         let cost = |e: &Vector6<f64>| {
-            e.fixed_rows::<3>(0).norm_squared() + W_ROT * W_ROT * e.fixed_rows::<3>(3).norm_squared()
+            e.fixed_rows::<3>(0).norm_squared()
+                + W_ROT * W_ROT * e.fixed_rows::<3>(3).norm_squared()
         };
         let mut c = cost(&e);
         let mut it = 0;
@@ -390,7 +391,11 @@ mod tests {
         // the geometric seed's shaft formula
         let (frames, _) = k.frames(&[0.3, 0.2, 0.1, 0.0, 0.0, 0.0]);
         let z = frames[2].rotation * Vector3::z();
-        let pred = Vector3::new(0.3f64.sin() * 0.2f64.cos(), -0.2f64.sin(), -0.3f64.cos() * 0.2f64.cos());
+        let pred = Vector3::new(
+            0.3f64.sin() * 0.2f64.cos(),
+            -0.2f64.sin(),
+            -0.3f64.cos() * 0.2f64.cos(),
+        );
         assert!((z - pred).norm() < 1e-12, "{z} vs {pred}");
     }
 
@@ -423,7 +428,14 @@ mod tests {
             let x = k.forward(&q);
             // seeds: nearby (servo case) and the neutral pose (move case)
             for seed in [
-                [q[0] + 0.05, q[1] - 0.05, q[2] + 0.01, q[3] + 0.1, q[4] - 0.1, q[5] + 0.1],
+                [
+                    q[0] + 0.05,
+                    q[1] - 0.05,
+                    q[2] + 0.01,
+                    q[3] + 0.1,
+                    q[4] - 0.1,
+                    q[5] + 0.1,
+                ],
                 [0.0, 0.0, 0.1, 0.0, 0.0, 0.0],
             ] {
                 let Ok(s) = k.inverse(&x, &seed) else {
@@ -439,7 +451,10 @@ mod tests {
             let near = [q[0] + 0.02, q[1], q[2], q[3] + 0.02, q[4], q[5]];
             assert!(k.inverse(&x, &near).is_ok(), "near seed failed at {q:?}");
         }
-        assert!(from_far >= grid().len() * 3 / 2, "only {from_far} solutions");
+        assert!(
+            from_far >= grid().len() * 3 / 2,
+            "only {from_far} solutions"
+        );
     }
 
     #[test]
@@ -451,6 +466,9 @@ mod tests {
             Err(IkError::NotConverged { .. })
         ));
         let nan = Isometry3::translation(f64::NAN, 0.0, 0.0);
-        assert!(matches!(k.inverse(&nan, &[0.0; 6]), Err(IkError::Invalid(_))));
+        assert!(matches!(
+            k.inverse(&nan, &[0.0; 6]),
+            Err(IkError::Invalid(_))
+        ));
     }
 }

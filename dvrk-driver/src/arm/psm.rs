@@ -156,9 +156,7 @@ impl mts_hal::Error for PsmError {
             PsmError::NotReady { .. } => ErrorKind::NotReady,
             PsmError::Fault { .. } => ErrorKind::Fault,
             PsmError::Invalid { .. } => ErrorKind::InvalidArgument,
-            PsmError::JointLimit { .. } | PsmError::Unreachable { .. } => {
-                ErrorKind::LimitViolated
-            }
+            PsmError::JointLimit { .. } | PsmError::Unreachable { .. } => ErrorKind::LimitViolated,
             PsmError::Stopped { .. } => ErrorKind::CommunicationLost,
         }
     }
@@ -853,7 +851,8 @@ impl Arm for Psm {
 
     fn operating_state(&mut self) -> Result<OperatingStatus, PsmError> {
         let s = self.snapshot();
-        let pending = self.arm.applied.load(Ordering::Acquire) < self.arm.sent.load(Ordering::Acquire);
+        let pending =
+            self.arm.applied.load(Ordering::Acquire) < self.arm.sent.load(Ordering::Acquire);
         Ok(OperatingStatus {
             state: s.state.crtk(),
             is_homed: s.is_homed,
@@ -929,9 +928,13 @@ impl Arm for Psm {
     }
 
     fn set_trajectory_limits(&mut self, limits: TrajectoryLimits) -> Result<(), PsmError> {
-        let ok = [limits.linear_speed, limits.angular_speed, limits.joint_speed_ratio]
-            .iter()
-            .all(|v| v.is_finite() && *v > 0.0)
+        let ok = [
+            limits.linear_speed,
+            limits.angular_speed,
+            limits.joint_speed_ratio,
+        ]
+        .iter()
+        .all(|v| v.is_finite() && *v > 0.0)
             && limits.joint_speed_ratio <= 1.0;
         if !ok {
             return Err(PsmError::Invalid {

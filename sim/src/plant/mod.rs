@@ -145,11 +145,35 @@ impl Default for PsmPlantConfig {
                 shaft_com: -0.15,
                 arm_moment: 0.02,
             },
-            stop_margin: [2.0 * deg, 2.0 * deg, 0.003, 5.0 * deg, 5.0 * deg, 5.0 * deg, 5.0 * deg],
+            stop_margin: [
+                2.0 * deg,
+                2.0 * deg,
+                0.003,
+                5.0 * deg,
+                5.0 * deg,
+                5.0 * deg,
+                5.0 * deg,
+            ],
             stop_stiffness: [500.0, 500.0, 5000.0, 5.0, 5.0, 5.0, 5.0],
             joint_offsets: [0.0; PSM_ACTUATORS],
-            pot_offset: [0.2 * deg, -0.3 * deg, 0.0004, 0.5 * deg, -0.4 * deg, 0.3 * deg, 0.6 * deg],
-            pot_noise: [0.02 * deg, 0.02 * deg, 0.00002, 0.1 * deg, 0.1 * deg, 0.1 * deg, 0.1 * deg],
+            pot_offset: [
+                0.2 * deg,
+                -0.3 * deg,
+                0.0004,
+                0.5 * deg,
+                -0.4 * deg,
+                0.3 * deg,
+                0.6 * deg,
+            ],
+            pot_noise: [
+                0.02 * deg,
+                0.02 * deg,
+                0.00002,
+                0.1 * deg,
+                0.1 * deg,
+                0.1 * deg,
+                0.1 * deg,
+            ],
             current_noise: 0.002,
             initial_joints: [0.0, 0.0, 0.1, 0.0, 0.0, 0.0, 0.3],
             seed: 1,
@@ -427,7 +451,9 @@ impl Plant for PsmPlant {
                 *t = a.dac.invert(bits);
             }
         }
-        let n = (dt_s / self.cfg.max_substep.max(1e-6)).ceil().clamp(1.0, 1e6) as usize;
+        let n = (dt_s / self.cfg.max_substep.max(1e-6))
+            .ceil()
+            .clamp(1.0, 1e6) as usize;
         let h = dt_s / n as f64;
         for _ in 0..n {
             self.substep(&target, h);
@@ -437,13 +463,17 @@ impl Plant for PsmPlant {
         for i in 0..PSM_ACTUATORS {
             let pn = self.cfg.pot_noise[i];
             self.pot_err[i] = if pn > 0.0 {
-                Normal::new(0.0, pn).map(|d| d.sample(&mut self.rng)).unwrap_or(0.0)
+                Normal::new(0.0, pn)
+                    .map(|d| d.sample(&mut self.rng))
+                    .unwrap_or(0.0)
             } else {
                 0.0
             };
             let cn = self.cfg.current_noise;
             self.cur_err[i] = if cn > 0.0 {
-                Normal::new(0.0, cn).map(|d| d.sample(&mut self.rng)).unwrap_or(0.0)
+                Normal::new(0.0, cn)
+                    .map(|d| d.sample(&mut self.rng))
+                    .unwrap_or(0.0)
             } else {
                 0.0
             };
@@ -458,7 +488,30 @@ impl Plant for PsmPlant {
     }
 }
 
+/// Builds a [`PsmPlant`] for the arm described by `io` (its boards must be in `rig`) and
+/// attaches it to the rig's channels named by the config's actuators (`board`, `axis`).
+/// Returns the plant's handle.
+///
+/// # Errors
+/// [`RigError`](crate::boards::RigError) when a board or axis of the config is not in the rig.
+pub fn attach_psm(
+    rig: &mut crate::boards::Rig,
+    io: &ArmConfig,
+    cfg: PsmPlantConfig,
+) -> Result<PlantHandle, crate::boards::RigError> {
+    let plant = PsmPlant::new(io, cfg);
+    let handle = plant.handle();
+    let channels: Vec<(u8, usize)> = io
+        .actuators
+        .iter()
+        .map(|a| (a.board, a.axis as usize))
+        .collect();
+    rig.attach_plant(Box::new(plant), &channels)?;
+    Ok(handle)
+}
+
 #[cfg(test)]
+#[allow(clippy::needless_range_loop)]
 mod tests {
     use super::*;
 
@@ -469,8 +522,17 @@ mod tests {
     #[test]
     fn deterministic_for_a_seed() {
         let run = |seed| {
-            let mut p = PsmPlant::new(&cfg(), PsmPlantConfig { seed, ..Default::default() });
-            let cmd = [ActuatorCommand { current_a: 0.1, amp_on: true }; 7];
+            let mut p = PsmPlant::new(
+                &cfg(),
+                PsmPlantConfig {
+                    seed,
+                    ..Default::default()
+                },
+            );
+            let cmd = [ActuatorCommand {
+                current_a: 0.1,
+                amp_on: true,
+            }; 7];
             for _ in 0..200 {
                 p.step(&cmd, 1.0 / 1500.0);
             }
@@ -486,12 +548,21 @@ mod tests {
     fn amps_off_means_no_current_and_gravity_acts() {
         let mut p = PsmPlant::new(
             &cfg(),
-            PsmPlantConfig { initial_joints: [0.3, 0.2, 0.1, 0.0, 0.0, 0.0, 0.0], ..Default::default() },
+            PsmPlantConfig {
+                initial_joints: [0.3, 0.2, 0.1, 0.0, 0.0, 0.0, 0.0],
+                ..Default::default()
+            },
         );
         let h = p.handle();
         let q0 = h.truth().joints;
         for _ in 0..300 {
-            p.step(&[ActuatorCommand { current_a: 1.0, amp_on: false }; 7], 1e-3);
+            p.step(
+                &[ActuatorCommand {
+                    current_a: 1.0,
+                    amp_on: false,
+                }; 7],
+                1e-3,
+            );
         }
         let t = h.truth();
         assert!(t.currents.iter().all(|c| c.abs() < 1e-12));
@@ -516,13 +587,19 @@ mod tests {
         // full current into joint 1 for 3 s: it ends at the stop, not beyond
         let mut cmd = [ActuatorCommand::default(); 7];
         // the yaw DAC scale is negative: board amps of −1 are +1 A in the driver's convention
-        cmd[0] = ActuatorCommand { current_a: -1.0, amp_on: true };
+        cmd[0] = ActuatorCommand {
+            current_a: -1.0,
+            amp_on: true,
+        };
         for _ in 0..3000 {
             p.step(&cmd, 1e-3);
         }
         let q = p.sensed_joints()[0];
         let hi = io.joints[0].upper + PsmPlantConfig::default().stop_margin[0];
-        assert!(q > io.joints[0].upper && q < hi + 0.02, "yaw {q}, stop at {hi}");
+        assert!(
+            q > io.joints[0].upper && q < hi + 0.02,
+            "yaw {q}, stop at {hi}"
+        );
     }
 
     #[test]
@@ -531,7 +608,10 @@ mod tests {
         let arm = ArmIo::new(&io);
         let mut p = PsmPlant::new(
             &io,
-            PsmPlantConfig { initial_joints: [0.2, -0.1, 0.12, 0.5, 0.3, -0.2, 0.4], ..Default::default() },
+            PsmPlantConfig {
+                initial_joints: [0.2, -0.1, 0.12, 0.5, 0.3, -0.2, 0.4],
+                ..Default::default()
+            },
         );
         p.step(&[ActuatorCommand::default(); 7], 1e-3);
         let mut s = [ActuatorSense::default(); 7];
@@ -542,7 +622,11 @@ mod tests {
             assert!((enc - truth.actuators[i]).abs() <= io.actuators[i].encoder.scale.abs());
             let bits = (s[i].pot_v / 4.5 * 65535.0).round() as u16;
             let pot = arm.pot_position(i, bits);
-            assert!((pot - truth.actuators[i]).abs() < 0.02, "act {i}: pot {pot} vs {}", truth.actuators[i]);
+            assert!(
+                (pot - truth.actuators[i]).abs() < 0.02,
+                "act {i}: pot {pot} vs {}",
+                truth.actuators[i]
+            );
         }
         // stuck encoder keeps its count while the actuator moves
         p.handle().set_stuck_encoder(0, true);
@@ -550,7 +634,10 @@ mod tests {
         let mut s1 = [ActuatorSense::default(); 7];
         p.sense(&mut s1);
         let mut cmd = [ActuatorCommand::default(); 7];
-        cmd[0] = ActuatorCommand { current_a: 0.5, amp_on: true };
+        cmd[0] = ActuatorCommand {
+            current_a: 0.5,
+            amp_on: true,
+        };
         for _ in 0..100 {
             p.step(&cmd, 1e-3);
         }
@@ -559,26 +646,4 @@ mod tests {
         assert_eq!(s1[0].encoder_counts, s2[0].encoder_counts);
         assert!((p.handle().truth().actuators[0] - truth.actuators[0]).abs() > 1e-3);
     }
-}
-
-/// Builds a [`PsmPlant`] for the arm described by `io` (its boards must be in `rig`) and
-/// attaches it to the rig's channels named by the config's actuators (`board`, `axis`).
-/// Returns the plant's handle.
-///
-/// # Errors
-/// [`RigError`](crate::boards::RigError) when a board or axis of the config is not in the rig.
-pub fn attach_psm(
-    rig: &mut crate::boards::Rig,
-    io: &ArmConfig,
-    cfg: PsmPlantConfig,
-) -> Result<PlantHandle, crate::boards::RigError> {
-    let plant = PsmPlant::new(io, cfg);
-    let handle = plant.handle();
-    let channels: Vec<(u8, usize)> = io
-        .actuators
-        .iter()
-        .map(|a| (a.board, a.axis as usize))
-        .collect();
-    rig.attach_plant(Box::new(plant), &channels)?;
-    Ok(handle)
 }
