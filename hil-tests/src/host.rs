@@ -4,9 +4,12 @@
 use dvrk_driver::transport::udp::UdpTransport;
 use dvrk_driver::transport::{self, Dest, Expect, Port, Transport};
 use dvrk_driver::wire::packet::{Kind, Tcode, BROADCAST_NODE};
-use dvrk_driver::wire::rt::{BroadcastQuery, HubHeader, RtFormat, RtLayout, RtReadRepr, RtWriteRepr};
+use dvrk_driver::wire::rt::{
+    BroadcastQuery, HubHeader, RtFormat, RtLayout, RtReadRepr, RtWriteRepr,
+};
 use mts_sim::boards::{
-    self, BoardConfig, BoardKind, ClockMode, Rig, RigConfig, ServerHandle, SharedSim, Topology, UdpConfig, UdpMode,
+    self, BoardConfig, BoardKind, ClockMode, Rig, RigConfig, ServerHandle, SharedSim, Topology,
+    UdpConfig, UdpMode,
 };
 use std::net::Ipv4Addr;
 use std::sync::atomic::{AtomicU32, Ordering};
@@ -81,7 +84,13 @@ impl SimRig {
             let b = (k % 250) as u8 + 1;
             let base = Ipv4Addr::new(127, a, b, 100);
             if let Ok(server) = boards::serve_udp(&sim, UdpConfig::per_board(base)) {
-                return Self { sim, server, base, port: 1394, topology };
+                return Self {
+                    sim,
+                    server,
+                    base,
+                    port: 1394,
+                    topology,
+                };
             }
         }
         panic!("no free loopback base address");
@@ -96,9 +105,26 @@ impl SimRig {
         let topology = rig.topology();
         let sim = boards::shared(rig, clock);
         for _ in 0..50 {
-            let p = if port != 0 { port } else { 20_000 + ((std::process::id() % 1000) * 37 + next()) as u16 % 30_000 };
-            if let Ok(server) = boards::serve_udp(&sim, UdpConfig { base, port: p, mode: UdpMode::LibraryCompatible }) {
-                return Self { sim, server, base, port: p, topology };
+            let p = if port != 0 {
+                port
+            } else {
+                20_000 + ((std::process::id() % 1000) * 37 + next()) as u16 % 30_000
+            };
+            if let Ok(server) = boards::serve_udp(
+                &sim,
+                UdpConfig {
+                    base,
+                    port: p,
+                    mode: UdpMode::LibraryCompatible,
+                },
+            ) {
+                return Self {
+                    sim,
+                    server,
+                    base,
+                    port: p,
+                    topology,
+                };
             }
             if port != 0 {
                 break;
@@ -150,12 +176,21 @@ pub struct Found {
 pub fn scan<T: Transport>(port: &mut Port<T>, nodes: std::ops::Range<u8>) -> Vec<Found> {
     let mut out = Vec::new();
     for n in nodes {
-        let Ok(hw) = port.read_quadlet(n, 4) else { continue };
+        let Ok(hw) = port.read_quadlet(n, 4) else {
+            continue;
+        };
         let fw = port.read_quadlet(n, 7).unwrap_or(0);
         let eth = port.read_quadlet(n, 12).unwrap_or(0);
         let st = port.read_quadlet(n, 0).unwrap_or(0);
         let git = port.read_quadlet(n, 15).unwrap_or(0);
-        out.push(Found { node: n, board_id: ((st >> 24) & 0xF) as u8, hardware: hw, firmware: fw, eth_status: eth, git });
+        out.push(Found {
+            node: n,
+            board_id: ((st >> 24) & 0xF) as u8,
+            hardware: hw,
+            firmware: fw,
+            eth_status: eth,
+            git,
+        });
     }
     out
 }
@@ -164,7 +199,11 @@ pub fn scan<T: Transport>(port: &mut Port<T>, nodes: std::ops::Range<u8>) -> Vec
 ///
 /// # Errors
 /// Transport errors (timeout, dropped).
-pub fn rt_read<T: Transport>(port: &mut Port<T>, node: u8, layout: RtLayout) -> transport::Result<RtReadRepr> {
+pub fn rt_read<T: Transport>(
+    port: &mut Port<T>,
+    node: u8,
+    layout: RtLayout,
+) -> transport::Result<RtReadRepr> {
     let mut buf = [0u8; 4 * dvrk_driver::wire::rt::MAX_READ_QUADLETS];
     let n = layout.read_len();
     port.read_block(node, 0, &mut buf[..n])?;
@@ -175,7 +214,11 @@ pub fn rt_read<T: Transport>(port: &mut Port<T>, node: u8, layout: RtLayout) -> 
 ///
 /// # Errors
 /// Transport errors.
-pub fn rt_write<T: Transport>(port: &mut Port<T>, node: u8, w: &RtWriteRepr) -> transport::Result<()> {
+pub fn rt_write<T: Transport>(
+    port: &mut Port<T>,
+    node: u8,
+    w: &RtWriteRepr,
+) -> transport::Result<()> {
     port.write_block_with(Dest::Node(node), node, 0, w.buffer_len(), |d| {
         let _ = w.emit(d);
     })
@@ -185,7 +228,11 @@ pub fn rt_write<T: Transport>(port: &mut Port<T>, node: u8, w: &RtWriteRepr) -> 
 ///
 /// # Errors
 /// Transport errors.
-pub fn rt_write_broadcast<T: Transport>(port: &mut Port<T>, dest: Dest, ws: &[RtWriteRepr]) -> transport::Result<()> {
+pub fn rt_write_broadcast<T: Transport>(
+    port: &mut Port<T>,
+    dest: Dest,
+    ws: &[RtWriteRepr],
+) -> transport::Result<()> {
     let total: usize = ws.iter().map(|w| w.buffer_len()).sum();
     port.write_block_with(dest, BROADCAST_NODE, BROADCAST_WRITE, total, |d| {
         let mut at = 0;
@@ -222,12 +269,21 @@ pub fn hub_query_read<T: Transport>(
     let quads: usize = layouts.iter().map(|l| l.read_quadlets() + 1).sum::<usize>() + 1;
     let len = 4 * quads;
     let mut buf = [0u8; 2048];
-    let kind = Kind::QuadWrite { offset: QUERY, data: query.to_quadlet() };
+    let kind = Kind::QuadWrite {
+        offset: QUERY,
+        data: query.to_quadlet(),
+    };
     match topology {
         Topology::EthernetOnly => {
             let tl = port.send_only(Dest::Broadcast, BROADCAST_NODE, kind)?;
-            let expect = Expect { tcode: Tcode::BlockResponse, node: None, len };
-            port.await_response(Dest::Broadcast, tl, expect, |p| buf[..len].copy_from_slice(&p[20..20 + len]))?;
+            let expect = Expect {
+                tcode: Tcode::BlockResponse,
+                node: None,
+                len,
+            };
+            port.await_response(Dest::Broadcast, tl, expect, |p| {
+                buf[..len].copy_from_slice(&p[20..20 + len])
+            })?;
         }
         Topology::Bridge => {
             port.send_only(Dest::Node(0), 0, kind)?;
@@ -244,7 +300,12 @@ pub fn hub_query_read<T: Transport>(
         out.push(HubBlock { header, block });
         at += 4 + n;
     }
-    Ok(u32::from_be_bytes([buf[at], buf[at + 1], buf[at + 2], buf[at + 3]]))
+    Ok(u32::from_be_bytes([
+        buf[at],
+        buf[at + 1],
+        buf[at + 2],
+        buf[at + 3],
+    ]))
 }
 
 /// Close the relay and enable power on `nodes` (the host power-on sequence's first steps).

@@ -14,12 +14,20 @@ static COUNTER: AtomicU32 = AtomicU32::new(0);
 
 /// Run `ip ARGS...` (inside the current thread's namespace); true on success.
 pub fn ip(args: &[&str]) -> bool {
-    Command::new("ip").args(args).output().map(|o| o.status.success()).unwrap_or(false)
+    Command::new("ip")
+        .args(args)
+        .output()
+        .map(|o| o.status.success())
+        .unwrap_or(false)
 }
 
 /// A name unique to this process and call.
 pub fn unique_name(prefix: &str) -> String {
-    format!("{prefix}{}x{}", std::process::id() % 100_000, COUNTER.fetch_add(1, Ordering::SeqCst))
+    format!(
+        "{prefix}{}x{}",
+        std::process::id() % 100_000,
+        COUNTER.fetch_add(1, Ordering::SeqCst)
+    )
 }
 
 /// Create a namespace, run `f` inside it (on a new thread), delete the namespace.
@@ -29,7 +37,9 @@ pub fn unique_name(prefix: &str) -> String {
 ///
 /// # Panics
 /// Re-raises a panic of `f` (after deleting the namespace).
-pub fn in_netns<R: Send + 'static>(f: impl FnOnce(&str) -> R + Send + 'static) -> Result<R, String> {
+pub fn in_netns<R: Send + 'static>(
+    f: impl FnOnce(&str) -> R + Send + 'static,
+) -> Result<R, String> {
     let name = unique_name("mtshil");
     if !ip(&["netns", "add", &name]) {
         return Err("`ip netns add` failed (needs root and iproute2)".to_string());

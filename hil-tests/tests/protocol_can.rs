@@ -14,7 +14,9 @@ fn can_bus_discovery_registers_and_rt_cycles() {
     let ids = [0u8, 1, 2];
     let sim = boards::shared(
         host::rig(&ids, BoardKind::Qla, Topology::EthernetOnly),
-        ClockMode::Lockstep { period: Duration::from_micros(500) },
+        ClockMode::Lockstep {
+            period: Duration::from_micros(500),
+        },
     );
     let bus = MemCanBus::new();
     let server = boards::serve_can(&sim, bus.node(), "mem");
@@ -25,7 +27,9 @@ fn can_bus_discovery_registers_and_rt_cycles() {
     assert_eq!(port.read_quadlet(63, 4).unwrap(), 0x514C_4131);
     let found = host::scan(&mut port, 0..5);
     assert_eq!(found.iter().map(|f| f.node).collect::<Vec<_>>(), ids);
-    assert!(found.iter().all(|f| f.firmware == 9 && f.board_id == f.node));
+    assert!(found
+        .iter()
+        .all(|f| f.firmware == 9 && f.board_id == f.node));
     port.set_timeout(Duration::from_millis(300));
 
     // register round trip
@@ -50,7 +54,10 @@ fn can_bus_discovery_registers_and_rt_cycles() {
         &mut port,
         Topology::EthernetOnly,
         0,
-        BroadcastQuery { sequence: 9, board_mask: 0b111 },
+        BroadcastQuery {
+            sequence: 9,
+            board_mask: 0b111,
+        },
         &[l; 3],
         &mut hub,
     )
@@ -59,7 +66,11 @@ fn can_bus_discovery_registers_and_rt_cycles() {
     for (i, hb) in hub.iter().enumerate() {
         assert_eq!(hb.header.sequence, 9);
         assert_eq!((hb.block.status >> 24) & 0xF, ids[i] as u32);
-        assert_eq!(host::qla_amps(hb.block.status), 0xF, "amps on after 75 ms of cycles");
+        assert_eq!(
+            host::qla_amps(hb.block.status),
+            0xF,
+            "amps on after 75 ms of cycles"
+        );
     }
     assert_eq!(port.stats().rejected(), 0, "{:?}", port.stats());
     server.shutdown();

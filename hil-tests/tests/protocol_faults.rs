@@ -28,16 +28,24 @@ fn hamming(a: u32, b: u32) -> u32 {
 #[test]
 fn loss_duplicates_reordering_corruption_never_accept_stale_or_foreign() {
     let ids = [0u8, 1, 2, 3];
-    let s = SimRig::per_board(host::rig(&ids, BoardKind::Qla, Topology::EthernetOnly), ClockMode::Lockstep {
-        period: Duration::from_micros(500),
-    });
+    let s = SimRig::per_board(
+        host::rig(&ids, BoardKind::Qla, Topology::EthernetOnly),
+        ClockMode::Lockstep {
+            period: Duration::from_micros(500),
+        },
+    );
     // Set up without faults: distinct encoder preloads everywhere.
     let mut clean = s.port();
     for &n in &ids {
         for a in 0..4u8 {
-            clean.write_quadlet(n, ((a as u64 + 1) << 4) | 4, preload(n, a)).unwrap();
+            clean
+                .write_quadlet(n, ((a as u64 + 1) << 4) | 4, preload(n, a))
+                .unwrap();
         }
-        assert_eq!(clean.read_quadlet(n, 0x15).unwrap() & 0xFF_FFFF, preload(n, 0));
+        assert_eq!(
+            clean.read_quadlet(n, 0x15).unwrap() & 0xFF_FFFF,
+            preload(n, 0)
+        );
     }
     let cfg = FaultConfig {
         seed: 0x5EED,
@@ -50,7 +58,8 @@ fn loss_duplicates_reordering_corruption_never_accept_stale_or_foreign() {
     };
     let mut port = Port::new(FaultInjector::new(s.transport(), cfg));
     port.set_timeout(Duration::from_millis(15));
-    let (mut ok, mut exact, mut one_bit, mut timeouts, mut refused) = (0u32, 0u32, 0u32, 0u32, 0u32);
+    let (mut ok, mut exact, mut one_bit, mut timeouts, mut refused) =
+        (0u32, 0u32, 0u32, 0u32, 0u32);
     for i in 0..1500u32 {
         let n = ids[(i % 4) as usize];
         let a = ((i / 4) % 4) as u8;
@@ -88,7 +97,10 @@ fn loss_duplicates_reordering_corruption_never_accept_stale_or_foreign() {
     println!("ok {ok} exact {exact} one-bit {one_bit} timeouts {timeouts} refused {refused}; port {st:?}; faults {fs:?}");
     assert!(ok > 1000, "most reads succeed despite faults ({ok})");
     assert!(timeouts > 50, "10 % loss shows up as timeouts ({timeouts})");
-    assert!(st.rejected() > 25, "duplicates/reordered stale replies were seen and rejected");
+    assert!(
+        st.rejected() > 25,
+        "duplicates/reordered stale replies were seen and rejected"
+    );
     assert!(fs.duplicated > 0 && fs.reordered > 0 && fs.dropped_rx + fs.dropped_tx > 0);
     // Corrupted requests are dropped by the boards' CRC check, not executed.
     assert!(mts_sim::boards::lock(&s.sim).rig().stats().bad_crc > 0);
@@ -96,7 +108,10 @@ fn loss_duplicates_reordering_corruption_never_accept_stale_or_foreign() {
 
 #[test]
 fn spoofed_responses_from_another_socket_are_rejected() {
-    let s = SimRig::per_board(host::rig(&[0, 1], BoardKind::Qla, Topology::EthernetOnly), ClockMode::Wall);
+    let s = SimRig::per_board(
+        host::rig(&[0, 1], BoardKind::Qla, Topology::EthernetOnly),
+        ClockMode::Wall,
+    );
     let mut port = s.port();
     let target = port.transport().local_addr().unwrap();
     let stop = Arc::new(AtomicBool::new(false));
@@ -109,8 +124,16 @@ fn spoofed_responses_from_another_socket_are_rejected() {
         while !stop2.load(Ordering::Relaxed) {
             for tl in 0..64u8 {
                 for node in [0u8, 1] {
-                    let req = Repr::request(0xFFD0, node_id(node), tl, Kind::QuadRead { offset: 0 });
-                    let r = Repr::response_to(&req, node_id(node), Kind::QuadResponse { rcode: Rcode::Complete, data: 0xDEAD_BEEF });
+                    let req =
+                        Repr::request(0xFFD0, node_id(node), tl, Kind::QuadRead { offset: 0 });
+                    let r = Repr::response_to(
+                        &req,
+                        node_id(node),
+                        Kind::QuadResponse {
+                            rcode: Rcode::Complete,
+                            data: 0xDEAD_BEEF,
+                        },
+                    );
                     let mut b = [0u8; 28];
                     let n = r.emit(&mut b, CrcMode::Zero).unwrap();
                     let _ = sock.send_to(&b[..n + 8], target);
@@ -124,7 +147,9 @@ fn spoofed_responses_from_another_socket_are_rejected() {
     std::thread::sleep(Duration::from_millis(20));
     for i in 0..400u32 {
         let node = (i % 2) as u8;
-        let v = port.read_quadlet(node, 0).expect("the real board's answer gets through");
+        let v = port
+            .read_quadlet(node, 0)
+            .expect("the real board's answer gets through");
         assert_ne!(v, 0xDEAD_BEEF, "spoofed value accepted");
         assert_eq!((v >> 24) & 0xF, node as u32);
     }
@@ -132,5 +157,8 @@ fn spoofed_responses_from_another_socket_are_rejected() {
     let sent = rogue.join().unwrap();
     let st = port.stats();
     println!("rogue sent {sent}; {st:?}");
-    assert!(st.rejected_peer > 0, "spoofed packets were seen and rejected by peer address");
+    assert!(
+        st.rejected_peer > 0,
+        "spoofed packets were seen and rejected by peer address"
+    );
 }

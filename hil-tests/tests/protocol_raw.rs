@@ -13,8 +13,9 @@ use std::time::Duration;
 
 fn veth(ns: &str) -> Result<(), String> {
     let _ = ns;
-    if !(ip(&["link", "add", "simA", "type", "veth", "peer", "name", "hostB"])
-        && ip(&["link", "set", "simA", "up"])
+    if !(ip(&[
+        "link", "add", "simA", "type", "veth", "peer", "name", "hostB",
+    ]) && ip(&["link", "set", "simA", "up"])
         && ip(&["link", "set", "hostB", "up"]))
     {
         return Err("cannot create a veth pair".into());
@@ -28,12 +29,16 @@ fn run(topology: Topology) {
         let ids = [0u8, 1, 2, 3];
         let sim = boards::shared(
             host::rig(&ids, BoardKind::Qla, topology),
-            ClockMode::Lockstep { period: Duration::from_micros(500) },
+            ClockMode::Lockstep {
+                period: Duration::from_micros(500),
+            },
         );
         let server = boards::serve_raw(&sim, "simA").map_err(|e| format!("serve_raw: {e}"))?;
         let mut t = RawEthTransport::open("hostB").map_err(|e| format!("raw transport: {e}"))?;
         let nodes: Vec<u8> = if topology == Topology::Bridge {
-            t.set_topology(transport::Topology::Bridge { hub: Some(PeerAddr::Mac(board_mac(0))) });
+            t.set_topology(transport::Topology::Bridge {
+                hub: Some(PeerAddr::Mac(board_mac(0))),
+            });
             vec![0, 1, 2, 3]
         } else {
             ids.to_vec()
@@ -55,7 +60,10 @@ fn run(topology: Topology) {
         port.write_quadlet(63, 3, 0).unwrap();
         host::power_on(&mut port, &nodes).unwrap();
         let l = RtLayout::QLA;
-        let cmds: Vec<_> = ids.iter().map(|&b| host::rt_command(l, b, 0x8800, QLA_AMPS_ON)).collect();
+        let cmds: Vec<_> = ids
+            .iter()
+            .map(|&b| host::rt_command(l, b, 0x8800, QLA_AMPS_ON))
+            .collect();
         let mut hub = Vec::new();
         for cycle in 0..200u16 {
             if cycle % 2 == 0 {
@@ -67,7 +75,10 @@ fn run(topology: Topology) {
                     host::rt_write(&mut port, n, &cmds[i]).unwrap();
                 }
             } else {
-                let q = BroadcastQuery { sequence: cycle, board_mask: 0xF };
+                let q = BroadcastQuery {
+                    sequence: cycle,
+                    board_mask: 0xF,
+                };
                 host::hub_query_read(&mut port, topology, 0, q, &[l; 4], &mut hub).unwrap();
                 assert_eq!(hub.len(), 4);
                 assert!(hub.iter().all(|h| h.header.sequence == cycle & 0xFF));

@@ -18,7 +18,10 @@ fn lockstep() -> ClockMode {
 #[test]
 fn discovery_ethernet_only_per_board() {
     let ids = [6, 7, 8, 9];
-    let s = SimRig::per_board(host::rig(&ids, BoardKind::Qla, Topology::EthernetOnly), lockstep());
+    let s = SimRig::per_board(
+        host::rig(&ids, BoardKind::Qla, Topology::EthernetOnly),
+        lockstep(),
+    );
     let mut port = s.port();
     port.set_timeout(Duration::from_millis(30));
     let t0 = Instant::now();
@@ -40,7 +43,12 @@ fn discovery_ethernet_only_per_board() {
 #[test]
 fn discovery_bridge_maps_nodes_to_board_ids() {
     let ids = [2, 3, 6];
-    let s = SimRig::library(host::rig(&ids, BoardKind::Qla, Topology::Bridge), lockstep(), Ipv4Addr::new(127, 0, 0, 100), 0);
+    let s = SimRig::library(
+        host::rig(&ids, BoardKind::Qla, Topology::Bridge),
+        lockstep(),
+        Ipv4Addr::new(127, 0, 0, 100),
+        0,
+    );
     let mut port = s.port();
     port.set_timeout(Duration::from_millis(40));
     // hub via broadcast, node 63
@@ -50,7 +58,10 @@ fn discovery_bridge_maps_nodes_to_board_ids() {
     assert_eq!(eth >> 30, 0b10, "bridge boards report FPGA V2");
     // Forwarded reads need the board's bus generation: the first try is dropped (8 bytes).
     let first = port.read_quadlet(1, 0);
-    assert!(matches!(first, Err(dvrk_driver::transport::Error::Dropped { .. })), "{first:?}");
+    assert!(
+        matches!(first, Err(dvrk_driver::transport::Error::Dropped { .. })),
+        "{first:?}"
+    );
     let found = host::scan(&mut port, 0..6);
     let map: Vec<(u8, u8)> = found.iter().map(|f| (f.node, f.board_id)).collect();
     assert_eq!(map, vec![(0, 2), (1, 3), (2, 6)]);
@@ -59,25 +70,36 @@ fn discovery_bridge_maps_nodes_to_board_ids() {
 
 #[test]
 fn register_round_trips() {
-    let s = SimRig::per_board(host::rig(&[0, 1], BoardKind::Qla, Topology::EthernetOnly), lockstep());
+    let s = SimRig::per_board(
+        host::rig(&[0, 1], BoardKind::Qla, Topology::EthernetOnly),
+        lockstep(),
+    );
     let mut port = s.port();
     for node in [0u8, 1] {
         port.write_quadlet(node, 3, 0x0000_1234).unwrap();
-        assert_eq!(port.read_quadlet(node, 3).unwrap() & 0xFFFF, 0x1234, "watchdog period");
+        assert_eq!(
+            port.read_quadlet(node, 3).unwrap() & 0xFFFF,
+            0x1234,
+            "watchdog period"
+        );
         // encoder preload of axis 2 (channel 3, reg 4) then position (reg 5)
         let want = 0x80_0000 + 1000 * (node as u32 + 1);
         port.write_quadlet(node, 0x34, want).unwrap();
         assert_eq!(port.read_quadlet(node, 0x34).unwrap(), want);
         assert_eq!(port.read_quadlet(node, 0x35).unwrap() & 0xFF_FFFF, want);
         // amp-enable delay in motor config (axis 1 reg 11)
-        port.write_quadlet(node, 0x1B, (1 << 25) | (77 << 16)).unwrap();
+        port.write_quadlet(node, 0x1B, (1 << 25) | (77 << 16))
+            .unwrap();
         assert_eq!((port.read_quadlet(node, 0x1B).unwrap() >> 16) & 0xFF, 77);
         // digital outputs, masked
         port.write_quadlet(node, 6, 0x0F05).unwrap();
         assert_eq!(port.read_quadlet(node, 6).unwrap() & 0xF, 0x5);
         // IP register: base + board id in the last octet
         port.write_quadlet(node, 11, 0x6400_007F).unwrap();
-        assert_eq!(port.read_quadlet(node, 11).unwrap(), 0x6400_007F + ((node as u32) << 24));
+        assert_eq!(
+            port.read_quadlet(node, 11).unwrap(),
+            0x6400_007F + ((node as u32) << 24)
+        );
         // DAC setpoint read back through the channel register
         port.write_quadlet(node, 0x21, (1 << 31) | 0x9ABC).unwrap();
         assert_eq!(port.read_quadlet(node, 0x21).unwrap() & 0xFFFF, 0x9ABC);
@@ -92,7 +114,11 @@ fn run_protocol(protocol: &str, topology: Topology) {
     let rig = host::rig(&ids, BoardKind::Qla, topology);
     let s = SimRig::library(rig, lockstep(), Ipv4Addr::new(127, 0, 0, 100), 0);
     let mut port = s.port();
-    let nodes: Vec<u8> = if topology == Topology::Bridge { vec![0, 1, 2, 3] } else { ids.to_vec() };
+    let nodes: Vec<u8> = if topology == Topology::Bridge {
+        vec![0, 1, 2, 3]
+    } else {
+        ids.to_vec()
+    };
     if topology == Topology::Bridge {
         let _ = port.read_quadlet(1, 4); // learn the bus generation (first forward is dropped)
     }
@@ -102,7 +128,14 @@ fn run_protocol(protocol: &str, topology: Topology) {
     // board b commands +0.1 A * (b+1) on all axes and asks for all amps
     let cmds: Vec<_> = ids
         .iter()
-        .map(|&b| host::rt_command(l, b, mts_sim::boards::board::amps_to_bits(0.1 * (b as f64 + 1.0)), QLA_AMPS_ON))
+        .map(|&b| {
+            host::rt_command(
+                l,
+                b,
+                mts_sim::boards::board::amps_to_bits(0.1 * (b as f64 + 1.0)),
+                QLA_AMPS_ON,
+            )
+        })
         .collect();
     let mut hub = Vec::new();
     let mut seq = 0u16;
@@ -112,14 +145,28 @@ fn run_protocol(protocol: &str, topology: Topology) {
             "srw" | "srbw" => {
                 for (i, &n) in nodes.iter().enumerate() {
                     let r = host::rt_read(&mut port, n, l).unwrap();
-                    assert_eq!((r.status >> 24) & 0xF, ids[i] as u32, "block from the right board");
+                    assert_eq!(
+                        (r.status >> 24) & 0xF,
+                        ids[i] as u32,
+                        "block from the right board"
+                    );
                     last[i] = Some(r);
                 }
             }
             _ => {
                 seq = BroadcastQuery::next_sequence(seq);
-                host::hub_query_read(&mut port, topology, 0, BroadcastQuery { sequence: seq, board_mask: 0xF }, &[l; 4], &mut hub)
-                    .unwrap();
+                host::hub_query_read(
+                    &mut port,
+                    topology,
+                    0,
+                    BroadcastQuery {
+                        sequence: seq,
+                        board_mask: 0xF,
+                    },
+                    &[l; 4],
+                    &mut hub,
+                )
+                .unwrap();
                 for (i, hb) in hub.iter().enumerate() {
                     assert_eq!(hb.header.sequence, seq & 0xFF);
                     assert_eq!(hb.header.size_quadlets, 33);
@@ -133,7 +180,10 @@ fn run_protocol(protocol: &str, topology: Topology) {
             // lockstep: exactly one period between consecutive samples of a board
             let want = (PERIOD.as_nanos() * 49_152_000 / 1_000_000_000) as u32 - 1;
             for r in last.iter().flatten() {
-                assert_eq!(r.timestamp, want, "timestamp = ticks since previous read - 1");
+                assert_eq!(
+                    r.timestamp, want,
+                    "timestamp = ticks since previous read - 1"
+                );
             }
         }
         match protocol {
@@ -143,7 +193,11 @@ fn run_protocol(protocol: &str, topology: Topology) {
                 }
             }
             _ => {
-                let dest = if topology == Topology::Bridge { Dest::Node(0) } else { Dest::Broadcast };
+                let dest = if topology == Topology::Bridge {
+                    Dest::Node(0)
+                } else {
+                    Dest::Broadcast
+                };
                 host::rt_write_broadcast(&mut port, dest, &cmds).unwrap();
             }
         }
@@ -190,7 +244,10 @@ fn rt_protocols_bridge() {
 
 #[test]
 fn watchdog_trips_when_host_stops_writing() {
-    let s = SimRig::per_board(host::rig(&[0], BoardKind::Qla, Topology::EthernetOnly), ClockMode::Wall);
+    let s = SimRig::per_board(
+        host::rig(&[0], BoardKind::Qla, Topology::EthernetOnly),
+        ClockMode::Wall,
+    );
     let mut port = s.port();
     port.write_quadlet(0, 3, 0x1680).unwrap(); // 30 ms
     host::power_on(&mut port, &[0]).unwrap();
@@ -224,14 +281,21 @@ fn watchdog_trips_when_host_stops_writing() {
 
 #[test]
 fn amp_interlocks_power_and_holdoff() {
-    let s = SimRig::per_board(host::rig(&[5], BoardKind::Qla, Topology::EthernetOnly), ClockMode::Wall);
+    let s = SimRig::per_board(
+        host::rig(&[5], BoardKind::Qla, Topology::EthernetOnly),
+        ClockMode::Wall,
+    );
     let mut port = s.port();
     port.write_quadlet(5, 3, 0).unwrap(); // watchdog off
     port.write_quadlet(5, 0, QLA_AMPS_ON).unwrap();
     std::thread::sleep(Duration::from_millis(60));
     let st = port.read_quadlet(5, 0).unwrap();
     assert_eq!(host::qla_amps(st), 0, "no amp without power");
-    assert_eq!(port.read_quadlet(5, 0x1C).unwrap() & (1 << 28), 0, "request not latched without power");
+    assert_eq!(
+        port.read_quadlet(5, 0x1C).unwrap() & (1 << 28),
+        0,
+        "request not latched without power"
+    );
     host::power_on(&mut port, &[5]).unwrap();
     let t_power = Instant::now();
     port.write_quadlet(5, 0, QLA_AMPS_ON).unwrap();
@@ -252,29 +316,56 @@ fn amp_interlocks_power_and_holdoff() {
     let mv = mv_at.expect("motor voltage good seen first");
     // mv_good rises 5 ms after power; amps stay off 40 ms after that (+ 2.5 ms enable delay).
     assert!(on >= Duration::from_millis(45), "amps on too early: {on:?}");
-    assert!(on >= mv + Duration::from_millis(30), "amps held off after mv_good: mv {mv:?}, on {on:?}");
+    assert!(
+        on >= mv + Duration::from_millis(30),
+        "amps held off after mv_good: mv {mv:?}, on {on:?}"
+    );
 }
 
 #[test]
 fn library_startup_fixtures_byte_exact() {
     // dvrk-protocol.md 1.7 steps 1-2, byte for byte, from a plain socket (no driver code).
-    let s = SimRig::library(host::rig(&[0, 1], BoardKind::Qla, Topology::EthernetOnly), ClockMode::Wall, Ipv4Addr::new(127, 0, 0, 100), 0);
+    let s = SimRig::library(
+        host::rig(&[0, 1], BoardKind::Qla, Topology::EthernetOnly),
+        ClockMode::Wall,
+        Ipv4Addr::new(127, 0, 0, 100),
+        0,
+    );
     let sock = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
     sock.set_broadcast(true).unwrap();
-    sock.set_read_timeout(Some(Duration::from_millis(200))).unwrap();
+    sock.set_read_timeout(Some(Duration::from_millis(200)))
+        .unwrap();
     let to = format!("127.255.255.255:{}", s.port);
-    let ip = [0x01, 0x00, 0xff, 0xff, 0x04, 0x00, 0xff, 0xd0, 0, 0, 0, 0, 0, 0x0b, 0x64, 0, 0, 0x7f, 0x8a, 0xa2, 0x36, 0xce];
+    let ip = [
+        0x01, 0x00, 0xff, 0xff, 0x04, 0x00, 0xff, 0xd0, 0, 0, 0, 0, 0, 0x0b, 0x64, 0, 0, 0x7f,
+        0x8a, 0xa2, 0x36, 0xce,
+    ];
     assert_eq!(ip.len(), 22);
     sock.send_to(&ip, &to).unwrap();
     let mut buf = [0u8; 64];
-    assert!(sock.recv_from(&mut buf).is_err(), "no reply to a write over Ethernet");
-    let rd = [0x01, 0x00, 0xff, 0xff, 0x08, 0x40, 0xff, 0xd0, 0, 0, 0, 0, 0, 0x04, 0x58, 0xff, 0xb1, 0x82];
+    assert!(
+        sock.recv_from(&mut buf).is_err(),
+        "no reply to a write over Ethernet"
+    );
+    let rd = [
+        0x01, 0x00, 0xff, 0xff, 0x08, 0x40, 0xff, 0xd0, 0, 0, 0, 0, 0, 0x04, 0x58, 0xff, 0xb1, 0x82,
+    ];
     assert_eq!(rd.len(), 18);
     sock.send_to(&rd, &to).unwrap();
-    let (n, from) = sock.recv_from(&mut buf).expect("hub answers within the timeout");
+    let (n, from) = sock
+        .recv_from(&mut buf)
+        .expect("hub answers within the timeout");
     assert_eq!(n, 28);
-    assert_eq!(from.to_string(), format!("127.0.0.100:{}", s.port), "reply from the hub's address");
-    assert_eq!(&buf[..4], &[0xff, 0xd0, 0x08, 0x60], "dest 0xFFD0, tl 2, tcode 6");
+    assert_eq!(
+        from.to_string(),
+        format!("127.0.0.100:{}", s.port),
+        "reply from the hub's address"
+    );
+    assert_eq!(
+        &buf[..4],
+        &[0xff, 0xd0, 0x08, 0x60],
+        "dest 0xFFD0, tl 2, tcode 6"
+    );
     assert_eq!(&buf[4..8], &[0xff, 0xc0, 0, 0], "source node 0, rcode 0");
     assert_eq!(&buf[12..16], b"QLA1");
     assert_eq!(&buf[16..20], &[0, 0, 0, 0], "zero header CRC over Ethernet");
@@ -290,5 +381,8 @@ fn library_startup_fixtures_byte_exact() {
     let (n, from) = sock.recv_from(&mut buf).unwrap();
     assert_eq!(n, 28);
     assert_eq!(from.ip().to_string(), "127.0.0.101");
-    assert_eq!(u32::from_be_bytes(buf[12..16].try_into().unwrap()), 0x6500_007F);
+    assert_eq!(
+        u32::from_be_bytes(buf[12..16].try_into().unwrap()),
+        0x6500_007F
+    );
 }

@@ -106,7 +106,13 @@ pub struct BoardConfig {
 impl BoardConfig {
     /// A V3 board of the given kind and id with default timing.
     pub fn new(id: u8, kind: BoardKind) -> Self {
-        Self { id, kind, fpga: FpgaGen::V3, mv_good_delay: Duration::from_millis(5), ambient_c: 30.0 }
+        Self {
+            id,
+            kind,
+            fpga: FpgaGen::V3,
+            mv_good_delay: Duration::from_millis(5),
+            ambient_c: 30.0,
+        }
     }
 }
 
@@ -335,21 +341,28 @@ impl Board {
     /// What the amplifier of `axis` delivers right now (for the plant).
     pub fn axis_command(&self, axis: usize) -> ActuatorCommand {
         match self.axes.get(axis) {
-            Some(a) => ActuatorCommand { current_a: bits_to_amps(a.dac), amp_on: a.amp_on },
+            Some(a) => ActuatorCommand {
+                current_a: bits_to_amps(a.dac),
+                amp_on: a.amp_on,
+            },
             None => ActuatorCommand::default(),
         }
     }
 
     /// Feed the plant's readings for `axis` at time `now` (after the plant stepped by `dt`).
     pub fn set_sense(&mut self, axis: usize, sense: ActuatorSense, now: SimTime, dt: Duration) {
-        let Some(a) = self.axes.get_mut(axis) else { return };
+        let Some(a) = self.axes.get_mut(axis) else {
+            return;
+        };
         if sense.encoder_counts != a.last_count {
             let pos = sense.encoder_counts > a.last_count;
             if pos != a.last_dir_pos {
                 a.dir_changed = true;
             }
             a.last_dir_pos = pos;
-            a.edge_count = a.edge_count.wrapping_add((sense.encoder_counts - a.last_count).unsigned_abs() as u32);
+            a.edge_count = a
+                .edge_count
+                .wrapping_add((sense.encoder_counts - a.last_count).unsigned_abs() as u32);
             a.last_count = sense.encoder_counts;
             a.last_edge = now;
         }
@@ -559,7 +572,11 @@ impl Board {
         }
         s |= 1 << 12; // I/O expander present
         for (i, a) in self.axes.iter().enumerate() {
-            let (on_bit, trip_bit) = if i < 4 { (8 + i, 4 + i) } else { (i - 4, 4 + i - 4) };
+            let (on_bit, trip_bit) = if i < 4 {
+                (8 + i, 4 + i)
+            } else {
+                (i - 4, 4 + i - 4)
+            };
             if a.amp_on {
                 s |= 1 << on_bit;
                 if i < 4 && self.cfg.kind == BoardKind::Qla {
@@ -619,7 +636,9 @@ impl Board {
         let base = (t(self.temperature_c[0]) << 8) | t(self.temperature_c[1]);
         match self.cfg.kind {
             BoardKind::Qla => base,
-            BoardKind::Dqla => (t(self.temperature_c[2]) << 24) | (t(self.temperature_c[3]) << 16) | base,
+            BoardKind::Dqla => {
+                (t(self.temperature_c[2]) << 24) | (t(self.temperature_c[3]) << 16) | base
+            }
         }
     }
 
@@ -634,7 +653,11 @@ impl Board {
 
     fn adc(&self, a: &Axis) -> u32 {
         let pot = (a.sense.pot_v / POT_FULL_SCALE_V * 65535.0).round();
-        let pot = if pot.is_nan() { 0.0 } else { pot.clamp(0.0, 65535.0) } as u32;
+        let pot = if pot.is_nan() {
+            0.0
+        } else {
+            pot.clamp(0.0, 65535.0)
+        } as u32;
         (pot << 16) | a.adc_current_bits() as u32
     }
 
@@ -725,7 +748,9 @@ impl Board {
                 _ => 0,
             };
         }
-        let Some(a) = self.axes.get(chan - 1) else { return 0 };
+        let Some(a) = self.axes.get(chan - 1) else {
+            return 0;
+        };
         match reg {
             0 => self.adc(a),
             1 => ((a.ctrl_mode as u32 & 0xF) << 24) | a.dac as u32,
@@ -774,7 +799,11 @@ impl Board {
                 0 => return self.write_status(v, now, false),
                 1 if v & (1 << 12) == 0 => {
                     let phy_reg = (v >> 8) & 0xF;
-                    self.phy_data = if phy_reg == 0 { ((self.node_id as u32) << 2) | 0x2 } else { 0 };
+                    self.phy_data = if phy_reg == 0 {
+                        ((self.node_id as u32) << 2) | 0x2
+                    } else {
+                        0
+                    };
                 }
                 3 => {
                     self.watchdog_period = v & 0xFFFF;
@@ -868,7 +897,10 @@ impl Board {
     /// motor count does not match this board.
     pub(crate) fn rt_write(&mut self, w: &RtWriteRepr, now: SimTime) -> bool {
         let m = self.axes.len();
-        if w.board_id != self.cfg.id || w.layout.motors as usize != m || w.layout.format != RtFormat::Rev8 {
+        if w.board_id != self.cfg.id
+            || w.layout.motors as usize != m
+            || w.layout.format != RtFormat::Rev8
+        {
             return false;
         }
         self.advance(now);
@@ -985,13 +1017,19 @@ mod tests {
     #[test]
     fn encoder_preload_and_overflow() {
         let mut b = Board::new(BoardConfig::new(0, BoardKind::Qla));
-        let s = ActuatorSense { encoder_counts: 100, ..Default::default() };
+        let s = ActuatorSense {
+            encoder_counts: 100,
+            ..Default::default()
+        };
         b.set_sense(0, s, ms(1), ms(1));
         assert_eq!(b.read_quadlet(0x15) & 0xFF_FFFF, 0x80_0000 + 100);
         b.write_quadlet(0x14, 0x80_0000 + 7, ms(2));
         assert_eq!(b.read_quadlet(0x15) & 0xFF_FFFF, 0x80_0007);
         b.write_quadlet(0x14, 0xFF_FFF0, ms(3));
-        let s = ActuatorSense { encoder_counts: 120, ..Default::default() };
+        let s = ActuatorSense {
+            encoder_counts: 120,
+            ..Default::default()
+        };
         b.set_sense(0, s, ms(4), ms(1));
         let v = b.read_quadlet(0x15);
         assert_ne!(v & (1 << 24), 0, "overflow sticky bit");
@@ -1009,7 +1047,12 @@ mod tests {
         b.write_status(0x0000_0101, ms(50), false);
         b.advance(ms(60));
         assert!(b.amp_on(0));
-        b.set_fault(0, AxisFault { current_offset_a: 1.0 });
+        b.set_fault(
+            0,
+            AxisFault {
+                current_offset_a: 1.0,
+            },
+        );
         for t in 61..=109 {
             b.set_sense(0, ActuatorSense::default(), ms(t), ms(1));
             b.advance(ms(t));

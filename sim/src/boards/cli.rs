@@ -4,7 +4,8 @@
 //! PSM3 10–11; two QLAs per arm, or one DQLA at the first id with `--dqla`).
 
 use super::{
-    board_ip, serve_raw, serve_udp, shared, BoardConfig, BoardKind, ClockMode, Rig, RigConfig, UdpConfig, UdpMode,
+    board_ip, serve_raw, serve_udp, shared, BoardConfig, BoardKind, ClockMode, Rig, RigConfig,
+    UdpConfig, UdpMode,
 };
 use std::net::Ipv4Addr;
 use std::time::Duration;
@@ -65,12 +66,22 @@ pub fn arm_first_board(name: &str) -> Option<u8> {
 pub fn arm_boards(arms: &[String], dqla: bool) -> anyhow::Result<Vec<(String, BoardConfig)>> {
     let mut out = Vec::new();
     for a in arms {
-        let first = arm_first_board(a).ok_or_else(|| anyhow::anyhow!("unknown arm {a:?} (PSM1-3, MTML, MTMR, ECM)"))?;
+        let first = arm_first_board(a)
+            .ok_or_else(|| anyhow::anyhow!("unknown arm {a:?} (PSM1-3, MTML, MTMR, ECM)"))?;
         if dqla {
-            out.push((a.to_ascii_uppercase(), BoardConfig::new(first, BoardKind::Dqla)));
+            out.push((
+                a.to_ascii_uppercase(),
+                BoardConfig::new(first, BoardKind::Dqla),
+            ));
         } else {
-            out.push((a.to_ascii_uppercase(), BoardConfig::new(first, BoardKind::Qla)));
-            out.push((a.to_ascii_uppercase(), BoardConfig::new(first + 1, BoardKind::Qla)));
+            out.push((
+                a.to_ascii_uppercase(),
+                BoardConfig::new(first, BoardKind::Qla),
+            ));
+            out.push((
+                a.to_ascii_uppercase(),
+                BoardConfig::new(first + 1, BoardKind::Qla),
+            ));
         }
     }
     Ok(out)
@@ -83,23 +94,43 @@ pub fn arm_boards(arms: &[String], dqla: bool) -> anyhow::Result<Vec<(String, Bo
 pub fn run(args: BoardsArgs) -> anyhow::Result<()> {
     let named = arm_boards(&args.arms, args.dqla)?;
     let cfgs: Vec<BoardConfig> = named.iter().map(|(_, c)| *c).collect();
-    let rc = if args.topology == "bridge" { RigConfig::bridge(cfgs) } else { RigConfig::ethernet_only(cfgs) };
+    let rc = if args.topology == "bridge" {
+        RigConfig::bridge(cfgs)
+    } else {
+        RigConfig::ethernet_only(cfgs)
+    };
     let rig = Rig::new(rc)?;
     let mode = if args.clock == "lockstep" {
-        ClockMode::Lockstep { period: Duration::from_micros(args.period_us.max(1)) }
+        ClockMode::Lockstep {
+            period: Duration::from_micros(args.period_us.max(1)),
+        }
     } else {
         ClockMode::Wall
     };
     let topology = rig.topology();
     let hub = rig.hub_id();
     let sim = shared(rig, mode);
-    let udp_mode = if args.listen == "per-board" { UdpMode::PerBoard } else { UdpMode::LibraryCompatible };
-    let server = serve_udp(&sim, UdpConfig { base: args.udp, port: args.port, mode: udp_mode })?;
+    let udp_mode = if args.listen == "per-board" {
+        UdpMode::PerBoard
+    } else {
+        UdpMode::LibraryCompatible
+    };
+    let server = serve_udp(
+        &sim,
+        UdpConfig {
+            base: args.udp,
+            port: args.port,
+            mode: udp_mode,
+        },
+    )?;
     let raw = match &args.raw {
         Some(iface) => Some(serve_raw(&sim, iface)?),
         None => None,
     };
-    println!("mts-sim boards: {topology:?} topology, hub board {hub}, {:?} clock, firmware Rev 9", mode);
+    println!(
+        "mts-sim boards: {topology:?} topology, hub board {hub}, {:?} clock, firmware Rev 9",
+        mode
+    );
     for (arm, c) in &named {
         println!(
             "  {arm:5} board {:2} {:?} ({} axes) at {}:{}",
@@ -110,7 +141,11 @@ pub fn run(args: BoardsArgs) -> anyhow::Result<()> {
             args.port
         );
     }
-    for (id, ep) in server.endpoints().iter().chain(raw.iter().flat_map(|r| r.endpoints())) {
+    for (id, ep) in server
+        .endpoints()
+        .iter()
+        .chain(raw.iter().flat_map(|r| r.endpoints()))
+    {
         println!("  serving board {id:2}: {ep}");
     }
     for n in server.notes() {

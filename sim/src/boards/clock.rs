@@ -39,7 +39,12 @@ pub struct LockstepClock {
 impl LockstepClock {
     /// A clock at time 0 with the given period.
     pub fn new(period: Duration) -> Self {
-        Self { period, now: Duration::ZERO, written: 0, cycles: 0 }
+        Self {
+            period,
+            now: Duration::ZERO,
+            written: 0,
+            cycles: 0,
+        }
     }
     /// Current virtual time.
     pub fn now(&self) -> SimTime {
@@ -86,7 +91,9 @@ impl Clock {
     /// A clock of the given mode starting now (wall) or at 0 (lockstep).
     pub fn new(mode: ClockMode) -> Self {
         match mode {
-            ClockMode::Wall => Clock::Wall { start: Instant::now() },
+            ClockMode::Wall => Clock::Wall {
+                start: Instant::now(),
+            },
             ClockMode::Lockstep { period } => Clock::Lockstep(LockstepClock::new(period)),
         }
     }

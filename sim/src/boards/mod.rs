@@ -61,5 +61,6 @@ pub use clock::{Clock, ClockMode, LockstepClock};
 pub use plant::{ActuatorCommand, ActuatorSense, MotorInertiaPlant, MotorParams, Plant};
 pub use rig::{Arrival, Rig, RigConfig, RigError, RigStats, Topology};
 pub use serve::{
-    board_ip, lock, serve_can, serve_raw, serve_udp, shared, InProcess, ServerHandle, SharedSim, Sim, UdpConfig, UdpMode,
+    board_ip, lock, serve_can, serve_raw, serve_udp, shared, InProcess, ServerHandle, SharedSim,
+    Sim, UdpConfig, UdpMode,
 };

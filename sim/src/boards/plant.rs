@@ -194,12 +194,20 @@ impl Plant for MotorInertiaPlant {
         let h = dt_s / n_sub as f64;
         for (i, (p, s)) in self.params.iter().zip(self.state.iter_mut()).enumerate() {
             let cmd = commands.get(i).copied().unwrap_or_default();
-            let target = if cmd.amp_on && cmd.current_a.is_finite() { cmd.current_a } else { 0.0 };
-            let alpha = if p.current_tau_s > 0.0 { (h / p.current_tau_s).min(1.0) } else { 1.0 };
+            let target = if cmd.amp_on && cmd.current_a.is_finite() {
+                cmd.current_a
+            } else {
+                0.0
+            };
+            let alpha = if p.current_tau_s > 0.0 {
+                (h / p.current_tau_s).min(1.0)
+            } else {
+                1.0
+            };
             for _ in 0..n_sub {
                 s.current_a += alpha * (target - s.current_a);
-                let mut torque =
-                    p.torque_constant_nm_per_a * s.current_a - p.damping_nm_s_per_rad * s.velocity_rad_s;
+                let mut torque = p.torque_constant_nm_per_a * s.current_a
+                    - p.damping_nm_s_per_rad * s.velocity_rad_s;
                 if p.coulomb_nm > 0.0 {
                     if s.velocity_rad_s.abs() > 1e-9 {
                         torque -= p.coulomb_nm * s.velocity_rad_s.signum();
@@ -247,8 +255,14 @@ mod tests {
     fn motor_accelerates_with_current_and_not_without_amp() {
         let mut p = MotorInertiaPlant::new(2);
         let cmd = [
-            ActuatorCommand { current_a: 0.5, amp_on: true },
-            ActuatorCommand { current_a: 0.5, amp_on: false },
+            ActuatorCommand {
+                current_a: 0.5,
+                amp_on: true,
+            },
+            ActuatorCommand {
+                current_a: 0.5,
+                amp_on: false,
+            },
         ];
         for _ in 0..100 {
             p.step(&cmd, 1e-3);
@@ -264,7 +278,10 @@ mod tests {
 
     #[test]
     fn deterministic_and_substep_independent_enough() {
-        let cmd = [ActuatorCommand { current_a: -0.2, amp_on: true }];
+        let cmd = [ActuatorCommand {
+            current_a: -0.2,
+            amp_on: true,
+        }];
         let mut a = MotorInertiaPlant::new(1);
         let mut b = MotorInertiaPlant::new(1);
         for _ in 0..10 {

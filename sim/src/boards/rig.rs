@@ -120,14 +120,24 @@ pub struct RigConfig {
 impl RigConfig {
     /// Ethernet-only rig of the given boards, CRC checking on, generation 1.
     pub fn ethernet_only(boards: Vec<BoardConfig>) -> Self {
-        Self { boards, topology: Topology::EthernetOnly, check_crc: true, fw_generation: 1 }
+        Self {
+            boards,
+            topology: Topology::EthernetOnly,
+            check_crc: true,
+            fw_generation: 1,
+        }
     }
     /// Bridge rig of the given boards (they are switched to FPGA V2).
     pub fn bridge(mut boards: Vec<BoardConfig>) -> Self {
         for b in &mut boards {
             b.fpga = FpgaGen::V2;
         }
-        Self { boards, topology: Topology::Bridge, check_crc: true, fw_generation: 1 }
+        Self {
+            boards,
+            topology: Topology::Bridge,
+            check_crc: true,
+            fw_generation: 1,
+        }
     }
 }
 
@@ -189,7 +199,10 @@ pub struct Rig {
 impl std::fmt::Debug for Rig {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Rig")
-            .field("boards", &self.boards.iter().map(|b| b.id()).collect::<Vec<_>>())
+            .field(
+                "boards",
+                &self.boards.iter().map(|b| b.id()).collect::<Vec<_>>(),
+            )
             .field("topology", &self.topology)
             .field("time", &self.time)
             .field("stats", &self.stats)
@@ -234,7 +247,13 @@ impl Rig {
             fw_generation: config.fw_generation,
             plants: Vec::new(),
             time: Duration::ZERO,
-            hub: Hub { seq: 0, mask: 0, query_time: Duration::ZERO, buf: vec![0; HUB_MAX_QUADLETS], len: 0 },
+            hub: Hub {
+                seq: 0,
+                mask: 0,
+                query_time: Duration::ZERO,
+                buf: vec![0; HUB_MAX_QUADLETS],
+                len: 0,
+            },
             resp: vec![0; MAX_BLOCK_DATA + 64],
             scratch: vec![0; HUB_MAX_QUADLETS],
             last_rt_writes: 0,
@@ -257,7 +276,12 @@ impl Rig {
             self.owner[bi][axis] = slot;
             self.boards[bi].init_sense(axis, senses[k]);
         }
-        self.plants.push(PlantSlot { plant, channels, cmds: vec![ActuatorCommand::default(); n], senses });
+        self.plants.push(PlantSlot {
+            plant,
+            channels,
+            cmds: vec![ActuatorCommand::default(); n],
+            senses,
+        });
     }
 
     /// Drive the given channels (`(board id, 0-based axis)`, one per plant actuator, in the
@@ -266,9 +290,16 @@ impl Rig {
     ///
     /// # Errors
     /// [`RigError::UnknownBoard`], [`RigError::AxisOutOfRange`], [`RigError::PlantSizeMismatch`].
-    pub fn attach_plant(&mut self, plant: Box<dyn Plant>, channels: &[(u8, usize)]) -> Result<(), RigError> {
+    pub fn attach_plant(
+        &mut self,
+        plant: Box<dyn Plant>,
+        channels: &[(u8, usize)],
+    ) -> Result<(), RigError> {
         if plant.actuators() != channels.len() {
-            return Err(RigError::PlantSizeMismatch { plant: plant.actuators(), channels: channels.len() });
+            return Err(RigError::PlantSizeMismatch {
+                plant: plant.actuators(),
+                channels: channels.len(),
+            });
         }
         let mut mapped = Vec::with_capacity(channels.len());
         for &(id, axis) in channels {
@@ -382,13 +413,18 @@ impl Rig {
             self.boards[rx].note_packet_error();
             return None;
         };
-        let mode = if self.check_crc { CrcMode::Full } else { CrcMode::Zero };
+        let mode = if self.check_crc {
+            CrcMode::Full
+        } else {
+            CrcMode::Zero
+        };
         let req = match Repr::parse_bytes(packet, mode) {
             Ok(r) => r,
             Err(e) => {
                 if matches!(
                     e,
-                    dvrk_driver::wire::Error::BadHeaderCrc { .. } | dvrk_driver::wire::Error::BadDataCrc { .. }
+                    dvrk_driver::wire::Error::BadHeaderCrc { .. }
+                        | dvrk_driver::wire::Error::BadDataCrc { .. }
                 ) {
                     self.stats.bad_crc += 1;
                 } else {
@@ -442,7 +478,10 @@ impl Rig {
         if is_write && (broadcast_node || (special && node == 0)) {
             let targets = self.broadcast_targets(arrival, rx, cw);
             self.apply_broadcast_write(req, targets, now);
-            if special && self.topology == Topology::EthernetOnly && matches!(req.kind, Kind::QuadWrite { .. }) {
+            if special
+                && self.topology == Topology::EthernetOnly
+                && matches!(req.kind, Kind::QuadWrite { .. })
+            {
                 // Ethernet-only: the hub answers the query with the hub buffer (same tl).
                 let hub = 0;
                 return self.emit_hub_response(hub, cw, req, req_len, now, None);
@@ -488,7 +527,11 @@ impl Rig {
             let _ = extra.emit(&mut self.resp[..EXTRA_LEN]);
             return Some(EXTRA_LEN);
         }
-        let crc = if forwarded { CrcMode::Full } else { CrcMode::Zero };
+        let crc = if forwarded {
+            CrcMode::Full
+        } else {
+            CrcMode::Zero
+        };
         match req.kind {
             Kind::QuadWrite { offset, data } => {
                 self.write_quadlet(target, offset, data, now);
@@ -499,7 +542,9 @@ impl Rig {
                 if offset == 0 {
                     let id = self.boards[target].id();
                     let applied = match RtWriteRepr::parse(RtFormat::Rev8, data) {
-                        Ok(w) if w.layout.write_len() == data.len() => self.boards[target].rt_write(&w, now),
+                        Ok(w) if w.layout.write_len() == data.len() => {
+                            self.boards[target].rt_write(&w, now)
+                        }
                         _ => false,
                     };
                     if applied {
@@ -519,7 +564,10 @@ impl Rig {
                 let rep = Repr::response_to(
                     req,
                     node_id(self.boards[target].node_id()),
-                    Kind::QuadResponse { rcode: Rcode::Complete, data: v },
+                    Kind::QuadResponse {
+                        rcode: Rcode::Complete,
+                        data: v,
+                    },
                 );
                 let n = rep.emit(&mut self.resp, crc).ok()?;
                 self.finish(rx, cw, req_len, n, now, forwarded)
@@ -532,7 +580,14 @@ impl Rig {
                 }
                 let nq = len.div_ceil(4);
                 if offset & 0xFFFF == HUB_DATA_ADDR as u64 && (offset >> 16) == 0 {
-                    return self.emit_hub_response(target, cw, req, req_len, now, Some((len, forwarded)));
+                    return self.emit_hub_response(
+                        target,
+                        cw,
+                        req,
+                        req_len,
+                        now,
+                        Some((len, forwarded)),
+                    );
                 }
                 self.scratch[..nq].fill(0);
                 if offset == 0 {
@@ -702,7 +757,11 @@ impl Rig {
             let t = (since & 0xFFFF) as u32;
             self.scratch[self.hub.len] = (t << 16) | t;
         }
-        let crc = if forwarded { CrcMode::Full } else { CrcMode::Zero };
+        let crc = if forwarded {
+            CrcMode::Full
+        } else {
+            CrcMode::Zero
+        };
         self.emit_block_response(target, req, len, crc, 0, cw, req_len, now, forwarded)
     }
 
@@ -722,7 +781,10 @@ impl Rig {
         let header = Repr::response_to(
             req,
             node_id(self.boards[target].node_id()),
-            Kind::BlockResponse { rcode: Rcode::Complete, data: &[] },
+            Kind::BlockResponse {
+                rcode: Rcode::Complete,
+                data: &[],
+            },
         );
         let n = {
             let mut p = emit_block_header(&mut self.resp, &header, len).ok()?;
@@ -738,7 +800,15 @@ impl Rig {
     }
 
     /// Append the 8 extra bytes after a response of `n` bytes.
-    fn finish(&mut self, rx: usize, cw: ControlWord, req_len: usize, n: usize, now: SimTime, fwd: bool) -> Option<usize> {
+    fn finish(
+        &mut self,
+        rx: usize,
+        cw: ControlWord,
+        req_len: usize,
+        n: usize,
+        now: SimTime,
+        fwd: bool,
+    ) -> Option<usize> {
         let extra = self.extra(rx, cw, req_len, n, now, 0, fwd);
         extra.emit(self.resp.get_mut(n..n + EXTRA_LEN)?).ok()?;
         Some(n + EXTRA_LEN)
@@ -746,7 +816,16 @@ impl Rig {
 
     /// The 8 trailing bytes, with receive/respond times from frame sizes at the link rate.
     #[allow(clippy::too_many_arguments)]
-    fn extra(&self, rx: usize, cw: ControlWord, req_len: usize, resp_len: usize, _now: SimTime, flags: u8, fwd: bool) -> Extra {
+    fn extra(
+        &self,
+        rx: usize,
+        cw: ControlWord,
+        req_len: usize,
+        resp_len: usize,
+        _now: SimTime,
+        flags: u8,
+        fwd: bool,
+    ) -> Extra {
         let b = &self.boards[rx];
         // Ethernet + IPv4 + UDP + FCS + preamble overhead per frame.
         const OVERHEAD: u64 = 14 + 20 + 8 + 4 + 8;
@@ -755,7 +834,8 @@ impl Rig {
             FpgaGen::V2 => 80,
         };
         let rx_ns = (req_len as u64 + OVERHEAD) * ns_per_byte;
-        let mut total_ns = rx_ns + 1_000 + (resp_len as u64 + EXTRA_LEN as u64 + OVERHEAD) * ns_per_byte;
+        let mut total_ns =
+            rx_ns + 1_000 + (resp_len as u64 + EXTRA_LEN as u64 + OVERHEAD) * ns_per_byte;
         if fwd {
             // FireWire round trip at 400 Mb/s plus arbitration.
             total_ns += 5_000 + (req_len as u64 + resp_len as u64) * 20;
@@ -815,7 +895,8 @@ impl Rig {
                 if i < self.hub.len {
                     self.hub.buf[i]
                 } else if i == self.hub.len {
-                    let t = (self.hub_ticks(now.saturating_sub(self.hub.query_time)) & 0xFFFF) as u32;
+                    let t =
+                        (self.hub_ticks(now.saturating_sub(self.hub.query_time)) & 0xFFFF) as u32;
                     (t << 16) | t
                 } else {
                     0
@@ -845,7 +926,10 @@ mod tests {
 
     fn hex(s: &str) -> Vec<u8> {
         let s: String = s.chars().filter(|c| c.is_ascii_hexdigit()).collect();
-        (0..s.len()).step_by(2).map(|i| u8::from_str_radix(&s[i..i + 2], 16).unwrap()).collect()
+        (0..s.len())
+            .step_by(2)
+            .map(|i| u8::from_str_radix(&s[i..i + 2], 16).unwrap())
+            .collect()
     }
 
     fn req(flags: u8, gen: u8, r: Repr<'_>) -> Vec<u8> {
@@ -857,11 +941,29 @@ mod tests {
     }
 
     fn qread(node: u8, tl: u8, addr: u64) -> Vec<u8> {
-        req(1, 0, Repr::request(node_id(node), HOST_ETH_ID, tl, Kind::QuadRead { offset: addr }))
+        req(
+            1,
+            0,
+            Repr::request(
+                node_id(node),
+                HOST_ETH_ID,
+                tl,
+                Kind::QuadRead { offset: addr },
+            ),
+        )
     }
 
     fn qwrite(node: u8, tl: u8, addr: u64, data: u32) -> Vec<u8> {
-        req(1, 0, Repr::request(node_id(node), HOST_ETH_ID, tl, Kind::QuadWrite { offset: addr, data }))
+        req(
+            1,
+            0,
+            Repr::request(
+                node_id(node),
+                HOST_ETH_ID,
+                tl,
+                Kind::QuadWrite { offset: addr, data },
+            ),
+        )
     }
 
     fn quad(resp: &[u8]) -> (Repr<'_>, u32) {
@@ -885,10 +987,15 @@ mod tests {
     fn library_startup_fixtures() {
         let mut rig = two_qla();
         let ip = hex("0100 ffff0400 ffd00000 0000000b 6400007f 8aa236ce");
-        assert!(rig.handle(Arrival::Broadcast, &ip, Duration::ZERO).is_none());
+        assert!(rig
+            .handle(Arrival::Broadcast, &ip, Duration::ZERO)
+            .is_none());
         assert_eq!(rig.board(1).unwrap().ip_register(), 0x6500_007F);
         let rd = hex("0100 ffff0840 ffd00000 00000004 58ffb182");
-        let resp = rig.handle(Arrival::Broadcast, &rd, Duration::from_millis(200)).unwrap().to_vec();
+        let resp = rig
+            .handle(Arrival::Broadcast, &rd, Duration::from_millis(200))
+            .unwrap()
+            .to_vec();
         assert_eq!(resp.len(), 28);
         let (r, v) = quad(&resp);
         assert_eq!(v, 0x514C_4131);
@@ -907,12 +1014,21 @@ mod tests {
         rd[10] ^= 0x01;
         assert!(rig.handle(Arrival::Board(1), &rd, Duration::ZERO).is_none());
         assert_eq!(rig.stats().bad_crc, 1);
-        let r = req(1, 0, Repr::request(0x0001, HOST_ETH_ID, 1, Kind::QuadRead { offset: 4 }));
+        let r = req(
+            1,
+            0,
+            Repr::request(0x0001, HOST_ETH_ID, 1, Kind::QuadRead { offset: 4 }),
+        );
         assert!(rig.handle(Arrival::Board(1), &r, Duration::ZERO).is_none());
         assert_eq!(rig.stats().dest_errors, 1);
         // wrong node at a board's own address: ignored
-        assert!(rig.handle(Arrival::Board(1), &qread(0, 1, 4), Duration::ZERO).is_none());
-        let ok = rig.handle(Arrival::Board(1), &qread(1, 9, 0), Duration::ZERO).unwrap().to_vec();
+        assert!(rig
+            .handle(Arrival::Board(1), &qread(0, 1, 4), Duration::ZERO)
+            .is_none());
+        let ok = rig
+            .handle(Arrival::Board(1), &qread(1, 9, 0), Duration::ZERO)
+            .unwrap()
+            .to_vec();
         let (r, v) = quad(&ok);
         assert_eq!((v >> 24) & 0xF, 1);
         assert_eq!(r.src_id, 0xFFC1);
@@ -923,7 +1039,9 @@ mod tests {
     fn writes_are_silent_and_refresh_watchdog() {
         let mut rig = two_qla();
         let t = Duration::from_millis(10);
-        assert!(rig.handle(Arrival::Board(0), &qwrite(0, 1, 0, 0), t).is_none());
+        assert!(rig
+            .handle(Arrival::Board(0), &qwrite(0, 1, 0, 0), t)
+            .is_none());
         rig.advance(Duration::from_millis(39));
         assert!(!rig.board(0).unwrap().watchdog_timed_out());
         assert!(rig.board(1).unwrap().watchdog_timed_out());
@@ -933,11 +1051,16 @@ mod tests {
     fn broadcast_query_ethernet_only_hub_answers_with_same_tl() {
         let mut rig = two_qla();
         let q = qwrite(63, 17, 0x1800, (7 << 16) | 0b11);
-        let resp = rig.handle(Arrival::Broadcast, &q, Duration::from_millis(1)).unwrap().to_vec();
+        let resp = rig
+            .handle(Arrival::Broadcast, &q, Duration::from_millis(1))
+            .unwrap()
+            .to_vec();
         let (p, _) = split_response(&resp).unwrap();
         let r = Repr::parse_bytes(p, CrcMode::Zero).unwrap();
         assert_eq!(r.tl, 17);
-        let Kind::BlockResponse { data, .. } = r.kind else { panic!() };
+        let Kind::BlockResponse { data, .. } = r.kind else {
+            panic!()
+        };
         assert_eq!(data.len(), (2 * 33 + 1) * 4);
         let h0 = u32::from_be_bytes(data[0..4].try_into().unwrap());
         assert_eq!(h0 >> 24, 33);
@@ -954,19 +1077,38 @@ mod tests {
         ]))
         .unwrap();
         // node 1 = board 6, forwarded; generation 0 != 1 -> dropped, extra bytes only
-        let r = req(0, 0, Repr::request(node_id(1), HOST_ETH_ID, 3, Kind::QuadRead { offset: 0 }));
-        let resp = rig.handle(Arrival::Board(4), &r, Duration::ZERO).unwrap().to_vec();
+        let r = req(
+            0,
+            0,
+            Repr::request(node_id(1), HOST_ETH_ID, 3, Kind::QuadRead { offset: 0 }),
+        );
+        let resp = rig
+            .handle(Arrival::Board(4), &r, Duration::ZERO)
+            .unwrap()
+            .to_vec();
         assert_eq!(resp.len(), 8);
         assert_ne!(resp[0] & Extra::FLAG_PACKET_DROPPED, 0);
         assert_eq!(resp[1], 1);
-        let r = req(0, 1, Repr::request(node_id(1), HOST_ETH_ID, 3, Kind::QuadRead { offset: 0 }));
-        let resp = rig.handle(Arrival::Board(4), &r, Duration::ZERO).unwrap().to_vec();
+        let r = req(
+            0,
+            1,
+            Repr::request(node_id(1), HOST_ETH_ID, 3, Kind::QuadRead { offset: 0 }),
+        );
+        let resp = rig
+            .handle(Arrival::Board(4), &r, Duration::ZERO)
+            .unwrap()
+            .to_vec();
         let (p, _) = split_response(&resp).unwrap();
         let parsed = Repr::parse_bytes(p, CrcMode::Full).expect("forwarded response has real CRC");
-        let Kind::QuadResponse { data, .. } = parsed.kind else { panic!() };
+        let Kind::QuadResponse { data, .. } = parsed.kind else {
+            panic!()
+        };
         assert_eq!((data >> 24) & 0xF, 6);
         // reg 12 says V2 -> host library picks bridge mode
-        let resp = rig.handle(Arrival::Broadcast, &qread(63, 4, 12), Duration::ZERO).unwrap().to_vec();
+        let resp = rig
+            .handle(Arrival::Broadcast, &qread(63, 4, 12), Duration::ZERO)
+            .unwrap()
+            .to_vec();
         assert_eq!(quad(&resp).1 >> 30, 0b10);
     }
 
@@ -984,9 +1126,19 @@ mod tests {
         let r = req(
             1,
             0,
-            Repr::request(node_id(63), HOST_ETH_ID, 1, Kind::BlockWrite { offset: BROADCAST_WRITE_OFFSET, data: &data }),
+            Repr::request(
+                node_id(63),
+                HOST_ETH_ID,
+                1,
+                Kind::BlockWrite {
+                    offset: BROADCAST_WRITE_OFFSET,
+                    data: &data,
+                },
+            ),
         );
-        assert!(rig.handle(Arrival::Broadcast, &r, Duration::from_millis(1)).is_none());
+        assert!(rig
+            .handle(Arrival::Broadcast, &r, Duration::from_millis(1))
+            .is_none());
         assert_eq!(rig.last_rt_writes(), 0b11);
         assert_eq!(rig.board(1).unwrap().dac(3), Some(0x8113));
         assert_eq!(rig.board(0).unwrap().dac(0), Some(0x8100));

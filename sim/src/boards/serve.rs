@@ -13,8 +13,10 @@ use super::sys::{PacketSocket, PktInfoSocket};
 use dvrk_driver::transport::can::{node_of_request, request_id, response_id, IsoTp};
 use dvrk_driver::transport::mem::Responder;
 use dvrk_driver::transport::{Dest, PeerAddr};
+use dvrk_driver::wire::eth::{
+    board_mac, Frame, FrameRepr, Mac, MULTICAST_IP, MULTICAST_MAC, UDP_PORT,
+};
 use dvrk_driver::wire::packet::BROADCAST_NODE;
-use dvrk_driver::wire::eth::{board_mac, Frame, FrameRepr, Mac, MULTICAST_IP, MULTICAST_MAC, UDP_PORT};
 use std::io;
 use std::net::{Ipv4Addr, SocketAddr, SocketAddrV4, UdpSocket};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -35,14 +37,18 @@ pub struct Sim {
 impl Sim {
     /// Wrap a rig with a clock of the given mode.
     pub fn new(rig: Rig, mode: ClockMode) -> Self {
-        Self { rig, clock: Clock::new(mode) }
+        Self {
+            rig,
+            clock: Clock::new(mode),
+        }
     }
     /// Handle one request payload at the clock's current time (see [`Rig::handle`]); the
     /// lockstep clock then accounts for real-time writes.
     pub fn handle(&mut self, arrival: Arrival, payload: &[u8]) -> Option<&[u8]> {
         let now = self.clock.now();
         let n = self.rig.handle(arrival, payload, now).map(|r| r.len());
-        self.clock.observe(self.rig.last_rt_writes(), self.rig.board_mask());
+        self.clock
+            .observe(self.rig.last_rt_writes(), self.rig.board_mask());
         n.map(|n| self.rig.response(n))
     }
     /// Advance the rig to the clock's current time.
@@ -103,11 +109,19 @@ pub struct UdpConfig {
 impl UdpConfig {
     /// Per-board sockets at `base + id`, port 1394.
     pub fn per_board(base: Ipv4Addr) -> Self {
-        Self { base, port: UDP_PORT, mode: UdpMode::PerBoard }
+        Self {
+            base,
+            port: UDP_PORT,
+            mode: UdpMode::PerBoard,
+        }
     }
     /// Library-compatible wildcard socket on port 1394.
     pub fn library(base: Ipv4Addr) -> Self {
-        Self { base, port: UDP_PORT, mode: UdpMode::LibraryCompatible }
+        Self {
+            base,
+            port: UDP_PORT,
+            mode: UdpMode::LibraryCompatible,
+        }
     }
 }
 
@@ -154,7 +168,10 @@ impl Drop for ServerHandle {
 }
 
 fn is_timeout(e: &io::Error) -> bool {
-    matches!(e.kind(), io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut | io::ErrorKind::Interrupted)
+    matches!(
+        e.kind(),
+        io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut | io::ErrorKind::Interrupted
+    )
 }
 
 /// Serve `sim` over UDP.
@@ -164,10 +181,19 @@ fn is_timeout(e: &io::Error) -> bool {
 pub fn serve_udp(sim: &SharedSim, cfg: UdpConfig) -> io::Result<ServerHandle> {
     let (ids, hub, topology) = {
         let g = lock(sim);
-        (g.rig().boards().iter().map(|b| b.id()).collect::<Vec<_>>(), g.rig().hub_id(), g.rig().topology())
+        (
+            g.rig().boards().iter().map(|b| b.id()).collect::<Vec<_>>(),
+            g.rig().hub_id(),
+            g.rig().topology(),
+        )
     };
     let stop = Arc::new(AtomicBool::new(false));
-    let mut h = ServerHandle { stop: stop.clone(), threads: Vec::new(), endpoints: Vec::new(), notes: Vec::new() };
+    let mut h = ServerHandle {
+        stop: stop.clone(),
+        threads: Vec::new(),
+        endpoints: Vec::new(),
+        notes: Vec::new(),
+    };
     match cfg.mode {
         UdpMode::PerBoard => {
             let served: Vec<u8> = match topology {
@@ -176,18 +202,25 @@ pub fn serve_udp(sim: &SharedSim, cfg: UdpConfig) -> io::Result<ServerHandle> {
             };
             for id in served {
                 // Bridge: the hub answers at the base address the host was given.
-                let ip = if topology == Topology::Bridge { cfg.base } else { board_ip(cfg.base, id) };
+                let ip = if topology == Topology::Bridge {
+                    cfg.base
+                } else {
+                    board_ip(cfg.base, id)
+                };
                 let addr = SocketAddrV4::new(ip, cfg.port);
                 let sock = UdpSocket::bind(addr)?;
                 sock.set_read_timeout(Some(IDLE_TICK))?;
                 let local = sock.local_addr()?;
                 h.endpoints.push((id, format!("udp {local}")));
                 let (sim, stop) = (sim.clone(), stop.clone());
-                h.threads.push(std::thread::spawn(move || udp_board_loop(sock, id, sim, stop)));
+                h.threads.push(std::thread::spawn(move || {
+                    udp_board_loop(sock, id, sim, stop)
+                }));
             }
             if topology == Topology::Bridge {
                 for &id in ids.iter().filter(|&&i| i != hub) {
-                    h.endpoints.push((id, format!("via hub {} over FireWire", hub)));
+                    h.endpoints
+                        .push((id, format!("via hub {} over FireWire", hub)));
                 }
             }
         }
@@ -204,16 +237,26 @@ pub fn serve_udp(sim: &SharedSim, cfg: UdpConfig) -> io::Result<ServerHandle> {
                 Topology::Bridge => vec![(hub, cfg.base)],
             };
             for &(id, ip) in &addrs {
-                h.endpoints.push((id, format!("udp {ip}:{port} (wildcard socket, broadcast + multicast)")));
+                h.endpoints.push((
+                    id,
+                    format!("udp {ip}:{port} (wildcard socket, broadcast + multicast)"),
+                ));
             }
             if topology == Topology::Bridge {
                 for &id in ids.iter().filter(|&&i| i != hub) {
-                    h.endpoints.push((id, format!("via hub {} over FireWire", hub)));
+                    h.endpoints
+                        .push((id, format!("via hub {} over FireWire", hub)));
                 }
             }
-            let hub_ip = addrs.iter().find(|(i, _)| *i == hub).map(|(_, ip)| *ip).unwrap_or(cfg.base);
+            let hub_ip = addrs
+                .iter()
+                .find(|(i, _)| *i == hub)
+                .map(|(_, ip)| *ip)
+                .unwrap_or(cfg.base);
             let (sim, stop) = (sim.clone(), stop.clone());
-            h.threads.push(std::thread::spawn(move || udp_library_loop(sock, addrs, hub_ip, sim, stop)));
+            h.threads.push(std::thread::spawn(move || {
+                udp_library_loop(sock, addrs, hub_ip, sim, stop)
+            }));
         }
     }
     Ok(h)
@@ -246,13 +289,17 @@ fn udp_library_loop(
     while !stop.load(Ordering::Relaxed) {
         match sock.recv(&mut buf) {
             Ok(info) => {
-                let (arrival, src) = if let Some(&(id, ip)) = addrs.iter().find(|(_, ip)| *ip == info.dst) {
-                    (Arrival::Board(id), ip)
-                } else if info.dst.is_multicast() || info.dst.is_broadcast() || info.dst.octets()[3] == 255 {
-                    (Arrival::Broadcast, hub_ip)
-                } else {
-                    continue;
-                };
+                let (arrival, src) =
+                    if let Some(&(id, ip)) = addrs.iter().find(|(_, ip)| *ip == info.dst) {
+                        (Arrival::Board(id), ip)
+                    } else if info.dst.is_multicast()
+                        || info.dst.is_broadcast()
+                        || info.dst.octets()[3] == 255
+                    {
+                        (Arrival::Broadcast, hub_ip)
+                    } else {
+                        continue;
+                    };
                 let mut g = lock(&sim);
                 if let Some(r) = g.handle(arrival, &buf[..info.len]) {
                     let _ = sock.send_from(r, info.peer, src);
@@ -274,7 +321,11 @@ fn udp_library_loop(
 pub fn serve_raw(sim: &SharedSim, iface: &str) -> io::Result<ServerHandle> {
     let (ids, hub, topology) = {
         let g = lock(sim);
-        (g.rig().boards().iter().map(|b| b.id()).collect::<Vec<_>>(), g.rig().hub_id(), g.rig().topology())
+        (
+            g.rig().boards().iter().map(|b| b.id()).collect::<Vec<_>>(),
+            g.rig().hub_id(),
+            g.rig().topology(),
+        )
     };
     let sock = PacketSocket::open(iface, IDLE_TICK)?;
     let served: Vec<u8> = match topology {
@@ -282,16 +333,26 @@ pub fn serve_raw(sim: &SharedSim, iface: &str) -> io::Result<ServerHandle> {
         Topology::Bridge => vec![hub],
     };
     let stop = Arc::new(AtomicBool::new(false));
-    let mut h = ServerHandle { stop: stop.clone(), threads: Vec::new(), endpoints: Vec::new(), notes: Vec::new() };
+    let mut h = ServerHandle {
+        stop: stop.clone(),
+        threads: Vec::new(),
+        endpoints: Vec::new(),
+        notes: Vec::new(),
+    };
     for &id in &served {
         let m = board_mac(id);
         h.endpoints.push((
             id,
-            format!("eth {iface} {:02x}:{:02x}:{:02x}:{:02x}:{:02x}:{:02x}", m[0], m[1], m[2], m[3], m[4], m[5]),
+            format!(
+                "eth {iface} {:02x}:{:02x}:{:02x}:{:02x}:{:02x}:{:02x}",
+                m[0], m[1], m[2], m[3], m[4], m[5]
+            ),
         ));
     }
     let sim = sim.clone();
-    h.threads.push(std::thread::spawn(move || raw_loop(sock, served, hub, sim, stop)));
+    h.threads.push(std::thread::spawn(move || {
+        raw_loop(sock, served, hub, sim, stop)
+    }));
     Ok(h)
 }
 
@@ -301,7 +362,9 @@ fn raw_loop(sock: PacketSocket, served: Vec<u8>, hub: u8, sim: SharedSim, stop: 
     while !stop.load(Ordering::Relaxed) {
         match sock.recv(&mut buf) {
             Ok(n) => {
-                let Ok(frame) = Frame::new_checked(&buf[..n]) else { continue };
+                let Ok(frame) = Frame::new_checked(&buf[..n]) else {
+                    continue;
+                };
                 let dst = frame.dst();
                 let (arrival, me): (Arrival, Mac) =
                     if let Some(&id) = served.iter().find(|&&id| board_mac(id) == dst) {
@@ -314,7 +377,11 @@ fn raw_loop(sock: PacketSocket, served: Vec<u8>, hub: u8, sim: SharedSim, stop: 
                 let peer = frame.src();
                 let mut g = lock(&sim);
                 if let Some(r) = g.handle(arrival, frame.payload()) {
-                    let repr = FrameRepr { dst: peer, src: me, length: r.len() as u16 };
+                    let repr = FrameRepr {
+                        dst: peer,
+                        src: me,
+                        length: r.len() as u16,
+                    };
                     let total = repr.buffer_len().max(60);
                     if total <= out.len() && repr.emit(&mut out[..total]).is_ok() {
                         out[14..14 + r.len()].copy_from_slice(r);
@@ -340,11 +407,17 @@ pub struct InProcess {
 impl InProcess {
     /// A link whose requests arrive at `arrival` (a board's address, or broadcast).
     pub fn new(sim: &SharedSim, arrival: Arrival) -> Self {
-        Self { sim: sim.clone(), arrival }
+        Self {
+            sim: sim.clone(),
+            arrival,
+        }
     }
     /// The same sim seen at another address.
     pub fn at(&self, arrival: Arrival) -> Self {
-        Self { sim: self.sim.clone(), arrival }
+        Self {
+            sim: self.sim.clone(),
+            arrival,
+        }
     }
     /// Send one request payload; copies the response (if any) into `out` and returns its length.
     /// Returns `None` when the boards stay silent or `out` is too short.
@@ -371,7 +444,9 @@ impl Responder for InProcess {
         let hub = g.rig().hub_id();
         let hub_node = g.rig().board(hub).map(|b| b.node_id()).unwrap_or(0);
         let (arrival, peer) = match (dest, g.rig().topology()) {
-            (Dest::Node(n), Topology::EthernetOnly) if n != BROADCAST_NODE => (Arrival::Board(n), n),
+            (Dest::Node(n), Topology::EthernetOnly) if n != BROADCAST_NODE => {
+                (Arrival::Board(n), n)
+            }
             (Dest::Node(n), Topology::Bridge) if n != BROADCAST_NODE => (Arrival::Board(hub), n),
             _ => (Arrival::Broadcast, hub_node),
         };
@@ -390,15 +465,29 @@ where
     C: embedded_can::nb::Can + Send + 'static,
 {
     let stop = Arc::new(AtomicBool::new(false));
-    let mut h = ServerHandle { stop: stop.clone(), threads: Vec::new(), endpoints: Vec::new(), notes: Vec::new() };
+    let mut h = ServerHandle {
+        stop: stop.clone(),
+        threads: Vec::new(),
+        endpoints: Vec::new(),
+        notes: Vec::new(),
+    };
     {
         let g = lock(sim);
         for b in g.rig().boards() {
-            h.endpoints.push((b.id(), format!("can {name} ids {:#05x}/{:#05x}", 0x600 + b.node_id() as u16, 0x700 + b.node_id() as u16)));
+            h.endpoints.push((
+                b.id(),
+                format!(
+                    "can {name} ids {:#05x}/{:#05x}",
+                    0x600 + b.node_id() as u16,
+                    0x700 + b.node_id() as u16
+                ),
+            ));
         }
     }
     let sim = sim.clone();
-    h.threads.push(std::thread::spawn(move || can_loop(IsoTp::new(can), sim, stop)));
+    h.threads.push(std::thread::spawn(move || {
+        can_loop(IsoTp::new(can), sim, stop)
+    }));
     h
 }
 
@@ -437,7 +526,12 @@ fn can_loop<C: embedded_can::nb::Can>(mut tp: IsoTp<C>, sim: SharedSim, stop: Ar
             }
         };
         if let Some((len, responder)) = reply {
-            let _ = tp.send(response_id(responder), Some(request_id(responder)), &out[..len], Duration::from_millis(20));
+            let _ = tp.send(
+                response_id(responder),
+                Some(request_id(responder)),
+                &out[..len],
+                Duration::from_millis(20),
+            );
         }
     }
 }

@@ -17,16 +17,30 @@ fn cvt(r: libc::c_int) -> io::Result<libc::c_int> {
     }
 }
 
-fn setsockopt_int(fd: RawFd, level: libc::c_int, name: libc::c_int, v: libc::c_int) -> io::Result<()> {
+fn setsockopt_int(
+    fd: RawFd,
+    level: libc::c_int,
+    name: libc::c_int,
+    v: libc::c_int,
+) -> io::Result<()> {
     // SAFETY: `v` lives for the call; the length matches its type; fd is a valid socket.
     cvt(unsafe {
-        libc::setsockopt(fd, level, name, (&v as *const libc::c_int).cast(), size_of::<libc::c_int>() as libc::socklen_t)
+        libc::setsockopt(
+            fd,
+            level,
+            name,
+            (&v as *const libc::c_int).cast(),
+            size_of::<libc::c_int>() as libc::socklen_t,
+        )
     })?;
     Ok(())
 }
 
 fn set_rcvtimeo(fd: RawFd, d: Duration) -> io::Result<()> {
-    let tv = libc::timeval { tv_sec: d.as_secs() as libc::time_t, tv_usec: d.subsec_micros() as libc::suseconds_t };
+    let tv = libc::timeval {
+        tv_sec: d.as_secs() as libc::time_t,
+        tv_usec: d.subsec_micros() as libc::suseconds_t,
+    };
     // SAFETY: `tv` lives for the call and the length matches; fd is a valid socket.
     cvt(unsafe {
         libc::setsockopt(
@@ -59,7 +73,8 @@ impl PktInfoSocket {
     /// Bind `0.0.0.0:port` (SO_REUSEADDR, SO_BROADCAST, IP_PKTINFO) with a receive timeout.
     pub(crate) fn bind(port: u16, timeout: Duration) -> io::Result<Self> {
         // SAFETY: plain socket(2) call; the result is checked and owned below.
-        let fd = cvt(unsafe { libc::socket(libc::AF_INET, libc::SOCK_DGRAM | libc::SOCK_CLOEXEC, 0) })?;
+        let fd =
+            cvt(unsafe { libc::socket(libc::AF_INET, libc::SOCK_DGRAM | libc::SOCK_CLOEXEC, 0) })?;
         // SAFETY: fd was just returned by socket(2) and is owned by nobody else.
         let owned = unsafe { OwnedFd::from_raw_fd(fd) };
         setsockopt_int(fd, libc::SOL_SOCKET, libc::SO_REUSEADDR, 1)?;
@@ -71,10 +86,16 @@ impl PktInfoSocket {
         sa.sin_addr = libc::in_addr { s_addr: 0 };
         // SAFETY: `sa` is a valid sockaddr_in for the duration of the call.
         cvt(unsafe {
-            libc::bind(fd, (&sa as *const libc::sockaddr_in).cast(), size_of::<libc::sockaddr_in>() as libc::socklen_t)
+            libc::bind(
+                fd,
+                (&sa as *const libc::sockaddr_in).cast(),
+                size_of::<libc::sockaddr_in>() as libc::socklen_t,
+            )
         })?;
         set_rcvtimeo(fd, timeout)?;
-        Ok(Self { sock: UdpSocket::from(owned) })
+        Ok(Self {
+            sock: UdpSocket::from(owned),
+        })
     }
 
     /// Join an IPv4 multicast group on the interface the routing table picks.
@@ -91,7 +112,10 @@ impl PktInfoSocket {
     pub(crate) fn recv(&self, buf: &mut [u8]) -> io::Result<RecvInfo> {
         let fd = self.sock.as_raw_fd();
         let mut peer: libc::sockaddr_in = unsafe_zeroed_sockaddr_in();
-        let mut iov = libc::iovec { iov_base: buf.as_mut_ptr().cast(), iov_len: buf.len() };
+        let mut iov = libc::iovec {
+            iov_base: buf.as_mut_ptr().cast(),
+            iov_len: buf.len(),
+        };
         let mut cbuf = [0u64; 16];
         // SAFETY: msghdr is plain data; all-zero is a valid initial value.
         let mut msg: libc::msghdr = unsafe { zeroed() };
@@ -113,24 +137,42 @@ impl PktInfoSocket {
             let mut c = libc::CMSG_FIRSTHDR(&msg);
             while !c.is_null() {
                 if (*c).cmsg_level == libc::IPPROTO_IP && (*c).cmsg_type == libc::IP_PKTINFO {
-                    let info: libc::in_pktinfo = std::ptr::read_unaligned(libc::CMSG_DATA(c).cast());
+                    let info: libc::in_pktinfo =
+                        std::ptr::read_unaligned(libc::CMSG_DATA(c).cast());
                     dst = Ipv4Addr::from(u32::from_be(info.ipi_addr.s_addr));
                 }
                 c = libc::CMSG_NXTHDR(&msg, c);
             }
         }
-        let peer = SocketAddrV4::new(Ipv4Addr::from(u32::from_be(peer.sin_addr.s_addr)), u16::from_be(peer.sin_port));
-        Ok(RecvInfo { len: n as usize, peer, dst })
+        let peer = SocketAddrV4::new(
+            Ipv4Addr::from(u32::from_be(peer.sin_addr.s_addr)),
+            u16::from_be(peer.sin_port),
+        );
+        Ok(RecvInfo {
+            len: n as usize,
+            peer,
+            dst,
+        })
     }
 
     /// Send `data` to `peer` with source address `src`.
-    pub(crate) fn send_from(&self, data: &[u8], peer: SocketAddrV4, src: Ipv4Addr) -> io::Result<()> {
+    pub(crate) fn send_from(
+        &self,
+        data: &[u8],
+        peer: SocketAddrV4,
+        src: Ipv4Addr,
+    ) -> io::Result<()> {
         let fd = self.sock.as_raw_fd();
         let mut to: libc::sockaddr_in = unsafe_zeroed_sockaddr_in();
         to.sin_family = libc::AF_INET as libc::sa_family_t;
         to.sin_port = peer.port().to_be();
-        to.sin_addr = libc::in_addr { s_addr: u32::from(*peer.ip()).to_be() };
-        let mut iov = libc::iovec { iov_base: data.as_ptr() as *mut libc::c_void, iov_len: data.len() };
+        to.sin_addr = libc::in_addr {
+            s_addr: u32::from(*peer.ip()).to_be(),
+        };
+        let mut iov = libc::iovec {
+            iov_base: data.as_ptr() as *mut libc::c_void,
+            iov_len: data.len(),
+        };
         let mut cbuf = [0u64; 8];
         // SAFETY: msghdr is plain data; all-zero is a valid initial value.
         let mut msg: libc::msghdr = unsafe { zeroed() };
@@ -150,7 +192,9 @@ impl PktInfoSocket {
             (*c).cmsg_len = libc::CMSG_LEN(size_of::<libc::in_pktinfo>() as u32) as _;
             let info = libc::in_pktinfo {
                 ipi_ifindex: 0,
-                ipi_spec_dst: libc::in_addr { s_addr: u32::from(src).to_be() },
+                ipi_spec_dst: libc::in_addr {
+                    s_addr: u32::from(src).to_be(),
+                },
                 ipi_addr: libc::in_addr { s_addr: 0 },
             };
             std::ptr::write_unaligned(libc::CMSG_DATA(c).cast(), info);
@@ -179,7 +223,8 @@ pub(crate) struct PacketSocket {
 impl PacketSocket {
     /// Open a raw socket on `iface` (needs CAP_NET_RAW) with a receive timeout.
     pub(crate) fn open(iface: &str, timeout: Duration) -> io::Result<Self> {
-        let name = std::ffi::CString::new(iface).map_err(|_| io::Error::from(io::ErrorKind::InvalidInput))?;
+        let name = std::ffi::CString::new(iface)
+            .map_err(|_| io::Error::from(io::ErrorKind::InvalidInput))?;
         // SAFETY: `name` is a valid NUL-terminated string for the call.
         let ifindex = unsafe { libc::if_nametoindex(name.as_ptr()) } as i32;
         if ifindex == 0 {
@@ -187,7 +232,9 @@ impl PacketSocket {
         }
         let proto = (libc::ETH_P_ALL as u16).to_be() as libc::c_int;
         // SAFETY: plain socket(2) call; the result is checked and owned below.
-        let fd = cvt(unsafe { libc::socket(libc::AF_PACKET, libc::SOCK_RAW | libc::SOCK_CLOEXEC, proto) })?;
+        let fd = cvt(unsafe {
+            libc::socket(libc::AF_PACKET, libc::SOCK_RAW | libc::SOCK_CLOEXEC, proto)
+        })?;
         // SAFETY: fd was just returned by socket(2) and is owned by nobody else.
         let owned = unsafe { OwnedFd::from_raw_fd(fd) };
         // SAFETY: sockaddr_ll is plain data; all-zero is valid.
@@ -197,7 +244,11 @@ impl PacketSocket {
         sll.sll_ifindex = ifindex;
         // SAFETY: `sll` is a valid sockaddr_ll for the duration of the call.
         cvt(unsafe {
-            libc::bind(fd, (&sll as *const libc::sockaddr_ll).cast(), size_of::<libc::sockaddr_ll>() as libc::socklen_t)
+            libc::bind(
+                fd,
+                (&sll as *const libc::sockaddr_ll).cast(),
+                size_of::<libc::sockaddr_ll>() as libc::socklen_t,
+            )
         })?;
         set_rcvtimeo(fd, timeout)?;
         Ok(Self { fd: owned, ifindex })
