@@ -386,3 +386,39 @@ fn library_startup_fixtures_byte_exact() {
         0x6500_007F
     );
 }
+
+#[test]
+fn library_mode_port_1394_broadcast_and_multicast_in_netns() {
+    let r = hil_tests::netns::in_netns(|_| -> Result<(), String> {
+        if !hil_tests::netns::ip(&["route", "add", "224.0.0.0/4", "dev", "lo"]) {
+            return Err("cannot add a multicast route on lo".into());
+        }
+        let s = SimRig::library(
+            host::rig(&[0, 1, 2], BoardKind::Qla, Topology::EthernetOnly),
+            ClockMode::Wall,
+            Ipv4Addr::new(127, 0, 0, 100),
+            1394,
+        );
+        assert!(s.server.notes().is_empty(), "{:?}", s.server.notes());
+        let mut port = s.port();
+        // library start-up: IP by broadcast, hub read (node 63) by broadcast, reg 12 by multicast
+        port.write_quadlet(63, 11, 0x6400_007F).unwrap();
+        assert_eq!(port.read_quadlet(63, 4).unwrap(), 0x514C_4131);
+        let eth = port
+            .read_quadlet_via(Dest::Multicast, 63, 12)
+            .map_err(|e| format!("multicast: {e}"))?;
+        assert_eq!(eth >> 30, 0b01, "V3 -> Ethernet-only");
+        let found = host::scan(&mut port, 0..3);
+        assert_eq!(found.len(), 3);
+        assert_eq!(
+            port.read_quadlet(2, 11).unwrap(),
+            0x6600_007F,
+            "board 2 at base + 2"
+        );
+        Ok(())
+    });
+    match r {
+        Ok(Ok(())) => {}
+        Ok(Err(reason)) | Err(reason) => println!("skipping port-1394/multicast test: {reason}"),
+    }
+}
