@@ -301,9 +301,9 @@ impl StaticScene {
                         // the wound, with a soft reddened rim
                         let core = smoothstep(hw + 2e-4, hw - 2e-4, dist) as f32;
                         let rim = smoothstep(3.0 * hw + 1e-3, hw, dist) as f32 * 0.35;
-                        for c in 0..3 {
-                            let rimmed = m.albedo[c] * (1.0 - rim) + wound[c] * 1.4 * rim;
-                            m.albedo[c] = rimmed * (1.0 - core) + wound[c] * core;
+                        for (a, &w) in m.albedo.iter_mut().zip(wound.iter()) {
+                            let rimmed = *a * (1.0 - rim) + w * 1.4 * rim;
+                            *a = rimmed * (1.0 - core) + w * core;
                         }
                         m.specular *= 1.0 + 1.5 * core;
                     }

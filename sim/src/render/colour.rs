@@ -200,7 +200,7 @@ pub(crate) fn gaussian_table() -> &'static [f32] {
     T.get_or_init(|| {
         let n = 1 << 16;
         let mut out = Vec::with_capacity(n);
-        let mut rng = WyRand(0x5eed_0f_9a55);
+        let mut rng = WyRand(0x005e_ed0f_9a55);
         while out.len() < n {
             let u1 = ((rng.next_u64() >> 11) as f64 + 0.5) / (1u64 << 53) as f64;
             let u2 = ((rng.next_u64() >> 11) as f64) / (1u64 << 53) as f64;

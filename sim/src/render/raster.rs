@@ -30,7 +30,7 @@ impl View {
     /// Projects a camera-frame point to pixels, `None` closer than [`NEAR`].
     #[inline]
     pub(crate) fn project(&self, p: &Point3<f64>) -> Option<[f64; 2]> {
-        if !(p.z >= NEAR) {
+        if p.z.is_nan() || p.z < NEAR {
             return None;
         }
         self.model.project(p).map(|q| [q.x, q.y])
@@ -211,6 +211,7 @@ pub(crate) struct Targets<'a, 'b> {
 }
 
 /// Rasterises a triangle with a z-buffer; `rgb = None` writes depth only.
+#[allow(clippy::needless_range_loop)] // x indexes the depth row and the colour buffer
 pub(crate) fn raster_triangle(
     view: &View,
     rgb: Option<&mut [u8]>,
@@ -378,6 +379,7 @@ impl Layer {
 
     /// Blends the layer over the targets where it is nearer than the depth buffer, writes depth
     /// where coverage exceeds one half, and clears the layer.
+    #[allow(clippy::needless_range_loop)] // x indexes the layer, the depth row and the colours
     pub(crate) fn composite(&mut self, t: &mut Targets<'_, '_>, codec: &Codec) {
         let Some([x0, y0, x1, y1]) = self.dirty.take() else {
             return;
@@ -502,7 +504,7 @@ pub(crate) fn raster_tube(
                     let beyond = if t < 0.0 { -t * len } else { (t - 1.0) * len };
                     end_cov = (0.5 - beyond).clamp(0.0, 1.0);
                     lat
-                } else if t < 0.0 || t > 1.0 {
+                } else if !(0.0..=1.0).contains(&t) {
                     let c = [q0[0] + tc * d[0], q0[1] + tc * d[1]];
                     let ex = [x as f64 - c[0], y as f64 - c[1]];
                     (ex[0] * ex[0] + ex[1] * ex[1]).sqrt().copysign(lat)

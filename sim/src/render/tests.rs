@@ -1,6 +1,8 @@
 //! Tests of the renderer against geometry it does not compute itself (HAL projection, pixel
 //! colours, visibility cross-checked by pixel counts).
 
+#![allow(clippy::field_reassign_with_default)] // scenes are built by editing the default lab
+
 use super::*;
 use mts_hal::{Image, SutureNeedle};
 use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
