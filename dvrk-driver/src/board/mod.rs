@@ -290,7 +290,11 @@ pub fn discover<T: Transport>(port: &mut Port<T>, opts: &DiscoverOptions) -> Res
         } else {
             read_reg(port, BROADCAST_NODE, BoardReg::EthStatus.addr())
         };
-        let eth = soft(eth)?;
+        let mut eth = soft(eth)?;
+        if eth.is_none() && fw >= 9 {
+            // no multicast route (e.g. loopback without 224.0.0.0/4): fall back to broadcast
+            eth = soft(read_reg(port, BROADCAST_NODE, BoardReg::EthStatus.addr()))?;
+        }
         if opts.topology.is_none() {
             let v3 = eth.map(FpgaGen::from_eth_status) == Some(FpgaGen::V3);
             topology = if v3 && fw >= 9 {
