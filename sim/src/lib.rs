@@ -4,5 +4,6 @@
 
 pub mod boards;
 pub mod plant;
-pub mod world;
 pub mod render;
+pub mod run;
+pub mod world;

@@ -6,7 +6,10 @@
 use clap::{Parser, Subcommand};
 
 #[derive(Debug, Parser)]
-#[command(name = "mts-sim", about = "Simulated dVRK lab for multi-throw suturing")]
+#[command(
+    name = "mts-sim",
+    about = "Simulated dVRK lab for multi-throw suturing"
+)]
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
@@ -16,12 +19,14 @@ struct Cli {
 enum Cmd {
     /// Serve the simulated QLA/DQLA boards of the named arms until stopped.
     Boards(mts_sim::boards::cli::BoardsArgs),
-    // `Run(...)`: the end-to-end runner adds its subcommand here.
+    /// Run the four-throw suturing task end to end in simulation (the main job).
+    Run(mts_sim::run::cli::RunArgs),
 }
 
 fn main() -> anyhow::Result<()> {
     let cli = Cli::parse();
     match cli.cmd {
         Cmd::Boards(args) => mts_sim::boards::cli::run(args),
+        Cmd::Run(args) => mts_sim::run::cli::run(args),
     }
 }

@@ -1,0 +1,67 @@
+//! The bridge from the world's scene ([`crate::world::Scene`], world frame `W` with the phantom's
+//! top at `z = 0`) to the renderer's scene ([`crate::render::Scene`], a frame `R` whose table is at
+//! `z = 0`): `R = W` lifted by the phantom's thickness, so the phantom stands on the table.
+
+use crate::render::{self, NeedleInstance, ToolShape};
+use crate::world::{self, World};
+use nalgebra::{Isometry3, Point2, Point3};
+
+/// Maps world points and poses to renderer points and poses (a pure translation along `z`).
+#[derive(Debug, Clone, Copy)]
+pub struct SceneBridge {
+    /// `W` in `R`.
+    pub world_in_render: Isometry3<f64>,
+}
+
+impl SceneBridge {
+    /// The bridge for a phantom of total thickness `thickness` (m): `W` is `thickness` above the
+    /// renderer's table.
+    pub fn new(thickness: f64) -> Self {
+        Self {
+            world_in_render: Isometry3::translation(0.0, 0.0, thickness),
+        }
+    }
+
+    /// The render-frame tissue phantom of the world's phantom (centre-line polyline sampled).
+    pub fn tissue(&self, world: &World) -> render::TissuePhantom {
+        let cfg = world.config();
+        let t = &cfg.tissue;
+        let line = world.wound_centre_line();
+        render::TissuePhantom {
+            surface_in_world: self.world_in_render,
+            length: t.size_x,
+            width: t.size_y,
+            thickness: t.skin_thickness + t.foam_thickness,
+            wound: line.iter().map(|p| Point2::new(p.x, p.y)).collect(),
+            wound_width: t.wound.gap.max(0.8e-3),
+            ..render::TissuePhantom::default()
+        }
+    }
+
+    /// Writes the world's current needle, thread and tools into `out` (tissue, lights, backdrop
+    /// and sensor are left as they are). Reuses `out`'s buffers.
+    pub fn update(&self, scene: &world::Scene<'_>, out: &mut render::Scene) {
+        let m = self.world_in_render;
+        out.needle = Some(NeedleInstance::new(
+            *scene.needle,
+            m * scene.needle_in_world,
+        ));
+        out.thread.points_in_world.clear();
+        out.thread
+            .points_in_world
+            .extend(scene.thread.iter().map(|p: &Point3<f64>| m * p));
+        out.tools.clear();
+        for tool in &scene.tools {
+            let opening = if tool.closed {
+                0.0
+            } else {
+                tool.jaw_angle.max(0.0)
+            };
+            out.tools.extend(ToolShape::needle_driver(
+                &(m * tool.jaw_in_world),
+                opening,
+                0.12,
+            ));
+        }
+    }
+}

@@ -1,0 +1,139 @@
+//! `mts-sim run`: the command line of the main job.
+
+use super::trial::{run_trials, ArmBackend, PerceptionBackend, PlannerBackend, RunOptions};
+use std::path::PathBuf;
+
+/// Options of `mts-sim run`.
+#[derive(Debug, clap::Args)]
+pub struct RunArgs {
+    /// Seed of the first trial (trial k uses seed + k).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Number of trials (Monte Carlo).
+    #[arg(long, default_value_t = 1)]
+    pub trials: usize,
+    /// Wound translations along its axis in mm, cycled over trials (the report varied −3..6).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "0",
+        allow_hyphen_values = true
+    )]
+    pub translation_mm: Vec<f64>,
+    /// Flat needle drivers instead of SNAP jaws.
+    #[arg(long)]
+    pub no_snap: bool,
+    /// Kinematic error of each arm, 1σ per axis: "MM,DEG".
+    #[arg(long, default_value = "1,1")]
+    pub kinematic_error: String,
+    /// Camera-to-robot registration error, 1σ per axis: "MM,DEG".
+    #[arg(long, default_value = "1,1")]
+    pub registration_error: String,
+    /// Robot top speed, mm/s (the report: 30).
+    #[arg(long, default_value_t = 30.0)]
+    pub speed_mm_s: f64,
+    /// Suture pitch, mm.
+    #[arg(long, default_value_t = 3.0)]
+    pub pitch_mm: f64,
+    /// Arms.
+    #[arg(long, value_enum, default_value_t = ArmBackend::Kinematic)]
+    pub arms: ArmBackend,
+    /// Perception.
+    #[arg(long, value_enum, default_value_t = PerceptionBackend::OpenLoop)]
+    pub perception: PerceptionBackend,
+    /// Planner.
+    #[arg(long, value_enum, default_value_t = PlannerBackend::Arc)]
+    pub planner: PlannerBackend,
+    /// Worker threads (default: the machine's cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Output folder for report.txt, report.json, paths.svg.
+    #[arg(long, default_value = "out/run")]
+    pub out: PathBuf,
+}
+
+fn pair(field: &str, s: &str) -> anyhow::Result<(f64, f64)> {
+    let v: Vec<&str> = s.split(',').collect();
+    let parse = |x: &str| -> anyhow::Result<f64> {
+        let f: f64 = x
+            .trim()
+            .parse()
+            .map_err(|_| anyhow::anyhow!("--{field}: {x:?} is not a number"))?;
+        anyhow::ensure!(
+            f.is_finite() && f >= 0.0,
+            "--{field}: {f} must be finite and ≥ 0"
+        );
+        Ok(f)
+    };
+    anyhow::ensure!(v.len() == 2, "--{field} takes \"MM,DEG\", got {s:?}");
+    Ok((parse(v[0])?, parse(v[1])?))
+}
+
+/// Runs the main job and prints the table.
+///
+/// # Errors
+/// Bad options, or a trial that could not be set up.
+pub fn run(args: RunArgs) -> anyhow::Result<()> {
+    let (km, kd) = pair("kinematic-error", &args.kinematic_error)?;
+    let (rm, rd) = pair("registration-error", &args.registration_error)?;
+    anyhow::ensure!(args.trials > 0, "--trials must be at least 1");
+    anyhow::ensure!(
+        args.speed_mm_s.is_finite() && args.speed_mm_s > 0.0,
+        "--speed-mm-s must be positive"
+    );
+    anyhow::ensure!(
+        args.pitch_mm.is_finite() && args.pitch_mm > 0.0,
+        "--pitch-mm must be positive"
+    );
+    anyhow::ensure!(
+        args.translation_mm.iter().all(|t| t.is_finite()),
+        "--translation-mm must be finite"
+    );
+    let jobs = args.jobs.unwrap_or_else(|| {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    });
+    let opts = RunOptions {
+        seed: args.seed,
+        trials: args.trials,
+        translations: args.translation_mm.iter().map(|t| t * 1e-3).collect(),
+        snap: !args.no_snap,
+        kinematic_error: (km * 1e-3, kd.to_radians()),
+        registration_error: (rm * 1e-3, rd.to_radians()),
+        speed: args.speed_mm_s * 1e-3,
+        pitch: args.pitch_mm * 1e-3,
+        arms: args.arms,
+        perception: args.perception,
+        planner: args.planner,
+        jobs,
+        ..RunOptions::default()
+    };
+    let bar = indicatif::ProgressBar::new(opts.trials as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:30}] {pos}/{len} trials {msg}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let results = run_trials(&opts, &|r| {
+        bar.inc(1);
+        bar.set_message(format!(
+            "last: trial {} {} {}/{} throws, {:.0} s simulated in {:.1} s",
+            r.trial + 1,
+            if r.success { "success" } else { "failure" },
+            r.throws_completed,
+            r.throws_attempted,
+            r.sim_time,
+            r.wall_time
+        ));
+    })?;
+    bar.finish_and_clear();
+    let text = super::report::write_outputs(&args.out, &opts, &results)?;
+    println!("{text}");
+    println!(
+        "wrote {}/report.txt, report.json, paths.svg",
+        args.out.display()
+    );
+    Ok(())
+}

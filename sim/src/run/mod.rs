@@ -1,0 +1,29 @@
+//! The main job: the four-throw suturing task of the report (Tables 7.3 and 7.4) run end to end
+//! in simulation.
+//!
+//! One trial ([`run_trial`]) builds the simulated lab — the [`crate::world`] (needle, SNAP jaws,
+//! tissue phantom with a wound, thread), the [`crate::render`] stereo pair, two arms — and runs the
+//! `mts-fsm` state machine on it through the HAL traits only: the task sees `mts_hal::Arm +
+//! Gripper` arms, a `StereoCamera`, a `Clock`, the needle planner and the needle perception.
+//! Each control period the runner steps the task, reads each arm's *true* tool-tip pose and jaw,
+//! steps the world with them, and refreshes the scene the cameras render on demand. Time is a
+//! virtual clock advanced by the runner (lockstep): deterministic and faster than real time.
+//!
+//! [`run_trials`] repeats trials over seeds (and over both cores), [`report`] turns the results
+//! into a table laid out like Tables 7.3/7.4 with the report's figures beside ours, JSON and SVG.
+//!
+//! Arms: [`ArmBackend::Kinematic`] are ideal kinematic arms (the HAL's ideal arm: the streamed
+//! `servo_cp` set point is the pose, plus a seeded kinematic error between what the arm reports
+//! and where its tip truly is). The dVRK-driver-over-UDP backend (simulated QLA boards with PSM
+//! physics behind them) is wired in [`ArmBackend::Driver`] when the arm layer is available.
+
+pub mod bridge;
+pub mod cli;
+pub mod report;
+pub mod trial;
+
+pub use report::{write_outputs, Summary};
+pub use trial::{
+    run_trial, run_trials, ArmBackend, PerceptionBackend, PlannerBackend, RunError, RunOptions,
+    TrialResult,
+};

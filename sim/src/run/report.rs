@@ -1,0 +1,296 @@
+//! The run report: a table for people laid out like the report's Tables 7.3 and 7.4 with the
+//! report's figures beside ours, JSON for machines, and an SVG of planned vs executed tip paths.
+
+use super::trial::{RunOptions, TrialResult};
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// The report's Table 7.3 summary: 14 trials, 50 % four-throw success, 86.3 % single-throw
+/// success, 384 s mean four-throw time (383 s in Table 7.4).
+pub const REPORT_FOUR_THROW_SUCCESS: f64 = 0.50;
+/// Report: single-throw success rate.
+pub const REPORT_SINGLE_THROW_SUCCESS: f64 = 0.863;
+/// Report: average four-throw task time, s (Table 7.4).
+pub const REPORT_FOUR_THROW_TIME: f64 = 383.0;
+/// Report: average one-throw time, s (Table 7.4).
+pub const REPORT_ONE_THROW_TIME: f64 = 112.33;
+/// JIGSAWS operators of Table 7.4: (name, one-throw s, four-throw s).
+pub const JIGSAWS: [(&str, f64, f64); 3] = [
+    ("Expert", 19.03, 87.02),
+    ("Intermediate", 18.57, 87.89),
+    ("Novice", 32.14, 136.85),
+];
+
+/// Aggregate figures of a set of trials.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// Trials run.
+    pub trials: usize,
+    /// Fraction of trials with all four throws completed.
+    pub four_throw_success: f64,
+    /// Completed throws / attempted throws.
+    pub single_throw_success: f64,
+    /// Mean throws completed.
+    pub mean_throws_completed: f64,
+    /// Mean simulated task time of successful trials, s.
+    pub mean_success_time: Option<f64>,
+    /// Mean simulated time of a completed throw, s.
+    pub mean_throw_time: Option<f64>,
+    /// Median wall time per trial, s.
+    pub median_wall_time: f64,
+    /// Count of first failures by mode.
+    pub failure_modes: Vec<(String, usize)>,
+}
+
+impl Summary {
+    /// Summarises `results`.
+    pub fn of(results: &[TrialResult]) -> Self {
+        let n = results.len().max(1) as f64;
+        let ok: Vec<&TrialResult> = results.iter().filter(|r| r.success).collect();
+        let attempted: usize = results.iter().map(|r| r.throws_attempted).sum();
+        let completed: usize = results.iter().map(|r| r.throws_completed).sum();
+        let throw_times: Vec<f64> = results
+            .iter()
+            .flat_map(|r| {
+                r.task
+                    .throws
+                    .iter()
+                    .take(r.throws_completed)
+                    .map(|t| t.duration)
+            })
+            .collect();
+        let mut walls: Vec<f64> = results.iter().map(|r| r.wall_time).collect();
+        walls.sort_by(f64::total_cmp);
+        let mut modes: Vec<(String, usize)> = Vec::new();
+        for m in results.iter().filter_map(|r| r.failure_mode.clone()) {
+            match modes.iter_mut().find(|(k, _)| *k == m) {
+                Some((_, c)) => *c += 1,
+                None => modes.push((m, 1)),
+            }
+        }
+        let mean = |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
+        Self {
+            trials: results.len(),
+            four_throw_success: ok.len() as f64 / n,
+            single_throw_success: if attempted > 0 {
+                completed as f64 / attempted as f64
+            } else {
+                0.0
+            },
+            mean_throws_completed: completed as f64 / n,
+            mean_success_time: mean(&ok.iter().map(|r| r.sim_time).collect::<Vec<_>>()),
+            mean_throw_time: mean(&throw_times),
+            median_wall_time: walls.get(walls.len() / 2).copied().unwrap_or(0.0),
+            failure_modes: modes,
+        }
+    }
+}
+
+/// The Table 7.3 / 7.4 text for people.
+pub fn table(opts: &RunOptions, results: &[TrialResult]) -> String {
+    let s = Summary::of(results);
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "Four-throw suturing in simulation (SNAP {}, top speed {:.0} mm/s, pitch {:.0} mm, arms {:?}, perception {:?}, planner {:?})",
+        if opts.snap { "on" } else { "off" },
+        opts.speed * 1e3,
+        opts.pitch * 1e3,
+        opts.arms,
+        opts.perception,
+        opts.planner
+    );
+    let _ = writeln!(out, "\nTable 7.3 (ours): per trial");
+    let _ = writeln!(
+        out,
+        "{:>5}  {:>8}  {:>17}  {:>6}  {:>8}  {:>6}  {:>9}  {:>7}",
+        "trial", "4-throw", "throws done(att.)", "mode", "trans x", "pitch", "time (s)", "wall s"
+    );
+    for r in results {
+        let _ = writeln!(
+            out,
+            "{:>5}  {:>8}  {:>11} ({})  {:>6}  {:>5.0} mm  {:>3.0} mm  {:>9}  {:>7.1}",
+            r.trial + 1,
+            if r.success { "Success" } else { "Failure" },
+            r.throws_completed,
+            r.throws_attempted,
+            r.failure_mode.as_deref().unwrap_or("-"),
+            r.translation * 1e3,
+            opts.pitch * 1e3,
+            if r.success {
+                format!("{:.0}", r.sim_time)
+            } else {
+                "-".into()
+            },
+            r.wall_time
+        );
+    }
+    let pct = |v: f64| format!("{:.1} %", 100.0 * v);
+    let _ = writeln!(out, "\n{:<34} {:>12} {:>12}", "", "ours", "report");
+    let _ = writeln!(
+        out,
+        "{:<34} {:>12} {:>12}",
+        "four-throw success",
+        pct(s.four_throw_success),
+        pct(REPORT_FOUR_THROW_SUCCESS)
+    );
+    let _ = writeln!(
+        out,
+        "{:<34} {:>12} {:>12}",
+        "single-throw success",
+        pct(s.single_throw_success),
+        pct(REPORT_SINGLE_THROW_SUCCESS)
+    );
+    let _ = writeln!(
+        out,
+        "{:<34} {:>12.2} {:>12}",
+        "mean throws completed", s.mean_throws_completed, "3.14"
+    );
+    let modes: Vec<String> = s
+        .failure_modes
+        .iter()
+        .map(|(m, c)| format!("{m} {c}"))
+        .collect();
+    let _ = writeln!(
+        out,
+        "{:<34} {:>12} {:>12}",
+        "first failures",
+        if modes.is_empty() {
+            "-".into()
+        } else {
+            modes.join(", ")
+        },
+        "G.P. 5, H.O. 1, N.I. 1"
+    );
+    let _ = writeln!(
+        out,
+        "\nTable 7.4: time per throw and per four-throw task (s)"
+    );
+    let _ = writeln!(
+        out,
+        "{:<28} {:>14} {:>14}",
+        "operator", "1 throw", "4 throws"
+    );
+    for (name, one, four) in JIGSAWS {
+        let _ = writeln!(
+            out,
+            "{:<28} {:>14.2} {:>14.2}",
+            format!("{name} (JIGSAWS)"),
+            one,
+            four
+        );
+    }
+    let _ = writeln!(
+        out,
+        "{:<28} {:>14.2} {:>14.2}",
+        "Autonomous (report)", REPORT_ONE_THROW_TIME, REPORT_FOUR_THROW_TIME
+    );
+    let f = |v: Option<f64>| v.map(|x| format!("{x:.2}")).unwrap_or_else(|| "-".into());
+    let _ = writeln!(
+        out,
+        "{:<28} {:>14} {:>14}",
+        "Autonomous (ours, simulated)",
+        f(s.mean_throw_time),
+        f(s.mean_success_time)
+    );
+    if let Some(t) = s.mean_success_time {
+        let _ = writeln!(
+            out,
+            "\nTo reach the expert's 87 s the task would need {:.1}x its speed (top speed {:.0} mm/s if time scaled with speed).",
+            t / 87.02,
+            opts.speed * 1e3 * t / 87.02
+        );
+    }
+    let _ = writeln!(
+        out,
+        "median wall time per trial: {:.1} s",
+        s.median_wall_time
+    );
+    out
+}
+
+fn svg_paths(results: &[TrialResult]) -> String {
+    // camera-frame x/y of planned and executed tip paths of the first trial, all throws
+    let mut pts: Vec<[f64; 3]> = Vec::new();
+    let Some(r) = results.first() else {
+        return String::new();
+    };
+    for t in &r.task.throws {
+        pts.extend(&t.planned_tip_path);
+        pts.extend(&t.executed_tip_path);
+    }
+    if pts.is_empty() {
+        return "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"10\" height=\"10\"/>".into();
+    }
+    let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
+    for p in &pts {
+        for k in 0..2 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
+    let span = (hi[0] - lo[0]).max(hi[1] - lo[1]).max(1e-3);
+    let (w, pad) = (640.0, 30.0);
+    let map = |p: &[f64; 3]| {
+        (
+            pad + (p[0] - lo[0]) / span * (w - 2.0 * pad),
+            pad + (p[1] - lo[1]) / span * (w - 2.0 * pad),
+        )
+    };
+    let mut svg = format!("<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{w}\" viewBox=\"0 0 {w} {w}\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n<text x=\"10\" y=\"18\" font-size=\"13\" font-family=\"sans-serif\">trial {} tip paths, left-camera image plane (x right, y down): planned (blue), executed (orange); scale {:.1} mm across</text>\n", r.trial + 1, span * 1e3);
+    for t in &r.task.throws {
+        for (path, colour) in [
+            (&t.planned_tip_path, "#1f77b4"),
+            (&t.executed_tip_path, "#ff7f0e"),
+        ] {
+            if path.len() < 2 {
+                continue;
+            }
+            let d: Vec<String> = path
+                .iter()
+                .map(|p| {
+                    let (x, y) = map(p);
+                    format!("{x:.1},{y:.1}")
+                })
+                .collect();
+            let _ = writeln!(
+                svg,
+                "<polyline fill=\"none\" stroke=\"{colour}\" stroke-width=\"1.5\" points=\"{}\"/>",
+                d.join(" ")
+            );
+        }
+    }
+    svg.push_str("</svg>\n");
+    svg
+}
+
+/// Writes `report.txt` (the table), `report.json` (options, summary and every trial) and
+/// `paths.svg` into `dir`, and returns the table.
+///
+/// # Errors
+/// I/O or serialisation errors.
+pub fn write_outputs(
+    dir: &Path,
+    opts: &RunOptions,
+    results: &[TrialResult],
+) -> std::io::Result<String> {
+    std::fs::create_dir_all(dir)?;
+    let text = table(opts, results);
+    std::fs::write(dir.join("report.txt"), &text)?;
+    #[derive(Serialize)]
+    struct Json<'a> {
+        options: &'a RunOptions,
+        summary: Summary,
+        trials: &'a [TrialResult],
+    }
+    let json = serde_json::to_string_pretty(&Json {
+        options: opts,
+        summary: Summary::of(results),
+        trials: results,
+    })
+    .map_err(std::io::Error::other)?;
+    std::fs::write(dir.join("report.json"), json)?;
+    std::fs::write(dir.join("paths.svg"), svg_paths(results))?;
+    Ok(text)
+}

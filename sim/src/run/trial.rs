@@ -1,0 +1,458 @@
+//! One trial of the four-throw task, and many of them.
+
+use super::bridge::SceneBridge;
+use crate::render::{self, SharedScene, SimStereoCamera, StereoRig};
+use crate::world::{self, ArmInput, ThrowTarget, World, WorldConfig};
+use mts_fsm::{
+    ArcPlanner, NeedlePerception, OpenLoopPerception, Role, RunReport, SurgeonInput, SutureTask,
+    TaskConfig, TaskStatus, ThrowPlanner,
+};
+use mts_hal::mock::{IdealArm, ManualClock};
+use mts_hal::{Arm, Clock, Gripper, RobotRegistration};
+use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// Which arms the task drives.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+pub enum ArmBackend {
+    /// Ideal kinematic arms (the HAL's ideal arm) with a seeded kinematic error.
+    Kinematic,
+    /// The dVRK driver over UDP to simulated QLA boards with PSM physics.
+    Driver,
+}
+
+/// Where needle pose estimates come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+pub enum PerceptionBackend {
+    /// The stereo tracker on the rendered images (`needle-tracker`).
+    Tracker,
+    /// Open loop: the pose predicted from kinematics and the grasp belief (no camera).
+    OpenLoop,
+}
+
+/// Which planner plans the throws.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+pub enum PlannerBackend {
+    /// Sequential convex programming over SE(3) (`needle-planner`).
+    Scp,
+    /// Constant-curvature arcs (the state machine's fallback planner).
+    Arc,
+}
+
+/// Everything a run is told.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunOptions {
+    /// Seed of the first trial; trial `k` uses `seed + k`.
+    pub seed: u64,
+    /// Number of trials.
+    pub trials: usize,
+    /// Wound translations along the wound axis, m, cycled over the trials (the report: −3…6 mm).
+    pub translations: Vec<f64>,
+    /// SNAP on both jaws (`false`: flat needle drivers).
+    pub snap: bool,
+    /// Kinematic error of each arm (1σ per axis of the tool-tip offset), m and rad.
+    pub kinematic_error: (f64, f64),
+    /// Camera-to-robot registration error (1σ per axis), m and rad.
+    pub registration_error: (f64, f64),
+    /// Robot top speed, m/s (the report: 0.03).
+    pub speed: f64,
+    /// Suture pitch, m (the report: 3 mm).
+    pub pitch: f64,
+    /// Suture width (entry to exit across the wound), m.
+    pub width: f64,
+    /// Suture depth, m.
+    pub depth: f64,
+    /// Arms.
+    pub arms: ArmBackend,
+    /// Perception.
+    pub perception: PerceptionBackend,
+    /// Planner.
+    pub planner: PlannerBackend,
+    /// Number of worker threads for many trials.
+    pub jobs: usize,
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        Self {
+            seed: 1,
+            trials: 1,
+            translations: vec![0.0],
+            snap: true,
+            kinematic_error: (1.0e-3, 1f64.to_radians()),
+            registration_error: (1.0e-3, 1f64.to_radians()),
+            speed: 0.03,
+            pitch: 3e-3,
+            width: 20e-3,
+            depth: 3e-3,
+            arms: ArmBackend::Kinematic,
+            perception: PerceptionBackend::OpenLoop,
+            planner: PlannerBackend::Arc,
+            jobs: 1,
+        }
+    }
+}
+
+/// Why a trial could not run (failures *during* the task are results, not errors).
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The world refused its configuration.
+    #[error("world: {0}")]
+    World(#[from] world::WorldError),
+    /// The renderer refused its rig or scene.
+    #[error("render: {0}")]
+    Render(#[from] render::RenderError),
+    /// The state machine refused its set-up.
+    #[error("state machine: {0}")]
+    Task(#[from] mts_fsm::TaskError),
+    /// An arm failed while the runner read its true state.
+    #[error("arm {arm}: {error}")]
+    Arm {
+        /// Which arm.
+        arm: &'static str,
+        /// The HAL error.
+        error: mts_hal::HalError,
+    },
+    /// The requested backend is not available in this build.
+    #[error("{0}")]
+    Unavailable(String),
+}
+
+/// What one trial produced.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct TrialResult {
+    /// Trial number (0-based).
+    pub trial: usize,
+    /// Seed.
+    pub seed: u64,
+    /// Wound translation along its axis, m.
+    pub translation: f64,
+    /// Four-throw success: the task completed every throw and the world agrees each throw
+    /// crossed the wound and came out where planned.
+    pub success: bool,
+    /// Throws completed by the world's judgement.
+    pub throws_completed: usize,
+    /// Throws attempted.
+    pub throws_attempted: usize,
+    /// The failure mode of the first failed throw ("N.I.", "G.P.", "H.O.", ...).
+    pub failure_mode: Option<String>,
+    /// The state machine's own report.
+    pub task: RunReport,
+    /// The world's records of each throw (ground truth).
+    pub world_throws: Vec<world::ThrowRecord>,
+    /// World outcome of each throw.
+    pub world_outcomes: Vec<world::ThrowOutcome>,
+    /// Every world event (grasps, releases, entries, exits, drops, tears), in order.
+    pub world_events: Vec<world::WorldEvent>,
+    /// Simulated task time, s.
+    pub sim_time: f64,
+    /// Wall time of the trial, s.
+    pub wall_time: f64,
+    /// Frames rendered.
+    pub frames: u64,
+}
+
+fn gaussian(rng: &mut ChaCha8Rng, std: f64) -> f64 {
+    // Box–Muller: two uniforms → one standard normal
+    let u1: f64 = rng.random::<f64>().max(1e-300);
+    let u2: f64 = rng.random::<f64>();
+    std * (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
+fn pose_error(rng: &mut ChaCha8Rng, (lin, ang): (f64, f64)) -> Isometry3<f64> {
+    let t = Vector3::new(gaussian(rng, lin), gaussian(rng, lin), gaussian(rng, lin));
+    let r = Vector3::new(gaussian(rng, ang), gaussian(rng, ang), gaussian(rng, ang));
+    Isometry3::from_parts(Translation3::from(t), UnitQuaternion::from_scaled_axis(r))
+}
+
+/// A tool-tip pose at `tip` whose jaw axis (`z`) points from `base` towards `tip`.
+fn tool_pose(base: &Point3<f64>, tip: &Point3<f64>) -> Isometry3<f64> {
+    let z = (tip - base).normalize();
+    let x0 = Vector3::z().cross(&z);
+    let x = if x0.norm() > 1e-6 {
+        x0.normalize()
+    } else {
+        Vector3::x()
+    };
+    let y = z.cross(&x);
+    Isometry3::from_parts(
+        Translation3::from(tip.coords),
+        UnitQuaternion::from_rotation_matrix(&Rotation3::from_basis_unchecked(&[x, y, z])),
+    )
+}
+
+/// Runs one trial.
+///
+/// # Errors
+/// [`RunError`] if the simulated lab cannot be set up; anything that goes wrong during the task
+/// is part of the result.
+pub fn run_trial(opts: &RunOptions, trial: usize) -> Result<TrialResult, RunError> {
+    let wall = Instant::now();
+    let seed = opts.seed.wrapping_add(trial as u64);
+    let translation = if opts.translations.is_empty() {
+        0.0
+    } else {
+        opts.translations[trial % opts.translations.len()]
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x6d74_735f_7275_6e00);
+
+    // --- the world, with the wound moved along its axis
+    let mut wcfg = WorldConfig::with_snap(opts.snap);
+    wcfg.seed = seed;
+    wcfg.registration_error = world::PoseNoise::from_mm_deg(
+        opts.registration_error.0 * 1e3,
+        opts.registration_error.1.to_degrees(),
+    );
+    let wound_axis = wcfg.tissue.wound.wound_in_world.rotation * Vector3::x();
+    wcfg.tissue.wound.wound_in_world.translation.vector += translation * wound_axis;
+    let bridge = SceneBridge::new(wcfg.tissue.skin_thickness + wcfg.tissue.foam_thickness);
+    let rig_render = StereoRig::report_default();
+    // the world's camera is the renderer's left camera, expressed in W
+    wcfg.camera_in_world = bridge.world_in_render.inverse() * rig_render.left_camera_in_world;
+    let mut world = World::new(wcfg.clone())?;
+
+    // --- what the task is told: world frame of the task = left camera frame C
+    let camera_in_world = wcfg.camera_in_world;
+    let world_in_camera = camera_in_world.inverse();
+    let mut calibration = rig_render.calibration.clone();
+    calibration.registrations = world
+        .registration()
+        .estimated_hal()
+        .into_iter()
+        .collect::<Vec<RobotRegistration>>();
+    let line = world.wound_centre_line();
+    let input = SurgeonInput {
+        wound_path: line.iter().map(|p| world_in_camera * p).collect(),
+        width: opts.width,
+        depth: opts.depth,
+        pitch: opts.pitch,
+        surface_normal: world_in_camera * Vector3::z(),
+        throws: Some(4),
+    };
+
+    // --- the arms, starting with the right arm's needle above the wound
+    let clock = Arc::new(ManualClock::new());
+    let dyn_clock: Arc<dyn Clock> = clock.clone();
+    let bases = [wcfg.arms[0].base_in_world, wcfg.arms[1].base_in_world];
+    let start_tips = [
+        tool_pose(
+            &Point3::from(bases[0].translation.vector),
+            &Point3::new(0.012, -0.012, 0.035),
+        ),
+        tool_pose(
+            &Point3::from(bases[1].translation.vector),
+            &Point3::new(-0.03, -0.012, 0.04),
+        ),
+    ];
+    let kin_error = [
+        pose_error(&mut rng, opts.kinematic_error),
+        pose_error(&mut rng, opts.kinematic_error),
+    ];
+    // the arm reports `reported = error⁻¹ · true`; it starts truly at `start_tips`
+    let reported0 = |i: usize| kin_error[i].inverse() * (bases[i].inverse() * start_tips[i]);
+    let (mut right, left) = match opts.arms {
+        ArmBackend::Kinematic => (
+            IdealArm::ready_at(&wcfg.arms[0].name, dyn_clock.clone(), &reported0(0)),
+            IdealArm::ready_at(&wcfg.arms[1].name, dyn_clock.clone(), &reported0(1)),
+        ),
+        ArmBackend::Driver => return Err(RunError::Unavailable(
+            "the dVRK-driver arm backend is not wired into the runner yet; use --arms kinematic"
+                .into(),
+        )),
+    };
+
+    // the right arm holds the needle at N_S when the task starts (Figure 6.1)
+    right
+        .jaw_servo_jp(mts_hal::gripper::JAW_CLOSED_RAD)
+        .map_err(|error| RunError::Arm {
+            arm: "right",
+            error,
+        })?;
+
+    // --- the cameras render the world on demand
+    let mut rscene = render::Scene {
+        tissue: Some(bridge.tissue(&world)),
+        ..render::Scene::default()
+    };
+    let first = [
+        ArmInput {
+            tip_in_world: start_tips[0],
+            jaw_angle: mts_hal::gripper::JAW_CLOSED_RAD,
+        },
+        ArmInput {
+            tip_in_world: start_tips[1],
+            jaw_angle: mts_hal::gripper::JAW_OPEN_RAD,
+        },
+    ];
+    world.step(0.0, &first)?;
+    bridge.update(&world.scene(), &mut rscene);
+    let shared: SharedScene = Arc::new(Mutex::new(rscene));
+    let mut rig_task = rig_render.clone();
+    rig_task.calibration = calibration.clone();
+    let camera = SimStereoCamera::new(rig_render.clone(), shared.clone(), seed)?
+        .with_clock(dyn_clock.clone())
+        .with_reported_calibration(calibration);
+
+    // --- the state machine
+    let mut cfg = TaskConfig::default();
+    cfg.snap = if opts.snap {
+        Some(wcfg.arms[0].jaw)
+    } else {
+        None
+    };
+    cfg.needle = wcfg.needle;
+    cfg.speeds.free = opts.speed;
+    cfg.jaw_in_tip = wcfg.arms[0].jaw_in_tip;
+    if let world::InitialNeedle::InJaw { grasp_s, .. } = wcfg.initial_needle {
+        cfg.handling.suture_grasp_s = Some(grasp_s);
+    }
+    let planner: Box<dyn ThrowPlanner> = match opts.planner {
+        PlannerBackend::Arc => Box::new(ArcPlanner::default()),
+        PlannerBackend::Scp => {
+            return Err(RunError::Unavailable(
+                "the SCP planner adapter is not built into the runner yet; use --planner arc"
+                    .into(),
+            ))
+        }
+    };
+    let perception: Box<dyn NeedlePerception> =
+        match opts.perception {
+            PerceptionBackend::OpenLoop => Box::new(OpenLoopPerception::new(cfg.needle)),
+            PerceptionBackend::Tracker => return Err(RunError::Unavailable(
+                "the tracker adapter is not built into the runner yet; use --perception open-loop"
+                    .into(),
+            )),
+        };
+    let period = cfg.period;
+    let mut task = SutureTask::new(
+        cfg,
+        right,
+        left,
+        camera,
+        planner,
+        perception,
+        dyn_clock.clone(),
+    )?;
+    task.start(input)?;
+
+    // --- lockstep loop
+    let mut last_throw = usize::MAX;
+    let roles = [Role::Right, Role::Left];
+    loop {
+        let status = task.step();
+        clock.advance(Duration::from_secs_f64(period));
+        let t = clock.now().as_secs_f64();
+        // the world's next throw target comes from the plan (camera frame → world frame)
+        let k = task.current_throw();
+        if k != last_throw {
+            if last_throw != usize::MAX {
+                world.end_throw();
+            }
+            if let Some(plan) = task.plans().get(k) {
+                world.set_next_throw_target(ThrowTarget {
+                    entry: Point3::from((camera_in_world * plan.entry).translation.vector),
+                    exit: Point3::from((camera_in_world * plan.exit).translation.vector),
+                    depth: world.config().tissue.wound.depth,
+                });
+            }
+            last_throw = k;
+        }
+        let mut inputs = first;
+        for (i, role) in roles.into_iter().enumerate() {
+            let arm = task.arm_mut(role);
+            let reported = arm.measured_cp().map_err(|error| RunError::Arm {
+                arm: if i == 0 { "right" } else { "left" },
+                error,
+            })?;
+            let jaw = arm.jaw_measured_js().map_err(|error| RunError::Arm {
+                arm: if i == 0 { "right" } else { "left" },
+                error,
+            })?;
+            inputs[i] = ArmInput {
+                tip_in_world: bases[i] * (kin_error[i] * reported.tip_in_base),
+                jaw_angle: jaw.position.first().copied().unwrap_or(0.0),
+            };
+        }
+        world.step(t, &inputs)?;
+        {
+            let mut s = shared.lock().unwrap_or_else(|e| e.into_inner());
+            bridge.update(&world.scene(), &mut s);
+        }
+        if status == TaskStatus::Finished {
+            break;
+        }
+    }
+    world.end_throw();
+
+    let report = task.report().clone();
+    let outcomes = world.outcomes();
+    let completed = outcomes
+        .iter()
+        .take_while(|o| matches!(o, world::ThrowOutcome::Succeeded))
+        .count()
+        .min(report.throws_completed);
+    let success = completed >= report.throws_planned && report.throws_planned > 0;
+    let failure_mode = if success {
+        None
+    } else {
+        report
+            .throws
+            .iter()
+            .find_map(|t| t.failure_mode.map(|m| m.label().to_string()))
+            .or_else(|| Some("N.I.".to_string()))
+    };
+    Ok(TrialResult {
+        trial,
+        seed,
+        translation,
+        success,
+        throws_completed: completed,
+        throws_attempted: report.throws_attempted,
+        failure_mode,
+        sim_time: report.total_time,
+        task: report,
+        world_throws: world.throws().to_vec(),
+        world_outcomes: outcomes,
+        world_events: world.events().to_vec(),
+        wall_time: wall.elapsed().as_secs_f64(),
+        frames: 0,
+    })
+}
+
+/// Runs `opts.trials` trials on `opts.jobs` threads, calling `progress` after each.
+///
+/// # Errors
+/// The first set-up error of any trial.
+pub fn run_trials(
+    opts: &RunOptions,
+    progress: &(dyn Fn(&TrialResult) + Sync),
+) -> Result<Vec<TrialResult>, RunError> {
+    let jobs = opts.jobs.max(1).min(opts.trials.max(1));
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let results: Mutex<Vec<Result<TrialResult, RunError>>> = Mutex::new(Vec::new());
+    std::thread::scope(|s| {
+        for _ in 0..jobs {
+            s.spawn(|| loop {
+                let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                if k >= opts.trials {
+                    break;
+                }
+                let r = run_trial(opts, k);
+                if let Ok(t) = &r {
+                    progress(t);
+                }
+                results.lock().unwrap_or_else(|e| e.into_inner()).push(r);
+            });
+        }
+    });
+    let mut out = Vec::new();
+    for r in results.into_inner().unwrap_or_else(|e| e.into_inner()) {
+        out.push(r?);
+    }
+    out.sort_by_key(|t| t.trial);
+    Ok(out)
+}
