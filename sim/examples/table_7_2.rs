@@ -15,21 +15,37 @@ fn main() -> anyhow::Result<()> {
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
-            "--seed" => seed = args.next().ok_or_else(|| anyhow::anyhow!("--seed needs a value"))?.parse()?,
-            "--repeat" => repeat = args.next().ok_or_else(|| anyhow::anyhow!("--repeat needs a value"))?.parse()?,
+            "--seed" => {
+                seed = args
+                    .next()
+                    .ok_or_else(|| anyhow::anyhow!("--seed needs a value"))?
+                    .parse()?
+            }
+            "--repeat" => {
+                repeat = args
+                    .next()
+                    .ok_or_else(|| anyhow::anyhow!("--repeat needs a value"))?
+                    .parse()?
+            }
             other => anyhow::bail!("unknown argument {other} (use --seed N, --repeat K)"),
         }
     }
     let repeat = repeat.max(1);
     println!("Table 7.2: SNAP evaluation — standard deviation of the held needle pose");
-    println!("(sim: true N_T pose, seed {seed}, {repeat} run(s) per row; report: tracker estimate)");
+    println!(
+        "(sim: true N_T pose, seed {seed}, {repeat} run(s) per row; report: tracker estimate)"
+    );
     println!();
     println!(
         "{:<26} {:>6} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8}",
         "experiment", "", "x mm", "y mm", "z mm", "yaw°", "pitch°", "roll°"
     );
-    println!("{:<26} {:>6} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8}", "", "succ.", "", "", "", "", "", "");
-    let configs: [fn(bool, u64) -> PickupConfig; 2] = [PickupConfig::stationary, PickupConfig::perturbed];
+    println!(
+        "{:<26} {:>6} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8}",
+        "", "succ.", "", "", "", "", "", ""
+    );
+    let configs: [fn(bool, u64) -> PickupConfig; 2] =
+        [PickupConfig::stationary, PickupConfig::perturbed];
     let mut row = 0;
     for make in configs {
         for snap in [false, true] {

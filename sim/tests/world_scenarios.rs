@@ -5,7 +5,8 @@
 use mts_hal::SutureNeedle;
 use mts_sim::world::pickup::{run_pickups, PickupConfig};
 use mts_sim::world::{
-    ArmInput, EventKind, LossCause, NeedleSupport, Side, ThrowFailure, ThrowOutcome, World, WorldConfig,
+    ArmInput, EventKind, LossCause, NeedleSupport, Side, ThrowFailure, ThrowOutcome, World,
+    WorldConfig,
 };
 use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
@@ -19,7 +20,10 @@ fn needle_pose(x0: f64, yc: f64, zc: f64, theta: f64) -> Isometry3<f64> {
     let x_n = u * theta.cos() + v * theta.sin();
     let y_n = -u * theta.sin() + v * theta.cos();
     let rot = Rotation3::from_basis_unchecked(&[x_n, y_n, z]);
-    Isometry3::from_parts(Translation3::new(x0, yc, zc), UnitQuaternion::from_rotation_matrix(&rot))
+    Isometry3::from_parts(
+        Translation3::new(x0, yc, zc),
+        UnitQuaternion::from_rotation_matrix(&rot),
+    )
 }
 
 struct Rig {
@@ -39,17 +43,26 @@ impl Rig {
     fn new(cfg: WorldConfig) -> Self {
         let n = cfg.needle;
         let nj0 = cfg.arms[0].jaw.needle_in_jaw(&n, 0.35).unwrap();
-        let nj1 = cfg.arms[1].jaw.needle_in_jaw(&n, n.arc_angle - 0.35).unwrap();
+        let nj1 = cfg.arms[1]
+            .jaw
+            .needle_in_jaw(&n, n.arc_angle - 0.35)
+            .unwrap();
         let jaw_in_tip = [cfg.arms[0].jaw_in_tip, cfg.arms[1].jaw_in_tip];
         let mut cfg = cfg;
-        cfg.initial_needle = mts_sim::world::InitialNeedle::InJaw { arm: 0, grasp_s: 0.35 };
+        cfg.initial_needle = mts_sim::world::InitialNeedle::InJaw {
+            arm: 0,
+            grasp_s: 0.35,
+        };
         Self {
             world: World::new(cfg).unwrap(),
             t: 0.0,
             nj: [nj0, nj1],
             jaw_in_tip,
             jaw: [CLOSED, OPEN],
-            tip: [Isometry3::identity(), Isometry3::translation(-0.1, 0.0, 0.1)],
+            tip: [
+                Isometry3::identity(),
+                Isometry3::translation(-0.1, 0.0, 0.1),
+            ],
         }
     }
 
@@ -64,12 +77,25 @@ impl Rig {
             tip_in_world: self.tip[i],
             jaw_angle: self.jaw[i],
         });
-        self.world.step(self.t, &inputs).unwrap().iter().map(|e| e.kind).collect()
+        self.world
+            .step(self.t, &inputs)
+            .unwrap()
+            .iter()
+            .map(|e| e.kind)
+            .collect()
     }
 
     /// Drives the needle (held by `arm`) through `theta` from `from` to `to` in steps of
     /// `dtheta`, with the centre drifting sideways (+y) by `drift` in total.
-    fn drive(&mut self, arm: usize, x0: f64, zc: f64, from: f64, to: f64, drift: f64) -> Vec<EventKind> {
+    fn drive(
+        &mut self,
+        arm: usize,
+        x0: f64,
+        zc: f64,
+        from: f64,
+        to: f64,
+        drift: f64,
+    ) -> Vec<EventKind> {
         let n = ((to - from).abs() / 0.002).ceil().max(1.0) as usize;
         let mut ev = Vec::new();
         for k in 0..=n {
@@ -94,19 +120,54 @@ fn tangent_insertion_succeeds_and_records_the_throw() {
     let r = SutureNeedle::default().radius;
     let zc = 0.0125;
     let alpha = (zc / r).acos();
-    let ev = rig.drive(0, 0.0, zc, theta_for_tip(-alpha - 0.1), theta_for_tip(alpha + 0.5), 0.0);
-    assert!(ev.iter().any(|e| matches!(e, EventKind::TissueEntered { throw: 0, side: Side::Left })));
-    assert!(ev.iter().any(|e| matches!(e, EventKind::WoundCrossed { throw: 0 })));
-    assert!(ev.iter().any(|e| matches!(e, EventKind::TissueExited { throw: 0, side: Side::Right })));
+    let ev = rig.drive(
+        0,
+        0.0,
+        zc,
+        theta_for_tip(-alpha - 0.1),
+        theta_for_tip(alpha + 0.5),
+        0.0,
+    );
+    assert!(ev.iter().any(|e| matches!(
+        e,
+        EventKind::TissueEntered {
+            throw: 0,
+            side: Side::Left
+        }
+    )));
+    assert!(ev
+        .iter()
+        .any(|e| matches!(e, EventKind::WoundCrossed { throw: 0 })));
+    assert!(ev.iter().any(|e| matches!(
+        e,
+        EventKind::TissueExited {
+            throw: 0,
+            side: Side::Right
+        }
+    )));
     let rec = &rig.world.throws()[0];
     let half = r * alpha.sin();
     let entry = rec.entry.unwrap().point;
     let exit = rec.exit.unwrap().point;
-    assert!((entry - Point3::new(0.0, half, 0.0)).norm() < 0.3e-3, "entry {entry}");
-    assert!((exit - Point3::new(0.0, -half, 0.0)).norm() < 0.3e-3, "exit {exit}");
+    assert!(
+        (entry - Point3::new(0.0, half, 0.0)).norm() < 0.3e-3,
+        "entry {entry}"
+    );
+    assert!(
+        (exit - Point3::new(0.0, -half, 0.0)).norm() < 0.3e-3,
+        "exit {exit}"
+    );
     assert!((rec.bite_width.unwrap() - 2.0 * half).abs() < 0.5e-3);
-    assert!((rec.max_depth - (r - zc)).abs() < 0.3e-3, "depth {}", rec.max_depth);
-    assert!(rec.max_deflection < 0.05e-3, "tangent motion barely deflects: {}", rec.max_deflection);
+    assert!(
+        (rec.max_depth - (r - zc)).abs() < 0.3e-3,
+        "depth {}",
+        rec.max_depth
+    );
+    assert!(
+        rec.max_deflection < 0.05e-3,
+        "tangent motion barely deflects: {}",
+        rec.max_deflection
+    );
     assert!(rec.max_protrusion > 6e-3);
     assert_eq!(rig.world.needle_support(), NeedleSupport::Held);
 
@@ -116,15 +177,34 @@ fn tangent_insertion_succeeds_and_records_the_throw() {
     rig.hold_at(1, &p);
     rig.jaw = [OPEN, CLOSED];
     let ev = rig.step();
-    assert!(ev.iter().any(|e| matches!(e, EventKind::Grasped { arm: 1, seated: true, .. })), "{ev:?}");
-    assert!(ev.iter().any(|e| matches!(e, EventKind::Released { arm: 0 })));
+    assert!(
+        ev.iter().any(|e| matches!(
+            e,
+            EventKind::Grasped {
+                arm: 1,
+                seated: true,
+                ..
+            }
+        )),
+        "{ev:?}"
+    );
+    assert!(ev
+        .iter()
+        .any(|e| matches!(e, EventKind::Released { arm: 0 })));
     assert_eq!(rig.world.holders(), [false, true]);
     assert!(!ev.iter().any(|e| matches!(e, EventKind::NeedleDropped)));
     // pull through about the centre with arm 1
     let ev = rig.drive(1, 0.0, zc, theta, alpha + 0.3, 0.0);
-    assert!(ev.iter().any(|e| matches!(e, EventKind::NeedleThrough { throw: 0 })), "{ev:?}");
+    assert!(
+        ev.iter()
+            .any(|e| matches!(e, EventKind::NeedleThrough { throw: 0 })),
+        "{ev:?}"
+    );
     let rec = &rig.world.throws()[0];
-    assert_eq!(rec.outcome(&rig.world.config().criteria), ThrowOutcome::Succeeded);
+    assert_eq!(
+        rec.outcome(&rig.world.config().criteria),
+        ThrowOutcome::Succeeded
+    );
     let th = rec.thread.expect("thread record once through");
     assert!(th.consumed > 2.0 * half, "channel longer than the chord");
     let mut line = Vec::new();
@@ -157,7 +237,10 @@ fn entry_orientation_error_is_magnified_at_the_exit() {
     let entry_err = (e1 - e0).norm();
     let exit_err = (x1 - x0).norm();
     assert!(entry_err < 0.3e-3, "entry {entry_err}");
-    assert!(exit_err > 1.0e-3 && exit_err > 4.0 * entry_err, "exit {exit_err} vs entry {entry_err}");
+    assert!(
+        exit_err > 1.0e-3 && exit_err > 4.0 * entry_err,
+        "exit {exit_err} vs entry {entry_err}"
+    );
 }
 
 #[test]
@@ -166,13 +249,31 @@ fn steering_against_the_curvature_deflects_tissue() {
     let zc = 0.0125;
     let alpha = (zc / r).acos();
     let mut a = Rig::new(WorldConfig::default());
-    a.drive(0, 0.0, zc, theta_for_tip(-alpha - 0.1), theta_for_tip(alpha + 0.5), 0.0);
+    a.drive(
+        0,
+        0.0,
+        zc,
+        theta_for_tip(-alpha - 0.1),
+        theta_for_tip(alpha + 0.5),
+        0.0,
+    );
     let mut b = Rig::new(WorldConfig::default());
     let drift = 1.5e-3;
-    b.drive(0, 0.0, zc, theta_for_tip(-alpha - 0.1), theta_for_tip(alpha + 0.5), drift);
+    b.drive(
+        0,
+        0.0,
+        zc,
+        theta_for_tip(-alpha - 0.1),
+        theta_for_tip(alpha + 0.5),
+        drift,
+    );
     let ra = &a.world.throws()[0];
     let rb = &b.world.throws()[0];
-    assert!(rb.max_deflection > 0.2e-3, "deflection {}", rb.max_deflection);
+    assert!(
+        rb.max_deflection > 0.2e-3,
+        "deflection {}",
+        rb.max_deflection
+    );
     assert!(rb.max_deflection > 10.0 * ra.max_deflection);
     // the exit moved with the drift, but by less than the drift: the tissue gave way
     let shift = rb.exit.unwrap().point.y - ra.exit.unwrap().point.y;
@@ -187,7 +288,14 @@ fn figure_3_1_failures() {
     let zc = 0.0155;
     let alpha = (zc / r).acos();
     let mut rig = Rig::new(WorldConfig::default());
-    rig.drive(0, 0.0, zc, theta_for_tip(-alpha - 0.1), theta_for_tip(alpha + 0.6), 0.0);
+    rig.drive(
+        0,
+        0.0,
+        zc,
+        theta_for_tip(-alpha - 0.1),
+        theta_for_tip(alpha + 0.6),
+        0.0,
+    );
     rig.world.end_throw();
     assert!(matches!(
         rig.world.throws()[0].outcome(&crit),
@@ -202,8 +310,15 @@ fn figure_3_1_failures() {
     rig.world.end_throw();
     let rec = &rig.world.throws()[0];
     assert!(rec.exit.is_none());
-    assert!(rec.max_depth > 0.005, "passes below the cleft: {}", rec.max_depth);
-    assert_eq!(rec.outcome(&crit), ThrowOutcome::Failed(ThrowFailure::NoExit));
+    assert!(
+        rec.max_depth > 0.005,
+        "passes below the cleft: {}",
+        rec.max_depth
+    );
+    assert_eq!(
+        rec.outcome(&crit),
+        ThrowOutcome::Failed(ThrowFailure::NoExit)
+    );
     // (1) not connecting: needle plane parallel to the wound, all on the left side
     let mut rig = Rig::new(WorldConfig::default());
     let zc = 0.0125;
@@ -213,14 +328,19 @@ fn figure_3_1_failures() {
     for k in 0..=steps {
         let th = theta_for_tip(-alpha - 0.1) + (2.0 * alpha + 0.6) * k as f64 / steps as f64;
         let p = needle_pose(0.0, 0.0, zc, th);
-        let q = Translation3::new(0.0, 0.006, 0.0) * Isometry3::from_parts(Translation3::identity(), turn) * p;
+        let q = Translation3::new(0.0, 0.006, 0.0)
+            * Isometry3::from_parts(Translation3::identity(), turn)
+            * p;
         rig.hold_at(0, &q);
         rig.step();
     }
     let rec = &rig.world.throws()[0];
     assert_eq!(rec.entry_side, Some(Side::Left));
     assert_eq!(rec.exit_side, Some(Side::Left));
-    assert_eq!(rec.outcome(&crit), ThrowOutcome::Failed(ThrowFailure::NotConnecting));
+    assert_eq!(
+        rec.outcome(&crit),
+        ThrowOutcome::Failed(ThrowFailure::NotConnecting)
+    );
 }
 
 #[test]
@@ -239,7 +359,15 @@ fn dragging_the_needle_sideways_tears_the_skin_or_loses_the_grasp() {
         ev.extend(rig.step());
     }
     let torn = ev.iter().any(|e| matches!(e, EventKind::TissueTorn { .. }));
-    let lost = ev.iter().any(|e| matches!(e, EventKind::GraspLost { cause: LossCause::TissueForce, .. } | EventKind::Slipped { .. }));
+    let lost = ev.iter().any(|e| {
+        matches!(
+            e,
+            EventKind::GraspLost {
+                cause: LossCause::TissueForce,
+                ..
+            } | EventKind::Slipped { .. }
+        )
+    });
     assert!(torn || lost, "{ev:?}");
     assert!(rig.world.throws()[0].lateral_cut_area > 0.0);
 }
@@ -257,12 +385,28 @@ fn inconsistent_hand_off_stresses_the_needle() {
         rig.hold_at(1, &p);
         // arm 1 closes with a yaw error (inside the SNAP capture region): the groove re-seats
         // the needle relative to arm 1, which arm 0 (still closed) resists
-        rig.tip[1] = rig.tip[1] * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), err_deg.to_radians());
+        rig.tip[1] *= UnitQuaternion::from_axis_angle(&Vector3::y_axis(), err_deg.to_radians());
         rig.jaw = [CLOSED, CLOSED];
         let ev = rig.step();
-        assert!(ev.iter().any(|e| matches!(e, EventKind::Grasped { arm: 1, .. })), "{ev:?}");
-        assert!(ev.iter().any(|e| matches!(e, EventKind::HandOffStress { .. })), "{err_deg}: {ev:?}");
-        let lost = ev.iter().any(|e| matches!(e, EventKind::GraspLost { cause: LossCause::HandOffStress, .. }));
+        assert!(
+            ev.iter()
+                .any(|e| matches!(e, EventKind::Grasped { arm: 1, .. })),
+            "{ev:?}"
+        );
+        assert!(
+            ev.iter()
+                .any(|e| matches!(e, EventKind::HandOffStress { .. })),
+            "{err_deg}: {ev:?}"
+        );
+        let lost = ev.iter().any(|e| {
+            matches!(
+                e,
+                EventKind::GraspLost {
+                    cause: LossCause::HandOffStress,
+                    ..
+                }
+            )
+        });
         assert_eq!(lost, expect_loss, "{err_deg}: {ev:?}");
     }
 }
@@ -293,7 +437,11 @@ fn thread_tightens_after_the_throw() {
             break;
         }
     }
-    assert!(ev.iter().any(|e| matches!(e, EventKind::ThreadTaut { throw: 0, .. })), "{ev:?}");
+    assert!(
+        ev.iter()
+            .any(|e| matches!(e, EventKind::ThreadTaut { throw: 0, .. })),
+        "{ev:?}"
+    );
     let th = rig.world.throws()[0].thread.unwrap();
     assert!(th.slack < 1e-3, "{th:?}");
     assert!(th.pulled_through > 0.02, "{th:?}");
@@ -320,12 +468,26 @@ fn table_7_2_snap_removes_orientation_spread() {
     assert_eq!(flat.success_rate, 1.0);
     assert_eq!(snap.success_rate, 1.0);
     let worst = |s: &[f64; 6]| s[3].max(s[4]).max(s[5]);
-    assert!(worst(&flat.std) > 3.0 * worst(&snap.std), "flat {:?} snap {:?}", flat.std, snap.std);
+    assert!(
+        worst(&flat.std) > 3.0 * worst(&snap.std),
+        "flat {:?} snap {:?}",
+        flat.std,
+        snap.std
+    );
     // perturbed: the flat jaw keeps the perturbations (±30° in 10° steps: std ≈ 12° on the
     // perturbed axes), the SNAP takes them out on the axes its groove constrains
     let (_, flat) = run_pickups(&PickupConfig::perturbed(false, 11)).unwrap();
     let (_, snap) = run_pickups(&PickupConfig::perturbed(true, 11)).unwrap();
-    assert!(flat.std[4] > 7.0 && flat.std[5] > 7.0, "flat {:?}", flat.std);
-    assert!(snap.std[4] < 0.3 * flat.std[4] && snap.std[5] < 0.3 * flat.std[5], "snap {:?} flat {:?}", snap.std, flat.std);
+    assert!(
+        flat.std[4] > 7.0 && flat.std[5] > 7.0,
+        "flat {:?}",
+        flat.std
+    );
+    assert!(
+        snap.std[4] < 0.3 * flat.std[4] && snap.std[5] < 0.3 * flat.std[5],
+        "snap {:?} flat {:?}",
+        snap.std,
+        flat.std
+    );
     assert!(snap.success_rate >= 0.75 && snap.success_rate <= 1.0);
 }

@@ -146,7 +146,11 @@ pub(crate) struct GraspResult {
 }
 
 /// Rotation of `pose` by `rot` about the point `about` (both in the jaw frame).
-fn rotate_about(pose: &Isometry3<f64>, about: &Point3<f64>, rot: UnitQuaternion<f64>) -> Isometry3<f64> {
+fn rotate_about(
+    pose: &Isometry3<f64>,
+    about: &Point3<f64>,
+    rot: UnitQuaternion<f64>,
+) -> Isometry3<f64> {
     Translation3::from(about.coords) * rot * Translation3::from(-about.coords) * pose
 }
 
@@ -179,7 +183,8 @@ pub(crate) fn close_on(
             let grasp = rest * needle.point_at(s);
             let yaw = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), (z1 - z2) / c);
             let tilt = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), lift / c);
-            let pose = Translation3::new(0.0, 0.0, 0.5 * (z1 + z2)) * rotate_about(&rest, &grasp, yaw * tilt);
+            let pose = Translation3::new(0.0, 0.0, 0.5 * (z1 + z2))
+                * rotate_about(&rest, &grasp, yaw * tilt);
             return Ok(GraspResult {
                 needle_in_jaw: pose,
                 grasp_s: s,
@@ -219,13 +224,20 @@ mod tests {
         let j = SnapJaw::default();
         let rest = j.needle_in_jaw(&n, 1.0).unwrap();
         let g = rest * n.point_at(1.0);
-        let pert = rotate_about(&rest, &g, UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 0.3));
+        let pert = rotate_about(
+            &rest,
+            &g,
+            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 0.3),
+        );
         let mut noise = SeededNoise::new(1, 1);
         let snap = close_on(&j, true, &GraspConfig::snap(), &n, &pert, &mut noise).unwrap();
         assert!(snap.seated);
         assert!(snap.needle_in_jaw.rotation.angle_to(&rest.rotation) < 0.03);
         let mut cfg = GraspConfig::flat();
-        cfg.flat_closing = FlatClosing { shear_std: 0.0, pivot_std: 0.0 };
+        cfg.flat_closing = FlatClosing {
+            shear_std: 0.0,
+            pivot_std: 0.0,
+        };
         let flat = close_on(&j, false, &cfg, &n, &pert, &mut noise).unwrap();
         assert!((flat.needle_in_jaw.rotation.angle_to(&rest.rotation) - 0.3).abs() < 1e-6);
         // far away: missed
@@ -243,7 +255,11 @@ mod tests {
         let rest = j.needle_in_jaw(&n, 1.0).unwrap();
         let g = rest * n.point_at(1.0);
         // 50° tilt: beyond max_tilt (35°) but still between the faces
-        let pert = rotate_about(&rest, &g, UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 0.87));
+        let pert = rotate_about(
+            &rest,
+            &g,
+            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 0.87),
+        );
         let mut noise = SeededNoise::new(1, 1);
         let r = close_on(&j, true, &GraspConfig::snap(), &n, &pert, &mut noise).unwrap();
         assert!(!r.seated);

@@ -307,7 +307,11 @@ impl ThrowRecord {
         if self.entry_side == self.exit_side {
             return ThrowOutcome::Failed(F::NotConnecting);
         }
-        let required = self.target.map(|t| 0.6 * t.depth).unwrap_or(0.0).max(criteria.min_depth);
+        let required = self
+            .target
+            .map(|t| 0.6 * t.depth)
+            .unwrap_or(0.0)
+            .max(criteria.min_depth);
         if self.max_depth < required {
             return ThrowOutcome::Failed(F::TooShallow {
                 depth: self.max_depth,
@@ -391,12 +395,21 @@ mod tests {
             exit: Point3::new(0.0, -0.009, 0.0),
             depth: 0.004,
         });
-        assert!(matches!(r.outcome(&c), ThrowOutcome::Failed(ThrowFailure::OffTarget { .. })));
+        assert!(matches!(
+            r.outcome(&c),
+            ThrowOutcome::Failed(ThrowFailure::OffTarget { .. })
+        ));
         r.target = None;
         r.max_depth = 0.001;
-        assert!(matches!(r.outcome(&c), ThrowOutcome::Failed(ThrowFailure::TooShallow { .. })));
+        assert!(matches!(
+            r.outcome(&c),
+            ThrowOutcome::Failed(ThrowFailure::TooShallow { .. })
+        ));
         r.exit_side = Some(Side::Left);
         r.crossed_wound = false;
-        assert_eq!(r.outcome(&c), ThrowOutcome::Failed(ThrowFailure::NotConnecting));
+        assert_eq!(
+            r.outcome(&c),
+            ThrowOutcome::Failed(ThrowFailure::NotConnecting)
+        );
     }
 }

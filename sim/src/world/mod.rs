@@ -58,8 +58,8 @@ pub mod tissue;
 
 pub use grasp::{FlatClosing, GraspConfig, MissReason};
 pub use insertion::{
-    InsertionConfig, SurfacePoint, ThreadAtThrow, ThrowCriteria, ThrowFailure, ThrowOutcome, ThrowRecord,
-    ThrowTarget,
+    InsertionConfig, SurfacePoint, ThreadAtThrow, ThrowCriteria, ThrowFailure, ThrowOutcome,
+    ThrowRecord, ThrowTarget,
 };
 pub use noise::{PoseNoise, SeededNoise};
 pub use registration::Registration;
@@ -100,7 +100,11 @@ impl ArmConfig {
             jaw_in_tip: Isometry3::translation(0.0, 0.0, -3.0e-3),
             snap,
             jaw: SnapJaw::default(),
-            grasp: if snap { GraspConfig::snap() } else { GraspConfig::flat() },
+            grasp: if snap {
+                GraspConfig::snap()
+            } else {
+                GraspConfig::flat()
+            },
         }
     }
 
@@ -110,7 +114,11 @@ impl ArmConfig {
     }
 
     fn hold_capacity(&self, seated: bool) -> (f64, f64) {
-        let k = if self.snap && !seated { self.grasp.unseated_hold_factor } else { 1.0 };
+        let k = if self.snap && !seated {
+            self.grasp.unseated_hold_factor
+        } else {
+            1.0
+        };
         (k * self.grasp.hold_force, k * self.grasp.hold_torque)
     }
 }
@@ -165,10 +173,17 @@ pub struct WorldConfig {
 pub fn look_at(eye: Point3<f64>, target: Point3<f64>) -> Isometry3<f64> {
     let z = (target - eye).normalize();
     let x0 = z.cross(&Vector3::z());
-    let x = if x0.norm() > 1e-9 { x0.normalize() } else { Vector3::x() };
+    let x = if x0.norm() > 1e-9 {
+        x0.normalize()
+    } else {
+        Vector3::x()
+    };
     let y = z.cross(&x);
     let rot = Rotation3::from_basis_unchecked(&[x, y, z]);
-    Isometry3::from_parts(Translation3::from(eye.coords), UnitQuaternion::from_rotation_matrix(&rot))
+    Isometry3::from_parts(
+        Translation3::from(eye.coords),
+        UnitQuaternion::from_rotation_matrix(&rot),
+    )
 }
 
 impl Default for WorldConfig {
@@ -179,7 +194,10 @@ impl Default for WorldConfig {
     fn default() -> Self {
         let needle = SutureNeedle::default();
         let snap = SnapJaw::default();
-        let grasp_s = snap.graspable_range(&needle).map(|r| r.0 + 0.05).unwrap_or(0.35);
+        let grasp_s = snap
+            .graspable_range(&needle)
+            .map(|r| r.0 + 0.05)
+            .unwrap_or(0.35);
         Self {
             seed: 1,
             needle,
@@ -466,17 +484,23 @@ pub struct World {
     active: Option<usize>,
     next_target: Option<ThrowTarget>,
     segments: Vec<(SegKind, Segment)>,
+    seg_buf: Vec<Segment>,
     thread_broken: bool,
     thread_tension: f64,
     events: Vec<WorldEvent>,
 }
 
 fn finite_iso(p: &Isometry3<f64>) -> bool {
-    p.translation.vector.iter().all(|v| v.is_finite()) && p.rotation.coords.iter().all(|v| v.is_finite())
+    p.translation.vector.iter().all(|v| v.is_finite())
+        && p.rotation.coords.iter().all(|v| v.is_finite())
 }
 
 /// Arc parameter of the point of the needle (pose `pose`) nearest to `w`, and that point.
-fn nearest_on_arc(needle: &SutureNeedle, pose: &Isometry3<f64>, w: &Point3<f64>) -> (f64, Point3<f64>) {
+fn nearest_on_arc(
+    needle: &SutureNeedle,
+    pose: &Isometry3<f64>,
+    w: &Point3<f64>,
+) -> (f64, Point3<f64>) {
     let q = pose.inverse_transform_point(w);
     let tau = std::f64::consts::TAU;
     let mut phi = q.y.atan2(q.x).rem_euclid(tau);
@@ -490,18 +514,34 @@ fn nearest_on_arc(needle: &SutureNeedle, pose: &Isometry3<f64>, w: &Point3<f64>)
 /// Orientation with the needle plane flat (normal ±z), keeping the heading.
 fn lay_flat(pose: &Isometry3<f64>, z: f64, wire: f64) -> Isometry3<f64> {
     let n = pose.rotation * Vector3::z();
-    let target = if n.z >= 0.0 { Vector3::z() } else { -Vector3::z() };
-    let fix = UnitQuaternion::rotation_between(&n, &target).unwrap_or_else(UnitQuaternion::identity);
+    let target = if n.z >= 0.0 {
+        Vector3::z()
+    } else {
+        -Vector3::z()
+    };
+    let fix =
+        UnitQuaternion::rotation_between(&n, &target).unwrap_or_else(UnitQuaternion::identity);
     let mut p = *pose;
     p.rotation = fix * pose.rotation;
     p.translation.vector.z = z + 0.5 * wire;
     p
 }
 
-fn sag(out: &mut Vec<Point3<f64>>, a: Point3<f64>, b: Point3<f64>, length: f64, up: bool, floor: f64) {
+fn sag(
+    out: &mut Vec<Point3<f64>>,
+    a: Point3<f64>,
+    b: Point3<f64>,
+    length: f64,
+    up: bool,
+    floor: f64,
+) {
     let g = (b - a).norm();
     let n = 8;
-    let h = if length > g && g > 1e-9 { (3.0 * g * (length - g) / 8.0).sqrt() } else { 0.0 };
+    let h = if length > g && g > 1e-9 {
+        (3.0 * g * (length - g) / 8.0).sqrt()
+    } else {
+        0.0
+    };
     for k in 1..=n {
         let t = k as f64 / n as f64;
         let mut p = a + (b - a) * t;
@@ -604,6 +644,7 @@ impl World {
             active: None,
             next_target: None,
             segments: vec![(SegKind::Tail, tail)],
+            seg_buf: Vec::with_capacity(16),
             thread_broken: false,
             thread_tension: 0.0,
             events: Vec::with_capacity(256),
@@ -663,12 +704,17 @@ impl World {
         let dt = t - self.time;
         self.time = t;
         self.inputs = *arms;
-        for i in 0..2 {
-            self.jaw_in_world[i] = arms[i].tip_in_world * self.cfg.arms[i].jaw_in_tip;
+        for ((jw, a), c) in self.jaw_in_world.iter_mut().zip(arms).zip(&self.cfg.arms) {
+            *jw = a.tip_in_world * c.jaw_in_tip;
         }
         if !self.started {
             self.started = true;
-            if let Some((i, h)) = self.holds.iter().enumerate().find_map(|(i, h)| h.map(|h| (i, h))) {
+            if let Some((i, h)) = self
+                .holds
+                .iter()
+                .enumerate()
+                .find_map(|(i, h)| h.map(|h| (i, h)))
+            {
                 self.needle_in_world = self.jaw_in_world[i] * h.needle_in_jaw;
             }
         }
@@ -708,7 +754,10 @@ impl World {
     }
 
     fn push(&mut self, kind: EventKind) {
-        self.events.push(WorldEvent { time: self.time, kind });
+        self.events.push(WorldEvent {
+            time: self.time,
+            kind,
+        });
     }
 
     fn update_jaws(&mut self, t: f64, arms: &[ArmInput; 2]) {
@@ -723,7 +772,14 @@ impl World {
             if now && !self.closed[i] {
                 let a = &self.cfg.arms[i];
                 let nj = self.jaw_in_world[i].inverse() * self.needle_in_world;
-                match grasp::close_on(&a.jaw, a.snap, &a.grasp, &self.cfg.needle, &nj, &mut self.grasp_noise[i]) {
+                match grasp::close_on(
+                    &a.jaw,
+                    a.snap,
+                    &a.grasp,
+                    &self.cfg.needle,
+                    &nj,
+                    &mut self.grasp_noise[i],
+                ) {
                     Ok(r) => {
                         self.holds[i] = Some(Hold {
                             needle_in_jaw: r.needle_in_jaw,
@@ -761,17 +817,24 @@ impl World {
                 let pb = self.jaw_in_world[1] * b.needle_in_jaw;
                 let ga = a.needle_in_jaw.inverse() * Point3::origin();
                 let gb = b.needle_in_jaw.inverse() * Point3::origin();
-                let ep = ((pa * ga) - (pb * ga)).norm().max(((pa * gb) - (pb * gb)).norm());
+                let ep = ((pa * ga) - (pb * ga))
+                    .norm()
+                    .max(((pa * gb) - (pb * gb)).norm());
                 let er = pa.rotation.angle_to(&pb.rotation);
                 let ca = &self.cfg.arms[0].grasp;
                 let cb = &self.cfg.arms[1].grasp;
-                let rho = (ep / (ca.cage_position + cb.cage_position)).max(er / (ca.cage_rotation + cb.cage_rotation));
+                let rho = (ep / (ca.cage_position + cb.cage_position))
+                    .max(er / (ca.cage_rotation + cb.cage_rotation));
                 if rho <= 1.0 {
                     return Some(pa.lerp_slerp(&pb, 0.5));
                 }
                 let fa = self.cfg.arms[0].hold_capacity(a.seated).0;
                 let fb = self.cfg.arms[1].hold_capacity(b.seated).0;
-                let weak = if fa < fb || (fa == fb && a.since > b.since) { 0 } else { 1 };
+                let weak = if fa < fb || (fa == fb && a.since > b.since) {
+                    0
+                } else {
+                    1
+                };
                 let strong = 1 - weak;
                 let p = if strong == 0 { pa } else { pb };
                 self.push(EventKind::HandOffStress {
@@ -833,7 +896,13 @@ impl World {
 
     /// The tissue's response: forces, grasp loss/slip, deflection, cutting and the tip's
     /// progress. Returns the needle pose after it.
-    fn tissue_step(&mut self, t: f64, dt: f64, prev: &Isometry3<f64>, pose: Isometry3<f64>) -> Isometry3<f64> {
+    fn tissue_step(
+        &mut self,
+        t: f64,
+        dt: f64,
+        prev: &Isometry3<f64>,
+        pose: Isometry3<f64>,
+    ) -> Isometry3<f64> {
         let needle = self.cfg.needle;
         let ic = self.cfg.insertion;
         let mut pose = pose;
@@ -866,7 +935,10 @@ impl World {
                             self.push(EventKind::Slipped { arm: i });
                         }
                     } else if h.slipping {
-                        self.holds[i] = Some(Hold { slipping: false, ..h });
+                        self.holds[i] = Some(Hold {
+                            slipping: false,
+                            ..h
+                        });
                     }
                 }
             }
@@ -891,7 +963,8 @@ impl World {
                     }
                 }
                 let k = self.throws.len();
-                self.throws.push(ThrowRecord::new(k, t, self.next_target.take()));
+                self.throws
+                    .push(ThrowRecord::new(k, t, self.next_target.take()));
                 self.states.push(ThrowState::default());
                 self.active = Some(k);
                 Some(k)
@@ -922,15 +995,26 @@ impl World {
                 } else {
                     None
                 }) {
-                    if ps != side && self.throws[k].entry_side.is_some() && !self.throws[k].crossed_wound {
+                    if ps != side
+                        && self.throws[k].entry_side.is_some()
+                        && !self.throws[k].crossed_wound
+                    {
                         self.throws[k].crossed_wound = true;
                         self.push(EventKind::WoundCrossed { throw: k });
                     }
                 }
                 let st = &mut self.states[k];
-                let far = st.pts.last().map(|c| (c.m - m).norm() >= ic.channel_spacing).unwrap_or(true);
+                let far = st
+                    .pts
+                    .last()
+                    .map(|c| (c.m - m).norm() >= ic.channel_spacing)
+                    .unwrap_or(true);
                 if far {
-                    let cum = st.pts.last().map(|c| c.cum + (c.m - m).norm()).unwrap_or(0.0);
+                    let cum = st
+                        .pts
+                        .last()
+                        .map(|c| c.cum + (c.m - m).norm())
+                        .unwrap_or(0.0);
                     st.pts.push(ChannelPoint {
                         m,
                         side,
@@ -990,10 +1074,19 @@ impl World {
 
     /// Lateral + axial tissue force on the needle (N, world) and torque about the holder's grasp
     /// point (N·m) at pose `pose`, with the channel of throw `k`.
-    fn tissue_load(&self, k: usize, prev: &Isometry3<f64>, pose: &Isometry3<f64>, dt: f64) -> (Vector3<f64>, Vector3<f64>) {
+    fn tissue_load(
+        &self,
+        k: usize,
+        prev: &Isometry3<f64>,
+        pose: &Isometry3<f64>,
+        dt: f64,
+    ) -> (Vector3<f64>, Vector3<f64>) {
         let needle = &self.cfg.needle;
         let ic = &self.cfg.insertion;
-        let g = self.holder().map(|i| self.jaw_in_world[i] * Point3::origin()).unwrap_or(pose * Point3::origin());
+        let g = self
+            .holder()
+            .map(|i| self.jaw_in_world[i] * Point3::origin())
+            .unwrap_or(pose * Point3::origin());
         let mut f = Vector3::zeros();
         let mut tq = Vector3::zeros();
         for c in &self.states[k].pts {
@@ -1002,10 +1095,18 @@ impl World {
             if !(0.0..=needle.arc_angle).contains(&phi) || (n - w).norm() >= ic.capture_distance {
                 continue;
             }
-            let (kk, y) = if c.skin { (ic.skin_stiffness, ic.skin_yield) } else { (ic.foam_stiffness, ic.foam_yield) };
+            let (kk, y) = if c.skin {
+                (ic.skin_stiffness, ic.skin_yield)
+            } else {
+                (ic.foam_stiffness, ic.foam_yield)
+            };
             let e = n - w;
             let mag = (kk * e.norm()).min(y) * ic.channel_spacing;
-            let mut fi = if e.norm() > 1e-12 { -e.normalize() * mag } else { Vector3::zeros() };
+            let mut fi = if e.norm() > 1e-12 {
+                -e.normalize() * mag
+            } else {
+                Vector3::zeros()
+            };
             // axial drag against the motion along the tangent
             let tangent = pose.rotation * needle.frame_at(phi).rotation * Vector3::x();
             if dt > 0.0 {
@@ -1033,9 +1134,14 @@ impl World {
                 let w = c.m + self.deflection[c.side.index()];
                 let (phi, n) = nearest_on_arc(&needle, pose, &w);
                 c.phi = phi;
-                c.occupied = (0.0..=needle.arc_angle).contains(&phi) && (n - w).norm() < ic.capture_distance;
+                c.occupied =
+                    (0.0..=needle.arc_angle).contains(&phi) && (n - w).norm() < ic.capture_distance;
                 if c.occupied {
-                    let kk = if c.skin { ic.skin_stiffness } else { ic.foam_stiffness } * ic.channel_spacing;
+                    let kk = if c.skin {
+                        ic.skin_stiffness
+                    } else {
+                        ic.foam_stiffness
+                    } * ic.channel_spacing;
                     num[c.side.index()] += (n - c.m) * kk;
                     den[c.side.index()] += kk;
                 }
@@ -1052,7 +1158,11 @@ impl World {
                 let w = c.m + self.deflection[c.side.index()];
                 let (_, n) = nearest_on_arc(&needle, pose, &w);
                 let e = n - w;
-                let (kk, y) = if c.skin { (ic.skin_stiffness, ic.skin_yield) } else { (ic.foam_stiffness, ic.foam_yield) };
+                let (kk, y) = if c.skin {
+                    (ic.skin_stiffness, ic.skin_yield)
+                } else {
+                    (ic.foam_stiffness, ic.foam_yield)
+                };
                 let en = e.norm();
                 if kk * en > y {
                     let cut = en - y / kk;
@@ -1065,7 +1175,10 @@ impl World {
             }
             self.throws[k].lateral_cut_area += area;
             let lim = ic.skin_tear_length;
-            let torn_now = self.states[k].pts.iter().any(|c| c.skin && (c.m - c.origin).norm() > lim);
+            let torn_now = self.states[k]
+                .pts
+                .iter()
+                .any(|c| c.skin && (c.m - c.origin).norm() > lim);
             if torn_now && !self.throws[k].torn {
                 self.throws[k].torn = true;
                 self.push(EventKind::TissueTorn { throw: k });
@@ -1111,7 +1224,11 @@ impl World {
         let ns = self.needle_in_world * self.cfg.needle.point_at(0.0);
         // thread entering the active channel, and the segment bookkeeping
         if let Some(k) = self.active {
-            let first_free = self.states[k].pts.first().map(|c| !c.occupied).unwrap_or(false);
+            let first_free = self.states[k]
+                .pts
+                .first()
+                .map(|c| !c.occupied)
+                .unwrap_or(false);
             if first_free && !self.states[k].thread_in && !self.throws[k].needle_through {
                 self.states[k].thread_in = true;
                 // the free segment from the previous exit becomes the loop over the wound
@@ -1124,7 +1241,9 @@ impl World {
                     }
                 }
             }
-            if self.throws[k].needle_through && !matches!(self.segments.last(), Some((SegKind::Free(j), _)) if *j == k) {
+            if self.throws[k].needle_through
+                && !matches!(self.segments.last(), Some((SegKind::Free(j), _)) if *j == k)
+            {
                 if !self.states[k].thread_in {
                     self.states[k].thread_in = true;
                 }
@@ -1145,9 +1264,11 @@ impl World {
         }
         let channels: f64 = (0..self.throws.len()).map(|k| self.consumed(k)).sum();
         let loose = (self.cfg.thread.length - channels).max(0.0);
-        let mut segs: Vec<Segment> = self.segments.iter().map(|s| s.1).collect();
-        let tension = thread::relax(&mut segs, loose, &self.cfg.thread);
-        for (s, n) in self.segments.iter_mut().zip(segs.iter()) {
+        // a reused buffer: no allocation per step once the segments exist
+        self.seg_buf.clear();
+        self.seg_buf.extend(self.segments.iter().map(|s| s.1));
+        let tension = thread::relax(&mut self.seg_buf, loose, &self.cfg.thread);
+        for (s, n) in self.segments.iter_mut().zip(self.seg_buf.iter()) {
             s.1 = *n;
         }
         self.thread_tension = tension;
@@ -1175,7 +1296,10 @@ impl World {
             if c < self.states.len() {
                 if tn > self.cfg.thread.taut_tension && !self.states[c].loop_taut_reported {
                     self.states[c].loop_taut_reported = true;
-                    self.push(EventKind::ThreadTaut { throw: c, tension: tn });
+                    self.push(EventKind::ThreadTaut {
+                        throw: c,
+                        tension: tn,
+                    });
                 }
                 if tn > self.cfg.thread.cut_through_tension && !self.states[c].cut_reported {
                     self.states[c].cut_reported = true;
@@ -1197,7 +1321,11 @@ impl World {
         }
         // per-throw thread records
         if let Some((SegKind::Free(k), free)) = self.segments.last().copied() {
-            let up = self.segments.len().checked_sub(2).map(|i| self.segments[i].1);
+            let up = self
+                .segments
+                .len()
+                .checked_sub(2)
+                .map(|i| self.segments[i].1);
             let (slack, up_t, loop_len) = match up {
                 Some(u) if u.tail => (u.length, if u.length <= 1e-5 { tension } else { 0.0 }, 0.0),
                 Some(u) => (u.slack(), u.tension(ea), u.length),
@@ -1206,7 +1334,10 @@ impl World {
             let channel = self.states[k].pts.last().map(|c| c.cum).unwrap_or(0.0);
             let helical = if k > 0 {
                 match (self.throws[k - 1].entry, self.throws[k].entry) {
-                    (Some(a), Some(b)) => Some(helical_loop_length(self.cfg.needle.radius, (a.point - b.point).norm())),
+                    (Some(a), Some(b)) => Some(helical_loop_length(
+                        self.cfg.needle.radius,
+                        (a.point - b.point).norm(),
+                    )),
                     _ => None,
                 }
             } else {
@@ -1238,7 +1369,10 @@ impl World {
 
     /// Outcome of each throw under the configured criteria.
     pub fn outcomes(&self) -> Vec<ThrowOutcome> {
-        self.throws.iter().map(|r| r.outcome(&self.cfg.criteria)).collect()
+        self.throws
+            .iter()
+            .map(|r| r.outcome(&self.cfg.criteria))
+            .collect()
     }
 
     /// The needle frame in the world (true pose).
@@ -1304,7 +1438,10 @@ impl World {
     /// Thread remaining in the tail before the stopper reaches the first entry, m: what is left
     /// of the thread budget for further throws.
     pub fn thread_remaining(&self) -> f64 {
-        self.segments.first().map(|s| if s.1.tail { s.1.length } else { 0.0 }).unwrap_or(0.0)
+        self.segments
+            .first()
+            .map(|s| if s.1.tail { s.1.length } else { 0.0 })
+            .unwrap_or(0.0)
     }
 
     /// Whether the thread has broken.
@@ -1389,10 +1526,16 @@ impl World {
                         out.push(ns);
                         return;
                     }
-                    let seg = self.segments.iter().find(|s| matches!(s.0, SegKind::Loop(j) | SegKind::Free(j) if j == k));
+                    let seg = self
+                        .segments
+                        .iter()
+                        .find(|s| matches!(s.0, SegKind::Loop(j) | SegKind::Free(j) if j == k));
                     match seg {
                         Some((SegKind::Loop(_), s)) => {
-                            if let (Some(a), Some(b)) = (self.throws[k].exit, self.throws.get(k + 1).and_then(|r| r.entry)) {
+                            if let (Some(a), Some(b)) = (
+                                self.throws[k].exit,
+                                self.throws.get(k + 1).and_then(|r| r.entry),
+                            ) {
                                 sag(out, a.point, b.point, s.length, true, floor);
                             }
                         }
@@ -1432,6 +1575,14 @@ impl World {
 
 /// Rotation of `pose` about the unit axis `axis` through `point` by `angle` (rad), all in the
 /// world frame: a helper for driving the needle about its centre of curvature.
-pub fn rotate_about(pose: &Isometry3<f64>, point: &Point3<f64>, axis: &Unit<Vector3<f64>>, angle: f64) -> Isometry3<f64> {
-    Translation3::from(point.coords) * UnitQuaternion::from_axis_angle(axis, angle) * Translation3::from(-point.coords) * pose
+pub fn rotate_about(
+    pose: &Isometry3<f64>,
+    point: &Point3<f64>,
+    axis: &Unit<Vector3<f64>>,
+    angle: f64,
+) -> Isometry3<f64> {
+    Translation3::from(point.coords)
+        * UnitQuaternion::from_axis_angle(axis, angle)
+        * Translation3::from(-point.coords)
+        * pose
 }

@@ -19,7 +19,9 @@
 //! roll/pitch/yaw angles about those axes (`UnitQuaternion::euler_angles`). No tracker noise is
 //! added: the report's figures include its tracker's error, ours are the true poses.
 
-use super::{ArmConfig, ArmInput, InitialNeedle, PoseNoise, SeededNoise, World, WorldConfig, WorldError};
+use super::{
+    ArmConfig, ArmInput, InitialNeedle, PoseNoise, SeededNoise, World, WorldConfig, WorldError,
+};
 use mts_hal::{SnapJaw, SutureNeedle};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
@@ -219,14 +221,23 @@ pub fn run_pickups(cfg: &PickupConfig) -> Result<(Vec<PickupTrial>, PickupStats)
     let mut trials = Vec::new();
     for (i, p) in perturbations(&cfg.kind).into_iter().enumerate() {
         let place = Isometry3::from_parts(
-            Translation3::new(noise.gauss(cfg.placement.position_std), noise.gauss(cfg.placement.position_std), 0.0),
-            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), noise.gauss(cfg.placement.rotation_std)),
+            Translation3::new(
+                noise.gauss(cfg.placement.position_std),
+                noise.gauss(cfg.placement.position_std),
+                0.0,
+            ),
+            UnitQuaternion::from_axis_angle(
+                &Vector3::z_axis(),
+                noise.gauss(cfg.placement.rotation_std),
+            ),
         );
         let centre = needle0.translation.vector;
         let placed = Translation3::from(centre) * place * Translation3::from(-centre) * needle0;
         let mut wc = WorldConfig {
             seed: cfg.seed.wrapping_mul(1000).wrapping_add(i as u64),
-            initial_needle: InitialNeedle::Resting { needle_in_world: placed },
+            initial_needle: InitialNeedle::Resting {
+                needle_in_world: placed,
+            },
             table_z,
             ..WorldConfig::default()
         };
@@ -237,7 +248,11 @@ pub fn run_pickups(cfg: &PickupConfig) -> Result<(Vec<PickupTrial>, PickupStats)
             * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), p[1])
             * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), p[2]);
         let commanded = tip0 * rot;
-        let acc = if p == [0.0; 3] { acc_zero } else { noise.pose(&cfg.accuracy) };
+        let acc = if p == [0.0; 3] {
+            acc_zero
+        } else {
+            noise.pose(&cfg.accuracy)
+        };
         let grasp_tip = commanded * acc * noise.pose(&cfg.repeatability);
         let lift_tip = known * acc_known * noise.pose(&cfg.repeatability);
         let away = ArmInput {
@@ -249,7 +264,16 @@ pub fn run_pickups(cfg: &PickupConfig) -> Result<(Vec<PickupTrial>, PickupStats)
             jaw_angle: 1.0,
         };
         world.step(0.0, &[open, away])?;
-        world.step(0.1, &[ArmInput { jaw_angle: -0.17, ..open }, away])?;
+        world.step(
+            0.1,
+            &[
+                ArmInput {
+                    jaw_angle: -0.17,
+                    ..open
+                },
+                away,
+            ],
+        )?;
         world.step(
             0.2,
             &[
@@ -275,14 +299,30 @@ pub fn run_pickups(cfg: &PickupConfig) -> Result<(Vec<PickupTrial>, PickupStats)
             error,
         });
     }
-    let ok: Vec<[f64; 6]> = trials.iter().filter(|t| t.held && t.seated).filter_map(|t| t.error).collect();
-    let col = |j: usize, scale: f64| sample_std(&ok.iter().map(|e| e[j] * scale).collect::<Vec<_>>());
+    let ok: Vec<[f64; 6]> = trials
+        .iter()
+        .filter(|t| t.held && t.seated)
+        .filter_map(|t| t.error)
+        .collect();
+    let col =
+        |j: usize, scale: f64| sample_std(&ok.iter().map(|e| e[j] * scale).collect::<Vec<_>>());
     let deg = 180.0 / std::f64::consts::PI;
     let stats = PickupStats {
         trials: trials.len(),
         successes: ok.len(),
-        success_rate: if trials.is_empty() { 0.0 } else { ok.len() as f64 / trials.len() as f64 },
-        std: [col(0, 1e3), col(1, 1e3), col(2, 1e3), col(5, deg), col(4, deg), col(3, deg)],
+        success_rate: if trials.is_empty() {
+            0.0
+        } else {
+            ok.len() as f64 / trials.len() as f64
+        },
+        std: [
+            col(0, 1e3),
+            col(1, 1e3),
+            col(2, 1e3),
+            col(5, deg),
+            col(4, deg),
+            col(3, deg),
+        ],
     };
     Ok((trials, stats))
 }
@@ -299,7 +339,10 @@ mod tests {
         });
         assert_eq!(p.len(), 19);
         assert_eq!(p.iter().filter(|x| x[2] != 0.0).count(), 6);
-        assert_eq!(perturbations(&PickupKind::Stationary { trials: 10 }).len(), 10);
+        assert_eq!(
+            perturbations(&PickupKind::Stationary { trials: 10 }).len(),
+            10
+        );
     }
 
     #[test]
@@ -316,7 +359,10 @@ mod tests {
             // the yaw is at most 0.3/10 rad (1.72°), which moves N_T (18.4 mm from the grasp
             // point) by at most 0.55 mm
             assert!(e[..3].iter().all(|v| v.abs() < 0.6e-3), "{e:?}");
-            assert!(e[3..].iter().all(|v| v.abs() < 1.75f64.to_radians()), "{e:?}");
+            assert!(
+                e[3..].iter().all(|v| v.abs() < 1.75f64.to_radians()),
+                "{e:?}"
+            );
         }
     }
 }

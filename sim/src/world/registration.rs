@@ -37,6 +37,9 @@ impl Registration {
     /// The error of arm `arm`'s estimate: `estimated · true⁻¹` (in the base frame); `None` for an
     /// arm index other than 0 or 1.
     pub fn error(&self, arm: usize) -> Option<Isometry3<f64>> {
-        Some(self.estimated_left_camera_in_base.get(arm)? * self.true_left_camera_in_base.get(arm)?.inverse())
+        Some(
+            self.estimated_left_camera_in_base.get(arm)?
+                * self.true_left_camera_in_base.get(arm)?.inverse(),
+        )
     }
 }

@@ -63,7 +63,9 @@ impl ThreadConfig {
             self.break_tension,
             self.cut_through_tension,
         ];
-        f.iter().all(|v| v.is_finite() && *v >= 0.0) && self.length > 0.0 && self.axial_stiffness > 0.0
+        f.iter().all(|v| v.is_finite() && *v >= 0.0)
+            && self.length > 0.0
+            && self.axial_stiffness > 0.0
     }
 }
 
@@ -80,9 +82,7 @@ pub(crate) struct Segment {
 
 impl Segment {
     pub(crate) fn tension(&self, ea: f64) -> f64 {
-        if self.tail {
-            0.0
-        } else if self.length >= self.span {
+        if self.tail || self.length >= self.span {
             0.0
         } else {
             ea * (self.span - self.length) / self.length.max(1e-6)
@@ -119,8 +119,16 @@ pub(crate) fn relax(segments: &mut [Segment], loose_total: f64, cfg: &ThreadConf
             continue;
         }
         // give Δ ∈ [0, max] from up to down so that T_down − T_up = friction
-        let max = if up.tail { up.length } else { (up.length - 1e-6).max(0.0) };
-        let f = |d: f64| tension_at(&down, down.length + d, ea) - tension_at(&up, up.length - d, ea) - cfg.channel_friction;
+        let max = if up.tail {
+            up.length
+        } else {
+            (up.length - 1e-6).max(0.0)
+        };
+        let f = |d: f64| {
+            tension_at(&down, down.length + d, ea)
+                - tension_at(&up, up.length - d, ea)
+                - cfg.channel_friction
+        };
         let d = if f(max) > 0.0 {
             max
         } else {
@@ -160,10 +168,26 @@ mod tests {
     fn newest_loop_tightens_first_then_tension_reaches_older() {
         let cfg = ThreadConfig::default();
         let mut segs = vec![
-            Segment { length: 0.0, span: 0.0, tail: true },
-            Segment { length: 0.030, span: 0.010, tail: false }, // loop 1, 20 mm slack
-            Segment { length: 0.020, span: 0.010, tail: false }, // loop 2, 10 mm slack
-            Segment { length: 0.0, span: 0.050, tail: false },   // free: needle 50 mm away
+            Segment {
+                length: 0.0,
+                span: 0.0,
+                tail: true,
+            },
+            Segment {
+                length: 0.030,
+                span: 0.010,
+                tail: false,
+            }, // loop 1, 20 mm slack
+            Segment {
+                length: 0.020,
+                span: 0.010,
+                tail: false,
+            }, // loop 2, 10 mm slack
+            Segment {
+                length: 0.0,
+                span: 0.050,
+                tail: false,
+            }, // free: needle 50 mm away
         ];
         // loose thread total: 50 mm of loops + 60 mm free
         let t = relax(&mut segs, 0.110, &cfg);

@@ -147,7 +147,13 @@ pub(crate) struct TissueModel {
 /// Samples per spline span.
 const SAMPLES_PER_SPAN: usize = 32;
 
-fn catmull_rom(p0: Point3<f64>, p1: Point3<f64>, p2: Point3<f64>, p3: Point3<f64>, t: f64) -> Point3<f64> {
+fn catmull_rom(
+    p0: Point3<f64>,
+    p1: Point3<f64>,
+    p2: Point3<f64>,
+    p3: Point3<f64>,
+    t: f64,
+) -> Point3<f64> {
     let t2 = t * t;
     let t3 = t2 * t;
     let v = (p1.coords * 2.0)
@@ -164,17 +170,26 @@ impl TissueModel {
         if !pos(phantom.size_x) || !pos(phantom.size_y) {
             return Err("tissue size");
         }
-        if !pos(phantom.skin_thickness) || !(phantom.foam_thickness.is_finite() && phantom.foam_thickness >= 0.0) {
+        let nonneg = |v: f64| v.is_finite() && v >= 0.0;
+        if !(pos(phantom.skin_thickness) && nonneg(phantom.foam_thickness)) {
             return Err("tissue thickness");
         }
         let w = &phantom.wound;
-        if !(w.gap.is_finite() && w.gap >= 0.0) || !(w.depth.is_finite() && w.depth >= 0.0) {
+        if !(nonneg(w.gap) && nonneg(w.depth)) {
             return Err("wound gap or depth");
         }
-        if w.points.len() < 2 || w.points.iter().any(|p| !p.coords.iter().all(|c| c.is_finite())) {
+        if w.points.len() < 2
+            || w.points
+                .iter()
+                .any(|p| !p.coords.iter().all(|c| c.is_finite()))
+        {
             return Err("wound points (need at least 2 finite points)");
         }
-        let flat: Vec<Point3<f64>> = w.points.iter().map(|p| Point3::new(p.x, p.y, 0.0)).collect();
+        let flat: Vec<Point3<f64>> = w
+            .points
+            .iter()
+            .map(|p| Point3::new(p.x, p.y, 0.0))
+            .collect();
         let n = flat.len();
         let mut line: Vec<(Point3<f64>, f64)> = Vec::with_capacity((n - 1) * SAMPLES_PER_SPAN + 1);
         for i in 0..n - 1 {
@@ -213,7 +228,11 @@ impl TissueModel {
             let ab = Vector3::new(b.x - a.x, b.y - a.y, 0.0);
             let ap = Vector3::new(p.x - a.x, p.y - a.y, 0.0);
             let l2 = ab.norm_squared();
-            let t = if l2 > 0.0 { (ap.dot(&ab) / l2).clamp(0.0, 1.0) } else { 0.0 };
+            let t = if l2 > 0.0 {
+                (ap.dot(&ab) / l2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
             let d = ap - ab * t;
             let dist = d.norm();
             if dist < best.0 {
@@ -260,7 +279,11 @@ impl TissueModel {
             let a = self.line[i.saturating_sub(1)].0;
             let b = self.line[(i + 1).min(n - 1)].0;
             let t = Vector3::new(b.x - a.x, b.y - a.y, 0.0);
-            let t = if t.norm() > 0.0 { t.normalize() } else { Vector3::x() };
+            let t = if t.norm() > 0.0 {
+                t.normalize()
+            } else {
+                Vector3::x()
+            };
             let nrm = Vector3::new(-t.y, t.x, 0.0);
             let p = self.line[i].0;
             left.push(p + nrm * half);
@@ -292,12 +315,24 @@ mod tests {
         assert!((m.wound_length() - 0.030).abs() < 1e-9);
         assert_eq!(m.region(&Point3::new(0.0, 0.0, 0.001)), Region::Outside);
         assert_eq!(m.region(&Point3::new(0.0, 0.0, -0.001)), Region::Cleft);
-        assert_eq!(m.region(&Point3::new(0.0, 0.003, -0.0005)), Region::Skin(Side::Left));
-        assert_eq!(m.region(&Point3::new(0.0, -0.003, -0.004)), Region::Foam(Side::Right));
+        assert_eq!(
+            m.region(&Point3::new(0.0, 0.003, -0.0005)),
+            Region::Skin(Side::Left)
+        );
+        assert_eq!(
+            m.region(&Point3::new(0.0, -0.003, -0.004)),
+            Region::Foam(Side::Right)
+        );
         // below the wound's floor the tissue is continuous
-        assert_eq!(m.region(&Point3::new(0.0, 0.0001, -0.006)), Region::Foam(Side::Left));
+        assert_eq!(
+            m.region(&Point3::new(0.0, 0.0001, -0.006)),
+            Region::Foam(Side::Left)
+        );
         // beyond the wound's ends there is no cleft
-        assert_eq!(m.region(&Point3::new(0.02, -0.002, -0.0005)), Region::Skin(Side::Right));
+        assert_eq!(
+            m.region(&Point3::new(0.02, -0.002, -0.0005)),
+            Region::Skin(Side::Right)
+        );
         assert_eq!(m.region(&Point3::new(0.0, 0.0, -0.021)), Region::Outside);
     }
 
@@ -332,8 +367,10 @@ mod tests {
         let mut ph = TissuePhantom::default();
         ph.wound.points.truncate(1);
         assert!(TissueModel::new(ph).is_err());
-        let mut ph = TissuePhantom::default();
-        ph.skin_thickness = f64::NAN;
+        let ph = TissuePhantom {
+            skin_thickness: f64::NAN,
+            ..TissuePhantom::default()
+        };
         assert!(TissueModel::new(ph).is_err());
     }
 }
