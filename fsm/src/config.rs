@@ -406,11 +406,15 @@ mod tests {
             c.validate().unwrap_err().field,
             "right_safety.max_tip_speed"
         );
-        let mut c = TaskConfig::default();
-        c.period = f64::NAN;
+        let c = TaskConfig {
+            period: f64::NAN,
+            ..TaskConfig::default()
+        };
         assert_eq!(c.validate().unwrap_err().field, "period");
-        let mut c = TaskConfig::default();
-        c.needle = SutureNeedle::from_length(0.01, 0.5, 0.3e-3);
+        let c = TaskConfig {
+            needle: SutureNeedle::from_length(0.01, 0.5, 0.3e-3),
+            ..TaskConfig::default()
+        };
         assert_eq!(c.validate().unwrap_err().field, "snap");
     }
 }

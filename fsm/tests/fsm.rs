@@ -806,8 +806,10 @@ fn four_throws_with_the_scp_planner() {
 
 #[test]
 fn flat_jaws_rely_on_perception_for_the_grasp() {
-    let mut cfg = TaskConfig::default();
-    cfg.snap = None;
+    let cfg = TaskConfig {
+        snap: None,
+        ..TaskConfig::default()
+    };
     let mut h = harness(cfg.clone());
     {
         // without a SNAP the needle sits 12° and 1 mm off the nominal grasp
