@@ -1,0 +1,219 @@
+//! The report's Table 7.1 experiment and the occlusion accuracy table, on `mts_sim::render`
+//! images (the project's renderer; the tracker never sees ground truth).
+//!
+//! `cargo run --release -p hil-tests --example tracking_table -- [poses_7_1=20] [poses_abs=200]`
+//!
+//! * Table 7.1: a needle held rigidly in a needle driver is moved to random poses; at each the
+//!   tracker estimates the needle, and the needle-to-jaw pose is computed with the jaw pose from
+//!   "kinematics" (exact, or with kinematic noise of 1 mm / 1° 1-σ). The standard deviations of
+//!   x, y, z (mm) and yaw, pitch, roll (deg) are printed next to the report's.
+//! * Accuracy: free needles at random poses with 0 %, 30 % and 60 % of the arc hidden by an
+//!   occluder at the tip (as in tissue); absolute tip errors against the rendered ground truth.
+
+use mts_hal::SutureNeedle;
+use mts_sim::render::{NeedleInstance, OcclusionAnchor, Renderer, Scene, StereoRig, ToolShape};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use needle_tracker::{Prior, TrackError, Tracker, TrackerConfig};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// The report's Table 7.1 standard deviations: x, y, z (mm); yaw, pitch, roll (deg).
+pub const REPORT_7_1: [f64; 6] = [2.182, 1.23, 1.54, 2.495, 4.699, 4.329];
+
+/// A random needle pose in the world, in front of the default rig, plane roughly facing it.
+pub fn random_needle_in_world(rig: &StereoRig, rng: &mut ChaCha8Rng) -> Isometry3<f64> {
+    let cam = rig.left_camera_in_world.translation.vector;
+    let centre = Vector3::new(
+        rng.random_range(-0.03..0.03),
+        rng.random_range(-0.02..0.02),
+        rng.random_range(0.025..0.045),
+    );
+    let to_cam = (cam - centre).normalize();
+    // normal within 45° of the direction to the cameras
+    let tilt = rng.random_range(0.0..45f64.to_radians());
+    let az = rng.random_range(0.0..std::f64::consts::TAU);
+    let perp = to_cam.cross(&Vector3::z()).normalize();
+    let perp = UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_normalize(to_cam), az) * perp;
+    let n = UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_normalize(perp), tilt) * to_cam;
+    let align = UnitQuaternion::rotation_between(&Vector3::z(), &n).unwrap_or_else(UnitQuaternion::identity);
+    let spin = rng.random_range(0.0..std::f64::consts::TAU);
+    Isometry3::from_parts(
+        Translation3::from(centre),
+        align * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), spin),
+    )
+}
+
+/// Tip errors (m, deg) of an estimate against the truth, both in the left camera frame.
+pub fn tip_error(
+    est_tip_in_left: &Isometry3<f64>,
+    truth_needle_in_left: &Isometry3<f64>,
+    needle: &SutureNeedle,
+) -> (f64, f64) {
+    let t = truth_needle_in_left * needle.tip_in_needle();
+    (
+        (est_tip_in_left.translation.vector - t.translation.vector).norm(),
+        est_tip_in_left.rotation.angle_to(&t.rotation).to_degrees(),
+    )
+}
+
+/// Row of the occlusion table.
+#[derive(Debug, Clone)]
+pub struct AccuracyRow {
+    /// Hidden fraction of the arc.
+    pub occlusion: f64,
+    /// Poses tried.
+    pub tried: usize,
+    /// Tip position errors, m (tracked poses only).
+    pub pos: Vec<f64>,
+    /// Tip orientation errors, deg.
+    pub ang: Vec<f64>,
+    /// Typed rejections.
+    pub rejected: usize,
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Absolute accuracy on `n` rendered poses with `occlusion` of the arc hidden at the tip.
+///
+/// # Errors
+/// Renderer errors.
+pub fn accuracy(n: usize, occlusion: f64, seed: u64) -> Result<AccuracyRow, Box<dyn std::error::Error>> {
+    let rig = StereoRig::report_default();
+    let needle = SutureNeedle::default();
+    let mut renderer = Renderer::new(rig.clone())?;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let world_in_left = rig.left_camera_in_world.inverse();
+    let mut row = AccuracyRow { occlusion, tried: n, pos: vec![], ang: vec![], rejected: 0 };
+    for i in 0..n {
+        let truth_w = random_needle_in_world(&rig, &mut rng);
+        let mut scene = Scene::default();
+        scene.needle = Some(NeedleInstance::new(needle, truth_w));
+        if occlusion > 0.0 {
+            let (occ, _) = renderer.fit_arc_occluder(&scene, occlusion, OcclusionAnchor::Tip)?;
+            if let Some(o) = occ {
+                scene.tools.push(o);
+            }
+        }
+        let frame = renderer.render(&scene, seed.wrapping_mul(1000) + i as u64)?;
+        let truth = world_in_left * truth_w;
+        // prior as from kinematics: 2 mm and ~3° off
+        let mut guess = truth;
+        guess.translation.vector += Vector3::new(rng.random_range(-0.002..0.002), rng.random_range(-0.002..0.002), rng.random_range(-0.002..0.002));
+        guess.rotation = UnitQuaternion::from_scaled_axis(Vector3::new(rng.random_range(-0.05..0.05), rng.random_range(-0.05..0.05), rng.random_range(-0.05..0.05))) * guess.rotation;
+        let mut tracker = Tracker::new(rig.calibration.clone(), needle, TrackerConfig::default())?;
+        let prior = Prior::Needle { needle_in_left: guess, position_sigma: 0.004 };
+        match tracker.update(&frame, Some(&prior)) {
+            Ok(est) => {
+                let (p, a) = tip_error(&est.tip_in_left, &truth, &needle);
+                row.pos.push(p);
+                row.ang.push(a);
+            }
+            Err(_e @ TrackError::OpenCv { .. }) => return Err(Box::new(_e)),
+            Err(_) => row.rejected += 1,
+        }
+    }
+    Ok(row)
+}
+
+/// Table 7.1: std devs of the estimated needle-to-jaw pose over `n` held poses.
+/// Returns `[x, y, z (m), yaw, pitch, roll (rad)]` and the number of poses tracked.
+///
+/// # Errors
+/// Renderer errors.
+pub fn table_7_1(n: usize, kinematic_noise: bool, seed: u64) -> Result<([f64; 6], usize), Box<dyn std::error::Error>> {
+    let rig = StereoRig::report_default();
+    let needle = SutureNeedle::default();
+    let mut renderer = Renderer::new(rig.clone())?;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let world_in_left = rig.left_camera_in_world.inverse();
+    // the grasp: jaw at the suture end region, jaw z along the needle's normal-ish
+    let needle_in_jaw = Isometry3::from_parts(
+        Translation3::new(0.0, -needle.radius * 0.95, 0.004),
+        UnitQuaternion::from_euler_angles(0.1, -0.2, 0.3),
+    );
+    let mut rel = Vec::new();
+    for i in 0..n {
+        let needle_w = random_needle_in_world(&rig, &mut rng);
+        let jaw_w = needle_w * needle_in_jaw.inverse();
+        let mut scene = Scene::default();
+        scene.needle = Some(NeedleInstance::new(needle, needle_w));
+        scene.tools.extend(ToolShape::needle_driver(&jaw_w, 0.0, 0.08));
+        let frame = renderer.render(&scene, seed.wrapping_mul(7919) + i as u64)?;
+        // the jaw pose the kinematics report
+        let jaw_kin = if kinematic_noise {
+            let dp = Vector3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)) * 1e-3 * 3f64.sqrt();
+            let dr = Vector3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)) * 1f64.to_radians() * 3f64.sqrt();
+            Isometry3::from_parts(Translation3::from(dp), UnitQuaternion::from_scaled_axis(dr)) * jaw_w
+        } else {
+            jaw_w
+        };
+        let prior = Prior::Needle { needle_in_left: world_in_left * jaw_kin * needle_in_jaw, position_sigma: 0.004 };
+        let mut tracker = Tracker::new(rig.calibration.clone(), needle, TrackerConfig::default())?;
+        if let Ok(est) = tracker.update(&frame, Some(&prior)) {
+            let est_in_jaw = jaw_kin.inverse() * rig.left_camera_in_world * est.needle_in_left;
+            rel.push(est_in_jaw);
+        }
+    }
+    let k = rel.len().max(1) as f64;
+    let mean_t = rel.iter().fold(Vector3::zeros(), |a, p| a + p.translation.vector) / k;
+    let mean_r = rel.first().map(|p| p.rotation).unwrap_or_else(UnitQuaternion::identity);
+    let mut sd = [0.0; 6];
+    for p in &rel {
+        let d = p.translation.vector - mean_t;
+        // orientation deviation from the first estimate, as yaw (z), pitch (y), roll (x)
+        let (roll, pitch, yaw) = (mean_r.inverse() * p.rotation).euler_angles();
+        for (j, v) in [d.x, d.y, d.z, yaw, pitch, roll].iter().enumerate() {
+            sd[j] += v * v;
+        }
+    }
+    // angles: std about their mean
+    let mut means = [0.0; 3];
+    for p in &rel {
+        let (roll, pitch, yaw) = (mean_r.inverse() * p.rotation).euler_angles();
+        means[0] += yaw / k;
+        means[1] += pitch / k;
+        means[2] += roll / k;
+    }
+    for j in 0..3 {
+        sd[j] = (sd[j] / (k - 1.0).max(1.0)).sqrt();
+        sd[3 + j] = ((sd[3 + j] / k - means[j] * means[j]).max(0.0) * k / (k - 1.0).max(1.0)).sqrt();
+    }
+    Ok((sd, rel.len()))
+}
+
+#[allow(dead_code)]
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<usize> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
+    let n71 = args.first().copied().unwrap_or(20);
+    let nabs = args.get(1).copied().unwrap_or(200);
+    println!("Table 7.1 (needle-to-jaw pose std dev over {n71} held poses, mts_sim::render images)");
+    println!("{:28} {:>7} {:>7} {:>7} | {:>7} {:>7} {:>7}", "", "x mm", "y mm", "z mm", "yaw°", "pitch°", "roll°");
+    let r = REPORT_7_1;
+    println!("{:28} {:7.2} {:7.2} {:7.2} | {:7.2} {:7.2} {:7.2}", "report (dVRK)", r[0], r[1], r[2], r[3], r[4], r[5]);
+    for noise in [false, true] {
+        let (sd, ok) = table_7_1(n71, noise, 71)?;
+        let label = format!("sim, kin. noise {} ({ok}/{n71})", if noise { "on " } else { "off" });
+        println!(
+            "{label:28} {:7.2} {:7.2} {:7.2} | {:7.2} {:7.2} {:7.2}",
+            sd[0] * 1e3, sd[1] * 1e3, sd[2] * 1e3, sd[3].to_degrees(), sd[4].to_degrees(), sd[5].to_degrees()
+        );
+    }
+    println!();
+    println!("Absolute tip error vs ground truth, {nabs} rendered poses per row (occluder at the tip)");
+    println!("{:10} {:>9} {:>14} {:>14} {:>12} {:>12}", "occluded", "tracked", "median mm", "p90 mm", "median °", "p90 °");
+    for occ in [0.0, 0.3, 0.6] {
+        let mut row = accuracy(nabs, occ, 17 + (occ * 10.0) as u64)?;
+        let tracked = row.pos.len();
+        let p90 = |v: &mut Vec<f64>| { v.sort_by(f64::total_cmp); v.get(v.len() * 9 / 10).copied().unwrap_or(f64::NAN) };
+        let (mp, ma) = (median(&mut row.pos), median(&mut row.ang));
+        let (pp, pa) = (p90(&mut row.pos), p90(&mut row.ang));
+        println!("{:9.0}% {:>5}/{:<3} {:14.3} {:14.3} {:12.2} {:12.2}", occ * 100.0, tracked, row.tried, mp * 1e3, pp * 1e3, ma, pa);
+    }
+    Ok(())
+}
