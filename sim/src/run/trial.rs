@@ -295,38 +295,43 @@ pub fn run_trial(opts: &RunOptions, trial: usize) -> Result<TrialResult, RunErro
     rig_task.calibration = calibration.clone();
     let camera = SimStereoCamera::new(rig_render.clone(), shared.clone(), seed)?
         .with_clock(dyn_clock.clone())
-        .with_reported_calibration(calibration);
+        .with_reported_calibration(calibration.clone());
+    let tracker_calibration = calibration;
 
     // --- the state machine
-    let mut cfg = TaskConfig::default();
-    cfg.snap = if opts.snap {
-        Some(wcfg.arms[0].jaw)
-    } else {
-        None
+    let cfg = TaskConfig {
+        snap: opts.snap.then_some(wcfg.arms[0].jaw),
+        needle: wcfg.needle,
+        speeds: mts_fsm::Speeds {
+            free: opts.speed,
+            ..mts_fsm::Speeds::default()
+        },
+        jaw_in_tip: wcfg.arms[0].jaw_in_tip,
+        handling: mts_fsm::HandlingConfig {
+            suture_grasp_s: match wcfg.initial_needle {
+                world::InitialNeedle::InJaw { grasp_s, .. } => Some(grasp_s),
+                world::InitialNeedle::Resting { .. } => None,
+            },
+            ..mts_fsm::HandlingConfig::default()
+        },
+        ..TaskConfig::default()
     };
-    cfg.needle = wcfg.needle;
-    cfg.speeds.free = opts.speed;
-    cfg.jaw_in_tip = wcfg.arms[0].jaw_in_tip;
-    if let world::InitialNeedle::InJaw { grasp_s, .. } = wcfg.initial_needle {
-        cfg.handling.suture_grasp_s = Some(grasp_s);
-    }
     let planner: Box<dyn ThrowPlanner> = match opts.planner {
         PlannerBackend::Arc => Box::new(ArcPlanner::default()),
-        PlannerBackend::Scp => {
-            return Err(RunError::Unavailable(
-                "the SCP planner adapter is not built into the runner yet; use --planner arc"
-                    .into(),
-            ))
+        PlannerBackend::Scp => Box::new(mts_fsm::adapters::planner::ScpPlanner::default()),
+    };
+    let perception: Box<dyn NeedlePerception> = match opts.perception {
+        PerceptionBackend::OpenLoop => Box::new(OpenLoopPerception::new(cfg.needle)),
+        PerceptionBackend::Tracker => {
+            let tracker = needle_tracker::Tracker::new(
+                tracker_calibration,
+                cfg.needle,
+                needle_tracker::TrackerConfig::default(),
+            )
+            .map_err(|e| RunError::Unavailable(format!("tracker set-up: {e}")))?;
+            Box::new(mts_fsm::adapters::tracker::TrackerPerception::new(tracker))
         }
     };
-    let perception: Box<dyn NeedlePerception> =
-        match opts.perception {
-            PerceptionBackend::OpenLoop => Box::new(OpenLoopPerception::new(cfg.needle)),
-            PerceptionBackend::Tracker => return Err(RunError::Unavailable(
-                "the tracker adapter is not built into the runner yet; use --perception open-loop"
-                    .into(),
-            )),
-        };
     let period = cfg.period;
     let mut task = SutureTask::new(
         cfg,
