@@ -18,7 +18,7 @@
 //! repr.emit(&mut buf, CrcMode::Full).unwrap();
 //! assert_eq!(&buf[12..], &0x9111_E555u32.to_be_bytes());
 //! ```
+pub mod arm;
 pub mod board;
 pub mod transport;
 pub mod wire;
-pub mod arm;

@@ -35,7 +35,8 @@ pub fn random_needle_in_world(rig: &StereoRig, rng: &mut ChaCha8Rng) -> Isometry
     let perp = to_cam.cross(&Vector3::z()).normalize();
     let perp = UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_normalize(to_cam), az) * perp;
     let n = UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_normalize(perp), tilt) * to_cam;
-    let align = UnitQuaternion::rotation_between(&Vector3::z(), &n).unwrap_or_else(UnitQuaternion::identity);
+    let align = UnitQuaternion::rotation_between(&Vector3::z(), &n)
+        .unwrap_or_else(UnitQuaternion::identity);
     let spin = rng.random_range(0.0..std::f64::consts::TAU);
     Isometry3::from_parts(
         Translation3::from(centre),
@@ -83,17 +84,29 @@ fn median(v: &mut [f64]) -> f64 {
 ///
 /// # Errors
 /// Renderer errors.
-pub fn accuracy(n: usize, occlusion: f64, seed: u64) -> Result<AccuracyRow, Box<dyn std::error::Error>> {
+pub fn accuracy(
+    n: usize,
+    occlusion: f64,
+    seed: u64,
+) -> Result<AccuracyRow, Box<dyn std::error::Error>> {
     let rig = StereoRig::report_default();
     let needle = SutureNeedle::default();
     let mut renderer = Renderer::new(rig.clone())?;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let world_in_left = rig.left_camera_in_world.inverse();
-    let mut row = AccuracyRow { occlusion, tried: n, pos: vec![], ang: vec![], rejected: 0 };
+    let mut row = AccuracyRow {
+        occlusion,
+        tried: n,
+        pos: vec![],
+        ang: vec![],
+        rejected: 0,
+    };
     for i in 0..n {
         let truth_w = random_needle_in_world(&rig, &mut rng);
-        let mut scene = Scene::default();
-        scene.needle = Some(NeedleInstance::new(needle, truth_w));
+        let mut scene = Scene {
+            needle: Some(NeedleInstance::new(needle, truth_w)),
+            ..Scene::default()
+        };
         if occlusion > 0.0 {
             let (occ, _) = renderer.fit_arc_occluder(&scene, occlusion, OcclusionAnchor::Tip)?;
             if let Some(o) = occ {
@@ -104,10 +117,21 @@ pub fn accuracy(n: usize, occlusion: f64, seed: u64) -> Result<AccuracyRow, Box<
         let truth = world_in_left * truth_w;
         // prior as from kinematics: 2 mm and ~3° off
         let mut guess = truth;
-        guess.translation.vector += Vector3::new(rng.random_range(-0.002..0.002), rng.random_range(-0.002..0.002), rng.random_range(-0.002..0.002));
-        guess.rotation = UnitQuaternion::from_scaled_axis(Vector3::new(rng.random_range(-0.05..0.05), rng.random_range(-0.05..0.05), rng.random_range(-0.05..0.05))) * guess.rotation;
+        guess.translation.vector += Vector3::new(
+            rng.random_range(-0.002..0.002),
+            rng.random_range(-0.002..0.002),
+            rng.random_range(-0.002..0.002),
+        );
+        guess.rotation = UnitQuaternion::from_scaled_axis(Vector3::new(
+            rng.random_range(-0.05..0.05),
+            rng.random_range(-0.05..0.05),
+            rng.random_range(-0.05..0.05),
+        )) * guess.rotation;
         let mut tracker = Tracker::new(rig.calibration.clone(), needle, TrackerConfig::default())?;
-        let prior = Prior::Needle { needle_in_left: guess, position_sigma: 0.004 };
+        let prior = Prior::Needle {
+            needle_in_left: guess,
+            position_sigma: 0.004,
+        };
         match tracker.update(&frame, Some(&prior)) {
             Ok(est) => {
                 let (p, a) = tip_error(&est.tip_in_left, &truth, &needle);
@@ -126,7 +150,11 @@ pub fn accuracy(n: usize, occlusion: f64, seed: u64) -> Result<AccuracyRow, Box<
 ///
 /// # Errors
 /// Renderer errors.
-pub fn table_7_1(n: usize, kinematic_noise: bool, seed: u64) -> Result<([f64; 6], usize), Box<dyn std::error::Error>> {
+pub fn table_7_1(
+    n: usize,
+    kinematic_noise: bool,
+    seed: u64,
+) -> Result<([f64; 6], usize), Box<dyn std::error::Error>> {
     let rig = StereoRig::report_default();
     let needle = SutureNeedle::default();
     let mut renderer = Renderer::new(rig.clone())?;
@@ -141,19 +169,37 @@ pub fn table_7_1(n: usize, kinematic_noise: bool, seed: u64) -> Result<([f64; 6]
     for i in 0..n {
         let needle_w = random_needle_in_world(&rig, &mut rng);
         let jaw_w = needle_w * needle_in_jaw.inverse();
-        let mut scene = Scene::default();
-        scene.needle = Some(NeedleInstance::new(needle, needle_w));
-        scene.tools.extend(ToolShape::needle_driver(&jaw_w, 0.0, 0.08));
+        let mut scene = Scene {
+            needle: Some(NeedleInstance::new(needle, needle_w)),
+            ..Scene::default()
+        };
+        scene
+            .tools
+            .extend(ToolShape::needle_driver(&jaw_w, 0.0, 0.08));
         let frame = renderer.render(&scene, seed.wrapping_mul(7919) + i as u64)?;
         // the jaw pose the kinematics report
         let jaw_kin = if kinematic_noise {
-            let dp = Vector3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)) * 1e-3 * 3f64.sqrt();
-            let dr = Vector3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)) * 1f64.to_radians() * 3f64.sqrt();
-            Isometry3::from_parts(Translation3::from(dp), UnitQuaternion::from_scaled_axis(dr)) * jaw_w
+            let dp = Vector3::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+            ) * 1e-3
+                * 3f64.sqrt();
+            let dr = Vector3::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+            ) * 1f64.to_radians()
+                * 3f64.sqrt();
+            Isometry3::from_parts(Translation3::from(dp), UnitQuaternion::from_scaled_axis(dr))
+                * jaw_w
         } else {
             jaw_w
         };
-        let prior = Prior::Needle { needle_in_left: world_in_left * jaw_kin * needle_in_jaw, position_sigma: 0.004 };
+        let prior = Prior::Needle {
+            needle_in_left: world_in_left * jaw_kin * needle_in_jaw,
+            position_sigma: 0.004,
+        };
         let mut tracker = Tracker::new(rig.calibration.clone(), needle, TrackerConfig::default())?;
         if let Ok(est) = tracker.update(&frame, Some(&prior)) {
             let est_in_jaw = jaw_kin.inverse() * rig.left_camera_in_world * est.needle_in_left;
@@ -161,8 +207,14 @@ pub fn table_7_1(n: usize, kinematic_noise: bool, seed: u64) -> Result<([f64; 6]
         }
     }
     let k = rel.len().max(1) as f64;
-    let mean_t = rel.iter().fold(Vector3::zeros(), |a, p| a + p.translation.vector) / k;
-    let mean_r = rel.first().map(|p| p.rotation).unwrap_or_else(UnitQuaternion::identity);
+    let mean_t = rel
+        .iter()
+        .fold(Vector3::zeros(), |a, p| a + p.translation.vector)
+        / k;
+    let mean_r = rel
+        .first()
+        .map(|p| p.rotation)
+        .unwrap_or_else(UnitQuaternion::identity);
     let mut sd = [0.0; 6];
     for p in &rel {
         let d = p.translation.vector - mean_t;
@@ -182,38 +234,75 @@ pub fn table_7_1(n: usize, kinematic_noise: bool, seed: u64) -> Result<([f64; 6]
     }
     for j in 0..3 {
         sd[j] = (sd[j] / (k - 1.0).max(1.0)).sqrt();
-        sd[3 + j] = ((sd[3 + j] / k - means[j] * means[j]).max(0.0) * k / (k - 1.0).max(1.0)).sqrt();
+        sd[3 + j] =
+            ((sd[3 + j] / k - means[j] * means[j]).max(0.0) * k / (k - 1.0).max(1.0)).sqrt();
     }
     Ok((sd, rel.len()))
 }
 
 #[allow(dead_code)]
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let args: Vec<usize> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
+    let args: Vec<usize> = std::env::args()
+        .skip(1)
+        .filter_map(|a| a.parse().ok())
+        .collect();
     let n71 = args.first().copied().unwrap_or(20);
     let nabs = args.get(1).copied().unwrap_or(200);
-    println!("Table 7.1 (needle-to-jaw pose std dev over {n71} held poses, mts_sim::render images)");
-    println!("{:28} {:>7} {:>7} {:>7} | {:>7} {:>7} {:>7}", "", "x mm", "y mm", "z mm", "yaw°", "pitch°", "roll°");
+    println!(
+        "Table 7.1 (needle-to-jaw pose std dev over {n71} held poses, mts_sim::render images)"
+    );
+    println!(
+        "{:28} {:>7} {:>7} {:>7} | {:>7} {:>7} {:>7}",
+        "", "x mm", "y mm", "z mm", "yaw°", "pitch°", "roll°"
+    );
     let r = REPORT_7_1;
-    println!("{:28} {:7.2} {:7.2} {:7.2} | {:7.2} {:7.2} {:7.2}", "report (dVRK)", r[0], r[1], r[2], r[3], r[4], r[5]);
+    println!(
+        "{:28} {:7.2} {:7.2} {:7.2} | {:7.2} {:7.2} {:7.2}",
+        "report (dVRK)", r[0], r[1], r[2], r[3], r[4], r[5]
+    );
     for noise in [false, true] {
         let (sd, ok) = table_7_1(n71, noise, 71)?;
-        let label = format!("sim, kin. noise {} ({ok}/{n71})", if noise { "on " } else { "off" });
+        let label = format!(
+            "sim, kin. noise {} ({ok}/{n71})",
+            if noise { "on " } else { "off" }
+        );
         println!(
             "{label:28} {:7.2} {:7.2} {:7.2} | {:7.2} {:7.2} {:7.2}",
-            sd[0] * 1e3, sd[1] * 1e3, sd[2] * 1e3, sd[3].to_degrees(), sd[4].to_degrees(), sd[5].to_degrees()
+            sd[0] * 1e3,
+            sd[1] * 1e3,
+            sd[2] * 1e3,
+            sd[3].to_degrees(),
+            sd[4].to_degrees(),
+            sd[5].to_degrees()
         );
     }
     println!();
-    println!("Absolute tip error vs ground truth, {nabs} rendered poses per row (occluder at the tip)");
-    println!("{:10} {:>9} {:>14} {:>14} {:>12} {:>12}", "occluded", "tracked", "median mm", "p90 mm", "median °", "p90 °");
+    println!(
+        "Absolute tip error vs ground truth, {nabs} rendered poses per row (occluder at the tip)"
+    );
+    println!(
+        "{:10} {:>9} {:>14} {:>14} {:>12} {:>12}",
+        "occluded", "tracked", "median mm", "p90 mm", "median °", "p90 °"
+    );
     for occ in [0.0, 0.3, 0.6] {
         let mut row = accuracy(nabs, occ, 17 + (occ * 10.0) as u64)?;
         let tracked = row.pos.len();
-        let p90 = |v: &mut Vec<f64>| { v.sort_by(f64::total_cmp); v.get(v.len() * 9 / 10).copied().unwrap_or(f64::NAN) };
+        let p90 = |v: &mut Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            v.get(v.len() * 9 / 10).copied().unwrap_or(f64::NAN)
+        };
         let (mp, ma) = (median(&mut row.pos), median(&mut row.ang));
         let (pp, pa) = (p90(&mut row.pos), p90(&mut row.ang));
-        println!("{:9.0}% {:>5}/{:<3} {:14.3} {:14.3} {:12.2} {:12.2}", occ * 100.0, tracked, row.tried, mp * 1e3, pp * 1e3, ma, pa);
+        println!(
+            "{:9.0}% {:>5}/{:<3} {:14.3} {:14.3} {:12.2} {:12.2}",
+            occ * 100.0,
+            tracked,
+            row.tried,
+            mp * 1e3,
+            pp * 1e3,
+            ma,
+            pa
+        );
     }
     Ok(())
 }

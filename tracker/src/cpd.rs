@@ -652,7 +652,6 @@ mod tests {
                 max_iterations: 500,
                 tolerance: 1e-8,
                 rigid_scale: false,
-                ..CpdConfig::default()
             })
             .rigid(&x3, &y3, None, None)
             .unwrap();

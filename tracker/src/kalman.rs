@@ -238,7 +238,7 @@ impl PoseFilter {
             return UpdateOutcome::Initialised;
         };
         let d2 = (nu.transpose() * s_inv * nu)[(0, 0)];
-        if !(d2 <= c.gate) {
+        if d2.is_nan() || d2 > c.gate {
             self.miss();
             return UpdateOutcome::Rejected { d2 };
         }

@@ -175,9 +175,9 @@ fn draw(
                 let t = 0.75 + gx * (x as f64 / w as f64 - 0.5) + gy * (y as f64 / h as f64 - 0.5);
                 let i = ((y * w + x) * 3) as usize;
                 let base = [205.0 * t, 125.0 * t, 120.0 * t];
-                for c in 0..3 {
+                for (c, b) in base.iter().enumerate() {
                     if let Some(p) = data.get_mut(i + c) {
-                        *p = (base[c] * e).clamp(0.0, 255.0) as u8;
+                        *p = (b * e).clamp(0.0, 255.0) as u8;
                     }
                 }
             }

@@ -125,9 +125,10 @@ impl TrackerConfig {
         if pos.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
             return bad("stereo tolerances", "finite and > 0");
         }
-        if !(0.0..1.0).contains(&s.min_epipolar_angle_sin)
-            || !(0.0..1.0).contains(&s.full_view_tolerance)
-            || !(s.end_bias_px.is_finite() && s.end_bias_px >= 0.0)
+        if !((0.0..1.0).contains(&s.min_epipolar_angle_sin)
+            && (0.0..1.0).contains(&s.full_view_tolerance)
+            && s.end_bias_px.is_finite()
+            && s.end_bias_px >= 0.0)
         {
             return bad("stereo angles/bias", "in [0, 1) / ≥ 0");
         }
@@ -717,7 +718,7 @@ impl Tracker {
         let det = bm.determinant();
         let scale = bm.norm();
         // a collapsed ellipse (a line) cannot give an arc
-        if !(det.abs() > 1e-3 * scale * scale) || scale < 2.0 {
+        if det.is_nan() || det.abs() <= 1e-3 * scale * scale || scale < 2.0 {
             return Err(TrackError::DegenerateFit {
                 reason: "fitted ellipse is degenerate (line or point)",
             });
