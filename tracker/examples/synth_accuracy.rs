@@ -75,7 +75,7 @@ fn main() {
                 }
             };
             println!(
-                "{name:10} prior={use_prior:5}: ok {}/{n} tip pos median {:.3} mm p90 {:.3}; angle median {:.2}° p90 {:.2}°; {:.1} ms/frame",
+                "{name:10} prior={use_prior:5}: ok {}/{n} ({fails} typed errors) tip pos median {:.3} mm p90 {:.3}; angle median {:.2}° p90 {:.2}°; {:.1} ms/frame",
                 pos.len(), med(&pos), p90(&pos), med(&ang), p90(&ang), t_total / n as f64 * 1e3
             );
         }
