@@ -24,7 +24,7 @@ use std::time::{Duration, Instant};
 #[derive(Parser, Debug)]
 #[command(name = "dvrk", version, about = "dVRK FPGA1394/QLA board tool")]
 struct Cli {
-    /// transport: udp:IP[:PORT] | eth:IFACE | can:IFACE
+    /// transport: `udp:IP[:PORT]` | `eth:IFACE` | `can:IFACE`
     #[arg(long, short, default_value = "udp:169.254.0.100")]
     port: String,
     /// write every packet sent and received to this pcap file
