@@ -26,7 +26,7 @@
 //! | [`geometry`] | pose helpers, image-plane alignment, helical-loop length |
 //! | [`arc_planner`] | [`ArcPlanner`], a constant-curvature planner |
 //! | [`open_loop`] | [`OpenLoopPerception`], kinematic prediction as the estimate |
-//! | [`erased`] | [`Manipulator`], [`ErasedManipulator`]: `Box<dyn Manipulator<Error = HalError>>` |
+//! | [`erased`] | [`Manipulator`], [`erase`]: `Box<dyn Manipulator<Error = HalError>>` |
 //! | `adapters` | `needle-planner` (feature `planner`) and `needle-tracker` (feature `tracker`) |
 //!
 //! ## Example: four throws with ideal arms, open loop
@@ -91,7 +91,7 @@ pub use config::{
     ArmSafety, ConfigError, HandlingConfig, InsertionConfig, PerceptionConfig, RecoveryLimits,
     Speeds, TaskConfig, ThreadConfig,
 };
-pub use erased::{ErasedManipulator, Manipulator};
+pub use erased::{erase, Manipulator};
 pub use open_loop::OpenLoopPerception;
 pub use perception::{NeedleEstimate, NeedleHint, NeedlePerception, PerceptionError};
 pub use planning::{PlanError, SurgeonInput, ThrowPlan, ThrowPlanner};

@@ -196,7 +196,7 @@ struct Attempts {
 /// a stereo camera `S`, a planner `P` and a needle perception `N`.
 ///
 /// To mix arms of different drivers, use `A = Box<dyn Manipulator<Error = HalError>>` (see
-/// [`crate::Manipulator`] and [`crate::ErasedManipulator`]).
+/// [`crate::Manipulator`] and [`crate::erase`]).
 pub struct SutureTask<A, S, P, N>
 where
     A: Arm + Gripper,

@@ -5,9 +5,8 @@ mod common;
 
 use common::*;
 use mts_fsm::{
-    ArcPlanner, ErasedManipulator, FailureCause, FailureMode, Manipulator, PlanError, Role,
-    RunReport, SurgeonInput, SutureTask, TaskConfig, TaskOutcome, TaskStatus, ThrowOutcome,
-    ThrowPlan, ThrowPlanner,
+    ArcPlanner, FailureCause, FailureMode, Manipulator, PlanError, Role, RunReport, SurgeonInput,
+    SutureTask, TaskConfig, TaskOutcome, TaskStatus, ThrowOutcome, ThrowPlan, ThrowPlanner,
 };
 use mts_hal::mock::{Command, IdealStereoCamera, ManualClock};
 use mts_hal::{ErrorKind, HalError, SutureNeedle};
@@ -673,8 +672,8 @@ fn runs_on_erased_arms_through_run_loop() {
     let cfg = TaskConfig::default();
     let r = rig(&cfg, Isometry3::identity());
     let c: Arc<dyn mts_hal::Clock> = r.clock.clone();
-    let right: Box<dyn Manipulator<Error = HalError>> = ErasedManipulator::boxed(r.right);
-    let left: Box<dyn Manipulator<Error = HalError>> = ErasedManipulator::boxed(r.left);
+    let right: Box<dyn Manipulator<Error = HalError>> = mts_fsm::erase(r.right);
+    let left: Box<dyn Manipulator<Error = HalError>> = mts_fsm::erase(r.left);
     let mut task = SutureTask::new(
         cfg.clone(),
         right,
