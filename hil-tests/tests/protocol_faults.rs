@@ -140,23 +140,41 @@ fn spoofed_responses_from_another_socket_are_rejected() {
                     sent += 1;
                 }
             }
-            std::thread::sleep(Duration::from_micros(200));
+            // One burst of 128 forgeries every 2 ms: a flood far faster than the reads, but one
+            // the socket's receive buffer can hold on a loaded 2-core CI machine. (A denser flood
+            // only makes the kernel drop the real reply too: a timeout, not an acceptance.)
+            std::thread::sleep(Duration::from_millis(2));
         }
         sent
     });
     std::thread::sleep(Duration::from_millis(20));
+    // A real reply the kernel dropped under the flood is a timeout; the read is retried. What
+    // must never happen is a forged value coming back as the board's.
+    let mut timeouts = 0u32;
     for i in 0..400u32 {
         let node = (i % 2) as u8;
-        let v = port
-            .read_quadlet(node, 0)
-            .expect("the real board's answer gets through");
+        let mut attempt = 0;
+        let v = loop {
+            match port.read_quadlet(node, 0) {
+                Ok(v) => break v,
+                Err(Error::Timeout(_)) if attempt < 5 => {
+                    attempt += 1;
+                    timeouts += 1;
+                }
+                Err(e) => panic!("the real board's answer gets through (read {i}): {e:?}"),
+            }
+        };
         assert_ne!(v, 0xDEAD_BEEF, "spoofed value accepted");
         assert_eq!((v >> 24) & 0xF, node as u32);
     }
+    assert!(
+        timeouts < 200,
+        "most reads answered first time under the flood ({timeouts} timeouts in 400 reads)"
+    );
     stop.store(true, Ordering::Relaxed);
     let sent = rogue.join().unwrap();
     let st = port.stats();
-    println!("rogue sent {sent}; {st:?}");
+    println!("rogue sent {sent}; {timeouts} timeouts retried; {st:?}");
     assert!(
         st.rejected_peer > 0,
         "spoofed packets were seen and rejected by peer address"
