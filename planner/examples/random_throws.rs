@@ -40,8 +40,13 @@ fn main() -> anyhow::Result<()> {
         .accept_ratio(env("NP_ACCEPT", d.accept_ratio))
         .trust_initial(env("NP_TRUST", d.trust_initial))
         .steps(env("NP_STEPS", d.steps as f64) as usize)
+        .trust_expand(env("NP_EXPAND", d.trust_expand))
+        .trust_shrink(env("NP_SHRINK", d.trust_shrink))
+        .min_improvement(env("NP_MINIMP", d.min_improvement))
         .build()?;
     let mut times = Vec::new();
+    let mut cpu = Vec::new();
+    let mut rel_len = Vec::new();
     let (mut ok, mut converged) = (0usize, 0usize);
     let (mut worst_kin, mut worst_ball, mut worst_sd) = (0.0f64, 0.0f64, 0.0f64);
     let mut zones_total = 0usize;
@@ -98,10 +103,12 @@ fn main() -> anyhow::Result<()> {
             max_radius: 0.05,
         };
         zones_total += spec.zones.len();
-        let t0 = Instant::now();
+        let (t0, c0) = (Instant::now(), thread_cpu_time());
         let res = plan_throw(&spec, &set);
-        let dt = t0.elapsed().as_secs_f64();
-        times.push(dt);
+        times.push(t0.elapsed().as_secs_f64());
+        if let (Some(a), Some(b)) = (c0, thread_cpu_time()) {
+            cpu.push(b - a);
+        }
         let plan = match res {
             Ok(p) => p,
             Err(e) => {
@@ -111,6 +118,8 @@ fn main() -> anyhow::Result<()> {
         };
         converged += 1;
         qps.push(plan.stats.qp_solves);
+        let chord = (spec.exit.translation.vector - spec.entry.translation.vector).norm();
+        rel_len.push(plan.trajectory_length / chord);
         // independent checks
         let mut kin: f64 = 0.0;
         for t in 0..plan.steps() {
@@ -193,9 +202,34 @@ fn main() -> anyhow::Result<()> {
         q(0.95),
         q(1.0)
     );
+    if !rel_len.is_empty() {
+        println!(
+            "mean trajectory length / chord {:.5} (optimality check across settings)",
+            rel_len.iter().sum::<f64>() / rel_len.len() as f64
+        );
+    }
+    if cpu.len() == times.len() {
+        cpu.sort_by(f64::total_cmp);
+        let c = |f: f64| cpu[((cpu.len() - 1) as f64 * f).round() as usize] * 1e3;
+        println!(
+            "CPU time per throw: median {:.1} ms, p95 {:.1} ms, max {:.1} ms, mean {:.1} ms",
+            c(0.5),
+            c(0.95),
+            c(1.0),
+            cpu.iter().sum::<f64>() / cpu.len() as f64 * 1e3
+        );
+    }
     println!("worst kinematic residual {worst_kin:.2e} (m/rad), worst entry/exit excess {worst_ball:.2e}, worst d_s - sd {worst_sd:.2e} m");
     for f in failures.iter().take(10) {
         println!("  {f}");
     }
     Ok(())
+}
+
+/// CPU time of this thread, s (Linux `/proc/thread-self/schedstat`; `None` elsewhere). The
+/// shared machine is often loaded, so wall time alone overstates the cost of a plan.
+fn thread_cpu_time() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    let ns: f64 = s.split_whitespace().next()?.parse().ok()?;
+    Some(ns * 1e-9)
 }

@@ -18,12 +18,14 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
-use nalgebra::{Isometry3, Matrix3, Point3, Translation3, UnitQuaternion, Vector3, Vector6};
+use nalgebra::{
+    DMatrix, Isometry3, Matrix3, Matrix6, Matrix6x4, Point3, Translation3, UnitQuaternion, Vector3,
+    Vector6,
+};
 
 use crate::error::PlanError;
 use crate::lie::{
-    adjoint, hat3, se3_exp, se3_left_jacobian, se3_log, se3_right_jacobian_inv, so3_log,
-    so3_right_jacobian_inv,
+    adjoint, hat3, se3_exp, se3_log, se3_right_jacobian, so3_log, so3_right_jacobian_inv,
 };
 use crate::problem::{
     JacobianMode, PlanStatus, PoseConstraint, Settings, SolveStats, ThrowSpec, Violations,
@@ -105,12 +107,12 @@ struct Problem<'a> {
     i_d: usize,
     i_k: usize,
     i_g: usize,
-    s_kin: usize,
+    /// Number of "core" variables (δ_0, dΔ, dκ, dγ̄): everything but the slacks.
+    nc: usize,
     s_in: usize,
     s_out: usize,
     s_len: usize,
     s_col: usize,
-    n: usize,
 }
 
 /// Number of box components and whether rotations are included.
@@ -157,11 +159,10 @@ impl<'a> Problem<'a> {
         };
         let t = set.steps;
         let gam: Vec<f64> = spec.gamma.bounds(t).iter().map(|g| g * l).collect();
-        let nx = 6 * (t + 1);
-        let i_d = nx;
-        let i_k = nx + 1;
-        let i_g = nx + 2;
-        let s_kin = i_g + 2 * t;
+        let i_d = 6;
+        let i_k = 7;
+        let i_g = 8;
+        let nc = i_g + 2 * t;
         let (n_in, _) = ball_dims(&spec.entry_constraint);
         let exit_c = match spec.exit_constraint {
             PoseConstraint::Fixed => PoseConstraint::Pose {
@@ -171,11 +172,10 @@ impl<'a> Problem<'a> {
             c => c,
         };
         let (n_out, _) = ball_dims(&exit_c);
-        let s_in = s_kin;
+        let s_in = nc;
         let s_out = s_in + n_in;
         let s_len = s_out + n_out;
         let s_col = s_len + 1;
-        let n = s_col + t * spec.zones.len();
         Problem {
             spec,
             set,
@@ -198,12 +198,11 @@ impl<'a> Problem<'a> {
             i_d,
             i_k,
             i_g,
-            s_kin,
+            nc,
             s_in,
             s_out,
             s_len,
             s_col,
-            n,
         }
     }
 
@@ -290,59 +289,85 @@ impl<'a> Problem<'a> {
         self.cost(st) + mu * self.violation_sum(st)
     }
 
-    /// Jacobian of the kinematic residual of step t w.r.t. (δ_t, δ_{t+1}, dΔ, dκ, γ̄ʸ, γ̄ᶻ).
-    fn kin_jacobian(&self, st: &St, t: usize) -> (Vector6<f64>, [Vector6<f64>; 16]) {
-        let e = self.kin_residual(st, t);
-        let mut cols = [Vector6::zeros(); 16];
+    /// Linearisation of one step of the kinematic model at a rolled-out iterate: with right
+    /// increments `X_t ← X_t exp(δ_t^)` and control increments `du = (dΔ, dκ, dγ̄ʸ_t, dγ̄ᶻ_t)`,
+    /// `δ_{t+1} ≈ A δ_t + B du` where `A = Ad(exp(-u_t))` and `B = J_r(u_t) ∂u/∂(Δ, κ, γ̄)`
+    /// (analytic), or both by centred differences of
+    /// `δ_{t+1} = log(X_{t+1}⁻¹ X_t exp(δ_t^) exp(u(Δ+dΔ, κ+dκ, γ̄+dγ̄)^))`.
+    fn step_jacobian(&self, st: &St, t: usize) -> (Matrix6<f64>, Matrix6x4<f64>) {
+        let g = st.g[t];
         match self.set.jacobians {
             JacobianMode::Analytic => {
-                let g = st.g[t];
                 let u = step_twist(st.d, st.k, g);
-                let dmat = st.x[t].inverse() * st.x[t + 1];
-                let jinv = se3_right_jacobian_inv(&e);
-                let m = jinv * adjoint(&dmat.inverse());
-                let ju = -(m * se3_left_jacobian(&u));
-                for i in 0..6 {
-                    cols[i] = -m.column(i).into_owned();
-                    cols[6 + i] = jinv.column(i).into_owned();
-                }
-                let du_dd = Vector6::new(1.0, 0.0, 0.0, 0.0, g[0], st.k + g[1]);
-                let du_dk = Vector6::new(0.0, 0.0, 0.0, 0.0, 0.0, st.d);
-                let du_gy = Vector6::new(0.0, 0.0, 0.0, 0.0, st.d, 0.0);
-                cols[12] = ju * du_dd;
-                cols[13] = ju * du_dk;
-                cols[14] = ju * du_gy;
-                cols[15] = ju * du_dk;
+                let a = adjoint(&se3_exp(&(-u)));
+                let jr = se3_right_jacobian(&u);
+                let du = Matrix6x4::from_columns(&[
+                    Vector6::new(1.0, 0.0, 0.0, 0.0, g[0], st.k + g[1]),
+                    Vector6::new(0.0, 0.0, 0.0, 0.0, 0.0, st.d),
+                    Vector6::new(0.0, 0.0, 0.0, 0.0, st.d, 0.0),
+                    Vector6::new(0.0, 0.0, 0.0, 0.0, 0.0, st.d),
+                ]);
+                (a, jr * du)
             }
             JacobianMode::CentralDifference => {
                 let h = self.set.fd_step;
-                for (i, col) in cols.iter_mut().enumerate() {
-                    let f = |s: f64| {
-                        let mut p = St {
-                            x: vec![st.x[t], st.x[t + 1]],
-                            d: st.d,
-                            k: st.k,
-                            g: vec![st.g[t]],
-                        };
-                        let mut dv = Vector6::zeros();
-                        if i < 12 {
-                            dv[i % 6] = s;
-                            let j = i / 6;
-                            p.x[j] *= se3_exp(&dv);
-                        } else if i == 12 {
-                            p.d += s;
-                        } else if i == 13 {
-                            p.k += s;
-                        } else {
-                            p.g[0][i - 14] += s;
-                        }
-                        self.kin_residual(&p, 0)
-                    };
-                    *col = (f(h) - f(-h)) / (2.0 * h);
+                let next_inv = (st.x[t] * se3_exp(&step_twist(st.d, st.k, g))).inverse();
+                let f = |dx: &Vector6<f64>, dc: [f64; 4]| {
+                    let u = step_twist(st.d + dc[0], st.k + dc[1], [g[0] + dc[2], g[1] + dc[3]]);
+                    se3_log(&(next_inv * st.x[t] * se3_exp(dx) * se3_exp(&u)))
+                };
+                let mut a = Matrix6::zeros();
+                for i in 0..6 {
+                    let mut e = Vector6::zeros();
+                    e[i] = h;
+                    let col = (f(&e, [0.0; 4]) - f(&(-e), [0.0; 4])) / (2.0 * h);
+                    a.set_column(i, &col);
                 }
+                let mut b = Matrix6x4::zeros();
+                for i in 0..4 {
+                    let mut c = [0.0; 4];
+                    c[i] = h;
+                    let plus = f(&Vector6::zeros(), c);
+                    c[i] = -h;
+                    let col = (plus - f(&Vector6::zeros(), c)) / (2.0 * h);
+                    b.set_column(i, &col);
+                }
+                (a, b)
             }
         }
-        (e, cols)
+    }
+
+    /// The linearised poses as affine functions of the core variables: `δ_t ≈ Φ_t z` with
+    /// `z = (δ_0, dΔ, dκ, dγ̄)` (the iterate is rolled out, so the constant term is zero).
+    /// `Φ_t` is 6 × `nc`; its columns of `dγ̄_s`, `s ≥ t`, are zero.
+    fn propagate(&self, st: &St) -> Vec<DMatrix<f64>> {
+        let nc = self.nc;
+        let mut phi = Vec::with_capacity(self.t + 1);
+        let mut cur = DMatrix::zeros(6, nc);
+        for i in 0..6 {
+            cur[(i, i)] = 1.0;
+        }
+        phi.push(cur.clone());
+        for t in 0..self.t {
+            let (a, b) = self.step_jacobian(st, t);
+            // only the columns reachable so far are non-zero: δ_0, dΔ, dκ, dγ̄_0..t-1
+            let used = self.i_g + 2 * t;
+            let mut next = DMatrix::zeros(6, nc);
+            {
+                let src = cur.columns(0, used);
+                let mut dst = next.columns_mut(0, used);
+                dst.gemm(1.0, &a, &src, 0.0);
+            }
+            for r in 0..6 {
+                next[(r, self.i_d)] += b[(r, 0)];
+                next[(r, self.i_k)] += b[(r, 1)];
+                next[(r, self.i_g + 2 * t)] = b[(r, 2)];
+                next[(r, self.i_g + 2 * t + 1)] = b[(r, 3)];
+            }
+            phi.push(next.clone());
+            cur = next;
+        }
+        phi
     }
 }
 
@@ -363,45 +388,73 @@ impl Rows {
     }
 }
 
+#[derive(Clone)]
 struct Qp {
     p: CscMatrix<f64>,
     q: Vec<f64>,
     a: CscMatrix<f64>,
     b: Vec<f64>,
     cones: Vec<SupportedConeT<f64>>,
+    /// Sizes of the cone groups (zero, non-negative, then each SOC): with the CSC patterns of
+    /// `P` and `A` it decides whether the previous solver can be updated in place.
+    cone_key: Vec<usize>,
     // the linear and quadratic model of the entry cost: t0 ≈ a + B ω_0
     ent_a: Vector3<f64>,
     ent_b: Matrix3<f64>,
 }
 
+/// Clarabel settings for the SCP's inner loop: each subproblem only proposes a step that the
+/// exact merit function then accepts or rejects, so moderate interior-point tolerances suffice
+/// (1e-4 gap, 1e-5 feasibility, in the scaled units); iterative refinement of the KKT solves
+/// is off (the termination test still checks the true residuals). Presolve and zero dropping
+/// are off so the solver can be updated in place while the sparsity pattern is unchanged.
 fn clarabel_settings() -> DefaultSettings<f64> {
     DefaultSettingsBuilder::default()
         .verbose(false)
         .presolve_enable(false)
         .input_sparse_dropzeros(false)
         .max_iter(100)
-        .tol_gap_abs(1e-7)
-        .tol_gap_rel(1e-7)
-        .tol_feas(1e-8)
-        .iterative_refinement_reltol(1e-10)
-        .iterative_refinement_abstol(1e-10)
-        .iterative_refinement_max_iter(4)
+        .tol_gap_abs(1e-4)
+        .tol_gap_rel(1e-4)
+        .tol_feas(1e-5)
+        .iterative_refinement_enable(false)
         .build()
         .unwrap_or_default()
 }
 
+impl Qp {
+    /// Whether `other` has the same dimensions, cones and sparsity patterns (so a solver set
+    /// up for one can take the other's data through `update_*`).
+    fn same_pattern(&self, other: &Qp) -> bool {
+        self.cone_key == other.cone_key
+            && self.q.len() == other.q.len()
+            && self.a.colptr == other.a.colptr
+            && self.a.rowval == other.a.rowval
+            && self.p.colptr == other.p.colptr
+            && self.p.rowval == other.p.rowval
+    }
+}
+
 impl Problem<'_> {
     /// Builds the convex subproblem at `st` with penalty `mu` and trust region `tau`.
+    ///
+    /// The poses are eliminated (single shooting): `δ_t = Φ_t z` through the chain of
+    /// linearised steps ([`Problem::propagate`]), so the kinematic constraints (4.2) hold by
+    /// construction and the subproblem is over `z = (δ_0, dΔ, dκ, dγ̄)` and the ℓ1 slacks only.
+    /// Its sparsity pattern depends only on `T`, the constraint kinds and the zone count, so
+    /// one clarabel solver serves a whole solve through `update_*`.
     fn build_qp(&self, st: &St, mu: f64, tau: f64) -> Qp {
         let t_n = self.t;
-        let n = self.n;
+        let phi = self.propagate(st);
         let mut zero = Rows::default();
         let mut nn = Rows::default();
         let mut soc = Rows::default();
         let mut soc_sizes = Vec::new();
+        // structural columns of Φ_t: δ_0, dΔ, dκ, dγ̄_0..t-1
+        let cols_of = |t: usize| 0..self.i_g + 2 * t;
 
         // --- equalities
-        if matches!(self.spec.entry_constraint, PoseConstraint::Fixed) {
+        if self.start_fixed() {
             for i in 0..6 {
                 zero.row(&[(i, 1.0)], 0.0);
             }
@@ -417,28 +470,8 @@ impl Problem<'_> {
             zero.row(&[(self.i_k, 1.0)], 0.0);
         }
 
-        // --- kinematics, linearised as hard equalities: e + J dx = 0 (the iterate is always
-        // rolled out, so e = 0 up to round-off and the linear system is always feasible)
-        for t in 0..t_n {
-            let (e, cols) = self.kin_jacobian(st, t);
-            let mut vars = [0usize; 16];
-            for i in 0..6 {
-                vars[i] = 6 * t + i;
-                vars[6 + i] = 6 * (t + 1) + i;
-            }
-            vars[12] = self.i_d;
-            vars[13] = self.i_k;
-            vars[14] = self.i_g + 2 * t;
-            vars[15] = self.i_g + 2 * t + 1;
-            // γ̄ are absolute variables: e + J_γ (γ̄ - γ̄_cur)
-            let e_shift = e - cols[14] * st.g[t][0] - cols[15] * st.g[t][1];
-            for k in 0..6 {
-                let ent: Vec<(usize, f64)> = (0..16).map(|i| (vars[i], cols[i][k])).collect();
-                zero.row(&ent, -e_shift[k]);
-            }
-        }
-
-        // --- entry / exit boxes
+        // --- entry / exit boxes: |r + J δ| <= e + s, s >= 0
+        let mut ent: Vec<(usize, f64)> = Vec::with_capacity(self.nc + 1);
         for (c, idx, target, s0) in [
             (&self.spec.entry_constraint, 0usize, &self.entry, self.s_in),
             (&self.exit_c, t_n, &self.exit, self.s_out),
@@ -453,17 +486,26 @@ impl Problem<'_> {
             let rm = x.rotation.to_rotation_matrix().into_inner();
             let w = Vector3::new(r[3], r[4], r[5]);
             let jr = so3_right_jacobian_inv(&w);
+            let ph = &phi[idx];
             for i in 0..dims {
-                let (row, col0, e): (Vec<f64>, usize, f64) = if i < 3 {
-                    ((0..3).map(|j| rm[(i, j)]).collect(), 6 * idx, ep)
+                // d r_i = row · δ[part] = (row · Φ[part]) z
+                let (row, off, e) = if i < 3 {
+                    (rm.row(i).into_owned(), 0, ep)
                 } else {
-                    ((0..3).map(|j| jr[(i - 3, j)]).collect(), 6 * idx + 3, er)
+                    (jr.row(i - 3).into_owned(), 3, er)
                 };
                 let s = s0 + i;
-                let mut ent: Vec<(usize, f64)> = (0..3).map(|j| (col0 + j, row[j])).collect();
+                ent.clear();
+                for col in cols_of(idx) {
+                    let v = row[0] * ph[(off, col)]
+                        + row[1] * ph[(off + 1, col)]
+                        + row[2] * ph[(off + 2, col)];
+                    ent.push((col, v));
+                }
                 ent.push((s, -1.0));
                 nn.row(&ent, e - r[i]);
-                for en in ent.iter_mut().take(3) {
+                let k = ent.len() - 1;
+                for en in ent.iter_mut().take(k) {
                     en.1 = -en.1;
                 }
                 nn.row(&ent, e + r[i]);
@@ -482,25 +524,72 @@ impl Problem<'_> {
             nn.row(&[(self.s_len, -1.0)], 0.0);
         }
 
-        // --- collisions: sd + n·(dp) >= ds + sag - s
+        // --- collisions: sd + n·(dp) >= ds + sag - s, one row per (step, zone) pair that the
+        // trust region lets become active. A pair whose linearisation holds for every step
+        // inside the trust-region box (sd - ds - sag > Σ_j |∂row/∂z_j| τ_j) would keep a zero
+        // slack, so leaving it out does not change the subproblem's solution; the merit
+        // function and the final check use every pair.
+        let tau_d = tau * (2.0 / t_n as f64);
+        let tau_k = tau * 2.0;
+        let radius = |col: usize| -> f64 {
+            if col < 6 {
+                if self.start_fixed() {
+                    0.0
+                } else {
+                    tau
+                }
+            } else if col == self.i_d {
+                tau_d
+            } else if col == self.i_k {
+                if kfix {
+                    0.0
+                } else {
+                    tau_k
+                }
+            } else {
+                let t = (col - self.i_g) / 2;
+                if self.gam[t] <= 1e-12 {
+                    0.0
+                } else {
+                    tau_k.min(2.0 * self.gam[t])
+                }
+            }
+        };
+        let mut n = self.s_col;
+        let mut coef = vec![0.0; self.nc];
         for t in 0..t_n {
             let sag = self.sagitta(st, t);
             let ra = st.x[t].rotation.to_rotation_matrix().into_inner();
             let rb = st.x[t + 1].rotation.to_rotation_matrix().into_inner();
+            let (pa, pb) = (&phi[t], &phi[t + 1]);
             for z in 0..self.spec.zones.len() {
                 let (sd, nrm, along) = self.seg_sd(st, t, z);
                 let ga = ra.transpose() * nrm * (1.0 - along);
                 let gb = rb.transpose() * nrm * along;
-                let s = self.s_col + t * self.spec.zones.len() + z;
-                let mut ent = Vec::with_capacity(7);
-                for j in 0..3 {
-                    ent.push((6 * t + j, -ga[j]));
+                let mut reach = 0.0;
+                for col in cols_of(t + 1) {
+                    let mut v = 0.0;
+                    for j in 0..3 {
+                        v += gb[j] * pb[(j, col)];
+                        if col < self.i_g + 2 * t {
+                            v += ga[j] * pa[(j, col)];
+                        }
+                    }
+                    coef[col] = v;
+                    reach += v.abs() * radius(col);
                 }
-                for j in 0..3 {
-                    ent.push((6 * (t + 1) + j, -gb[j]));
+                let margin = sd - self.ds - sag;
+                if margin > reach {
+                    continue;
+                }
+                let s = n;
+                n += 1;
+                ent.clear();
+                for col in cols_of(t + 1) {
+                    ent.push((col, -coef[col]));
                 }
                 ent.push((s, -1.0));
-                nn.row(&ent, sd - self.ds - sag);
+                nn.row(&ent, margin);
                 nn.row(&[(s, -1.0)], 0.0);
             }
         }
@@ -515,14 +604,14 @@ impl Problem<'_> {
 
         // --- trust region: on the free first pose and on the controls (the other poses follow
         // from them through the linearised kinematics)
-        for i in 0..6 {
-            nn.row(&[(i, 1.0)], tau);
-            nn.row(&[(i, -1.0)], tau);
+        if !self.start_fixed() {
+            for i in 0..6 {
+                nn.row(&[(i, 1.0)], tau);
+                nn.row(&[(i, -1.0)], tau);
+            }
         }
-        let tau_d = tau * (2.0 / t_n as f64);
         nn.row(&[(self.i_d, 1.0)], tau_d);
         nn.row(&[(self.i_d, -1.0)], tau_d);
-        let tau_k = tau * 2.0;
         if !kfix {
             nn.row(&[(self.i_k, 1.0)], tau_k);
             nn.row(&[(self.i_k, -1.0)], tau_k);
@@ -531,18 +620,18 @@ impl Problem<'_> {
             if self.gam[t] > 1e-12 {
                 for j in 0..2 {
                     let c = self.i_g + 2 * t + j;
-                    nn.row(&[(c, 1.0)], tau_k + st.g[t][j]);
-                    nn.row(&[(c, -1.0)], tau_k - st.g[t][j]);
+                    nn.row(&[(c, 1.0)], tau_k);
+                    nn.row(&[(c, -1.0)], tau_k);
                 }
             }
         }
 
-        // --- |γ̄_t| <= γ_t as second-order cones
+        // --- |γ̄_t + dγ̄_t| <= γ_t as second-order cones
         for t in 0..t_n {
             if self.gam[t] > 1e-12 {
                 soc.row(&[], self.gam[t]);
-                soc.row(&[(self.i_g + 2 * t, -1.0)], 0.0);
-                soc.row(&[(self.i_g + 2 * t + 1, -1.0)], 0.0);
+                soc.row(&[(self.i_g + 2 * t, -1.0)], st.g[t][0]);
+                soc.row(&[(self.i_g + 2 * t + 1, -1.0)], st.g[t][1]);
                 soc_sizes.push(3);
             }
         }
@@ -574,14 +663,16 @@ impl Problem<'_> {
             cones.push(SupportedConeT::ZeroConeT(mz));
         }
         cones.push(SupportedConeT::NonnegativeConeT(mn));
+        let mut cone_key = vec![mz, mn];
         for s in soc_sizes {
             cones.push(SupportedConeT::SecondOrderConeT(s));
+            cone_key.push(s);
         }
 
         // --- cost
         let mut q = vec![0.0; n];
         q[self.i_d] = self.set.weight_length * t_n as f64;
-        for qi in q.iter_mut().skip(self.s_kin) {
+        for qi in q.iter_mut().skip(self.s_in) {
             *qi = mu;
         }
         let r0 = st.x[0].rotation.to_rotation_matrix().into_inner();
@@ -602,10 +693,14 @@ impl Problem<'_> {
             }
         }
         let wd = 2.0 * self.set.weight_deviation / t_n as f64;
-        for i in 0..2 * t_n {
-            pi.push(self.i_g + i);
-            pj.push(self.i_g + i);
-            pv.push(wd);
+        for t in 0..t_n {
+            for j in 0..2 {
+                let i = self.i_g + 2 * t + j;
+                pi.push(i);
+                pj.push(i);
+                pv.push(wd);
+                q[i] += wd * st.g[t][j];
+            }
         }
         let p = CscMatrix::new_from_triplets(n, n, pi, pj, pv);
         Qp {
@@ -614,6 +709,7 @@ impl Problem<'_> {
             a,
             b,
             cones,
+            cone_key,
             ent_a,
             ent_b,
         }
@@ -623,19 +719,25 @@ impl Problem<'_> {
     fn model_merit(&self, st: &St, qp: &Qp, x: &[f64], mu: f64) -> f64 {
         let w = Vector3::new(x[3], x[4], x[5]);
         let t0 = qp.ent_a + qp.ent_b * w;
-        let dev: f64 = (0..2 * self.t).map(|i| x[self.i_g + i].powi(2)).sum();
-        let slack: f64 = x[self.s_kin..].iter().map(|s| s.max(0.0)).sum();
+        let dev: f64 = (0..self.t)
+            .map(|t| {
+                (st.g[t][0] + x[self.i_g + 2 * t]).powi(2)
+                    + (st.g[t][1] + x[self.i_g + 2 * t + 1]).powi(2)
+            })
+            .sum();
+        let slack: f64 = x[self.s_in..].iter().map(|s| s.max(0.0)).sum();
         self.set.weight_length * self.t as f64 * (st.d + x[self.i_d])
             + self.set.weight_entry * t0.norm_squared()
             + self.set.weight_deviation * dev / self.t as f64
             + mu * slack
     }
 
+    /// The iterate moved by the QP step `x` (first pose and controls; the other poses follow
+    /// by [`Problem::rollout`]).
     fn apply(&self, st: &St, x: &[f64]) -> St {
         let mut out = st.clone();
-        for t in 0..=self.t {
-            let d = Vector6::from_column_slice(&x[6 * t..6 * t + 6]);
-            out.x[t] = st.x[t] * se3_exp(&d);
+        if !self.start_fixed() {
+            out.x[0] = st.x[0] * se3_exp(&Vector6::from_column_slice(&x[0..6]));
         }
         out.d = (st.d + x[self.i_d]).max(self.dmin);
         out.k = if self.kappa_fixed() {
@@ -645,7 +747,10 @@ impl Problem<'_> {
         };
         for t in 0..self.t {
             let b = self.gam[t];
-            let g = [x[self.i_g + 2 * t], x[self.i_g + 2 * t + 1]];
+            let g = [
+                st.g[t][0] + x[self.i_g + 2 * t],
+                st.g[t][1] + x[self.i_g + 2 * t + 1],
+            ];
             let n = g[0].hypot(g[1]);
             // project onto |γ̄| ≤ γ_t (the interior-point solution may sit a hair outside)
             out.g[t] = if b <= 1e-12 {
@@ -929,6 +1034,8 @@ pub(crate) fn solve(
     let mut tau = set.trust_initial;
     let mut stats = SolveStats::default();
     let mut solver: Option<DefaultSolver<f64>> = None;
+    let mut last_qp: Option<Qp> = None;
+    let mut stats_setups = 0usize;
     let mut status = PlanStatus::MaxIterations;
     let tol = set.constraint_tolerance;
     let mut numerical = false;
@@ -946,16 +1053,18 @@ pub(crate) fn solve(
                     break 'penalty;
                 }
                 let qp = pb.build_qp(&st, mu, tau);
+                let reuse = last_qp.as_ref().is_some_and(|l| l.same_pattern(&qp));
                 let ok = match solver.as_mut() {
-                    Some(s) => {
+                    Some(s) if reuse => {
                         s.update_P(&qp.p.nzval).is_ok()
                             && s.update_q(&qp.q).is_ok()
                             && s.update_A(&qp.a.nzval).is_ok()
                             && s.update_b(&qp.b).is_ok()
                     }
-                    None => false,
+                    _ => false,
                 };
                 if !ok {
+                    stats_setups += 1;
                     solver = Some(
                         DefaultSolver::new(
                             &qp.p,
@@ -977,6 +1086,7 @@ pub(crate) fn solve(
                 };
                 s.solve();
                 stats.qp_solves += 1;
+                last_qp = Some(qp.clone());
                 let qs = s.solution.status;
                 if !matches!(qs, SolverStatus::Solved | SolverStatus::AlmostSolved) {
                     // shrink and retry; give up when the region is tiny
@@ -993,8 +1103,8 @@ pub(crate) fn solve(
                 if trace() {
                     let trial = pb.rollout(&pb.apply(&st, &x));
                     eprintln!(
-                        "it {} qp {} mu {mu:.1e} tau {tau:.2e} merit {merit_x:.6e} approx {approx:.3e} exact {:.3e} viol {:.3e} qp_iters {} qp_time {:.2}ms",
-                        stats.iterations, stats.qp_solves, merit_x - pb.merit(&trial, mu), pb.violation_sum(&st), s.solution.iterations, s.solution.solve_time * 1e3
+                        "it {} qp {} mu {mu:.1e} tau {tau:.2e} merit {merit_x:.6e} approx {approx:.3e} exact {:.3e} viol {:.3e} qp_iters {} qp_time {:.2}ms nnzA {} nnzL {} m {} n {} setups {stats_setups}",
+                        stats.iterations, stats.qp_solves, merit_x - pb.merit(&trial, mu), pb.violation_sum(&st), s.solution.iterations, s.solution.solve_time * 1e3, s.info.linsolver.nnzA, s.info.linsolver.nnzL, qp.b.len(), qp.q.len()
                     );
                 }
                 if approx < set.min_improvement * merit_x.abs().max(1.0) {
@@ -1115,16 +1225,28 @@ mod tests {
         };
         let pb_fd = Problem::new(&s, &set_fd, &nb);
         for t in [0, 5, 19] {
-            let (_, a) = pb.kin_jacobian(&st, t);
-            let (_, f) = pb_fd.kin_jacobian(&st, t);
-            for i in 0..16 {
-                assert!(
-                    (a[i] - f[i]).norm() < 1e-6,
-                    "t={t} col={i}: {:?} vs {:?}",
-                    a[i],
-                    f[i]
-                );
-            }
+            let (a, b) = pb.step_jacobian(&st, t);
+            let (fa, fb) = pb_fd.step_jacobian(&st, t);
+            assert!((a - fa).amax() < 1e-6, "t={t}: A {a} vs {fa}");
+            assert!((b - fb).amax() < 1e-6, "t={t}: B {b} vs {fb}");
+        }
+        // the propagated linearisation predicts the rolled-out poses of a small step
+        for (t, g) in st.g.iter_mut().enumerate() {
+            *g = [0.3 * pb.gam[t], -0.3 * pb.gam[t]];
+        }
+        let st = pb.rollout(&st);
+        let phi = pb.propagate(&st);
+        let mut z = vec![0.0; pb.nc];
+        for (i, zi) in z.iter_mut().enumerate() {
+            *zi = 1e-5 * ((i as f64) * 0.7).sin();
+        }
+        let moved = pb.rollout(&pb.apply(&st, &z));
+        let zv = nalgebra::DVector::from_column_slice(&z);
+        for t in [1, 7, 20] {
+            let pred = &phi[t] * &zv;
+            let act = se3_log(&(st.x[t].inverse() * moved.x[t]));
+            let err = (Vector6::from_column_slice(pred.as_slice()) - act).amax();
+            assert!(err < 1e-8, "t={t}: predicted {pred} actual {act}");
         }
     }
 
@@ -1133,5 +1255,70 @@ mod tests {
         let x = se3_exp(&Vector6::new(0.1, 0.2, 0.3, 0.4, 0.5, 0.6));
         let m: Matrix6<f64> = adjoint(&x) * adjoint(&x.inverse());
         assert!((m - Matrix6::identity()).norm() < 1e-12);
+    }
+}
+
+#[cfg(test)]
+mod qp_bench {
+    use super::*;
+
+    #[test]
+    #[ignore]
+    fn time_one_qp() {
+        let wound: crate::WoundSpec =
+            serde_json::from_str(include_str!("../examples/wound.json")).unwrap();
+        let specs = crate::throw_specs(&wound).unwrap();
+        let mut spec = specs[1].clone();
+        let nz: usize = std::env::var("NZ")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(99);
+        spec.zones.truncate(nz);
+        let spec = &spec;
+        let set = Settings::default();
+        let nb = NeedleBounds {
+            kappa_min: 100.0,
+            kappa_max: 100.0,
+            arc_fraction: 0.5,
+        };
+        let pb = Problem::new(spec, &set, &nb);
+        let st = pb.rollout(&pb.init_arc());
+        let qp = pb.build_qp(&st, 2.0, 0.3);
+        let mut s =
+            DefaultSolver::new(&qp.p, &qp.q, &qp.a, &qp.b, &qp.cones, clarabel_settings()).unwrap();
+        let n = 200;
+        let t0 = std::time::Instant::now();
+        let mut it = 0;
+        for _ in 0..n {
+            s.update_b(&qp.b).unwrap();
+            s.solve();
+            it += s.solution.iterations;
+        }
+        let dt = t0.elapsed().as_secs_f64() / n as f64;
+        let t1 = std::time::Instant::now();
+        for _ in 0..n {
+            let _ = pb.build_qp(&st, 2.0, 0.3);
+        }
+        let db = t1.elapsed().as_secs_f64() / n as f64;
+        let t2 = std::time::Instant::now();
+        for _ in 0..n {
+            let _ = DefaultSolver::new(&qp.p, &qp.q, &qp.a, &qp.b, &qp.cones, clarabel_settings())
+                .unwrap();
+        }
+        eprintln!(
+            "setup {:.3} ms",
+            t2.elapsed().as_secs_f64() / n as f64 * 1e3
+        );
+        eprintln!(
+            "m {} n {} nnzA {} nnzL {} iters {:.1} solve {:.3} ms ({:.1} us/iter) build {:.3} ms",
+            qp.b.len(),
+            qp.q.len(),
+            s.info.linsolver.nnzA,
+            s.info.linsolver.nnzL,
+            it as f64 / n as f64,
+            dt * 1e3,
+            dt * 1e6 * n as f64 / it as f64,
+            db * 1e3
+        );
     }
 }
