@@ -70,6 +70,8 @@ pub struct AccuracyRow {
     pub ang: Vec<f64>,
     /// Typed rejections.
     pub rejected: usize,
+    /// Tracker time per pair, s.
+    pub seconds: Vec<f64>,
 }
 
 fn median(v: &mut [f64]) -> f64 {
@@ -80,27 +82,32 @@ fn median(v: &mut [f64]) -> f64 {
     v[v.len() / 2]
 }
 
-/// Absolute accuracy on `n` rendered poses with `occlusion` of the arc hidden at the tip.
+/// One rendered accuracy case: the frame, the true needle and a kinematics-like prior, both in
+/// the left camera frame.
+pub struct Case {
+    /// The rendered pair.
+    pub frame: mts_hal::StereoFrame,
+    /// Ground truth `N` in the left camera frame (never shown to the tracker).
+    pub truth: Isometry3<f64>,
+    /// The prior handed to the tracker (2 mm and ~3° off).
+    pub prior: Isometry3<f64>,
+}
+
+/// `n` rendered accuracy cases with `occlusion` of the arc hidden at the tip.
 ///
 /// # Errors
 /// Renderer errors.
-pub fn accuracy(
+pub fn cases(
     n: usize,
     occlusion: f64,
     seed: u64,
-) -> Result<AccuracyRow, Box<dyn std::error::Error>> {
+    mut each: impl FnMut(usize, Case) -> Result<(), Box<dyn std::error::Error>>,
+) -> Result<(), Box<dyn std::error::Error>> {
     let rig = StereoRig::report_default();
     let needle = SutureNeedle::default();
     let mut renderer = Renderer::new(rig.clone())?;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let world_in_left = rig.left_camera_in_world.inverse();
-    let mut row = AccuracyRow {
-        occlusion,
-        tried: n,
-        pos: vec![],
-        ang: vec![],
-        rejected: 0,
-    };
     for i in 0..n {
         let truth_w = random_needle_in_world(&rig, &mut rng);
         let mut scene = Scene {
@@ -116,33 +123,130 @@ pub fn accuracy(
         let frame = renderer.render(&scene, seed.wrapping_mul(1000) + i as u64)?;
         let truth = world_in_left * truth_w;
         // prior as from kinematics: 2 mm and ~3° off
-        let mut guess = truth;
-        guess.translation.vector += Vector3::new(
+        let mut prior = truth;
+        prior.translation.vector += Vector3::new(
             rng.random_range(-0.002..0.002),
             rng.random_range(-0.002..0.002),
             rng.random_range(-0.002..0.002),
         );
-        guess.rotation = UnitQuaternion::from_scaled_axis(Vector3::new(
+        prior.rotation = UnitQuaternion::from_scaled_axis(Vector3::new(
             rng.random_range(-0.05..0.05),
             rng.random_range(-0.05..0.05),
             rng.random_range(-0.05..0.05),
-        )) * guess.rotation;
+        )) * prior.rotation;
+        each(
+            i,
+            Case {
+                frame,
+                truth,
+                prior,
+            },
+        )?;
+    }
+    Ok(())
+}
+
+/// Absolute accuracy on `n` rendered poses with `occlusion` of the arc hidden at the tip.
+/// Also returns the tracker's time per pair, s (wall clock of `update` only).
+///
+/// # Errors
+/// Renderer errors.
+pub fn accuracy(
+    n: usize,
+    occlusion: f64,
+    seed: u64,
+) -> Result<AccuracyRow, Box<dyn std::error::Error>> {
+    let rig = StereoRig::report_default();
+    let needle = SutureNeedle::default();
+    let mut row = AccuracyRow {
+        occlusion,
+        tried: n,
+        pos: vec![],
+        ang: vec![],
+        rejected: 0,
+        seconds: vec![],
+    };
+    cases(n, occlusion, seed, |_, case| {
         let mut tracker = Tracker::new(rig.calibration.clone(), needle, TrackerConfig::default())?;
         let prior = Prior::Needle {
-            needle_in_left: guess,
+            needle_in_left: case.prior,
             position_sigma: 0.004,
         };
-        match tracker.update(&frame, Some(&prior)) {
+        let t0 = std::time::Instant::now();
+        let res = tracker.update(&case.frame, Some(&prior));
+        row.seconds.push(t0.elapsed().as_secs_f64());
+        match res {
             Ok(est) => {
-                let (p, a) = tip_error(&est.tip_in_left, &truth, &needle);
+                let (p, a) = tip_error(&est.tip_in_left, &case.truth, &needle);
                 row.pos.push(p);
                 row.ang.push(a);
             }
-            Err(_e @ TrackError::OpenCv { .. }) => return Err(Box::new(_e)),
+            Err(e @ TrackError::OpenCv { .. }) => return Err(Box::new(e)),
             Err(_) => row.rejected += 1,
         }
-    }
+        Ok(())
+    })?;
     Ok(row)
+}
+
+fn iso_text(p: &Isometry3<f64>) -> String {
+    let t = p.translation.vector;
+    let q = p.rotation.coords;
+    format!(
+        "{:e} {:e} {:e} {:e} {:e} {:e} {:e}",
+        t.x, t.y, t.z, q.x, q.y, q.z, q.w
+    )
+}
+
+fn camera_text(c: &mts_hal::CameraModel) -> String {
+    let k = &c.intrinsics;
+    let d = c.distortion.as_opencv();
+    format!(
+        "{} {} {:e} {:e} {:e} {:e} {:e} {:e} {:e} {:e} {:e}",
+        k.width, k.height, k.fx, k.fy, k.cx, k.cy, d[0], d[1], d[2], d[3], d[4]
+    )
+}
+
+/// Writes `n` cases per occlusion level (0 %, 30 %, 60 %) to `dir` for the tracker's
+/// `frames_accuracy` example: `calibration.txt` (left and right camera: width height fx fy cx cy
+/// k1 k2 p1 p2 k3; then `left_in_right` as tx ty tz qx qy qz qw), `cases.txt` (file, occlusion,
+/// truth, prior), and `NNNN.rgb` (left then right RGB8 bytes).
+///
+/// # Errors
+/// Renderer and I/O errors.
+pub fn dump(dir: &std::path::Path, n: usize) -> Result<(), Box<dyn std::error::Error>> {
+    use std::io::Write;
+    std::fs::create_dir_all(dir)?;
+    let rig = StereoRig::report_default();
+    let cal = &rig.calibration;
+    std::fs::write(
+        dir.join("calibration.txt"),
+        format!(
+            "{}\n{}\n{}\n",
+            camera_text(&cal.left),
+            camera_text(&cal.right),
+            iso_text(&cal.left_in_right)
+        ),
+    )?;
+    let mut list = std::fs::File::create(dir.join("cases.txt"))?;
+    let mut k = 0usize;
+    for occ in [0.0, 0.3, 0.6] {
+        cases(n, occ, 17 + (occ * 10.0) as u64, |_, case| {
+            let name = format!("{k:04}.rgb");
+            let mut f = std::io::BufWriter::new(std::fs::File::create(dir.join(&name))?);
+            f.write_all(&case.frame.left.data)?;
+            f.write_all(&case.frame.right.data)?;
+            writeln!(
+                list,
+                "{name} {occ} {} {}",
+                iso_text(&case.truth),
+                iso_text(&case.prior)
+            )?;
+            k += 1;
+            Ok(())
+        })?;
+    }
+    Ok(())
 }
 
 /// Table 7.1: std devs of the estimated needle-to-jaw pose over `n` held poses.
@@ -242,6 +346,12 @@ pub fn table_7_1(
 
 #[allow(dead_code)]
 fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let raw: Vec<String> = std::env::args().skip(1).collect();
+    if raw.first().map(String::as_str) == Some("dump") {
+        let dir = raw.get(1).ok_or("usage: tracking_table dump DIR [N]")?;
+        let n = raw.get(2).and_then(|a| a.parse().ok()).unwrap_or(30);
+        return dump(std::path::Path::new(dir), n);
+    }
     let args: Vec<usize> = std::env::args()
         .skip(1)
         .filter_map(|a| a.parse().ok())
@@ -281,8 +391,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "Absolute tip error vs ground truth, {nabs} rendered poses per row (occluder at the tip)"
     );
     println!(
-        "{:10} {:>9} {:>14} {:>14} {:>12} {:>12}",
-        "occluded", "tracked", "median mm", "p90 mm", "median °", "p90 °"
+        "{:10} {:>9} {:>14} {:>14} {:>12} {:>12} {:>14}",
+        "occluded", "tracked", "median mm", "p90 mm", "median °", "p90 °", "ms/pair (med)"
     );
     for occ in [0.0, 0.3, 0.6] {
         let mut row = accuracy(nabs, occ, 17 + (occ * 10.0) as u64)?;
@@ -293,15 +403,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         };
         let (mp, ma) = (median(&mut row.pos), median(&mut row.ang));
         let (pp, pa) = (p90(&mut row.pos), p90(&mut row.ang));
+        let ms = median(&mut row.seconds) * 1e3;
         println!(
-            "{:9.0}% {:>5}/{:<3} {:14.3} {:14.3} {:12.2} {:12.2}",
+            "{:9.0}% {:>5}/{:<3} {:14.3} {:14.3} {:12.2} {:12.2} {:14.2}",
             occ * 100.0,
             tracked,
             row.tried,
             mp * 1e3,
             pp * 1e3,
             ma,
-            pa
+            pa,
+            ms
         );
     }
     Ok(())

@@ -45,6 +45,7 @@ pub mod cpd;
 pub mod error;
 mod geometry;
 pub mod kalman;
+mod refine;
 pub mod segment;
 pub mod synth;
 mod tracker;

@@ -4,7 +4,8 @@
 //! ([`HsvBand`], OpenCV hue units 0–180, so yellow ≈ 30) and its saturation and value exceed
 //! floors. The value floor is **adaptive**: besides the absolute floor, a candidate must reach
 //! `value_relative` × the `value_percentile` of the candidates' values, so the threshold follows
-//! exposure changes instead of being tuned to one scene. Opening removes speckle, closing bridges
+//! exposure changes instead of being tuned to one scene. Opening (off by default: it erases the
+//! needle's tapered tip and thin anti-aliased ends) removes speckle, closing bridges
 //! specular highlights (white, so rejected by the saturation floor) and the wire's thin shadows;
 //! connected components smaller than `min_component_px`, or than `min_component_fraction` of the
 //! largest component, are dropped (clutter); all others are kept, since occluders split the needle.
@@ -14,7 +15,7 @@
 
 use mts_hal::Image;
 use nalgebra::Point2;
-use opencv::core::{self, Mat, Point, Rect, Scalar, Size};
+use opencv::core::{self, Mat, Point, Scalar, Size};
 use opencv::imgproc;
 use opencv::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -69,6 +70,8 @@ pub struct SegmentationConfig {
     pub min_needle_px: usize,
     /// Most points handed to CPD per image.
     pub max_points: usize,
+    /// Most needle pixels handed to the model-to-image refinement per image.
+    pub max_fine_points: usize,
 }
 
 impl Default for SegmentationConfig {
@@ -78,12 +81,13 @@ impl Default for SegmentationConfig {
             value_relative: 0.35,
             value_percentile: 0.9,
             downsample: 2,
-            open_px: 2,
+            open_px: 0,
             close_px: 3,
             min_component_px: 6,
             min_component_fraction: 0.04,
             min_needle_px: 25,
-            max_points: 320,
+            max_points: 160,
+            max_fine_points: 600,
         }
     }
 }
@@ -110,10 +114,16 @@ impl SegmentationConfig {
         if self.open_px < 0 || self.close_px < 0 || self.min_component_px < 1 {
             return bad("segmentation kernel/area", "non-negative kernels, area ≥ 1");
         }
+        // an even kernel's anchor is off centre: it shifts the mask by half a pixel, which
+        // biases every centre-line measurement
+        if self.open_px % 2 == 0 && self.open_px > 0 || self.close_px % 2 == 0 && self.close_px > 0
+        {
+            return bad("segmentation.open_px/close_px", "0 or odd");
+        }
         if !(0.0..=1.0).contains(&self.min_component_fraction) {
             return bad("segmentation.min_component_fraction", "0 ≤ x ≤ 1");
         }
-        if self.max_points < 16 || self.min_needle_px < 4 {
+        if self.max_points < 16 || self.max_fine_points < 16 || self.min_needle_px < 4 {
             return bad("segmentation.max_points/min_needle_px", "≥ 16 / ≥ 4");
         }
         Ok(())
@@ -138,6 +148,9 @@ pub struct SearchRegion {
 pub struct Segmentation {
     /// Thinned needle points for CPD, full-resolution pixels (distorted image).
     pub points: Vec<Point2<f64>>,
+    /// Needle pixels for the refinement (all, or thinned to `max_fine_points`), full-resolution
+    /// pixels (distorted image).
+    pub fine: Vec<Point2<f64>>,
     /// Needle pixels in the reduced mask after filtering.
     pub pixels: usize,
     /// Connected components kept.
@@ -148,12 +161,15 @@ pub struct Segmentation {
     pub mask: Mat,
     /// Reduction factor of `mask`.
     pub downsample: u32,
+    /// Full-resolution pixel of the mask's top-left corner (the search region's corner).
+    pub origin: (u32, u32),
 }
 
 impl Segmentation {
     /// True if the full-resolution pixel `(u, v)` has a needle pixel within `radius_px`.
     pub fn near_needle(&self, u: f64, v: f64, radius_px: f64) -> bool {
         let f = self.downsample.max(1) as f64;
+        let (u, v) = (u - self.origin.0 as f64, v - self.origin.1 as f64);
         let (cu, cv) = ((u - (f - 1.0) / 2.0) / f, (v - (f - 1.0) / 2.0) / f);
         let r = (radius_px / f).ceil() as i32;
         let (w, h) = (self.mask.cols(), self.mask.rows());
@@ -186,23 +202,58 @@ pub(crate) struct Segmenter {
     centroids: Mat,
 }
 
-fn rgb_to_mat(img: &Image, out: &mut Mat) -> Result<(), TrackError> {
-    let (w, h) = (img.width as i32, img.height as i32);
-    if out.rows() != h || out.cols() != w || out.typ() != core::CV_8UC3 {
-        *out = Mat::new_rows_cols_with_default(h, w, core::CV_8UC3, Scalar::all(0.0))?;
+/// Copies the rectangle `(x, y, w, h)` of `img` into `out` (CV_8UC3).
+fn rgb_to_mat(
+    img: &Image,
+    rect: (usize, usize, usize, usize),
+    out: &mut Mat,
+) -> Result<(), TrackError> {
+    let (x, y, w, h) = rect;
+    if out.rows() != h as i32 || out.cols() != w as i32 || out.typ() != core::CV_8UC3 {
+        *out =
+            Mat::new_rows_cols_with_default(h as i32, w as i32, core::CV_8UC3, Scalar::all(0.0))?;
     }
     let bytes = out.data_bytes_mut()?;
-    if bytes.len() != img.data.len() {
+    let stride = img.width as usize * 3;
+    if bytes.len() != w * h * 3 || (y + h) * stride > img.data.len() || x + w > img.width as usize {
         return Err(TrackError::OpenCv {
             message: "Mat buffer size differs from image".into(),
         });
     }
-    bytes.copy_from_slice(&img.data);
+    for (row, dst) in bytes.chunks_exact_mut(w * 3).enumerate() {
+        let start = (y + row) * stride + x * 3;
+        if let Some(src) = img.data.get(start..start + w * 3) {
+            dst.copy_from_slice(src);
+        }
+    }
     Ok(())
 }
 
+/// The search region clipped to the image and aligned to the reduction factor `f`:
+/// `(x, y, w, h)` in full-resolution pixels, or `None` if it misses the image.
+fn clip_region(
+    img: &Image,
+    region: Option<&SearchRegion>,
+    f: usize,
+) -> Option<(usize, usize, usize, usize)> {
+    let (iw, ih) = (img.width as usize, img.height as usize);
+    let Some(r) = region else {
+        return Some((0, 0, iw / f * f, ih / f * f));
+    };
+    if !(r.u_min.is_finite() && r.u_max.is_finite() && r.v_min.is_finite() && r.v_max.is_finite()) {
+        return None;
+    }
+    let x0 = (r.u_min.max(0.0) as usize) / f * f;
+    let y0 = (r.v_min.max(0.0) as usize) / f * f;
+    let x1 = (r.u_max.min(iw as f64).max(0.0) as usize).min(iw);
+    let y1 = (r.v_max.min(ih as f64).max(0.0) as usize).min(ih);
+    let (w, h) = (x1.saturating_sub(x0) / f * f, y1.saturating_sub(y0) / f * f);
+    (w >= 4 * f && h >= 4 * f).then_some((x0, y0, w, h))
+}
+
 impl Segmenter {
-    /// Segments one image. `region` restricts the components kept to those touching it.
+    /// Segments one image: only inside `region` (at full resolution) if given, else the whole
+    /// image reduced by `cfg.downsample`.
     pub(crate) fn segment(
         &mut self,
         img: &Image,
@@ -210,10 +261,21 @@ impl Segmenter {
         cfg: &SegmentationConfig,
         region: Option<&SearchRegion>,
     ) -> Result<Segmentation, TrackError> {
-        rgb_to_mat(img, &mut self.rgb)?;
-        let f = cfg.downsample.max(1) as i32;
+        let f = if region.is_some() {
+            1
+        } else {
+            cfg.downsample.max(1) as i32
+        };
+        let no_needle = TrackError::NoNeedle {
+            side,
+            pixels: 0,
+            needed: cfg.min_needle_px,
+        };
+        let rect = clip_region(img, region, f as usize).ok_or(no_needle)?;
+        rgb_to_mat(img, rect, &mut self.rgb)?;
+        let (ox, oy) = (rect.0, rect.1);
         let src = if f > 1 {
-            let size = Size::new(img.width as i32 / f, img.height as i32 / f);
+            let size = Size::new(rect.2 as i32 / f, rect.3 as i32 / f);
             imgproc::resize(
                 &self.rgb,
                 &mut self.small,
@@ -328,18 +390,7 @@ impl Segmenter {
         let mut areas = Vec::with_capacity(n.max(0) as usize);
         for l in 1..n {
             let area = *self.stats.at_2d::<i32>(l, imgproc::CC_STAT_AREA)?;
-            let rect = Rect::new(
-                *self.stats.at_2d::<i32>(l, imgproc::CC_STAT_LEFT)?,
-                *self.stats.at_2d::<i32>(l, imgproc::CC_STAT_TOP)?,
-                *self.stats.at_2d::<i32>(l, imgproc::CC_STAT_WIDTH)?,
-                *self.stats.at_2d::<i32>(l, imgproc::CC_STAT_HEIGHT)?,
-            );
-            let inside = region.is_none_or(|r| {
-                let ff = f as f64;
-                let (x0, y0) = (rect.x as f64 * ff, rect.y as f64 * ff);
-                let (x1, y1) = (x0 + rect.width as f64 * ff, y0 + rect.height as f64 * ff);
-                x1 >= r.u_min && x0 <= r.u_max && y1 >= r.v_min && y0 <= r.v_max
-            });
+            let inside = true;
             areas.push((l, area, inside));
         }
         let largest = areas.iter().filter(|a| a.2).map(|a| a.1).max().unwrap_or(0);
@@ -367,8 +418,18 @@ impl Segmenter {
         // filtered mask and thinned point list
         let (w, h) = (self.mask.cols(), self.mask.rows());
         let step = ((pixels as f64 / cfg.max_points as f64).sqrt().floor() as i32).max(1);
+        let fine_step = pixels.div_ceil(cfg.max_fine_points).max(1);
         let mut filtered = Mat::new_rows_cols_with_default(h, w, core::CV_8UC1, Scalar::all(0.0))?;
         let mut pts = Vec::with_capacity(cfg.max_points * 2);
+        let mut fine = Vec::with_capacity(cfg.max_fine_points + 1);
+        let mut seen = 0usize;
+        let ff = f as f64;
+        let at = |x: i32, y: i32| {
+            Point2::new(
+                x as f64 * ff + (ff - 1.0) / 2.0 + ox as f64,
+                y as f64 * ff + (ff - 1.0) / 2.0 + oy as f64,
+            )
+        };
         {
             let labels = self.labels.data_typed::<i32>()?;
             let out = filtered.data_bytes_mut()?;
@@ -381,12 +442,12 @@ impl Segmenter {
                             *o = 255;
                         }
                         if x % step == 0 && y % step == 0 {
-                            let ff = f as f64;
-                            pts.push(Point2::new(
-                                x as f64 * ff + (ff - 1.0) / 2.0,
-                                y as f64 * ff + (ff - 1.0) / 2.0,
-                            ));
+                            pts.push(at(x, y));
                         }
+                        if seen % fine_step == 0 {
+                            fine.push(at(x, y));
+                        }
+                        seen += 1;
                     }
                 }
             }
@@ -399,11 +460,13 @@ impl Segmenter {
         }
         Ok(Segmentation {
             points: pts,
+            fine,
             pixels,
             components,
             value_floor,
             mask: filtered,
             downsample: f as u32,
+            origin: (ox as u32, oy as u32),
         })
     }
 }

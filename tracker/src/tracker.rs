@@ -18,6 +18,7 @@ use crate::geometry::{
     undistort,
 };
 use crate::kalman::{FilterStatus, KalmanConfig, PoseFilter, UpdateOutcome};
+use crate::refine::{self, RefineSettings};
 use crate::segment::{SearchRegion, Segmentation, SegmentationConfig, Segmenter};
 
 /// Stereo and 3-D fitting settings.
@@ -45,6 +46,12 @@ pub struct StereoConfig {
     pub full_view_tolerance: f64,
     /// Margin of the prior's search region around the predicted needle, px.
     pub search_margin_px: f64,
+    /// Gauss–Newton iterations of the model-to-image refinement.
+    pub refine_iterations: usize,
+    /// Cauchy scale of the refinement's pixel residuals, px.
+    pub refine_cauchy_px: f64,
+    /// Fewest needle pixels per image that must agree with the refined arc.
+    pub min_refine_inliers: usize,
 }
 
 impl Default for StereoConfig {
@@ -60,7 +67,10 @@ impl Default for StereoConfig {
             max_rms: 0.8e-3,
             end_bias_px: 1.5,
             full_view_tolerance: 0.08,
-            search_margin_px: 80.0,
+            search_margin_px: 40.0,
+            refine_iterations: 12,
+            refine_cauchy_px: 3.0,
+            min_refine_inliers: 25,
         }
     }
 }
@@ -115,12 +125,19 @@ impl TrackerConfig {
                 "≥ 4 / ≥ 36 / ≥ 6",
             );
         }
+        if !(1..=100).contains(&s.refine_iterations) || s.min_refine_inliers < 6 {
+            return bad(
+                "stereo.refine_iterations/min_refine_inliers",
+                "1 ≤ x ≤ 100 / ≥ 6",
+            );
+        }
         let pos = [
             s.support_px,
             s.max_ray_gap,
             s.radius_tolerance,
             s.max_rms,
             s.search_margin_px,
+            s.refine_cauchy_px,
         ];
         if pos.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
             return bad("stereo tolerances", "finite and > 0");
@@ -561,43 +578,309 @@ impl Tracker {
         Some(r)
     }
 
-    /// The measurement pipeline (no filter).
-    fn measure(
+    /// Segments both images: inside the prior's search region (full resolution) if there is a
+    /// prior, falling back to the whole (reduced) image when the region holds no needle.
+    fn segment_both(
         &mut self,
         frame: &StereoFrame,
         prior: Option<&(Isometry3<f64>, f64)>,
-    ) -> Result<Measurement, TrackError> {
+    ) -> Result<[Segmentation; 2], TrackError> {
         let cal = &self.calibration;
         let seg_cfg = self.config.segmentation;
-        let mut fits = Vec::with_capacity(2);
-        let mut segs: Vec<Segmentation> = Vec::with_capacity(2);
+        let mut out: [Segmentation; 2] = Default::default();
         for (i, side) in [Side::Left, Side::Right].into_iter().enumerate() {
             let (img, cam, to_cam) = if i == 0 {
                 (&frame.left, &cal.left, Isometry3::identity())
             } else {
                 (&frame.right, &cal.right, cal.left_in_right)
             };
-            let prior_cam = prior.map(|(n, s)| (to_cam * n, *s));
-            let region = prior_cam.and_then(|(n, s)| self.search_region(cam, &n, s));
-            let seg = match self.seg[i].segment(img, side, &seg_cfg, region.as_ref()) {
+            let region = prior.and_then(|(n, s)| self.search_region(cam, &(to_cam * n), *s));
+            out[i] = match self.seg[i].segment(img, side, &seg_cfg, region.as_ref()) {
                 Ok(s) => s,
                 Err(TrackError::NoNeedle { .. }) if region.is_some() => {
                     self.seg[i].segment(img, side, &seg_cfg, None)?
                 }
                 Err(e) => return Err(e),
             };
-            let fit = self.fit_ellipse(&seg, cam, side, prior_cam.as_ref())?;
-            fits.push(fit);
-            segs.push(seg);
         }
-        let (fl, fr) = (&fits[0], &fits[1]);
-        let (sl, sr) = (&segs[0], &segs[1]);
-        let pts = self.correspond(fl, fr, sl, sr)?;
+        Ok(out)
+    }
+
+    /// The measurement pipeline (no filter): with a prior, the model-to-image refinement starts
+    /// from it; if that fails (or without a prior) the CPD ellipse fits, dense correspondences
+    /// and the 3-D fit give the start, and the refinement finishes.
+    fn measure(
+        &mut self,
+        frame: &StereoFrame,
+        prior: Option<&(Isometry3<f64>, f64)>,
+    ) -> Result<Measurement, TrackError> {
+        let segs = self.segment_both(frame, prior)?;
+        let mut first_err = None;
+        if let Some((pn, sigma)) = prior {
+            match self.refine_measure(&segs, pn, *sigma, Some(pn)) {
+                Ok(m) => return Ok(m),
+                Err(e) => first_err = Some(e),
+            }
+        }
+        let start = match self.cpd_measure(&segs, prior) {
+            Ok(m) => m,
+            Err(e) => return Err(first_err.unwrap_or(e)),
+        };
+        // refine on full-resolution pixels around the CPD estimate
+        let around = (start.needle, 1.5e-3);
+        let fine = if segs.iter().all(|s| s.downsample == 1) {
+            segs
+        } else {
+            self.segment_both(frame, Some(&around))?
+        };
+        let mut m = self.refine_measure(&fine, &start.needle, 1.5e-3, prior.map(|p| &p.0))?;
+        m.quality.cpd_points = start.quality.cpd_points;
+        m.quality.cpd_sigma_px = start.quality.cpd_sigma_px;
+        m.quality.triangulated = start.quality.triangulated;
+        Ok(m)
+    }
+
+    /// CPD ellipse fits, correspondences, triangulation and the 3-D fit (the start of the
+    /// refinement when there is no usable prior).
+    fn cpd_measure(
+        &self,
+        segs: &[Segmentation; 2],
+        prior: Option<&(Isometry3<f64>, f64)>,
+    ) -> Result<Measurement, TrackError> {
+        let cal = &self.calibration;
+        let prior_r = prior.map(|(n, s)| (cal.left_in_right * n, *s));
+        let fl = self.fit_ellipse(&segs[0], &cal.left, Side::Left, prior)?;
+        let fr = self.fit_ellipse(&segs[1], &cal.right, Side::Right, prior_r.as_ref())?;
+        let pts = self.correspond(&fl, &fr, &segs[0], &segs[1])?;
         let mut m = self.fit_3d(&pts, prior.map(|p| &p.0))?;
-        m.quality.pixels = [sl.pixels, sr.pixels];
-        m.quality.cpd_points = [sl.points.len(), sr.points.len()];
+        m.quality.pixels = [segs[0].pixels, segs[1].pixels];
+        m.quality.cpd_points = [segs[0].points.len(), segs[1].points.len()];
         m.quality.cpd_sigma_px = [fl.sigma_px, fr.sigma_px];
         Ok(m)
+    }
+
+    /// Model-to-image refinement from `init` (see [`crate::refine`]), the radius check, the
+    /// visible ends, and the pose and covariance of `N` and `N_T`.
+    fn refine_measure(
+        &self,
+        segs: &[Segmentation; 2],
+        init: &Isometry3<f64>,
+        sigma: f64,
+        prior: Option<&Isometry3<f64>>,
+    ) -> Result<Measurement, TrackError> {
+        let cal = &self.calibration;
+        let sc = &self.config.stereo;
+        let r = self.needle.radius;
+        let alpha = self.needle.arc_angle;
+        let mut views = refine::views_for(cal);
+        for (v, (seg, cam)) in views
+            .iter_mut()
+            .zip(segs.iter().zip([&cal.left, &cal.right]))
+        {
+            v.pts = seg.fine.iter().map(|p| undistort(cam, p)).collect();
+        }
+        let z = init.translation.vector.z.max(1e-2);
+        let f = views[0].focal;
+        let set = RefineSettings {
+            gate_px: (3.0 * sigma * f / z + 8.0).clamp(12.0, 80.0),
+            min_gate_px: (2.5 * sc.refine_cauchy_px).max(4.0),
+            cauchy_px: sc.refine_cauchy_px,
+            iterations: sc.refine_iterations,
+            free_radius: false,
+        };
+        // the bounded arc: the needle plus a margin either side, so that pixels past an end of a
+        // misplaced start pull the arc along
+        let margin = 0.6;
+        let fit = refine::refine(&mut views, init, r, -margin, alpha + margin, &set).ok_or(
+            TrackError::DegenerateFit {
+                reason: "model-to-image refinement found no consistent arc",
+            },
+        )?;
+        let enough = fit.inliers.iter().all(|&n| n >= sc.min_refine_inliers);
+        if !enough || fit.inlier_fraction < 0.3 {
+            return Err(TrackError::TooFewCorrespondences {
+                got: fit.inliers[0].min(fit.inliers[1]),
+                needed: sc.min_refine_inliers,
+            });
+        }
+        // the radius check: the same fit with the radius free
+        let free_set = RefineSettings {
+            gate_px: set.min_gate_px,
+            iterations: 5,
+            free_radius: true,
+            ..set
+        };
+        let free_r = refine::refine(
+            &mut views,
+            &fit.needle,
+            r,
+            -margin,
+            alpha + margin,
+            &free_set,
+        )
+        .map(|f| f.radius)
+        .ok_or(TrackError::DegenerateFit {
+            reason: "free-radius refinement diverged",
+        })?;
+        if (free_r - r).abs() > sc.radius_tolerance * r {
+            return Err(TrackError::RadiusMismatch {
+                fitted_m: free_r,
+                expected_m: r,
+            });
+        }
+        let zc = fit.needle.translation.vector.z.max(1e-2);
+        let px_m = zc / f; // metres per pixel at the needle
+        let rms = fit.sigma2_px.sqrt() * px_m;
+        if rms > sc.max_rms {
+            return Err(TrackError::PoorFit {
+                rms_m: rms,
+                limit_m: sc.max_rms,
+            });
+        }
+        let px_rad = px_m / r; // arc angle per pixel
+        let (lo, hi) =
+            refine::extent(&fit.feet, 3, 6.0 * px_rad).ok_or(TrackError::DegenerateFit {
+                reason: "no visible arc",
+            })?;
+        // the extreme inlier pixels are the ends' centres within a pixel: no shortening (the
+        // CPD path's `end_bias_px` compensates its support radius, which this path has not)
+        let bias = 0.0;
+        let extent = hi - lo;
+        if extent < 0.15 * alpha {
+            return Err(TrackError::DegenerateFit {
+                reason: "visible arc too short",
+            });
+        }
+        if extent > alpha * (1.0 + 2.0 * sc.full_view_tolerance) + 0.1 {
+            return Err(TrackError::DegenerateFit {
+                reason: "visible arc longer than the needle",
+            });
+        }
+        let full = extent >= alpha * (1.0 - sc.full_view_tolerance);
+        let c = fit.needle.translation.vector;
+        let ex = fit.needle.rotation * Vector3::x();
+        let zn = fit.needle.rotation * Vector3::z();
+        let (chosen, resolved) = self.choose_ends(&c, &zn, &ex, lo, extent, prior);
+        let (needle_pose, ambiguity) = chosen;
+        let ambiguity = if full { 0.0 } else { ambiguity };
+        // with a prior the visible end is committed to (see `choose_ends`); without one the end
+        // may lie anywhere in the admissible interval
+        let end_spread = if resolved { 0.0 } else { ambiguity };
+        // covariance: the data's information on (δc, δθ), plus the ends' on the rotation about
+        // the normal (the inflation accounts for the pixels across the wire being correlated)
+        let inflation = 4.0;
+        let sigma2 = fit.sigma2_px.max(0.25) * inflation;
+        let var_psi = (2.0 * px_rad).powi(2) + end_spread * end_spread / 12.0 + bias * bias;
+        let mut info = fit.info / sigma2;
+        let zz = zn * zn.transpose() / var_psi;
+        let mut rb = info.fixed_view_mut::<3, 3>(3, 3);
+        rb += zz;
+        let needle_cov = info.try_inverse().ok_or(TrackError::DegenerateFit {
+            reason: "singular normal equations",
+        })?;
+        let needle_cov = (needle_cov + needle_cov.transpose()) * 0.5;
+        let tip = needle_pose * self.needle.tip_in_needle();
+        let d = tip.translation.vector - c;
+        let mut jt = Matrix6::identity();
+        jt.fixed_view_mut::<3, 3>(0, 3)
+            .copy_from(&(-d.cross_matrix()));
+        let tip_cov = jt * needle_cov * jt.transpose();
+        Ok(Measurement {
+            needle: needle_pose,
+            tip,
+            tip_cov,
+            tip_resolved: resolved,
+            quality: FitQuality {
+                pixels: [segs[0].pixels, segs[1].pixels],
+                cpd_points: [0; 2],
+                cpd_sigma_px: [0.0; 2],
+                triangulated: 0,
+                free_radius: free_r,
+                rms,
+                visible_arc: extent,
+                end_ambiguity: ambiguity,
+            },
+        })
+    }
+
+    /// The needle frame from a circle (centre `c`, normal `n`, angle origin `ex`) whose visible
+    /// arc starts at angle `phi_a` (CCW about `n`) and spans `extent`: both orientation
+    /// hypotheses (`z = ±n`), the occluded end placed by the prior if any; the choice between the
+    /// hypotheses by the prior, else the normal facing the camera. Returns `((pose, width of the
+    /// admissible end interval), resolved)`.
+    fn choose_ends(
+        &self,
+        c: &Vector3<f64>,
+        n: &Vector3<f64>,
+        ex: &Vector3<f64>,
+        phi_a: f64,
+        extent: f64,
+        prior: Option<&Isometry3<f64>>,
+    ) -> ((Isometry3<f64>, f64), bool) {
+        let alpha = self.needle.arc_angle;
+        let mut cands = Vec::with_capacity(2);
+        for sgn in [1.0f64, -1.0] {
+            let z = n * sgn;
+            let ey = z.cross(ex);
+            // visible interval in this orientation's angle ψ (CCW about z)
+            let lo = if sgn > 0.0 { phi_a } else { -(phi_a + extent) };
+            // admissible suture-end angles: [lo + extent − α, lo]
+            let (amin, amax) = if extent <= alpha {
+                (lo + extent - alpha, lo)
+            } else {
+                let mid = lo + (extent - alpha) / 2.0;
+                (mid, mid)
+            };
+            let psi = match prior {
+                Some(pn) => {
+                    let ps = pn * self.needle.point_at(0.0);
+                    let d = ps.coords - c;
+                    let a = d.dot(&ey).atan2(d.dot(ex));
+                    // the prior's suture-end angle, near the visible arc; the hidden part of
+                    // the arc goes to the side where the prior puts more of the needle beyond
+                    // the visible ends (an end occluded by tissue or a tool), so the visible end
+                    // is measured rather than taken from the prior
+                    let mid = (amin + amax) / 2.0;
+                    let a = mid + wrap(a - mid);
+                    let beyond_lo = lo - a;
+                    let beyond_hi = (a + alpha) - (lo + extent);
+                    if beyond_hi >= beyond_lo {
+                        amax
+                    } else {
+                        amin
+                    }
+                }
+                None => (amin + amax) / 2.0,
+            };
+            let xa = ex * psi.cos() + ey * psi.sin();
+            let ya = z.cross(&xa);
+            let rot = Rotation3::from_basis_unchecked(&[xa, ya, z]);
+            let pose = Isometry3::from_parts(
+                Translation3::from(*c),
+                UnitQuaternion::from_rotation_matrix(&rot),
+            );
+            cands.push((pose, amax - amin));
+        }
+        let tip_in_needle = self.needle.tip_in_needle();
+        match prior {
+            Some(pn) => {
+                let pt = pn * tip_in_needle;
+                let ps = pn * self.needle.suture_end_in_needle();
+                let score = |p: &Isometry3<f64>| {
+                    let t = p * tip_in_needle;
+                    let s = p * self.needle.suture_end_in_needle();
+                    (t.translation.vector - pt.translation.vector).norm_squared()
+                        + (s.translation.vector - ps.translation.vector).norm_squared()
+                };
+                let i = usize::from(score(&cands[0].0) > score(&cands[1].0));
+                (cands[i], true)
+            }
+            None => {
+                // normal facing the camera (camera at the origin)
+                let i = usize::from((cands[0].0.rotation * Vector3::z()).dot(c) >= 0.0);
+                (cands[i], false)
+            }
+        }
     }
 
     /// Affine CPD of the model arc to one image's needle points.
@@ -1033,69 +1316,7 @@ impl Tracker {
         extent = extent.min(std::f64::consts::TAU);
         // the two orientation hypotheses: z = +n (tip at the CCW end) or z = −n
         let full = extent >= alpha * (1.0 - sc.full_view_tolerance);
-        let mut cands = Vec::with_capacity(2);
-        for sgn in [1.0f64, -1.0] {
-            let z = n * sgn;
-            let ex = b1;
-            let ey = z.cross(&ex);
-            // visible interval in this orientation's angle ψ (CCW about z)
-            let lo = if sgn > 0.0 { phi_a } else { -(phi_a + extent) };
-            // admissible suture-end angles: [lo + extent − α, lo]
-            let (amin, amax) = if extent <= alpha {
-                (lo + extent - alpha, lo)
-            } else {
-                let mid = lo + (extent - alpha) / 2.0;
-                (mid, mid)
-            };
-            let psi = match prior {
-                Some(pn) => {
-                    let ps = pn * self.needle.point_at(0.0);
-                    let d = ps.coords - c;
-                    let a = d.dot(&ey).atan2(d.dot(&ex));
-                    // nearest angle in [amin, amax] modulo 2π
-                    let mid = (amin + amax) / 2.0;
-                    let a = mid + wrap(a - mid);
-                    a.clamp(amin, amax)
-                }
-                None => (amin + amax) / 2.0,
-            };
-            let xa = ex * psi.cos() + ey * psi.sin();
-            let ya = z.cross(&xa);
-            let rot = Rotation3::from_basis_unchecked(&[xa, ya, z]);
-            let pose = Isometry3::from_parts(
-                Translation3::from(c),
-                UnitQuaternion::from_rotation_matrix(&rot),
-            );
-            cands.push((pose, amax - amin));
-        }
-        let tip_in_needle = self.needle.tip_in_needle();
-        let (chosen, resolved) = match prior {
-            Some(pn) => {
-                let pt = pn * tip_in_needle;
-                let ps = pn * self.needle.suture_end_in_needle();
-                let score = |p: &Isometry3<f64>| {
-                    let t = p * tip_in_needle;
-                    let s = p * self.needle.suture_end_in_needle();
-                    (t.translation.vector - pt.translation.vector).norm_squared()
-                        + (s.translation.vector - ps.translation.vector).norm_squared()
-                };
-                let i = if score(&cands[0].0) <= score(&cands[1].0) {
-                    0
-                } else {
-                    1
-                };
-                (cands[i], true)
-            }
-            None => {
-                // normal facing the camera (camera at the origin)
-                let i = if (cands[0].0.rotation * Vector3::z()).dot(&c) < 0.0 {
-                    0
-                } else {
-                    1
-                };
-                (cands[i], false)
-            }
-        };
+        let (chosen, resolved) = self.choose_ends(&c, &n, &b1, phi_a, extent, prior);
         let (needle_pose, ambiguity) = chosen;
         let ambiguity = if full { 0.0 } else { ambiguity };
         // covariance of the needle frame: (δc, δθ) in left axes
@@ -1120,7 +1341,7 @@ impl Tracker {
         let n_end = 3.0;
         cov6[(5, 5)] = sigma2 / (r * r) / n_end + ambiguity * ambiguity / 12.0 + bias * bias;
         let needle_cov = jn * cov6 * jn.transpose();
-        let tip = needle_pose * tip_in_needle;
+        let tip = needle_pose * self.needle.tip_in_needle();
         let d = tip.translation.vector - c;
         let mut jt = Matrix6::identity();
         jt.fixed_view_mut::<3, 3>(0, 3)
