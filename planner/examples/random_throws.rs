@@ -7,10 +7,9 @@
 
 use std::time::Instant;
 
-use nalgebra::{Point3, UnitQuaternion, Vector3, Vector6};
-use needle_planner::lie::{se3_exp, se3_log};
+use nalgebra::{UnitQuaternion, Vector3};
 use needle_planner::{
-    plan_throw, throw_specs, NeedleModel, PoseConstraint, PoseSpec, Settings, WoundSpec,
+    plan_throw, throw_specs, verify_plan, NeedleModel, PoseSpec, Settings, WoundSpec,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -120,56 +119,13 @@ fn main() -> anyhow::Result<()> {
         qps.push(plan.stats.qp_solves);
         let chord = (spec.exit.translation.vector - spec.entry.translation.vector).norm();
         rel_len.push(plan.trajectory_length / chord);
-        // independent checks
-        let mut kin: f64 = 0.0;
-        for t in 0..plan.steps() {
-            let u = Vector6::new(
-                plan.step_length,
-                0.0,
-                0.0,
-                0.0,
-                plan.step_length * plan.deviations[t][0],
-                plan.step_length * (plan.curvature + plan.deviations[t][1]),
-            );
-            let e = se3_log(&(se3_exp(&(-u)) * plan.poses[t].inverse() * plan.poses[t + 1]));
-            kin = kin.max(e.amax());
-        }
-        let ball = |x: &nalgebra::Isometry3<f64>,
-                    target: &nalgebra::Isometry3<f64>,
-                    c: &PoseConstraint| {
-            let dp = (x.translation.vector - target.translation.vector).amax();
-            let dr = (target.rotation.inverse() * x.rotation)
-                .scaled_axis()
-                .amax();
-            match *c {
-                PoseConstraint::Position { tolerance } => (dp - tolerance).max(0.0),
-                PoseConstraint::Pose {
-                    position_tolerance,
-                    orientation_tolerance,
-                } => (dp - position_tolerance)
-                    .max(dr - orientation_tolerance)
-                    .max(0.0),
-                PoseConstraint::Fixed => dp.max(dr),
-            }
-        };
-        let b = ball(&plan.poses[0], &spec.entry, &spec.entry_constraint).max(ball(
-            &plan.poses[plan.steps()],
-            &spec.exit,
-            &spec.exit_constraint,
-        ));
-        let mut sd_v: f64 = 0.0;
-        let m = 50 * plan.steps();
-        for j in 0..=m {
-            let p = plan.pose_at(plan.trajectory_length * j as f64 / m as f64);
-            let q = Point3::from(p.translation.vector);
-            for z in &spec.zones {
-                sd_v = sd_v.max(spec.safety_margin - z.point_distance(&q).distance);
-            }
-        }
+        // independent checks, recomputed from the plan (not the solver's statistics)
+        let v = verify_plan(&plan, 50);
+        let (kin, b, sd_v) = (v.kinematic, v.entry.max(v.exit), v.collision);
         worst_kin = worst_kin.max(kin);
         worst_ball = worst_ball.max(b);
         worst_sd = worst_sd.max(sd_v);
-        if kin <= 1e-6 && b <= 1e-6 && sd_v <= 1e-6 {
+        if v.max() <= 1e-6 {
             ok += 1;
         } else {
             failures.push(format!(

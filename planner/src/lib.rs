@@ -67,6 +67,7 @@ pub mod output;
 pub mod plan;
 pub mod problem;
 mod scp;
+pub mod verify;
 pub mod wound;
 pub mod zones;
 
@@ -77,6 +78,7 @@ pub use problem::{
     GammaSchedule, JacobianMode, NeedleChoice, NeedleModel, PlanStatus, PoseConstraint, Settings,
     SettingsBuilder, SolveStats, ThrowPlan, ThrowSpec, Violations,
 };
+pub use verify::verify_plan;
 pub use wound::{plan_wound, throw_specs, MultiThrowPlan, PoseSpec, WoundSpec, WoundSpline};
 pub use zones::StayOutZone;
 

@@ -143,8 +143,7 @@ pub fn so3_right_jacobian_inv(w: &Vector3<f64>) -> Matrix3<f64> {
 
 /// SE(3) exponential of a twist `[v; ω]` (m, rad).
 pub fn se3_exp(xi: &Vector6<f64>) -> Isometry3<f64> {
-    let v = Vector3::new(xi[0], xi[1], xi[2]);
-    let w = Vector3::new(xi[3], xi[4], xi[5]);
+    let (v, w) = split(xi);
     let q = so3_exp(&w);
     let t = so3_left_jacobian(&w) * v;
     Isometry3::from_parts(Translation3::from(t), q)
@@ -157,15 +156,28 @@ pub fn se3_log(x: &Isometry3<f64>) -> Vector6<f64> {
     Vector6::new(v.x, v.y, v.z, w.x, w.y, w.z)
 }
 
+/// The 6×6 matrix `[[d, c], [0, d]]`: the shape of the adjoint and of the SE(3) Jacobians
+/// for twists ordered `[v; ω]`.
+fn block_upper(d: &Matrix3<f64>, c: &Matrix3<f64>) -> Matrix6<f64> {
+    let mut m = Matrix6::zeros();
+    m.fixed_view_mut::<3, 3>(0, 0).copy_from(d);
+    m.fixed_view_mut::<3, 3>(3, 3).copy_from(d);
+    m.fixed_view_mut::<3, 3>(0, 3).copy_from(c);
+    m
+}
+
+/// The translation and rotation parts `(v, ω)` of a twist `[v; ω]`.
+fn split(xi: &Vector6<f64>) -> (Vector3<f64>, Vector3<f64>) {
+    (
+        Vector3::new(xi[0], xi[1], xi[2]),
+        Vector3::new(xi[3], xi[4], xi[5]),
+    )
+}
+
 /// Adjoint `Ad_X = [[R, p^ R], [0, R]]` for twists ordered `[v; ω]`.
 pub fn adjoint(x: &Isometry3<f64>) -> Matrix6<f64> {
     let r = x.rotation.to_rotation_matrix().into_inner();
-    let p = hat3(&x.translation.vector);
-    let mut m = Matrix6::zeros();
-    m.fixed_view_mut::<3, 3>(0, 0).copy_from(&r);
-    m.fixed_view_mut::<3, 3>(3, 3).copy_from(&r);
-    m.fixed_view_mut::<3, 3>(0, 3).copy_from(&(p * r));
-    m
+    block_upper(&r, &(hat3(&x.translation.vector) * r))
 }
 
 /// The coupling block `Q(v, ω)` of the SE(3) left Jacobian (Barfoot, eq. 7.86).
@@ -199,14 +211,8 @@ fn se3_q(v: &Vector3<f64>, w: &Vector3<f64>) -> Matrix3<f64> {
 
 /// SE(3) left Jacobian `J_l(ξ)`: `exp(ξ + dξ) ≈ exp(J_l(ξ) dξ) exp(ξ)`.
 pub fn se3_left_jacobian(xi: &Vector6<f64>) -> Matrix6<f64> {
-    let v = Vector3::new(xi[0], xi[1], xi[2]);
-    let w = Vector3::new(xi[3], xi[4], xi[5]);
-    let j = so3_left_jacobian(&w);
-    let mut m = Matrix6::zeros();
-    m.fixed_view_mut::<3, 3>(0, 0).copy_from(&j);
-    m.fixed_view_mut::<3, 3>(3, 3).copy_from(&j);
-    m.fixed_view_mut::<3, 3>(0, 3).copy_from(&se3_q(&v, &w));
-    m
+    let (v, w) = split(xi);
+    block_upper(&so3_left_jacobian(&w), &se3_q(&v, &w))
 }
 
 /// SE(3) right Jacobian `J_r(ξ) = J_l(-ξ)`: `exp(ξ + dξ) ≈ exp(ξ) exp(J_r(ξ) dξ)`.
@@ -216,15 +222,9 @@ pub fn se3_right_jacobian(xi: &Vector6<f64>) -> Matrix6<f64> {
 
 /// Inverse of the SE(3) left Jacobian (closed form from the SO(3) inverse and `Q`).
 pub fn se3_left_jacobian_inv(xi: &Vector6<f64>) -> Matrix6<f64> {
-    let v = Vector3::new(xi[0], xi[1], xi[2]);
-    let w = Vector3::new(xi[3], xi[4], xi[5]);
+    let (v, w) = split(xi);
     let ji = so3_left_jacobian_inv(&w);
-    let q = se3_q(&v, &w);
-    let mut m = Matrix6::zeros();
-    m.fixed_view_mut::<3, 3>(0, 0).copy_from(&ji);
-    m.fixed_view_mut::<3, 3>(3, 3).copy_from(&ji);
-    m.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-ji * q * ji));
-    m
+    block_upper(&ji, &(-ji * se3_q(&v, &w) * ji))
 }
 
 /// Inverse of the SE(3) right Jacobian: `log(X exp(dξ)) ≈ log(X) + J_r⁻¹(log X) dξ`.
@@ -308,32 +308,31 @@ mod tests {
         }
     }
 
-    fn numeric_right_jacobian(xi: &Vector6<f64>) -> Matrix6<f64> {
+    /// Centred differences of `ξ ↦ log(f(exp(ξ), X_0⁻¹))` at `ξ = xi`, where `f` composes
+    /// the perturbed pose with `X_0⁻¹` on one side.
+    fn numeric_jacobian(
+        xi: &Vector6<f64>,
+        f: impl Fn(Isometry3<f64>, Isometry3<f64>) -> Isometry3<f64>,
+    ) -> Matrix6<f64> {
         let h = 1e-6;
         let mut j = Matrix6::zeros();
-        let x0 = se3_exp(xi);
+        let x0_inv = se3_exp(xi).inverse();
         for i in 0..6 {
             let mut e = Vector6::zeros();
             e[i] = h;
-            let plus = se3_log(&(x0.inverse() * se3_exp(&(xi + e))));
-            let minus = se3_log(&(x0.inverse() * se3_exp(&(xi - e))));
+            let plus = se3_log(&f(se3_exp(&(xi + e)), x0_inv));
+            let minus = se3_log(&f(se3_exp(&(xi - e)), x0_inv));
             j.set_column(i, &((plus - minus) / (2.0 * h)));
         }
         j
     }
 
+    fn numeric_right_jacobian(xi: &Vector6<f64>) -> Matrix6<f64> {
+        numeric_jacobian(xi, |x, x0_inv| x0_inv * x)
+    }
+
     fn numeric_left_jacobian(xi: &Vector6<f64>) -> Matrix6<f64> {
-        let h = 1e-6;
-        let mut j = Matrix6::zeros();
-        let x0 = se3_exp(xi);
-        for i in 0..6 {
-            let mut e = Vector6::zeros();
-            e[i] = h;
-            let plus = se3_log(&(se3_exp(&(xi + e)) * x0.inverse()));
-            let minus = se3_log(&(se3_exp(&(xi - e)) * x0.inverse()));
-            j.set_column(i, &((plus - minus) / (2.0 * h)));
-        }
-        j
+        numeric_jacobian(xi, |x, x0_inv| x * x0_inv)
     }
 
     #[test]

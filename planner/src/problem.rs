@@ -421,45 +421,42 @@ impl Settings {
 #[derive(Debug, Clone)]
 pub struct SettingsBuilder(Settings);
 
-macro_rules! setter {
-    ($name:ident, $t:ty, $doc:literal) => {
-        #[doc = $doc]
-        pub fn $name(mut self, v: $t) -> Self {
-            self.0.$name = v;
-            self
-        }
+/// One builder method per setting: `name: type => "doc"`.
+macro_rules! setters {
+    ($($name:ident: $t:ty => $doc:literal),* $(,)?) => {
+        $(
+            #[doc = $doc]
+            pub fn $name(mut self, v: $t) -> Self {
+                self.0.$name = v;
+                self
+            }
+        )*
     };
 }
 
 impl SettingsBuilder {
-    setter!(steps, usize, "Number of steps `T`.");
-    setter!(weight_length, f64, "`α_Δ`, weight of the path length.");
-    setter!(
-        weight_entry,
-        f64,
-        "`α_I`, weight of the entry-orthogonality cost."
-    );
-    setter!(weight_deviation, f64, "Weight of `Σ|γ̄_t|²`.");
-    setter!(max_iterations, usize, "SCP iterations at most.");
-    setter!(max_qp_solves, usize, "Convex subproblems at most.");
-    setter!(trust_initial, f64, "Initial trust region.");
-    setter!(trust_min, f64, "Smallest trust region.");
-    setter!(trust_max, f64, "Largest trust region.");
-    setter!(trust_shrink, f64, "Shrink factor.");
-    setter!(trust_expand, f64, "Expansion factor.");
-    setter!(accept_ratio, f64, "Acceptance ratio.");
-    setter!(penalty_initial, f64, "Initial penalty `μ`.");
-    setter!(penalty_growth, f64, "Penalty growth factor.");
-    setter!(max_penalty_increases, usize, "Penalty increases at most.");
-    setter!(constraint_tolerance, f64, "Constraint tolerance (m, rad).");
-    setter!(
-        min_improvement,
-        f64,
-        "Relative improvement that stops a penalty level."
-    );
-    setter!(jacobians, JacobianMode, "Kinematic Jacobian mode.");
-    setter!(fd_step, f64, "Finite-difference step.");
-    setter!(sweep_samples, usize, "Samples per step for swept checking.");
+    setters! {
+        steps: usize => "Number of steps `T`.",
+        weight_length: f64 => "`α_Δ`, weight of the path length.",
+        weight_entry: f64 => "`α_I`, weight of the entry-orthogonality cost.",
+        weight_deviation: f64 => "Weight of `Σ|γ̄_t|²`.",
+        max_iterations: usize => "SCP iterations at most.",
+        max_qp_solves: usize => "Convex subproblems at most.",
+        trust_initial: f64 => "Initial trust region.",
+        trust_min: f64 => "Smallest trust region.",
+        trust_max: f64 => "Largest trust region.",
+        trust_shrink: f64 => "Shrink factor.",
+        trust_expand: f64 => "Expansion factor.",
+        accept_ratio: f64 => "Acceptance ratio.",
+        penalty_initial: f64 => "Initial penalty `μ`.",
+        penalty_growth: f64 => "Penalty growth factor.",
+        max_penalty_increases: usize => "Penalty increases at most.",
+        constraint_tolerance: f64 => "Constraint tolerance (m, rad).",
+        min_improvement: f64 => "Relative improvement that stops a penalty level.",
+        jacobians: JacobianMode => "Kinematic Jacobian mode.",
+        fd_step: f64 => "Finite-difference step.",
+        sweep_samples: usize => "Samples per step for swept checking.",
+    }
 
     /// Validates and returns the settings.
     ///

@@ -12,6 +12,7 @@
 //! the penalty grows while constraints stay violated. The final iterate is rolled out through
 //! the kinematic model so the returned poses satisfy it exactly.
 
+use std::cell::OnceCell;
 use std::f64::consts::TAU;
 
 use clarabel::algebra::CscMatrix;
@@ -80,7 +81,13 @@ struct St {
     d: f64,
     k: f64,
     g: Vec<[f64; 2]>,
+    /// Segment–zone signed distances of this state, computed once (the merit function and the
+    /// subproblem both need them); reset by every change of the state.
+    sd: OnceCell<Vec<SegDist>>,
 }
+
+/// Signed distance (scaled), normal and position along the segment of one (step, zone) pair.
+type SegDist = (f64, Vector3<f64>, f64);
 
 struct Problem<'a> {
     spec: &'a ThrowSpec,
@@ -248,6 +255,16 @@ impl<'a> Problem<'a> {
         (s.distance / self.l, s.normal, s.along)
     }
 
+    /// Every (step, zone) signed distance of `st`, index `t * zones + z` (cached in `st`).
+    fn seg_sds<'s>(&self, st: &'s St) -> &'s [SegDist] {
+        st.sd.get_or_init(|| {
+            let nz = self.spec.zones.len();
+            (0..self.t * nz)
+                .map(|i| self.seg_sd(st, i / nz, i % nz))
+                .collect()
+        })
+    }
+
     fn cost(&self, st: &St) -> f64 {
         let t0 = st.x[0].rotation * Vector3::x();
         let dev: f64 = st.g.iter().map(|g| g[0] * g[0] + g[1] * g[1]).sum();
@@ -275,10 +292,11 @@ impl<'a> Problem<'a> {
             }
         }
         v += self.length_value(st).max(0.0);
+        let sds = self.seg_sds(st);
+        let nz = self.spec.zones.len();
         for t in 0..self.t {
             let sag = self.sagitta(st, t);
-            for z in 0..self.spec.zones.len() {
-                let (sd, _, _) = self.seg_sd(st, t, z);
+            for &(sd, _, _) in &sds[t * nz..(t + 1) * nz] {
                 v += (self.ds + sag - sd).max(0.0);
             }
         }
@@ -370,6 +388,20 @@ impl<'a> Problem<'a> {
         phi
     }
 }
+
+/// Trust-region box of the subproblem per block of variables, as multiples of the trust
+/// region `τ` (scaled units: lengths in entry–exit distances, angles in rad, curvature and
+/// deviations in 1/distance): the first pose's increment (m-equivalent and rad)...
+const TRUST_POSE: f64 = 1.0;
+/// ... the step length `dΔ` (× `τ / T`: the whole path may grow by `TRUST_STEP · τ`) ...
+const TRUST_STEP: f64 = 2.0;
+/// ... the curvature `dκ` ...
+const TRUST_CURVATURE: f64 = 2.0;
+/// ... and each deviation `dγ̄_t` (further bounded by the cone `|γ̄_t| ≤ γ_t`). A wide box here
+/// lets a step re-shape the whole path at once: on the random-throw benchmark it halved the
+/// subproblems per plan against `2τ` and gave shorter paths (mean TL/chord 1.168 vs 1.187);
+/// with no box (`∞`) 20 % of the throws no longer converge.
+const TRUST_DEVIATION: f64 = 8.0;
 
 /// Rows of one cone group: triplets (local row, column, value) and right-hand sides.
 #[derive(Default)]
@@ -529,14 +561,16 @@ impl Problem<'_> {
         // inside the trust-region box (sd - ds - sag > Σ_j |∂row/∂z_j| τ_j) would keep a zero
         // slack, so leaving it out does not change the subproblem's solution; the merit
         // function and the final check use every pair.
-        let tau_d = tau * (2.0 / t_n as f64);
-        let tau_k = tau * 2.0;
+        let tau_p = tau * TRUST_POSE;
+        let tau_d = tau * (TRUST_STEP / t_n as f64);
+        let tau_k = tau * TRUST_CURVATURE;
+        let tau_g = tau * TRUST_DEVIATION;
         let radius = |col: usize| -> f64 {
             if col < 6 {
                 if self.start_fixed() {
                     0.0
                 } else {
-                    tau
+                    tau_p
                 }
             } else if col == self.i_d {
                 tau_d
@@ -551,7 +585,7 @@ impl Problem<'_> {
                 if self.gam[t] <= 1e-12 {
                     0.0
                 } else {
-                    tau_k.min(2.0 * self.gam[t])
+                    tau_g.min(2.0 * self.gam[t])
                 }
             }
         };
@@ -562,8 +596,8 @@ impl Problem<'_> {
             let ra = st.x[t].rotation.to_rotation_matrix().into_inner();
             let rb = st.x[t + 1].rotation.to_rotation_matrix().into_inner();
             let (pa, pb) = (&phi[t], &phi[t + 1]);
-            for z in 0..self.spec.zones.len() {
-                let (sd, nrm, along) = self.seg_sd(st, t, z);
+            let nz = self.spec.zones.len();
+            for &(sd, nrm, along) in &self.seg_sds(st)[t * nz..(t + 1) * nz] {
                 let ga = ra.transpose() * nrm * (1.0 - along);
                 let gb = rb.transpose() * nrm * along;
                 let mut reach = 0.0;
@@ -606,8 +640,8 @@ impl Problem<'_> {
         // from them through the linearised kinematics)
         if !self.start_fixed() {
             for i in 0..6 {
-                nn.row(&[(i, 1.0)], tau);
-                nn.row(&[(i, -1.0)], tau);
+                nn.row(&[(i, 1.0)], tau_p);
+                nn.row(&[(i, -1.0)], tau_p);
             }
         }
         nn.row(&[(self.i_d, 1.0)], tau_d);
@@ -620,8 +654,8 @@ impl Problem<'_> {
             if self.gam[t] > 1e-12 {
                 for j in 0..2 {
                     let c = self.i_g + 2 * t + j;
-                    nn.row(&[(c, 1.0)], tau_k);
-                    nn.row(&[(c, -1.0)], tau_k);
+                    nn.row(&[(c, 1.0)], tau_g);
+                    nn.row(&[(c, -1.0)], tau_g);
                 }
             }
         }
@@ -736,6 +770,7 @@ impl Problem<'_> {
     /// by [`Problem::rollout`]).
     fn apply(&self, st: &St, x: &[f64]) -> St {
         let mut out = st.clone();
+        out.sd = OnceCell::new();
         if !self.start_fixed() {
             out.x[0] = st.x[0] * se3_exp(&Vector6::from_column_slice(&x[0..6]));
         }
@@ -767,6 +802,7 @@ impl Problem<'_> {
     /// Integrates the controls from `X_0`.
     fn rollout(&self, st: &St) -> St {
         let mut out = st.clone();
+        out.sd = OnceCell::new();
         for t in 0..self.t {
             out.x[t + 1] = out.x[t] * se3_exp(&step_twist(st.d, st.k, st.g[t]));
         }
@@ -884,7 +920,13 @@ impl Problem<'_> {
         let g = (0..t_n)
             .map(|t| [0.0, (k - kc).clamp(-self.gam[t], self.gam[t])])
             .collect();
-        St { x, d, k: kc, g }
+        St {
+            x,
+            d,
+            k: kc,
+            g,
+            sd: OnceCell::new(),
+        }
     }
 
     /// Constant-curvature arcs from the entry position to the exit position with sagitta
@@ -932,7 +974,13 @@ impl Problem<'_> {
                 let next = x[t] * se3_exp(&step_twist(dd, kc, g[t]));
                 x.push(next);
             }
-            out.push(St { x, d: dd, k: kc, g });
+            out.push(St {
+                x,
+                d: dd,
+                k: kc,
+                g,
+                sd: OnceCell::new(),
+            });
         }
         out
     }
@@ -967,6 +1015,7 @@ impl Problem<'_> {
             })
             .collect();
         let mut st = St {
+            sd: OnceCell::new(),
             x,
             d: (tr.delta / l).clamp(self.dmin, self.dmax),
             k: (tr.kappa * l).clamp(self.kmin, self.kmax),
@@ -1140,7 +1189,12 @@ pub(crate) fn solve(
         stats.penalty_increases += 1;
         tau = tau.max(set.trust_initial * 0.1);
     }
-    stats.kinematic_residual_scp = pb.violations(&st).kinematic;
+    stats.kinematic_residual_scp = (0..pb.t)
+        .map(|t| {
+            let e = pb.kin_residual(&st, t);
+            (e.fixed_rows::<3>(0).amax() * pb.l).max(e.fixed_rows::<3>(3).amax())
+        })
+        .fold(0.0, f64::max);
     let rolled = pb.rollout(&st);
     let v = pb.violations(&rolled);
     if numerical && v.max() > tol {

@@ -2,11 +2,11 @@
 //! here from the returned poses and controls (not from the solver's own statistics).
 
 use nalgebra::{Isometry3, Point3, Vector3, Vector6};
-use needle_planner::lie::{se3_exp, se3_log};
+use needle_planner::lie::se3_exp;
 use needle_planner::zones::StayOutZone;
 use needle_planner::{
-    plan_throw, replan_from, tip_pose, GammaSchedule, NeedleModel, NeedleSpec, PlanError,
-    PlanStatus, PoseConstraint, Settings, ThrowPlan, ThrowSpec,
+    plan_throw, replan_from, tip_pose, verify_plan, GammaSchedule, NeedleModel, NeedleSpec,
+    PlanError, PlanStatus, PoseConstraint, Settings, ThrowPlan, ThrowSpec,
 };
 
 fn wound_throw(chord: f64, depth: f64) -> ThrowSpec {
@@ -24,88 +24,20 @@ fn wound_throw(chord: f64, depth: f64) -> ThrowSpec {
     s
 }
 
-/// Recomputes every constraint of the SPP from the plan's poses and controls.
+/// Every constraint of the SPP recomputed from the plan's poses and controls
+/// ([`verify_plan`], 40 samples per arc for the zones), plus the plan's own consistency.
 fn check_plan(plan: &ThrowPlan, tol: f64) {
-    let spec = &plan.spec;
     let t_n = plan.steps();
     assert_eq!(plan.deviations.len(), t_n);
-    // kinematics (4.2)
-    for t in 0..t_n {
-        let u = Vector6::new(
-            plan.step_length,
-            0.0,
-            0.0,
-            0.0,
-            plan.step_length * plan.deviations[t][0],
-            plan.step_length * (plan.curvature + plan.deviations[t][1]),
-        );
-        let e = se3_log(&(se3_exp(&(-u)) * plan.poses[t].inverse() * plan.poses[t + 1]));
-        assert!(
-            e.amax() <= 1e-6,
-            "kinematic residual {} at step {t}",
-            e.amax()
-        );
-    }
-    // γ bounds (4.3), monotone
-    for t in 0..t_n {
-        let g = plan.deviations[t];
-        assert!(
-            g[0].hypot(g[1]) <= plan.gamma_bounds[t] + tol,
-            "gamma at {t}"
-        );
-        if t > 0 {
-            assert!(plan.gamma_bounds[t] <= plan.gamma_bounds[t - 1]);
-        }
-    }
-    // needle length (4.4)
-    let len = plan.trajectory_length + 2.0 * spec.grip_length + spec.inserted_length;
-    assert!(
-        len <= plan.needle.length() + tol,
-        "needle too short: {len} > {}",
-        plan.needle.length()
-    );
+    let v = verify_plan(plan, 40);
+    assert!(v.kinematic <= 1e-6, "kinematic residual {}", v.kinematic);
+    assert!(v.max() <= tol, "violations {v:?}");
+    // γ_t monotone (4.3), the needle's curvature is the plan's
+    assert!(plan.gamma_bounds.windows(2).all(|w| w[1] <= w[0]));
     assert!((plan.curvature - 1.0 / plan.needle.radius).abs() < 1e-9 * plan.curvature);
-    // collisions (4.5) on densely resampled arcs
-    let fixed_start = matches!(spec.entry_constraint, PoseConstraint::Fixed);
-    for t in 0..t_n {
-        for j in 0..=40 {
-            if fixed_start && t == 0 && j < 40 {
-                continue; // a re-plan starts where the needle is
-            }
-            let x = plan.pose_at((t as f64 + j as f64 / 40.0) * plan.step_length);
-            let p = Point3::from(x.translation.vector);
-            for z in &spec.zones {
-                let sd = z.point_distance(&p).distance;
-                assert!(sd >= spec.safety_margin - tol, "sd {sd} at step {t}.{j}");
-            }
-        }
-    }
-    // entry/exit ε-balls (4.6)
-    for (c, x, target) in [
-        (&spec.entry_constraint, &plan.poses[0], &spec.entry),
-        (&spec.exit_constraint, &plan.poses[t_n], &spec.exit),
-    ] {
-        let dp = x.translation.vector - target.translation.vector;
-        let dr = (target.rotation.inverse() * x.rotation).scaled_axis();
-        match *c {
-            PoseConstraint::Position { tolerance } => assert!(dp.amax() <= tolerance + tol),
-            PoseConstraint::Pose {
-                position_tolerance,
-                orientation_tolerance,
-            } => {
-                assert!(
-                    dp.amax() <= position_tolerance + tol,
-                    "position error {}",
-                    dp.amax()
-                );
-                assert!(
-                    dr.amax() <= orientation_tolerance + tol,
-                    "orientation error {}",
-                    dr.amax()
-                );
-            }
-            PoseConstraint::Fixed => assert!(dp.amax() < 1e-9 && dr.amax() < 1e-9),
-        }
+    if matches!(plan.spec.entry_constraint, PoseConstraint::Fixed) {
+        let d = plan.poses[0].inverse() * plan.spec.entry;
+        assert!(d.translation.vector.norm() < 1e-9 && d.rotation.angle() < 1e-9);
     }
 }
 
