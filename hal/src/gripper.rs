@@ -13,6 +13,13 @@
 //! still free to slide along its own arc (the grasp arc parameter `s`), which the task sets by where
 //! it grasps. [`SnapJaw::needle_in_jaw`] gives that rest pose.
 //!
+//! **Two faces.** The SNAP is symmetric under a half turn about `y` (`x → −x`, `z → −z`: the
+//! contacts swap, the groove and the closing direction stay), so the needle turned over that way
+//! — its normal along `−z`, the arc still bulging into the SNAP — rests just as well
+//! ([`NeedleFace::Back`], [`SnapJaw::needle_in_jaw_facing`]). Which face an arm uses is a choice
+//! of the task: a PSM reaches a jaw direction only within its wrist's range of its shaft, so the
+//! arm on the far side of a hand-off grasps the needle's other face.
+//!
 //! **Capture.** When the jaw closes on a needle whose pose is perturbed from rest, the catching
 //! area in front of the groove and the rear wall behind it funnel the wire into the groove, and the
 //! two-point contact rolls the plane flat, provided the perturbation lies in the
@@ -145,6 +152,39 @@ impl Default for SnapJaw {
     }
 }
 
+/// Which face of the needle lies towards the jaw tips (see the module docs, "Two faces").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum NeedleFace {
+    /// The needle's plane normal along the jaw's `+z` (towards the tips): [`SnapJaw::needle_in_jaw`].
+    Front,
+    /// The needle turned over by a half turn about the jaw's `y`: its normal along `−z`.
+    Back,
+}
+
+impl NeedleFace {
+    /// The face a needle at `needle_in_jaw` (needle frame in jaw frame) shows: the sign of its
+    /// normal's `z` in the jaw frame (`Front` for `z ≥ 0`).
+    pub fn of(needle_in_jaw: &Isometry3<f64>) -> Self {
+        if (needle_in_jaw.rotation * Vector3::z()).z >= 0.0 {
+            NeedleFace::Front
+        } else {
+            NeedleFace::Back
+        }
+    }
+
+    /// The jaw-frame mirror that maps this face's poses to the front face's and back (its own
+    /// inverse): identity for `Front`, a half turn about `y` for `Back`.
+    pub fn mirror(self) -> Isometry3<f64> {
+        match self {
+            NeedleFace::Front => Isometry3::identity(),
+            NeedleFace::Back => Isometry3::from_parts(
+                Translation3::identity(),
+                UnitQuaternion::from_axis_angle(&Vector3::y_axis(), std::f64::consts::PI),
+            ),
+        }
+    }
+}
+
 /// The set of grasp-pose perturbations (needle pose before closing, relative to the rest pose,
 /// in the jaw frame) from which the needle still rolls into the groove.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -265,6 +305,20 @@ impl SnapJaw {
         ))
     }
 
+    /// The rest pose of [`SnapJaw::needle_in_jaw`] for the needle showing `face` to the jaw
+    /// tips: `face.mirror() · needle_in_jaw(needle, grasp_s)`.
+    ///
+    /// # Errors
+    /// As [`SnapJaw::needle_in_jaw`].
+    pub fn needle_in_jaw_facing(
+        &self,
+        needle: &SutureNeedle,
+        grasp_s: f64,
+        face: NeedleFace,
+    ) -> Result<Isometry3<f64>, SnapError> {
+        Ok(face.mirror() * self.needle_in_jaw(needle, grasp_s)?)
+    }
+
     /// The capture region of this SNAP (see [`CaptureRegion`] for the formulas).
     pub fn capture_region(&self) -> CaptureRegion {
         let behind = 0.5 * self.groove_width + self.rear_wall_depth;
@@ -283,7 +337,8 @@ impl SnapJaw {
     /// Where the jaw's groove meets a needle at pose `needle_in_jaw`: the arc parameter (rad) of
     /// the needle point nearest the jaw's `z` axis, the offset of that point from the jaw origin
     /// (m, jaw frame), the yaw about `y` and the tilt about `x` of the needle relative to the rest
-    /// orientation at that arc parameter (rad).
+    /// orientation at that arc parameter (rad). Read against the front face: for a needle
+    /// showing its back ([`NeedleFace::of`]), pass `face.mirror() · needle_in_jaw`.
     pub fn perturbation(
         &self,
         needle: &SutureNeedle,
@@ -310,18 +365,26 @@ impl SnapJaw {
     /// The needle's pose after the SNAP jaw closes on it at `needle_in_jaw` (needle frame in jaw
     /// frame, before closing): `Some(rest pose)` at the arc parameter where it crosses the groove
     /// if the perturbation is captured and that parameter is graspable, `None` if the grasp fails.
+    /// Either face settles into its own rest pose ([`NeedleFace`]); for the back face the
+    /// catching area and the rear wall trade places in the mirrored view.
     pub fn settle(
         &self,
         needle: &SutureNeedle,
         needle_in_jaw: &Isometry3<f64>,
     ) -> Option<Isometry3<f64>> {
-        let (s, offset, yaw, tilt) = self.perturbation(needle, needle_in_jaw);
+        let face = NeedleFace::of(needle_in_jaw);
+        let mirror = face.mirror();
+        let (s, offset, yaw, tilt) = self.perturbation(needle, &(mirror * needle_in_jaw));
         let rest_point_y = self.centre_height(needle).ok()? - needle.radius;
         let rel = Vector3::new(offset.x, offset.y - rest_point_y, offset.z);
-        if !self.capture_region().contains(&rel, yaw, tilt) {
+        let mut region = self.capture_region();
+        if face == NeedleFace::Back {
+            std::mem::swap(&mut region.in_front, &mut region.behind);
+        }
+        if !region.contains(&rel, yaw, tilt) {
             return None;
         }
-        self.needle_in_jaw(needle, s).ok()
+        self.needle_in_jaw_facing(needle, s, face).ok()
     }
 
     /// The needle's pose after a flat jaw (no SNAP) closes on it: the pose is kept, only pressed
@@ -396,6 +459,40 @@ mod tests {
             snap.needle_in_jaw(&n, 0.01),
             Err(SnapError::GraspOffNeedle { .. })
         ));
+    }
+
+    #[test]
+    fn back_face_rests_and_settles_like_the_front() {
+        let n = SutureNeedle::default();
+        let snap = SnapJaw::default();
+        let s = 0.5 * n.arc_angle;
+        let front = snap.needle_in_jaw(&n, s).unwrap();
+        let back = snap.needle_in_jaw_facing(&n, s, NeedleFace::Back).unwrap();
+        assert_eq!(NeedleFace::of(&front), NeedleFace::Front);
+        assert_eq!(NeedleFace::of(&back), NeedleFace::Back);
+        // the same grasp point, straight below the centre, normal reversed
+        let (pf, pb) = (front * n.point_at(s), back * n.point_at(s));
+        assert!((pf.coords - Vector3::new(-pb.x, pb.y, -pb.z)).norm() < 1e-12);
+        let nb = back.rotation * Vector3::z();
+        assert!((nb + Vector3::z()).norm() < 1e-12, "{nb}");
+        // the outer surface touches both contacts
+        for x in [-5e-3, 5e-3] {
+            let d = (Vector3::new(x, 0.0, 0.0) - back.translation.vector).norm();
+            assert!((d - (n.radius + 0.45e-3)).abs() < 1e-9);
+        }
+        // a captured perturbation of the back face settles into the back rest pose
+        let push = Isometry3::from_parts(
+            Translation3::new(0.0, 0.2e-3, 0.8e-3),
+            UnitQuaternion::from_axis_angle(&Vector3::y_axis(), 0.2),
+        );
+        let settled = snap.settle(&n, &(push * back)).expect("captured");
+        // (rolled along its arc to where it crossed the groove: same centre, normal −z)
+        assert!((settled.rotation * Vector3::z() + Vector3::z()).norm() < 1e-9);
+        assert!((settled.translation.vector - back.translation.vector).norm() < 1e-9);
+        assert!(settled.rotation.angle_to(&back.rotation) < 0.25);
+        // and one far outside the region does not
+        let far = Isometry3::translation(0.0, 0.0, 6e-3) * back;
+        assert!(snap.settle(&n, &far).is_none());
     }
 
     #[test]

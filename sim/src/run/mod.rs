@@ -19,6 +19,7 @@
 
 pub mod bridge;
 pub mod cli;
+pub mod driver;
 pub mod report;
 pub mod trial;
 

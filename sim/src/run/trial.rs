@@ -1,14 +1,15 @@
 //! One trial of the four-throw task, and many of them.
 
 use super::bridge::SceneBridge;
+use super::driver::{self, DriverLab, DriverLabError};
 use crate::render::{self, SharedScene, SimStereoCamera, StereoRig};
 use crate::world::{self, ArmInput, ThrowTarget, World, WorldConfig};
 use mts_fsm::{
-    ArcPlanner, NeedlePerception, OpenLoopPerception, Role, RunReport, SurgeonInput, SutureTask,
-    TaskConfig, TaskStatus, ThrowPlanner,
+    ArcPlanner, Manipulator, NeedlePerception, OpenLoopPerception, Role, RunReport, SurgeonInput,
+    SutureTask, TaskConfig, TaskStatus, ThrowPlanner,
 };
 use mts_hal::mock::{IdealArm, ManualClock};
-use mts_hal::{Arm, Clock, Gripper, RobotRegistration};
+use mts_hal::{Clock, Gripper, HalError, RobotRegistration};
 use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -117,9 +118,35 @@ pub enum RunError {
         /// The HAL error.
         error: mts_hal::HalError,
     },
+    /// The dVRK-driver backend could not be set up (boards, sockets, IO loop, homing).
+    #[error("driver backend: {0}")]
+    Driver(#[from] DriverLabError),
     /// The requested backend is not available in this build.
     #[error("{0}")]
     Unavailable(String),
+}
+
+/// The task's clock and how the runner moves it on by one control period.
+enum Stepper {
+    /// Kinematic arms: a manual clock the runner advances.
+    Manual(Arc<ManualClock>),
+    /// Driver arms: the IO loop's lockstep clock; advancing waits for the loop to get there.
+    Port(dvrk_driver::arm::psm::PortClock),
+}
+
+impl Stepper {
+    fn clock(&self) -> Arc<dyn Clock> {
+        match self {
+            Stepper::Manual(c) => c.clone(),
+            Stepper::Port(c) => Arc::new(c.clone()),
+        }
+    }
+    fn advance(&self, d: Duration) {
+        match self {
+            Stepper::Manual(c) => c.advance(d),
+            Stepper::Port(c) => c.sleep_until(c.now() + d),
+        }
+    }
 }
 
 /// What one trial produced.
@@ -235,8 +262,6 @@ pub fn run_trial(opts: &RunOptions, trial: usize) -> Result<TrialResult, RunErro
     };
 
     // --- the arms, starting with the right arm's needle above the wound
-    let clock = Arc::new(ManualClock::new());
-    let dyn_clock: Arc<dyn Clock> = clock.clone();
     let bases = [wcfg.arms[0].base_in_world, wcfg.arms[1].base_in_world];
     let start_tips = [
         tool_pose(
@@ -254,40 +279,94 @@ pub fn run_trial(opts: &RunOptions, trial: usize) -> Result<TrialResult, RunErro
     ];
     // the arm reports `reported = error⁻¹ · true`; it starts truly at `start_tips`
     let reported0 = |i: usize| kin_error[i].inverse() * (bases[i].inverse() * start_tips[i]);
-    let (mut right, left) = match opts.arms {
-        ArmBackend::Kinematic => (
-            IdealArm::ready_at(&wcfg.arms[0].name, dyn_clock.clone(), &reported0(0)),
-            IdealArm::ready_at(&wcfg.arms[1].name, dyn_clock.clone(), &reported0(1)),
-        ),
-        ArmBackend::Driver => return Err(RunError::Unavailable(
-            "the dVRK-driver arm backend is not wired into the runner yet; use --arms kinematic"
-                .into(),
-        )),
+    let jaws0 = [
+        mts_hal::gripper::JAW_CLOSED_RAD,
+        mts_hal::gripper::JAW_OPEN_RAD,
+    ];
+    let (right, left, lab, stepper) = match opts.arms {
+        ArmBackend::Kinematic => {
+            let clock = Arc::new(ManualClock::new());
+            let dyn_clock: Arc<dyn Clock> = clock.clone();
+            let mut right =
+                IdealArm::ready_at(&wcfg.arms[0].name, dyn_clock.clone(), &reported0(0));
+            let left = IdealArm::ready_at(&wcfg.arms[1].name, dyn_clock, &reported0(1));
+            // the right arm holds the needle at N_S when the task starts (Figure 6.1)
+            right
+                .jaw_servo_jp(jaws0[0])
+                .map_err(|error| RunError::Arm {
+                    arm: "right",
+                    error,
+                })?;
+            (
+                mts_fsm::erase(right),
+                mts_fsm::erase(left),
+                None,
+                Stepper::Manual(clock),
+            )
+        }
+        ArmBackend::Driver => {
+            // the driver commands what it believes; the plants' joint offsets make the truth
+            // differ from it by about the kinematic error
+            let mut lab = DriverLab::start(
+                [&wcfg.arms[0].name, &wcfg.arms[1].name],
+                driver::base_address(trial),
+                seed,
+                opts.kinematic_error,
+                [
+                    bases[0].inverse() * start_tips[0],
+                    bases[1].inverse() * start_tips[1],
+                ],
+                jaws0,
+                opts.speed,
+            )?;
+            let mut arms = lab.take_arms().into_iter();
+            let (Some(r), Some(l)) = (arms.next(), arms.next()) else {
+                return Err(RunError::Unavailable("the driver lab has no arms".into()));
+            };
+            let clock = lab.clock();
+            (
+                mts_fsm::erase(r),
+                mts_fsm::erase(l),
+                Some(lab),
+                Stepper::Port(clock),
+            )
+        }
     };
-
-    // the right arm holds the needle at N_S when the task starts (Figure 6.1)
-    right
-        .jaw_servo_jp(mts_hal::gripper::JAW_CLOSED_RAD)
-        .map_err(|error| RunError::Arm {
-            arm: "right",
-            error,
-        })?;
+    let dyn_clock = stepper.clock();
+    // the world's arm inputs: each arm's true tool tip and jaw
+    let truth =
+        |i: usize, arm: &mut dyn Manipulator<Error = HalError>| -> Result<ArmInput, RunError> {
+            let name = if i == 0 { "right" } else { "left" };
+            match &lab {
+                Some(lab) => {
+                    let (tip, jaw) = lab.truth(i);
+                    Ok(ArmInput {
+                        tip_in_world: bases[i] * tip,
+                        jaw_angle: jaw,
+                    })
+                }
+                None => {
+                    let reported = arm
+                        .measured_cp()
+                        .map_err(|error| RunError::Arm { arm: name, error })?;
+                    let jaw = arm
+                        .jaw_measured_js()
+                        .map_err(|error| RunError::Arm { arm: name, error })?;
+                    Ok(ArmInput {
+                        tip_in_world: bases[i] * (kin_error[i] * reported.tip_in_base),
+                        jaw_angle: jaw.position.first().copied().unwrap_or(0.0),
+                    })
+                }
+            }
+        };
+    let (mut right, mut left) = (right, left);
+    let first = [truth(0, &mut *right)?, truth(1, &mut *left)?];
 
     // --- the cameras render the world on demand
     let mut rscene = render::Scene {
         tissue: Some(bridge.tissue(&world)),
         ..render::Scene::default()
     };
-    let first = [
-        ArmInput {
-            tip_in_world: start_tips[0],
-            jaw_angle: mts_hal::gripper::JAW_CLOSED_RAD,
-        },
-        ArmInput {
-            tip_in_world: start_tips[1],
-            jaw_angle: mts_hal::gripper::JAW_OPEN_RAD,
-        },
-    ];
     world.step(0.0, &first)?;
     bridge.update(&world.scene(), &mut rscene);
     let shared: SharedScene = Arc::new(Mutex::new(rscene));
@@ -349,8 +428,8 @@ pub fn run_trial(opts: &RunOptions, trial: usize) -> Result<TrialResult, RunErro
     let roles = [Role::Right, Role::Left];
     loop {
         let status = task.step();
-        clock.advance(Duration::from_secs_f64(period));
-        let t = clock.now().as_secs_f64();
+        stepper.advance(Duration::from_secs_f64(period));
+        let t = dyn_clock.now().as_secs_f64();
         // the world's next throw target comes from the plan (camera frame → world frame)
         let k = task.current_throw();
         if k != last_throw {
@@ -368,19 +447,7 @@ pub fn run_trial(opts: &RunOptions, trial: usize) -> Result<TrialResult, RunErro
         }
         let mut inputs = first;
         for (i, role) in roles.into_iter().enumerate() {
-            let arm = task.arm_mut(role);
-            let reported = arm.measured_cp().map_err(|error| RunError::Arm {
-                arm: if i == 0 { "right" } else { "left" },
-                error,
-            })?;
-            let jaw = arm.jaw_measured_js().map_err(|error| RunError::Arm {
-                arm: if i == 0 { "right" } else { "left" },
-                error,
-            })?;
-            inputs[i] = ArmInput {
-                tip_in_world: bases[i] * (kin_error[i] * reported.tip_in_base),
-                jaw_angle: jaw.position.first().copied().unwrap_or(0.0),
-            };
+            inputs[i] = truth(i, &mut **task.arm_mut(role))?;
         }
         world.step(t, &inputs)?;
         {

@@ -28,7 +28,7 @@
 //! exceed [`GraspConfig::max_in_plane_rotation`] (the HAL's capture region does not bound it).
 
 use super::noise::SeededNoise;
-use mts_hal::{SnapJaw, SutureNeedle};
+use mts_hal::{NeedleFace, SnapJaw, SutureNeedle};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -163,12 +163,14 @@ pub(crate) fn close_on(
     needle_in_jaw: &Isometry3<f64>,
     noise: &mut SeededNoise,
 ) -> Result<GraspResult, MissReason> {
-    let (s, offset, _, _) = snap_geometry.perturbation(needle, needle_in_jaw);
+    // read against the face the needle shows the jaw (either rests: `NeedleFace`)
+    let local = NeedleFace::of(needle_in_jaw).mirror() * needle_in_jaw;
+    let (s, offset, _, _) = snap_geometry.perturbation(needle, &local);
     if !(0.0..=needle.arc_angle).contains(&s) || offset.x.abs() > 0.5 * snap_geometry.jaw_width {
         return Err(MissReason::NotBetweenJaws);
     }
     // in-plane angle of the tangent at the crossing (rest: along +x)
-    let t = (needle_in_jaw * needle.frame_at(s)).rotation * Vector3::x();
+    let t = (local * needle.frame_at(s)).rotation * Vector3::x();
     let in_plane = t.y.atan2(t.x);
     if in_plane.abs() > cfg.max_in_plane_rotation {
         return Err(MissReason::TooSkewed);

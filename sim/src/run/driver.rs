@@ -1,0 +1,322 @@
+//! The dVRK-driver arm backend of the main job: two PSMs driven by `dvrk_driver::arm` over UDP
+//! loopback to simulated Rev 9 QLA boards whose registers are driven by the PSM plant.
+//!
+//! [`DriverLab::start`] builds the rig of the report's set-up (PSM1 on boards 6 and 7, PSM2 on
+//! boards 8 and 9, Ethernet-only, served per board at `base + id` on UDP port 1394, the
+//! addressing of a real rig), attaches a [`PsmPlant`](crate::plant::PsmPlant) to each arm's
+//! channels, starts the driver's IO loop (`IoPort`) on the lockstep clock, powers, biases and
+//! homes both arms and moves each tool tip to where the task starts. The state machine then
+//! drives the two [`Psm`]s through the HAL like any other arm; the runner reads the *true* tool
+//! tip from each plant (not what the driver believes) to move the needle in the world.
+//!
+//! Kinematic error on this backend is physical: each plant's true joints are its sensed joints
+//! plus seeded offsets ([`joint_offsets`]), so the driver's forward kinematics is wrong by
+//! about the requested tool-tip error, as on a real rig; on top of that come the plant's pot
+//! offsets and noise (the bias from the pots) and encoder quantisation.
+
+use crate::boards::{
+    self, BoardConfig, BoardKind, ClockMode, Rig, RigConfig, RigError, ServerHandle, SharedSim,
+    UdpConfig,
+};
+use crate::plant::{attach_psm, PlantHandle, PsmPlantConfig, PSM_ACTUATORS};
+use dvrk_driver::arm::link::UdpLink;
+use dvrk_driver::arm::psm::{IoPort, LoopOptions, PortClock, Psm, StartError};
+use dvrk_driver::arm::ArmConfig;
+use mts_hal::{Arm, Clock, Gripper, HalError, OperatingState, StateCommand};
+use nalgebra::Isometry3;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use std::net::Ipv4Addr;
+use std::time::Duration;
+
+/// Board ids of each arm (PSM1: 6, 7; PSM2: 8, 9), as in the lab's set-up.
+pub const ARM_BOARDS: [(u8, u8); 2] = [(6, 7), (8, 9)];
+
+/// Insertion depth at which the tool-tip error of a yaw/pitch offset is computed, m (the tips of
+/// the task sit about this far below the remote centre of motion).
+const LEVER_M: f64 = 0.13;
+
+/// Simulated time the set-up (power, bias, homing, move to the start) may take, s.
+const SETUP_BUDGET_S: f64 = 60.0;
+
+/// Why the driver lab could not be set up.
+#[derive(Debug, thiserror::Error)]
+pub enum DriverLabError {
+    /// The simulated rig refused its boards or a plant's channels.
+    #[error("simulated rig: {0}")]
+    Rig(#[from] RigError),
+    /// A UDP socket could not be opened (server or driver side).
+    #[error("UDP on {base}: {error}")]
+    Udp {
+        /// Base address of the rig.
+        base: Ipv4Addr,
+        /// The OS error.
+        error: std::io::Error,
+    },
+    /// The driver's IO loop refused its configuration.
+    #[error("IO loop: {0}")]
+    Start(#[from] StartError),
+    /// An arm did not reach a state during the set-up.
+    #[error("{arm}: {what} not reached within {budget_s} s simulated (state {state:?})")]
+    NotReached {
+        /// Arm name.
+        arm: String,
+        /// What was waited for.
+        what: &'static str,
+        /// The budget, simulated s.
+        budget_s: f64,
+        /// The arm's state at the end.
+        state: OperatingState,
+    },
+    /// An arm refused a command during the set-up.
+    #[error("{arm}: {error}")]
+    Arm {
+        /// Arm name.
+        arm: String,
+        /// The HAL error (kind and text kept).
+        error: HalError,
+    },
+}
+
+/// Seeded joint offsets (true = sensed + offset) giving a tool-tip error of about
+/// `(linear m, angular rad)` per axis (1σ): yaw and pitch by `linear / 0.13 m` (the lever of the
+/// task's insertion depth), insertion by `linear`, the three wrist joints by `angular`; the jaw
+/// has none.
+pub fn joint_offsets(rng: &mut ChaCha8Rng, (linear, angular): (f64, f64)) -> [f64; PSM_ACTUATORS] {
+    let mut out = [0.0; PSM_ACTUATORS];
+    let sd = [
+        linear / LEVER_M,
+        linear / LEVER_M,
+        linear,
+        angular,
+        angular,
+        angular,
+        0.0,
+    ];
+    for (o, s) in out.iter_mut().zip(sd) {
+        if let Ok(n) = Normal::new(0.0, s.abs()) {
+            *o = n.sample(rng);
+        }
+    }
+    out
+}
+
+/// The loopback base address of trial `trial`'s rig, 127.X.Y.100 with X in 100..=199: each
+/// trial (and each parallel job) has its own boards, away from the addresses the test suite
+/// uses (127.0.*.*).
+pub fn base_address(trial: usize) -> Ipv4Addr {
+    Ipv4Addr::new(
+        127,
+        100 + ((trial / 256) % 100) as u8,
+        (trial % 256) as u8,
+        100,
+    )
+}
+
+/// Two simulated PSMs behind the dVRK driver. Dropping it stops the IO loop, then the servers.
+pub struct DriverLab {
+    port: Option<IoPort>,
+    server: Option<ServerHandle>,
+    sim: SharedSim,
+    plants: [PlantHandle; 2],
+    arms: Vec<Psm>,
+    clock: PortClock,
+    base: Ipv4Addr,
+}
+
+impl std::fmt::Debug for DriverLab {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("DriverLab")
+            .field("base", &self.base)
+            .finish_non_exhaustive()
+    }
+}
+
+impl DriverLab {
+    /// Builds the rig at `base`, starts the IO loop, homes both arms and moves arm `i`'s tool
+    /// tip to `start_in_base[i]` (in its base frame, as the driver reports it).
+    ///
+    /// `kinematic_error` is the tool-tip error of each arm, (m, rad) 1σ per axis, realised as
+    /// joint offsets drawn from `seed`.
+    ///
+    /// # Errors
+    /// [`DriverLabError`] naming the part that failed.
+    pub fn start(
+        names: [&str; 2],
+        base: Ipv4Addr,
+        seed: u64,
+        kinematic_error: (f64, f64),
+        start_in_base: [Isometry3<f64>; 2],
+        jaws: [f64; 2],
+        speed: f64,
+    ) -> Result<Self, DriverLabError> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7073_6d5f_6f66_6673);
+        let cfgs: Vec<ArmConfig> = names
+            .iter()
+            .zip(ARM_BOARDS)
+            .map(|(n, (a, b))| ArmConfig::psm_default(n, a, b))
+            .collect();
+        let period = cfgs[0].timing.period;
+        let board_cfgs = ARM_BOARDS
+            .iter()
+            .flat_map(|&(a, b)| [a, b])
+            .map(|id| BoardConfig::new(id, BoardKind::Qla))
+            .collect();
+        let mut rig = Rig::new(RigConfig::ethernet_only(board_cfgs))?;
+        let mut plant = |k: usize, rng: &mut ChaCha8Rng| {
+            let cfg = PsmPlantConfig {
+                joint_offsets: joint_offsets(rng, kinematic_error),
+                // the pots' calibration error would bias the encoders by up to 0.6° per joint
+                // (about 0.8 mm / 1.3° at the tip): the kinematic error asked for is the joint
+                // offsets alone; pot noise at the bias stays
+                pot_offset: [0.0; PSM_ACTUATORS],
+                seed: seed.wrapping_mul(31).wrapping_add(k as u64),
+                ..PsmPlantConfig::default()
+            };
+            attach_psm(&mut rig, &cfgs[k], cfg)
+        };
+        let plants = [plant(0, &mut rng)?, plant(1, &mut rng)?];
+        let sim = boards::shared(
+            rig,
+            ClockMode::Lockstep {
+                period: Duration::from_secs_f64(period),
+            },
+        );
+        let udp = |error| DriverLabError::Udp { base, error };
+        let server = boards::serve_udp(&sim, UdpConfig::per_board(base)).map_err(udp)?;
+        let ucfg = UdpConfig::per_board(base);
+        let link = UdpLink::new(base, ucfg.port).map_err(udp)?;
+        let (port, arms) = IoPort::start(Box::new(link), cfgs, LoopOptions::lockstep())?;
+        let clock = port.clock();
+        let mut lab = Self {
+            port: Some(port),
+            server: Some(server),
+            sim,
+            plants,
+            arms,
+            clock,
+            base,
+        };
+        lab.prepare(start_in_base, jaws, speed)?;
+        Ok(lab)
+    }
+
+    /// Power, bias, home, then move to the start poses and jaw angles.
+    fn prepare(
+        &mut self,
+        start_in_base: [Isometry3<f64>; 2],
+        jaws: [f64; 2],
+        speed: f64,
+    ) -> Result<(), DriverLabError> {
+        for i in 0..2 {
+            let arm = &mut self.arms[i];
+            let name = arm.name().to_string();
+            arm.state_command(StateCommand::Home)
+                .map_err(|e| DriverLabError::Arm {
+                    arm: name.clone(),
+                    error: HalError::from_error(&e),
+                })?;
+        }
+        self.wait_all("homed", |s| s.is_ready())?;
+        for i in 0..2 {
+            let arm = &mut self.arms[i];
+            let name = arm.name().to_string();
+            let err = |e: HalError| DriverLabError::Arm {
+                arm: name.clone(),
+                error: e,
+            };
+            arm.set_trajectory_limits(mts_hal::TrajectoryLimits {
+                linear_speed: speed.max(0.01) * 2.0,
+                angular_speed: 1.0,
+                joint_speed_ratio: 1.0,
+            })
+            .map_err(|e| err(HalError::from_error(&e)))?;
+            arm.move_cp(&start_in_base[i])
+                .map_err(|e| err(HalError::from_error(&e)))?;
+        }
+        self.wait_all("start pose", |s| !s.is_busy)?;
+        for i in 0..2 {
+            let arm = &mut self.arms[i];
+            let name = arm.name().to_string();
+            arm.jaw_move_jp(jaws[i]).map_err(|e| DriverLabError::Arm {
+                arm: name,
+                error: HalError::from_error(&e),
+            })?;
+        }
+        self.wait_all("jaw", |s| !s.is_busy)?;
+        // let the PID settle on the final set points
+        let t = self.clock.now();
+        self.clock.sleep_until(t + Duration::from_millis(300));
+        Ok(())
+    }
+
+    fn wait_all(
+        &mut self,
+        what: &'static str,
+        done: impl Fn(&mts_hal::OperatingStatus) -> bool,
+    ) -> Result<(), DriverLabError> {
+        let deadline = self.clock.now() + Duration::from_secs_f64(SETUP_BUDGET_S);
+        loop {
+            let mut all = true;
+            for arm in &mut self.arms {
+                let s = arm.operating_state().map_err(|e| DriverLabError::Arm {
+                    arm: arm.name().to_string(),
+                    error: HalError::from_error(&e),
+                })?;
+                if s.state == OperatingState::Fault || self.clock.now() > deadline {
+                    return Err(DriverLabError::NotReached {
+                        arm: arm.name().to_string(),
+                        what,
+                        budget_s: SETUP_BUDGET_S,
+                        state: s.state,
+                    });
+                }
+                all &= done(&s);
+            }
+            if all {
+                return Ok(());
+            }
+            let t = self.clock.now();
+            self.clock.sleep_until(t + Duration::from_millis(10));
+        }
+    }
+
+    /// The two arms (right = PSM1, left = PSM2), to hand to the state machine.
+    pub fn take_arms(&mut self) -> Vec<Psm> {
+        std::mem::take(&mut self.arms)
+    }
+
+    /// The IO loop's (lockstep) clock: the task's clock on this backend.
+    pub fn clock(&self) -> PortClock {
+        self.clock.clone()
+    }
+
+    /// Arm `i`'s true tool tip in its base frame and true jaw angle, from the plant.
+    pub fn truth(&self, i: usize) -> (Isometry3<f64>, f64) {
+        let t = self.plants[i.min(1)].truth();
+        (t.tip_in_base, t.jaw)
+    }
+
+    /// IO loop statistics so far (cycles, missed, failed).
+    pub fn loop_stats(&self) -> Option<dvrk_driver::arm::psm::LoopStats> {
+        self.port.as_ref().map(|p| p.stats())
+    }
+
+    /// Frames the simulated boards rejected for a bad CRC or a bad header (should be 0).
+    pub fn board_rejections(&self) -> u64 {
+        let g = boards::lock(&self.sim);
+        g.rig().stats().bad_crc
+    }
+}
+
+impl Drop for DriverLab {
+    fn drop(&mut self) {
+        if let Some(p) = self.port.take() {
+            p.stop();
+        }
+        if let Some(s) = self.server.take() {
+            s.shutdown();
+        }
+    }
+}
