@@ -24,6 +24,22 @@ use std::time::Duration;
 
 type Res<T> = Result<T, Box<dyn std::error::Error>>;
 
+/// CPU time of this process (all threads, OpenCV's too), s: the machine may be shared, so wall
+/// time includes waiting.
+#[allow(unsafe_code)]
+fn thread_cpu() -> f64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable timespec for the duration of the call.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut ts) };
+    if rc != 0 {
+        return f64::NAN;
+    }
+    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
+}
+
 fn nums(line: &str) -> Res<Vec<f64>> {
     Ok(line
         .split_whitespace()
@@ -96,7 +112,7 @@ fn main() -> Res<()> {
     };
     let needle = SutureNeedle::default();
     // occlusion → (tried, pos errors, angle errors, seconds)
-    type Row = (usize, Vec<f64>, Vec<f64>, Vec<f64>);
+    type Row = (usize, Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>);
     let mut rows: BTreeMap<String, Row> = BTreeMap::new();
     let (w, h) = (cal.left.intrinsics.width, cal.left.intrinsics.height);
     for line in std::fs::read_to_string(dir.join("cases.txt"))?.lines() {
@@ -133,12 +149,14 @@ fn main() -> Res<()> {
             needle_in_left: prior,
             position_sigma: sigma,
         };
-        let t0 = std::time::Instant::now();
+        let (t0, c0) = (std::time::Instant::now(), thread_cpu());
         let r = tracker.update(&frame, Some(&p));
         let dt = t0.elapsed().as_secs_f64();
+        let dc = thread_cpu() - c0;
         let row = rows.entry(occ.to_string()).or_default();
         row.0 += 1;
         row.3.push(dt);
+        row.4.push(dc);
         let tt = truth * needle.tip_in_needle();
         match r {
             Ok(est) => {
@@ -177,12 +195,19 @@ fn main() -> Res<()> {
         }
     }
     println!(
-        "{:>9} {:>9} {:>10} {:>8} {:>9} {:>7} {:>12}",
-        "occluded", "tracked", "median mm", "p90 mm", "median °", "p90 °", "ms/pair med"
+        "{:>9} {:>9} {:>10} {:>8} {:>9} {:>7} {:>12} {:>12}",
+        "occluded",
+        "tracked",
+        "median mm",
+        "p90 mm",
+        "median °",
+        "p90 °",
+        "wall ms med",
+        "cpu ms med"
     );
-    for (occ, (tried, mut pos, mut ang, mut secs)) in rows {
+    for (occ, (tried, mut pos, mut ang, mut secs, mut cpu)) in rows {
         println!(
-            "{:>9} {:>5}/{:<3} {:10.3} {:8.3} {:9.2} {:7.2} {:12.2}",
+            "{:>9} {:>5}/{:<3} {:10.3} {:8.3} {:9.2} {:7.2} {:12.2} {:12.2}",
             occ,
             pos.len(),
             tried,
@@ -190,7 +215,8 @@ fn main() -> Res<()> {
             quantile(&mut pos, 0.9),
             quantile(&mut ang, 0.5),
             quantile(&mut ang, 0.9),
-            quantile(&mut secs, 0.5) * 1e3
+            quantile(&mut secs, 0.5) * 1e3,
+            quantile(&mut cpu, 0.5) * 1e3
         );
     }
     Ok(())

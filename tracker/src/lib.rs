@@ -53,7 +53,7 @@ mod tracker;
 pub use cpd::{Cpd, CpdConfig, CpdResult, CpdStatus, Transform};
 pub use error::{ConfigError, CpdError, Side, TrackError};
 pub use kalman::{FilterStatus, KalmanConfig, PoseFilter, UpdateOutcome};
-pub use segment::{HsvBand, SearchRegion, Segmentation, SegmentationConfig};
+pub use segment::{HsvBand, SearchRegion, Segmentation, SegmentationConfig, Segmenter};
 pub use tracker::{
     FitQuality, NeedleEstimate, Prior, StereoConfig, TipSource, Tracker, TrackerConfig, WorldPoses,
 };

@@ -83,10 +83,138 @@ fn project(x: &Vector3<f64>) -> Option<(Vector2<f64>, Matrix2x3<f64>)> {
     Some((u, d))
 }
 
-/// Refines `init` (needle frame in the left camera) so that the arc `[lo, hi]` of radius
-/// `radius` projects onto the views' points. Returns `None` when the arc leaves the cameras or
-/// too few points agree.
+/// One evaluation of the residuals at a pose.
+struct Eval {
+    h: SMatrix<f64, 7, 7>,
+    g: SVector<f64, 7>,
+    /// Σ w·d² and Σ w over the gated points (the weighted variance).
+    wcost: f64,
+    wsum: f64,
+    /// Robust cost over all points, gated ones at the gate's value (comparable between poses).
+    robust: f64,
+    inl: [usize; 2],
+    total: usize,
+    feet: [Vec<f64>; 2],
+}
+
+/// The arc polyline: angles from `lo` to `hi` in `k` vertices.
+struct Arc {
+    lo: f64,
+    hi: f64,
+    k: usize,
+    trig: Vec<(f64, f64)>,
+}
+
 #[allow(clippy::too_many_arguments)]
+fn evaluate(
+    views: &mut [View; 2],
+    arc: &Arc,
+    pose: &Isometry3<f64>,
+    r: f64,
+    gate: f64,
+    cauchy: f64,
+    feet_too: bool,
+    q: &mut [Vector2<f64>],
+    jq: &mut [J7],
+) -> Option<Eval> {
+    let k = arc.k;
+    let c = pose.translation.vector;
+    let rot = pose.rotation.to_rotation_matrix().into_inner();
+    let mut e = Eval {
+        h: SMatrix::zeros(),
+        g: SVector::zeros(),
+        wcost: 0.0,
+        wsum: 0.0,
+        robust: 0.0,
+        inl: [0; 2],
+        total: 0,
+        feet: [Vec::new(), Vec::new()],
+    };
+    let c2 = cauchy * cauchy;
+    let rho = |d: f64| 0.5 * c2 * (1.0 + d * d / c2).ln();
+    for (vi, v) in views.iter_mut().enumerate() {
+        let rc = v.left_in_cam.rotation.to_rotation_matrix().into_inner();
+        let tc = v.left_in_cam.translation.vector;
+        for (i, (ca, sa)) in arc.trig.iter().enumerate() {
+            let d = rot * Vector3::new(r * ca, r * sa, 0.0);
+            let (u, dp) = project(&(rc * (c + d) + tc))?;
+            q[i] = u;
+            let m = dp * rc * v.focal;
+            let mut j = J7::zeros();
+            j.fixed_view_mut::<2, 3>(0, 0).copy_from(&m);
+            j.fixed_view_mut::<2, 3>(0, 3)
+                .copy_from(&(m * (-d.cross_matrix())));
+            let dr = m * (d / r);
+            j[(0, 6)] = dr.x;
+            j[(1, 6)] = dr.y;
+            jq[i] = j;
+        }
+        e.total += v.pts.len();
+        for (pi, x) in v.pts.iter().enumerate() {
+            // foot on the polyline: coarse search the first time, local afterwards
+            let near = match v.seg.get(pi).copied() {
+                Some(s) if s < k => s,
+                _ => {
+                    let mut b = (f64::MAX, 0usize);
+                    for s in (0..k).step_by(8) {
+                        let d2 = (x - q[s]).norm_squared();
+                        if d2 < b.0 {
+                            b = (d2, s);
+                        }
+                    }
+                    b.1
+                }
+            };
+            let (from, to) = (near.saturating_sub(9), (near + 9).min(k - 1));
+            let mut best = (f64::MAX, 0usize, 0.0f64);
+            for s in from..to {
+                let a = q[s];
+                let ed = q[s + 1] - a;
+                let l2 = ed.norm_squared().max(1e-30);
+                let t = ((x - a).dot(&ed) / l2).clamp(0.0, 1.0);
+                let d2 = (x - (a + ed * t)).norm_squared();
+                if d2 < best.0 {
+                    best = (d2, s, t);
+                }
+            }
+            let (d2, s, t) = best;
+            if let Some(slot) = v.seg.get_mut(pi) {
+                *slot = s;
+            }
+            let dist = d2.sqrt() * v.focal;
+            if dist > gate {
+                e.robust += rho(gate);
+                continue;
+            }
+            e.robust += rho(dist);
+            e.inl[vi] += 1;
+            if feet_too {
+                let step = (arc.hi - arc.lo) / (k - 1) as f64;
+                e.feet[vi].push(arc.lo + step * (s as f64 + t));
+            }
+            let foot = q[s] + (q[s + 1] - q[s]) * t;
+            let diff = x - foot;
+            let n = diff.norm();
+            if n < 1e-15 {
+                continue;
+            }
+            let dir = diff / n;
+            let jf = jq[s] * (1.0 - t) + jq[s + 1] * t;
+            let row: SVector<f64, 7> = -(jf.transpose() * dir);
+            let w = 1.0 / (1.0 + dist * dist / c2);
+            e.h.ger(w, &row, &row, 1.0);
+            e.g.axpy(dist * w, &row, 1.0);
+            e.wcost += dist * dist * w;
+            e.wsum += w;
+        }
+    }
+    Some(e)
+}
+
+/// Refines `init` (needle frame in the left camera) so that the arc `[lo, hi]` of radius
+/// `radius` projects onto the views' points: Levenberg–Marquardt on the robust cost, a step
+/// accepted only if it lowers the cost at the current gate; the gate shrinks after each accepted
+/// step. Returns `None` when the arc leaves the cameras or no pixel agrees.
 pub(crate) fn refine(
     views: &mut [View; 2],
     init: &Isometry3<f64>,
@@ -95,140 +223,43 @@ pub(crate) fn refine(
     hi: f64,
     set: &RefineSettings,
 ) -> Option<Refined> {
-    let mut pose = *init;
-    let mut r = radius;
     let k = (((hi - lo) / 0.02).ceil() as usize).clamp(16, 400) + 1;
-    let angles: Vec<(f64, f64)> = (0..k)
-        .map(|i| {
-            let a = lo + (hi - lo) * i as f64 / (k - 1) as f64;
-            (a.cos(), a.sin())
-        })
-        .collect();
-    let np = if set.free_radius { 7 } else { 6 };
-    let mut q = vec![Vector2::zeros(); k];
-    let mut jq = vec![J7::zeros(); k];
+    let arc = Arc {
+        lo,
+        hi,
+        k,
+        trig: (0..k)
+            .map(|i| {
+                let a = lo + (hi - lo) * i as f64 / (k - 1) as f64;
+                (a.cos(), a.sin())
+            })
+            .collect(),
+    };
     for v in views.iter_mut() {
         // keep the feet of a previous pass over the same arc (the radius check)
-        if v.seg.len() != v.pts.len() || v.seg.iter().any(|&s| s >= k - 1 && s != usize::MAX) {
+        if v.seg.len() != v.pts.len() || v.seg.iter().any(|&s| s >= k) {
             v.seg.clear();
             v.seg.resize(v.pts.len(), usize::MAX);
         }
     }
+    let mut q = vec![Vector2::zeros(); k];
+    let mut jq = vec![J7::zeros(); k];
+    let (mut pose, mut r) = (*init, radius);
     let mut gate = set.gate_px;
+    let cauchy = set.cauchy_px;
+    let mut cur = evaluate(views, &arc, &pose, r, gate, cauchy, false, &mut q, &mut jq)?;
     let mut lambda = 1e-3;
-    let mut last: Option<Refined> = None;
-    let mut finish = false;
-    for it in 0..=set.iterations {
-        let final_pass = finish || it == set.iterations;
-        let c = pose.translation.vector;
-        let rot = pose.rotation.to_rotation_matrix().into_inner();
-        let mut h = SMatrix::<f64, 7, 7>::zeros();
-        let mut g = SVector::<f64, 7>::zeros();
-        let mut cost = 0.0;
-        let mut wsum = 0.0;
-        let mut inl = [0usize; 2];
-        let mut total = 0usize;
-        let mut feet: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
-        for (vi, v) in views.iter_mut().enumerate() {
-            let rc = v.left_in_cam.rotation.to_rotation_matrix().into_inner();
-            let tc = v.left_in_cam.translation.vector;
-            for (i, (ca, sa)) in angles.iter().enumerate() {
-                let d = rot * Vector3::new(r * ca, r * sa, 0.0);
-                let xl = c + d;
-                let xc = rc * xl + tc;
-                let (u, dp) = project(&xc)?;
-                q[i] = u;
-                let m = dp * rc * v.focal;
-                let mut j = J7::zeros();
-                j.fixed_view_mut::<2, 3>(0, 0).copy_from(&m);
-                j.fixed_view_mut::<2, 3>(0, 3)
-                    .copy_from(&(m * (-d.cross_matrix())));
-                let dr = m * (d / r);
-                j[(0, 6)] = dr.x;
-                j[(1, 6)] = dr.y;
-                jq[i] = j;
-            }
-            total += v.pts.len();
-            let cauchy2 = set.cauchy_px * set.cauchy_px;
-            for (pi, x) in v.pts.iter().enumerate() {
-                // foot on the polyline: full search the first time, local afterwards
-                let near = match v.seg.get(pi).copied() {
-                    Some(s) if s != usize::MAX => s,
-                    _ => {
-                        // coarse: the nearest of every 8th vertex
-                        let mut b = (f64::MAX, 0usize);
-                        for s in (0..k).step_by(8) {
-                            let d2 = (x - q[s]).norm_squared();
-                            if d2 < b.0 {
-                                b = (d2, s);
-                            }
-                        }
-                        b.1
-                    }
-                };
-                let (from, to) = (near.saturating_sub(9), (near + 9).min(k - 1));
-                let mut best = (f64::MAX, 0usize, 0.0f64);
-                for s in from..to {
-                    let a = q[s];
-                    let e = q[s + 1] - a;
-                    let l2 = e.norm_squared().max(1e-30);
-                    let t = ((x - a).dot(&e) / l2).clamp(0.0, 1.0);
-                    let d2 = (x - (a + e * t)).norm_squared();
-                    if d2 < best.0 {
-                        best = (d2, s, t);
-                    }
-                }
-                let (d2, s, t) = best;
-                if let Some(slot) = v.seg.get_mut(pi) {
-                    *slot = s;
-                }
-                let dist = d2.sqrt() * v.focal;
-                if dist > gate {
-                    continue;
-                }
-                inl[vi] += 1;
-                if final_pass {
-                    let a0 = lo + (hi - lo) * s as f64 / (k - 1) as f64;
-                    let a1 = lo + (hi - lo) * (s + 1) as f64 / (k - 1) as f64;
-                    feet[vi].push(a0 + (a1 - a0) * t);
-                }
-                let foot = q[s] + (q[s + 1] - q[s]) * t;
-                let diff = x - foot;
-                let n = diff.norm();
-                if n < 1e-15 {
-                    continue;
-                }
-                let dir = diff / n;
-                let jf = jq[s] * (1.0 - t) + jq[s + 1] * t;
-                let row = -(dir.transpose() * jf);
-                let w = 1.0 / (1.0 + dist * dist / cauchy2);
-                h += row.transpose() * row * w;
-                g += row.transpose() * (dist * w);
-                cost += dist * dist * w;
-                wsum += w;
-            }
-        }
-        if total == 0 || wsum <= 0.0 {
-            return last;
-        }
-        let mut info = SMatrix::<f64, 6, 6>::zeros();
-        info.copy_from(&h.fixed_view::<6, 6>(0, 0));
-        last = Some(Refined {
-            needle: pose,
-            radius: r,
-            info,
-            sigma2_px: cost / wsum,
-            inliers: inl,
-            inlier_fraction: (inl[0] + inl[1]) as f64 / total as f64,
-            feet,
-        });
-        if final_pass {
-            break;
+    let mut it = 0;
+    while it < set.iterations {
+        it += 1;
+        if cur.wsum <= 0.0 {
+            return None;
         }
         // damped Gauss–Newton step in Jacobi-scaled variables (metres and radians differ by
         // orders of magnitude in their pixel effect)
-        let mut a = h;
-        if np == 6 {
+        let mut a = cur.h;
+        let mut g = cur.g;
+        if !set.free_radius {
             for d in 0..7 {
                 a[(6, d)] = 0.0;
                 a[(d, 6)] = 0.0;
@@ -254,17 +285,54 @@ pub(crate) fn refine(
         }
         let dc = Vector3::new(step[0], step[1], step[2]);
         let dth = Vector3::new(step[3], step[4], step[5]);
-        pose = Isometry3::from_parts(
-            Translation3::from(c + dc),
+        let cand_pose = Isometry3::from_parts(
+            Translation3::from(pose.translation.vector + dc),
             UnitQuaternion::from_scaled_axis(dth) * pose.rotation,
         );
-        r = (r + step[6]).max(1e-4);
-        let converged = gate <= set.min_gate_px && dc.norm() < 1e-7 && dth.norm() < 1e-6;
-        finish = converged;
-        gate = (gate * 0.7).max(set.min_gate_px);
-        lambda = (lambda * 0.5).max(1e-4);
+        let cand_r = (r + step[6]).max(1e-4);
+        let cand = evaluate(
+            views, &arc, &cand_pose, cand_r, gate, cauchy, false, &mut q, &mut jq,
+        );
+        match cand {
+            Some(cand) if cand.robust <= cur.robust && cand.wsum > 0.0 => {
+                pose = cand_pose;
+                r = cand_r;
+                lambda = (lambda * 0.3).max(1e-4);
+                let small = dc.norm() < 1e-7 && dth.norm() < 1e-6;
+                if small && gate <= set.min_gate_px {
+                    break;
+                }
+                let next_gate = (gate * 0.7).max(set.min_gate_px);
+                cur = if next_gate < gate {
+                    gate = next_gate;
+                    evaluate(views, &arc, &pose, r, gate, cauchy, false, &mut q, &mut jq)?
+                } else {
+                    cand
+                };
+            }
+            _ => {
+                lambda *= 10.0;
+                if lambda > 1e8 {
+                    break;
+                }
+            }
+        }
     }
-    last
+    let fin = evaluate(views, &arc, &pose, r, gate, cauchy, true, &mut q, &mut jq)?;
+    if fin.wsum <= 0.0 {
+        return None;
+    }
+    let mut info = SMatrix::<f64, 6, 6>::zeros();
+    info.copy_from(&fin.h.fixed_view::<6, 6>(0, 0));
+    Some(Refined {
+        needle: pose,
+        radius: r,
+        info,
+        sigma2_px: fin.wcost / fin.wsum,
+        inliers: fin.inl,
+        inlier_fraction: (fin.inl[0] + fin.inl[1]) as f64 / fin.total.max(1) as f64,
+        feet: fin.feet,
+    })
 }
 
 /// The visible angular extent `[lo, hi]` of the inlier feet of both images: the union of each

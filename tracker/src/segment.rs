@@ -87,7 +87,7 @@ impl Default for SegmentationConfig {
             min_component_fraction: 0.04,
             min_needle_px: 25,
             max_points: 160,
-            max_fine_points: 600,
+            max_fine_points: 300,
         }
     }
 }
@@ -189,9 +189,11 @@ impl Segmentation {
     }
 }
 
-/// Reusable segmentation buffers (no per-frame allocation of the big images after the first).
+/// One image's segmenter with reusable buffers (no per-frame allocation of the big images
+/// after the first). [`crate::Tracker`] keeps one per camera; it is public for benchmarks and
+/// for callers that want the needle mask alone.
 #[derive(Debug, Default)]
-pub(crate) struct Segmenter {
+pub struct Segmenter {
     rgb: Mat,
     small: Mat,
     hsv: Mat,
@@ -254,7 +256,11 @@ fn clip_region(
 impl Segmenter {
     /// Segments one image: only inside `region` (at full resolution) if given, else the whole
     /// image reduced by `cfg.downsample`.
-    pub(crate) fn segment(
+    ///
+    /// # Errors
+    /// [`TrackError::NoNeedle`] when too few needle pixels remain (or the region misses the
+    /// image), [`TrackError::OpenCv`] if OpenCV fails.
+    pub fn segment(
         &mut self,
         img: &Image,
         side: Side,
@@ -328,13 +334,14 @@ impl Segmenter {
                 let adaptive = (cfg.value_relative * pv as f64).round() as u8;
                 if adaptive > value_floor {
                     value_floor = adaptive;
-                    let lo2 = Scalar::new(
-                        b.hue_min as f64,
-                        b.saturation_min as f64,
-                        value_floor as f64,
-                        0.0,
-                    );
-                    core::in_range(&self.hsv, &lo2, &hi, &mut self.mask)?;
+                    // raise the floor on the (few) candidates instead of a second full pass
+                    let hsv = self.hsv.data_bytes()?;
+                    let m = self.mask.data_bytes_mut()?;
+                    for (i, mv) in m.iter_mut().enumerate() {
+                        if *mv > 0 && hsv.get(i * 3 + 2).is_none_or(|&v| v < value_floor) {
+                            *mv = 0;
+                        }
+                    }
                 }
             }
         }
