@@ -34,11 +34,36 @@ fn base(net: u8) -> Ipv4Addr {
     Ipv4Addr::new(127, 0, net, 100)
 }
 
-/// `n_arms` PSMs (two QLAs each, boards 2k and 2k+1) on one rig served at 127.0.`net`.100+id.
+/// `n_arms` PSMs (two QLAs each, boards 2k and 2k+1) on one rig served at 127.0.`net`.100+id
+/// with one socket per board.
 fn bench(
     net: u8,
     n_arms: usize,
     clock: ClockMode,
+    plant_cfg: impl Fn(usize) -> PsmPlantConfig,
+    arm_cfg: impl Fn(&mut ArmConfig),
+    wrap: impl FnOnce(UdpLink) -> Box<dyn RtLink>,
+    opts: LoopOptions,
+) -> Bench {
+    bench_with(
+        net,
+        n_arms,
+        clock,
+        UdpMode::PerBoard,
+        plant_cfg,
+        arm_cfg,
+        wrap,
+        opts,
+    )
+}
+
+/// As [`bench`], served in `mode` (library-compatible: one wildcard socket on a free port).
+#[allow(clippy::too_many_arguments)]
+fn bench_with(
+    net: u8,
+    n_arms: usize,
+    clock: ClockMode,
+    mode: UdpMode,
     plant_cfg: impl Fn(usize) -> PsmPlantConfig,
     arm_cfg: impl Fn(&mut ArmConfig),
     wrap: impl FnOnce(UdpLink) -> Box<dyn RtLink>,
@@ -67,13 +92,8 @@ fn bench(
         rig.attach_plant(Box::new(p), &ch).unwrap();
     }
     let sim = boards::shared(rig, clock);
-    let ucfg = UdpConfig {
-        base: base(net),
-        port: 1394,
-        mode: UdpMode::PerBoard,
-    };
-    let server = boards::serve_udp(&sim, ucfg).unwrap();
-    let link = UdpLink::new(base(net), 1394).unwrap();
+    let (server, port) = serve_on(&sim, base(net), mode);
+    let link = UdpLink::new(base(net), port).unwrap();
     let (port, arms) = IoPort::start(wrap(link), cfgs, opts).unwrap();
     Bench {
         sim,
@@ -82,6 +102,27 @@ fn bench(
         port: Some(port),
         arms,
     }
+}
+
+/// Serves `sim` at `base` in `mode`: per-board sockets on port 1394, or a library-compatible
+/// wildcard socket on a free port unique to this process. Returns the server and its port.
+fn serve_on(sim: &SharedSim, base: Ipv4Addr, mode: UdpMode) -> (ServerHandle, u16) {
+    if mode == UdpMode::PerBoard {
+        let cfg = UdpConfig {
+            base,
+            port: 1394,
+            mode,
+        };
+        return (boards::serve_udp(sim, cfg).unwrap(), 1394);
+    }
+    for k in 0..200u32 {
+        let port = 30_000
+            + ((std::process::id() * 131 + k * 17 + base.octets()[2] as u32) % 25_000) as u16;
+        if let Ok(s) = boards::serve_udp(sim, UdpConfig { base, port, mode }) {
+            return (s, port);
+        }
+    }
+    panic!("no free UDP port for the library-compatible server");
 }
 
 fn lockstep() -> ClockMode {
@@ -520,4 +561,99 @@ fn link_death_faults_and_the_watchdog_turns_the_amps_off() {
         .boards()
         .iter()
         .all(|b| b.watchdog_timed_out()));
+}
+
+/// One gated run of two PSMs with noisy sensors: the loop only moves when the test sleeps on
+/// the port's clock. Returns every measured joint position (as bits) sampled every 5 ms of
+/// loop time, the loop time and the cycle count at the end.
+fn gated_run(net: u8) -> (Vec<u64>, Duration, u64) {
+    let mut b = bench_with(
+        net,
+        2,
+        lockstep(),
+        UdpMode::LibraryCompatible,
+        |k| PsmPlantConfig {
+            seed: 50 + k as u64,
+            ..Default::default()
+        },
+        |_| {},
+        |l| Box::new(l),
+        LoopOptions::gated(),
+    );
+    let port = b.port.take().unwrap();
+    let clock = port.clock();
+    let period = Duration::from_secs_f64(port.period());
+    // the gate is closed: no cycle runs while nobody sleeps on the clock ...
+    std::thread::sleep(Duration::from_millis(20));
+    assert_eq!(clock.now(), Duration::ZERO);
+    assert_eq!(port.stats().cycles, 0);
+    // ... but commands are still taken (the controller enters POWERING at once)
+    for a in b.arms.iter_mut() {
+        a.state_command(StateCommand::Home).unwrap();
+    }
+    for a in &b.arms {
+        let t0 = Instant::now();
+        while a.snapshot().state != ArmState::Powering {
+            assert!(t0.elapsed() < Duration::from_secs(10), "{:?}", a.snapshot());
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+    assert_eq!(clock.now(), Duration::ZERO);
+    let mut trace = Vec::new();
+    let sample = |arms: &mut [Psm], trace: &mut Vec<u64>| {
+        for a in arms.iter_mut() {
+            let js = a.measured_js().unwrap();
+            trace.extend(js.position.iter().map(|v| v.to_bits()));
+            trace.push(js.timestamp.as_nanos() as u64);
+        }
+    };
+    let step = Duration::from_millis(5);
+    let mut t = Duration::ZERO;
+    while !b
+        .arms
+        .iter_mut()
+        .all(|a| a.operating_state().unwrap().is_ready())
+    {
+        assert!(
+            t < Duration::from_secs(60),
+            "homing: {:?}",
+            b.arms[0].snapshot()
+        );
+        t += step;
+        clock.sleep_until(t);
+        // time advances in whole periods, to the first cycle at or after the deadline
+        let now = clock.now();
+        assert!(now >= t && now < t + period, "{now:?} for {t:?}");
+        sample(&mut b.arms, &mut trace);
+    }
+    let goals = [
+        [0.2, 0.1, 0.15, 0.3, 0.2, -0.1],
+        [-0.3, -0.1, 0.1, 0.4, 0.0, 0.3],
+    ];
+    for (a, g) in b.arms.iter_mut().zip(goals) {
+        a.move_jp(&g).unwrap();
+    }
+    for _ in 0..300 {
+        t += step;
+        port.advance_to(t);
+        sample(&mut b.arms, &mut trace);
+    }
+    port.advance_cycles(7);
+    sample(&mut b.arms, &mut trace);
+    let end = clock.now();
+    let stats = port.stop();
+    // the arms moved: the runs compare something
+    let q = b.arms[1].measured_js().unwrap().position;
+    assert!((q[0] + 0.3).abs() < 0.01, "PSM2 yaw {}", q[0]);
+    (trace, end, stats.cycles)
+}
+
+#[test]
+fn gated_clock_is_deterministic() {
+    let (a, ta, ca) = gated_run(11);
+    let (b, tb, cb) = gated_run(12);
+    assert_eq!((ta, ca), (tb, cb));
+    assert_eq!(a.len(), b.len());
+    let first = a.iter().zip(&b).position(|(x, y)| x != y);
+    assert_eq!(first, None, "runs differ at sample {first:?}");
 }

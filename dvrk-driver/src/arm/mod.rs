@@ -11,7 +11,9 @@
 //!
 //! Start an arm: load an [`config::ArmConfig`], open a link to its boards, and
 //! [`psm::IoPort::start`] the IO loop on the wall clock ([`psm::LoopOptions::wall`]) or in
-//! lockstep with simulated boards ([`psm::LoopOptions::lockstep`]); then use the returned
+//! lockstep with simulated boards (free-running: [`psm::LoopOptions::lockstep`]; gated, so that
+//! time only advances when a task sleeps on [`psm::PortClock`] and runs are bit-identical:
+//! [`psm::LoopOptions::gated`], [`psm::IoPort::advance_to`]); then use the returned
 //! [`psm::Psm`]s through the HAL traits (see [`psm`] for an example).
 
 pub mod config;
@@ -25,4 +27,4 @@ pub use config::ArmConfig;
 pub use control::{ArmState, FaultReason};
 pub use kinematics::PsmKinematics;
 pub use link::{LinkSwitch, LossyLink, RtLink, UdpLink};
-pub use psm::{IoPort, LoopClock, LoopOptions, LoopStats, Psm, PsmError};
+pub use psm::{IoPort, LoopClock, LoopOptions, LoopStats, PortClock, Psm, PsmError};

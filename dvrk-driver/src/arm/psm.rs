@@ -3,11 +3,27 @@
 //! [`IoPort::start`] spawns one thread per port (one [`RtLink`]) that runs every arm on that
 //! port at a fixed rate: read every board's real-time block, run each arm's [`Controller`]
 //! (conversions, checks, states, PID, trajectories), write every board, publish a snapshot.
-//! Nothing is allocated per cycle. Two clocks ([`LoopClock`]):
+//! Nothing is allocated per cycle. Three clocks ([`LoopClock`]):
 //! - `Wall`: cycles start on deadlines of the OS monotonic clock (default 1.5 kHz);
 //! - `Lockstep`: no sleeping, time advances one period per cycle; against simulated boards
-//!   whose lockstep clock advances one period per round of real-time writes, the run is
-//!   deterministic and as fast as the machine allows.
+//!   whose lockstep clock advances one period per round of real-time writes, the boards see
+//!   the same sequence of cycles on every run, as fast as the machine allows. The loop free-runs,
+//!   so *how many* cycles pass between two calls of another thread depends on CPU speed.
+//! - `Gated` ([`LoopOptions::gated`]): lockstep time, but the loop never runs a cycle at or
+//!   past its *horizon*. The horizon starts at 0 and only moves when a thread calls
+//!   `PortClock::sleep_until` (`mts_hal::Clock`) or [`IoPort::advance_to`]: it is raised to
+//!   the deadline and the caller blocks until the loop has run every cycle before it, i.e.
+//!   until `now() >= deadline` (time advances in whole periods: `now()` is always
+//!   `cycles × period`). While the gate is closed the loop still takes commands from the
+//!   [`Psm`] inboxes, hands them to the controllers and publishes the snapshot (no IO cycle
+//!   runs, no time passes), so a caller that polls `operating_state()` until its command was
+//!   accepted never deadlocks. A task that only moves time through the port's clock then gets
+//!   bit-identical results on every run, whatever the machine's speed or load, provided the
+//!   boards' lockstep clock is deterministic too: serve the simulated boards through one
+//!   socket (`mts_sim::boards::UdpMode::LibraryCompatible`, or in-process) so that requests to
+//!   different boards are handled in the order they were sent, and use the broadcast write
+//!   (the default). Reads get a generous timeout (`LoopOptions::read_timeout`) so that a
+//!   loaded machine does not turn into lost cycles.
 //!
 //! Each [`Psm`] implements [`mts_hal::Arm`] and [`mts_hal::Gripper`]; it is `Clone + Send +
 //! Sync`, so other threads (the task's state machine) hold their own clones. Commands go
@@ -41,7 +57,7 @@ use mts_hal::{
 use nalgebra::Isometry3;
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::{Arc, Mutex, MutexGuard};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
@@ -50,8 +66,18 @@ use std::time::{Duration, Instant};
 pub enum LoopClock {
     /// Deadlines on the OS monotonic clock.
     Wall,
-    /// Virtual time, one period per cycle, no sleeping.
+    /// Virtual time, one period per cycle, no sleeping (free-running).
     Lockstep,
+    /// Virtual time, one period per cycle, up to a horizon that `PortClock::sleep_until` /
+    /// [`IoPort::advance_to`] raise (see the [module docs](self)).
+    Gated,
+}
+
+impl LoopClock {
+    /// Whether time is virtual (one period per cycle): `Lockstep` or `Gated`.
+    pub fn is_virtual(self) -> bool {
+        self != LoopClock::Wall
+    }
 }
 
 /// Options of the IO loop.
@@ -67,7 +93,14 @@ pub struct LoopOptions {
     /// Write all boards with one broadcast block write (`srbw`, the dVRK default) instead of
     /// one block write per board (`srw`). Rev 8+ boards only.
     pub broadcast_write: bool,
+    /// Receive timeout of the real-time reads; `None` = the first arm's
+    /// `timing.read_timeout` (2 ms). The virtual clocks use 50 ms: no time passes while the
+    /// loop waits, and a short timeout on a loaded machine would lose cycles at random.
+    pub read_timeout: Option<Duration>,
 }
+
+/// Read timeout of the virtual clocks.
+const VIRTUAL_READ_TIMEOUT: Duration = Duration::from_millis(50);
 
 impl LoopOptions {
     /// Wall clock at the configured rate, no spinning.
@@ -77,15 +110,24 @@ impl LoopOptions {
             period: None,
             spin: Duration::ZERO,
             broadcast_write: true,
+            read_timeout: None,
         }
     }
-    /// Lockstep with simulated boards.
+    /// Lockstep with simulated boards, free-running.
     pub fn lockstep() -> Self {
         Self {
             clock: LoopClock::Lockstep,
-            period: None,
-            spin: Duration::ZERO,
-            broadcast_write: true,
+            read_timeout: Some(VIRTUAL_READ_TIMEOUT),
+            ..Self::wall()
+        }
+    }
+    /// Lockstep with simulated boards, gated: time only advances through
+    /// `PortClock::sleep_until` / [`IoPort::advance_to`] (deterministic).
+    pub fn gated() -> Self {
+        Self {
+            clock: LoopClock::Gated,
+            read_timeout: Some(VIRTUAL_READ_TIMEOUT),
+            ..Self::wall()
         }
     }
 }
@@ -259,10 +301,76 @@ struct PortShared {
     stop: AtomicBool,
     running: AtomicBool,
     stall_ns: AtomicU64,
+    /// Virtual clocks: `cycles × period`, ns (the time of the next cycle).
     time_ns: AtomicU64,
-    lockstep: bool,
+    clock: LoopClock,
     epoch: Instant,
     stats: Mutex<Stats>,
+    /// Gated: the loop runs a cycle only if its time is below this, ns.
+    horizon_ns: AtomicU64,
+    /// Smallest deadline a sleeper waits for, ns (`u64::MAX`: none).
+    wake_ns: AtomicU64,
+    /// Guards the two condition variables (no data).
+    gate: Mutex<()>,
+    /// The IO loop waits here while the gate is closed (horizon, commands, stop).
+    loop_cv: Condvar,
+    /// Sleepers wait here for the loop's time to reach their deadline.
+    progress_cv: Condvar,
+}
+
+impl PortShared {
+    fn virtual_time(&self) -> bool {
+        self.clock.is_virtual()
+    }
+    fn gated(&self) -> bool {
+        self.clock == LoopClock::Gated
+    }
+    /// Wakes the loop if it waits at the gate.
+    fn kick(&self) {
+        if self.gated() {
+            let _g = lock(&self.gate);
+            self.loop_cv.notify_all();
+        }
+    }
+    /// Called by the loop after publishing its time: wakes the sleepers whose deadline passed.
+    fn wake_sleepers(&self, now_ns: u64) {
+        if now_ns >= self.wake_ns.load(Ordering::SeqCst) || !self.running.load(Ordering::SeqCst) {
+            self.wake_ns.store(u64::MAX, Ordering::SeqCst);
+            let _g = lock(&self.gate);
+            self.progress_cv.notify_all();
+        }
+    }
+    /// Virtual clocks: blocks until the loop's time reaches `deadline_ns` (or the loop stops).
+    fn wait_for_time(&self, deadline_ns: u64) {
+        let mut g = lock(&self.gate);
+        loop {
+            if self.time_ns.load(Ordering::SeqCst) >= deadline_ns
+                || !self.running.load(Ordering::SeqCst)
+            {
+                return;
+            }
+            self.wake_ns.fetch_min(deadline_ns, Ordering::SeqCst);
+            if self.time_ns.load(Ordering::SeqCst) >= deadline_ns {
+                return;
+            }
+            g = self
+                .progress_cv
+                .wait_timeout(g, Duration::from_millis(10))
+                .map(|(g, _)| g)
+                .unwrap_or_else(|e| e.into_inner().0);
+        }
+    }
+    fn advance_to(&self, deadline: Duration) {
+        if !self.virtual_time() {
+            return;
+        }
+        let d = u64::try_from(deadline.as_nanos()).unwrap_or(u64::MAX);
+        if self.gated() {
+            self.horizon_ns.fetch_max(d, Ordering::SeqCst);
+            self.kick();
+        }
+        self.wait_for_time(d);
+    }
 }
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
@@ -270,37 +378,40 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
 }
 
 /// The IO loop's clock as a [`mts_hal::Clock`]: wall time since the port started, or the
-/// lockstep virtual time (then `sleep_until` waits for the loop to get there).
+/// virtual time of [`LoopClock::Lockstep`] / [`LoopClock::Gated`] (`cycles × period`; then
+/// `sleep_until` waits for the loop to get there, and on the gated clock also lets it go
+/// there: see the [module docs](self)).
 #[derive(Clone)]
 pub struct PortClock(Arc<PortShared>);
 
 impl std::fmt::Debug for PortClock {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("PortClock")
-            .field("lockstep", &self.0.lockstep)
+            .field("clock", &self.0.clock)
             .finish()
     }
 }
 
 impl mts_hal::Clock for PortClock {
     fn now(&self) -> Duration {
-        if self.0.lockstep {
+        if self.0.virtual_time() {
             Duration::from_nanos(self.0.time_ns.load(Ordering::Acquire))
         } else {
             self.0.epoch.elapsed()
         }
     }
+    /// Wall clock: sleeps. Lockstep: blocks until the loop's time reaches `deadline`. Gated:
+    /// raises the loop's horizon to `deadline`, then blocks until the loop got there. Returns
+    /// at once when the loop has stopped.
     fn sleep_until(&self, deadline: Duration) {
-        if !self.0.lockstep {
+        if !self.0.virtual_time() {
             let now = self.now();
             if deadline > now {
                 std::thread::sleep(deadline - now);
             }
             return;
         }
-        while self.now() < deadline && self.0.running.load(Ordering::Acquire) {
-            std::thread::sleep(Duration::from_micros(50));
-        }
+        self.0.advance_to(deadline);
     }
 }
 
@@ -308,6 +419,8 @@ impl mts_hal::Clock for PortClock {
 pub struct IoPort {
     shared: Arc<PortShared>,
     thread: Option<JoinHandle<()>>,
+    period: f64,
+    period_ns: f64,
 }
 
 impl std::fmt::Debug for IoPort {
@@ -370,8 +483,13 @@ impl IoPort {
             running: AtomicBool::new(true),
             stall_ns: AtomicU64::new(0),
             time_ns: AtomicU64::new(0),
-            lockstep: opts.clock == LoopClock::Lockstep,
+            clock: opts.clock,
             epoch: Instant::now(),
+            horizon_ns: AtomicU64::new(0),
+            wake_ns: AtomicU64::new(u64::MAX),
+            gate: Mutex::new(()),
+            loop_cv: Condvar::new(),
+            progress_cv: Condvar::new(),
             stats: Mutex::new(Stats {
                 cycles: 0,
                 missed: 0,
@@ -420,8 +538,13 @@ impl IoPort {
             });
         }
         let mut link = link;
-        if let Some(a) = slots.first() {
-            link.set_timeout(Duration::from_secs_f64(a.ctl.config().timing.read_timeout));
+        let timeout = opts.read_timeout.or_else(|| {
+            slots
+                .first()
+                .map(|a| Duration::from_secs_f64(a.ctl.config().timing.read_timeout))
+        });
+        if let Some(t) = timeout {
+            link.set_timeout(t);
         }
         let p2 = port.clone();
         let thread = std::thread::Builder::new()
@@ -431,6 +554,8 @@ impl IoPort {
             IoPort {
                 shared: port,
                 thread: Some(thread),
+                period,
+                period_ns: period * 1e9,
             },
             psms,
         ))
@@ -444,6 +569,29 @@ impl IoPort {
     /// The loop's clock.
     pub fn clock(&self) -> PortClock {
         PortClock(self.shared.clone())
+    }
+
+    /// Gated clock: lets the loop run every cycle whose time is before `t` (loop time, from
+    /// 0) and blocks until it has, i.e. until `clock().now() >= t`; the same as
+    /// `clock().sleep_until(t)`. Lockstep: waits for the loop to get there. Wall clock: returns
+    /// at once. Returns early if the loop stops.
+    pub fn advance_to(&self, t: Duration) {
+        self.shared.advance_to(t);
+    }
+
+    /// Gated clock: runs exactly `n` more cycles from the current time and blocks until they
+    /// ran (see [`IoPort::advance_to`]).
+    pub fn advance_cycles(&self, n: u64) {
+        let now = self.shared.time_ns.load(Ordering::SeqCst);
+        let k = (now as f64 / self.period_ns).round() as u64 + n;
+        // the loop's time of cycle k, computed as the loop does
+        self.shared
+            .advance_to(Duration::from_nanos(cycle_ns(k, self.period)));
+    }
+
+    /// The loop's period, s.
+    pub fn period(&self) -> f64 {
+        self.period
     }
 
     /// Fault injection: the IO thread stops for `d` (wall time) at the start of its next cycle,
@@ -468,6 +616,7 @@ impl IoPort {
 
     fn stop_join(&mut self) {
         self.shared.stop.store(true, Ordering::SeqCst);
+        self.shared.kick();
         if let Some(t) = self.thread.take() {
             let _ = t.join();
         }
@@ -545,6 +694,79 @@ fn write_arm(link: &mut dyn RtLink, arm: &mut ArmSlot, bcast: Option<(&mut [u8],
     }
 }
 
+/// Time of cycle `k` on the virtual clocks, ns.
+fn cycle_ns(k: u64, period: f64) -> u64 {
+    (k as f64 * period * 1e9) as u64
+}
+
+/// Hands queued commands to the controller (`blocking`: wait for the inbox lock instead of
+/// leaving the commands for the next cycle when a sender holds it). Returns how many.
+fn take_requests(arm: &mut ArmSlot, blocking: bool) -> u64 {
+    let q = if blocking {
+        Some(lock(&arm.shared.inbox))
+    } else {
+        arm.shared.inbox.try_lock().ok()
+    };
+    let mut n = 0;
+    if let Some(mut q) = q {
+        while let Some(r) = q.pop_front() {
+            arm.ctl.request(r);
+            n += 1;
+        }
+    }
+    arm.popped += n;
+    n
+}
+
+/// Publishes the snapshot, then the count of applied commands (in that order, so a caller
+/// never sees its command applied with an old snapshot).
+fn publish(arm: &mut ArmSlot) {
+    *lock(&arm.shared.snapshot) = arm.ctl.snapshot();
+    arm.shared.applied.fetch_add(arm.popped, Ordering::AcqRel);
+    arm.popped = 0;
+}
+
+/// Gated clock: serves commands without running a cycle until the horizon passes `now_ns`
+/// (or the port stops). Returns `false` when the port stops.
+fn wait_at_gate(arms: &mut [ArmSlot], port: &PortShared, now_ns: u64) -> bool {
+    loop {
+        if port.stop.load(Ordering::SeqCst) {
+            return false;
+        }
+        if port.horizon_ns.load(Ordering::SeqCst) > now_ns {
+            return true;
+        }
+        let mut served = false;
+        for arm in arms.iter_mut() {
+            if take_requests(arm, true) > 0 {
+                publish(arm);
+                served = true;
+            }
+        }
+        if served {
+            continue;
+        }
+        let g = lock(&port.gate);
+        let pending = arms.iter().any(|a| {
+            a.shared.applied.load(Ordering::SeqCst) < a.shared.sent.load(Ordering::SeqCst)
+        });
+        if pending
+            || port.stop.load(Ordering::SeqCst)
+            || port.horizon_ns.load(Ordering::SeqCst) > now_ns
+        {
+            continue;
+        }
+        // senders and sleepers notify under `gate` after updating what is checked above, so
+        // no wake-up is lost; the timeout is only a safety net
+        drop(
+            port.loop_cv
+                .wait_timeout(g, Duration::from_millis(20))
+                .map(|(g, _)| g)
+                .unwrap_or_else(|e| e.into_inner().0),
+        );
+    }
+}
+
 fn io_loop(
     mut link: Box<dyn RtLink>,
     mut arms: Vec<ArmSlot>,
@@ -557,7 +779,8 @@ fn io_loop(
     let mut next = start;
     let mut cycle: u64 = 0;
     let mut last_time = 0.0;
-    let lockstep = opts.clock == LoopClock::Lockstep;
+    let virtual_time = opts.clock.is_virtual();
+    let gated = opts.clock == LoopClock::Gated;
     let total: usize = arms
         .iter()
         .flat_map(|a| a.boards.iter().map(|b| b.write.len()))
@@ -569,17 +792,20 @@ fn io_loop(
         .map(|b| b.id)
         .unwrap_or(0);
     while !port.stop.load(Ordering::Acquire) {
+        if gated && !wait_at_gate(&mut arms, &port, cycle_ns(cycle, period)) {
+            break;
+        }
         let stall = port.stall_ns.swap(0, Ordering::AcqRel);
         if stall > 0 {
             std::thread::sleep(Duration::from_nanos(stall));
         }
         let cycle_start = Instant::now();
-        let late = if lockstep {
+        let late = if virtual_time {
             0.0
         } else {
             cycle_start.saturating_duration_since(next).as_secs_f64()
         };
-        let time = if lockstep {
+        let time = if virtual_time {
             cycle as f64 * period
         } else {
             port.epoch.elapsed().as_secs_f64()
@@ -591,12 +817,7 @@ fn io_loop(
             read_arm(&mut *link, arm);
             arm.inputs.time = time;
             arm.inputs.dt = dt;
-            if let Ok(mut q) = arm.shared.inbox.try_lock() {
-                while let Some(r) = q.pop_front() {
-                    arm.ctl.request(r);
-                    arm.popped += 1;
-                }
-            }
+            take_requests(arm, gated);
             let inputs = arm.inputs;
             arm.ctl.step(&inputs, &mut arm.outputs);
             failed |= !arm.inputs.boards[..arm.boards.len()].iter().all(|b| b.ok);
@@ -609,19 +830,16 @@ fn io_loop(
                 None
             };
             write_arm(&mut *link, arm, bc);
-            *lock(&arm.shared.snapshot) = arm.ctl.snapshot();
-            // published after the snapshot, so a caller never sees its command applied with an
-            // old snapshot
-            arm.shared.applied.fetch_add(arm.popped, Ordering::AcqRel);
-            arm.popped = 0;
+            publish(arm);
         }
         if opts.broadcast_write && at > 0 {
             let _ = link.write_broadcast(via, &bcast[..at]);
         }
         cycle += 1;
-        if lockstep {
-            port.time_ns
-                .store((cycle as f64 * period * 1e9) as u64, Ordering::Release);
+        if virtual_time {
+            let now_ns = cycle_ns(cycle, period);
+            port.time_ns.store(now_ns, Ordering::SeqCst);
+            port.wake_sleepers(now_ns);
         }
         let work = cycle_start.elapsed().as_secs_f64();
         {
@@ -631,13 +849,13 @@ fn io_loop(
             s.work_sum += work;
             s.wall = start.elapsed().as_secs_f64();
             s.time = time;
-            if !lockstep {
+            if !virtual_time {
                 let b = ((late / JITTER_BUCKET_S) as usize).min(JITTER_BUCKETS - 1);
                 s.hist[b] += 1;
                 s.max_late = s.max_late.max(late);
             }
         }
-        if !lockstep {
+        if !virtual_time {
             next += period_d;
             let now = Instant::now();
             if now > next {
@@ -658,7 +876,8 @@ fn io_loop(
             }
         }
     }
-    port.running.store(false, Ordering::Release);
+    port.running.store(false, Ordering::SeqCst);
+    port.wake_sleepers(u64::MAX);
 }
 
 /// A PSM driven by an [`IoPort`]: implements [`Arm`] (6 joints) and [`Gripper`] (the jaw).
@@ -746,6 +965,8 @@ impl Psm {
         }
         self.arm.sent.fetch_add(1, Ordering::AcqRel);
         q.push_back(r);
+        drop(q);
+        self.port.kick();
         Ok(())
     }
 
