@@ -11,6 +11,8 @@
 use nalgebra::{Isometry3, Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
+use crate::error::{positive, PlanError};
+
 /// A rigid circular needle.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct NeedleSpec {
@@ -78,6 +80,7 @@ pub const CATALOGUE_FRACTIONS: [f64; 3] = [0.25, 0.375, 0.5];
 /// Needles on the shelf: every length from `min_length` to `max_length` in `length_step`
 /// steps, in each circle fraction of `fractions`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct NeedleCatalogue {
     /// Shortest needle, m.
     pub min_length: f64,
@@ -122,6 +125,50 @@ impl NeedleCatalogue {
             }
         }
         out
+    }
+
+    /// Checks the catalogue's fields (finite, positive, `min_length <= max_length`, fractions
+    /// in `(0, 1]`, at most 10 000 needles), naming the first bad one under `field`.
+    ///
+    /// # Errors
+    /// [`PlanError::InvalidInput`].
+    pub fn validate(&self, field: &str) -> Result<(), PlanError> {
+        positive(&format!("{field}.min_length"), self.min_length)?;
+        positive(&format!("{field}.max_length"), self.max_length)?;
+        positive(&format!("{field}.length_step"), self.length_step)?;
+        let bad = |f: String, reason: String| Err(PlanError::InvalidInput { field: f, reason });
+        if self.max_length < self.min_length {
+            return bad(
+                format!("{field}.max_length"),
+                format!(
+                    "{} m is below min_length {} m",
+                    self.max_length, self.min_length
+                ),
+            );
+        }
+        let per = (self.max_length - self.min_length) / self.length_step + 1.0;
+        if self.fractions.is_empty() {
+            return bad(format!("{field}.fractions"), "no circle fraction".into());
+        }
+        for (i, f) in self.fractions.iter().enumerate() {
+            if !(f.is_finite() && *f > 0.0 && *f <= 1.0) {
+                return bad(
+                    format!("{field}.fractions[{i}]"),
+                    format!("{f} is not in (0, 1]"),
+                );
+            }
+        }
+        if per * self.fractions.len() as f64 > 10_000.0 {
+            return bad(
+                format!("{field}.length_step"),
+                format!(
+                    "{} m makes {:.0} needles (at most 10000)",
+                    self.length_step,
+                    per * self.fractions.len() as f64
+                ),
+            );
+        }
+        Ok(())
     }
 
     /// Smallest and largest radius in the catalogue, m (`None` if it is empty).

@@ -160,6 +160,7 @@ impl NeedleModel {
                 positive("needle.arc_fraction", n.arc_fraction)?;
             }
             NeedleModel::Catalogue(c) => {
+                c.validate("needle.catalogue")?;
                 if c.needles().is_empty() {
                     return Err(PlanError::InvalidInput {
                         field: "needle.catalogue".into(),

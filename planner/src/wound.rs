@@ -26,6 +26,7 @@ use crate::zones::{wound_zones, StayOutZone};
 /// A needle tip pose as people write it: position, forward tangent (`x`) and needle-plane
 /// normal (`z`), world frame, m.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct PoseSpec {
     /// Tip position, m.
     pub position: [f64; 3],
@@ -99,6 +100,7 @@ fn default_true() -> bool {
 
 /// A wound to close with a row of throws (world frame, SI). Also the CLI's JSON input.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct WoundSpec {
     /// Wound centre line on the tissue surface, m (at least two points).
     pub spline: Vec<[f64; 3]>,
@@ -134,6 +136,46 @@ pub struct WoundSpec {
     #[serde(default = "default_true")]
     pub previous_throw_obstacle: bool,
 }
+
+impl WoundSpec {
+    /// Parses the JSON wound description (the `needle-plan` CLI's input). Unknown keys are
+    /// rejected (a misspelt optional key would otherwise fall back to its default silently).
+    /// The values are checked when planning ([`throw_specs`]).
+    ///
+    /// # Errors
+    /// [`PlanError::InvalidInput`] naming the field at fault as a path (`spline[1][2]`,
+    /// `entry.tangent`, `depth`, or `wound` for text that is not a JSON object), with
+    /// serde's message (JSON has no NaN or infinity: such values are syntax errors here).
+    pub fn from_json(text: &str) -> Result<Self, PlanError> {
+        let mut de = serde_json::Deserializer::from_str(text);
+        let parsed: Result<Self, _> = serde_path_to_error::deserialize(&mut de);
+        let wound = parsed.map_err(|e| {
+            let path = e.path().to_string();
+            let inner = e.into_inner();
+            let msg = inner.to_string();
+            // a missing key is reported at its parent: name the key itself
+            let key = msg
+                .strip_prefix("missing field `")
+                .and_then(|rest| rest.split('`').next());
+            let field = match (path.as_str(), key) {
+                (".", Some(k)) => k.to_string(),
+                (".", None) => "wound".to_string(),
+                (p, Some(k)) => format!("{p}.{k}"),
+                (p, None) => p.to_string(),
+            };
+            PlanError::InvalidInput { field, reason: msg }
+        })?;
+        de.end().map_err(|e| PlanError::InvalidInput {
+            field: "wound".into(),
+            reason: format!("trailing characters after the JSON object: {e}"),
+        })?;
+        Ok(wound)
+    }
+}
+
+/// Most throws [`throw_specs`] plans along one wound (a guard against a pitch far too small
+/// for the wound's length).
+pub const MAX_THROWS: usize = 500;
 
 /// A centripetal-free uniform Catmull–Rom spline with an arc-length table.
 #[derive(Debug, Clone)]
@@ -311,6 +353,30 @@ pub fn throw_specs(wound: &WoundSpec) -> Result<Vec<ThrowSpec>, PlanError> {
             reason: "entry and exit coincide".into(),
         });
     }
+    // the needle's centre of curvature (tip `y` = normal × tangent) must lie on the exit's
+    // side of the entry, or the needle would have to be steered against its own curvature
+    let towards = exit.translation.vector - entry.translation.vector;
+    if (entry.rotation * Vector3::y()).dot(&towards) <= 0.0 {
+        return Err(PlanError::InvalidInput {
+            field: "entry.plane_normal".into(),
+            reason: "the needle curves away from the exit: its centre of curvature \
+                     (plane_normal x tangent) points away from the exit; flip plane_normal"
+                .into(),
+        });
+    }
+    if wound.previous_throw_obstacle && wound.pitch <= 1.25 * wound.safety_margin {
+        return Err(PlanError::InvalidInput {
+            field: "pitch".into(),
+            reason: format!(
+                "{} m leaves no room between throws: each throw keeps the safety margin \
+                 {} m from the previous one (pitch must exceed 1.25 x safety_margin)",
+                wound.pitch, wound.safety_margin
+            ),
+        });
+    }
+    if let Some(c) = &wound.catalogue {
+        c.validate("catalogue")?;
+    }
     let catalogue = wound.catalogue.clone().unwrap_or_default();
     let longest = catalogue
         .needles()
@@ -326,6 +392,16 @@ pub fn throw_specs(wound: &WoundSpec) -> Result<Vec<ThrowSpec>, PlanError> {
     // Geometric upper bound: a path of length L between two points `chord` apart reaches at
     // most sqrt((L/2)² - (chord/2)²) away from the chord.
     let usable = longest - 2.0 * wound.grip_length;
+    if usable <= chord {
+        return Err(PlanError::InvalidInput {
+            field: "grip_length".into(),
+            reason: format!(
+                "the longest catalogue needle ({longest} m) minus two grips of {} m is shorter \
+                 than the {chord:.4} m bite",
+                wound.grip_length
+            ),
+        });
+    }
     let deepest = if usable > chord {
         ((0.5 * usable).powi(2) - (0.5 * chord).powi(2)).sqrt()
     } else {
@@ -344,9 +420,36 @@ pub fn throw_specs(wound: &WoundSpec) -> Result<Vec<ThrowSpec>, PlanError> {
     let mid = Point3::from(0.5 * (entry.translation.vector + exit.translation.vector));
     let s0 = spline.project(&mid);
     let n_throws = ((spline.length() - s0) / wound.pitch + 1e-9).floor() as usize + 1;
+    if n_throws > MAX_THROWS {
+        return Err(PlanError::InvalidInput {
+            field: "pitch".into(),
+            reason: format!(
+                "{} m gives {n_throws} throws on the {:.4} m wound (at most {MAX_THROWS})",
+                wound.pitch,
+                spline.length()
+            ),
+        });
+    }
     let base = spline.point_at(s0);
     let above = wound.depth.max(wound.width) + chord;
-    let pieces = spline.resample((0.5 * wound.pitch).min(0.5 * chord).max(1e-4));
+    let mut pieces = spline.resample((0.5 * wound.pitch).min(0.5 * chord).max(1e-4));
+    // continue the wound volume one bite past each end of the spline, so that a throw at an
+    // end of the wound passes below it instead of around its end (a suture must cross under
+    // the wound to close it)
+    if let (Some(&a0), Some(&a1)) = (pieces.first(), pieces.get(1)) {
+        let dir = (a0 - a1)
+            .try_normalize(1e-12)
+            .unwrap_or_else(Vector3::zeros);
+        pieces.insert(0, a0 + dir * chord);
+    }
+    let n = pieces.len();
+    if n >= 2 {
+        let (b0, b1) = (pieces[n - 2], pieces[n - 1]);
+        let dir = (b1 - b0)
+            .try_normalize(1e-12)
+            .unwrap_or_else(Vector3::zeros);
+        pieces.push(b1 + dir * chord);
+    }
     let all_zones = wound_zones(&pieces, &up, wound.width, wound.depth, above)?;
     let gamma0 = wound.gamma0.unwrap_or(4.0 / chord);
     let mut specs = Vec::with_capacity(n_throws);
@@ -380,6 +483,25 @@ pub fn throw_specs(wound: &WoundSpec) -> Result<Vec<ThrowSpec>, PlanError> {
             .filter(|z| z.segment_distance(&a, &b).distance < reach)
             .cloned()
             .collect::<Vec<StayOutZone>>();
+        // entry and exit must be outside the wound volume by the margin
+        for (name, p) in [("entry", &a), ("exit", &b)] {
+            let clear = spec
+                .zones
+                .iter()
+                .map(|z| z.point_distance(p).distance)
+                .fold(f64::INFINITY, f64::min);
+            if clear < wound.safety_margin {
+                return Err(PlanError::InvalidInput {
+                    field: "width".into(),
+                    reason: format!(
+                        "the {name} point of throw {j} is {clear:.2e} m from the wound volume \
+                         ({} m wide), less than the safety margin {} m: narrow the width or \
+                         move entry and exit apart",
+                        wound.width, wound.safety_margin
+                    ),
+                });
+            }
+        }
         specs.push(spec);
     }
     Ok(specs)

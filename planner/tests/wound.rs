@@ -54,6 +54,12 @@ fn curved_wound_gets_one_throw_per_pitch_and_every_throw_clears_the_wound() {
     assert_eq!(plan.throws.len(), n_expected);
     for (j, t) in plan.throws.iter().enumerate() {
         assert_eq!(t.needle, plan.needle, "one needle for the whole wound");
+        // every throw, also the first one at the wound's end, crosses below the wound
+        let deepest = t.poses.iter().map(|p| p.translation.z).fold(0.0, f64::min);
+        assert!(
+            deepest <= -(w.depth + w.safety_margin) + 1e-6,
+            "throw {j} reaches only {deepest} m"
+        );
         // recheck the wound clearance on a dense resampling of the returned arcs
         for i in 0..=400 {
             let p = t.pose_at(t.trajectory_length * i as f64 / 400.0);
@@ -99,6 +105,59 @@ fn bad_wounds_are_typed_errors_naming_the_field() {
     assert_eq!(field_of(&w), "depth");
     w.depth = f64::NAN;
     assert_eq!(field_of(&w), "depth");
+    w.depth = 0.002;
+    // the needle would curve away from the exit
+    w.entry.plane_normal = [0.0, 1.0, 0.0];
+    assert_eq!(field_of(&w), "entry.plane_normal");
+    w.entry.plane_normal = [0.0, -1.0, 0.0];
+    // entry and exit inside the (too wide) wound
+    w.width = 0.0075;
+    assert_eq!(field_of(&w), "width");
+    w.width = 0.002;
+    // throws closer than the margin to each other
+    w.pitch = 1e-4;
+    assert_eq!(field_of(&w), "pitch");
+    w.pitch = 0.003;
+    w.grip_length = 0.05;
+    assert_eq!(field_of(&w), "grip_length");
+    w.grip_length = 0.003;
+    w.catalogue = Some(needle_planner::NeedleCatalogue {
+        length_step: 1e-9,
+        ..Default::default()
+    });
+    assert_eq!(field_of(&w), "catalogue.length_step");
+    w.catalogue = None;
+    assert!(throw_specs(&w).is_ok());
+}
+
+#[test]
+fn wound_json_errors_name_the_field_path() {
+    let good = r#"{
+        "spline": [[0,0,0],[0,0.006,0]], "depth": 0.002, "width": 0.002, "pitch": 0.003,
+        "entry": {"position": [-0.004,0,0], "tangent": [0,0,-1], "plane_normal": [0,-1,0]},
+        "exit":  {"position": [0.004,0,0],  "tangent": [0,0,1],  "plane_normal": [0,-1,0]}
+    }"#;
+    assert!(WoundSpec::from_json(good).is_ok());
+    for (text, field) in [
+        (good.replace("[0,0.006,0]", "[0,0.006,NaN]"), "spline[1][2]"),
+        (good.replace("[0,0.006,0]", "[0,0.006]"), "spline[1]"),
+        (good.replace(r#""depth": 0.002,"#, ""), "depth"),
+        (good.replace(r#""depth""#, r#""depht""#), "depht"),
+        (
+            good.replace(r#""tangent": [0,0,-1], "#, ""),
+            "entry.tangent",
+        ),
+        (
+            good.replace(r#""pitch": 0.003"#, r#""pitch": "3 mm""#),
+            "pitch",
+        ),
+        ("not json".to_string(), "wound"),
+    ] {
+        match WoundSpec::from_json(&text) {
+            Err(PlanError::InvalidInput { field: f, .. }) => assert_eq!(f, field, "{text}"),
+            other => panic!("{text}: {other:?}"),
+        }
+    }
 }
 
 #[test]

@@ -36,15 +36,8 @@ struct Args {
 fn run(args: &Args) -> Result<(), (u8, String)> {
     let text = std::fs::read_to_string(&args.wound)
         .map_err(|e| (2, format!("cannot read {}: {e}", args.wound.display())))?;
-    let wound: WoundSpec = serde_json::from_str(&text).map_err(|e| {
-        let field = field_at(&text, e.line(), e.column())
-            .map(|f| format!(" (field `{f}`)"))
-            .unwrap_or_default();
-        (
-            2,
-            format!("invalid wound JSON {}{field}: {e}", args.wound.display()),
-        )
-    })?;
+    let wound =
+        WoundSpec::from_json(&text).map_err(|e| (2, format!("{}: {e}", args.wound.display())))?;
     let settings = Settings::builder()
         .steps(args.steps)
         .build()
@@ -85,26 +78,6 @@ fn run(args: &Args) -> Result<(), (u8, String)> {
             .join(", ")
     );
     Ok(())
-}
-
-/// The JSON key whose value is at (or just before) `line`:`column` (1-based), for error
-/// messages about values serde cannot name (`NaN`, `null`, syntax errors).
-fn field_at(text: &str, line: usize, column: usize) -> Option<String> {
-    let mut before = String::new();
-    for (i, l) in text.lines().enumerate() {
-        if i + 1 < line {
-            before.push_str(l);
-            before.push('\n');
-        } else if i + 1 == line {
-            before.push_str(&l[..column.min(l.len())]);
-            break;
-        }
-    }
-    let colon = before.rfind(':')?;
-    let head = &before[..colon];
-    let end = head.rfind('"')?;
-    let start = head[..end].rfind('"')?;
-    Some(head[start + 1..end].to_string())
 }
 
 fn main() -> ExitCode {
