@@ -617,7 +617,7 @@ impl Tracker {
         let segs = self.segment_both(frame, prior)?;
         let mut first_err = None;
         if let Some((pn, sigma)) = prior {
-            match self.refine_measure(&segs, pn, *sigma, Some(pn)) {
+            match self.refine_measure(&segs, pn, *sigma, prior) {
                 Ok(m) => return Ok(m),
                 Err(e) => first_err = Some(e),
             }
@@ -633,7 +633,7 @@ impl Tracker {
         } else {
             self.segment_both(frame, Some(&around))?
         };
-        let mut m = self.refine_measure(&fine, &start.needle, 1.5e-3, prior.map(|p| &p.0))?;
+        let mut m = self.refine_measure(&fine, &start.needle, 1.5e-3, prior)?;
         m.quality.cpd_points = start.quality.cpd_points;
         m.quality.cpd_sigma_px = start.quality.cpd_sigma_px;
         m.quality.triangulated = start.quality.triangulated;
@@ -652,7 +652,7 @@ impl Tracker {
         let fl = self.fit_ellipse(&segs[0], &cal.left, Side::Left, prior)?;
         let fr = self.fit_ellipse(&segs[1], &cal.right, Side::Right, prior_r.as_ref())?;
         let pts = self.correspond(&fl, &fr, &segs[0], &segs[1])?;
-        let mut m = self.fit_3d(&pts, prior.map(|p| &p.0))?;
+        let mut m = self.fit_3d(&pts, prior)?;
         m.quality.pixels = [segs[0].pixels, segs[1].pixels];
         m.quality.cpd_points = [segs[0].points.len(), segs[1].points.len()];
         m.quality.cpd_sigma_px = [fl.sigma_px, fr.sigma_px];
@@ -666,7 +666,7 @@ impl Tracker {
         segs: &[Segmentation; 2],
         init: &Isometry3<f64>,
         sigma: f64,
-        prior: Option<&Isometry3<f64>>,
+        prior: Option<&(Isometry3<f64>, f64)>,
     ) -> Result<Measurement, TrackError> {
         let cal = &self.calibration;
         let sc = &self.config.stereo;
@@ -815,9 +815,10 @@ impl Tracker {
         ex: &Vector3<f64>,
         phi_a: f64,
         extent: f64,
-        prior: Option<&Isometry3<f64>>,
+        prior: Option<&(Isometry3<f64>, f64)>,
     ) -> ((Isometry3<f64>, f64), bool) {
         let alpha = self.needle.arc_angle;
+        let full = extent >= alpha * (1.0 - self.config.stereo.full_view_tolerance);
         let mut cands = Vec::with_capacity(2);
         for sgn in [1.0f64, -1.0] {
             let z = n * sgn;
@@ -832,7 +833,7 @@ impl Tracker {
                 (mid, mid)
             };
             let psi = match prior {
-                Some(pn) => {
+                Some((pn, sigma)) => {
                     let ps = pn * self.needle.point_at(0.0);
                     let d = ps.coords - c;
                     let a = d.dot(&ey).atan2(d.dot(ex));
@@ -844,7 +845,11 @@ impl Tracker {
                     let a = mid + wrap(a - mid);
                     let beyond_lo = lo - a;
                     let beyond_hi = (a + alpha) - (lo + extent);
-                    if beyond_hi >= beyond_lo {
+                    // ... when the prior is decisive at its own uncertainty; in a nearly whole
+                    // view otherwise the blunt suture end is trusted (a needle's tip is
+                    // sharpened: its last pixels are thin and the mask loses them)
+                    let decisive = (beyond_hi - beyond_lo).abs() > 1.5 * sigma / self.needle.radius;
+                    if (full && !decisive) || beyond_hi >= beyond_lo {
                         amax
                     } else {
                         amin
@@ -863,7 +868,7 @@ impl Tracker {
         }
         let tip_in_needle = self.needle.tip_in_needle();
         match prior {
-            Some(pn) => {
+            Some((pn, _)) => {
                 let pt = pn * tip_in_needle;
                 let ps = pn * self.needle.suture_end_in_needle();
                 let score = |p: &Isometry3<f64>| {
@@ -1148,7 +1153,7 @@ impl Tracker {
     fn fit_3d(
         &self,
         pts: &[Point3<f64>],
-        prior: Option<&Isometry3<f64>>,
+        prior: Option<&(Isometry3<f64>, f64)>,
     ) -> Result<Measurement, TrackError> {
         let sc = &self.config.stereo;
         let r = self.needle.radius;
