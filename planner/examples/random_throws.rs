@@ -46,6 +46,8 @@ fn main() -> anyhow::Result<()> {
     let mut times = Vec::new();
     let mut cpu = Vec::new();
     let mut rel_len = Vec::new();
+    let mut setups = Vec::new();
+    let mut qp_share = Vec::new();
     let (mut ok, mut converged) = (0usize, 0usize);
     let (mut worst_kin, mut worst_ball, mut worst_sd) = (0.0f64, 0.0f64, 0.0f64);
     let mut zones_total = 0usize;
@@ -117,6 +119,8 @@ fn main() -> anyhow::Result<()> {
         };
         converged += 1;
         qps.push(plan.stats.qp_solves);
+        setups.push(plan.stats.solver_setups);
+        qp_share.push(plan.stats.qp_time / plan.stats.solve_time.max(1e-12));
         let chord = (spec.exit.translation.vector - spec.entry.translation.vector).norm();
         rel_len.push(plan.trajectory_length / chord);
         // independent checks, recomputed from the plan (not the solver's statistics)
@@ -158,6 +162,15 @@ fn main() -> anyhow::Result<()> {
         q(0.95),
         q(1.0)
     );
+    setups.sort();
+    if !setups.is_empty() {
+        println!(
+            "clarabel set-ups per throw: median {} (the other solves update in place); \
+             share of plan wall time inside clarabel's solve: mean {:.0} %",
+            setups[setups.len() / 2],
+            100.0 * qp_share.iter().sum::<f64>() / qp_share.len() as f64
+        );
+    }
     if !rel_len.is_empty() {
         println!(
             "mean trajectory length / chord {:.5} (optimality check across settings)",

@@ -28,6 +28,8 @@
 //! * A wound: [`plan_wound`]`(&WoundSpec, &Settings) -> Result<MultiThrowPlan, PlanError>`.
 //! * Rolling horizon: [`replan_from`]`(&ThrowPlan, step, &measured_tip_pose, &Settings)`.
 //! * Settings: [`Settings::default`] or [`Settings::builder`]`()...build()?` (validated).
+//! * Wound JSON: [`WoundSpec::from_json`] (errors name the field path, e.g. `spline[1][2]`).
+//! * Independent check of any plan: [`verify_plan`]`(&plan, samples_per_step) -> Violations`.
 //! * Results carry a [`PlanStatus`] and [`SolveStats`] (iterations, QP solves, time, worst
 //!   violation per constraint group); a throw without a plan is [`PlanError::NoPlan`].
 //!

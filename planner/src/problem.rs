@@ -522,6 +522,14 @@ pub struct SolveStats {
     pub iterations: usize,
     /// Convex subproblems solved.
     pub qp_solves: usize,
+    /// Clarabel solvers set up: one per new sparsity pattern of the subproblem (the set of
+    /// collision rows the trust region can reach); the other solves update the previous
+    /// solver in place.
+    #[serde(default)]
+    pub solver_setups: usize,
+    /// Time inside clarabel's `solve`, s (statistics only).
+    #[serde(default)]
+    pub qp_time: f64,
     /// Times the penalty grew.
     pub penalty_increases: usize,
     /// Final penalty weight.

@@ -1,16 +1,24 @@
 //! The sequential convex programming (SCP) solver of one throw.
 //!
-//! Decision variables (in units scaled by the entry–exit distance `L`, origin at the entry):
-//! a right increment `δ_t ∈ se(3)` per pose (`X_t ← X_t exp(δ_t^)`), the step-length and
-//! curvature increments `dΔ`, `dκ`, and the curvature deviations `γ̄_t ∈ R²` (about the tip's
-//! `y` and `z` axes). Each iteration linearises the non-convex constraints at the current
-//! trajectory, adds ℓ1 penalties with slack variables (kinematics 4.2, needle length 4.4,
-//! collision 4.5, ε-balls 4.6), keeps the convex ones hard (`|γ̄_t| ≤ γ_t` as a second-order
-//! cone, curvature and step bounds, the trust region), and solves the convex subproblem with
-//! clarabel, reusing one solver through `update_*` (the sparsity pattern is fixed per throw).
-//! Steps are accepted by the ratio of actual to predicted merit improvement (TrajOpt's rules);
-//! the penalty grows while constraints stay violated. The final iterate is rolled out through
-//! the kinematic model so the returned poses satisfy it exactly.
+//! State (in units scaled by the entry–exit distance `L`, origin at the entry): the poses
+//! `X_0..X_T`, the step length `Δ`, the curvature `κ` and the curvature deviations
+//! `γ̄_t ∈ R²` (about the tip's `y` and `z` axes). The iterate is always *rolled out*
+//! (`X_{t+1} = X_t exp(u_t^)`), so the kinematic constraints (4.2) hold exactly.
+//!
+//! Each iteration linearises at the current trajectory and solves one convex subproblem with
+//! clarabel over `z = (δ_0, dΔ, dκ, dγ̄)` only: the pose increments `X_t ← X_t exp(δ_t^)` are
+//! eliminated through the chain of linearised steps `δ_{t+1} = Ad(exp(-u_t)) δ_t + J_r(u_t) du_t`
+//! (single shooting), so there are no equality constraints for the kinematics and the KKT
+//! system has `8 + 2T` core variables plus the slacks. Non-convex constraints get ℓ1
+//! penalties with slack variables (needle length 4.4, collision 4.5, ε-balls 4.6); the convex
+//! ones are hard (`|γ̄_t| ≤ γ_t` as second-order cones, curvature and step bounds, the
+//! trust-region box). A collision row is left out when the trust region cannot make it active
+//! (its linearisation holds on the whole box), which leaves the subproblem's solution
+//! unchanged; one clarabel solver is reused through `update_*` while the sparsity pattern
+//! stays the same, and set up anew when it changes. Steps are accepted by the ratio of actual
+//! to predicted merit improvement (TrajOpt's rules: accept 0.25, shrink ×0.1, expand ×1.5);
+//! the penalty grows while constraints stay violated. The merit function and the final check
+//! use every (step, zone) pair; collisions are verified on `sweep_samples` points per arc.
 
 use std::cell::OnceCell;
 use std::f64::consts::TAU;
@@ -1084,7 +1092,7 @@ pub(crate) fn solve(
     let mut stats = SolveStats::default();
     let mut solver: Option<DefaultSolver<f64>> = None;
     let mut last_qp: Option<Qp> = None;
-    let mut stats_setups = 0usize;
+    let mut checked: Option<(St, Violations)> = None;
     let mut status = PlanStatus::MaxIterations;
     let tol = set.constraint_tolerance;
     let mut numerical = false;
@@ -1113,7 +1121,7 @@ pub(crate) fn solve(
                     _ => false,
                 };
                 if !ok {
-                    stats_setups += 1;
+                    stats.solver_setups += 1;
                     solver = Some(
                         DefaultSolver::new(
                             &qp.p,
@@ -1135,6 +1143,7 @@ pub(crate) fn solve(
                 };
                 s.solve();
                 stats.qp_solves += 1;
+                stats.qp_time += s.solution.solve_time;
                 last_qp = Some(qp.clone());
                 let qs = s.solution.status;
                 if !matches!(qs, SolverStatus::Solved | SolverStatus::AlmostSolved) {
@@ -1152,8 +1161,8 @@ pub(crate) fn solve(
                 if trace() {
                     let trial = pb.rollout(&pb.apply(&st, &x));
                     eprintln!(
-                        "it {} qp {} mu {mu:.1e} tau {tau:.2e} merit {merit_x:.6e} approx {approx:.3e} exact {:.3e} viol {:.3e} qp_iters {} qp_time {:.2}ms nnzA {} nnzL {} m {} n {} setups {stats_setups}",
-                        stats.iterations, stats.qp_solves, merit_x - pb.merit(&trial, mu), pb.violation_sum(&st), s.solution.iterations, s.solution.solve_time * 1e3, s.info.linsolver.nnzA, s.info.linsolver.nnzL, qp.b.len(), qp.q.len()
+                        "it {} qp {} mu {mu:.1e} tau {tau:.2e} merit {merit_x:.6e} approx {approx:.3e} exact {:.3e} viol {:.3e} qp_iters {} qp_time {:.2}ms nnzA {} nnzL {} m {} n {} setups {}",
+                        stats.iterations, stats.qp_solves, merit_x - pb.merit(&trial, mu), pb.violation_sum(&st), s.solution.iterations, s.solution.solve_time * 1e3, s.info.linsolver.nnzA, s.info.linsolver.nnzL, qp.b.len(), qp.q.len(), stats.solver_setups
                     );
                 }
                 if approx < set.min_improvement * merit_x.abs().max(1.0) {
@@ -1177,6 +1186,7 @@ pub(crate) fn solve(
             }
         }
         let v = pb.violations(&st);
+        checked = Some((st.clone(), v));
         if v.max() <= tol {
             status = PlanStatus::Converged;
             break;
@@ -1196,7 +1206,15 @@ pub(crate) fn solve(
         })
         .fold(0.0, f64::max);
     let rolled = pb.rollout(&st);
-    let v = pb.violations(&rolled);
+    // the iterate is kept rolled out, so the last level's check usually applies as it is
+    let v = match checked {
+        Some((c, v))
+            if c.x == rolled.x && c.g == rolled.g && c.d == rolled.d && c.k == rolled.k =>
+        {
+            v
+        }
+        _ => pb.violations(&rolled),
+    };
     if numerical && v.max() > tol {
         status = PlanStatus::NumericalError;
     } else if v.max() <= tol {
