@@ -93,7 +93,19 @@ pub struct Case {
     pub prior: Isometry3<f64>,
 }
 
-/// `n` rendered accuracy cases with `occlusion` of the arc hidden at the tip.
+/// How a scene differs from the default lab (for robustness rows and tests: the tracker's
+/// thresholds are not tuned to one look).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Look {
+    /// The renderer's default lab, lights and sensor.
+    Nominal,
+    /// Sensor exposure × this (1 = nominal).
+    Exposure(f32),
+    /// Dense clutter, with yellow-orange distractors allowed right next to the workspace.
+    Clutter,
+}
+
+/// `n` rendered accuracy cases with `occlusion` of the arc hidden at the tip, in `look`.
 ///
 /// # Errors
 /// Renderer errors.
@@ -101,6 +113,7 @@ pub fn cases(
     n: usize,
     occlusion: f64,
     seed: u64,
+    look: Look,
     mut each: impl FnMut(usize, Case) -> Result<(), Box<dyn std::error::Error>>,
 ) -> Result<(), Box<dyn std::error::Error>> {
     let rig = StereoRig::report_default();
@@ -114,6 +127,17 @@ pub fn cases(
             needle: Some(NeedleInstance::new(needle, truth_w)),
             ..Scene::default()
         };
+        match look {
+            Look::Nominal => {}
+            Look::Exposure(e) => scene.sensor.exposure = e,
+            Look::Clutter => {
+                let c = &mut scene.backdrop.clutter;
+                c.seed = seed.wrapping_add(i as u64);
+                c.blobs = 60;
+                c.distractors = 30;
+                c.keep_out = [-0.005, 0.005, -0.005, 0.005];
+            }
+        }
         if occlusion > 0.0 {
             let (occ, _) = renderer.fit_arc_occluder(&scene, occlusion, OcclusionAnchor::Tip)?;
             if let Some(o) = occ {
@@ -155,6 +179,7 @@ pub fn accuracy(
     n: usize,
     occlusion: f64,
     seed: u64,
+    look: Look,
 ) -> Result<AccuracyRow, Box<dyn std::error::Error>> {
     let rig = StereoRig::report_default();
     let needle = SutureNeedle::default();
@@ -166,7 +191,7 @@ pub fn accuracy(
         rejected: 0,
         seconds: vec![],
     };
-    cases(n, occlusion, seed, |_, case| {
+    cases(n, occlusion, seed, look, |_, case| {
         let mut tracker = Tracker::new(rig.calibration.clone(), needle, TrackerConfig::default())?;
         let prior = Prior::Needle {
             needle_in_left: case.prior,
@@ -231,20 +256,26 @@ pub fn dump(dir: &std::path::Path, n: usize) -> Result<(), Box<dyn std::error::E
     let mut list = std::fs::File::create(dir.join("cases.txt"))?;
     let mut k = 0usize;
     for occ in [0.0, 0.3, 0.6] {
-        cases(n, occ, 17 + (occ * 10.0) as u64, |_, case| {
-            let name = format!("{k:04}.rgb");
-            let mut f = std::io::BufWriter::new(std::fs::File::create(dir.join(&name))?);
-            f.write_all(&case.frame.left.data)?;
-            f.write_all(&case.frame.right.data)?;
-            writeln!(
-                list,
-                "{name} {occ} {} {}",
-                iso_text(&case.truth),
-                iso_text(&case.prior)
-            )?;
-            k += 1;
-            Ok(())
-        })?;
+        cases(
+            n,
+            occ,
+            17 + (occ * 10.0) as u64,
+            Look::Nominal,
+            |_, case| {
+                let name = format!("{k:04}.rgb");
+                let mut f = std::io::BufWriter::new(std::fs::File::create(dir.join(&name))?);
+                f.write_all(&case.frame.left.data)?;
+                f.write_all(&case.frame.right.data)?;
+                writeln!(
+                    list,
+                    "{name} {occ} {} {}",
+                    iso_text(&case.truth),
+                    iso_text(&case.prior)
+                )?;
+                k += 1;
+                Ok(())
+            },
+        )?;
     }
     Ok(())
 }
@@ -391,11 +422,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "Absolute tip error vs ground truth, {nabs} rendered poses per row (occluder at the tip)"
     );
     println!(
-        "{:10} {:>9} {:>14} {:>14} {:>12} {:>12} {:>14}",
-        "occluded", "tracked", "median mm", "p90 mm", "median °", "p90 °", "ms/pair (med)"
+        "{:20} {:>9} {:>10} {:>8} {:>9} {:>7} {:>12}",
+        "occluded, look", "tracked", "median mm", "p90 mm", "median °", "p90 °", "wall ms med"
     );
-    for occ in [0.0, 0.3, 0.6] {
-        let mut row = accuracy(nabs, occ, 17 + (occ * 10.0) as u64)?;
+    let rows = [
+        ("0%", 0.0, Look::Nominal, nabs),
+        ("30%", 0.3, Look::Nominal, nabs),
+        ("60%", 0.6, Look::Nominal, nabs),
+        ("0%, exposure ×0.5", 0.0, Look::Exposure(0.5), nabs / 4),
+        ("0%, exposure ×1.6", 0.0, Look::Exposure(1.6), nabs / 4),
+        ("0%, dense clutter", 0.0, Look::Clutter, nabs / 4),
+        ("30%, dense clutter", 0.3, Look::Clutter, nabs / 4),
+    ];
+    for (label, occ, look, n) in rows {
+        let mut row = accuracy(n.max(1), occ, 17 + (occ * 10.0) as u64, look)?;
         let tracked = row.pos.len();
         let p90 = |v: &mut Vec<f64>| {
             v.sort_by(f64::total_cmp);
@@ -405,8 +445,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let (pp, pa) = (p90(&mut row.pos), p90(&mut row.ang));
         let ms = median(&mut row.seconds) * 1e3;
         println!(
-            "{:9.0}% {:>5}/{:<3} {:14.3} {:14.3} {:12.2} {:12.2} {:14.2}",
-            occ * 100.0,
+            "{:20} {:>5}/{:<3} {:10.3} {:8.3} {:9.2} {:7.2} {:12.2}",
+            label,
             tracked,
             row.tried,
             mp * 1e3,

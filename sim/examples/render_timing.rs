@@ -3,9 +3,7 @@
 //!
 //! `cargo run -p mts-sim --release --example render_timing -- [FRAMES]`
 
-use mts_hal::SutureNeedle;
-use mts_sim::render::{NeedleInstance, Renderer, Scene, SensorModel, StereoRig, ToolShape};
-use nalgebra::{Isometry3, Point3, Vector3};
+use mts_sim::render::{Renderer, Scene, SensorModel, StereoRig};
 
 /// This thread's CPU time, s (Linux `/proc/thread-self/schedstat`; wall time elsewhere).
 fn cpu_seconds(start: &std::time::Instant) -> f64 {
@@ -21,28 +19,7 @@ fn cpu_seconds(start: &std::time::Instant) -> f64 {
 }
 
 fn scene() -> Scene {
-    let mut scene = Scene::default();
-    let pose = Isometry3::new(Vector3::new(0.0, 0.0, 0.03), Vector3::new(0.9, 0.2, 0.3));
-    let needle = NeedleInstance::new(SutureNeedle::default(), pose);
-    let ns = needle.point_in_world(0.0);
-    scene.thread.points_in_world = vec![
-        ns,
-        Point3::new(-0.02, 0.0, 0.0102),
-        Point3::new(-0.04, -0.01, 0.0102),
-    ];
-    let jaw = Isometry3::new(ns.coords, Vector3::new(2.3, 0.4, 0.0));
-    scene
-        .tools
-        .extend(ToolShape::needle_driver(&jaw, 0.0, 0.25));
-    let jaw2 = Isometry3::new(
-        Vector3::new(-0.03, 0.01, 0.03),
-        Vector3::new(-2.2, 0.3, 0.0),
-    );
-    scene
-        .tools
-        .extend(ToolShape::needle_driver(&jaw2, 0.5, 0.25));
-    scene.needle = Some(needle);
-    scene
+    Scene::benchmark()
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {

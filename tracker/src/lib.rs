@@ -4,16 +4,21 @@
 //! Per frame, [`Tracker::update`]
 //!
 //! 1. segments each image in HSV with OpenCV ([`segment`]: hue band, saturation floor, adaptive
-//!    value floor, opening/closing, connected components);
-//! 2. fits the needle's elliptical projection by **affine Coherent Point Drift** of 12 points
-//!    sampled on the needle model to the needle pixels ([`cpd`]; the rigid variant aligns the
-//!    model with the prior first);
-//! 3. samples each fitted ellipse where the segmentation supports it, pairs left and right
-//!    samples by intersecting epipolar lines with the right ellipse, and triangulates;
-//! 4. fits a plane (the normal), a free circle (rejects fits whose radius contradicts the
-//!    needle's), a fixed-radius circle (the centre), and finds the visible ends, giving the
-//!    needle frame `N`, the tip `N_T` and the suture end `N_S` with a covariance;
-//! 5. filters the tip pose with a Kalman filter ([`kalman`]) whose prediction follows the holding
+//!    value floor, closing, connected components) — inside the search region the prior (or the
+//!    filter's prediction) projects to, at full resolution; over the whole, reduced image when
+//!    there is no prior or the region holds no needle;
+//! 2. with a prior, starts from it; otherwise fits the needle's elliptical projection by **affine
+//!    Coherent Point Drift** of 12 points sampled on the needle model to the needle pixels
+//!    ([`cpd`]; the rigid variant aligns the model with a prior first), samples each fitted
+//!    ellipse where the segmentation supports it, pairs left and right samples by intersecting
+//!    epipolar lines with the right ellipse, triangulates, and fits a plane and a fixed-radius
+//!    circle — the start;
+//! 3. refines the needle pose against the pixels of **both** images (model-to-image: the 3-D arc,
+//!    projected with the calibration, pulled onto the needle pixels by robust Levenberg–Marquardt
+//!    over the 6-DoF pose), repeats it with the radius free and rejects a fit whose radius
+//!    contradicts the needle's, and reads the visible ends off the pixels' feet on the arc,
+//!    giving the needle frame `N`, the tip `N_T` and the suture end `N_S` with a covariance;
+//! 4. filters the tip pose with a Kalman filter ([`kalman`]) whose prediction follows the holding
 //!    gripper's commanded motion, and declares the track lost after N missed frames.
 //!
 //! Frames and conventions are `mts_hal`'s: OpenCV camera axes, the needle frame of
@@ -37,8 +42,8 @@
 //! let est = tracker.update(&frame, Some(&prior)).unwrap();
 //! let tip_true = truth * SutureNeedle::default().tip_in_needle();
 //! let err = (est.tip_in_left.translation.vector - tip_true.translation.vector).norm();
-//! // (accuracy on this scene: ~2 mm; see BENCHMARKS.md for the measured medians)
-//! assert!(err < 5e-3, "tip error {err} m");
+//! // (medians on rendered scenes: ~0.1 mm with the needle in full view; see BENCHMARKS.md)
+//! assert!(err < 1e-3, "tip error {err} m");
 //! ```
 
 pub mod cpd;

@@ -1,6 +1,7 @@
-//! The stereo needle tracker: segmentation → affine CPD ellipse fit per image → dense epipolar
-//! correspondences along the fitted ellipses → triangulation → plane and fixed-radius circle fit
-//! → end points → `N_T`, `N_S` poses with a covariance → Kalman filter on the tip pose.
+//! The stereo needle tracker: segmentation → (without a prior: affine CPD ellipse fit per image →
+//! dense epipolar correspondences along the fitted ellipses → triangulation → plane and
+//! fixed-radius circle fit) → model-to-image refinement in both images → radius check → visible
+//! ends → `N_T`, `N_S` poses with a covariance → Kalman filter on the tip pose.
 
 use std::time::Duration;
 
@@ -38,9 +39,11 @@ pub struct StereoConfig {
     pub min_points: usize,
     /// Largest relative difference between the free circle fit's radius and the needle's.
     pub radius_tolerance: f64,
-    /// Largest RMS distance of the points to the fixed-radius circle, m.
+    /// Largest RMS distance of the points to the fixed-radius circle (CPD start) and of the
+    /// needle pixels to the refined arc (as metres at the needle), m.
     pub max_rms: f64,
-    /// Shortening of each visible end (the support radius overshoots the wire's end), px.
+    /// Shortening of each visible end of the CPD start (its support radius overshoots the
+    /// wire's end), px.
     pub end_bias_px: f64,
     /// Visible arc ≥ (1 − this) × arc angle counts as the whole needle in view.
     pub full_view_tolerance: f64,
@@ -191,15 +194,15 @@ pub enum TipSource {
 pub struct FitQuality {
     /// Needle pixels kept by the segmentation (reduced images), `[left, right]`.
     pub pixels: [usize; 2],
-    /// Points handed to CPD, `[left, right]`.
+    /// Points handed to CPD, `[left, right]` (0 when the prior made CPD unnecessary).
     pub cpd_points: [usize; 2],
-    /// Final CPD σ, undistorted px, `[left, right]`.
+    /// Final CPD σ, undistorted px, `[left, right]` (0 without CPD).
     pub cpd_sigma_px: [f64; 2],
-    /// Triangulated points used in the 3-D fit.
+    /// Triangulated points of the CPD start's 3-D fit (0 without CPD).
     pub triangulated: usize,
-    /// Radius of the free circle fit, m.
+    /// Radius of the model-to-image fit with the radius free, m.
     pub free_radius: f64,
-    /// RMS distance of the triangulated points to the fixed-radius circle, m.
+    /// RMS pixel distance of the needle pixels to the refined arc, as metres at the needle.
     pub rms: f64,
     /// Visible arc, rad.
     pub visible_arc: f64,
@@ -459,7 +462,7 @@ impl Tracker {
     /// any, see [`TipSource::Unresolved`]. Every frame without an accepted measurement counts as
     /// a miss for the filter's lost state.
     ///
-    /// Cost: see the crate's benchmarks (a few ms per 1280 × 960 pair).
+    /// Cost: see the crate's BENCHMARKS.md (≈ 7 ms CPU per 1280 × 960 pair with a prior).
     ///
     /// # Errors
     /// [`TrackError::MalformedImage`], [`TrackError::SizeMismatch`] for a bad frame;

@@ -7,7 +7,9 @@ use super::raster::{
     raster_triangle, raster_tube, DepthBuf, Layer, Lights, LinMaterial, Targets, Tri, Vert, View,
 };
 use super::rig::{Side, StereoRig};
-use super::scene::{Backdrop, Lighting, NeedleInstance, Scene, Thread, TissuePhantom, ToolShape};
+use super::scene::{
+    Backdrop, Lighting, Material, NeedleInstance, Scene, Thread, TissuePhantom, ToolShape,
+};
 use super::RenderError;
 use mts_hal::{Image, StereoFrame};
 use nalgebra::{Isometry3, Point3, Vector3};
@@ -205,31 +207,25 @@ impl Renderer {
             rgb: &mut image.data,
             depth: &mut depth,
         };
-        // thread first, the needle over it
-        if thread_polyline(&scene.thread, &cam.view, &mut self.pts, &mut self.radii) {
-            let m = LinMaterial::from(&scene.thread.material);
+        let (view, layer) = (&cam.view, &mut cam.layer);
+        let mut tube = |pts: &[Point3<f64>], radii: &[f64], material: &Material| {
             raster_tube(
-                &cam.view,
-                &mut cam.layer,
-                &self.pts,
-                &self.radii,
-                &m,
+                view,
+                layer,
+                pts,
+                radii,
+                &LinMaterial::from(material),
                 &lights,
             );
-            cam.layer.composite(&mut targets, codec);
+            layer.composite(&mut targets, codec);
+        };
+        // thread first, the needle over it
+        if thread_polyline(&scene.thread, view, &mut self.pts, &mut self.radii) {
+            tube(&self.pts, &self.radii, &scene.thread.material);
         }
         if let Some(n) = &scene.needle {
-            needle_polyline(n, &cam.view, &mut self.pts, &mut self.radii);
-            let m = LinMaterial::from(&n.material);
-            raster_tube(
-                &cam.view,
-                &mut cam.layer,
-                &self.pts,
-                &self.radii,
-                &m,
-                &lights,
-            );
-            cam.layer.composite(&mut targets, codec);
+            needle_polyline(n, view, &mut self.pts, &mut self.radii);
+            tube(&self.pts, &self.radii, &n.material);
         }
     }
 

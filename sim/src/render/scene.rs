@@ -528,6 +528,34 @@ impl Default for Scene {
 }
 
 impl Scene {
+    /// The timing scene of the render benchmark and `render_timing` example: the default lab
+    /// with the report's needle held by one needle driver at its suture end, its thread lying
+    /// on the table, and a second driver in view.
+    pub fn benchmark() -> Self {
+        let mut scene = Scene::default();
+        let pose = Isometry3::new(Vector3::new(0.0, 0.0, 0.03), Vector3::new(0.9, 0.2, 0.3));
+        let needle = NeedleInstance::new(SutureNeedle::default(), pose);
+        let ns = needle.point_in_world(0.0);
+        scene.thread.points_in_world = vec![
+            ns,
+            Point3::new(-0.02, 0.0, 0.0102),
+            Point3::new(-0.04, -0.01, 0.0102),
+        ];
+        let jaw = Isometry3::new(ns.coords, Vector3::new(2.3, 0.4, 0.0));
+        scene
+            .tools
+            .extend(ToolShape::needle_driver(&jaw, 0.0, 0.25));
+        let jaw2 = Isometry3::new(
+            Vector3::new(-0.03, 0.01, 0.03),
+            Vector3::new(-2.2, 0.3, 0.0),
+        );
+        scene
+            .tools
+            .extend(ToolShape::needle_driver(&jaw2, 0.5, 0.25));
+        scene.needle = Some(needle);
+        scene
+    }
+
     /// Checks every value.
     ///
     /// # Errors
