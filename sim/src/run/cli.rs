@@ -35,9 +35,14 @@ pub struct RunArgs {
     /// Suture pitch, mm.
     #[arg(long, default_value_t = 3.0)]
     pub pitch_mm: f64,
-    /// Arms.
-    #[arg(long, value_enum, default_value_t = ArmBackend::Kinematic)]
+    /// Arms: `driver` = two PSMs through the dVRK driver over UDP to simulated QLA boards with
+    /// PSM physics (the real stack); `kinematic` = ideal arms (fast, for planner/FSM studies).
+    #[arg(long, value_enum, default_value_t = ArmBackend::Driver)]
     pub arms: ArmBackend,
+    /// Run on the wall clock in real time instead of lockstep (driver arms only): the IO loop
+    /// at 1.5 kHz, the task at its control period, the simulated boards on the wall clock.
+    #[arg(long)]
+    pub real_time: bool,
     /// Perception.
     #[arg(long, value_enum, default_value_t = PerceptionBackend::OpenLoop)]
     pub perception: PerceptionBackend,
@@ -89,6 +94,10 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         args.translation_mm.iter().all(|t| t.is_finite()),
         "--translation-mm must be finite"
     );
+    anyhow::ensure!(
+        !args.real_time || args.arms == ArmBackend::Driver,
+        "--real-time needs --arms driver (kinematic arms only run lockstep)"
+    );
     let jobs = args.jobs.unwrap_or_else(|| {
         std::thread::available_parallelism()
             .map(|n| n.get())
@@ -104,6 +113,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         speed: args.speed_mm_s * 1e-3,
         pitch: args.pitch_mm * 1e-3,
         arms: args.arms,
+        real_time: args.real_time,
         perception: args.perception,
         planner: args.planner,
         jobs,

@@ -102,16 +102,13 @@ pub fn joint_offsets(rng: &mut ChaCha8Rng, (linear, angular): (f64, f64)) -> [f6
     out
 }
 
-/// The loopback base address of trial `trial`'s rig, 127.X.Y.100 with X in 100..=199: each
-/// trial (and each parallel job) has its own boards, away from the addresses the test suite
-/// uses (127.0.*.*).
-pub fn base_address(trial: usize) -> Ipv4Addr {
-    Ipv4Addr::new(
-        127,
-        100 + ((trial / 256) % 100) as u8,
-        (trial % 256) as u8,
-        100,
-    )
+/// A loopback base address for a rig, 127.X.Y.100 with X in 100..=199, away from the addresses
+/// the test suite uses (127.0.*.*). `slot` picks one of 25 600; [`DriverLab::start_free`] walks
+/// the slots from one derived from the process id and the trial until the sockets bind, so
+/// parallel jobs and parallel processes each get their own boards.
+pub fn base_address(slot: usize) -> Ipv4Addr {
+    let slot = slot % 25_600;
+    Ipv4Addr::new(127, 100 + (slot / 256) as u8, (slot % 256) as u8, 100)
 }
 
 /// Two simulated PSMs behind the dVRK driver. Dropping it stops the IO loop, then the servers.
@@ -138,10 +135,12 @@ impl DriverLab {
     /// tip to `start_in_base[i]` (in its base frame, as the driver reports it).
     ///
     /// `kinematic_error` is the tool-tip error of each arm, (m, rad) 1σ per axis, realised as
-    /// joint offsets drawn from `seed`.
+    /// joint offsets drawn from `seed`. `speed` is the set-up moves' top speed, m/s.
+    /// `real_time`: boards and IO loop on the wall clock (1.5 kHz) instead of lockstep.
     ///
     /// # Errors
     /// [`DriverLabError`] naming the part that failed.
+    #[allow(clippy::too_many_arguments)]
     pub fn start(
         names: [&str; 2],
         base: Ipv4Addr,
@@ -150,6 +149,7 @@ impl DriverLab {
         start_in_base: [Isometry3<f64>; 2],
         jaws: [f64; 2],
         speed: f64,
+        real_time: bool,
     ) -> Result<Self, DriverLabError> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7073_6d5f_6f66_6673);
         let cfgs: Vec<ArmConfig> = names
@@ -177,17 +177,22 @@ impl DriverLab {
             attach_psm(&mut rig, &cfgs[k], cfg)
         };
         let plants = [plant(0, &mut rng)?, plant(1, &mut rng)?];
-        let sim = boards::shared(
-            rig,
-            ClockMode::Lockstep {
-                period: Duration::from_secs_f64(period),
-            },
-        );
+        let (board_clock, loop_clock) = if real_time {
+            (ClockMode::Wall, LoopOptions::wall())
+        } else {
+            (
+                ClockMode::Lockstep {
+                    period: Duration::from_secs_f64(period),
+                },
+                LoopOptions::lockstep(),
+            )
+        };
+        let sim = boards::shared(rig, board_clock);
         let udp = |error| DriverLabError::Udp { base, error };
         let server = boards::serve_udp(&sim, UdpConfig::per_board(base)).map_err(udp)?;
         let ucfg = UdpConfig::per_board(base);
         let link = UdpLink::new(base, ucfg.port).map_err(udp)?;
-        let (port, arms) = IoPort::start(Box::new(link), cfgs, LoopOptions::lockstep())?;
+        let (port, arms) = IoPort::start(Box::new(link), cfgs, loop_clock)?;
         let clock = port.clock();
         let mut lab = Self {
             port: Some(port),
@@ -202,6 +207,50 @@ impl DriverLab {
         Ok(lab)
     }
 
+    /// [`DriverLab::start`] on the first free loopback base address from a slot derived from
+    /// the process id and `trial` (up to 64 tries).
+    ///
+    /// # Errors
+    /// As [`DriverLab::start`]; [`DriverLabError::Udp`] when no address was free.
+    #[allow(clippy::too_many_arguments)]
+    pub fn start_free(
+        names: [&str; 2],
+        trial: usize,
+        seed: u64,
+        kinematic_error: (f64, f64),
+        start_in_base: [Isometry3<f64>; 2],
+        jaws: [f64; 2],
+        speed: f64,
+        real_time: bool,
+    ) -> Result<Self, DriverLabError> {
+        let first = (std::process::id() as usize).wrapping_mul(97) + trial * 7;
+        let mut last = None;
+        for k in 0..64 {
+            let base = base_address(first + k * 131);
+            match Self::start(
+                names,
+                base,
+                seed,
+                kinematic_error,
+                start_in_base,
+                jaws,
+                speed,
+                real_time,
+            ) {
+                Err(DriverLabError::Udp { base, error })
+                    if error.kind() == std::io::ErrorKind::AddrInUse =>
+                {
+                    last = Some(DriverLabError::Udp { base, error });
+                }
+                other => return other,
+            }
+        }
+        Err(last.unwrap_or(DriverLabError::Udp {
+            base: base_address(first),
+            error: std::io::ErrorKind::AddrInUse.into(),
+        }))
+    }
+
     /// Power, bias, home, then move to the start poses and jaw angles.
     fn prepare(
         &mut self,
@@ -209,45 +258,37 @@ impl DriverLab {
         jaws: [f64; 2],
         speed: f64,
     ) -> Result<(), DriverLabError> {
-        for i in 0..2 {
-            let arm = &mut self.arms[i];
-            let name = arm.name().to_string();
-            arm.state_command(StateCommand::Home)
-                .map_err(|e| DriverLabError::Arm {
-                    arm: name.clone(),
-                    error: HalError::from_error(&e),
-                })?;
-        }
+        self.each_arm(|_, arm| arm.state_command(StateCommand::Home))?;
         self.wait_all("homed", |s| s.is_ready())?;
-        for i in 0..2 {
-            let arm = &mut self.arms[i];
-            let name = arm.name().to_string();
-            let err = |e: HalError| DriverLabError::Arm {
-                arm: name.clone(),
-                error: e,
-            };
-            arm.set_trajectory_limits(mts_hal::TrajectoryLimits {
-                linear_speed: speed.max(0.01) * 2.0,
-                angular_speed: 1.0,
-                joint_speed_ratio: 1.0,
-            })
-            .map_err(|e| err(HalError::from_error(&e)))?;
+        let limits = mts_hal::TrajectoryLimits {
+            linear_speed: speed.max(0.01) * 2.0,
+            angular_speed: 1.0,
+            joint_speed_ratio: 1.0,
+        };
+        self.each_arm(|i, arm| {
+            arm.set_trajectory_limits(limits)?;
             arm.move_cp(&start_in_base[i])
-                .map_err(|e| err(HalError::from_error(&e)))?;
-        }
+        })?;
         self.wait_all("start pose", |s| !s.is_busy)?;
-        for i in 0..2 {
-            let arm = &mut self.arms[i];
-            let name = arm.name().to_string();
-            arm.jaw_move_jp(jaws[i]).map_err(|e| DriverLabError::Arm {
-                arm: name,
-                error: HalError::from_error(&e),
-            })?;
-        }
+        self.each_arm(|i, arm| arm.jaw_move_jp(jaws[i]))?;
         self.wait_all("jaw", |s| !s.is_busy)?;
         // let the PID settle on the final set points
         let t = self.clock.now();
         self.clock.sleep_until(t + Duration::from_millis(300));
+        Ok(())
+    }
+
+    /// Sends `command` to each arm, naming the arm that refuses.
+    fn each_arm(
+        &mut self,
+        mut command: impl FnMut(usize, &mut Psm) -> Result<(), <Psm as mts_hal::ErrorType>::Error>,
+    ) -> Result<(), DriverLabError> {
+        for (i, arm) in self.arms.iter_mut().enumerate() {
+            command(i, arm).map_err(|e| DriverLabError::Arm {
+                arm: arm.name().to_string(),
+                error: HalError::from_error(&e),
+            })?;
+        }
         Ok(())
     }
 

@@ -12,10 +12,21 @@
 //! [`run_trials`] repeats trials over seeds (and over both cores), [`report`] turns the results
 //! into a table laid out like Tables 7.3/7.4 with the report's figures beside ours, JSON and SVG.
 //!
-//! Arms: [`ArmBackend::Kinematic`] are ideal kinematic arms (the HAL's ideal arm: the streamed
-//! `servo_cp` set point is the pose, plus a seeded kinematic error between what the arm reports
-//! and where its tip truly is). The dVRK-driver-over-UDP backend (simulated QLA boards with PSM
-//! physics behind them) is wired in [`ArmBackend::Driver`] when the arm layer is available.
+//! Arms: [`ArmBackend::Driver`] (the default) are two PSMs driven by `dvrk_driver::arm` over UDP
+//! loopback to simulated Rev 9 QLA boards whose registers are driven by the PSM plant
+//! ([`driver::DriverLab`]): power, bias from the pots, homing, PID at 1.5 kHz, inverse kinematics
+//! for every streamed `servo_cp`, joint limits — the stack a lab runs, lockstep (the IO loop's
+//! virtual clock is the task's clock) or in real time. [`ArmBackend::Kinematic`] are ideal
+//! kinematic arms (the HAL's ideal arm: the streamed `servo_cp` set point is the pose, plus a
+//! seeded tool-tip error between what the arm reports and where its tip truly is), for fast
+//! studies of the planner and the state machine.
+//!
+//! ```no_run
+//! use mts_sim::run::{run_trial, RunOptions};
+//! let opts = RunOptions { kinematic_error: (0.0, 0.0), ..RunOptions::default() };
+//! let t = run_trial(&opts, 0).expect("the simulated lab sets up");
+//! println!("{} of 4 throws, {:.0} s simulated", t.throws_completed, t.sim_time);
+//! ```
 
 pub mod bridge;
 pub mod cli;

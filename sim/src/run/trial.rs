@@ -1,7 +1,7 @@
 //! One trial of the four-throw task, and many of them.
 
 use super::bridge::SceneBridge;
-use super::driver::{self, DriverLab, DriverLabError};
+use super::driver::{DriverLab, DriverLabError};
 use crate::render::{self, SharedScene, SimStereoCamera, StereoRig};
 use crate::world::{self, ArmInput, ThrowTarget, World, WorldConfig};
 use mts_fsm::{
@@ -69,6 +69,8 @@ pub struct RunOptions {
     pub depth: f64,
     /// Arms.
     pub arms: ArmBackend,
+    /// Wall clock in real time instead of lockstep (driver arms only).
+    pub real_time: bool,
     /// Perception.
     pub perception: PerceptionBackend,
     /// Planner.
@@ -90,7 +92,8 @@ impl Default for RunOptions {
             pitch: 3e-3,
             width: 20e-3,
             depth: 3e-3,
-            arms: ArmBackend::Kinematic,
+            arms: ArmBackend::Driver,
+            real_time: false,
             perception: PerceptionBackend::OpenLoop,
             planner: PlannerBackend::Arc,
             jobs: 1,
@@ -98,9 +101,62 @@ impl Default for RunOptions {
     }
 }
 
+impl RunOptions {
+    /// Checks every field a trial uses.
+    ///
+    /// # Errors
+    /// [`RunError::Option`] naming the first bad field.
+    pub fn validate(&self) -> Result<(), RunError> {
+        let bad = |field: &'static str, reason: String| Err(RunError::Option { field, reason });
+        let positive = |field: &'static str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                bad(field, format!("{v} must be finite and > 0"))
+            }
+        };
+        let non_negative = |field: &'static str, v: f64| {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                bad(field, format!("{v} must be finite and ≥ 0"))
+            }
+        };
+        if self.trials == 0 {
+            return bad("trials", "at least one trial".into());
+        }
+        if let Some(t) = self.translations.iter().find(|t| !t.is_finite()) {
+            return bad("translations", format!("{t} is not finite"));
+        }
+        non_negative("kinematic_error.0", self.kinematic_error.0)?;
+        non_negative("kinematic_error.1", self.kinematic_error.1)?;
+        non_negative("registration_error.0", self.registration_error.0)?;
+        non_negative("registration_error.1", self.registration_error.1)?;
+        positive("speed", self.speed)?;
+        positive("pitch", self.pitch)?;
+        positive("width", self.width)?;
+        positive("depth", self.depth)?;
+        if self.real_time && self.arms != ArmBackend::Driver {
+            return bad(
+                "real_time",
+                "real time needs the driver arms (kinematic arms only run lockstep)".into(),
+            );
+        }
+        Ok(())
+    }
+}
+
 /// Why a trial could not run (failures *during* the task are results, not errors).
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
+    /// A run option is out of range.
+    #[error("option {field}: {reason}")]
+    Option {
+        /// The field of [`RunOptions`].
+        field: &'static str,
+        /// What is wrong with it.
+        reason: String,
+    },
     /// The world refused its configuration.
     #[error("world: {0}")]
     World(#[from] world::WorldError),
@@ -218,6 +274,7 @@ fn tool_pose(base: &Point3<f64>, tip: &Point3<f64>) -> Isometry3<f64> {
 /// [`RunError`] if the simulated lab cannot be set up; anything that goes wrong during the task
 /// is part of the result.
 pub fn run_trial(opts: &RunOptions, trial: usize) -> Result<TrialResult, RunError> {
+    opts.validate()?;
     let wall = Instant::now();
     let seed = opts.seed.wrapping_add(trial as u64);
     let translation = if opts.translations.is_empty() {
@@ -307,9 +364,9 @@ pub fn run_trial(opts: &RunOptions, trial: usize) -> Result<TrialResult, RunErro
         ArmBackend::Driver => {
             // the driver commands what it believes; the plants' joint offsets make the truth
             // differ from it by about the kinematic error
-            let mut lab = DriverLab::start(
+            let mut lab = DriverLab::start_free(
                 [&wcfg.arms[0].name, &wcfg.arms[1].name],
-                driver::base_address(trial),
+                trial,
                 seed,
                 opts.kinematic_error,
                 [
@@ -318,6 +375,7 @@ pub fn run_trial(opts: &RunOptions, trial: usize) -> Result<TrialResult, RunErro
                 ],
                 jaws0,
                 opts.speed,
+                opts.real_time,
             )?;
             let mut arms = lab.take_arms().into_iter();
             let (Some(r), Some(l)) = (arms.next(), arms.next()) else {

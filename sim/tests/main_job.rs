@@ -1,0 +1,89 @@
+//! The main job end to end: one four-throw trial through each arm backend, judged by the world
+//! (ground truth), not by the state machine's belief; and bad options refused by name.
+//!
+//! The driver trial is the whole stack: the state machine on the HAL, `dvrk_driver::arm` over UDP
+//! loopback, simulated Rev 9 QLA boards, PSM physics, the world (SNAP grasp, tissue, thread) and
+//! the stereo renderer. With no kinematic or registration error the open-loop task must complete
+//! every throw; the errors' effect is measured by `mts-sim run --trials N`, not asserted here.
+
+use mts_sim::run::{run_trial, ArmBackend, RunError, RunOptions};
+use mts_sim::world::ThrowOutcome;
+
+fn exact(arms: ArmBackend) -> RunOptions {
+    RunOptions {
+        arms,
+        kinematic_error: (0.0, 0.0),
+        registration_error: (0.0, 0.0),
+        ..RunOptions::default()
+    }
+}
+
+fn assert_four_throws(arms: ArmBackend) {
+    let t = run_trial(&exact(arms), 0).expect("the simulated lab sets up");
+    println!(
+        "{arms:?}: {}/{} throws, {:.1} s simulated, {:.1} s wall, outcomes {:?}",
+        t.throws_completed, t.throws_attempted, t.sim_time, t.wall_time, t.world_outcomes
+    );
+    assert_eq!(t.world_outcomes.len(), 4, "{:?}", t.world_events);
+    assert!(
+        t.world_outcomes
+            .iter()
+            .all(|o| matches!(o, ThrowOutcome::Succeeded)),
+        "{:?}",
+        t.world_outcomes
+    );
+    assert!(t.success && t.throws_completed == 4);
+    // the thread went through every throw and the report's time budget is met
+    assert!(t.sim_time > 0.0 && t.sim_time < 383.0, "{}", t.sim_time);
+}
+
+#[test]
+fn four_throws_on_kinematic_arms() {
+    assert_four_throws(ArmBackend::Kinematic);
+}
+
+#[test]
+fn four_throws_through_the_dvrk_driver_over_udp() {
+    assert_four_throws(ArmBackend::Driver);
+}
+
+#[test]
+fn bad_options_are_refused_by_name() {
+    let cases: [(&str, RunOptions); 4] = [
+        (
+            "pitch",
+            RunOptions {
+                pitch: 0.0,
+                ..RunOptions::default()
+            },
+        ),
+        (
+            "depth",
+            RunOptions {
+                depth: f64::NAN,
+                ..RunOptions::default()
+            },
+        ),
+        (
+            "kinematic_error.0",
+            RunOptions {
+                kinematic_error: (-1.0, 0.0),
+                ..RunOptions::default()
+            },
+        ),
+        (
+            "real_time",
+            RunOptions {
+                real_time: true,
+                arms: ArmBackend::Kinematic,
+                ..RunOptions::default()
+            },
+        ),
+    ];
+    for (field, opts) in cases {
+        match run_trial(&opts, 0) {
+            Err(RunError::Option { field: f, .. }) => assert_eq!(f, field),
+            other => panic!("{field}: expected an option error, got {other:?}"),
+        }
+    }
+}
