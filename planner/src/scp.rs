@@ -462,6 +462,54 @@ fn clarabel_settings() -> DefaultSettings<f64> {
         .unwrap_or_default()
 }
 
+/// A CSC matrix from triplets listed in non-decreasing row order (as the subproblem emits
+/// them): a stable counting sort by column, O(nnz), instead of clarabel's comparison sort.
+/// Repeated (row, column) entries are summed, as `CscMatrix::new_from_triplets` does.
+fn csc_from_row_ordered(
+    m: usize,
+    n: usize,
+    rows: &[usize],
+    cols: &[usize],
+    vals: &[f64],
+) -> CscMatrix<f64> {
+    debug_assert!(rows.windows(2).all(|w| w[0] <= w[1]));
+    let mut colptr = vec![0usize; n + 1];
+    for &c in cols {
+        colptr[c + 1] += 1;
+    }
+    for j in 0..n {
+        colptr[j + 1] += colptr[j];
+    }
+    let mut next = colptr.clone();
+    let nnz = rows.len();
+    let mut rowval = vec![0usize; nnz];
+    let mut nzval = vec![0.0; nnz];
+    for k in 0..nnz {
+        let slot = &mut next[cols[k]];
+        rowval[*slot] = rows[k];
+        nzval[*slot] = vals[k];
+        *slot += 1;
+    }
+    // sum repeated entries (rows are sorted within each column)
+    let (mut out_ptr, mut w) = (vec![0usize; n + 1], 0usize);
+    for j in 0..n {
+        let start = w;
+        for k in colptr[j]..colptr[j + 1] {
+            if w > start && rowval[w - 1] == rowval[k] {
+                nzval[w - 1] += nzval[k];
+            } else {
+                rowval[w] = rowval[k];
+                nzval[w] = nzval[k];
+                w += 1;
+            }
+        }
+        out_ptr[j + 1] = w;
+    }
+    rowval.truncate(w);
+    nzval.truncate(w);
+    CscMatrix::new(m, n, out_ptr, rowval, nzval)
+}
+
 impl Qp {
     /// Whether `other` has the same dimensions, cones and sparsity patterns (so a solver set
     /// up for one can take the other's data through `update_*`).
@@ -696,7 +744,7 @@ impl Problem<'_> {
                 vv.push(v);
             }
         }
-        let a = CscMatrix::new_from_triplets(m, n, ii, jj, vv);
+        let a = csc_from_row_ordered(m, n, &ii, &jj, &vv);
         let mut b = zero.b;
         b.extend(nn.b);
         b.extend(soc.b);
@@ -744,7 +792,7 @@ impl Problem<'_> {
                 q[i] += wd * st.g[t][j];
             }
         }
-        let p = CscMatrix::new_from_triplets(n, n, pi, pj, pv);
+        let p = csc_from_row_ordered(n, n, &pi, &pj, &pv);
         Qp {
             p,
             q,
@@ -1320,6 +1368,18 @@ mod tests {
             let err = (Vector6::from_column_slice(pred.as_slice()) - act).amax();
             assert!(err < 1e-8, "t={t}: predicted {pred} actual {act}");
         }
+    }
+
+    #[test]
+    fn csc_builder_matches_clarabel() {
+        let rows = vec![0, 0, 1, 1, 1, 3, 3];
+        let cols = vec![2, 0, 1, 2, 1, 0, 3];
+        let vals = vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0];
+        let a = csc_from_row_ordered(4, 4, &rows, &cols, &vals);
+        let b = CscMatrix::new_from_triplets(4, 4, rows, cols, vals);
+        assert_eq!(a.colptr, b.colptr);
+        assert_eq!(a.rowval, b.rowval);
+        assert_eq!(a.nzval, b.nzval);
     }
 
     #[test]
