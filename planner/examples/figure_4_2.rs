@@ -8,6 +8,9 @@
 //! imposed beyond those constraints. Prints the trajectory lengths normalised to #1 and the
 //! swept needle volume measure, and writes SVG side views.
 //!
+//! Exits with an error if a plan fails [`verify_plan`] or the ordering TL1 > TL2 > TL3 and the
+//! SNV pattern zero / non-zero / zero do not come out (`tests/cli.rs` runs it).
+//!
 //! `cargo run -p needle-planner --example figure_4_2 -- [out_dir]`
 
 use std::path::PathBuf;
@@ -15,8 +18,8 @@ use std::path::PathBuf;
 use nalgebra::{Point3, Vector3};
 use needle_planner::output::{side_view_svg, SvgPath};
 use needle_planner::{
-    plan_throw, tip_pose, GammaSchedule, NeedleModel, PoseConstraint, Settings, StayOutZone,
-    ThrowSpec,
+    plan_throw, tip_pose, verify_plan, GammaSchedule, NeedleModel, PoseConstraint, Settings,
+    StayOutZone, ThrowSpec,
 };
 
 fn main() -> anyhow::Result<()> {
@@ -133,12 +136,16 @@ fn main() -> anyhow::Result<()> {
         out.display()
     );
     let tl: Vec<f64> = plans.iter().map(|(_, p)| p.trajectory_length).collect();
-    println!(
-        "ordering TL1 > TL2 > TL3: {}; SNV zero/non-zero/zero: {}",
-        tl[0] > tl[1] && tl[1] > tl[2],
-        plans[0].1.swept_volume == 0.0
-            && plans[1].1.swept_volume > 0.0
-            && plans[2].1.swept_volume == 0.0
-    );
+    let ordering = tl[0] > tl[1] && tl[1] > tl[2];
+    let snv = plans[0].1.swept_volume == 0.0
+        && plans[1].1.swept_volume > 0.0
+        && plans[2].1.swept_volume == 0.0;
+    println!("ordering TL1 > TL2 > TL3: {ordering}; SNV zero/non-zero/zero: {snv}");
+    // every plan satisfies its constraints on a dense resampling, checked apart from the solver
+    for (name, p) in &plans {
+        let v = verify_plan(p, 50);
+        anyhow::ensure!(v.max() <= 1e-6, "{name}: violations {v:?}");
+    }
+    anyhow::ensure!(ordering && snv, "the Figure 4.2 pattern did not come out");
     Ok(())
 }

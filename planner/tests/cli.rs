@@ -55,3 +55,35 @@ fn example_wound_gives_a_plan_and_an_svg() {
     assert!(svg.starts_with("<svg") && svg.matches("<polyline").count() == 4);
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn figure_4_2_pattern_comes_out_of_the_optimisation() {
+    // `cargo test` builds the examples next to the test binaries' `deps` folder
+    let exe = std::env::current_exe().expect("test binary path");
+    let Some(example) = exe
+        .parent()
+        .and_then(|deps| deps.parent())
+        .map(|dir| dir.join("examples").join("figure_4_2"))
+        .filter(|p| p.exists())
+    else {
+        eprintln!("figure_4_2 example binary not built here; skipping");
+        return;
+    };
+    let dir = std::env::temp_dir().join(format!("figure-4-2-test-{}", std::process::id()));
+    let out = Command::new(example)
+        .arg(&dir)
+        .output()
+        .expect("run figure_4_2");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        text.contains("ordering TL1 > TL2 > TL3: true; SNV zero/non-zero/zero: true"),
+        "{text}"
+    );
+    assert!(dir.join("figure-4-2.svg").exists());
+    std::fs::remove_dir_all(&dir).ok();
+}
