@@ -5,20 +5,14 @@
 
 mod common;
 
+use common::cycle::CodecCycle;
 use common::FakeBoards;
 use dvrk_driver::board::{
     self,
-    rt::{encode_broadcast, BoardCommand, BoardState, RtController, RtProtocol},
-    BoardInfo, DiscoverOptions,
+    rt::{RtController, RtProtocol},
+    DiscoverOptions,
 };
 use dvrk_driver::transport::{mem::MemTransport, Port};
-use dvrk_driver::wire::{
-    eth::Extra,
-    packet::{self, node_id, Kind, Packet, Rcode, Repr},
-    regs::{self, FpgaGen, HwVersion},
-    rt::{RtLayout, RtReadRepr},
-    CrcMode,
-};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
@@ -61,90 +55,15 @@ fn count<R>(f: impl FnOnce() -> R) -> (R, usize) {
     (r, ALLOCS.load(Ordering::SeqCst))
 }
 
-fn qla_info(id: u8) -> BoardInfo {
-    BoardInfo {
-        board_id: id,
-        node: id,
-        hw: HwVersion::Qla1,
-        firmware: 9,
-        fpga: FpgaGen::V3,
-        git: 0,
-        layout: RtLayout::QLA,
-    }
-}
-
 #[test]
 fn codec_cycle_for_4_qla_boards_allocates_nothing() {
     let _g = SERIAL.lock().unwrap();
-    let boards: Vec<BoardInfo> = (0..4).map(qla_info).collect();
-    // board-side responses, prepared up front
-    let mut responses = vec![[0u8; 256]; 4];
-    for (i, b) in boards.iter().enumerate() {
-        let mut rr = RtReadRepr::zeroed(RtLayout::QLA);
-        rr.status = (4 << 28) | ((b.board_id as u32) << 24);
-        rr.enc_position[0] = 0x80_0000 + 1000 * i as u32;
-        rr.enc_period[0] = (1 << 30) | 1000;
-        let mut blk = [0u8; 128];
-        rr.emit(&mut blk).unwrap();
-        let req = Repr::request(
-            node_id(b.node),
-            0xFFD0,
-            i as u8,
-            Kind::BlockRead {
-                offset: 0,
-                len: 128,
-            },
-        );
-        let resp = Repr::response_to(
-            &req,
-            node_id(b.node),
-            Kind::BlockResponse {
-                rcode: Rcode::Complete,
-                data: &blk,
-            },
-        );
-        let n = resp.emit(&mut responses[i], CrcMode::Zero).unwrap();
-        Extra::default().emit(&mut responses[i][n..]).unwrap();
-    }
-    let mut states: Vec<BoardState> = boards
-        .iter()
-        .map(|b| BoardState::new(b.board_id, b.layout))
-        .collect();
-    let mut commands = vec![BoardCommand::default(); 4];
-    let mut tx = [0u8; 512];
-    let ((), allocs) = count(|| {
-        for (i, b) in boards.iter().enumerate() {
-            let req = Repr::request(
-                node_id(b.node),
-                0xFFD0,
-                i as u8,
-                Kind::BlockRead {
-                    offset: 0,
-                    len: 128,
-                },
-            );
-            req.emit(&mut tx[2..], CrcMode::Full).unwrap();
-            let p = Packet::new_checked(&responses[i][..]).unwrap();
-            assert_eq!(p.data().len(), 128);
-            states[i].decode(b.layout, p.data()).unwrap();
-            commands[i].set_dac(0, 0x8000 + i as u16);
-        }
-        let hdr = Repr::request(
-            node_id(63),
-            0xFFD0,
-            9,
-            Kind::BlockWrite {
-                offset: regs::BROADCAST_WRITE,
-                data: &[],
-            },
-        );
-        let mut p = packet::emit_block_header(&mut tx[2..], &hdr, 4 * 24).unwrap();
-        let n = encode_broadcast(&boards, &commands, p.data_mut()).unwrap();
-        assert_eq!(n, 96);
-        p.fill_crc(CrcMode::Full);
-    });
+    let mut cycle = CodecCycle::qla4();
+    let (n, allocs) = count(|| cycle.run());
     assert_eq!(allocs, 0, "allocations in the codec cycle");
-    assert_eq!(states[3].axes[0].encoder, 3000);
+    assert_eq!(n, 96);
+    assert_eq!(cycle.states[3].axes[0].encoder, 3000);
+    assert_eq!(cycle.states[2].axes[3].encoder, 2003);
 }
 
 #[test]

@@ -56,7 +56,10 @@ fn discovery_bridge_maps_nodes_to_board_ids() {
     assert_eq!(hw, 0x514C_4131);
     let eth = port.read_quadlet(63, 12).unwrap();
     assert_eq!(eth >> 30, 0b10, "bridge boards report FPGA V2");
-    // Forwarded reads need the board's bus generation: the first try is dropped (8 bytes).
+    // Forwarded reads need the board's bus generation, which the port learnt from the hub's
+    // answers; with a stale copy the hub drops the request (8 bytes) and the port relearns it.
+    assert!(port.read_quadlet(1, 0).is_ok());
+    port.set_fw_bus_generation(0);
     let first = port.read_quadlet(1, 0);
     assert!(
         matches!(first, Err(dvrk_driver::transport::Error::Dropped { .. })),

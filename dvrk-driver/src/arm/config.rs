@@ -499,6 +499,20 @@ impl ArmConfig {
         }
     }
 
+    /// The PSM of [`ArmConfig::psm_default`] on one DQLA board (`board`): actuators 1–4 on axes
+    /// 0–3, actuators 5–7 on axes 4–6.
+    pub fn psm_dqla(name: &str, board: u8) -> Self {
+        let mut c = Self::psm_default(name, board, board);
+        for a in c.actuators.iter_mut().skip(4) {
+            a.axis += 4;
+        }
+        c.boards = vec![BoardRef {
+            id: board,
+            kind: BoardType::Dqla,
+        }];
+        c
+    }
+
     /// Parses our JSON format; `file` names the source in errors.
     ///
     /// # Errors
@@ -618,6 +632,14 @@ impl ArmConfig {
     /// [`ConfigError::Invalid`] for the first unusable value.
     pub fn validate(&self, file: &str) -> Result<(), ConfigError> {
         let bad = |field: String, reason: &str| Err(invalid(file, &field, reason.into()));
+        // the first of `fields` (named `prefix` + name) that breaks `rule`
+        let check = |prefix: &str, rule: Rule, fields: &[(&str, f64)]| match fields
+            .iter()
+            .find(|(_, v)| !rule.holds(*v))
+        {
+            Some((name, _)) => bad(format!("{prefix}{name}"), rule.reason()),
+            None => Ok(()),
+        };
         let n = self.actuators.len();
         if n == 0 || n > MAX_ACTUATORS {
             return bad("actuators".into(), "needs 1 to 8 actuators");
@@ -647,46 +669,39 @@ impl ArmConfig {
             {
                 return bad(f("axis"), "two actuators on one board axis");
             }
-            for (name, v) in [
-                ("encoder.scale", a.encoder.scale),
-                ("dac.scale", a.dac.scale),
-                ("adc.scale", a.adc.scale),
-                ("pot_bits_to_volts.scale", a.pot_bits_to_volts.scale),
-                ("pot_volts_to_position.scale", a.pot_volts_to_position.scale),
-            ] {
-                if !(v.is_finite() && v != 0.0) {
-                    return bad(f(name), "must be finite and non-zero");
-                }
+            let at = f("");
+            let scales = [
+                ("encoder", a.encoder),
+                ("dac", a.dac),
+                ("adc", a.adc),
+                ("pot_bits_to_volts", a.pot_bits_to_volts),
+                ("pot_volts_to_position", a.pot_volts_to_position),
+            ];
+            for (name, l) in scales {
+                check(
+                    &format!("{at}{name}."),
+                    Rule::NonZero,
+                    &[("scale", l.scale)],
+                )?;
+                check(
+                    &format!("{at}{name}."),
+                    Rule::Finite,
+                    &[("offset", l.offset)],
+                )?;
             }
-            for (name, v) in [
-                ("encoder.offset", a.encoder.offset),
-                ("dac.offset", a.dac.offset),
-                ("adc.offset", a.adc.offset),
-                ("pot_bits_to_volts.offset", a.pot_bits_to_volts.offset),
-                (
-                    "pot_volts_to_position.offset",
-                    a.pot_volts_to_position.offset,
-                ),
-            ] {
-                if !v.is_finite() {
-                    return bad(f(name), "must be finite");
-                }
-            }
-            for (name, v) in [
-                ("effort_to_current", a.effort_to_current),
-                ("max_current", a.max_current),
-                ("pot_tolerance", a.pot_tolerance),
-            ] {
-                if !(v.is_finite() && v > 0.0) {
-                    return bad(f(name), "must be positive");
-                }
-            }
+            check(
+                &at,
+                Rule::Positive,
+                &[
+                    ("effort_to_current", a.effort_to_current),
+                    ("max_current", a.max_current),
+                    ("pot_tolerance", a.pot_tolerance),
+                ],
+            )?;
             if a.max_current > 6.25 {
                 return bad(f("max_current"), "above the QLA's 6.25 A full scale");
             }
-            if !(a.pot_latency.is_finite() && a.pot_latency >= 0.0) {
-                return bad(f("pot_latency"), "must be ≥ 0");
-            }
+            check(&at, Rule::NonNegative, &[("pot_latency", a.pot_latency)])?;
         }
         if self.coupling.len() != n || self.coupling.iter().any(|r| r.len() != n) {
             return bad(
@@ -709,32 +724,32 @@ impl ArmConfig {
             if !(j.lower.is_finite() && j.upper.is_finite() && j.lower < j.upper) {
                 return bad(f("lower"), "limits must be finite with lower < upper");
             }
-            if !(j.max_velocity.is_finite() && j.max_velocity > 0.0) {
-                return bad(f("max_velocity"), "must be positive");
-            }
-            if !(j.max_acceleration.is_finite() && j.max_acceleration > 0.0) {
-                return bad(f("max_acceleration"), "must be positive");
-            }
+            check(
+                &f(""),
+                Rule::Positive,
+                &[
+                    ("max_velocity", j.max_velocity),
+                    ("max_acceleration", j.max_acceleration),
+                ],
+            )?;
         }
         if self.pid.len() != n {
             return bad("pid".into(), "one PID per joint");
         }
         for (i, p) in self.pid.iter().enumerate() {
             let f = |s: &str| format!("pid[{i}].{s}");
-            for (name, v) in [
-                ("kp", p.kp),
-                ("ki", p.ki),
-                ("kd", p.kd),
-                ("deadband", p.deadband),
-                ("integral_limit", p.integral_limit),
-            ] {
-                if !(v.is_finite() && v >= 0.0) {
-                    return bad(f(name), "must be finite and ≥ 0");
-                }
-            }
-            if !p.feed_forward.is_finite() {
-                return bad(f("feed_forward"), "must be finite");
-            }
+            check(
+                &f(""),
+                Rule::NonNegative,
+                &[
+                    ("kp", p.kp),
+                    ("ki", p.ki),
+                    ("kd", p.kd),
+                    ("deadband", p.deadband),
+                    ("integral_limit", p.integral_limit),
+                ],
+            )?;
+            check(&f(""), Rule::Finite, &[("feed_forward", p.feed_forward)])?;
             if !(p.velocity_filter > 0.0 && p.velocity_filter <= 1.0) {
                 return bad(f("velocity_filter"), "must be in (0, 1]");
             }
@@ -745,19 +760,19 @@ impl ArmConfig {
             }
         }
         let t = &self.timing;
-        for (name, v) in [
-            ("timing.period", t.period),
-            ("timing.watchdog", t.watchdog),
-            ("timing.mv_good_timeout", t.mv_good_timeout),
-            ("timing.power_timeout", t.power_timeout),
-            ("timing.homing_tolerance", t.homing_tolerance),
-            ("timing.homing_timeout", t.homing_timeout),
-            ("timing.read_timeout", t.read_timeout),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return bad(name.into(), "must be positive");
-            }
-        }
+        check(
+            "timing.",
+            Rule::Positive,
+            &[
+                ("period", t.period),
+                ("watchdog", t.watchdog),
+                ("mv_good_timeout", t.mv_good_timeout),
+                ("power_timeout", t.power_timeout),
+                ("homing_tolerance", t.homing_tolerance),
+                ("homing_timeout", t.homing_timeout),
+                ("read_timeout", t.read_timeout),
+            ],
+        )?;
         if t.period > 0.1 {
             return bad("timing.period".into(), "above 100 ms");
         }
@@ -771,21 +786,51 @@ impl ArmConfig {
             return bad("timing.bias_samples".into(), "counts must be ≥ 1");
         }
         let s = &self.safety;
-        for (name, v) in [
-            ("safety.current_factor", s.current_factor),
-            ("safety.current_disabled", s.current_disabled),
-            ("safety.temperature_warning", s.temperature_warning),
-            ("safety.temperature_error", s.temperature_error),
-            ("safety.io_period_factor", s.io_period_factor),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return bad(name.into(), "must be positive");
+        check(
+            "safety.",
+            Rule::Positive,
+            &[
+                ("current_factor", s.current_factor),
+                ("current_disabled", s.current_disabled),
+                ("temperature_warning", s.temperature_warning),
+                ("temperature_error", s.temperature_error),
+                ("io_period_factor", s.io_period_factor),
+            ],
+        )?;
+        check(
+            "safety.",
+            Rule::NonNegative,
+            &[("current_margin", s.current_margin)],
+        )
+    }
+}
+
+/// What a numeric config value must be.
+#[derive(Debug, Clone, Copy)]
+enum Rule {
+    Finite,
+    NonZero,
+    Positive,
+    NonNegative,
+}
+
+impl Rule {
+    fn holds(self, v: f64) -> bool {
+        v.is_finite()
+            && match self {
+                Rule::Finite => true,
+                Rule::NonZero => v != 0.0,
+                Rule::Positive => v > 0.0,
+                Rule::NonNegative => v >= 0.0,
             }
+    }
+    fn reason(self) -> &'static str {
+        match self {
+            Rule::Finite => "must be finite",
+            Rule::NonZero => "must be finite and non-zero",
+            Rule::Positive => "must be positive",
+            Rule::NonNegative => "must be finite and ≥ 0",
         }
-        if !(s.current_margin.is_finite() && s.current_margin >= 0.0) {
-            return bad("safety.current_margin".into(), "must be ≥ 0");
-        }
-        Ok(())
     }
 }
 

@@ -78,6 +78,25 @@ pub trait RtLink: Send {
     fn write_broadcast(&mut self, via: u8, data: &[u8]) -> Result<(), LinkError>;
     /// Sets the receive timeout of reads.
     fn set_timeout(&mut self, timeout: Duration);
+    /// Starts the real-time block read of `len` bytes of board `board` without waiting for
+    /// the answer; [`RtLink::finish_read`] collects it. Starting the reads of every board
+    /// before collecting any costs one round trip per cycle instead of one per board. Links
+    /// that do not pipeline keep this default, which does nothing.
+    ///
+    /// # Errors
+    /// As [`RtLink::write_block`]; the read is then done in full by `finish_read`.
+    fn start_read(&mut self, board: u8, len: usize) -> Result<(), LinkError> {
+        let _ = (board, len);
+        Ok(())
+    }
+    /// Completes the read of board `board` started by [`RtLink::start_read`] into `out`, or
+    /// does a whole [`RtLink::read_block`] when none was started (the default).
+    ///
+    /// # Errors
+    /// As [`RtLink::read_block`].
+    fn finish_read(&mut self, board: u8, out: &mut [u8]) -> Result<(), LinkError> {
+        self.read_block(board, out)
+    }
 }
 
 impl<L: RtLink + ?Sized> RtLink for Box<L> {
@@ -96,11 +115,37 @@ impl<L: RtLink + ?Sized> RtLink for Box<L> {
     fn set_timeout(&mut self, timeout: Duration) {
         (**self).set_timeout(timeout)
     }
+    fn start_read(&mut self, board: u8, len: usize) -> Result<(), LinkError> {
+        (**self).start_read(board, len)
+    }
+    fn finish_read(&mut self, board: u8, out: &mut [u8]) -> Result<(), LinkError> {
+        (**self).finish_read(board, out)
+    }
 }
 
 const BUF: usize = 2048 + 64;
 
+/// Reads in flight at once (one per board).
+const MAX_PENDING: usize = 16;
+
+/// A read started by [`RtLink::start_read`] whose answer was not collected yet.
+#[derive(Debug)]
+struct Pending {
+    /// Board, or `None` for a free slot.
+    board: Option<u8>,
+    tl: u8,
+    len: usize,
+    /// The answer arrived (while another read was being collected) and is in `data`.
+    done: bool,
+    data: Vec<u8>,
+}
+
 /// [`RtLink`] over UDP to Ethernet-only boards at `base + id`:1394 (`dvrk-protocol.md` §1.5).
+///
+/// Pipelines the real-time reads ([`RtLink::start_read`]): every board's request goes out
+/// before the first answer is awaited; answers are matched on peer address, transaction label,
+/// tcode and length, whatever order they arrive in. Anything else is dropped and counted
+/// ([`UdpLink::rejected`]).
 #[derive(Debug)]
 pub struct UdpLink {
     sock: UdpSocket,
@@ -110,6 +155,8 @@ pub struct UdpLink {
     timeout: Duration,
     tx: Vec<u8>,
     rx: Vec<u8>,
+    pending: Vec<Pending>,
+    rejected: u64,
 }
 
 impl UdpLink {
@@ -130,6 +177,108 @@ impl UdpLink {
             timeout,
             tx: vec![0; BUF],
             rx: vec![0; BUF],
+            pending: (0..MAX_PENDING)
+                .map(|_| Pending {
+                    board: None,
+                    tl: 0,
+                    len: 0,
+                    done: false,
+                    data: vec![0; BUF],
+                })
+                .collect(),
+            rejected: 0,
+        })
+    }
+
+    /// Datagrams received that answered no outstanding read (late, foreign or malformed).
+    pub fn rejected(&self) -> u64 {
+        self.rejected
+    }
+
+    /// Index of the outstanding read whose answer `self.rx[..n]` from `peer` is, if any.
+    fn match_pending(&self, n: usize, peer: std::net::SocketAddr) -> Option<usize> {
+        if n < EXTRA_LEN {
+            return None;
+        }
+        let p = Packet::new_checked(&self.rx[..n - EXTRA_LEN]).ok()?;
+        if p.tcode() != Tcode::BlockResponse {
+            return None;
+        }
+        let (tl, len) = (p.tl(), p.data().len());
+        self.pending.iter().position(|e| {
+            e.board.is_some_and(|b| {
+                !e.done
+                    && e.tl == tl
+                    && e.len == len
+                    && peer == std::net::SocketAddr::V4(self.addr(b))
+            })
+        })
+    }
+
+    /// Receives until the answer of pending read `k` arrives (answers of other pending reads
+    /// are kept), then frees slot `k`.
+    fn collect(&mut self, k: usize, board: u8, out: &mut [u8]) -> Result<(), LinkError> {
+        let result = self.collect_inner(k, board, out);
+        self.pending[k].board = None;
+        self.pending[k].done = false;
+        result
+    }
+
+    fn collect_inner(&mut self, k: usize, board: u8, out: &mut [u8]) -> Result<(), LinkError> {
+        if self.pending[k].len != out.len() {
+            return Err(LinkError::BadResponse {
+                board,
+                reason: "block length",
+            });
+        }
+        // bounded: stale answers (late responses to earlier, timed-out reads) and the answers
+        // of the other pending reads are taken until ours arrives
+        for _ in 0..8 + MAX_PENDING {
+            if self.pending[k].done {
+                out.copy_from_slice(&self.pending[k].data[..out.len()]);
+                return Ok(());
+            }
+            let (n, peer) = match self.sock.recv_from(&mut self.rx) {
+                Ok(v) => v,
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                    ) =>
+                {
+                    return Err(LinkError::Timeout {
+                        board,
+                        timeout: self.timeout,
+                    })
+                }
+                Err(e) => {
+                    return Err(LinkError::Io {
+                        board,
+                        op: "recv",
+                        kind: e.kind(),
+                    })
+                }
+            };
+            let Some(j) = self.match_pending(n, peer) else {
+                self.rejected += 1;
+                continue;
+            };
+            let Ok(p) = Packet::new_checked(&self.rx[..n - EXTRA_LEN]) else {
+                continue;
+            };
+            let data = p.data();
+            let len = data.len();
+            if j == k {
+                out.copy_from_slice(data);
+                return Ok(());
+            }
+            let e = &mut self.pending[j];
+            e.data[..len].copy_from_slice(data);
+            e.done = true;
+        }
+        Err(LinkError::BadResponse {
+            board,
+            reason: "no matching response",
         })
     }
 
@@ -187,60 +336,50 @@ impl UdpLink {
 
 impl RtLink for UdpLink {
     fn read_block(&mut self, board: u8, out: &mut [u8]) -> Result<(), LinkError> {
+        self.start_read(board, out.len())?;
+        self.finish_read(board, out)
+    }
+
+    fn start_read(&mut self, board: u8, len: usize) -> Result<(), LinkError> {
+        // a read of this board still outstanding (never collected) is abandoned
+        if let Some(e) = self.pending.iter_mut().find(|e| e.board == Some(board)) {
+            e.board = None;
+        }
+        let Some(k) = self.pending.iter().position(|e| e.board.is_none()) else {
+            return Err(LinkError::BadResponse {
+                board,
+                reason: "too many reads in flight",
+            });
+        };
+        if len > BUF - 64 {
+            return Err(LinkError::BadResponse {
+                board,
+                reason: "request too large",
+            });
+        }
         let tl = self.send(
             board,
             Kind::BlockRead {
                 offset: 0,
-                len: out.len() as u16,
+                len: len as u16,
             },
         )?;
-        let from = self.addr(board);
-        // drain stale answers (late responses to earlier, timed-out reads) until ours arrives
-        for _ in 0..8 {
-            let (n, peer) = match self.sock.recv_from(&mut self.rx) {
-                Ok(v) => v,
-                Err(e)
-                    if matches!(
-                        e.kind(),
-                        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
-                    ) =>
-                {
-                    return Err(LinkError::Timeout {
-                        board,
-                        timeout: self.timeout,
-                    })
-                }
-                Err(e) => {
-                    return Err(LinkError::Io {
-                        board,
-                        op: "recv",
-                        kind: e.kind(),
-                    })
-                }
-            };
-            if peer != std::net::SocketAddr::V4(from) || n < EXTRA_LEN {
-                continue;
-            }
-            let Ok(p) = Packet::new_checked(&self.rx[..n - EXTRA_LEN]) else {
-                continue;
-            };
-            if p.tl() != tl || p.tcode() != Tcode::BlockResponse {
-                continue;
-            }
-            let data = p.data();
-            if data.len() != out.len() {
-                return Err(LinkError::BadResponse {
-                    board,
-                    reason: "block length",
-                });
-            }
-            out.copy_from_slice(data);
-            return Ok(());
+        let e = &mut self.pending[k];
+        *e = Pending {
+            board: Some(board),
+            tl,
+            len,
+            done: false,
+            data: std::mem::take(&mut e.data),
+        };
+        Ok(())
+    }
+
+    fn finish_read(&mut self, board: u8, out: &mut [u8]) -> Result<(), LinkError> {
+        match self.pending.iter().position(|e| e.board == Some(board)) {
+            Some(k) => self.collect(k, board, out),
+            None => self.read_block(board, out),
         }
-        Err(LinkError::BadResponse {
-            board,
-            reason: "no matching response",
-        })
     }
 
     fn write_block(&mut self, board: u8, data: &[u8]) -> Result<(), LinkError> {
@@ -288,6 +427,8 @@ pub struct LossyLink<L> {
     loss: f64,
     state: u64,
     switch: LinkSwitch,
+    /// Boards whose started read was dropped (bit = board id).
+    dropped_reads: u32,
     /// Requests dropped so far.
     pub dropped: u64,
 }
@@ -319,6 +460,7 @@ impl<L: RtLink> LossyLink<L> {
             loss: loss.clamp(0.0, 1.0),
             state: seed ^ 0x9E37_79B9_7F4A_7C15,
             switch: LinkSwitch::new(),
+            dropped_reads: 0,
             dropped: 0,
         }
     }
@@ -384,5 +526,31 @@ impl<L: RtLink> RtLink for LossyLink<L> {
     }
     fn set_timeout(&mut self, timeout: Duration) {
         self.inner.set_timeout(timeout)
+    }
+    fn start_read(&mut self, board: u8, len: usize) -> Result<(), LinkError> {
+        if self.switch.is_killed() {
+            return Err(LinkError::Closed);
+        }
+        let bit = 1u32 << (board & 31);
+        if self.drop_now() {
+            self.dropped_reads |= bit;
+            return Ok(());
+        }
+        self.dropped_reads &= !bit;
+        self.inner.start_read(board, len)
+    }
+    fn finish_read(&mut self, board: u8, out: &mut [u8]) -> Result<(), LinkError> {
+        if self.switch.is_killed() {
+            return Err(LinkError::Closed);
+        }
+        let bit = 1u32 << (board & 31);
+        if self.dropped_reads & bit != 0 {
+            self.dropped_reads &= !bit;
+            return Err(LinkError::Timeout {
+                board,
+                timeout: Duration::ZERO,
+            });
+        }
+        self.inner.finish_read(board, out)
     }
 }

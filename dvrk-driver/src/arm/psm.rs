@@ -632,7 +632,7 @@ impl Drop for IoPort {
 fn read_arm(link: &mut dyn RtLink, arm: &mut ArmSlot) {
     let n = arm.ctl.config().actuators.len().min(MAX_ACTUATORS);
     for (bi, b) in arm.boards.iter_mut().enumerate() {
-        let ok = link.read_block(b.id, &mut b.read).is_ok();
+        let ok = link.finish_read(b.id, &mut b.read).is_ok();
         let inb = &mut arm.inputs.boards[bi];
         inb.ok = false;
         if !ok {
@@ -813,6 +813,12 @@ fn io_loop(
         let dt = if cycle == 0 { period } else { time - last_time };
         last_time = time;
         let mut failed = false;
+        // every board's read goes out before the first answer is awaited (one round trip)
+        for arm in arms.iter() {
+            for b in &arm.boards {
+                let _ = link.start_read(b.id, b.read.len());
+            }
+        }
         for arm in arms.iter_mut() {
             read_arm(&mut *link, arm);
             arm.inputs.time = time;

@@ -25,16 +25,16 @@ use std::time::{Duration, Instant};
 #[command(name = "dvrk", version, about = "dVRK FPGA1394/QLA board tool")]
 struct Cli {
     /// transport: `udp:IP[:PORT]` | `eth:IFACE` | `can:IFACE`
-    #[arg(long, short, default_value = "udp:169.254.0.100")]
+    #[arg(long, short, global = true, default_value = "udp:169.254.0.100")]
     port: String,
     /// write every packet sent and received to this pcap file
-    #[arg(long)]
+    #[arg(long, global = true)]
     pcap: Option<std::path::PathBuf>,
     /// reply timeout in milliseconds
-    #[arg(long, default_value_t = 20)]
+    #[arg(long, global = true, default_value_t = 20)]
     timeout_ms: u64,
     /// log packets (tracing, RUST_LOG=dvrk_driver=debug for details)
-    #[arg(long, short)]
+    #[arg(long, short, global = true)]
     verbose: bool,
     #[command(subcommand)]
     cmd: Cmd,

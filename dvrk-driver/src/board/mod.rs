@@ -304,6 +304,17 @@ pub fn discover<T: Transport>(port: &mut Port<T>, opts: &DiscoverOptions) -> Res
             };
         }
     }
+    if hub_hw.is_none() && opts.topology.is_none() {
+        // No answer to broadcasts (boards served on unicast addresses only): ask node 0 at the
+        // base address, which is the hub in bridge topology, what generation it is.
+        let fw = soft(read_reg(port, 0, BoardReg::FwVersion.addr()))?;
+        let eth = soft(read_reg(port, 0, BoardReg::EthStatus.addr()))?;
+        if let (Some(fw), Some(eth)) = (fw, eth) {
+            if !(FpgaGen::from_eth_status(eth) == FpgaGen::V3 && fw >= 9) {
+                topology = Topology::Bridge { hub: None };
+            }
+        }
+    }
     apply_topology(port, topology);
     let mut boards: Vec<BoardInfo> = Vec::new();
     for node in 0..=opts.max_node.min(MAX_BOARDS as u8 - 1) {

@@ -239,16 +239,5 @@ impl<T: Transport, K: Clock> Transport for FaultInjector<T, K> {
         }
     }
 
-    fn expected_peer(&self, dest: Dest) -> Option<PeerAddr> {
-        self.inner.expected_peer(dest)
-    }
-    fn set_topology(&mut self, t: Topology) {
-        self.inner.set_topology(t)
-    }
-    fn limits(&self) -> Limits {
-        self.inner.limits()
-    }
-    fn describe(&self) -> String {
-        format!("fault({})", self.inner.describe())
-    }
+    forward_transport!(inner, "fault");
 }

@@ -41,6 +41,25 @@
 //! assert_eq!(port.read_quadlet(0, 4).unwrap(), 0x514C_4131);
 //! ```
 
+/// The methods of a wrapper transport that only forward to `self.$inner` (and name the
+/// wrapper `$name` in [`Transport::describe`]).
+macro_rules! forward_transport {
+    ($inner:ident, $name:literal) => {
+        fn expected_peer(&self, dest: Dest) -> Option<PeerAddr> {
+            self.$inner.expected_peer(dest)
+        }
+        fn set_topology(&mut self, t: Topology) {
+            self.$inner.set_topology(t)
+        }
+        fn limits(&self) -> Limits {
+            self.$inner.limits()
+        }
+        fn describe(&self) -> String {
+            format!(concat!($name, "({})"), self.$inner.describe())
+        }
+    };
+}
+
 pub mod can;
 pub mod fault;
 pub mod mem;
@@ -201,47 +220,33 @@ pub trait Transport {
     fn describe(&self) -> String;
 }
 
-impl<T: Transport + ?Sized> Transport for &mut T {
-    fn send(&mut self, dest: Dest, payload: &[u8]) -> Result<()> {
-        (**self).send(dest, payload)
-    }
-    fn recv(&mut self, buf: &mut [u8], timeout: Duration) -> Result<Received> {
-        (**self).recv(buf, timeout)
-    }
-    fn expected_peer(&self, dest: Dest) -> Option<PeerAddr> {
-        (**self).expected_peer(dest)
-    }
-    fn set_topology(&mut self, t: Topology) {
-        (**self).set_topology(t)
-    }
-    fn limits(&self) -> Limits {
-        (**self).limits()
-    }
-    fn describe(&self) -> String {
-        (**self).describe()
-    }
+/// `Transport` for a pointer to a transport (`&mut T`, `Box<T>`): every method forwards.
+macro_rules! deref_transport {
+    ($($ptr:ty),*) => {$(
+        impl<T: Transport + ?Sized> Transport for $ptr {
+            fn send(&mut self, dest: Dest, payload: &[u8]) -> Result<()> {
+                (**self).send(dest, payload)
+            }
+            fn recv(&mut self, buf: &mut [u8], timeout: Duration) -> Result<Received> {
+                (**self).recv(buf, timeout)
+            }
+            fn expected_peer(&self, dest: Dest) -> Option<PeerAddr> {
+                (**self).expected_peer(dest)
+            }
+            fn set_topology(&mut self, t: Topology) {
+                (**self).set_topology(t)
+            }
+            fn limits(&self) -> Limits {
+                (**self).limits()
+            }
+            fn describe(&self) -> String {
+                (**self).describe()
+            }
+        }
+    )*};
 }
 
-impl<T: Transport + ?Sized> Transport for Box<T> {
-    fn send(&mut self, dest: Dest, payload: &[u8]) -> Result<()> {
-        (**self).send(dest, payload)
-    }
-    fn recv(&mut self, buf: &mut [u8], timeout: Duration) -> Result<Received> {
-        (**self).recv(buf, timeout)
-    }
-    fn expected_peer(&self, dest: Dest) -> Option<PeerAddr> {
-        (**self).expected_peer(dest)
-    }
-    fn set_topology(&mut self, t: Topology) {
-        (**self).set_topology(t)
-    }
-    fn limits(&self) -> Limits {
-        (**self).limits()
-    }
-    fn describe(&self) -> String {
-        (**self).describe()
-    }
-}
+deref_transport!(&mut T, Box<T>);
 
 /// A source of time for wrappers (pcap timestamps, fault delays). Passed in, so tests can use a
 /// virtual clock.
@@ -400,6 +405,12 @@ impl<T: Transport> Port<T> {
     pub fn timeout(&self) -> Duration {
         self.timeout
     }
+    /// Sets the host's copy of the FireWire bus generation (control byte 1). The port keeps
+    /// it current from every answer; forwarded requests with a stale copy are dropped by the
+    /// hub (bridge topology).
+    pub fn set_fw_bus_generation(&mut self, generation: u8) {
+        self.control.fw_bus_generation = generation;
+    }
     /// Set the NOFORWARD flag of the control word (Ethernet-only: on; bridge: off).
     pub fn set_no_forward(&mut self, on: bool) {
         self.control.flags = if on { ControlWord::NOFORWARD } else { 0 };
@@ -518,6 +529,9 @@ impl<T: Transport> Port<T> {
                 Verdict::Accept(extra, plen) => {
                     self.stats.accepted += 1;
                     self.last_extra = extra;
+                    // every answer carries the boards' FireWire bus generation: keep the copy
+                    // that forwarded requests must carry current (bridge topology)
+                    self.control.fw_bus_generation = extra.fw_bus_generation;
                     let rc = Packet::new_unchecked(&self.rx[..plen]).rcode();
                     if rc != Rcode::Complete {
                         return Err(Error::Rcode(rc));

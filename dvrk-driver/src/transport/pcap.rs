@@ -181,16 +181,5 @@ impl<T: Transport, W: Write, K: Clock> Transport for PcapWriter<T, W, K> {
         Ok(r)
     }
 
-    fn expected_peer(&self, dest: Dest) -> Option<PeerAddr> {
-        self.inner.expected_peer(dest)
-    }
-    fn set_topology(&mut self, t: Topology) {
-        self.inner.set_topology(t)
-    }
-    fn limits(&self) -> Limits {
-        self.inner.limits()
-    }
-    fn describe(&self) -> String {
-        format!("pcap({})", self.inner.describe())
-    }
+    forward_transport!(inner, "pcap");
 }

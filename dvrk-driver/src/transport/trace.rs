@@ -69,16 +69,5 @@ impl<T: Transport> Transport for Tracer<T> {
         r
     }
 
-    fn expected_peer(&self, dest: Dest) -> Option<PeerAddr> {
-        self.inner.expected_peer(dest)
-    }
-    fn set_topology(&mut self, t: Topology) {
-        self.inner.set_topology(t)
-    }
-    fn limits(&self) -> Limits {
-        self.inner.limits()
-    }
-    fn describe(&self) -> String {
-        format!("trace({})", self.inner.describe())
-    }
+    forward_transport!(inner, "trace");
 }

@@ -3,6 +3,8 @@
 //! allocate while serving.
 #![allow(dead_code)]
 
+pub(crate) mod cycle;
+
 use dvrk_driver::transport::{mem::Responder, Dest, PeerAddr};
 use dvrk_driver::wire::{
     eth::{self, Extra},

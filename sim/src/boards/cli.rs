@@ -2,11 +2,20 @@
 //!
 //! Board ids follow the dVRK convention (MTML 0–1, MTMR 2–3, ECM 4–5, PSM1 6–7, PSM2 8–9,
 //! PSM3 10–11; two QLAs per arm, or one DQLA at the first id with `--dqla`).
+//!
+//! The actuators of a PSM are driven by the PSM plant ([`crate::plant::PsmPlant`], built from
+//! [`ArmConfig::psm_default`] / [`ArmConfig::psm_dqla`], the values of the shipped
+//! `dvrk-driver/config/psm1-sim.json`), so a driver with that configuration can power, bias,
+//! home and move the arm; other arms (MTMs, ECM) keep the default motor-and-inertia plant.
+//! `--plant motor` serves every arm with the default plant; `--seed`, `--ideal-sensors` and
+//! `--joint-offset-mrad` configure the PSM plants.
 
 use super::{
     board_ip, serve_raw, serve_udp, shared, BoardConfig, BoardKind, ClockMode, Rig, RigConfig,
     UdpConfig, UdpMode,
 };
+use crate::plant::{attach_psm, PsmPlantConfig, PSM_ACTUATORS};
+use dvrk_driver::arm::ArmConfig;
 use std::net::Ipv4Addr;
 use std::time::Duration;
 
@@ -44,6 +53,69 @@ pub struct BoardsArgs {
     /// Stop after this many seconds (default: run until killed).
     #[arg(long)]
     pub duration_s: Option<f64>,
+    /// Plant behind the actuators of PSMs: `psm` (arm physics) or `motor` (the default
+    /// motor-and-inertia plant, as for the other arms).
+    #[arg(long, default_value = "psm", value_parser = ["psm", "motor"])]
+    pub plant: String,
+    /// Seed of the PSM plants' noise (arm k uses seed + k).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// PSM plants without pot offset and noise.
+    #[arg(long)]
+    pub ideal_sensors: bool,
+    /// Kinematic error of the PSM plants: offset added to the true yaw and pitch joints, mrad.
+    #[arg(long, default_value_t = 0.0)]
+    pub joint_offset_mrad: f64,
+}
+
+/// Whether `name` is a PSM.
+fn is_psm(name: &str) -> bool {
+    name.to_ascii_uppercase().starts_with("PSM")
+}
+
+/// Attaches the PSM plant to the boards of every PSM in `arms` (see the module docs).
+/// Returns one line per plant for the start-up banner.
+///
+/// # Errors
+/// A PSM's boards are not in the rig.
+pub fn attach_psm_plants(
+    rig: &mut Rig,
+    arms: &[String],
+    dqla: bool,
+    seed: u64,
+    ideal_sensors: bool,
+    joint_offset: f64,
+) -> anyhow::Result<Vec<String>> {
+    let mut lines = Vec::new();
+    for (k, a) in (0u64..).zip(arms.iter().filter(|a| is_psm(a))) {
+        let name = a.to_ascii_uppercase();
+        let first = arm_first_board(&name)
+            .ok_or_else(|| anyhow::anyhow!("unknown arm {a:?} (PSM1-3, MTML, MTMR, ECM)"))?;
+        let io = if dqla {
+            ArmConfig::psm_dqla(&name, first)
+        } else {
+            ArmConfig::psm_default(&name, first, first + 1)
+        };
+        let mut pc = PsmPlantConfig {
+            seed: seed + k,
+            ..Default::default()
+        };
+        if ideal_sensors {
+            pc.pot_offset = [0.0; PSM_ACTUATORS];
+            pc.pot_noise = [0.0; PSM_ACTUATORS];
+        }
+        pc.joint_offsets[0] = joint_offset;
+        pc.joint_offsets[1] = joint_offset;
+        attach_psm(rig, &io, pc)?;
+        lines.push(format!(
+            "{name}: PSM plant on boards {:?} (seed {}, {} sensors, joint offset {:.1} mrad)",
+            io.boards.iter().map(|b| b.id).collect::<Vec<_>>(),
+            seed + k,
+            if ideal_sensors { "ideal" } else { "noisy" },
+            joint_offset * 1e3
+        ));
+    }
+    Ok(lines)
 }
 
 /// First board id of a named arm.
@@ -99,7 +171,19 @@ pub fn run(args: BoardsArgs) -> anyhow::Result<()> {
     } else {
         RigConfig::ethernet_only(cfgs)
     };
-    let rig = Rig::new(rc)?;
+    let mut rig = Rig::new(rc)?;
+    let plants = if args.plant == "psm" {
+        attach_psm_plants(
+            &mut rig,
+            &args.arms,
+            args.dqla,
+            args.seed,
+            args.ideal_sensors,
+            args.joint_offset_mrad * 1e-3,
+        )?
+    } else {
+        Vec::new()
+    };
     let mode = if args.clock == "lockstep" {
         ClockMode::Lockstep {
             period: Duration::from_micros(args.period_us.max(1)),
@@ -140,6 +224,9 @@ pub fn run(args: BoardsArgs) -> anyhow::Result<()> {
             board_ip(args.udp, c.id),
             args.port
         );
+    }
+    for p in &plants {
+        println!("  {p}");
     }
     for (id, ep) in server
         .endpoints()

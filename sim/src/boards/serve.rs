@@ -9,7 +9,7 @@
 
 use super::clock::{Clock, ClockMode};
 use super::rig::{Arrival, Rig, Topology};
-use super::sys::{PacketSocket, PktInfoSocket};
+use super::sys::{poll_readable, PacketSocket, PktInfoSocket};
 use dvrk_driver::transport::can::{node_of_request, request_id, response_id, IsoTp};
 use dvrk_driver::transport::mem::Responder;
 use dvrk_driver::transport::{Dest, PeerAddr};
@@ -19,6 +19,7 @@ use dvrk_driver::wire::eth::{
 use dvrk_driver::wire::packet::BROADCAST_NODE;
 use std::io;
 use std::net::{Ipv4Addr, SocketAddr, SocketAddrV4, UdpSocket};
+use std::os::fd::AsRawFd;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::thread::JoinHandle;
@@ -44,17 +45,30 @@ impl Sim {
     }
     /// Handle one request payload at the clock's current time (see [`Rig::handle`]); the
     /// lockstep clock then accounts for real-time writes.
+    ///
+    /// On the lockstep clock the rig (boards and plants) is advanced to the clock's time only
+    /// by requests that sample it (reads, and the broadcast query of `bqrw`): other writes act
+    /// at the time of the last sample. The writes of one host cycle then
+    /// take effect together, whatever order they are handled in (one plant can span two
+    /// boards), so a run does not depend on how the server threads are scheduled.
     pub fn handle(&mut self, arrival: Arrival, payload: &[u8]) -> Option<&[u8]> {
-        let now = self.clock.now();
+        let now = match self.clock {
+            Clock::Lockstep(_) if !samples(payload) => self.rig.time(),
+            _ => self.clock.now(),
+        };
         let n = self.rig.handle(arrival, payload, now).map(|r| r.len());
         self.clock
             .observe(self.rig.last_rt_writes(), self.rig.board_mask());
         n.map(|n| self.rig.response(n))
     }
-    /// Advance the rig to the clock's current time.
+    /// Advance the rig to the clock's current time (servers call it while idle so that the
+    /// watchdog trips on the wall clock). A no-op on the lockstep clock, where only the host's
+    /// reads move the rig (see [`Sim::handle`]).
     pub fn tick(&mut self) {
-        let now = self.clock.now();
-        self.rig.advance(now);
+        if let Clock::Wall { .. } = self.clock {
+            let now = self.clock.now();
+            self.rig.advance(now);
+        }
     }
     /// The rig.
     pub fn rig(&self) -> &Rig {
@@ -200,6 +214,7 @@ pub fn serve_udp(sim: &SharedSim, cfg: UdpConfig) -> io::Result<ServerHandle> {
                 Topology::EthernetOnly => ids.clone(),
                 Topology::Bridge => vec![hub],
             };
+            let mut socks = Vec::new();
             for id in served {
                 // Bridge: the hub answers at the base address the host was given.
                 let ip = if topology == Topology::Bridge {
@@ -209,14 +224,15 @@ pub fn serve_udp(sim: &SharedSim, cfg: UdpConfig) -> io::Result<ServerHandle> {
                 };
                 let addr = SocketAddrV4::new(ip, cfg.port);
                 let sock = UdpSocket::bind(addr)?;
-                sock.set_read_timeout(Some(IDLE_TICK))?;
+                sock.set_nonblocking(true)?;
                 let local = sock.local_addr()?;
                 h.endpoints.push((id, format!("udp {local}")));
-                let (sim, stop) = (sim.clone(), stop.clone());
-                h.threads.push(std::thread::spawn(move || {
-                    udp_board_loop(sock, id, sim, stop)
-                }));
+                socks.push(BoardQueue::new(id, sock));
             }
+            let (sim, stop) = (sim.clone(), stop.clone());
+            h.threads.push(std::thread::spawn(move || {
+                udp_boards_loop(socks, sim, stop)
+            }));
             if topology == Topology::Bridge {
                 for &id in ids.iter().filter(|&&i| i != hub) {
                     h.endpoints
@@ -262,18 +278,115 @@ pub fn serve_udp(sim: &SharedSim, cfg: UdpConfig) -> io::Result<ServerHandle> {
     Ok(h)
 }
 
-fn udp_board_loop(sock: UdpSocket, id: u8, sim: SharedSim, stop: Arc<AtomicBool>) {
-    let mut buf = [0u8; 4096];
-    while !stop.load(Ordering::Relaxed) {
-        match sock.recv_from(&mut buf) {
-            Ok((n, peer)) => {
-                let mut g = lock(&sim);
-                if let Some(r) = g.handle(Arrival::Board(id), &buf[..n]) {
-                    let _ = sock.send_to(r, peer);
+/// Datagrams queued per board socket before they are handled.
+const QUEUE: usize = 16;
+/// Largest datagram kept (the 1394 block limit plus headers).
+const DATAGRAM: usize = 4096;
+
+/// One per-board socket and the datagrams taken from it but not handled yet (FIFO).
+struct BoardQueue {
+    id: u8,
+    sock: UdpSocket,
+    bufs: Vec<[u8; DATAGRAM]>,
+    meta: [(usize, SocketAddr); QUEUE],
+    head: usize,
+    len: usize,
+}
+
+impl BoardQueue {
+    fn new(id: u8, sock: UdpSocket) -> Self {
+        let none = SocketAddr::V4(SocketAddrV4::new(Ipv4Addr::UNSPECIFIED, 0));
+        Self {
+            id,
+            sock,
+            bufs: vec![[0; DATAGRAM]; QUEUE],
+            meta: [(0, none); QUEUE],
+            head: 0,
+            len: 0,
+        }
+    }
+    /// Takes what the socket holds (non-blocking) until the queue is full.
+    fn fill(&mut self) {
+        while self.len < QUEUE {
+            let slot = (self.head + self.len) % QUEUE;
+            match self.sock.recv_from(&mut self.bufs[slot]) {
+                Ok((n, peer)) => {
+                    self.meta[slot] = (n, peer);
+                    self.len += 1;
                 }
+                Err(_) => return,
             }
-            Err(e) if is_timeout(&e) => lock(&sim).tick(),
-            Err(_) => std::thread::sleep(IDLE_TICK),
+        }
+    }
+    /// Whether the head datagram is a read request (it gets an answer).
+    fn head_is_read(&self) -> Option<bool> {
+        (self.len > 0).then(|| {
+            let (n, _) = self.meta[self.head];
+            is_read_request(&self.bufs[self.head][..n])
+        })
+    }
+    /// Handles the head datagram.
+    fn handle_head(&mut self, sim: &mut Sim) {
+        let (n, peer) = self.meta[self.head];
+        let payload = &self.bufs[self.head][..n];
+        if let Some(r) = sim.handle(Arrival::Board(self.id), payload) {
+            let _ = self.sock.send_to(r, peer);
+        }
+        self.head = (self.head + 1) % QUEUE;
+        self.len -= 1;
+    }
+}
+
+/// Whether a host→board payload samples the boards: a read, or the broadcast-read query (a
+/// quadlet write to 0x1800, or to 0xFFFF_FFFF_000F on Rev 4–6).
+fn samples(payload: &[u8]) -> bool {
+    if is_read_request(payload) {
+        return true;
+    }
+    let (Some(t), Some(hi), Some(lo)) = (payload.get(5), payload.get(8..10), payload.get(10..14))
+    else {
+        return false;
+    };
+    let hi = u16::from_be_bytes([hi[0], hi[1]]);
+    let lo = u32::from_be_bytes([lo[0], lo[1], lo[2], lo[3]]);
+    t >> 4 == 0 && ((lo & 0xFFFF) == 0x1800 || (hi == 0xFFFF && lo == 0xFFFF_000F))
+}
+
+/// Whether a host→board payload (control word + 1394 request) is a quadlet or block read.
+fn is_read_request(payload: &[u8]) -> bool {
+    payload.get(5).is_some_and(|b| matches!(b >> 4, 4 | 5))
+}
+
+/// All per-board sockets of a rig, served by one thread so that the order in which requests
+/// to different boards are handled does not depend on thread scheduling: each round takes
+/// every datagram the sockets hold, then handles, keeping each socket's order, the writes
+/// (which get no answer) before the reads. A host waits for the answer of a read before it
+/// sends anything else, so everything it sent before a read is handled before that read,
+/// whatever board it was for, as on a real rig (the lockstep clock then gives the same results
+/// on every run).
+fn udp_boards_loop(mut queues: Vec<BoardQueue>, sim: SharedSim, stop: Arc<AtomicBool>) {
+    while !stop.load(Ordering::Relaxed) {
+        for q in queues.iter_mut() {
+            q.fill();
+        }
+        if queues.iter().all(|q| q.len == 0) {
+            match poll_readable(queues.iter().map(|q| q.sock.as_raw_fd()), IDLE_TICK) {
+                Ok(0) => lock(&sim).tick(),
+                Ok(_) => {}
+                Err(_) => std::thread::sleep(IDLE_TICK),
+            }
+            continue;
+        }
+        let mut g = lock(&sim);
+        loop {
+            let pick = queues
+                .iter()
+                .position(|q| q.head_is_read() == Some(false))
+                .or_else(|| queues.iter().position(|q| q.len > 0));
+            match pick {
+                Some(i) => queues[i].handle_head(&mut g),
+                None => break,
+            }
         }
     }
 }

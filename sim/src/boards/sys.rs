@@ -307,3 +307,31 @@ impl PacketSocket {
         Ok(())
     }
 }
+
+/// Waits until at least one of the sockets `fds` is readable or `timeout` passes. Returns how
+/// many are readable (0 on timeout or interruption). At most 16 sockets are watched.
+pub(crate) fn poll_readable(
+    fds: impl Iterator<Item = RawFd>,
+    timeout: Duration,
+) -> io::Result<usize> {
+    let mut set = [libc::pollfd {
+        fd: -1,
+        events: 0,
+        revents: 0,
+    }; 16];
+    let mut n = 0;
+    for (p, fd) in set.iter_mut().zip(fds) {
+        p.fd = fd;
+        p.events = libc::POLLIN;
+        n += 1;
+    }
+    let ms = timeout.as_millis().min(i32::MAX as u128) as libc::c_int;
+    // SAFETY: `set` is a live array whose first `n` entries are initialised pollfd structs for
+    // the duration of the call; poll writes only their `revents` fields.
+    let r = unsafe { libc::poll(set.as_mut_ptr(), n as libc::nfds_t, ms) };
+    match cvt(r) {
+        Ok(k) => Ok(k as usize),
+        Err(e) if e.kind() == io::ErrorKind::Interrupted => Ok(0),
+        Err(e) => Err(e),
+    }
+}
