@@ -57,7 +57,9 @@ impl Default for PerceptionConfig {
             min_quality: 0.3,
             retries: 3,
             retry_wait: 0.1,
-            gain_with_snap: 0.5,
+            // the camera sees the held needle itself: a visual servo takes the measurement in
+            // full (the tracker's ≈ 0.4 mm / 1° noise is below the grasp errors it removes)
+            gain_with_snap: 1.0,
             gain_without_snap: 1.0,
             // a few times the report's tracking spread (Table 7.1: ≤ 2.2 mm, ≤ 4.7°)
             consistency_translation: 0.008,
@@ -79,6 +81,14 @@ pub struct InsertionConfig {
     pub exit_tolerance: f64,
     /// Distance before the entry pose (back along the tip tangent) where the approach ends, m.
     pub approach_distance: f64,
+    /// Visual servo at the pre-entry pose (S1's re-estimate in free space): the tip is measured,
+    /// the arm's correction set to the measurement and the pose commanded again until the tip is
+    /// within this of the pre-entry pose, m.
+    pub servo_tolerance: f64,
+    /// The same for the tip's orientation, rad.
+    pub servo_rotation_tolerance: f64,
+    /// Most corrective moves of the visual servo before the insertion starts anyway.
+    pub servo_iterations: u32,
 }
 
 impl Default for InsertionConfig {
@@ -89,6 +99,10 @@ impl Default for InsertionConfig {
             abort_deviation: 0.008,
             exit_tolerance: 0.004,
             approach_distance: 0.005,
+            // about the tracker's accuracy (≈ 0.4 mm / 1°): tighter only chases its noise
+            servo_tolerance: 0.0005,
+            servo_rotation_tolerance: 2f64.to_radians(),
+            servo_iterations: 3,
         }
     }
 }
@@ -97,9 +111,9 @@ impl Default for InsertionConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct HandlingConfig {
     /// Arc parameter (rad from `N_S`) where the right arm holds the needle, near `N_S`. `None`:
-    /// the SNAP's smallest graspable parameter + 0.05 rad.
+    /// the SNAP's smallest graspable parameter + [`crate::GRASP_MARGIN_RAD`].
     pub suture_grasp_s: Option<f64>,
-    /// Arc parameter where the left arm grasps near `N_T`. `None`: the largest graspable − 0.05.
+    /// Arc parameter where the left arm grasps near `N_T`. `None`: the largest graspable − [`crate::GRASP_MARGIN_RAD`].
     pub tip_grasp_s: Option<f64>,
     /// Pre-grasp stand-off along the jaw axis, m.
     pub approach_distance: f64,
@@ -113,6 +127,26 @@ pub struct HandlingConfig {
     pub waypoint_angle: f64,
     /// Angle of the pull direction from the surface normal towards the exit side, rad.
     pub pull_elevation: f64,
+    /// Step of the grasp search (m, jaw frame): until the left arm has held the needle once, its
+    /// registration and kinematic error are unobserved (the camera sees the needle, not the
+    /// jaw), so after a missed grasp at `N_T` the next approach is offset by this along the jaw
+    /// (`±z`) and then across it (`±x`), the two directions in which the SNAP's capture region is
+    /// narrowest.
+    pub grasp_search_step: f64,
+    /// Hand-offs in free space that calibrate the left arm before the first throw (0: none, the
+    /// first grasp at `N_T` searches instead). The camera sees the needle, not the jaws, so the
+    /// left arm's registration and kinematic error (millimetres) are unobserved until it holds
+    /// the needle; the right arm presents the needle, the left grasps it at
+    /// `calibration_grasp_s` (in free space a grasp off the groove still pinches it), the
+    /// estimate corrects the left arm, and the needle goes back to the right. A second round at
+    /// the same pose, now seated in the groove, removes what the first could not tell apart
+    /// (a grasp slid along the arc looks like an arm error about the needle's centre). Rounds
+    /// stop once the left arm's belief is within the servo tolerances of the measurement.
+    pub calibration_rounds: u32,
+    /// Arc parameter of the calibration grasp, rad: mid-way between the right arm's grasp and
+    /// the end of the graspable range, so that an error along the arc of several millimetres
+    /// still lands in the groove.
+    pub calibration_grasp_s: f64,
 }
 
 impl Default for HandlingConfig {
@@ -126,6 +160,10 @@ impl Default for HandlingConfig {
             exit_margin: 0.2,
             waypoint_angle: 0.035,
             pull_elevation: 45f64.to_radians(),
+            grasp_search_step: 0.0025,
+            // off by default until it is measured to help on every backend (see the field)
+            calibration_rounds: 0,
+            calibration_grasp_s: 1.5,
         }
     }
 }
@@ -169,7 +207,8 @@ impl Default for RecoveryLimits {
     fn default() -> Self {
         Self {
             insertion: 1,
-            grasp: 2,
+            // the first grasp of the left arm may need the search of `grasp_search_step`
+            grasp: 4,
             handoff: 2,
             arm_resets: 2,
         }
@@ -343,6 +382,18 @@ impl TaskConfig {
             "insertion.approach_distance",
             self.insertion.approach_distance,
         )?;
+        pos("insertion.servo_tolerance", self.insertion.servo_tolerance)?;
+        pos(
+            "insertion.servo_rotation_tolerance",
+            self.insertion.servo_rotation_tolerance,
+        )?;
+        if !(self.handling.grasp_search_step.is_finite() && self.handling.grasp_search_step >= 0.0)
+        {
+            return Err(ConfigError {
+                field: "handling.grasp_search_step",
+                reason: "must be finite and non-negative".into(),
+            });
+        }
         pos(
             "handling.approach_distance",
             self.handling.approach_distance,

@@ -99,4 +99,4 @@ pub use report::{
     FailureCause, FailureMode, FailureRecord, ReplanRecord, Role, RunReport, StepTimes,
     TaskOutcome, ThreadUse, ThrowOutcome, ThrowReport, Transition,
 };
-pub use task::{Guarded, SutureTask, TaskError, TaskStatus};
+pub use task::{Guarded, SutureTask, TaskError, TaskStatus, GRASP_MARGIN_RAD};

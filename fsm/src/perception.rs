@@ -100,30 +100,23 @@ pub trait NeedlePerception {
     fn reset(&mut self) {}
 }
 
-impl<T: NeedlePerception + ?Sized> NeedlePerception for &mut T {
-    fn estimate(
-        &mut self,
-        frame: &StereoFrame,
-        calibration: &StereoCalibration,
-        hint: Option<&NeedleHint>,
-    ) -> Result<NeedleEstimate, PerceptionError> {
-        (**self).estimate(frame, calibration, hint)
-    }
-    fn reset(&mut self) {
-        (**self).reset()
-    }
+/// Forwards [`NeedlePerception`] through pointer types (`&mut T`, `Box<T>`).
+macro_rules! forward_perception {
+    ($($ty:ty),*) => {$(
+        impl<T: NeedlePerception + ?Sized> NeedlePerception for $ty {
+            fn estimate(
+                &mut self,
+                frame: &StereoFrame,
+                calibration: &StereoCalibration,
+                hint: Option<&NeedleHint>,
+            ) -> Result<NeedleEstimate, PerceptionError> {
+                (**self).estimate(frame, calibration, hint)
+            }
+            fn reset(&mut self) {
+                (**self).reset()
+            }
+        }
+    )*};
 }
 
-impl<T: NeedlePerception + ?Sized> NeedlePerception for Box<T> {
-    fn estimate(
-        &mut self,
-        frame: &StereoFrame,
-        calibration: &StereoCalibration,
-        hint: Option<&NeedleHint>,
-    ) -> Result<NeedleEstimate, PerceptionError> {
-        (**self).estimate(frame, calibration, hint)
-    }
-    fn reset(&mut self) {
-        (**self).reset()
-    }
-}
+forward_perception!(&mut T, Box<T>);

@@ -172,40 +172,28 @@ pub trait ThrowPlanner {
     ) -> Result<Vec<Isometry3<f64>>, PlanError>;
 }
 
-impl<T: ThrowPlanner + ?Sized> ThrowPlanner for &mut T {
-    fn plan_throws(
-        &mut self,
-        input: &SurgeonInput,
-        needle: &SutureNeedle,
-    ) -> Result<Vec<ThrowPlan>, PlanError> {
-        (**self).plan_throws(input, needle)
-    }
-    fn replan(
-        &mut self,
-        plan: &ThrowPlan,
-        path: &[Isometry3<f64>],
-        progress: usize,
-        tip_in_world: &Isometry3<f64>,
-    ) -> Result<Vec<Isometry3<f64>>, PlanError> {
-        (**self).replan(plan, path, progress, tip_in_world)
-    }
+/// Forwards [`ThrowPlanner`] through pointer types (`&mut T`, `Box<T>`).
+macro_rules! forward_planner {
+    ($($ty:ty),*) => {$(
+        impl<T: ThrowPlanner + ?Sized> ThrowPlanner for $ty {
+            fn plan_throws(
+                &mut self,
+                input: &SurgeonInput,
+                needle: &SutureNeedle,
+            ) -> Result<Vec<ThrowPlan>, PlanError> {
+                (**self).plan_throws(input, needle)
+            }
+            fn replan(
+                &mut self,
+                plan: &ThrowPlan,
+                path: &[Isometry3<f64>],
+                progress: usize,
+                tip_in_world: &Isometry3<f64>,
+            ) -> Result<Vec<Isometry3<f64>>, PlanError> {
+                (**self).replan(plan, path, progress, tip_in_world)
+            }
+        }
+    )*};
 }
 
-impl<T: ThrowPlanner + ?Sized> ThrowPlanner for Box<T> {
-    fn plan_throws(
-        &mut self,
-        input: &SurgeonInput,
-        needle: &SutureNeedle,
-    ) -> Result<Vec<ThrowPlan>, PlanError> {
-        (**self).plan_throws(input, needle)
-    }
-    fn replan(
-        &mut self,
-        plan: &ThrowPlan,
-        path: &[Isometry3<f64>],
-        progress: usize,
-        tip_in_world: &Isometry3<f64>,
-    ) -> Result<Vec<Isometry3<f64>>, PlanError> {
-        (**self).replan(plan, path, progress, tip_in_world)
-    }
-}
+forward_planner!(&mut T, Box<T>);

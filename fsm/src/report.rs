@@ -202,6 +202,10 @@ pub struct StepTimes {
     pub handoff: f64,
     /// Recovery actions (retract, release, arm reset).
     pub recovery: f64,
+    /// S0 calibration of the left arm (before the first throw; its hand-offs back to the right
+    /// arm count here too). Not part of [`StepTimes::total`]: it precedes the throw's start.
+    #[serde(default)]
+    pub calibration: f64,
 }
 
 impl StepTimes {
@@ -278,6 +282,11 @@ pub struct ThrowReport {
     pub perceived_tip_path: Vec<[f64; 3]>,
     /// Rolling-horizon checks.
     pub replans: Vec<ReplanRecord>,
+    /// Residuals of the visual servo at the pre-entry pose, one per measurement: perceived tip
+    /// vs the commanded pre-entry tip pose, `[m, rad]` (the last one is what the insertion
+    /// started with).
+    #[serde(default)]
+    pub servo_residuals: Vec<[f64; 2]>,
     /// Perceived final tip − planned final tip after insertion, m.
     pub exit_error: Option<f64>,
     /// Thread bookkeeping.
@@ -298,6 +307,7 @@ impl ThrowReport {
             executed_tip_path: Vec::new(),
             perceived_tip_path: Vec::new(),
             replans: Vec::new(),
+            servo_residuals: Vec::new(),
             exit_error: None,
             thread: ThreadUse::default(),
         }

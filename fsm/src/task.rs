@@ -20,8 +20,8 @@
 
 use crate::config::{ArmSafety, ConfigError, TaskConfig};
 use crate::geometry::{
-    align_with_image_plane, arc_parameter, blend, helix_turn_length, offset_along, pose_error,
-    rotate_about_centre,
+    align_with_image_plane, arc_parameter, blend, helix_turn_length, interpolate, offset_along,
+    pose_error, rotate_about_centre,
 };
 use crate::motion::{Lane, MotionParams, Segment};
 use crate::perception::{NeedleEstimate, NeedleHint, NeedlePerception};
@@ -32,12 +32,18 @@ use crate::report::{
 };
 use mts_hal::limits::{JointLimitGuard, VelocityLimitGuard, WorkspaceLimitGuard};
 use mts_hal::{
-    Arm, Clock, Error, ErrorKind, Gripper, HalError, OperatingState, SnapJaw, StateCommand,
-    StereoCamera, StereoFrame, TrajectoryLimits,
+    Arm, Clock, Error, ErrorKind, Gripper, HalError, NeedleFace, OperatingState, SnapJaw,
+    StateCommand, StereoCamera, StereoFrame, TrajectoryLimits,
 };
 use nalgebra::{Isometry3, Point3, Translation3, Vector3};
 use std::sync::Arc;
 use std::time::Duration;
+
+/// Default margin of the grasp arc parameters inside the SNAP's graspable range, rad (0.15 rad =
+/// 2.5 mm of arc on the report's needle): a grasp that lands by the tracker's and the arms'
+/// residual error (≈ 1 mm along the arc) beyond the planned point must still reach both
+/// contacts, or the needle is pinched unseated and slips.
+pub const GRASP_MARGIN_RAD: f64 = 0.15;
 
 /// An arm as the state machine holds it: wrapped in the joint-limit, velocity and workspace
 /// decorators of [`mts_hal::limits`].
@@ -84,8 +90,18 @@ enum OrientStage {
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum CalibrateStage {
+    Present,
+    Locate,
+    Close,
+    Release,
+    Check,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum InsertStage {
     Approach,
+    Servo,
     Advance,
     Exit,
 }
@@ -120,6 +136,7 @@ enum HandOffStage {
     Align,
     Locate,
     Exchange,
+    Release,
     Separate,
     Check,
 }
@@ -135,6 +152,7 @@ enum RecoverStage {
 enum Phase {
     Idle,
     Plan,
+    Calibrate(CalibrateStage),
     Orient(OrientStage),
     Insert(InsertStage),
     Grasp(GraspStage, AfterGrasp),
@@ -150,6 +168,7 @@ impl Phase {
         match self {
             Phase::Idle => "idle".into(),
             Phase::Plan => "plan".into(),
+            Phase::Calibrate(s) => format!("s0 calibrate/{s:?}").to_lowercase(),
             Phase::Orient(s) => format!("S1 orient/{s:?}").to_lowercase(),
             Phase::Insert(s) => format!("S2 insert/{s:?}").to_lowercase(),
             Phase::Grasp(s, a) => format!("S3 grasp/{s:?} (then {a:?})").to_lowercase(),
@@ -163,6 +182,7 @@ impl Phase {
 
     fn step_name(&self) -> &'static str {
         match self {
+            Phase::Calibrate(_) => "S0",
             Phase::Orient(_) => "S1",
             Phase::Insert(_) => "S2",
             Phase::Grasp(..) => "S3",
@@ -178,7 +198,7 @@ impl Phase {
         match self {
             Phase::Orient(_) | Phase::Insert(_) => FailureMode::NeedleInsertion,
             Phase::Grasp(..) | Phase::Pull(_) => FailureMode::GraspPull,
-            Phase::HandOff(_) => FailureMode::HandOff,
+            Phase::HandOff(_) | Phase::Calibrate(_) => FailureMode::HandOff,
             Phase::Recover(m, _) => *m,
             Phase::Idle | Phase::Plan | Phase::Done | Phase::Failed => FailureMode::Planning,
         }
@@ -234,6 +254,12 @@ where
     pending_free: f64,
     last_estimate: Option<NeedleEstimate>,
     regrasped: bool,
+    servo_iter: u32,
+    left_calibrated: bool,
+    calibrating: bool,
+    calibration_rounds: u32,
+    calibration_residual: f64,
+    grasp_search: usize,
     misses: u32,
     attempts: Attempts,
     pending: Option<FailureCause>,
@@ -259,6 +285,11 @@ where
             .finish_non_exhaustive()
     }
 }
+
+/// Largest angle between a jaw's direction and its arm's shaft that the task asks for, rad (60°):
+/// a dVRK PSM's wrist pitches and yaws ±80° at most, and the task keeps a margin for the
+/// motion that follows (insertion turns the jaw about its own axis, which keeps the angle).
+pub const MAX_JAW_TO_SHAFT_RAD: f64 = std::f64::consts::FRAC_PI_3;
 
 fn guard<A: Arm + Gripper>(
     arm: A,
@@ -318,8 +349,11 @@ where
                 field: "snap",
                 reason: e.to_string(),
             })?;
-        let suture_s = config.handling.suture_grasp_s.unwrap_or(lo + 0.05);
-        let tip_s = config.handling.tip_grasp_s.unwrap_or(hi - 0.05);
+        let suture_s = config
+            .handling
+            .suture_grasp_s
+            .unwrap_or(lo + GRASP_MARGIN_RAD);
+        let tip_s = config.handling.tip_grasp_s.unwrap_or(hi - GRASP_MARGIN_RAD);
         for (field, s) in [
             ("handling.suture_grasp_s", suture_s),
             ("handling.tip_grasp_s", tip_s),
@@ -417,6 +451,12 @@ where
             pending_free: 0.0,
             last_estimate: None,
             regrasped: false,
+            servo_iter: 0,
+            left_calibrated: false,
+            calibrating: false,
+            calibration_rounds: 0,
+            calibration_residual: f64::INFINITY,
+            grasp_search: 0,
             misses: 0,
             attempts: Attempts::default(),
             pending: None,
@@ -573,6 +613,10 @@ where
             return;
         };
         let t = &mut r.step_times;
+        if self.calibrating {
+            t.calibration += dt;
+            return;
+        }
         match self.phase {
             Phase::Orient(_) => t.orient += dt,
             Phase::Insert(_) => t.insert += dt,
@@ -679,8 +723,19 @@ where
     /// every later pose of that arm. Without a SNAP the grasp itself is unknown and the
     /// discrepancy goes into the needle-in-jaw belief.
     fn fuse(&mut self, est: &NeedleEstimate, role: Role) -> Result<(), FailureCause> {
-        let jaw = self.jaw_in_world(role)?;
         let gain = self.gain();
+        self.fuse_with(est, role, gain)
+    }
+
+    /// [`Self::fuse`] with an explicit gain (1: the belief becomes the measurement, the visual
+    /// servo's correction).
+    fn fuse_with(
+        &mut self,
+        est: &NeedleEstimate,
+        role: Role,
+        gain: f64,
+    ) -> Result<(), FailureCause> {
+        let jaw = self.jaw_in_world(role)?;
         if self.cfg.snap.is_some() {
             let believed = jaw * self.needle_in_jaw;
             let delta = believed.inverse() * est.needle_in_world;
@@ -726,22 +781,108 @@ where
         Ok(())
     }
 
-    fn grasp_rest(&self, s: f64) -> Result<Isometry3<f64>, FailureCause> {
+    /// The angle between `jaw_in_world`'s jaw direction (`z`) and `role`'s shaft direction (from
+    /// its remote centre of motion, the base origin, to the jaw), rad.
+    fn jaw_to_shaft(&self, role: Role, jaw_in_world: &Isometry3<f64>) -> f64 {
+        let i = role.index();
+        let rcm = (self.correction[i] * self.base_in_world[i])
+            .translation
+            .vector;
+        let shaft = (jaw_in_world.translation.vector - rcm)
+            .try_normalize(1e-9)
+            .unwrap_or_else(Vector3::z);
+        (jaw_in_world.rotation * Vector3::z()).angle(&shaft)
+    }
+
+    /// The needle pose to hold, turned from `needle` towards the image plane
+    /// ([`align_with_image_plane`]) as far as the wrists allow: the holder's jaw, and the jaw of
+    /// `grasper` grasping at arc parameter `s` if given, must stay within
+    /// [`MAX_JAW_TO_SHAFT_RAD`] of their shafts. Tries the full turn first, then shorter ones.
+    fn reachable_alignment(
+        &self,
+        needle: &Isometry3<f64>,
+        holder: Role,
+        grasper: Option<(Role, f64)>,
+    ) -> Isometry3<f64> {
+        let full = align_with_image_plane(needle, &Vector3::z());
+        for k in (0..=10).rev() {
+            let candidate = interpolate(needle, &full, k as f64 / 10.0);
+            let holder_ok = self.jaw_to_shaft(holder, &(candidate * self.needle_in_jaw.inverse()))
+                <= MAX_JAW_TO_SHAFT_RAD;
+            let grasper_ok = grasper.is_none_or(|(role, s)| {
+                self.grasp_rest_for(role, s, &candidate)
+                    .map(|rest| {
+                        self.jaw_to_shaft(role, &(candidate * rest.inverse()))
+                            <= MAX_JAW_TO_SHAFT_RAD
+                    })
+                    .unwrap_or(false)
+            });
+            if holder_ok && grasper_ok {
+                return candidate;
+            }
+        }
+        *needle
+    }
+
+    /// The SNAP rest pose (needle in jaw) at arc parameter `s` showing `face` to the jaw tips.
+    fn grasp_rest(&self, s: f64, face: NeedleFace) -> Result<Isometry3<f64>, FailureCause> {
         self.snap
-            .needle_in_jaw(&self.cfg.needle, s)
+            .needle_in_jaw_facing(&self.cfg.needle, s, face)
             .map_err(|e| FailureCause::Geometry {
                 reason: e.to_string(),
             })
+    }
+
+    /// The rest pose with which `role` grasps the needle at `needle_in_world` at arc parameter
+    /// `s`: of the two faces ([`NeedleFace`]) the one whose jaw direction (`z`) lies nearest the
+    /// arm's shaft direction (from its remote centre of motion, the base origin, to the jaw), so
+    /// that the wrist can reach it; the arm across a hand-off grasps the other face.
+    /// Offset along the left jaw's axis of the `grasp_search`-th grasp attempt before the left
+    /// arm is calibrated: 0, +d, −d, +2d, −2d, … (`d` = `handling.grasp_search_step`). Only
+    /// along the jaw: an offset across it would change where the needle crosses the groove and
+    /// be mistaken for arm error at the first hold.
+    fn search_offset(&self) -> f64 {
+        let k = self.grasp_search;
+        let ring = k.div_ceil(2) as f64;
+        let sign = if k % 2 == 1 { 1.0 } else { -1.0 };
+        sign * ring * self.cfg.handling.grasp_search_step
+    }
+
+    fn grasp_rest_for(
+        &self,
+        role: Role,
+        s: f64,
+        needle_in_world: &Isometry3<f64>,
+    ) -> Result<Isometry3<f64>, FailureCause> {
+        let mut best: Option<(f64, Isometry3<f64>)> = None;
+        for face in [NeedleFace::Front, NeedleFace::Back] {
+            let rest = self.grasp_rest(s, face)?;
+            let angle = self.jaw_to_shaft(role, &(needle_in_world * rest.inverse()));
+            if best.as_ref().is_none_or(|(b, _)| angle < *b) {
+                best = Some((angle, rest));
+            }
+        }
+        match best {
+            Some((_, rest)) => Ok(rest),
+            None => self.grasp_rest(s, NeedleFace::Front),
+        }
     }
 
     // ---------------------------------------------------------------- perception
 
     /// One capture and estimate: `Ok(None)` on a miss (not found or low quality).
     fn perceive_once(&mut self) -> Result<Result<NeedleEstimate, String>, FailureCause> {
+        let predicted = self.predicted_needle();
+        // a needle carried away since the last estimate is a new start for a tracker's filter
+        // (its motion model is a needle at rest)
+        let moved = self.last_estimate.as_ref().is_some_and(|e| {
+            let (t, r) = pose_error(&e.needle_in_world, &predicted);
+            t > 1.0e-3 || r > 2f64.to_radians()
+        });
         let hint = NeedleHint {
-            predicted_needle_in_world: self.predicted_needle(),
+            predicted_needle_in_world: predicted,
             held: self.holder.is_some(),
-            regrasped: self.regrasped,
+            regrasped: self.regrasped || moved,
             time: self.clock.now(),
         };
         self.camera
@@ -797,6 +938,7 @@ where
         match self.phase {
             Phase::Idle | Phase::Done | Phase::Failed => Ok(()),
             Phase::Plan => self.plan(),
+            Phase::Calibrate(s) => self.calibrate(s),
             Phase::Orient(s) => self.orient(s),
             Phase::Insert(s) => self.insert(s),
             Phase::Grasp(s, after) => self.grasp(s, after),
@@ -831,7 +973,145 @@ where
         let n = plans.len();
         self.plans = plans;
         self.throw = 0;
+        if self.cfg.handling.calibration_rounds > 0
+            && !self.left_calibrated
+            && self.holder == Some(Role::Right)
+        {
+            self.calibrating = true;
+            self.calibration_rounds = 0;
+            self.transition(
+                Phase::Calibrate(CalibrateStage::Present),
+                format!("{n} throws planned; calibrating the left arm by a hand-off in free space"),
+            );
+            return Ok(());
+        }
         self.begin_throw(format!("{n} throws planned"))
+    }
+
+    /// S0: a hand-off in free space that calibrates the left arm (see
+    /// [`crate::HandlingConfig::calibration_rounds`]); the needle comes back to the right arm
+    /// through the S5 hand-off, whose check returns here through [`Self::after_calibration`].
+    fn calibrate(&mut self, stage: CalibrateStage) -> Result<(), FailureCause> {
+        let s_cal = self.cfg.handling.calibration_grasp_s;
+        let free = self.cfg.speeds.free;
+        match stage {
+            CalibrateStage::Present => {
+                let Some(est) = self.perceive()? else {
+                    return Ok(());
+                };
+                self.fuse_with(&est, Role::Right, 1.0)?;
+                let needle = self.believed_needle(Role::Right)?;
+                let shown =
+                    self.reachable_alignment(&needle, Role::Right, Some((Role::Left, s_cal)));
+                let goal = shown * self.needle_in_jaw.inverse();
+                self.queue_move(Role::Right, &[goal], free);
+                self.transition(
+                    Phase::Calibrate(CalibrateStage::Locate),
+                    format!(
+                        "round {}: right arm presenting the needle",
+                        self.calibration_rounds + 1
+                    ),
+                );
+            }
+            CalibrateStage::Locate => {
+                let Some(est) = self.perceive()? else {
+                    return Ok(());
+                };
+                self.fuse_with(&est, Role::Right, 1.0)?;
+                let rest = self.grasp_rest_for(Role::Left, s_cal, &est.needle_in_world)?;
+                self.grasp_needle = est.needle_in_world;
+                let goal = est.needle_in_world * rest.inverse();
+                let pre = offset_along(&goal, &Vector3::z(), -self.cfg.handling.approach_distance);
+                self.queue_jaw(Role::Left, mts_hal::gripper::JAW_OPEN_RAD);
+                self.queue_move(Role::Left, &[pre, goal], free);
+                self.transition(
+                    Phase::Calibrate(CalibrateStage::Close),
+                    "needle located; left arm approaching".into(),
+                );
+            }
+            CalibrateStage::Close => {
+                // simultaneous engage / disengage (section 6.1): the needle, free of the right
+                // jaw, settles into the left's groove instead of being torn between two grips
+                // that disagree by the left arm's still unknown error
+                self.queue_jaw(Role::Left, mts_hal::gripper::JAW_CLOSED_RAD);
+                self.queue_jaw(Role::Right, mts_hal::gripper::JAW_OPEN_RAD);
+                self.transition(
+                    Phase::Calibrate(CalibrateStage::Release),
+                    "left engaging while right disengages".into(),
+                );
+            }
+            CalibrateStage::Release => {
+                let jaw = self.jaw_in_world(Role::Left)?;
+                self.needle_in_jaw =
+                    self.grasp_rest(s_cal, NeedleFace::of(&(jaw.inverse() * self.grasp_needle)))?;
+                self.holder = Some(Role::Left);
+                self.regrasped = true;
+                self.queue_retreat(Role::Right)?;
+                self.transition(
+                    Phase::Calibrate(CalibrateStage::Check),
+                    "left holds; right released".into(),
+                );
+            }
+            CalibrateStage::Check => {
+                let Some(est) = self.perceive()? else {
+                    return Ok(());
+                };
+                // the left arm's belief is off by its unknown error: only a needle that left the
+                // place the right arm held it means the left missed it
+                let moved =
+                    needle_distance(&self.cfg.needle, &self.grasp_needle, &est.needle_in_world);
+                if moved > self.cfg.perception.consistency_translation {
+                    return Err(FailureCause::GraspNotHeld {
+                        role: Role::Left,
+                        translation: moved,
+                        rotation: pose_error(&self.grasp_needle, &est.needle_in_world).1,
+                    });
+                }
+                let believed = self.believed_needle(Role::Left)?;
+                let (_, dr) = pose_error(&believed, &est.needle_in_world);
+                let dp = needle_distance(&self.cfg.needle, &believed, &est.needle_in_world);
+                self.fuse_with(&est, Role::Left, 1.0)?;
+                self.calibration_rounds += 1;
+                let ic = self.cfg.insertion;
+                self.calibration_residual =
+                    if dp <= ic.servo_tolerance && dr <= ic.servo_rotation_tolerance {
+                        0.0
+                    } else {
+                        dp
+                    };
+                self.transition(
+                    Phase::HandOff(HandOffStage::Align),
+                    format!(
+                        "round {}: left arm was {:.2} mm / {:.1}° off; handing the needle back",
+                        self.calibration_rounds,
+                        dp * 1e3,
+                        dr.to_degrees()
+                    ),
+                );
+            }
+        }
+        Ok(())
+    }
+
+    /// After the hand-off back to the right arm that ends a calibration round: another round,
+    /// or the first throw.
+    fn after_calibration(&mut self) -> Result<(), FailureCause> {
+        let done = self.calibration_residual == 0.0
+            || self.calibration_rounds >= self.cfg.handling.calibration_rounds;
+        if !done {
+            self.transition(
+                Phase::Calibrate(CalibrateStage::Present),
+                "left arm not yet within the servo tolerances: another round".into(),
+            );
+            return Ok(());
+        }
+        self.calibrating = false;
+        self.left_calibrated = true;
+        let n = self.plans.len();
+        self.begin_throw(format!(
+            "left arm calibrated in {} round(s); {n} throws planned",
+            self.calibration_rounds
+        ))
     }
 
     fn entry_spacing(&self, j: usize) -> f64 {
@@ -874,12 +1154,14 @@ where
             let before = self.before_motion;
             self.check_held(&est, Role::Right, before)?;
         }
-        self.fuse(&est, Role::Right)?;
+        // the camera sees the needle held by the arm: the whole discrepancy is the arm's
+        // registration and kinematic error (with a SNAP) or the grasp (without), corrected in full
+        self.fuse_with(&est, Role::Right, 1.0)?;
         self.before_motion = Some(est.needle_in_world);
         match stage {
             OrientStage::Locate => {
                 let needle = self.believed_needle(Role::Right)?;
-                let aligned = align_with_image_plane(&needle, &Vector3::z());
+                let aligned = self.reachable_alignment(&needle, Role::Right, None);
                 let goal = aligned * self.needle_in_jaw.inverse();
                 self.queue_move(Role::Right, &[goal], self.cfg.speeds.free);
                 self.transition(
@@ -897,6 +1179,16 @@ where
         Ok(())
     }
 
+    /// The pre-entry tip pose: the first trajectory pose moved back along its tangent by the
+    /// approach distance.
+    fn pre_entry(&self) -> Isometry3<f64> {
+        offset_along(
+            &self.path[0],
+            &Vector3::x(),
+            -self.cfg.insertion.approach_distance,
+        )
+    }
+
     fn tip_in_jaw(&self) -> Isometry3<f64> {
         self.needle_in_jaw * self.cfg.needle.tip_in_needle()
     }
@@ -910,17 +1202,61 @@ where
                 self.progress = 0;
                 self.check_due = false;
                 self.inserted.clear();
+                self.servo_iter = 0;
+                let pre = self.pre_entry();
+                let goal = pre * self.tip_in_jaw().inverse();
+                self.queue_move(Role::Right, &[goal], self.cfg.speeds.free);
+                self.transition(
+                    Phase::Insert(InsertStage::Servo),
+                    "approaching the pre-entry pose".into(),
+                );
+                Ok(())
+            }
+            InsertStage::Servo => {
+                // visual servo in free space, just before the entry: command delta = desired −
+                // measured, until the residual is below the tracker's accuracy
+                let Some(est) = self.perceive()? else {
+                    return Ok(());
+                };
+                let pre = self.pre_entry();
+                let (dp, dr) = pose_error(&pre, &est.tip_in_world);
+                if let Some(r) = self.report.throws.get_mut(self.throw) {
+                    r.perceived_tip_path.push(pos(&est.tip_in_world));
+                    r.servo_residuals.push([dp, dr]);
+                }
+                self.fuse_with(&est, Role::Right, 1.0)?;
+                let ic = self.cfg.insertion;
                 let tip_in_jaw_inv = self.tip_in_jaw().inverse();
+                if (dp > ic.servo_tolerance || dr > ic.servo_rotation_tolerance)
+                    && self.servo_iter < ic.servo_iterations
+                {
+                    self.servo_iter += 1;
+                    self.queue_move(Role::Right, &[pre * tip_in_jaw_inv], self.cfg.speeds.free);
+                    self.transition(
+                        Phase::Insert(InsertStage::Servo),
+                        format!(
+                            "tip {:.2} mm / {:.1}° off the pre-entry pose: correcting ({} of {})",
+                            dp * 1e3,
+                            dr.to_degrees(),
+                            self.servo_iter,
+                            ic.servo_iterations
+                        ),
+                    );
+                    return Ok(());
+                }
                 let x0 = self.path[0];
-                let pre = offset_along(&x0, &Vector3::x(), -self.cfg.insertion.approach_distance);
                 let goals = [pre * tip_in_jaw_inv, x0 * tip_in_jaw_inv];
                 let in_base = goals.map(|g| self.goal_in_base(Role::Right, &g));
                 self.approach_goals.clear();
                 self.approach_goals.extend_from_slice(&in_base);
-                self.queue_move(Role::Right, &goals, self.cfg.speeds.free);
+                self.queue_move(Role::Right, &goals[1..], self.cfg.speeds.tissue);
                 self.transition(
                     Phase::Insert(InsertStage::Advance),
-                    "approaching the entry pose".into(),
+                    format!(
+                        "tip {:.2} mm / {:.1}° off the pre-entry pose; to the entry pose",
+                        dp * 1e3,
+                        dr.to_degrees()
+                    ),
                 );
                 Ok(())
             }
@@ -1006,7 +1342,6 @@ where
                 index: self.progress,
             });
         }
-        self.fuse(&est, Role::Right)?;
         let mut record = ReplanRecord {
             time,
             index: self.progress,
@@ -1014,7 +1349,15 @@ where
             replanned: false,
             planner_error: None,
         };
+        // Below the threshold the deviation is the tracker's noise: correcting the arm by it in
+        // tissue would only cut the tissue sideways. Above it the needle has left the plan: the
+        // arm's error was removed by the pre-entry servo, so it slipped in the jaw (the tissue
+        // pushed it): the grasp belief takes the measurement and the rest of the throw is
+        // re-planned from the measured tip.
         if deviation > self.cfg.insertion.replan_threshold && self.progress < last {
+            let jaw = self.jaw_in_world(Role::Right)?;
+            self.needle_in_jaw = jaw.inverse() * est.needle_in_world;
+            self.needle_in_jaw.rotation.renormalize();
             let plan = &self.plans[self.throw];
             match self
                 .planner
@@ -1044,9 +1387,12 @@ where
                 let Some(est) = self.perceive()? else {
                     return Ok(());
                 };
-                let rest = self.grasp_rest(self.tip_s)?;
+                let rest = self.grasp_rest_for(Role::Left, self.tip_s, &est.needle_in_world)?;
                 self.grasp_needle = est.needle_in_world;
-                let goal = est.needle_in_world * rest.inverse();
+                let mut goal = est.needle_in_world * rest.inverse();
+                if !self.left_calibrated {
+                    goal = offset_along(&goal, &Vector3::z(), self.search_offset());
+                }
                 let pre = offset_along(&goal, &Vector3::z(), -self.cfg.handling.approach_distance);
                 self.queue_jaw(Role::Left, mts_hal::gripper::JAW_OPEN_RAD);
                 self.queue_move(Role::Left, &[pre, goal], free);
@@ -1066,7 +1412,11 @@ where
                 let jaw = self.jaw_in_world(Role::Left)?;
                 let previous = self.holder;
                 self.needle_in_jaw = if self.cfg.snap.is_some() {
-                    self.grasp_rest(self.tip_s)?
+                    // the face the jaw closed on (the one chosen at the approach)
+                    self.grasp_rest(
+                        self.tip_s,
+                        NeedleFace::of(&(jaw.inverse() * self.grasp_needle)),
+                    )?
                 } else {
                     jaw.inverse() * self.grasp_needle
                 };
@@ -1097,7 +1447,13 @@ where
                 };
                 let before = Some(self.grasp_needle);
                 self.check_held(&est, Role::Left, before)?;
-                self.fuse(&est, Role::Left)?;
+                if self.left_calibrated {
+                    self.fuse(&est, Role::Left)?;
+                } else {
+                    // the left arm's first hold: its error is seen for the first time
+                    self.fuse_with(&est, Role::Left, 1.0)?;
+                    self.left_calibrated = true;
+                }
                 if after == AfterGrasp::HandOff {
                     self.transition(
                         Phase::HandOff(HandOffStage::Align),
@@ -1216,7 +1572,11 @@ where
             HandOffStage::Align => {
                 let needle = self.believed_needle(Role::Left)?;
                 self.before_motion = Some(needle);
-                let aligned = align_with_image_plane(&needle, &Vector3::z());
+                let aligned = self.reachable_alignment(
+                    &needle,
+                    Role::Left,
+                    Some((Role::Right, self.suture_s)),
+                );
                 let goal = aligned * self.needle_in_jaw.inverse();
                 self.queue_move(Role::Left, &[goal], free);
                 self.transition(
@@ -1231,7 +1591,7 @@ where
                 let before = self.before_motion;
                 self.check_held(&est, Role::Left, before)?;
                 self.fuse(&est, Role::Left)?;
-                let rest = self.grasp_rest(self.suture_s)?;
+                let rest = self.grasp_rest_for(Role::Right, self.suture_s, &est.needle_in_world)?;
                 self.grasp_needle = est.needle_in_world;
                 let goal = est.needle_in_world * rest.inverse();
                 let pre = offset_along(&goal, &Vector3::z(), -self.cfg.handling.approach_distance);
@@ -1243,18 +1603,28 @@ where
                 );
             }
             HandOffStage::Exchange => {
-                // simultaneous engage / disengage: both jaw commands start in the same period
+                // engage first: a real jaw takes a few hundred ms to close, and a disengage that
+                // starts with it lets go of the needle before the other jaw holds it
                 self.queue_jaw(Role::Right, mts_hal::gripper::JAW_CLOSED_RAD);
+                self.transition(
+                    Phase::HandOff(HandOffStage::Release),
+                    "right engaging at N_S".into(),
+                );
+            }
+            HandOffStage::Release => {
                 self.queue_jaw(Role::Left, mts_hal::gripper::JAW_OPEN_RAD);
                 self.transition(
                     Phase::HandOff(HandOffStage::Separate),
-                    "right engaging at N_S while left disengages at N_T".into(),
+                    "right engaged; left disengaging at N_T".into(),
                 );
             }
             HandOffStage::Separate => {
                 let jaw = self.jaw_in_world(Role::Right)?;
                 self.needle_in_jaw = if self.cfg.snap.is_some() {
-                    self.grasp_rest(self.suture_s)?
+                    self.grasp_rest(
+                        self.suture_s,
+                        NeedleFace::of(&(jaw.inverse() * self.grasp_needle)),
+                    )?
                 } else {
                     jaw.inverse() * self.grasp_needle
                 };
@@ -1280,7 +1650,11 @@ where
                 let before = Some(self.grasp_needle);
                 self.check_held(&est, Role::Right, before)?;
                 self.fuse(&est, Role::Right)?;
-                self.finish_throw()?;
+                if self.calibrating {
+                    self.after_calibration()?;
+                } else {
+                    self.finish_throw()?;
+                }
             }
         }
         Ok(())
@@ -1308,6 +1682,17 @@ where
 
     fn fail(&mut self, cause: FailureCause, mode: Option<FailureMode>) {
         let mode = mode.unwrap_or_else(|| self.phase.failure_mode());
+        if !self.left_calibrated
+            && matches!(
+                cause,
+                FailureCause::GraspNotHeld {
+                    role: Role::Left,
+                    ..
+                }
+            )
+        {
+            self.grasp_search += 1;
+        }
         let step = match mode {
             FailureMode::Planning | FailureMode::Thread => mode.label(),
             _ => self.phase.step_name(),

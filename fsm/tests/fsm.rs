@@ -70,6 +70,28 @@ impl<P: ThrowPlanner> Harness<P> {
         assert!(!self.run_until(|_, _| false));
         self.task.report().clone()
     }
+
+    /// `start`, then `finish`.
+    fn run(&mut self) -> RunReport {
+        self.start();
+        self.finish()
+    }
+
+    /// [`Harness::run`], asserting the task succeeded (the failures are printed if not).
+    fn run_to_success(&mut self) -> RunReport {
+        let report = self.run();
+        assert_success(&report);
+        report
+    }
+}
+
+fn assert_success(report: &RunReport) {
+    assert_eq!(
+        report.outcome,
+        TaskOutcome::Success,
+        "{:#?}",
+        failures(report)
+    );
 }
 
 fn failures(report: &RunReport) -> Vec<(FailureMode, FailureCause, bool)> {
@@ -86,14 +108,7 @@ fn four_throws_succeed_with_every_step_logged() {
     let cfg = TaskConfig::default();
     let helix = mts_fsm::geometry::helix_turn_length(cfg.needle.radius, 0.003);
     let mut h = harness(cfg.clone());
-    h.start();
-    let report = h.finish();
-    assert_eq!(
-        report.outcome,
-        TaskOutcome::Success,
-        "{:#?}",
-        failures(&report)
-    );
+    let report = h.run_to_success();
     assert_eq!(report.throws_planned, 4);
     assert_eq!(report.throws_completed, 4);
     assert_eq!(report.throws_attempted, 4);
@@ -177,8 +192,7 @@ fn streamed_set_points_respect_the_speed_limit() {
     cfg.speeds.free = 0.02;
     cfg.speeds.tissue = 0.005;
     let mut h = harness(cfg.clone());
-    h.start();
-    let report = h.finish();
+    let report = h.run();
     assert_eq!(report.outcome, TaskOutcome::Success);
     let step_max = cfg.speeds.free * cfg.period * (1.0 + 1e-9);
     for role in [Role::Right, Role::Left] {
@@ -221,14 +235,7 @@ fn perception_corrects_a_registration_error() {
         UnitQuaternion::from_axis_angle(&Vector3::y_axis(), 2f64.to_radians()),
     );
     let mut h = harness_with(TaskConfig::default(), err, ArcPlanner::default());
-    h.start();
-    let report = h.finish();
-    assert_eq!(
-        report.outcome,
-        TaskOutcome::Success,
-        "{:#?}",
-        failures(&report)
-    );
+    let report = h.run_to_success();
     let worst = |t: &mts_fsm::ThrowReport| {
         t.replans
             .iter()
@@ -244,11 +251,23 @@ fn perception_corrects_a_registration_error() {
             t.index
         );
     }
-    // the first throw's insertion still saw part of the error and re-planned; the arm's
-    // world-frame correction learnt there serves the later throws
-    assert!(worst(&report.throws[0]) > 1e-4);
-    assert!(report.throws[0].replans.iter().any(|r| r.replanned));
-    assert!(worst(&report.throws[3]) < 0.5 * worst(&report.throws[0]));
+    // S1's estimates corrected the arm in full before the insertion: every throw's pre-entry
+    // visual servo ends within its tolerance, and no insertion leaves the plan by more than
+    // the re-plan threshold; the arm's world-frame correction serves the later throws
+    let ic = TaskConfig::default().insertion;
+    for t in &report.throws {
+        let last = t
+            .servo_residuals
+            .last()
+            .expect("the servo measured the tip");
+        assert!(last[0] <= ic.servo_tolerance, "throw {}: {last:?}", t.index);
+        assert!(
+            worst(t) < ic.replan_threshold,
+            "throw {}: {}",
+            t.index,
+            worst(t)
+        );
+    }
 }
 
 #[test]
@@ -263,12 +282,7 @@ fn arm_fault_during_insertion_is_reset_and_retried() {
     }
     h.task.arm_mut(Role::Right).inner.trip("watchdog");
     let report = h.finish();
-    assert_eq!(
-        report.outcome,
-        TaskOutcome::Success,
-        "{:#?}",
-        failures(&report)
-    );
+    assert_success(&report);
     let f = failures(&report);
     assert_eq!(f.len(), 1, "{f:#?}");
     assert_eq!(f[0].0, FailureMode::NeedleInsertion);
@@ -327,16 +341,14 @@ fn perception_loss_in_orientation_is_retried_then_bounded() {
     let cfg = TaskConfig::default();
     let mut h = harness(cfg.clone());
     h.task.perception_mut().lose_next = cfg.perception.retries;
-    h.start();
-    let report = h.finish();
+    let report = h.run();
     assert_eq!(report.outcome, TaskOutcome::Success);
     assert!(failures(&report).is_empty());
 
     // one more miss is an N.I. failure, recovered by a new orientation
     let mut h = harness(cfg.clone());
     h.task.perception_mut().lose_next = cfg.perception.retries + 1;
-    h.start();
-    let report = h.finish();
+    let report = h.run();
     assert_eq!(report.outcome, TaskOutcome::Success);
     let f = failures(&report);
     assert_eq!(f.len(), 1);
@@ -346,8 +358,7 @@ fn perception_loss_in_orientation_is_retried_then_bounded() {
     // a blind tracker: 1 + recovery.insertion N.I. failures, then the task stops
     let mut h = harness(cfg.clone());
     h.task.perception_mut().blind = true;
-    h.start();
-    let report = h.finish();
+    let report = h.run();
     let f = failures(&report);
     assert_eq!(f.len() as u32, 1 + cfg.recovery.insertion, "{f:#?}");
     assert!(f.iter().all(|x| x.0 == FailureMode::NeedleInsertion));
@@ -369,14 +380,7 @@ fn missed_grasp_is_detected_by_perception_and_regrasped() {
     let cfg = TaskConfig::default();
     let mut h = harness(cfg.clone());
     h.world.borrow_mut().grasp_misses[1] = 1;
-    h.start();
-    let report = h.finish();
-    assert_eq!(
-        report.outcome,
-        TaskOutcome::Success,
-        "{:#?}",
-        failures(&report)
-    );
+    let report = h.run_to_success();
     let f = failures(&report);
     assert_eq!(f.len(), 1, "{f:#?}");
     assert_eq!(f[0].0, FailureMode::GraspPull);
@@ -392,8 +396,7 @@ fn missed_grasp_is_detected_by_perception_and_regrasped() {
     // the left jaw never holds: bounded G.P. retries, then failure
     let mut h = harness(cfg.clone());
     h.world.borrow_mut().grasp_misses[1] = 100;
-    h.start();
-    let report = h.finish();
+    let report = h.run();
     let f = failures(&report);
     assert_eq!(f.len() as u32, 1 + cfg.recovery.grasp);
     assert!(f.iter().all(|x| x.0 == FailureMode::GraspPull));
@@ -415,12 +418,7 @@ fn needle_dropped_during_the_pull_is_regrasped() {
     // the needle slips out of the left jaw while it is pulled away
     h.world.borrow_mut().holders[1] = None;
     let report = h.finish();
-    assert_eq!(
-        report.outcome,
-        TaskOutcome::Success,
-        "{:#?}",
-        failures(&report)
-    );
+    assert_success(&report);
     let f = &report.throws[2].failures;
     assert_eq!(f.len(), 1);
     assert_eq!(f[0].mode, FailureMode::GraspPull);
@@ -436,12 +434,7 @@ fn failed_hand_off_is_classified_and_recovered() {
     assert!(h.run_until(|s, j| j == 1 && s.starts_with("s5 hand-off/")));
     h.world.borrow_mut().grasp_misses[0] = 1;
     let report = h.finish();
-    assert_eq!(
-        report.outcome,
-        TaskOutcome::Success,
-        "{:#?}",
-        failures(&report)
-    );
+    assert_success(&report);
     let f = &report.throws[1].failures;
     assert_eq!(f.len(), 1, "{f:#?}");
     assert_eq!(f[0].mode, FailureMode::HandOff);
@@ -489,14 +482,7 @@ fn slip_during_insertion_is_replanned_or_aborted() {
         w.slip_depth = 0.002;
         w.slip = Some(shift(0.0, 0.0015, 0.0));
     }
-    h.start();
-    let report = h.finish();
-    assert_eq!(
-        report.outcome,
-        TaskOutcome::Success,
-        "{:#?}",
-        failures(&report)
-    );
+    let report = h.run_to_success();
     let t = &report.throws[0];
     assert!(
         t.replans.iter().any(|r| r.replanned && r.deviation > 1e-3),
@@ -505,9 +491,10 @@ fn slip_during_insertion_is_replanned_or_aborted() {
     );
     assert!(t.exit_error.unwrap() < TaskConfig::default().insertion.exit_tolerance);
 
-    // a 12 mm slip in the jaw: tracking deviation (N.I.); the retry recalibrates on the
-    // slipped needle, but a jaw-frame slip is not a world-frame error, so the bounded retries
-    // end in an N.I. failure
+    // a 12 mm slip in the jaw: tracking deviation (N.I.), retried; the retry's S1 takes the
+    // slipped needle in full into the arm's correction (a SNAP grasp is assumed in the groove),
+    // so the insertion succeeds, but a jaw-frame slip is not a world-frame error: a later step
+    // that relies on the correction fails, and the task ends failed within its bounds
     let cfg = TaskConfig::default();
     let mut h = harness(cfg.clone());
     {
@@ -515,8 +502,7 @@ fn slip_during_insertion_is_replanned_or_aborted() {
         w.slip_depth = 0.002;
         w.slip = Some(shift(0.012, 0.0, 0.0));
     }
-    h.start();
-    let report = h.finish();
+    let report = h.run();
     let f = failures(&report);
     assert!(
         matches!(f[0].1, FailureCause::TrackingDeviation { .. }),
@@ -524,16 +510,15 @@ fn slip_during_insertion_is_replanned_or_aborted() {
     );
     assert_eq!(f[0].0, FailureMode::NeedleInsertion);
     assert!(f[0].2 && !f.last().unwrap().2);
-    assert!(f.iter().all(|x| x.0 == FailureMode::NeedleInsertion));
-    assert_eq!(f.len() as u32, 1 + cfg.recovery.insertion);
-    assert!(matches!(
-        report.outcome,
-        TaskOutcome::Failed {
-            throw: 0,
-            mode: FailureMode::NeedleInsertion,
-            ..
-        }
-    ));
+    let ni = f
+        .iter()
+        .filter(|x| x.0 == FailureMode::NeedleInsertion)
+        .count();
+    assert!(ni as u32 <= 1 + cfg.recovery.insertion, "{f:#?}");
+    assert!(
+        matches!(report.outcome, TaskOutcome::Failed { .. }),
+        "{f:#?}"
+    );
 }
 
 /// A planner whose re-plans always fail, and that can refuse to plan at all.
@@ -577,8 +562,7 @@ fn planner_refusals() {
         replans: 0,
     };
     let mut h = harness_with(TaskConfig::default(), Isometry3::identity(), planner);
-    h.start();
-    let report = h.finish();
+    let report = h.run();
     assert!(matches!(
         report.outcome,
         TaskOutcome::Failed {
@@ -622,8 +606,7 @@ fn planner_refusals() {
         w.slip_depth = 0.002;
         w.slip = Some(shift(0.0, 0.0015, 0.0));
     }
-    h.start();
-    let report = h.finish();
+    let report = h.run();
     assert!(h.task.planner_mut().replans > 0);
     let refused = report.throws[0]
         .replans
@@ -646,8 +629,7 @@ fn thread_budget_stops_the_task() {
     cfg.thread.tail = 0.02;
     cfg.thread.length = 0.02 + 2.5 * helix;
     let mut h = harness(cfg.clone());
-    h.start();
-    let report = h.finish();
+    let report = h.run();
     assert_eq!(report.throws_completed, 2);
     assert_eq!(report.throws_attempted, 2);
     match &report.outcome {
@@ -700,8 +682,7 @@ fn workspace_guard_refuses_and_classifies() {
         max: [0.3, 0.3, 0.0],
     };
     let mut h = harness(cfg.clone());
-    h.start();
-    let report = h.finish();
+    let report = h.run();
     let f = failures(&report);
     assert!(!f.is_empty());
     assert!(f.iter().all(|x| x.0 == FailureMode::GraspPull
@@ -757,8 +738,7 @@ fn set_up_errors_are_typed() {
 #[test]
 fn hints_carry_the_kinematic_prediction() {
     let mut h = harness(TaskConfig::default());
-    h.start();
-    let report = h.finish();
+    let report = h.run();
     assert_eq!(report.outcome, TaskOutcome::Success);
     let hints = &h.task.perception_mut().hints;
     assert!(hints.len() > 20);
@@ -780,26 +760,20 @@ fn four_throws_with_the_scp_planner() {
         UnitQuaternion::from_axis_angle(&Vector3::y_axis(), 1f64.to_radians()),
     );
     let mut h = harness_with(TaskConfig::default(), err, ScpPlanner::default());
-    h.start();
-    let report = h.finish();
-    assert_eq!(
-        report.outcome,
-        TaskOutcome::Success,
-        "{:#?}",
-        failures(&report)
-    );
+    let report = h.run_to_success();
     assert_eq!(report.throws_completed, 4);
     let scp = h.task.planner_mut().scp_plans();
     assert_eq!(scp.len(), 4);
     assert!(scp.iter().all(|p| p.stats.violations.max() <= 1e-4));
-    // the registration error made the first insertion re-plan through the SCP solver
-    assert!(
-        report.throws[0].replans.iter().any(|r| r.replanned),
-        "{:#?}",
-        report.throws[0].replans
-    );
+    // the registration error was removed before each insertion by S1 and the pre-entry servo
+    let ic = TaskConfig::default().insertion;
     for t in &report.throws {
-        assert!(t.exit_error.unwrap() < TaskConfig::default().insertion.exit_tolerance);
+        assert!(t.exit_error.unwrap() < ic.exit_tolerance);
+        let last = t
+            .servo_residuals
+            .last()
+            .expect("the servo measured the tip");
+        assert!(last[0] <= ic.servo_tolerance, "{last:?}");
     }
 }
 
@@ -822,14 +796,7 @@ fn flat_jaws_rely_on_perception_for_the_grasp() {
         w.holders[0] = Some(pert * nj);
         w.needle_in_world = jaw * pert * nj;
     }
-    h.start();
-    let report = h.finish();
-    assert_eq!(
-        report.outcome,
-        TaskOutcome::Success,
-        "{:#?}",
-        failures(&report)
-    );
+    let report = h.run_to_success();
     assert!(!report.snap);
     for t in &report.throws {
         assert!(

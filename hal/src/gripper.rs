@@ -112,6 +112,7 @@ pub enum SnapError {
 /// SNAP geometry (all lengths in m). The defaults are the report's design for a dVRK Classic
 /// 8 mm needle driver and its 39 mm 3/8-circle needle; see each field for how it was derived.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct SnapJaw {
     /// Distance C1–C2 along the groove. Report: 10 mm for the 39 mm 3/8-circle needle.
     pub contact_span: f64,
@@ -135,6 +136,14 @@ pub struct SnapJaw {
     /// flat, rad. 35°: the report's ±30° perturbed pick-ups succeeded 91.7 % of the time, so the
     /// limit sits just beyond 30°.
     pub max_tilt: f64,
+    /// Length of the jaw face along `z`, m. 9.5 mm: the jaws of the dVRK Classic 8 mm Large
+    /// Needle Driver. Bounds where a flat jaw (no SNAP) can hold the needle
+    /// ([`SnapJaw::settle_flat`]).
+    pub jaw_length: f64,
+    /// Distance from the groove (the jaw frame's origin) to the jaw tips along `+z`, m. 3 mm
+    /// (the SNAP sits a catching area and a bit behind the tips); the face runs from
+    /// `−(jaw_length − groove_to_tip)` to `+groove_to_tip`.
+    pub groove_to_tip: f64,
 }
 
 impl Default for SnapJaw {
@@ -148,6 +157,8 @@ impl Default for SnapJaw {
             jaw_width: 6e-3,
             max_opening: 8e-3,
             max_tilt: 35f64.to_radians(),
+            jaw_length: 9.5e-3,
+            groove_to_tip: 3.0e-3,
         }
     }
 }
@@ -202,20 +213,36 @@ pub struct CaptureRegion {
     pub max_tilt: f64,
     /// Largest offset along the closing direction `y` (half the opening), m.
     pub max_closing_offset: f64,
+    /// Largest offset of the crossing point along the groove `x`, m: half the jaw's width. The
+    /// groove runs across the whole jaw; a needle that meets the jaw's centre plane beyond the
+    /// jaw's side is not between the faces.
+    #[serde(default)]
+    pub half_width: f64,
+    /// Largest in-plane rotation (about the needle normal, the jaw's `z` at rest: the tangent
+    /// at the crossing turned from `x` towards the closing direction `y`), rad:
+    /// atan(max_opening / jaw_width). Across the jaw's width `w` a wire turned by θ in its plane
+    /// spans `w·tan θ` along the closing direction; it must fit between the open faces to be
+    /// squeezed flat (the faces push it along its normal, which passes through the centre of
+    /// curvature: the needle slides along its own arc into the groove). 53° for the defaults.
+    #[serde(default)]
+    pub max_in_plane: f64,
 }
 
 impl CaptureRegion {
     /// Whether a perturbation is captured: `offset` is the displacement of the needle's grasp
-    /// point from its rest position (m, jaw frame), `yaw` the rotation about `y` and `tilt` the
-    /// rotation about `x` relative to the rest orientation (rad), as [`SnapJaw::perturbation`]
-    /// measures them.
-    pub fn contains(&self, offset: &Vector3<f64>, yaw: f64, tilt: f64) -> bool {
+    /// point from its rest position (m, jaw frame), `yaw` the rotation about `y`, `tilt` the
+    /// rotation about `x` and `in_plane` the rotation about the needle normal relative to the
+    /// rest orientation (rad), as [`SnapJaw::perturbation`] and
+    /// [`SnapJaw::in_plane_rotation`] measure them.
+    pub fn contains(&self, offset: &Vector3<f64>, yaw: f64, tilt: f64, in_plane: f64) -> bool {
         let reach = self.half_span * yaw.sin().abs();
         let dz = offset.z;
         dz + reach <= self.in_front
             && dz - reach >= -self.behind
             && tilt.abs() <= self.max_tilt
             && offset.y.abs() <= self.max_closing_offset
+            && offset.x.abs() <= self.half_width
+            && in_plane.abs() <= self.max_in_plane
     }
 }
 
@@ -331,6 +358,8 @@ impl SnapJaw {
             max_yaw: (behind.min(in_front) / half_span).min(1.0).asin(),
             max_tilt: self.max_tilt,
             max_closing_offset: 0.5 * self.max_opening,
+            half_width: 0.5 * self.jaw_width,
+            max_in_plane: self.max_in_plane(),
         }
     }
 
@@ -362,6 +391,22 @@ impl SnapJaw {
         (s, p.coords, yaw, tilt)
     }
 
+    /// Largest in-plane rotation a jaw squeezes flat, rad: atan(max_opening / jaw_width) (see
+    /// [`CaptureRegion::max_in_plane`]); it bounds flat jaws too.
+    pub fn max_in_plane(&self) -> f64 {
+        self.max_opening.atan2(self.jaw_width)
+    }
+
+    /// In-plane rotation (rad) of a needle at `needle_in_jaw` at the crossing point of
+    /// [`SnapJaw::perturbation`]: the angle of the needle's tangent there from the groove `x`
+    /// towards the closing direction `y` (0 at rest). Read against the front face, as
+    /// `perturbation`.
+    pub fn in_plane_rotation(&self, needle: &SutureNeedle, needle_in_jaw: &Isometry3<f64>) -> f64 {
+        let (s, ..) = self.perturbation(needle, needle_in_jaw);
+        let t = (needle_in_jaw * needle.frame_at(s)).rotation * Vector3::x();
+        t.y.atan2(t.x)
+    }
+
     /// The needle's pose after the SNAP jaw closes on it at `needle_in_jaw` (needle frame in jaw
     /// frame, before closing): `Some(rest pose)` at the arc parameter where it crosses the groove
     /// if the perturbation is captured and that parameter is graspable, `None` if the grasp fails.
@@ -374,14 +419,16 @@ impl SnapJaw {
     ) -> Option<Isometry3<f64>> {
         let face = NeedleFace::of(needle_in_jaw);
         let mirror = face.mirror();
-        let (s, offset, yaw, tilt) = self.perturbation(needle, &(mirror * needle_in_jaw));
+        let local = mirror * needle_in_jaw;
+        let (s, offset, yaw, tilt) = self.perturbation(needle, &local);
+        let in_plane = self.in_plane_rotation(needle, &local);
         let rest_point_y = self.centre_height(needle).ok()? - needle.radius;
         let rel = Vector3::new(offset.x, offset.y - rest_point_y, offset.z);
         let mut region = self.capture_region();
         if face == NeedleFace::Back {
             std::mem::swap(&mut region.in_front, &mut region.behind);
         }
-        if !region.contains(&rel, yaw, tilt) {
+        if !region.contains(&rel, yaw, tilt, in_plane) {
             return None;
         }
         self.needle_in_jaw_facing(needle, s, face).ok()
@@ -389,19 +436,34 @@ impl SnapJaw {
 
     /// The needle's pose after a flat jaw (no SNAP) closes on it: the pose is kept, only pressed
     /// onto the jaw face (the grasp point's `y` offset removed). `None` if the needle does not
-    /// cross the jaw at all (grasp point beyond the jaw's width or length).
+    /// cross the jaw's face: the crossing point must lie within the face — across it
+    /// `|x| ≤ jaw_width/2`, along it `−(jaw_length − groove_to_tip) ≤ z ≤ groove_to_tip` (mirrored
+    /// for a needle showing its back, [`NeedleFace`]) — and within the opening
+    /// `|y| ≤ max_opening/2`, and the wire's in-plane rotation must fit between the open faces
+    /// ([`SnapJaw::max_in_plane`]).
     pub fn settle_flat(
         &self,
         needle: &SutureNeedle,
         needle_in_jaw: &Isometry3<f64>,
     ) -> Option<Isometry3<f64>> {
-        let (s, offset, _, _) = self.perturbation(needle, needle_in_jaw);
+        let face = NeedleFace::of(needle_in_jaw);
+        let local = face.mirror() * needle_in_jaw;
+        let (s, offset, _, _) = self.perturbation(needle, &local);
+        let in_plane = self.in_plane_rotation(needle, &local);
+        let (behind, in_front) = match face {
+            NeedleFace::Front => (self.jaw_length - self.groove_to_tip, self.groove_to_tip),
+            NeedleFace::Back => (self.groove_to_tip, self.jaw_length - self.groove_to_tip),
+        };
         if !(0.0..=needle.arc_angle).contains(&s)
-            || offset.z.abs() > 0.5 * self.jaw_width
+            || offset.x.abs() > 0.5 * self.jaw_width
+            || offset.z < -behind
+            || offset.z > in_front
             || offset.y.abs() > 0.5 * self.max_opening
+            || in_plane.abs() > self.max_in_plane()
         {
             return None;
         }
+        // the mirror is a half turn about `y`: the offset along `y` reads the same in both views
         let wire = 0.5 * needle.wire_diameter;
         let shift = Vector3::new(0.0, wire - offset.y, 0.0);
         Some(Translation3::from(shift) * needle_in_jaw)
@@ -502,13 +564,85 @@ mod tests {
         assert!((r.behind - 2.6e-3).abs() < 1e-12);
         assert!((r.max_yaw.to_degrees() - 31.332).abs() < 1e-2);
         let z = Vector3::zeros();
-        assert!(r.contains(&z, 30f64.to_radians(), 0.0));
-        assert!(!r.contains(&z, 32f64.to_radians(), 0.0));
+        assert!(r.contains(&z, 30f64.to_radians(), 0.0, 0.0));
+        assert!(!r.contains(&z, 32f64.to_radians(), 0.0, 0.0));
         // an offset of 1 mm forward leaves asin(1.6/5) = 18.66° of yaw
         let fwd = Vector3::new(0.0, 0.0, 1e-3);
-        assert!(r.contains(&fwd, 18f64.to_radians(), 0.0));
-        assert!(!r.contains(&fwd, 19.5f64.to_radians(), 0.0));
-        assert!(!r.contains(&z, 0.0, 40f64.to_radians()));
+        assert!(r.contains(&fwd, 18f64.to_radians(), 0.0, 0.0));
+        assert!(!r.contains(&fwd, 19.5f64.to_radians(), 0.0, 0.0));
+        assert!(!r.contains(&z, 0.0, 40f64.to_radians(), 0.0));
+    }
+
+    #[test]
+    fn capture_bounds_offset_along_the_groove_and_in_plane_rotation() {
+        let snap = SnapJaw::default();
+        let r = snap.capture_region();
+        // half width 3 mm; in-plane limit atan(8/6) = 53.13°
+        assert!((r.half_width - 3e-3).abs() < 1e-12);
+        assert!((r.max_in_plane.to_degrees() - 53.130).abs() < 1e-3);
+        let z = Vector3::zeros();
+        assert!(r.contains(&Vector3::new(2.9e-3, 0.0, 0.0), 0.0, 0.0, 0.0));
+        assert!(!r.contains(&Vector3::new(3.1e-3, 0.0, 0.0), 0.0, 0.0, 0.0));
+        assert!(r.contains(&z, 0.0, 0.0, 50f64.to_radians()));
+        assert!(!r.contains(&z, 0.0, 0.0, -56f64.to_radians()));
+        // through settle: an in-plane turn about the grasp point (the jaw's z axis) of 30° is
+        // squeezed flat, 60° is not; the flat jaw keeps the 30° pose and refuses 60°
+        let n = SutureNeedle::default();
+        let s = 1.0;
+        let rest = snap.needle_in_jaw(&n, s).unwrap();
+        let g = rest * n.point_at(s);
+        let turn = |a: f64| {
+            Translation3::from(g.coords)
+                * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), a)
+                * Translation3::from(-g.coords)
+                * rest
+        };
+        // (the crossing point moves by the 0.3 mm between the grasp point and the jaw origin)
+        assert!((snap.in_plane_rotation(&n, &turn(0.5)) - 0.5).abs() < 0.03);
+        assert!(snap.settle(&n, &turn(30f64.to_radians())).is_some());
+        assert!(snap.settle(&n, &turn(60f64.to_radians())).is_none());
+        assert!(snap.settle_flat(&n, &turn(30f64.to_radians())).is_some());
+        assert!(snap.settle_flat(&n, &turn(-60f64.to_radians())).is_none());
+    }
+
+    #[test]
+    fn flat_jaw_bounds_the_crossing_by_the_face_not_by_the_width() {
+        // the face runs 6.5 mm behind the groove and 3 mm in front of it, 6 mm wide
+        let n = SutureNeedle::default();
+        let snap = SnapJaw::default();
+        let rest = snap.needle_in_jaw(&n, 1.0).unwrap();
+        let along = |dz: f64| Translation3::new(0.0, 0.0, dz) * rest;
+        // 5 mm behind the groove is on the face (the old check compared z with 3 mm)
+        assert!(snap.settle_flat(&n, &along(-5e-3)).is_some());
+        assert!(snap.settle_flat(&n, &along(-6.4e-3)).is_some());
+        assert!(snap.settle_flat(&n, &along(-6.6e-3)).is_none());
+        assert!(snap.settle_flat(&n, &along(2.9e-3)).is_some());
+        assert!(snap.settle_flat(&n, &along(3.1e-3)).is_none());
+        // the back face lies on the same physical face (read mirrored, the bounds swap)
+        let back = snap.needle_in_jaw_facing(&n, 1.0, NeedleFace::Back).unwrap();
+        let along_b = |dz: f64| Translation3::new(0.0, 0.0, dz) * back;
+        assert!(snap.settle_flat(&n, &along_b(-5e-3)).is_some());
+        assert!(snap.settle_flat(&n, &along_b(3.1e-3)).is_none());
+        // across the jaw: turn the needle in its plane by 0.9 rad (51.6°, inside the in-plane
+        // limit) about the jaw origin and move it 3.6 mm towards it along the radius through the
+        // origin: the crossing point then lies (r − h + 3.6 mm)·sin 0.9 = 3.06 mm along the
+        // groove, beyond the jaw's half width, and 2.4 mm along the closing direction
+        let th: f64 = 0.9;
+        let u = Vector3::new(th.sin(), -th.cos(), 0.0);
+        let side = Translation3::from(u * 3.6e-3)
+            * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), th)
+            * rest;
+        let (_, off, _, _) = snap.perturbation(&n, &side);
+        assert!((off.x - 3.055e-3).abs() < 0.02e-3, "{off}");
+        assert!((snap.in_plane_rotation(&n, &side) - th).abs() < 1e-9);
+        assert!(snap.settle_flat(&n, &side).is_none());
+        assert!(snap.settle(&n, &side).is_none());
+        // the same at 2.6 mm is held by both
+        let inside = Translation3::from(u * 2.4e-3)
+            * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), th)
+            * rest;
+        assert!(snap.settle_flat(&n, &inside).is_some());
+        assert!(snap.settle(&n, &inside).is_some());
     }
 
     #[test]

@@ -284,7 +284,10 @@ pub fn rig(config: &TaskConfig, base_error: Isometry3<f64>) -> Rig {
     let c: Arc<dyn Clock> = clock.clone();
     let snap = config.snap.unwrap_or_default();
     let (lo, _) = snap.graspable_range(&config.needle).unwrap();
-    let s = config.handling.suture_grasp_s.unwrap_or(lo + 0.05);
+    let s = config
+        .handling
+        .suture_grasp_s
+        .unwrap_or(lo + mts_fsm::GRASP_MARGIN_RAD);
     let rest = snap.needle_in_jaw(&config.needle, s).unwrap();
     let bases = [base_error * right_base(), left_base()];
     let jaw_r = Isometry3::new(Vector3::new(0.01, 0.0, 0.17), Vector3::new(0.3, 0.2, 0.1));

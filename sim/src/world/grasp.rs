@@ -21,11 +21,10 @@
 //! ([`GraspConfig::unseated_hold_factor`]): such a grasp slips easily. If the needle is not between
 //! the jaws at all the grasp misses.
 //!
-//! Checks the world adds to the HAL's (see the report of this module's author): the crossing point
-//! must lie within the jaw's width along the groove (`|x| ≤ jaw_width/2`, which
-//! [`SnapJaw::settle_flat`] does not check: it compares the offset along the jaw length `z` with
-//! half the jaw *width*) and the needle's in-plane rotation relative to the rest pose must not
-//! exceed [`GraspConfig::max_in_plane_rotation`] (the HAL's capture region does not bound it).
+//! Whether the needle is between the jaws at all, and whether a SNAP captures it, is the HAL's
+//! geometry alone ([`SnapJaw::capture_region`], [`SnapJaw::settle`], [`SnapJaw::settle_flat`]:
+//! the crossing point within the jaw's face, the in-plane rotation within what the open faces
+//! squeeze flat); this module adds only the closing noise and the hold strength.
 
 use super::noise::SeededNoise;
 use mts_hal::{NeedleFace, SnapJaw, SutureNeedle};
@@ -71,9 +70,6 @@ pub struct GraspConfig {
     pub cage_position: f64,
     /// See `cage_position`, rad.
     pub cage_rotation: f64,
-    /// Largest in-plane rotation of the needle relative to the rest pose that still closes onto
-    /// the needle, rad.
-    pub max_in_plane_rotation: f64,
     /// Closing disturbance of a flat jaw (ignored for SNAP).
     pub flat_closing: FlatClosing,
 }
@@ -89,7 +85,6 @@ impl GraspConfig {
             unseated_hold_factor: 0.25,
             cage_position: 1.0e-3,
             cage_rotation: 8f64.to_radians(),
-            max_in_plane_rotation: 45f64.to_radians(),
             flat_closing: FlatClosing::default(),
         }
     }
@@ -114,7 +109,6 @@ impl GraspConfig {
             self.unseated_hold_factor,
             self.cage_position,
             self.cage_rotation,
-            self.max_in_plane_rotation,
             self.flat_closing.shear_std,
             self.flat_closing.pivot_std,
         ];
@@ -165,16 +159,7 @@ pub(crate) fn close_on(
 ) -> Result<GraspResult, MissReason> {
     // read against the face the needle shows the jaw (either rests: `NeedleFace`)
     let local = NeedleFace::of(needle_in_jaw).mirror() * needle_in_jaw;
-    let (s, offset, _, _) = snap_geometry.perturbation(needle, &local);
-    if !(0.0..=needle.arc_angle).contains(&s) || offset.x.abs() > 0.5 * snap_geometry.jaw_width {
-        return Err(MissReason::NotBetweenJaws);
-    }
-    // in-plane angle of the tangent at the crossing (rest: along +x)
-    let t = (local * needle.frame_at(s)).rotation * Vector3::x();
-    let in_plane = t.y.atan2(t.x);
-    if in_plane.abs() > cfg.max_in_plane_rotation {
-        return Err(MissReason::TooSkewed);
-    }
+    let (s, ..) = snap_geometry.perturbation(needle, &local);
     if has_snap {
         if let Some(rest) = snap_geometry.settle(needle, needle_in_jaw) {
             let clearance = (snap_geometry.groove_width - needle.wire_diameter).max(0.0);
@@ -195,7 +180,12 @@ pub(crate) fn close_on(
         }
     }
     let Some(flat) = snap_geometry.settle_flat(needle, needle_in_jaw) else {
-        return Err(MissReason::NotBetweenJaws);
+        let in_plane = snap_geometry.in_plane_rotation(needle, &local);
+        return Err(if in_plane.abs() > snap_geometry.max_in_plane() {
+            MissReason::TooSkewed
+        } else {
+            MissReason::NotBetweenJaws
+        });
     };
     let pose = if has_snap {
         flat
@@ -220,17 +210,23 @@ pub(crate) fn close_on(
 mod tests {
     use super::*;
 
-    #[test]
-    fn snap_seats_flat_keeps() {
+    /// The default needle and jaw, the rest pose at s = 1 and that pose turned by `angle` about
+    /// the jaw axis `axis` through the grasp point.
+    fn turned(
+        axis: nalgebra::Unit<Vector3<f64>>,
+        angle: f64,
+    ) -> (SutureNeedle, SnapJaw, Isometry3<f64>, Isometry3<f64>) {
         let n = SutureNeedle::default();
         let j = SnapJaw::default();
         let rest = j.needle_in_jaw(&n, 1.0).unwrap();
         let g = rest * n.point_at(1.0);
-        let pert = rotate_about(
-            &rest,
-            &g,
-            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 0.3),
-        );
+        let pert = rotate_about(&rest, &g, UnitQuaternion::from_axis_angle(&axis, angle));
+        (n, j, rest, pert)
+    }
+
+    #[test]
+    fn snap_seats_flat_keeps() {
+        let (n, j, rest, pert) = turned(Vector3::x_axis(), 0.3);
         let mut noise = SeededNoise::new(1, 1);
         let snap = close_on(&j, true, &GraspConfig::snap(), &n, &pert, &mut noise).unwrap();
         assert!(snap.seated);
@@ -252,19 +248,26 @@ mod tests {
 
     #[test]
     fn snap_outside_region_pinches_unseated() {
-        let n = SutureNeedle::default();
-        let j = SnapJaw::default();
-        let rest = j.needle_in_jaw(&n, 1.0).unwrap();
-        let g = rest * n.point_at(1.0);
         // 50° tilt: beyond max_tilt (35°) but still between the faces
-        let pert = rotate_about(
-            &rest,
-            &g,
-            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 0.87),
-        );
+        let (n, j, rest, pert) = turned(Vector3::x_axis(), 0.87);
         let mut noise = SeededNoise::new(1, 1);
         let r = close_on(&j, true, &GraspConfig::snap(), &n, &pert, &mut noise).unwrap();
         assert!(!r.seated);
         assert!(r.needle_in_jaw.rotation.angle_to(&rest.rotation) > 0.8);
+    }
+
+    #[test]
+    fn in_plane_turn_beyond_the_hal_limit_is_too_skewed() {
+        // the HAL squeezes in-plane turns up to atan(8/6) = 53.1° flat, for both jaw kinds
+        let mut noise = SeededNoise::new(1, 1);
+        for snap in [true, false] {
+            let (n, j, _, ok) = turned(Vector3::z_axis(), 45f64.to_radians());
+            assert!(close_on(&j, snap, &GraspConfig::snap(), &n, &ok, &mut noise).is_ok());
+            let (n, j, _, bad) = turned(Vector3::z_axis(), 60f64.to_radians());
+            assert_eq!(
+                close_on(&j, snap, &GraspConfig::snap(), &n, &bad, &mut noise).unwrap_err(),
+                MissReason::TooSkewed
+            );
+        }
     }
 }

@@ -196,7 +196,7 @@ impl Default for WorldConfig {
         let snap = SnapJaw::default();
         let grasp_s = snap
             .graspable_range(&needle)
-            .map(|r| r.0 + 0.05)
+            .map(|r| r.0 + mts_fsm::GRASP_MARGIN_RAD)
             .unwrap_or(0.35);
         Self {
             seed: 1,
@@ -607,7 +607,11 @@ impl World {
         let closed = [holds[0].is_some(), holds[1].is_some()];
         let mut reg_noise = SeededNoise::new(cfg.seed, 100);
         let true_reg = [0, 1].map(|i| cfg.arms[i].base_in_world.inverse() * cfg.camera_in_world);
-        let est = [0, 1].map(|i| reg_noise.pose(&cfg.registration_error) * true_reg[i]);
+        // the error is a small pose about the workspace centre (W's origin): see `registration`
+        let est = [0, 1].map(|i| {
+            let e = reg_noise.pose(&cfg.registration_error);
+            (e * cfg.arms[i].base_in_world).inverse() * cfg.camera_in_world
+        });
         let registration = Registration {
             robots: [cfg.arms[0].name.clone(), cfg.arms[1].name.clone()],
             true_left_camera_in_base: true_reg,

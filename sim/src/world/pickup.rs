@@ -41,28 +41,21 @@ pub struct ReportRow {
     pub success: f64,
 }
 
+const fn row(label: &'static str, std: [f64; 6], success: f64) -> ReportRow {
+    ReportRow {
+        label,
+        std,
+        success,
+    }
+}
+
 /// Table 7.2 of the report.
+#[rustfmt::skip]
 pub const REPORT_TABLE_7_2: [ReportRow; 4] = [
-    ReportRow {
-        label: "stationary, without SNAP",
-        std: [1.434, 2.511, 4.838, 7.584, 6.472, 20.547],
-        success: 1.0,
-    },
-    ReportRow {
-        label: "stationary, with SNAP",
-        std: [0.199, 0.158, 0.177, 0.926, 1.094, 0.664],
-        success: 1.0,
-    },
-    ReportRow {
-        label: "perturbed, without SNAP",
-        std: [2.01, 2.59, 5.95, 15.54, 12.74, 7.62],
-        success: 1.0,
-    },
-    ReportRow {
-        label: "perturbed, with SNAP",
-        std: [5.55, 3.97, 6.34, 1.58, 1.15, 1.19],
-        success: 0.9166,
-    },
+    row("stationary, without SNAP", [1.434, 2.511, 4.838, 7.584, 6.472, 20.547], 1.0),
+    row("stationary, with SNAP", [0.199, 0.158, 0.177, 0.926, 1.094, 0.664], 1.0),
+    row("perturbed, without SNAP", [2.01, 2.59, 5.95, 15.54, 12.74, 7.62], 1.0),
+    row("perturbed, with SNAP", [5.55, 3.97, 6.34, 1.58, 1.15, 1.19], 0.9166),
 ];
 
 /// How the grasp pose is commanded.
