@@ -1,6 +1,8 @@
 //! `mts-sim run`: the command line of the main job.
 
-use super::trial::{run_trials, ArmBackend, PerceptionBackend, PlannerBackend, RunOptions};
+use super::trial::{
+    run_trials_observed, ArmBackend, PerceptionBackend, PlannerBackend, RunOptions, TrialProgress,
+};
 use std::path::PathBuf;
 
 /// Options of `mts-sim run`.
@@ -122,22 +124,51 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let bar = indicatif::ProgressBar::new(opts.trials as u64);
     bar.set_style(
         indicatif::ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:30}] {pos}/{len} trials {msg}",
+            "{elapsed_precise} [{bar:20}] {pos}/{len} trials {wide_msg}",
         )
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
-    let results = run_trials(&opts, &|r| {
-        bar.inc(1);
-        bar.set_message(format!(
-            "last: trial {} {} {}/{} throws, {:.0} s simulated in {:.1} s",
-            r.trial + 1,
-            if r.success { "success" } else { "failure" },
-            r.throws_completed,
-            r.throws_attempted,
-            r.sim_time,
-            r.wall_time
-        ));
-    })?;
+    let running = std::sync::Mutex::new(std::collections::BTreeMap::<usize, TrialProgress>::new());
+    let observe = |p: &TrialProgress| {
+        let mut m = running.lock().unwrap_or_else(|e| e.into_inner());
+        m.insert(p.trial, p.clone());
+        let line: Vec<String> = m
+            .values()
+            .map(|p| {
+                format!(
+                    "trial {}: throw {}/4 {} at {:.0} s",
+                    p.trial + 1,
+                    p.throw + 1,
+                    p.state,
+                    p.sim_time
+                )
+            })
+            .collect();
+        bar.set_message(line.join(" | "));
+    };
+    let done = |r: &super::trial::TrialResult| {
+        running
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .remove(&r.trial);
+    };
+    let results = run_trials_observed(
+        &opts,
+        &|r| {
+            done(r);
+            bar.inc(1);
+            bar.println(format!(
+                "trial {}: {}, {}/{} throws, {:.0} s simulated in {:.1} s wall",
+                r.trial + 1,
+                if r.success { "success" } else { "failure" },
+                r.throws_completed,
+                r.throws_attempted,
+                r.sim_time,
+                r.wall_time
+            ));
+        },
+        &observe,
+    )?;
     bar.finish_and_clear();
     let text = super::report::write_outputs(&args.out, &opts, &results)?;
     println!("{text}");

@@ -4,7 +4,7 @@
 //! [`DriverLab::start`] builds the rig of the report's set-up (PSM1 on boards 6 and 7, PSM2 on
 //! boards 8 and 9, Ethernet-only, served per board at `base + id` on UDP port 1394, the
 //! addressing of a real rig), attaches a [`PsmPlant`](crate::plant::PsmPlant) to each arm's
-//! channels, starts the driver's IO loop (`IoPort`) on the lockstep clock, powers, biases and
+//! channels, starts the driver's IO loop (`IoPort`) on the gated lockstep clock, powers, biases and
 //! homes both arms and moves each tool tip to where the task starts. The state machine then
 //! drives the two [`Psm`]s through the HAL like any other arm; the runner reads the *true* tool
 //! tip from each plant (not what the driver believes) to move the needle in the world.
@@ -184,7 +184,7 @@ impl DriverLab {
                 ClockMode::Lockstep {
                     period: Duration::from_secs_f64(period),
                 },
-                LoopOptions::lockstep(),
+                LoopOptions::gated(),
             )
         };
         let sim = boards::shared(rig, board_clock);

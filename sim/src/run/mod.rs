@@ -36,6 +36,6 @@ pub mod trial;
 
 pub use report::{write_outputs, Summary};
 pub use trial::{
-    run_trial, run_trials, ArmBackend, PerceptionBackend, PlannerBackend, RunError, RunOptions,
-    TrialResult,
+    run_trial, run_trial_observed, run_trials, run_trials_observed, ArmBackend, PerceptionBackend,
+    PlannerBackend, RunError, RunOptions, TrialProgress, TrialResult,
 };

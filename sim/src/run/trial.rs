@@ -268,12 +268,37 @@ fn tool_pose(base: &Point3<f64>, tip: &Point3<f64>) -> Isometry3<f64> {
     )
 }
 
+/// Where a running trial is, reported about once per simulated second.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrialProgress {
+    /// Trial number (0-based).
+    pub trial: usize,
+    /// Current throw (0-based).
+    pub throw: usize,
+    /// The state machine's state, e.g. `s2 insert/follow`.
+    pub state: String,
+    /// Simulated time, s.
+    pub sim_time: f64,
+}
+
 /// Runs one trial.
 ///
 /// # Errors
 /// [`RunError`] if the simulated lab cannot be set up; anything that goes wrong during the task
 /// is part of the result.
 pub fn run_trial(opts: &RunOptions, trial: usize) -> Result<TrialResult, RunError> {
+    run_trial_observed(opts, trial, &|_| {})
+}
+
+/// [`run_trial`], calling `observe` about once per simulated second.
+///
+/// # Errors
+/// As [`run_trial`].
+pub fn run_trial_observed(
+    opts: &RunOptions,
+    trial: usize,
+    observe: &dyn Fn(&TrialProgress),
+) -> Result<TrialResult, RunError> {
     opts.validate()?;
     let wall = Instant::now();
     let seed = opts.seed.wrapping_add(trial as u64);
@@ -484,10 +509,20 @@ pub fn run_trial(opts: &RunOptions, trial: usize) -> Result<TrialResult, RunErro
     // --- lockstep loop
     let mut last_throw = usize::MAX;
     let roles = [Role::Right, Role::Left];
+    let mut next_report = 0.0;
     loop {
         let status = task.step();
         stepper.advance(Duration::from_secs_f64(period));
         let t = dyn_clock.now().as_secs_f64();
+        if t >= next_report {
+            next_report = t + 1.0;
+            observe(&TrialProgress {
+                trial,
+                throw: task.current_throw(),
+                state: task.state_label(),
+                sim_time: t,
+            });
+        }
         // the world's next throw target comes from the plan (camera frame → world frame)
         let k = task.current_throw();
         if k != last_throw {
@@ -561,6 +596,18 @@ pub fn run_trials(
     opts: &RunOptions,
     progress: &(dyn Fn(&TrialResult) + Sync),
 ) -> Result<Vec<TrialResult>, RunError> {
+    run_trials_observed(opts, progress, &|_| {})
+}
+
+/// [`run_trials`], also calling `observe` with each running trial's progress.
+///
+/// # Errors
+/// The first set-up error of any trial.
+pub fn run_trials_observed(
+    opts: &RunOptions,
+    progress: &(dyn Fn(&TrialResult) + Sync),
+    observe: &(dyn Fn(&TrialProgress) + Sync),
+) -> Result<Vec<TrialResult>, RunError> {
     let jobs = opts.jobs.max(1).min(opts.trials.max(1));
     let next = std::sync::atomic::AtomicUsize::new(0);
     let results: Mutex<Vec<Result<TrialResult, RunError>>> = Mutex::new(Vec::new());
@@ -571,7 +618,7 @@ pub fn run_trials(
                 if k >= opts.trials {
                     break;
                 }
-                let r = run_trial(opts, k);
+                let r = run_trial_observed(opts, k, observe);
                 if let Ok(t) = &r {
                     progress(t);
                 }
