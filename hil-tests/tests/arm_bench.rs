@@ -13,7 +13,7 @@
 //!   127.0.0.106/107:1394 for `ARM_SERVE_S` seconds (default 30), for `examples/circle.rs`.
 
 use dvrk_driver::arm::kinematics::PsmKinematics;
-use dvrk_driver::arm::link::UdpLink;
+use dvrk_driver::arm::link::{LinkError, RtLink, UdpLink};
 use dvrk_driver::arm::psm::{IoPort, LoopOptions, Psm};
 use dvrk_driver::arm::ArmConfig;
 use mts_hal::{Arm, Clock, OperatingState, StateCommand};
@@ -94,12 +94,55 @@ fn lockstep() -> ClockMode {
     }
 }
 
-#[test]
-#[ignore]
-fn lockstep_speed() {
-    let (_sim, server, cfgs) = serve(20, 2, lockstep(), 0, false);
-    let link = UdpLink::new(Ipv4Addr::new(127, 0, 20, 100), 1394).unwrap();
-    let (port, mut arms) = IoPort::start(Box::new(link), cfgs, LoopOptions::lockstep()).unwrap();
+/// A link that does the real-time reads one board at a time (the `RtLink` defaults): what the
+/// IO loop did before it pipelined the reads.
+struct OneAtATime(UdpLink);
+
+impl RtLink for OneAtATime {
+    fn read_block(&mut self, board: u8, out: &mut [u8]) -> Result<(), LinkError> {
+        self.0.read_block(board, out)
+    }
+    fn write_block(&mut self, board: u8, data: &[u8]) -> Result<(), LinkError> {
+        self.0.write_block(board, data)
+    }
+    fn write_quadlet(&mut self, board: u8, addr: u16, value: u32) -> Result<(), LinkError> {
+        self.0.write_quadlet(board, addr, value)
+    }
+    fn write_broadcast(&mut self, via: u8, data: &[u8]) -> Result<(), LinkError> {
+        self.0.write_broadcast(via, data)
+    }
+    fn set_timeout(&mut self, timeout: Duration) {
+        self.0.set_timeout(timeout)
+    }
+}
+
+/// CPU time (user + system) of this process so far, s (from /proc/self/stat; 0 if unreadable).
+fn cpu_time() -> f64 {
+    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else {
+        return 0.0;
+    };
+    // fields after the ")" that ends the command name: state is field 3, utime 14, stime 15
+    let rest = stat.rsplit(')').next().unwrap_or("");
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks = |i: usize| {
+        f.get(i - 3)
+            .and_then(|v| v.parse::<f64>().ok())
+            .unwrap_or(0.0)
+    };
+    (ticks(14) + ticks(15)) / 100.0
+}
+
+/// Simulated seconds per wall second and per CPU second (host IO thread + board server, the
+/// whole process) of two PSMs moving for 5 s of loop time, and wall µs per cycle.
+fn lockstep_rate(net: u8, pipelined: bool) -> (f64, f64, f64) {
+    let (_sim, server, cfgs) = serve(net, 2, lockstep(), 0, false);
+    let udp = UdpLink::new(Ipv4Addr::new(127, 0, net, 100), 1394).unwrap();
+    let link: Box<dyn RtLink> = if pipelined {
+        Box::new(udp)
+    } else {
+        Box::new(OneAtATime(udp))
+    };
+    let (port, mut arms) = IoPort::start(link, cfgs, LoopOptions::lockstep()).unwrap();
     home_all(&mut arms);
     let s0 = port.stats();
     let clock = port.clock();
@@ -110,20 +153,45 @@ fn lockstep_speed() {
     for (a, g) in arms.iter_mut().zip(goal) {
         a.move_jp(&g).unwrap();
     }
+    let cpu0 = cpu_time();
     clock.sleep(Duration::from_secs(5));
+    let cpu = cpu_time() - cpu0;
     let s1 = port.stats();
     let sim_s = s1.loop_time - s0.loop_time;
     let wall_s = s1.wall_time - s0.wall_time;
-    println!(
-        "lockstep, 2 PSMs / 4 QLA over UDP: {:.2} sim s in {:.2} wall s = {:.1}x real time ({:.1} µs per cycle)",
-        sim_s,
-        wall_s,
-        sim_s / wall_s,
-        wall_s / (s1.cycles - s0.cycles) as f64 * 1e6
-    );
     assert!(sim_s > 4.9);
     port.stop();
     server.shutdown();
+    (
+        sim_s / wall_s,
+        sim_s / cpu.max(1e-3),
+        wall_s / (s1.cycles - s0.cycles) as f64 * 1e6,
+    )
+}
+
+#[test]
+#[ignore]
+fn lockstep_speed() {
+    // both variants in one run, alternated, so that the machine's load hits them alike
+    let mut rows = Vec::new();
+    for (k, pipelined) in [false, true, false, true].into_iter().enumerate() {
+        let (x, xc, us) = lockstep_rate(20 + k as u8, pipelined);
+        println!(
+            "lockstep, 2 PSMs / 4 QLA over UDP, {} reads: {x:.1}x real time ({us:.1} µs per cycle), {xc:.1} sim s per CPU s",
+            if pipelined { "pipelined" } else { "one-at-a-time" }
+        );
+        rows.push((pipelined, x));
+    }
+    let mean = |p: bool| {
+        let v: Vec<f64> = rows.iter().filter(|r| r.0 == p).map(|r| r.1).collect();
+        v.iter().sum::<f64>() / v.len() as f64
+    };
+    println!(
+        "lockstep speed: pipelined {:.1}x, one-at-a-time {:.1}x real time: ratio {:.2}",
+        mean(true),
+        mean(false),
+        mean(true) / mean(false)
+    );
 }
 
 fn wall_run(
