@@ -125,6 +125,22 @@ fn serve_on(sim: &SharedSim, base: Ipv4Addr, mode: UdpMode) -> (ServerHandle, u1
     panic!("no free UDP port for the library-compatible server");
 }
 
+/// One PSM with the default (noisy) plant at 127.0.`net`.100+id, lockstep, homed.
+fn homed_arm(net: u8) -> (Bench, Psm) {
+    let b = bench(
+        net,
+        1,
+        lockstep(),
+        |_| PsmPlantConfig::default(),
+        |_| {},
+        |l| Box::new(l),
+        LoopOptions::lockstep(),
+    );
+    let mut arm = b.arms[0].clone();
+    home(&mut arm);
+    (b, arm)
+}
+
 fn lockstep() -> ClockMode {
     ClockMode::Lockstep {
         period: Duration::from_secs_f64(PERIOD),
@@ -444,17 +460,8 @@ fn ten_percent_loss_is_tolerated_and_disable_ends_safe() {
 
 #[test]
 fn stuck_encoder_faults_on_pot_mismatch() {
-    let b = bench(
-        4,
-        1,
-        lockstep(),
-        |_| PsmPlantConfig::default(),
-        |_| {},
-        |l| Box::new(l),
-        LoopOptions::lockstep(),
-    );
-    let arm = &mut b.arms[0].clone();
-    home(arm);
+    let (b, mut arm) = homed_arm(4);
+    let arm = &mut arm;
     b.plants[0].set_stuck_encoder(0, true);
     let mut g = arm.setpoint_js().unwrap().position;
     g[0] += 0.3;
@@ -472,17 +479,8 @@ fn stuck_encoder_faults_on_pot_mismatch() {
 
 #[test]
 fn over_current_faults() {
-    let b = bench(
-        5,
-        1,
-        lockstep(),
-        |_| PsmPlantConfig::default(),
-        |_| {},
-        |l| Box::new(l),
-        LoopOptions::lockstep(),
-    );
-    let arm = &mut b.arms[0].clone();
-    home(arm);
+    let (b, mut arm) = homed_arm(5);
+    let arm = &mut arm;
     boards::lock(&b.sim)
         .rig_mut()
         .board_mut(0)
