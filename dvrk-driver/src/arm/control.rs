@@ -29,7 +29,8 @@ use nalgebra::{Isometry3, Translation3};
 pub const MAX_ARM_BOARDS: usize = 4;
 /// Register writes the controller may ask for in one cycle.
 pub const MAX_QUADLET_WRITES: usize = MAX_ARM_BOARDS;
-/// Linear acceleration of Cartesian trajectories, m/s².
+/// Peak linear acceleration of Cartesian trajectories, m/s² (profiles are jerk-limited:
+/// [`Profile`]).
 pub const CARTESIAN_LINEAR_ACCEL: f64 = 0.2;
 /// Angular acceleration of Cartesian trajectories, rad/s².
 pub const CARTESIAN_ANGULAR_ACCEL: f64 = 2.0;
@@ -279,38 +280,38 @@ pub struct Snapshot {
     pub ik_failed: bool,
 }
 
-/// Normalised acceleration-limited (trapezoidal) profile of a path parameter s: 0 → 1.
+/// Normalised jerk-limited profile of a path parameter s: 0 → 1 (a "modified trapezoid").
+///
+/// The rate ds/dt rises from 0 to its peak along a half cosine, cruises, and falls along a half
+/// cosine: the acceleration is continuous (a sine arc, peak `a`), so the jerk is bounded, at
+/// most `2 a² / v_peak` (π²·v_peak / (2 t_ramp²)). A ramp lasts `t_ramp = π v_peak / (2a)` and
+/// covers `v_peak t_ramp / 2`, as a linear ramp of the same duration would. When the path is
+/// too short to reach `v`, the peak rate is `sqrt(2a/π)` and there is no cruise.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Profile {
     t0: f64,
     ta: f64,
     tc: f64,
-    a: f64,
     v: f64,
 }
 
 impl Profile {
-    /// A profile starting at `t0` with peak rate `v` (1/s) and acceleration `a` (1/s²).
+    /// A profile starting at `t0` with peak rate at most `v` (1/s) and peak acceleration `a`
+    /// (1/s²).
     pub fn new(t0: f64, v: f64, a: f64) -> Self {
         let (v, a) = (v.max(1e-9), a.max(1e-9));
-        if v * v / a >= 1.0 {
-            let ta = (1.0 / a).sqrt();
-            Self {
-                t0,
-                ta,
-                tc: 0.0,
-                a,
-                v: a * ta,
-            }
+        let half_pi = std::f64::consts::FRAC_PI_2;
+        // both ramps together cover π v² / (2a)
+        let (v, tc) = if half_pi * v * v / a >= 1.0 {
+            ((a / half_pi).sqrt(), 0.0)
         } else {
-            let ta = v / a;
-            Self {
-                t0,
-                ta,
-                tc: (1.0 - v * ta) / v,
-                a,
-                v,
-            }
+            (v, (1.0 - half_pi * v * v / a) / v)
+        };
+        Self {
+            t0,
+            ta: half_pi * v / a,
+            tc,
+            v,
         }
     }
     /// Total duration, s.
@@ -321,17 +322,30 @@ impl Profile {
     pub fn end(&self) -> f64 {
         self.t0 + self.duration()
     }
+    /// Largest |d³s/dt³| of the profile, 1/s³.
+    pub fn max_jerk(&self) -> f64 {
+        let w = std::f64::consts::PI / self.ta;
+        self.v * w * w / 2.0
+    }
     /// `(s, ds/dt)` at time `t`.
     pub fn at(&self, t: f64) -> (f64, f64) {
         let t = (t - self.t0).max(0.0);
-        let (ta, tc, a, v) = (self.ta, self.tc, self.a, self.v);
+        let (ta, tc, v) = (self.ta, self.tc, self.v);
+        let w = std::f64::consts::PI / ta;
+        // distance and rate `r` into a ramp from rest
+        let ramp = |r: f64| {
+            (
+                0.5 * v * (r - (w * r).sin() / w),
+                0.5 * v * (1.0 - (w * r).cos()),
+            )
+        };
         if t < ta {
-            (0.5 * a * t * t, a * t)
+            ramp(t)
         } else if t < ta + tc {
-            (0.5 * a * ta * ta + v * (t - ta), v)
+            (0.5 * v * ta + v * (t - ta), v)
         } else if t < 2.0 * ta + tc {
-            let r = 2.0 * ta + tc - t;
-            (1.0 - 0.5 * a * r * r, a * r)
+            let (d, sd) = ramp(2.0 * ta + tc - t);
+            (1.0 - d, sd)
         } else {
             (1.0, 0.0)
         }
@@ -1200,16 +1214,37 @@ mod tests {
             let p = Profile::new(1.0, v, a);
             let mut prev = p.at(1.0);
             assert_eq!(prev, (0.0, 0.0));
+            let h = 1e-4;
             let mut t = 1.0;
+            let mut prev_acc = 0.0;
+            let jerk = p.max_jerk();
             while t < p.end() + 0.1 {
-                t += 1e-3;
+                t += h;
                 let (s, sd) = p.at(t);
                 assert!(sd <= v + 1e-9 && sd >= -1e-12, "{v} {a} {t} {sd}");
-                assert!((sd - prev.1).abs() <= a * 1e-3 + 1e-9);
+                let acc = (sd - prev.1) / h;
+                assert!(
+                    acc.abs() <= a * (1.0 + 1e-6) + 1e-9,
+                    "{v} {a} {t}: accel {acc}"
+                );
+                // continuous acceleration: the jerk stays bounded (finite differences)
+                assert!(
+                    (acc - prev_acc).abs() <= jerk * h * 1.01 + 1e-6,
+                    "{v} {a} {t}: jerk {}",
+                    (acc - prev_acc) / h
+                );
+                // s is the integral of ds/dt (trapezoid rule, error ≤ h³·jerk/12)
+                let err = (s - prev.0 - 0.5 * h * (sd + prev.1)).abs();
+                assert!(
+                    err <= h * h * h * jerk / 12.0 * 1.1 + 1e-12,
+                    "{v} {a} {t}: {err}"
+                );
                 assert!(s >= prev.0 - 1e-12 && s <= 1.0 + 1e-12);
                 prev = (s, sd);
+                prev_acc = acc;
             }
             assert_eq!(p.at(p.end() + 1.0), (1.0, 0.0));
+            assert!(jerk <= 2.0 * a * a / v.min((a / std::f64::consts::FRAC_PI_2).sqrt()) * 1.0001);
         }
     }
 
