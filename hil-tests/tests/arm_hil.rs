@@ -561,15 +561,15 @@ fn link_death_faults_and_the_watchdog_turns_the_amps_off() {
         .all(|b| b.watchdog_timed_out()));
 }
 
-/// One gated run of two PSMs with noisy sensors: the loop only moves when the test sleeps on
-/// the port's clock. Returns every measured joint position (as bits) sampled every 5 ms of
+/// One gated run of two PSMs with noisy sensors, served in `mode`: the loop only moves when
+/// the test sleeps on the port's clock. Returns every measured joint position (as bits) sampled every 5 ms of
 /// loop time, the loop time and the cycle count at the end.
-fn gated_run(net: u8) -> (Vec<u64>, Duration, u64) {
+fn gated_run(net: u8, mode: UdpMode) -> (Vec<u64>, Duration, u64) {
     let mut b = bench_with(
         net,
         2,
         lockstep(),
-        UdpMode::LibraryCompatible,
+        mode,
         |k| PsmPlantConfig {
             seed: 50 + k as u64,
             ..Default::default()
@@ -648,8 +648,9 @@ fn gated_run(net: u8) -> (Vec<u64>, Duration, u64) {
 
 #[test]
 fn gated_clock_is_deterministic() {
-    let (a, ta, ca) = gated_run(11);
-    let (b, tb, cb) = gated_run(12);
+    // one wildcard socket, then one socket per board (served by one thread): the same bits
+    let (a, ta, ca) = gated_run(11, UdpMode::LibraryCompatible);
+    let (b, tb, cb) = gated_run(12, UdpMode::PerBoard);
     assert_eq!((ta, ca), (tb, cb));
     assert_eq!(a.len(), b.len());
     let first = a.iter().zip(&b).position(|(x, y)| x != y);

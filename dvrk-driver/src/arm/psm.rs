@@ -18,11 +18,11 @@
 //!   [`Psm`] inboxes, hands them to the controllers and publishes the snapshot (no IO cycle
 //!   runs, no time passes), so a caller that polls `operating_state()` until its command was
 //!   accepted never deadlocks. A task that only moves time through the port's clock then gets
-//!   bit-identical results on every run, whatever the machine's speed or load, provided the
-//!   boards' lockstep clock is deterministic too: serve the simulated boards through one
-//!   socket (`mts_sim::boards::UdpMode::LibraryCompatible`, or in-process) so that requests to
-//!   different boards are handled in the order they were sent, and use the broadcast write
-//!   (the default). Reads get a generous timeout (`LoopOptions::read_timeout`) so that a
+//!   bit-identical results on every run, whatever the machine's speed or load, against the
+//!   simulated boards of `mts_sim::boards` on their lockstep clock (any UDP serving mode: their
+//!   servers handle a host's requests in the order it sent them, and the boards only advance
+//!   on reads; `hil-tests/tests/arm_hil.rs` checks that per-board and wildcard serving give
+//!   the same bits). Reads get a generous timeout (`LoopOptions::read_timeout`) so that a
 //!   loaded machine does not turn into lost cycles.
 //!
 //! Each [`Psm`] implements [`mts_hal::Arm`] and [`mts_hal::Gripper`]; it is `Clone + Send +
