@@ -155,6 +155,15 @@ pub struct ServerHandle {
 }
 
 impl ServerHandle {
+    /// A handle with no threads yet whose threads stop when `stop` is set.
+    fn stopped_by(stop: &Arc<AtomicBool>) -> Self {
+        Self {
+            stop: stop.clone(),
+            threads: Vec::new(),
+            endpoints: Vec::new(),
+            notes: Vec::new(),
+        }
+    }
     /// What is served: (board id, endpoint) pairs, e.g. `(1, "udp 127.0.0.101:1394")`.
     pub fn endpoints(&self) -> &[(u8, String)] {
         &self.endpoints
@@ -202,12 +211,7 @@ pub fn serve_udp(sim: &SharedSim, cfg: UdpConfig) -> io::Result<ServerHandle> {
         )
     };
     let stop = Arc::new(AtomicBool::new(false));
-    let mut h = ServerHandle {
-        stop: stop.clone(),
-        threads: Vec::new(),
-        endpoints: Vec::new(),
-        notes: Vec::new(),
-    };
+    let mut h = ServerHandle::stopped_by(&stop);
     match cfg.mode {
         UdpMode::PerBoard => {
             let served: Vec<u8> = match topology {
@@ -446,12 +450,7 @@ pub fn serve_raw(sim: &SharedSim, iface: &str) -> io::Result<ServerHandle> {
         Topology::Bridge => vec![hub],
     };
     let stop = Arc::new(AtomicBool::new(false));
-    let mut h = ServerHandle {
-        stop: stop.clone(),
-        threads: Vec::new(),
-        endpoints: Vec::new(),
-        notes: Vec::new(),
-    };
+    let mut h = ServerHandle::stopped_by(&stop);
     for &id in &served {
         let m = board_mac(id);
         h.endpoints.push((
@@ -578,12 +577,7 @@ where
     C: embedded_can::nb::Can + Send + 'static,
 {
     let stop = Arc::new(AtomicBool::new(false));
-    let mut h = ServerHandle {
-        stop: stop.clone(),
-        threads: Vec::new(),
-        endpoints: Vec::new(),
-        notes: Vec::new(),
-    };
+    let mut h = ServerHandle::stopped_by(&stop);
     {
         let g = lock(sim);
         for b in g.rig().boards() {
