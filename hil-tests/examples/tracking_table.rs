@@ -232,14 +232,14 @@ fn camera_text(c: &mts_hal::CameraModel) -> String {
     )
 }
 
-/// Writes `n` cases per occlusion level (0 %, 30 %, 60 %) to `dir` for the tracker's
+/// Writes `n` cases per occlusion level (0 %, 30 %, 60 %) in `look` to `dir` for the tracker's
 /// `frames_accuracy` example: `calibration.txt` (left and right camera: width height fx fy cx cy
 /// k1 k2 p1 p2 k3; then `left_in_right` as tx ty tz qx qy qz qw), `cases.txt` (file, occlusion,
 /// truth, prior), and `NNNN.rgb` (left then right RGB8 bytes).
 ///
 /// # Errors
 /// Renderer and I/O errors.
-pub fn dump(dir: &std::path::Path, n: usize) -> Result<(), Box<dyn std::error::Error>> {
+pub fn dump(dir: &std::path::Path, n: usize, look: Look) -> Result<(), Box<dyn std::error::Error>> {
     use std::io::Write;
     std::fs::create_dir_all(dir)?;
     let rig = StereoRig::report_default();
@@ -379,9 +379,15 @@ pub fn table_7_1(
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let raw: Vec<String> = std::env::args().skip(1).collect();
     if raw.first().map(String::as_str) == Some("dump") {
-        let dir = raw.get(1).ok_or("usage: tracking_table dump DIR [N]")?;
+        let dir = raw
+            .get(1)
+            .ok_or("usage: tracking_table dump DIR [N] [clutter]")?;
         let n = raw.get(2).and_then(|a| a.parse().ok()).unwrap_or(30);
-        return dump(std::path::Path::new(dir), n);
+        let look = match raw.get(3).map(String::as_str) {
+            Some("clutter") => Look::Clutter,
+            _ => Look::Nominal,
+        };
+        return dump(std::path::Path::new(dir), n, look);
     }
     let args: Vec<usize> = std::env::args()
         .skip(1)
