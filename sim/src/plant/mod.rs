@@ -203,7 +203,10 @@ pub struct TrueState {
 
 #[derive(Debug, Default)]
 struct Shared {
+    /// Published by every step without `tip_in_base`, which the reader computes from the
+    /// joints with `kin` (the plant steps several times per control period; FK once per read).
     truth: Option<TrueState>,
+    kin: Option<PsmKinematics>,
     stuck: [Option<i64>; PSM_ACTUATORS],
     stick_request: [bool; PSM_ACTUATORS],
 }
@@ -217,6 +220,12 @@ impl PlantHandle {
     /// The true state after the last step.
     pub fn truth(&self) -> TrueState {
         let g = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        if let (Some(mut t), Some(kin)) = (g.truth, g.kin) {
+            let mut q6 = [0.0; PSM_JOINTS];
+            q6.copy_from_slice(&t.joints[..PSM_JOINTS]);
+            t.tip_in_base = kin.forward(&q6);
+            return t;
+        }
         g.truth.unwrap_or(TrueState {
             joints: [0.0; PSM_ACTUATORS],
             joint_velocities: [0.0; PSM_ACTUATORS],
@@ -244,7 +253,6 @@ impl PlantHandle {
 pub struct PsmPlant {
     cfg: PsmPlantConfig,
     io: ArmIo,
-    kin: PsmKinematics,
     limits: [(f64, f64); PSM_ACTUATORS],
     torque_per_amp: [f64; PSM_ACTUATORS],
     inertia: [f64; PSM_ACTUATORS],
@@ -284,7 +292,6 @@ impl PsmPlant {
         let rng = ChaCha8Rng::seed_from_u64(cfg.seed);
         let mut p = Self {
             io: arm_io,
-            kin: io.kinematics,
             limits,
             torque_per_amp,
             inertia,
@@ -295,7 +302,10 @@ impl PsmPlant {
             cur_err: [0.0; PSM_ACTUATORS],
             rng,
             time: 0.0,
-            shared: PlantHandle(Arc::new(Mutex::new(Shared::default()))),
+            shared: PlantHandle(Arc::new(Mutex::new(Shared {
+                kin: Some(io.kinematics),
+                ..Default::default()
+            }))),
             sense: [ActuatorSense::default(); PSM_ACTUATORS],
             cfg,
         };
@@ -418,12 +428,11 @@ impl PsmPlant {
         let q = self.true_joints();
         let mut sensed_vel = [0.0; PSM_ACTUATORS];
         self.io.actuator_to_joint(&self.vel, &mut sensed_vel);
-        let mut q6 = [0.0; PSM_JOINTS];
-        q6.copy_from_slice(&q[..PSM_JOINTS]);
         shared.truth = Some(TrueState {
             joints: q,
             joint_velocities: sensed_vel,
-            tip_in_base: self.kin.forward(&q6),
+            // computed by `PlantHandle::truth`
+            tip_in_base: Isometry3::identity(),
             jaw: q[PSM_JOINTS],
             actuators: self.pos,
             currents: self.cur,
