@@ -256,26 +256,20 @@ pub fn dump(dir: &std::path::Path, n: usize, look: Look) -> Result<(), Box<dyn s
     let mut list = std::fs::File::create(dir.join("cases.txt"))?;
     let mut k = 0usize;
     for occ in [0.0, 0.3, 0.6] {
-        cases(
-            n,
-            occ,
-            17 + (occ * 10.0) as u64,
-            Look::Nominal,
-            |_, case| {
-                let name = format!("{k:04}.rgb");
-                let mut f = std::io::BufWriter::new(std::fs::File::create(dir.join(&name))?);
-                f.write_all(&case.frame.left.data)?;
-                f.write_all(&case.frame.right.data)?;
-                writeln!(
-                    list,
-                    "{name} {occ} {} {}",
-                    iso_text(&case.truth),
-                    iso_text(&case.prior)
-                )?;
-                k += 1;
-                Ok(())
-            },
-        )?;
+        cases(n, occ, 17 + (occ * 10.0) as u64, look, |_, case| {
+            let name = format!("{k:04}.rgb");
+            let mut f = std::io::BufWriter::new(std::fs::File::create(dir.join(&name))?);
+            f.write_all(&case.frame.left.data)?;
+            f.write_all(&case.frame.right.data)?;
+            writeln!(
+                list,
+                "{name} {occ} {} {}",
+                iso_text(&case.truth),
+                iso_text(&case.prior)
+            )?;
+            k += 1;
+            Ok(())
+        })?;
     }
     Ok(())
 }
