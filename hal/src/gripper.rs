@@ -619,7 +619,9 @@ mod tests {
         assert!(snap.settle_flat(&n, &along(2.9e-3)).is_some());
         assert!(snap.settle_flat(&n, &along(3.1e-3)).is_none());
         // the back face lies on the same physical face (read mirrored, the bounds swap)
-        let back = snap.needle_in_jaw_facing(&n, 1.0, NeedleFace::Back).unwrap();
+        let back = snap
+            .needle_in_jaw_facing(&n, 1.0, NeedleFace::Back)
+            .unwrap();
         let along_b = |dz: f64| Translation3::new(0.0, 0.0, dz) * back;
         assert!(snap.settle_flat(&n, &along_b(-5e-3)).is_some());
         assert!(snap.settle_flat(&n, &along_b(3.1e-3)).is_none());
