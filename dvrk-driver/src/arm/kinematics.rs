@@ -92,7 +92,8 @@ pub enum IkError {
     },
 }
 
-/// A converged inverse-kinematics solution.
+/// An inverse-kinematics solution (converged, or the nearest reachable pose within the reach
+/// tolerance: see [`PsmKinematics::inverse`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct IkSolution {
     /// Joint values within the limits, rad / m.
@@ -243,9 +244,13 @@ impl PsmKinematics {
     /// from `seed` (the current joints, usually). Damped least squares, joint-limit clamping per
     /// step; if it fails from `seed` it retries from a geometric seed of the first three joints.
     ///
+    /// A goal just outside the reachable set (a joint limit a hair away) is served with the
+    /// nearest pose within the limits when that is within [`IK_REACH_M`] / [`IK_REACH_RAD`] of
+    /// it, as the dVRK's own IK clamps to its limits; the returned errors say how far it is.
+    ///
     /// # Errors
     /// [`IkError::Invalid`] for NaN input, [`IkError::NotConverged`] when no solution within the
-    /// limits reaches 1 µm / 1 µrad.
+    /// limits reaches 1 µm / 1 µrad and the nearest one is farther than the reach tolerance.
     pub fn inverse(
         &self,
         goal: &Isometry3<f64>,
@@ -270,23 +275,38 @@ impl PsmKinematics {
             return Ok(s);
         }
         let g = self.geometric_seed(goal, &s0);
-        let mut best = first;
+        let mut nearest = first.err();
         for wrist in [[0.0, 0.0, 0.0], [s0[3], s0[4], s0[5]]] {
             let mut q = g;
             q[3..].copy_from_slice(&wrist);
             match self.solve_from(goal, q) {
                 Ok(s) => return Ok(s),
-                Err(e) => best = Err(e),
+                Err(e) => {
+                    let score = |n: &IkSolution| n.position_error + 0.05 * n.rotation_error;
+                    if nearest.as_ref().is_none_or(|n| score(&e) < score(n)) {
+                        nearest = Some(e);
+                    }
+                }
             }
         }
-        best
+        match nearest {
+            Some(n) if n.position_error <= IK_REACH_M && n.rotation_error <= IK_REACH_RAD => Ok(n),
+            Some(n) => Err(IkError::NotConverged {
+                position_error: n.position_error,
+                rotation_error: n.rotation_error,
+                iterations: n.iterations,
+            }),
+            None => Err(IkError::Invalid("no IK attempt ran")),
+        }
     }
 
+    /// Damped least squares from `q`: `Ok` at 1 µm / 1 µrad, else `Err` with the nearest
+    /// joints it reached (within the limits) and their errors.
     fn solve_from(
         &self,
         goal: &Isometry3<f64>,
         mut q: [f64; PSM_JOINTS],
-    ) -> Result<IkSolution, IkError> {
+    ) -> Result<IkSolution, IkSolution> {
         const MAX_IT: usize = 200;
         const TOL_P: f64 = 1e-6;
         const TOL_R: f64 = 1e-6;
@@ -344,13 +364,19 @@ impl PsmKinematics {
                 }
             }
         }
-        Err(IkError::NotConverged {
+        Err(IkSolution {
+            q,
             position_error: e.fixed_rows::<3>(0).norm(),
             rotation_error: e.fixed_rows::<3>(3).norm(),
             iterations: it,
         })
     }
 }
+
+/// Largest position error of a goal the IK serves with the nearest reachable pose, m (0.1 mm).
+pub const IK_REACH_M: f64 = 1e-4;
+/// Largest rotation error of a goal the IK serves with the nearest reachable pose, rad (0.2°).
+pub const IK_REACH_RAD: f64 = 0.2 * std::f64::consts::PI / 180.0;
 
 impl Default for PsmKinematics {
     fn default() -> Self {
@@ -366,6 +392,28 @@ pub fn joints6(q: &[f64]) -> Option<[f64; PSM_JOINTS]> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn goals_a_hair_past_a_limit_get_the_nearest_pose_far_ones_are_refused() {
+        let k = PsmKinematics::large_needle_driver();
+        let upper = k.links[4].upper;
+        let seed = [0.2, -0.1, 0.12, 0.3, upper - 0.1, 0.2];
+        // 0.5 mrad past the wrist-pitch limit: within the reach tolerance
+        let mut q = seed;
+        q[4] = upper + 5e-4;
+        let s = k
+            .inverse(&k.forward(&q), &seed)
+            .expect("nearest pose served");
+        assert!(k.within_limits(&s.q, 1e-12));
+        assert!(s.rotation_error <= IK_REACH_RAD && s.position_error <= IK_REACH_M);
+        assert!(s.rotation_error > 1e-6, "it says how far the goal was");
+        // 0.1 rad past it: refused
+        q[4] = upper + 0.1;
+        assert!(matches!(
+            k.inverse(&k.forward(&q), &seed),
+            Err(IkError::NotConverged { .. })
+        ));
+    }
 
     fn grid() -> Vec<[f64; PSM_JOINTS]> {
         let mut v = Vec::new();

@@ -51,6 +51,9 @@ pub struct RunArgs {
     /// Planner.
     #[arg(long, value_enum, default_value_t = PlannerBackend::Arc)]
     pub planner: PlannerBackend,
+    /// Free-space hand-offs before the first throw that measure the left arm's error (0: none).
+    #[arg(long, default_value_t = 0)]
+    pub calibration_rounds: u32,
     /// Worker threads (default: the machine's cores).
     #[arg(long)]
     pub jobs: Option<usize>,
@@ -119,6 +122,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         perception: args.perception,
         planner: args.planner,
         jobs,
+        calibration_rounds: args.calibration_rounds,
         ..RunOptions::default()
     };
     let bar = indicatif::ProgressBar::new(opts.trials as u64);

@@ -55,7 +55,8 @@ pub struct RunOptions {
     pub translations: Vec<f64>,
     /// SNAP on both jaws (`false`: flat needle drivers).
     pub snap: bool,
-    /// Kinematic error of each arm (1σ per axis of the tool-tip offset), m and rad.
+    /// Kinematic error of each arm (1σ per axis of the tool-tip offset, in the tool frame), m
+    /// and rad.
     pub kinematic_error: (f64, f64),
     /// Camera-to-robot registration error (1σ per axis), m and rad.
     pub registration_error: (f64, f64),
@@ -77,6 +78,9 @@ pub struct RunOptions {
     pub planner: PlannerBackend,
     /// Number of worker threads for many trials.
     pub jobs: usize,
+    /// Free-space hand-offs before the first throw that measure the left arm's error
+    /// (`TaskConfig::handling.calibration_rounds`; 0 = none).
+    pub calibration_rounds: u32,
 }
 
 impl Default for RunOptions {
@@ -97,6 +101,7 @@ impl Default for RunOptions {
             perception: PerceptionBackend::OpenLoop,
             planner: PlannerBackend::Arc,
             jobs: 1,
+            calibration_rounds: 0,
         }
     }
 }
@@ -360,7 +365,9 @@ pub fn run_trial_observed(
         pose_error(&mut rng, opts.kinematic_error),
     ];
     // the arm reports `reported = error⁻¹ · true`; it starts truly at `start_tips`
-    let reported0 = |i: usize| kin_error[i].inverse() * (bases[i].inverse() * start_tips[i]);
+    // the kinematic error acts in the tool frame (`true = reported · K`), so "1 mm / 1°" is what
+    // it means at the tool tip, not a rotation about the far-away arm base
+    let reported0 = |i: usize| (bases[i].inverse() * start_tips[i]) * kin_error[i].inverse();
     let jaws0 = [
         mts_hal::gripper::JAW_CLOSED_RAD,
         mts_hal::gripper::JAW_OPEN_RAD,
@@ -436,7 +443,7 @@ pub fn run_trial_observed(
                         .jaw_measured_js()
                         .map_err(|error| RunError::Arm { arm: name, error })?;
                     Ok(ArmInput {
-                        tip_in_world: bases[i] * (kin_error[i] * reported.tip_in_base),
+                        tip_in_world: bases[i] * (reported.tip_in_base * kin_error[i]),
                         jaw_angle: jaw.position.first().copied().unwrap_or(0.0),
                     })
                 }
@@ -474,6 +481,7 @@ pub fn run_trial_observed(
                 world::InitialNeedle::InJaw { grasp_s, .. } => Some(grasp_s),
                 world::InitialNeedle::Resting { .. } => None,
             },
+            calibration_rounds: opts.calibration_rounds,
             ..mts_fsm::HandlingConfig::default()
         },
         ..TaskConfig::default()
