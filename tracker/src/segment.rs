@@ -451,7 +451,7 @@ impl Segmenter {
                         if x % step == 0 && y % step == 0 {
                             pts.push(at(x, y));
                         }
-                        if seen % fine_step == 0 {
+                        if seen.is_multiple_of(fine_step) {
                             fine.push(at(x, y));
                         }
                         seen += 1;
