@@ -161,7 +161,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         &|r| {
             done(r);
             bar.inc(1);
-            bar.println(format!(
+            let line = format!(
                 "trial {}: {}, {}/{} throws, {:.0} s simulated in {:.1} s wall",
                 r.trial + 1,
                 if r.success { "success" } else { "failure" },
@@ -169,7 +169,13 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
                 r.throws_attempted,
                 r.sim_time,
                 r.wall_time
-            ));
+            );
+            // a redirected run (no terminal: the bar is hidden) still logs one line per trial
+            if bar.is_hidden() {
+                eprintln!("{line}");
+            } else {
+                bar.println(line);
+            }
         },
         &observe,
     )?;
