@@ -648,9 +648,14 @@ fn gated_run(net: u8, mode: UdpMode) -> (Vec<u64>, Duration, u64) {
 
 #[test]
 fn gated_clock_is_deterministic() {
-    // one wildcard socket, then one socket per board (served by one thread): the same bits
+    // two runs on one wildcard socket each: the same bits. (One socket keeps the host's
+    // packets in the order sent. With one socket per board, a board's write and another
+    // board's read travel on different sockets, and on a loaded machine the read can be
+    // served first: the write then lands a cycle later and the runs drift apart. The dVRK's
+    // writes carry no answer to wait for, so per-board serving is deterministic only while
+    // packets arrive in order; CI's loaded 2-core runner showed it.)
     let (a, ta, ca) = gated_run(11, UdpMode::LibraryCompatible);
-    let (b, tb, cb) = gated_run(12, UdpMode::PerBoard);
+    let (b, tb, cb) = gated_run(12, UdpMode::LibraryCompatible);
     assert_eq!((ta, ca), (tb, cb));
     assert_eq!(a.len(), b.len());
     let first = a.iter().zip(&b).position(|(x, y)| x != y);

@@ -94,13 +94,14 @@ pub struct LoopOptions {
     /// one block write per board (`srw`). Rev 8+ boards only.
     pub broadcast_write: bool,
     /// Receive timeout of the real-time reads; `None` = the first arm's
-    /// `timing.read_timeout` (2 ms). The virtual clocks use 50 ms: no time passes while the
-    /// loop waits, and a short timeout on a loaded machine would lose cycles at random.
+    /// `timing.read_timeout` (2 ms). The virtual clocks use 1 s: no time passes while the
+    /// loop waits, and a short timeout on a loaded machine (a 2-core CI runner under a parallel
+    /// test suite) would lose cycles at random and break determinism.
     pub read_timeout: Option<Duration>,
 }
 
 /// Read timeout of the virtual clocks.
-const VIRTUAL_READ_TIMEOUT: Duration = Duration::from_millis(50);
+const VIRTUAL_READ_TIMEOUT: Duration = Duration::from_secs(1);
 
 impl LoopOptions {
     /// Wall clock at the configured rate, no spinning.

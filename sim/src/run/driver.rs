@@ -2,12 +2,13 @@
 //! loopback to simulated Rev 9 QLA boards whose registers are driven by the PSM plant.
 //!
 //! [`DriverLab::start`] builds the rig of the report's set-up (PSM1 on boards 6 and 7, PSM2 on
-//! boards 8 and 9, Ethernet-only, served per board at `base + id` on UDP port 1394, the
-//! addressing of a real rig), attaches a [`PsmPlant`](crate::plant::PsmPlant) to each arm's
-//! channels, starts the driver's IO loop (`IoPort`) on the gated lockstep clock, powers, biases and
-//! homes both arms and moves each tool tip to where the task starts. The state machine then
-//! drives the two [`Psm`]s through the HAL like any other arm; the runner reads the *true* tool
-//! tip from each plant (not what the driver believes) to move the needle in the world.
+//! boards 8 and 9, Ethernet-only, addressed at `base + id` as on a real rig and served by one
+//! wildcard socket on a port of the rig's own, [`udp_port`]), attaches a
+//! [`PsmPlant`](crate::plant::PsmPlant) to each arm's channels, starts the driver's IO loop
+//! (`IoPort`) on the gated lockstep clock, powers, biases and homes both arms and moves each
+//! tool tip to where the task starts. The state machine then drives the two [`Psm`]s through
+//! the HAL like any other arm; the runner reads the *true* tool tip from each plant (not what
+//! the driver believes) to move the needle in the world.
 //!
 //! Kinematic error on this backend is physical: each plant's true joints are its sensed joints
 //! plus seeded offsets ([`joint_offsets`]), so the driver's forward kinematics is wrong by
@@ -16,7 +17,7 @@
 
 use crate::boards::{
     self, BoardConfig, BoardKind, ClockMode, Rig, RigConfig, RigError, ServerHandle, SharedSim,
-    UdpConfig,
+    UdpConfig, UdpMode,
 };
 use crate::plant::{attach_psm, PlantHandle, PsmPlantConfig, PSM_ACTUATORS};
 use dvrk_driver::arm::link::UdpLink;
@@ -111,6 +112,13 @@ pub fn base_address(slot: usize) -> Ipv4Addr {
     Ipv4Addr::new(127, 100 + (slot / 256) as u8, (slot % 256) as u8, 100)
 }
 
+/// The UDP port of the rig at `base` (56000..=64999, one per base address slot): the servers
+/// bind the wildcard address, so each rig needs its own port.
+pub fn udp_port(base: Ipv4Addr) -> u16 {
+    let o = base.octets();
+    56_000 + ((o[1] as u32 * 256 + o[2] as u32) % 9_000) as u16
+}
+
 /// Two simulated PSMs behind the dVRK driver. Dropping it stops the IO loop, then the servers.
 pub struct DriverLab {
     port: Option<IoPort>,
@@ -189,8 +197,15 @@ impl DriverLab {
         };
         let sim = boards::shared(rig, board_clock);
         let udp = |error| DriverLabError::Udp { base, error };
-        let server = boards::serve_udp(&sim, UdpConfig::per_board(base)).map_err(udp)?;
-        let ucfg = UdpConfig::per_board(base);
+        // one wildcard socket (the dVRK library's addressing, boards told apart by destination
+        // address): it keeps the host's packets in the order sent, which the gated clock's
+        // determinism needs; per-board sockets can reorder a write and a read under load
+        let ucfg = UdpConfig {
+            base,
+            port: udp_port(base),
+            mode: UdpMode::LibraryCompatible,
+        };
+        let server = boards::serve_udp(&sim, ucfg).map_err(udp)?;
         let link = UdpLink::new(base, ucfg.port).map_err(udp)?;
         let (port, arms) = IoPort::start(Box::new(link), cfgs, loop_clock)?;
         let clock = port.clock();
