@@ -138,27 +138,41 @@ impl std::fmt::Debug for DriverLab {
     }
 }
 
+/// What a [`DriverLab`] is built with.
+#[derive(Debug, Clone)]
+pub struct LabSpec {
+    /// Arm names (right = PSM1 on boards 6/7, left = PSM2 on boards 8/9).
+    pub names: [String; 2],
+    /// Seed of the plants' noise and joint offsets.
+    pub seed: u64,
+    /// Tool-tip error of each arm, (m, rad) 1σ per axis, realised as joint offsets.
+    pub kinematic_error: (f64, f64),
+    /// Where each arm's tool tip starts, in its base frame (as the driver reports it).
+    pub start_in_base: [Isometry3<f64>; 2],
+    /// Each arm's jaw angle at the start, rad.
+    pub jaws: [f64; 2],
+    /// Top speed of the set-up moves, m/s.
+    pub speed: f64,
+    /// Boards and IO loop on the wall clock (1.5 kHz) instead of the gated lockstep clock.
+    pub real_time: bool,
+}
+
 impl DriverLab {
-    /// Builds the rig at `base`, starts the IO loop, homes both arms and moves arm `i`'s tool
-    /// tip to `start_in_base[i]` (in its base frame, as the driver reports it).
-    ///
-    /// `kinematic_error` is the tool-tip error of each arm, (m, rad) 1σ per axis, realised as
-    /// joint offsets drawn from `seed`. `speed` is the set-up moves' top speed, m/s.
-    /// `real_time`: boards and IO loop on the wall clock (1.5 kHz) instead of lockstep.
+    /// Builds the rig at `base`, starts the IO loop, homes both arms and moves them to the
+    /// start of `spec`.
     ///
     /// # Errors
     /// [`DriverLabError`] naming the part that failed.
-    #[allow(clippy::too_many_arguments)]
-    pub fn start(
-        names: [&str; 2],
-        base: Ipv4Addr,
-        seed: u64,
-        kinematic_error: (f64, f64),
-        start_in_base: [Isometry3<f64>; 2],
-        jaws: [f64; 2],
-        speed: f64,
-        real_time: bool,
-    ) -> Result<Self, DriverLabError> {
+    pub fn start(spec: &LabSpec, base: Ipv4Addr) -> Result<Self, DriverLabError> {
+        let LabSpec {
+            names,
+            seed,
+            kinematic_error,
+            start_in_base,
+            jaws,
+            speed,
+            real_time,
+        } = spec.clone();
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7073_6d5f_6f66_6673);
         let cfgs: Vec<ArmConfig> = names
             .iter()
@@ -227,31 +241,12 @@ impl DriverLab {
     ///
     /// # Errors
     /// As [`DriverLab::start`]; [`DriverLabError::Udp`] when no address was free.
-    #[allow(clippy::too_many_arguments)]
-    pub fn start_free(
-        names: [&str; 2],
-        trial: usize,
-        seed: u64,
-        kinematic_error: (f64, f64),
-        start_in_base: [Isometry3<f64>; 2],
-        jaws: [f64; 2],
-        speed: f64,
-        real_time: bool,
-    ) -> Result<Self, DriverLabError> {
+    pub fn start_free(spec: &LabSpec, trial: usize) -> Result<Self, DriverLabError> {
         let first = (std::process::id() as usize).wrapping_mul(97) + trial * 7;
         let mut last = None;
         for k in 0..64 {
             let base = base_address(first + k * 131);
-            match Self::start(
-                names,
-                base,
-                seed,
-                kinematic_error,
-                start_in_base,
-                jaws,
-                speed,
-                real_time,
-            ) {
+            match Self::start(spec, base) {
                 Err(DriverLabError::Udp { base, error })
                     if error.kind() == std::io::ErrorKind::AddrInUse =>
                 {

@@ -1,7 +1,7 @@
 //! One trial of the four-throw task, and many of them.
 
 use super::bridge::SceneBridge;
-use super::driver::{DriverLab, DriverLabError};
+use super::driver::{DriverLab, DriverLabError, LabSpec};
 use crate::render::{self, SharedScene, SimStereoCamera, StereoRig};
 use crate::world::{self, ArmInput, ThrowTarget, World, WorldConfig};
 use mts_fsm::{
@@ -396,19 +396,19 @@ pub fn run_trial_observed(
         ArmBackend::Driver => {
             // the driver commands what it believes; the plants' joint offsets make the truth
             // differ from it by about the kinematic error
-            let mut lab = DriverLab::start_free(
-                [&wcfg.arms[0].name, &wcfg.arms[1].name],
-                trial,
+            let spec = LabSpec {
+                names: [wcfg.arms[0].name.clone(), wcfg.arms[1].name.clone()],
                 seed,
-                opts.kinematic_error,
-                [
+                kinematic_error: opts.kinematic_error,
+                start_in_base: [
                     bases[0].inverse() * start_tips[0],
                     bases[1].inverse() * start_tips[1],
                 ],
-                jaws0,
-                opts.speed,
-                opts.real_time,
-            )?;
+                jaws: jaws0,
+                speed: opts.speed,
+                real_time: opts.real_time,
+            };
+            let mut lab = DriverLab::start_free(&spec, trial)?;
             let mut arms = lab.take_arms().into_iter();
             let (Some(r), Some(l)) = (arms.next(), arms.next()) else {
                 return Err(RunError::Unavailable("the driver lab has no arms".into()));
