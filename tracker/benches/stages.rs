@@ -16,18 +16,9 @@ use needle_tracker::{Cpd, Prior, SearchRegion, Segmenter, Side, Tracker, Tracker
 use std::hint::black_box;
 use std::time::Instant;
 
-#[allow(unsafe_code)]
+/// CPU time of this process (all threads), s.
 fn cpu() -> f64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid, writable timespec for the duration of the call.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut ts) };
-    if rc != 0 {
-        return f64::NAN;
-    }
-    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
+    cpu_time::ProcessTime::now().as_duration().as_secs_f64()
 }
 
 fn median(v: &mut [f64]) -> f64 {

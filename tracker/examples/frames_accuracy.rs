@@ -26,18 +26,8 @@ type Res<T> = Result<T, Box<dyn std::error::Error>>;
 
 /// CPU time of this process (all threads, OpenCV's too), s: the machine may be shared, so wall
 /// time includes waiting.
-#[allow(unsafe_code)]
 fn thread_cpu() -> f64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid, writable timespec for the duration of the call.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut ts) };
-    if rc != 0 {
-        return f64::NAN;
-    }
-    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
+    cpu_time::ProcessTime::now().as_duration().as_secs_f64()
 }
 
 fn nums(line: &str) -> Res<Vec<f64>> {

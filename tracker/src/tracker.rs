@@ -782,12 +782,7 @@ impl Tracker {
             reason: "singular normal equations",
         })?;
         let needle_cov = (needle_cov + needle_cov.transpose()) * 0.5;
-        let tip = needle_pose * self.needle.tip_in_needle();
-        let d = tip.translation.vector - c;
-        let mut jt = Matrix6::identity();
-        jt.fixed_view_mut::<3, 3>(0, 3)
-            .copy_from(&(-d.cross_matrix()));
-        let tip_cov = jt * needle_cov * jt.transpose();
+        let (tip, tip_cov) = tip_with_covariance(&self.needle, &needle_pose, &c, &needle_cov);
         Ok(Measurement {
             needle: needle_pose,
             tip,
@@ -1349,12 +1344,7 @@ impl Tracker {
         let n_end = 3.0;
         cov6[(5, 5)] = sigma2 / (r * r) / n_end + ambiguity * ambiguity / 12.0 + bias * bias;
         let needle_cov = jn * cov6 * jn.transpose();
-        let tip = needle_pose * self.needle.tip_in_needle();
-        let d = tip.translation.vector - c;
-        let mut jt = Matrix6::identity();
-        jt.fixed_view_mut::<3, 3>(0, 3)
-            .copy_from(&(-d.cross_matrix()));
-        let tip_cov = jt * needle_cov * jt.transpose();
+        let (tip, tip_cov) = tip_with_covariance(&self.needle, &needle_pose, &c, &needle_cov);
         Ok(Measurement {
             needle: needle_pose,
             tip,
@@ -1542,4 +1532,21 @@ fn pca_inits(x: &DMatrix<f64>, alpha: f64) -> Vec<Transform> {
         });
     }
     out
+}
+
+/// The tip pose of a needle at `needle_pose` whose centre is at `centre` (m), and its covariance
+/// propagated from the needle pose covariance `needle_cov` ([translation m; rotation rad], world
+/// axes): the tip's translation also moves by the rotation's lever from the centre to the tip.
+fn tip_with_covariance(
+    needle: &SutureNeedle,
+    needle_pose: &Isometry3<f64>,
+    centre: &Vector3<f64>,
+    needle_cov: &Matrix6<f64>,
+) -> (Isometry3<f64>, Matrix6<f64>) {
+    let tip = needle_pose * needle.tip_in_needle();
+    let d = tip.translation.vector - centre;
+    let mut jt = Matrix6::identity();
+    jt.fixed_view_mut::<3, 3>(0, 3)
+        .copy_from(&(-d.cross_matrix()));
+    (tip, jt * needle_cov * jt.transpose())
 }

@@ -16,8 +16,8 @@
 //! offsets and noise (the bias from the pots) and encoder quantisation.
 
 use crate::boards::{
-    self, BoardConfig, BoardKind, ClockMode, Rig, RigConfig, RigError, ServerHandle, SharedSim,
-    UdpConfig, UdpMode,
+    self, BoardConfig, BoardKind, ClockMode, Rig, RigConfig, RigError, ServerHandle, UdpConfig,
+    UdpMode,
 };
 use crate::plant::{attach_psm, PlantHandle, PsmPlantConfig, PSM_ACTUATORS};
 use dvrk_driver::arm::link::UdpLink;
@@ -123,7 +123,6 @@ pub fn udp_port(base: Ipv4Addr) -> u16 {
 pub struct DriverLab {
     port: Option<IoPort>,
     server: Option<ServerHandle>,
-    sim: SharedSim,
     plants: [PlantHandle; 2],
     arms: Vec<Psm>,
     clock: PortClock,
@@ -226,7 +225,6 @@ impl DriverLab {
         let mut lab = Self {
             port: Some(port),
             server: Some(server),
-            sim,
             plants,
             arms,
             clock,
@@ -347,17 +345,6 @@ impl DriverLab {
     pub fn truth(&self, i: usize) -> (Isometry3<f64>, f64) {
         let t = self.plants[i.min(1)].truth();
         (t.tip_in_base, t.jaw)
-    }
-
-    /// IO loop statistics so far (cycles, missed, failed).
-    pub fn loop_stats(&self) -> Option<dvrk_driver::arm::psm::LoopStats> {
-        self.port.as_ref().map(|p| p.stats())
-    }
-
-    /// Frames the simulated boards rejected for a bad CRC or a bad header (should be 0).
-    pub fn board_rejections(&self) -> u64 {
-        let g = boards::lock(&self.sim);
-        g.rig().stats().bad_crc
     }
 }
 
