@@ -1,6 +1,7 @@
 //! Settings of the state machine ([`TaskConfig`]), with the report's values as defaults and a
 //! [`TaskConfig::validate`] that every constructor runs.
 
+use crate::belief::BeliefConfig;
 use mts_hal::limits::WorkspaceBox;
 use mts_hal::{SnapJaw, SutureNeedle};
 use nalgebra::Isometry3;
@@ -40,10 +41,6 @@ pub struct PerceptionConfig {
     pub retries: u32,
     /// Wait between retries, s.
     pub retry_wait: f64,
-    /// Weight of a measurement against the SNAP rest-pose prior of the grasp (0..1).
-    pub gain_with_snap: f64,
-    /// Weight of a measurement against the nominal grasp without SNAP (0..1).
-    pub gain_without_snap: f64,
     /// A measured needle farther than this from where the grasp says it is means the grasp did
     /// not hold (or the estimate is wrong), m.
     pub consistency_translation: f64,
@@ -57,10 +54,6 @@ impl Default for PerceptionConfig {
             min_quality: 0.3,
             retries: 3,
             retry_wait: 0.1,
-            // the camera sees the held needle itself: a visual servo takes the measurement in
-            // full (the tracker's ≈ 0.4 mm / 1° noise is below the grasp errors it removes)
-            gain_with_snap: 1.0,
-            gain_without_snap: 1.0,
             // a few times the report's tracking spread (Table 7.1: ≤ 2.2 mm, ≤ 4.7°)
             consistency_translation: 0.008,
             consistency_rotation: 25f64.to_radians(),
@@ -125,6 +118,10 @@ pub struct HandlingConfig {
     pub exit_margin: f64,
     /// Spacing of way-points along the pull about the centre, rad.
     pub waypoint_angle: f64,
+    /// The pull about the centre is made in pieces of at most this angle, rad, with an estimate
+    /// before each that updates the holder's error belief (the needle turns, so the belief of a
+    /// fresh grasp sharpens as it goes; a centre off by the belief's error cuts sideways).
+    pub pull_chunk_angle: f64,
     /// Angle of the pull direction from the surface normal towards the exit side, rad.
     pub pull_elevation: f64,
     /// Step of the grasp search (m, jaw frame): until the left arm has held the needle once, its
@@ -147,6 +144,9 @@ pub struct HandlingConfig {
     /// the end of the graspable range, so that an error along the arc of several millimetres
     /// still lands in the groove.
     pub calibration_grasp_s: f64,
+    /// Turn about the needle's centre made by the left arm during a calibration round, between
+    /// its two estimates, rad (it separates a registration error from a jaw-frame one).
+    pub calibration_turn: f64,
 }
 
 impl Default for HandlingConfig {
@@ -159,11 +159,13 @@ impl Default for HandlingConfig {
             verify_angle: 0.3,
             exit_margin: 0.2,
             waypoint_angle: 0.035,
+            pull_chunk_angle: 0.45,
             pull_elevation: 45f64.to_radians(),
             grasp_search_step: 0.0025,
             // off by default until it is measured to help on every backend (see the field)
             calibration_rounds: 0,
             calibration_grasp_s: 1.5,
+            calibration_turn: 0.5,
         }
     }
 }
@@ -252,6 +254,9 @@ pub struct TaskConfig {
     pub period: f64,
     /// Perception use.
     pub perception: PerceptionConfig,
+    /// What the arms' and the grasp's error belief assumes (the Kalman filter of
+    /// [`crate::belief`]).
+    pub belief: BeliefConfig,
     /// Insertion.
     pub insertion: InsertionConfig,
     /// Grasp, pull and hand-off geometry.
@@ -283,6 +288,7 @@ impl Default for TaskConfig {
             speeds: Speeds::default(),
             period: 0.01,
             perception: PerceptionConfig::default(),
+            belief: BeliefConfig::default(),
             insertion: InsertionConfig::default(),
             handling: HandlingConfig::default(),
             thread: ThreadConfig::default(),
@@ -352,11 +358,14 @@ impl TaskConfig {
             });
         }
         unit("perception.min_quality", self.perception.min_quality)?;
-        unit("perception.gain_with_snap", self.perception.gain_with_snap)?;
-        unit(
-            "perception.gain_without_snap",
-            self.perception.gain_without_snap,
-        )?;
+        if let Some(field) = self.belief.invalid_field() {
+            return Err(ConfigError {
+                field,
+                reason: "must be finite and not negative (the measurement noise and the slip \
+                         gate positive)"
+                    .into(),
+            });
+        }
         pos("perception.retry_wait", self.perception.retry_wait)?;
         pos(
             "perception.consistency_translation",
@@ -401,6 +410,13 @@ impl TaskConfig {
         pos("handling.retreat_distance", self.handling.retreat_distance)?;
         pos("handling.verify_angle", self.handling.verify_angle)?;
         pos("handling.waypoint_angle", self.handling.waypoint_angle)?;
+        pos("handling.pull_chunk_angle", self.handling.pull_chunk_angle)?;
+        if !self.handling.calibration_turn.is_finite() {
+            return Err(ConfigError {
+                field: "handling.calibration_turn",
+                reason: "must be a finite angle".into(),
+            });
+        }
         if !(self.handling.exit_margin.is_finite() && self.handling.exit_margin >= 0.0) {
             return Err(ConfigError {
                 field: "handling.exit_margin",

@@ -76,6 +76,7 @@
 
 pub mod adapters;
 pub mod arc_planner;
+pub mod belief;
 pub mod config;
 pub mod erased;
 pub mod geometry;

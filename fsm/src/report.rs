@@ -359,4 +359,7 @@ pub struct RunReport {
     pub top_speed: f64,
     /// Arm disable/enable cycles done after faults.
     pub arm_resets: u32,
+    /// Estimates that showed the grasp had moved in a jaw (the error belief re-opened it).
+    #[serde(default)]
+    pub grasp_slips: u32,
 }

@@ -18,9 +18,10 @@
 //! time and a reason; failures are classified N.I. (S1, S2), G.P. (S3, S4) or H.O. (S5), retried
 //! a bounded number of times when the cause allows it, and summarised in the [`RunReport`].
 
+use crate::belief::ArmErrors;
 use crate::config::{ArmSafety, ConfigError, TaskConfig};
 use crate::geometry::{
-    align_with_image_plane, arc_parameter, blend, helix_turn_length, interpolate, offset_along,
+    align_with_image_plane, arc_parameter, helix_turn_length, interpolate, offset_along,
     pose_error, rotate_about_centre,
 };
 use crate::motion::{Lane, MotionParams, Segment};
@@ -95,7 +96,9 @@ enum CalibrateStage {
     Locate,
     Close,
     Release,
+    Separate,
     Check,
+    Turn,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -230,7 +233,11 @@ where
     tip_s: f64,
     arms: [Guarded<A>; 2],
     base_in_world: [Isometry3<f64>; 2],
-    correction: [Isometry3<f64>; 2],
+    errors: [ArmErrors; 2],
+    pivot: Vector3<f64>,
+    grasp_nominal: Isometry3<f64>,
+    verify_snapshot: Option<ArmErrors>,
+    pull_remaining: f64,
     before_motion: Option<Isometry3<f64>>,
     lanes: [Lane; 2],
     camera: S,
@@ -418,6 +425,7 @@ where
             snap: config.snap.is_some(),
             top_speed: config.speeds.free,
             arm_resets: 0,
+            grasp_slips: 0,
         };
         let now = clock.now();
         Ok(Self {
@@ -427,7 +435,16 @@ where
             tip_s,
             arms,
             base_in_world,
-            correction: [Isometry3::identity(); 2],
+            errors: {
+                // the right arm holds the needle at the start
+                let mut right = ArmErrors::new(&config.belief);
+                right.regrasp(&config.belief, config.snap.is_some(), &needle_in_jaw);
+                [right, ArmErrors::new(&config.belief)]
+            },
+            pivot: Vector3::zeros(),
+            grasp_nominal: needle_in_jaw,
+            verify_snapshot: None,
+            pull_remaining: 0.0,
             before_motion: None,
             lanes: [Lane::new(), Lane::new()],
             camera,
@@ -475,6 +492,14 @@ where
     pub fn start(&mut self, input: SurgeonInput) -> Result<(), TaskError> {
         if !matches!(self.phase, Phase::Idle | Phase::Done | Phase::Failed) {
             return Err(TaskError::AlreadyRunning);
+        }
+        // the world-frame errors turn about the wound's centre (where the work is)
+        if !input.wound_path.is_empty() {
+            let sum = input
+                .wound_path
+                .iter()
+                .fold(Vector3::zeros(), |a, p| a + p.coords);
+            self.pivot = sum / input.wound_path.len() as f64;
         }
         self.input = Some(input);
         self.perception.reset();
@@ -535,6 +560,17 @@ where
     /// Which arm the machine believes holds the needle.
     pub fn holder(&self) -> Option<Role> {
         self.holder
+    }
+
+    /// The last accepted needle estimate (world frame), if any.
+    pub fn last_estimate(&self) -> Option<&NeedleEstimate> {
+        self.last_estimate.as_ref()
+    }
+
+    /// Where the machine believes the needle is (world frame): carried by the holding arm's
+    /// corrected kinematics and the grasp belief, or the last estimate when no arm holds it.
+    pub fn believed_needle_in_world(&mut self) -> Isometry3<f64> {
+        self.predicted_needle()
     }
 
     /// The raw arm inside its safety decorators (for a simulator or a test).
@@ -651,13 +687,13 @@ where
         let m = self.arms[i]
             .measured_cp()
             .map_err(|e| arm_cause(role, HalError::from_error(&e)))?;
-        Ok(self.correction[i] * self.base_in_world[i] * m.tip_in_base * self.cfg.jaw_in_tip)
+        Ok(self.errors[i].jaw(&(self.base_in_world[i] * m.tip_in_base * self.cfg.jaw_in_tip)))
     }
 
     fn goal_in_base(&self, role: Role, jaw_in_world: &Isometry3<f64>) -> Isometry3<f64> {
         let i = role.index();
-        let mut g = (self.correction[i] * self.base_in_world[i]).inverse()
-            * jaw_in_world
+        let mut g = self.base_in_world[i].inverse()
+            * self.errors[i].raw_for(jaw_in_world)
             * self.cfg.jaw_in_tip.inverse();
         // long products drift off the unit sphere; the safety guards insist on unit rotations
         g.rotation.renormalize();
@@ -709,46 +745,53 @@ where
         }
     }
 
-    fn gain(&self) -> f64 {
-        if self.cfg.snap.is_some() {
-            self.cfg.perception.gain_with_snap
-        } else {
-            self.cfg.perception.gain_without_snap
-        }
+    /// A new grasp by `role` with the nominal needle-in-jaw pose `nominal` (the SNAP rest pose,
+    /// or where the needle was in the closing jaw without SNAP): the grasp belief restarts from
+    /// its prior (see [`crate::belief`]).
+    fn set_grasp(&mut self, role: Role, nominal: Isometry3<f64>) {
+        let snap = self.cfg.snap.is_some();
+        self.errors[role.index()].regrasp(&self.cfg.belief, snap, &nominal);
+        self.grasp_nominal = nominal;
+        self.needle_in_jaw = nominal;
+        self.holder = Some(role);
+        self.regrasped = true;
     }
 
-    /// Pulls the belief of `role` towards the measurement. With a SNAP the grasp is known (the
-    /// rest pose), so the discrepancy is registration and kinematic error: it goes into the
-    /// arm's world-frame correction (applied about the needle's centre), which then serves
-    /// every later pose of that arm. Without a SNAP the grasp itself is unknown and the
-    /// discrepancy goes into the needle-in-jaw belief.
+    /// Updates the error belief of `role`, which holds the needle, from an estimate: the
+    /// registration, kinematic and grasp errors by a Kalman update ([`crate::belief`]). An
+    /// ill-conditioned update is skipped (the belief stays as it was).
     fn fuse(&mut self, est: &NeedleEstimate, role: Role) -> Result<(), FailureCause> {
-        let gain = self.gain();
-        self.fuse_with(est, role, gain)
+        self.fuse_scaled(est, role, 1.0)
     }
 
-    /// [`Self::fuse`] with an explicit gain (1: the belief becomes the measurement, the visual
-    /// servo's correction).
-    fn fuse_with(
+    /// [`Self::fuse`] with the measurement noise scaled by `noise` (≥ 1: an estimate of a needle
+    /// partly hidden in tissue).
+    fn fuse_scaled(
         &mut self,
         est: &NeedleEstimate,
         role: Role,
-        gain: f64,
+        noise: f64,
     ) -> Result<(), FailureCause> {
-        let jaw = self.jaw_in_world(role)?;
-        if self.cfg.snap.is_some() {
-            let believed = jaw * self.needle_in_jaw;
-            let delta = believed.inverse() * est.needle_in_world;
-            let partial = blend(&Isometry3::identity(), &delta, gain);
-            let i = role.index();
-            let mut c = believed * partial * believed.inverse() * self.correction[i];
-            c.rotation.renormalize();
-            self.correction[i] = c;
-        } else {
-            let measured = jaw.inverse() * est.needle_in_world;
-            self.needle_in_jaw = blend(&self.needle_in_jaw, &measured, gain);
-            self.needle_in_jaw.rotation.renormalize();
+        let i = role.index();
+        let m = self.arms[i]
+            .measured_cp()
+            .map_err(|e| arm_cause(role, HalError::from_error(&e)))?;
+        let raw = self.base_in_world[i] * m.tip_in_base * self.cfg.jaw_in_tip;
+        let nominal = self.grasp_nominal;
+        let result = self.errors[i].observe(
+            &self.cfg.belief,
+            &self.pivot,
+            &raw,
+            &nominal,
+            &est.needle_in_world,
+            est.quality / noise.max(1.0),
+        );
+        if let Ok(update) = result {
+            if update.slipped {
+                self.report.grasp_slips += 1;
+            }
         }
+        self.needle_in_jaw = self.errors[i].needle_in_jaw(&nominal);
         Ok(())
     }
 
@@ -785,7 +828,7 @@ where
     /// its remote centre of motion, the base origin, to the jaw), rad.
     fn jaw_to_shaft(&self, role: Role, jaw_in_world: &Isometry3<f64>) -> f64 {
         let i = role.index();
-        let rcm = (self.correction[i] * self.base_in_world[i])
+        let rcm = (self.errors[i].world * self.base_in_world[i])
             .translation
             .vector;
         let shaft = (jaw_in_world.translation.vector - rcm)
@@ -999,7 +1042,7 @@ where
                 let Some(est) = self.perceive()? else {
                     return Ok(());
                 };
-                self.fuse_with(&est, Role::Right, 1.0)?;
+                self.fuse(&est, Role::Right)?;
                 let needle = self.believed_needle(Role::Right)?;
                 let shown =
                     self.reachable_alignment(&needle, Role::Right, Some((Role::Left, s_cal)));
@@ -1017,7 +1060,7 @@ where
                 let Some(est) = self.perceive()? else {
                     return Ok(());
                 };
-                self.fuse_with(&est, Role::Right, 1.0)?;
+                self.fuse(&est, Role::Right)?;
                 let rest = self.grasp_rest_for(Role::Left, s_cal, &est.needle_in_world)?;
                 self.grasp_needle = est.needle_in_world;
                 let goal = est.needle_in_world * rest.inverse();
@@ -1030,22 +1073,28 @@ where
                 );
             }
             CalibrateStage::Close => {
-                // simultaneous engage / disengage (section 6.1): the needle, free of the right
-                // jaw, settles into the left's groove instead of being torn between two grips
-                // that disagree by the left arm's still unknown error
+                // engage first, as in the S5 hand-off (a real jaw takes a few hundred ms to
+                // close); in free space the two grips' disagreement (the left arm's still
+                // unknown error) only moves the needle, and it settles in the left's groove once
+                // the right lets go
                 self.queue_jaw(Role::Left, mts_hal::gripper::JAW_CLOSED_RAD);
-                self.queue_jaw(Role::Right, mts_hal::gripper::JAW_OPEN_RAD);
                 self.transition(
                     Phase::Calibrate(CalibrateStage::Release),
-                    "left engaging while right disengages".into(),
+                    "left engaging".into(),
                 );
             }
             CalibrateStage::Release => {
+                self.queue_jaw(Role::Right, mts_hal::gripper::JAW_OPEN_RAD);
+                self.transition(
+                    Phase::Calibrate(CalibrateStage::Separate),
+                    "left engaged; right disengaging".into(),
+                );
+            }
+            CalibrateStage::Separate => {
                 let jaw = self.jaw_in_world(Role::Left)?;
-                self.needle_in_jaw =
+                let rest =
                     self.grasp_rest(s_cal, NeedleFace::of(&(jaw.inverse() * self.grasp_needle)))?;
-                self.holder = Some(Role::Left);
-                self.regrasped = true;
+                self.set_grasp(Role::Left, rest);
                 self.queue_retreat(Role::Right)?;
                 self.transition(
                     Phase::Calibrate(CalibrateStage::Check),
@@ -1070,7 +1119,7 @@ where
                 let believed = self.believed_needle(Role::Left)?;
                 let (_, dr) = pose_error(&believed, &est.needle_in_world);
                 let dp = needle_distance(&self.cfg.needle, &believed, &est.needle_in_world);
-                self.fuse_with(&est, Role::Left, 1.0)?;
+                self.fuse(&est, Role::Left)?;
                 self.calibration_rounds += 1;
                 let ic = self.cfg.insertion;
                 self.calibration_residual =
@@ -1079,13 +1128,36 @@ where
                     } else {
                         dp
                     };
+                // one view cannot tell a world-frame (registration) error from one in the jaw
+                // frame; turning the needle about its centre, as the pull will, shows which
+                let needle = self.believed_needle(Role::Left)?;
+                let turned = rotate_about_centre(&needle, self.cfg.handling.calibration_turn);
+                self.before_motion = Some(needle);
+                let goal = turned * self.needle_in_jaw.inverse();
+                self.queue_move(Role::Left, &[goal], free);
                 self.transition(
-                    Phase::HandOff(HandOffStage::Align),
+                    Phase::Calibrate(CalibrateStage::Turn),
                     format!(
-                        "round {}: left arm was {:.2} mm / {:.1}° off; handing the needle back",
+                        "round {}: left arm was {:.2} mm / {:.1}° off; turning the needle",
                         self.calibration_rounds,
                         dp * 1e3,
                         dr.to_degrees()
+                    ),
+                );
+            }
+            CalibrateStage::Turn => {
+                let Some(est) = self.perceive()? else {
+                    return Ok(());
+                };
+                let before = self.before_motion;
+                self.check_held(&est, Role::Left, before)?;
+                self.fuse(&est, Role::Left)?;
+                self.transition(
+                    Phase::HandOff(HandOffStage::Align),
+                    format!(
+                        "round {}: left arm error seen at two orientations; handing the needle \
+                         back",
+                        self.calibration_rounds
                     ),
                 );
             }
@@ -1156,7 +1228,7 @@ where
         }
         // the camera sees the needle held by the arm: the whole discrepancy is the arm's
         // registration and kinematic error (with a SNAP) or the grasp (without), corrected in full
-        self.fuse_with(&est, Role::Right, 1.0)?;
+        self.fuse(&est, Role::Right)?;
         self.before_motion = Some(est.needle_in_world);
         match stage {
             OrientStage::Locate => {
@@ -1224,7 +1296,7 @@ where
                     r.perceived_tip_path.push(pos(&est.tip_in_world));
                     r.servo_residuals.push([dp, dr]);
                 }
-                self.fuse_with(&est, Role::Right, 1.0)?;
+                self.fuse(&est, Role::Right)?;
                 let ic = self.cfg.insertion;
                 let tip_in_jaw_inv = self.tip_in_jaw().inverse();
                 if (dp > ic.servo_tolerance || dr > ic.servo_rotation_tolerance)
@@ -1349,23 +1421,28 @@ where
             replanned: false,
             planner_error: None,
         };
-        // Below the threshold the deviation is the tracker's noise: correcting the arm by it in
-        // tissue would only cut the tissue sideways. Above it the needle has left the plan: the
-        // arm's error was removed by the pre-entry servo, so it slipped in the jaw (the tissue
-        // pushed it): the grasp belief takes the measurement and the rest of the throw is
-        // re-planned from the measured tip.
+        // The estimate (noisier in tissue) updates the error belief; the rest of the path is
+        // then re-anchored on the believed tip: the same motion, started from where the needle
+        // is believed to be, so that the needle keeps turning about its own centre (a needle in
+        // tissue that is steered back onto the old path cuts the tissue sideways). Only a tip
+        // that left the plan by more than the threshold (a slip) is re-planned.
+        let noise = self.cfg.belief.in_tissue_noise;
+        self.fuse_scaled(&est, Role::Right, noise)?;
+        let believed = self.held_tip_in_world(Role::Right)?;
+        let anchor = believed * self.path[self.progress].inverse();
+        for x in self.path[self.progress..].iter_mut() {
+            *x = anchor * *x;
+            x.rotation.renormalize();
+        }
         if deviation > self.cfg.insertion.replan_threshold && self.progress < last {
-            let jaw = self.jaw_in_world(Role::Right)?;
-            self.needle_in_jaw = jaw.inverse() * est.needle_in_world;
-            self.needle_in_jaw.rotation.renormalize();
             let plan = &self.plans[self.throw];
             match self
                 .planner
-                .replan(plan, &self.path, self.progress, &est.tip_in_world)
+                .replan(plan, &self.path, self.progress, &believed)
             {
                 Ok(rest) if rest.len() >= 2 => {
                     self.path.truncate(self.progress + 1);
-                    // the measured pose replaces the planned one at `progress`
+                    // the believed pose replaces the planned one at `progress`
                     self.path[self.progress] = rest[0];
                     self.path.extend_from_slice(&rest[1..]);
                     record.replanned = true;
@@ -1411,7 +1488,7 @@ where
             GraspStage::Release => {
                 let jaw = self.jaw_in_world(Role::Left)?;
                 let previous = self.holder;
-                self.needle_in_jaw = if self.cfg.snap.is_some() {
+                let nominal = if self.cfg.snap.is_some() {
                     // the face the jaw closed on (the one chosen at the approach)
                     self.grasp_rest(
                         self.tip_s,
@@ -1420,8 +1497,7 @@ where
                 } else {
                     jaw.inverse() * self.grasp_needle
                 };
-                self.holder = Some(Role::Left);
-                self.regrasped = true;
+                self.set_grasp(Role::Left, nominal);
                 if previous == Some(Role::Right) {
                     self.queue_jaw(Role::Right, mts_hal::gripper::JAW_OPEN_RAD);
                     self.queue_retreat(Role::Right)?;
@@ -1432,6 +1508,15 @@ where
                 );
             }
             GraspStage::Verify => {
+                // see where the new grasp put the needle before turning it about its centre: a
+                // centre off by the grasp residual (or the left arm's unknown error) would cut
+                // the tissue sideways; if the check after the turn finds the grasp did not hold,
+                // this update is taken back
+                let Some(est) = self.perceive()? else {
+                    return Ok(());
+                };
+                self.verify_snapshot = Some(self.errors[Role::Left.index()].clone());
+                self.fuse(&est, Role::Left)?;
                 let needle = self.believed_needle(Role::Left)?;
                 let turned = rotate_about_centre(&needle, self.cfg.handling.verify_angle);
                 let goal = turned * self.needle_in_jaw.inverse();
@@ -1446,14 +1531,15 @@ where
                     return Ok(());
                 };
                 let before = Some(self.grasp_needle);
-                self.check_held(&est, Role::Left, before)?;
-                if self.left_calibrated {
-                    self.fuse(&est, Role::Left)?;
-                } else {
-                    // the left arm's first hold: its error is seen for the first time
-                    self.fuse_with(&est, Role::Left, 1.0)?;
-                    self.left_calibrated = true;
+                let snapshot = self.verify_snapshot.take();
+                if let Err(e) = self.check_held(&est, Role::Left, before) {
+                    if let Some(s) = snapshot {
+                        self.errors[Role::Left.index()] = s;
+                    }
+                    return Err(e);
                 }
+                self.fuse(&est, Role::Left)?;
+                self.left_calibrated = true;
                 if after == AfterGrasp::HandOff {
                     self.transition(
                         Phase::HandOff(HandOffStage::Align),
@@ -1471,25 +1557,53 @@ where
                 } else {
                     0.0
                 };
-                let needle = self.believed_needle(Role::Left)?;
-                let n = (phi / self.cfg.handling.waypoint_angle).ceil() as usize;
-                let inv = self.needle_in_jaw.inverse();
-                let goals: Vec<Isometry3<f64>> = (1..=n)
-                    .map(|k| rotate_about_centre(&needle, phi * k as f64 / n as f64) * inv)
-                    .collect();
-                self.queue_move(Role::Left, &goals, self.cfg.speeds.tissue);
+                self.pull_remaining = phi;
+                self.pull_chunk()?;
                 self.transition(
                     Phase::Grasp(GraspStage::Pulling, after),
                     format!("grasp holds; pulling {phi:.2} rad about the centre of curvature"),
                 );
             }
             GraspStage::Pulling => {
+                if self.pull_remaining > 0.0 {
+                    let Some(est) = self.perceive()? else {
+                        return Ok(());
+                    };
+                    let before = self.before_motion;
+                    self.check_held(&est, Role::Left, before)?;
+                    self.fuse(&est, Role::Left)?;
+                    self.pull_chunk()?;
+                    return Ok(());
+                }
                 self.transition(
                     Phase::Pull(PullStage::Start),
                     "needle pulled out of the tissue".into(),
                 );
             }
         }
+        Ok(())
+    }
+
+    /// Queues the next piece of the pull about the centre of curvature (at most
+    /// `handling.pull_chunk_angle` of what remains), from the current belief.
+    fn pull_chunk(&mut self) -> Result<(), FailureCause> {
+        let h = self.cfg.handling;
+        let phi = self.pull_remaining.min(h.pull_chunk_angle);
+        self.pull_remaining -= phi;
+        if self.pull_remaining < 1e-6 {
+            self.pull_remaining = 0.0;
+        }
+        if phi <= 0.0 {
+            return Ok(());
+        }
+        let needle = self.believed_needle(Role::Left)?;
+        self.before_motion = Some(needle);
+        let n = (phi / h.waypoint_angle).ceil().max(1.0) as usize;
+        let inv = self.needle_in_jaw.inverse();
+        let goals: Vec<Isometry3<f64>> = (1..=n)
+            .map(|k| rotate_about_centre(&needle, phi * k as f64 / n as f64) * inv)
+            .collect();
+        self.queue_move(Role::Left, &goals, self.cfg.speeds.tissue);
         Ok(())
     }
 
@@ -1620,7 +1734,7 @@ where
             }
             HandOffStage::Separate => {
                 let jaw = self.jaw_in_world(Role::Right)?;
-                self.needle_in_jaw = if self.cfg.snap.is_some() {
+                let nominal = if self.cfg.snap.is_some() {
                     self.grasp_rest(
                         self.suture_s,
                         NeedleFace::of(&(jaw.inverse() * self.grasp_needle)),
@@ -1628,8 +1742,7 @@ where
                 } else {
                     jaw.inverse() * self.grasp_needle
                 };
-                self.holder = Some(Role::Right);
-                self.regrasped = true;
+                self.set_grasp(Role::Right, nominal);
                 self.queue_retreat(Role::Left)?;
                 let normal = self
                     .input

@@ -234,7 +234,11 @@ fn perception_corrects_a_registration_error() {
         nalgebra::Translation3::new(0.0015, -0.002, 0.0005),
         UnitQuaternion::from_axis_angle(&Vector3::y_axis(), 2f64.to_radians()),
     );
-    let mut h = harness_with(TaskConfig::default(), err, ArcPlanner::default());
+    // the lab knows its registration is this poor and tells the error belief (the base is
+    // ~15 cm from the wound, so 2° there is ~5 mm at the wound)
+    let mut cfg = TaskConfig::default();
+    cfg.belief.registration = mts_fsm::belief::PoseSigma::mm_deg(6.0, 2.0);
+    let mut h = harness_with(cfg, err, ArcPlanner::default());
     let report = h.run_to_success();
     let worst = |t: &mts_fsm::ThrowReport| {
         t.replans
@@ -491,10 +495,9 @@ fn slip_during_insertion_is_replanned_or_aborted() {
     );
     assert!(t.exit_error.unwrap() < TaskConfig::default().insertion.exit_tolerance);
 
-    // a 12 mm slip in the jaw: tracking deviation (N.I.), retried; the retry's S1 takes the
-    // slipped needle in full into the arm's correction (a SNAP grasp is assumed in the groove),
-    // so the insertion succeeds, but a jaw-frame slip is not a world-frame error: a later step
-    // that relies on the correction fails, and the task ends failed within its bounds
+    // a 12 mm slip in the jaw: tracking deviation (N.I.), retried; the estimates of the retry's
+    // S1 are far outside the error belief, which takes them as a grasp that moved (not as an
+    // arm error), so the later steps, which rely on the arm's belief, still work
     let cfg = TaskConfig::default();
     let mut h = harness(cfg.clone());
     {
@@ -509,16 +512,14 @@ fn slip_during_insertion_is_replanned_or_aborted() {
         "{f:#?}"
     );
     assert_eq!(f[0].0, FailureMode::NeedleInsertion);
-    assert!(f[0].2 && !f.last().unwrap().2);
+    assert!(f[0].2, "{f:#?}");
     let ni = f
         .iter()
         .filter(|x| x.0 == FailureMode::NeedleInsertion)
         .count();
     assert!(ni as u32 <= 1 + cfg.recovery.insertion, "{f:#?}");
-    assert!(
-        matches!(report.outcome, TaskOutcome::Failed { .. }),
-        "{f:#?}"
-    );
+    assert!(report.grasp_slips >= 1, "the slip was not recognised");
+    assert_success(&report);
 }
 
 /// A planner whose re-plans always fail, and that can refuse to plan at all.

@@ -11,6 +11,7 @@
 //! | [`camera`] | [`StereoCamera`], frames and calibration |
 //! | [`time`] | [`Clock`]: time is passed in, never read from the wall |
 //! | [`error`] | [`Error`] with [`ErrorKind`], [`ErrorType`], [`HalError`] |
+//! | [`lie`] | SO(3)/SE(3) exp, log, adjoint and Jacobians (twists `[v; ω]`), shared by planner and task |
 //! | [`limits`] | safety decorators wrapping any arm (joint, velocity, workspace limits) |
 //! | `mock` (feature `mock`) | an ideal arm, camera and clock for unit tests |
 //!
@@ -56,6 +57,7 @@ pub mod arm;
 pub mod camera;
 pub mod error;
 pub mod gripper;
+pub mod lie;
 pub mod limits;
 pub mod needle;
 pub mod time;

@@ -63,7 +63,8 @@
 //! ```
 
 pub mod error;
-pub mod lie;
+/// SO(3)/SE(3) tools (from `mts-hal`, shared with the state machine).
+pub use mts_hal::lie;
 pub mod needle;
 pub mod output;
 pub mod plan;

@@ -46,13 +46,15 @@ pub struct RunArgs {
     #[arg(long)]
     pub real_time: bool,
     /// Perception.
-    #[arg(long, value_enum, default_value_t = PerceptionBackend::OpenLoop)]
+    #[arg(long, value_enum, default_value_t = PerceptionBackend::Tracker)]
     pub perception: PerceptionBackend,
     /// Planner.
     #[arg(long, value_enum, default_value_t = PlannerBackend::Arc)]
     pub planner: PlannerBackend,
-    /// Free-space hand-offs before the first throw that measure the left arm's error (0: none).
-    #[arg(long, default_value_t = 0)]
+    /// Free-space hand-offs before the first throw that measure the left arm's error (0: none;
+    /// the camera sees the needle, not the jaws, so the left arm is unobserved until it holds
+    /// the needle).
+    #[arg(long, default_value_t = 1)]
     pub calibration_rounds: u32,
     /// Worker threads (default: the machine's cores).
     #[arg(long)]

@@ -98,10 +98,10 @@ impl Default for RunOptions {
             depth: 3e-3,
             arms: ArmBackend::Driver,
             real_time: false,
-            perception: PerceptionBackend::OpenLoop,
+            perception: PerceptionBackend::Tracker,
             planner: PlannerBackend::Arc,
             jobs: 1,
-            calibration_rounds: 0,
+            calibration_rounds: 1,
         }
     }
 }
@@ -210,6 +210,36 @@ impl Stepper {
     }
 }
 
+/// One needle estimate the state machine accepted, judged against the world's truth.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PerceptionSample {
+    /// Task time of the estimate, s.
+    pub time: f64,
+    /// The state that asked for it (e.g. `"s2 insert/advance"`).
+    pub state: String,
+    /// Tip `N_T` position error of the estimate, m.
+    pub estimate_tip_error: f64,
+    /// Needle frame rotation error of the estimate, rad.
+    pub estimate_rotation_error: f64,
+    /// Tip position error of the machine's belief after it used the estimate, m (the holding
+    /// arm's corrected kinematics and grasp belief).
+    pub belief_tip_error: f64,
+    /// Needle frame rotation error of the belief, rad.
+    pub belief_rotation_error: f64,
+}
+
+/// Tip position error (m) and needle-frame rotation error (rad) of `estimate` against `truth`.
+fn needle_errors(
+    needle: &mts_hal::SutureNeedle,
+    estimate: &Isometry3<f64>,
+    truth: &Isometry3<f64>,
+) -> (f64, f64) {
+    let tip = needle.tip_in_needle();
+    let dt = ((estimate * tip).translation.vector - (truth * tip).translation.vector).norm();
+    let dr = estimate.rotation.angle_to(&truth.rotation);
+    (dt, dr)
+}
+
 /// What one trial produced.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct TrialResult {
@@ -242,6 +272,16 @@ pub struct TrialResult {
     pub wall_time: f64,
     /// Frames rendered.
     pub frames: u64,
+    /// Every accepted needle estimate against the truth (empty in open loop).
+    pub perception: Vec<PerceptionSample>,
+}
+
+/// The error belief's prior for a noise level `(m, rad)`: the level, at least 0.1 mm / 0.1°.
+fn prior_sigma((lin, ang): (f64, f64)) -> mts_fsm::belief::PoseSigma {
+    mts_fsm::belief::PoseSigma {
+        translation: lin.max(1e-4),
+        rotation: ang.max(0.1f64.to_radians()),
+    }
 }
 
 fn gaussian(rng: &mut ChaCha8Rng, std: f64) -> f64 {
@@ -484,6 +524,13 @@ pub fn run_trial_observed(
             calibration_rounds: opts.calibration_rounds,
             ..mts_fsm::HandlingConfig::default()
         },
+        // the lab tells the error belief how good its calibration is (the noise levels of the
+        // run, with a floor: a belief certain of zero error would ignore the camera)
+        belief: mts_fsm::belief::BeliefConfig {
+            registration: prior_sigma(opts.registration_error),
+            kinematic: prior_sigma(opts.kinematic_error),
+            ..mts_fsm::belief::BeliefConfig::default()
+        },
         ..TaskConfig::default()
     };
     let planner: Box<dyn ThrowPlanner> = match opts.planner {
@@ -518,8 +565,45 @@ pub fn run_trial_observed(
     let mut last_throw = usize::MAX;
     let roles = [Role::Right, Role::Left];
     let mut next_report = 0.0;
+    let mut samples: Vec<PerceptionSample> = Vec::new();
+    let mut last_stamp: Option<Duration> = None;
+    let open_loop = opts.perception == PerceptionBackend::OpenLoop;
+    let debug = std::env::var_os("MTS_DEBUG").is_some();
+    let mut last_cut = 0.0;
     loop {
         let status = task.step();
+        if !open_loop {
+            let est = task
+                .last_estimate()
+                .map(|e| (e.timestamp, e.needle_in_world));
+            if let Some((stamp, est)) = est.filter(|(s, _)| Some(*s) != last_stamp) {
+                last_stamp = Some(stamp);
+                let truth = world_in_camera * world.needle_in_world();
+                let belief = task.believed_needle_in_world();
+                let needle = &wcfg.needle;
+                let (et, er) = needle_errors(needle, &est, &truth);
+                let (bt, br) = needle_errors(needle, &belief, &truth);
+                if std::env::var_os("MTS_DEBUG").is_some() {
+                    let nij = world
+                        .needle_in_jaw(0)
+                        .map(|n| (n.translation.vector * 1e3, n.rotation.scaled_axis()));
+                    eprintln!(
+                        "{:.2} {} nij0 {:?}",
+                        dyn_clock.now().as_secs_f64(),
+                        task.state_label(),
+                        nij
+                    );
+                }
+                samples.push(PerceptionSample {
+                    time: dyn_clock.now().as_secs_f64(),
+                    state: task.state_label(),
+                    estimate_tip_error: et,
+                    estimate_rotation_error: er,
+                    belief_tip_error: bt,
+                    belief_rotation_error: br,
+                });
+            }
+        }
         stepper.advance(Duration::from_secs_f64(period));
         let t = dyn_clock.now().as_secs_f64();
         if t >= next_report {
@@ -551,6 +635,18 @@ pub fn run_trial_observed(
             inputs[i] = truth(i, &mut **task.arm_mut(role))?;
         }
         world.step(t, &inputs)?;
+        if debug {
+            if let Some(rec) = world.throws().last() {
+                if rec.lateral_cut_area > last_cut + 1e-8 {
+                    last_cut = rec.lateral_cut_area;
+                    eprintln!(
+                        "{t:.2} {} cut {:.3} mm2",
+                        task.state_label(),
+                        last_cut * 1e6
+                    );
+                }
+            }
+        }
         {
             let mut s = shared.lock().unwrap_or_else(|e| e.into_inner());
             bridge.update(&world.scene(), &mut s);
@@ -592,7 +688,8 @@ pub fn run_trial_observed(
         world_outcomes: outcomes,
         world_events: world.events().to_vec(),
         wall_time: wall.elapsed().as_secs_f64(),
-        frames: 0,
+        frames: task.camera_mut().frames_captured(),
+        perception: samples,
     })
 }
 

@@ -14,7 +14,7 @@
 //!   `X · exp(ξ) · X⁻¹ = exp(Ad_X ξ)`.
 //!
 //! ```
-//! use needle_planner::lie::{se3_exp, se3_log};
+//! use mts_hal::lie::{se3_exp, se3_log};
 //! use nalgebra::Vector6;
 //! let xi = Vector6::new(0.01, 0.0, 0.0, 0.0, 0.0, 0.3);
 //! let x = se3_exp(&xi);
