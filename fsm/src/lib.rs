@@ -7,10 +7,11 @@
 //! | step | what | failure class |
 //! |---|---|---|
 //! | S1 orient | estimate the needle held at `N_S` by the right arm, align its plane with the image plane, re-estimate | N.I. |
-//! | S2 insert | drive `N_T` along the planned trajectory; every `horizon` poses perceive the tip, correct the grasp belief and re-plan the rest (rolling horizon); check the exit | N.I. |
-//! | S3 grasp | the left arm grasps at `N_T` (SNAP rest pose), the right releases, a test pull checks the grasp by perception, then the left pulls about the needle's centre of curvature | G.P. |
+//! | S0 calibrate (optional) | a free-space hand-off: the left arm grasps the needle from the right (engage, then release), turns it, the estimates measure its error | H.O. |
+//! | S2 insert | visual servo to the pre-entry pose, then drive `N_T` along the planned trajectory; every `horizon` poses perceive the tip, update the error belief and re-anchor the rest of the path on the believed tip (re-plan when it left the plan: rolling horizon); check the exit | N.I. |
+//! | S3 grasp | the left arm grasps at `N_T` (SNAP rest pose), the right releases, a test pull checks the grasp by perception, then the left pulls about the needle's centre of curvature in re-observed pieces | G.P. |
 //! | S4 pull | pull away from the exit until taut by the helical-loop thread estimate (radius r, pitch w) and the running budget | G.P. |
-//! | S5 hand-off | the left aligns the needle with the image plane, `N_S` is estimated, the right engages at `N_S` while the left disengages (same control period), check | H.O. |
+//! | S5 hand-off | the left aligns the needle with the image plane, `N_S` is estimated, the right engages at `N_S`, then the left disengages (a real jaw is slow), check | H.O. |
 //!
 //! Failures (arm errors by [`mts_hal::Error::kind`], lost needle, grasp not held, tip off the
 //! plan, planner refusal, thread exhausted) are classified, retried a bounded number of times
@@ -21,6 +22,7 @@
 //! | [`task`] | [`SutureTask`]: `new`, `start`, non-blocking `step`, `run`, `report` |
 //! | [`planning`] | [`ThrowPlanner`], [`SurgeonInput`], [`ThrowPlan`] |
 //! | [`perception`] | [`NeedlePerception`], [`NeedleHint`], [`NeedleEstimate`] |
+//! | [`belief`] | the error belief: a Kalman filter over each arm's registration, kinematic and grasp errors |
 //! | [`config`] | [`TaskConfig`] (report defaults: 3 cm/s, SNAP, 39 mm 3/8 needle) |
 //! | [`report`] | [`RunReport`], [`FailureMode`], [`FailureCause`], [`Transition`] |
 //! | [`geometry`] | pose helpers, image-plane alignment, helical-loop length |

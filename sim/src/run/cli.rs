@@ -53,9 +53,10 @@ pub struct RunArgs {
     pub planner: PlannerBackend,
     /// Free-space hand-offs before the first throw that measure the left arm's error (0: none;
     /// the camera sees the needle, not the jaws, so the left arm is unobserved until it holds
-    /// the needle).
-    #[arg(long, default_value_t = 1)]
-    pub calibration_rounds: u32,
+    /// the needle). Default: 1 with SNAP jaws, 0 with flat jaws (a flat grasp off by the left
+    /// arm's unknown error drops the needle in free space).
+    #[arg(long)]
+    pub calibration_rounds: Option<u32>,
     /// Worker threads (default: the machine's cores).
     #[arg(long)]
     pub jobs: Option<usize>,
@@ -124,7 +125,9 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         perception: args.perception,
         planner: args.planner,
         jobs,
-        calibration_rounds: args.calibration_rounds,
+        calibration_rounds: args
+            .calibration_rounds
+            .unwrap_or(if args.no_snap { 0 } else { 1 }),
         ..RunOptions::default()
     };
     let bar = indicatif::ProgressBar::new(opts.trials as u64);

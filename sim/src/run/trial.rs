@@ -568,8 +568,6 @@ pub fn run_trial_observed(
     let mut samples: Vec<PerceptionSample> = Vec::new();
     let mut last_stamp: Option<Duration> = None;
     let open_loop = opts.perception == PerceptionBackend::OpenLoop;
-    let debug = std::env::var_os("MTS_DEBUG").is_some();
-    let mut last_cut = 0.0;
     loop {
         let status = task.step();
         if !open_loop {
@@ -583,17 +581,6 @@ pub fn run_trial_observed(
                 let needle = &wcfg.needle;
                 let (et, er) = needle_errors(needle, &est, &truth);
                 let (bt, br) = needle_errors(needle, &belief, &truth);
-                if std::env::var_os("MTS_DEBUG").is_some() {
-                    let nij = world
-                        .needle_in_jaw(0)
-                        .map(|n| (n.translation.vector * 1e3, n.rotation.scaled_axis()));
-                    eprintln!(
-                        "{:.2} {} nij0 {:?}",
-                        dyn_clock.now().as_secs_f64(),
-                        task.state_label(),
-                        nij
-                    );
-                }
                 samples.push(PerceptionSample {
                     time: dyn_clock.now().as_secs_f64(),
                     state: task.state_label(),
@@ -635,18 +622,6 @@ pub fn run_trial_observed(
             inputs[i] = truth(i, &mut **task.arm_mut(role))?;
         }
         world.step(t, &inputs)?;
-        if debug {
-            if let Some(rec) = world.throws().last() {
-                if rec.lateral_cut_area > last_cut + 1e-8 {
-                    last_cut = rec.lateral_cut_area;
-                    eprintln!(
-                        "{t:.2} {} cut {:.3} mm2",
-                        task.state_label(),
-                        last_cut * 1e6
-                    );
-                }
-            }
-        }
         {
             let mut s = shared.lock().unwrap_or_else(|e| e.into_inner());
             bridge.update(&world.scene(), &mut s);
