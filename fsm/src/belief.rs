@@ -412,21 +412,6 @@ impl ArmErrors {
         self.covariance = 0.5 * (pc + pc.transpose());
         Ok(nis)
     }
-
-    /// Standard deviation of the believed needle frame (position of its origin, m, and
-    /// rotation, rad; the largest axis) at `raw` with grasp `nominal`.
-    pub fn needle_sigma(
-        &self,
-        pivot: &Vector3<f64>,
-        raw: &Isometry3<f64>,
-        nominal: &Isometry3<f64>,
-    ) -> (f64, f64) {
-        let h = self.jacobian(pivot, raw, nominal);
-        let c = h * self.covariance * h.transpose();
-        let t = (0..3).map(|i| c[(i, i)]).fold(0.0, f64::max).sqrt();
-        let w = (3..6).map(|i| c[(i, i)]).fold(0.0, f64::max).sqrt();
-        (t, w)
-    }
 }
 
 #[cfg(test)]

@@ -511,12 +511,18 @@ fn wall_cfg(c: &mut ArmConfig) {
 
 #[test]
 fn host_stall_longer_than_watchdog_faults_on_watchdog() {
+    // a 100 ms watchdog: a loaded 2-core CI machine running this binary's other wall-clock
+    // benches beside it stalls the IO loop for tens of ms now and then, which the default 30 ms
+    // watchdog took for the injected stall (during homing); the injected stall is 4× longer
     let b = bench(
         6,
         1,
         ClockMode::Wall,
         |_| PsmPlantConfig::default(),
-        wall_cfg,
+        |c| {
+            wall_cfg(c);
+            c.timing.watchdog = 0.1;
+        },
         |l| Box::new(l),
         LoopOptions::wall(),
     );
@@ -525,7 +531,7 @@ fn host_stall_longer_than_watchdog_faults_on_watchdog() {
     b.port
         .as_ref()
         .unwrap()
-        .inject_stall(Duration::from_millis(80));
+        .inject_stall(Duration::from_millis(400));
     let f = fault_of(arm, Duration::from_secs(10));
     assert!(matches!(f, FaultReason::WatchdogTimeout { .. }), "{f}");
     wait_amps_off(&b);
