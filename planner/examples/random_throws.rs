@@ -95,6 +95,7 @@ fn main() -> anyhow::Result<()> {
             gamma0: None,
             catalogue: None,
             orthogonal_exit: false,
+            free_entry_angle: false,
             previous_throw_obstacle: false,
         };
         let mut spec = throw_specs(&wound)?.remove(0);

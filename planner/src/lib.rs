@@ -49,6 +49,7 @@
 //!     gamma0: None,
 //!     catalogue: None,
 //!     orthogonal_exit: false,
+//!     free_entry_angle: false,
 //!     previous_throw_obstacle: true,
 //! };
 //! let plan = plan_wound(&wound, &Settings::default()).unwrap();

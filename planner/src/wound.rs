@@ -132,6 +132,11 @@ pub struct WoundSpec {
     /// Require an orthogonal exit too (default false: exit position only).
     #[serde(default)]
     pub orthogonal_exit: bool,
+    /// Leave the entry's orientation free (position only; default false: orthogonal entry).
+    /// With `gamma0 = 0` the path is then the needle's natural arc through the entry and exit
+    /// points, the one motion that does not cut the tissue sideways.
+    #[serde(default)]
+    pub free_entry_angle: bool,
     /// Treat the previous throw's path as an obstacle (default true).
     #[serde(default = "default_true")]
     pub previous_throw_obstacle: bool,
@@ -464,6 +469,9 @@ pub fn throw_specs(wound: &WoundSpec) -> Result<Vec<ThrowSpec>, PlanError> {
         } else {
             GammaSchedule::Zero
         };
+        if wound.free_entry_angle {
+            spec.entry_constraint = PoseConstraint::Position { tolerance: 1e-4 };
+        }
         if wound.orthogonal_exit {
             spec.exit_constraint = PoseConstraint::Pose {
                 position_tolerance: 1e-4,

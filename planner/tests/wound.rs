@@ -25,6 +25,7 @@ fn wound(spline: Vec<[f64; 3]>) -> WoundSpec {
         gamma0: None,
         catalogue: None,
         orthogonal_exit: false,
+        free_entry_angle: false,
         previous_throw_obstacle: true,
     }
 }

@@ -3,7 +3,8 @@
 //!
 //! The driver trial is the whole stack: the state machine on the HAL, `dvrk_driver::arm` over UDP
 //! loopback, simulated Rev 9 QLA boards, PSM physics, the world (SNAP grasp, tissue, thread) and
-//! the stereo renderer. With no kinematic or registration error the open-loop task must complete
+//! the stereo renderer, with the main job's defaults: the SCP planner, the stereo tracker in the
+//! loop and one calibration round. With no kinematic or registration error the task must complete
 //! every throw; the errors' effect is measured by `mts-sim run --trials N`, not asserted here.
 
 use mts_sim::run::{run_trial, ArmBackend, RunError, RunOptions};

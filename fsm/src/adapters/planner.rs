@@ -32,6 +32,13 @@ pub struct ScpPlanner {
     pub protrusion: f64,
     /// Require an orthogonal exit as well as an orthogonal entry.
     pub orthogonal_exit: bool,
+    /// Entry orientation free (see `needle_planner::WoundSpec::free_entry_angle`).
+    pub free_entry_angle: bool,
+    /// Plan the needle's natural arc first (`γ = 0`, entry angle free): in tissue any motion
+    /// off the needle's own arc cuts sideways. Only if no natural arc fits the wound (too deep
+    /// for the bite and needle) is the plan made with the settings above (steered: the
+    /// curvature may deviate by `gamma0`).
+    pub natural_arc_first: bool,
     /// Treat each planned throw as an obstacle for the next.
     pub previous_throw_obstacle: bool,
     /// `γ_0` of the linear curvature-deviation schedule, 1/m (`None`: 4 / bite).
@@ -49,6 +56,8 @@ impl Default for ScpPlanner {
             wound_opening: 0.001,
             protrusion: 0.008,
             orthogonal_exit: false,
+            free_entry_angle: false,
+            natural_arc_first: true,
             previous_throw_obstacle: true,
             gamma0: None,
             originals: Vec::new(),
@@ -146,6 +155,7 @@ impl ScpPlanner {
                 fractions: vec![fraction],
             }),
             orthogonal_exit: self.orthogonal_exit,
+            free_entry_angle: self.free_entry_angle,
             previous_throw_obstacle: self.previous_throw_obstacle,
         })
     }
@@ -174,7 +184,16 @@ impl ThrowPlanner for ScpPlanner {
         needle: &SutureNeedle,
     ) -> Result<Vec<ThrowPlan>, PlanError> {
         let wound = self.wound_spec(input, needle)?;
-        let multi = np::plan_wound(&wound, &self.settings).map_err(convert)?;
+        let natural = self.natural_arc_first.then(|| np::WoundSpec {
+            gamma0: Some(0.0),
+            free_entry_angle: true,
+            ..wound.clone()
+        });
+        let multi = match natural.map(|w| np::plan_wound(&w, &self.settings)) {
+            Some(Ok(m)) => m,
+            // no natural arc fits: the steered plan (or its refusal) is the answer
+            _ => np::plan_wound(&wound, &self.settings).map_err(convert)?,
+        };
         if (multi.needle.radius - needle.radius).abs() > 1e-6 * needle.radius {
             return Err(PlanError::Other(format!(
                 "the planner chose a {:.1} mm needle, the arms hold a {:.1} mm one",
@@ -251,6 +270,53 @@ impl ThrowPlanner for ScpPlanner {
 mod tests {
     use super::*;
     use nalgebra::{Point3, Vector3};
+
+    /// Where a natural arc fits (the main job's 3 mm deep bite), the planned motion in tissue is
+    /// a turn about one fixed needle centre: the needle never moves off its own channel.
+    #[test]
+    fn a_bite_the_needle_can_reach_is_planned_as_its_natural_arc() {
+        let needle = SutureNeedle::default();
+        let input = SurgeonInput {
+            wound_path: vec![Point3::new(-0.004, 0.0, 0.2), Point3::new(0.004, 0.0, 0.2)],
+            width: 0.02,
+            depth: 0.003,
+            pitch: 0.003,
+            surface_normal: Vector3::new(0.0, 0.0, -1.0),
+            throws: Some(2),
+        };
+        let mut planner = ScpPlanner::default();
+        let plans = planner
+            .plan_throws(&input, &needle)
+            .expect("a natural arc fits");
+        let tip_in_needle_inv = needle.tip_in_needle().inverse();
+        for p in &plans {
+            let centre = |x: &Isometry3<f64>| (x * tip_in_needle_inv).translation.vector;
+            let c0 = centre(&p.tip_path[0]);
+            let off = p
+                .tip_path
+                .iter()
+                .map(|x| (centre(x) - c0).norm())
+                .fold(0.0, f64::max);
+            assert!(off < 1e-4, "the needle centre moved {off} m along the plan");
+        }
+        // steered planning is the explicit choice
+        let mut steered = ScpPlanner {
+            natural_arc_first: false,
+            ..ScpPlanner::default()
+        };
+        let plans = steered.plan_throws(&input, &needle).expect("steered plan");
+        let p = &plans[0];
+        let c0 = (p.tip_path[0] * tip_in_needle_inv).translation.vector;
+        let off = p
+            .tip_path
+            .iter()
+            .map(|x| ((x * tip_in_needle_inv).translation.vector - c0).norm())
+            .fold(0.0, f64::max);
+        assert!(
+            off > 1e-4,
+            "the steered plan follows the natural arc ({off} m)"
+        );
+    }
 
     #[test]
     fn plans_the_report_wound_with_the_held_needle() {

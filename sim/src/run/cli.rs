@@ -49,7 +49,7 @@ pub struct RunArgs {
     #[arg(long, value_enum, default_value_t = PerceptionBackend::Tracker)]
     pub perception: PerceptionBackend,
     /// Planner.
-    #[arg(long, value_enum, default_value_t = PlannerBackend::Arc)]
+    #[arg(long, value_enum, default_value_t = PlannerBackend::Scp)]
     pub planner: PlannerBackend,
     /// Free-space hand-offs before the first throw that measure the left arm's error (0: none;
     /// the camera sees the needle, not the jaws, so the left arm is unobserved until it holds

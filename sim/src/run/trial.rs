@@ -38,7 +38,8 @@ pub enum PerceptionBackend {
 /// Which planner plans the throws.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 pub enum PlannerBackend {
-    /// Sequential convex programming over SE(3) (`needle-planner`).
+    /// Sequential convex programming over SE(3) (`needle-planner`): the needle's natural arc
+    /// where one fits the bite, else a steered path.
     Scp,
     /// Constant-curvature arcs (the state machine's fallback planner).
     Arc,
@@ -99,7 +100,7 @@ impl Default for RunOptions {
             arms: ArmBackend::Driver,
             real_time: false,
             perception: PerceptionBackend::Tracker,
-            planner: PlannerBackend::Arc,
+            planner: PlannerBackend::Scp,
             jobs: 1,
             calibration_rounds: 1,
         }
