@@ -757,6 +757,41 @@ where
         self.regrasped = true;
     }
 
+    /// Queues `role`'s approach to grasp the needle seen at `needle_in_world` at arc parameter
+    /// `s`: jaw open, to the stand-off and on to the rest pose of the reachable face
+    /// ([`Self::grasp_rest_for`]), moved by `along` on the jaw's axis (the grasp search);
+    /// remembers the needle pose for [`Self::closed_grasp`].
+    fn approach_grasp(
+        &mut self,
+        role: Role,
+        s: f64,
+        needle_in_world: &Isometry3<f64>,
+        along: f64,
+    ) -> Result<(), FailureCause> {
+        let rest = self.grasp_rest_for(role, s, needle_in_world)?;
+        self.grasp_needle = *needle_in_world;
+        let goal = offset_along(&(needle_in_world * rest.inverse()), &Vector3::z(), along);
+        let pre = offset_along(&goal, &Vector3::z(), -self.cfg.handling.approach_distance);
+        self.queue_jaw(role, mts_hal::gripper::JAW_OPEN_RAD);
+        self.queue_move(role, &[pre, goal], self.cfg.speeds.free);
+        Ok(())
+    }
+
+    /// `role`'s jaw closed on the needle approached by [`Self::approach_grasp`] at `s`: its
+    /// nominal grasp is the SNAP rest pose of the face it closed on, or, for a flat jaw, where
+    /// the needle was in the jaw; the grasp belief restarts ([`Self::set_grasp`]).
+    fn closed_grasp(&mut self, role: Role, s: f64) -> Result<(), FailureCause> {
+        let jaw = self.jaw_in_world(role)?;
+        let in_jaw = jaw.inverse() * self.grasp_needle;
+        let nominal = if self.cfg.snap.is_some() {
+            self.grasp_rest(s, NeedleFace::of(&in_jaw))?
+        } else {
+            in_jaw
+        };
+        self.set_grasp(role, nominal);
+        Ok(())
+    }
+
     /// Updates the error belief of `role`, which holds the needle, from an estimate: the
     /// registration, kinematic and grasp errors by a Kalman update ([`crate::belief`]). An
     /// ill-conditioned update is skipped (the belief stays as it was).
@@ -1061,12 +1096,7 @@ where
                     return Ok(());
                 };
                 self.fuse(&est, Role::Right)?;
-                let rest = self.grasp_rest_for(Role::Left, s_cal, &est.needle_in_world)?;
-                self.grasp_needle = est.needle_in_world;
-                let goal = est.needle_in_world * rest.inverse();
-                let pre = offset_along(&goal, &Vector3::z(), -self.cfg.handling.approach_distance);
-                self.queue_jaw(Role::Left, mts_hal::gripper::JAW_OPEN_RAD);
-                self.queue_move(Role::Left, &[pre, goal], free);
+                self.approach_grasp(Role::Left, s_cal, &est.needle_in_world, 0.0)?;
                 self.transition(
                     Phase::Calibrate(CalibrateStage::Close),
                     "needle located; left arm approaching".into(),
@@ -1091,10 +1121,7 @@ where
                 );
             }
             CalibrateStage::Separate => {
-                let jaw = self.jaw_in_world(Role::Left)?;
-                let rest =
-                    self.grasp_rest(s_cal, NeedleFace::of(&(jaw.inverse() * self.grasp_needle)))?;
-                self.set_grasp(Role::Left, rest);
+                self.closed_grasp(Role::Left, s_cal)?;
                 self.queue_retreat(Role::Right)?;
                 self.transition(
                     Phase::Calibrate(CalibrateStage::Check),
@@ -1458,21 +1485,17 @@ where
     }
 
     fn grasp(&mut self, stage: GraspStage, after: AfterGrasp) -> Result<(), FailureCause> {
-        let free = self.cfg.speeds.free;
         match stage {
             GraspStage::Locate => {
                 let Some(est) = self.perceive()? else {
                     return Ok(());
                 };
-                let rest = self.grasp_rest_for(Role::Left, self.tip_s, &est.needle_in_world)?;
-                self.grasp_needle = est.needle_in_world;
-                let mut goal = est.needle_in_world * rest.inverse();
-                if !self.left_calibrated {
-                    goal = offset_along(&goal, &Vector3::z(), self.search_offset());
-                }
-                let pre = offset_along(&goal, &Vector3::z(), -self.cfg.handling.approach_distance);
-                self.queue_jaw(Role::Left, mts_hal::gripper::JAW_OPEN_RAD);
-                self.queue_move(Role::Left, &[pre, goal], free);
+                let search = if self.left_calibrated {
+                    0.0
+                } else {
+                    self.search_offset()
+                };
+                self.approach_grasp(Role::Left, self.tip_s, &est.needle_in_world, search)?;
                 self.transition(
                     Phase::Grasp(GraspStage::Close, after),
                     "needle tip located; left arm approaching N_T".into(),
@@ -1486,18 +1509,8 @@ where
                 );
             }
             GraspStage::Release => {
-                let jaw = self.jaw_in_world(Role::Left)?;
                 let previous = self.holder;
-                let nominal = if self.cfg.snap.is_some() {
-                    // the face the jaw closed on (the one chosen at the approach)
-                    self.grasp_rest(
-                        self.tip_s,
-                        NeedleFace::of(&(jaw.inverse() * self.grasp_needle)),
-                    )?
-                } else {
-                    jaw.inverse() * self.grasp_needle
-                };
-                self.set_grasp(Role::Left, nominal);
+                self.closed_grasp(Role::Left, self.tip_s)?;
                 if previous == Some(Role::Right) {
                     self.queue_jaw(Role::Right, mts_hal::gripper::JAW_OPEN_RAD);
                     self.queue_retreat(Role::Right)?;
@@ -1705,12 +1718,7 @@ where
                 let before = self.before_motion;
                 self.check_held(&est, Role::Left, before)?;
                 self.fuse(&est, Role::Left)?;
-                let rest = self.grasp_rest_for(Role::Right, self.suture_s, &est.needle_in_world)?;
-                self.grasp_needle = est.needle_in_world;
-                let goal = est.needle_in_world * rest.inverse();
-                let pre = offset_along(&goal, &Vector3::z(), -self.cfg.handling.approach_distance);
-                self.queue_jaw(Role::Right, mts_hal::gripper::JAW_OPEN_RAD);
-                self.queue_move(Role::Right, &[pre, goal], free);
+                self.approach_grasp(Role::Right, self.suture_s, &est.needle_in_world, 0.0)?;
                 self.transition(
                     Phase::HandOff(HandOffStage::Exchange),
                     "N_S located; right arm approaching".into(),
@@ -1733,16 +1741,8 @@ where
                 );
             }
             HandOffStage::Separate => {
+                self.closed_grasp(Role::Right, self.suture_s)?;
                 let jaw = self.jaw_in_world(Role::Right)?;
-                let nominal = if self.cfg.snap.is_some() {
-                    self.grasp_rest(
-                        self.suture_s,
-                        NeedleFace::of(&(jaw.inverse() * self.grasp_needle)),
-                    )?
-                } else {
-                    jaw.inverse() * self.grasp_needle
-                };
-                self.set_grasp(Role::Right, nominal);
                 self.queue_retreat(Role::Left)?;
                 let normal = self
                     .input
