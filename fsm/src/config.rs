@@ -145,7 +145,10 @@ pub struct HandlingConfig {
     /// still lands in the groove.
     pub calibration_grasp_s: f64,
     /// Turn about the needle's centre made by the left arm during a calibration round, between
-    /// its two estimates, rad (it separates a registration error from a jaw-frame one).
+    /// its two estimates, rad: it separates a registration error from a jaw-frame one, across
+    /// the axis the pull about the centre will turn about (1 rad, about half the pull: 0.5 rad
+    /// showed too little of the registration error, 72 % vs 79 % four-throw over 100 trials;
+    /// 1.5 rad runs into the wrist's reach).
     pub calibration_turn: f64,
 }
 
@@ -165,7 +168,7 @@ impl Default for HandlingConfig {
             // off by default until it is measured to help on every backend (see the field)
             calibration_rounds: 0,
             calibration_grasp_s: 1.5,
-            calibration_turn: 0.5,
+            calibration_turn: 1.0,
         }
     }
 }
