@@ -148,7 +148,7 @@ pub struct HandlingConfig {
     /// its two estimates, rad: it separates a registration error from a jaw-frame one, across
     /// the axis the pull about the centre will turn about (1 rad, about half the pull: 0.5 rad
     /// showed too little of the registration error, 72 % vs 79 % four-throw over 100 trials;
-    /// 1.5 rad runs into the wrist's reach).
+    /// 1.5 rad measured worse, 70 % on 30 seeds, not investigated).
     pub calibration_turn: f64,
 }
 
