@@ -187,7 +187,10 @@ pub enum BeliefError {
 }
 
 /// Small rigid motion of twist `xi = [v; ω]` (first order in `xi`, exact for pure rotations or
-/// translations; the filter's errors are small).
+/// translations; the filter's errors are small). A first-order retraction on purpose, not
+/// [`mts_hal::lie::se3_exp`]: the filter's Jacobian is first order anyway, and the runs in
+/// BENCHMARKS.md were made with this one (the exact exp/log pair gave 74 % / 84.2 % against
+/// 79 % / 88.5 % four/single-throw over the same 100 trials, within their noise).
 fn motion(xi: &Vector6<f64>) -> Isometry3<f64> {
     Isometry3::from_parts(
         Translation3::new(xi[0], xi[1], xi[2]),

@@ -284,19 +284,22 @@ mod tests {
             surface_normal: Vector3::new(0.0, 0.0, -1.0),
             throws: Some(2),
         };
+        // largest distance of the needle's centre along a plan from where it starts, m
+        let centre_travel = |p: &ThrowPlan| {
+            let tip_in_needle_inv = needle.tip_in_needle().inverse();
+            let centre = |x: &Isometry3<f64>| (x * tip_in_needle_inv).translation.vector;
+            let c0 = centre(&p.tip_path[0]);
+            p.tip_path
+                .iter()
+                .map(|x| (centre(x) - c0).norm())
+                .fold(0.0, f64::max)
+        };
         let mut planner = ScpPlanner::default();
         let plans = planner
             .plan_throws(&input, &needle)
             .expect("a natural arc fits");
-        let tip_in_needle_inv = needle.tip_in_needle().inverse();
         for p in &plans {
-            let centre = |x: &Isometry3<f64>| (x * tip_in_needle_inv).translation.vector;
-            let c0 = centre(&p.tip_path[0]);
-            let off = p
-                .tip_path
-                .iter()
-                .map(|x| (centre(x) - c0).norm())
-                .fold(0.0, f64::max);
+            let off = centre_travel(p);
             assert!(off < 1e-4, "the needle centre moved {off} m along the plan");
         }
         // steered planning is the explicit choice
@@ -305,13 +308,7 @@ mod tests {
             ..ScpPlanner::default()
         };
         let plans = steered.plan_throws(&input, &needle).expect("steered plan");
-        let p = &plans[0];
-        let c0 = (p.tip_path[0] * tip_in_needle_inv).translation.vector;
-        let off = p
-            .tip_path
-            .iter()
-            .map(|x| ((x * tip_in_needle_inv).translation.vector - c0).norm())
-            .fold(0.0, f64::max);
+        let off = centre_travel(&plans[0]);
         assert!(
             off > 1e-4,
             "the steered plan follows the natural arc ({off} m)"
