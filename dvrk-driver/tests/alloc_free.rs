@@ -14,16 +14,27 @@ use dvrk_driver::board::{
 };
 use dvrk_driver::transport::{mem::MemTransport, Port};
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::cell::Cell;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 struct Counting;
 static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-static COUNTING: AtomicBool = AtomicBool::new(false);
+
+thread_local! {
+    // per thread: only the thread under test counts (the test harness's own threads allocate
+    // while it runs, which a process-wide flag counted as the cycle's)
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
+
+fn counting() -> bool {
+    // `try_with`: no panic while a thread's locals are being torn down
+    COUNTING.try_with(Cell::get).unwrap_or(false)
+}
 
 // SAFETY: defers every operation to the system allocator unchanged; only counts calls.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
+        if counting() {
             ALLOCS.fetch_add(1, Ordering::Relaxed);
         }
         // SAFETY: same contract as the caller's.
@@ -34,7 +45,7 @@ unsafe impl GlobalAlloc for Counting {
         unsafe { System.dealloc(p, l) }
     }
     unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
+        if counting() {
             ALLOCS.fetch_add(1, Ordering::Relaxed);
         }
         // SAFETY: same contract as the caller's.
@@ -49,15 +60,15 @@ static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 fn count<R>(f: impl FnOnce() -> R) -> (R, usize) {
     ALLOCS.store(0, Ordering::SeqCst);
-    COUNTING.store(true, Ordering::SeqCst);
+    COUNTING.with(|c| c.set(true));
     let r = f();
-    COUNTING.store(false, Ordering::SeqCst);
+    COUNTING.with(|c| c.set(false));
     (r, ALLOCS.load(Ordering::SeqCst))
 }
 
 #[test]
 fn codec_cycle_for_4_qla_boards_allocates_nothing() {
-    let _g = SERIAL.lock().unwrap();
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let mut cycle = CodecCycle::qla4();
     let (n, allocs) = count(|| cycle.run());
     assert_eq!(allocs, 0, "allocations in the codec cycle");
@@ -68,7 +79,7 @@ fn codec_cycle_for_4_qla_boards_allocates_nothing() {
 
 #[test]
 fn controller_cycle_over_mem_transport_allocates_nothing_after_warmup() {
-    let _g = SERIAL.lock().unwrap();
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     for proto in [
         RtProtocol::SequentialReadWrite,
         RtProtocol::SequentialReadBroadcastWrite,
