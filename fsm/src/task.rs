@@ -120,6 +120,17 @@ enum GraspStage {
 }
 
 /// What follows a successful grasp by the left arm.
+/// What one look at a needle in tissue gave.
+#[derive(Debug, Clone)]
+enum Sight {
+    /// An accepted estimate.
+    Seen(NeedleEstimate),
+    /// Not seen yet; a retry wait is queued.
+    Retry,
+    /// Not seen within the retries (why): go on from the belief.
+    Hidden(String),
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum AfterGrasp {
     /// Pull through the tissue about the centre of curvature, then S4.
@@ -1010,6 +1021,17 @@ where
         }
     }
 
+    /// [`Self::perceive`] for a needle in tissue, where being hidden is expected: a lost
+    /// estimate is [`Sight::Hidden`] (carry on from the belief) instead of an error.
+    fn perceive_in_tissue(&mut self) -> Result<Sight, FailureCause> {
+        match self.perceive() {
+            Ok(Some(e)) => Ok(Sight::Seen(e)),
+            Ok(None) => Ok(Sight::Retry),
+            Err(FailureCause::PerceptionLost { reason }) => Ok(Sight::Hidden(reason)),
+            Err(e) => Err(e),
+        }
+    }
+
     // ---------------------------------------------------------------- the states
 
     fn advance(&mut self) -> Result<(), FailureCause> {
@@ -1540,8 +1562,32 @@ where
                 );
             }
             GraspStage::Check => {
-                let Some(est) = self.perceive()? else {
-                    return Ok(());
+                let est = match self.perceive_in_tissue()? {
+                    Sight::Seen(e) => e,
+                    Sight::Retry => return Ok(()),
+                    Sight::Hidden(reason) if after == AfterGrasp::HandOff => {
+                        return Err(FailureCause::PerceptionLost { reason });
+                    }
+                    Sight::Hidden(reason) => {
+                        // the needle is mostly in tissue and the jaw hides much of the rest:
+                        // letting go to re-grasp a needle held by tissue is what tears it, so
+                        // the pull goes on from the belief (a grasp that did not hold leaves
+                        // the needle where it is; S4's check sees it)
+                        self.verify_snapshot = None;
+                        self.left_calibrated = true;
+                        let needle = self.believed_needle(Role::Left)?;
+                        let phi = self.pull_angle(&needle);
+                        self.pull_remaining = phi;
+                        self.pull_chunk()?;
+                        self.transition(
+                            Phase::Grasp(GraspStage::Pulling, after),
+                            format!(
+                                "needle not seen ({reason}); pulling {phi:.2} rad about the \
+                                 believed centre of curvature"
+                            ),
+                        );
+                        return Ok(());
+                    }
                 };
                 let before = Some(self.grasp_needle);
                 let snapshot = self.verify_snapshot.take();
@@ -1560,16 +1606,7 @@ where
                     );
                     return Ok(());
                 }
-                let exit = Point3::from(self.plans[self.throw].exit.translation.vector);
-                let (s_exit, dist) = arc_parameter(&self.cfg.needle, &est.needle_in_world, &exit);
-                let on_arc = dist < 2.0 * self.cfg.insertion.exit_tolerance
-                    && s_exit > -self.cfg.handling.exit_margin
-                    && s_exit < self.cfg.needle.arc_angle;
-                let phi = if on_arc {
-                    (s_exit + self.cfg.handling.exit_margin).max(0.0)
-                } else {
-                    0.0
-                };
+                let phi = self.pull_angle(&est.needle_in_world);
                 self.pull_remaining = phi;
                 self.pull_chunk()?;
                 self.transition(
@@ -1579,12 +1616,21 @@ where
             }
             GraspStage::Pulling => {
                 if self.pull_remaining > 0.0 {
-                    let Some(est) = self.perceive()? else {
-                        return Ok(());
-                    };
-                    let before = self.before_motion;
-                    self.check_held(&est, Role::Left, before)?;
-                    self.fuse(&est, Role::Left)?;
+                    match self.perceive_in_tissue()? {
+                        Sight::Seen(est) => {
+                            let before = self.before_motion;
+                            self.check_held(&est, Role::Left, before)?;
+                            self.fuse(&est, Role::Left)?;
+                        }
+                        Sight::Retry => return Ok(()),
+                        Sight::Hidden(reason) => {
+                            let phase = self.phase;
+                            self.transition(
+                                phase,
+                                format!("needle not seen ({reason}); next piece from the belief"),
+                            );
+                        }
+                    }
                     self.pull_chunk()?;
                     return Ok(());
                 }
@@ -1595,6 +1641,22 @@ where
             }
         }
         Ok(())
+    }
+
+    /// The angle to turn the needle about its centre until it is out of the tissue: the arc
+    /// parameter of the planned exit on `needle` plus the exit margin, rad (0 when the exit is
+    /// not on the needle's arc).
+    fn pull_angle(&self, needle: &Isometry3<f64>) -> f64 {
+        let exit = Point3::from(self.plans[self.throw].exit.translation.vector);
+        let (s_exit, dist) = arc_parameter(&self.cfg.needle, needle, &exit);
+        let on_arc = dist < 2.0 * self.cfg.insertion.exit_tolerance
+            && s_exit > -self.cfg.handling.exit_margin
+            && s_exit < self.cfg.needle.arc_angle;
+        if on_arc {
+            (s_exit + self.cfg.handling.exit_margin).max(0.0)
+        } else {
+            0.0
+        }
     }
 
     /// Queues the next piece of the pull about the centre of curvature (at most

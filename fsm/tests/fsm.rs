@@ -431,6 +431,28 @@ fn needle_dropped_during_the_pull_is_regrasped() {
 }
 
 #[test]
+fn needle_hidden_mid_pull_is_pulled_out_on_the_belief() {
+    // mid-pull most of the needle is in tissue and the left jaw hides much of the rest: letting
+    // go to re-grasp a needle held by tissue tears it, so a lost estimate there is no failure
+    let cfg = TaskConfig::default();
+    let mut h = harness(cfg.clone());
+    h.start();
+    assert!(h.run_until(|s, j| j == 1 && s.starts_with("s3 grasp/pulling")));
+    h.task.perception_mut().lose_next = 3 * (1 + cfg.perception.retries);
+    assert!(h.run_until(|s, _| s.starts_with("s4 pull")));
+    assert!(h.world.borrow().holders[1].is_some(), "the left let go");
+    let report = h.finish();
+    assert_success(&report);
+    assert!(failures(&report).is_empty(), "{:#?}", failures(&report));
+    let blind = report
+        .transitions
+        .iter()
+        .filter(|t| t.throw == Some(1) && t.reason.contains("next piece from the belief"))
+        .count();
+    assert!(blind >= 1, "no piece was pulled on the belief");
+}
+
+#[test]
 fn failed_hand_off_is_classified_and_recovered() {
     let cfg = TaskConfig::default();
     let mut h = harness(cfg.clone());

@@ -265,8 +265,13 @@ pub struct TrialResult {
     pub world_throws: Vec<world::ThrowRecord>,
     /// World outcome of each throw.
     pub world_outcomes: Vec<world::ThrowOutcome>,
-    /// Every world event (grasps, releases, entries, exits, drops, tears), in order.
+    /// Every world event (grasps, releases, entries, exits, drops, tears), in order, on the
+    /// world's clock (which includes the arms' set-up: subtract [`Self::task_start`] to compare
+    /// with the task's transitions).
     pub world_events: Vec<world::WorldEvent>,
+    /// World clock time at which the task started, s (0 on ideal arms; the driver's set-up
+    /// — power, bias, homing — comes before it).
+    pub task_start: f64,
     /// Simulated task time, s.
     pub sim_time: f64,
     /// Wall time of the trial, s.
@@ -560,6 +565,7 @@ pub fn run_trial_observed(
         perception,
         dyn_clock.clone(),
     )?;
+    let task_start = dyn_clock.now().as_secs_f64();
     task.start(input)?;
 
     // --- lockstep loop
@@ -583,7 +589,7 @@ pub fn run_trial_observed(
                 let (et, er) = needle_errors(needle, &est, &truth);
                 let (bt, br) = needle_errors(needle, &belief, &truth);
                 samples.push(PerceptionSample {
-                    time: dyn_clock.now().as_secs_f64(),
+                    time: dyn_clock.now().as_secs_f64() - task_start,
                     state: task.state_label(),
                     estimate_tip_error: et,
                     estimate_rotation_error: er,
@@ -663,6 +669,7 @@ pub fn run_trial_observed(
         world_throws: world.throws().to_vec(),
         world_outcomes: outcomes,
         world_events: world.events().to_vec(),
+        task_start,
         wall_time: wall.elapsed().as_secs_f64(),
         frames: task.camera_mut().frames_captured(),
         perception: samples,
