@@ -150,6 +150,28 @@ pub struct HandlingConfig {
     /// showed too little of the registration error, 72 % vs 79 % four-throw over 100 trials;
     /// 1.5 rad measured worse, 70 % on 30 seeds, not investigated).
     pub calibration_turn: f64,
+    /// Read each jaw's angle after it closes on the needle, before the other jaw lets go
+    /// (a dVRK jaw's encoder): jaws that met tell a missed grasp, and with SNAP a needle stopped
+    /// outside the groove tells an unseated one ([`mts_hal::SnapJaw::jaw_contact`]); either is
+    /// re-grasped while the other arm still holds. Off for a rig whose jaw reading does not see
+    /// the needle.
+    #[serde(default = "default_true")]
+    pub jaw_sensing: bool,
+    /// After an unseated grasp aimed near an end of the graspable range, the arm's believed
+    /// jaw-frame error moves along the needle's tangent by the distance to that end plus this,
+    /// rad of arc (0.08 rad = 1.3 mm on the report's needle): the grasp landed past the end by
+    /// the arm's error along the needle, which the camera cannot see (it moves the jaw, not the
+    /// needle) and which stays the same all task.
+    #[serde(default = "default_unseated_shift")]
+    pub unseated_shift: f64,
+}
+
+fn default_true() -> bool {
+    true
+}
+
+fn default_unseated_shift() -> f64 {
+    0.08
 }
 
 impl Default for HandlingConfig {
@@ -169,6 +191,8 @@ impl Default for HandlingConfig {
             calibration_rounds: 0,
             calibration_grasp_s: 1.5,
             calibration_turn: 1.0,
+            jaw_sensing: true,
+            unseated_shift: default_unseated_shift(),
         }
     }
 }
@@ -414,6 +438,7 @@ impl TaskConfig {
         pos("handling.verify_angle", self.handling.verify_angle)?;
         pos("handling.waypoint_angle", self.handling.waypoint_angle)?;
         pos("handling.pull_chunk_angle", self.handling.pull_chunk_angle)?;
+        pos("handling.unseated_shift", self.handling.unseated_shift)?;
         if !self.handling.calibration_turn.is_finite() {
             return Err(ConfigError {
                 field: "handling.calibration_turn",

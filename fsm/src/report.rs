@@ -98,6 +98,23 @@ pub enum FailureCause {
         /// Rotation error, rad.
         rotation: f64,
     },
+    /// A jaw closed on nothing: its angle sensor read the jaws meeting.
+    JawEmpty {
+        /// Which arm.
+        role: Role,
+        /// The measured jaw angle, rad.
+        jaw_angle: f64,
+    },
+    /// A SNAP jaw closed on the needle outside its groove (the jaws stopped on the wire lying on
+    /// the faces): a weak grasp that slips.
+    GraspUnseated {
+        /// Which arm.
+        role: Role,
+        /// The measured jaw angle, rad.
+        jaw_angle: f64,
+        /// The arc parameter aimed at, rad.
+        s: f64,
+    },
     /// During insertion the tip left the plan by more than the abort threshold.
     TrackingDeviation {
         /// Perceived tip − planned tip, m.
@@ -143,6 +160,8 @@ impl FailureCause {
             ),
             FailureCause::PerceptionLost { .. }
             | FailureCause::GraspNotHeld { .. }
+            | FailureCause::JawEmpty { .. }
+            | FailureCause::GraspUnseated { .. }
             | FailureCause::TrackingDeviation { .. }
             | FailureCause::ExitOffTarget { .. } => true,
             FailureCause::PlannerInfeasible { .. }

@@ -33,8 +33,8 @@ use crate::report::{
 };
 use mts_hal::limits::{JointLimitGuard, VelocityLimitGuard, WorkspaceLimitGuard};
 use mts_hal::{
-    Arm, Clock, Error, ErrorKind, Gripper, HalError, NeedleFace, OperatingState, SnapJaw,
-    StateCommand, StereoCamera, StereoFrame, TrajectoryLimits,
+    Arm, Clock, Error, ErrorKind, Gripper, HalError, JawContact, NeedleFace, OperatingState,
+    SnapJaw, StateCommand, StereoCamera, StereoFrame, TrajectoryLimits,
 };
 use nalgebra::{Isometry3, Point3, Translation3, Vector3};
 use std::sync::Arc;
@@ -242,6 +242,8 @@ where
     snap: SnapJaw,
     suture_s: f64,
     tip_s: f64,
+    /// The SNAP's graspable arc parameters `(lo, hi)`, rad.
+    graspable: (f64, f64),
     arms: [Guarded<A>; 2],
     base_in_world: [Isometry3<f64>; 2],
     errors: [ArmErrors; 2],
@@ -444,6 +446,7 @@ where
             snap,
             suture_s,
             tip_s,
+            graspable: (lo, hi),
             arms,
             base_in_world,
             errors: {
@@ -803,6 +806,109 @@ where
         Ok(())
     }
 
+    /// Reads `role`'s jaw after it closed on the needle at the planned `s` (before the other
+    /// jaw lets go): `Some(cause)` if the jaws met (missed) or, with SNAP, stopped on the wire
+    /// outside the groove (unseated; near an end of the graspable range the arm's believed
+    /// error then moves along the needle, see the body). `None` for a good grasp, or with `handling.jaw_sensing` off.
+    fn jaw_check(&mut self, role: Role, s: f64) -> Result<Option<FailureCause>, FailureCause> {
+        if !self.cfg.handling.jaw_sensing {
+            return Ok(None);
+        }
+        let i = role.index();
+        let js = self.arms[i]
+            .jaw_measured_js()
+            .map_err(|e| arm_cause(role, HalError::from_error(&e)))?;
+        let angle = js.position.first().copied().unwrap_or(f64::NAN);
+        let geometry = self.cfg.snap.unwrap_or_default();
+        let wire = self.cfg.needle.wire_diameter;
+        Ok(
+            match geometry.jaw_contact(wire, self.cfg.snap.is_some(), angle) {
+                JawContact::Seated => None,
+                JawContact::Empty => {
+                    if role == Role::Left && !self.left_calibrated {
+                        self.grasp_search += 1;
+                    }
+                    Some(FailureCause::JawEmpty {
+                        role,
+                        jaw_angle: angle,
+                    })
+                }
+                JawContact::Pinched => {
+                    // aimed near an end of the graspable range, the grasp landed past it by the
+                    // arm's error along the needle, which the camera cannot see (it moves the
+                    // jaw, not the needle) and which stays: at least the distance to that end.
+                    // The arm's jaw-frame error takes that much plus `unseated_shift` along the
+                    // needle's tangent, so that its next grasps land where aimed, in position
+                    // and in orientation (elsewhere the needle was pinched tilted: retry as is)
+                    let (lo, hi) = self.graspable;
+                    let step = self.cfg.handling.unseated_shift;
+                    let (to_lo, to_hi) = (s - lo, hi - s);
+                    if to_hi.min(to_lo) < 2.0 * GRASP_MARGIN_RAD {
+                        let ds = if to_hi < to_lo {
+                            to_hi + step
+                        } else {
+                            -(to_lo + step)
+                        };
+                        let jaw = self.jaw_in_world(role)?;
+                        let face = NeedleFace::of(&(jaw.inverse() * self.grasp_needle));
+                        let nominal = self.grasp_rest(s, face)?;
+                        let n = &self.cfg.needle;
+                        let h = 1e-3;
+                        let per_rad = (n.point_at(s + h) - n.point_at(s - h)) / (2.0 * h);
+                        let shift = nominal.rotation * per_rad * ds;
+                        let k = &mut self.errors[i].kinematic;
+                        *k *= Translation3::from(shift);
+                    }
+                    Some(FailureCause::GraspUnseated {
+                        role,
+                        jaw_angle: angle,
+                        s,
+                    })
+                }
+            },
+        )
+    }
+
+    /// A grasp the jaw check refused, while the other arm still holds the needle: logged as a
+    /// failure of the current step, then `role` opens, backs off and the task goes `back_to`
+    /// the approach. It counts as an attempt of the step's recovery class (`recovery.grasp` or
+    /// `recovery.handoff`); past the limit the cause fails the throw.
+    fn regrasp(
+        &mut self,
+        role: Role,
+        cause: FailureCause,
+        back_to: Phase,
+    ) -> Result<(), FailureCause> {
+        let mode = self.phase.failure_mode();
+        let (count, limit) = self.count_attempt(mode);
+        if count > limit {
+            return Err(cause);
+        }
+        let time = secs(self.clock.now().saturating_sub(self.started_at));
+        let record = FailureRecord {
+            time,
+            throw: self.throw,
+            step: self.phase.step_name().to_string(),
+            mode,
+            cause: cause.clone(),
+            attempt: count,
+            retried: true,
+        };
+        if let Some(r) = self.report.throws.get_mut(self.throw) {
+            r.failures.push(record);
+        }
+        self.queue_jaw(role, mts_hal::gripper::JAW_OPEN_RAD);
+        self.queue_retreat(role)?;
+        self.transition(
+            back_to,
+            format!(
+                "jaw check refused the grasp ({cause:?}); re-grasping ({count} of {limit}) while \
+                 the other arm holds"
+            ),
+        );
+        Ok(())
+    }
+
     /// Updates the error belief of `role`, which holds the needle, from an estimate: the
     /// registration, kinematic and grasp errors by a Kalman update ([`crate::belief`]). An
     /// ill-conditioned update is skipped (the belief stays as it was).
@@ -1118,7 +1224,8 @@ where
                     return Ok(());
                 };
                 self.fuse(&est, Role::Right)?;
-                self.approach_grasp(Role::Left, s_cal, &est.needle_in_world, 0.0)?;
+                let search = self.search_offset();
+                self.approach_grasp(Role::Left, s_cal, &est.needle_in_world, search)?;
                 self.transition(
                     Phase::Calibrate(CalibrateStage::Close),
                     "needle located; left arm approaching".into(),
@@ -1136,6 +1243,17 @@ where
                 );
             }
             CalibrateStage::Release => {
+                // in free space an unseated grasp still holds for the calibration (the needle
+                // goes back to the right arm after it); only a missed one is re-grasped
+                let checked = self.jaw_check(Role::Left, s_cal)?;
+                if let Some(cause) = checked.filter(|c| matches!(c, FailureCause::JawEmpty { .. }))
+                {
+                    return self.regrasp(
+                        Role::Left,
+                        cause,
+                        Phase::Calibrate(CalibrateStage::Locate),
+                    );
+                }
                 self.queue_jaw(Role::Right, mts_hal::gripper::JAW_OPEN_RAD);
                 self.transition(
                     Phase::Calibrate(CalibrateStage::Separate),
@@ -1532,6 +1650,13 @@ where
             }
             GraspStage::Release => {
                 let previous = self.holder;
+                if let Some(cause) = self.jaw_check(Role::Left, self.tip_s)? {
+                    return self.regrasp(
+                        Role::Left,
+                        cause,
+                        Phase::Grasp(GraspStage::Locate, after),
+                    );
+                }
                 self.closed_grasp(Role::Left, self.tip_s)?;
                 if previous == Some(Role::Right) {
                     self.queue_jaw(Role::Right, mts_hal::gripper::JAW_OPEN_RAD);
@@ -1796,6 +1921,9 @@ where
                 );
             }
             HandOffStage::Release => {
+                if let Some(cause) = self.jaw_check(Role::Right, self.suture_s)? {
+                    return self.regrasp(Role::Right, cause, Phase::HandOff(HandOffStage::Locate));
+                }
                 self.queue_jaw(Role::Left, mts_hal::gripper::JAW_OPEN_RAD);
                 self.transition(
                     Phase::HandOff(HandOffStage::Separate),
@@ -1880,21 +2008,7 @@ where
             // best effort: a faulted arm refuses, and holds anyway
             let _ = arm.hold();
         }
-        let (count, limit) = match mode {
-            FailureMode::NeedleInsertion => {
-                self.attempts.insertion += 1;
-                (self.attempts.insertion, self.cfg.recovery.insertion)
-            }
-            FailureMode::GraspPull => {
-                self.attempts.grasp += 1;
-                (self.attempts.grasp, self.cfg.recovery.grasp)
-            }
-            FailureMode::HandOff => {
-                self.attempts.handoff += 1;
-                (self.attempts.handoff, self.cfg.recovery.handoff)
-            }
-            FailureMode::Planning | FailureMode::Thread => (1, 0),
-        };
+        let (count, limit) = self.count_attempt(mode);
         let resets_left = self.report.arm_resets < self.cfg.recovery.arm_resets;
         let needs_reset = matches!(
             cause,
@@ -1944,6 +2058,25 @@ where
             Phase::Failed,
             format!("{} failure ({cause:?}); no retry left", mode.label()),
         );
+    }
+
+    /// Counts one more attempt of the recovery class `mode` in this throw: (attempts, limit).
+    fn count_attempt(&mut self, mode: FailureMode) -> (u32, u32) {
+        match mode {
+            FailureMode::NeedleInsertion => {
+                self.attempts.insertion += 1;
+                (self.attempts.insertion, self.cfg.recovery.insertion)
+            }
+            FailureMode::GraspPull => {
+                self.attempts.grasp += 1;
+                (self.attempts.grasp, self.cfg.recovery.grasp)
+            }
+            FailureMode::HandOff => {
+                self.attempts.handoff += 1;
+                (self.attempts.handoff, self.cfg.recovery.handoff)
+            }
+            FailureMode::Planning | FailureMode::Thread => (1, 0),
+        }
     }
 
     fn reset_arms(&mut self) -> Result<(), FailureCause> {

@@ -381,7 +381,8 @@ fn perception_loss_in_orientation_is_retried_then_bounded() {
 
 #[test]
 fn missed_grasp_is_detected_by_perception_and_regrasped() {
-    let cfg = TaskConfig::default();
+    // without a jaw sensor, only the camera tells (after the right let go)
+    let cfg = no_jaw_sensing();
     let mut h = harness(cfg.clone());
     h.world.borrow_mut().grasp_misses[1] = 1;
     let report = h.run_to_success();
@@ -412,6 +413,106 @@ fn missed_grasp_is_detected_by_perception_and_regrasped() {
             ..
         }
     ));
+}
+
+fn no_jaw_sensing() -> TaskConfig {
+    let mut cfg = TaskConfig::default();
+    cfg.handling.jaw_sensing = false;
+    cfg
+}
+
+#[test]
+fn jaw_sensor_refuses_a_missed_grasp_before_the_other_arm_lets_go() {
+    let cfg = TaskConfig::default();
+    let mut h = harness(cfg.clone());
+    h.world.borrow_mut().grasp_misses[1] = 1;
+    let report = h.run_to_success();
+    let f = failures(&report);
+    assert_eq!(f.len(), 1, "{f:#?}");
+    assert!(matches!(
+        f[0].1,
+        FailureCause::JawEmpty {
+            role: Role::Left,
+            ..
+        }
+    ));
+    // the right arm never let go: no needle lost, no G.P. recovery
+    assert!(!report
+        .transitions
+        .iter()
+        .any(|t| t.to.starts_with("recover")));
+    assert!(report
+        .transitions
+        .iter()
+        .any(|t| t.reason.contains("jaw check refused")));
+
+    // in the hand-off: the right's miss is caught while the left still holds
+    let mut h = harness(cfg.clone());
+    h.start();
+    assert!(h.run_until(|s, j| j == 1 && s.starts_with("s5 hand-off/")));
+    h.world.borrow_mut().grasp_misses[0] = 1;
+    let report = h.finish();
+    assert_success(&report);
+    let f = &report.throws[1].failures;
+    assert_eq!(f.len(), 1, "{f:#?}");
+    assert_eq!(f[0].mode, FailureMode::HandOff);
+    assert!(matches!(
+        f[0].cause,
+        FailureCause::JawEmpty {
+            role: Role::Right,
+            ..
+        }
+    ));
+
+    // a jaw that never holds: bounded, then the task fails on the jaw's cause
+    let mut h = harness(cfg.clone());
+    h.world.borrow_mut().grasp_misses[1] = 100;
+    let report = h.run();
+    assert!(matches!(
+        report.outcome,
+        TaskOutcome::Failed {
+            throw: 0,
+            cause: FailureCause::JawEmpty { .. },
+            ..
+        }
+    ));
+    assert_eq!(failures(&report).len() as u32, cfg.recovery.grasp + 1);
+}
+
+#[test]
+fn unseated_grasp_is_regrasped_further_inside_the_needle() {
+    let cfg = TaskConfig::default();
+    let mut h = harness(cfg.clone());
+    h.world.borrow_mut().pinches[1] = 1;
+    let report = h.run_to_success();
+    let f = failures(&report);
+    assert_eq!(f.len(), 1, "{f:#?}");
+    let FailureCause::GraspUnseated { role, s, .. } = f[0].1 else {
+        panic!("{f:#?}");
+    };
+    assert_eq!(role, Role::Left);
+    let tip_s = s;
+    let needle = SutureNeedle::default();
+    assert!(tip_s > 0.5 * needle.arc_angle);
+    let later: Vec<f64> = h
+        .world
+        .borrow()
+        .grasps
+        .iter()
+        .filter(|g| g.0 == 1)
+        .map(|g| g.1)
+        .collect();
+    assert!(later.len() >= 2, "{later:?}");
+    // it landed past the end of the graspable range: the left arm's believed error moves along
+    // the needle by the distance to that end plus `unseated_shift`, so the re-grasp (here, in a
+    // world without arm error, by the scripted pinch) lands that much further inside
+    let (_, hi) = cfg.snap.unwrap().graspable_range(&needle).unwrap();
+    let shift = (hi - tip_s) + cfg.handling.unseated_shift;
+    let last = later[1];
+    assert!(
+        (tip_s - last - shift).abs() < 0.03,
+        "aimed {tip_s}, re-grasp at {last}, expected a shift of {shift}: {later:?}"
+    );
 }
 
 #[test]
@@ -454,7 +555,7 @@ fn needle_hidden_mid_pull_is_pulled_out_on_the_belief() {
 
 #[test]
 fn failed_hand_off_is_classified_and_recovered() {
-    let cfg = TaskConfig::default();
+    let cfg = no_jaw_sensing();
     let mut h = harness(cfg.clone());
     h.start();
     assert!(h.run_until(|s, j| j == 1 && s.starts_with("s5 hand-off/")));

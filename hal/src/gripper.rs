@@ -144,6 +144,11 @@ pub struct SnapJaw {
     /// (the SNAP sits a catching area and a bit behind the tips); the face runs from
     /// `−(jaw_length − groove_to_tip)` to `+groove_to_tip`.
     pub groove_to_tip: f64,
+    /// How far the wire sinks into the groove's channel when seated, m. 0.3 mm (a third of the
+    /// 0.9 mm wire): a seated needle lets the jaws close that much further than a needle pinched
+    /// on the faces outside the groove, which the jaw's angle sensor tells apart
+    /// ([`SnapJaw::jaw_contact`]).
+    pub groove_seat_depth: f64,
 }
 
 impl Default for SnapJaw {
@@ -159,6 +164,7 @@ impl Default for SnapJaw {
             max_tilt: 35f64.to_radians(),
             jaw_length: 9.5e-3,
             groove_to_tip: 3.0e-3,
+            groove_seat_depth: 0.3e-3,
         }
     }
 }
@@ -246,7 +252,56 @@ impl CaptureRegion {
     }
 }
 
+/// What a closed jaw holds, told from its measured angle ([`SnapJaw::jaw_contact`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum JawContact {
+    /// The jaws closed past the wire: nothing between them (a missed grasp).
+    Empty,
+    /// The jaws stopped on the wire sunk in the SNAP's groove (or on the wire, for a flat jaw).
+    Seated,
+    /// The jaws stopped on the wire lying on the faces outside the groove: an unseated SNAP
+    /// grasp, which holds with a fraction of the force and slips.
+    Pinched,
+}
+
 impl SnapJaw {
+    /// Distance from the jaw's hinge to the groove along the jaw, m (the face behind the groove:
+    /// `jaw_length − groove_to_tip`).
+    pub fn hinge_to_groove(&self) -> f64 {
+        self.jaw_length - self.groove_to_tip
+    }
+
+    /// The jaw angle (rad, 0 closed) at which the jaws stop on a wire of diameter
+    /// `wire_diameter` (m) lying at the groove: sunk in the groove (`in_groove`, a seated SNAP
+    /// grasp) or on the faces (an unseated one, or a flat jaw). The jaws meet at the hinge, so
+    /// the gap at the groove is `2 L sin(θ / 2)` with `L` = [`SnapJaw::hinge_to_groove`].
+    pub fn contact_angle(&self, wire_diameter: f64, in_groove: bool) -> f64 {
+        let sink = if in_groove {
+            self.groove_seat_depth
+        } else {
+            0.0
+        };
+        let gap = (wire_diameter - sink).max(0.0);
+        let lever = self.hinge_to_groove().max(1e-6);
+        2.0 * (0.5 * gap / lever).clamp(-1.0, 1.0).asin()
+    }
+
+    /// What a jaw closed on a wire of `wire_diameter` (m) holds, from its measured angle `angle`
+    /// (rad): below half the seated contact angle the jaws met (empty); for a SNAP (`snap`)
+    /// above the midpoint of the seated and the face contact angles the wire lies outside the
+    /// groove (pinched). A flat jaw is either empty or seated.
+    pub fn jaw_contact(&self, wire_diameter: f64, snap: bool, angle: f64) -> JawContact {
+        let seated = self.contact_angle(wire_diameter, snap);
+        let on_faces = self.contact_angle(wire_diameter, false);
+        if !angle.is_finite() || angle < 0.5 * seated {
+            JawContact::Empty
+        } else if snap && angle > 0.5 * (seated + on_faces) {
+            JawContact::Pinched
+        } else {
+            JawContact::Seated
+        }
+    }
+
     fn check(&self, needle: &SutureNeedle) -> Result<(), SnapError> {
         let pos = |v: f64| v.is_finite() && v > 0.0;
         if !pos(self.contact_span) {
@@ -555,6 +610,33 @@ mod tests {
         // and one far outside the region does not
         let far = Isometry3::translation(0.0, 0.0, 6e-3) * back;
         assert!(snap.settle(&n, &far).is_none());
+    }
+
+    #[test]
+    fn jaw_angle_tells_empty_seated_and_pinched_apart() {
+        let snap = SnapJaw::default();
+        let d = SutureNeedle::default().wire_diameter;
+        // by hand: L = 6.5 mm; seated gap 0.6 mm → 2 asin(0.3 / 6.5) = 5.29°; on the faces
+        // 0.9 mm → 7.94°
+        let seated = snap.contact_angle(d, true);
+        let faces = snap.contact_angle(d, false);
+        assert!(
+            (seated.to_degrees() - 5.29).abs() < 0.02,
+            "{}",
+            seated.to_degrees()
+        );
+        assert!(
+            (faces.to_degrees() - 7.94).abs() < 0.02,
+            "{}",
+            faces.to_degrees()
+        );
+        assert_eq!(snap.jaw_contact(d, true, JAW_CLOSED_RAD), JawContact::Empty);
+        assert_eq!(snap.jaw_contact(d, true, seated), JawContact::Seated);
+        assert_eq!(snap.jaw_contact(d, true, faces), JawContact::Pinched);
+        assert_eq!(snap.jaw_contact(d, true, f64::NAN), JawContact::Empty);
+        // a flat jaw on the wire is a grasp, not a pinch
+        assert_eq!(snap.jaw_contact(d, false, faces), JawContact::Seated);
+        assert_eq!(snap.jaw_contact(d, false, 0.0), JawContact::Empty);
     }
 
     #[test]

@@ -74,6 +74,6 @@ pub use camera::{
     StereoFrame,
 };
 pub use error::{Error, ErrorKind, ErrorType, HalError};
-pub use gripper::{CaptureRegion, Gripper, NeedleFace, SnapError, SnapJaw};
+pub use gripper::{CaptureRegion, Gripper, JawContact, NeedleFace, SnapError, SnapJaw};
 pub use needle::SutureNeedle;
 pub use time::{Clock, SystemClock};

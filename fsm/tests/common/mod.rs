@@ -31,6 +31,13 @@ pub struct World {
     pub jaw_closed: [bool; 2],
     /// The next n closings of each jaw miss the needle.
     pub grasp_misses: [u32; 2],
+    /// The next n closings of each jaw pinch the needle outside the SNAP's groove (held, but its
+    /// jaw reads the wire on the faces).
+    pub pinches: [u32; 2],
+    /// Whether each jaw's current grasp is pinched.
+    pub pinched: [bool; 2],
+    /// Every grasp: (arm, arc parameter of the needle point nearest the jaw's origin, rad).
+    pub grasps: Vec<(usize, f64)>,
     /// Tissue surface height along the camera axis (z grows into the tissue), m.
     pub surface_z: f64,
     /// Once the held tip is this deep below the surface, the needle slips in the right jaw by
@@ -73,6 +80,19 @@ impl World {
             None => SnapJaw::default().settle_flat(&self.needle, &nj),
         };
         if let Some(rest) = settled {
+            self.pinched[i] = self.pinches[i] > 0;
+            self.pinches[i] = self.pinches[i].saturating_sub(1);
+            let origin = rest.inverse() * nalgebra::Point3::origin();
+            let arc = self.needle.arc_angle;
+            let s = (0..=2000)
+                .map(|k| arc * k as f64 / 2000.0)
+                .min_by(|a, b| {
+                    let da = (self.needle.point_at(*a) - origin).norm();
+                    let db = (self.needle.point_at(*b) - origin).norm();
+                    da.total_cmp(&db)
+                })
+                .unwrap_or(0.0);
+            self.grasps.push((i, s));
             self.holders[i] = Some(rest);
             self.needle_in_world = jaw_in_world * rest;
         }
@@ -162,7 +182,18 @@ impl Arm for WorldArm {
 
 impl Gripper for WorldArm {
     fn jaw_measured_js(&mut self) -> Result<JointState, HalError> {
-        self.inner.jaw_measured_js()
+        // a jaw holding the needle stops on the wire (seated in the groove with SNAP)
+        let mut js = self.inner.jaw_measured_js()?;
+        let w = self.world.borrow();
+        if w.holders[self.index].is_some() {
+            let geometry = w.snap.unwrap_or_default();
+            let in_groove = w.snap.is_some() && !w.pinched[self.index];
+            let stop = geometry.contact_angle(w.needle.wire_diameter, in_groove);
+            if let Some(q) = js.position.first_mut() {
+                *q = q.max(stop);
+            }
+        }
+        Ok(js)
     }
     fn jaw_setpoint_js(&mut self) -> Result<JointState, HalError> {
         self.inner.jaw_setpoint_js()
@@ -303,6 +334,9 @@ pub fn rig(config: &TaskConfig, base_error: Isometry3<f64>) -> Rig {
         base_in_world: bases,
         jaw_closed: [true, false],
         grasp_misses: [0, 0],
+        pinches: [0, 0],
+        pinched: [false, false],
+        grasps: Vec::new(),
         surface_z: 0.2,
         slip_depth: f64::INFINITY,
         slip: None,

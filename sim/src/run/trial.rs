@@ -2,6 +2,7 @@
 
 use super::bridge::SceneBridge;
 use super::driver::{DriverLab, DriverLabError, LabSpec};
+use super::jaw_sensor::{JawContactHandle, JawContactSensor};
 use crate::render::{self, SharedScene, SimStereoCamera, StereoRig};
 use crate::world::{self, ArmInput, ThrowTarget, World, WorldConfig};
 use mts_fsm::{
@@ -418,6 +419,9 @@ pub fn run_trial_observed(
         mts_hal::gripper::JAW_CLOSED_RAD,
         mts_hal::gripper::JAW_OPEN_RAD,
     ];
+    // the jaws' angle sensors see the needle the world says they hold
+    let contacts = [JawContactHandle::default(), JawContactHandle::default()];
+    let sensed = |i: usize| contacts[i].clone();
     let (right, left, lab, stepper) = match opts.arms {
         ArmBackend::Kinematic => {
             let clock = Arc::new(ManualClock::new());
@@ -433,8 +437,8 @@ pub fn run_trial_observed(
                     error,
                 })?;
             (
-                mts_fsm::erase(right),
-                mts_fsm::erase(left),
+                mts_fsm::erase(JawContactSensor::new(right, sensed(0))),
+                mts_fsm::erase(JawContactSensor::new(left, sensed(1))),
                 None,
                 Stepper::Manual(clock),
             )
@@ -461,8 +465,8 @@ pub fn run_trial_observed(
             };
             let clock = lab.clock();
             (
-                mts_fsm::erase(r),
-                mts_fsm::erase(l),
+                mts_fsm::erase(JawContactSensor::new(r, sensed(0))),
+                mts_fsm::erase(JawContactSensor::new(l, sensed(1))),
                 Some(lab),
                 Stepper::Port(clock),
             )
@@ -485,8 +489,10 @@ pub fn run_trial_observed(
                     let reported = arm
                         .measured_cp()
                         .map_err(|error| RunError::Arm { arm: name, error })?;
+                    // the ideal jaw is where it was commanded (its sensor reading may be
+                    // stopped by the needle: not an input of the world)
                     let jaw = arm
-                        .jaw_measured_js()
+                        .jaw_setpoint_js()
                         .map_err(|error| RunError::Arm { arm: name, error })?;
                     Ok(ArmInput {
                         tip_in_world: bases[i] * (reported.tip_in_base * kin_error[i]),
@@ -629,6 +635,12 @@ pub fn run_trial_observed(
             inputs[i] = truth(i, &mut **task.arm_mut(role))?;
         }
         world.step(t, &inputs)?;
+        for (i, c) in contacts.iter().enumerate() {
+            let jaw = &wcfg.arms[i].jaw;
+            c.set(world.grasp_seated(i).map(|seated| {
+                jaw.contact_angle(wcfg.needle.wire_diameter, seated && wcfg.arms[i].snap)
+            }));
+        }
         {
             let mut s = shared.lock().unwrap_or_else(|e| e.into_inner());
             bridge.update(&world.scene(), &mut s);
