@@ -275,6 +275,21 @@ impl ArmErrors {
             .copy_from(&block);
     }
 
+    /// Moves the kinematic (jaw-frame) error by `shift` (m, jaw frame), something a sensor other
+    /// than the camera told (a grasp that landed past the needle's end), and widens its spread
+    /// along that direction by `sigma` (m, 1σ).
+    pub fn shift_kinematic(&mut self, shift: &Vector3<f64>, sigma: f64) {
+        if !(shift.iter().all(|v| v.is_finite()) && sigma.is_finite()) {
+            return;
+        }
+        self.kinematic *= Translation3::from(*shift);
+        if let Some(u) = shift.try_normalize(1e-12) {
+            let add = u * u.transpose() * sigma.powi(2);
+            let mut block = self.covariance.fixed_view_mut::<3, 3>(6, 6);
+            block += add;
+        }
+    }
+
     /// The jaw pose in the world given the arm's uncorrected jaw pose `raw = B · X · J`:
     /// `W · raw · K`.
     pub fn jaw(&self, raw: &Isometry3<f64>) -> Isometry3<f64> {

@@ -159,9 +159,9 @@ pub struct HandlingConfig {
     pub jaw_sensing: bool,
     /// After an unseated grasp aimed near an end of the graspable range, the arm's believed
     /// jaw-frame error moves along the needle's tangent by the distance to that end plus this,
-    /// rad of arc (0.08 rad = 1.3 mm on the report's needle): the grasp landed past the end by
-    /// the arm's error along the needle, which the camera cannot see (it moves the jaw, not the
-    /// needle) and which stays the same all task.
+    /// rad of arc, and its spread along it widens by this (0.05 rad = 0.8 mm on the report's
+    /// needle): the grasp landed past the end by the arm's error along the needle, which the
+    /// camera cannot see (it moves the jaw, not the needle) and which stays the same all task.
     #[serde(default = "default_unseated_shift")]
     pub unseated_shift: f64,
 }
@@ -171,7 +171,7 @@ fn default_true() -> bool {
 }
 
 fn default_unseated_shift() -> f64 {
-    0.08
+    0.05
 }
 
 impl Default for HandlingConfig {

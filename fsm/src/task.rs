@@ -856,8 +856,8 @@ where
                         let h = 1e-3;
                         let per_rad = (n.point_at(s + h) - n.point_at(s - h)) / (2.0 * h);
                         let shift = nominal.rotation * per_rad * ds;
-                        let k = &mut self.errors[i].kinematic;
-                        *k *= Translation3::from(shift);
+                        let sigma = step * per_rad.norm();
+                        self.errors[i].shift_kinematic(&shift, sigma);
                     }
                     Some(FailureCause::GraspUnseated {
                         role,
