@@ -120,6 +120,18 @@ enum GraspStage {
 }
 
 /// What follows a successful grasp by the left arm.
+/// The correction of an arm's error along the needle that an unseated grasp near an end of the
+/// graspable range suggests (applied at most once per arm).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum AlongArcShift {
+    /// Not tried yet.
+    Untried,
+    /// Applied (the jaw-frame shift, m); the next jaw check confirms or takes it back.
+    Applied(Vector3<f64>),
+    /// Confirmed by a seated grasp, or taken back.
+    Settled,
+}
+
 /// What one look at a needle in tissue gave.
 #[derive(Debug, Clone)]
 enum Sight {
@@ -244,6 +256,8 @@ where
     tip_s: f64,
     /// The SNAP's graspable arc parameters `(lo, hi)`, rad.
     graspable: (f64, f64),
+    /// Each arm's correction along the needle after an unseated grasp (see `jaw_check`).
+    along_arc: [AlongArcShift; 2],
     arms: [Guarded<A>; 2],
     base_in_world: [Isometry3<f64>; 2],
     errors: [ArmErrors; 2],
@@ -447,6 +461,7 @@ where
             suture_s,
             tip_s,
             graspable: (lo, hi),
+            along_arc: [AlongArcShift::Untried; 2],
             arms,
             base_in_world,
             errors: {
@@ -823,7 +838,12 @@ where
         let wire = self.cfg.needle.wire_diameter;
         Ok(
             match geometry.jaw_contact(wire, self.cfg.snap.is_some(), angle) {
-                JawContact::Seated => None,
+                JawContact::Seated => {
+                    if let AlongArcShift::Applied(_) = self.along_arc[i] {
+                        self.along_arc[i] = AlongArcShift::Settled;
+                    }
+                    None
+                }
                 JawContact::Empty => {
                     if role == Role::Left && !self.left_calibrated {
                         self.grasp_search += 1;
@@ -839,11 +859,18 @@ where
                     // jaw, not the needle) and which stays: at least the distance to that end.
                     // The arm's jaw-frame error takes that much plus `unseated_shift` along the
                     // needle's tangent, so that its next grasps land where aimed, in position
-                    // and in orientation (elsewhere the needle was pinched tilted: retry as is)
+                    // and in orientation (elsewhere the needle was pinched tilted: retry as is).
+                    // Tried once per arm: if the next grasp is pinched too the needle was tilted,
+                    // not overshot, and the shift is taken back.
                     let (lo, hi) = self.graspable;
                     let step = self.cfg.handling.unseated_shift;
                     let (to_lo, to_hi) = (s - lo, hi - s);
-                    if to_hi.min(to_lo) < 2.0 * GRASP_MARGIN_RAD {
+                    if let AlongArcShift::Applied(shift) = self.along_arc[i] {
+                        self.errors[i].shift_kinematic(&-shift, 0.0);
+                        self.along_arc[i] = AlongArcShift::Settled;
+                    } else if self.along_arc[i] == AlongArcShift::Untried
+                        && to_hi.min(to_lo) < 2.0 * GRASP_MARGIN_RAD
+                    {
                         let ds = if to_hi < to_lo {
                             to_hi + step
                         } else {
@@ -858,6 +885,7 @@ where
                         let shift = nominal.rotation * per_rad * ds;
                         let sigma = step * per_rad.norm();
                         self.errors[i].shift_kinematic(&shift, sigma);
+                        self.along_arc[i] = AlongArcShift::Applied(shift);
                     }
                     Some(FailureCause::GraspUnseated {
                         role,

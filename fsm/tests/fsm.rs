@@ -513,6 +513,23 @@ fn unseated_grasp_is_regrasped_further_inside_the_needle() {
         (tip_s - last - shift).abs() < 0.03,
         "aimed {tip_s}, re-grasp at {last}, expected a shift of {shift}: {later:?}"
     );
+
+    // pinched again after the shift: the needle was tilted, not overshot; the shift is taken
+    // back and the third grasp lands where the first was aimed
+    let mut h = harness(cfg.clone());
+    h.world.borrow_mut().pinches[1] = 2;
+    let report = h.run_to_success();
+    assert_eq!(failures(&report).len(), 2, "{:#?}", failures(&report));
+    let left: Vec<f64> = h
+        .world
+        .borrow()
+        .grasps
+        .iter()
+        .filter(|g| g.0 == 1)
+        .map(|g| g.1)
+        .collect();
+    assert!((left[1] - (tip_s - shift)).abs() < 0.03, "{left:?}");
+    assert!((left[2] - tip_s).abs() < 0.03, "{left:?}");
 }
 
 #[test]

@@ -50,7 +50,7 @@ fn four_throws_through_the_dvrk_driver_over_udp() {
 
 #[test]
 fn bad_options_are_refused_by_name() {
-    let cases: [(&str, RunOptions); 4] = [
+    let cases: [(&str, RunOptions); 5] = [
         (
             "pitch",
             RunOptions {
@@ -69,6 +69,13 @@ fn bad_options_are_refused_by_name() {
             "kinematic_error.0",
             RunOptions {
                 kinematic_error: (-1.0, 0.0),
+                ..RunOptions::default()
+            },
+        ),
+        (
+            "belief_drift.1",
+            RunOptions {
+                belief_drift: Some((0.0, f64::INFINITY)),
                 ..RunOptions::default()
             },
         ),

@@ -57,6 +57,10 @@ pub struct RunArgs {
     /// arm's unknown error drops the needle in free space).
     #[arg(long)]
     pub calibration_rounds: Option<u32>,
+    /// Random walk per estimate of the arm errors in the state machine's belief, 1σ per axis:
+    /// "MM,DEG" (default by arms: 0.02,0.05 ideal, 0.05,0.3 driver).
+    #[arg(long)]
+    pub belief_drift: Option<String>,
     /// Worker threads (default: the machine's cores).
     #[arg(long)]
     pub jobs: Option<usize>,
@@ -89,6 +93,13 @@ fn pair(field: &str, s: &str) -> anyhow::Result<(f64, f64)> {
 pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let (km, kd) = pair("kinematic-error", &args.kinematic_error)?;
     let (rm, rd) = pair("registration-error", &args.registration_error)?;
+    let belief_drift = match &args.belief_drift {
+        Some(v) => {
+            let (m, d) = pair("belief-drift", v)?;
+            Some((m * 1e-3, d.to_radians()))
+        }
+        None => None,
+    };
     anyhow::ensure!(args.trials > 0, "--trials must be at least 1");
     anyhow::ensure!(
         args.speed_mm_s.is_finite() && args.speed_mm_s > 0.0,
@@ -128,6 +139,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         calibration_rounds: args
             .calibration_rounds
             .unwrap_or(if args.no_snap { 0 } else { 1 }),
+        belief_drift,
         ..RunOptions::default()
     };
     let bar = indicatif::ProgressBar::new(opts.trials as u64);

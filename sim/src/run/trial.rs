@@ -83,6 +83,23 @@ pub struct RunOptions {
     /// Free-space hand-offs before the first throw that measure the left arm's error
     /// (`TaskConfig::handling.calibration_rounds`; 0 = none).
     pub calibration_rounds: u32,
+    /// Random walk of the arm errors per estimate the FSM's belief allows (1σ per axis), m and
+    /// rad. `None`: by backend ([`default_belief_drift`]).
+    pub belief_drift: Option<(f64, f64)>,
+}
+
+/// The belief drift the main job gives each arm backend, (m, rad) per estimate: the ideal arms'
+/// error is one fixed pose (a small walk: 0.02 mm / 0.05°, [`BeliefConfig`]'s default); the
+/// driver's is made of joint offsets whose effect on the jaw changes with the wrist's pose
+/// (1° on each wrist joint: tenths of a degree as the pull turns the wrist), 0.05 mm / 0.3°
+/// (20 trials: 70 % → 85 % four-throw against the small walk; 0.1 mm / 0.6°: see BENCHMARKS.md).
+///
+/// [`BeliefConfig`]: mts_fsm::belief::BeliefConfig
+pub fn default_belief_drift(arms: ArmBackend) -> (f64, f64) {
+    match arms {
+        ArmBackend::Kinematic => (0.02e-3, 0.05f64.to_radians()),
+        ArmBackend::Driver => (0.05e-3, 0.3f64.to_radians()),
+    }
 }
 
 impl Default for RunOptions {
@@ -104,6 +121,7 @@ impl Default for RunOptions {
             planner: PlannerBackend::Scp,
             jobs: 1,
             calibration_rounds: 1,
+            belief_drift: None,
         }
     }
 }
@@ -139,6 +157,10 @@ impl RunOptions {
         non_negative("kinematic_error.1", self.kinematic_error.1)?;
         non_negative("registration_error.0", self.registration_error.0)?;
         non_negative("registration_error.1", self.registration_error.1)?;
+        if let Some((lin, ang)) = self.belief_drift {
+            non_negative("belief_drift.0", lin)?;
+            non_negative("belief_drift.1", ang)?;
+        }
         positive("speed", self.speed)?;
         positive("pitch", self.pitch)?;
         positive("width", self.width)?;
@@ -541,6 +563,15 @@ pub fn run_trial_observed(
         belief: mts_fsm::belief::BeliefConfig {
             registration: prior_sigma(opts.registration_error),
             kinematic: prior_sigma(opts.kinematic_error),
+            drift: {
+                let (lin, ang) = opts
+                    .belief_drift
+                    .unwrap_or_else(|| default_belief_drift(opts.arms));
+                mts_fsm::belief::PoseSigma {
+                    translation: lin,
+                    rotation: ang,
+                }
+            },
             ..mts_fsm::belief::BeliefConfig::default()
         },
         ..TaskConfig::default()
