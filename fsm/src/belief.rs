@@ -176,6 +176,19 @@ pub struct Update {
     pub nis: f64,
     /// Whether the residual was too large for the grasp belief, which was re-opened.
     pub slipped: bool,
+    /// Whether the residual was too large and the estimate was refused as an outlier (with
+    /// [`Outlier::Reject`]; the belief kept its mean).
+    pub rejected: bool,
+}
+
+/// What an estimate beyond the slip gate means ([`ArmErrors::observe_with`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outlier {
+    /// The grasp moved in the jaw: re-open the grasp belief and take the estimate.
+    Slip,
+    /// The estimate is wrong (a needle mostly hidden in tissue, held by tissue and jaw, cannot
+    /// have jumped): keep the belief.
+    Reject,
 }
 
 /// Why an update was refused.
@@ -347,14 +360,33 @@ impl ArmErrors {
         seen: &Isometry3<f64>,
         quality: f64,
     ) -> Result<Update, BeliefError> {
+        self.observe_with(cfg, pivot, raw, nominal, seen, quality, Outlier::Slip)
+    }
+
+    /// [`Self::observe`], with what an estimate beyond `cfg.slip_gate` means given by `outlier`.
+    ///
+    /// # Errors
+    /// [`BeliefError::IllConditioned`] on non-finite input; the belief is unchanged.
+    #[allow(clippy::too_many_arguments)]
+    pub fn observe_with(
+        &mut self,
+        cfg: &BeliefConfig,
+        pivot: &Vector3<f64>,
+        raw: &Isometry3<f64>,
+        nominal: &Isometry3<f64>,
+        seen: &Isometry3<f64>,
+        quality: f64,
+        outlier: Outlier,
+    ) -> Result<Update, BeliefError> {
         let saved = self.clone();
-        let result = self.observe_inner(cfg, pivot, raw, nominal, seen, quality);
+        let result = self.observe_inner(cfg, pivot, raw, nominal, seen, quality, outlier);
         if result.is_err() {
             *self = saved;
         }
         result
     }
 
+    #[allow(clippy::too_many_arguments)]
     fn observe_inner(
         &mut self,
         cfg: &BeliefConfig,
@@ -363,6 +395,7 @@ impl ArmErrors {
         nominal: &Isometry3<f64>,
         seen: &Isometry3<f64>,
         quality: f64,
+        outlier: Outlier,
     ) -> Result<Update, BeliefError> {
         // the arm errors drift a little between estimates
         let drift = cfg.drift.variances();
@@ -381,6 +414,15 @@ impl ArmErrors {
             return Ok(Update {
                 nis,
                 slipped: false,
+                rejected: false,
+            });
+        }
+        if outlier == Outlier::Reject {
+            *self = before;
+            return Ok(Update {
+                nis,
+                slipped: false,
+                rejected: true,
             });
         }
         // the grasp moved (or the belief was badly off): undo, re-open the grasp wide, update
@@ -390,7 +432,11 @@ impl ArmErrors {
         v[5] += cfg.grasp_slide.powi(2);
         self.reopen_grasp(nominal, &v);
         self.update_once(pivot, raw, nominal, seen, &r)?;
-        Ok(Update { nis, slipped: true })
+        Ok(Update {
+            nis,
+            slipped: true,
+            rejected: false,
+        })
     }
 
     /// One Kalman update; returns the normalised innovation squared before it.
@@ -508,6 +554,21 @@ mod tests {
         assert!(u.slipped && u.nis > cfg.slip_gate, "{u:?}");
         let (_, dr) = crate::geometry::pose_error(&arm.needle(&raw, &nominal), &turned);
         assert!(dr < 2f64.to_radians(), "{dr}");
+
+        // the same far estimate where the needle cannot have moved (in tissue): refused, the
+        // belief's mean unchanged
+        let mut held = ArmErrors::new(&cfg);
+        held.regrasp(&cfg, true, &nominal);
+        held.observe(&cfg, &pivot, &raw, &nominal, &seen, 1.0)
+            .unwrap();
+        let kept = held.needle(&raw, &nominal);
+        let far = kept * motion(&Vector6::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.35));
+        let u = held
+            .observe_with(&cfg, &pivot, &raw, &nominal, &far, 1.0, Outlier::Reject)
+            .unwrap();
+        assert!(u.rejected && !u.slipped && u.nis > cfg.slip_gate, "{u:?}");
+        let (dt, dr) = crate::geometry::pose_error(&held.needle(&raw, &nominal), &kept);
+        assert!(dt < 1e-12 && dr < 1e-12, "{dt} {dr}");
     }
 
     #[test]

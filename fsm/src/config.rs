@@ -511,5 +511,16 @@ mod tests {
             ..TaskConfig::default()
         };
         assert_eq!(c.validate().unwrap_err().field, "snap");
+        let mut c = TaskConfig::default();
+        c.handling.unseated_shift = -0.1;
+        assert_eq!(c.validate().unwrap_err().field, "handling.unseated_shift");
+        // a config file written before the jaw sensing existed still reads, with it on
+        let mut v = serde_json::to_value(TaskConfig::default().handling).unwrap();
+        let m = v.as_object_mut().unwrap();
+        m.remove("jaw_sensing");
+        m.remove("unseated_shift");
+        let h: HandlingConfig = serde_json::from_value(v).unwrap();
+        assert!(h.jaw_sensing);
+        assert_eq!(h.unseated_shift, HandlingConfig::default().unseated_shift);
     }
 }

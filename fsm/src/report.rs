@@ -381,4 +381,7 @@ pub struct RunReport {
     /// Estimates that showed the grasp had moved in a jaw (the error belief re-opened it).
     #[serde(default)]
     pub grasp_slips: u32,
+    /// Estimates refused as outliers where the needle could not have moved (mid-pull).
+    #[serde(default)]
+    pub estimates_rejected: u32,
 }

@@ -18,7 +18,7 @@
 //! time and a reason; failures are classified N.I. (S1, S2), G.P. (S3, S4) or H.O. (S5), retried
 //! a bounded number of times when the cause allows it, and summarised in the [`RunReport`].
 
-use crate::belief::ArmErrors;
+use crate::belief::{ArmErrors, Outlier};
 use crate::config::{ArmSafety, ConfigError, TaskConfig};
 use crate::geometry::{
     align_with_image_plane, arc_parameter, helix_turn_length, interpolate, offset_along,
@@ -453,6 +453,7 @@ where
             top_speed: config.speeds.free,
             arm_resets: 0,
             grasp_slips: 0,
+            estimates_rejected: 0,
         };
         let now = clock.now();
         Ok(Self {
@@ -952,23 +953,39 @@ where
         role: Role,
         noise: f64,
     ) -> Result<(), FailureCause> {
+        self.fuse_with(est, role, noise, Outlier::Slip)
+    }
+
+    /// [`Self::fuse_scaled`], with what an estimate far off the belief means given by
+    /// `outlier` (a slip of the grasp, or a wrong estimate).
+    fn fuse_with(
+        &mut self,
+        est: &NeedleEstimate,
+        role: Role,
+        noise: f64,
+        outlier: Outlier,
+    ) -> Result<(), FailureCause> {
         let i = role.index();
         let m = self.arms[i]
             .measured_cp()
             .map_err(|e| arm_cause(role, HalError::from_error(&e)))?;
         let raw = self.base_in_world[i] * m.tip_in_base * self.cfg.jaw_in_tip;
         let nominal = self.grasp_nominal;
-        let result = self.errors[i].observe(
+        let result = self.errors[i].observe_with(
             &self.cfg.belief,
             &self.pivot,
             &raw,
             &nominal,
             &est.needle_in_world,
             est.quality / noise.max(1.0),
+            outlier,
         );
         if let Ok(update) = result {
             if update.slipped {
                 self.report.grasp_slips += 1;
+            }
+            if update.rejected {
+                self.report.estimates_rejected += 1;
             }
         }
         self.needle_in_jaw = self.errors[i].needle_in_jaw(&nominal);
@@ -1773,7 +1790,10 @@ where
                         Sight::Seen(est) => {
                             let before = self.before_motion;
                             self.check_held(&est, Role::Left, before)?;
-                            self.fuse(&est, Role::Left)?;
+                            // held by the jaw and the tissue, the needle cannot jump: an
+                            // estimate far off the belief is the tracker's (a short visible
+                            // arc fits badly about some axes), not a slip
+                            self.fuse_with(&est, Role::Left, 1.0, Outlier::Reject)?;
                         }
                         Sight::Retry => return Ok(()),
                         Sight::Hidden(reason) => {
