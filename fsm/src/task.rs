@@ -266,6 +266,10 @@ where
     verify_snapshot: Option<ArmErrors>,
     pull_remaining: f64,
     before_motion: Option<Isometry3<f64>>,
+    /// The needle where the insertion left it, as the right arm believed it when S3 began: the
+    /// channel the pull must follow (every piece of the pull aims at this pose turned about its
+    /// centre, so that belief errors do not add up along the pull).
+    pull_ref: Option<Isometry3<f64>>,
     lanes: [Lane; 2],
     camera: S,
     frame: StereoFrame,
@@ -476,6 +480,7 @@ where
             verify_snapshot: None,
             pull_remaining: 0.0,
             before_motion: None,
+            pull_ref: None,
             lanes: [Lane::new(), Lane::new()],
             camera,
             frame: StereoFrame::default(),
@@ -1675,6 +1680,9 @@ where
                 let Some(est) = self.perceive()? else {
                     return Ok(());
                 };
+                if after == AfterGrasp::Pull && self.holder == Some(Role::Right) {
+                    self.pull_ref = Some(self.believed_needle(Role::Right)?);
+                }
                 let search = if self.left_calibrated {
                     0.0
                 } else {
@@ -1723,7 +1731,8 @@ where
                 self.verify_snapshot = Some(self.errors[Role::Left.index()].clone());
                 self.fuse(&est, Role::Left)?;
                 let needle = self.believed_needle(Role::Left)?;
-                let turned = rotate_about_centre(&needle, self.cfg.handling.verify_angle);
+                let (base, done) = self.on_channel(&needle, after);
+                let turned = rotate_about_centre(&base, done + self.cfg.handling.verify_angle);
                 let goal = turned * self.needle_in_jaw.inverse();
                 self.queue_move(Role::Left, &[goal], self.cfg.speeds.tissue);
                 self.transition(
@@ -1832,6 +1841,19 @@ where
         }
     }
 
+    /// Where the pull turns `needle` from: the channel reference (`pull_ref`) and the angle
+    /// `needle` has turned from it about its centre (rad), so that each piece aims back onto the
+    /// channel; without a reference (a hand-off re-grasp), `needle` itself and 0.
+    fn on_channel(&self, needle: &Isometry3<f64>, after: AfterGrasp) -> (Isometry3<f64>, f64) {
+        match self.pull_ref {
+            Some(base) if after == AfterGrasp::Pull => {
+                let x = (base.inverse() * needle).rotation * Vector3::x();
+                (base, x.y.atan2(x.x))
+            }
+            _ => (*needle, 0.0),
+        }
+    }
+
     /// Queues the next piece of the pull about the centre of curvature (at most
     /// `handling.pull_chunk_angle` of what remains), from the current belief.
     fn pull_chunk(&mut self) -> Result<(), FailureCause> {
@@ -1846,10 +1868,11 @@ where
         }
         let needle = self.believed_needle(Role::Left)?;
         self.before_motion = Some(needle);
+        let (base, done) = self.on_channel(&needle, AfterGrasp::Pull);
         let n = (phi / h.waypoint_angle).ceil().max(1.0) as usize;
         let inv = self.needle_in_jaw.inverse();
         let goals: Vec<Isometry3<f64>> = (1..=n)
-            .map(|k| rotate_about_centre(&needle, phi * k as f64 / n as f64) * inv)
+            .map(|k| rotate_about_centre(&base, done + phi * k as f64 / n as f64) * inv)
             .collect();
         self.queue_move(Role::Left, &goals, self.cfg.speeds.tissue);
         Ok(())
@@ -1861,6 +1884,7 @@ where
         let entry = plan.entry.translation.vector;
         match stage {
             PullStage::Start => {
+                self.pull_ref = None;
                 let helix =
                     helix_turn_length(self.cfg.needle.radius, self.entry_spacing(self.throw));
                 let free_after = self.thread_free - helix;
