@@ -549,6 +549,47 @@ fn needle_dropped_during_the_pull_is_regrasped() {
 }
 
 #[test]
+fn the_pull_keeps_the_needle_on_its_channel_despite_the_left_arms_error() {
+    // the left arm's base is off its registration by 0.8 mm / 0.8°, which one estimate after
+    // its grasp only partly shows: a pull that turns each piece about the newest belief's
+    // centre keeps the drift of every earlier piece; aiming every piece at the pose the
+    // insertion left turned about its centre brings the needle back onto its channel
+    let mut h = harness(TaskConfig::default());
+    {
+        let mut w = h.world.borrow_mut();
+        let err = Isometry3::new(
+            Vector3::new(0.0008, -0.0008, 0.0),
+            Vector3::new(0.0, 0.8f64.to_radians(), 0.8f64.to_radians()),
+        );
+        w.base_in_world[1] = err * w.base_in_world[1];
+    }
+    h.start();
+    // the channel: where the insertion left the needle (its centre), before the left grasps
+    assert!(h.run_until(|s, j| j == 0 && s.starts_with("s3 grasp/locate")));
+    let channel = h.world.borrow().needle_in_world.translation.vector;
+    // (the test world's needle jumps into the left jaw's seat when it closes, by the left
+    // arm's error: ≈ 1 mm here; the sim's tissue holds it, but two grips still move it)
+    assert!(h.run_until(|s, _| s.starts_with("s3 grasp/pulling")));
+    let mut last = channel;
+    while !h.task.state_label().starts_with("s4") {
+        assert_eq!(h.task.current_throw(), 0, "the throw failed");
+        assert_ne!(h.task.step(), TaskStatus::Finished);
+        h.clock.advance(h.period);
+        last = h.world.borrow().needle_in_world.translation.vector;
+    }
+    let off = (last - channel).norm();
+    eprintln!(
+        "needle centre {:.3} mm off the channel's at the end of the pull",
+        off * 1e3
+    );
+    assert!(
+        off < 0.2e-3,
+        "needle centre {:.3} mm off the channel's",
+        off * 1e3
+    );
+}
+
+#[test]
 fn needle_hidden_mid_pull_is_pulled_out_on_the_belief() {
     // mid-pull most of the needle is in tissue and the left jaw hides much of the rest: letting
     // go to re-grasp a needle held by tissue tears it, so a lost estimate there is no failure
