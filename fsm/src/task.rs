@@ -836,71 +836,78 @@ where
             return Ok(None);
         }
         let i = role.index();
-        let js = self.arms[i]
+        let (contact, angle) = self.jaw_reading(role)?;
+        Ok(match contact {
+            JawContact::Seated => {
+                if let AlongArcShift::Applied(_) = self.along_arc[i] {
+                    self.along_arc[i] = AlongArcShift::Settled;
+                }
+                None
+            }
+            JawContact::Empty => {
+                if role == Role::Left && !self.left_calibrated {
+                    self.grasp_search += 1;
+                }
+                Some(FailureCause::JawEmpty {
+                    role,
+                    jaw_angle: angle,
+                })
+            }
+            JawContact::Pinched => {
+                // aimed near an end of the graspable range, the grasp landed past it by the
+                // arm's error along the needle, which the camera cannot see (it moves the
+                // jaw, not the needle) and which stays: at least the distance to that end.
+                // The arm's jaw-frame error takes that much plus `unseated_shift` along the
+                // needle's tangent, so that its next grasps land where aimed, in position
+                // and in orientation (elsewhere the needle was pinched tilted: retry as is).
+                // Tried once per arm: if the next grasp is pinched too the needle was tilted,
+                // not overshot, and the shift is taken back.
+                let (lo, hi) = self.graspable;
+                let step = self.cfg.handling.unseated_shift;
+                let (to_lo, to_hi) = (s - lo, hi - s);
+                if let AlongArcShift::Applied(shift) = self.along_arc[i] {
+                    self.errors[i].shift_kinematic(&-shift, 0.0);
+                    self.along_arc[i] = AlongArcShift::Settled;
+                } else if self.along_arc[i] == AlongArcShift::Untried
+                    && to_hi.min(to_lo) < 2.0 * GRASP_MARGIN_RAD
+                {
+                    let ds = if to_hi < to_lo {
+                        to_hi + step
+                    } else {
+                        -(to_lo + step)
+                    };
+                    let jaw = self.jaw_in_world(role)?;
+                    let face = NeedleFace::of(&(jaw.inverse() * self.grasp_needle));
+                    let nominal = self.grasp_rest(s, face)?;
+                    let n = &self.cfg.needle;
+                    let h = 1e-3;
+                    let per_rad = (n.point_at(s + h) - n.point_at(s - h)) / (2.0 * h);
+                    let shift = nominal.rotation * per_rad * ds;
+                    let sigma = step * per_rad.norm();
+                    self.errors[i].shift_kinematic(&shift, sigma);
+                    self.along_arc[i] = AlongArcShift::Applied(shift);
+                }
+                Some(FailureCause::GraspUnseated {
+                    role,
+                    jaw_angle: angle,
+                    s,
+                })
+            }
+        })
+    }
+
+    /// What `role`'s jaw holds by its measured angle, and the angle (rad).
+    fn jaw_reading(&mut self, role: Role) -> Result<(JawContact, f64), FailureCause> {
+        let js = self.arms[role.index()]
             .jaw_measured_js()
             .map_err(|e| arm_cause(role, HalError::from_error(&e)))?;
         let angle = js.position.first().copied().unwrap_or(f64::NAN);
         let geometry = self.cfg.snap.unwrap_or_default();
         let wire = self.cfg.needle.wire_diameter;
-        Ok(
-            match geometry.jaw_contact(wire, self.cfg.snap.is_some(), angle) {
-                JawContact::Seated => {
-                    if let AlongArcShift::Applied(_) = self.along_arc[i] {
-                        self.along_arc[i] = AlongArcShift::Settled;
-                    }
-                    None
-                }
-                JawContact::Empty => {
-                    if role == Role::Left && !self.left_calibrated {
-                        self.grasp_search += 1;
-                    }
-                    Some(FailureCause::JawEmpty {
-                        role,
-                        jaw_angle: angle,
-                    })
-                }
-                JawContact::Pinched => {
-                    // aimed near an end of the graspable range, the grasp landed past it by the
-                    // arm's error along the needle, which the camera cannot see (it moves the
-                    // jaw, not the needle) and which stays: at least the distance to that end.
-                    // The arm's jaw-frame error takes that much plus `unseated_shift` along the
-                    // needle's tangent, so that its next grasps land where aimed, in position
-                    // and in orientation (elsewhere the needle was pinched tilted: retry as is).
-                    // Tried once per arm: if the next grasp is pinched too the needle was tilted,
-                    // not overshot, and the shift is taken back.
-                    let (lo, hi) = self.graspable;
-                    let step = self.cfg.handling.unseated_shift;
-                    let (to_lo, to_hi) = (s - lo, hi - s);
-                    if let AlongArcShift::Applied(shift) = self.along_arc[i] {
-                        self.errors[i].shift_kinematic(&-shift, 0.0);
-                        self.along_arc[i] = AlongArcShift::Settled;
-                    } else if self.along_arc[i] == AlongArcShift::Untried
-                        && to_hi.min(to_lo) < 2.0 * GRASP_MARGIN_RAD
-                    {
-                        let ds = if to_hi < to_lo {
-                            to_hi + step
-                        } else {
-                            -(to_lo + step)
-                        };
-                        let jaw = self.jaw_in_world(role)?;
-                        let face = NeedleFace::of(&(jaw.inverse() * self.grasp_needle));
-                        let nominal = self.grasp_rest(s, face)?;
-                        let n = &self.cfg.needle;
-                        let h = 1e-3;
-                        let per_rad = (n.point_at(s + h) - n.point_at(s - h)) / (2.0 * h);
-                        let shift = nominal.rotation * per_rad * ds;
-                        let sigma = step * per_rad.norm();
-                        self.errors[i].shift_kinematic(&shift, sigma);
-                        self.along_arc[i] = AlongArcShift::Applied(shift);
-                    }
-                    Some(FailureCause::GraspUnseated {
-                        role,
-                        jaw_angle: angle,
-                        s,
-                    })
-                }
-            },
-        )
+        Ok((
+            geometry.jaw_contact(wire, self.cfg.snap.is_some(), angle),
+            angle,
+        ))
     }
 
     /// A grasp the jaw check refused, while the other arm still holds the needle: logged as a
@@ -2019,8 +2026,27 @@ where
                 );
             }
             HandOffStage::Check => {
-                let Some(est) = self.perceive()? else {
-                    return Ok(());
+                let est = match self.perceive_in_tissue()? {
+                    Sight::Seen(e) => e,
+                    Sight::Retry => return Ok(()),
+                    Sight::Hidden(reason) => {
+                        // the camera lost the needle after the exchange (seen edge-on, or
+                        // behind a jaw) but the right jaw's angle says it holds it: releasing
+                        // it to re-grasp drops it, while the next throw's orientation step
+                        // looks again from another pose
+                        let held = self.cfg.handling.jaw_sensing
+                            && !self.calibrating
+                            && self.jaw_reading(Role::Right)?.0 == JawContact::Seated;
+                        if !held {
+                            return Err(FailureCause::PerceptionLost { reason });
+                        }
+                        let phase = self.phase;
+                        self.transition(
+                            phase,
+                            format!("needle not seen ({reason}); the right jaw holds it"),
+                        );
+                        return self.finish_throw();
+                    }
                 };
                 let before = Some(self.grasp_needle);
                 self.check_held(&est, Role::Right, before)?;

@@ -590,6 +590,34 @@ fn the_pull_keeps_the_needle_on_its_channel_despite_the_left_arms_error() {
 }
 
 #[test]
+fn needle_unseen_after_the_hand_off_is_kept_when_the_right_jaw_holds_it() {
+    let cfg = TaskConfig::default();
+    let mut h = harness(cfg.clone());
+    h.start();
+    assert!(h.run_until(|s, j| j == 1 && s == "s5 hand-off/check"));
+    h.task.perception_mut().lose_next = 1 + cfg.perception.retries;
+    let report = h.finish();
+    assert_success(&report);
+    assert!(failures(&report).is_empty(), "{:#?}", failures(&report));
+    assert!(report
+        .transitions
+        .iter()
+        .any(|t| t.throw == Some(1) && t.reason.contains("the right jaw holds it")));
+
+    // without the jaw's reading the camera's loss is an H.O. failure, as before
+    let cfg = no_jaw_sensing();
+    let mut h = harness(cfg.clone());
+    h.start();
+    assert!(h.run_until(|s, j| j == 1 && s == "s5 hand-off/check"));
+    h.task.perception_mut().lose_next = 1 + cfg.perception.retries;
+    let report = h.finish();
+    let f = &report.throws[1].failures;
+    assert_eq!(f.len(), 1, "{f:#?}");
+    assert_eq!(f[0].mode, FailureMode::HandOff);
+    assert!(matches!(f[0].cause, FailureCause::PerceptionLost { .. }));
+}
+
+#[test]
 fn needle_hidden_mid_pull_is_pulled_out_on_the_belief() {
     // mid-pull most of the needle is in tissue and the left jaw hides much of the rest: letting
     // go to re-grasp a needle held by tissue tears it, so a lost estimate there is no failure
