@@ -9,7 +9,7 @@
 //! | S1 orient | estimate the needle held at `N_S` by the right arm, align its plane with the image plane, re-estimate | N.I. |
 //! | S0 calibrate (optional) | a free-space hand-off: the left arm grasps the needle from the right (engage, then release), turns it, the estimates measure its error | H.O. |
 //! | S2 insert | visual servo to the pre-entry pose, then drive `N_T` along the planned trajectory; every `horizon` poses perceive the tip, update the error belief and re-anchor the rest of the path on the believed tip (re-plan when it left the plan: rolling horizon); check the exit | N.I. |
-//! | S3 grasp | the left arm grasps at `N_T` (SNAP rest pose), the right releases, a test pull checks the grasp by perception, then the left pulls about the needle's centre of curvature in re-observed pieces | G.P. |
+//! | S3 grasp | the left arm grasps at `N_T` (SNAP rest pose); its jaw's angle tells a missed or unseated grasp, re-grasped before the right releases; a test pull checks the grasp by perception, then the left pulls the needle along the channel the insertion cut (every piece aims at the insertion's pose turned about its centre) in re-observed pieces, on the belief where the needle is hidden | G.P. |
 //! | S4 pull | pull away from the exit until taut by the helical-loop thread estimate (radius r, pitch w) and the running budget | G.P. |
 //! | S5 hand-off | the left aligns the needle with the image plane, `N_S` is estimated, the right engages at `N_S`, then the left disengages (a real jaw is slow), check | H.O. |
 //!
@@ -57,7 +57,9 @@
 //! let start = Isometry3::from_parts(Translation3::new(-0.02, 0.0, 0.02), UnitQuaternion::identity());
 //! let right = IdealArm::ready_at("PSM1", c.clone(), &start);
 //! let left = IdealArm::ready_at("PSM2", c.clone(), &start.inverse());
-//! let config = TaskConfig::default();
+//! let mut config = TaskConfig::default();
+//! // the ideal arm's jaw reads back what it was commanded, not the needle between its jaws
+//! config.handling.jaw_sensing = false;
 //! let perception = OpenLoopPerception::new(config.needle);
 //! let mut task = SutureTask::new(
 //!     config, right, left, IdealStereoCamera::new(calibration), ArcPlanner::default(), perception, c,
