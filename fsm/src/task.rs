@@ -896,6 +896,31 @@ where
         })
     }
 
+    /// Logs a failure in the current throw's record (`step`: the step's name, or the class's
+    /// label for planning and thread failures).
+    fn record_failure(
+        &mut self,
+        step: String,
+        mode: FailureMode,
+        cause: &FailureCause,
+        attempt: u32,
+        retried: bool,
+    ) {
+        let time = secs(self.clock.now().saturating_sub(self.started_at));
+        let record = FailureRecord {
+            time,
+            throw: self.throw,
+            step,
+            mode,
+            cause: cause.clone(),
+            attempt,
+            retried,
+        };
+        if let Some(r) = self.report.throws.get_mut(self.throw) {
+            r.failures.push(record);
+        }
+    }
+
     /// What `role`'s jaw holds by its measured angle, and the angle (rad).
     fn jaw_reading(&mut self, role: Role) -> Result<(JawContact, f64), FailureCause> {
         let js = self.arms[role.index()]
@@ -922,22 +947,24 @@ where
     ) -> Result<(), FailureCause> {
         let mode = self.phase.failure_mode();
         let (count, limit) = self.count_attempt(mode);
+        if count > limit && self.calibrating && role == Role::Left {
+            // the calibration is optional: give it up (the right arm still holds the needle)
+            // and let the left arm grasp at N_T uncalibrated, searching as without calibration
+            let step = self.phase.step_name().to_string();
+            self.record_failure(step, mode, &cause, count, false);
+            self.queue_jaw(role, mts_hal::gripper::JAW_OPEN_RAD);
+            self.queue_retreat(role)?;
+            self.calibrating = false;
+            self.grasp_search = 0;
+            return self.begin_throw(format!(
+                "calibration given up ({cause:?}); the left arm grasps at N_T uncalibrated"
+            ));
+        }
         if count > limit {
             return Err(cause);
         }
-        let time = secs(self.clock.now().saturating_sub(self.started_at));
-        let record = FailureRecord {
-            time,
-            throw: self.throw,
-            step: self.phase.step_name().to_string(),
-            mode,
-            cause: cause.clone(),
-            attempt: count,
-            retried: true,
-        };
-        if let Some(r) = self.report.throws.get_mut(self.throw) {
-            r.failures.push(record);
-        }
+        let step = self.phase.step_name().to_string();
+        self.record_failure(step, mode, &cause, count, true);
         self.queue_jaw(role, mts_hal::gripper::JAW_OPEN_RAD);
         self.queue_retreat(role)?;
         self.transition(
@@ -2116,19 +2143,7 @@ where
             }
         );
         let retried = cause.is_recoverable() && count <= limit && (!needs_reset || resets_left);
-        let time = secs(self.clock.now().saturating_sub(self.started_at));
-        let record = FailureRecord {
-            time,
-            throw: self.throw,
-            step,
-            mode,
-            cause: cause.clone(),
-            attempt: count,
-            retried,
-        };
-        if let Some(r) = self.report.throws.get_mut(self.throw) {
-            r.failures.push(record);
-        }
+        self.record_failure(step, mode, &cause, count, retried);
         if retried {
             self.pending = Some(cause.clone());
             self.transition(

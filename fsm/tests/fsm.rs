@@ -480,6 +480,30 @@ fn jaw_sensor_refuses_a_missed_grasp_before_the_other_arm_lets_go() {
 }
 
 #[test]
+fn a_calibration_the_left_jaw_cannot_grasp_is_given_up() {
+    let mut cfg = TaskConfig::default();
+    cfg.handling.calibration_rounds = 1;
+    let mut h = harness(cfg.clone());
+    h.world.borrow_mut().grasp_misses[1] = 1 + cfg.recovery.handoff;
+    let report = h.run_to_success();
+    assert!(report
+        .transitions
+        .iter()
+        .any(|t| t.reason.contains("calibration given up")));
+    let f = &report.throws[0].failures;
+    assert_eq!(f.len() as u32, 1 + cfg.recovery.handoff, "{f:#?}");
+    assert!(f.iter().all(|x| x.step == "S0"
+        && matches!(
+            x.cause,
+            FailureCause::JawEmpty {
+                role: Role::Left,
+                ..
+            }
+        )));
+    assert!(!f.last().unwrap().retried);
+}
+
+#[test]
 fn unseated_grasp_is_regrasped_further_inside_the_needle() {
     let cfg = TaskConfig::default();
     let mut h = harness(cfg.clone());
