@@ -830,7 +830,8 @@ where
     /// Reads `role`'s jaw after it closed on the needle at the planned `s` (before the other
     /// jaw lets go): `Some(cause)` if the jaws met (missed) or, with SNAP, stopped on the wire
     /// outside the groove (unseated; near an end of the graspable range the arm's believed
-    /// error then moves along the needle, see the body). `None` for a good grasp, or with `handling.jaw_sensing` off.
+    /// error then moves along the needle, see the body). `None` for a good grasp, or with
+    /// `handling.jaw_sensing` off.
     fn jaw_check(&mut self, role: Role, s: f64) -> Result<Option<FailureCause>, FailureCause> {
         if !self.cfg.handling.jaw_sensing {
             return Ok(None);
