@@ -29,7 +29,10 @@ pub struct Summary {
     pub trials: usize,
     /// Fraction of trials with all four throws completed.
     pub four_throw_success: f64,
-    /// Completed throws / attempted throws.
+    /// Completed throws / attempted throws. A throw counts as completed when the world judged it
+    /// and every earlier throw of its trial a success (`TrialResult::throws_completed`): a
+    /// throw that tore the tissue unnoticed makes the later ones of its trial count as failed
+    /// too (conservative).
     pub single_throw_success: f64,
     /// Mean throws completed.
     pub mean_throws_completed: f64,
