@@ -421,6 +421,26 @@ fn no_jaw_sensing() -> TaskConfig {
     cfg
 }
 
+/// Runs the task with `cfg`; the right jaw misses the needle once in the second throw's S5.
+fn right_misses_once_in_the_second_hand_off(cfg: &TaskConfig) -> RunReport {
+    let mut h = harness(cfg.clone());
+    h.start();
+    assert!(h.run_until(|s, j| j == 1 && s.starts_with("s5 hand-off/")));
+    h.world.borrow_mut().grasp_misses[0] = 1;
+    h.finish()
+}
+
+/// The arc parameters of the left jaw's grasps so far, in order.
+fn left_grasps<P: ThrowPlanner>(h: &Harness<P>) -> Vec<f64> {
+    h.world
+        .borrow()
+        .grasps
+        .iter()
+        .filter(|g| g.0 == 1)
+        .map(|g| g.1)
+        .collect()
+}
+
 #[test]
 fn jaw_sensor_refuses_a_missed_grasp_before_the_other_arm_lets_go() {
     let cfg = TaskConfig::default();
@@ -447,11 +467,7 @@ fn jaw_sensor_refuses_a_missed_grasp_before_the_other_arm_lets_go() {
         .any(|t| t.reason.contains("jaw check refused")));
 
     // in the hand-off: the right's miss is caught while the left still holds
-    let mut h = harness(cfg.clone());
-    h.start();
-    assert!(h.run_until(|s, j| j == 1 && s.starts_with("s5 hand-off/")));
-    h.world.borrow_mut().grasp_misses[0] = 1;
-    let report = h.finish();
+    let report = right_misses_once_in_the_second_hand_off(&cfg);
     assert_success(&report);
     let f = &report.throws[1].failures;
     assert_eq!(f.len(), 1, "{f:#?}");
@@ -518,14 +534,7 @@ fn unseated_grasp_is_regrasped_further_inside_the_needle() {
     let tip_s = s;
     let needle = SutureNeedle::default();
     assert!(tip_s > 0.5 * needle.arc_angle);
-    let later: Vec<f64> = h
-        .world
-        .borrow()
-        .grasps
-        .iter()
-        .filter(|g| g.0 == 1)
-        .map(|g| g.1)
-        .collect();
+    let later = left_grasps(&h);
     assert!(later.len() >= 2, "{later:?}");
     // it landed past the end of the graspable range: the left arm's believed error moves along
     // the needle by the distance to that end plus `unseated_shift`, so the re-grasp (here, in a
@@ -544,14 +553,7 @@ fn unseated_grasp_is_regrasped_further_inside_the_needle() {
     h.world.borrow_mut().pinches[1] = 2;
     let report = h.run_to_success();
     assert_eq!(failures(&report).len(), 2, "{:#?}", failures(&report));
-    let left: Vec<f64> = h
-        .world
-        .borrow()
-        .grasps
-        .iter()
-        .filter(|g| g.0 == 1)
-        .map(|g| g.1)
-        .collect();
+    let left = left_grasps(&h);
     assert!((left[1] - (tip_s - shift)).abs() < 0.03, "{left:?}");
     assert!((left[2] - tip_s).abs() < 0.03, "{left:?}");
 }
@@ -666,11 +668,7 @@ fn needle_hidden_mid_pull_is_pulled_out_on_the_belief() {
 #[test]
 fn failed_hand_off_is_classified_and_recovered() {
     let cfg = no_jaw_sensing();
-    let mut h = harness(cfg.clone());
-    h.start();
-    assert!(h.run_until(|s, j| j == 1 && s.starts_with("s5 hand-off/")));
-    h.world.borrow_mut().grasp_misses[0] = 1;
-    let report = h.finish();
+    let report = right_misses_once_in_the_second_hand_off(&cfg);
     assert_success(&report);
     let f = &report.throws[1].failures;
     assert_eq!(f.len(), 1, "{f:#?}");
