@@ -92,7 +92,8 @@ pub struct RunOptions {
 /// error is one fixed pose (a small walk: 0.02 mm / 0.05°, [`BeliefConfig`]'s default); the
 /// driver's is made of joint offsets whose effect on the jaw changes with the wrist's pose
 /// (1° on each wrist joint: tenths of a degree as the pull turns the wrist), 0.05 mm / 0.3°
-/// (20 trials: 70 % → 85 % four-throw against the small walk; 0.1 mm / 0.6°: see BENCHMARKS.md).
+/// (measured in BENCHMARKS.md: it mattered before the pull followed the insertion's channel,
+/// 70 % → 85 % four-throw on 20 trials; now within the noise of the small walk).
 ///
 /// [`BeliefConfig`]: mts_fsm::belief::BeliefConfig
 pub fn default_belief_drift(arms: ArmBackend) -> (f64, f64) {
