@@ -29,7 +29,7 @@
 //! re-opened to its prior and the update made again.
 //!
 //! ```
-//! use mts_fsm::belief::{ArmErrors, BeliefConfig};
+//! use mts_fsm::belief::{ArmErrors, BeliefConfig, Outlier};
 //! use nalgebra::{Isometry3, Vector3};
 //! let cfg = BeliefConfig::default();
 //! let mut arm = ArmErrors::new(&cfg);
@@ -39,7 +39,7 @@
 //! let nominal = Isometry3::translation(0.0, 0.0, 0.01);
 //! let seen = Isometry3::translation(0.001, 0.0, 0.01);
 //! let pivot = Vector3::zeros();
-//! let out = arm.observe(&cfg, &pivot, &jaw, &nominal, &seen, 1.0).unwrap();
+//! let out = arm.observe(&cfg, &pivot, &jaw, &nominal, &seen, 1.0, Outlier::Slip).unwrap();
 //! assert!(out.nis > 0.0);
 //! let believed = arm.needle(&jaw, &nominal);
 //! // the belief moved most of the way to the measurement (the prior is wider than the noise)
@@ -181,7 +181,7 @@ pub struct Update {
     pub rejected: bool,
 }
 
-/// What an estimate beyond the slip gate means ([`ArmErrors::observe_with`]).
+/// What an estimate beyond the slip gate means ([`ArmErrors::observe`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Outlier {
     /// The grasp moved in the jaw: re-open the grasp belief and take the estimate.
@@ -347,28 +347,13 @@ impl ArmErrors {
 
     /// Updates the errors from an estimate `seen` (world frame) of the needle this arm holds,
     /// with the arm's raw jaw pose `raw` and the nominal grasp `nominal`; `quality` in (0, 1]
-    /// scales the measurement noise by `1/quality`.
-    ///
-    /// # Errors
-    /// [`BeliefError::IllConditioned`] on non-finite input; the belief is unchanged.
-    pub fn observe(
-        &mut self,
-        cfg: &BeliefConfig,
-        pivot: &Vector3<f64>,
-        raw: &Isometry3<f64>,
-        nominal: &Isometry3<f64>,
-        seen: &Isometry3<f64>,
-        quality: f64,
-    ) -> Result<Update, BeliefError> {
-        self.observe_with(cfg, pivot, raw, nominal, seen, quality, Outlier::Slip)
-    }
-
-    /// [`Self::observe`], with what an estimate beyond `cfg.slip_gate` means given by `outlier`.
+    /// scales the measurement noise by `1/quality`; `outlier` says what an estimate beyond
+    /// `cfg.slip_gate` means (a slip of the grasp, or a wrong estimate).
     ///
     /// # Errors
     /// [`BeliefError::IllConditioned`] on non-finite input; the belief is unchanged.
     #[allow(clippy::too_many_arguments)]
-    pub fn observe_with(
+    pub fn observe(
         &mut self,
         cfg: &BeliefConfig,
         pivot: &Vector3<f64>,
@@ -519,7 +504,7 @@ mod tests {
         for _ in 0..3 {
             for raw in &raws {
                 let seen = truth(raw);
-                arm.observe(&cfg, &pivot, raw, &nominal, &seen, 1.0)
+                arm.observe(&cfg, &pivot, raw, &nominal, &seen, 1.0, Outlier::Slip)
                     .unwrap();
             }
         }
@@ -540,7 +525,7 @@ mod tests {
         let seen =
             motion(&Vector6::new(0.0015, 0.0, 0.0, 0.0, 0.0, 0.0)) * arm.needle(&raw, &nominal);
         let u = arm
-            .observe(&cfg, &pivot, &raw, &nominal, &seen, 1.0)
+            .observe(&cfg, &pivot, &raw, &nominal, &seen, 1.0, Outlier::Slip)
             .unwrap();
         assert!(!u.slipped, "{u:?}");
         let (dt, _) = crate::geometry::pose_error(&arm.needle(&raw, &nominal), &seen);
@@ -549,7 +534,7 @@ mod tests {
         let turned =
             arm.needle(&raw, &nominal) * motion(&Vector6::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.35));
         let u = arm
-            .observe(&cfg, &pivot, &raw, &nominal, &turned, 1.0)
+            .observe(&cfg, &pivot, &raw, &nominal, &turned, 1.0, Outlier::Slip)
             .unwrap();
         assert!(u.slipped && u.nis > cfg.slip_gate, "{u:?}");
         let (_, dr) = crate::geometry::pose_error(&arm.needle(&raw, &nominal), &turned);
@@ -559,12 +544,12 @@ mod tests {
         // belief's mean unchanged
         let mut held = ArmErrors::new(&cfg);
         held.regrasp(&cfg, true, &nominal);
-        held.observe(&cfg, &pivot, &raw, &nominal, &seen, 1.0)
+        held.observe(&cfg, &pivot, &raw, &nominal, &seen, 1.0, Outlier::Slip)
             .unwrap();
         let kept = held.needle(&raw, &nominal);
         let far = kept * motion(&Vector6::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.35));
         let u = held
-            .observe_with(&cfg, &pivot, &raw, &nominal, &far, 1.0, Outlier::Reject)
+            .observe(&cfg, &pivot, &raw, &nominal, &far, 1.0, Outlier::Reject)
             .unwrap();
         assert!(u.rejected && !u.slipped && u.nis > cfg.slip_gate, "{u:?}");
         let (dt, dr) = crate::geometry::pose_error(&held.needle(&raw, &nominal), &kept);
@@ -586,6 +571,7 @@ mod tests {
             &Isometry3::identity(),
             &bad,
             1.0,
+            Outlier::Slip,
         );
         assert_eq!(r, Err(BeliefError::IllConditioned));
         assert_eq!(arm.world, before.world);

@@ -132,7 +132,7 @@ enum AlongArcShift {
     Settled,
 }
 
-/// What one look at a needle in tissue gave.
+/// What one look at the needle gave (`perceive_maybe_hidden`).
 #[derive(Debug, Clone)]
 enum Sight {
     /// An accepted estimate.
@@ -1011,7 +1011,7 @@ where
             .map_err(|e| arm_cause(role, HalError::from_error(&e)))?;
         let raw = self.base_in_world[i] * m.tip_in_base * self.cfg.jaw_in_tip;
         let nominal = self.grasp_nominal;
-        let result = self.errors[i].observe_with(
+        let result = self.errors[i].observe(
             &self.cfg.belief,
             &self.pivot,
             &raw,
@@ -1212,9 +1212,10 @@ where
         }
     }
 
-    /// [`Self::perceive`] for a needle in tissue, where being hidden is expected: a lost
-    /// estimate is [`Sight::Hidden`] (carry on from the belief) instead of an error.
-    fn perceive_in_tissue(&mut self) -> Result<Sight, FailureCause> {
+    /// [`Self::perceive`] where losing sight of the needle is expected and the caller has
+    /// something else to go on (the belief mid-pull, the jaw's reading after a hand-off): a lost
+    /// estimate is [`Sight::Hidden`] instead of an error.
+    fn perceive_maybe_hidden(&mut self) -> Result<Sight, FailureCause> {
         match self.perceive() {
             Ok(Some(e)) => Ok(Sight::Seen(e)),
             Ok(None) => Ok(Sight::Retry),
@@ -1776,7 +1777,7 @@ where
                 );
             }
             GraspStage::Check => {
-                let est = match self.perceive_in_tissue()? {
+                let est = match self.perceive_maybe_hidden()? {
                     Sight::Seen(e) => e,
                     Sight::Retry => return Ok(()),
                     Sight::Hidden(reason) if after == AfterGrasp::HandOff => {
@@ -1830,7 +1831,7 @@ where
             }
             GraspStage::Pulling => {
                 if self.pull_remaining > 0.0 {
-                    match self.perceive_in_tissue()? {
+                    match self.perceive_maybe_hidden()? {
                         Sight::Seen(est) => {
                             let before = self.before_motion;
                             self.check_held(&est, Role::Left, before)?;
@@ -2054,7 +2055,7 @@ where
                 );
             }
             HandOffStage::Check => {
-                let est = match self.perceive_in_tissue()? {
+                let est = match self.perceive_maybe_hidden()? {
                     Sight::Seen(e) => e,
                     Sight::Retry => return Ok(()),
                     Sight::Hidden(reason) => {
