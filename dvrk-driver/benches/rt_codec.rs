@@ -5,12 +5,13 @@
 mod common;
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use dvrk_driver::board::port::Port;
 use dvrk_driver::board::{
     self,
     rt::{RtController, RtProtocol},
     DiscoverOptions,
 };
-use dvrk_driver::transport::{mem::MemTransport, Port};
+use dvrk_driver::transport::mem::MemTransport;
 use std::hint::black_box;
 
 fn codec(c: &mut Criterion) {

@@ -11,8 +11,9 @@
 //! (0.01), `--speed M_PER_S` (0.02), `--turns N` (2).
 
 use dvrk_driver::arm::config::ArmConfig;
-use dvrk_driver::arm::link::UdpLink;
 use dvrk_driver::arm::psm::{IoPort, LoopOptions};
+use dvrk_driver::board::port::Port;
+use dvrk_driver::transport::udp::UdpTransport;
 use mts_hal::{Arm, Clock, OperatingState, StateCommand};
 use nalgebra::{Isometry3, Vector3};
 use std::time::{Duration, Instant};
@@ -73,13 +74,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         args.udp,
         args.port
     );
-    let link = UdpLink::new(args.udp, args.port)?;
+    let link = Port::new(UdpTransport::new(args.udp, args.port)?);
     let opts = if args.lockstep {
         LoopOptions::lockstep()
     } else {
         LoopOptions::wall()
     };
-    let (port, mut arms) = IoPort::start(Box::new(link), vec![cfg], opts)?;
+    let (port, mut arms) = IoPort::start(link, vec![cfg], opts)?;
     let psm = &mut arms[0];
     let clock = psm.clock();
     psm.state_command(StateCommand::Home)?;

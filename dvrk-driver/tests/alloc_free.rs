@@ -7,12 +7,13 @@ mod common;
 
 use common::cycle::CodecCycle;
 use common::FakeBoards;
+use dvrk_driver::board::port::Port;
 use dvrk_driver::board::{
     self,
     rt::{RtController, RtProtocol},
     DiscoverOptions,
 };
-use dvrk_driver::transport::{mem::MemTransport, Port};
+use dvrk_driver::transport::mem::MemTransport;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};

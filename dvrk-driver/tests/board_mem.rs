@@ -4,12 +4,13 @@
 mod common;
 
 use common::FakeBoards;
+use dvrk_driver::board::port::Port;
 use dvrk_driver::board::{
     self,
     rt::{RtController, RtProtocol},
     DiscoverOptions, Error,
 };
-use dvrk_driver::transport::{mem::MemTransport, PeerAddr, Port, Topology};
+use dvrk_driver::transport::{mem::MemTransport, PeerAddr, Topology};
 use dvrk_driver::wire::{
     eth::Extra,
     packet::{node_id, Kind, Rcode, Repr},

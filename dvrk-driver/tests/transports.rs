@@ -5,6 +5,7 @@
 mod common;
 
 use common::FakeBoards;
+use dvrk_driver::board::port::Port;
 use dvrk_driver::board::{
     self,
     rt::{RtController, RtProtocol},
@@ -16,7 +17,7 @@ use dvrk_driver::transport::{
     mem::{MemTransport, Responder},
     pcap::PcapWriter,
     udp::UdpTransport,
-    Dest, PeerAddr, Port,
+    Dest, PeerAddr,
 };
 use dvrk_driver::wire::regs::HwVersion;
 use std::net::UdpSocket;

@@ -76,4 +76,4 @@ pub use camera::{
 pub use error::{Error, ErrorKind, ErrorType, HalError};
 pub use gripper::{CaptureRegion, Gripper, JawContact, NeedleFace, SnapError, SnapJaw};
 pub use needle::SutureNeedle;
-pub use time::{Clock, SystemClock};
+pub use time::{Clock, SystemClock, UtcClock};

@@ -1,13 +1,13 @@
-//! IO-cycle-rate bench: the driver's `Port` over UDP loopback against 4 simulated QLA boards
-//! (`mts_sim::boards`, library-compatible UDP server, lockstep clock), for each real-time
-//! protocol: sequential read/write (srw), sequential read + broadcast write (srbw), broadcast
-//! query + hub read + broadcast write (bqrw). Reports sustained cycle rate and p50/p99/max cycle
-//! time.
+//! IO-cycle-rate bench: the driver's real-time cycle (`board::rt::RtController` on a
+//! `board::port::Port` over `UdpTransport`, pipelined reads) over UDP loopback against 4
+//! simulated QLA boards (`mts_sim::boards`, library-compatible UDP server, lockstep clock), for
+//! each real-time protocol: sequential read/write (srw), sequential read + broadcast write
+//! (srbw), broadcast query + hub read + broadcast write (bqrw). Reports sustained cycle rate and
+//! p50/p99/max cycle time.
 //!
 //! `cargo bench -p hil-tests --bench io_cycle` (10 s per protocol; `IO_BENCH_SECS=N` to change).
 
-use dvrk_driver::transport::Dest;
-use dvrk_driver::wire::rt::{BroadcastQuery, RtLayout};
+use dvrk_driver::board::rt::RtProtocol;
 use hil_tests::host::{self, SimRig};
 use mts_sim::boards::{BoardKind, ClockMode, Topology};
 use std::net::Ipv4Addr;
@@ -46,43 +46,17 @@ fn run(proto: &str, dur: Duration) {
         0,
     );
     let mut port = s.port();
+    let found = host::discover(&mut port, 3, None).expect("discovery");
     port.set_timeout(Duration::from_millis(20));
-    let l = RtLayout::QLA;
-    let cmds: Vec<_> = ids
-        .iter()
-        .map(|&b| host::rt_command(l, b, 0x8000, 0))
-        .collect();
-    let mut hub = Vec::with_capacity(8);
-    let mut seq = 0u16;
+    let protocol: RtProtocol = proto.parse().expect("protocol");
+    let mut rt = host::controller(&found, protocol).expect("controller");
     let mut times: Vec<u32> = Vec::with_capacity(4_000_000);
     let mut errors = 0u64;
     let start = Instant::now();
     while start.elapsed() < dur && times.len() < times.capacity() {
         let t0 = Instant::now();
-        let ok = match proto {
-            "srw" => {
-                ids.iter().all(|&n| host::rt_read(&mut port, n, l).is_ok())
-                    && ids
-                        .iter()
-                        .zip(&cmds)
-                        .all(|(&n, w)| host::rt_write(&mut port, n, w).is_ok())
-            }
-            "srbw" => {
-                ids.iter().all(|&n| host::rt_read(&mut port, n, l).is_ok())
-                    && host::rt_write_broadcast(&mut port, Dest::Broadcast, &cmds).is_ok()
-            }
-            _ => {
-                seq = BroadcastQuery::next_sequence(seq);
-                let q = BroadcastQuery {
-                    sequence: seq,
-                    board_mask: 0xF,
-                };
-                host::hub_query_read(&mut port, Topology::EthernetOnly, 0, q, &[l; 4], &mut hub)
-                    .is_ok()
-                    && host::rt_write_broadcast(&mut port, Dest::Broadcast, &cmds).is_ok()
-            }
-        };
-        if !ok {
+        host::command_all(&mut rt, |_| 0x8000, false);
+        if rt.cycle(&mut port).is_err() {
             errors += 1;
         }
         times.push(t0.elapsed().as_nanos().min(u32::MAX as u128) as u32);

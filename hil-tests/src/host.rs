@@ -1,12 +1,15 @@
-//! Starting simulated rigs for tests, and host-side protocol helpers on `dvrk_driver`'s
-//! `transport::Port` and `wire::rt`.
+//! Starting simulated rigs for tests, and the host side of them, which is the driver's own
+//! board layer: discovery ([`board::discover`]), the real-time cycle ([`RtController`]) and the
+//! power sequence, over a [`Port`] on any transport. Nothing of the protocol is written here a
+//! second time.
 
+use dvrk_driver::board::port::Port;
+use dvrk_driver::board::rt::{RtController, RtProtocol};
+use dvrk_driver::board::{self, DiscoverOptions, Discovery};
 use dvrk_driver::transport::udp::UdpTransport;
-use dvrk_driver::transport::{self, Dest, Expect, Port, Transport};
-use dvrk_driver::wire::packet::{Kind, Tcode, BROADCAST_NODE};
-use dvrk_driver::wire::rt::{
-    BroadcastQuery, HubHeader, RtFormat, RtLayout, RtReadRepr, RtWriteRepr,
-};
+use dvrk_driver::transport::{self, Dest, Transport};
+use dvrk_driver::wire::regs::status;
+use dvrk_driver::wire::rt::RtLayout;
 use mts_sim::boards::{
     self, BoardConfig, BoardKind, ClockMode, Rig, RigConfig, ServerHandle, SharedSim, Topology,
     UdpConfig, UdpMode,
@@ -14,19 +17,6 @@ use mts_sim::boards::{
 use std::net::Ipv4Addr;
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::Duration;
-
-/// Offset of the broadcast real-time write.
-pub const BROADCAST_WRITE: u64 = 0xFFFF_FFFF_0000;
-/// Broadcast query register.
-pub const QUERY: u64 = 0x1800;
-/// Hub buffer.
-pub const HUB: u64 = 0x1000;
-/// Status: close the safety relay.
-pub const RELAY_ON: u32 = 0x0003_0000;
-/// Status: enable board power.
-pub const POWER_ON: u32 = 0x000C_0000;
-/// Status (QLA): enable all four amplifiers.
-pub const QLA_AMPS_ON: u32 = 0x0000_0F0F;
 
 static NEXT: AtomicU32 = AtomicU32::new(0);
 
@@ -155,182 +145,78 @@ impl SimRig {
     }
 }
 
-/// What discovery found at one node.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Found {
-    /// node id answered at
-    pub node: u8,
-    /// board id from status bits 27:24
-    pub board_id: u8,
-    /// hardware version register
-    pub hardware: u32,
-    /// firmware revision
-    pub firmware: u32,
-    /// Ethernet status (FPGA generation in 31:30)
-    pub eth_status: u32,
-    /// git description
-    pub git: u32,
-}
-
-/// Scan `nodes`: read registers 4, 7, 12, 0, 15 from each that answers.
-pub fn scan<T: Transport>(port: &mut Port<T>, nodes: std::ops::Range<u8>) -> Vec<Found> {
-    let mut out = Vec::new();
-    for n in nodes {
-        let Ok(hw) = port.read_quadlet(n, 4) else {
-            continue;
-        };
-        let fw = port.read_quadlet(n, 7).unwrap_or(0);
-        let eth = port.read_quadlet(n, 12).unwrap_or(0);
-        let st = port.read_quadlet(n, 0).unwrap_or(0);
-        let git = port.read_quadlet(n, 15).unwrap_or(0);
-        out.push(Found {
-            node: n,
-            board_id: ((st >> 24) & 0xF) as u8,
-            hardware: hw,
-            firmware: fw,
-            eth_status: eth,
-            git,
-        });
-    }
-    out
-}
-
-/// Real-time block read of `node`.
+/// Discover every board on `port` (nodes 0..=`max_node`; the topology decided as the dVRK
+/// library does unless `topology` forces it).
 ///
 /// # Errors
-/// Transport errors (timeout, dropped).
-pub fn rt_read<T: Transport>(
+/// As [`board::discover`].
+pub fn discover<T: Transport>(
     port: &mut Port<T>,
-    node: u8,
-    layout: RtLayout,
-) -> transport::Result<RtReadRepr> {
-    let mut buf = [0u8; 4 * dvrk_driver::wire::rt::MAX_READ_QUADLETS];
-    let n = layout.read_len();
-    port.read_block(node, 0, &mut buf[..n])?;
-    Ok(RtReadRepr::parse_bytes(&buf[..n], layout)?)
+    max_node: u8,
+    topology: Option<transport::Topology>,
+) -> board::Result<Discovery> {
+    board::discover(
+        port,
+        &DiscoverOptions {
+            max_node,
+            topology,
+            ..DiscoverOptions::default()
+        },
+    )
 }
 
-/// Real-time block write of one board.
+/// The real-time cycle over the boards of `found` with `protocol`; broadcasts go to the subnet
+/// broadcast address (Ethernet-only; no multicast route needed) or the hub (bridge).
+///
+/// # Errors
+/// As [`RtController::new`].
+pub fn controller(found: &Discovery, protocol: RtProtocol) -> board::Result<RtController> {
+    let mut rt = RtController::new(found, protocol)?;
+    if found.topology == transport::Topology::EthernetOnly {
+        rt.set_broadcast_dest(Dest::Broadcast);
+    }
+    Ok(rt)
+}
+
+/// Watchdog off (`watchdog_off`), relay closed and power on for every board of `found` (the
+/// host power-on sequence's first steps).
 ///
 /// # Errors
 /// Transport errors.
-pub fn rt_write<T: Transport>(
+pub fn power_on<T: Transport>(
     port: &mut Port<T>,
-    node: u8,
-    w: &RtWriteRepr,
-) -> transport::Result<()> {
-    port.write_block_with(Dest::Node(node), node, 0, w.buffer_len(), |d| {
-        let _ = w.emit(d);
-    })
-}
-
-/// Broadcast real-time write: the per-board blocks concatenated, to node 63.
-///
-/// # Errors
-/// Transport errors.
-pub fn rt_write_broadcast<T: Transport>(
-    port: &mut Port<T>,
-    dest: Dest,
-    ws: &[RtWriteRepr],
-) -> transport::Result<()> {
-    let total: usize = ws.iter().map(|w| w.buffer_len()).sum();
-    port.write_block_with(dest, BROADCAST_NODE, BROADCAST_WRITE, total, |d| {
-        let mut at = 0;
-        for w in ws {
-            let _ = w.emit(&mut d[at..]);
-            at += w.buffer_len();
+    found: &Discovery,
+    watchdog_off: bool,
+) -> board::Result<()> {
+    for b in &found.boards {
+        if watchdog_off {
+            board::set_watchdog(port, b.node, Duration::ZERO)?;
         }
-    })
-}
-
-/// One board's entry of a hub read.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct HubBlock {
-    /// entry header
-    pub header: HubHeader,
-    /// the board's real-time block
-    pub block: RtReadRepr,
-}
-
-/// Broadcast query + hub read. Ethernet-only: query to node 63 by broadcast, the hub answers
-/// by itself with the query's tl. Bridge: query (node 0 at 0x1800) to the hub, then a block
-/// read of 0x1000 from `hub_node`. `layouts` = the participating boards in id order.
-///
-/// # Errors
-/// Transport errors; wire errors parsing the hub buffer.
-pub fn hub_query_read<T: Transport>(
-    port: &mut Port<T>,
-    topology: Topology,
-    hub_node: u8,
-    query: BroadcastQuery,
-    layouts: &[RtLayout],
-    out: &mut Vec<HubBlock>,
-) -> transport::Result<u32> {
-    let quads: usize = layouts.iter().map(|l| l.read_quadlets() + 1).sum::<usize>() + 1;
-    let len = 4 * quads;
-    let mut buf = [0u8; 2048];
-    let kind = Kind::QuadWrite {
-        offset: QUERY,
-        data: query.to_quadlet(),
-    };
-    match topology {
-        Topology::EthernetOnly => {
-            let tl = port.send_only(Dest::Broadcast, BROADCAST_NODE, kind)?;
-            let expect = Expect {
-                tcode: Tcode::BlockResponse,
-                node: None,
-                len,
-            };
-            port.await_response(Dest::Broadcast, tl, expect, |p| {
-                buf[..len].copy_from_slice(&p[20..20 + len])
-            })?;
-        }
-        Topology::Bridge => {
-            port.send_only(Dest::Node(0), 0, kind)?;
-            port.read_block(hub_node, HUB, &mut buf[..len])?;
-        }
-    }
-    out.clear();
-    let mut at = 0;
-    for l in layouts {
-        let q = u32::from_be_bytes([buf[at], buf[at + 1], buf[at + 2], buf[at + 3]]);
-        let header = HubHeader::from_quadlet(RtFormat::Rev8, q);
-        let n = l.read_len();
-        let block = RtReadRepr::parse_bytes(&buf[at + 4..at + 4 + n], *l)?;
-        out.push(HubBlock { header, block });
-        at += 4 + n;
-    }
-    Ok(u32::from_be_bytes([
-        buf[at],
-        buf[at + 1],
-        buf[at + 2],
-        buf[at + 3],
-    ]))
-}
-
-/// Close the relay and enable power on `nodes` (the host power-on sequence's first steps).
-///
-/// # Errors
-/// Transport errors.
-pub fn power_on<T: Transport>(port: &mut Port<T>, nodes: &[u8]) -> transport::Result<()> {
-    for &n in nodes {
-        port.write_quadlet(n, 0, RELAY_ON)?;
-        port.write_quadlet(n, 0, POWER_ON)?;
+        board::set_relay(port, b.node, true)?;
+        board::set_power(port, b.node, true)?;
     }
     Ok(())
 }
 
-/// A real-time write for `board_id` with every DAC set to `bits` (valid) and `control`.
-pub fn rt_command(layout: RtLayout, board_id: u8, bits: u16, control: u32) -> RtWriteRepr {
-    let mut w = RtWriteRepr::idle(layout, board_id);
-    for d in w.dac.iter_mut().take(layout.motors as usize) {
-        *d = (1 << 31) | bits as u32;
+/// Next cycle's command of every board: each axis at `bits(board_id)` DAC bits, and (with
+/// `amps`) the amplifiers switched on through the control quadlet.
+pub fn command_all(rt: &mut RtController, bits: impl Fn(u8) -> u16, amps: bool) {
+    let ids: Vec<(u8, u8)> = rt
+        .boards()
+        .iter()
+        .map(|b| (b.board_id, b.layout.motors))
+        .collect();
+    for (c, (id, motors)) in rt.commands_mut().iter_mut().zip(ids) {
+        for a in 0..motors as usize {
+            c.set_dac(a, bits(id));
+        }
+        if amps {
+            c.control = status::write_amps(0xF, 0xF);
+        }
     }
-    w.control = control;
-    w
 }
 
 /// Amp-on bits of a QLA status (11:8).
-pub fn qla_amps(status: u32) -> u32 {
-    (status >> 8) & 0xF
+pub fn qla_amps(st: u32) -> u8 {
+    status::amp_on(st)
 }

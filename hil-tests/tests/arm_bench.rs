@@ -13,9 +13,11 @@
 //!   127.0.0.106/107:1394 for `ARM_SERVE_S` seconds (default 30), for `examples/circle.rs`.
 
 use dvrk_driver::arm::kinematics::PsmKinematics;
-use dvrk_driver::arm::link::{LinkError, RtLink, UdpLink};
 use dvrk_driver::arm::psm::{IoPort, LoopOptions, Psm};
 use dvrk_driver::arm::ArmConfig;
+use dvrk_driver::board::port::Port;
+use dvrk_driver::transport::udp::UdpTransport;
+use dvrk_driver::transport::Topology;
 use mts_hal::{Arm, Clock, OperatingState, StateCommand};
 use mts_sim::boards::{
     self, BoardConfig, BoardKind, ClockMode, Rig, RigConfig, ServerHandle, SharedSim, UdpConfig,
@@ -94,28 +96,6 @@ fn lockstep() -> ClockMode {
     }
 }
 
-/// A link that does the real-time reads one board at a time (the `RtLink` defaults): what the
-/// IO loop did before it pipelined the reads.
-struct OneAtATime(UdpLink);
-
-impl RtLink for OneAtATime {
-    fn read_block(&mut self, board: u8, out: &mut [u8]) -> Result<(), LinkError> {
-        self.0.read_block(board, out)
-    }
-    fn write_block(&mut self, board: u8, data: &[u8]) -> Result<(), LinkError> {
-        self.0.write_block(board, data)
-    }
-    fn write_quadlet(&mut self, board: u8, addr: u16, value: u32) -> Result<(), LinkError> {
-        self.0.write_quadlet(board, addr, value)
-    }
-    fn write_broadcast(&mut self, via: u8, data: &[u8]) -> Result<(), LinkError> {
-        self.0.write_broadcast(via, data)
-    }
-    fn set_timeout(&mut self, timeout: Duration) {
-        self.0.set_timeout(timeout)
-    }
-}
-
 /// CPU time (user + system) of this process so far, s (from /proc/self/stat; 0 if unreadable).
 fn cpu_time() -> f64 {
     let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else {
@@ -132,17 +112,25 @@ fn cpu_time() -> f64 {
     (ticks(14) + ticks(15)) / 100.0
 }
 
+/// A port on the rig served at 127.0.`net`.100+id (per-board sockets, Ethernet-only).
+fn udp_port(net: u8) -> Port<UdpTransport> {
+    Port::new(UdpTransport::new(Ipv4Addr::new(127, 0, net, 100), 1394).unwrap())
+}
+
+/// Per-board sockets answer no broadcast: the rig's wiring is given, not probed.
+fn per_board(opts: LoopOptions) -> LoopOptions {
+    LoopOptions {
+        topology: Some(Topology::EthernetOnly),
+        ..opts
+    }
+}
+
 /// Simulated seconds per wall second and per CPU second (host IO thread + board server, the
 /// whole process) of two PSMs moving for 5 s of loop time, and wall µs per cycle.
-fn lockstep_rate(net: u8, pipelined: bool) -> (f64, f64, f64) {
+fn lockstep_rate(net: u8) -> (f64, f64, f64) {
     let (_sim, server, cfgs) = serve(net, 2, lockstep(), 0, false);
-    let udp = UdpLink::new(Ipv4Addr::new(127, 0, net, 100), 1394).unwrap();
-    let link: Box<dyn RtLink> = if pipelined {
-        Box::new(udp)
-    } else {
-        Box::new(OneAtATime(udp))
-    };
-    let (port, mut arms) = IoPort::start(link, cfgs, LoopOptions::lockstep()).unwrap();
+    let (port, mut arms) =
+        IoPort::start(udp_port(net), cfgs, per_board(LoopOptions::lockstep())).unwrap();
     home_all(&mut arms);
     let s0 = port.stats();
     let clock = port.clock();
@@ -172,25 +160,18 @@ fn lockstep_rate(net: u8, pipelined: bool) -> (f64, f64, f64) {
 #[test]
 #[ignore]
 fn lockstep_speed() {
-    // both variants in one run, alternated, so that the machine's load hits them alike
     let mut rows = Vec::new();
-    for (k, pipelined) in [false, true, false, true].into_iter().enumerate() {
-        let (x, xc, us) = lockstep_rate(20 + k as u8, pipelined);
+    for k in 0..2u8 {
+        let (x, xc, us) = lockstep_rate(20 + k);
         println!(
-            "lockstep, 2 PSMs / 4 QLA over UDP, {} reads: {x:.1}x real time ({us:.1} µs per cycle), {xc:.1} sim s per CPU s",
-            if pipelined { "pipelined" } else { "one-at-a-time" }
+            "lockstep, 2 PSMs / 4 QLA over UDP, pipelined reads: {x:.1}x real time ({us:.1} µs per cycle), {xc:.1} sim s per CPU s"
         );
-        rows.push((pipelined, x));
+        rows.push(x);
     }
-    let mean = |p: bool| {
-        let v: Vec<f64> = rows.iter().filter(|r| r.0 == p).map(|r| r.1).collect();
-        v.iter().sum::<f64>() / v.len() as f64
-    };
     println!(
-        "lockstep speed: pipelined {:.1}x, one-at-a-time {:.1}x real time: ratio {:.2}",
-        mean(true),
-        mean(false),
-        mean(true) / mean(false)
+        "lockstep speed: {:.1}x real time (mean of {})",
+        rows.iter().sum::<f64>() / rows.len() as f64,
+        rows.len()
     );
 }
 
@@ -205,13 +186,16 @@ fn wall_run(
         c.timing.period = period;
         c.timing.bias_samples = 300;
     }
-    let link = UdpLink::new(Ipv4Addr::new(127, 0, net, 100), 1394).unwrap();
     let opts = LoopOptions {
         period: Some(period),
         spin,
-        ..LoopOptions::wall()
+        realtime: std::env::var_os("ARM_BENCH_RT").is_some(),
+        ..per_board(LoopOptions::wall())
     };
-    let (port, mut arms) = IoPort::start(Box::new(link), cfgs, opts).unwrap();
+    let (port, mut arms) = IoPort::start(udp_port(net), cfgs, opts).unwrap();
+    if let Some(n) = port.realtime_note() {
+        println!("real-time mode: {n}");
+    }
     home_all(&mut arms);
     let s0 = port.stats();
     let goal = [
@@ -279,8 +263,8 @@ fn max_sustained_rate() {
 #[ignore]
 fn move_cp_accuracy() {
     let (_sim, server, cfgs) = serve(30, 1, lockstep(), 0, true);
-    let link = UdpLink::new(Ipv4Addr::new(127, 0, 30, 100), 1394).unwrap();
-    let (port, mut arms) = IoPort::start(Box::new(link), cfgs, LoopOptions::lockstep()).unwrap();
+    let (port, mut arms) =
+        IoPort::start(udp_port(30), cfgs, per_board(LoopOptions::lockstep())).unwrap();
     home_all(&mut arms);
     let arm = &mut arms[0];
     let kin = PsmKinematics::large_needle_driver();

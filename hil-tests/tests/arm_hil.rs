@@ -7,9 +7,12 @@
 
 use dvrk_driver::arm::control::{ArmState, FaultReason};
 use dvrk_driver::arm::kinematics::PsmKinematics;
-use dvrk_driver::arm::link::{LossyLink, RtLink, UdpLink};
 use dvrk_driver::arm::psm::{IoPort, LoopOptions, Psm};
 use dvrk_driver::arm::ArmConfig;
+use dvrk_driver::board::port::Port;
+use dvrk_driver::transport::fault::{FaultConfig, FaultInjector};
+use dvrk_driver::transport::udp::UdpTransport;
+use dvrk_driver::transport::{Topology, Transport};
 use mts_hal::{Arm, Clock, Gripper, OperatingState, StateCommand};
 use mts_sim::boards::{
     self, AxisFault, BoardConfig, BoardKind, ClockMode, Rig, RigConfig, ServerHandle, SharedSim,
@@ -42,7 +45,7 @@ fn bench(
     clock: ClockMode,
     plant_cfg: impl Fn(usize) -> PsmPlantConfig,
     arm_cfg: impl Fn(&mut ArmConfig),
-    wrap: impl FnOnce(UdpLink) -> Box<dyn RtLink>,
+    wrap: impl FnOnce(UdpTransport) -> Box<dyn Transport + Send>,
     opts: LoopOptions,
 ) -> Bench {
     bench_with(
@@ -66,7 +69,7 @@ fn bench_with(
     mode: UdpMode,
     plant_cfg: impl Fn(usize) -> PsmPlantConfig,
     arm_cfg: impl Fn(&mut ArmConfig),
-    wrap: impl FnOnce(UdpLink) -> Box<dyn RtLink>,
+    wrap: impl FnOnce(UdpTransport) -> Box<dyn Transport + Send>,
     opts: LoopOptions,
 ) -> Bench {
     let mut boards_cfg = Vec::new();
@@ -93,8 +96,17 @@ fn bench_with(
     }
     let sim = boards::shared(rig, clock);
     let (server, port) = serve_on(&sim, base(net), mode);
-    let link = UdpLink::new(base(net), port).unwrap();
-    let (port, arms) = IoPort::start(wrap(link), cfgs, opts).unwrap();
+    let link = UdpTransport::new(base(net), port).unwrap();
+    // per-board sockets answer no broadcast: say how the rig is wired instead of probing
+    let opts = if mode == UdpMode::PerBoard {
+        LoopOptions {
+            topology: Some(Topology::EthernetOnly),
+            ..opts
+        }
+    } else {
+        opts
+    };
+    let (port, arms) = IoPort::start(Port::new(wrap(link)), cfgs, opts).unwrap();
     Bench {
         sim,
         server: Some(server),
@@ -432,7 +444,15 @@ fn ten_percent_loss_is_tolerated_and_disable_ends_safe() {
         lockstep(),
         |_| ideal_sensors(3),
         |_| {},
-        |l| Box::new(LossyLink::new(l, 0.10, 42)),
+        |l| {
+            Box::new(FaultInjector::new(
+                l,
+                FaultConfig {
+                    loss: 0.10,
+                    ..FaultConfig::none(42)
+                },
+            ))
+        },
         LoopOptions::lockstep(),
     );
     let arm = &mut b.arms[0].clone();
@@ -547,8 +567,8 @@ fn link_death_faults_and_the_watchdog_turns_the_amps_off() {
         |_| PsmPlantConfig::default(),
         wall_cfg,
         |l| {
-            let l = LossyLink::new(l, 0.0, 1);
-            switch = Some(l.switch());
+            let l = FaultInjector::new(l, FaultConfig::none(1));
+            switch = Some(l.handle());
             Box::new(l)
         },
         LoopOptions::wall(),
@@ -556,7 +576,7 @@ fn link_death_faults_and_the_watchdog_turns_the_amps_off() {
     let arm = &mut b.arms[0].clone();
     home(arm);
     assert!(!amps_off(&b.sim));
-    switch.unwrap().kill();
+    switch.unwrap().cut();
     let f = fault_of(arm, Duration::from_secs(10));
     assert!(matches!(f, FaultReason::CommunicationLost { .. }), "{f}");
     wait_amps_off(&b);

@@ -2,10 +2,11 @@
 //! `mts_sim::boards::serve_can`: discovery, register round trips, sequential and broadcast-query
 //! real-time cycles, all through the ISO 15765-2-style segmentation.
 
+use dvrk_driver::board::port::Port;
+use dvrk_driver::board::rt::RtProtocol;
 use dvrk_driver::transport::can::{CanTransport, MemCanBus};
-use dvrk_driver::transport::Port;
-use dvrk_driver::wire::rt::{BroadcastQuery, RtLayout};
-use hil_tests::host::{self, QLA_AMPS_ON};
+use dvrk_driver::transport::Dest;
+use hil_tests::host;
 use mts_sim::boards::{self, BoardKind, ClockMode, Topology};
 use std::time::Duration;
 
@@ -25,9 +26,10 @@ fn can_bus_discovery_registers_and_rt_cycles() {
 
     // hub via broadcast id 0x63F
     assert_eq!(port.read_quadlet(63, 4).unwrap(), 0x514C_4131);
-    let found = host::scan(&mut port, 0..5);
-    assert_eq!(found.iter().map(|f| f.node).collect::<Vec<_>>(), ids);
+    let found = host::discover(&mut port, 4, None).unwrap();
+    assert_eq!(found.boards.iter().map(|f| f.node).collect::<Vec<_>>(), ids);
     assert!(found
+        .boards
         .iter()
         .all(|f| f.firmware == 9 && f.board_id == f.node));
     port.set_timeout(Duration::from_millis(300));
@@ -37,37 +39,22 @@ fn can_bus_discovery_registers_and_rt_cycles() {
     assert_eq!(port.read_quadlet(2, 0x25).unwrap() & 0xFF_FFFF, 0x80_1234);
 
     // multi-frame block reads (128 B) and writes (24 B), then the hub (3 x 33 + 1 quadlets)
-    port.write_quadlet(63, 3, 0).unwrap();
-    host::power_on(&mut port, &ids).unwrap();
-    let l = RtLayout::QLA;
+    host::power_on(&mut port, &found, true).unwrap();
+    let mut rt = host::controller(&found, RtProtocol::SequentialReadWrite).unwrap();
     for _ in 0..150 {
-        for &n in &ids {
-            let r = host::rt_read(&mut port, n, l).unwrap();
-            assert_eq!((r.status >> 24) & 0xF, n as u32);
-        }
-        for &n in &ids {
-            host::rt_write(&mut port, n, &host::rt_command(l, n, 0x8400, QLA_AMPS_ON)).unwrap();
-        }
+        rt.read(&mut port).unwrap();
+        host::command_all(&mut rt, |_| 0x8400, true);
+        rt.write(&mut port).unwrap();
     }
-    let mut hub = Vec::new();
-    host::hub_query_read(
-        &mut port,
-        Topology::EthernetOnly,
-        0,
-        BroadcastQuery {
-            sequence: 9,
-            board_mask: 0b111,
-        },
-        &[l; 3],
-        &mut hub,
-    )
-    .unwrap();
-    assert_eq!(hub.len(), 3);
-    for (i, hb) in hub.iter().enumerate() {
-        assert_eq!(hb.header.sequence, 9);
-        assert_eq!((hb.block.status >> 24) & 0xF, ids[i] as u32);
+    let mut hub = host::controller(&found, RtProtocol::BroadcastQueryReadWrite).unwrap();
+    hub.set_broadcast_dest(Dest::Broadcast);
+    hub.read(&mut port).unwrap();
+    assert_eq!(hub.stats().stale_hub, 0);
+    for (i, st) in hub.states().iter().enumerate() {
+        assert!(st.valid);
+        assert_eq!(st.board_id, ids[i]);
         assert_eq!(
-            host::qla_amps(hb.block.status),
+            host::qla_amps(st.status),
             0xF,
             "amps on after 75 ms of cycles"
         );

@@ -3,8 +3,9 @@
 //! arrives, the driver must never accept stale (an earlier transaction's) or foreign (another
 //! board's or another address's) data.
 
+use dvrk_driver::board::port::Port;
 use dvrk_driver::transport::fault::{FaultConfig, FaultInjector};
-use dvrk_driver::transport::{Error, Port};
+use dvrk_driver::transport::Error;
 use dvrk_driver::wire::packet::{node_id, Kind, Rcode, Repr};
 use dvrk_driver::wire::CrcMode;
 use hil_tests::host::{self, SimRig};

@@ -1,11 +1,12 @@
-//! Driver (`MemTransport`) against simulated boards in-process (`mts_sim::boards::InProcess`,
-//! the driver's `mem::Responder`), and the lockstep clock's determinism: two identical runs
-//! give bit-identical real-time blocks.
+//! Driver (`MemTransport`, the board layer's discovery and real-time cycle) against simulated
+//! boards in-process (`mts_sim::boards::InProcess`, the driver's `mem::Responder`), and the
+//! lockstep clock's determinism: two identical runs give bit-identical real-time blocks.
 
+use dvrk_driver::board::port::Port;
+use dvrk_driver::board::rt::RtProtocol;
 use dvrk_driver::transport::mem::MemTransport;
-use dvrk_driver::transport::Port;
-use dvrk_driver::wire::rt::{RtLayout, RtReadRepr};
-use hil_tests::host::{self, QLA_AMPS_ON};
+use dvrk_driver::wire::rt::RtReadRepr;
+use hil_tests::host;
 use mts_sim::boards::{self, Arrival, BoardKind, ClockMode, InProcess, Topology};
 use std::time::Duration;
 
@@ -18,20 +19,23 @@ fn run_once(cycles: usize) -> Vec<RtReadRepr> {
         },
     );
     let mut port = Port::new(MemTransport::new(InProcess::new(&sim, Arrival::Broadcast)));
-    port.write_quadlet(63, 3, 0).unwrap();
-    host::power_on(&mut port, &ids).unwrap();
-    let l = RtLayout::QLA;
+    let found = host::discover(&mut port, 3, None).unwrap();
+    assert_eq!(found.boards.len(), 2);
+    host::power_on(&mut port, &found, true).unwrap();
+    let mut rt = host::controller(&found, RtProtocol::SequentialReadWrite).unwrap();
     let mut out = Vec::new();
     for c in 0..cycles {
-        for &n in &ids {
-            out.push(host::rt_read(&mut port, n, l).unwrap());
-        }
-        for &n in &ids {
-            let bits = 0x8000 + ((c as u16 * 37 + n as u16 * 1000) % 4000);
-            host::rt_write(&mut port, n, &host::rt_command(l, n, bits, QLA_AMPS_ON)).unwrap();
-        }
+        rt.read(&mut port).unwrap();
+        out.extend(rt.states().iter().map(|s| s.raw));
+        host::command_all(
+            &mut rt,
+            |n| 0x8000 + ((c as u16 * 37 + n as u16 * 1000) % 4000),
+            true,
+        );
+        rt.write(&mut port).unwrap();
     }
     assert_eq!(port.stats().rejected(), 0);
+    assert_eq!(rt.stats().read_errors, 0);
     out
 }
 

@@ -1,12 +1,15 @@
-//! Driver (`RawEthTransport`, AF_PACKET) against simulated boards served with
-//! `mts_sim::boards::serve_raw` across a veth pair inside a network namespace the test creates.
-//! Needs root (CI is root); elsewhere the test prints one line and returns.
+//! Driver (`RawEthTransport`, AF_PACKET, under the board layer's discovery and real-time
+//! cycle) against simulated boards served with `mts_sim::boards::serve_raw` across a veth pair
+//! inside a network namespace the test creates. Needs root (CI is root); elsewhere the test
+//! prints one line and returns.
 
+use dvrk_driver::board::port::Port;
+use dvrk_driver::board::rt::RtProtocol;
 use dvrk_driver::transport::raw::RawEthTransport;
-use dvrk_driver::transport::{self, PeerAddr, Port, Transport};
+use dvrk_driver::transport::{self, PeerAddr, Transport};
 use dvrk_driver::wire::eth::board_mac;
-use dvrk_driver::wire::rt::{BroadcastQuery, RtLayout};
-use hil_tests::host::{self, QLA_AMPS_ON};
+use dvrk_driver::wire::regs::HwVersion;
+use hil_tests::host;
 use hil_tests::netns::{in_netns, ip};
 use mts_sim::boards::{self, BoardKind, ClockMode, Topology};
 use std::time::Duration;
@@ -35,66 +38,46 @@ fn run(topology: Topology) {
         );
         let server = boards::serve_raw(&sim, "simA").map_err(|e| format!("serve_raw: {e}"))?;
         let mut t = RawEthTransport::open("hostB").map_err(|e| format!("raw transport: {e}"))?;
-        let nodes: Vec<u8> = if topology == Topology::Bridge {
-            t.set_topology(transport::Topology::Bridge {
+        let forced = if topology == Topology::Bridge {
+            let hub = transport::Topology::Bridge {
                 hub: Some(PeerAddr::Mac(board_mac(0))),
-            });
-            vec![0, 1, 2, 3]
+            };
+            t.set_topology(hub);
+            Some(hub)
         } else {
-            ids.to_vec()
+            None
         };
         let mut port = Port::new(t);
         port.set_timeout(Duration::from_millis(100));
         port.set_no_forward(topology == Topology::EthernetOnly);
         // hub via the multicast MAC
         assert_eq!(port.read_quadlet(63, 4).unwrap(), 0x514C_4131);
-        if topology == Topology::Bridge {
-            let _ = port.read_quadlet(1, 4); // learn the bus generation
-        }
-        let found = host::scan(&mut port, 0..4);
-        assert_eq!(found.len(), 4, "{found:?}");
-        for (f, id) in found.iter().zip(ids) {
+        let found = host::discover(&mut port, 3, forced).map_err(|e| e.to_string())?;
+        assert_eq!(found.boards.len(), 4, "{found:?}");
+        for (f, id) in found.boards.iter().zip(ids) {
             assert_eq!(f.board_id, id);
-            assert_eq!(f.hardware, 0x514C_4131);
+            assert_eq!(f.hw, HwVersion::Qla1);
         }
-        port.write_quadlet(63, 3, 0).unwrap();
-        host::power_on(&mut port, &nodes).unwrap();
-        let l = RtLayout::QLA;
-        let cmds: Vec<_> = ids
-            .iter()
-            .map(|&b| host::rt_command(l, b, 0x8800, QLA_AMPS_ON))
-            .collect();
-        let mut hub = Vec::new();
+        host::power_on(&mut port, &found, true).map_err(|e| e.to_string())?;
+        // alternate cycles of the sequential and the broadcast-query protocols
+        let mut srw = host::controller(&found, RtProtocol::SequentialReadWrite).unwrap();
+        let mut bqrw = host::controller(&found, RtProtocol::BroadcastQueryReadWrite).unwrap();
         for cycle in 0..200u16 {
-            if cycle % 2 == 0 {
-                for (i, &n) in nodes.iter().enumerate() {
-                    let r = host::rt_read(&mut port, n, l).unwrap();
-                    assert_eq!((r.status >> 24) & 0xF, ids[i] as u32);
-                }
-                for (i, &n) in nodes.iter().enumerate() {
-                    host::rt_write(&mut port, n, &cmds[i]).unwrap();
-                }
-            } else {
-                let q = BroadcastQuery {
-                    sequence: cycle,
-                    board_mask: 0xF,
-                };
-                host::hub_query_read(&mut port, topology, 0, q, &[l; 4], &mut hub).unwrap();
-                assert_eq!(hub.len(), 4);
-                assert!(hub.iter().all(|h| h.header.sequence == cycle & 0xFF));
-                let dest = if topology == Topology::Bridge {
-                    transport::Dest::Node(0)
-                } else {
-                    transport::Dest::Broadcast
-                };
-                host::rt_write_broadcast(&mut port, dest, &cmds).unwrap();
-            }
+            let rt = if cycle % 2 == 0 { &mut srw } else { &mut bqrw };
+            rt.read(&mut port)
+                .map_err(|e| format!("cycle {cycle}: {e}"))?;
+            host::command_all(rt, |_| 0x8800, true);
+            rt.write(&mut port).unwrap();
         }
-        for (i, hb) in hub.iter().enumerate() {
-            assert_eq!(host::qla_amps(hb.block.status), 0xF, "board {i} amps");
-            let pos = (hb.block.enc_position[1] & 0xFF_FFFF) as i64 - 0x80_0000;
-            assert!(pos > 0, "board {i} moved ({pos})");
+        for (i, st) in bqrw.states().iter().enumerate() {
+            assert_eq!(host::qla_amps(st.status), 0xF, "board {i} amps");
+            assert!(
+                st.axes[1].encoder > 0,
+                "board {i} moved ({})",
+                st.axes[1].encoder
+            );
         }
+        assert_eq!(bqrw.stats().stale_hub, 0);
         assert_eq!(port.stats().rejected(), 0, "{:?}", port.stats());
         server.shutdown();
         Ok(())

@@ -1,10 +1,11 @@
-//! Driver (dvrk-driver `transport::Port` over `UdpTransport`) against simulated Rev 9 boards
-//! (`mts-sim boards`) over UDP loopback: discovery, register round trips, the three real-time
-//! protocols, watchdog, interlocks.
+//! Driver (dvrk-driver's board layer: `board::port::Port` over `UdpTransport`, discovery,
+//! `RtController`) against simulated Rev 9 boards (`mts-sim boards`) over UDP loopback:
+//! discovery, register round trips, the three real-time protocols, watchdog, interlocks.
 
-use dvrk_driver::transport::Dest;
-use dvrk_driver::wire::rt::{BroadcastQuery, RtLayout};
-use hil_tests::host::{self, SimRig, QLA_AMPS_ON};
+use dvrk_driver::board::{self, rt::RtProtocol};
+use dvrk_driver::transport::{self, Dest};
+use dvrk_driver::wire::regs::{status, FpgaGen, HwVersion};
+use hil_tests::host::{self, SimRig};
 use mts_sim::boards::{lock, BoardKind, ClockMode, Topology};
 use std::net::Ipv4Addr;
 use std::time::{Duration, Instant};
@@ -25,17 +26,18 @@ fn discovery_ethernet_only_per_board() {
     let mut port = s.port();
     port.set_timeout(Duration::from_millis(30));
     let t0 = Instant::now();
-    let found = host::scan(&mut port, 0..16);
-    let got: Vec<u8> = found.iter().map(|f| f.node).collect();
+    let found = host::discover(&mut port, 15, None).unwrap();
+    assert_eq!(found.topology, transport::Topology::EthernetOnly);
+    let got: Vec<u8> = found.boards.iter().map(|f| f.node).collect();
     assert_eq!(got, ids, "nodes that answered");
-    for f in &found {
+    for f in &found.boards {
         assert_eq!(f.board_id, f.node, "Ethernet-only: node id == board id");
-        assert_eq!(f.hardware, 0x514C_4131, "QLA1");
+        assert_eq!(f.hw, HwVersion::Qla1, "QLA1");
         assert_eq!(f.firmware, 9);
-        assert_eq!(f.eth_status >> 30, 0b01, "FPGA V3");
+        assert_eq!(f.fpga, FpgaGen::V3, "FPGA V3");
         assert_eq!(f.git >> 4, 0x0853_301d);
     }
-    // 12 missing nodes cost one timeout each; found ones answer at once.
+    // the broadcast probe and 12 missing nodes cost one timeout each; found ones answer at once
     assert!(t0.elapsed() < Duration::from_secs(2));
     assert_eq!(port.stats().rejected(), 0);
 }
@@ -65,8 +67,12 @@ fn discovery_bridge_maps_nodes_to_board_ids() {
         matches!(first, Err(dvrk_driver::transport::Error::Dropped { .. })),
         "{first:?}"
     );
-    let found = host::scan(&mut port, 0..6);
-    let map: Vec<(u8, u8)> = found.iter().map(|f| (f.node, f.board_id)).collect();
+    let found = host::discover(&mut port, 5, None).unwrap();
+    assert!(
+        matches!(found.topology, transport::Topology::Bridge { .. }),
+        "V2 hub: the bridge"
+    );
+    let map: Vec<(u8, u8)> = found.boards.iter().map(|f| (f.node, f.board_id)).collect();
     assert_eq!(map, vec![(0, 2), (1, 3), (2, 6)]);
     assert!(port.stats().dropped_by_board >= 1);
 }
@@ -110,74 +116,29 @@ fn register_round_trips() {
     assert_eq!(port.stats().rejected(), 0);
 }
 
-/// One lockstep cycle set per protocol; checks decode, timestamps, motion and that commands
-/// reach the right board.
-fn run_protocol(protocol: &str, topology: Topology) {
+/// One lockstep cycle set per protocol through the driver's `RtController`; checks decode,
+/// timestamps, motion and that commands reach the right board.
+fn run_protocol(protocol: RtProtocol, topology: Topology) {
     let ids = [0u8, 1, 2, 3];
     let rig = host::rig(&ids, BoardKind::Qla, topology);
     let s = SimRig::library(rig, lockstep(), Ipv4Addr::new(127, 0, 0, 100), 0);
     let mut port = s.port();
-    let nodes: Vec<u8> = if topology == Topology::Bridge {
-        vec![0, 1, 2, 3]
-    } else {
-        ids.to_vec()
-    };
-    if topology == Topology::Bridge {
-        let _ = port.read_quadlet(1, 4); // learn the bus generation (first forward is dropped)
-    }
-    port.write_quadlet(63, 3, 0).unwrap(); // watchdog off for the lockstep run
-    host::power_on(&mut port, &nodes).unwrap();
-    let l = RtLayout::QLA;
-    // board b commands +0.1 A * (b+1) on all axes and asks for all amps
-    let cmds: Vec<_> = ids
-        .iter()
-        .map(|&b| {
-            host::rt_command(
-                l,
-                b,
-                mts_sim::boards::board::amps_to_bits(0.1 * (b as f64 + 1.0)),
-                QLA_AMPS_ON,
-            )
-        })
-        .collect();
-    let mut hub = Vec::new();
-    let mut seq = 0u16;
+    let found = host::discover(&mut port, 3, None).unwrap();
+    let got: Vec<u8> = found.boards.iter().map(|b| b.board_id).collect();
+    assert_eq!(got, ids);
+    host::power_on(&mut port, &found, true).unwrap();
+    let mut rt = host::controller(&found, protocol).unwrap();
     let mut last = vec![None; 4];
     for cycle in 0..400 {
-        match protocol {
-            "srw" | "srbw" => {
-                for (i, &n) in nodes.iter().enumerate() {
-                    let r = host::rt_read(&mut port, n, l).unwrap();
-                    assert_eq!(
-                        (r.status >> 24) & 0xF,
-                        ids[i] as u32,
-                        "block from the right board"
-                    );
-                    last[i] = Some(r);
-                }
-            }
-            _ => {
-                seq = BroadcastQuery::next_sequence(seq);
-                host::hub_query_read(
-                    &mut port,
-                    topology,
-                    0,
-                    BroadcastQuery {
-                        sequence: seq,
-                        board_mask: 0xF,
-                    },
-                    &[l; 4],
-                    &mut hub,
-                )
-                .unwrap();
-                for (i, hb) in hub.iter().enumerate() {
-                    assert_eq!(hb.header.sequence, seq & 0xFF);
-                    assert_eq!(hb.header.size_quadlets, 33);
-                    assert!(!hb.header.seq_mismatch);
-                    assert_eq!((hb.block.status >> 24) & 0xF, ids[i] as u32);
-                    last[i] = Some(hb.block);
-                }
-            }
+        rt.read(&mut port).unwrap();
+        for (i, st) in rt.states().iter().enumerate() {
+            assert!(st.valid);
+            assert_eq!(
+                status::board_id(st.status),
+                ids[i],
+                "block from the right board"
+            );
+            last[i] = Some(st.raw);
         }
         if cycle > 2 {
             // lockstep: exactly one period between consecutive samples of a board
@@ -189,21 +150,13 @@ fn run_protocol(protocol: &str, topology: Topology) {
                 );
             }
         }
-        match protocol {
-            "srw" => {
-                for (i, &n) in nodes.iter().enumerate() {
-                    host::rt_write(&mut port, n, &cmds[i]).unwrap();
-                }
-            }
-            _ => {
-                let dest = if topology == Topology::Bridge {
-                    Dest::Node(0)
-                } else {
-                    Dest::Broadcast
-                };
-                host::rt_write_broadcast(&mut port, dest, &cmds).unwrap();
-            }
-        }
+        // board b commands +0.1 A * (b+1) on all axes and asks for all amps
+        host::command_all(
+            &mut rt,
+            |b| mts_sim::boards::board::amps_to_bits(0.1 * (b as f64 + 1.0)),
+            true,
+        );
+        rt.write(&mut port).unwrap();
     }
     // After 400 cycles of 0.5 ms (amps on after 5 ms + 40 ms + 2.5 ms) every axis has moved
     // forward, faster on boards with larger current.
@@ -222,27 +175,32 @@ fn run_protocol(protocol: &str, topology: Topology) {
     assert_eq!(g.rig().stats().bad_crc, 0);
     drop(g);
     assert_eq!(port.stats().rejected(), 0, "{:?}", port.stats());
+    let st = rt.stats();
+    assert_eq!((st.read_errors, st.stale_hub), (0, 0), "{st:?}");
 }
 
 #[test]
 fn rt_sequential_read_write() {
-    run_protocol("srw", Topology::EthernetOnly);
+    run_protocol(RtProtocol::SequentialReadWrite, Topology::EthernetOnly);
 }
 
 #[test]
 fn rt_sequential_read_broadcast_write() {
-    run_protocol("srbw", Topology::EthernetOnly);
+    run_protocol(
+        RtProtocol::SequentialReadBroadcastWrite,
+        Topology::EthernetOnly,
+    );
 }
 
 #[test]
 fn rt_broadcast_query_read_write_ethernet_only() {
-    run_protocol("bqrw", Topology::EthernetOnly);
+    run_protocol(RtProtocol::BroadcastQueryReadWrite, Topology::EthernetOnly);
 }
 
 #[test]
 fn rt_protocols_bridge() {
-    run_protocol("srw", Topology::Bridge);
-    run_protocol("bqrw", Topology::Bridge);
+    run_protocol(RtProtocol::SequentialReadWrite, Topology::Bridge);
+    run_protocol(RtProtocol::BroadcastQueryReadWrite, Topology::Bridge);
 }
 
 #[test]
@@ -252,32 +210,39 @@ fn watchdog_trips_when_host_stops_writing() {
         ClockMode::Wall,
     );
     let mut port = s.port();
-    port.write_quadlet(0, 3, 0x1680).unwrap(); // 30 ms
-    host::power_on(&mut port, &[0]).unwrap();
-    let cmd = host::rt_command(RtLayout::QLA, 0, 0x8000, QLA_AMPS_ON);
+    let found = host::discover(&mut port, 0, Some(transport::Topology::EthernetOnly)).unwrap();
+    board::set_watchdog(&mut port, 0, Duration::from_millis(30)).unwrap();
+    host::power_on(&mut port, &found, false).unwrap();
+    let mut rt = host::controller(&found, RtProtocol::SequentialReadWrite).unwrap();
     let t0 = Instant::now();
     let mut on = false;
     while t0.elapsed() < Duration::from_millis(400) {
-        host::rt_write(&mut port, 0, &host::rt_command(RtLayout::QLA, 0, 0x8000, 0)).unwrap();
-        if !on {
-            host::rt_write(&mut port, 0, &cmd).unwrap();
-        }
-        let r = host::rt_read(&mut port, 0, RtLayout::QLA).unwrap();
-        on = host::qla_amps(r.status) == 0xF;
-        assert_eq!(r.status & (1 << 23), 0, "no timeout while the host writes");
+        rt.read(&mut port).unwrap();
+        let st = rt.states()[0];
+        on = host::qla_amps(st.status) == 0xF;
+        assert!(!st.watchdog_timeout(), "no timeout while the host writes");
         if on && t0.elapsed() > Duration::from_millis(100) {
             break;
         }
+        host::command_all(&mut rt, |_| 0x8000, !on);
+        rt.write(&mut port).unwrap();
         std::thread::sleep(Duration::from_millis(2));
     }
     assert!(on, "amps came on");
     std::thread::sleep(Duration::from_millis(80));
-    let r = host::rt_read(&mut port, 0, RtLayout::QLA).unwrap();
-    assert_ne!(r.status & (1 << 23), 0, "watchdog timeout flag");
-    assert_eq!(host::qla_amps(r.status), 0, "all amps off");
-    assert_ne!(r.status & (1 << 18), 0, "board power unchanged");
+    rt.read(&mut port).unwrap();
+    let st = rt.states()[0];
+    assert!(st.watchdog_timeout(), "watchdog timeout flag");
+    assert_eq!(host::qla_amps(st.status), 0, "all amps off");
+    assert!(st.power_enabled(), "board power unchanged");
+    assert_eq!(
+        rt.stats().watchdog_events,
+        1,
+        "the rising flag counted once"
+    );
     // a new enable command clears the flag
-    host::rt_write(&mut port, 0, &cmd).unwrap();
+    host::command_all(&mut rt, |_| 0x8000, true);
+    rt.write(&mut port).unwrap();
     let st = port.read_quadlet(0, 0).unwrap();
     assert_eq!(st & (1 << 23), 0);
 }
@@ -289,8 +254,8 @@ fn amp_interlocks_power_and_holdoff() {
         ClockMode::Wall,
     );
     let mut port = s.port();
-    port.write_quadlet(5, 3, 0).unwrap(); // watchdog off
-    port.write_quadlet(5, 0, QLA_AMPS_ON).unwrap();
+    board::set_watchdog(&mut port, 5, Duration::ZERO).unwrap();
+    board::set_amps(&mut port, 5, 0xF, true).unwrap();
     std::thread::sleep(Duration::from_millis(60));
     let st = port.read_quadlet(5, 0).unwrap();
     assert_eq!(host::qla_amps(st), 0, "no amp without power");
@@ -299,9 +264,10 @@ fn amp_interlocks_power_and_holdoff() {
         0,
         "request not latched without power"
     );
-    host::power_on(&mut port, &[5]).unwrap();
+    board::set_relay(&mut port, 5, true).unwrap();
+    board::set_power(&mut port, 5, true).unwrap();
     let t_power = Instant::now();
-    port.write_quadlet(5, 0, QLA_AMPS_ON).unwrap();
+    board::set_amps(&mut port, 5, 0xF, true).unwrap();
     let mut first_on = None;
     let mut mv_at = None;
     while t_power.elapsed() < Duration::from_millis(500) {
@@ -411,8 +377,9 @@ fn library_mode_port_1394_broadcast_and_multicast_in_netns() {
             .read_quadlet_via(Dest::Multicast, 63, 12)
             .map_err(|e| format!("multicast: {e}"))?;
         assert_eq!(eth >> 30, 0b01, "V3 -> Ethernet-only");
-        let found = host::scan(&mut port, 0..3);
-        assert_eq!(found.len(), 3);
+        let found = host::discover(&mut port, 2, None).map_err(|e| e.to_string())?;
+        assert_eq!(found.boards.len(), 3);
+        assert_eq!(found.topology, transport::Topology::EthernetOnly);
         assert_eq!(
             port.read_quadlet(2, 11).unwrap(),
             0x6600_007F,

@@ -6,10 +6,10 @@
 //! | [`io`] | [`io::ArmIo`]: counts/bits ↔ SI and actuators ↔ joints through the coupling (one place) |
 //! | [`kinematics`] | [`kinematics::PsmKinematics`]: modified-DH FK, Jacobian, IK of the PSM + large needle driver |
 //! | [`control`] | [`control::Controller`]: states, power sequences, bias, homing, PID, trajectories, safety checks |
-//! | [`link`] | [`link::RtLink`]: real-time block read/write per board; [`link::UdpLink`], [`link::LossyLink`] |
-//! | [`psm`] | [`psm::IoPort`] (the IO thread) and [`psm::Psm`], which implements `mts_hal::Arm + Gripper` |
+//! | [`psm`] | [`psm::IoPort`] (the IO thread, over the board layer's `Port` and `RtController` on any transport) and [`psm::Psm`], which implements `mts_hal::Arm + Gripper` |
 //!
-//! Start an arm: load an [`config::ArmConfig`], open a link to its boards, and
+//! Start an arm: load an [`config::ArmConfig`], open a port to its boards
+//! ([`crate::transport::PortSpec`], [`crate::board::port::Port`]), and
 //! [`psm::IoPort::start`] the IO loop on the wall clock ([`psm::LoopOptions::wall`]) or in
 //! lockstep with simulated boards (free-running: [`psm::LoopOptions::lockstep`]; gated, so that
 //! time only advances when a task sleeps on [`psm::PortClock`] and runs are bit-identical:
@@ -20,11 +20,9 @@ pub mod config;
 pub mod control;
 pub mod io;
 pub mod kinematics;
-pub mod link;
 pub mod psm;
 
 pub use config::ArmConfig;
 pub use control::{ArmState, FaultReason};
 pub use kinematics::PsmKinematics;
-pub use link::{LinkSwitch, LossyLink, RtLink, UdpLink};
-pub use psm::{IoPort, LoopClock, LoopOptions, LoopStats, PortClock, Psm, PsmError};
+pub use psm::{IoHealth, IoPort, LoopClock, LoopOptions, LoopStats, PortClock, Psm, PsmError};

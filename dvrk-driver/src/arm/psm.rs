@@ -1,9 +1,14 @@
 //! The IO loop and the [`Psm`] handle.
 //!
-//! [`IoPort::start`] spawns one thread per port (one [`RtLink`]) that runs every arm on that
-//! port at a fixed rate: read every board's real-time block, run each arm's [`Controller`]
-//! (conversions, checks, states, PID, trajectories), write every board, publish a snapshot.
-//! Nothing is allocated per cycle. Three clocks ([`LoopClock`]):
+//! [`IoPort::start`] takes a board-layer [`Port`] over any [`Transport`] (UDP, raw Ethernet,
+//! CAN FD, in-memory, wrapped in fault injection or pcap capture), finds the arms' boards with
+//! the driver's discovery ([`crate::board::discover`]) and spawns one thread that runs every arm
+//! on that port at a fixed rate through the board layer's real-time cycle
+//! ([`RtController`]): read every board's real-time block (pipelined: all requests out before
+//! the first answer is awaited; each answer checked for label, source, length and board id),
+//! run each arm's [`Controller`] (conversions, checks, states, PID, trajectories), write every
+//! board (`srw` or `srbw`), publish a snapshot. Nothing is allocated per cycle. Three clocks
+//! ([`LoopClock`]):
 //! - `Wall`: cycles start on deadlines of the OS monotonic clock (default 1.5 kHz);
 //! - `Lockstep`: no sleeping, time advances one period per cycle; against simulated boards
 //!   whose lockstep clock advances one period per round of real-time writes, the boards see
@@ -30,11 +35,13 @@
 //! through a small queue to the IO thread; queries read the last snapshot.
 //!
 //! ```no_run
-//! use dvrk_driver::arm::{config::ArmConfig, link::UdpLink, psm::{IoPort, LoopOptions}};
+//! use dvrk_driver::arm::{config::ArmConfig, psm::{IoPort, LoopOptions}};
+//! use dvrk_driver::board::port::Port;
 //! use mts_hal::{Arm, StateCommand};
 //! let cfg = ArmConfig::from_file("dvrk-driver/config/psm1-sim.json")?;
-//! let link = UdpLink::boards_at("127.0.0.100".parse()?)?;
-//! let (port, mut arms) = IoPort::start(Box::new(link), vec![cfg], LoopOptions::wall())?;
+//! let spec: dvrk_driver::transport::PortSpec = "udp:127.0.0.100".parse()?;
+//! let opts = LoopOptions { topology: spec.topology(), ..LoopOptions::wall() };
+//! let (port, mut arms) = IoPort::start(Port::new(spec.open()?), vec![cfg], opts)?;
 //! let psm = &mut arms[0];
 //! psm.state_command(StateCommand::Home)?;
 //! while !psm.operating_state()?.is_ready() { std::thread::sleep(std::time::Duration::from_millis(10)); }
@@ -48,8 +55,11 @@ use super::control::{
     ArmState, Controller, FaultReason, Inputs, Outputs, Request, Snapshot, MAX_ARM_BOARDS,
 };
 use super::kinematics::{joints6, IkError, PsmKinematics, PSM_JOINTS};
-use super::link::RtLink;
-use crate::wire::rt::{RtLayout, RtRead, RtWriteRepr, MAX_MOTORS};
+use crate::board::port::{Port, PortStats};
+use crate::board::rt::{RtController, RtProtocol, RtStats};
+use crate::board::{self, DiscoverOptions, Discovery};
+use crate::transport::{Dest, Topology, Transport};
+use crate::wire::rt::RtLayout;
 use mts_hal::{
     Arm, CartesianState, ErrorKind, ErrorType, Gripper, JointInfo, JointKind, JointState,
     OperatingStatus, StateCommand, TrajectoryLimits,
@@ -98,6 +108,16 @@ pub struct LoopOptions {
     /// loop waits, and a short timeout on a loaded machine (a 2-core CI runner under a parallel
     /// test suite) would lose cycles at random and break determinism.
     pub read_timeout: Option<Duration>,
+    /// Failed board reads sent again in the same cycle (virtual clocks: 1, wall: 0 as the dVRK
+    /// library; a retry on the wall clock costs another round trip).
+    pub read_retries: u8,
+    /// How the boards are wired (`None`: discover, as the dVRK library: Ethernet-only when the
+    /// hub is FPGA V3 with firmware 9+, else the FireWire bridge).
+    pub topology: Option<Topology>,
+    /// Wall clock only: ask for a real-time scheduling priority (SCHED_FIFO) for the IO thread
+    /// and lock the process's memory (`mlockall`), where the system allows; see
+    /// [`IoPort::realtime_note`].
+    pub realtime: bool,
 }
 
 /// Read timeout of the virtual clocks.
@@ -112,6 +132,9 @@ impl LoopOptions {
             spin: Duration::ZERO,
             broadcast_write: true,
             read_timeout: None,
+            read_retries: 0,
+            topology: None,
+            realtime: false,
         }
     }
     /// Lockstep with simulated boards, free-running.
@@ -119,6 +142,7 @@ impl LoopOptions {
         Self {
             clock: LoopClock::Lockstep,
             read_timeout: Some(VIRTUAL_READ_TIMEOUT),
+            read_retries: 1,
             ..Self::wall()
         }
     }
@@ -128,6 +152,7 @@ impl LoopOptions {
         Self {
             clock: LoopClock::Gated,
             read_timeout: Some(VIRTUAL_READ_TIMEOUT),
+            read_retries: 1,
             ..Self::wall()
         }
     }
@@ -220,6 +245,57 @@ pub enum StartError {
     /// The thread could not be spawned.
     #[error("cannot spawn the IO thread: {0}")]
     Spawn(#[from] std::io::Error),
+    /// Discovery or the real-time set-up failed.
+    #[error("boards: {0}")]
+    Board(#[from] board::Error),
+    /// A configured board was not found, or is not the kind the config says.
+    #[error("board {board}: {what}")]
+    Missing {
+        /// Board id.
+        board: u8,
+        /// What was wrong.
+        what: String,
+    },
+}
+
+/// The IO loop's health: what the board layer's port and real-time cycle counted.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct IoHealth {
+    /// board reads that failed after retries (timeout, lost, dropped, wrong board)
+    pub read_errors: u64,
+    /// reads sent again within a cycle
+    pub retries: u64,
+    /// answers rejected (wrong label = stale or duplicate, source, length, tcode, malformed)
+    pub rejected: u64,
+    /// of `rejected`: answers for no request in flight (stale, duplicated, foreign)
+    pub stale: u64,
+    /// blocks whose status named another board
+    pub wrong_board: u64,
+    /// reads that timed out
+    pub timeouts: u64,
+    /// reads given up on at once because the transport dropped or held the answer (virtual
+    /// clock with fault injection)
+    pub lost: u64,
+    /// watchdog-timeout flags seen rising on a board
+    pub watchdog_events: u64,
+    /// FireWire bus generation changes seen (bus resets: a board rebooted or was replugged)
+    pub generation_changes: u64,
+}
+
+impl IoHealth {
+    fn from_parts(rt: &RtStats, port: &PortStats) -> Self {
+        Self {
+            read_errors: rt.read_errors,
+            retries: rt.retries,
+            rejected: port.rejected(),
+            stale: port.rejected_tl,
+            wrong_board: rt.wrong_board,
+            timeouts: port.timeouts,
+            lost: port.lost,
+            watchdog_events: rt.watchdog_events,
+            generation_changes: rt.generation_changes,
+        }
+    }
 }
 
 /// Timing statistics of the IO loop.
@@ -243,6 +319,8 @@ pub struct LoopStats {
     pub wall_time: f64,
     /// Loop time (virtual in lockstep) at the end, s.
     pub loop_time: f64,
+    /// What the port and the real-time cycle counted.
+    pub io: IoHealth,
 }
 
 const JITTER_BUCKET_S: f64 = 1e-6;
@@ -257,6 +335,7 @@ struct Stats {
     work_sum: f64,
     wall: f64,
     time: f64,
+    io: IoHealth,
 }
 
 impl Stats {
@@ -287,6 +366,7 @@ impl Stats {
             },
             wall_time: self.wall,
             loop_time: self.time,
+            io: self.io,
         }
     }
 }
@@ -317,6 +397,8 @@ struct PortShared {
     loop_cv: Condvar,
     /// Sleepers wait here for the loop's time to reach their deadline.
     progress_cv: Condvar,
+    /// What the IO thread could not get of [`LoopOptions::realtime`].
+    rt_note: Mutex<Option<String>>,
 }
 
 impl PortShared {
@@ -422,6 +504,8 @@ pub struct IoPort {
     thread: Option<JoinHandle<()>>,
     period: f64,
     period_ns: f64,
+    found: Discovery,
+    description: String,
 }
 
 impl std::fmt::Debug for IoPort {
@@ -432,30 +516,26 @@ impl std::fmt::Debug for IoPort {
     }
 }
 
-struct BoardSlot {
-    id: u8,
-    layout: RtLayout,
-    read: Vec<u8>,
-    write: Vec<u8>,
-}
-
 struct ArmSlot {
     ctl: Controller,
     shared: Arc<ArmShared>,
-    boards: Vec<BoardSlot>,
+    /// Index in the real-time controller of each of the arm's boards (config order).
+    boards: Vec<usize>,
     inputs: Inputs,
     outputs: Outputs,
     popped: u64,
 }
 
 impl IoPort {
-    /// Starts the IO thread for `arms` on `link` and returns a [`Psm`] per arm (same order).
+    /// Finds the arms' boards on `port` ([`board::discover`], scanning only the configured
+    /// boards), starts the IO thread for `arms` and returns a [`Psm`] per arm (same order).
     ///
     /// # Errors
     /// [`StartError::Config`] for an invalid config, [`StartError::Boards`] when two arms share
-    /// a board, [`StartError::Spawn`].
-    pub fn start(
-        link: Box<dyn RtLink>,
+    /// a board, [`StartError::Board`] when discovery fails, [`StartError::Missing`] when a
+    /// configured board is absent or of another kind, [`StartError::Spawn`].
+    pub fn start<T: Transport + Send + 'static>(
+        mut port: Port<T>,
         arms: Vec<ArmConfig>,
         opts: LoopOptions,
     ) -> Result<(IoPort, Vec<Psm>), StartError> {
@@ -479,7 +559,16 @@ impl IoPort {
             .or_else(|| arms.first().map(|a| a.timing.period))
             .unwrap_or(1.0 / 1500.0)
             .clamp(1e-5, 0.1);
-        let port = Arc::new(PortShared {
+        let read_timeout = opts
+            .read_timeout
+            .or_else(|| {
+                arms.first()
+                    .map(|a| Duration::from_secs_f64(a.timing.read_timeout))
+            })
+            .unwrap_or(Duration::from_millis(2));
+        let (rt, found) = setup_boards(&mut port, &arms, &opts, read_timeout)?;
+        let description = port.transport().describe();
+        let shared_port = Arc::new(PortShared {
             stop: AtomicBool::new(false),
             running: AtomicBool::new(true),
             stall_ns: AtomicU64::new(0),
@@ -491,6 +580,7 @@ impl IoPort {
             gate: Mutex::new(()),
             loop_cv: Condvar::new(),
             progress_cv: Condvar::new(),
+            rt_note: Mutex::new(None),
             stats: Mutex::new(Stats {
                 cycles: 0,
                 missed: 0,
@@ -500,6 +590,7 @@ impl IoPort {
                 work_sum: 0.0,
                 wall: 0.0,
                 time: 0.0,
+                io: IoHealth::default(),
             }),
         });
         let mut slots = Vec::new();
@@ -515,20 +606,9 @@ impl IoPort {
             let boards = cfg
                 .boards
                 .iter()
-                .map(|b| {
-                    let layout = match b.kind {
-                        BoardType::Qla => RtLayout::QLA,
-                        BoardType::Dqla => RtLayout::DQLA,
-                    };
-                    BoardSlot {
-                        id: b.id,
-                        layout,
-                        read: vec![0; layout.read_len()],
-                        write: vec![0; layout.write_len()],
-                    }
-                })
+                .map(|b| rt.index_of(b.id).unwrap_or(0))
                 .collect();
-            psms.push(Psm::new(&cfg, shared.clone(), port.clone()));
+            psms.push(Psm::new(&cfg, shared.clone(), shared_port.clone()));
             slots.push(ArmSlot {
                 ctl,
                 shared,
@@ -538,31 +618,41 @@ impl IoPort {
                 popped: 0,
             });
         }
-        let mut link = link;
-        let timeout = opts.read_timeout.or_else(|| {
-            slots
-                .first()
-                .map(|a| Duration::from_secs_f64(a.ctl.config().timing.read_timeout))
-        });
-        if let Some(t) = timeout {
-            link.set_timeout(t);
-        }
-        let p2 = port.clone();
+        let p2 = shared_port.clone();
         let thread = std::thread::Builder::new()
             .name("dvrk-io".into())
-            .spawn(move || io_loop(link, slots, p2, period, opts))?;
+            .spawn(move || io_loop(port, rt, slots, p2, period, opts))?;
         Ok((
             IoPort {
-                shared: port,
+                shared: shared_port,
                 thread: Some(thread),
                 period,
                 period_ns: period * 1e9,
+                found,
+                description,
             },
             psms,
         ))
     }
 
-    /// Timing statistics so far.
+    /// What discovery found (topology, hub, the arms' boards).
+    pub fn discovery(&self) -> &Discovery {
+        &self.found
+    }
+
+    /// The transport, as [`Transport::describe`] gives it (e.g. `fault(udp:127.0.0.100:1394)`).
+    pub fn transport(&self) -> &str {
+        &self.description
+    }
+
+    /// Wall clock with [`LoopOptions::realtime`]: what the IO thread could not get (a
+    /// real-time priority, locked memory), once it started; `None` when it got both or was not
+    /// asked.
+    pub fn realtime_note(&self) -> Option<String> {
+        lock(&self.shared.rt_note).clone()
+    }
+
+    /// Timing statistics and IO health so far.
     pub fn stats(&self) -> LoopStats {
         lock(&self.shared.stats).report()
     }
@@ -630,21 +720,94 @@ impl Drop for IoPort {
     }
 }
 
-fn read_arm(link: &mut dyn RtLink, arm: &mut ArmSlot) {
+/// Discovery of the arms' boards and the real-time controller over them.
+fn setup_boards<T: Transport>(
+    port: &mut Port<T>,
+    arms: &[ArmConfig],
+    opts: &LoopOptions,
+    read_timeout: Duration,
+) -> Result<(RtController, Discovery), StartError> {
+    let want: Vec<u8> = arms
+        .iter()
+        .flat_map(|a| a.boards.iter().map(|b| b.id))
+        .collect();
+    // discovery answers come at once on a virtual clock, within ms on a real one
+    port.set_timeout(read_timeout.max(Duration::from_millis(100)));
+    let d = board::discover(
+        port,
+        &DiscoverOptions {
+            topology: opts.topology,
+            want: want.clone(),
+            ..DiscoverOptions::default()
+        },
+    )?;
+    for a in arms {
+        for b in &a.boards {
+            let layout = match b.kind {
+                BoardType::Qla => RtLayout::QLA,
+                BoardType::Dqla => RtLayout::DQLA,
+            };
+            match d.boards.iter().find(|f| f.board_id == b.id) {
+                None => {
+                    return Err(StartError::Missing {
+                        board: b.id,
+                        what: format!("{}: not found on the port", a.name),
+                    })
+                }
+                Some(f) if f.layout.motors != layout.motors => {
+                    return Err(StartError::Missing {
+                        board: b.id,
+                        what: format!(
+                            "{}: configured as {:?}, the board is {:?}",
+                            a.name, b.kind, f.hw
+                        ),
+                    })
+                }
+                Some(_) => {}
+            }
+        }
+    }
+    let found = Discovery {
+        topology: d.topology,
+        hub_board: d.hub_board,
+        boards: d
+            .boards
+            .iter()
+            .filter(|b| want.contains(&b.board_id))
+            .copied()
+            .collect(),
+    };
+    let protocol = if opts.broadcast_write {
+        RtProtocol::SequentialReadBroadcastWrite
+    } else {
+        RtProtocol::SequentialReadWrite
+    };
+    let mut rt = RtController::new(&found, protocol)?;
+    if found.topology == Topology::EthernetOnly {
+        // the broadcast write through the first board (every board on the Ethernet chain
+        // takes it): no multicast route or subnet broadcast needed
+        rt.set_broadcast_dest(Dest::Node(found.boards[0].node));
+    }
+    rt.set_read_retries(opts.read_retries);
+    port.set_timeout(read_timeout);
+    port.set_virtual_time(opts.clock.is_virtual());
+    Ok((rt, found))
+}
+
+/// Fills the arm's inputs from the boards' decoded states (a board whose read failed this
+/// cycle is not `ok`: its old values are not passed on).
+fn read_arm(rt: &RtController, arm: &mut ArmSlot) {
     let n = arm.ctl.config().actuators.len().min(MAX_ACTUATORS);
-    for (bi, b) in arm.boards.iter_mut().enumerate() {
-        let ok = link.finish_read(b.id, &mut b.read).is_ok();
+    let states = rt.states();
+    for (bi, &k) in arm.boards.iter().enumerate() {
         let inb = &mut arm.inputs.boards[bi];
-        inb.ok = false;
-        if !ok {
+        let st = &states[k];
+        inb.ok = st.valid;
+        if !st.valid {
             continue;
         }
-        let Ok(view) = RtRead::new_checked(&b.read[..], b.layout) else {
-            continue;
-        };
-        inb.ok = true;
-        inb.status = view.status();
-        inb.temperature = view.temperature();
+        inb.status = st.raw.status;
+        inb.temperature = st.raw.temperature;
         for i in 0..n {
             let (board, axis) = arm.ctl.actuator_channel(i);
             if board != bi {
@@ -652,47 +815,96 @@ fn read_arm(link: &mut dyn RtLink, arm: &mut ArmSlot) {
             }
             let a = &mut arm.inputs.actuators[i];
             let ax = axis as usize;
-            a.encoder = view.enc_position(ax).unwrap_or(0);
-            a.adc = view.adc(ax).unwrap_or(0);
-            a.motor_status = view.motor_status(ax).unwrap_or(0);
+            a.encoder = st.raw.enc_position.get(ax).copied().unwrap_or(0);
+            a.adc = st.raw.adc.get(ax).copied().unwrap_or(0);
+            a.motor_status = st.raw.motor_status.get(ax).copied().unwrap_or(0);
         }
     }
 }
 
-/// Emits the arm's real-time blocks; with `bcast`, appends them to `bcast` (its filled length
-/// in `*at`) instead of sending one block write per board.
-fn write_arm(link: &mut dyn RtLink, arm: &mut ArmSlot, bcast: Option<(&mut [u8], &mut usize)>) {
+/// Puts the arm's outputs into the boards' commands for the next real-time write; returns the
+/// register writes to send after it.
+fn write_arm(rt: &mut RtController, arm: &ArmSlot) {
     let n = arm.ctl.config().actuators.len().min(MAX_ACTUATORS);
-    let mut bcast = bcast;
-    for (bi, b) in arm.boards.iter_mut().enumerate() {
-        let mut w = RtWriteRepr::idle(b.layout, b.id);
+    for (bi, &k) in arm.boards.iter().enumerate() {
+        let Some(cmd) = rt.command_mut(k) else {
+            continue;
+        };
         for i in 0..n {
             let (board, axis) = arm.ctl.actuator_channel(i);
-            if board == bi && (axis as usize) < MAX_MOTORS {
-                w.dac[axis as usize] = arm.outputs.dac[i];
+            if board == bi {
+                cmd.set_quadlet(axis as usize, arm.outputs.dac[i]);
             }
         }
-        w.control = arm.outputs.control[bi];
-        if w.emit(&mut b.write).is_ok() {
-            match bcast.as_mut() {
-                Some((buf, at)) => {
-                    let len = b.write.len();
-                    if let Some(dst) = buf.get_mut(**at..**at + len) {
-                        dst.copy_from_slice(&b.write);
-                        **at += len;
-                    }
-                }
-                None => {
-                    let _ = link.write_block(b.id, &b.write);
-                }
-            }
-        }
+        cmd.control = arm.outputs.control[bi];
     }
+}
+
+/// Sends the arm's register writes (after the real-time write).
+fn write_quadlets<T: Transport>(port: &mut Port<T>, rt: &RtController, arm: &ArmSlot) {
     for q in arm.outputs.quadlets.iter().flatten() {
-        if let Some(b) = arm.boards.get(q.board) {
-            let _ = link.write_quadlet(b.id, q.addr, q.value);
+        if let Some(&k) = arm.boards.get(q.board) {
+            let node = rt.boards()[k].node;
+            let _ = board::write_reg(port, node, q.addr, q.value);
         }
     }
+}
+
+/// Priority the IO thread asks for with [`LoopOptions::realtime`] (SCHED_FIFO, 1..=99).
+pub const IO_THREAD_PRIORITY: i32 = 80;
+
+/// Puts thread `thread` into the real-time scheduling class SCHED_FIFO at `priority`
+/// (1..=99). Needs CAP_SYS_NICE or an `rtprio` limit.
+///
+/// # Errors
+/// The OS error (EPERM without the rights, EINVAL for a bad priority).
+#[allow(unsafe_code)]
+pub fn set_thread_fifo(thread: libc::pthread_t, priority: i32) -> std::io::Result<()> {
+    let p = libc::sched_param {
+        sched_priority: priority,
+    };
+    // SAFETY: `p` is a valid sched_param for the duration of the call; an invalid thread id
+    // is reported as an error code, not undefined behaviour, for a thread that was joined
+    // only after this call (callers pass live threads).
+    let r = unsafe { libc::pthread_setschedparam(thread, libc::SCHED_FIFO, &p) };
+    if r == 0 {
+        Ok(())
+    } else {
+        Err(std::io::Error::from_raw_os_error(r))
+    }
+}
+
+/// Locks the process's memory now and in future (`mlockall`), so page faults do not stall a
+/// real-time thread.
+///
+/// # Errors
+/// The OS error (EPERM / ENOMEM without the rights or the `memlock` limit).
+#[allow(unsafe_code)]
+pub fn lock_memory() -> std::io::Result<()> {
+    // SAFETY: mlockall takes flags only and touches no memory of ours.
+    let r = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
+    if r == 0 {
+        Ok(())
+    } else {
+        Err(std::io::Error::last_os_error())
+    }
+}
+
+/// Asks for SCHED_FIFO for the calling thread and locked memory; returns what was refused.
+#[allow(unsafe_code)]
+fn request_realtime() -> Option<String> {
+    let mut refused = Vec::new();
+    // SAFETY: pthread_self has no preconditions.
+    let me = unsafe { libc::pthread_self() };
+    if let Err(e) = set_thread_fifo(me, IO_THREAD_PRIORITY) {
+        refused.push(format!(
+            "no real-time priority (SCHED_FIFO {IO_THREAD_PRIORITY}): {e}"
+        ));
+    }
+    if let Err(e) = lock_memory() {
+        refused.push(format!("memory not locked (mlockall): {e}"));
+    }
+    (!refused.is_empty()).then(|| refused.join("; "))
 }
 
 /// Time of cycle `k` on the virtual clocks, ns.
@@ -768,13 +980,21 @@ fn wait_at_gate(arms: &mut [ArmSlot], port: &PortShared, now_ns: u64) -> bool {
     }
 }
 
-fn io_loop(
-    mut link: Box<dyn RtLink>,
+fn io_loop<T: Transport>(
+    mut link: Port<T>,
+    mut rt: RtController,
     mut arms: Vec<ArmSlot>,
     port: Arc<PortShared>,
     period: f64,
     opts: LoopOptions,
 ) {
+    if opts.realtime && !opts.clock.is_virtual() {
+        let note = request_realtime();
+        if let Some(n) = &note {
+            tracing::warn!("dvrk-io: {n}; running without it");
+        }
+        *lock(&port.rt_note) = note;
+    }
     let start = Instant::now();
     let period_d = Duration::from_secs_f64(period);
     let mut next = start;
@@ -782,16 +1002,6 @@ fn io_loop(
     let mut last_time = 0.0;
     let virtual_time = opts.clock.is_virtual();
     let gated = opts.clock == LoopClock::Gated;
-    let total: usize = arms
-        .iter()
-        .flat_map(|a| a.boards.iter().map(|b| b.write.len()))
-        .sum();
-    let mut bcast = vec![0u8; total];
-    let via = arms
-        .first()
-        .and_then(|a| a.boards.first())
-        .map(|b| b.id)
-        .unwrap_or(0);
     while !port.stop.load(Ordering::Acquire) {
         if gated && !wait_at_gate(&mut arms, &port, cycle_ns(cycle, period)) {
             break;
@@ -814,14 +1024,11 @@ fn io_loop(
         let dt = if cycle == 0 { period } else { time - last_time };
         last_time = time;
         let mut failed = false;
-        // every board's read goes out before the first answer is awaited (one round trip)
-        for arm in arms.iter() {
-            for b in &arm.boards {
-                let _ = link.start_read(b.id, b.read.len());
-            }
-        }
+        // every board's read goes out before the first answer is awaited (one round trip);
+        // a board whose read failed is reported not ok in its arm's inputs
+        let _ = rt.read(&mut link);
         for arm in arms.iter_mut() {
-            read_arm(&mut *link, arm);
+            read_arm(&rt, arm);
             arm.inputs.time = time;
             arm.inputs.dt = dt;
             take_requests(arm, gated);
@@ -829,18 +1036,13 @@ fn io_loop(
             arm.ctl.step(&inputs, &mut arm.outputs);
             failed |= !arm.inputs.boards[..arm.boards.len()].iter().all(|b| b.ok);
         }
-        let mut at = 0;
-        for arm in arms.iter_mut() {
-            let bc = if opts.broadcast_write {
-                Some((&mut bcast[..], &mut at))
-            } else {
-                None
-            };
-            write_arm(&mut *link, arm, bc);
-            publish(arm);
+        for arm in arms.iter() {
+            write_arm(&mut rt, arm);
+            write_quadlets(&mut link, &rt, arm);
         }
-        if opts.broadcast_write && at > 0 {
-            let _ = link.write_broadcast(via, &bcast[..at]);
+        let _ = rt.write(&mut link);
+        for arm in arms.iter_mut() {
+            publish(arm);
         }
         cycle += 1;
         if virtual_time {
@@ -856,6 +1058,7 @@ fn io_loop(
             s.work_sum += work;
             s.wall = start.elapsed().as_secs_f64();
             s.time = time;
+            s.io = IoHealth::from_parts(&rt.stats(), link.stats());
             if !virtual_time {
                 let b = ((late / JITTER_BUCKET_S) as usize).min(JITTER_BUCKETS - 1);
                 s.hist[b] += 1;

@@ -10,12 +10,13 @@
 
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
+use dvrk_driver::board::port::{Port, PortStats};
 use dvrk_driver::board::{
     self,
     rt::{BoardState, RtController, RtProtocol},
     DiscoverOptions, Discovery,
 };
-use dvrk_driver::transport::{self, pcap::PcapWriter, trace::Tracer, Port, Transport};
+use dvrk_driver::transport::{pcap::PcapWriter, trace::Tracer, PortSpec, Transport};
 use dvrk_driver::wire::regs;
 use std::io::BufWriter;
 use std::net::Ipv4Addr;
@@ -24,7 +25,8 @@ use std::time::{Duration, Instant};
 #[derive(Parser, Debug)]
 #[command(name = "dvrk", version, about = "dVRK FPGA1394/QLA board tool")]
 struct Cli {
-    /// transport: `udp:IP[:PORT]` | `eth:IFACE` | `can:IFACE`
+    /// transport: `udp:IP[:PORT]` | `udpfw:IP[:PORT]` (FireWire bridge) | `eth:IFACE` |
+    /// `ethfw:IFACE` | `can:IFACE`
     #[arg(long, short, global = true, default_value = "udp:169.254.0.100")]
     port: String,
     /// write every packet sent and received to this pcap file
@@ -102,7 +104,8 @@ fn num(s: &str) -> Result<u64> {
 }
 
 fn open_port(cli: &Cli) -> Result<Port<Box<dyn Transport + Send>>> {
-    let mut t: Box<dyn Transport + Send> = transport::open(&cli.port)?;
+    let spec: PortSpec = cli.port.parse()?;
+    let mut t: Box<dyn Transport + Send> = spec.open()?;
     if let Some(path) = &cli.pcap {
         let f = std::fs::File::create(path).with_context(|| format!("creating {path:?}"))?;
         t = Box::new(PcapWriter::new(t, BufWriter::new(f))?);
@@ -137,9 +140,14 @@ fn print_scan(d: &Discovery) {
     }
 }
 
-fn discover<T: Transport>(port: &mut Port<T>, assign_ip: Option<Ipv4Addr>) -> Result<Discovery> {
+fn discover<T: Transport>(
+    port: &mut Port<T>,
+    spec: &PortSpec,
+    assign_ip: Option<Ipv4Addr>,
+) -> Result<Discovery> {
     let opts = DiscoverOptions {
         assign_ip,
+        topology: spec.topology(),
         ..DiscoverOptions::default()
     };
     Ok(board::discover(port, &opts)?)
@@ -159,7 +167,7 @@ fn main() -> Result<()> {
     let mut port = open_port(&cli)?;
     match &cli.cmd {
         Cmd::Scan { assign_ip } => {
-            let d = discover(&mut port, *assign_ip)?;
+            let d = discover(&mut port, &cli.port.parse()?, *assign_ip)?;
             print_scan(&d);
         }
         Cmd::Read { node, addr } => {
@@ -208,7 +216,7 @@ fn main() -> Result<()> {
             if !(*rate > 0.0 && rate.is_finite()) {
                 bail!("rate must be positive");
             }
-            let d = discover(&mut port, None)?;
+            let d = discover(&mut port, &cli.port.parse()?, None)?;
             let mut ctl = RtController::new(&d, proto)?;
             monitor(&mut port, &mut ctl, &d, *rate, *plain, *write)?;
         }
@@ -217,7 +225,7 @@ fn main() -> Result<()> {
     Ok(())
 }
 
-fn summary(s: &transport::PortStats) -> String {
+fn summary(s: &PortStats) -> String {
     format!(
         "requests {} accepted {} timeouts {} rejected {} (tl {} tcode {} node {} len {} peer {} malformed {})",
         s.requests,

@@ -1,11 +1,12 @@
-//! The board layer: typed access to FPGA1394/QLA boards over a [`Port`]: discovery, register
+//! The board layer: typed access to FPGA1394/QLA boards over a [`Port`] (the request/response
+//! matcher over any transport, [`port`]): discovery, register
 //! and block access, power/relay/amplifier/watchdog control, and the real-time cycle
 //! ([`rt::RtController`]). Values stay raw (counts, DAC/ADC bits); unit conversion belongs to
 //! the arm layer.
 //!
 //! ```
 //! # use dvrk_driver::board::{discover, DiscoverOptions};
-//! # fn demo<T: dvrk_driver::transport::Transport>(port: &mut dvrk_driver::transport::Port<T>) -> Result<(), dvrk_driver::board::Error> {
+//! # fn demo<T: dvrk_driver::transport::Transport>(port: &mut dvrk_driver::board::Port<T>) -> Result<(), dvrk_driver::board::Error> {
 //! let found = discover(port, &DiscoverOptions::default())?;
 //! for b in &found.boards {
 //!     println!("board {} {:?} rev {} {:?}", b.board_id, b.hw, b.firmware, b.fpga);
@@ -13,9 +14,12 @@
 //! # Ok(()) }
 //! ```
 
+pub mod port;
 pub mod rt;
 
-use crate::transport::{self, Dest, Port, Topology, Transport};
+pub use port::Port;
+
+use crate::transport::{self, Dest, Topology, Transport};
 use crate::wire::{
     self,
     eth::ip_to_reg,
@@ -166,6 +170,10 @@ pub struct DiscoverOptions {
     pub max_node: u8,
     /// force a topology instead of deciding from the hub's FPGA generation and firmware
     pub topology: Option<Topology>,
+    /// board ids wanted (empty: every board). Ethernet-only scans only these nodes (node =
+    /// board id); the bridge scans nodes from 0 until all of them answered. With a forced
+    /// `topology` the hub probe by broadcast is skipped too.
+    pub want: Vec<u8>,
 }
 
 impl Default for DiscoverOptions {
@@ -175,6 +183,7 @@ impl Default for DiscoverOptions {
             ip_wait: Duration::from_millis(200),
             max_node: 15,
             topology: None,
+            want: Vec::new(),
         }
     }
 }
@@ -271,7 +280,12 @@ pub fn discover<T: Transport>(port: &mut Port<T>, opts: &DiscoverOptions) -> Res
             Err(e) => Err(e),
         }
     };
-    let hub_hw = soft(read_reg(port, BROADCAST_NODE, BoardReg::HwVersion.addr()))?;
+    let skip_hub = opts.topology.is_some() && !opts.want.is_empty();
+    let hub_hw = if skip_hub {
+        None
+    } else {
+        soft(read_reg(port, BROADCAST_NODE, BoardReg::HwVersion.addr()))?
+    };
     let mut hub_board = None;
     let mut topology = opts.topology.unwrap_or(Topology::EthernetOnly);
     if hub_hw.is_some() {
@@ -304,7 +318,7 @@ pub fn discover<T: Transport>(port: &mut Port<T>, opts: &DiscoverOptions) -> Res
             };
         }
     }
-    if hub_hw.is_none() && opts.topology.is_none() {
+    if hub_hw.is_none() && opts.topology.is_none() && !skip_hub {
         // No answer to broadcasts (boards served on unicast addresses only): ask node 0 at the
         // base address, which is the hub in bridge topology, what generation it is.
         let fw = soft(read_reg(port, 0, BoardReg::FwVersion.addr()))?;
@@ -318,6 +332,18 @@ pub fn discover<T: Transport>(port: &mut Port<T>, opts: &DiscoverOptions) -> Res
     apply_topology(port, topology);
     let mut boards: Vec<BoardInfo> = Vec::new();
     for node in 0..=opts.max_node.min(MAX_BOARDS as u8 - 1) {
+        if !opts.want.is_empty() {
+            if topology == Topology::EthernetOnly && !opts.want.contains(&node) {
+                continue;
+            }
+            if opts
+                .want
+                .iter()
+                .all(|w| boards.iter().any(|b| b.board_id == *w))
+            {
+                break;
+            }
+        }
         let Some(hw) = soft(read_reg(port, node, BoardReg::HwVersion.addr()))? else {
             continue;
         };

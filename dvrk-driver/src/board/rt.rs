@@ -9,8 +9,9 @@
 //! ctl.write(&mut port)?;                // sends, then clears the commands
 //! ```
 
+use super::port::{Expect, FlightState, InFlight, Port};
 use super::{BoardInfo, Discovery, Error, Result};
-use crate::transport::{Dest, Expect, Port, Topology, Transport};
+use crate::transport::{Dest, Topology, Transport};
 use crate::wire::{
     packet::{Packet, Tcode, BROADCAST_NODE},
     regs::{self, dac, encoder, motor_status, status, HUB_DATA},
@@ -286,6 +287,33 @@ impl BoardCommand {
             }
         }
     }
+    /// Set axis `axis` from a whole Rev 8+ DAC quadlet (as [`dac::command`] builds it): the
+    /// setpoint, its valid bit, an amplifier enable request and the control mode (one mode
+    /// per board: the last quadlet's). [`BoardCommand::to_repr`] gives the quadlet back.
+    pub fn set_quadlet(&mut self, axis: usize, q: u32) {
+        if axis >= MAX_MOTORS {
+            return;
+        }
+        let bit = 1 << axis;
+        self.dac[axis] = q as u16;
+        if q & dac::VALID != 0 {
+            self.valid |= bit;
+            self.mode = ((q >> 24) & 0xF) as u8;
+        } else {
+            self.valid &= !bit;
+        }
+        if q & dac::AMP_ENABLE_MASK != 0 {
+            self.amp_mask |= bit;
+            if q & dac::AMP_ENABLE != 0 {
+                self.amp_value |= bit;
+            } else {
+                self.amp_value &= !bit;
+            }
+        } else {
+            self.amp_mask &= !bit;
+            self.amp_value &= !bit;
+        }
+    }
     /// Back to "nothing valid" (a pure watchdog refresh).
     pub fn clear(&mut self) {
         *self = Self::default();
@@ -333,10 +361,20 @@ impl BoardCommand {
 pub struct RtStats {
     /// cycles completed (read + write)
     pub cycles: u64,
-    /// board reads that failed (timeout, wrong board, stale hub entry)
+    /// board reads that failed (timeout, lost, dropped, wrong board, stale hub entry), after
+    /// retries
     pub read_errors: u64,
     /// hub entries rejected for a sequence mismatch or absence
     pub stale_hub: u64,
+    /// reads sent again in the same cycle after the first try failed
+    pub retries: u64,
+    /// blocks rejected because the status reported another board id
+    pub wrong_board: u64,
+    /// times a board's watchdog-timeout flag was seen rising (status bit 23)
+    pub watchdog_events: u64,
+    /// times the boards' FireWire bus generation changed (a bus reset: a board rebooted,
+    /// was plugged or unplugged)
+    pub generation_changes: u64,
 }
 
 /// Runs the real-time cycle over discovered boards. All buffers are allocated in `new`.
@@ -354,6 +392,10 @@ pub struct RtController {
     broadcast_dest: Dest,
     query_wait: Duration,
     stats: RtStats,
+    flights: Vec<InFlight>,
+    read_retries: u8,
+    watchdog_seen: Vec<bool>,
+    generation: Option<u8>,
 }
 
 impl RtController {
@@ -411,6 +453,10 @@ impl RtController {
             broadcast_dest,
             query_wait,
             stats: RtStats::default(),
+            flights: Vec::with_capacity(boards.len()),
+            read_retries: 0,
+            watchdog_seen: vec![false; boards.len()],
+            generation: None,
             boards,
         })
     }
@@ -448,6 +494,15 @@ impl RtController {
     pub fn set_broadcast_dest(&mut self, d: Dest) {
         self.broadcast_dest = d;
     }
+    /// Sequential protocols: send a failed board read again up to `n` times in the same cycle
+    /// (default 0, as the dVRK host library). Counted in [`RtStats::retries`].
+    pub fn set_read_retries(&mut self, n: u8) {
+        self.read_retries = n;
+    }
+    /// The boards' FireWire bus generation last seen in an answer (extra byte 1), if any.
+    pub fn bus_generation(&self) -> Option<u8> {
+        self.generation
+    }
     /// Override the wait between broadcast query and hub read (bridge mode).
     pub fn set_query_wait(&mut self, w: Duration) {
         self.query_wait = w;
@@ -470,24 +525,140 @@ impl RtController {
         for s in &mut self.states {
             s.valid = false;
         }
-        match self.protocol {
+        let r = match self.protocol {
             RtProtocol::SequentialReadWrite | RtProtocol::SequentialReadBroadcastWrite => {
-                let mut first = None;
-                for i in 0..self.boards.len() {
-                    let b = self.boards[i];
-                    let n = b.layout.read_len();
-                    let r = port
-                        .read_block(b.node, 0, &mut self.read_buf[..n])
-                        .map_err(|e| Error::from_transport(b.node, e))
-                        .and_then(|_| self.states[i].decode(b.layout, &self.read_buf[..n]));
-                    if let Err(e) = r {
-                        self.stats.read_errors += 1;
-                        first.get_or_insert(e);
-                    }
-                }
-                first.map_or(Ok(()), Err)
+                self.read_sequential(port)
             }
             RtProtocol::BroadcastQueryReadWrite => self.read_hub(port),
+        };
+        self.after_read(port);
+        r
+    }
+
+    /// Pipelined sequential read: every board's block read goes out before the first answer
+    /// is awaited; answers decode into their board's state in whatever order they arrive.
+    fn read_sequential<T: Transport>(&mut self, port: &mut Port<T>) -> Result<()> {
+        let mut first: Option<Error> = None;
+        let mut todo: u32 = (1u32 << self.boards.len()) - 1;
+        let pipelines = port.transport().pipelines();
+        for attempt in 0..=self.read_retries {
+            let last = attempt == self.read_retries;
+            todo = if pipelines {
+                self.read_batch(port, todo, attempt > 0, last, &mut first)
+            } else {
+                let mut failed = 0;
+                for i in 0..self.boards.len() {
+                    if todo & (1 << i) != 0 {
+                        failed |= self.read_batch(port, 1 << i, attempt > 0, last, &mut first);
+                    }
+                }
+                failed
+            };
+            if todo == 0 {
+                break;
+            }
+        }
+        for s in &self.states {
+            if !s.valid {
+                self.stats.read_errors += 1;
+            }
+        }
+        first.map_or(Ok(()), Err)
+    }
+
+    /// Sends the block reads of the boards in `mask` (bit = index), collects their answers
+    /// into the states; returns the mask of boards still without a valid state. On the
+    /// `last` attempt their errors are kept in `first`.
+    fn read_batch<T: Transport>(
+        &mut self,
+        port: &mut Port<T>,
+        mask: u32,
+        retry: bool,
+        last: bool,
+        first: &mut Option<Error>,
+    ) -> u32 {
+        self.flights.clear();
+        let mut sent: u32 = 0;
+        let mut failed: u32 = 0;
+        for i in 0..self.boards.len() {
+            if mask & (1 << i) == 0 {
+                continue;
+            }
+            if retry {
+                self.stats.retries += 1;
+            }
+            let b = self.boards[i];
+            match port.start_read_block(b.node, 0, b.layout.read_len()) {
+                Ok(f) => {
+                    self.flights.push(f);
+                    sent |= 1 << i;
+                }
+                Err(e) => {
+                    failed |= 1 << i;
+                    if last {
+                        first.get_or_insert(Error::from_transport(b.node, e));
+                    }
+                }
+            }
+        }
+        // flights[j] belongs to the j-th board set in `sent`
+        let (boards, states, stats) = (&self.boards, &mut self.states, &mut self.stats);
+        let mut wrong = None;
+        let res = port.await_all(&mut self.flights, |j, p| {
+            let Some(i) = nth_bit(sent, j) else { return };
+            let b = boards[i];
+            let pkt = Packet::new_unchecked(p);
+            if let Err(e) = states[i].decode(b.layout, pkt.data()) {
+                if matches!(e, Error::WrongBoard { .. }) {
+                    stats.wrong_board += 1;
+                }
+                wrong.get_or_insert(e);
+            }
+        });
+        if last {
+            if let Err(e) = res {
+                first.get_or_insert(Error::from_transport(self.hub_node, e));
+            }
+            if let Some(e) = wrong {
+                first.get_or_insert(e);
+            }
+        }
+        for (j, f) in self.flights.iter().enumerate() {
+            let Some(i) = nth_bit(sent, j) else { continue };
+            if self.states[i].valid {
+                continue;
+            }
+            failed |= 1 << i;
+            if last {
+                let node = self.boards[i].node;
+                let e = match f.state {
+                    FlightState::Dropped { flags } => Error::Dropped { node, flags },
+                    FlightState::Failed(rc) => Error::Transport(crate::transport::Error::Rcode(rc)),
+                    _ => Error::Timeout { node },
+                };
+                first.get_or_insert(e);
+            }
+        }
+        failed
+    }
+
+    /// Watchdog and bus-generation bookkeeping after a read.
+    fn after_read<T: Transport>(&mut self, port: &Port<T>) {
+        for (s, seen) in self.states.iter().zip(self.watchdog_seen.iter_mut()) {
+            if s.valid {
+                let wd = s.watchdog_timeout();
+                if wd && !*seen {
+                    self.stats.watchdog_events += 1;
+                }
+                *seen = wd;
+            }
+        }
+        if self.states.iter().any(|s| s.valid) {
+            let g = port.last_extra().fw_bus_generation;
+            if self.generation.is_some_and(|old| old != g) {
+                self.stats.generation_changes += 1;
+            }
+            self.generation = Some(g);
         }
     }
 
@@ -626,6 +797,15 @@ impl RtController {
         let w = self.write(port);
         r.and(w)
     }
+}
+
+/// Index of the `j`-th set bit of `mask`.
+fn nth_bit(mask: u32, j: usize) -> Option<usize> {
+    let mut m = mask;
+    for _ in 0..j {
+        m &= m.wrapping_sub(1);
+    }
+    (m != 0).then(|| m.trailing_zeros() as usize)
 }
 
 /// Encode all boards' commands into one broadcast buffer (no allocation); returns bytes.

@@ -388,6 +388,11 @@ impl<C: Can> Transport for CanTransport<C> {
     fn describe(&self) -> String {
         self.name.clone()
     }
+
+    fn pipelines(&self) -> bool {
+        // a board's segmented answer waits for the host's flow control: one at a time
+        false
+    }
 }
 
 /// A CAN FD frame of the in-memory bus.

@@ -1,6 +1,7 @@
 //! Transports: one [`Transport`] trait that moves Ethernet-style dVRK payloads between the host
-//! and the boards, several implementations, wrappers that wrap any transport, and the
-//! request/response matcher [`Port`].
+//! and the boards, several implementations, and wrappers that wrap any transport. The
+//! request/response matcher on top of a transport is the board layer's
+//! [`Port`](crate::board::port::Port).
 //!
 //! Every transport carries the same payloads: host → board = 2-byte control word + 1394 request;
 //! board → host = 1394 response + 8 extra bytes (see [`crate::wire::eth`]). Only addressing
@@ -16,29 +17,19 @@
 //! Wrappers: [`fault::FaultInjector`] (seeded loss, duplication, reordering, delay, bit flips),
 //! [`pcap::PcapWriter`] (files that Wireshark/tshark open), [`trace::Tracer`] (`tracing` events).
 //!
-//! [`Port`] owns a transport and performs transactions: it assigns transaction labels, sends a
-//! request, and accepts only the response whose tl, tcode, source node, length, destination and
-//! peer address match; everything else is rejected and counted in [`PortStats`].
+//! Time comes from an [`mts_hal::Clock`] passed in (fault delays: a monotonic or the IO loop's
+//! virtual clock; pcap timestamps: [`mts_hal::time::UtcClock`]).
 //!
 //! ```
-//! use dvrk_driver::transport::{mem::{MemTransport, Responder}, Dest, PeerAddr, Port};
-//! use dvrk_driver::wire::{eth, packet::{Kind, Repr, Rcode, node_id}, CrcMode};
-//!
-//! // A one-register "board" answering quadlet reads with 0x514C4131 ("QLA1").
-//! struct Qla;
-//! impl Responder for Qla {
-//!     fn handle(&mut self, _d: Dest, payload: &[u8], reply: &mut dyn FnMut(PeerAddr, &[u8])) {
-//!         let (_, pkt) = eth::split_request(payload).unwrap();
-//!         let req = Repr::parse_bytes(pkt, CrcMode::Full).unwrap();
-//!         let resp = Repr::response_to(&req, node_id(0),
-//!             Kind::QuadResponse { rcode: Rcode::Complete, data: 0x514C_4131 });
-//!         let mut out = [0u8; 28];
-//!         let n = resp.emit(&mut out, CrcMode::Zero).unwrap();
-//!         reply(PeerAddr::Node(0), &out[..n + 8]);
-//!     }
-//! }
-//! let mut port = Port::new(MemTransport::new(Qla));
-//! assert_eq!(port.read_quadlet(0, 4).unwrap(), 0x514C_4131);
+//! use dvrk_driver::transport::{fault::{FaultConfig, FaultInjector}, mem::MemTransport, Transport};
+//! # struct Silent;
+//! # impl dvrk_driver::transport::mem::Responder for Silent {
+//! #     fn handle(&mut self, _: dvrk_driver::transport::Dest, _: &[u8],
+//! #               _: &mut dyn FnMut(dvrk_driver::transport::PeerAddr, &[u8])) {}
+//! # }
+//! let cfg: FaultConfig = "loss=0.01,delay=2ms@0.01".parse().unwrap();
+//! let t = FaultInjector::new(MemTransport::new(Silent), cfg);
+//! assert_eq!(t.describe(), "fault(mem)");
 //! ```
 
 /// The methods of a wrapper transport that only forward to `self.$inner` (and name the
@@ -57,6 +48,12 @@ macro_rules! forward_transport {
         fn describe(&self) -> String {
             format!(concat!($name, "({})"), self.$inner.describe())
         }
+        fn withheld(&self) -> $crate::transport::Withheld {
+            self.$inner.withheld()
+        }
+        fn pipelines(&self) -> bool {
+            self.$inner.pipelines()
+        }
     };
 }
 
@@ -68,14 +65,9 @@ pub mod raw;
 pub mod trace;
 pub mod udp;
 
-use crate::wire::{
-    self,
-    eth::{self, ControlWord, Extra, CONTROL_LEN, EXTRA_LEN},
-    packet::{self, node_of, Kind, Packet, Rcode, Repr, Tcode, BROADCAST_NODE},
-    CrcMode,
-};
+use crate::wire::{self, eth, packet::Rcode};
 use std::net::SocketAddrV4;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// Where a request goes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -179,6 +171,10 @@ pub enum Error {
     /// A CAN bus or segmentation error.
     #[error("CAN: {0}")]
     Can(&'static str),
+    /// A wrapper dropped or held back what arrived (fault injection): nothing to deliver yet;
+    /// the caller may look at [`Transport::withheld`] and receive again.
+    #[error("payload withheld by fault injection")]
+    Withheld,
 }
 
 /// Result alias of the transport layer.
@@ -218,6 +214,31 @@ pub trait Transport {
 
     /// Short human-readable description (e.g. `udp:127.0.0.100:1394`).
     fn describe(&self) -> String;
+
+    /// Transaction labels (bit `tl`) of requests whose answers this transport knows will not
+    /// be delivered now: it dropped the request or the answer, or holds the answer for later
+    /// (fault injection). Only wrappers that inject faults report any; default: none.
+    fn withheld(&self) -> Withheld {
+        Withheld::default()
+    }
+
+    /// Whether several requests may be in flight at once (answers collected in any order).
+    /// Default: yes; a transport whose framing cannot interleave answers with new requests
+    /// (CAN's segmented transfers with flow control) says no, and the board layer then does
+    /// one transaction at a time.
+    fn pipelines(&self) -> bool {
+        true
+    }
+}
+
+/// Answers a transport will not deliver now, by transaction label (bit `tl` of each mask); see
+/// [`Transport::withheld`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Withheld {
+    /// dropped (request or answer): never delivered
+    pub lost: u64,
+    /// held back, delivered later
+    pub delayed: u64,
 }
 
 /// `Transport` for a pointer to a transport (`&mut T`, `Box<T>`): every method forwards.
@@ -242,525 +263,140 @@ macro_rules! deref_transport {
             fn describe(&self) -> String {
                 (**self).describe()
             }
+            fn withheld(&self) -> Withheld {
+                (**self).withheld()
+            }
+            fn pipelines(&self) -> bool {
+                (**self).pipelines()
+            }
         }
     )*};
 }
 
 deref_transport!(&mut T, Box<T>);
 
-/// A source of time for wrappers (pcap timestamps, fault delays). Passed in, so tests can use a
-/// virtual clock.
-pub trait Clock {
-    /// Time since an arbitrary fixed epoch.
-    fn now(&self) -> Duration;
+/// A `--port` string, in the dVRK's own syntax: `udp:IP[:PORT]` (Ethernet-only, falling back
+/// to the bridge when discovery finds older boards, as the dVRK library), `udpfw:IP[:PORT]`
+/// (the FireWire bridge: Ethernet to the hub board, which forwards to the others over
+/// FireWire), `eth:IFACE` and `ethfw:IFACE` (the same over raw Ethernet frames), `can:IFACE`
+/// (CAN FD). `IP` is the base address (board *n* at IP+n Ethernet-only; the hub at IP in the
+/// bridge); PORT defaults to 1394.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PortSpec {
+    /// the scheme
+    pub kind: PortKind,
+    /// what follows the scheme (address or interface)
+    pub address: String,
 }
 
-/// Monotonic wall clock (epoch = creation).
-#[derive(Debug, Clone, Copy)]
-pub struct MonotonicClock(Instant);
+/// The transport of a [`PortSpec`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum PortKind {
+    /// `udp`
+    Udp,
+    /// `udpfw`
+    UdpBridge,
+    /// `eth`
+    Eth,
+    /// `ethfw`
+    EthBridge,
+    /// `can`
+    Can,
+}
 
-impl Default for MonotonicClock {
-    fn default() -> Self {
-        Self(Instant::now())
+impl PortSpec {
+    /// The topology the spec asks for: the bridge for `udpfw`/`ethfw`, else `None` (decided
+    /// by discovery).
+    pub fn topology(&self) -> Option<Topology> {
+        match self.kind {
+            PortKind::UdpBridge | PortKind::EthBridge => Some(Topology::Bridge { hub: None }),
+            _ => None,
+        }
+    }
+
+    /// Opens the transport (set to the spec's topology).
+    ///
+    /// # Errors
+    /// [`Error::BadSpec`] for an unparsable address; the transport's own errors (e.g.
+    /// [`Error::Unavailable`] without AF_CAN, [`Error::Io`] without the rights for raw
+    /// sockets).
+    pub fn open(&self) -> Result<Box<dyn Transport + Send>> {
+        let spec = self.to_string();
+        let mut t: Box<dyn Transport + Send> = match self.kind {
+            PortKind::Udp | PortKind::UdpBridge => {
+                Box::new(udp::UdpTransport::open(&self.address).map_err(|e| match e {
+                    Error::BadSpec { reason, .. } => Error::BadSpec { spec, reason },
+                    e => e,
+                })?)
+            }
+            PortKind::Eth | PortKind::EthBridge => {
+                Box::new(raw::RawEthTransport::open(&self.address)?)
+            }
+            PortKind::Can => Box::new(can::CanTransport::open_socketcan(&self.address)?),
+        };
+        if let Some(top) = self.topology() {
+            t.set_topology(top);
+        }
+        Ok(t)
     }
 }
 
-impl Clock for MonotonicClock {
-    fn now(&self) -> Duration {
-        self.0.elapsed()
+impl std::str::FromStr for PortSpec {
+    type Err = Error;
+    fn from_str(spec: &str) -> Result<Self> {
+        let bad = |reason| Error::BadSpec {
+            spec: spec.to_string(),
+            reason,
+        };
+        let (scheme, rest) = spec.split_once(':').ok_or_else(|| {
+            bad("expected SCHEME:ADDRESS (udp:IP, udpfw:IP, eth:IFACE, ethfw:IFACE, can:IFACE)")
+        })?;
+        let kind = match scheme {
+            "udp" => PortKind::Udp,
+            "udpfw" => PortKind::UdpBridge,
+            "eth" => PortKind::Eth,
+            "ethfw" => PortKind::EthBridge,
+            "can" => PortKind::Can,
+            _ => return Err(bad("scheme must be udp, udpfw, eth, ethfw or can")),
+        };
+        if rest.is_empty() {
+            return Err(bad("missing address or interface after the scheme"));
+        }
+        if matches!(kind, PortKind::Udp | PortKind::UdpBridge) {
+            let ip = rest.split_once(':').map_or(rest, |(ip, _)| ip);
+            if ip.parse::<std::net::Ipv4Addr>().is_err() {
+                return Err(bad("bad IPv4 address"));
+            }
+            if let Some((_, p)) = rest.split_once(':') {
+                if p.parse::<u16>().is_err() {
+                    return Err(bad("bad UDP port"));
+                }
+            }
+        }
+        Ok(Self {
+            kind,
+            address: rest.to_string(),
+        })
     }
 }
 
-/// System clock (epoch = UNIX epoch), for pcap timestamps.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct SystemClock;
-
-impl Clock for SystemClock {
-    fn now(&self) -> Duration {
-        std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .unwrap_or_default()
+impl std::fmt::Display for PortSpec {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let scheme = match self.kind {
+            PortKind::Udp => "udp",
+            PortKind::UdpBridge => "udpfw",
+            PortKind::Eth => "eth",
+            PortKind::EthBridge => "ethfw",
+            PortKind::Can => "can",
+        };
+        write!(f, "{scheme}:{}", self.address)
     }
 }
 
-/// Open a transport from a spec: `udp:IP[:PORT]`, `eth:IFACE`, `can:IFACE`.
+/// Open a transport from a spec (see [`PortSpec`]).
 ///
 /// # Errors
 /// [`Error::BadSpec`] for an unknown scheme or address; the transport's own errors.
 pub fn open(spec: &str) -> Result<Box<dyn Transport + Send>> {
-    let bad = |reason| Error::BadSpec {
-        spec: spec.to_string(),
-        reason,
-    };
-    let (scheme, rest) = spec
-        .split_once(':')
-        .ok_or_else(|| bad("expected SCHEME:ADDRESS"))?;
-    match scheme {
-        "udp" | "udpfw" => Ok(Box::new(udp::UdpTransport::open(rest).map_err(
-            |e| match e {
-                Error::BadSpec { reason, .. } => bad(reason),
-                e => e,
-            },
-        )?)),
-        "eth" | "ethfw" => Ok(Box::new(raw::RawEthTransport::open(rest)?)),
-        "can" => Ok(Box::new(can::CanTransport::open_socketcan(rest)?)),
-        _ => Err(bad("scheme must be udp, eth or can")),
-    }
-}
-
-/// Counters of a [`Port`]: what was sent, accepted, and rejected (by reason).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct PortStats {
-    /// requests sent
-    pub requests: u64,
-    /// responses accepted
-    pub accepted: u64,
-    /// transactions that timed out
-    pub timeouts: u64,
-    /// responses rejected for a wrong transaction label
-    pub rejected_tl: u64,
-    /// rejected for a wrong tcode
-    pub rejected_tcode: u64,
-    /// rejected for a wrong source node
-    pub rejected_node: u64,
-    /// rejected for a wrong destination id
-    pub rejected_dest: u64,
-    /// rejected for a wrong length
-    pub rejected_len: u64,
-    /// rejected for coming from an unexpected peer address
-    pub rejected_peer: u64,
-    /// rejected for a bad CRC (only when CRC checking is on)
-    pub rejected_crc: u64,
-    /// rejected as malformed (truncated, unknown tcode, ...)
-    pub rejected_malformed: u64,
-    /// requests the board reported dropped (extra bytes only)
-    pub dropped_by_board: u64,
-}
-
-impl PortStats {
-    /// Total rejected responses.
-    pub fn rejected(&self) -> u64 {
-        self.rejected_tl
-            + self.rejected_tcode
-            + self.rejected_node
-            + self.rejected_dest
-            + self.rejected_len
-            + self.rejected_peer
-            + self.rejected_crc
-            + self.rejected_malformed
-    }
-}
-
-/// What a response must look like to be accepted.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Expect {
-    /// response tcode (QuadResponse or BlockResponse)
-    pub tcode: Tcode,
-    /// source node, or None for a broadcast (any node)
-    pub node: Option<u8>,
-    /// block data bytes (BlockResponse only)
-    pub len: usize,
-}
-
-/// Bytes of the largest payload a port buffers.
-pub const MAX_PAYLOAD: usize = CONTROL_LEN + packet::MAX_PACKET_LEN + EXTRA_LEN;
-
-/// Request/response matcher over a transport. Holds fixed buffers: no allocation per
-/// transaction.
-pub struct Port<T: Transport> {
-    transport: T,
-    tl: u8,
-    tx: Box<[u8; MAX_PAYLOAD]>,
-    rx: Box<[u8; MAX_PAYLOAD]>,
-    stats: PortStats,
-    timeout: Duration,
-    control: ControlWord,
-    src_id: u16,
-    crc_check: CrcMode,
-    last_extra: Extra,
-}
-
-impl<T: Transport> Port<T> {
-    /// A port with the library's UDP timeout (20 ms), NOFORWARD set, source id 0xFFD0 and CRC
-    /// checking off (boards send zero CRCs over Ethernet).
-    pub fn new(transport: T) -> Self {
-        Self {
-            transport,
-            tl: 0,
-            tx: Box::new([0; MAX_PAYLOAD]),
-            rx: Box::new([0; MAX_PAYLOAD]),
-            stats: PortStats::default(),
-            timeout: Duration::from_millis(20),
-            control: ControlWord::new(true),
-            src_id: packet::HOST_ETH_ID,
-            crc_check: CrcMode::Zero,
-            last_extra: Extra::default(),
-        }
-    }
-    /// Set the reply timeout.
-    pub fn set_timeout(&mut self, t: Duration) {
-        self.timeout = t;
-    }
-    /// The reply timeout.
-    pub fn timeout(&self) -> Duration {
-        self.timeout
-    }
-    /// Sets the host's copy of the FireWire bus generation (control byte 1). The port keeps
-    /// it current from every answer; forwarded requests with a stale copy are dropped by the
-    /// hub (bridge topology).
-    pub fn set_fw_bus_generation(&mut self, generation: u8) {
-        self.control.fw_bus_generation = generation;
-    }
-    /// Set the NOFORWARD flag of the control word (Ethernet-only: on; bridge: off).
-    pub fn set_no_forward(&mut self, on: bool) {
-        self.control.flags = if on { ControlWord::NOFORWARD } else { 0 };
-    }
-    /// Verify response CRCs (off by default, as the boards send zeros over Ethernet).
-    pub fn set_crc_check(&mut self, mode: CrcMode) {
-        self.crc_check = mode;
-    }
-    /// Set the topology on the transport.
-    pub fn set_topology(&mut self, t: Topology) {
-        self.transport.set_topology(t);
-    }
-    /// Counters.
-    pub fn stats(&self) -> &PortStats {
-        &self.stats
-    }
-    /// The extra bytes of the last accepted response.
-    pub fn last_extra(&self) -> Extra {
-        self.last_extra
-    }
-    /// The transport.
-    pub fn transport(&self) -> &T {
-        &self.transport
-    }
-    /// The transport, mutably.
-    pub fn transport_mut(&mut self) -> &mut T {
-        &mut self.transport
-    }
-    /// Give back the transport.
-    pub fn into_inner(self) -> T {
-        self.transport
-    }
-
-    fn next_tl(&mut self) -> u8 {
-        self.tl = (self.tl + 1) & 0x3F;
-        self.tl
-    }
-
-    fn dest_for(node: u8) -> Dest {
-        if node == BROADCAST_NODE {
-            Dest::Broadcast
-        } else {
-            Dest::Node(node)
-        }
-    }
-
-    /// Emit `kind` to `node` into the tx buffer; returns (tl, payload length).
-    fn build(&mut self, node: u8, kind: Kind<'_>) -> Result<(u8, usize)> {
-        let tl = self.next_tl();
-        let repr = Repr::request(packet::node_id(node), self.src_id, tl, kind);
-        self.control.emit(&mut self.tx[..])?;
-        let n = repr.emit(&mut self.tx[CONTROL_LEN..], CrcMode::Full)?;
-        Ok((tl, CONTROL_LEN + n))
-    }
-
-    /// Send a request without expecting a reply (writes get none over Ethernet).
-    ///
-    /// # Errors
-    /// Wire errors building the packet; transport send errors.
-    pub fn send_only(&mut self, dest: Dest, node: u8, kind: Kind<'_>) -> Result<u8> {
-        let (tl, n) = self.build(node, kind)?;
-        self.stats.requests += 1;
-        self.transport.send(dest, &self.tx[..n])?;
-        Ok(tl)
-    }
-
-    /// Send a request and wait for the matching response; `on_match` sees the accepted
-    /// 1394 response bytes (borrowed from the port's buffer).
-    ///
-    /// # Errors
-    /// [`Error::Timeout`] if no acceptable response arrives; [`Error::Dropped`];
-    /// [`Error::Rcode`]; transport errors.
-    pub fn transact<R>(
-        &mut self,
-        dest: Dest,
-        node: u8,
-        kind: Kind<'_>,
-        expect: Expect,
-        on_match: impl FnOnce(&[u8]) -> R,
-    ) -> Result<R> {
-        let (tl, n) = self.build(node, kind)?;
-        self.stats.requests += 1;
-        self.transport.send(dest, &self.tx[..n])?;
-        self.await_response(dest, tl, expect, on_match)
-    }
-
-    /// Wait for the response with label `tl` to a request already sent to `dest`.
-    ///
-    /// # Errors
-    /// As [`Port::transact`].
-    pub fn await_response<R>(
-        &mut self,
-        dest: Dest,
-        tl: u8,
-        expect: Expect,
-        on_match: impl FnOnce(&[u8]) -> R,
-    ) -> Result<R> {
-        let peer_ok = self.transport.expected_peer(dest);
-        let deadline = Instant::now() + self.timeout;
-        loop {
-            let now = Instant::now();
-            if now >= deadline {
-                self.stats.timeouts += 1;
-                return Err(Error::Timeout(self.timeout));
-            }
-            let got = match self.transport.recv(&mut self.rx[..], deadline - now) {
-                Ok(g) => g,
-                Err(Error::Timeout(_)) => {
-                    self.stats.timeouts += 1;
-                    return Err(Error::Timeout(self.timeout));
-                }
-                Err(e) => return Err(e),
-            };
-            let len = got.len.min(self.rx.len());
-            match self.check(&self.rx[..len], got.peer, peer_ok, tl, expect) {
-                Verdict::Accept(extra, plen) => {
-                    self.stats.accepted += 1;
-                    self.last_extra = extra;
-                    // every answer carries the boards' FireWire bus generation: keep the copy
-                    // that forwarded requests must carry current (bridge topology)
-                    self.control.fw_bus_generation = extra.fw_bus_generation;
-                    let rc = Packet::new_unchecked(&self.rx[..plen]).rcode();
-                    if rc != Rcode::Complete {
-                        return Err(Error::Rcode(rc));
-                    }
-                    return Ok(on_match(&self.rx[..plen]));
-                }
-                Verdict::Dropped(extra) => {
-                    self.stats.dropped_by_board += 1;
-                    self.control.fw_bus_generation = extra.fw_bus_generation;
-                    return Err(Error::Dropped { flags: extra.flags });
-                }
-                Verdict::Reject(r) => self.count(r),
-            }
-        }
-    }
-
-    fn count(&mut self, r: Reject) {
-        let s = &mut self.stats;
-        match r {
-            Reject::Tl => s.rejected_tl += 1,
-            Reject::Tcode => s.rejected_tcode += 1,
-            Reject::Node => s.rejected_node += 1,
-            Reject::DestId => s.rejected_dest += 1,
-            Reject::Len => s.rejected_len += 1,
-            Reject::Peer => s.rejected_peer += 1,
-            Reject::Crc => s.rejected_crc += 1,
-            Reject::Malformed => s.rejected_malformed += 1,
-        }
-    }
-
-    fn check(
-        &self,
-        payload: &[u8],
-        peer: PeerAddr,
-        peer_ok: Option<PeerAddr>,
-        tl: u8,
-        expect: Expect,
-    ) -> Verdict {
-        if let Some(p) = peer_ok {
-            if p != peer {
-                return Verdict::Reject(Reject::Peer);
-            }
-        }
-        let Ok((pkt, extra)) = eth::split_response(payload) else {
-            return Verdict::Reject(Reject::Malformed);
-        };
-        if pkt.is_empty() {
-            // A drop notice carries no tl: accept it only from the expected peer.
-            return if peer_ok.is_some() {
-                Verdict::Dropped(extra)
-            } else {
-                Verdict::Reject(Reject::Malformed)
-            };
-        }
-        let Ok(p) = Packet::new_checked(pkt) else {
-            return Verdict::Reject(Reject::Malformed);
-        };
-        if p.tl() != tl {
-            return Verdict::Reject(Reject::Tl);
-        }
-        if p.tcode() != expect.tcode {
-            return Verdict::Reject(Reject::Tcode);
-        }
-        if let Some(n) = expect.node {
-            if node_of(p.src_id()) != n {
-                return Verdict::Reject(Reject::Node);
-            }
-        }
-        if p.dest_id() != self.src_id {
-            return Verdict::Reject(Reject::DestId);
-        }
-        let want = if expect.tcode == Tcode::BlockResponse {
-            if p.data_length() as usize != expect.len {
-                return Verdict::Reject(Reject::Len);
-            }
-            p.total_len()
-        } else {
-            20
-        };
-        if pkt.len() != want {
-            return Verdict::Reject(Reject::Len);
-        }
-        if self.crc_check == CrcMode::Full && p.verify_crc().is_err() {
-            return Verdict::Reject(Reject::Crc);
-        }
-        Verdict::Accept(extra, want)
-    }
-
-    /// Read a quadlet from `node` (63 = broadcast: the hub answers).
-    ///
-    /// # Errors
-    /// As [`Port::transact`].
-    pub fn read_quadlet(&mut self, node: u8, addr: u64) -> Result<u32> {
-        let expect = Expect {
-            tcode: Tcode::QuadResponse,
-            node: (node != BROADCAST_NODE).then_some(node),
-            len: 4,
-        };
-        self.transact(
-            Self::dest_for(node),
-            node,
-            Kind::QuadRead { offset: addr },
-            expect,
-            |p| Packet::new_unchecked(p).quadlet3(),
-        )
-    }
-
-    /// Read a quadlet sending to an explicit destination (e.g. multicast).
-    ///
-    /// # Errors
-    /// As [`Port::transact`].
-    pub fn read_quadlet_via(&mut self, dest: Dest, node: u8, addr: u64) -> Result<u32> {
-        let expect = Expect {
-            tcode: Tcode::QuadResponse,
-            node: (node != BROADCAST_NODE).then_some(node),
-            len: 4,
-        };
-        self.transact(dest, node, Kind::QuadRead { offset: addr }, expect, |p| {
-            Packet::new_unchecked(p).quadlet3()
-        })
-    }
-
-    /// Write a quadlet to `node` (no reply over Ethernet).
-    ///
-    /// # Errors
-    /// As [`Port::send_only`].
-    pub fn write_quadlet(&mut self, node: u8, addr: u64, value: u32) -> Result<()> {
-        self.send_only(
-            Self::dest_for(node),
-            node,
-            Kind::QuadWrite {
-                offset: addr,
-                data: value,
-            },
-        )
-        .map(|_| ())
-    }
-
-    /// Block-read `out.len()` bytes from `node` at `addr` into `out`.
-    ///
-    /// # Errors
-    /// [`Error::TooLarge`] beyond the transport limit; as [`Port::transact`].
-    pub fn read_block(&mut self, node: u8, addr: u64, out: &mut [u8]) -> Result<()> {
-        let max = self.transport.limits().max_read;
-        if out.len() > max {
-            return Err(Error::TooLarge {
-                len: out.len(),
-                max,
-            });
-        }
-        let len = out.len();
-        let expect = Expect {
-            tcode: Tcode::BlockResponse,
-            node: (node != BROADCAST_NODE).then_some(node),
-            len,
-        };
-        self.transact(
-            Self::dest_for(node),
-            node,
-            Kind::BlockRead {
-                offset: addr,
-                len: len as u16,
-            },
-            expect,
-            |p| out.copy_from_slice(&p[20..20 + len]),
-        )
-    }
-
-    /// Block-write `len` bytes to `dest`/`node` at `addr`, filled in place by `fill` (zero
-    /// copy: the closure writes straight into the packet buffer). No reply is awaited.
-    ///
-    /// # Errors
-    /// [`Error::TooLarge`]; wire and transport errors.
-    pub fn write_block_with(
-        &mut self,
-        dest: Dest,
-        node: u8,
-        addr: u64,
-        len: usize,
-        fill: impl FnOnce(&mut [u8]),
-    ) -> Result<()> {
-        let max = self.transport.limits().max_write;
-        if len > max {
-            return Err(Error::TooLarge { len, max });
-        }
-        let tl = self.next_tl();
-        self.control.emit(&mut self.tx[..])?;
-        let hdr = Repr::request(
-            packet::node_id(node),
-            self.src_id,
-            tl,
-            Kind::BlockWrite {
-                offset: addr,
-                data: &[],
-            },
-        );
-        let mut p = packet::emit_block_header(&mut self.tx[CONTROL_LEN..], &hdr, len)?;
-        fill(p.data_mut());
-        p.fill_crc(CrcMode::Full);
-        let n = CONTROL_LEN + p.total_len();
-        self.stats.requests += 1;
-        self.transport.send(dest, &self.tx[..n])
-    }
-
-    /// Block-write `data` to `node` at `addr`.
-    ///
-    /// # Errors
-    /// As [`Port::write_block_with`].
-    pub fn write_block(&mut self, node: u8, addr: u64, data: &[u8]) -> Result<()> {
-        self.write_block_with(Self::dest_for(node), node, addr, data.len(), |b| {
-            b.copy_from_slice(data)
-        })
-    }
-}
-
-enum Verdict {
-    Accept(Extra, usize),
-    Dropped(Extra),
-    Reject(Reject),
-}
-
-#[derive(Clone, Copy)]
-enum Reject {
-    Tl,
-    Tcode,
-    Node,
-    DestId,
-    Len,
-    Peer,
-    Crc,
-    Malformed,
+    spec.parse::<PortSpec>()?.open()
 }

@@ -6,10 +6,9 @@
 //! in-memory) are shown as 192.0.2.(100 + node) (TEST-NET-1); the host is 192.0.2.1:50000
 //! unless the peer is UDP on loopback, when it is 127.0.0.1.
 
-use super::{
-    Clock, Dest, Error, Limits, PeerAddr, Received, Result, SystemClock, Topology, Transport,
-};
+use super::{Dest, Error, Limits, PeerAddr, Received, Result, Topology, Transport};
 use crate::wire::eth::{MULTICAST_IP, UDP_PORT};
+use mts_hal::{time::UtcClock, Clock};
 use std::io::Write;
 use std::net::{Ipv4Addr, SocketAddrV4};
 use std::time::Duration;
@@ -18,7 +17,7 @@ const LINKTYPE_ETHERNET: u32 = 1;
 const HOST_PORT: u16 = 50000;
 
 /// The pcap wrapper.
-pub struct PcapWriter<T: Transport, W: Write, K: Clock = SystemClock> {
+pub struct PcapWriter<T: Transport, W: Write, K: Clock = UtcClock> {
     inner: T,
     out: W,
     clock: K,
@@ -32,7 +31,7 @@ impl<T: Transport, W: Write> PcapWriter<T, W> {
     /// # Errors
     /// [`Error::Io`] writing the header.
     pub fn new(inner: T, out: W) -> Result<Self> {
-        Self::with_clock(inner, out, SystemClock)
+        Self::with_clock(inner, out, UtcClock)
     }
 }
 

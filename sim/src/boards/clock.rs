@@ -7,7 +7,8 @@
 //!   does not pass while the host is idle, so the watchdog never trips on its own in this mode.
 
 use super::board::SimTime;
-use std::time::{Duration, Instant};
+use mts_hal::{Clock, SystemClock};
+use std::time::Duration;
 
 /// Which clock a server uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -75,38 +76,34 @@ impl LockstepClock {
     }
 }
 
-/// The clock of a running server.
+/// The time source of a running server: the workspace's monotonic [`SystemClock`]
+/// (`mts_hal`), or the lockstep clock.
 #[derive(Debug, Clone, Copy)]
-pub enum Clock {
-    /// Wall time since `start`.
-    Wall {
-        /// simulated time 0
-        start: Instant,
-    },
+pub enum RigClock {
+    /// Wall time since the server started (monotonic).
+    Wall(SystemClock),
     /// Virtual lockstep clock.
     Lockstep(LockstepClock),
 }
 
-impl Clock {
+impl RigClock {
     /// A clock of the given mode starting now (wall) or at 0 (lockstep).
     pub fn new(mode: ClockMode) -> Self {
         match mode {
-            ClockMode::Wall => Clock::Wall {
-                start: Instant::now(),
-            },
-            ClockMode::Lockstep { period } => Clock::Lockstep(LockstepClock::new(period)),
+            ClockMode::Wall => RigClock::Wall(SystemClock::new()),
+            ClockMode::Lockstep { period } => RigClock::Lockstep(LockstepClock::new(period)),
         }
     }
     /// Current simulated time.
     pub fn now(&self) -> SimTime {
         match self {
-            Clock::Wall { start } => start.elapsed(),
-            Clock::Lockstep(c) => c.now(),
+            RigClock::Wall(c) => c.now(),
+            RigClock::Lockstep(c) => c.now(),
         }
     }
     /// See [`LockstepClock::observe`]; a no-op for the wall clock.
     pub fn observe(&mut self, rt_writes: u16, all: u16) {
-        if let Clock::Lockstep(c) = self {
+        if let RigClock::Lockstep(c) = self {
             c.observe(rt_writes, all);
         }
     }

@@ -57,7 +57,7 @@ pub mod serve;
 mod sys;
 
 pub use board::{AxisFault, Board, BoardConfig, BoardKind, FpgaGen, SimTime};
-pub use clock::{Clock, ClockMode, LockstepClock};
+pub use clock::{ClockMode, LockstepClock, RigClock};
 pub use plant::{ActuatorCommand, ActuatorSense, MotorInertiaPlant, MotorParams, Plant};
 pub use rig::{Arrival, Rig, RigConfig, RigError, RigStats, Topology};
 pub use serve::{

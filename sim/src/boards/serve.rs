@@ -7,7 +7,7 @@
 //! [`ServerHandle::shutdown`] (or drop). While idle, servers advance the rig every few
 //! milliseconds so the watchdog trips on the wall clock even when no packet arrives.
 
-use super::clock::{Clock, ClockMode};
+use super::clock::{ClockMode, RigClock};
 use super::rig::{Arrival, Rig, Topology};
 use super::sys::{poll_readable, PacketSocket, PktInfoSocket};
 use dvrk_driver::transport::can::{node_of_request, request_id, response_id, IsoTp};
@@ -32,7 +32,7 @@ pub const IDLE_TICK: Duration = Duration::from_millis(2);
 #[derive(Debug)]
 pub struct Sim {
     rig: Rig,
-    clock: Clock,
+    clock: RigClock,
 }
 
 impl Sim {
@@ -40,7 +40,7 @@ impl Sim {
     pub fn new(rig: Rig, mode: ClockMode) -> Self {
         Self {
             rig,
-            clock: Clock::new(mode),
+            clock: RigClock::new(mode),
         }
     }
     /// Handle one request payload at the clock's current time (see [`Rig::handle`]); the
@@ -53,7 +53,7 @@ impl Sim {
     /// boards), so a run does not depend on how the server threads are scheduled.
     pub fn handle(&mut self, arrival: Arrival, payload: &[u8]) -> Option<&[u8]> {
         let now = match self.clock {
-            Clock::Lockstep(_) if !samples(payload) => self.rig.time(),
+            RigClock::Lockstep(_) if !samples(payload) => self.rig.time(),
             _ => self.clock.now(),
         };
         let n = self.rig.handle(arrival, payload, now).map(|r| r.len());
@@ -65,7 +65,7 @@ impl Sim {
     /// watchdog trips on the wall clock). A no-op on the lockstep clock, where only the host's
     /// reads move the rig (see [`Sim::handle`]).
     pub fn tick(&mut self) {
-        if let Clock::Wall { .. } = self.clock {
+        if let RigClock::Wall(_) = self.clock {
             let now = self.clock.now();
             self.rig.advance(now);
         }
@@ -79,7 +79,7 @@ impl Sim {
         &mut self.rig
     }
     /// The clock.
-    pub fn clock(&self) -> &Clock {
+    pub fn clock(&self) -> &RigClock {
         &self.clock
     }
 }
@@ -171,6 +171,25 @@ impl ServerHandle {
     /// One-line notes about facilities that were not available (e.g. no multicast route).
     pub fn notes(&self) -> &[String] {
         &self.notes
+    }
+    /// Real-time HIL: ask for the real-time scheduling class (SCHED_FIFO `priority`) for the
+    /// serving threads, as a board's FPGA is never descheduled: a starved server thread would
+    /// trip the simulated watchdog with the host's writes waiting in its socket. Returns what
+    /// the system refused (`None`: every thread got it).
+    pub fn set_realtime_priority(&self, priority: i32) -> Option<String> {
+        use std::os::unix::thread::JoinHandleExt;
+        let refused: Vec<String> = self
+            .threads
+            .iter()
+            .filter_map(|t| {
+                dvrk_driver::arm::psm::set_thread_fifo(t.as_pthread_t(), priority)
+                    .err()
+                    .map(|e| e.to_string())
+            })
+            .collect();
+        refused
+            .first()
+            .map(|e| format!("board server SCHED_FIFO {priority}: {e}"))
     }
     /// Stop and join the serving threads.
     pub fn shutdown(mut self) {

@@ -45,6 +45,19 @@ pub struct RunArgs {
     /// at 1.5 kHz, the task at its control period, the simulated boards on the wall clock.
     #[arg(long)]
     pub real_time: bool,
+    /// The driver's port to the simulated boards, in the dVRK's syntax: `udp` (Ethernet-only,
+    /// the default) or `udpfw` (the FireWire bridge: Ethernet to the hub board, which forwards
+    /// to the others); an address after the colon is ignored (each trial's rig has its own).
+    #[arg(long, default_value = "udp")]
+    pub port: String,
+    /// Faults injected on the driver's port, per packet: e.g.
+    /// `loss=0.01,dup=0.001,reorder=0.001,delay=2ms@0.01,flip=1e-5` (seeded by the trial).
+    #[arg(long)]
+    pub faults: Option<String>,
+    /// Capture the driver's port to this pcap file (Wireshark; one file per trial when there
+    /// are several: NAME-k.pcap).
+    #[arg(long)]
+    pub pcap: Option<PathBuf>,
     /// Perception.
     #[arg(long, value_enum, default_value_t = PerceptionBackend::Tracker)]
     pub perception: PerceptionBackend,
@@ -133,6 +146,9 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         pitch: args.pitch_mm * 1e-3,
         arms: args.arms,
         real_time: args.real_time,
+        port: args.port.parse().map_err(|e: String| anyhow::anyhow!(e))?,
+        faults: args.faults.clone(),
+        pcap: args.pcap.clone(),
         perception: args.perception,
         planner: args.planner,
         jobs,

@@ -1,9 +1,13 @@
-//! The dVRK-driver arm backend of the main job: two PSMs driven by `dvrk_driver::arm` over UDP
-//! loopback to simulated Rev 9 QLA boards whose registers are driven by the PSM plant.
+//! The dVRK-driver arm backend of the main job: two PSMs driven by `dvrk_driver::arm` over a
+//! real transport (UDP loopback by default) to simulated Rev 9 QLA boards whose registers are
+//! driven by the PSM plant.
 //!
 //! [`DriverLab::start`] builds the rig of the report's set-up (PSM1 on boards 6 and 7, PSM2 on
-//! boards 8 and 9, Ethernet-only, addressed at `base + id` as on a real rig and served by one
-//! wildcard socket on a port of the rig's own, [`udp_port`]), attaches a
+//! boards 8 and 9; Ethernet-only, addressed at `base + id` as on a real rig and served by one
+//! wildcard socket on a port of the rig's own, [`udp_port`]; or, with [`LabPort::UdpBridge`],
+//! the FireWire bridge: the host talks to the hub board at `base`, which forwards to the others
+//! by node id), wraps the host's transport in the fault injector and the pcap writer when asked
+//! ([`LabSpec::faults`], [`LabSpec::pcap`]), attaches a
 //! [`PsmPlant`](crate::plant::PsmPlant) to each arm's channels, starts the driver's IO loop
 //! (`IoPort`) on the gated lockstep clock, powers, biases and homes both arms and moves each
 //! tool tip to where the task starts. The state machine then drives the two [`Psm`]s through
@@ -20,15 +24,21 @@ use crate::boards::{
     UdpMode,
 };
 use crate::plant::{attach_psm, PlantHandle, PsmPlantConfig, PSM_ACTUATORS};
-use dvrk_driver::arm::link::UdpLink;
 use dvrk_driver::arm::psm::{IoPort, LoopOptions, PortClock, Psm, StartError};
 use dvrk_driver::arm::ArmConfig;
+use dvrk_driver::board::port::Port;
+use dvrk_driver::transport::fault::{FaultConfig, FaultHandle, FaultInjector, FaultStats};
+use dvrk_driver::transport::pcap::PcapWriter;
+use dvrk_driver::transport::udp::UdpTransport;
+use dvrk_driver::transport::{self, Transport};
 use mts_hal::{Arm, Clock, Gripper, HalError, OperatingState, StateCommand};
 use nalgebra::Isometry3;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use std::net::Ipv4Addr;
+use std::path::PathBuf;
+use std::sync::{Arc, OnceLock};
 use std::time::Duration;
 
 /// Board ids of each arm (PSM1: 6, 7; PSM2: 8, 9), as in the lab's set-up.
@@ -58,6 +68,9 @@ pub enum DriverLabError {
     /// The driver's IO loop refused its configuration.
     #[error("IO loop: {0}")]
     Start(#[from] StartError),
+    /// The host transport could not be opened (pcap file, socket).
+    #[error("transport: {0}")]
+    Transport(#[from] transport::Error),
     /// An arm did not reach a state during the set-up.
     #[error("{arm}: {what} not reached within {budget_s} s simulated (state {state:?})")]
     NotReached {
@@ -119,9 +132,104 @@ pub fn udp_port(base: Ipv4Addr) -> u16 {
     56_000 + ((o[1] as u32 * 256 + o[2] as u32) % 9_000) as u16
 }
 
+/// How the host reaches the simulated boards (the dVRK's port kinds that a lab on one machine
+/// can serve).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub enum LabPort {
+    /// `udp`: Ethernet-only, board *n* at base + n.
+    #[default]
+    Udp,
+    /// `udpfw`: the FireWire bridge: Ethernet to the hub board at base, which forwards to the
+    /// others over (simulated) FireWire by node id.
+    UdpBridge,
+}
+
+impl std::str::FromStr for LabPort {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.split(':').next().unwrap_or("") {
+            "udp" => Ok(Self::Udp),
+            "udpfw" => Ok(Self::UdpBridge),
+            other => Err(format!(
+                "--port {other:?}: the simulated rig serves udp (Ethernet-only) or udpfw (the \
+                 FireWire bridge); raw Ethernet (eth:) needs an interface pair: see \
+                 `mts-sim boards --port`"
+            )),
+        }
+    }
+}
+
+/// A clock handed to the fault injector before the IO loop (whose clock it is) exists.
+#[derive(Clone, Default)]
+struct LateClock(Arc<OnceLock<PortClock>>);
+
+impl Clock for LateClock {
+    fn now(&self) -> Duration {
+        self.0.get().map_or(Duration::ZERO, |c| c.now())
+    }
+    fn sleep_until(&self, deadline: Duration) {
+        if let Some(c) = self.0.get() {
+            c.sleep_until(deadline);
+        }
+    }
+}
+
+/// The IO loop's health over a trial, for the report.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct IoReport {
+    /// The host transport as the driver describes it (e.g. `fault(pcap(udp:…))`).
+    pub transport: String,
+    /// IO cycles run.
+    pub cycles: u64,
+    /// Wall clock: cycles whose work ended after the next deadline.
+    pub missed_deadlines: u64,
+    /// Cycles with at least one failed board read.
+    pub failed_cycles: u64,
+    /// Wall clock: 99th-percentile start lateness, s.
+    pub jitter_p99: f64,
+    /// What the board layer counted (retries, rejected and stale answers, watchdog events, …).
+    pub health: dvrk_driver::arm::psm::IoHealth,
+    /// Faults injected (zero without `--faults`).
+    pub injected: InjectedFaults,
+    /// What the IO thread could not get of the real-time mode (priority, locked memory).
+    pub realtime_note: Option<String>,
+}
+
+/// [`FaultStats`] for the report.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct InjectedFaults {
+    /// Requests dropped.
+    pub dropped_tx: u64,
+    /// Answers dropped.
+    pub dropped_rx: u64,
+    /// Answers duplicated.
+    pub duplicated: u64,
+    /// Answers reordered.
+    pub reordered: u64,
+    /// Answers delayed.
+    pub delayed: u64,
+    /// Payloads with a flipped bit (either direction).
+    pub corrupted: u64,
+}
+
+impl From<FaultStats> for InjectedFaults {
+    fn from(f: FaultStats) -> Self {
+        Self {
+            dropped_tx: f.dropped_tx,
+            dropped_rx: f.dropped_rx,
+            duplicated: f.duplicated,
+            reordered: f.reordered,
+            delayed: f.delayed,
+            corrupted: f.corrupted_tx + f.corrupted_rx,
+        }
+    }
+}
+
 /// Two simulated PSMs behind the dVRK driver. Dropping it stops the IO loop, then the servers.
 pub struct DriverLab {
     port: Option<IoPort>,
+    faults: Option<FaultHandle>,
+    server_note: Option<String>,
     server: Option<ServerHandle>,
     plants: [PlantHandle; 2],
     arms: Vec<Psm>,
@@ -154,6 +262,12 @@ pub struct LabSpec {
     pub speed: f64,
     /// Boards and IO loop on the wall clock (1.5 kHz) instead of the gated lockstep clock.
     pub real_time: bool,
+    /// How the host reaches the boards.
+    pub port: LabPort,
+    /// Faults injected between the driver and the boards (`None`: none).
+    pub faults: Option<FaultConfig>,
+    /// Capture every packet of the arms' port to this pcap file.
+    pub pcap: Option<PathBuf>,
 }
 
 impl DriverLab {
@@ -171,6 +285,9 @@ impl DriverLab {
             jaws,
             speed,
             real_time,
+            port: lab_port,
+            faults,
+            pcap,
         } = spec.clone();
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7073_6d5f_6f66_6673);
         let cfgs: Vec<ArmConfig> = names
@@ -184,7 +301,11 @@ impl DriverLab {
             .flat_map(|&(a, b)| [a, b])
             .map(|id| BoardConfig::new(id, BoardKind::Qla))
             .collect();
-        let mut rig = Rig::new(RigConfig::ethernet_only(board_cfgs))?;
+        let rig_cfg = match lab_port {
+            LabPort::Udp => RigConfig::ethernet_only(board_cfgs),
+            LabPort::UdpBridge => RigConfig::bridge(board_cfgs),
+        };
+        let mut rig = Rig::new(rig_cfg)?;
         let mut plant = |k: usize, rng: &mut ChaCha8Rng| {
             let cfg = PsmPlantConfig {
                 joint_offsets: joint_offsets(rng, kinematic_error),
@@ -198,8 +319,14 @@ impl DriverLab {
             attach_psm(&mut rig, &cfgs[k], cfg)
         };
         let plants = [plant(0, &mut rng)?, plant(1, &mut rng)?];
-        let (board_clock, loop_clock) = if real_time {
-            (ClockMode::Wall, LoopOptions::wall())
+        let (board_clock, mut loop_clock) = if real_time {
+            (
+                ClockMode::Wall,
+                LoopOptions {
+                    realtime: true,
+                    ..LoopOptions::wall()
+                },
+            )
         } else {
             (
                 ClockMode::Lockstep {
@@ -219,10 +346,49 @@ impl DriverLab {
             mode: UdpMode::LibraryCompatible,
         };
         let server = boards::serve_udp(&sim, ucfg).map_err(udp)?;
-        let link = UdpLink::new(base, ucfg.port).map_err(udp)?;
-        let (port, arms) = IoPort::start(Box::new(link), cfgs, loop_clock)?;
+        // real time: the simulated boards must not be descheduled longer than their watchdog
+        // (a real FPGA never is), nor the IO loop (which asks for itself)
+        let server_note = if real_time {
+            server.set_realtime_priority(dvrk_driver::arm::psm::IO_THREAD_PRIORITY)
+        } else {
+            None
+        };
+        let host = UdpTransport::new(base, ucfg.port).map_err(|e| match e {
+            transport::Error::Io { source, .. } => DriverLabError::Udp {
+                base,
+                error: source,
+            },
+            e => DriverLabError::Transport(e),
+        })?;
+        if lab_port == LabPort::UdpBridge {
+            loop_clock.topology = Some(transport::Topology::Bridge { hub: None });
+        }
+        // the wire (pcap) innermost, then the faults: the capture shows what really travelled
+        let mut t: Box<dyn Transport + Send> = Box::new(host);
+        if let Some(path) = &pcap {
+            let f = std::fs::File::create(path).map_err(|source| transport::Error::Io {
+                op: "create pcap file",
+                source,
+            })?;
+            t = Box::new(PcapWriter::new(t, std::io::BufWriter::new(f))?);
+        }
+        let late = LateClock::default();
+        let mut fault_handle = None;
+        if let Some(cfg) = faults.filter(|f| !f.is_none()) {
+            let cfg = FaultConfig {
+                seed: cfg.seed ^ seed,
+                ..cfg
+            };
+            let inj = FaultInjector::with_clock(t, cfg, late.clone());
+            fault_handle = Some(inj.handle());
+            t = Box::new(inj);
+        }
+        let (port, arms) = IoPort::start(Port::new(t), cfgs, loop_clock)?;
         let clock = port.clock();
+        let _ = late.0.set(clock.clone());
         let mut lab = Self {
+            server_note,
+            faults: fault_handle,
             port: Some(port),
             server: Some(server),
             plants,
@@ -339,6 +505,43 @@ impl DriverLab {
     /// The IO loop's (lockstep) clock: the task's clock on this backend.
     pub fn clock(&self) -> PortClock {
         self.clock.clone()
+    }
+
+    /// The IO loop's health so far (or at its stop).
+    pub fn io_report(&self) -> IoReport {
+        let Some(p) = &self.port else {
+            return IoReport::default();
+        };
+        let (stats, transport, note) = (p.stats(), p.transport().to_string(), p.realtime_note());
+        IoReport {
+            transport,
+            cycles: stats.cycles,
+            missed_deadlines: stats.missed_deadlines,
+            failed_cycles: stats.failed_cycles,
+            jitter_p99: stats.jitter_p99,
+            health: stats.io,
+            injected: self
+                .faults
+                .as_ref()
+                .map(|f| f.stats().into())
+                .unwrap_or_default(),
+            realtime_note: match (note, &self.server_note) {
+                (Some(a), Some(b)) => Some(format!("{a}; {b}")),
+                (a, b) => a.or_else(|| b.clone()),
+            },
+        }
+    }
+
+    /// Change the injected faults while the task runs (a lab started without faults has no
+    /// injector: `false`).
+    pub fn set_faults(&self, cfg: FaultConfig) -> bool {
+        match &self.faults {
+            Some(f) => {
+                f.set_config(cfg);
+                true
+            }
+            None => false,
+        }
     }
 
     /// Arm `i`'s true tool tip in its base frame and true jaw angle, from the plant.

@@ -1,7 +1,7 @@
 //! One trial of the four-throw task, and many of them.
 
 use super::bridge::SceneBridge;
-use super::driver::{DriverLab, DriverLabError, LabSpec};
+use super::driver::{DriverLab, DriverLabError, IoReport, LabPort, LabSpec};
 use super::jaw_sensor::{JawContactHandle, JawContactSensor};
 use crate::render::{self, SharedScene, SimStereoCamera, StereoRig};
 use crate::world::{self, ArmInput, ThrowTarget, World, WorldConfig};
@@ -74,6 +74,16 @@ pub struct RunOptions {
     pub arms: ArmBackend,
     /// Wall clock in real time instead of lockstep (driver arms only).
     pub real_time: bool,
+    /// How the driver reaches the simulated boards (driver arms only).
+    #[serde(default)]
+    pub port: LabPort,
+    /// Faults injected on the driver's port (`--faults`, e.g. `loss=0.01,delay=2ms@0.01`;
+    /// driver arms only).
+    #[serde(default)]
+    pub faults: Option<String>,
+    /// Capture the driver's port to this pcap file (trial *k* of several: `NAME-k.pcap`).
+    #[serde(default)]
+    pub pcap: Option<std::path::PathBuf>,
     /// Perception.
     pub perception: PerceptionBackend,
     /// Planner.
@@ -118,6 +128,9 @@ impl Default for RunOptions {
             depth: 3e-3,
             arms: ArmBackend::Driver,
             real_time: false,
+            port: LabPort::Udp,
+            faults: None,
+            pcap: None,
             perception: PerceptionBackend::Tracker,
             planner: PlannerBackend::Scp,
             jobs: 1,
@@ -166,6 +179,18 @@ impl RunOptions {
         positive("pitch", self.pitch)?;
         positive("width", self.width)?;
         positive("depth", self.depth)?;
+        if let Some(f) = &self.faults {
+            if let Err(e) = f.parse::<dvrk_driver::transport::fault::FaultConfig>() {
+                return bad("faults", e.to_string());
+            }
+        }
+        let port_opts = self.faults.is_some() || self.pcap.is_some() || self.port != LabPort::Udp;
+        if port_opts && self.arms != ArmBackend::Driver {
+            return bad(
+                "faults",
+                "--port, --faults and --pcap act on the driver's port: use the driver arms".into(),
+            );
+        }
         if self.real_time && self.arms != ArmBackend::Driver {
             return bad(
                 "real_time",
@@ -304,6 +329,10 @@ pub struct TrialResult {
     pub frames: u64,
     /// Every accepted needle estimate against the truth (empty in open loop).
     pub perception: Vec<PerceptionSample>,
+    /// The driver's IO loop over the trial (driver arms): cycles, missed deadlines, retries,
+    /// rejected and stale answers, watchdog events, faults injected.
+    #[serde(default)]
+    pub io: Option<IoReport>,
 }
 
 /// The error belief's prior for a noise level `(m, rad)`: the level, at least 0.1 mm / 0.1°.
@@ -480,6 +509,17 @@ pub fn run_trial_observed(
                 jaws: jaws0,
                 speed: opts.speed,
                 real_time: opts.real_time,
+                port: opts.port,
+                faults: match &opts.faults {
+                    Some(f) => Some(f.parse().map_err(
+                        |e: dvrk_driver::transport::fault::FaultSpecError| RunError::Option {
+                            field: "faults",
+                            reason: e.to_string(),
+                        },
+                    )?),
+                    None => None,
+                },
+                pcap: opts.pcap.as_ref().map(|p| pcap_path(p, trial, opts.trials)),
             };
             let mut lab = DriverLab::start_free(&spec, trial)?;
             let mut arms = lab.take_arms().into_iter();
@@ -717,7 +757,25 @@ pub fn run_trial_observed(
         wall_time: wall.elapsed().as_secs_f64(),
         frames: task.camera_mut().frames_captured(),
         perception: samples,
+        io: lab.as_ref().map(|l| l.io_report()),
     })
+}
+
+/// The capture file of trial `trial` of `trials`: `path` itself for one trial, else
+/// `STEM-(trial+1).EXT`.
+fn pcap_path(path: &std::path::Path, trial: usize, trials: usize) -> std::path::PathBuf {
+    if trials <= 1 {
+        return path.to_path_buf();
+    }
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "capture".into());
+    let ext = path
+        .extension()
+        .map(|e| e.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "pcap".into());
+    path.with_file_name(format!("{stem}-{}.{ext}", trial + 1))
 }
 
 /// Runs `opts.trials` trials on `opts.jobs` threads, calling `progress` after each.
