@@ -46,6 +46,47 @@ pub enum PlanError {
         /// Entry–exit distance, m.
         chord: f64,
     },
+    /// Proven: the entry and exit are farther apart than any catalogue needle's usable length
+    /// (its length minus the two grips; with `γ = 0` the chord of that arc) can span.
+    #[error(
+        "field `{field}`: entry and exit are {chord} m apart; no catalogue needle spans that \
+         (at most {span} m: {why})"
+    )]
+    BiteTooWide {
+        /// The input field at fault.
+        field: &'static str,
+        /// Entry–exit distance, m.
+        chord: f64,
+        /// Largest entry–exit distance any catalogue needle can join, m.
+        span: f64,
+        /// How `span` follows.
+        why: String,
+    },
+    /// Proven: a convex obstacle covers every path from the entry to the exit that a catalogue
+    /// needle is long enough for (a certificate: see [`crate::certificate`]).
+    #[error("field `{field}`: throw {throw}: {reason}")]
+    ObstacleCoversBite {
+        /// The obstacle, e.g. `obstacles[1]`.
+        field: String,
+        /// Throw index along the wound.
+        throw: usize,
+        /// What covers what.
+        reason: String,
+    },
+    /// The planner found no plan and has no proof that none exists: what it tried, and the
+    /// worst constraint violations of the best trajectory.
+    #[error(
+        "not converged: no plan satisfies every constraint after {} attempt(s) ({}); best \
+         trajectory's worst violations {violations:?}",
+        tried.len(),
+        tried.join("; ")
+    )]
+    NotConverged {
+        /// The attempts, in order (what was changed, how it ended).
+        tried: Vec<String>,
+        /// Worst violation of each constraint group of the best trajectory found.
+        violations: Violations,
+    },
     /// The optimisation ended without a plan that satisfies every constraint.
     #[error("no plan: solver ended with {status:?}; worst violations {violations:?}")]
     NoPlan {

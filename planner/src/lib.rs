@@ -28,30 +28,26 @@
 //! * A wound: [`plan_wound`]`(&WoundSpec, &Settings) -> Result<MultiThrowPlan, PlanError>`.
 //! * Rolling horizon: [`replan_from`]`(&ThrowPlan, step, &measured_tip_pose, &Settings)`.
 //! * Settings: [`Settings::default`] or [`Settings::builder`]`()...build()?` (validated).
-//! * Wound JSON: [`WoundSpec::from_json`] (errors name the field path, e.g. `spline[1][2]`).
+//! * Wound JSON: [`WoundSpec::from_json`] (errors name the field path, e.g. `spline[1][2]`);
+//!   the format: [`wound`]; obstacles and the tissue surface: [`scene`].
 //! * Independent check of any plan: [`verify_plan`]`(&plan, samples_per_step) -> Violations`.
 //! * Results carry a [`PlanStatus`] and [`SolveStats`] (iterations, QP solves, time, worst
-//!   violation per constraint group); a throw without a plan is [`PlanError::NoPlan`].
+//!   violation per constraint group). A throw without a plan is refused with a proof
+//!   ([`certificate`]: [`PlanError::BiteTooWide`], [`PlanError::DepthUnreachable`],
+//!   [`PlanError::ObstacleCoversBite`]) or as [`PlanError::NotConverged`] listing what was
+//!   tried ([`strategy`]).
 //!
 //! ```
 //! use needle_planner::{plan_wound, PoseSpec, Settings, WoundSpec};
 //! // a straight 6 mm wound along y, 2 mm deep and 2 mm wide; bites 8 mm across it
-//! let wound = WoundSpec {
-//!     spline: vec![[0.0, 0.0, 0.0], [0.0, 0.006, 0.0]],
-//!     depth: 0.002,
-//!     width: 0.002,
-//!     pitch: 0.003,
-//!     entry: PoseSpec { position: [-0.004, 0.0, 0.0], tangent: [0.0, 0.0, -1.0], plane_normal: [0.0, -1.0, 0.0] },
-//!     exit: PoseSpec { position: [0.004, 0.0, 0.0], tangent: [0.0, 0.0, 1.0], plane_normal: [0.0, -1.0, 0.0] },
-//!     surface_normal: [0.0, 0.0, 1.0],
-//!     grip_length: 0.003,
-//!     safety_margin: 0.0005,
-//!     gamma0: None,
-//!     catalogue: None,
-//!     orthogonal_exit: false,
-//!     free_entry_angle: false,
-//!     previous_throw_obstacle: true,
-//! };
+//! let wound = WoundSpec::new(
+//!     vec![[0.0, 0.0, 0.0], [0.0, 0.006, 0.0]],
+//!     0.002, // depth
+//!     0.002, // width
+//!     0.003, // pitch
+//!     PoseSpec { position: [-0.004, 0.0, 0.0], tangent: [0.0, 0.0, -1.0], plane_normal: [0.0, -1.0, 0.0] },
+//!     PoseSpec { position: [0.004, 0.0, 0.0], tangent: [0.0, 0.0, 1.0], plane_normal: [0.0, -1.0, 0.0] },
+//! );
 //! let plan = plan_wound(&wound, &Settings::default()).unwrap();
 //! assert_eq!(plan.throws.len(), 3);
 //! for t in &plan.throws {
@@ -63,14 +59,18 @@
 //!          plan.throws[0].needle_choice.as_ref().unwrap().reason);
 //! ```
 
+pub mod certificate;
 pub mod error;
+pub mod families;
 /// SO(3)/SE(3) tools (from `mts-hal`, shared with the state machine).
 pub use mts_hal::lie;
 pub mod needle;
 pub mod output;
 pub mod plan;
 pub mod problem;
+pub mod scene;
 mod scp;
+pub mod strategy;
 pub mod verify;
 pub mod wound;
 pub mod zones;
@@ -83,7 +83,11 @@ pub use problem::{
     SettingsBuilder, SolveStats, ThrowPlan, ThrowSpec, Violations,
 };
 pub use verify::verify_plan;
-pub use wound::{plan_wound, throw_specs, MultiThrowPlan, PoseSpec, WoundSpec, WoundSpline};
+pub use scene::{ObstacleSpec, Surface, SurfaceSpec};
+pub use wound::{
+    plan_wound, throw_specs, GammaSpec, MultiThrowPlan, PoseSpec, ThrowOrientation,
+    ToleranceSpec, WoundSpec, WoundSpline,
+};
 pub use zones::StayOutZone;
 
 use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};

@@ -10,6 +10,7 @@ use crate::problem::{
     ThrowSpec,
 };
 use crate::scp::{self, NeedleBounds, SolveOutcome, Trajectory};
+use crate::strategy::{solve_hard, Effort};
 
 /// Plans one throw.
 ///
@@ -20,7 +21,8 @@ use crate::scp::{self, NeedleBounds, SolveOutcome, Trajectory};
 ///
 /// # Errors
 /// [`PlanError::InvalidInput`] / [`PlanError::InvalidSettings`] for bad input,
-/// [`PlanError::NoPlan`] when no trajectory satisfies every constraint,
+/// [`PlanError::NotConverged`] when no trajectory satisfying every constraint was found,
+/// with what was tried (see [`crate::strategy`]),
 /// [`PlanError::Solver`] if the convex solver cannot be set up.
 ///
 /// # Example
@@ -35,7 +37,7 @@ use crate::scp::{self, NeedleBounds, SolveOutcome, Trajectory};
 /// println!("{} needle, path {:.1} mm", plan.needle.length(), plan.trajectory_length * 1e3);
 /// ```
 pub fn plan_throw(spec: &ThrowSpec, settings: &Settings) -> Result<ThrowPlan, PlanError> {
-    plan_inner(spec, settings, None)
+    plan_inner(spec, settings, None, Effort::Full)
 }
 
 /// Plans one throw warm-started from `previous` (e.g. the previous throw of a wound), moved
@@ -48,9 +50,19 @@ pub fn plan_throw_warm(
     settings: &Settings,
     previous: &ThrowPlan,
 ) -> Result<ThrowPlan, PlanError> {
+    plan_warm(spec, settings, previous, Effort::Full)
+}
+
+/// [`plan_throw_warm`] tried as hard as `effort` says.
+pub(crate) fn plan_warm(
+    spec: &ThrowSpec,
+    settings: &Settings,
+    previous: &ThrowPlan,
+    effort: Effort,
+) -> Result<ThrowPlan, PlanError> {
     let m = spec.entry * previous.spec.entry.inverse();
     let init = trajectory_of(previous).moved(&m);
-    plan_inner(spec, settings, Some(&init))
+    plan_inner(spec, settings, Some(&init), effort)
 }
 
 pub(crate) fn trajectory_of(p: &ThrowPlan) -> Trajectory {
@@ -119,29 +131,168 @@ fn to_plan(
         stats: out.stats,
         start_step,
         spec: spec.clone(),
+        notes: Vec::new(),
     }
 }
 
-fn no_plan(out: &SolveOutcome) -> PlanError {
-    PlanError::NoPlan {
-        status: out.status,
+/// [`scp::solve`], re-solved (warm, at most 3 times) while a γ ramp given in metres was
+/// evaluated at a step length other than the plan's: the returned bounds are the schedule's at
+/// the plan's own step length (to 1e-9 relative), or the outcome is not converged.
+fn solve_consistent(
+    spec: &ThrowSpec,
+    settings: &Settings,
+    nb: &NeedleBounds,
+    init: Option<&Trajectory>,
+) -> Result<SolveOutcome, PlanError> {
+    let mut out = scp::solve(spec, settings, nb, init)?;
+    if !spec.gamma.depends_on_step_length() {
+        return Ok(out);
+    }
+    for _ in 0..3 {
+        let truth = spec.gamma.bounds_for(out.gamma.len(), out.traj.delta);
+        let over = out
+            .gamma
+            .iter()
+            .zip(&truth)
+            .zip(&out.traj.dev)
+            .any(|((used, true_b), g)| {
+                used > true_b && g[0].hypot(g[1]) > true_b + 1e-9 * true_b.max(1.0)
+            });
+        if !over {
+            return Ok(out);
+        }
+        let again = scp::solve(spec, settings, nb, Some(&out.traj))?;
+        out = again;
+    }
+    let truth = spec.gamma.bounds_for(out.gamma.len(), out.traj.delta);
+    if out
+        .gamma
+        .iter()
+        .zip(&truth)
+        .zip(&out.traj.dev)
+        .any(|((used, t), g)| used > t && g[0].hypot(g[1]) > t + 1e-9 * t.max(1.0))
+    {
+        out.status = PlanStatus::MaxIterations;
+    }
+    Ok(out)
+}
+
+/// One solve tried as hard as `effort` says (see [`crate::strategy`]).
+fn solve_tried(
+    spec: &ThrowSpec,
+    settings: &Settings,
+    nb: &NeedleBounds,
+    init: Option<&Trajectory>,
+    effort: Effort,
+    log: &mut Vec<String>,
+) -> Result<SolveOutcome, PlanError> {
+    solve_hard(spec, settings, nb, init, effort, log, solve_consistent)
+}
+
+/// The refusal after `log`'s attempts, with the best trajectory's violations.
+fn not_converged(log: Vec<String>, out: &SolveOutcome) -> PlanError {
+    PlanError::NotConverged {
+        tried: log,
         violations: out.stats.violations,
     }
 }
 
-fn plan_inner(
+/// Plans one throw: the asked-for γ schedule and then each fallback with one attempt each,
+/// then (with [`Effort::Full`]) each again with the rest of the ladder.
+pub(crate) fn plan_inner(
     spec: &ThrowSpec,
     settings: &Settings,
     init: Option<&Trajectory>,
+    effort: Effort,
 ) -> Result<ThrowPlan, PlanError> {
     spec.validate()?;
     settings.validate()?;
+    let schedules: Vec<GammaSchedule> = std::iter::once(spec.gamma.clone())
+        .chain(spec.gamma_fallbacks.iter().cloned())
+        .collect();
+    let phases: &[Effort] = match effort {
+        Effort::Single => &[Effort::Single],
+        _ => &[Effort::Single, Effort::Rest],
+    };
+    let mut log = Vec::new();
+    let mut best = None;
+    for &phase in phases {
+        for (k, g) in schedules.iter().enumerate() {
+            let mut s = spec.clone();
+            s.gamma = g.clone();
+            s.gamma_fallbacks.clear();
+            let what = if schedules.len() > 1 {
+                format!("gamma {}: ", schedule_name(g))
+            } else {
+                String::new()
+            };
+            let mut sub = Vec::new();
+            match plan_one(&s, settings, init, phase, &mut sub) {
+                Ok(mut plan) => {
+                    if k > 0 {
+                        plan.notes.push(format!(
+                            "the asked-for gamma schedule ({}) has no plan; planned with the \
+                             steered fallback {}",
+                            schedule_name(&spec.gamma),
+                            schedule_name(g)
+                        ));
+                    }
+                    return Ok(plan);
+                }
+                Err(PlanError::NotConverged { tried, violations }) => {
+                    log.extend(tried.into_iter().map(|t| format!("{what}{t}")));
+                    let worse = best
+                        .as_ref()
+                        .is_none_or(|b: &crate::problem::Violations| violations.max() < b.max());
+                    if worse {
+                        best = Some(violations);
+                    }
+                }
+                Err(e) => return Err(e),
+            }
+        }
+    }
+    Err(PlanError::NotConverged {
+        tried: log,
+        violations: best.unwrap_or_default(),
+    })
+}
+
+/// A γ schedule as people read it.
+pub(crate) fn schedule_name(g: &GammaSchedule) -> String {
+    match g {
+        GammaSchedule::Zero => "0 (the natural arc)".into(),
+        GammaSchedule::Linear { initial } => format!("linear from {initial:.0} 1/m to 0"),
+        GammaSchedule::Ramp {
+            start,
+            end,
+            ramp_length,
+        } => match ramp_length {
+            Some(r) => format!(
+                "from {start:.0} to {end:.0} 1/m over {:.1} mm of path",
+                r * 1e3
+            ),
+            None => format!("linear from {start:.0} to {end:.0} 1/m"),
+        },
+        GammaSchedule::Custom(v) => format!("custom ({} values)", v.len()),
+    }
+}
+
+/// One γ schedule, one needle model, tried as hard as `effort` says.
+fn plan_one(
+    spec: &ThrowSpec,
+    settings: &Settings,
+    init: Option<&Trajectory>,
+    effort: Effort,
+    log: &mut Vec<String>,
+) -> Result<ThrowPlan, PlanError> {
     let nb = bounds_of(&spec.needle);
+    let mut log = std::mem::take(log);
     match &spec.needle {
         NeedleModel::Continuous { arc_fraction, .. } => {
-            let out = scp::solve(spec, settings, &nb, init)?;
+            let out = solve_tried(spec, settings, &nb, init, effort, &mut log)?;
             if out.status != PlanStatus::Converged {
-                return Err(no_plan(&out));
+                return Err(not_converged(log, &out));
             }
             let needle = NeedleSpec {
                 radius: 1.0 / out.traj.kappa,
@@ -150,33 +301,48 @@ fn plan_inner(
             Ok(to_plan(spec, out, needle, None, 0))
         }
         NeedleModel::Fixed(n) => {
-            let out = scp::solve(spec, settings, &nb, init)?;
+            let out = solve_tried(spec, settings, &nb, init, effort, &mut log)?;
             if out.status != PlanStatus::Converged {
-                return Err(no_plan(&out));
+                return Err(not_converged(log, &out));
             }
             Ok(to_plan(spec, out, *n, None, 0))
         }
         NeedleModel::Catalogue(cat) => {
-            // warm start: if the initial trajectory already fits a catalogue needle, try that
-            // needle first (multi-throw plans keep one needle).
-            let cont = scp::solve(spec, settings, &nb, init)?;
+            // the curvature optimised over the catalogue's radius range first
+            let cont = solve_tried(spec, settings, &nb, init, effort, &mut log)?;
             if cont.status != PlanStatus::Converged {
-                return Err(no_plan(&cont));
+                return Err(not_converged(log, &cont));
             }
             let r_opt = 1.0 / cont.traj.kappa;
             let tl = cont.traj.dev.len() as f64 * cont.traj.delta;
             let required = tl + 2.0 * spec.grip_length + spec.inserted_length;
             let cands = catalogue_candidates(cat, r_opt, required);
             let mut tried = Vec::new();
-            let mut last = None;
-            for n in cands.into_iter().take(6) {
+            let mut last: Option<SolveOutcome> = None;
+            // every long-enough needle once (closest curvature first, at most 12), then the
+            // two closest again with the whole ladder
+            let first_pass = cands.iter().take(12).map(|n| (*n, Effort::Single));
+            let second_pass = cands.iter().take(2).map(|n| (*n, Effort::Full));
+            let passes: Vec<(NeedleSpec, Effort)> = if effort != Effort::Single {
+                first_pass.chain(second_pass).collect()
+            } else {
+                first_pass.take(6).collect()
+            };
+            for (n, eff) in passes {
                 let mut fixed = spec.clone();
                 fixed.needle = NeedleModel::Fixed(n);
-                let out = scp::solve(
+                log.push(format!(
+                    "catalogue needle {:.0} mm {} circle",
+                    n.length() * 1e3,
+                    fraction_name(n.arc_fraction)
+                ));
+                let out = solve_tried(
                     &fixed,
                     settings,
                     &bounds_of(&fixed.needle),
                     Some(&cont.traj),
+                    eff,
+                    &mut log,
                 )?;
                 tried.push((n, out.status));
                 if out.status == PlanStatus::Converged {
@@ -194,14 +360,20 @@ fn plan_inner(
                 last = Some(out);
             }
             Err(match last {
-                Some(out) => no_plan(&out),
-                None => PlanError::NoPlan {
-                    status: PlanStatus::Infeasible,
-                    violations: crate::problem::Violations {
-                        needle_length: required,
-                        ..Default::default()
-                    },
-                },
+                Some(out) => not_converged(log, &out),
+                None => {
+                    log.push(format!(
+                        "no catalogue needle is {:.1} mm long (path + grips)",
+                        required * 1e3
+                    ));
+                    PlanError::NotConverged {
+                        tried: log,
+                        violations: crate::problem::Violations {
+                            needle_length: required,
+                            ..Default::default()
+                        },
+                    }
+                }
             })
         }
     }
@@ -321,7 +493,7 @@ pub fn replan_from(
     } else {
         None
     };
-    let mut out = plan_inner(&spec, &set, init.as_ref())?;
+    let mut out = plan_inner(&spec, &set, init.as_ref(), Effort::Single)?;
     out.start_step = plan.start_step + step;
     out.needle_choice = plan.needle_choice.clone();
     Ok(out)

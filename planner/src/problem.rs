@@ -67,18 +67,46 @@ pub enum GammaSchedule {
         /// `γ_0`, 1/m.
         initial: f64,
     },
+    /// The report's monotone `γ_t` with an end value: `start` at the entry, falling linearly
+    /// to `end` over the first `ramp_length` metres of path (`None`: over the whole path, so
+    /// `end` is reached at the exit), then `end`. With `end = 0` and no ramp length this is
+    /// [`GammaSchedule::Linear`].
+    Ramp {
+        /// `γ` at the entry, 1/m.
+        start: f64,
+        /// `γ` after the ramp, 1/m (`<= start`).
+        end: f64,
+        /// Path length of the ramp, m (`None`: the whole path).
+        ramp_length: Option<f64>,
+    },
     /// Explicit values for `t = 0..T-1` (1/m), non-increasing; the last value repeats if the
     /// plan has more steps.
     Custom(Vec<f64>),
 }
 
 impl GammaSchedule {
-    /// The bounds `γ_t` for `t = 0..steps` (1/m).
-    pub fn bounds(&self, steps: usize) -> Vec<f64> {
+    /// The bounds `γ_t` for `t = 0..steps` (1/m) of a plan with step length `step_length`
+    /// (m; only [`GammaSchedule::Ramp`] with a ramp length depends on it): `γ_t` is the
+    /// schedule's value at the start of step `t`.
+    pub fn bounds_for(&self, steps: usize, step_length: f64) -> Vec<f64> {
         match self {
             GammaSchedule::Zero => vec![0.0; steps],
             GammaSchedule::Linear { initial } => (0..steps)
                 .map(|t| initial * (1.0 - t as f64 / steps as f64))
+                .collect(),
+            GammaSchedule::Ramp {
+                start,
+                end,
+                ramp_length,
+            } => (0..steps)
+                .map(|t| {
+                    let f = match ramp_length {
+                        Some(r) if *r > 0.0 => (t as f64 * step_length / r).min(1.0),
+                        Some(_) => 1.0,
+                        None => t as f64 / steps as f64,
+                    };
+                    start + (end - start) * f
+                })
                 .collect(),
             GammaSchedule::Custom(v) => (0..steps)
                 .map(|t| v.get(t).or(v.last()).copied().unwrap_or(0.0))
@@ -86,26 +114,79 @@ impl GammaSchedule {
         }
     }
 
+    /// The bounds `γ_t` for `t = 0..steps` (1/m); a ramp given in metres is taken at a step
+    /// length of `1 / steps` of a 1 m path (use [`GammaSchedule::bounds_for`] with the plan's
+    /// step length instead).
+    pub fn bounds(&self, steps: usize) -> Vec<f64> {
+        self.bounds_for(steps, 1.0 / steps.max(1) as f64)
+    }
+
+    /// Whether the bounds depend on the step length.
+    pub fn depends_on_step_length(&self) -> bool {
+        matches!(
+            self,
+            GammaSchedule::Ramp {
+                ramp_length: Some(_),
+                ..
+            }
+        )
+    }
+
+    /// Whether every bound is zero (the natural arc only).
+    pub fn is_zero(&self) -> bool {
+        match self {
+            GammaSchedule::Zero => true,
+            GammaSchedule::Linear { initial } => *initial == 0.0,
+            GammaSchedule::Ramp { start, .. } => *start == 0.0,
+            GammaSchedule::Custom(v) => v.iter().all(|g| *g == 0.0),
+        }
+    }
+
     /// The schedule shifted by `offset` steps (for re-planning from step `offset` of a plan
-    /// with `steps` steps).
-    pub fn shifted(&self, offset: usize, steps: usize) -> GammaSchedule {
-        let all = self.bounds(steps);
+    /// with `steps` steps of `step_length`).
+    pub fn shifted(&self, offset: usize, steps: usize, step_length: f64) -> GammaSchedule {
+        let all = self.bounds_for(steps, step_length);
         GammaSchedule::Custom(all.into_iter().skip(offset).collect())
     }
 
-    fn validate(&self) -> Result<(), PlanError> {
+    /// Checks the values (finite, `>= 0`, non-increasing), naming the field under `field`.
+    ///
+    /// # Errors
+    /// [`PlanError::InvalidInput`].
+    pub fn validate_as(&self, field: &str) -> Result<(), PlanError> {
         match self {
             GammaSchedule::Zero => Ok(()),
             GammaSchedule::Linear { initial } => {
-                non_negative("gamma.initial", *initial)?;
+                non_negative(&format!("{field}.initial"), *initial)?;
+                Ok(())
+            }
+            GammaSchedule::Ramp {
+                start,
+                end,
+                ramp_length,
+            } => {
+                non_negative(&format!("{field}.start"), *start)?;
+                non_negative(&format!("{field}.end"), *end)?;
+                if let Some(r) = ramp_length {
+                    non_negative(&format!("{field}.ramp_length"), *r)?;
+                }
+                if end > start {
+                    return Err(PlanError::InvalidInput {
+                        field: format!("{field}.end"),
+                        reason: format!(
+                            "{end} 1/m is above start {start} 1/m: gamma_t must be \
+                             monotonically non-increasing"
+                        ),
+                    });
+                }
                 Ok(())
             }
             GammaSchedule::Custom(v) => {
                 for (i, g) in v.iter().enumerate() {
-                    non_negative(&format!("gamma[{i}]"), *g)?;
+                    non_negative(&format!("{field}[{i}]"), *g)?;
                     if i > 0 && *g > v[i - 1] {
                         return Err(PlanError::InvalidInput {
-                            field: format!("gamma[{i}]"),
+                            field: format!("{field}[{i}]"),
                             reason: "gamma_t must be monotonically non-increasing".into(),
                         });
                     }
@@ -113,6 +194,10 @@ impl GammaSchedule {
                 Ok(())
             }
         }
+    }
+
+    fn validate(&self) -> Result<(), PlanError> {
+        self.validate_as("gamma")
     }
 }
 
@@ -187,6 +272,10 @@ pub struct ThrowSpec {
     pub exit_constraint: PoseConstraint,
     /// Curvature deviation bounds γ_t.
     pub gamma: GammaSchedule,
+    /// Schedules the planner may use instead, in order, when `gamma` has no plan (steered
+    /// paths where the asked-for one does not fit; default none). The plan's `spec.gamma` is
+    /// the schedule used, and its `notes` say so.
+    pub gamma_fallbacks: Vec<GammaSchedule>,
     /// Needle model.
     pub needle: NeedleModel,
     /// Length `l_g` the grippers need to hold the needle at each end, m (eq. 4.4).
@@ -224,6 +313,7 @@ impl ThrowSpec {
             },
             exit_constraint: PoseConstraint::Position { tolerance: 1e-4 },
             gamma: GammaSchedule::Linear { initial: gamma0 },
+            gamma_fallbacks: Vec::new(),
             needle: NeedleModel::Catalogue(NeedleCatalogue::default()),
             grip_length: 0.003,
             safety_margin: 0.0005,
@@ -254,6 +344,9 @@ impl ThrowSpec {
         self.entry_constraint.validate("entry_constraint")?;
         self.exit_constraint.validate("exit_constraint")?;
         self.gamma.validate()?;
+        for (i, g) in self.gamma_fallbacks.iter().enumerate() {
+            g.validate_as(&format!("gamma_fallbacks[{i}]"))?;
+        }
         self.needle.validate()?;
         non_negative("grip_length", self.grip_length)?;
         non_negative("safety_margin", self.safety_margin)?;
@@ -592,8 +685,11 @@ pub struct ThrowPlan {
     pub stats: SolveStats,
     /// Index of `poses[0]` in the original plan (non-zero for a re-plan).
     pub start_step: usize,
-    /// The problem this plan solves (used by re-planning).
+    /// The problem this plan solves (used by re-planning); its `gamma` is the schedule used.
     pub spec: ThrowSpec,
+    /// What the planner changed from the problem it was given to find this plan (a steered
+    /// γ schedule from `gamma_fallbacks`); empty when it planned as asked.
+    pub notes: Vec<String>,
 }
 
 impl ThrowPlan {

@@ -114,7 +114,8 @@ struct Problem<'a> {
     frac: f64,
     grip: f64,
     inserted: f64,
-    ds: f64,
+    /// Margin `d_s` per zone (scaled): the zone's own or the throw's safety margin.
+    ds: Vec<f64>,
     t_des: Vector3<f64>,
     dmin: f64,
     dmax: f64,
@@ -163,7 +164,9 @@ fn pose_residual(x: &Isometry3<f64>, target: &Isometry3<f64>) -> Vector6<f64> {
 }
 
 impl<'a> Problem<'a> {
-    fn new(spec: &'a ThrowSpec, set: &'a Settings, nb: &NeedleBounds) -> Self {
+    /// `delta` (m) is the step length the γ schedule is evaluated at (see
+    /// [`crate::GammaSchedule::bounds_for`]).
+    fn new(spec: &'a ThrowSpec, set: &'a Settings, nb: &NeedleBounds, delta: f64) -> Self {
         let o = spec.entry.translation.vector;
         let l = (spec.exit.translation.vector - o).norm().max(1e-6);
         let scale = |x: &Isometry3<f64>| {
@@ -173,7 +176,12 @@ impl<'a> Problem<'a> {
             )
         };
         let t = set.steps;
-        let gam: Vec<f64> = spec.gamma.bounds(t).iter().map(|g| g * l).collect();
+        let gam: Vec<f64> = spec
+            .gamma
+            .bounds_for(t, delta)
+            .iter()
+            .map(|g| g * l)
+            .collect();
         let i_d = 6;
         let i_k = 7;
         let i_g = 8;
@@ -206,7 +214,11 @@ impl<'a> Problem<'a> {
             frac: nb.arc_fraction,
             grip: spec.grip_length / l,
             inserted: spec.inserted_length / l,
-            ds: spec.safety_margin / l,
+            ds: spec
+                .zones
+                .iter()
+                .map(|z| z.margin().unwrap_or(spec.safety_margin) / l)
+                .collect(),
             t_des: spec.entry.rotation * Vector3::x(),
             dmin: 1e-4 / t as f64,
             dmax: 10.0 / t as f64,
@@ -304,8 +316,8 @@ impl<'a> Problem<'a> {
         let nz = self.spec.zones.len();
         for t in 0..self.t {
             let sag = self.sagitta(st, t);
-            for &(sd, _, _) in &sds[t * nz..(t + 1) * nz] {
-                v += (self.ds + sag - sd).max(0.0);
+            for (z, &(sd, _, _)) in sds[t * nz..(t + 1) * nz].iter().enumerate() {
+                v += (self.ds[z] + sag - sd).max(0.0);
             }
         }
         v
@@ -653,7 +665,7 @@ impl Problem<'_> {
             let rb = st.x[t + 1].rotation.to_rotation_matrix().into_inner();
             let (pa, pb) = (&phi[t], &phi[t + 1]);
             let nz = self.spec.zones.len();
-            for &(sd, nrm, along) in &self.seg_sds(st)[t * nz..(t + 1) * nz] {
+            for (z, &(sd, nrm, along)) in self.seg_sds(st)[t * nz..(t + 1) * nz].iter().enumerate() {
                 let ga = ra.transpose() * nrm * (1.0 - along);
                 let gb = rb.transpose() * nrm * along;
                 let mut reach = 0.0;
@@ -668,7 +680,7 @@ impl Problem<'_> {
                     coef[col] = v;
                     reach += v.abs() * radius(col);
                 }
-                let margin = sd - self.ds - sag;
+                let margin = sd - self.ds[z] - sag;
                 if margin > reach {
                     continue;
                 }
@@ -913,9 +925,9 @@ impl Problem<'_> {
                 }
                 let x = st.x[t] * se3_exp(&(u * (j as f64 / ns as f64)));
                 let p = self.world(&x.translation.vector);
-                for z in &self.spec.zones {
-                    let sd = z.point_distance(&p).distance;
-                    v.collision = v.collision.max(self.spec.safety_margin - sd);
+                for (z, zone) in self.spec.zones.iter().enumerate() {
+                    let sd = zone.point_distance(&p).distance;
+                    v.collision = v.collision.max(self.ds[z] * l - sd);
                 }
             }
         }
@@ -1117,7 +1129,8 @@ pub(crate) fn solve(
     init: Option<&Trajectory>,
 ) -> Result<SolveOutcome, PlanError> {
     let start = std::time::Instant::now();
-    let pb = Problem::new(spec, set, nb);
+    let delta = init.map_or_else(|| tangent_arc_length(spec) / set.steps as f64, |i| i.delta);
+    let pb = Problem::new(spec, set, nb, delta);
     let mut st = match init.and_then(|i| pb.scale_traj(i)) {
         Some(s) => pb.rollout(&s),
         None => {
@@ -1281,6 +1294,23 @@ pub(crate) fn solve(
     })
 }
 
+/// Length of the circular arc leaving the entry along its tangent and reaching the exit
+/// position (m): the initial guess's length, used to evaluate a γ ramp given in metres.
+pub(crate) fn tangent_arc_length(spec: &ThrowSpec) -> f64 {
+    let c = spec.exit.translation.vector - spec.entry.translation.vector;
+    let tan = spec.entry.rotation * Vector3::x();
+    let phi = tan
+        .cross(&c)
+        .norm()
+        .atan2(tan.dot(&c))
+        .clamp(0.0, std::f64::consts::PI - 0.05);
+    if phi < 1e-6 {
+        c.norm()
+    } else {
+        c.norm() * phi / phi.sin()
+    }
+}
+
 fn trace() -> bool {
     std::env::var_os("NEEDLE_PLANNER_TRACE").is_some()
 }
@@ -1322,7 +1352,7 @@ mod tests {
             kappa_max: 500.0,
             arc_fraction: 0.5,
         };
-        let pb = Problem::new(&s, &set, &nb);
+        let pb = Problem::new(&s, &set, &nb, 1e-3);
         let mut st = pb.init_arc();
         // perturb so the residuals are not zero
         for (t, x) in st.x.iter_mut().enumerate() {
@@ -1343,7 +1373,7 @@ mod tests {
             jacobians: JacobianMode::CentralDifference,
             ..Settings::default()
         };
-        let pb_fd = Problem::new(&s, &set_fd, &nb);
+        let pb_fd = Problem::new(&s, &set_fd, &nb, 1e-3);
         for t in [0, 5, 19] {
             let (a, b) = pb.step_jacobian(&st, t);
             let (fa, fb) = pb_fd.step_jacobian(&st, t);

@@ -23,7 +23,8 @@ use crate::problem::{PoseConstraint, ThrowPlan, Violations};
 /// Worst violation of each constraint group of `plan` (SI units; 0 where satisfied), recomputed
 /// from `plan.poses`, `step_length`, `curvature`, `deviations` and `plan.spec`:
 /// * kinematics (4.2): largest component of `log(exp(-u_t) X_t⁻¹ X_{t+1})`;
-/// * `|γ̄_t| ≤ γ_t` (4.3) with `γ_t` from `plan.gamma_bounds`;
+/// * `|γ̄_t| ≤ γ_t` (4.3) with `γ_t` the smaller of `plan.gamma_bounds` and the problem's
+///   schedule at the plan's step length;
 /// * needle length (4.4): `TΔ + 2 l_g + inserted − L_needle`;
 /// * stay-out zones (4.5): `d_s − sd` at `samples_per_step` points per arc (at least 1) along
 ///   the planned arcs (a re-plan's first arc is skipped: the needle is already there);
@@ -32,13 +33,21 @@ pub fn verify_plan(plan: &ThrowPlan, samples_per_step: usize) -> Violations {
     let spec = &plan.spec;
     let t_n = plan.steps();
     let mut v = Violations::default();
+    // the bounds the plan says it used, and the problem's own schedule at the plan's step
+    // length: the deviation must respect both
+    let schedule = spec.gamma.bounds_for(t_n, plan.step_length);
     for t in 0..t_n {
         let e = se3_log(
             &(se3_exp(&(-plan.step_twist(t))) * plan.poses[t].inverse() * plan.poses[t + 1]),
         );
         v.kinematic = v.kinematic.max(e.amax());
         let g = plan.deviations.get(t).copied().unwrap_or([0.0, 0.0]);
-        let bound = plan.gamma_bounds.get(t).copied().unwrap_or(0.0);
+        let bound = plan
+            .gamma_bounds
+            .get(t)
+            .copied()
+            .unwrap_or(0.0)
+            .min(schedule.get(t).copied().unwrap_or(0.0));
         v.gamma = v.gamma.max(g[0].hypot(g[1]) - bound);
     }
     let needed = plan.trajectory_length + 2.0 * spec.grip_length + spec.inserted_length;
@@ -55,7 +64,7 @@ pub fn verify_plan(plan: &ThrowPlan, samples_per_step: usize) -> Violations {
             for z in &spec.zones {
                 v.collision = v
                     .collision
-                    .max(spec.safety_margin - z.point_distance(&p).distance);
+                    .max(z.margin().unwrap_or(spec.safety_margin) - z.point_distance(&p).distance);
             }
         }
     }

@@ -2,26 +2,50 @@
 //!
 //! Input ([`WoundSpec`], also the JSON format of the `needle-plan` CLI): the wound's centre
 //! line on the tissue surface as spline points `M_1..M_D`, its depth and width, the suture
-//! pitch `w`, and the entry/exit tip poses of the first throw. The number of throws follows
-//! from the wound length and the pitch; throw `j`'s entry and exit are the first throw's,
-//! translated along the spline by `j·w` of arc length with the orientation kept constant. The
+//! pitch `w`, and the entry/exit tip poses of the first throw; optionally obstacles, the
+//! tissue surface, the γ schedule, entry/exit tolerances and how throws turn along the wound.
+//! The number of throws follows from the wound length and the pitch; throw `j`'s entry and
+//! exit are the first throw's moved along the spline by `j·w` of arc length and turned with
+//! the wound's frame (tangent, surface normal; or translated only, as the report did). The
 //! wound volume is a stay-out zone, decomposed into convex pieces (one per spline piece); the
 //! previous throw's path is an obstacle for the next; each throw is warm-started from the
-//! previous one, with the needle chosen for the first throw.
+//! previous one, with one needle chosen for all throws.
+//!
+//! # Wound JSON (the `needle-plan` CLI's input; SI units, world frame)
+//! ```json
+//! {
+//!   "spline": [[0, 0, 0], [0, 0.009, 0]], "depth": 0.003, "width": 0.002, "pitch": 0.003,
+//!   "entry": {"position": [-0.006, 0, 0], "tangent": [0, 0, -1], "plane_normal": [0, -1, 0]},
+//!   "exit":  {"position": [0.006, 0, 0],  "tangent": [0, 0, 1],  "plane_normal": [0, -1, 0]},
+//!   "gamma": {"start": 333, "end": 50, "ramp_length": 0.01},
+//!   "entry_tolerance": {"position": 1e-4, "orientation": 0.01},
+//!   "exit_tolerance": {"position": 2e-4},
+//!   "surface": {"plane": {"point": [0, 0, 0], "normal": [0, 0, 1]}},
+//!   "obstacles": [{"sphere": {"centre": [0, 0.02, -0.004], "radius": 0.002}}],
+//!   "throw_orientation": "follow_tangent"
+//! }
+//! ```
+//! Optional keys and defaults: [`WoundSpec`]; obstacle and surface shapes:
+//! [`crate::scene`]. Unknown keys are refused by name; every bad value is a
+//! [`PlanError::InvalidInput`] naming the field path.
 
-use nalgebra::{Isometry3, Point3, Translation3, Vector3};
+use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{finite, positive, PlanError};
 use crate::needle::{NeedleCatalogue, NeedleSpec};
 
-use crate::plan::{catalogue_candidates, choice_reason, plan_throw, plan_throw_warm};
+use crate::certificate::{natural_arc_span, obstacle_covers_bite, reach_radius};
+use crate::needle::reachable_depth;
+use crate::plan::{catalogue_candidates, choice_reason, fraction_name, plan_inner, plan_warm};
+use crate::scene::{ObstacleSpec, SurfaceSpec};
+use crate::strategy::Effort;
 use crate::problem::{
     GammaSchedule, NeedleChoice, NeedleModel, PlanStatus, PoseConstraint, Settings, ThrowPlan,
     ThrowSpec,
 };
 use crate::tip_pose;
-use crate::zones::{wound_zones, StayOutZone};
+use crate::zones::{wound_zones_along, StayOutZone};
 
 /// A needle tip pose as people write it: position, forward tangent (`x`) and needle-plane
 /// normal (`z`), world frame, m.
@@ -98,7 +122,72 @@ fn default_true() -> bool {
     true
 }
 
-/// A wound to close with a row of throws (world frame, SI). Also the CLI's JSON input.
+/// How each throw's frame is placed along the wound.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ThrowOrientation {
+    /// Each throw is the first throw moved along the wound and turned with the wound's frame
+    /// (spline tangent, surface normal): on a curved or tilted wound every bite stays across
+    /// the wound, orthogonal to the surface. The default.
+    #[default]
+    FollowTangent,
+    /// Translated copies of the first throw (the report's placement; right only on a straight
+    /// wound on a flat surface).
+    Constant,
+}
+
+/// The γ schedule of the wound JSON (the report's monotone `γ_t`, 1/m): `start` at the entry,
+/// falling linearly to `end` over `ramp_length` metres of path (default: the whole path),
+/// then `end`. See [`GammaSchedule::Ramp`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GammaSpec {
+    /// `γ` at the entry, 1/m.
+    pub start: f64,
+    /// `γ` after the ramp, 1/m (default 0; at most `start`).
+    #[serde(default)]
+    pub end: f64,
+    /// Path length of the ramp, m (default: the whole path).
+    #[serde(default)]
+    pub ramp_length: Option<f64>,
+}
+
+impl GammaSpec {
+    /// The schedule.
+    pub fn schedule(&self) -> GammaSchedule {
+        if self.start == 0.0 {
+            GammaSchedule::Zero
+        } else {
+            GammaSchedule::Ramp {
+                start: self.start,
+                end: self.end,
+                ramp_length: self.ramp_length,
+            }
+        }
+    }
+}
+
+/// How closely a plan's first (last) pose must meet the entry (exit) pose: the ε-box of
+/// eq. 4.6, per axis of the position error (m) and per component of the rotation-vector error
+/// (rad; used when the orientation is constrained: the entry unless `free_entry_angle`, the
+/// exit with `orthogonal_exit`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ToleranceSpec {
+    /// Position tolerance per axis, m (> 0; default 0.1 mm).
+    pub position: f64,
+    /// Orientation tolerance per component, rad (> 0; default 0.01).
+    #[serde(default)]
+    pub orientation: Option<f64>,
+}
+
+/// Default position tolerance of the entry and exit, m.
+pub const DEFAULT_POSITION_TOLERANCE: f64 = 1e-4;
+/// Default orientation tolerance of a constrained entry or exit, rad.
+pub const DEFAULT_ORIENTATION_TOLERANCE: f64 = 1e-2;
+
+/// A wound to close with a row of throws (world frame, SI). Also the CLI's JSON input; every
+/// field after `exit` is optional (old wound files load unchanged), unknown keys are refused.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct WoundSpec {
@@ -114,18 +203,23 @@ pub struct WoundSpec {
     pub entry: PoseSpec,
     /// Tip pose at the first throw's exit.
     pub exit: PoseSpec,
-    /// Outward tissue-surface normal (default +z).
+    /// Outward tissue-surface normal (default +z; ignored when `surface` is given).
     #[serde(default = "default_normal")]
     pub surface_normal: [f64; 3],
     /// Grip length `l_g` at each needle end, m (default 3 mm).
     #[serde(default = "default_grip")]
     pub grip_length: f64,
-    /// Safety margin `d_s` to the wound, m (default 0.5 mm).
+    /// Safety margin `d_s` to the wound and the obstacles, m (default 0.5 mm).
     #[serde(default = "default_margin")]
     pub safety_margin: f64,
-    /// `γ_0` of a linearly decreasing schedule, 1/m (default `4 / bite`).
+    /// `γ_0` of a linearly decreasing schedule, 1/m (default `4 / bite`; or give `gamma`).
     #[serde(default)]
     pub gamma0: Option<f64>,
+    /// The γ schedule: start, end, ramp length (default: linear from `gamma0` to 0). When
+    /// neither `gamma` nor `gamma0` is given and the default schedule has no plan, the planner
+    /// also tries schedules that steer more (and says so); a given schedule is kept.
+    #[serde(default)]
+    pub gamma: Option<GammaSpec>,
     /// Needle catalogue (default 10–80 mm in 1 mm steps; 1/4, 3/8, 1/2 circle).
     #[serde(default)]
     pub catalogue: Option<NeedleCatalogue>,
@@ -140,9 +234,59 @@ pub struct WoundSpec {
     /// Treat the previous throw's path as an obstacle (default true).
     #[serde(default = "default_true")]
     pub previous_throw_obstacle: bool,
+    /// Entry tolerance (default 0.1 mm, 0.01 rad).
+    #[serde(default)]
+    pub entry_tolerance: Option<ToleranceSpec>,
+    /// Exit tolerance (default 0.1 mm, 0.01 rad).
+    #[serde(default)]
+    pub exit_tolerance: Option<ToleranceSpec>,
+    /// Obstacles every path keeps `safety_margin` from (default none).
+    #[serde(default)]
+    pub obstacles: Vec<ObstacleSpec>,
+    /// The tissue surface; every path stays below it between entry and exit (within the
+    /// entry/exit position tolerance). Default none: only the wound volume, which reaches
+    /// above the surface, is kept out of.
+    #[serde(default)]
+    pub surface: Option<SurfaceSpec>,
+    /// How the throws are turned along a curved wound (default: following its tangent).
+    #[serde(default)]
+    pub throw_orientation: ThrowOrientation,
 }
 
 impl WoundSpec {
+    /// A wound with its required fields and every optional one at its default.
+    pub fn new(
+        spline: Vec<[f64; 3]>,
+        depth: f64,
+        width: f64,
+        pitch: f64,
+        entry: PoseSpec,
+        exit: PoseSpec,
+    ) -> Self {
+        Self {
+            spline,
+            depth,
+            width,
+            pitch,
+            entry,
+            exit,
+            surface_normal: default_normal(),
+            grip_length: default_grip(),
+            safety_margin: default_margin(),
+            gamma0: None,
+            gamma: None,
+            catalogue: None,
+            orthogonal_exit: false,
+            free_entry_angle: false,
+            previous_throw_obstacle: true,
+            entry_tolerance: None,
+            exit_tolerance: None,
+            obstacles: Vec::new(),
+            surface: None,
+            throw_orientation: ThrowOrientation::default(),
+        }
+    }
+
     /// Parses the JSON wound description (the `needle-plan` CLI's input). Unknown keys are
     /// rejected (a misspelt optional key would otherwise fall back to its default silently).
     /// The values are checked when planning ([`throw_specs`]).
@@ -243,6 +387,12 @@ impl WoundSpline {
             let last = arc[arc.len() - 1];
             arc.push(last + (w[1] - w[0]).norm());
         }
+        if !arc[arc.len() - 1].is_finite() {
+            return Err(PlanError::InvalidInput {
+                field: "spline".into(),
+                reason: "the spline's length is not a finite number".into(),
+            });
+        }
         if arc[arc.len() - 1] <= 1e-9 {
             return Err(PlanError::InvalidInput {
                 field: "spline".into(),
@@ -267,6 +417,18 @@ impl WoundSpline {
         let (a0, a1) = (self.arc[i - 1], self.arc[i]);
         let f = if a1 > a0 { (s - a0) / (a1 - a0) } else { 0.0 };
         self.samples[i - 1] + (self.samples[i] - self.samples[i - 1]) * f
+    }
+
+    /// Unit tangent at arc length `s` (clamped), the direction of increasing `s`.
+    pub fn tangent_at(&self, s: f64) -> Vector3<f64> {
+        let h = (1e-3 * self.length()).max(1e-9);
+        let (a, b) = (
+            (s - h).clamp(0.0, self.length()),
+            (s + h).clamp(0.0, self.length()),
+        );
+        (self.point_at(b) - self.point_at(a))
+            .try_normalize(1e-300)
+            .unwrap_or_else(Vector3::x)
     }
 
     /// Arc length of the spline point closest to `p`, m.
@@ -309,6 +471,12 @@ pub struct MultiThrowPlan {
     pub wound_length: f64,
     /// Suture pitch, m.
     pub pitch: f64,
+    /// The γ schedule the throws were planned with (the wound's, or a steered one the planner
+    /// chose because the wound's had no plan: see `notes`).
+    pub gamma: GammaSchedule,
+    /// What the planner had to change from the wound's description to find the plan (empty
+    /// when it planned as described).
+    pub notes: Vec<String>,
 }
 
 impl MultiThrowPlan {
@@ -319,14 +487,81 @@ impl MultiThrowPlan {
     }
 }
 
-/// The throws of a wound: their entry/exit poses (constant orientation) and the convex pieces
-/// of the wound volume near each. Exposed so callers can inspect what [`plan_wound`] plans.
+/// A wound checked and laid out into throws (what [`plan_wound`] plans).
+struct Layout {
+    specs: Vec<ThrowSpec>,
+    spline: WoundSpline,
+    catalogue: NeedleCatalogue,
+}
+
+fn invalid(field: impl Into<String>, reason: impl Into<String>) -> PlanError {
+    PlanError::InvalidInput {
+        field: field.into(),
+        reason: reason.into(),
+    }
+}
+
+/// The frame of the wound at a point: `x` the spline tangent (in the surface), `z` the
+/// outward surface normal, `y = z × x`.
+fn wound_frame(tangent: &Vector3<f64>, normal: &Vector3<f64>) -> Option<Rotation3<f64>> {
+    let t = (tangent - normal * normal.dot(tangent)).try_normalize(1e-9)?;
+    let y = normal.cross(&t);
+    Some(Rotation3::from_basis_unchecked(&[t, y, *normal]))
+}
+
+fn pose_constraint(
+    tol: Option<&ToleranceSpec>,
+    orientation: bool,
+    field: &str,
+) -> Result<PoseConstraint, PlanError> {
+    let position = match tol {
+        Some(t) => positive(&format!("{field}.position"), t.position)?,
+        None => DEFAULT_POSITION_TOLERANCE,
+    };
+    let angle = match tol.and_then(|t| t.orientation) {
+        Some(o) => Some(positive(&format!("{field}.orientation"), o)?),
+        None => None,
+    };
+    Ok(if orientation {
+        PoseConstraint::Pose {
+            position_tolerance: position,
+            orientation_tolerance: angle.unwrap_or(DEFAULT_ORIENTATION_TOLERANCE),
+        }
+    } else {
+        PoseConstraint::Position {
+            tolerance: position,
+        }
+    })
+}
+
+fn tolerance_of(c: &PoseConstraint) -> f64 {
+    match *c {
+        PoseConstraint::Position { tolerance } => tolerance,
+        PoseConstraint::Pose {
+            position_tolerance, ..
+        } => position_tolerance,
+        PoseConstraint::Fixed => 0.0,
+    }
+}
+
+/// The throws of a wound: their entry/exit poses, constraints and the stay-out zones near each
+/// (convex pieces of the wound volume, the obstacles within reach, the tissue surface).
+/// Exposed so callers can inspect what [`plan_wound`] plans.
+///
+/// With [`ThrowOrientation::FollowTangent`] throw `j`'s entry and exit are the first throw's
+/// moved along the spline by `j·pitch` of arc length and turned with the wound's frame
+/// (tangent, surface normal) there; on a height field they are put back on the surface.
 ///
 /// # Errors
 /// [`PlanError::InvalidInput`] naming the bad field (NaN, fewer than two spline points,
-/// `pitch <= 0`, ...); [`PlanError::DepthUnreachable`] when the depth is beyond what any
-/// catalogue needle reaches.
+/// `pitch <= 0`, an entry above the surface, ...); the proven refusals
+/// [`PlanError::BiteTooWide`], [`PlanError::DepthUnreachable`] and
+/// [`PlanError::ObstacleCoversBite`] (see [`crate::certificate`]).
 pub fn throw_specs(wound: &WoundSpec) -> Result<Vec<ThrowSpec>, PlanError> {
+    Ok(layout(wound)?.specs)
+}
+
+fn layout(wound: &WoundSpec) -> Result<Layout, PlanError> {
     let spline = WoundSpline::new(&wound.spline)?;
     positive("pitch", wound.pitch)?;
     positive("depth", wound.depth)?;
@@ -338,81 +573,159 @@ pub fn throw_specs(wound: &WoundSpec) -> Result<Vec<ThrowSpec>, PlanError> {
     for (i, c) in wound.surface_normal.iter().enumerate() {
         finite(&format!("surface_normal[{i}]"), *c)?;
     }
-    let up = Vector3::from(wound.surface_normal);
-    if up.norm() < 1e-12 {
-        return Err(PlanError::InvalidInput {
-            field: "surface_normal".into(),
-            reason: "zero vector".into(),
-        });
+    let up0 = Vector3::from(wound.surface_normal);
+    if up0.norm() < 1e-12 {
+        return Err(invalid("surface_normal", "zero vector"));
     }
-    let up = up.normalize();
+    let up0 = up0.normalize();
     if let Some(g) = wound.gamma0 {
         crate::error::non_negative("gamma0", g)?;
     }
+    if let (Some(_), Some(_)) = (wound.gamma0, wound.gamma) {
+        return Err(invalid(
+            "gamma",
+            "both gamma and gamma0 are given; give one (gamma0 is gamma with end 0)",
+        ));
+    }
+    if let Some(g) = &wound.gamma {
+        GammaSchedule::Ramp {
+            start: g.start,
+            end: g.end,
+            ramp_length: g.ramp_length,
+        }
+        .validate_as("gamma")?;
+    }
+    if wound.free_entry_angle
+        && wound
+            .entry_tolerance
+            .is_some_and(|t| t.orientation.is_some())
+    {
+        return Err(invalid(
+            "entry_tolerance.orientation",
+            "free_entry_angle leaves the entry orientation free: no orientation tolerance",
+        ));
+    }
+    if !wound.orthogonal_exit && wound.exit_tolerance.is_some_and(|t| t.orientation.is_some()) {
+        return Err(invalid(
+            "exit_tolerance.orientation",
+            "the exit orientation is free unless orthogonal_exit is set",
+        ));
+    }
+    let entry_c = pose_constraint(
+        wound.entry_tolerance.as_ref(),
+        !wound.free_entry_angle,
+        "entry_tolerance",
+    )?;
+    let exit_c = pose_constraint(
+        wound.exit_tolerance.as_ref(),
+        wound.orthogonal_exit,
+        "exit_tolerance",
+    )?;
+    let tol = tolerance_of(&entry_c).max(tolerance_of(&exit_c));
+    if wound.obstacles.len() > 1000 {
+        return Err(invalid("obstacles", "more than 1000 obstacles"));
+    }
+    let obstacles = wound
+        .obstacles
+        .iter()
+        .enumerate()
+        .map(|(i, o)| o.zone(&format!("obstacles[{i}]")))
+        .collect::<Result<Vec<_>, _>>()?;
+    let surface = wound
+        .surface
+        .as_ref()
+        .map(|s| s.surface("surface"))
+        .transpose()?;
     let entry = wound.entry.to_isometry();
     let exit = wound.exit.to_isometry();
     let chord = (exit.translation.vector - entry.translation.vector).norm();
     if chord < 1e-6 {
-        return Err(PlanError::InvalidInput {
-            field: "exit.position".into(),
-            reason: "entry and exit coincide".into(),
-        });
+        return Err(invalid("exit.position", "entry and exit coincide"));
     }
     // the needle's centre of curvature (tip `y` = normal × tangent) must lie on the exit's
     // side of the entry, or the needle would have to be steered against its own curvature
     let towards = exit.translation.vector - entry.translation.vector;
     if (entry.rotation * Vector3::y()).dot(&towards) <= 0.0 {
-        return Err(PlanError::InvalidInput {
-            field: "entry.plane_normal".into(),
-            reason: "the needle curves away from the exit: its centre of curvature \
-                     (plane_normal x tangent) points away from the exit; flip plane_normal"
-                .into(),
-        });
+        return Err(invalid(
+            "entry.plane_normal",
+            "the needle curves away from the exit: its centre of curvature \
+             (plane_normal x tangent) points away from the exit; flip plane_normal",
+        ));
     }
     if wound.previous_throw_obstacle && wound.pitch <= 1.25 * wound.safety_margin {
-        return Err(PlanError::InvalidInput {
-            field: "pitch".into(),
-            reason: format!(
+        return Err(invalid(
+            "pitch",
+            format!(
                 "{} m leaves no room between throws: each throw keeps the safety margin \
                  {} m from the previous one (pitch must exceed 1.25 x safety_margin)",
                 wound.pitch, wound.safety_margin
             ),
-        });
+        ));
     }
     if let Some(c) = &wound.catalogue {
         c.validate("catalogue")?;
     }
     let catalogue = wound.catalogue.clone().unwrap_or_default();
-    let longest = catalogue
-        .needles()
-        .iter()
-        .map(|n| n.length())
-        .fold(0.0, f64::max);
+    let needles = catalogue.needles();
+    let longest = needles.iter().map(|n| n.length()).fold(0.0, f64::max);
     if longest <= 0.0 {
-        return Err(PlanError::InvalidInput {
-            field: "catalogue".into(),
-            reason: "the catalogue holds no needle".into(),
-        });
+        return Err(invalid("catalogue", "the catalogue holds no needle"));
     }
-    // Geometric upper bound: a path of length L between two points `chord` apart reaches at
-    // most sqrt((L/2)² - (chord/2)²) away from the chord.
+    let schedule_zero = match (&wound.gamma, wound.gamma0) {
+        (Some(g), _) => g.start == 0.0,
+        (None, Some(g0)) => g0 == 0.0,
+        (None, None) => false,
+    };
+    // --- proven refusals (see `certificate`)
     let usable = longest - 2.0 * wound.grip_length;
     if usable <= chord {
-        return Err(PlanError::InvalidInput {
-            field: "grip_length".into(),
-            reason: format!(
-                "the longest catalogue needle ({longest} m) minus two grips of {} m is shorter \
-                 than the {chord:.4} m bite",
+        return Err(PlanError::BiteTooWide {
+            field: if longest > chord {
+                "grip_length"
+            } else {
+                "exit.position"
+            },
+            chord,
+            span: usable.max(0.0),
+            why: format!(
+                "the longest catalogue needle is {longest} m long, minus two grips of {} m; \
+                 a path is never shorter than the straight line",
                 wound.grip_length
             ),
         });
     }
-    let deepest = if usable > chord {
-        ((0.5 * usable).powi(2) - (0.5 * chord).powi(2)).sqrt()
+    if schedule_zero {
+        let span = needles
+            .iter()
+            .map(|n| natural_arc_span(n, wound.grip_length))
+            .fold(0.0, f64::max);
+        if span <= chord {
+            return Err(PlanError::BiteTooWide {
+                field: "exit.position",
+                chord,
+                span,
+                why: "gamma = 0: the path is an arc of the needle's own circle, and no \
+                      catalogue needle's arc (minus the grips) has a longer chord"
+                    .into(),
+            });
+        }
+    }
+    let mid = Point3::from(0.5 * (entry.translation.vector + exit.translation.vector));
+    let s0 = spline.project(&mid);
+    let base = spline.point_at(s0);
+    let normal_at = |p: &Point3<f64>| surface.as_ref().map_or(up0, |s| s.normal_at(p));
+    let up = normal_at(&base);
+    // the chord may pass above the surface at the wound: the path must reach that much deeper
+    let chord_above = up.dot(&(mid - base)).max(0.0);
+    let needed = wound.depth + wound.safety_margin + chord_above;
+    let deepest = if schedule_zero {
+        needles
+            .iter()
+            .filter_map(|n| reachable_depth(n, chord, wound.grip_length))
+            .fold(0.0, f64::max)
     } else {
-        0.0
+        reach_radius(chord, usable).unwrap_or(0.0)
     };
-    let needed = wound.depth + wound.safety_margin;
     if needed >= deepest {
         return Err(PlanError::DepthUnreachable {
             field: "depth",
@@ -421,23 +734,38 @@ pub fn throw_specs(wound: &WoundSpec) -> Result<Vec<ThrowSpec>, PlanError> {
             chord,
         });
     }
-    // throws along the spline
-    let mid = Point3::from(0.5 * (entry.translation.vector + exit.translation.vector));
-    let s0 = spline.project(&mid);
+    // --- throws along the spline
     let n_throws = ((spline.length() - s0) / wound.pitch + 1e-9).floor() as usize + 1;
     if n_throws > MAX_THROWS {
-        return Err(PlanError::InvalidInput {
-            field: "pitch".into(),
-            reason: format!(
+        return Err(invalid(
+            "pitch",
+            format!(
                 "{} m gives {n_throws} throws on the {:.4} m wound (at most {MAX_THROWS})",
                 wound.pitch,
                 spline.length()
             ),
-        });
+        ));
     }
-    let base = spline.point_at(s0);
+    if let Some(s) = &surface {
+        for (name, p) in [("entry", &entry), ("exit", &exit)] {
+            let h = s.height_above(&Point3::from(p.translation.vector));
+            if h > tol {
+                return Err(invalid(
+                    format!("{name}.position"),
+                    format!(
+                        "{h:.3e} m above the tissue surface (more than the {tol} m tolerance)"
+                    ),
+                ));
+            }
+        }
+    }
     let above = wound.depth.max(wound.width) + chord;
-    let mut pieces = spline.resample((0.5 * wound.pitch).min(0.5 * chord).max(1e-4));
+    // pieces every half pitch or half bite (at least 0.1 mm, at most 10 000 of them)
+    let step = (0.5 * wound.pitch)
+        .min(0.5 * chord)
+        .max(1e-4)
+        .max(spline.length() / 10_000.0);
+    let mut pieces = spline.resample(step);
     // continue the wound volume one bite past each end of the spline, so that a throw at an
     // end of the wound passes below it instead of around its end (a suture must cross under
     // the wound to close it)
@@ -455,40 +783,83 @@ pub fn throw_specs(wound: &WoundSpec) -> Result<Vec<ThrowSpec>, PlanError> {
             .unwrap_or_else(Vector3::zeros);
         pieces.push(b1 + dir * chord);
     }
-    let all_zones = wound_zones(&pieces, &up, wound.width, wound.depth, above)?;
+    let normals: Vec<Vector3<f64>> = pieces
+        .windows(2)
+        .map(|w| normal_at(&Point3::from(0.5 * (w[0].coords + w[1].coords))))
+        .collect();
+    let all_zones = wound_zones_along(&pieces, &normals, wound.width, wound.depth, above)
+        .map_err(|e| {
+            invalid(
+                "width",
+                format!("the wound volume is degenerate ({e}): check width, depth and spline"),
+            )
+        })?;
     let gamma0 = wound.gamma0.unwrap_or(4.0 / chord);
+    let schedule = match &wound.gamma {
+        Some(g) => g.schedule(),
+        None if gamma0 > 0.0 => GammaSchedule::Linear { initial: gamma0 },
+        None => GammaSchedule::Zero,
+    };
+    // steered schedules the planner may fall back to when the wound gives none
+    let fallbacks: Vec<GammaSchedule> = if wound.gamma.is_none() && wound.gamma0.is_none() {
+        [(1.0, 0.25), (1.0, 0.5), (2.0, 0.5)]
+            .iter()
+            .map(|(a, b)| GammaSchedule::Ramp {
+                start: a * gamma0,
+                end: b * gamma0,
+                ramp_length: None,
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let frame0 = wound_frame(&spline.tangent_at(s0), &up);
+    let h_entry = surface
+        .as_ref()
+        .map(|s| s.height_above(&Point3::from(entry.translation.vector)));
+    let h_exit = surface
+        .as_ref()
+        .map(|s| s.height_above(&Point3::from(exit.translation.vector)));
+    let reach = reach_radius(chord, usable + 4.0 * tol).unwrap_or(0.0);
     let mut specs = Vec::with_capacity(n_throws);
     for j in 0..n_throws {
-        let off = spline.point_at(s0 + j as f64 * wound.pitch) - base;
-        let m = Translation3::from(off);
-        let e = m * entry;
-        let x = m * exit;
-        let mut spec = ThrowSpec::new(e, x);
-        spec.gamma = if gamma0 > 0.0 {
-            GammaSchedule::Linear { initial: gamma0 }
-        } else {
-            GammaSchedule::Zero
+        let sj = s0 + j as f64 * wound.pitch;
+        let pj = spline.point_at(sj);
+        let (mut e, mut x) = match (wound.throw_orientation, frame0) {
+            (ThrowOrientation::FollowTangent, Some(f0)) => {
+                let fj = wound_frame(&spline.tangent_at(sj), &normal_at(&pj)).unwrap_or(f0);
+                let r = UnitQuaternion::from_rotation_matrix(&(fj * f0.inverse()));
+                let m = Translation3::from(pj.coords) * r * Translation3::from(-base.coords);
+                (m * entry, m * exit)
+            }
+            _ => {
+                let m = Translation3::from(pj - base);
+                (m * entry, m * exit)
+            }
         };
-        if wound.free_entry_angle {
-            spec.entry_constraint = PoseConstraint::Position { tolerance: 1e-4 };
+        // on a curved surface the moved points go back to the first throw's height above it
+        if let (Some(s), Some(he), Some(hx)) = (&surface, h_entry, h_exit) {
+            for (pose, h) in [(&mut e, he), (&mut x, hx)] {
+                let p = Point3::from(pose.translation.vector);
+                let q = s.project(&p) + s.normal_at(&p) * h;
+                pose.translation.vector = q.coords;
+            }
         }
-        if wound.orthogonal_exit {
-            spec.exit_constraint = PoseConstraint::Pose {
-                position_tolerance: 1e-4,
-                orientation_tolerance: 1e-2,
-            };
-        }
+        let mut spec = ThrowSpec::new(e, x);
+        spec.gamma = schedule.clone();
+        spec.gamma_fallbacks = fallbacks.clone();
+        spec.entry_constraint = entry_c;
+        spec.exit_constraint = exit_c;
         spec.needle = NeedleModel::Catalogue(catalogue.clone());
         spec.grip_length = wound.grip_length;
         spec.safety_margin = wound.safety_margin;
-        // the wound pieces near this throw
         let a = Point3::from(e.translation.vector);
         let b = Point3::from(x.translation.vector);
-        // pieces farther from the bite than a pitch cannot meet this throw's (planar) path
-        let reach = 0.5 * wound.pitch + wound.safety_margin;
+        // wound pieces farther from the bite than a pitch cannot meet this throw's path
+        let near = 0.5 * wound.pitch + wound.safety_margin;
         spec.zones = all_zones
             .iter()
-            .filter(|z| z.segment_distance(&a, &b).distance < reach)
+            .filter(|z| z.segment_distance(&a, &b).distance < near)
             .cloned()
             .collect::<Vec<StayOutZone>>();
         // entry and exit must be outside the wound volume by the margin
@@ -499,20 +870,46 @@ pub fn throw_specs(wound: &WoundSpec) -> Result<Vec<ThrowSpec>, PlanError> {
                 .map(|z| z.point_distance(p).distance)
                 .fold(f64::INFINITY, f64::min);
             if clear < wound.safety_margin {
-                return Err(PlanError::InvalidInput {
-                    field: "width".into(),
-                    reason: format!(
+                return Err(invalid(
+                    "width",
+                    format!(
                         "the {name} point of throw {j} is {clear:.2e} m from the wound volume \
                          ({} m wide), less than the safety margin {} m: narrow the width or \
                          move entry and exit apart",
                         wound.width, wound.safety_margin
                     ),
+                ));
+            }
+        }
+        // obstacles: those within reach of a path short enough for the longest needle
+        let below = surface.as_ref().and_then(|s| s.plane()).map(|(p, n)| (p, n, tol));
+        for (i, z) in obstacles.iter().enumerate() {
+            let d = z.segment_distance(&a, &b).distance;
+            if d > reach + wound.safety_margin {
+                continue;
+            }
+            if let Some(reason) =
+                obstacle_covers_bite(z, wound.safety_margin, &a, &b, tol, usable, below)
+            {
+                return Err(PlanError::ObstacleCoversBite {
+                    field: format!("obstacles[{i}]"),
+                    throw: j,
+                    reason,
                 });
             }
+            spec.zones.push(z.clone());
+        }
+        // the tissue surface: the path stays below it (within the position tolerance)
+        if let Some(s) = &surface {
+            spec.zones.push(s.zone().clone().with_margin(-tol));
         }
         specs.push(spec);
     }
-    Ok(specs)
+    Ok(Layout {
+        specs,
+        spline,
+        catalogue,
+    })
 }
 
 /// An obstacle from a planned throw's path: the convex hull of its poses, thickened by
@@ -538,13 +935,41 @@ fn path_obstacle(plan: &ThrowPlan, thickness: f64) -> Option<StayOutZone> {
 /// an obstacle if [`WoundSpec::previous_throw_obstacle`] is set); the first needle for which
 /// every throw converges is chosen, with the reason in each throw's `needle_choice`.
 ///
+/// Each solve tries what an expert would before giving up (finer steps, other initial
+/// guesses, relaxed trust regions: [`crate::strategy`]); up to 8 catalogue needles are tried.
+/// When the wound gives no γ schedule and the default one (linear from `4 / bite` to 0) has no
+/// plan, steered schedules are tried in turn (`γ` ending at 1/4 and 1/2 of `γ_0` instead of 0,
+/// then twice `γ_0` falling to `γ_0 / 2`: [`ThrowSpec::gamma_fallbacks`]); the one used is in
+/// each throw's `spec.gamma` and [`MultiThrowPlan::gamma`], the change in
+/// [`MultiThrowPlan::notes`].
+///
 /// # Errors
-/// As [`throw_specs`]; [`PlanError::ThrowFailed`] naming the throw that has no plan.
+/// As [`throw_specs`]; [`PlanError::ThrowFailed`] naming the throw that has no plan, its
+/// source [`PlanError::NotConverged`] listing every attempt.
 pub fn plan_wound(wound: &WoundSpec, settings: &Settings) -> Result<MultiThrowPlan, PlanError> {
     settings.validate()?;
-    let specs = throw_specs(wound)?;
-    let spline = WoundSpline::new(&wound.spline)?;
-    let catalogue = wound.catalogue.clone().unwrap_or_default();
+    let lay = layout(wound)?;
+    if lay.specs.is_empty() {
+        return Err(invalid("spline", "no throw fits on the wound"));
+    }
+    let mut plan = plan_with(wound, &lay, &lay.specs, settings)?;
+    plan.gamma = plan.throws[0].spec.gamma.clone();
+    plan.notes = plan
+        .throws
+        .iter()
+        .enumerate()
+        .flat_map(|(j, t)| t.notes.iter().map(move |n| format!("throw {j}: {n}")))
+        .collect();
+    Ok(plan)
+}
+
+/// Plans the laid-out throws `specs` (continuous pass, then one catalogue needle).
+fn plan_with(
+    wound: &WoundSpec,
+    lay: &Layout,
+    specs: &[ThrowSpec],
+    settings: &Settings,
+) -> Result<MultiThrowPlan, PlanError> {
     let obstacle = |prev: Option<&ThrowPlan>, spec: &mut ThrowSpec| {
         if let (true, Some(p)) = (wound.previous_throw_obstacle, prev) {
             if let Some(z) = path_obstacle(p, 0.25 * wound.safety_margin.max(1e-5)) {
@@ -552,6 +977,7 @@ pub fn plan_wound(wound: &WoundSpec, settings: &Settings) -> Result<MultiThrowPl
             }
         }
     };
+    let catalogue = &lay.catalogue;
     // 1. continuous curvature for every throw
     let (lo, hi) = catalogue.radius_range().unwrap_or((1e-3, 1.0));
     let fmax = catalogue.fractions.iter().copied().fold(0.0, f64::max);
@@ -569,40 +995,44 @@ pub fn plan_wound(wound: &WoundSpec, settings: &Settings) -> Result<MultiThrowPl
             source: Box::new(e),
         };
         let p = match cont.last() {
-            Some(prev) => plan_throw_warm(&s, settings, prev).map_err(wrap)?,
-            None => plan_throw(&s, settings).map_err(wrap)?,
+            Some(prev) => plan_warm(&s, settings, prev, Effort::Full).map_err(wrap)?,
+            None => plan_inner(&s, settings, None, Effort::Full).map_err(wrap)?,
         };
         cont.push(p);
     }
     let Some(first) = cont.first() else {
-        return Err(PlanError::InvalidInput {
-            field: "spline".into(),
-            reason: "no throw fits on the wound".into(),
-        });
+        return Err(invalid("spline", "no throw fits on the wound"));
     };
     let r_opt = first.needle.radius;
     let tl = cont.iter().map(|p| p.trajectory_length).fold(0.0, f64::max);
     let required = tl + 2.0 * wound.grip_length;
     // 2. one catalogue needle for all throws
     let mut tried = Vec::new();
-    let mut last_err = None;
-    for n in catalogue_candidates(&catalogue, r_opt, required)
+    let mut log = Vec::new();
+    let mut last: Option<(usize, PlanError)> = None;
+    for (c, n) in catalogue_candidates(catalogue, r_opt, required)
         .into_iter()
-        .take(4)
+        .take(8)
+        .enumerate()
     {
+        let effort = if c < 2 { Effort::Full } else { Effort::Single };
         let mut throws: Vec<ThrowPlan> = Vec::with_capacity(specs.len());
         let mut failed = None;
         for (j, spec) in specs.iter().enumerate() {
             let mut s = spec.clone();
             s.needle = NeedleModel::Fixed(n);
+            // the schedule the continuous plan needed
+            s.gamma = cont[j].spec.gamma.clone();
             obstacle(throws.last(), &mut s);
-            match plan_throw_warm(&s, settings, &cont[j]) {
-                Ok(p) => throws.push(p),
+            match plan_warm(&s, settings, &cont[j], effort) {
+                Ok(mut p) => {
+                    if p.notes.is_empty() {
+                        p.notes = cont[j].notes.clone();
+                    }
+                    throws.push(p)
+                }
                 Err(e) => {
-                    failed = Some(PlanError::ThrowFailed {
-                        throw: j,
-                        source: Box::new(e),
-                    });
+                    failed = Some((j, e));
                     break;
                 }
             }
@@ -613,8 +1043,19 @@ pub fn plan_wound(wound: &WoundSpec, settings: &Settings) -> Result<MultiThrowPl
             PlanStatus::Infeasible
         };
         tried.push((n, status));
-        if let Some(e) = failed {
-            last_err = Some(e);
+        if let Some((j, e)) = failed {
+            let what = format!(
+                "catalogue needle {:.0} mm {} circle",
+                n.length() * 1e3,
+                fraction_name(n.arc_fraction)
+            );
+            match &e {
+                PlanError::NotConverged { tried, .. } => {
+                    log.extend(tried.iter().map(|t| format!("{what}, throw {j}: {t}")));
+                }
+                other => log.push(format!("{what}, throw {j}: {other}")),
+            }
+            last = Some((j, e));
             continue;
         }
         let choice = NeedleChoice {
@@ -638,17 +1079,41 @@ pub fn plan_wound(wound: &WoundSpec, settings: &Settings) -> Result<MultiThrowPl
         return Ok(MultiThrowPlan {
             throws,
             needle: n,
-            wound_length: spline.length(),
+            wound_length: lay.spline.length(),
             pitch: wound.pitch,
+            gamma: specs[0].gamma.clone(),
+            notes: Vec::new(),
         });
     }
-    Err(last_err.unwrap_or(PlanError::NoPlan {
-        status: PlanStatus::Infeasible,
-        violations: crate::problem::Violations {
-            needle_length: required,
-            ..Default::default()
-        },
-    }))
+    let (throw, violations) = match last {
+        Some((j, PlanError::NotConverged { violations, .. })) => (j, violations),
+        Some((j, e)) => {
+            return Err(PlanError::ThrowFailed {
+                throw: j,
+                source: Box::new(e),
+            })
+        }
+        None => {
+            log.push(format!(
+                "no catalogue needle is {:.1} mm long (longest path + 2 grips)",
+                required * 1e3
+            ));
+            (
+                0,
+                crate::problem::Violations {
+                    needle_length: required,
+                    ..Default::default()
+                },
+            )
+        }
+    };
+    Err(PlanError::ThrowFailed {
+        throw,
+        source: Box::new(PlanError::NotConverged {
+            tried: log,
+            violations,
+        }),
+    })
 }
 
 #[cfg(test)]

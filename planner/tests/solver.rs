@@ -106,7 +106,7 @@ fn replans_from_a_perturbed_measured_pose() {
     rigid.gamma_bounds = vec![0.0; plan.steps()];
     let far = plan.poses[k] * se3_exp(&Vector6::new(0.0, 0.0, 2e-3, 0.0, 0.0, 0.0));
     match replan_from(&rigid, k, &far, &set) {
-        Err(PlanError::NoPlan { .. }) => {}
+        Err(PlanError::NotConverged { tried, .. }) => assert_eq!(tried.len(), 1, "{tried:?}"),
         Ok(p) => check_plan(&p, 1e-6),
         Err(e) => panic!("{e}"),
     }
@@ -125,8 +125,13 @@ fn impossible_depth_is_reported_not_faked() {
         arc_fraction: 0.5,
     });
     match plan_throw(&spec, &Settings::default()) {
-        Err(PlanError::NoPlan { violations, .. }) => assert!(violations.max() > 1e-6),
-        other => panic!("expected NoPlan, got {other:?}"),
+        Err(PlanError::NotConverged { violations, tried }) => {
+            assert!(violations.max() > 1e-6);
+            // the whole ladder was tried before the answer
+            assert!(tried.len() >= 5, "{tried:?}");
+            assert!(tried.iter().any(|t| t.contains("T = 40")), "{tried:?}");
+        }
+        other => panic!("expected NotConverged, got {other:?}"),
     }
 }
 

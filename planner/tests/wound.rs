@@ -4,30 +4,22 @@ use nalgebra::{Point3, Vector3};
 use needle_planner::{plan_wound, throw_specs, PlanError, PoseSpec, Settings, WoundSpec};
 
 fn wound(spline: Vec<[f64; 3]>) -> WoundSpec {
-    WoundSpec {
+    WoundSpec::new(
         spline,
-        depth: 0.002,
-        width: 0.002,
-        pitch: 0.003,
-        entry: PoseSpec {
+        0.002,
+        0.002,
+        0.003,
+        PoseSpec {
             position: [-0.004, 0.0, 0.0],
             tangent: [0.0, 0.0, -1.0],
             plane_normal: [0.0, -1.0, 0.0],
         },
-        exit: PoseSpec {
+        PoseSpec {
             position: [0.004, 0.0, 0.0],
             tangent: [0.0, 0.0, 1.0],
             plane_normal: [0.0, -1.0, 0.0],
         },
-        surface_normal: [0.0, 0.0, 1.0],
-        grip_length: 0.003,
-        safety_margin: 0.0005,
-        gamma0: None,
-        catalogue: None,
-        orthogonal_exit: false,
-        free_entry_angle: false,
-        previous_throw_obstacle: true,
-    }
+    )
 }
 
 #[test]
@@ -47,9 +39,11 @@ fn curved_wound_gets_one_throw_per_pitch_and_every_throw_clears_the_wound() {
         .floor() as usize
         + 1;
     assert_eq!(specs.len(), n_expected);
-    // entries are translated copies of the first (constant orientation), `pitch` apart in arc length
+    // each entry is the first turned with the wound's tangent (about the surface normal)
     for s in &specs {
-        assert!((s.entry.rotation.angle_to(&specs[0].entry.rotation)) < 1e-12);
+        let turn = s.entry.rotation * specs[0].entry.rotation.inverse();
+        let axis = turn.axis().map_or(Vector3::z(), |a| a.into_inner());
+        assert!(turn.angle() < 0.5 && (turn.angle() < 1e-9 || axis.z.abs() > 0.999));
     }
     let plan = plan_wound(&w, &Settings::default()).expect("plan");
     assert_eq!(plan.throws.len(), n_expected);
@@ -87,6 +81,7 @@ fn bad_wounds_are_typed_errors_naming_the_field() {
     let field_of = |w: &WoundSpec| match throw_specs(w) {
         Err(PlanError::InvalidInput { field, .. }) => field,
         Err(PlanError::DepthUnreachable { field, .. }) => field.to_string(),
+        Err(PlanError::BiteTooWide { field, .. }) => field.to_string(),
         other => panic!("expected an input error, got {other:?}"),
     };
     let mut w = wound(vec![[0.0, 0.0, 0.0]]);

@@ -137,27 +137,28 @@ impl ScpPlanner {
             .map(|p| [p.x, p.y, p.z])
             .collect();
         let fraction = needle.arc_angle / std::f64::consts::TAU;
-        Ok(np::WoundSpec {
+        let mut wound = np::WoundSpec::new(
             spline,
-            depth: input.depth,
-            width: self.wound_opening,
-            pitch: input.pitch,
+            input.depth,
+            self.wound_opening,
+            input.pitch,
             entry,
             exit,
-            surface_normal: n0.into(),
-            grip_length: self.grip_length,
-            safety_margin: self.safety_margin,
-            gamma0: self.gamma0,
-            catalogue: Some(np::NeedleCatalogue {
-                min_length: needle.length(),
-                max_length: needle.length(),
-                length_step: 1e-3,
-                fractions: vec![fraction],
-            }),
-            orthogonal_exit: self.orthogonal_exit,
-            free_entry_angle: self.free_entry_angle,
-            previous_throw_obstacle: self.previous_throw_obstacle,
-        })
+        );
+        wound.surface_normal = n0.into();
+        wound.grip_length = self.grip_length;
+        wound.safety_margin = self.safety_margin;
+        wound.gamma0 = self.gamma0;
+        wound.catalogue = Some(np::NeedleCatalogue {
+            min_length: needle.length(),
+            max_length: needle.length(),
+            length_step: 1e-3,
+            fractions: vec![fraction],
+        });
+        wound.orthogonal_exit = self.orthogonal_exit;
+        wound.free_entry_angle = self.free_entry_angle;
+        wound.previous_throw_obstacle = self.previous_throw_obstacle;
+        Ok(wound)
     }
 
     /// The plan's poses continued past the exit along the natural arc.
