@@ -116,8 +116,7 @@ fn main() -> anyhow::Result<()> {
     let families: Vec<Family> = if which == "all" {
         Family::ALL.to_vec()
     } else {
-        vec![Family::from_name(&which)
-            .ok_or_else(|| anyhow::anyhow!("unknown family {which}"))?]
+        vec![Family::from_name(&which).ok_or_else(|| anyhow::anyhow!("unknown family {which}"))?]
     };
     let steps = std::env::var("NP_STEPS")
         .ok()

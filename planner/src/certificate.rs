@@ -41,6 +41,34 @@ pub fn natural_arc_span(needle: &NeedleSpec, grip: f64) -> f64 {
     2.0 * r * (usable / (2.0 * r)).min(std::f64::consts::FRAC_PI_2).sin()
 }
 
+/// Deepest a natural arc (`γ = 0`) of `needle`, with `grip` held at each end, reaches below
+/// the line through its end points when they are between `chord_lo` and `chord_hi` apart, m
+/// (0 if no such arc exists). The arc subtends `θ = 2 asin(c / 2r)` (minor) or `2π − θ`
+/// (major) and reaches `r (1 − cos(θ / 2))` from its chord; its length `rθ` is at most the
+/// needle's length minus the grips.
+pub fn natural_arc_depth(needle: &NeedleSpec, chord_lo: f64, chord_hi: f64, grip: f64) -> f64 {
+    let r = needle.radius;
+    let usable = needle.length() - 2.0 * grip;
+    if usable <= 0.0 || chord_lo > 2.0 * r {
+        return 0.0;
+    }
+    let theta = |c: f64| 2.0 * (c.max(0.0) / (2.0 * r)).min(1.0).asin();
+    let (t_lo, t_hi) = (theta(chord_lo), theta(chord_hi));
+    let t_max = usable / r;
+    let depth = |t: f64| r * (1.0 - (0.5 * t).cos());
+    let mut best: f64 = 0.0;
+    // minor arcs: θ in [t_lo, t_hi], deeper with θ
+    if t_lo <= t_max {
+        best = best.max(depth(t_hi.min(t_max)));
+    }
+    // major arcs: θ in [2π − t_hi, 2π − t_lo]
+    let (m_lo, m_hi) = (std::f64::consts::TAU - t_hi, std::f64::consts::TAU - t_lo);
+    if m_lo <= t_max {
+        best = best.max(depth(m_hi.min(t_max)));
+    }
+    best
+}
+
 /// Where the path must cross: the bisector plane's polygon that circumscribes the reachable
 /// disc (cut by the surface constraint `normal · (p − point) ≤ slack` if given), as world
 /// points. Empty if no crossing point satisfies the cut.
@@ -198,6 +226,14 @@ mod tests {
         assert!((natural_arc_span(&n, 0.0) - 0.02).abs() < 1e-12);
         assert!(natural_arc_span(&n, 0.002) < 0.02);
         assert_eq!(reach_radius(0.01, 0.009), None);
+        // the report needle (39 mm, 3/8) across 20 mm: the minor arc, r - sqrt(r² - 100 mm²)
+        let n = NeedleSpec::from_length(0.039, 0.375);
+        let d = natural_arc_depth(&n, 0.02, 0.02, 0.003);
+        let r = n.radius;
+        assert!((d - (r - (r * r - 1e-4).sqrt())).abs() < 1e-12, "{d}");
+        // a longer chord (tolerances) reaches deeper; too short a needle reaches nothing
+        assert!(natural_arc_depth(&n, 0.0198, 0.0202, 0.003) > d);
+        assert_eq!(natural_arc_depth(&n, 0.04, 0.04, 0.003), 0.0);
         assert!((reach_radius(0.006, 0.010).unwrap() - 0.004).abs() < 1e-12);
     }
 }

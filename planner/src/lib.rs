@@ -82,11 +82,11 @@ pub use problem::{
     GammaSchedule, JacobianMode, NeedleChoice, NeedleModel, PlanStatus, PoseConstraint, Settings,
     SettingsBuilder, SolveStats, ThrowPlan, ThrowSpec, Violations,
 };
-pub use verify::verify_plan;
 pub use scene::{ObstacleSpec, Surface, SurfaceSpec};
+pub use verify::verify_plan;
 pub use wound::{
-    plan_wound, throw_specs, GammaSpec, MultiThrowPlan, PoseSpec, ThrowOrientation,
-    ToleranceSpec, WoundSpec, WoundSpline,
+    plan_wound, throw_specs, GammaSpec, MultiThrowPlan, PoseSpec, ThrowOrientation, ToleranceSpec,
+    WoundSpec, WoundSpline,
 };
 pub use zones::StayOutZone;
 

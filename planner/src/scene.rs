@@ -172,12 +172,11 @@ impl SurfaceSpec {
                         reason: "zero vector".into(),
                     })?;
                 let point = Point3::from(*point);
-                let zone = StayOutZone::above_plane(point, n).map_err(|_| {
-                    PlanError::InvalidInput {
+                let zone =
+                    StayOutZone::above_plane(point, n).map_err(|_| PlanError::InvalidInput {
                         field: format!("{field}.plane"),
                         reason: "not a valid plane".into(),
-                    }
-                })?;
+                    })?;
                 Ok(Surface {
                     kind: SurfaceKind::Plane { point, normal: n },
                     zone,

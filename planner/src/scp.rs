@@ -665,7 +665,8 @@ impl Problem<'_> {
             let rb = st.x[t + 1].rotation.to_rotation_matrix().into_inner();
             let (pa, pb) = (&phi[t], &phi[t + 1]);
             let nz = self.spec.zones.len();
-            for (z, &(sd, nrm, along)) in self.seg_sds(st)[t * nz..(t + 1) * nz].iter().enumerate() {
+            for (z, &(sd, nrm, along)) in self.seg_sds(st)[t * nz..(t + 1) * nz].iter().enumerate()
+            {
                 let ga = ra.transpose() * nrm * (1.0 - along);
                 let gb = rb.transpose() * nrm * along;
                 let mut reach = 0.0;

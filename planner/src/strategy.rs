@@ -2,7 +2,7 @@
 //! planner adds steered γ schedules and other catalogue needles, see [`crate::plan_wound`]).
 //!
 //! Sequential convex programming is a local method: a throw it does not solve from the first
-//! initial guess may still have a plan. Before giving up on one solve, [`solve_hard`] tries,
+//! initial guess may still have a plan. Before giving up on one solve, the planner tries,
 //! in order, cheapest and most often successful first (each attempt is logged):
 //! 1. the solve as asked (warm-started if an initial trajectory is given);
 //! 2. a cold start (the solver's own arcs through entry and exit) if the warm start failed;
@@ -103,7 +103,11 @@ pub(crate) fn solve_hard(
     let t0 = settings.steps;
     let what = format!(
         "T = {t0}, {}",
-        if init.is_some() { "warm start" } else { "cold start" }
+        if init.is_some() {
+            "warm start"
+        } else {
+            "cold start"
+        }
     );
     let first = if effort == Effort::Rest && init.is_none() {
         // the cold start was the first attempt: go on from the solver's own arcs
@@ -117,9 +121,8 @@ pub(crate) fn solve_hard(
         return Ok(first);
     }
     let mut best = first;
-    let better = |a: &SolveOutcome, b: &SolveOutcome| {
-        a.stats.violations.max() < b.stats.violations.max()
-    };
+    let better =
+        |a: &SolveOutcome, b: &SolveOutcome| a.stats.violations.max() < b.stats.violations.max();
     macro_rules! attempt {
         ($what:expr, $set:expr, $init:expr) => {{
             let out = solve(spec, &$set, nb, $init)?;

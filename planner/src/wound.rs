@@ -35,15 +35,14 @@ use serde::{Deserialize, Serialize};
 use crate::error::{finite, positive, PlanError};
 use crate::needle::{NeedleCatalogue, NeedleSpec};
 
-use crate::certificate::{natural_arc_span, obstacle_covers_bite, reach_radius};
-use crate::needle::reachable_depth;
+use crate::certificate::{natural_arc_depth, natural_arc_span, obstacle_covers_bite, reach_radius};
 use crate::plan::{catalogue_candidates, choice_reason, fraction_name, plan_inner, plan_warm};
-use crate::scene::{ObstacleSpec, SurfaceSpec};
-use crate::strategy::Effort;
 use crate::problem::{
     GammaSchedule, NeedleChoice, NeedleModel, PlanStatus, PoseConstraint, Settings, ThrowPlan,
     ThrowSpec,
 };
+use crate::scene::{ObstacleSpec, SurfaceSpec};
+use crate::strategy::Effort;
 use crate::tip_pose;
 use crate::zones::{wound_zones_along, StayOutZone};
 
@@ -605,7 +604,11 @@ fn layout(wound: &WoundSpec) -> Result<Layout, PlanError> {
             "free_entry_angle leaves the entry orientation free: no orientation tolerance",
         ));
     }
-    if !wound.orthogonal_exit && wound.exit_tolerance.is_some_and(|t| t.orientation.is_some()) {
+    if !wound.orthogonal_exit
+        && wound
+            .exit_tolerance
+            .is_some_and(|t| t.orientation.is_some())
+    {
         return Err(invalid(
             "exit_tolerance.orientation",
             "the exit orientation is free unless orthogonal_exit is set",
@@ -676,20 +679,23 @@ fn layout(wound: &WoundSpec) -> Result<Layout, PlanError> {
         (None, Some(g0)) => g0 == 0.0,
         (None, None) => false,
     };
-    // --- proven refusals (see `certificate`)
+    // --- proven refusals (see `certificate`); the entry and exit may each move by up to
+    // `box_r` within their tolerance boxes
+    let box_r = 3f64.sqrt() * tol;
     let usable = longest - 2.0 * wound.grip_length;
-    if usable <= chord {
+    if usable + 2.0 * box_r <= chord {
         return Err(PlanError::BiteTooWide {
-            field: if longest > chord {
+            field: if longest + 2.0 * box_r > chord {
                 "grip_length"
             } else {
                 "exit.position"
             },
             chord,
-            span: usable.max(0.0),
+            span: (usable + 2.0 * box_r).max(0.0),
             why: format!(
-                "the longest catalogue needle is {longest} m long, minus two grips of {} m; \
-                 a path is never shorter than the straight line",
+                "the longest catalogue needle is {longest} m long, minus two grips of {} m, \
+                 plus the entry and exit tolerances; a path is never shorter than the \
+                 straight line",
                 wound.grip_length
             ),
         });
@@ -698,7 +704,8 @@ fn layout(wound: &WoundSpec) -> Result<Layout, PlanError> {
         let span = needles
             .iter()
             .map(|n| natural_arc_span(n, wound.grip_length))
-            .fold(0.0, f64::max);
+            .fold(0.0, f64::max)
+            + 2.0 * box_r;
         if span <= chord {
             return Err(PlanError::BiteTooWide {
                 field: "exit.position",
@@ -721,10 +728,18 @@ fn layout(wound: &WoundSpec) -> Result<Layout, PlanError> {
     let deepest = if schedule_zero {
         needles
             .iter()
-            .filter_map(|n| reachable_depth(n, chord, wound.grip_length))
+            .map(|n| {
+                natural_arc_depth(
+                    n,
+                    (chord - 2.0 * box_r).max(0.0),
+                    chord + 2.0 * box_r,
+                    wound.grip_length,
+                )
+            })
             .fold(0.0, f64::max)
+            + box_r
     } else {
-        reach_radius(chord, usable).unwrap_or(0.0)
+        reach_radius(chord, usable + 2.0 * box_r).unwrap_or(0.0)
     };
     if needed >= deepest {
         return Err(PlanError::DepthUnreachable {
@@ -752,9 +767,7 @@ fn layout(wound: &WoundSpec) -> Result<Layout, PlanError> {
             if h > tol {
                 return Err(invalid(
                     format!("{name}.position"),
-                    format!(
-                        "{h:.3e} m above the tissue surface (more than the {tol} m tolerance)"
-                    ),
+                    format!("{h:.3e} m above the tissue surface (more than the {tol} m tolerance)"),
                 ));
             }
         }
@@ -787,8 +800,8 @@ fn layout(wound: &WoundSpec) -> Result<Layout, PlanError> {
         .windows(2)
         .map(|w| normal_at(&Point3::from(0.5 * (w[0].coords + w[1].coords))))
         .collect();
-    let all_zones = wound_zones_along(&pieces, &normals, wound.width, wound.depth, above)
-        .map_err(|e| {
+    let all_zones =
+        wound_zones_along(&pieces, &normals, wound.width, wound.depth, above).map_err(|e| {
             invalid(
                 "width",
                 format!("the wound volume is degenerate ({e}): check width, depth and spline"),
@@ -882,7 +895,10 @@ fn layout(wound: &WoundSpec) -> Result<Layout, PlanError> {
             }
         }
         // obstacles: those within reach of a path short enough for the longest needle
-        let below = surface.as_ref().and_then(|s| s.plane()).map(|(p, n)| (p, n, tol));
+        let below = surface
+            .as_ref()
+            .and_then(|s| s.plane())
+            .map(|(p, n)| (p, n, tol));
         for (i, z) in obstacles.iter().enumerate() {
             let d = z.segment_distance(&a, &b).distance;
             if d > reach + wound.safety_margin {

@@ -107,7 +107,7 @@ impl HeightField {
         let nx = self.heights[0].len();
         let cell = |v: f64, o: f64, s: f64, n: usize| -> (usize, f64, bool) {
             let u = (v - o) / s;
-            if !(u > 0.0) {
+            if u.is_nan() || u <= 0.0 {
                 return (0, 0.0, false);
             }
             if u >= (n - 1) as f64 {
@@ -120,7 +120,9 @@ impl HeightField {
         let (i, fy, iny) = cell(y, self.origin[1], self.spacing[1], ny);
         let h = |a: usize, b: usize| self.heights[a][b];
         let (h00, h01, h10, h11) = (h(i, j), h(i, j + 1), h(i + 1, j), h(i + 1, j + 1));
-        let z = h00 * (1.0 - fx) * (1.0 - fy) + h01 * fx * (1.0 - fy) + h10 * (1.0 - fx) * fy
+        let z = h00 * (1.0 - fx) * (1.0 - fy)
+            + h01 * fx * (1.0 - fy)
+            + h10 * (1.0 - fx) * fy
             + h11 * fx * fy;
         let gx = if inx {
             ((h01 - h00) * (1.0 - fy) + (h11 - h10) * fy) / self.spacing[0]
@@ -270,7 +272,7 @@ impl StayOutZone {
     /// # Errors
     /// [`PlanError::InvalidZone`] for a non-finite centre or a radius not > 0.
     pub fn sphere(centre: Point3<f64>, radius: f64) -> Result<Self, PlanError> {
-        if !all_finite(&[centre]) || !(radius.is_finite() && radius > 0.0) {
+        if !(all_finite(&[centre]) && radius.is_finite() && radius > 0.0) {
             return Err(PlanError::InvalidZone {
                 reason: "sphere centre not finite or radius not > 0",
             });
@@ -522,12 +524,13 @@ pub fn wound_zones_along(
 ) -> Result<Vec<StayOutZone>, PlanError> {
     let mut zones = Vec::new();
     for (i, w) in spline.windows(2).enumerate() {
-        let up = normals
-            .get(i)
-            .and_then(|n| n.try_normalize(1e-300))
-            .ok_or(PlanError::InvalidZone {
-                reason: "no surface normal for a wound segment",
-            })?;
+        let up =
+            normals
+                .get(i)
+                .and_then(|n| n.try_normalize(1e-300))
+                .ok_or(PlanError::InvalidZone {
+                    reason: "no surface normal for a wound segment",
+                })?;
         let t = w[1] - w[0];
         let t = t - up * up.dot(&t);
         let len = t.norm();

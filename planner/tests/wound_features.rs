@@ -91,7 +91,10 @@ fn bad_values_in_the_new_keys_name_the_field() {
             r#", "surface": {"plane": {"point": [0,0,-0.002], "normal": [0,0,1]}}"#,
             "entry.position",
         ),
-        (r#", "exit_tolerance": {"position": 0}"#, "exit_tolerance.position"),
+        (
+            r#", "exit_tolerance": {"position": 0}"#,
+            "exit_tolerance.position",
+        ),
         (
             r#", "exit_tolerance": {"position": 1e-4, "orientation": 0.1}"#,
             "exit_tolerance.orientation",
@@ -141,7 +144,10 @@ fn obstacles_and_the_surface_are_kept_clear() {
         // the zones include both obstacles and the surface
         assert!(t.spec.zones.len() >= 4, "{:?}", t.spec.zones);
         for i in 0..=200 {
-            let p = t.pose_at(t.trajectory_length * i as f64 / 200.0).translation.vector;
+            let p = t
+                .pose_at(t.trajectory_length * i as f64 / 200.0)
+                .translation
+                .vector;
             assert!(p.z <= 1e-4 + 1e-9, "above the surface: {p}");
             let c = Vector3::new(0.0035, 0.003, -0.0055);
             assert!((p - c).norm() >= 0.0012 + w.safety_margin - 1e-6);
@@ -172,7 +178,10 @@ fn gamma_schedule_and_tolerances_are_honoured() {
                 "{g} vs {e}"
             );
         }
-        assert!((expect[t.steps() - 1] - 60.0).abs() < 1e-9, "ends at 60 1/m");
+        assert!(
+            (expect[t.steps() - 1] - 60.0).abs() < 1e-9,
+            "ends at 60 1/m"
+        );
         let x = (t.poses[t.steps()].translation.vector - t.spec.exit.translation.vector).amax();
         assert!(x <= 5e-4 + 1e-9);
     }
@@ -209,7 +218,10 @@ fn throws_follow_the_tangent_of_a_curved_wound() {
         let mid = Point3::from(0.5 * (s.entry.translation.vector + s.exit.translation.vector));
         // the needle plane turns with the wound: its normal keeps its angle to the tangent
         let a = angle_to_tangent(s);
-        assert!((a - a0).abs() < 0.02, "plane normal at {a} rad to the tangent, first {a0}");
+        assert!(
+            (a - a0).abs() < 0.02,
+            "plane normal at {a} rad to the tangent, first {a0}"
+        );
         // the bite is centred on the wound
         assert!((spline.point_at(spline.project(&mid)) - mid).norm() < 1e-4);
     }
