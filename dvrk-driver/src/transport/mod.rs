@@ -115,7 +115,7 @@ pub struct Limits {
     pub max_write: usize,
 }
 
-/// Errors of transports and of [`Port`].
+/// Errors of transports and of [`Port`](crate::board::port::Port).
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum Error {
