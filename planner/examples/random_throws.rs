@@ -70,7 +70,12 @@ fn run(family: Family, count: usize, seed: u64, set: &Settings) -> anyhow::Resul
             Ok(p) => p,
             Err(e) => {
                 let mut msg = e.to_string();
-                msg.truncate(400);
+                let chars: Vec<char> = msg.chars().collect();
+                if chars.len() > 400 {
+                    let head: String = chars[..300].iter().collect();
+                    let tail: String = chars[chars.len() - 200..].iter().collect();
+                    msg = format!("{head} ... {tail}");
+                }
                 f.failures.push(format!("#{i}: {msg}"));
                 continue;
             }

@@ -89,6 +89,9 @@ pub struct MultiThrowPlanJson {
     pub thread_per_throw: f64,
     /// The throws.
     pub throws: Vec<ThrowPlanJson>,
+    /// What the planner changed from the wound's description to find the plan.
+    #[serde(default)]
+    pub notes: Vec<String>,
 }
 
 impl MultiThrowPlanJson {
@@ -111,6 +114,7 @@ impl MultiThrowPlanJson {
                 .enumerate()
                 .map(|(i, t)| ThrowPlanJson::of(i, t))
                 .collect(),
+            notes: plan.notes.clone(),
         }
     }
 }

@@ -9,11 +9,15 @@
 //! 3. finer discretisations, `T` = 30 and 40 (1.5 T and 2 T if `T` is already ≥ 30), warm-started
 //!    from the best trajectory so far resampled to the new `T`: long curved paths need the
 //!    shorter steps;
-//! 4. a relaxed trust region: a small initial region (0.05) with more subproblems, then a
+//! 4. other initial guesses: circular arcs through entry and exit with a sagitta of 0.7, 0.9
+//!    and 1.2 × the bite (deep bites);
+//! 5. a relaxed trust region: a small initial region (0.05) with more subproblems, then a
 //!    large one (1.0) with a stronger initial penalty.
 //!
 //! The first attempt that converges is returned; otherwise the best one (smallest worst
 //! violation) with the log, which [`crate::PlanError::NotConverged`] reports.
+
+use nalgebra::{Isometry3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
 use crate::error::PlanError;
 use crate::lie::se3_exp;
@@ -69,6 +73,44 @@ pub(crate) fn resample(tr: &Trajectory, steps: usize) -> Trajectory {
         kappa: tr.kappa,
         dev,
     }
+}
+
+/// The circular arc from the entry position to the exit position whose sagitta is
+/// `sagitta` × the chord (a major arc beyond 1/2), in the plane of the chord and the entry
+/// tangent, as `steps` equal steps with no deviation: a deep initial guess for a deep bite.
+pub(crate) fn arc_guess(spec: &ThrowSpec, steps: usize, sagitta: f64) -> Option<Trajectory> {
+    let p0 = spec.entry.translation.vector;
+    let c = spec.exit.translation.vector - p0;
+    let cl = c.norm();
+    let chat = c.try_normalize(1e-12)?;
+    let tan = spec.entry.rotation * Vector3::x();
+    let d = (tan - chat * chat.dot(&tan)).try_normalize(1e-9)?;
+    let h = sagitta * cl;
+    if !(h > 0.0) || steps == 0 {
+        return None;
+    }
+    let r = (h * h + cl * cl / 4.0) / (2.0 * h);
+    let mut phi = (cl / (2.0 * r)).clamp(-1.0, 1.0).asin();
+    if h > cl / 2.0 {
+        phi = std::f64::consts::PI - phi;
+    }
+    let t0 = chat * phi.cos() + d * phi.sin();
+    let y0 = (chat * phi.sin() - d * phi.cos()).normalize();
+    let z0 = t0.cross(&y0);
+    let rot = UnitQuaternion::from_rotation_matrix(&Rotation3::from_basis_unchecked(&[t0, y0, z0]));
+    let delta = 2.0 * phi * r / steps as f64;
+    let kappa = 1.0 / r;
+    let mut poses = vec![Isometry3::from_parts(Translation3::from(p0), rot)];
+    for t in 0..steps {
+        let next = poses[t] * se3_exp(&step_twist(delta, kappa, [0.0, 0.0]));
+        poses.push(next);
+    }
+    Some(Trajectory {
+        poses,
+        delta,
+        kappa,
+        dev: vec![[0.0, 0.0]; steps],
+    })
 }
 
 /// One solve, tried as hard as `effort` says; `solve` is the primitive (one SCP run with the
@@ -154,6 +196,15 @@ pub(crate) fn solve_hard(
             set,
             Some(&warm)
         );
+    }
+    for f in [0.7, 0.9, 1.2] {
+        if let Some(guess) = arc_guess(spec, t0, f) {
+            attempt!(
+                format!("T = {t0}, cold start from the arc of sagitta {f} x the bite"),
+                settings.clone(),
+                Some(&guess)
+            );
+        }
     }
     let small = Settings {
         trust_initial: 0.05,

@@ -6,8 +6,10 @@
 //! ```
 //!
 //! The input is a [`needle_planner::WoundSpec`] (SI units, world frame; see the crate docs for
-//! the frames). Bad input is reported as a typed error naming the field, with exit status 2;
-//! a wound without a plan exits with status 3.
+//! the frames). Bad input and proven refusals (a certificate that no plan exists: bite too
+//! wide, depth unreachable, an obstacle covering the bite) are reported as a typed error naming
+//! the field, with exit status 2; a wound the planner could not plan ("not converged", with
+//! every attempt listed) exits with status 3.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -43,10 +45,21 @@ fn run(args: &Args) -> Result<(), (u8, String)> {
         .build()
         .map_err(|e| (2, e.to_string()))?;
     let plan = plan_wound(&wound, &settings).map_err(|e| {
+        // bad input and proven refusals name the field (2); "not converged" lists what was
+        // tried (3)
+        let proven = |e: &PlanError| {
+            matches!(
+                e,
+                PlanError::InvalidInput { .. }
+                    | PlanError::InvalidSettings { .. }
+                    | PlanError::DepthUnreachable { .. }
+                    | PlanError::BiteTooWide { .. }
+                    | PlanError::ObstacleCoversBite { .. }
+            )
+        };
         let code = match &e {
-            PlanError::InvalidInput { .. }
-            | PlanError::InvalidSettings { .. }
-            | PlanError::DepthUnreachable { .. } => 2,
+            PlanError::ThrowFailed { source, .. } if proven(source) => 2,
+            e if proven(e) => 2,
             _ => 3,
         };
         (code, format!("error: {e}"))
@@ -61,6 +74,9 @@ fn run(args: &Args) -> Result<(), (u8, String)> {
     if let Some(p) = &args.svg {
         std::fs::write(p, wound_svg(&plan))
             .map_err(|e| (3, format!("cannot write {}: {e}", p.display())))?;
+    }
+    for n in &plan.notes {
+        eprintln!("note: {n}");
     }
     eprintln!(
         "{} throws, needle {:.0} mm {} circle; {}",
