@@ -86,7 +86,7 @@ pub(crate) fn arc_guess(spec: &ThrowSpec, steps: usize, sagitta: f64) -> Option<
     let tan = spec.entry.rotation * Vector3::x();
     let d = (tan - chat * chat.dot(&tan)).try_normalize(1e-9)?;
     let h = sagitta * cl;
-    if !(h > 0.0) || steps == 0 {
+    if h.is_nan() || h <= 0.0 || steps == 0 {
         return None;
     }
     let r = (h * h + cl * cl / 4.0) / (2.0 * h);
