@@ -311,6 +311,12 @@ impl WoundSpec {
                 (p, Some(k)) => format!("{p}.{k}"),
                 (p, None) => p.to_string(),
             };
+            // an empty key (`"": 1`) is named as `""`
+            let field = if field.is_empty() || field.ends_with('.') {
+                format!("{field}\"\"")
+            } else {
+                field
+            };
             PlanError::InvalidInput { field, reason: msg }
         })?;
         de.end().map_err(|e| PlanError::InvalidInput {

@@ -51,6 +51,9 @@ fn unknown_keys_are_refused_by_name_at_any_depth() {
             "entry_tolerance.angle",
         ),
         (r#", "throw_orientation": "sideways""#, "throw_orientation"),
+        // an empty key (found by the fuzz loop: it used to be named by an empty string)
+        (r#", "": 1"#, "\"\""),
+        (r#", "gamma": {"start": 1, "": 1}"#, "gamma.\"\""),
     ] {
         let text = wound_json(0.012, 0.003, extra);
         match WoundSpec::from_json(&text) {
