@@ -180,6 +180,12 @@ fn main() -> anyhow::Result<()> {
     let mut pool: Vec<Vec<u8>> = SEEDS.iter().map(|s| s.as_bytes().to_vec()).collect();
     let t0 = std::time::Instant::now();
     for i in 0..inputs {
+        if i > 0 && i % 1_000_000 == 0 {
+            println!(
+                "{i} inputs, {:.0} s: {parsed} parsed, {laid_out} laid out, {failures} failures",
+                t0.elapsed().as_secs_f64()
+            );
+        }
         let base = pool[rng.random_range(0..pool.len())].clone();
         let data = mutate(&mut rng, &base);
         match catch_unwind(AssertUnwindSafe(|| one(&data))) {

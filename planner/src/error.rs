@@ -119,15 +119,25 @@ pub enum PlanError {
     },
 }
 
-/// Checks that `v` is finite, naming `field` otherwise.
+/// Largest magnitude any input value may have (SI: a million metres, or 1/m): beyond it the
+/// geometry's floating-point arithmetic overflows, and no wound is that size.
+pub const MAX_MAGNITUDE: f64 = 1e6;
+
+/// Checks that `v` is finite and at most [`MAX_MAGNITUDE`] in magnitude, naming `field`
+/// otherwise.
 pub(crate) fn finite(field: &str, v: f64) -> Result<f64, PlanError> {
-    if v.is_finite() {
-        Ok(v)
-    } else {
+    if !v.is_finite() {
         Err(PlanError::InvalidInput {
             field: field.to_string(),
             reason: format!("{v} is not a finite number"),
         })
+    } else if v.abs() > MAX_MAGNITUDE {
+        Err(PlanError::InvalidInput {
+            field: field.to_string(),
+            reason: format!("{v} is beyond +-{MAX_MAGNITUDE:e} (SI units)"),
+        })
+    } else {
+        Ok(v)
     }
 }
 

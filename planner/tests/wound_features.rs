@@ -295,3 +295,24 @@ fn wounds_the_old_planner_gave_up_on_are_planned() {
     let w = WoundSpec::from_json(&text).unwrap();
     plan_checked(&w);
 }
+
+/// Found by the fuzz loop: a 1e305 m box made the layout panic; huge values are refused by
+/// name, and a box of a million metres is still laid out without a panic.
+#[test]
+fn huge_values_are_refused_by_name() {
+    let base = wound_json(
+        0.008,
+        0.003,
+        r#", "surface": {"plane": {"point": [0,0,0], "normal": [0,0,1]}},
+        "obstacles": [{"box": {"centre": [-0.004, 0.007, -0.006], "half_extents": [0.001, HALF, 0.001], "rotation": [0, 0, 0.5]}}]"#,
+    );
+    let w = WoundSpec::from_json(&base.replace("HALF", "0.001e308")).unwrap();
+    match throw_specs(&w) {
+        Err(PlanError::InvalidInput { field, .. }) => {
+            assert_eq!(field, "obstacles[0].box.half_extents[1]")
+        }
+        other => panic!("{other:?}"),
+    }
+    let w = WoundSpec::from_json(&base.replace("HALF", "1e6")).unwrap();
+    let _ = throw_specs(&w);
+}
