@@ -7,10 +7,17 @@
 //!   tracker estimates the needle, and the needle-to-jaw pose is computed with the jaw pose from
 //!   "kinematics" (exact, or with kinematic noise of 1 mm / 1° 1-σ). The standard deviations of
 //!   x, y, z (mm) and yaw, pitch, roll (deg) are printed next to the report's.
+//!   The whole-pipeline rows ([`table_7_1_driver`]) do it as the report did: a simulated PSM
+//!   (`mts_sim::plant` with an error profile of `mts_sim::plant::errors`) driven by the dVRK
+//!   driver over UDP holds the needle in its SNAP and moves to 20 random poses; the camera sees
+//!   the needle where the plant truly put it, the jaw pose is what the driver reports, and the
+//!   camera-to-robot registration carries the profile's error.
 //! * Accuracy: free needles at random poses with 0 %, 30 % and 60 % of the arc hidden by an
 //!   occluder at the tip (as in tissue); absolute tip errors against the rendered ground truth.
 
-use mts_hal::SutureNeedle;
+use mts_hal::{Arm, Clock, SutureNeedle};
+use mts_sim::plant::ErrorProfile;
+use mts_sim::run::driver::{DriverLab, LabSpec};
 use mts_sim::render::{NeedleInstance, OcclusionAnchor, Renderer, Scene, StereoRig, ToolShape};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use needle_tracker::{Prior, TrackError, Tracker, TrackerConfig};
@@ -335,6 +342,13 @@ pub fn table_7_1(
             rel.push(est_in_jaw);
         }
     }
+    Ok((pose_spread(&rel), rel.len()))
+}
+
+
+/// Sample standard deviations of poses: x, y, z (m) about their mean; yaw (z), pitch (y), roll
+/// (x) (rad) of each relative to the first, about their mean.
+pub fn pose_spread(rel: &[Isometry3<f64>]) -> [f64; 6] {
     let k = rel.len().max(1) as f64;
     let mean_t = rel
         .iter()
@@ -345,7 +359,7 @@ pub fn table_7_1(
         .map(|p| p.rotation)
         .unwrap_or_else(UnitQuaternion::identity);
     let mut sd = [0.0; 6];
-    for p in &rel {
+    for p in rel {
         let d = p.translation.vector - mean_t;
         // orientation deviation from the first estimate, as yaw (z), pitch (y), roll (x)
         let (roll, pitch, yaw) = (mean_r.inverse() * p.rotation).euler_angles();
@@ -355,7 +369,7 @@ pub fn table_7_1(
     }
     // angles: std about their mean
     let mut means = [0.0; 3];
-    for p in &rel {
+    for p in rel {
         let (roll, pitch, yaw) = (mean_r.inverse() * p.rotation).euler_angles();
         means[0] += yaw / k;
         means[1] += pitch / k;
@@ -366,7 +380,136 @@ pub fn table_7_1(
         sd[3 + j] =
             ((sd[3 + j] / k - means[j] * means[j]).max(0.0) * k / (k - 1.0).max(1.0)).sqrt();
     }
-    Ok((sd, rel.len()))
+    sd
+}
+
+/// Table 7.1 through the whole pipeline on driver arms with `profile`'s errors: σ of the
+/// estimated needle-to-jaw pose over `n` poses, `[x, y, z (m), yaw, pitch, roll (rad)]`, and
+/// the number of poses tracked. See the module docs.
+///
+/// # Errors
+/// Driver lab set-up, renderer and tracker set-up errors.
+pub fn table_7_1_driver(
+    n: usize,
+    profile: ErrorProfile,
+    seed: u64,
+) -> Result<([f64; 6], usize), Box<dyn std::error::Error>> {
+    use mts_sim::world::{PoseNoise, SeededNoise, WorldConfig};
+    let rig = StereoRig::report_default();
+    let needle = SutureNeedle::default();
+    let levels = profile.levels();
+    let wcfg = WorldConfig::default();
+    let arm = &wcfg.arms[0];
+    let thickness = wcfg.tissue.skin_thickness + wcfg.tissue.foam_thickness;
+    let world_in_render = Isometry3::translation(0.0, 0.0, thickness);
+    let base_in_render = world_in_render * arm.base_in_world;
+    let left_in_render = rig.left_camera_in_world;
+    // the SNAP's rest pose at the suture-end grasp the task starts with
+    let grasp_s = match wcfg.initial_needle {
+        mts_sim::world::InitialNeedle::InJaw { grasp_s, .. } => grasp_s,
+        mts_sim::world::InitialNeedle::Resting { .. } => 0.3,
+    };
+    let needle_in_jaw = arm.jaw.needle_in_jaw(&needle, grasp_s)?;
+    let needle_in_tip = arm.jaw_in_tip * needle_in_jaw;
+    // the start poses of the task's arms: jaw axis from the base towards the workspace
+    let tool_pose = |base: &Isometry3<f64>, tip: nalgebra::Point3<f64>| {
+        let b = nalgebra::Point3::from(base.translation.vector);
+        let z = (tip - b).normalize();
+        let x = Vector3::z().cross(&z).normalize();
+        let y = z.cross(&x);
+        Isometry3::from_parts(
+            Translation3::from(tip.coords),
+            UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_basis_unchecked(&[
+                x, y, z,
+            ])),
+        )
+    };
+    let start_in_world = tool_pose(
+        &arm.base_in_world,
+        nalgebra::Point3::new(0.012, -0.012, 0.035),
+    );
+    let left_start = tool_pose(
+        &wcfg.arms[1].base_in_world,
+        nalgebra::Point3::new(-0.03, -0.012, 0.04),
+    );
+    let start_in_base = arm.base_in_world.inverse() * start_in_world;
+    let spec = LabSpec {
+        names: [wcfg.arms[0].name.clone(), wcfg.arms[1].name.clone()],
+        seed,
+        kinematic_error: levels.kinematic,
+        arm_errors: levels.arm,
+        start_in_base: [
+            start_in_base,
+            wcfg.arms[1].base_in_world.inverse() * left_start,
+        ],
+        jaws: [mts_hal::gripper::JAW_CLOSED_RAD, mts_hal::gripper::JAW_OPEN_RAD],
+        speed: 0.03,
+        real_time: false,
+    };
+    let mut lab = DriverLab::start_free(&spec, seed as usize)?;
+    let clock = lab.clock();
+    let mut arms = lab.take_arms();
+    let psm = arms.first_mut().ok_or("the driver lab has no arms")?;
+    // the registration the lab estimated: the true base in the left camera, off by the
+    // profile's registration error (constant over the experiment)
+    let mut noise = SeededNoise::new(seed, 71);
+    let reg_error = noise.pose(&PoseNoise::from_mm_deg(
+        levels.registration.0 * 1e3,
+        levels.registration.1.to_degrees(),
+    ));
+    let base_in_left = left_in_render.inverse() * base_in_render;
+    let base_in_left_est = reg_error * base_in_left;
+    let mut renderer = Renderer::new(rig.clone())?;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7461_626c_6537_31);
+    let mut rel = Vec::new();
+    for i in 0..n {
+        // a random pose about the start: ±15 mm, ±25° about each tool axis
+        let dp = Vector3::from_fn(|_, _| rng.random_range(-0.015..0.015));
+        let dr = Vector3::from_fn(|_, _| rng.random_range(-25f64..25.0).to_radians());
+        let goal = Translation3::from(dp)
+            * start_in_base
+            * UnitQuaternion::from_scaled_axis(dr);
+        if psm.move_cp(&goal).is_err() {
+            continue;
+        }
+        let deadline = clock.now() + std::time::Duration::from_secs(20);
+        loop {
+            let t = clock.now();
+            clock.sleep_until(t + std::time::Duration::from_millis(20));
+            let busy = psm.operating_state().map(|s| s.is_busy).unwrap_or(false);
+            if !busy || clock.now() > deadline {
+                break;
+            }
+        }
+        let t = clock.now();
+        clock.sleep_until(t + std::time::Duration::from_millis(300));
+        let Ok(reported) = psm.measured_cp() else {
+            continue;
+        };
+        let (true_tip, _) = lab.truth(0);
+        let needle_r = base_in_render * true_tip * needle_in_tip;
+        let jaw_r = base_in_render * true_tip * arm.jaw_in_tip;
+        let mut scene = Scene {
+            needle: Some(NeedleInstance::new(needle, needle_r)),
+            ..Scene::default()
+        };
+        scene
+            .tools
+            .extend(ToolShape::needle_driver(&jaw_r, 0.0, 0.08));
+        let frame = renderer.render(&scene, seed.wrapping_mul(7919) + i as u64)?;
+        let jaw_kin = reported.tip_in_base * arm.jaw_in_tip;
+        let prior = Prior::Needle {
+            needle_in_left: base_in_left_est * jaw_kin * needle_in_jaw,
+            position_sigma: 0.004,
+        };
+        let mut tracker = Tracker::new(rig.calibration.clone(), needle, TrackerConfig::default())?;
+        if let Ok(est) = tracker.update(&frame, Some(&prior)) {
+            rel.push(jaw_kin.inverse() * base_in_left_est.inverse() * est.needle_in_left);
+        }
+    }
+    drop(arms);
+    drop(lab);
+    Ok((pose_spread(&rel), rel.len()))
 }
 
 #[allow(dead_code)]
@@ -382,6 +525,32 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             _ => Look::Nominal,
         };
         return dump(std::path::Path::new(dir), n, look);
+    }
+    if raw.first().map(String::as_str) == Some("driver") {
+        // `driver PROFILE [N] [SEEDS]`: the whole-pipeline rows of one profile only
+        let profile = match raw.get(1).map(String::as_str).unwrap_or("report") {
+            "none" => ErrorProfile::None,
+            "today" => ErrorProfile::Today,
+            "report" => ErrorProfile::Report,
+            "2x-report" => ErrorProfile::TwoXReport,
+            other => return Err(format!("unknown error profile {other:?}").into()),
+        };
+        let n = raw.get(2).and_then(|a| a.parse().ok()).unwrap_or(20);
+        let seeds = raw.get(3).and_then(|a| a.parse().ok()).unwrap_or(3u64);
+        for seed in 71..71 + seeds {
+            let (sd, ok) = table_7_1_driver(n, profile, seed)?;
+            println!(
+                "driver --errors {} s{seed} ({ok}/{n}) {:7.2} {:7.2} {:7.2} | {:7.2} {:7.2} {:7.2}",
+                profile.label(),
+                sd[0] * 1e3,
+                sd[1] * 1e3,
+                sd[2] * 1e3,
+                sd[3].to_degrees(),
+                sd[4].to_degrees(),
+                sd[5].to_degrees()
+            );
+        }
+        return Ok(());
     }
     let args: Vec<usize> = std::env::args()
         .skip(1)
@@ -401,6 +570,31 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "{:28} {:7.2} {:7.2} {:7.2} | {:7.2} {:7.2} {:7.2}",
         "report (dVRK)", r[0], r[1], r[2], r[3], r[4], r[5]
     );
+    let row = |label: &str, sd: [f64; 6]| {
+        println!(
+            "{label:28} {:7.2} {:7.2} {:7.2} | {:7.2} {:7.2} {:7.2}",
+            sd[0] * 1e3,
+            sd[1] * 1e3,
+            sd[2] * 1e3,
+            sd[3].to_degrees(),
+            sd[4].to_degrees(),
+            sd[5].to_degrees()
+        );
+    };
+    for profile in [
+        ErrorProfile::None,
+        ErrorProfile::Today,
+        ErrorProfile::Report,
+        ErrorProfile::TwoXReport,
+    ] {
+        for seed in [71, 72, 73] {
+            let (sd, ok) = table_7_1_driver(n71, profile, seed)?;
+            row(
+                &format!("driver --errors {} s{seed} ({ok}/{n71})", profile.label()),
+                sd,
+            );
+        }
+    }
     for noise in [false, true] {
         let (sd, ok) = table_7_1(n71, noise, 71)?;
         let label = format!(

@@ -2,16 +2,21 @@
 //! perturbed (19 trials) needle pick-ups, with and without SNAP, through the simulated world.
 //!
 //! ```text
-//! cargo run --release -p mts-sim --example table_7_2 -- [--seed N] [--repeat K]
+//! cargo run --release -p mts-sim --example table_7_2 -- [--seed N] [--repeat K] [--errors P]
 //! ```
 //! `--repeat K` runs each experiment with K seeds and prints the mean of the standard deviations
-//! (the report ran each once).
+//! (the report ran each once). `--errors P` (`none`, `today`, `report`, `2x-report`) runs the
+//! pick-ups on a PSM with that error profile's sources (`mts_sim::plant::errors`) instead of
+//! the default accuracy/repeatability noise.
 
+use clap::ValueEnum;
+use mts_sim::plant::ErrorProfile;
 use mts_sim::world::pickup::{run_pickups, PickupConfig, PickupStats, REPORT_TABLE_7_2};
 
 fn main() -> anyhow::Result<()> {
     let mut seed = 1u64;
     let mut repeat = 1usize;
+    let mut errors: Option<ErrorProfile> = None;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
@@ -27,7 +32,17 @@ fn main() -> anyhow::Result<()> {
                     .ok_or_else(|| anyhow::anyhow!("--repeat needs a value"))?
                     .parse()?
             }
-            other => anyhow::bail!("unknown argument {other} (use --seed N, --repeat K)"),
+            "--errors" => {
+                let v = args
+                    .next()
+                    .ok_or_else(|| anyhow::anyhow!("--errors needs a value"))?;
+                errors = Some(
+                    ErrorProfile::from_str(&v, true).map_err(|e| anyhow::anyhow!("--errors: {e}"))?,
+                );
+            }
+            other => anyhow::bail!(
+                "unknown argument {other} (use --seed N, --repeat K, --errors PROFILE)"
+            ),
         }
     }
     let repeat = repeat.max(1);
@@ -53,7 +68,9 @@ fn main() -> anyhow::Result<()> {
             let mut succ = 0.0;
             let mut last: Option<PickupStats> = None;
             for r in 0..repeat {
-                let (_, s) = run_pickups(&make(snap, seed + r as u64))?;
+                let mut c = make(snap, seed + r as u64);
+                c.errors = errors;
+                let (_, s) = run_pickups(&c)?;
                 for (m, v) in mean.iter_mut().zip(s.std) {
                     *m += v / repeat as f64;
                 }

@@ -7,16 +7,16 @@
 //! loop and one calibration round. With no kinematic or registration error the task must complete
 //! every throw; the errors' effect is measured by `mts-sim run --trials N`, not asserted here.
 
+use mts_sim::plant::ErrorProfile;
 use mts_sim::run::{run_trial, ArmBackend, RunError, RunOptions};
 use mts_sim::world::ThrowOutcome;
 
 fn exact(arms: ArmBackend) -> RunOptions {
     RunOptions {
         arms,
-        kinematic_error: (0.0, 0.0),
-        registration_error: (0.0, 0.0),
         ..RunOptions::default()
     }
+    .with_errors(ErrorProfile::None)
 }
 
 fn assert_four_throws(arms: ArmBackend) {

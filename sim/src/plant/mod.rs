@@ -8,8 +8,12 @@
 //! driver uses): gravity on the first three joints and stiff hard stops just beyond the joint
 //! limits. Sensors: encoder quantisation (the driver's encoder scale), pot with a fixed offset
 //! error and Gaussian noise, current sensor noise. Faults: a stuck encoder per actuator.
-//! Kinematic error: the true joint positions are the sensed ones plus configurable joint
-//! offsets, so the tool pose the driver computes differs from the true one as on a real rig.
+//! Kinematic error: the true joint positions differ from what the encoders see by the error
+//! sources of [`errors`] — constant joint offsets, the pots' bias of the encoders, cable
+//! compliance under the motors' torque, backlash on the cable-driven joints and a coupling
+//! matrix off the config's — so the tool pose the driver computes differs from the true one as
+//! on a real rig, by an amount that changes with the pose, the load and the last motion.
+//! The jaw stops on the needle's wire where the world says the wire is ([`jaw`]).
 //! Seeded and deterministic (ChaCha8).
 //!
 //! The true state (joints and tool-tip pose, FK from `dvrk_driver::arm::kinematics`, the one
@@ -28,6 +32,12 @@
 //! assert_eq!(truth.joints.len(), 7);
 //! println!("true tip {}", truth.tip_in_base.translation.vector);
 //! ```
+
+pub mod errors;
+pub mod jaw;
+
+pub use errors::{ArmErrorModel, ErrorLevels, ErrorProfile, RealisedErrors};
+pub use jaw::{Backlash, JawContact, JawMechanics, ModelledJawArm};
 
 use crate::boards::{ActuatorCommand, ActuatorSense, Plant};
 use dvrk_driver::arm::config::ArmConfig;
@@ -87,8 +97,22 @@ pub struct PsmPlantConfig {
     pub stop_margin: [f64; PSM_ACTUATORS],
     /// Hard-stop stiffness per joint, N·m/rad (N/m).
     pub stop_stiffness: [f64; PSM_ACTUATORS],
-    /// Kinematic error: true joint = sensed joint + offset (rad or m).
+    /// Kinematic error: true joint = sensed joint + offset (rad or m); the jaw's entry is its
+    /// zero offset.
     pub joint_offsets: [f64; PSM_ACTUATORS],
+    /// Cable compliance per joint: the joint deflects by `−c·τ` under the torque `τ` the
+    /// motors apply to it, rad/(N·m) or m/N.
+    #[serde(default)]
+    pub compliance: [f64; PSM_ACTUATORS],
+    /// Backlash band per joint (full width), rad or m.
+    #[serde(default)]
+    pub backlash: [f64; PSM_ACTUATORS],
+    /// The true actuator-to-joint coupling minus the IO config's.
+    #[serde(default)]
+    pub coupling_delta: [[f64; PSM_ACTUATORS]; PSM_ACTUATORS],
+    /// The jaw's contact with the wire (or the other jaw).
+    #[serde(default)]
+    pub jaw_contact: JawContact,
     /// Fixed pot error per actuator, rad or m (the pot's calibration is off by this).
     pub pot_offset: [f64; PSM_ACTUATORS],
     /// Pot noise, standard deviation, rad or m.
@@ -156,6 +180,10 @@ impl Default for PsmPlantConfig {
             ],
             stop_stiffness: [500.0, 500.0, 5000.0, 5.0, 5.0, 5.0, 5.0],
             joint_offsets: [0.0; PSM_ACTUATORS],
+            compliance: [0.0; PSM_ACTUATORS],
+            backlash: [0.0; PSM_ACTUATORS],
+            coupling_delta: [[0.0; PSM_ACTUATORS]; PSM_ACTUATORS],
+            jaw_contact: JawContact::default(),
             pot_offset: [
                 0.2 * deg,
                 -0.3 * deg,
@@ -182,10 +210,24 @@ impl Default for PsmPlantConfig {
     }
 }
 
+impl PsmPlantConfig {
+    /// This config with an arm's drawn errors (pots, compliance, backlash, coupling, jaw zero);
+    /// the arm joints' constant offsets stay as they are.
+    pub fn with_errors(mut self, e: &RealisedErrors) -> Self {
+        self.pot_offset = e.pot_offset;
+        self.compliance = e.compliance;
+        self.backlash = e.backlash;
+        self.coupling_delta = e.coupling_delta;
+        self.joint_offsets[PSM_JOINTS] = e.jaw_zero_offset;
+        self
+    }
+}
+
 /// The true state of the simulated arm, published after every step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrueState {
-    /// True joint positions (sensed + kinematic offsets), 6 arm joints then the jaw, rad / m.
+    /// True joint positions (what the encoders see, plus every error term), 6 arm joints then
+    /// the jaw, rad / m.
     pub joints: [f64; PSM_ACTUATORS],
     /// Joint velocities.
     pub joint_velocities: [f64; PSM_ACTUATORS],
@@ -209,6 +251,7 @@ struct Shared {
     kin: Option<PsmKinematics>,
     stuck: [Option<i64>; PSM_ACTUATORS],
     stick_request: [bool; PSM_ACTUATORS],
+    jaw_obstacle: Option<f64>,
 }
 
 /// A shared handle on a [`PsmPlant`]: read the true state, inject faults. Clone freely; it is
@@ -236,6 +279,14 @@ impl PlantHandle {
             time: 0.0,
         })
     }
+    /// Tells the plant where the needle's wire is between the jaws: the jaw angle at which the
+    /// jaws touch it (`None`: nothing between them, the jaws meet at 0). From the world's
+    /// geometry ([`World::jaw_obstacle`](crate::world::World::jaw_obstacle)).
+    pub fn set_jaw_obstacle(&self, angle: Option<f64>) {
+        let mut g = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        g.jaw_obstacle = angle.filter(|a| a.is_finite());
+    }
+
     /// Freezes (true) or releases (false) the encoder of `actuator` at its current count.
     pub fn set_stuck_encoder(&self, actuator: usize, stuck: bool) {
         let mut g = self.0.lock().unwrap_or_else(|e| e.into_inner());
@@ -261,6 +312,15 @@ pub struct PsmPlant {
     cur: [f64; PSM_ACTUATORS],
     pot_err: [f64; PSM_ACTUATORS],
     cur_err: [f64; PSM_ACTUATORS],
+    /// True coupling (config's + error).
+    c_true: [[f64; PSM_ACTUATORS]; PSM_ACTUATORS],
+    /// Backlash state per joint.
+    play: [Backlash; PSM_ACTUATORS],
+    /// Joint torques the motors apply (from the currents), N·m or N.
+    motor_torque: [f64; PSM_ACTUATORS],
+    /// True joints after the last substep.
+    q_true: [f64; PSM_ACTUATORS],
+    jaw_obstacle: Option<f64>,
     rng: ChaCha8Rng,
     time: f64,
     shared: PlantHandle,
@@ -290,6 +350,13 @@ impl PsmPlant {
         let mut pos = [0.0; PSM_ACTUATORS];
         arm_io.joint_to_actuator(&cfg.initial_joints, &mut pos);
         let rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+        let mut c_true = [[0.0; PSM_ACTUATORS]; PSM_ACTUATORS];
+        for (r, row) in c_true.iter_mut().enumerate() {
+            for (c, v) in row.iter_mut().enumerate() {
+                let nominal = io.coupling.get(r).and_then(|x| x.get(c)).copied();
+                *v = nominal.unwrap_or(0.0) + cfg.coupling_delta[r][c];
+            }
+        }
         let mut p = Self {
             io: arm_io,
             limits,
@@ -300,6 +367,11 @@ impl PsmPlant {
             cur: [0.0; PSM_ACTUATORS],
             pot_err: [0.0; PSM_ACTUATORS],
             cur_err: [0.0; PSM_ACTUATORS],
+            c_true,
+            play: [Backlash::default(); PSM_ACTUATORS],
+            motor_torque: [0.0; PSM_ACTUATORS],
+            q_true: [0.0; PSM_ACTUATORS],
+            jaw_obstacle: None,
             rng,
             time: 0.0,
             shared: PlantHandle(Arc::new(Mutex::new(Shared {
@@ -309,6 +381,11 @@ impl PsmPlant {
             sense: [ActuatorSense::default(); PSM_ACTUATORS],
             cfg,
         };
+        let qc = p.drive_side_joints();
+        for j in 0..PSM_ACTUATORS {
+            p.play[j] = Backlash::new(p.cfg.backlash[j], qc[j]);
+        }
+        p.advance_true_joints();
         p.update_sense();
         p
     }
@@ -325,12 +402,37 @@ impl PsmPlant {
         q
     }
 
-    fn true_joints(&self) -> [f64; PSM_ACTUATORS] {
-        let mut q = self.sensed_joints();
-        for (v, o) in q.iter_mut().zip(&self.cfg.joint_offsets) {
-            *v += o;
+    /// The joints as the drive side (disks and cables) puts them, before backlash: the true
+    /// coupling of the actuators, plus the offsets, minus the cables' stretch.
+    fn drive_side_joints(&self) -> [f64; PSM_ACTUATORS] {
+        let mut q = [0.0; PSM_ACTUATORS];
+        for (j, v) in q.iter_mut().enumerate() {
+            let coupled: f64 = self.c_true[j]
+                .iter()
+                .zip(&self.pos)
+                .map(|(c, a)| c * a)
+                .sum();
+            *v = coupled + self.cfg.joint_offsets[j] - self.cfg.compliance[j] * self.motor_torque[j];
         }
         q
+    }
+
+    /// Moves the backlash of every joint on and stores the true joints.
+    fn advance_true_joints(&mut self) {
+        let qc = self.drive_side_joints();
+        let stop = JawContact::stop(self.jaw_obstacle);
+        for j in 0..PSM_ACTUATORS {
+            self.play[j].update(qc[j]);
+            if j == PSM_JOINTS {
+                // a slack jaw is pushed open onto the wire by the contact
+                self.play[j].release_onto(qc[j], stop);
+            }
+            self.q_true[j] = self.play[j].out;
+        }
+    }
+
+    fn true_joints(&self) -> [f64; PSM_ACTUATORS] {
+        self.q_true
     }
 
     fn gravity(&self, q: &[f64; PSM_ACTUATORS]) -> [f64; 3] {
@@ -346,12 +448,26 @@ impl PsmPlant {
     }
 
     fn substep(&mut self, target: &[f64; PSM_ACTUATORS], h: f64) {
+        let mut ta_motor = [0.0; PSM_ACTUATORS];
+        for (i, t) in ta_motor.iter_mut().enumerate() {
+            *t = self.torque_per_amp[i] * self.cur[i];
+        }
+        self.io
+            .actuator_effort_to_joint(&ta_motor, &mut self.motor_torque);
+        self.advance_true_joints();
         let q = self.true_joints();
         let mut qd = [0.0; PSM_ACTUATORS];
         self.io.actuator_to_joint(&self.vel, &mut qd);
         let mut tq = [0.0; PSM_ACTUATORS];
         let grav = self.gravity(&q);
         tq[..3].copy_from_slice(&grav);
+        // the jaw's contact with the wire (or the other jaw) pushes it open
+        tq[PSM_JOINTS] += self.cfg.jaw_contact.torque(
+            self.jaw_obstacle,
+            q[PSM_JOINTS],
+            qd[PSM_JOINTS],
+            self.inertia[PSM_JOINTS],
+        );
         for j in 0..PSM_ACTUATORS {
             let (lo, hi) = self.limits[j];
             let k = self.cfg.stop_stiffness[j];
@@ -450,6 +566,12 @@ impl Plant for PsmPlant {
         if !(dt_s > 0.0 && dt_s.is_finite()) {
             return;
         }
+        self.jaw_obstacle = self
+            .shared
+            .0
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .jaw_obstacle;
         let mut target = [0.0; PSM_ACTUATORS];
         for (i, t) in target.iter_mut().enumerate() {
             let c = commands.get(i).copied().unwrap_or_default();

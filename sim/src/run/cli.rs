@@ -3,6 +3,7 @@
 use super::trial::{
     run_trials_observed, ArmBackend, PerceptionBackend, PlannerBackend, RunOptions, TrialProgress,
 };
+use crate::plant::ErrorProfile;
 use std::path::PathBuf;
 
 /// Options of `mts-sim run`.
@@ -25,12 +26,18 @@ pub struct RunArgs {
     /// Flat needle drivers instead of SNAP jaws.
     #[arg(long)]
     pub no_snap: bool,
-    /// Kinematic error of each arm, 1σ per axis: "MM,DEG".
-    #[arg(long, default_value = "1,1")]
-    pub kinematic_error: String,
-    /// Camera-to-robot registration error, 1σ per axis: "MM,DEG".
-    #[arg(long, default_value = "1,1")]
-    pub registration_error: String,
+    /// Error profile of the arms and the registration (`mts_sim::plant::errors`): `none`,
+    /// `today` (constant 1 mm / 1° offsets), `report` (the report's error sources: pot bias,
+    /// cable compliance, backlash, coupling error, jaw zero offset, set so that Table 7.1 comes
+    /// out in the report's range), `2x-report`.
+    #[arg(long, value_enum, default_value_t = ErrorProfile::Today)]
+    pub errors: ErrorProfile,
+    /// Constant kinematic error of each arm, 1σ per axis: "MM,DEG" (overrides the profile's).
+    #[arg(long)]
+    pub kinematic_error: Option<String>,
+    /// Camera-to-robot registration error, 1σ per axis: "MM,DEG" (overrides the profile's).
+    #[arg(long)]
+    pub registration_error: Option<String>,
     /// Robot top speed, mm/s (the report: 30).
     #[arg(long, default_value_t = 30.0)]
     pub speed_mm_s: f64,
@@ -91,8 +98,15 @@ fn pair(field: &str, s: &str) -> anyhow::Result<(f64, f64)> {
 /// # Errors
 /// Bad options, or a trial that could not be set up.
 pub fn run(args: RunArgs) -> anyhow::Result<()> {
-    let (km, kd) = pair("kinematic-error", &args.kinematic_error)?;
-    let (rm, rd) = pair("registration-error", &args.registration_error)?;
+    let levels = args.errors.levels();
+    let (km, kd) = match &args.kinematic_error {
+        Some(v) => pair("kinematic-error", v)?,
+        None => (levels.kinematic.0 * 1e3, levels.kinematic.1.to_degrees()),
+    };
+    let (rm, rd) = match &args.registration_error {
+        Some(v) => pair("registration-error", v)?,
+        None => (levels.registration.0 * 1e3, levels.registration.1.to_degrees()),
+    };
     let belief_drift = match &args.belief_drift {
         Some(v) => {
             let (m, d) = pair("belief-drift", v)?;
@@ -127,6 +141,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         trials: args.trials,
         translations: args.translation_mm.iter().map(|t| t * 1e-3).collect(),
         snap: !args.no_snap,
+        errors: args.errors,
         kinematic_error: (km * 1e-3, kd.to_radians()),
         registration_error: (rm * 1e-3, rd.to_radians()),
         speed: args.speed_mm_s * 1e-3,

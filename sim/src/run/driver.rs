@@ -19,7 +19,7 @@ use crate::boards::{
     self, BoardConfig, BoardKind, ClockMode, Rig, RigConfig, RigError, ServerHandle, UdpConfig,
     UdpMode,
 };
-use crate::plant::{attach_psm, PlantHandle, PsmPlantConfig, PSM_ACTUATORS};
+use crate::plant::{attach_psm, ArmErrorModel, PlantHandle, PsmPlantConfig, PSM_ACTUATORS};
 use dvrk_driver::arm::link::UdpLink;
 use dvrk_driver::arm::psm::{IoPort, LoopOptions, PortClock, Psm, StartError};
 use dvrk_driver::arm::ArmConfig;
@@ -146,6 +146,8 @@ pub struct LabSpec {
     pub seed: u64,
     /// Tool-tip error of each arm, (m, rad) 1σ per axis, realised as joint offsets.
     pub kinematic_error: (f64, f64),
+    /// The pose-varying error sources of each arm's plant (drawn per arm).
+    pub arm_errors: ArmErrorModel,
     /// Where each arm's tool tip starts, in its base frame (as the driver reports it).
     pub start_in_base: [Isometry3<f64>; 2],
     /// Each arm's jaw angle at the start, rad.
@@ -167,6 +169,7 @@ impl DriverLab {
             names,
             seed,
             kinematic_error,
+            arm_errors,
             start_in_base,
             jaws,
             speed,
@@ -186,15 +189,17 @@ impl DriverLab {
             .collect();
         let mut rig = Rig::new(RigConfig::ethernet_only(board_cfgs))?;
         let mut plant = |k: usize, rng: &mut ChaCha8Rng| {
+            let offsets = joint_offsets(rng, kinematic_error);
+            // the pots' calibration error biases the encoders (`arm_errors.pot_bias_fraction`
+            // of the pot tolerance; none in the `today` profile: the kinematic error asked for
+            // is then the joint offsets alone), plus compliance, backlash, coupling, jaw zero
+            let errors = arm_errors.realise(&cfgs[k], rng);
             let cfg = PsmPlantConfig {
-                joint_offsets: joint_offsets(rng, kinematic_error),
-                // the pots' calibration error would bias the encoders by up to 0.6° per joint
-                // (about 0.8 mm / 1.3° at the tip): the kinematic error asked for is the joint
-                // offsets alone; pot noise at the bias stays
-                pot_offset: [0.0; PSM_ACTUATORS],
+                joint_offsets: offsets,
                 seed: seed.wrapping_mul(31).wrapping_add(k as u64),
                 ..PsmPlantConfig::default()
-            };
+            }
+            .with_errors(&errors);
             attach_psm(&mut rig, &cfgs[k], cfg)
         };
         let plants = [plant(0, &mut rng)?, plant(1, &mut rng)?];
@@ -339,6 +344,12 @@ impl DriverLab {
     /// The IO loop's (lockstep) clock: the task's clock on this backend.
     pub fn clock(&self) -> PortClock {
         self.clock.clone()
+    }
+
+    /// Tells arm `i`'s plant where the needle's wire is between its jaws (the world's
+    /// [`jaw_obstacle`](crate::world::World::jaw_obstacle)).
+    pub fn set_jaw_obstacle(&self, i: usize, obstacle: Option<f64>) {
+        self.plants[i.min(1)].set_jaw_obstacle(obstacle);
     }
 
     /// Arm `i`'s true tool tip in its base frame and true jaw angle, from the plant.

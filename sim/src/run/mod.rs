@@ -31,7 +31,6 @@
 pub mod bridge;
 pub mod cli;
 pub mod driver;
-pub mod jaw_sensor;
 pub mod report;
 pub mod trial;
 

@@ -2,7 +2,7 @@
 
 use super::bridge::SceneBridge;
 use super::driver::{DriverLab, DriverLabError, LabSpec};
-use super::jaw_sensor::{JawContactHandle, JawContactSensor};
+use crate::plant::{ErrorProfile, JawMechanics, ModelledJawArm};
 use crate::render::{self, SharedScene, SimStereoCamera, StereoRig};
 use crate::world::{self, ArmInput, ThrowTarget, World, WorldConfig};
 use mts_fsm::{
@@ -57,8 +57,12 @@ pub struct RunOptions {
     pub translations: Vec<f64>,
     /// SNAP on both jaws (`false`: flat needle drivers).
     pub snap: bool,
-    /// Kinematic error of each arm (1σ per axis of the tool-tip offset, in the tool frame), m
-    /// and rad.
+    /// The arms' pose-varying error sources (`crate::plant::errors`); the constant terms are
+    /// the two fields below ([`RunOptions::with_errors`] sets all three from a profile).
+    #[serde(default)]
+    pub errors: ErrorProfile,
+    /// Constant kinematic error of each arm (1σ per axis of the tool-tip offset, in the tool
+    /// frame), m and rad.
     pub kinematic_error: (f64, f64),
     /// Camera-to-robot registration error (1σ per axis), m and rad.
     pub registration_error: (f64, f64),
@@ -110,6 +114,7 @@ impl Default for RunOptions {
             trials: 1,
             translations: vec![0.0],
             snap: true,
+            errors: ErrorProfile::Today,
             kinematic_error: (1.0e-3, 1f64.to_radians()),
             registration_error: (1.0e-3, 1f64.to_radians()),
             speed: 0.03,
@@ -128,6 +133,16 @@ impl Default for RunOptions {
 }
 
 impl RunOptions {
+    /// These options with the error profile `profile`: its pose-varying terms and its constant
+    /// kinematic and registration errors.
+    pub fn with_errors(mut self, profile: ErrorProfile) -> Self {
+        let l = profile.levels();
+        self.errors = profile;
+        self.kinematic_error = l.kinematic;
+        self.registration_error = l.registration;
+        self
+    }
+
     /// Checks every field a trial uses.
     ///
     /// # Errors
@@ -442,9 +457,43 @@ pub fn run_trial_observed(
         mts_hal::gripper::JAW_CLOSED_RAD,
         mts_hal::gripper::JAW_OPEN_RAD,
     ];
-    // the jaws' angle sensors see the needle the world says they hold
-    let contacts = [JawContactHandle::default(), JawContactHandle::default()];
-    let sensed = |i: usize| contacts[i].clone();
+    // the jaws stop on the needle's wire where the world says it is (`plant::jaw`); the ideal
+    // arms' jaws get the same mechanics and error terms as the plant's
+    let arm_errors = opts.errors.levels().arm;
+    let mut jaw_rng = ChaCha8Rng::seed_from_u64(seed ^ 0x6a61_775f_6d6f_6465);
+    let mut jaw_mech = || {
+        let (lo, hi) = arm_errors.jaw_zero_offset;
+        let zero = if hi > 0.0 {
+            let m = jaw_rng.random_range(lo.min(hi)..=hi);
+            if jaw_rng.random::<bool>() {
+                m
+            } else {
+                -m
+            }
+        } else {
+            0.0
+        };
+        JawMechanics {
+            compliance: arm_errors.compliance[6],
+            backlash: arm_errors.backlash[6],
+            zero_offset: zero,
+            ..JawMechanics::default()
+        }
+    };
+    let mut jaw_handles = Vec::new();
+    // ideal arms: the profile's joint-space error terms without dynamics
+    // (`plant::errors::QuasiStaticArm`), when the profile has any
+    let quasi_static = (opts.arms == ArmBackend::Kinematic
+        && arm_errors != crate::plant::ArmErrorModel::default())
+    .then(|| {
+        let mut r = ChaCha8Rng::seed_from_u64(seed ^ 0x7173_5f61_726d_7300);
+        [0, 1].map(|i| {
+            let io = dvrk_driver::arm::ArmConfig::psm_default(&wcfg.arms[i].name, 0, 1);
+            let e = arm_errors.realise(&io, &mut r);
+            crate::plant::errors::QuasiStaticArm::new(&io, e)
+        })
+    })
+    .map(std::cell::RefCell::new);
     let (right, left, lab, stepper) = match opts.arms {
         ArmBackend::Kinematic => {
             let clock = Arc::new(ManualClock::new());
@@ -459,9 +508,18 @@ pub fn run_trial_observed(
                     arm: "right",
                     error,
                 })?;
+            let arm = |a: IdealArm, mech: JawMechanics| {
+                ModelledJawArm::new(a, mech).map_err(|error| RunError::Arm {
+                    arm: "right",
+                    error,
+                })
+            };
+            let right = arm(right, jaw_mech())?;
+            let left = arm(left, jaw_mech())?;
+            jaw_handles = vec![right.handle(), left.handle()];
             (
-                mts_fsm::erase(JawContactSensor::new(right, sensed(0))),
-                mts_fsm::erase(JawContactSensor::new(left, sensed(1))),
+                mts_fsm::erase(right),
+                mts_fsm::erase(left),
                 None,
                 Stepper::Manual(clock),
             )
@@ -473,6 +531,7 @@ pub fn run_trial_observed(
                 names: [wcfg.arms[0].name.clone(), wcfg.arms[1].name.clone()],
                 seed,
                 kinematic_error: opts.kinematic_error,
+                arm_errors,
                 start_in_base: [
                     bases[0].inverse() * start_tips[0],
                     bases[1].inverse() * start_tips[1],
@@ -487,12 +546,7 @@ pub fn run_trial_observed(
                 return Err(RunError::Unavailable("the driver lab has no arms".into()));
             };
             let clock = lab.clock();
-            (
-                mts_fsm::erase(JawContactSensor::new(r, sensed(0))),
-                mts_fsm::erase(JawContactSensor::new(l, sensed(1))),
-                Some(lab),
-                Stepper::Port(clock),
-            )
+            (mts_fsm::erase(r), mts_fsm::erase(l), Some(lab), Stepper::Port(clock))
         }
     };
     let dyn_clock = stepper.clock();
@@ -512,20 +566,35 @@ pub fn run_trial_observed(
                     let reported = arm
                         .measured_cp()
                         .map_err(|error| RunError::Arm { arm: name, error })?;
-                    // the ideal jaw is where it was commanded (its sensor reading may be
-                    // stopped by the needle: not an input of the world)
-                    let jaw = arm
-                        .jaw_setpoint_js()
-                        .map_err(|error| RunError::Arm { arm: name, error })?;
+                    // the modelled jaw's true angle (stopped by the wire where the world put it)
+                    let jaw = jaw_handles.get(i).map(|h| h.true_angle()).unwrap_or(0.0);
+                    let tip = match &quasi_static {
+                        Some(q) => q.borrow_mut()[i].true_tip(&reported.tip_in_base),
+                        None => reported.tip_in_base,
+                    };
                     Ok(ArmInput {
-                        tip_in_world: bases[i] * (reported.tip_in_base * kin_error[i]),
-                        jaw_angle: jaw.position.first().copied().unwrap_or(0.0),
+                        tip_in_world: bases[i] * (tip * kin_error[i]),
+                        jaw_angle: jaw,
                     })
                 }
             }
         };
     let (mut right, mut left) = (right, left);
     let first = [truth(0, &mut *right)?, truth(1, &mut *left)?];
+    // where the wire is between each arm's jaws, from the world's geometry, to the jaws'
+    // mechanics (the plant's on driver arms, the modelled jaw's on ideal arms)
+    let tell_jaws =
+        |world: &World, lab: &Option<DriverLab>, jaws: &[crate::plant::jaw::JawHandle]| {
+            for i in 0..2 {
+                let obstacle = world.jaw_obstacle(i);
+                if let Some(lab) = lab {
+                    lab.set_jaw_obstacle(i, obstacle);
+                }
+                if let Some(h) = jaws.get(i) {
+                    h.set_obstacle(obstacle);
+                }
+            }
+        };
 
     // --- the cameras render the world on demand
     let mut rscene = render::Scene {
@@ -533,6 +602,7 @@ pub fn run_trial_observed(
         ..render::Scene::default()
     };
     world.step(0.0, &first)?;
+    tell_jaws(&world, &lab, &jaw_handles);
     bridge.update(&world.scene(), &mut rscene);
     let shared: SharedScene = Arc::new(Mutex::new(rscene));
     let mut rig_task = rig_render.clone();
@@ -667,12 +737,7 @@ pub fn run_trial_observed(
             inputs[i] = truth(i, &mut **task.arm_mut(role))?;
         }
         world.step(t, &inputs)?;
-        for (i, c) in contacts.iter().enumerate() {
-            let jaw = &wcfg.arms[i].jaw;
-            c.set(world.grasp_seated(i).map(|seated| {
-                jaw.contact_angle(wcfg.needle.wire_diameter, seated && wcfg.arms[i].snap)
-            }));
-        }
+        tell_jaws(&world, &lab, &jaw_handles);
         {
             let mut s = shared.lock().unwrap_or_else(|e| e.into_inner());
             bridge.update(&world.scene(), &mut s);

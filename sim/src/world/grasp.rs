@@ -65,37 +65,71 @@ pub struct GraspConfig {
     /// Fraction of `hold_force` and `hold_torque` left when a SNAP jaw pinches the needle without
     /// seating it in the groove.
     pub unseated_hold_factor: f64,
-    /// Pose discrepancy this grip absorbs elastically when two jaws hold the needle (position m,
-    /// rotation rad; the SNAP's groove is a partial cage, a flat grip is force closure).
+    /// Pose discrepancy this grip lets pass freely when two jaws hold the needle, m: the play
+    /// of the wire in the SNAP's groove (the groove is a partial cage: half its clearance over
+    /// the wire, 0.15 mm), next to nothing for a flat grip (force closure). Beyond the play the
+    /// needle bends between the two grasps and strains both grips ([`handoff_strain`]).
     pub cage_position: f64,
-    /// See `cage_position`, rad.
+    /// See `cage_position`, rad: the wire's clearance over the contact span (0.3 / 10 mm,
+    /// 1.7°).
     pub cage_rotation: f64,
+    /// Flexural rigidity `E·I` of the needle's wire, N·m²: 6.4·10⁻³ (stainless steel, E = 200
+    /// GPa, 0.9 mm wire).
+    #[serde(default = "default_flexural_rigidity")]
+    pub flexural_rigidity: f64,
     /// Closing disturbance of a flat jaw (ignored for SNAP).
     pub flat_closing: FlatClosing,
+    /// A jaw whose true angle is within this of the wire's contact angle has closed on the
+    /// wire, rad (the contact's stiffness stops it there: see `plant::jaw`).
+    #[serde(default = "default_contact_tolerance")]
+    pub contact_tolerance: f64,
+    /// A jaw holding the wire lets go when it opens this far past the wire's contact angle,
+    /// rad.
+    #[serde(default = "default_release_margin")]
+    pub release_margin: f64,
+}
+
+fn default_flexural_rigidity() -> f64 {
+    200e9 * std::f64::consts::PI * 0.9e-3f64.powi(4) / 64.0
+}
+
+fn default_contact_tolerance() -> f64 {
+    0.005
+}
+
+fn default_release_margin() -> f64 {
+    0.04
 }
 
 impl GraspConfig {
-    /// Defaults for a SNAP jaw: holds 6 N and 0.05 N·m, cages 1 mm / 8° in hand-off.
+    /// Defaults for a SNAP jaw: holds 6 N and 0.05 N·m, the groove's play 0.15 mm / 1.7° in
+    /// hand-off.
     pub fn snap() -> Self {
+        let geometry = SnapJaw::default();
+        let clearance = geometry.groove_width - SutureNeedle::default().wire_diameter;
         Self {
             close_angle: 0.02,
             release_angle: 0.08,
             hold_force: 6.0,
             hold_torque: 0.05,
             unseated_hold_factor: 0.25,
-            cage_position: 1.0e-3,
-            cage_rotation: 8f64.to_radians(),
+            cage_position: 0.5 * clearance,
+            cage_rotation: clearance / geometry.contact_span,
+            flexural_rigidity: default_flexural_rigidity(),
             flat_closing: FlatClosing::default(),
+            contact_tolerance: default_contact_tolerance(),
+            release_margin: default_release_margin(),
         }
     }
 
-    /// Defaults for a flat jaw (no SNAP): holds 3 N and 0.015 N·m by friction, 0.3 mm / 2°.
+    /// Defaults for a flat jaw (no SNAP): holds 3 N and 0.015 N·m by friction; force closure
+    /// (0.02 mm / 0.2° of play).
     pub fn flat() -> Self {
         Self {
             hold_force: 3.0,
             hold_torque: 0.015,
-            cage_position: 0.3e-3,
-            cage_rotation: 2f64.to_radians(),
+            cage_position: 0.02e-3,
+            cage_rotation: 0.2f64.to_radians(),
             ..Self::snap()
         }
     }
@@ -109,8 +143,11 @@ impl GraspConfig {
             self.unseated_hold_factor,
             self.cage_position,
             self.cage_rotation,
+            self.flexural_rigidity,
             self.flat_closing.shear_std,
             self.flat_closing.pivot_std,
+            self.contact_tolerance,
+            self.release_margin,
         ];
         f.iter().all(|v| v.is_finite())
             && self.release_angle >= self.close_angle
@@ -118,6 +155,9 @@ impl GraspConfig {
             && self.hold_torque > 0.0
             && self.cage_position > 0.0
             && self.cage_rotation > 0.0
+            && self.flexural_rigidity > 0.0
+            && self.contact_tolerance >= 0.0
+            && self.release_margin > 0.0
     }
 }
 
@@ -146,6 +186,41 @@ fn rotate_about(
     rot: UnitQuaternion<f64>,
 ) -> Isometry3<f64> {
     Translation3::from(about.coords) * rot * Translation3::from(-about.coords) * pose
+}
+
+/// The strain of a needle held by two grips that disagree on its pose by `position` (m) and
+/// `rotation` (rad) with grasp points `span` (m) apart: past both grips' play (the cages) the
+/// wire bends between the grasps like a cantilever of that length, a force `3EI/L³` per metre
+/// and a torque `EI/L` per radian of the excess. Returns `(force N, torque N·m)`.
+pub fn handoff_strain(
+    a: &GraspConfig,
+    b: &GraspConfig,
+    position: f64,
+    rotation: f64,
+    span: f64,
+) -> (f64, f64) {
+    let ei = a.flexural_rigidity.min(b.flexural_rigidity);
+    let l = span.max(2e-3);
+    let dp = (position - a.cage_position - b.cage_position).max(0.0);
+    let dr = (rotation - a.cage_rotation - b.cage_rotation).max(0.0);
+    (3.0 * ei / l.powi(3) * dp, ei / l * dr)
+}
+
+/// Where the wire stops a closing jaw: `Some(true)` sunk in the SNAP's groove (the needle is in
+/// the capture region), `Some(false)` on the faces (a flat jaw, or a SNAP pinching it outside
+/// the groove), `None` if the wire is not between the jaws — the same geometry as [`close_on`].
+pub(crate) fn wire_between(
+    snap_geometry: &SnapJaw,
+    has_snap: bool,
+    needle: &SutureNeedle,
+    needle_in_jaw: &Isometry3<f64>,
+) -> Option<bool> {
+    if has_snap && snap_geometry.settle(needle, needle_in_jaw).is_some() {
+        return Some(true);
+    }
+    snap_geometry
+        .settle_flat(needle, needle_in_jaw)
+        .map(|_| false)
 }
 
 /// Closes a jaw on the needle at `needle_in_jaw` (before closing).

@@ -768,10 +768,17 @@ impl World {
         let mut opening = [false; 2];
         for (i, input) in arms.iter().enumerate() {
             let g = &self.cfg.arms[i].grasp;
-            let now = if self.closed[i] {
-                input.jaw_angle < g.release_angle
-            } else {
-                input.jaw_angle <= g.close_angle
+            // the jaw stops on the wire (plant::jaw): it has closed on it once it reaches the
+            // wire's contact angle; closed on nothing, once it is nearly shut
+            let now = match (self.closed[i], self.holds[i]) {
+                (true, Some(_)) => {
+                    input.jaw_angle < self.jaw_obstacle(i).unwrap_or(0.0) + g.release_margin
+                }
+                (true, None) => input.jaw_angle < g.release_angle,
+                (false, _) => match self.jaw_obstacle(i) {
+                    Some(stop) => input.jaw_angle <= stop + g.contact_tolerance,
+                    None => input.jaw_angle <= g.close_angle,
+                },
             };
             if now && !self.closed[i] {
                 let a = &self.cfg.arms[i];
@@ -827,18 +834,22 @@ impl World {
                 let er = pa.rotation.angle_to(&pb.rotation);
                 let ca = &self.cfg.arms[0].grasp;
                 let cb = &self.cfg.arms[1].grasp;
-                let rho = (ep / (ca.cage_position + cb.cage_position))
-                    .max(er / (ca.cage_rotation + cb.cage_rotation));
-                if rho <= 1.0 {
-                    return Some(pa.lerp_slerp(&pb, 0.5));
-                }
-                let fa = self.cfg.arms[0].hold_capacity(a.seated).0;
-                let fb = self.cfg.arms[1].hold_capacity(b.seated).0;
+                // past the grips' play the wire bends between the grasps and strains both
+                // grips; the weaker lets it slip (or go) once the strain passes its hold
+                let span = (ga - gb).norm();
+                let (force, torque) = grasp::handoff_strain(ca, cb, ep, er, span);
+                let (fa, ta) = self.cfg.arms[0].hold_capacity(a.seated);
+                let (fb, tb) = self.cfg.arms[1].hold_capacity(b.seated);
                 let weak = if fa < fb || (fa == fb && a.since > b.since) {
                     0
                 } else {
                     1
                 };
+                let (fw, tw) = if weak == 0 { (fa, ta) } else { (fb, tb) };
+                let rho = (force / fw).max(torque / tw);
+                if rho <= 1.0 {
+                    return Some(pa.lerp_slerp(&pb, 0.5));
+                }
                 let strong = 1 - weak;
                 let p = if strong == 0 { pa } else { pb };
                 self.push(EventKind::HandOffStress {
@@ -1402,6 +1413,24 @@ impl World {
     /// The needle's pose in arm `arm`'s jaw frame, when that jaw holds it.
     pub fn needle_in_jaw(&self, arm: usize) -> Option<Isometry3<f64>> {
         self.holds.get(arm)?.map(|h| h.needle_in_jaw)
+    }
+
+    /// Where the needle's wire is between arm `arm`'s jaws: the jaw angle (rad) at which the
+    /// closing jaws touch it — the wire sunk in the SNAP's groove when it holds the needle
+    /// seated or the needle lies in the capture region, on the faces when it is pinched or
+    /// between flat jaws ([`SnapJaw::contact_angle`]) — or `None` when the wire is not between
+    /// the jaws. What the jaw's mechanics take as the obstacle it closes on (`plant::jaw`).
+    pub fn jaw_obstacle(&self, arm: usize) -> Option<f64> {
+        let a = self.cfg.arms.get(arm)?;
+        let wire = self.cfg.needle.wire_diameter;
+        let in_groove = match self.holds[arm] {
+            Some(h) => h.seated && a.snap,
+            None => {
+                let nj = self.jaw_in_world[arm].inverse() * self.needle_in_world;
+                grasp::wire_between(&a.jaw, a.snap, &self.cfg.needle, &nj)?
+            }
+        };
+        Some(a.jaw.contact_angle(wire, in_groove))
     }
 
     /// Whether arm `arm`'s grasp sits in its SNAP groove (always true for flat jaws).

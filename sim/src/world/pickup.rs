@@ -12,7 +12,12 @@
 //! Noise (all seeded): the needle's placement (in-plane position and rotation about the vertical);
 //! the robot's kinematic error, modelled as an **accuracy** error drawn once per distinct
 //! commanded pose (systematic: repeated moves to the same pose share it) plus a per-move
-//! **repeatability** error; and the jaw's own closing noise ([`super::grasp`]). The measured spread
+//! **repeatability** error; and the jaw's own closing noise ([`super::grasp`]).
+//! With [`PickupConfig::errors`] set, the arm is instead a PSM with that error profile's
+//! sources ([`QuasiStaticArm`](crate::plant::errors::QuasiStaticArm): pot bias, coupling error,
+//! gravity stretch, backlash, plus the profile's constant offset) moving approach → grasp →
+//! lift → home in every trial: its error at the known lift pose then depends on where it came
+//! from (backlash), as a real arm's does; the repeatability noise stays. The measured spread
 //! is the sample standard deviation, over successful grasps, of the error of the lifted `N_T`
 //! relative to the ideal (nominal SNAP grasp at the known location): position along the ideal tip
 //! frame's axes (x = tangent, y = towards the centre, z = plane normal), orientation as the
@@ -94,6 +99,9 @@ pub struct PickupConfig {
     pub repeatability: PoseNoise,
     /// Grasp arc parameter of the nominal grasp, rad (default mid-arc).
     pub grasp_s: f64,
+    /// The arm's error sources as a PSM has them (`None`: the accuracy noise above).
+    #[serde(default)]
+    pub errors: Option<crate::plant::ErrorProfile>,
 }
 
 impl PickupConfig {
@@ -109,7 +117,14 @@ impl PickupConfig {
             accuracy: PoseNoise::from_mm_deg(1.0, 1.0),
             repeatability: PoseNoise::from_mm_deg(0.05, 0.1),
             grasp_s: 0.5 * SutureNeedle::default().arc_angle,
+            errors: None,
         }
+    }
+
+    /// This experiment on a PSM with the error sources of `profile` (see the module docs).
+    pub fn with_errors(mut self, profile: crate::plant::ErrorProfile) -> Self {
+        self.errors = Some(profile);
+        self
     }
 
     /// The report's stationary experiment (10 trials).
@@ -211,6 +226,25 @@ pub fn run_pickups(cfg: &PickupConfig) -> Result<(Vec<PickupTrial>, PickupStats)
     // systematic error of the two fixed poses (approach at zero perturbation and the known pose)
     let acc_known = noise.pose(&cfg.accuracy);
     let acc_zero = noise.pose(&cfg.accuracy);
+    // a PSM whose remote centre stands 0.13 m above the needle
+    let base = Isometry3::translation(0.10, 0.0, 0.13);
+    let mut psm = cfg.errors.map(|p| {
+        use rand::SeedableRng;
+        let levels = p.levels();
+        let io = dvrk_driver::arm::ArmConfig::psm_default("PSM1", 0, 1);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(cfg.seed ^ 0x7069_636b);
+        let arm = crate::plant::errors::QuasiStaticArm::new(&io, levels.arm.realise(&io, &mut rng));
+        let constant = noise.pose(&PoseNoise::from_mm_deg(
+            levels.kinematic.0 * 1e3,
+            levels.kinematic.1.to_degrees(),
+        ));
+        (arm, constant)
+    });
+    let mut true_pose = |commanded: &Isometry3<f64>, fallback: Isometry3<f64>| match &mut psm {
+        Some((arm, constant)) => base * arm.true_tip(&(base.inverse() * commanded)) * *constant,
+        None => fallback,
+    };
+    let home = Translation3::new(0.0, 0.02, 0.07) * tip0;
     let mut trials = Vec::new();
     for (i, p) in perturbations(&cfg.kind).into_iter().enumerate() {
         let place = Isometry3::from_parts(
@@ -246,8 +280,11 @@ pub fn run_pickups(cfg: &PickupConfig) -> Result<(Vec<PickupTrial>, PickupStats)
         } else {
             noise.pose(&cfg.accuracy)
         };
-        let grasp_tip = commanded * acc * noise.pose(&cfg.repeatability);
-        let lift_tip = known * acc_known * noise.pose(&cfg.repeatability);
+        // approach from above, grasp, lift to the known pose, then home
+        let approach = Translation3::new(0.0, 0.0, 0.01) * commanded;
+        true_pose(&approach, approach);
+        let grasp_tip = true_pose(&commanded, commanded * acc) * noise.pose(&cfg.repeatability);
+        let lift_tip = true_pose(&known, known * acc_known) * noise.pose(&cfg.repeatability);
         let away = ArmInput {
             tip_in_world: Isometry3::translation(-0.1, 0.0, 0.1),
             jaw_angle: 1.0,
@@ -277,6 +314,7 @@ pub fn run_pickups(cfg: &PickupConfig) -> Result<(Vec<PickupTrial>, PickupStats)
                 away,
             ],
         )?;
+        true_pose(&home, home);
         let held = world.holders()[0];
         let seated = world.grasp_seated(0).unwrap_or(false);
         let error = held.then(|| {
