@@ -17,8 +17,8 @@
 
 use mts_hal::{Arm, Clock, SutureNeedle};
 use mts_sim::plant::ErrorProfile;
-use mts_sim::run::driver::{DriverLab, LabSpec};
 use mts_sim::render::{NeedleInstance, OcclusionAnchor, Renderer, Scene, StereoRig, ToolShape};
+use mts_sim::run::driver::{DriverLab, LabSpec};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use needle_tracker::{Prior, TrackError, Tracker, TrackerConfig};
 use rand::{Rng, SeedableRng};
@@ -345,7 +345,6 @@ pub fn table_7_1(
     Ok((pose_spread(&rel), rel.len()))
 }
 
-
 /// Sample standard deviations of poses: x, y, z (m) about their mean; yaw (z), pitch (y), roll
 /// (x) (rad) of each relative to the first, about their mean.
 pub fn pose_spread(rel: &[Isometry3<f64>]) -> [f64; 6] {
@@ -442,11 +441,16 @@ pub fn table_7_1_driver(
             start_in_base,
             wcfg.arms[1].base_in_world.inverse() * left_start,
         ],
-        jaws: [mts_hal::gripper::JAW_CLOSED_RAD, mts_hal::gripper::JAW_OPEN_RAD],
+        jaws: [
+            mts_hal::gripper::JAW_CLOSED_RAD,
+            mts_hal::gripper::JAW_OPEN_RAD,
+        ],
         speed: 0.03,
         real_time: false,
     };
     let mut lab = DriverLab::start_free(&spec, seed as usize)?;
+    // the jaw holds the needle seated: the wire stops it in the SNAP's groove
+    lab.set_jaw_obstacle(0, Some(arm.jaw.contact_angle(needle.wire_diameter, true)));
     let clock = lab.clock();
     let mut arms = lab.take_arms();
     let psm = arms.first_mut().ok_or("the driver lab has no arms")?;
@@ -460,15 +464,13 @@ pub fn table_7_1_driver(
     let base_in_left = left_in_render.inverse() * base_in_render;
     let base_in_left_est = reg_error * base_in_left;
     let mut renderer = Renderer::new(rig.clone())?;
-    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7461_626c_6537_31);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x0074_6162_6c65_3731);
     let mut rel = Vec::new();
     for i in 0..n {
         // a random pose about the start: ±15 mm, ±25° about each tool axis
         let dp = Vector3::from_fn(|_, _| rng.random_range(-0.015..0.015));
         let dr = Vector3::from_fn(|_, _| rng.random_range(-25f64..25.0).to_radians());
-        let goal = Translation3::from(dp)
-            * start_in_base
-            * UnitQuaternion::from_scaled_axis(dr);
+        let goal = Translation3::from(dp) * start_in_base * UnitQuaternion::from_scaled_axis(dr);
         if psm.move_cp(&goal).is_err() {
             continue;
         }

@@ -37,7 +37,8 @@ fn main() -> anyhow::Result<()> {
                     .next()
                     .ok_or_else(|| anyhow::anyhow!("--errors needs a value"))?;
                 errors = Some(
-                    ErrorProfile::from_str(&v, true).map_err(|e| anyhow::anyhow!("--errors: {e}"))?,
+                    ErrorProfile::from_str(&v, true)
+                        .map_err(|e| anyhow::anyhow!("--errors: {e}"))?,
                 );
             }
             other => anyhow::bail!(

@@ -131,9 +131,9 @@ impl ArmErrorModel {
         let deg = 1f64.to_radians();
         Self {
             pot_bias_fraction: 0.2,
-            compliance: [0.02, 0.02, 2.0e-4, 3.0, 3.0, 3.0, 0.03],
-            backlash: [0.0, 0.0, 0.0, 3.0 * deg, 3.0 * deg, 3.0 * deg, 1.0 * deg],
-            coupling_error: 0.03,
+            compliance: [0.02, 0.02, 2.0e-4, 1.0, 1.0, 1.0, 0.03],
+            backlash: [0.0, 0.0, 0.0, 2.0 * deg, 2.0 * deg, 2.0 * deg, 1.0 * deg],
+            coupling_error: 0.02,
             jaw_zero_offset: (1.0 * deg, 2.0 * deg),
         }
     }
@@ -327,10 +327,7 @@ mod tests {
         let mut none = QuasiStaticArm::new(&io, ArmErrorModel::default().realise(&io, &mut rng));
         let t = none.true_tip(&p0);
         assert!((t.translation.vector - p0.translation.vector).norm() < 1e-6);
-        let mut arm = QuasiStaticArm::new(
-            &io,
-            ArmErrorModel::report().realise(&io, &mut rng),
-        );
+        let mut arm = QuasiStaticArm::new(&io, ArmErrorModel::report().realise(&io, &mut rng));
         let e = |arm: &mut QuasiStaticArm, p: &Isometry3<f64>| p.inverse() * arm.true_tip(p);
         let (e0, e1) = (e(&mut arm, &p0), e(&mut arm, &p1));
         assert!(e0.translation.vector.norm() > 1e-4, "an error at all");

@@ -29,8 +29,8 @@ use std::sync::{Arc, Mutex};
 /// The contact between the jaws and the wire (or each other), in jaw-angle space.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct JawContact {
-    /// Contact stiffness, N·m/rad: 20 (a 0.3 N·m squeeze sinks the jaw 0.86° into the wire:
-    /// 0.1 mm of elastic jaw, wire and cable at the groove's 6.5 mm lever).
+    /// Contact stiffness, N·m/rad: 20 (a 0.15 N·m squeeze sinks the jaw 0.43° into the wire:
+    /// 0.05 mm of elastic jaw, wire and cable at the groove's 6.5 mm lever).
     pub stiffness: f64,
     /// Damping ratio of the contact against the jaw's inertia.
     pub damping_ratio: f64,
@@ -114,8 +114,8 @@ impl Backlash {
 pub struct JawMechanics {
     /// The contact.
     pub contact: JawContact,
-    /// Servo stiffness of the jaw's position loop, N·m/rad (the driver's jaw PID: kp 0.8 plus
-    /// the integral's 0.1 N·m at a 0.25 rad squeeze ≈ 1.2).
+    /// Servo stiffness of the jaw's position loop, N·m/rad (the driver lab's jaw PID: kp 0.5
+    /// plus the integral's 0.02 N·m at a 0.25 rad squeeze ≈ 0.6).
     pub servo_stiffness: f64,
     /// Cable compliance, rad/(N·m).
     pub compliance: f64,
@@ -133,7 +133,7 @@ impl Default for JawMechanics {
     fn default() -> Self {
         Self {
             contact: JawContact::default(),
-            servo_stiffness: 1.2,
+            servo_stiffness: 0.6,
             compliance: 0.0,
             backlash: 0.0,
             zero_offset: 0.0,
@@ -403,7 +403,7 @@ mod tests {
         j.settle(JAW_CLOSED_RAD, Some(seated));
         // the output sinks τ/k into the wire; no error terms: sensed = output
         let tau = -j.effort();
-        assert!(tau > 0.2 && tau < 0.4, "squeeze {tau}");
+        assert!(tau > 0.1 && tau < 0.2, "squeeze {tau}");
         assert!((j.true_angle() - (seated - tau / 20.0)).abs() < 1e-9);
         assert!((j.reading() - j.true_angle()).abs() < 1e-9);
         // a miss closes to where the jaws meet, the same shift below 0
@@ -420,7 +420,11 @@ mod tests {
         w.settle(JAW_CLOSED_RAD, Some(faces));
         let tau = -w.effort();
         let expect = faces - tau * (1.0 / 20.0 + 0.03) - 0.5f64.to_radians() - 1.5f64.to_radians();
-        assert!((w.reading() - expect).abs() < 1e-9, "{} vs {expect}", w.reading());
+        assert!(
+            (w.reading() - expect).abs() < 1e-9,
+            "{} vs {expect}",
+            w.reading()
+        );
         assert!((w.true_angle() - (faces - tau / 20.0)).abs() < 1e-9);
         // opened, it reads its set point again
         w.settle(JAW_OPEN_RAD, Some(faces));

@@ -382,8 +382,8 @@ impl PsmPlant {
             cfg,
         };
         let qc = p.drive_side_joints();
-        for j in 0..PSM_ACTUATORS {
-            p.play[j] = Backlash::new(p.cfg.backlash[j], qc[j]);
+        for ((play, band), q) in p.play.iter_mut().zip(p.cfg.backlash).zip(qc) {
+            *play = Backlash::new(band, q);
         }
         p.advance_true_joints();
         p.update_sense();
@@ -412,7 +412,8 @@ impl PsmPlant {
                 .zip(&self.pos)
                 .map(|(c, a)| c * a)
                 .sum();
-            *v = coupled + self.cfg.joint_offsets[j] - self.cfg.compliance[j] * self.motor_torque[j];
+            *v =
+                coupled + self.cfg.joint_offsets[j] - self.cfg.compliance[j] * self.motor_torque[j];
         }
         q
     }
@@ -421,13 +422,19 @@ impl PsmPlant {
     fn advance_true_joints(&mut self) {
         let qc = self.drive_side_joints();
         let stop = JawContact::stop(self.jaw_obstacle);
-        for j in 0..PSM_ACTUATORS {
-            self.play[j].update(qc[j]);
+        for (j, ((play, q), out)) in self
+            .play
+            .iter_mut()
+            .zip(qc)
+            .zip(self.q_true.iter_mut())
+            .enumerate()
+        {
+            play.update(q);
             if j == PSM_JOINTS {
                 // a slack jaw is pushed open onto the wire by the contact
-                self.play[j].release_onto(qc[j], stop);
+                play.release_onto(q, stop);
             }
-            self.q_true[j] = self.play[j].out;
+            *out = play.out;
         }
     }
 

@@ -105,7 +105,10 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     };
     let (rm, rd) = match &args.registration_error {
         Some(v) => pair("registration-error", v)?,
-        None => (levels.registration.0 * 1e3, levels.registration.1.to_degrees()),
+        None => (
+            levels.registration.0 * 1e3,
+            levels.registration.1.to_degrees(),
+        ),
     };
     let belief_drift = match &args.belief_drift {
         Some(v) => {

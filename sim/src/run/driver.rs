@@ -179,7 +179,18 @@ impl DriverLab {
         let cfgs: Vec<ArmConfig> = names
             .iter()
             .zip(ARM_BOARDS)
-            .map(|(n, (a, b))| ArmConfig::psm_default(n, a, b))
+            .map(|(n, (a, b))| {
+                let mut c = ArmConfig::psm_default(n, a, b);
+                // the jaw squeezes the needle's wire (the plant's jaw stops on it): with the
+                // default gains the squeeze (≈ 0.3 N·m) would saturate disks 3 and 4 (0.67 A,
+                // 0.34 N·m) and leave the wrist's yaw without authority; the lab's jaw gains
+                // keep it at about half the disks' current
+                if let Some(jaw) = c.pid.get_mut(PSM_ACTUATORS - 1) {
+                    jaw.kp = 0.5;
+                    jaw.integral_limit = 0.02;
+                }
+                c
+            })
             .collect();
         let period = cfgs[0].timing.period;
         let board_cfgs = ARM_BOARDS

@@ -546,7 +546,12 @@ pub fn run_trial_observed(
                 return Err(RunError::Unavailable("the driver lab has no arms".into()));
             };
             let clock = lab.clock();
-            (mts_fsm::erase(r), mts_fsm::erase(l), Some(lab), Stepper::Port(clock))
+            (
+                mts_fsm::erase(r),
+                mts_fsm::erase(l),
+                Some(lab),
+                Stepper::Port(clock),
+            )
         }
     };
     let dyn_clock = stepper.clock();
