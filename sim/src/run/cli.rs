@@ -68,6 +68,10 @@ pub struct RunArgs {
     /// "MM,DEG" (default by arms: 0.02,0.05 ideal, 0.05,0.3 driver).
     #[arg(long)]
     pub belief_drift: Option<String>,
+    /// The state machine does not read the jaws' angles after closing on the needle (no
+    /// missed/unseated-grasp detection).
+    #[arg(long)]
+    pub no_jaw_sensing: bool,
     /// Worker threads (default: the machine's cores).
     #[arg(long)]
     pub jobs: Option<usize>,
@@ -158,6 +162,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             .calibration_rounds
             .unwrap_or(if args.no_snap { 0 } else { 1 }),
         belief_drift,
+        jaw_sensing: !args.no_jaw_sensing,
         ..RunOptions::default()
     };
     let bar = indicatif::ProgressBar::new(opts.trials as u64);

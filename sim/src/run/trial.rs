@@ -87,9 +87,17 @@ pub struct RunOptions {
     /// Free-space hand-offs before the first throw that measure the left arm's error
     /// (`TaskConfig::handling.calibration_rounds`; 0 = none).
     pub calibration_rounds: u32,
+    /// The state machine reads each jaw's angle after it closes on the needle
+    /// (`HandlingConfig::jaw_sensing`; `false`: it never looks).
+    #[serde(default = "yes")]
+    pub jaw_sensing: bool,
     /// Random walk of the arm errors per estimate the FSM's belief allows (1σ per axis), m and
     /// rad. `None`: by backend ([`default_belief_drift`]).
     pub belief_drift: Option<(f64, f64)>,
+}
+
+fn yes() -> bool {
+    true
 }
 
 /// The belief drift the main job gives each arm backend, (m, rad) per estimate: the ideal arms'
@@ -127,6 +135,7 @@ impl Default for RunOptions {
             planner: PlannerBackend::Scp,
             jobs: 1,
             calibration_rounds: 1,
+            jaw_sensing: true,
             belief_drift: None,
         }
     }
@@ -632,6 +641,7 @@ pub fn run_trial_observed(
                 world::InitialNeedle::Resting { .. } => None,
             },
             calibration_rounds: opts.calibration_rounds,
+            jaw_sensing: opts.jaw_sensing,
             ..mts_fsm::HandlingConfig::default()
         },
         // the lab tells the error belief how good its calibration is (the noise levels of the
