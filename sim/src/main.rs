@@ -1,7 +1,8 @@
 //! `mts-sim`: the simulated lab.
 //!
 //! - `mts-sim boards --arm PSM1 --arm PSM2 [--udp BASE_IP]`: serve simulated dVRK boards.
-//! - `mts-sim run ...`: the end-to-end task (added by the world/runner engineer).
+//! - `mts-sim run [--scenario FILE | --random-scenarios N] ...`: the end-to-end task.
+//! - `mts-sim scenario --check FILE | --random SEED | --default`: scenario files.
 
 use clap::{Parser, Subcommand};
 
@@ -21,6 +22,8 @@ enum Cmd {
     Boards(mts_sim::boards::cli::BoardsArgs),
     /// Run the four-throw suturing task end to end in simulation (the main job).
     Run(mts_sim::run::cli::RunArgs),
+    /// Check a scenario file, or write a random or the default one.
+    Scenario(mts_sim::scenario::cli::ScenarioArgs),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -28,5 +31,6 @@ fn main() -> anyhow::Result<()> {
     match cli.cmd {
         Cmd::Boards(args) => mts_sim::boards::cli::run(args),
         Cmd::Run(args) => mts_sim::run::cli::run(args),
+        Cmd::Scenario(args) => mts_sim::scenario::cli::run(args),
     }
 }

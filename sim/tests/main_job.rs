@@ -8,6 +8,7 @@
 //! every throw; the errors' effect is measured by `mts-sim run --trials N`, not asserted here.
 
 use mts_sim::run::{run_trial, ArmBackend, RunError, RunOptions};
+use mts_sim::scenario::{Scenario, SuturePlan};
 use mts_sim::world::ThrowOutcome;
 
 fn exact(arms: ArmBackend) -> RunOptions {
@@ -50,23 +51,41 @@ fn four_throws_through_the_dvrk_driver_over_udp() {
 
 #[test]
 fn bad_options_are_refused_by_name() {
-    let cases: [(&str, RunOptions); 5] = [
+    let scenario = |suture: SuturePlan| RunOptions {
+        scenarios: vec![Scenario {
+            suture,
+            ..Scenario::default()
+        }],
+        ..RunOptions::default()
+    };
+    let cases: [(&str, &str, RunOptions); 6] = [
         (
-            "pitch",
-            RunOptions {
+            "scenarios",
+            "suture.pitch",
+            scenario(SuturePlan {
                 pitch: 0.0,
-                ..RunOptions::default()
-            },
+                ..SuturePlan::default()
+            }),
         ),
         (
-            "depth",
-            RunOptions {
+            "scenarios",
+            "suture.depth",
+            scenario(SuturePlan {
                 depth: f64::NAN,
+                ..SuturePlan::default()
+            }),
+        ),
+        (
+            "scenarios",
+            "at least one",
+            RunOptions {
+                scenarios: Vec::new(),
                 ..RunOptions::default()
             },
         ),
         (
             "kinematic_error.0",
+            "",
             RunOptions {
                 kinematic_error: (-1.0, 0.0),
                 ..RunOptions::default()
@@ -74,6 +93,7 @@ fn bad_options_are_refused_by_name() {
         ),
         (
             "belief_drift.1",
+            "",
             RunOptions {
                 belief_drift: Some((0.0, f64::INFINITY)),
                 ..RunOptions::default()
@@ -81,6 +101,7 @@ fn bad_options_are_refused_by_name() {
         ),
         (
             "real_time",
+            "",
             RunOptions {
                 real_time: true,
                 arms: ArmBackend::Kinematic,
@@ -88,9 +109,12 @@ fn bad_options_are_refused_by_name() {
             },
         ),
     ];
-    for (field, opts) in cases {
+    for (field, says, opts) in cases {
         match run_trial(&opts, 0) {
-            Err(RunError::Option { field: f, .. }) => assert_eq!(f, field),
+            Err(RunError::Option { field: f, reason }) => {
+                assert_eq!(f, field);
+                assert!(reason.contains(says), "{field}: {reason}");
+            }
             other => panic!("{field}: expected an option error, got {other:?}"),
         }
     }

@@ -22,13 +22,14 @@ impl SceneBridge {
         }
     }
 
-    /// The render-frame tissue phantom of the world's phantom (centre-line polyline sampled).
+    /// The render-frame tissue phantom of the world's phantom (its surface frame placed as the
+    /// world places it, tilted or moved; the centre-line polyline sampled in that frame).
     pub fn tissue(&self, world: &World) -> render::TissuePhantom {
         let cfg = world.config();
         let t = &cfg.tissue;
-        let line = world.wound_centre_line();
+        let line = world.wound_centre_line_on_surface();
         render::TissuePhantom {
-            surface_in_world: self.world_in_render,
+            surface_in_world: self.world_in_render * t.surface_in_world,
             length: t.size_x,
             width: t.size_y,
             thickness: t.skin_thickness + t.foam_thickness,

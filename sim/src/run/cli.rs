@@ -3,6 +3,7 @@
 use super::trial::{
     run_trials_observed, ArmBackend, PerceptionBackend, PlannerBackend, RunOptions, TrialProgress,
 };
+use crate::scenario::{random::random_scenario, ErrorLevels, PoseSigma, Scenario};
 use std::path::PathBuf;
 
 /// Options of `mts-sim run`.
@@ -11,9 +12,17 @@ pub struct RunArgs {
     /// Seed of the first trial (trial k uses seed + k).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Number of trials (Monte Carlo).
-    #[arg(long, default_value_t = 1)]
-    pub trials: usize,
+    /// Number of trials (Monte Carlo; default 1, or one per random scenario).
+    #[arg(long)]
+    pub trials: Option<usize>,
+    /// Scenario file (JSON, see `sim/scenarios/`); repeat to cycle several over the trials.
+    /// Default: the main job's scenario.
+    #[arg(long, value_name = "FILE", conflicts_with = "random_scenarios")]
+    pub scenario: Vec<PathBuf>,
+    /// Run N random scenarios of the generator (`mts-sim scenario --random`): trial k runs
+    /// scenario `--seed + k` with seed `--seed + k`.
+    #[arg(long, value_name = "N")]
+    pub random_scenarios: Option<usize>,
     /// Wound translations along its axis in mm, cycled over trials (the report varied −3..6).
     #[arg(
         long,
@@ -25,18 +34,19 @@ pub struct RunArgs {
     /// Flat needle drivers instead of SNAP jaws.
     #[arg(long)]
     pub no_snap: bool,
-    /// Kinematic error of each arm, 1σ per axis: "MM,DEG".
-    #[arg(long, default_value = "1,1")]
-    pub kinematic_error: String,
-    /// Camera-to-robot registration error, 1σ per axis: "MM,DEG".
-    #[arg(long, default_value = "1,1")]
-    pub registration_error: String,
+    /// Kinematic error of each arm, 1σ per axis: "MM,DEG" (default: the scenario's, 1,1).
+    #[arg(long)]
+    pub kinematic_error: Option<String>,
+    /// Camera-to-robot registration error, 1σ per axis: "MM,DEG" (default: the scenario's,
+    /// 1,1).
+    #[arg(long)]
+    pub registration_error: Option<String>,
     /// Robot top speed, mm/s (the report: 30).
     #[arg(long, default_value_t = 30.0)]
     pub speed_mm_s: f64,
-    /// Suture pitch, mm.
-    #[arg(long, default_value_t = 3.0)]
-    pub pitch_mm: f64,
+    /// Suture pitch, mm (default: the scenario's, 3).
+    #[arg(long)]
+    pub pitch_mm: Option<f64>,
     /// Arms: `driver` = two PSMs through the dVRK driver over UDP to simulated QLA boards with
     /// PSM physics (the real stack); `kinematic` = ideal arms (fast, for planner/FSM studies).
     #[arg(long, value_enum, default_value_t = ArmBackend::Driver)]
@@ -91,8 +101,63 @@ fn pair(field: &str, s: &str) -> anyhow::Result<(f64, f64)> {
 /// # Errors
 /// Bad options, or a trial that could not be set up.
 pub fn run(args: RunArgs) -> anyhow::Result<()> {
-    let (km, kd) = pair("kinematic-error", &args.kinematic_error)?;
-    let (rm, rd) = pair("registration-error", &args.registration_error)?;
+    let mut scenarios: Vec<Scenario> = match args.random_scenarios {
+        Some(0) => anyhow::bail!("--random-scenarios must be at least 1"),
+        Some(n) => (0..n as u64)
+            .map(|k| random_scenario(args.seed.wrapping_add(k)))
+            .collect(),
+        None if args.scenario.is_empty() => vec![Scenario::default()],
+        None => args
+            .scenario
+            .iter()
+            .map(|f| Scenario::from_file(f).map_err(|e| anyhow::anyhow!("{}: {e}", f.display())))
+            .collect::<anyhow::Result<_>>()?,
+    };
+    if let Some(p) = args.pitch_mm {
+        anyhow::ensure!(p.is_finite() && p > 0.0, "--pitch-mm must be positive");
+        for s in &mut scenarios {
+            s.suture.pitch = p * 1e-3;
+        }
+    }
+    // the error levels: the flags, else the scenarios' (one level for the whole run)
+    let levels = scenarios[0].errors;
+    let sigma = |flag: &Option<String>, name: &str, of: PoseSigma| -> anyhow::Result<(f64, f64)> {
+        match flag {
+            Some(v) => {
+                let (m, d) = pair(name, v)?;
+                Ok((m * 1e-3, d.to_radians()))
+            }
+            None => Ok((of.translation, of.rotation)),
+        }
+    };
+    let kinematic = sigma(&args.kinematic_error, "kinematic-error", levels.kinematic)?;
+    let registration = sigma(
+        &args.registration_error,
+        "registration-error",
+        levels.registration,
+    )?;
+    if args.kinematic_error.is_none() || args.registration_error.is_none() {
+        anyhow::ensure!(
+            scenarios.iter().all(|s| s.errors == levels),
+            "the scenarios have different error levels: run them separately or set \
+             --kinematic-error and --registration-error"
+        );
+    }
+    let resolved = ErrorLevels {
+        kinematic: PoseSigma {
+            translation: kinematic.0,
+            rotation: kinematic.1,
+        },
+        registration: PoseSigma {
+            translation: registration.0,
+            rotation: registration.1,
+        },
+    };
+    for s in &mut scenarios {
+        s.errors = resolved;
+        s.validate()?;
+    }
+    let trials = args.trials.unwrap_or(args.random_scenarios.unwrap_or(1));
     let belief_drift = match &args.belief_drift {
         Some(v) => {
             let (m, d) = pair("belief-drift", v)?;
@@ -100,14 +165,10 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         }
         None => None,
     };
-    anyhow::ensure!(args.trials > 0, "--trials must be at least 1");
+    anyhow::ensure!(trials > 0, "--trials must be at least 1");
     anyhow::ensure!(
         args.speed_mm_s.is_finite() && args.speed_mm_s > 0.0,
         "--speed-mm-s must be positive"
-    );
-    anyhow::ensure!(
-        args.pitch_mm.is_finite() && args.pitch_mm > 0.0,
-        "--pitch-mm must be positive"
     );
     anyhow::ensure!(
         args.translation_mm.iter().all(|t| t.is_finite()),
@@ -124,13 +185,13 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     });
     let opts = RunOptions {
         seed: args.seed,
-        trials: args.trials,
+        trials,
         translations: args.translation_mm.iter().map(|t| t * 1e-3).collect(),
         snap: !args.no_snap,
-        kinematic_error: (km * 1e-3, kd.to_radians()),
-        registration_error: (rm * 1e-3, rd.to_radians()),
+        kinematic_error: kinematic,
+        registration_error: registration,
         speed: args.speed_mm_s * 1e-3,
-        pitch: args.pitch_mm * 1e-3,
+        scenarios,
         arms: args.arms,
         real_time: args.real_time,
         perception: args.perception,
@@ -157,9 +218,10 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             .values()
             .map(|p| {
                 format!(
-                    "trial {}: throw {}/4 {} at {:.0} s",
+                    "trial {}: throw {}/{} {} at {:.0} s",
                     p.trial + 1,
                     p.throw + 1,
+                    p.throws,
                     p.state,
                     p.sim_time
                 )
@@ -179,8 +241,9 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             done(r);
             bar.inc(1);
             let line = format!(
-                "trial {}: {}, {}/{} throws, {:.0} s simulated in {:.1} s wall",
+                "trial {} ({}): {}, {}/{} throws, {:.0} s simulated in {:.1} s wall",
                 r.trial + 1,
+                r.scenario,
                 if r.success { "success" } else { "failure" },
                 r.throws_completed,
                 r.throws_attempted,

@@ -32,6 +32,7 @@ pub mod bridge;
 pub mod cli;
 pub mod driver;
 pub mod jaw_sensor;
+pub mod paths_svg;
 pub mod report;
 pub mod trial;
 

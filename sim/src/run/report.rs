@@ -1,5 +1,6 @@
 //! The run report: a table for people laid out like the report's Tables 7.3 and 7.4 with the
-//! report's figures beside ours, JSON for machines, and an SVG of planned vs executed tip paths.
+//! report's figures beside ours, JSON for machines, and an SVG of planned vs executed tip paths
+//! ([`super::paths_svg`]).
 
 use super::trial::{RunOptions, TrialResult};
 use serde::Serialize;
@@ -90,16 +91,30 @@ impl Summary {
     }
 }
 
+/// The scenario(s) of a run, for the table's title: the name, or how many and the first.
+fn scenario_names(opts: &RunOptions) -> String {
+    match opts.scenarios.as_slice() {
+        [] => "default".into(),
+        [one] => format!("{:?}", one.name),
+        [first, .., last] => format!(
+            "{} scenarios {:?} .. {:?}",
+            opts.scenarios.len(),
+            first.name,
+            last.name
+        ),
+    }
+}
+
 /// The Table 7.3 / 7.4 text for people.
 pub fn table(opts: &RunOptions, results: &[TrialResult]) -> String {
     let s = Summary::of(results);
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "Four-throw suturing in simulation (SNAP {}, top speed {:.0} mm/s, pitch {:.0} mm, arms {:?}, perception {:?}, planner {:?})",
+        "Multi-throw suturing in simulation (SNAP {}, top speed {:.0} mm/s, scenario {}, arms {:?}, perception {:?}, planner {:?})",
         if opts.snap { "on" } else { "off" },
         opts.speed * 1e3,
-        opts.pitch * 1e3,
+        scenario_names(opts),
         opts.arms,
         opts.perception,
         opts.planner
@@ -120,7 +135,7 @@ pub fn table(opts: &RunOptions, results: &[TrialResult]) -> String {
             r.throws_attempted,
             r.failure_mode.as_deref().unwrap_or("-"),
             r.translation * 1e3,
-            opts.pitch * 1e3,
+            opts.scenario_of(r.trial).suture.pitch * 1e3,
             if r.success {
                 format!("{:.0}", r.sim_time)
             } else {
@@ -213,61 +228,6 @@ pub fn table(opts: &RunOptions, results: &[TrialResult]) -> String {
     out
 }
 
-fn svg_paths(results: &[TrialResult]) -> String {
-    // camera-frame x/y of planned and executed tip paths of the first trial, all throws
-    let mut pts: Vec<[f64; 3]> = Vec::new();
-    let Some(r) = results.first() else {
-        return String::new();
-    };
-    for t in &r.task.throws {
-        pts.extend(&t.planned_tip_path);
-        pts.extend(&t.executed_tip_path);
-    }
-    if pts.is_empty() {
-        return "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"10\" height=\"10\"/>".into();
-    }
-    let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
-    for p in &pts {
-        for k in 0..2 {
-            lo[k] = lo[k].min(p[k]);
-            hi[k] = hi[k].max(p[k]);
-        }
-    }
-    let span = (hi[0] - lo[0]).max(hi[1] - lo[1]).max(1e-3);
-    let (w, pad) = (640.0, 30.0);
-    let map = |p: &[f64; 3]| {
-        (
-            pad + (p[0] - lo[0]) / span * (w - 2.0 * pad),
-            pad + (p[1] - lo[1]) / span * (w - 2.0 * pad),
-        )
-    };
-    let mut svg = format!("<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{w}\" viewBox=\"0 0 {w} {w}\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n<text x=\"10\" y=\"18\" font-size=\"13\" font-family=\"sans-serif\">trial {} tip paths, left-camera image plane (x right, y down): planned (blue), executed (orange); scale {:.1} mm across</text>\n", r.trial + 1, span * 1e3);
-    for t in &r.task.throws {
-        for (path, colour) in [
-            (&t.planned_tip_path, "#1f77b4"),
-            (&t.executed_tip_path, "#ff7f0e"),
-        ] {
-            if path.len() < 2 {
-                continue;
-            }
-            let d: Vec<String> = path
-                .iter()
-                .map(|p| {
-                    let (x, y) = map(p);
-                    format!("{x:.1},{y:.1}")
-                })
-                .collect();
-            let _ = writeln!(
-                svg,
-                "<polyline fill=\"none\" stroke=\"{colour}\" stroke-width=\"1.5\" points=\"{}\"/>",
-                d.join(" ")
-            );
-        }
-    }
-    svg.push_str("</svg>\n");
-    svg
-}
-
 /// Writes `report.txt` (the table), `report.json` (options, summary and every trial) and
 /// `paths.svg` into `dir`, and returns the table.
 ///
@@ -294,6 +254,6 @@ pub fn write_outputs(
     })
     .map_err(std::io::Error::other)?;
     std::fs::write(dir.join("report.json"), json)?;
-    std::fs::write(dir.join("paths.svg"), svg_paths(results))?;
+    std::fs::write(dir.join("paths.svg"), super::paths_svg::svg(opts, results))?;
     Ok(text)
 }

@@ -3,7 +3,8 @@
 use super::bridge::SceneBridge;
 use super::driver::{DriverLab, DriverLabError, LabSpec};
 use super::jaw_sensor::{JawContactHandle, JawContactSensor};
-use crate::render::{self, SharedScene, SimStereoCamera, StereoRig};
+use crate::render::{self, SharedScene, SimStereoCamera};
+use crate::scenario::Scenario;
 use crate::world::{self, ArmInput, ThrowTarget, World, WorldConfig};
 use mts_fsm::{
     ArcPlanner, Manipulator, NeedlePerception, OpenLoopPerception, Role, RunReport, SurgeonInput,
@@ -64,12 +65,10 @@ pub struct RunOptions {
     pub registration_error: (f64, f64),
     /// Robot top speed, m/s (the report: 0.03).
     pub speed: f64,
-    /// Suture pitch, m (the report: 3 mm).
-    pub pitch: f64,
-    /// Suture width (entry to exit across the wound), m.
-    pub width: f64,
-    /// Suture depth, m.
-    pub depth: f64,
+    /// What is sutured (phantom, wound, needle, suture, camera), cycled over the trials: trial
+    /// `k` runs `scenarios[k % len]`. The scenarios' error levels are not read here (the run's
+    /// are `kinematic_error` and `registration_error`; `mts-sim run` sets those from them).
+    pub scenarios: Vec<Scenario>,
     /// Arms.
     pub arms: ArmBackend,
     /// Wall clock in real time instead of lockstep (driver arms only).
@@ -113,9 +112,7 @@ impl Default for RunOptions {
             kinematic_error: (1.0e-3, 1f64.to_radians()),
             registration_error: (1.0e-3, 1f64.to_radians()),
             speed: 0.03,
-            pitch: 3e-3,
-            width: 20e-3,
-            depth: 3e-3,
+            scenarios: vec![Scenario::default()],
             arms: ArmBackend::Driver,
             real_time: false,
             perception: PerceptionBackend::Tracker,
@@ -128,6 +125,15 @@ impl Default for RunOptions {
 }
 
 impl RunOptions {
+    /// The scenario trial `trial` runs.
+    pub fn scenario_of(&self, trial: usize) -> &Scenario {
+        static DEFAULT: std::sync::OnceLock<Scenario> = std::sync::OnceLock::new();
+        match self.scenarios.len() {
+            0 => DEFAULT.get_or_init(Scenario::default),
+            n => &self.scenarios[trial % n],
+        }
+    }
+
     /// Checks every field a trial uses.
     ///
     /// # Errors
@@ -163,9 +169,15 @@ impl RunOptions {
             non_negative("belief_drift.1", ang)?;
         }
         positive("speed", self.speed)?;
-        positive("pitch", self.pitch)?;
-        positive("width", self.width)?;
-        positive("depth", self.depth)?;
+        if self.scenarios.is_empty() {
+            return bad("scenarios", "at least one scenario".into());
+        }
+        for s in &self.scenarios {
+            s.validate().map_err(|e| RunError::Option {
+                field: "scenarios",
+                reason: format!("{}: {e}", s.name),
+            })?;
+        }
         if self.real_time && self.arms != ArmBackend::Driver {
             return bad(
                 "real_time",
@@ -272,6 +284,8 @@ pub struct TrialResult {
     pub trial: usize,
     /// Seed.
     pub seed: u64,
+    /// Name of the scenario the trial ran.
+    pub scenario: String,
     /// Wound translation along its axis, m.
     pub translation: f64,
     /// Four-throw success: the task completed every throw and the world agrees each throw
@@ -293,6 +307,8 @@ pub struct TrialResult {
     /// world's clock (which includes the arms' set-up: subtract [`Self::task_start`] to compare
     /// with the task's transitions).
     pub world_events: Vec<world::WorldEvent>,
+    /// The left camera (the task's frame) in the world.
+    pub camera_in_world: Isometry3<f64>,
     /// World clock time at which the task started, s (0 on ideal arms; the driver's set-up
     /// — power, bias, homing — comes before it).
     pub task_start: f64,
@@ -350,6 +366,8 @@ pub struct TrialProgress {
     pub trial: usize,
     /// Current throw (0-based).
     pub throw: usize,
+    /// Throws of the trial's scenario.
+    pub throws: usize,
     /// The state machine's state, e.g. `s2 insert/follow`.
     pub state: String,
     /// Simulated time, s.
@@ -383,18 +401,20 @@ pub fn run_trial_observed(
         opts.translations[trial % opts.translations.len()]
     };
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x6d74_735f_7275_6e00);
+    let scenario = opts.scenario_of(trial);
 
-    // --- the world, with the wound moved along its axis
+    // --- the world of the scenario, with the wound moved along its axis
     let mut wcfg = WorldConfig::with_snap(opts.snap);
     wcfg.seed = seed;
     wcfg.registration_error = world::PoseNoise::from_mm_deg(
         opts.registration_error.0 * 1e3,
         opts.registration_error.1.to_degrees(),
     );
-    let wound_axis = wcfg.tissue.wound.wound_in_world.rotation * Vector3::x();
-    wcfg.tissue.wound.wound_in_world.translation.vector += translation * wound_axis;
+    scenario.configure_world(&mut wcfg);
+    wcfg.tissue = scenario.tissue_translated(translation);
+    let phantom = wcfg.tissue.surface_in_world;
     let bridge = SceneBridge::new(wcfg.tissue.skin_thickness + wcfg.tissue.foam_thickness);
-    let rig_render = StereoRig::report_default();
+    let rig_render = scenario.camera.rig(&bridge.world_in_render)?;
     // the world's camera is the renderer's left camera, expressed in W
     wcfg.camera_in_world = bridge.world_in_render.inverse() * rig_render.left_camera_in_world;
     let mut world = World::new(wcfg.clone())?;
@@ -411,11 +431,11 @@ pub fn run_trial_observed(
     let line = world.wound_centre_line();
     let input = SurgeonInput {
         wound_path: line.iter().map(|p| world_in_camera * p).collect(),
-        width: opts.width,
-        depth: opts.depth,
-        pitch: opts.pitch,
-        surface_normal: world_in_camera * Vector3::z(),
-        throws: Some(4),
+        width: scenario.suture.bite_width,
+        depth: scenario.suture.depth,
+        pitch: scenario.suture.pitch,
+        surface_normal: world_in_camera * world.surface_normal(),
+        throws: Some(scenario.suture.throws),
     };
 
     // --- the arms, starting with the right arm's needle above the wound
@@ -423,11 +443,11 @@ pub fn run_trial_observed(
     let start_tips = [
         tool_pose(
             &Point3::from(bases[0].translation.vector),
-            &Point3::new(0.012, -0.012, 0.035),
+            &(phantom * Point3::new(0.012, -0.012, 0.035)),
         ),
         tool_pose(
             &Point3::from(bases[1].translation.vector),
-            &Point3::new(-0.03, -0.012, 0.04),
+            &(phantom * Point3::new(-0.03, -0.012, 0.04)),
         ),
     ];
     let kin_error = [
@@ -575,6 +595,10 @@ pub fn run_trial_observed(
             },
             ..mts_fsm::belief::BeliefConfig::default()
         },
+        thread: mts_fsm::ThreadConfig {
+            length: scenario.suture.thread_budget(),
+            ..mts_fsm::ThreadConfig::default()
+        },
         ..TaskConfig::default()
     };
     let planner: Box<dyn ThrowPlanner> = match opts.planner {
@@ -643,6 +667,7 @@ pub fn run_trial_observed(
             observe(&TrialProgress {
                 trial,
                 throw: task.current_throw(),
+                throws: scenario.suture.throws,
                 state: task.state_label(),
                 sim_time: t,
             });
@@ -703,6 +728,7 @@ pub fn run_trial_observed(
     Ok(TrialResult {
         trial,
         seed,
+        scenario: scenario.name.clone(),
         translation,
         success,
         throws_completed: completed,
@@ -713,6 +739,7 @@ pub fn run_trial_observed(
         world_throws: world.throws().to_vec(),
         world_outcomes: outcomes,
         world_events: world.events().to_vec(),
+        camera_in_world,
         task_start,
         wall_time: wall.elapsed().as_secs_f64(),
         frames: task.camera_mut().frames_captured(),

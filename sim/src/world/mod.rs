@@ -9,9 +9,11 @@
 //! [`WorldConfig::seed`] and input sequence.
 //!
 //! # Frames
-//! - **World `W`**: origin at the centre of the phantom's top (skin) surface, `z` up (out of the
-//!   tissue), `x` along the default wound. All poses the world takes and reports are in `W`, in
-//!   metres. The phantom occupies `|x| ≤ size_x/2, |y| ≤ size_y/2, −thickness ≤ z ≤ 0`.
+//! - **World `W`**: origin at the centre of the default (level) phantom's top (skin) surface, `z`
+//!   up (out of the tissue, against gravity), `x` along the default wound. All poses the world
+//!   takes and reports are in `W`, in metres. The default phantom occupies `|x| ≤ size_x/2,
+//!   |y| ≤ size_y/2, −thickness ≤ z ≤ 0`; a tilted or moved one is placed by its surface frame
+//!   `P` ([`tissue::TissuePhantom::surface_in_world`]) and occupies that box in `P`.
 //! - **Arm base `B_i`**: [`ArmConfig::base_in_world`]; `tip_in_world = base_in_world ·
 //!   tip_in_base` ([`ArmConfig::tip_in_world`]).
 //! - **Tool tip `T_i`**: the dVRK tool-tip frame (`z` along the jaws towards their tips, jaws
@@ -23,9 +25,9 @@
 //! - **Needle `N`**: the HAL's needle frame (centre of curvature, `z` normal, arc from the suture
 //!   end `N_S` at `+x` counter-clockwise to the tip `N_T`; `mts_hal::needle`). A held needle's pose
 //!   is `needle_in_world = jaw_in_world · needle_in_jaw`.
-//! - **Wound `D`**: [`tissue::Wound::wound_in_world`], origin at the wound's first centre-line
-//!   point on the surface, `x` along the wound, `z` = `W`'s `z`; the **left** tissue boundary is
-//!   `+y` of the centre line ([`Side::Left`]).
+//! - **Wound `D`**: [`tissue::Wound::wound_in_phantom`] (in `P`), origin at the wound's first
+//!   centre-line point on the surface, `x` along the wound, `z` = `P`'s `z`; the **left** tissue
+//!   boundary is `+y` of the centre line ([`Side::Left`]).
 //! - **Camera `C`**: the left camera, OpenCV convention (`z` forward, `x` right, `y` down),
 //!   [`WorldConfig::camera_in_world`]. See [`registration`] for the registration error.
 //!
@@ -980,7 +982,7 @@ impl World {
             if let Some(k) = k {
                 let side = region.side().unwrap_or(Side::Right);
                 if prev_region == Region::Outside {
-                    let surf = Point3::new(m.x, m.y, 0.0);
+                    let surf = self.tissue.surface_point(&m);
                     let sp = SurfacePoint {
                         point: surf,
                         wound: self.tissue.wound_coords(&surf),
@@ -1030,15 +1032,15 @@ impl World {
                     });
                     let rec = &mut self.throws[k];
                     rec.channel.push(m);
-                    rec.max_depth = rec.max_depth.max(-m.z);
+                    rec.max_depth = rec.max_depth.max(self.tissue.depth(&m));
                 }
             }
         } else if prev_region.is_tissue() {
             if let Some(k) = self.active {
                 if region == Region::Outside {
-                    if m.z > 0.0 {
+                    if self.tissue.depth(&m) < 0.0 {
                         let side = prev_region.side().unwrap_or(Side::Right);
-                        let surf = Point3::new(m.x, m.y, 0.0);
+                        let surf = self.tissue.surface_point(&m);
                         let wc = self.tissue.wound_coords(&surf);
                         let rec = &mut self.throws[k];
                         rec.exit = Some(SurfacePoint {
@@ -1468,6 +1470,21 @@ impl World {
     /// The wound's centre line (world frame, sampled).
     pub fn wound_centre_line(&self) -> Vec<Point3<f64>> {
         self.tissue.centre_line().collect()
+    }
+
+    /// The wound's centre line in the phantom's surface frame `P` (sampled, `z = 0`).
+    pub fn wound_centre_line_on_surface(&self) -> Vec<Point3<f64>> {
+        self.tissue.centre_line_on_surface().collect()
+    }
+
+    /// The skin surface's outward normal, world frame.
+    pub fn surface_normal(&self) -> Vector3<f64> {
+        self.tissue.normal()
+    }
+
+    /// Depth of a world point below the skin surface's plane, m (negative above it).
+    pub fn depth_below_surface(&self, p: &Point3<f64>) -> f64 {
+        self.tissue.depth(p)
     }
 
     /// Length of the wound's centre line, m.

@@ -1,12 +1,15 @@
 //! The tissue phantom: a slab of 1 mm skin over foam, with a wound cut into its top.
 //!
-//! **World frame `W`** (see also the module docs of [`crate::world`]): origin at the centre of the
-//! phantom's top (skin) surface, `z` up, out of the tissue; the phantom occupies
-//! `|x| ≤ size_x/2, |y| ≤ size_y/2, −(skin + foam) ≤ z ≤ 0`.
+//! **Surface frame `P`** ([`TissuePhantom::surface_in_world`], in the world frame `W` of
+//! [`crate::world`]): origin at the centre of the phantom's top (skin) surface, `z` out of the
+//! tissue (the surface normal), `x` along the phantom's length; the phantom occupies
+//! `|x| ≤ size_x/2, |y| ≤ size_y/2, −(skin + foam) ≤ z ≤ 0` in `P`. By default `P = W` (a level
+//! phantom at the world origin); a tilted or moved phantom is a different `surface_in_world`, and
+//! every query here (regions, depths, wound coordinates) is answered in `P`.
 //!
-//! **Wound frame `D`** ([`Wound::wound_in_world`]): origin at the wound's first centre-line
-//! point on the skin surface, `z` = surface normal (parallel to `W`'s `z`), `x` along the wound at
-//! its start, `y = z × x`. The wound's centre line is a Catmull-Rom spline through
+//! **Wound frame `D`** ([`Wound::wound_in_phantom`], in `P`): origin at the wound's first
+//! centre-line point on the skin surface, `z` = the surface normal (`P`'s `z`), `x` along the
+//! wound at its start, `y = z × x`. The wound's centre line is a Catmull-Rom spline through
 //! [`Wound::points`] (wound frame, `z = 0`). The two tissue boundaries lie `gap/2` either side of
 //! the centre line; the **left** side is `+y` of the centre line (positive lateral offset), the
 //! **right** side `−y`. The cleft between them is open from the surface down to [`Wound::depth`].
@@ -72,9 +75,9 @@ impl Region {
 /// The wound: a cut along a spline on the phantom's top surface.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Wound {
-    /// The wound frame `D` in the world frame (see the module docs). Its origin must lie on the
-    /// skin surface and its `z` must be the world `z` (the phantom is flat).
-    pub wound_in_world: Isometry3<f64>,
+    /// The wound frame `D` in the phantom's surface frame `P` (see the module docs). Its origin
+    /// must lie on the skin surface and its `z` must be `P`'s `z` (the surface is flat).
+    pub wound_in_phantom: Isometry3<f64>,
     /// Control points of the centre line in the wound frame, m (at least 2; `z` is ignored).
     pub points: Vec<Point3<f64>>,
     /// Distance between the two tissue boundaries (the cleft's width), m.
@@ -88,7 +91,7 @@ impl Default for Wound {
     /// 5 mm deep.
     fn default() -> Self {
         Self {
-            wound_in_world: Isometry3::translation(-0.015, 0.0, 0.0),
+            wound_in_phantom: Isometry3::translation(-0.015, 0.0, 0.0),
             points: vec![Point3::new(0.0, 0.0, 0.0), Point3::new(0.030, 0.0, 0.0)],
             gap: 1.0e-3,
             depth: 5.0e-3,
@@ -99,9 +102,12 @@ impl Default for Wound {
 /// The tissue phantom of the report (section 7.4): DragonSkin over foam, with a wound.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TissuePhantom {
-    /// Extent of the top surface along world `x`, m.
+    /// The surface frame `P` (centre of the top surface, `z` its outward normal) in the world,
+    /// m: identity for the level phantom at the world origin.
+    pub surface_in_world: Isometry3<f64>,
+    /// Extent of the top surface along `P`'s `x`, m.
     pub size_x: f64,
-    /// Extent of the top surface along world `y`, m.
+    /// Extent of the top surface along `P`'s `y`, m.
     pub size_y: f64,
     /// Skin thickness, m (report: 1 mm).
     pub skin_thickness: f64,
@@ -112,9 +118,10 @@ pub struct TissuePhantom {
 }
 
 impl Default for TissuePhantom {
-    /// 80 × 60 mm, 1 mm skin over 19 mm foam, the default [`Wound`].
+    /// 80 × 60 mm, 1 mm skin over 19 mm foam, level at the world origin, the default [`Wound`].
     fn default() -> Self {
         Self {
+            surface_in_world: Isometry3::identity(),
             size_x: 0.080,
             size_y: 0.060,
             skin_thickness: 1.0e-3,
@@ -140,8 +147,10 @@ pub struct WoundCoords {
 #[derive(Debug, Clone)]
 pub(crate) struct TissueModel {
     pub(crate) phantom: TissuePhantom,
-    /// Centre line samples in the world frame, with cumulative arc length.
+    /// Centre line samples in the surface frame `P` (`z = 0`), with cumulative arc length.
     line: Vec<(Point3<f64>, f64)>,
+    /// Whether `P` differs from `W` (else points are used as they are: no rounding).
+    moved: bool,
 }
 
 /// Samples per spline span.
@@ -170,6 +179,13 @@ impl TissueModel {
         if !pos(phantom.size_x) || !pos(phantom.size_y) {
             return Err("tissue size");
         }
+        let pose = &phantom.surface_in_world;
+        if !(pose.translation.vector.iter().all(|v| v.is_finite())
+            && pose.rotation.coords.iter().all(|v| v.is_finite()))
+        {
+            return Err("tissue surface_in_world");
+        }
+        let moved = *pose != Isometry3::identity();
         let nonneg = |v: f64| v.is_finite() && v >= 0.0;
         if !(pos(phantom.skin_thickness) && nonneg(phantom.foam_thickness)) {
             return Err("tissue thickness");
@@ -197,15 +213,58 @@ impl TissueModel {
             let p3 = if i + 2 < n { flat[i + 2] } else { flat[n - 1] };
             for k in 0..SAMPLES_PER_SPAN {
                 let t = k as f64 / SAMPLES_PER_SPAN as f64;
-                let p = w.wound_in_world * catmull_rom(p0, flat[i], flat[i + 1], p3, t);
+                let p = w.wound_in_phantom * catmull_rom(p0, flat[i], flat[i + 1], p3, t);
                 push_sample(&mut line, p);
             }
         }
-        push_sample(&mut line, w.wound_in_world * flat[n - 1]);
+        push_sample(&mut line, w.wound_in_phantom * flat[n - 1]);
         if line.len() < 2 {
             return Err("wound points (centre line has zero length)");
         }
-        Ok(Self { phantom, line })
+        Ok(Self {
+            phantom,
+            line,
+            moved,
+        })
+    }
+
+    /// A world point in the surface frame `P`.
+    fn to_surface(&self, p: &Point3<f64>) -> Point3<f64> {
+        if self.moved {
+            self.phantom.surface_in_world.inverse_transform_point(p)
+        } else {
+            *p
+        }
+    }
+
+    /// A surface-frame point in the world.
+    fn to_world(&self, p: &Point3<f64>) -> Point3<f64> {
+        if self.moved {
+            self.phantom.surface_in_world * p
+        } else {
+            *p
+        }
+    }
+
+    /// Depth of a world point below the skin surface's plane, m (negative above it).
+    pub(crate) fn depth(&self, p: &Point3<f64>) -> f64 {
+        -self.to_surface(p).z
+    }
+
+    /// The point of the skin surface's plane nearest to a world point (world frame).
+    pub(crate) fn surface_point(&self, p: &Point3<f64>) -> Point3<f64> {
+        let q = self.to_surface(p);
+        self.to_world(&Point3::new(q.x, q.y, 0.0))
+    }
+
+    /// The skin surface's outward normal, world frame.
+    pub(crate) fn normal(&self) -> Vector3<f64> {
+        self.phantom.surface_in_world.rotation * Vector3::z()
+    }
+
+    /// Centre line samples in the surface frame `P` (`z = 0`).
+    pub(crate) fn centre_line_on_surface(&self) -> impl Iterator<Item = Point3<f64>> + '_ {
+        self.line.iter().map(|l| l.0)
     }
 
     /// Total length of the centre line, m.
@@ -215,11 +274,16 @@ impl TissueModel {
 
     /// Centre line samples (world frame).
     pub(crate) fn centre_line(&self) -> impl Iterator<Item = Point3<f64>> + '_ {
-        self.line.iter().map(|l| l.0)
+        self.line.iter().map(|l| self.to_world(&l.0))
     }
 
-    /// Position relative to the wound centre line (in the surface plane).
+    /// Position of a world point relative to the wound centre line (in the surface plane).
     pub(crate) fn wound_coords(&self, p: &Point3<f64>) -> WoundCoords {
+        self.wound_coords_on_surface(&self.to_surface(p))
+    }
+
+    /// [`Self::wound_coords`] of a surface-frame point.
+    fn wound_coords_on_surface(&self, p: &Point3<f64>) -> WoundCoords {
         let mut best = (f64::INFINITY, 0.0, 0.0, false);
         let last = self.line.len() - 1;
         for i in 0..last {
@@ -249,14 +313,15 @@ impl TissueModel {
         }
     }
 
-    /// The region of a material point.
+    /// The region of a material point (world frame).
     pub(crate) fn region(&self, p: &Point3<f64>) -> Region {
+        let p = &self.to_surface(p);
         let ph = &self.phantom;
         let bottom = -(ph.skin_thickness + ph.foam_thickness);
         if p.z > 0.0 || p.z < bottom || p.x.abs() > 0.5 * ph.size_x || p.y.abs() > 0.5 * ph.size_y {
             return Region::Outside;
         }
-        let wc = self.wound_coords(p);
+        let wc = self.wound_coords_on_surface(p);
         if wc.interior && wc.lateral.abs() < 0.5 * ph.wound.gap && p.z > -ph.wound.depth {
             return Region::Cleft;
         }
@@ -286,8 +351,8 @@ impl TissueModel {
             };
             let nrm = Vector3::new(-t.y, t.x, 0.0);
             let p = self.line[i].0;
-            left.push(p + nrm * half);
-            right.push(p - nrm * half);
+            left.push(self.to_world(&(p + nrm * half)));
+            right.push(self.to_world(&(p - nrm * half)));
         }
         [left, right]
     }
@@ -341,7 +406,7 @@ mod tests {
         // a quarter-ish arc: lateral offset measured to the spline, sign by side
         let ph = TissuePhantom {
             wound: Wound {
-                wound_in_world: Isometry3::translation(-0.01, -0.01, 0.0),
+                wound_in_phantom: Isometry3::translation(-0.01, -0.01, 0.0),
                 points: vec![
                     Point3::new(0.0, 0.0, 0.0),
                     Point3::new(0.01, 0.004, 0.0),
