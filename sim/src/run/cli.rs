@@ -201,7 +201,6 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             .calibration_rounds
             .unwrap_or(if args.no_snap { 0 } else { 1 }),
         belief_drift,
-        ..RunOptions::default()
     };
     let bar = indicatif::ProgressBar::new(opts.trials as u64);
     bar.set_style(

@@ -11,7 +11,10 @@ fn the_default_scenario_is_the_main_jobs_world() {
     let mut cfg = WorldConfig::default();
     s.configure_world(&mut cfg);
     assert_eq!(cfg, WorldConfig::default());
-    assert_eq!(s.suture.thread_budget(), mts_fsm::ThreadConfig::default().length);
+    assert_eq!(
+        s.suture.thread_budget(),
+        mts_fsm::ThreadConfig::default().length
+    );
     // `{}` is the default, and the default survives a round trip through JSON bit for bit
     assert_eq!(Scenario::from_json("{}").unwrap(), s);
     assert_eq!(Scenario::from_json(&s.to_json()).unwrap(), s);
