@@ -1,0 +1,121 @@
+//! S5 hand-off: the left arm aligns the needle, the right engages at `N_S`, the left lets go.
+
+use super::phase::{HandOffStage, Phase};
+use super::sensing::Sight;
+use super::SutureTask;
+use crate::perception::NeedlePerception;
+use crate::planning::ThrowPlanner;
+use crate::report::{FailureCause, Role};
+use mts_hal::{Arm, Gripper, JawContact, StereoCamera};
+use nalgebra::{Translation3, Vector3};
+
+impl<A, S, P, N> SutureTask<A, S, P, N>
+where
+    A: Arm + Gripper,
+    S: StereoCamera,
+    P: ThrowPlanner,
+    N: NeedlePerception,
+{
+    pub(super) fn hand_off(&mut self, stage: HandOffStage) -> Result<(), FailureCause> {
+        let free = self.cfg.speeds.free;
+        match stage {
+            HandOffStage::Align => {
+                let needle = self.believed_needle(Role::Left)?;
+                self.belief.before_motion = Some(needle);
+                let aligned = self.reachable_alignment(
+                    &needle,
+                    Role::Left,
+                    Some((Role::Right, self.grips.suture_s)),
+                );
+                let goal = aligned * self.belief.needle_in_jaw.inverse();
+                self.queue_move(Role::Left, &[goal], free);
+                self.transition(
+                    Phase::HandOff(HandOffStage::Locate),
+                    "left arm aligning the needle with the image plane".into(),
+                );
+            }
+            HandOffStage::Locate => {
+                let Some(est) = self.perceive()? else {
+                    return Ok(());
+                };
+                let before = self.belief.before_motion;
+                self.check_held(&est, Role::Left, before)?;
+                self.fuse(&est, Role::Left)?;
+                self.approach_grasp(Role::Right, self.grips.suture_s, &est.needle_in_world, 0.0)?;
+                self.transition(
+                    Phase::HandOff(HandOffStage::Exchange),
+                    "N_S located; right arm approaching".into(),
+                );
+            }
+            HandOffStage::Exchange => {
+                // engage first: a real jaw takes a few hundred ms to close, and a disengage that
+                // starts with it lets go of the needle before the other jaw holds it
+                self.queue_jaw(Role::Right, mts_hal::gripper::JAW_CLOSED_RAD);
+                self.transition(
+                    Phase::HandOff(HandOffStage::Release),
+                    "right engaging at N_S".into(),
+                );
+            }
+            HandOffStage::Release => {
+                if let Some(cause) = self.jaw_check(Role::Right, self.grips.suture_s)? {
+                    return self.regrasp(Role::Right, cause, Phase::HandOff(HandOffStage::Locate));
+                }
+                self.queue_jaw(Role::Left, mts_hal::gripper::JAW_OPEN_RAD);
+                self.transition(
+                    Phase::HandOff(HandOffStage::Separate),
+                    "right engaged; left disengaging at N_T".into(),
+                );
+            }
+            HandOffStage::Separate => {
+                self.closed_grasp(Role::Right, self.grips.suture_s)?;
+                let jaw = self.jaw_in_world(Role::Right)?;
+                self.queue_retreat(Role::Left)?;
+                let normal = self
+                    .book
+                    .input
+                    .as_ref()
+                    .map(|i| i.surface_normal.normalize())
+                    .unwrap_or_else(|| -Vector3::z());
+                let lift = Translation3::from(normal * self.cfg.handling.retreat_distance) * jaw;
+                self.queue_move(Role::Right, &[lift], free);
+                self.transition(
+                    Phase::HandOff(HandOffStage::Check),
+                    "arms separating".into(),
+                );
+            }
+            HandOffStage::Check => {
+                let est = match self.perceive_maybe_hidden()? {
+                    Sight::Seen(e) => e,
+                    Sight::Retry => return Ok(()),
+                    Sight::Hidden(reason) => {
+                        // the camera lost the needle after the exchange (seen edge-on, or
+                        // behind a jaw) but the right jaw's angle says it holds it: releasing
+                        // it to re-grasp drops it, while the next throw's orientation step
+                        // looks again from another pose
+                        let held = self.cfg.handling.jaw_sensing
+                            && !self.cal.calibrating
+                            && self.jaw_reading(Role::Right)?.0 == JawContact::Seated;
+                        if !held {
+                            return Err(FailureCause::PerceptionLost { reason });
+                        }
+                        let phase = self.book.phase;
+                        self.transition(
+                            phase,
+                            format!("needle not seen ({reason}); the right jaw holds it"),
+                        );
+                        return self.finish_throw();
+                    }
+                };
+                let before = Some(self.belief.grasp_needle);
+                self.check_held(&est, Role::Right, before)?;
+                self.fuse(&est, Role::Right)?;
+                if self.cal.calibrating {
+                    self.after_calibration()?;
+                } else {
+                    self.finish_throw()?;
+                }
+            }
+        }
+        Ok(())
+    }
+}

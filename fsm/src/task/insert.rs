@@ -1,0 +1,226 @@
+//! S2 insert: visual servo to the pre-entry pose, then drive the tip along the planned path with
+//! a rolling-horizon check (re-anchor, re-plan), and check the exit.
+
+use super::phase::{AfterGrasp, GraspStage, InsertStage, Phase};
+use super::{pos, secs, SutureTask};
+use crate::geometry::{offset_along, pose_error};
+use crate::perception::NeedlePerception;
+use crate::planning::ThrowPlanner;
+use crate::report::{FailureCause, ReplanRecord, Role};
+use mts_hal::{Arm, Gripper, StereoCamera};
+use nalgebra::{Isometry3, Vector3};
+
+impl<A, S, P, N> SutureTask<A, S, P, N>
+where
+    A: Arm + Gripper,
+    S: StereoCamera,
+    P: ThrowPlanner,
+    N: NeedlePerception,
+{
+    /// The pre-entry tip pose: the first trajectory pose moved back along its tangent by the
+    /// approach distance.
+    pub(super) fn pre_entry(&self) -> Isometry3<f64> {
+        offset_along(
+            &self.ins.path[0],
+            &Vector3::x(),
+            -self.cfg.insertion.approach_distance,
+        )
+    }
+
+    pub(super) fn tip_in_jaw(&self) -> Isometry3<f64> {
+        self.belief.needle_in_jaw * self.cfg.needle.tip_in_needle()
+    }
+
+    pub(super) fn insert(&mut self, stage: InsertStage) -> Result<(), FailureCause> {
+        match stage {
+            InsertStage::Approach => {
+                self.ins.path.clear();
+                self.ins
+                    .path
+                    .extend_from_slice(&self.book.plans[self.book.throw].tip_path);
+                self.ins.progress = 0;
+                self.ins.check_due = false;
+                self.ins.inserted.clear();
+                self.ins.servo_iter = 0;
+                let pre = self.pre_entry();
+                let goal = pre * self.tip_in_jaw().inverse();
+                self.queue_move(Role::Right, &[goal], self.cfg.speeds.free);
+                self.transition(
+                    Phase::Insert(InsertStage::Servo),
+                    "approaching the pre-entry pose".into(),
+                );
+                Ok(())
+            }
+            InsertStage::Servo => {
+                // visual servo in free space, just before the entry: command delta = desired −
+                // measured, until the residual is below the tracker's accuracy
+                let Some(est) = self.perceive()? else {
+                    return Ok(());
+                };
+                let pre = self.pre_entry();
+                let (dp, dr) = pose_error(&pre, &est.tip_in_world);
+                if let Some(r) = self.report.throws.get_mut(self.book.throw) {
+                    r.perceived_tip_path.push(pos(&est.tip_in_world));
+                    r.servo_residuals.push([dp, dr]);
+                }
+                self.fuse(&est, Role::Right)?;
+                let ic = self.cfg.insertion;
+                let tip_in_jaw_inv = self.tip_in_jaw().inverse();
+                if (dp > ic.servo_tolerance || dr > ic.servo_rotation_tolerance)
+                    && self.ins.servo_iter < ic.servo_iterations
+                {
+                    self.ins.servo_iter += 1;
+                    self.queue_move(Role::Right, &[pre * tip_in_jaw_inv], self.cfg.speeds.free);
+                    self.transition(
+                        Phase::Insert(InsertStage::Servo),
+                        format!(
+                            "tip {:.2} mm / {:.1}° off the pre-entry pose: correcting ({} of {})",
+                            dp * 1e3,
+                            dr.to_degrees(),
+                            self.ins.servo_iter,
+                            ic.servo_iterations
+                        ),
+                    );
+                    return Ok(());
+                }
+                let x0 = self.ins.path[0];
+                let goals = [pre * tip_in_jaw_inv, x0 * tip_in_jaw_inv];
+                let in_base = goals.map(|g| self.goal_in_base(Role::Right, &g));
+                self.ins.approach_goals.clear();
+                self.ins.approach_goals.extend_from_slice(&in_base);
+                self.queue_move(Role::Right, &goals[1..], self.cfg.speeds.tissue);
+                self.transition(
+                    Phase::Insert(InsertStage::Advance),
+                    format!(
+                        "tip {:.2} mm / {:.1}° off the pre-entry pose; to the entry pose",
+                        dp * 1e3,
+                        dr.to_degrees()
+                    ),
+                );
+                Ok(())
+            }
+            InsertStage::Advance => {
+                let last = self.ins.path.len() - 1;
+                if self.ins.check_due {
+                    self.ins.check_due = false;
+                    self.rolling_check(last)?;
+                }
+                if self.ins.progress >= last {
+                    self.transition(
+                        Phase::Insert(InsertStage::Exit),
+                        "trajectory executed".into(),
+                    );
+                    return Ok(());
+                }
+                let end = (self.ins.progress + self.cfg.insertion.horizon).min(last);
+                let tip_in_jaw_inv = self.tip_in_jaw().inverse();
+                let goals: Vec<Isometry3<f64>> = self.ins.path[self.ins.progress + 1..=end]
+                    .iter()
+                    .map(|x| x * tip_in_jaw_inv)
+                    .collect();
+                for g in &goals {
+                    let b = self.goal_in_base(Role::Right, g);
+                    self.ins.inserted.push(b);
+                }
+                self.queue_move(Role::Right, &goals, self.cfg.speeds.tissue);
+                self.ins.progress = end;
+                self.ins.check_due = true;
+                Ok(())
+            }
+            InsertStage::Exit => {
+                let Some(est) = self.perceive()? else {
+                    return Ok(());
+                };
+                let planned = self.ins.path[self.ins.path.len() - 1];
+                let error =
+                    (est.tip_in_world.translation.vector - planned.translation.vector).norm();
+                if let Some(r) = self.report.throws.get_mut(self.book.throw) {
+                    r.exit_error = Some(error);
+                    r.perceived_tip_path.push(pos(&est.tip_in_world));
+                }
+                if error > self.cfg.insertion.exit_tolerance {
+                    return Err(FailureCause::ExitOffTarget { error });
+                }
+                self.transition(
+                    Phase::Grasp(GraspStage::Locate, AfterGrasp::Pull),
+                    format!("needle tip out {:.2} mm from the planned pose", error * 1e3),
+                );
+                Ok(())
+            }
+        }
+    }
+
+    /// The rolling-horizon check: perceive the tip, correct the grasp belief, re-plan the rest
+    /// of the throw when the tip left the plan.
+    pub(super) fn rolling_check(&mut self, last: usize) -> Result<(), FailureCause> {
+        let time = secs(self.rig.clock.now().saturating_sub(self.book.started_at));
+        let est = match self.perceive_once()? {
+            Ok(e) => e,
+            Err(reason) => {
+                // in tissue the needle is partly hidden: carry on open loop
+                if let Some(r) = self.report.throws.get_mut(self.book.throw) {
+                    r.replans.push(ReplanRecord {
+                        time,
+                        index: self.ins.progress,
+                        deviation: f64::NAN,
+                        replanned: false,
+                        planner_error: Some(format!("no estimate: {reason}")),
+                    });
+                }
+                return Ok(());
+            }
+        };
+        let planned = self.ins.path[self.ins.progress];
+        let deviation = (est.tip_in_world.translation.vector - planned.translation.vector).norm();
+        if let Some(r) = self.report.throws.get_mut(self.book.throw) {
+            r.perceived_tip_path.push(pos(&est.tip_in_world));
+        }
+        if deviation > self.cfg.insertion.abort_deviation {
+            return Err(FailureCause::TrackingDeviation {
+                deviation,
+                index: self.ins.progress,
+            });
+        }
+        let mut record = ReplanRecord {
+            time,
+            index: self.ins.progress,
+            deviation,
+            replanned: false,
+            planner_error: None,
+        };
+        // The estimate (noisier in tissue) updates the error belief; the rest of the path is
+        // then re-anchored on the believed tip: the same motion, started from where the needle
+        // is believed to be, so that the needle keeps turning about its own centre (a needle in
+        // tissue that is steered back onto the old path cuts the tissue sideways). Only a tip
+        // that left the plan by more than the threshold (a slip) is re-planned.
+        let noise = self.cfg.belief.in_tissue_noise;
+        self.fuse_scaled(&est, Role::Right, noise)?;
+        let believed = self.held_tip_in_world(Role::Right)?;
+        let anchor = believed * self.ins.path[self.ins.progress].inverse();
+        for x in self.ins.path[self.ins.progress..].iter_mut() {
+            *x = anchor * *x;
+            x.rotation.renormalize();
+        }
+        if deviation > self.cfg.insertion.replan_threshold && self.ins.progress < last {
+            let plan = &self.book.plans[self.book.throw];
+            match self
+                .planner
+                .replan(plan, &self.ins.path, self.ins.progress, &believed)
+            {
+                Ok(rest) if rest.len() >= 2 => {
+                    self.ins.path.truncate(self.ins.progress + 1);
+                    // the believed pose replaces the planned one at `progress`
+                    self.ins.path[self.ins.progress] = rest[0];
+                    self.ins.path.extend_from_slice(&rest[1..]);
+                    record.replanned = true;
+                }
+                Ok(_) => record.planner_error = Some("empty re-plan".into()),
+                Err(e) => record.planner_error = Some(e.to_string()),
+            }
+        }
+        if let Some(r) = self.report.throws.get_mut(self.book.throw) {
+            r.replans.push(record);
+        }
+        Ok(())
+    }
+}
