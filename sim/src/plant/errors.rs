@@ -18,7 +18,7 @@
 //! `2x-report` doubles every magnitude; `today` is the constant offsets alone (the project's
 //! behaviour before this module: 1 mm / 1° kinematic and registration error, pots unbiased);
 //! `none` is a perfect arm. The camera-to-robot registration error is part of the profile
-//! ([`ErrorLevels::registration`]; `today` and `report`: 1 mm / 1°).
+//! ([`ProfileLevels::registration`]; `today` and `report`: 1 mm / 1°).
 //!
 //! Measured (the whole pipeline, `hil-tests/examples/tracking_table.rs`): see README and
 //! BENCHMARKS.md, "Table 7.1".
@@ -52,7 +52,7 @@ pub enum ErrorProfile {
 
 impl ErrorProfile {
     /// The profile's magnitudes.
-    pub fn levels(self) -> ErrorLevels {
+    pub fn levels(self) -> ProfileLevels {
         let deg = 1f64.to_radians();
         let k = match self {
             ErrorProfile::None => 0.0,
@@ -65,7 +65,7 @@ impl ErrorProfile {
             ErrorProfile::None | ErrorProfile::Today => ArmErrorModel::default(),
             ErrorProfile::Report | ErrorProfile::TwoXReport => ArmErrorModel::report().scaled(k),
         };
-        ErrorLevels {
+        ProfileLevels {
             kinematic: constant,
             registration: constant,
             arm,
@@ -85,7 +85,7 @@ impl ErrorProfile {
 
 /// What a profile sets.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct ErrorLevels {
+pub struct ProfileLevels {
     /// Constant tool-tip error of each arm (1σ per axis), m and rad: joint offsets on the
     /// driver, one fixed pose error on ideal arms.
     pub kinematic: (f64, f64),

@@ -36,7 +36,7 @@
 pub mod errors;
 pub mod jaw;
 
-pub use errors::{ArmErrorModel, ErrorLevels, ErrorProfile, RealisedErrors};
+pub use errors::{ArmErrorModel, ErrorProfile, ProfileLevels, RealisedErrors};
 pub use jaw::{Backlash, JawContact, JawMechanics, ModelledJawArm};
 
 use crate::boards::{ActuatorCommand, ActuatorSense, Plant};
