@@ -710,8 +710,10 @@ impl Scenario {
         let de = &mut serde_json::Deserializer::from_str(text);
         let s: Scenario = serde_path_to_error::deserialize(de).map_err(|e| {
             let path = e.path().to_string();
+            // the top level, and an empty key there, is `.`
+            let field = if path.is_empty() { ".".into() } else { path };
             ScenarioError::Parse {
-                field: path,
+                field,
                 reason: e.into_inner().to_string(),
             }
         })?;

@@ -56,6 +56,7 @@ fn unknown_keys_and_bad_values_are_refused_by_name() {
             "phantom.position[2]",
         ),
         ("[", "."),
+        (r#"{"": 1}"#, "."),
     ];
     for (text, field) in cases {
         match Scenario::from_json(text) {
