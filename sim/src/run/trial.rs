@@ -2,8 +2,9 @@
 
 use super::bridge::SceneBridge;
 use super::driver::{DriverLab, DriverLabError, IoReport, LabPort, LabSpec};
-use super::jaw_sensor::{JawContactHandle, JawContactSensor};
-use crate::render::{self, SharedScene, SimStereoCamera, StereoRig};
+use crate::plant::{ErrorProfile, JawMechanics, ModelledJawArm};
+use crate::render::{self, SharedScene, SimStereoCamera};
+use crate::scenario::Scenario;
 use crate::world::{self, ArmInput, ThrowTarget, World, WorldConfig};
 use mts_fsm::{
     ArcPlanner, Manipulator, NeedlePerception, OpenLoopPerception, Role, RunReport, SurgeonInput,
@@ -57,19 +58,21 @@ pub struct RunOptions {
     pub translations: Vec<f64>,
     /// SNAP on both jaws (`false`: flat needle drivers).
     pub snap: bool,
-    /// Kinematic error of each arm (1σ per axis of the tool-tip offset, in the tool frame), m
-    /// and rad.
+    /// The arms' pose-varying error sources (`crate::plant::errors`); the constant terms are
+    /// the two fields below ([`RunOptions::with_errors`] sets all three from a profile).
+    #[serde(default)]
+    pub errors: ErrorProfile,
+    /// Constant kinematic error of each arm (1σ per axis of the tool-tip offset, in the tool
+    /// frame), m and rad.
     pub kinematic_error: (f64, f64),
     /// Camera-to-robot registration error (1σ per axis), m and rad.
     pub registration_error: (f64, f64),
     /// Robot top speed, m/s (the report: 0.03).
     pub speed: f64,
-    /// Suture pitch, m (the report: 3 mm).
-    pub pitch: f64,
-    /// Suture width (entry to exit across the wound), m.
-    pub width: f64,
-    /// Suture depth, m.
-    pub depth: f64,
+    /// What is sutured (phantom, wound, needle, suture, camera), cycled over the trials: trial
+    /// `k` runs `scenarios[k % len]`. The scenarios' error levels are not read here (the run's
+    /// are `kinematic_error` and `registration_error`; `mts-sim run` sets those from them).
+    pub scenarios: Vec<Scenario>,
     /// Arms.
     pub arms: ArmBackend,
     /// Wall clock in real time instead of lockstep (driver arms only).
@@ -93,9 +96,17 @@ pub struct RunOptions {
     /// Free-space hand-offs before the first throw that measure the left arm's error
     /// (`TaskConfig::handling.calibration_rounds`; 0 = none).
     pub calibration_rounds: u32,
+    /// The state machine reads each jaw's angle after it closes on the needle
+    /// (`HandlingConfig::jaw_sensing`; `false`: it never looks).
+    #[serde(default = "yes")]
+    pub jaw_sensing: bool,
     /// Random walk of the arm errors per estimate the FSM's belief allows (1σ per axis), m and
     /// rad. `None`: by backend ([`default_belief_drift`]).
     pub belief_drift: Option<(f64, f64)>,
+}
+
+fn yes() -> bool {
+    true
 }
 
 /// The belief drift the main job gives each arm backend, (m, rad) per estimate: the ideal arms'
@@ -120,12 +131,11 @@ impl Default for RunOptions {
             trials: 1,
             translations: vec![0.0],
             snap: true,
+            errors: ErrorProfile::Today,
             kinematic_error: (1.0e-3, 1f64.to_radians()),
             registration_error: (1.0e-3, 1f64.to_radians()),
             speed: 0.03,
-            pitch: 3e-3,
-            width: 20e-3,
-            depth: 3e-3,
+            scenarios: vec![Scenario::default()],
             arms: ArmBackend::Driver,
             real_time: false,
             port: LabPort::Udp,
@@ -135,12 +145,32 @@ impl Default for RunOptions {
             planner: PlannerBackend::Scp,
             jobs: 1,
             calibration_rounds: 1,
+            jaw_sensing: true,
             belief_drift: None,
         }
     }
 }
 
 impl RunOptions {
+    /// These options with the error profile `profile`: its pose-varying terms and its constant
+    /// kinematic and registration errors.
+    pub fn with_errors(mut self, profile: ErrorProfile) -> Self {
+        let l = profile.levels();
+        self.errors = profile;
+        self.kinematic_error = l.kinematic;
+        self.registration_error = l.registration;
+        self
+    }
+
+    /// The scenario trial `trial` runs.
+    pub fn scenario_of(&self, trial: usize) -> &Scenario {
+        static DEFAULT: std::sync::OnceLock<Scenario> = std::sync::OnceLock::new();
+        match self.scenarios.len() {
+            0 => DEFAULT.get_or_init(Scenario::default),
+            n => &self.scenarios[trial % n],
+        }
+    }
+
     /// Checks every field a trial uses.
     ///
     /// # Errors
@@ -176,9 +206,6 @@ impl RunOptions {
             non_negative("belief_drift.1", ang)?;
         }
         positive("speed", self.speed)?;
-        positive("pitch", self.pitch)?;
-        positive("width", self.width)?;
-        positive("depth", self.depth)?;
         if let Some(f) = &self.faults {
             if let Err(e) = f.parse::<dvrk_driver::transport::fault::FaultConfig>() {
                 return bad("faults", e.to_string());
@@ -190,6 +217,15 @@ impl RunOptions {
                 "faults",
                 "--port, --faults and --pcap act on the driver's port: use the driver arms".into(),
             );
+        }
+        if self.scenarios.is_empty() {
+            return bad("scenarios", "at least one scenario".into());
+        }
+        for s in &self.scenarios {
+            s.validate().map_err(|e| RunError::Option {
+                field: "scenarios",
+                reason: format!("{}: {e}", s.name),
+            })?;
         }
         if self.real_time && self.arms != ArmBackend::Driver {
             return bad(
@@ -297,6 +333,8 @@ pub struct TrialResult {
     pub trial: usize,
     /// Seed.
     pub seed: u64,
+    /// Name of the scenario the trial ran.
+    pub scenario: String,
     /// Wound translation along its axis, m.
     pub translation: f64,
     /// Four-throw success: the task completed every throw and the world agrees each throw
@@ -318,6 +356,8 @@ pub struct TrialResult {
     /// world's clock (which includes the arms' set-up: subtract [`Self::task_start`] to compare
     /// with the task's transitions).
     pub world_events: Vec<world::WorldEvent>,
+    /// The left camera (the task's frame) in the world.
+    pub camera_in_world: Isometry3<f64>,
     /// World clock time at which the task started, s (0 on ideal arms; the driver's set-up
     /// — power, bias, homing — comes before it).
     pub task_start: f64,
@@ -379,6 +419,8 @@ pub struct TrialProgress {
     pub trial: usize,
     /// Current throw (0-based).
     pub throw: usize,
+    /// Throws of the trial's scenario.
+    pub throws: usize,
     /// The state machine's state, e.g. `s2 insert/follow`.
     pub state: String,
     /// Simulated time, s.
@@ -412,18 +454,20 @@ pub fn run_trial_observed(
         opts.translations[trial % opts.translations.len()]
     };
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x6d74_735f_7275_6e00);
+    let scenario = opts.scenario_of(trial);
 
-    // --- the world, with the wound moved along its axis
+    // --- the world of the scenario, with the wound moved along its axis
     let mut wcfg = WorldConfig::with_snap(opts.snap);
     wcfg.seed = seed;
     wcfg.registration_error = world::PoseNoise::from_mm_deg(
         opts.registration_error.0 * 1e3,
         opts.registration_error.1.to_degrees(),
     );
-    let wound_axis = wcfg.tissue.wound.wound_in_world.rotation * Vector3::x();
-    wcfg.tissue.wound.wound_in_world.translation.vector += translation * wound_axis;
+    scenario.configure_world(&mut wcfg);
+    wcfg.tissue = scenario.tissue_translated(translation);
+    let phantom = wcfg.tissue.surface_in_world;
     let bridge = SceneBridge::new(wcfg.tissue.skin_thickness + wcfg.tissue.foam_thickness);
-    let rig_render = StereoRig::report_default();
+    let rig_render = scenario.camera.rig(&bridge.world_in_render)?;
     // the world's camera is the renderer's left camera, expressed in W
     wcfg.camera_in_world = bridge.world_in_render.inverse() * rig_render.left_camera_in_world;
     let mut world = World::new(wcfg.clone())?;
@@ -440,11 +484,11 @@ pub fn run_trial_observed(
     let line = world.wound_centre_line();
     let input = SurgeonInput {
         wound_path: line.iter().map(|p| world_in_camera * p).collect(),
-        width: opts.width,
-        depth: opts.depth,
-        pitch: opts.pitch,
-        surface_normal: world_in_camera * Vector3::z(),
-        throws: Some(4),
+        width: scenario.suture.bite_width,
+        depth: scenario.suture.depth,
+        pitch: scenario.suture.pitch,
+        surface_normal: world_in_camera * world.surface_normal(),
+        throws: Some(scenario.suture.throws),
     };
 
     // --- the arms, starting with the right arm's needle above the wound
@@ -452,11 +496,11 @@ pub fn run_trial_observed(
     let start_tips = [
         tool_pose(
             &Point3::from(bases[0].translation.vector),
-            &Point3::new(0.012, -0.012, 0.035),
+            &(phantom * Point3::new(0.012, -0.012, 0.035)),
         ),
         tool_pose(
             &Point3::from(bases[1].translation.vector),
-            &Point3::new(-0.03, -0.012, 0.04),
+            &(phantom * Point3::new(-0.03, -0.012, 0.04)),
         ),
     ];
     let kin_error = [
@@ -471,9 +515,43 @@ pub fn run_trial_observed(
         mts_hal::gripper::JAW_CLOSED_RAD,
         mts_hal::gripper::JAW_OPEN_RAD,
     ];
-    // the jaws' angle sensors see the needle the world says they hold
-    let contacts = [JawContactHandle::default(), JawContactHandle::default()];
-    let sensed = |i: usize| contacts[i].clone();
+    // the jaws stop on the needle's wire where the world says it is (`plant::jaw`); the ideal
+    // arms' jaws get the same mechanics and error terms as the plant's
+    let arm_errors = opts.errors.levels().arm;
+    let mut jaw_rng = ChaCha8Rng::seed_from_u64(seed ^ 0x6a61_775f_6d6f_6465);
+    let mut jaw_mech = || {
+        let (lo, hi) = arm_errors.jaw_zero_offset;
+        let zero = if hi > 0.0 {
+            let m = jaw_rng.random_range(lo.min(hi)..=hi);
+            if jaw_rng.random::<bool>() {
+                m
+            } else {
+                -m
+            }
+        } else {
+            0.0
+        };
+        JawMechanics {
+            compliance: arm_errors.compliance[6],
+            backlash: arm_errors.backlash[6],
+            zero_offset: zero,
+            ..JawMechanics::default()
+        }
+    };
+    let mut jaw_handles = Vec::new();
+    // ideal arms: the profile's joint-space error terms without dynamics
+    // (`plant::errors::QuasiStaticArm`), when the profile has any
+    let quasi_static = (opts.arms == ArmBackend::Kinematic
+        && arm_errors != crate::plant::ArmErrorModel::default())
+    .then(|| {
+        let mut r = ChaCha8Rng::seed_from_u64(seed ^ 0x7173_5f61_726d_7300);
+        [0, 1].map(|i| {
+            let io = dvrk_driver::arm::ArmConfig::psm_default(&wcfg.arms[i].name, 0, 1);
+            let e = arm_errors.realise(&io, &mut r);
+            crate::plant::errors::QuasiStaticArm::new(&io, e)
+        })
+    })
+    .map(std::cell::RefCell::new);
     let (right, left, lab, stepper) = match opts.arms {
         ArmBackend::Kinematic => {
             let clock = Arc::new(ManualClock::new());
@@ -488,9 +566,18 @@ pub fn run_trial_observed(
                     arm: "right",
                     error,
                 })?;
+            let arm = |a: IdealArm, mech: JawMechanics| {
+                ModelledJawArm::new(a, mech).map_err(|error| RunError::Arm {
+                    arm: "right",
+                    error,
+                })
+            };
+            let right = arm(right, jaw_mech())?;
+            let left = arm(left, jaw_mech())?;
+            jaw_handles = vec![right.handle(), left.handle()];
             (
-                mts_fsm::erase(JawContactSensor::new(right, sensed(0))),
-                mts_fsm::erase(JawContactSensor::new(left, sensed(1))),
+                mts_fsm::erase(right),
+                mts_fsm::erase(left),
                 None,
                 Stepper::Manual(clock),
             )
@@ -502,6 +589,7 @@ pub fn run_trial_observed(
                 names: [wcfg.arms[0].name.clone(), wcfg.arms[1].name.clone()],
                 seed,
                 kinematic_error: opts.kinematic_error,
+                arm_errors,
                 start_in_base: [
                     bases[0].inverse() * start_tips[0],
                     bases[1].inverse() * start_tips[1],
@@ -528,8 +616,8 @@ pub fn run_trial_observed(
             };
             let clock = lab.clock();
             (
-                mts_fsm::erase(JawContactSensor::new(r, sensed(0))),
-                mts_fsm::erase(JawContactSensor::new(l, sensed(1))),
+                mts_fsm::erase(r),
+                mts_fsm::erase(l),
                 Some(lab),
                 Stepper::Port(clock),
             )
@@ -552,20 +640,35 @@ pub fn run_trial_observed(
                     let reported = arm
                         .measured_cp()
                         .map_err(|error| RunError::Arm { arm: name, error })?;
-                    // the ideal jaw is where it was commanded (its sensor reading may be
-                    // stopped by the needle: not an input of the world)
-                    let jaw = arm
-                        .jaw_setpoint_js()
-                        .map_err(|error| RunError::Arm { arm: name, error })?;
+                    // the modelled jaw's true angle (stopped by the wire where the world put it)
+                    let jaw = jaw_handles.get(i).map(|h| h.true_angle()).unwrap_or(0.0);
+                    let tip = match &quasi_static {
+                        Some(q) => q.borrow_mut()[i].true_tip(&reported.tip_in_base),
+                        None => reported.tip_in_base,
+                    };
                     Ok(ArmInput {
-                        tip_in_world: bases[i] * (reported.tip_in_base * kin_error[i]),
-                        jaw_angle: jaw.position.first().copied().unwrap_or(0.0),
+                        tip_in_world: bases[i] * (tip * kin_error[i]),
+                        jaw_angle: jaw,
                     })
                 }
             }
         };
     let (mut right, mut left) = (right, left);
     let first = [truth(0, &mut *right)?, truth(1, &mut *left)?];
+    // where the wire is between each arm's jaws, from the world's geometry, to the jaws'
+    // mechanics (the plant's on driver arms, the modelled jaw's on ideal arms)
+    let tell_jaws =
+        |world: &World, lab: &Option<DriverLab>, jaws: &[crate::plant::jaw::JawHandle]| {
+            for i in 0..2 {
+                let obstacle = world.jaw_obstacle(i);
+                if let Some(lab) = lab {
+                    lab.set_jaw_obstacle(i, obstacle);
+                }
+                if let Some(h) = jaws.get(i) {
+                    h.set_obstacle(obstacle);
+                }
+            }
+        };
 
     // --- the cameras render the world on demand
     let mut rscene = render::Scene {
@@ -573,6 +676,7 @@ pub fn run_trial_observed(
         ..render::Scene::default()
     };
     world.step(0.0, &first)?;
+    tell_jaws(&world, &lab, &jaw_handles);
     bridge.update(&world.scene(), &mut rscene);
     let shared: SharedScene = Arc::new(Mutex::new(rscene));
     let mut rig_task = rig_render.clone();
@@ -597,6 +701,7 @@ pub fn run_trial_observed(
                 world::InitialNeedle::Resting { .. } => None,
             },
             calibration_rounds: opts.calibration_rounds,
+            jaw_sensing: opts.jaw_sensing,
             ..mts_fsm::HandlingConfig::default()
         },
         // the lab tells the error belief how good its calibration is (the noise levels of the
@@ -614,6 +719,10 @@ pub fn run_trial_observed(
                 }
             },
             ..mts_fsm::belief::BeliefConfig::default()
+        },
+        thread: mts_fsm::ThreadConfig {
+            length: scenario.suture.thread_budget(),
+            ..mts_fsm::ThreadConfig::default()
         },
         ..TaskConfig::default()
     };
@@ -683,6 +792,7 @@ pub fn run_trial_observed(
             observe(&TrialProgress {
                 trial,
                 throw: task.current_throw(),
+                throws: scenario.suture.throws,
                 state: task.state_label(),
                 sim_time: t,
             });
@@ -707,12 +817,7 @@ pub fn run_trial_observed(
             inputs[i] = truth(i, &mut **task.arm_mut(role))?;
         }
         world.step(t, &inputs)?;
-        for (i, c) in contacts.iter().enumerate() {
-            let jaw = &wcfg.arms[i].jaw;
-            c.set(world.grasp_seated(i).map(|seated| {
-                jaw.contact_angle(wcfg.needle.wire_diameter, seated && wcfg.arms[i].snap)
-            }));
-        }
+        tell_jaws(&world, &lab, &jaw_handles);
         {
             let mut s = shared.lock().unwrap_or_else(|e| e.into_inner());
             bridge.update(&world.scene(), &mut s);
@@ -743,6 +848,7 @@ pub fn run_trial_observed(
     Ok(TrialResult {
         trial,
         seed,
+        scenario: scenario.name.clone(),
         translation,
         success,
         throws_completed: completed,
@@ -753,6 +859,7 @@ pub fn run_trial_observed(
         world_throws: world.throws().to_vec(),
         world_outcomes: outcomes,
         world_events: world.events().to_vec(),
+        camera_in_world,
         task_start,
         wall_time: wall.elapsed().as_secs_f64(),
         frames: task.camera_mut().frames_captured(),
