@@ -45,9 +45,10 @@ fn run(topology: Topology) {
         };
         let mut port = Port::new(t);
         port.set_timeout(Duration::from_millis(100));
-        port.set_no_forward(topology == Topology::EthernetOnly);
-        // hub via the multicast MAC
+        // hub via the multicast MAC (node-63 reads need NOFORWARD in both topologies)
+        port.set_no_forward(true);
         assert_eq!(port.read_quadlet(63, 4).unwrap(), 0x514C_4131);
+        port.set_no_forward(topology == Topology::EthernetOnly);
         if topology == Topology::Bridge {
             let _ = port.read_quadlet(1, 4); // learn the bus generation
         }

@@ -51,11 +51,18 @@ fn discovery_bridge_maps_nodes_to_board_ids() {
     );
     let mut port = s.port();
     port.set_timeout(Duration::from_millis(40));
-    // hub via broadcast, node 63
+    // hub via broadcast, node 63: the hub answers those only with NOFORWARD (firmware Rev 9;
+    // without it the request goes to FireWire, where broadcasts are write-only)
+    assert!(
+        port.read_quadlet(63, 4).is_err(),
+        "node-63 read without NOFORWARD"
+    );
+    port.set_no_forward(true);
     let hw = port.read_quadlet(63, 4).expect("hub answers node-63 read");
     assert_eq!(hw, 0x514C_4131);
     let eth = port.read_quadlet(63, 12).unwrap();
     assert_eq!(eth >> 30, 0b10, "bridge boards report FPGA V2");
+    port.set_no_forward(false);
     // Forwarded reads need the board's bus generation, which the port learnt from the hub's
     // answers; with a stale copy the hub drops the request (8 bytes) and the port relearns it.
     assert!(port.read_quadlet(1, 0).is_ok());

@@ -7,8 +7,10 @@
 //! [`Board::set_sense`]. Addresses are the 16-bit offsets of `dvrk-protocol.md` §2
 //! (`space<<12 | channel<<4 | reg`).
 
+use super::dallas::{DallasPort, Instrument};
 use super::plant::{ActuatorCommand, ActuatorSense};
-use dvrk_driver::wire::rt::{RtFormat, RtLayout, RtReadRepr, RtWriteRepr, MAX_MOTORS};
+use super::prom::{FpgaProm, QlaProm, SerialNumber};
+use dvrk_driver::wire::rt::{RtLayout, RtReadRepr, MAX_MOTORS};
 use std::time::Duration;
 
 /// Simulated time: elapsed time since the rig started.
@@ -101,17 +103,26 @@ pub struct BoardConfig {
     pub mv_good_delay: Duration,
     /// Ambient temperature, °C.
     pub ambient_c: f64,
+    /// Serial number of the FPGA board (its PROM holds "FPGA <serial>").
+    pub fpga_serial: SerialNumber,
+    /// Serial numbers of the QLA(s) (each EEPROM holds "QLA <serial>"); a QLA uses the first,
+    /// a DQLA both.
+    pub qla_serials: [SerialNumber; 2],
 }
 
 impl BoardConfig {
-    /// A V3 board of the given kind and id with default timing.
+    /// A V3 board of the given kind and id with default timing and serial numbers (FPGA
+    /// `9000-<id>`, QLA `8000-<id>1`, second QLA of a DQLA `8000-<id>2`).
     pub fn new(id: u8, kind: BoardKind) -> Self {
+        let (fpga_serial, qla_serials) = SerialNumber::defaults(id);
         Self {
             id,
             kind,
             fpga: FpgaGen::V3,
             mv_good_delay: Duration::from_millis(5),
             ambient_c: 30.0,
+            fpga_serial,
+            qla_serials,
         }
     }
 }
@@ -226,6 +237,10 @@ pub struct Board {
     temperature_c: [f64; 4],
     now: SimTime,
     packet_errors: u8,
+    fpga_prom: FpgaProm,
+    qla_proms: Vec<QlaProm>,
+    dallas: DallasPort,
+    eth_links: (bool, bool),
 }
 
 /// Result of applying a status (or control-quadlet) write.
@@ -263,6 +278,13 @@ impl Board {
             temperature_c: [cfg.ambient_c; 4],
             now: Duration::ZERO,
             packet_errors: 0,
+            fpga_prom: FpgaProm::new(cfg.fpga_serial, cfg.fpga == FpgaGen::V3),
+            qla_proms: match cfg.kind {
+                BoardKind::Qla => vec![QlaProm::new(cfg.qla_serials[0])],
+                BoardKind::Dqla => cfg.qla_serials.iter().map(|&s| QlaProm::new(s)).collect(),
+            },
+            dallas: DallasPort::new(),
+            eth_links: (true, false),
         }
     }
 
@@ -287,6 +309,11 @@ impl Board {
     }
     pub(crate) fn set_udp_mode(&mut self, on: bool) {
         self.udp_mode = on;
+    }
+    /// Which of the two Ethernet ports (V3) have a link: port 1 toward the host, port 2 toward
+    /// the next board of the chain.
+    pub(crate) fn set_eth_links(&mut self, toward_host: bool, onward: bool) {
+        self.eth_links = (toward_host, onward);
     }
     pub(crate) fn note_dest_error(&mut self) {
         self.eth_errors |= 1 << 25;
@@ -336,6 +363,19 @@ impl Board {
     /// IP address register value (board's own address, first octet in bits 7:0).
     pub fn ip_register(&self) -> u32 {
         self.ip
+    }
+    /// Insert (`Some`) or remove (`None`) the instrument whose DS2505 chip is on this board's
+    /// 1-wire line (on a PSM: the second QLA, e.g. board 7 for PSM1).
+    pub fn set_instrument(&mut self, instrument: Option<Instrument>) {
+        self.dallas.set_instrument(instrument);
+    }
+    /// The instrument on this board's 1-wire line.
+    pub fn instrument(&self) -> Option<Instrument> {
+        self.dallas.instrument()
+    }
+    /// The text the QLA EEPROM `prom` (0; DQLA 0 and 1) holds at address 0.
+    pub fn qla_serial_text(&self, prom: usize) -> Option<String> {
+        self.qla_proms.get(prom).map(|p| p.serial_text())
     }
 
     /// What the amplifier of `axis` delivers right now (for the plant).
@@ -417,11 +457,17 @@ impl Board {
         let cfg = self.cfg;
         let node = self.node_id;
         let udp = self.udp_mode;
+        let links = self.eth_links;
         let senses: Vec<ActuatorSense> = self.axes.iter().map(|a| a.sense).collect();
         let faults: Vec<AxisFault> = self.axes.iter().map(|a| a.fault).collect();
+        let instrument = self.dallas.instrument();
+        let proms = std::mem::take(&mut self.qla_proms);
         *self = Board::new(cfg);
+        self.dallas.set_instrument(instrument);
+        self.qla_proms = proms;
         self.node_id = node;
         self.udp_mode = udp;
+        self.eth_links = links;
         self.now = now;
         self.last_write = now;
         self.last_rt_read = now;
@@ -561,6 +607,9 @@ impl Board {
         }
         s |= 1 << 22; // quad-DAC type
         s |= 1 << 21; // DOUT config valid
+        if self.cfg.kind == BoardKind::Qla {
+            s |= 1 << 20; // bidirectional DOUT (QLA 1.4+: what the DS2505 interface needs)
+        }
         if self.mv_good {
             s |= 1 << 19;
         }
@@ -642,10 +691,20 @@ impl Board {
         }
     }
 
+    /// Register 12. FPGA V3 (`FPGA1394V3.v`): 31:30 = 01, 28:25 frame / IPv4 / UDP-port /
+    /// destination errors, 23 125 MHz clock ok, 22 state error, 21 200 MHz clock ok, 20 UDP
+    /// mode, 15:8 and 7:0 the two ports' PHY status (7 init ok, 6 IRQ wired (V3.1), 5 link,
+    /// 4:3 speed, 2 = 1000 Mb/s). FPGA V2: bit 31, UDP mode, errors.
     fn eth_status(&self) -> u32 {
+        let port = |link: bool| if link { 0xF0 } else { 0xC0 };
         let gen = match self.cfg.fpga {
-            // V3: bits 31:30 = 01, port A: init ok | link | 1000 Mb; port B: init ok.
-            FpgaGen::V3 => 0x4000_0000 | 0x0000_B080,
+            FpgaGen::V3 => {
+                0x4000_0000
+                    | (1 << 23)
+                    | (1 << 21)
+                    | (port(self.eth_links.1) << 8)
+                    | port(self.eth_links.0)
+            }
             FpgaGen::V2 => 0x8000_0000,
         };
         gen | ((self.udp_mode as u32) << 20) | self.eth_errors
@@ -722,14 +781,28 @@ impl Board {
             | a.dac as u32
     }
 
-    /// Read a quadlet register at 16-bit offset `addr` (main space, channels 0..=axes).
-    /// Unmapped addresses read 0.
+    /// Read a quadlet at 16-bit offset `addr`: the main space (channels 0..=axes), the FPGA
+    /// PROM (space 2), the QLA EEPROM interface (space 3) and the Dallas buffer (space 6).
+    /// Unmapped addresses read 0 (the hub, space 1, is the rig's).
     pub fn read_quadlet(&mut self, addr: u16) -> u32 {
         let space = addr >> 12;
         let chan = ((addr >> 4) & 0xFF) as usize;
         let reg = addr & 0xF;
-        if space != 0 {
-            return 0;
+        match space {
+            0 => {}
+            2 => return self.fpga_prom.data((addr & 0x3F) as usize),
+            3 => {
+                let Some(p) = self.qla_prom((addr >> 4) & 0xF) else {
+                    return 0;
+                };
+                return match (addr >> 8) & 0xF {
+                    0 => p.read_reg(reg),
+                    1 => p.block(reg as usize),
+                    _ => 0,
+                };
+            }
+            6 => return self.dallas.data((addr & 0x3F) as usize),
+            _ => return 0,
         }
         if chan == 0 {
             return match reg {
@@ -741,9 +814,12 @@ impl Board {
                 5 => self.temperature(),
                 6 => self.dout as u32,
                 7 => FIRMWARE_REV,
+                8 => self.fpga_prom.status(),
+                9 => self.fpga_prom.result(),
                 10 => self.digital_inputs(),
                 11 => self.ip,
                 12 => self.eth_status(),
+                13 => self.dallas.status(self.cfg.kind == BoardKind::Qla),
                 15 => GIT_DESCRIPTION,
                 _ => 0,
             };
@@ -791,8 +867,20 @@ impl Board {
         let space = addr >> 12;
         let chan = ((addr >> 4) & 0xFF) as usize;
         let reg = addr & 0xF;
-        if space != 0 {
-            return StatusEffect::Applied;
+        match space {
+            0 => {}
+            3 => {
+                let sub = (addr >> 8) & 0xF;
+                if let Some(p) = self.qla_prom_mut((addr >> 4) & 0xF) {
+                    match sub {
+                        0 if reg == 0 => p.command(v),
+                        1 => p.set_block(reg as usize, v),
+                        _ => {}
+                    }
+                }
+                return StatusEffect::Applied;
+            }
+            _ => return StatusEffect::Applied,
         }
         if chan == 0 {
             match reg {
@@ -822,7 +910,9 @@ impl Board {
                         (v & 0x00FF_FFFF) | ((last as u32) << 24)
                     };
                 }
+                8 => self.fpga_prom.command(v),
                 12 => self.eth_errors = 0,
+                13 => self.dallas.control(v),
                 _ => {}
             }
             self.advance(now);
@@ -892,25 +982,142 @@ impl Board {
         r
     }
 
-    /// Apply one Rev 8/9 real-time write block (DAC quadlets, then the control quadlet, of which
-    /// only bits 19:0 act). Returns false (and changes nothing) when the block's board id or
-    /// motor count does not match this board.
-    pub(crate) fn rt_write(&mut self, w: &RtWriteRepr, now: SimTime) -> bool {
-        let m = self.axes.len();
-        if w.board_id != self.cfg.id
-            || w.layout.motors as usize != m
-            || w.layout.format != RtFormat::Rev8
-        {
-            return false;
+    /// Checks that the board's registers hold only values their definitions allow (what the
+    /// request-handler fuzz target asserts after every datagram): 24-bit encoder preloads and
+    /// counts, 4-bit control modes, a 16-bit watchdog period, the interlocks (an amplifier is on
+    /// only with power, motor voltage good, no safety trip and no watchdog timeout; motor
+    /// voltage is good only with power and relay), the status word's identity fields and
+    /// unused bits, the Ethernet status generation bits and an idle Dallas interface.
+    ///
+    /// # Errors
+    /// A description of the first violation.
+    pub fn check_invariants(&self) -> Result<(), String> {
+        let id = self.cfg.id;
+        let fail = |what: String| Err(format!("board {id}: {what}"));
+        if self.watchdog_period > 0xFFFF {
+            return fail(format!("watchdog period {:#x}", self.watchdog_period));
         }
-        self.advance(now);
-        for i in 0..m {
-            self.write_dac_quadlet(i, w.dac[i], now);
+        if self.mv_good && !(self.power_enable && self.relay) {
+            return fail("motor voltage good without power and relay".into());
         }
-        self.write_status(w.control, now, true);
-        self.advance(now);
-        true
+        for (i, a) in self.axes.iter().enumerate() {
+            if a.preload > 0xFF_FFFF {
+                return fail(format!("axis {i}: preload {:#x}", a.preload));
+            }
+            if a.ctrl_mode > 0xF {
+                return fail(format!("axis {i}: control mode {}", a.ctrl_mode));
+            }
+            if a.amp_on
+                && !(a.enable_requested
+                    && self.power_enable
+                    && self.mv_good
+                    && !a.safety_trip
+                    && !self.watchdog_timeout)
+            {
+                return fail(format!("axis {i}: amplifier on against the interlocks"));
+            }
+            let enc = self.enc_pos(a);
+            if enc & 0x0E00_0000 != 0 || enc & (1 << 31) != 0 {
+                return fail(format!("axis {i}: encoder word {enc:#x}"));
+            }
+            let ms = self.motor_status(a);
+            if ms & 0x00E0_0000 != 0 || ms & (1 << 31) != 0 {
+                return fail(format!("axis {i}: motor status {ms:#x}"));
+            }
+        }
+        let st = self.status();
+        if st >> 28 != self.axes.len() as u32 & 0xF || (st >> 24) & 0xF != id as u32 & 0xF {
+            return fail(format!("status {st:#x}: channel count / board id"));
+        }
+        if self.cfg.kind == BoardKind::Qla && st & (1 << 13) != 0 {
+            return fail(format!("status {st:#x}: unused bit 13"));
+        }
+        let eth = self.eth_status();
+        let gen_ok = match self.cfg.fpga {
+            FpgaGen::V3 => eth >> 30 == 0b01,
+            FpgaGen::V2 => eth >> 31 == 1,
+        };
+        if !gen_ok {
+            return fail(format!("Ethernet status {eth:#x}: FPGA generation bits"));
+        }
+        let ds = self.dallas.status(true);
+        if ds & 0x0000_FFF0 != 0 {
+            return fail(format!(
+                "Dallas status {ds:#x}: not idle or unused bits set"
+            ));
+        }
+        Ok(())
     }
+
+    /// The QLA EEPROM selected by bits 7:4 of a space-3 address (QLA: 0; DQLA: 1 and 2).
+    fn qla_prom(&self, sel: u16) -> Option<&QlaProm> {
+        let i = self.prom_index(sel)?;
+        self.qla_proms.get(i)
+    }
+    fn qla_prom_mut(&mut self, sel: u16) -> Option<&mut QlaProm> {
+        let i = self.prom_index(sel)?;
+        self.qla_proms.get_mut(i)
+    }
+    fn prom_index(&self, sel: u16) -> Option<usize> {
+        match (self.cfg.kind, sel) {
+            (BoardKind::Qla, 0) => Some(0),
+            (BoardKind::Dqla, 1 | 2) => Some(sel as usize - 1),
+            _ => None,
+        }
+    }
+
+    /// Apply a block write to the main space (the real-time write), given its data quadlets
+    /// in order, as the firmware's write-address translation does (Rev 8+): the data is a
+    /// sequence of blocks, each starting with a header `id << 8 | len` (len quadlets including
+    /// the header); in a block whose header's bits 11:8 equal this board's id, quadlet k
+    /// (1 ≤ k < len − 1) is written to the DAC/motor-command register of channel k and the
+    /// last one to the status register (a full status write); other boards' blocks and all
+    /// headers are skipped. Addresses are the firmware's 8-bit ones (they wrap). Every write
+    /// refreshes the watchdog. Returns what it did.
+    pub(crate) fn rt_block_write(
+        &mut self,
+        quadlets: impl IntoIterator<Item = u32>,
+        now: SimTime,
+    ) -> RtWriteEffect {
+        self.advance(now);
+        let mut start = 0u8;
+        let mut len = 0u8;
+        let mut local = false;
+        let mut fx = RtWriteEffect::default();
+        for (k, q) in quadlets.into_iter().enumerate() {
+            let a = k as u8;
+            if a == start || a == start.wrapping_add(len) {
+                start = a;
+                len = q as u8;
+                local = ((q >> 8) & 0xF) as u8 == self.cfg.id;
+                continue;
+            }
+            if !local {
+                continue;
+            }
+            fx.applied = true;
+            self.note_write(now);
+            let addr = if a == start.wrapping_add(len).wrapping_sub(1) {
+                0
+            } else {
+                (((a.wrapping_sub(start) & 0xF) as u16) << 4) | 1
+            };
+            if self.write_quadlet(addr, q, now) == StatusEffect::Reboot {
+                fx.reboot = true;
+            }
+        }
+        self.advance(now);
+        fx
+    }
+}
+
+/// What a real-time block write did to a board.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub(crate) struct RtWriteEffect {
+    /// A block addressed this board (its registers were written).
+    pub(crate) applied: bool,
+    /// Its status quadlet asked for a reboot.
+    pub(crate) reboot: bool,
 }
 
 /// Quadrature (A, B) levels for an encoder count.
@@ -1078,19 +1285,66 @@ mod tests {
         assert_eq!(r.adc[0] & 0xFFFF, 0x8000);
     }
 
+    /// Quadlets of a Rev 8+ block for `id`: header, DACs, control.
+    fn block(id: u32, dacs: &[u32], ctrl: u32) -> Vec<u32> {
+        let mut v = vec![(id << 8) | (dacs.len() as u32 + 2)];
+        v.extend_from_slice(dacs);
+        v.push(ctrl);
+        v
+    }
+
     #[test]
-    fn rt_write_checks_header_and_applies() {
+    fn rt_block_write_walks_headers() {
         let mut b = Board::new(BoardConfig::new(1, BoardKind::Qla));
-        let mut w = RtWriteRepr::idle(RtLayout::QLA, 1);
-        w.dac[0] = (1 << 31) | 0x9000;
-        w.dac[1] = 0x1234; // no valid bit: ignored
-        assert!(b.rt_write(&w, ms(1)));
+        // board 0's block (DQLA-sized) first, then ours: only ours acts.
+        let mut q = block(0, &[(1 << 31) | 0x1000; 8], 0x000C_0000);
+        q.extend(block(1, &[(1 << 31) | 0x9000, 0x1234, 0, 0], 0x0003_0000));
+        let fx = b.rt_block_write(q, ms(1));
+        assert!(fx.applied && !fx.reboot);
         assert_eq!(b.dac(0), Some(0x9000));
-        assert_eq!(b.dac(1), Some(0x8000));
-        w.board_id = 2;
-        w.dac[0] = (1 << 31) | 0x1000;
-        assert!(!b.rt_write(&w, ms(2)));
+        assert_eq!(b.dac(1), Some(0x8000), "no valid bit: ignored");
+        assert!(!b.power_enabled(), "board 0's control quadlet");
+        assert_ne!(
+            b.status() & (1 << 16),
+            0,
+            "our control quadlet closed the relay"
+        );
+        // a block for another board only: nothing, not even the watchdog.
+        let fx = b.rt_block_write(block(2, &[(1 << 31) | 0x1000; 4], 0), ms(2));
+        assert!(!fx.applied);
         assert_eq!(b.dac(0), Some(0x9000));
+        // the control quadlet is a full status write: it can reboot the board.
+        assert!(
+            b.rt_block_write(block(1, &[0; 4], 0x0030_0000), ms(3))
+                .reboot
+        );
+    }
+
+    #[test]
+    fn serial_numbers_and_tool_chip() {
+        let mut b = Board::new(BoardConfig::new(7, BoardKind::Qla));
+        b.write_quadlet(8, 0x031F_FF00, ms(0));
+        assert_eq!(b.read_quadlet(8) & 0x7, 0);
+        assert_eq!(b.read_quadlet(9), 64);
+        let sn: Vec<u8> = (0..4)
+            .flat_map(|i| b.read_quadlet(0x2000 + i).to_be_bytes())
+            .collect();
+        assert_eq!(&sn[..12], b"FPGA 9000-07");
+        b.write_quadlet(0x3000, 0xFE00_0000 | 2, ms(0));
+        let sn: Vec<u8> = (0..3)
+            .flat_map(|i| b.read_quadlet(0x3100 + i).to_be_bytes())
+            .collect();
+        assert_eq!(&sn[..12], b"QLA 8000-071");
+        assert_ne!(b.status() & (1 << 20), 0, "bidirectional DOUT");
+        b.set_instrument(Some(Instrument::large_needle_driver()));
+        b.write_quadlet(13, (0x80 << 16) | 2, ms(1));
+        let st = b.read_quadlet(13);
+        assert_eq!((st >> 24, (st >> 1) & 3, st & 0x20F1), (0x0B, 1, 0x1));
+        assert_eq!(b.read_quadlet(0x6000), u32::from_be_bytes(*b"997\xFF"));
+        b.reboot(ms(2));
+        assert!(b.instrument().is_some(), "the instrument stays inserted");
+        let d = Board::new(BoardConfig::new(2, BoardKind::Dqla));
+        assert_eq!(d.qla_serial_text(1).as_deref(), Some("QLA 8000-022"));
     }
 
     #[test]

@@ -11,8 +11,8 @@
 //! `--joint-offset-mrad` configure the PSM plants.
 
 use super::{
-    board_ip, serve_raw, serve_udp, shared, BoardConfig, BoardKind, ClockMode, Rig, RigConfig,
-    UdpConfig, UdpMode,
+    board_ip, serve_raw, serve_udp, shared, BoardConfig, BoardKind, ClockMode, Instrument, Rig,
+    RigConfig, UdpConfig, UdpMode,
 };
 use crate::plant::{attach_psm, PsmPlantConfig, PSM_ACTUATORS};
 use dvrk_driver::arm::ArmConfig;
@@ -184,6 +184,16 @@ pub fn run(args: BoardsArgs) -> anyhow::Result<()> {
     } else {
         Vec::new()
     };
+    // A Large Needle Driver is inserted in every PSM: its DS2505 tool chip is on the arm's
+    // second QLA (the DQLA with --dqla), where the dVRK IO files' `dallas_chips` look for it.
+    for a in args.arms.iter().filter(|a| is_psm(a)) {
+        if let Some(first) = arm_first_board(a) {
+            let id = if args.dqla { first } else { first + 1 };
+            if let Some(b) = rig.board_mut(id) {
+                b.set_instrument(Some(Instrument::large_needle_driver()));
+            }
+        }
+    }
     let mode = if args.clock == "lockstep" {
         ClockMode::Lockstep {
             period: Duration::from_micros(args.period_us.max(1)),

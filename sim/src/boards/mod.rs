@@ -7,7 +7,8 @@
 //! - [`board`]: one board's register file and firmware behaviour (status with masked writes,
 //!   power/relay/amp interlocks, watchdog, FPGA current safety trip, encoders, ADCs, DACs,
 //!   digital inputs, temperature, IP/Ethernet registers, real-time block layouts) as a
-//!   deterministic state machine of a simulated time passed in.
+//!   deterministic state machine of a simulated time passed in; [`prom`] (FPGA and QLA serial
+//!   numbers) and [`dallas`] (the instrument's DS2505 tool chip) are parts of it.
 //! - [`rig`]: boards + plants + topology (Ethernet-only or bridge) and [`Rig::handle`], the pure
 //!   request handler (request bytes and time in, response bytes out) built on
 //!   `dvrk_driver::wire`. Fuzz it directly.
@@ -51,14 +52,18 @@
 pub mod board;
 pub mod cli;
 pub mod clock;
+pub mod dallas;
 pub mod plant;
+pub mod prom;
 pub mod rig;
 pub mod serve;
 mod sys;
 
 pub use board::{AxisFault, Board, BoardConfig, BoardKind, FpgaGen, SimTime};
 pub use clock::{Clock, ClockMode, LockstepClock};
+pub use dallas::{Instrument, InstrumentError};
 pub use plant::{ActuatorCommand, ActuatorSense, MotorInertiaPlant, MotorParams, Plant};
+pub use prom::{SerialError, SerialNumber};
 pub use rig::{Arrival, Rig, RigConfig, RigError, RigStats, Topology};
 pub use serve::{
     board_ip, lock, serve_can, serve_raw, serve_udp, shared, InProcess, ServerHandle, SharedSim,

@@ -16,6 +16,31 @@
 //!   FireWire with node ids 0..n−1 in board-id order. Forwarded responses carry real CRCs; a
 //!   forwarded request whose bus generation does not match is answered with the 8 extra bytes
 //!   alone ("packet dropped"). Boards report FPGA V2 so the host library picks bridge mode.
+//!
+//! # Address map (firmware Rev 9: `EthernetIO.v`, `FireWire.v`, `WriteAddressTranslation.v`,
+//! `ReadAddressTranslation.v`)
+//! - A board decodes only the low 16 bits of the 48-bit offset ([`addr_of`]):
+//!   `space << 12 | channel << 4 | reg`, quadlet addressed. A block of N quadlets at A covers
+//!   A, A+1, … A+N−1 (the low 12 bits count; the space stays).
+//! - A block write to the main space (space 0, any offset) is the real-time write: each board
+//!   walks the Rev 8+ blocks (`id << 8 | len`, len−2 DAC quadlets, a control quadlet) and
+//!   applies the one whose header carries its id — DACs to the channels' motor-command
+//!   registers, the control quadlet as a full status write. The dVRK host library's broadcast
+//!   form is node 63, offset 0, to the multicast group (Ethernet-only) or the hub (bridge).
+//! - A block read of the main space is the real-time read (the firmware's read map from
+//!   entry `offset & 0x3F`).
+//! - Space 1: hub memory 0x1000–0x17FF (filled by the boards after a query), the query
+//!   register 0x1800 (a quadlet write `seq << 16 | mask`). Space 2: FPGA PROM (serial
+//!   number), space 3: QLA EEPROM (serial number), space 6: the Dallas DS2505 buffer (the
+//!   instrument's tool chip); see [`super::prom`] and [`super::dallas`].
+//! - A write to node 63 reaches every board that sees the datagram (all of them at a
+//!   broadcast/multicast address; the addressed one at a unicast address); a read of node 63
+//!   is answered by the hub alone, and only with the NOFORWARD flag. Nodes that are not there
+//!   never answer.
+//! - One compatibility rule beyond the firmware: FireWire's "fake broadcast" real-time write
+//!   (node 0, offset 0xFFFF_FFFF_0000), which Rev 9 honours on FireWire only, reaches every
+//!   board from any link (the project's own arm link sends that form; the dVRK host library
+//!   does not).
 
 use super::board::{ticks, Board, BoardConfig, FpgaGen, SimTime, StatusEffect};
 use super::plant::{ActuatorCommand, ActuatorSense, MotorInertiaPlant, Plant};
@@ -23,16 +48,15 @@ use dvrk_driver::wire::eth::{split_request, ControlWord, Extra, EXTRA_LEN};
 use dvrk_driver::wire::packet::{
     emit_block_header, node_id, Kind, Rcode, Repr, BROADCAST_NODE, LOCAL_BUS, MAX_BLOCK_DATA,
 };
-use dvrk_driver::wire::rt::{
-    BroadcastQuery, HubHeader, RtFormat, RtWriteBlocks, RtWriteRepr, MAX_READ_QUADLETS,
-};
+use dvrk_driver::wire::rt::{BroadcastQuery, HubHeader, RtFormat, MAX_READ_QUADLETS};
 use dvrk_driver::wire::CrcMode;
 use std::time::Duration;
 
-/// Offset of the broadcast real-time block write (bwrite to node 0 or 63).
+/// Offset of FireWire's "fake broadcast" real-time block write (bwrite to node 0). Over
+/// Ethernet the host library sends it to node 63 at offset 0: both decode to address 0.
 pub const BROADCAST_WRITE_OFFSET: u64 = 0xFFFF_FFFF_0000;
-/// Offset of the Rev 4–6 broadcast query.
-pub const LEGACY_QUERY_OFFSET: u64 = 0xFFFF_FFFF_000F;
+/// Register 11: the IP address (its broadcast write makes every board announce itself).
+pub const IP_ADDR_REG: u16 = 11;
 /// Hub data (space 1).
 pub const HUB_DATA_ADDR: u16 = 0x1000;
 /// Hub control: the broadcast query register.
@@ -194,6 +218,9 @@ pub struct Rig {
     scratch: Vec<u32>,
     last_rt_writes: u16,
     stats: RigStats,
+    /// Whether the boards' Ethernet switches know where the other boards are (after the first
+    /// IP-address write); until then every board takes itself for the hub.
+    fdb_ready: bool,
 }
 
 impl std::fmt::Debug for Rig {
@@ -239,6 +266,14 @@ impl Rig {
             b.set_node_id(node);
             b.set_udp_mode(true);
         }
+        let n = boards.len();
+        for (i, b) in boards.iter_mut().enumerate() {
+            match config.topology {
+                // A daisy chain in id order from the host.
+                Topology::EthernetOnly => b.set_eth_links(true, i + 1 < n),
+                Topology::Bridge => b.set_eth_links(i == 0, false),
+            }
+        }
         let mut rig = Self {
             owner: boards.iter().map(|b| vec![0; b.axes()]).collect(),
             boards,
@@ -258,6 +293,7 @@ impl Rig {
             scratch: vec![0; HUB_MAX_QUADLETS],
             last_rt_writes: 0,
             stats: RigStats::default(),
+            fdb_ready: false,
         };
         for bi in 0..rig.boards.len() {
             let n = rig.boards[bi].axes();
@@ -360,6 +396,25 @@ impl Rig {
         self.boards.iter().fold(0, |m, b| m | (1 << b.id()))
     }
 
+    /// Checks every board's registers ([`Board::check_invariants`]) and the hub buffer's
+    /// bounds (what the request-handler fuzz target asserts after every datagram).
+    ///
+    /// # Errors
+    /// A description of the first violation.
+    pub fn check_invariants(&self) -> Result<(), String> {
+        for b in &self.boards {
+            b.check_invariants()?;
+        }
+        if self.hub.len > self.hub.buf.len() {
+            return Err(format!(
+                "hub buffer holds {} of {} quadlets",
+                self.hub.len,
+                self.hub.buf.len()
+            ));
+        }
+        Ok(())
+    }
+
     /// Advance boards and plants to `now` (no-op if `now` is not later than [`Rig::time`]).
     /// Plants are stepped in steps of at most [`MAX_STEP`]; interlocks (watchdog, enable delays,
     /// safety trip) are evaluated at every step.
@@ -447,6 +502,13 @@ impl Rig {
     }
 
     /// Route and apply a parsed request; returns the response length in `self.resp`.
+    ///
+    /// What a board does with a request follows firmware Rev 9 (`EthernetIO.v`, `FireWire.v`):
+    /// only the low 16 bits of the destination offset are decoded (see [`addr_of`]); a
+    /// request is *local* to a board when its node matches (the board id when the NOFORWARD
+    /// flag is set, else the FireWire node id), or when it is a write to node 63, or a read of
+    /// node 63 with NOFORWARD at the hub; without NOFORWARD a request whose bus generation
+    /// differs from the board's (and is not for node 63) is dropped with the extra bytes alone.
     fn dispatch(
         &mut self,
         arrival: Arrival,
@@ -467,23 +529,38 @@ impl Rig {
                 return None;
             }
         };
-        // Broadcast writes: node 63, or node 0 at a broadcast offset, or the query register.
-        let special = match req.kind {
-            Kind::BlockWrite { offset, .. } => offset == BROADCAST_WRITE_OFFSET,
-            Kind::QuadWrite { offset, .. } => {
-                offset == LEGACY_QUERY_OFFSET || offset & 0xFFFF == HUB_QUERY_ADDR as u64
-            }
-            _ => false,
-        };
-        if is_write && (broadcast_node || (special && node == 0)) {
-            let targets = self.broadcast_targets(arrival, rx, cw);
+        if !cw.no_forward() && !broadcast_node && cw.fw_bus_generation != self.fw_generation {
+            // Generation mismatch on a packet that may go to FireWire: dropped, extra bytes only.
+            let extra = self.extra(rx, cw, req_len, 0, now, Extra::FLAG_PACKET_DROPPED, false);
+            let _ = extra.emit(&mut self.resp[..EXTRA_LEN]);
+            return Some(EXTRA_LEN);
+        }
+        // FireWire's "fake broadcast": node 0, the real-time write at 0xFFFF_FFFF_0000 or (on
+        // the bridge's FireWire side) the query at 0x1800, processed by every node. Firmware
+        // Rev 9 honours the write on FireWire only (over Ethernet it is a packet for node 0;
+        // the dVRK host library sends node 63, offset 0); the rig accepts it from any link,
+        // reaching every board, so that hosts written for the FireWire form keep working (see
+        // the module docs).
+        let fake_broadcast = node == 0
+            && match req.kind {
+                Kind::BlockWrite { offset, .. } => offset == BROADCAST_WRITE_OFFSET,
+                Kind::QuadWrite { offset, .. } => {
+                    self.topology == Topology::Bridge && addr_of(offset) == HUB_QUERY_ADDR
+                }
+                _ => false,
+            };
+        if is_write && (broadcast_node || fake_broadcast) {
+            let targets = if fake_broadcast && self.topology == Topology::EthernetOnly {
+                BoardSet((1u32 << self.boards.len()) - 1)
+            } else {
+                self.broadcast_targets(arrival, rx, cw)
+            };
+            let query = matches!(req.kind, Kind::QuadWrite { offset, .. } if addr_of(offset) == HUB_QUERY_ADDR);
             self.apply_broadcast_write(req, targets, now);
-            if special
-                && self.topology == Topology::EthernetOnly
-                && matches!(req.kind, Kind::QuadWrite { .. })
-            {
-                // Ethernet-only: the hub answers the query with the hub buffer (same tl).
-                let hub = 0;
+            if query && self.topology == Topology::EthernetOnly && cw.no_forward() {
+                // Ethernet-only: the participating board nearest the host sends the hub
+                // buffer by itself once every participating board has sent its block.
+                let hub = self.bc_hub(targets)?;
                 return self.emit_hub_response(hub, cw, req, req_len, now, None);
             }
             return None;
@@ -491,21 +568,36 @@ impl Rig {
         // Which board does the request reach, and does it cross FireWire?
         let (target, forwarded) = match self.topology {
             Topology::EthernetOnly => {
+                let seen = self.seen_by(arrival, rx);
                 let t = if broadcast_node {
-                    Some(rx)
+                    // Reads of node 63: the hub (the board nearest the host) answers, and only
+                    // with NOFORWARD. Until the switches have learnt where the boards are (the
+                    // first IP write) any board takes itself for the hub: a read sent to one
+                    // board's address is answered by that board (and a broadcast one by all,
+                    // of which this model sends the first answer; hosts write the IP first).
+                    let hub = if self.fdb_ready {
+                        Some(0)
+                    } else {
+                        seen.first()
+                    };
+                    hub.filter(|&h| seen.contains(h) && cw.no_forward())
                 } else {
-                    match arrival {
-                        Arrival::Board(_) if self.boards[rx].node_id() == node => Some(rx),
-                        Arrival::Board(_) => None,
-                        Arrival::Broadcast => self.boards.iter().position(|b| b.node_id() == node),
-                    }
+                    (0..self.boards.len())
+                        .find(|&i| seen.contains(i) && self.boards[i].node_id() == node)
                 };
                 (t, false)
             }
             Topology::Bridge => {
+                let hub_node = if cw.no_forward() {
+                    self.boards[0].id()
+                } else {
+                    self.boards[0].node_id()
+                };
                 if rx != 0 {
                     (None, false)
-                } else if broadcast_node || self.boards[0].node_id() == node {
+                } else if broadcast_node {
+                    (cw.no_forward().then_some(0), false)
+                } else if hub_node == node {
                     (Some(0), false)
                 } else if cw.no_forward() {
                     (None, false)
@@ -515,55 +607,49 @@ impl Rig {
             }
         };
         let Some(target) = target else {
-            if forwarded || (self.topology == Topology::Bridge && rx == 0 && !cw.no_forward()) {
-                // Forwarded onto FireWire to a node that does not exist: no answer.
-            }
+            // Not for any board that saw it (or forwarded onto FireWire to a node that does
+            // not exist): no answer.
             self.stats.not_for_us += 1;
             return None;
         };
-        if forwarded && cw.fw_bus_generation != self.fw_generation {
-            // Generation mismatch on a forwarded non-broadcast packet: dropped, extra bytes only.
-            let extra = self.extra(rx, cw, req_len, 0, now, Extra::FLAG_PACKET_DROPPED, false);
-            let _ = extra.emit(&mut self.resp[..EXTRA_LEN]);
-            return Some(EXTRA_LEN);
-        }
         let crc = if forwarded {
             CrcMode::Full
         } else {
             CrcMode::Zero
         };
+        let src = if cw.no_forward() {
+            self.boards[target].id()
+        } else {
+            self.boards[target].node_id()
+        };
         match req.kind {
             Kind::QuadWrite { offset, data } => {
-                self.write_quadlet(target, offset, data, now);
-                None
-            }
-            Kind::BlockWrite { offset, data } => {
-                self.boards[target].note_write(now);
-                if offset == 0 {
-                    let id = self.boards[target].id();
-                    let applied = match RtWriteRepr::parse(RtFormat::Rev8, data) {
-                        Ok(w) if w.layout.write_len() == data.len() => {
-                            self.boards[target].rt_write(&w, now)
-                        }
-                        _ => false,
-                    };
-                    if applied {
-                        self.stats.rt_writes += 1;
-                        self.last_rt_writes |= 1 << id;
+                let addr = addr_of(offset);
+                if addr == HUB_QUERY_ADDR {
+                    // A query addressed to one board: only that board takes part.
+                    self.broadcast_query(data, BoardSet(1 << target), now);
+                    if self.topology == Topology::EthernetOnly && cw.no_forward() {
+                        let hub = self.bc_hub(BoardSet(1 << target))?;
+                        return self.emit_hub_response(hub, cw, req, req_len, now, None);
                     }
                 } else {
-                    for (i, c) in data.chunks_exact(4).enumerate() {
-                        let v = u32::from_be_bytes([c[0], c[1], c[2], c[3]]);
-                        self.write_quadlet(target, offset + 4 * i as u64, v, now);
-                    }
+                    self.write_quadlet(target, addr, data, now);
                 }
                 None
             }
+            Kind::BlockWrite { offset, data } => {
+                self.write_block(target, addr_of(offset), data, now);
+                None
+            }
             Kind::QuadRead { offset } => {
-                let v = self.read_quadlet(target, offset, now);
+                let v = if forwarded && offset >> 12 == CONFIG_ROM_OFFSET >> 12 {
+                    config_rom(offset)
+                } else {
+                    self.read_quadlet(target, addr_of(offset), now)
+                };
                 let rep = Repr::response_to(
                     req,
-                    node_id(self.boards[target].node_id()),
+                    node_id(src),
                     Kind::QuadResponse {
                         rcode: Rcode::Complete,
                         data: v,
@@ -578,43 +664,90 @@ impl Rig {
                     self.stats.malformed += 1;
                     return None;
                 }
-                let nq = len.div_ceil(4);
-                if offset & 0xFFFF == HUB_DATA_ADDR as u64 && (offset >> 16) == 0 {
+                let addr = addr_of(offset);
+                if addr >> 12 == 1 && addr < HUB_QUERY_ADDR {
                     return self.emit_hub_response(
                         target,
                         cw,
                         req,
                         req_len,
                         now,
-                        Some((len, forwarded)),
+                        Some((len, forwarded, addr - HUB_DATA_ADDR)),
                     );
                 }
+                let nq = len.div_ceil(4);
                 self.scratch[..nq].fill(0);
-                if offset == 0 {
+                if addr >> 12 == 0 {
+                    // The real-time block read: quadlet i is entry (addr + i) & 0x3F of the
+                    // firmware's read map (entries past the board's layout read 0).
                     let r = self.boards[target].rt_read(now);
                     let mut tmp = [0u8; 4 * MAX_READ_QUADLETS];
                     let got = r.emit(&mut tmp).unwrap_or(0) / 4;
-                    for (i, c) in tmp.chunks_exact(4).take(got.min(nq)).enumerate() {
-                        self.scratch[i] = u32::from_be_bytes([c[0], c[1], c[2], c[3]]);
+                    for i in 0..nq {
+                        let k = (addr as usize + i) & 0x3F;
+                        if k < got {
+                            let c = &tmp[4 * k..4 * k + 4];
+                            self.scratch[i] = u32::from_be_bytes([c[0], c[1], c[2], c[3]]);
+                        }
                     }
                 } else {
                     for i in 0..nq {
-                        self.scratch[i] = self.read_quadlet(target, offset + 4 * i as u64, now);
+                        self.scratch[i] = self.read_quadlet(target, step(addr, i), now);
                     }
                 }
-                self.emit_block_response(target, req, len, crc, rx, cw, req_len, now, forwarded)
+                self.emit_block_response(
+                    target, src, req, len, crc, rx, cw, req_len, now, forwarded,
+                )
             }
             _ => None,
         }
     }
 
+    /// A block write to board `bi` at (16-bit) `addr`: to the main space it is the real-time
+    /// write (the board walks the Rev 8+ headers, see `Board::rt_block_write`); elsewhere
+    /// quadlet i goes to `addr + i` (the low 12 bits count, the space stays).
+    fn write_block(&mut self, bi: usize, addr: u16, data: &[u8], now: SimTime) {
+        let quads = data
+            .chunks_exact(4)
+            .map(|c| u32::from_be_bytes([c[0], c[1], c[2], c[3]]));
+        if addr >> 12 == 0 {
+            let fx = self.boards[bi].rt_block_write(quads, now);
+            if fx.applied {
+                self.stats.rt_writes += 1;
+                self.last_rt_writes |= 1 << self.boards[bi].id();
+            }
+            if fx.reboot {
+                self.boards[bi].reboot(now);
+            }
+        } else if addr >> 12 == 1 {
+            // Hub memory is filled by the boards themselves; host writes are not applied.
+        } else {
+            for (i, v) in quads.enumerate() {
+                self.write_quadlet(bi, step(addr, i), v, now);
+            }
+        }
+    }
+
+    /// The boards (indices) that see a request arriving at `arrival` (Ethernet-only): every
+    /// board for broadcast/multicast, else the one addressed.
+    fn seen_by(&self, arrival: Arrival, rx: usize) -> BoardSet {
+        match arrival {
+            Arrival::Broadcast => BoardSet((1u32 << self.boards.len()) - 1),
+            Arrival::Board(_) => BoardSet(1 << rx),
+        }
+    }
+
+    /// The board that answers a broadcast query among `targets`: the first participating
+    /// board on the host's side of the chain (boards are chained in id order from the hub).
+    fn bc_hub(&self, targets: BoardSet) -> Option<usize> {
+        (0..self.boards.len())
+            .find(|&i| targets.contains(i) && self.hub.mask & (1 << self.boards[i].id()) != 0)
+    }
+
     fn broadcast_targets(&self, arrival: Arrival, rx: usize, cw: ControlWord) -> BoardSet {
         let all = BoardSet((1u32 << self.boards.len()) - 1);
         match self.topology {
-            Topology::EthernetOnly => {
-                let _ = (arrival, rx);
-                all
-            }
+            Topology::EthernetOnly => self.seen_by(arrival, rx),
             Topology::Bridge => {
                 if rx != 0 {
                     BoardSet(0)
@@ -628,43 +761,26 @@ impl Rig {
     }
 
     fn apply_broadcast_write(&mut self, req: &Repr<'_>, targets: BoardSet, now: SimTime) {
-        for bi in 0..self.boards.len() {
-            if targets.contains(bi) {
-                self.boards[bi].note_write(now);
-            }
-        }
         match req.kind {
-            Kind::BlockWrite { offset, data } if offset == BROADCAST_WRITE_OFFSET => {
-                // Concatenated Rev 8+ blocks; each board walks the headers to find its own.
-                for blk in RtWriteBlocks::new(RtFormat::Rev8, data) {
-                    let Ok(w) = blk else { break };
-                    if let Some(bi) = self.index_of(w.board_id) {
-                        if targets.contains(bi) && self.boards[bi].rt_write(&w, now) {
-                            self.stats.rt_writes += 1;
-                            self.last_rt_writes |= 1 << w.board_id;
-                        }
-                    }
-                }
-            }
-            Kind::QuadWrite { offset, data }
-                if offset == LEGACY_QUERY_OFFSET || offset & 0xFFFF == HUB_QUERY_ADDR as u64 =>
-            {
+            Kind::QuadWrite { offset, data } if addr_of(offset) == HUB_QUERY_ADDR => {
                 self.broadcast_query(data, targets, now);
             }
             Kind::QuadWrite { offset, data } => {
+                let addr = addr_of(offset);
+                if addr == IP_ADDR_REG {
+                    // Each board announces itself: the switches learn where the boards are.
+                    self.fdb_ready = true;
+                }
                 for bi in 0..self.boards.len() {
                     if targets.contains(bi) {
-                        self.write_quadlet_local(bi, offset, data, now);
+                        self.write_quadlet(bi, addr, data, now);
                     }
                 }
             }
             Kind::BlockWrite { offset, data } => {
                 for bi in 0..self.boards.len() {
                     if targets.contains(bi) {
-                        for (i, c) in data.chunks_exact(4).enumerate() {
-                            let v = u32::from_be_bytes([c[0], c[1], c[2], c[3]]);
-                            self.write_quadlet_local(bi, offset + 4 * i as u64, v, now);
-                        }
+                        self.write_block(bi, addr_of(offset), data, now);
                     }
                 }
             }
@@ -673,7 +789,7 @@ impl Rig {
     }
 
     /// Broadcast query: every selected board (mask bit = board id) latches its real-time block
-    /// into the hub buffer, in board-id order.
+    /// into the hub buffer, in board-id order; the query refreshes their watchdogs.
     fn broadcast_query(&mut self, data: u32, targets: BoardSet, now: SimTime) {
         self.stats.queries += 1;
         let q = BroadcastQuery::from_quadlet(data);
@@ -681,13 +797,6 @@ impl Rig {
         self.hub.seq = seq;
         self.hub.mask = mask;
         self.hub.query_time = now;
-        if self.topology == Topology::EthernetOnly {
-            for bi in 0..self.boards.len() {
-                if targets.contains(bi) {
-                    self.boards[bi].note_write(now);
-                }
-            }
-        }
         let mut at = 0;
         let mut k = 0u64;
         let mut block = [0u8; 4 * MAX_READ_QUADLETS];
@@ -696,6 +805,7 @@ impl Rig {
             if mask & (1 << id) == 0 || !targets.contains(bi) {
                 continue;
             }
+            self.boards[bi].note_write(now);
             let n = self.boards[bi].rt_layout().read_quadlets();
             if at + n + 2 > self.hub.buf.len() {
                 break;
@@ -734,6 +844,9 @@ impl Rig {
         self.hub_ticks(d) as u32
     }
 
+    /// The hub buffer as a block response from board `target`: after a broadcast query
+    /// (`read` = None: the whole buffer and its timing quadlet) or for a block read of hub
+    /// memory (`read` = (bytes, forwarded, first quadlet)).
     #[allow(clippy::too_many_arguments)]
     fn emit_hub_response(
         &mut self,
@@ -742,33 +855,42 @@ impl Rig {
         req: &Repr<'_>,
         req_len: usize,
         now: SimTime,
-        read: Option<(usize, bool)>,
+        read: Option<(usize, bool, u16)>,
     ) -> Option<usize> {
-        let (len, forwarded) = read.unwrap_or(((self.hub.len + 1) * 4, false));
+        let (len, forwarded, first) = read.unwrap_or(((self.hub.len + 1) * 4, false, 0));
         let nq = len.div_ceil(4);
         if nq > self.scratch.len() {
             return None;
         }
-        self.scratch[..nq].fill(0);
-        let k = self.hub.len.min(nq);
-        self.scratch[..k].copy_from_slice(&self.hub.buf[..k]);
-        if self.hub.len < nq {
-            let since = self.hub_ticks(now.saturating_sub(self.hub.query_time));
-            let t = (since & 0xFFFF) as u32;
-            self.scratch[self.hub.len] = (t << 16) | t;
+        let since = self.hub_ticks(now.saturating_sub(self.hub.query_time));
+        let t = (since & 0xFFFF) as u32;
+        for i in 0..nq {
+            // Hub memory addresses are 11 bits (0x1000-0x17FF).
+            let k = (first as usize + i) & 0x7FF;
+            self.scratch[i] = match k.cmp(&self.hub.len) {
+                std::cmp::Ordering::Less => self.hub.buf[k],
+                std::cmp::Ordering::Equal => (t << 16) | t,
+                std::cmp::Ordering::Greater => 0,
+            };
         }
         let crc = if forwarded {
             CrcMode::Full
         } else {
             CrcMode::Zero
         };
-        self.emit_block_response(target, req, len, crc, 0, cw, req_len, now, forwarded)
+        let src = if cw.no_forward() {
+            self.boards[target].id()
+        } else {
+            self.boards[target].node_id()
+        };
+        self.emit_block_response(target, src, req, len, crc, 0, cw, req_len, now, forwarded)
     }
 
     #[allow(clippy::too_many_arguments)]
     fn emit_block_response(
         &mut self,
         target: usize,
+        src: u8,
         req: &Repr<'_>,
         len: usize,
         crc: CrcMode,
@@ -778,9 +900,10 @@ impl Rig {
         now: SimTime,
         forwarded: bool,
     ) -> Option<usize> {
+        let _ = target;
         let header = Repr::response_to(
             req,
-            node_id(self.boards[target].node_id()),
+            node_id(src),
             Kind::BlockResponse {
                 rcode: Rcode::Complete,
                 data: &[],
@@ -855,43 +978,29 @@ impl Rig {
         }
     }
 
-    fn write_quadlet(&mut self, bi: usize, offset: u64, v: u32, now: SimTime) {
+    /// A quadlet write to board `bi` at (16-bit) `addr`; every register write refreshes the
+    /// watchdog.
+    fn write_quadlet(&mut self, bi: usize, addr: u16, v: u32, now: SimTime) {
+        if addr >> 12 == 1 {
+            // Hub space: 0x1800 is the query (handled by the caller), the rest is filled by
+            // the boards.
+            return;
+        }
         self.boards[bi].note_write(now);
-        self.write_quadlet_local(bi, offset, v, now);
-    }
-
-    fn write_quadlet_local(&mut self, bi: usize, offset: u64, v: u32, now: SimTime) {
-        if offset >> 16 != 0 {
-            return;
-        }
-        let addr = (offset & 0xFFFF) as u16;
-        if addr == HUB_QUERY_ADDR {
-            return;
-        }
         if self.boards[bi].write_quadlet(addr, v, now) == StatusEffect::Reboot {
             self.boards[bi].reboot(now);
         }
     }
 
-    fn read_quadlet(&mut self, bi: usize, offset: u64, now: SimTime) -> u32 {
-        if offset >> 16 != 0 {
-            return match offset {
-                // Bus info block: "1394" and the LCSR CID in the vendor id.
-                CONFIG_ROM_OFFSET => 0x0404_0000,
-                o if o == CONFIG_ROM_OFFSET + 4 => 0x3133_3934,
-                o if o == CONFIG_ROM_OFFSET + 12 => 0xFA61_0E00,
-                _ => 0,
-            };
-        }
-        let addr = (offset & 0xFFFF) as u16;
+    /// A quadlet read of board `bi` at (16-bit) `addr`: the hub space is the rig's.
+    fn read_quadlet(&mut self, bi: usize, addr: u16, now: SimTime) -> u32 {
         match addr >> 12 {
-            0 => self.boards[bi].read_quadlet(addr),
             1 if addr >= HUB_QUERY_ADDR => match addr {
                 HUB_QUERY_ADDR => ((self.hub.seq as u32) << 16) | self.hub.mask as u32,
                 _ => 0,
             },
             1 => {
-                let i = (addr - HUB_DATA_ADDR) as usize;
+                let i = ((addr - HUB_DATA_ADDR) & 0x7FF) as usize;
                 if i < self.hub.len {
                     self.hub.buf[i]
                 } else if i == self.hub.len {
@@ -902,8 +1011,31 @@ impl Rig {
                     0
                 }
             }
-            _ => 0,
+            _ => self.boards[bi].read_quadlet(addr),
         }
+    }
+}
+
+/// The part of a 48-bit destination offset the FPGA decodes: the low 16 bits
+/// (`space << 12 | channel << 4 | reg`, quadlet addressed).
+pub fn addr_of(offset: u64) -> u16 {
+    offset as u16
+}
+
+/// Address of quadlet `i` of a block starting at `addr`: the low 12 bits count (and wrap), the
+/// space (bits 15:12) stays.
+fn step(addr: u16, i: usize) -> u16 {
+    (addr & 0xF000) | (addr.wrapping_add(i as u16) & 0x0FFF)
+}
+
+/// The FireWire configuration ROM (bus info block: "1394" and the LCSR company id), read only
+/// over FireWire (Ethernet decodes the low 16 bits alone).
+fn config_rom(offset: u64) -> u32 {
+    match offset {
+        CONFIG_ROM_OFFSET => 0x0404_0000,
+        o if o == CONFIG_ROM_OFFSET + 4 => 0x3133_3934,
+        o if o == CONFIG_ROM_OFFSET + 12 => 0xFA61_0E00,
+        _ => 0,
     }
 }
 
@@ -914,6 +1046,9 @@ struct BoardSet(u32);
 impl BoardSet {
     fn contains(self, i: usize) -> bool {
         i < 32 && self.0 & (1 << i) != 0
+    }
+    fn first(self) -> Option<usize> {
+        (self.0 != 0).then(|| self.0.trailing_zeros() as usize)
     }
 }
 
@@ -1144,6 +1279,235 @@ mod tests {
         assert_eq!(rig.board(0).unwrap().dac(0), Some(0x8100));
     }
 
+    /// Boards 6 and 7 (PSM1's), as `mts-sim boards --arm PSM1` serves them.
+    fn psm1_boards() -> Rig {
+        Rig::new(RigConfig::ethernet_only(vec![
+            BoardConfig::new(6, BoardKind::Qla),
+            BoardConfig::new(7, BoardKind::Qla),
+        ]))
+        .unwrap()
+    }
+
+    /// Replays the host library's requests of a capture (`sim/tests/fixtures/dvrk-host-library`)
+    /// at their times and checks every answer's 1394 response against the recorded one, and
+    /// that requests with no recorded answer (nodes that are not there, writes) get none.
+    /// Returns the number of answers.
+    fn replay(rig: &mut Rig, capture: &str) -> usize {
+        let lines: Vec<(char, Duration, String, Vec<u8>)> = capture
+            .lines()
+            .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
+            .map(|l| {
+                let f: Vec<&str> = l.split_whitespace().collect();
+                let t = Duration::from_secs_f64(f[1].parse().unwrap());
+                (f[0].chars().next().unwrap(), t, f[2].to_string(), hex(f[3]))
+            })
+            .collect();
+        let mut answers = 0;
+        for (i, (dir, t, addr, bytes)) in lines.iter().enumerate() {
+            if *dir != '>' {
+                continue;
+            }
+            let arrival = match addr.as_str() {
+                "127.255.255.255" | "224.0.0.100" => Arrival::Broadcast,
+                a => Arrival::Board(a.rsplit('.').next().unwrap().parse::<u8>().unwrap() - 100),
+            };
+            let got = rig.handle(arrival, bytes, *t).map(|r| r.to_vec());
+            match lines.get(i + 1) {
+                Some(('<', _, from, want)) => {
+                    let got = got.unwrap_or_else(|| panic!("line {i}: no answer to {addr}"));
+                    assert_eq!(got.len(), want.len(), "line {i}: answer length");
+                    assert_eq!(got[..20], want[..20], "line {i}: 1394 response from {from}");
+                    answers += 1;
+                }
+                _ => assert!(
+                    got.is_none(),
+                    "line {i}: unexpected answer to {addr}: {got:02x?}"
+                ),
+            }
+        }
+        answers
+    }
+
+    #[test]
+    fn host_library_startup_replay() {
+        let mut rig = psm1_boards();
+        let n = replay(
+            &mut rig,
+            include_str!("../../tests/fixtures/dvrk-host-library/qlacommand-close-relays.txt"),
+        );
+        // hub: registers 4, 0, 7, 12; each board: 4, 7, 12, 0, 15; nodes 0-5, 8-15 silent.
+        assert_eq!(n, 4 + 2 * 5);
+        for id in [6, 7] {
+            assert_ne!(
+                rig.board(id).unwrap().status() & (1 << 16),
+                0,
+                "board {id} relay"
+            );
+        }
+    }
+
+    #[test]
+    fn host_library_broadcast_rt_write_replay() {
+        let mut rig = psm1_boards();
+        replay(
+            &mut rig,
+            include_str!("../../tests/fixtures/dvrk-host-library/fpgatest-write-all-boards.txt"),
+        );
+        // The last request: block write to node 63 at offset 0, concatenated Rev 8+ blocks
+        // `id << 8 | 6`, four DAC quadlets with valid | amp-enable mask | amp-enable, and the
+        // control quadlet 0x0003_0000 (close the relay).
+        for id in [6u16, 7] {
+            let b = rig.board_mut(id as u8).unwrap();
+            assert!(b.power_enabled(), "board {id}: power (quadlet write)");
+            assert_ne!(
+                b.status() & (1 << 16),
+                0,
+                "board {id}: relay (control quadlet)"
+            );
+            for axis in 0..4u16 {
+                assert_eq!(b.dac(axis as usize), Some(0x8000 + 16 * id + axis));
+                // motor status (channel axis+1, register 12): bit 28 = enable requested
+                let ms = b.read_quadlet(((axis + 1) << 4) | 12);
+                assert_ne!(
+                    ms & (1 << 28),
+                    0,
+                    "board {id} axis {axis}: amp enable requested"
+                );
+            }
+        }
+        assert_eq!(rig.last_rt_writes(), (1 << 6) | (1 << 7));
+    }
+
+    #[test]
+    fn absent_nodes_and_non_hub_boards_are_silent() {
+        let mut rig = psm1_boards();
+        let ip = hex("0100 ffff0400 ffd00000 0000000b 6400007f 8aa236ce");
+        assert!(rig
+            .handle(Arrival::Broadcast, &ip, Duration::ZERO)
+            .is_none());
+        let t = Duration::from_millis(1);
+        for node in (0..16).filter(|n| ![6, 7].contains(n)) {
+            assert!(rig
+                .handle(Arrival::Board(node), &qread(node, 1, 4), t)
+                .is_none());
+            assert!(rig
+                .handle(Arrival::Broadcast, &qread(node, 1, 4), t)
+                .is_none());
+        }
+        // a node-63 read at board 7's own address: only the hub answers those
+        assert!(rig.handle(Arrival::Board(7), &qread(63, 2, 4), t).is_none());
+        // and without NOFORWARD nobody does (it would go to FireWire)
+        let mut r = qread(63, 3, 4);
+        r[0] = 0;
+        r[1] = 1;
+        assert!(rig.handle(Arrival::Broadcast, &r, t).is_none());
+        let hub = rig
+            .handle(Arrival::Broadcast, &qread(63, 4, 4), t)
+            .unwrap()
+            .to_vec();
+        assert_eq!(quad(&hub).0.src_id, 0xFFC6);
+    }
+
+    #[test]
+    fn ethernet_status_v3_chain() {
+        let mut rig = psm1_boards();
+        let t = Duration::ZERO;
+        let v6 = quad(
+            &rig.handle(Arrival::Board(6), &qread(6, 1, 12), t)
+                .unwrap()
+                .to_vec(),
+        )
+        .1;
+        let v7 = quad(
+            &rig.handle(Arrival::Board(7), &qread(7, 2, 12), t)
+                .unwrap()
+                .to_vec(),
+        )
+        .1;
+        // V3, 125/200 MHz clocks ok, UDP; hub: both ports linked at 1 Gb/s; last board: port 2 down
+        assert_eq!(v6, 0x40B0_F0F0);
+        assert_eq!(v7, 0x40B0_C0F0);
+    }
+
+    #[test]
+    fn block_writes_are_quadlet_addressed() {
+        let mut rig = psm1_boards();
+        let t = Duration::from_millis(1);
+        let words = [0x5154_4131u32, 0x2D39_3939];
+        let mut data = Vec::new();
+        for w in words {
+            data.extend_from_slice(&w.to_be_bytes());
+        }
+        // The QLA EEPROM's data block at 0x3100: quadlet i at 0x3100 + i.
+        let w = req(
+            1,
+            0,
+            Repr::request(
+                node_id(6),
+                HOST_ETH_ID,
+                1,
+                Kind::BlockWrite {
+                    offset: 0x3100,
+                    data: &data,
+                },
+            ),
+        );
+        assert!(rig.handle(Arrival::Board(6), &w, t).is_none());
+        for (i, want) in words.iter().enumerate() {
+            let r = rig
+                .handle(
+                    Arrival::Board(6),
+                    &qread(6, 2 + i as u8, 0x3100 + i as u64),
+                    t,
+                )
+                .unwrap()
+                .to_vec();
+            assert_eq!(quad(&r).1, *want);
+        }
+        // A main-space block write at a non-zero offset is still the real-time write.
+        let mut rt = Vec::new();
+        for q in [0x0606u32, 0x8000_9000, 0, 0, 0, 0] {
+            rt.extend_from_slice(&q.to_be_bytes());
+        }
+        let w = req(
+            1,
+            0,
+            Repr::request(
+                node_id(6),
+                HOST_ETH_ID,
+                5,
+                Kind::BlockWrite {
+                    offset: 0x10,
+                    data: &rt,
+                },
+            ),
+        );
+        assert!(rig.handle(Arrival::Board(6), &w, t).is_none());
+        assert_eq!(rig.board(6).unwrap().dac(0), Some(0x9000));
+        assert_eq!(rig.board(6).unwrap().dac(1), Some(0x8000));
+    }
+
+    #[test]
+    fn query_answered_by_first_participating_board() {
+        let mut rig = psm1_boards();
+        let q = qwrite(63, 9, 0x1800, (5 << 16) | (1 << 7));
+        let r = rig
+            .handle(Arrival::Broadcast, &q, Duration::from_millis(1))
+            .unwrap()
+            .to_vec();
+        let (p, _) = split_response(&r).unwrap();
+        let parsed = Repr::parse_bytes(p, CrcMode::Zero).unwrap();
+        assert_eq!(
+            parsed.src_id, 0xFFC7,
+            "board 6 is not in the mask: board 7 answers"
+        );
+        assert_eq!(parsed.tl, 9);
+        let Kind::BlockResponse { data, .. } = parsed.kind else {
+            panic!()
+        };
+        assert_eq!(data.len(), (33 + 1) * 4);
+    }
+
     #[test]
     fn garbage_never_panics() {
         let mut rig = two_qla();
@@ -1162,6 +1526,7 @@ mod tests {
             }
             let _ = rig.handle(Arrival::Broadcast, &buf, Duration::from_micros(len as u64));
             let _ = rig.handle(Arrival::Board(1), &buf, Duration::from_micros(len as u64));
+            rig.check_invariants().unwrap();
         }
     }
 }

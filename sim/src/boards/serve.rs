@@ -6,10 +6,19 @@
 //! inject faults while hosts talk to it. Each server runs on its own threads until
 //! [`ServerHandle::shutdown`] (or drop). While idle, servers advance the rig every few
 //! milliseconds so the watchdog trips on the wall clock even when no packet arrives.
+//!
+//! The socket-serving threads ask for real-time scheduling (SCHED_FIFO, priority
+//! [`SERVE_PRIORITY`](super::sys)) so that the boards answer within the host library's 20 ms
+//! receive timeout however loaded the machine is: on a busy machine a normal thread can wait
+//! longer than that to run, and its late answers then meet the host's next request
+//! ("Inconsistent source node", "flushed N packets"). Where the OS refuses (no root), a note
+//! says so and the threads run at normal priority.
 
 use super::clock::{Clock, ClockMode};
 use super::rig::{Arrival, Rig, Topology};
-use super::sys::{poll_readable, PacketSocket, PktInfoSocket};
+use super::sys::{
+    poll_readable, set_realtime_priority, PacketSocket, PktInfoSocket, SERVE_PRIORITY,
+};
 use dvrk_driver::transport::can::{node_of_request, request_id, response_id, IsoTp};
 use dvrk_driver::transport::mem::Responder;
 use dvrk_driver::transport::{Dest, PeerAddr};
@@ -190,6 +199,22 @@ impl Drop for ServerHandle {
     }
 }
 
+/// Spawns a serving thread that first asks for real-time scheduling; records in `h` a note
+/// when the OS refuses.
+fn spawn_serving(h: &mut ServerHandle, what: &str, f: impl FnOnce() + Send + 'static) {
+    let (tx, rx) = std::sync::mpsc::channel();
+    h.threads.push(std::thread::spawn(move || {
+        let _ = tx.send(set_realtime_priority(SERVE_PRIORITY));
+        f()
+    }));
+    if let Ok(Err(e)) = rx.recv() {
+        h.notes.push(format!(
+            "{what}: real-time scheduling refused ({e}); answers may miss the host's 20 ms \
+             timeout on a loaded machine (run as root)"
+        ));
+    }
+}
+
 fn is_timeout(e: &io::Error) -> bool {
     matches!(
         e.kind(),
@@ -234,9 +259,7 @@ pub fn serve_udp(sim: &SharedSim, cfg: UdpConfig) -> io::Result<ServerHandle> {
                 socks.push(BoardQueue::new(id, sock));
             }
             let (sim, stop) = (sim.clone(), stop.clone());
-            h.threads.push(std::thread::spawn(move || {
-                udp_boards_loop(socks, sim, stop)
-            }));
+            spawn_serving(&mut h, "udp", move || udp_boards_loop(socks, sim, stop));
             if topology == Topology::Bridge {
                 for &id in ids.iter().filter(|&&i| i != hub) {
                     h.endpoints
@@ -274,9 +297,9 @@ pub fn serve_udp(sim: &SharedSim, cfg: UdpConfig) -> io::Result<ServerHandle> {
                 .map(|(_, ip)| *ip)
                 .unwrap_or(cfg.base);
             let (sim, stop) = (sim.clone(), stop.clone());
-            h.threads.push(std::thread::spawn(move || {
+            spawn_serving(&mut h, "udp", move || {
                 udp_library_loop(sock, addrs, hub_ip, sim, stop)
-            }));
+            });
         }
     }
     Ok(h)
@@ -342,18 +365,15 @@ impl BoardQueue {
 }
 
 /// Whether a host→board payload samples the boards: a read, or the broadcast-read query (a
-/// quadlet write to 0x1800, or to 0xFFFF_FFFF_000F on Rev 4–6).
+/// quadlet write to 0x1800; firmware Rev 9 decodes the low 16 bits of the offset only).
 fn samples(payload: &[u8]) -> bool {
     if is_read_request(payload) {
         return true;
     }
-    let (Some(t), Some(hi), Some(lo)) = (payload.get(5), payload.get(8..10), payload.get(10..14))
-    else {
+    let (Some(t), Some(lo)) = (payload.get(5), payload.get(12..14)) else {
         return false;
     };
-    let hi = u16::from_be_bytes([hi[0], hi[1]]);
-    let lo = u32::from_be_bytes([lo[0], lo[1], lo[2], lo[3]]);
-    t >> 4 == 0 && ((lo & 0xFFFF) == 0x1800 || (hi == 0xFFFF && lo == 0xFFFF_000F))
+    t >> 4 == 0 && u16::from_be_bytes([lo[0], lo[1]]) == 0x1800
 }
 
 /// Whether a host→board payload (control word + 1394 request) is a quadlet or block read.
@@ -462,9 +482,9 @@ pub fn serve_raw(sim: &SharedSim, iface: &str) -> io::Result<ServerHandle> {
         ));
     }
     let sim = sim.clone();
-    h.threads.push(std::thread::spawn(move || {
+    spawn_serving(&mut h, "raw", move || {
         raw_loop(sock, served, hub, sim, stop)
-    }));
+    });
     Ok(h)
 }
 

@@ -1,6 +1,6 @@
-//! The few socket calls std does not offer: UDP with `IP_PKTINFO` (to learn a datagram's
-//! destination address and to answer from a chosen source address) and `AF_PACKET` raw sockets.
-//! Linux only.
+//! The few system calls std does not offer: UDP with `IP_PKTINFO` (to learn a datagram's
+//! destination address and to answer from a chosen source address), `AF_PACKET` raw sockets,
+//! and real-time scheduling of a serving thread. Linux only.
 #![allow(unsafe_code)]
 
 use std::io;
@@ -334,4 +334,27 @@ pub(crate) fn poll_readable(
         Err(e) if e.kind() == io::ErrorKind::Interrupted => Ok(0),
         Err(e) => Err(e),
     }
+}
+
+/// Real-time priority (SCHED_FIFO) of the serving threads: above every normal process, below
+/// the kernel's own real-time threads (1–99).
+pub(crate) const SERVE_PRIORITY: i32 = 20;
+
+/// Moves the calling thread to the SCHED_FIFO real-time class at `priority`, so that it
+/// answers a request within microseconds however loaded the machine is (a real board answers
+/// in microseconds; the dVRK host library gives up after 20 ms). The kernel's real-time
+/// throttling (`sched_rt_runtime_us`) still leaves the other processes their share.
+///
+/// # Errors
+/// The OS refused (no CAP_SYS_NICE / RLIMIT_RTPRIO).
+pub(crate) fn set_realtime_priority(priority: i32) -> io::Result<()> {
+    let param = libc::sched_param {
+        sched_priority: priority,
+    };
+    // SAFETY: pthread_self() is the calling thread; `param` lives for the call.
+    let r = unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) };
+    if r != 0 {
+        return Err(io::Error::from_raw_os_error(r));
+    }
+    Ok(())
 }
