@@ -103,9 +103,9 @@ pub struct BoardConfig {
     pub mv_good_delay: Duration,
     /// Ambient temperature, °C.
     pub ambient_c: f64,
-    /// Serial number of the FPGA board (its PROM holds "FPGA <serial>").
+    /// Serial number of the FPGA board (its PROM holds `FPGA <serial>`).
     pub fpga_serial: SerialNumber,
-    /// Serial numbers of the QLA(s) (each EEPROM holds "QLA <serial>"); a QLA uses the first,
+    /// Serial numbers of the QLA(s) (each EEPROM holds `QLA <serial>`); a QLA uses the first,
     /// a DQLA both.
     pub qla_serials: [SerialNumber; 2],
 }

@@ -74,8 +74,8 @@ impl SerialNumber {
     pub fn as_str(&self) -> &str {
         std::str::from_utf8(&self.bytes[..self.len as usize]).unwrap_or("")
     }
-    /// The default serial numbers of a simulated board: FPGA `9000-<id>`, QLA `8000-<id>`
-    /// (DQLA: `8000-<id>1` and `8000-<id>2`), in the real `1234-56` / `1234-567` formats.
+    /// The default serial numbers of a simulated board: FPGA `9000-<id>`, QLA `8000-<id>1`
+    /// (a DQLA adds `8000-<id>2`), in the real `1234-56` / `1234-567` formats.
     pub(crate) fn defaults(id: u8) -> (Self, [Self; 2]) {
         let mk = |s: String| Self::new(&s).unwrap_or(Self::EMPTY);
         (
@@ -104,7 +104,7 @@ impl fmt::Display for SerialNumber {
 /// The FPGA configuration PROM interface (registers 8, 9 and space 2).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct FpgaProm {
-    /// "FPGA <serial>" as stored at [`FPGA_SERIAL_ADDR`], erased (0xFF) after it.
+    /// `FPGA <serial>` as stored at [`FPGA_SERIAL_ADDR`], erased (0xFF) after it.
     text: [u8; 16],
     /// V3: only the serial-number read is emulated.
     emulated: bool,
@@ -179,7 +179,7 @@ impl fmt::Debug for QlaProm {
 }
 
 impl QlaProm {
-    /// An EEPROM holding "QLA <serial>" at address 0, the rest erased (0xFF).
+    /// An EEPROM holding `QLA <serial>` at address 0, the rest erased (0xFF).
     pub(crate) fn new(serial: SerialNumber) -> Self {
         let mut mem = vec![0xFFu8; QLA_PROM_BYTES].into_boxed_slice();
         let s = format!("QLA {serial}");
@@ -203,11 +203,9 @@ impl QlaProm {
             0x04 => self.write_enabled = false,
             0x05 => self.result = (self.write_enabled as u32) << 1,
             0x03 => self.result = self.mem[addr] as u32,
-            0x02 => {
-                if self.write_enabled {
-                    self.mem[addr] = v as u8;
-                    self.write_enabled = false;
-                }
+            0x02 if self.write_enabled => {
+                self.mem[addr] = v as u8;
+                self.write_enabled = false;
             }
             0xFE => {
                 for (i, q) in self.block.iter_mut().enumerate().take(n) {
@@ -215,16 +213,14 @@ impl QlaProm {
                     *q = u32::from_be_bytes([b(0), b(1), b(2), b(3)]);
                 }
             }
-            0xFF => {
-                if self.write_enabled {
-                    for i in 0..n {
-                        let bytes = self.block[i].to_be_bytes();
-                        for (k, &b) in bytes.iter().enumerate() {
-                            self.mem[(addr + 4 * i + k) % QLA_PROM_BYTES] = b;
-                        }
+            0xFF if self.write_enabled => {
+                for i in 0..n {
+                    let bytes = self.block[i].to_be_bytes();
+                    for (k, &b) in bytes.iter().enumerate() {
+                        self.mem[(addr + 4 * i + k) % QLA_PROM_BYTES] = b;
                     }
-                    self.write_enabled = false;
                 }
+                self.write_enabled = false;
             }
             _ => {}
         }

@@ -1412,18 +1412,8 @@ mod tests {
     fn ethernet_status_v3_chain() {
         let mut rig = psm1_boards();
         let t = Duration::ZERO;
-        let v6 = quad(
-            &rig.handle(Arrival::Board(6), &qread(6, 1, 12), t)
-                .unwrap()
-                .to_vec(),
-        )
-        .1;
-        let v7 = quad(
-            &rig.handle(Arrival::Board(7), &qread(7, 2, 12), t)
-                .unwrap()
-                .to_vec(),
-        )
-        .1;
+        let v6 = quad(rig.handle(Arrival::Board(6), &qread(6, 1, 12), t).unwrap()).1;
+        let v7 = quad(rig.handle(Arrival::Board(7), &qread(7, 2, 12), t).unwrap()).1;
         // V3, 125/200 MHz clocks ok, UDP; hub: both ports linked at 1 Gb/s; last board: port 2 down
         assert_eq!(v6, 0x40B0_F0F0);
         assert_eq!(v7, 0x40B0_C0F0);

@@ -7,8 +7,7 @@
 //! [`ServerHandle::shutdown`] (or drop). While idle, servers advance the rig every few
 //! milliseconds so the watchdog trips on the wall clock even when no packet arrives.
 //!
-//! The socket-serving threads ask for real-time scheduling (SCHED_FIFO, priority
-//! [`SERVE_PRIORITY`](super::sys)) so that the boards answer within the host library's 20 ms
+//! The socket-serving threads ask for real-time scheduling (SCHED_FIFO, priority 20) so that the boards answer within the host library's 20 ms
 //! receive timeout however loaded the machine is: on a busy machine a normal thread can wait
 //! longer than that to run, and its late answers then meet the host's next request
 //! ("Inconsistent source node", "flushed N packets"). Where the OS refuses (no root), a note
