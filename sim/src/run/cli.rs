@@ -3,6 +3,7 @@
 use super::trial::{
     run_trials_observed, ArmBackend, PerceptionBackend, PlannerBackend, RunOptions, TrialProgress,
 };
+use crate::plant::ErrorProfile;
 use crate::scenario::{random::random_scenario, ErrorLevels, PoseSigma, Scenario};
 use std::path::PathBuf;
 
@@ -34,11 +35,19 @@ pub struct RunArgs {
     /// Flat needle drivers instead of SNAP jaws.
     #[arg(long)]
     pub no_snap: bool,
-    /// Kinematic error of each arm, 1σ per axis: "MM,DEG" (default: the scenario's, 1,1).
+    /// Error profile of the arms and the registration (`mts_sim::plant::errors`): `none`,
+    /// `today` (constant 1 mm / 1° offsets), `report` (the report's error sources: pot bias,
+    /// cable compliance, backlash, coupling error, jaw zero offset, set so that Table 7.1 comes
+    /// out in the report's range), `2x-report`. Given, its constant levels replace the
+    /// scenario's. Default: `today`'s error sources at the scenario's levels.
+    #[arg(long, value_enum)]
+    pub errors: Option<ErrorProfile>,
+    /// Constant kinematic error of each arm, 1σ per axis: "MM,DEG" (default: the profile's,
+    /// else the scenario's, 1,1).
     #[arg(long)]
     pub kinematic_error: Option<String>,
-    /// Camera-to-robot registration error, 1σ per axis: "MM,DEG" (default: the scenario's,
-    /// 1,1).
+    /// Camera-to-robot registration error, 1σ per axis: "MM,DEG" (default: the profile's,
+    /// else the scenario's, 1,1).
     #[arg(long)]
     pub registration_error: Option<String>,
     /// Robot top speed, mm/s (the report: 30).
@@ -71,6 +80,10 @@ pub struct RunArgs {
     /// "MM,DEG" (default by arms: 0.02,0.05 ideal, 0.05,0.3 driver).
     #[arg(long)]
     pub belief_drift: Option<String>,
+    /// The state machine does not read the jaws' angles after closing on the needle (no
+    /// missed/unseated-grasp detection).
+    #[arg(long)]
+    pub no_jaw_sensing: bool,
     /// Worker threads (default: the machine's cores).
     #[arg(long)]
     pub jobs: Option<usize>,
@@ -119,8 +132,23 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             s.suture.pitch = p * 1e-3;
         }
     }
-    // the error levels: the flags, else the scenarios' (one level for the whole run)
-    let levels = scenarios[0].errors;
+    // the error levels: the flags, else the profile's, else the scenarios' (one level for the
+    // whole run)
+    let mut levels = scenarios[0].errors;
+    if let Some(p) = args.errors {
+        let l = p.levels();
+        let of = |(translation, rotation): (f64, f64)| PoseSigma {
+            translation,
+            rotation,
+        };
+        levels = ErrorLevels {
+            kinematic: of(l.kinematic),
+            registration: of(l.registration),
+        };
+        for s in &mut scenarios {
+            s.errors = levels;
+        }
+    }
     let sigma = |flag: &Option<String>, name: &str, of: PoseSigma| -> anyhow::Result<(f64, f64)> {
         match flag {
             Some(v) => {
@@ -188,6 +216,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         trials,
         translations: args.translation_mm.iter().map(|t| t * 1e-3).collect(),
         snap: !args.no_snap,
+        errors: args.errors.unwrap_or_default(),
         kinematic_error: kinematic,
         registration_error: registration,
         speed: args.speed_mm_s * 1e-3,
@@ -201,6 +230,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             .calibration_rounds
             .unwrap_or(if args.no_snap { 0 } else { 1 }),
         belief_drift,
+        jaw_sensing: !args.no_jaw_sensing,
     };
     let bar = indicatif::ProgressBar::new(opts.trials as u64);
     bar.set_style(
