@@ -509,9 +509,12 @@ impl RtController {
     }
 
     fn broadcast_node(&self) -> u8 {
-        match self.topology {
-            Topology::EthernetOnly => BROADCAST_NODE,
-            Topology::Bridge { .. } => 0,
+        match (self.topology, self.broadcast_dest) {
+            // sent to one board's address: FireWire's "fake broadcast" (node 0), which that
+            // board hands on to the others; node 63 there would reach it alone
+            (Topology::EthernetOnly, Dest::Node(_)) => 0,
+            (Topology::EthernetOnly, _) => BROADCAST_NODE,
+            (Topology::Bridge { .. }, _) => 0,
         }
     }
 
