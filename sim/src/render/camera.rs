@@ -1,4 +1,5 @@
-//! [`SimStereoCamera`]: a renderer and a shared scene behind `mts_hal::StereoCamera`.
+//! [`SimStereoCamera`]: a renderer and a scene behind `mts_hal::StereoCamera`, live or as a lab
+//! camera delivers it: exposed at a fixed frame rate and handed over a latency later.
 
 use super::colour::mix64;
 use super::renderer::Renderer;
@@ -6,6 +7,7 @@ use super::rig::StereoRig;
 use super::scene::Scene;
 use super::RenderError;
 use mts_hal::{Clock, ErrorType, StereoCalibration, StereoCamera, StereoFrame};
+use std::collections::VecDeque;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
@@ -13,17 +15,126 @@ use std::time::Duration;
 /// it on every capture).
 pub type SharedScene = Arc<Mutex<Scene>>;
 
-/// A simulated stereo camera: each [`StereoCamera::capture_into`] renders the current shared
-/// scene with a per-frame seed derived from the camera's seed and the frame number.
+/// A [`SceneFeed`] shared between the world (which offers it the scene every step) and the
+/// camera (which renders the newest delivered exposure on capture).
+pub type SharedFeed = Arc<Mutex<SceneFeed>>;
+
+/// The scenes a free-running camera exposed, waiting out the transport latency.
 ///
-/// Time stamps come from the clock if one is given (the world's virtual clock), else they are
-/// `frame_number × period` (33 fps by default).
+/// The world offers its scene every step ([`Self::offer`]); at each exposure instant (every
+/// `1 / frame_rate`) the feed keeps a copy stamped with the world time it shows. A capture at
+/// time `t` gets the newest exposure stamped at or before `t − latency`: a frame is between
+/// `latency` and `latency + 1 / frame_rate` old when the stack sees it, and its time stamp says
+/// when it was exposed (as a lab camera's hardware time stamp does).
+#[derive(Debug, Clone)]
+pub struct SceneFeed {
+    period: Duration,
+    latency: Duration,
+    next: Option<Duration>,
+    exposed: VecDeque<(Duration, Scene)>,
+}
+
+impl SceneFeed {
+    /// A feed exposing at `frame_rate` Hz and delivering `latency` s after the exposure.
+    ///
+    /// # Errors
+    /// [`RenderError::InvalidInput`] for a frame rate that is not finite and positive, or a
+    /// latency that is negative or not finite.
+    pub fn new(frame_rate: f64, latency: f64) -> Result<Self, RenderError> {
+        super::check_positive("feed.frame_rate", frame_rate)?;
+        if !(latency.is_finite() && latency >= 0.0) {
+            return Err(RenderError::InvalidInput {
+                what: "feed.latency",
+                reason: "must be finite and >= 0",
+            });
+        }
+        Ok(Self {
+            period: Duration::from_secs_f64(1.0 / frame_rate),
+            latency: Duration::from_secs_f64(latency),
+            next: None,
+            exposed: VecDeque::new(),
+        })
+    }
+
+    /// The lab's default: 30 frames per second, delivered one frame (1/30 s) late.
+    pub fn lab_default() -> Self {
+        Self {
+            period: Duration::from_secs_f64(1.0 / 30.0),
+            latency: Duration::from_secs_f64(1.0 / 30.0),
+            next: None,
+            exposed: VecDeque::new(),
+        }
+    }
+
+    /// Time between exposures.
+    pub fn period(&self) -> Duration {
+        self.period
+    }
+
+    /// Time from an exposure to its delivery.
+    pub fn latency(&self) -> Duration {
+        self.latency
+    }
+
+    /// Offers the scene as it is at world time `now`: kept (stamped `now`) if an exposure instant
+    /// has come since the last one kept. Exposures no capture can be handed any more (a newer
+    /// one is already delivered) are dropped.
+    pub fn offer(&mut self, now: Duration, scene: &Scene) {
+        if self.next.is_none_or(|n| now >= n) {
+            self.exposed.push_back((now, scene.clone()));
+            // the next exposure instant after `now` on the camera's grid
+            let k = (now.as_secs_f64() / self.period.as_secs_f64()).floor() + 1.0;
+            self.next = Some(self.period.mul_f64(k));
+        }
+        while self.exposed.len() >= 2
+            && self
+                .exposed
+                .get(1)
+                .is_some_and(|(t, _)| *t + self.latency <= now)
+        {
+            self.exposed.pop_front();
+        }
+    }
+
+    /// The exposure a capture at `now` receives: the newest stamped at or before
+    /// `now − latency`, or, before any is due, the first one (the stream's first frame).
+    pub fn delivered(&self, now: Duration) -> Option<&(Duration, Scene)> {
+        self.exposed
+            .iter()
+            .rev()
+            .find(|(t, _)| *t + self.latency <= now)
+            .or_else(|| self.exposed.front())
+    }
+}
+
+/// Where a [`SimStereoCamera`] takes its scene from.
+enum Source {
+    /// The scene as it is now, time stamps from an optional clock.
+    Live {
+        scene: SharedScene,
+        clock: Option<Arc<dyn Clock>>,
+    },
+    /// The newest exposure a lab camera would have delivered by the clock's now.
+    Delayed {
+        feed: SharedFeed,
+        clock: Arc<dyn Clock>,
+    },
+}
+
+/// A simulated stereo camera: each [`StereoCamera::capture_into`] renders a scene with a
+/// per-frame seed derived from the camera's seed and the frame number.
+///
+/// Live ([`Self::new`]): the current shared scene, time stamped by the clock if one is given
+/// ([`Self::with_clock`]), else `frame_number × period` (33 fps). Delayed ([`Self::delayed`]):
+/// the newest exposure of a [`SceneFeed`] delivered by now, time stamped when it was exposed.
+///
+/// The calibration the camera reports is whatever it is given: the renderer draws with the
+/// rig's, which no user of the `StereoCamera` trait sees.
 pub struct SimStereoCamera {
     renderer: Renderer,
-    scene: SharedScene,
+    source: Source,
     seed: u64,
     frames: u64,
-    clock: Option<Arc<dyn Clock>>,
     period: Duration,
     reported: StereoCalibration,
 }
@@ -38,40 +149,63 @@ impl std::fmt::Debug for SimStereoCamera {
 }
 
 impl SimStereoCamera {
-    /// A camera over `rig` rendering `scene`, with noise seeded by `seed`. It reports the rig's
-    /// true calibration unless [`Self::with_reported_calibration`] says otherwise.
+    /// A live camera over `rig` rendering `scene`, with noise seeded by `seed`, reporting
+    /// `reported` as its calibration.
     ///
     /// # Errors
     /// [`RenderError`] if the rig is invalid.
-    pub fn new(rig: StereoRig, scene: SharedScene, seed: u64) -> Result<Self, RenderError> {
-        let reported = rig.calibration.clone();
+    pub fn new(
+        rig: StereoRig,
+        scene: SharedScene,
+        seed: u64,
+        reported: StereoCalibration,
+    ) -> Result<Self, RenderError> {
         Ok(Self {
             renderer: Renderer::new(rig)?,
-            scene,
+            source: Source::Live { scene, clock: None },
             seed,
             frames: 0,
-            clock: None,
             period: Duration::from_secs_f64(1.0 / 33.0),
             reported,
         })
     }
 
-    /// Time stamps frames with `clock.now()`.
+    /// A lab camera over `rig`: renders the exposures of `feed` as they are delivered by
+    /// `clock`, noise seeded by `seed`, reporting `reported` as its calibration.
+    ///
+    /// # Errors
+    /// [`RenderError`] if the rig is invalid.
+    pub fn delayed(
+        rig: StereoRig,
+        feed: SharedFeed,
+        clock: Arc<dyn Clock>,
+        seed: u64,
+        reported: StereoCalibration,
+    ) -> Result<Self, RenderError> {
+        Ok(Self {
+            renderer: Renderer::new(rig)?,
+            source: Source::Delayed { feed, clock },
+            seed,
+            frames: 0,
+            period: Duration::from_secs_f64(1.0 / 30.0),
+            reported,
+        })
+    }
+
+    /// Time stamps a live camera's frames with `clock.now()` (no effect on a delayed camera,
+    /// whose stamps are its exposures').
     pub fn with_clock(mut self, clock: Arc<dyn Clock>) -> Self {
-        self.clock = Some(clock);
+        if let Source::Live { clock: c, .. } = &mut self.source {
+            *c = Some(clock);
+        }
         self
     }
 
-    /// Reports `calibration` to users (e.g. a perturbed one, to model calibration error) while
-    /// still rendering with the rig's true calibration.
+    /// Reports `calibration` from now on (e.g. once the lab has registered the cameras to the
+    /// robots); the renderer keeps the rig's.
     pub fn with_reported_calibration(mut self, calibration: StereoCalibration) -> Self {
         self.reported = calibration;
         self
-    }
-
-    /// The shared scene.
-    pub fn scene(&self) -> &SharedScene {
-        &self.scene
     }
 
     /// The renderer (for ground-truth queries such as [`Renderer::needle_visibility`]).
@@ -92,13 +226,23 @@ impl ErrorType for SimStereoCamera {
 impl StereoCamera for SimStereoCamera {
     fn capture_into(&mut self, frame: &mut StereoFrame) -> Result<(), RenderError> {
         let seed = mix64(self.seed ^ mix64(self.frames));
-        {
-            let scene = self.scene.lock().map_err(|_| RenderError::ScenePoisoned)?;
-            self.renderer.render_into(&scene, seed, frame)?;
-        }
-        frame.timestamp = match &self.clock {
-            Some(c) => c.now(),
-            None => self.period * (self.frames as u32),
+        frame.timestamp = match &self.source {
+            Source::Live { scene, clock } => {
+                let scene = scene.lock().map_err(|_| RenderError::ScenePoisoned)?;
+                self.renderer.render_into(&scene, seed, frame)?;
+                match clock {
+                    Some(c) => c.now(),
+                    None => self.period * (self.frames as u32),
+                }
+            }
+            Source::Delayed { feed, clock } => {
+                let feed = feed.lock().map_err(|_| RenderError::ScenePoisoned)?;
+                let Some((stamp, scene)) = feed.delivered(clock.now()) else {
+                    return Err(RenderError::NoExposure);
+                };
+                self.renderer.render_into(scene, seed, frame)?;
+                *stamp
+            }
         };
         self.frames += 1;
         Ok(())

@@ -5,7 +5,9 @@
 //! phantom, the tools as cylinders and boxes, lights, background clutter, the sensor model); a
 //! [`Renderer`] built once per [`StereoRig`] turns it into a [`StereoFrame`] of two RGB8 images.
 //! [`SimStereoCamera`] wraps a renderer and a shared scene as an `mts_hal::StereoCamera`, so the
-//! tracker and the state machine see the simulated cameras exactly as they would see real ones.
+//! tracker and the state machine see the simulated cameras exactly as they would see real ones:
+//! a [`SceneFeed`] makes it a lab camera (30 fps, frames delivered a frame late, stamped with
+//! their exposure time), and it reports only the calibration it is given, never the rig's.
 //!
 //! ## How an image is made
 //! - **Cameras**: pinhole with OpenCV plumb-bob distortion; every 3D point is projected with
@@ -63,7 +65,7 @@ mod visibility;
 #[cfg(test)]
 mod tests;
 
-pub use camera::{SharedScene, SimStereoCamera};
+pub use camera::{SceneFeed, SharedFeed, SharedScene, SimStereoCamera};
 pub use colour::rgb8_to_hsv_opencv;
 pub use io::{write_png, write_stereo_png};
 pub use renderer::{render, Renderer};
@@ -99,6 +101,9 @@ pub enum RenderError {
     /// The shared scene's lock was poisoned by a panicking writer.
     #[error("the shared scene lock is poisoned")]
     ScenePoisoned,
+    /// A delayed camera was asked for a frame before the world offered its feed any scene.
+    #[error("no exposure in the camera's feed yet")]
+    NoExposure,
     /// Writing a file failed.
     #[error("cannot write {path}: {source}")]
     Io {
@@ -124,6 +129,7 @@ impl mts_hal::Error for RenderError {
                 mts_hal::ErrorKind::InvalidArgument
             }
             RenderError::ScenePoisoned => mts_hal::ErrorKind::Fault,
+            RenderError::NoExposure => mts_hal::ErrorKind::NotReady,
             _ => mts_hal::ErrorKind::Other,
         }
     }

@@ -349,8 +349,12 @@ fn exposure_and_vignetting_change_brightness() {
 fn sim_camera_implements_the_hal_trait() {
     let rig = small_rig();
     let scene: SharedScene = std::sync::Arc::new(std::sync::Mutex::new(needle_scene(&rig)));
-    let mut cam = SimStereoCamera::new(rig.clone(), scene.clone(), 9).expect("rig");
-    assert_eq!(cam.calibration(), &rig.calibration);
+    // it reports the calibration it is given, not the rig's it renders with
+    let mut told = rig.calibration.clone();
+    told.left.intrinsics.fx += 3.0;
+    let mut cam = SimStereoCamera::new(rig.clone(), scene.clone(), 9, told.clone()).expect("rig");
+    assert_eq!(cam.calibration(), &told);
+    assert_ne!(cam.calibration(), &rig.calibration);
     let a = cam.capture().expect("frame");
     let b = cam.capture().expect("frame");
     assert!(b.timestamp > a.timestamp);
@@ -451,4 +455,64 @@ fn default_rig_matches_the_report() {
     let p = Point3::new(0.01, 0.02, 0.3);
     let via_base = base * (reg * p);
     assert!((via_base - rig.left_camera_in_world * p).norm() < 1e-12);
+}
+
+#[test]
+fn a_delayed_camera_hands_over_exposures_a_latency_late() {
+    use mts_hal::mock::ManualClock;
+    use std::time::Duration;
+    let rig = small_rig();
+    let feed: SharedFeed = std::sync::Arc::new(std::sync::Mutex::new(SceneFeed::lab_default()));
+    let clock = std::sync::Arc::new(ManualClock::new());
+    let mut cam = SimStereoCamera::delayed(
+        rig.clone(),
+        feed.clone(),
+        clock.clone(),
+        3,
+        rig.calibration.clone(),
+    )
+    .expect("rig");
+    assert!(matches!(cam.capture(), Err(RenderError::NoExposure)));
+    let with_needle = needle_scene(&rig);
+    let mut without = with_needle.clone();
+    without.needle = None;
+    // the needle is in view until 0.5 s, then gone; the world steps at 100 Hz
+    let step = Duration::from_millis(10);
+    let mut stamps = Vec::new();
+    for k in 0..=60u32 {
+        let now = step * k;
+        clock.advance(if k == 0 { Duration::ZERO } else { step });
+        let scene = if now < Duration::from_millis(500) {
+            &with_needle
+        } else {
+            &without
+        };
+        feed.lock().expect("feed").offer(now, scene);
+        if k >= 10 {
+            let f = cam.capture().expect("frame");
+            let age = now - f.timestamp;
+            // exposed every 1/30 s, delivered 1/30 s late: between one and two frames old
+            assert!(
+                age >= Duration::from_secs_f64(1.0 / 30.0) && age < Duration::from_millis(80),
+                "age {age:?} at {now:?}"
+            );
+            stamps.push((now, f.timestamp, count(&f.left, yellow)));
+        }
+    }
+    // the frame at 0.52 s still shows the needle removed at 0.5 s: it was exposed before
+    let (_, stamp, yellow_px) = stamps
+        .iter()
+        .find(|(now, _, _)| *now == Duration::from_millis(520))
+        .copied()
+        .expect("capture at 0.52 s");
+    assert!(
+        stamp < Duration::from_millis(500) && yellow_px > 100,
+        "{stamp:?} {yellow_px}"
+    );
+    let (_, stamp, yellow_px) = *stamps.last().expect("captures");
+    assert!(
+        stamp >= Duration::from_millis(500) && yellow_px < 5,
+        "{stamp:?} {yellow_px}"
+    );
+    assert!(SceneFeed::new(0.0, 0.0).is_err() && SceneFeed::new(30.0, -1.0).is_err());
 }

@@ -1,6 +1,7 @@
 //! The bridge from the world's scene ([`crate::world::Scene`], world frame `W` with the phantom's
 //! top at `z = 0`) to the renderer's scene ([`crate::render::Scene`], a frame `R` whose table is at
 //! `z = 0`): `R = W` lifted by the phantom's thickness, so the phantom stands on the table.
+//! During the camera-to-robot registration ([`super::hand_eye`]) it also draws each jaw's bead.
 
 use crate::render::{self, NeedleInstance, ToolShape};
 use crate::world::{self, World};
@@ -11,6 +12,8 @@ use nalgebra::{Isometry3, Point2, Point3};
 pub struct SceneBridge {
     /// `W` in `R`.
     pub world_in_render: Isometry3<f64>,
+    /// Draw the registration beads on the jaws ([`super::hand_eye::marker_shape`]).
+    pub markers: bool,
 }
 
 impl SceneBridge {
@@ -19,6 +22,7 @@ impl SceneBridge {
     pub fn new(thickness: f64) -> Self {
         Self {
             world_in_render: Isometry3::translation(0.0, 0.0, thickness),
+            markers: false,
         }
     }
 
@@ -51,7 +55,11 @@ impl SceneBridge {
             .points_in_world
             .extend(scene.thread.iter().map(|p: &Point3<f64>| m * p));
         out.tools.clear();
-        for tool in &scene.tools {
+        for (i, tool) in scene.tools.iter().enumerate() {
+            if self.markers {
+                out.tools
+                    .push(super::hand_eye::marker_shape(i, &(m * tool.jaw_in_world)));
+            }
             let opening = if tool.closed {
                 0.0
             } else {

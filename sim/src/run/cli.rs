@@ -28,9 +28,17 @@ pub struct RunArgs {
     /// Kinematic error of each arm, 1σ per axis: "MM,DEG".
     #[arg(long, default_value = "1,1")]
     pub kinematic_error: String,
-    /// Camera-to-robot registration error, 1σ per axis: "MM,DEG".
+    /// Camera-to-robot registration error, 1σ per axis: "MM,DEG" (with --ideal-camera only:
+    /// the lab's registration is estimated from beads on the jaws).
     #[arg(long, default_value = "1,1")]
     pub registration_error: String,
+    /// The old simulated lab's camera: the renderer's own calibration, a drawn registration
+    /// error (--registration-error), no latency, the world's wound line.
+    #[arg(long)]
+    pub ideal_camera: bool,
+    /// Delay from a frame's exposure to its delivery, ms (30 fps camera).
+    #[arg(long, default_value_t = 1000.0 / 30.0)]
+    pub camera_latency_ms: f64,
     /// Robot top speed, mm/s (the report: 30).
     #[arg(long, default_value_t = 30.0)]
     pub speed_mm_s: f64,
@@ -140,6 +148,8 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             .calibration_rounds
             .unwrap_or(if args.no_snap { 0 } else { 1 }),
         belief_drift,
+        ideal_camera: args.ideal_camera,
+        camera_latency: args.camera_latency_ms * 1e-3,
         ..RunOptions::default()
     };
     let bar = indicatif::ProgressBar::new(opts.trials as u64);

@@ -9,6 +9,49 @@
 //! steps the world with them, and refreshes the scene the cameras render on demand. Time is a
 //! virtual clock advanced by the runner (lockstep): deterministic and faster than real time.
 //!
+//! ## The lab's set-up, as a lab does it
+//!
+//! Before the task the runner sets the lab up the way a lab would, and hands the state machine
+//! only what that set-up produced: the stereo pair is calibrated from 20 rendered checkerboard
+//! views with OpenCV ([`calibration`]); the cameras are registered to each arm from a bead on
+//! its jaw seen at 8 poses ([`hand_eye`]); the surgeon clicks the wound on both images
+//! ([`surgeon`]). The camera then runs at 30 fps and delivers each frame a frame late (the
+//! default `camera_latency`), stamped with its exposure time ([`crate::render::SceneFeed`]).
+//! `--ideal-camera` brings back the old lab (the renderer's calibration, a drawn registration
+//! error, no latency, the world's wound line) to measure what the honest camera costs.
+//!
+//! ## Everything the state machine is handed
+//!
+//! [`lab::LabInputs`] is the one door from the runner to the state machine; its values, each
+//! with its real-lab counterpart (the same list as [`lab::HANDED`], checked by its tests; a
+//! [`mts_fsm::TaskConfig`] field not listed keeps its default; *observations* are never equal
+//! to the world's truth, which `sim/tests/lab_inputs.rs` checks on a trial's set-up):
+//!
+//! | value | kind | real lab |
+//! |---|---|---|
+//! | `arms` | device | the two PSMs through the dVRK driver (ideal arms: the HAL's ideal arm): measured joint and Cartesian state, jaw angle and effort |
+//! | `camera` | device | the stereo pair: 30 fps, frames a frame late, stamped with their exposure time |
+//! | `camera.calibration` | observation | OpenCV stereo calibration from 20 checkerboard views ([`calibration`]) |
+//! | `camera.calibration.registrations` | observation | a bead on each jaw at 8 poses, triangulated, rigid fit to the arm's reported positions ([`hand_eye`]) |
+//! | `perception` | choice | the needle tracker, built with the camera's reported calibration |
+//! | `planner` | choice | the throw planner (software) |
+//! | `clock` | device | the lab's clock (the IO loop's on the driver) |
+//! | `surgeon.wound_path` | observation | clicks along the wound on both images (σ 2 px), triangulated with the estimated calibration, on the clicked surface plane ([`surgeon`]) |
+//! | `surgeon.surface_normal` | observation | the normal of the plane through the clicks on the tissue |
+//! | `surgeon.width`, `surgeon.depth`, `surgeon.pitch`, `surgeon.throws` | choice | the surgeon's suture |
+//! | `config.needle` | specification | the needle's data sheet |
+//! | `config.snap` | specification | the SNAP's drawing (none for flat jaws) |
+//! | `config.jaw_in_tip` | specification | the instrument's drawing |
+//! | `config.handling.suture_grasp_s` | specification | the protocol's loading point of the needle in the right jaw |
+//! | `config.handling.calibration_rounds` | choice | the operator's free-space calibration hand-offs |
+//! | `config.speeds.free` | choice | the operator's top speed |
+//! | `config.belief.registration` | choice | the accuracy the lab states for its registration ([`trial::LAB_REGISTRATION_PRIOR`]) |
+//! | `config.belief.kinematic` | choice | the accuracy the lab states for its arms: **here the run's kinematic error level** (the σ the world draws from, not the draw); a lab takes it from its own measurement of the arms (Table 7.1) |
+//! | `config.belief.drift` | choice | a tuning of the belief, by arm backend ([`trial::default_belief_drift`]) |
+//!
+//! Known leak outside this list while issue 13 step 3 is open: the jaw "contact sensor"
+//! ([`jaw_sensor`]) reports the world's grasp state through the arms' jaw angle.
+//!
 //! [`run_trials`] repeats trials over seeds (and over both cores), [`report`] turns the results
 //! into a table laid out like Tables 7.3/7.4 with the report's figures beside ours, JSON and SVG.
 //!
@@ -29,14 +72,18 @@
 //! ```
 
 pub mod bridge;
+pub mod calibration;
 pub mod cli;
 pub mod driver;
+pub mod hand_eye;
 pub mod jaw_sensor;
+pub mod lab;
 pub mod report;
+pub mod surgeon;
 pub mod trial;
 
 pub use report::{write_outputs, Summary};
 pub use trial::{
-    run_trial, run_trial_observed, run_trials, run_trials_observed, ArmBackend, PerceptionBackend,
-    PlannerBackend, RunError, RunOptions, TrialProgress, TrialResult,
+    audit_trial, run_trial, run_trial_observed, run_trials, run_trials_observed, ArmBackend,
+    LabRecord, PerceptionBackend, PlannerBackend, RunError, RunOptions, TrialProgress, TrialResult,
 };

@@ -1,16 +1,20 @@
 //! One trial of the four-throw task, and many of them.
 
 use super::bridge::SceneBridge;
+use super::calibration::{calibrate_cached, CalibrationError, CalibrationSession};
 use super::driver::{DriverLab, DriverLabError, LabSpec};
+use super::hand_eye::{self, RegistrationPlan};
 use super::jaw_sensor::{JawContactHandle, JawContactSensor};
-use crate::render::{self, SharedScene, SimStereoCamera, StereoRig};
+use super::lab::{LabAudit, LabInputs, Truth};
+use super::surgeon::{clicked_wound, Clicks};
+use crate::render::{self, SceneFeed, SharedFeed, SharedScene, SimStereoCamera, StereoRig};
 use crate::world::{self, ArmInput, ThrowTarget, World, WorldConfig};
 use mts_fsm::{
     ArcPlanner, Manipulator, NeedlePerception, OpenLoopPerception, Role, RunReport, SurgeonInput,
-    SutureTask, TaskConfig, TaskStatus, ThrowPlanner,
+    TaskConfig, TaskStatus, ThrowPlanner,
 };
 use mts_hal::mock::{IdealArm, ManualClock};
-use mts_hal::{Clock, Gripper, HalError, RobotRegistration};
+use mts_hal::{Clock, Gripper, HalError, RobotRegistration, StereoCamera};
 use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -60,8 +64,16 @@ pub struct RunOptions {
     /// Kinematic error of each arm (1σ per axis of the tool-tip offset, in the tool frame), m
     /// and rad.
     pub kinematic_error: (f64, f64),
-    /// Camera-to-robot registration error (1σ per axis), m and rad.
+    /// Camera-to-robot registration error (1σ per axis), m and rad: used only with
+    /// [`Self::ideal_camera`] (the lab's registration is estimated, its error is what it is).
     pub registration_error: (f64, f64),
+    /// The camera as the old simulated lab had it: the renderer's own calibration, a drawn
+    /// registration error, no latency, the world's wound line (for measuring what the honest
+    /// camera costs). `false` (the default): calibration and registration estimated, frames a
+    /// latency late, the wound clicked.
+    pub ideal_camera: bool,
+    /// Delay from a frame's exposure to its delivery, s (the lab camera runs at 30 fps).
+    pub camera_latency: f64,
     /// Robot top speed, m/s (the report: 0.03).
     pub speed: f64,
     /// Suture pitch, m (the report: 3 mm).
@@ -123,6 +135,8 @@ impl Default for RunOptions {
             jobs: 1,
             calibration_rounds: 1,
             belief_drift: None,
+            ideal_camera: false,
+            camera_latency: 1.0 / 30.0,
         }
     }
 }
@@ -162,6 +176,7 @@ impl RunOptions {
             non_negative("belief_drift.0", lin)?;
             non_negative("belief_drift.1", ang)?;
         }
+        non_negative("camera_latency", self.camera_latency)?;
         positive("speed", self.speed)?;
         positive("pitch", self.pitch)?;
         positive("width", self.width)?;
@@ -207,6 +222,12 @@ pub enum RunError {
     /// The dVRK-driver backend could not be set up (boards, sockets, IO loop, homing).
     #[error("driver backend: {0}")]
     Driver(#[from] DriverLabError),
+    /// The lab's stereo calibration failed.
+    #[error("stereo calibration: {0}")]
+    Calibration(#[from] CalibrationError),
+    /// The lab's camera-to-robot registration failed.
+    #[error("camera-to-robot registration: {0}")]
+    Registration(String),
     /// The requested backend is not available in this build.
     #[error("{0}")]
     Unavailable(String),
@@ -242,7 +263,9 @@ pub struct PerceptionSample {
     pub time: f64,
     /// The state that asked for it (e.g. `"s2 insert/advance"`).
     pub state: String,
-    /// Tip `N_T` position error of the estimate, m.
+    /// How old the estimate's frame was when the machine got it, s.
+    pub age: f64,
+    /// Tip `N_T` position error of the estimate against the needle when its frame was exposed, m.
     pub estimate_tip_error: f64,
     /// Needle frame rotation error of the estimate, rad.
     pub estimate_rotation_error: f64,
@@ -304,6 +327,39 @@ pub struct TrialResult {
     pub frames: u64,
     /// Every accepted needle estimate against the truth (empty in open loop).
     pub perception: Vec<PerceptionSample>,
+    /// How well the lab's calibration, registration and clicked wound came out.
+    pub lab: LabRecord,
+}
+
+/// The lab's set-up as it came out in one trial, against the world's truth (zeros with
+/// [`RunOptions::ideal_camera`]).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct LabRecord {
+    /// RMS reprojection error of the left, right and stereo calibrations, px.
+    pub calibration_rms_px: [f64; 3],
+    /// RMS residual of each arm's registration fit (right, left), m.
+    pub registration_rms: [f64; 2],
+    /// Poses at which each arm's bead was seen.
+    pub registration_poses: [usize; 2],
+    /// The registration's true error per arm: where the task believes the workspace centre is
+    /// (mm) and the rotation (degrees).
+    pub registration_error_mm_deg: [[f64; 2]; 2],
+    /// Largest distance of a clicked wound point from the true centre line, mm.
+    pub wound_error_mm: f64,
+    /// Angle between the clicked surface normal and the true one, degrees.
+    pub surface_normal_error_deg: f64,
+}
+
+/// Distance from `p` to the segment `a`–`b`, m.
+fn distance_to_segment(p: &Point3<f64>, a: &Point3<f64>, b: &Point3<f64>) -> f64 {
+    let ab = b - a;
+    let l2 = ab.norm_squared();
+    let t = if l2 > 0.0 {
+        ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (p - (a + ab * t)).norm()
 }
 
 /// The error belief's prior for a noise level `(m, rad)`: the level, at least 0.1 mm / 0.1°.
@@ -374,6 +430,48 @@ pub fn run_trial_observed(
     trial: usize,
     observe: &dyn Fn(&TrialProgress),
 ) -> Result<TrialResult, RunError> {
+    match trial_inner(opts, trial, observe, false)? {
+        Outcome::Ran(t) => Ok(*t),
+        Outcome::Audited(_) => Err(RunError::Unavailable(
+            "the trial stopped at its set-up".into(),
+        )),
+    }
+}
+
+/// Sets trial `trial` up as [`run_trial`] does (world, arms, the lab's calibration,
+/// registration and clicked wound) and returns what the state machine would be handed, with the
+/// world's truth beside it and the lab's record, without running the task.
+///
+/// # Errors
+/// As [`run_trial`].
+pub fn audit_trial(opts: &RunOptions, trial: usize) -> Result<(LabAudit, LabRecord), RunError> {
+    match trial_inner(opts, trial, &|_| {}, true)? {
+        Outcome::Audited(a) => Ok(*a),
+        Outcome::Ran(_) => Err(RunError::Unavailable(
+            "the trial ran instead of stopping".into(),
+        )),
+    }
+}
+
+/// What [`trial_inner`] ends with.
+enum Outcome {
+    Ran(Box<TrialResult>),
+    Audited(Box<(LabAudit, LabRecord)>),
+}
+
+/// The accuracy the lab states for its camera-to-robot registration (the error belief's prior
+/// when the registration is estimated): measured over the lab's procedure (BENCHMARKS.md).
+pub const LAB_REGISTRATION_PRIOR: mts_fsm::belief::PoseSigma = mts_fsm::belief::PoseSigma {
+    translation: 1.0e-3,
+    rotation: 0.017_453_292_519_943_295,
+};
+
+fn trial_inner(
+    opts: &RunOptions,
+    trial: usize,
+    observe: &dyn Fn(&TrialProgress),
+    audit_only: bool,
+) -> Result<Outcome, RunError> {
     opts.validate()?;
     let wall = Instant::now();
     let seed = opts.seed.wrapping_add(trial as u64);
@@ -398,25 +496,10 @@ pub fn run_trial_observed(
     // the world's camera is the renderer's left camera, expressed in W
     wcfg.camera_in_world = bridge.world_in_render.inverse() * rig_render.left_camera_in_world;
     let mut world = World::new(wcfg.clone())?;
-
-    // --- what the task is told: world frame of the task = left camera frame C
+    // the task's world frame is the left camera frame C (as the lab's calibration has it)
     let camera_in_world = wcfg.camera_in_world;
     let world_in_camera = camera_in_world.inverse();
-    let mut calibration = rig_render.calibration.clone();
-    calibration.registrations = world
-        .registration()
-        .estimated_hal()
-        .into_iter()
-        .collect::<Vec<RobotRegistration>>();
-    let line = world.wound_centre_line();
-    let input = SurgeonInput {
-        wound_path: line.iter().map(|p| world_in_camera * p).collect(),
-        width: opts.width,
-        depth: opts.depth,
-        pitch: opts.pitch,
-        surface_normal: world_in_camera * Vector3::z(),
-        throws: Some(4),
-    };
+    let period = TaskConfig::default().period;
 
     // --- the arms, starting with the right arm's needle above the wound
     let bases = [wcfg.arms[0].base_in_world, wcfg.arms[1].base_in_world];
@@ -527,20 +610,160 @@ pub fn run_trial_observed(
     let (mut right, mut left) = (right, left);
     let first = [truth(0, &mut *right)?, truth(1, &mut *left)?];
 
-    // --- the cameras render the world on demand
+    // --- the cameras render the world on demand: live (ideal camera) or as a lab camera's feed
+    let mut bridge = bridge;
     let mut rscene = render::Scene {
         tissue: Some(bridge.tissue(&world)),
         ..render::Scene::default()
     };
     world.step(0.0, &first)?;
+    bridge.markers = !opts.ideal_camera;
     bridge.update(&world.scene(), &mut rscene);
-    let shared: SharedScene = Arc::new(Mutex::new(rscene));
-    let mut rig_task = rig_render.clone();
-    rig_task.calibration = calibration.clone();
-    let camera = SimStereoCamera::new(rig_render.clone(), shared.clone(), seed)?
-        .with_clock(dyn_clock.clone())
-        .with_reported_calibration(calibration.clone());
-    let tracker_calibration = calibration;
+    let shared: SharedScene = Arc::new(Mutex::new(rscene.clone()));
+    let feed: SharedFeed = Arc::new(Mutex::new(SceneFeed::new(30.0, opts.camera_latency)?));
+    let offer = |feed: &SharedFeed, scene: &render::Scene| {
+        feed.lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .offer(dyn_clock.now(), scene);
+    };
+    offer(&feed, &rscene);
+    let mut lab_record = LabRecord::default();
+    let (camera, input) = if opts.ideal_camera {
+        // the old simulated lab: the renderer's calibration, a drawn registration error, the
+        // world's wound line
+        let mut calibration = rig_render.calibration.clone();
+        calibration.registrations = world
+            .registration()
+            .estimated_hal()
+            .into_iter()
+            .collect::<Vec<RobotRegistration>>();
+        let line = world.wound_centre_line();
+        let input = SurgeonInput {
+            wound_path: line.iter().map(|p| world_in_camera * p).collect(),
+            width: opts.width,
+            depth: opts.depth,
+            pitch: opts.pitch,
+            surface_normal: world_in_camera * Vector3::z(),
+            throws: Some(4),
+        };
+        let camera = SimStereoCamera::new(rig_render.clone(), shared.clone(), seed, calibration)?
+            .with_clock(dyn_clock.clone());
+        (camera, input)
+    } else {
+        // --- the lab calibrates its cameras with a checkerboard ...
+        let estimate = calibrate_cached(&rig_render, &CalibrationSession::lab_default(seed))?;
+        lab_record.calibration_rms_px =
+            [estimate.rms_left, estimate.rms_right, estimate.rms_stereo];
+        let mut camera = SimStereoCamera::delayed(
+            rig_render.clone(),
+            feed.clone(),
+            dyn_clock.clone(),
+            seed,
+            estimate.calibration.clone(),
+        )?;
+        // ... registers them to the arms with a bead on each jaw ...
+        let marker_in_tip = [0, 1].map(|i| {
+            let [x, y, z] = hand_eye::MARKER_IN_JAW;
+            wcfg.arms[i].jaw_in_tip * Isometry3::translation(x, y, z)
+        });
+        let registration =
+            {
+                let mut tick = |arms: &mut [&mut dyn Manipulator<Error = HalError>; 2]|
+             -> Result<(), RunError> {
+                stepper.advance(Duration::from_secs_f64(period));
+                let t = dyn_clock.now().as_secs_f64();
+                let inputs = [truth(0, &mut *arms[0])?, truth(1, &mut *arms[1])?];
+                world.step(t, &inputs)?;
+                for (i, c) in contacts.iter().enumerate() {
+                    let jaw = &wcfg.arms[i].jaw;
+                    c.set(world.grasp_seated(i).map(|seated| {
+                        jaw.contact_angle(wcfg.needle.wire_diameter, seated && wcfg.arms[i].snap)
+                    }));
+                }
+                bridge.update(&world.scene(), &mut rscene);
+                offer(&feed, &rscene);
+                Ok(())
+            };
+                let mut arms: [&mut dyn Manipulator<Error = HalError>; 2] =
+                    [&mut *right, &mut *left];
+                hand_eye::register(
+                    &mut arms,
+                    &mut camera,
+                    &estimate.calibration,
+                    &marker_in_tip,
+                    &RegistrationPlan::lab_default(),
+                    period,
+                    &*dyn_clock,
+                    &mut tick,
+                )?
+            };
+        bridge.markers = false;
+        bridge.update(&world.scene(), &mut rscene);
+        offer(&feed, &rscene);
+        let mut calibration = estimate.calibration.clone();
+        calibration.registrations = (0..2)
+            .map(|i| RobotRegistration {
+                robot: wcfg.arms[i].name.clone(),
+                left_camera_in_base: registration.left_camera_in_base[i],
+            })
+            .collect();
+        lab_record.registration_rms = registration.rms;
+        lab_record.registration_poses = registration.poses_seen;
+        for i in 0..2 {
+            // the registration's error as the world sees it: where the task believes the
+            // workspace centre (W's origin) is, against where it is, through each arm
+            let believed_base = camera_in_world * registration.left_camera_in_base[i].inverse();
+            let e = believed_base * bases[i].inverse();
+            lab_record.registration_error_mm_deg[i] = [
+                (e * Point3::origin()).coords.norm() * 1e3,
+                e.rotation.angle().to_degrees(),
+            ];
+        }
+        // ... and the surgeon clicks the wound on the two images
+        let line: Vec<Point3<f64>> = world
+            .wound_centre_line()
+            .iter()
+            .map(|p| bridge.world_in_render * p)
+            .collect();
+        let up = bridge.world_in_render.rotation * Vector3::z();
+        let wound = clicked_wound(
+            &rig_render,
+            &line,
+            &up,
+            &calibration,
+            &Clicks::lab_default(seed),
+        )?;
+        let true_line: Vec<Point3<f64>> = world
+            .wound_centre_line()
+            .iter()
+            .map(|p| world_in_camera * p)
+            .collect();
+        lab_record.wound_error_mm = wound
+            .path
+            .iter()
+            .map(|p| {
+                true_line
+                    .windows(2)
+                    .map(|w| distance_to_segment(p, &w[0], &w[1]))
+                    .fold(f64::INFINITY, f64::min)
+                    * 1e3
+            })
+            .fold(0.0, f64::max);
+        lab_record.surface_normal_error_deg = wound
+            .surface_normal
+            .angle(&(world_in_camera * Vector3::z()))
+            .to_degrees();
+        let input = SurgeonInput {
+            wound_path: wound.path,
+            width: opts.width,
+            depth: opts.depth,
+            pitch: opts.pitch,
+            surface_normal: wound.surface_normal,
+            throws: Some(4),
+        };
+        (camera.with_reported_calibration(calibration.clone()), input)
+    };
+    let tracker_calibration = camera.calibration().clone();
 
     // --- the state machine
     let cfg = TaskConfig {
@@ -562,7 +785,11 @@ pub fn run_trial_observed(
         // the lab tells the error belief how good its calibration is (the noise levels of the
         // run, with a floor: a belief certain of zero error would ignore the camera)
         belief: mts_fsm::belief::BeliefConfig {
-            registration: prior_sigma(opts.registration_error),
+            registration: if opts.ideal_camera {
+                prior_sigma(opts.registration_error)
+            } else {
+                LAB_REGISTRATION_PRIOR
+            },
             kinematic: prior_sigma(opts.kinematic_error),
             drift: {
                 let (lin, ang) = opts
@@ -581,6 +808,8 @@ pub fn run_trial_observed(
         PlannerBackend::Arc => Box::new(ArcPlanner::default()),
         PlannerBackend::Scp => Box::new(mts_fsm::adapters::planner::ScpPlanner::default()),
     };
+    let perception_calibration =
+        (opts.perception == PerceptionBackend::Tracker).then(|| tracker_calibration.clone());
     let perception: Box<dyn NeedlePerception> = match opts.perception {
         PerceptionBackend::OpenLoop => Box::new(OpenLoopPerception::new(cfg.needle)),
         PerceptionBackend::Tracker => {
@@ -593,18 +822,34 @@ pub fn run_trial_observed(
             Box::new(mts_fsm::adapters::tracker::TrackerPerception::new(tracker))
         }
     };
-    let period = cfg.period;
-    let mut task = SutureTask::new(
-        cfg,
-        right,
-        left,
+    let inputs = LabInputs {
+        config: cfg,
+        arms: [right, left],
         camera,
         planner,
         perception,
-        dyn_clock.clone(),
-    )?;
+        perception_calibration,
+        clock: dyn_clock.clone(),
+        surgeon: input,
+    };
+    if audit_only {
+        let truth = Truth {
+            rig_calibration: rig_render.calibration.clone(),
+            left_camera_in_base: world.registration().true_left_camera_in_base,
+            wound_path: world
+                .wound_centre_line()
+                .iter()
+                .map(|p| world_in_camera * p)
+                .collect(),
+            surface_normal: world_in_camera * Vector3::z(),
+        };
+        return Ok(Outcome::Audited(Box::new((
+            inputs.audit(truth),
+            lab_record,
+        ))));
+    }
     let task_start = dyn_clock.now().as_secs_f64();
-    task.start(input)?;
+    let mut task = inputs.start()?;
 
     // --- lockstep loop
     let mut last_throw = usize::MAX;
@@ -612,6 +857,8 @@ pub fn run_trial_observed(
     let mut next_report = 0.0;
     let mut samples: Vec<PerceptionSample> = Vec::new();
     let mut last_stamp: Option<Duration> = None;
+    let mut needle_history: std::collections::VecDeque<(Duration, Isometry3<f64>)> =
+        std::collections::VecDeque::with_capacity(65);
     let open_loop = opts.perception == PerceptionBackend::OpenLoop;
     loop {
         let status = task.step();
@@ -621,12 +868,19 @@ pub fn run_trial_observed(
                 .map(|e| (e.timestamp, e.needle_in_world));
             if let Some((stamp, est)) = est.filter(|(s, _)| Some(*s) != last_stamp) {
                 last_stamp = Some(stamp);
-                let truth = world_in_camera * world.needle_in_world();
+                // the needle as it was when the frame was exposed
+                let then = needle_history
+                    .iter()
+                    .min_by_key(|(t, _)| if *t > stamp { *t - stamp } else { stamp - *t })
+                    .map(|(_, p)| *p)
+                    .unwrap_or_else(|| world.needle_in_world());
+                let truth = world_in_camera * then;
                 let belief = task.believed_needle_in_world();
                 let needle = &wcfg.needle;
                 let (et, er) = needle_errors(needle, &est, &truth);
                 let (bt, br) = needle_errors(needle, &belief, &truth);
                 samples.push(PerceptionSample {
+                    age: (dyn_clock.now().saturating_sub(stamp)).as_secs_f64(),
                     time: dyn_clock.now().as_secs_f64() - task_start,
                     state: task.state_label(),
                     estimate_tip_error: et,
@@ -673,9 +927,16 @@ pub fn run_trial_observed(
                 jaw.contact_angle(wcfg.needle.wire_diameter, seated && wcfg.arms[i].snap)
             }));
         }
-        {
+        if opts.ideal_camera {
             let mut s = shared.lock().unwrap_or_else(|e| e.into_inner());
             bridge.update(&world.scene(), &mut s);
+        } else {
+            bridge.update(&world.scene(), &mut rscene);
+            offer(&feed, &rscene);
+        }
+        needle_history.push_back((dyn_clock.now(), world.needle_in_world()));
+        while needle_history.len() > 64 {
+            needle_history.pop_front();
         }
         if status == TaskStatus::Finished {
             break;
@@ -700,7 +961,7 @@ pub fn run_trial_observed(
             .find_map(|t| t.failure_mode.map(|m| m.label().to_string()))
             .or_else(|| Some("N.I.".to_string()))
     };
-    Ok(TrialResult {
+    Ok(Outcome::Ran(Box::new(TrialResult {
         trial,
         seed,
         translation,
@@ -717,7 +978,8 @@ pub fn run_trial_observed(
         wall_time: wall.elapsed().as_secs_f64(),
         frames: task.camera_mut().frames_captured(),
         perception: samples,
-    })
+        lab: lab_record,
+    })))
 }
 
 /// Runs `opts.trials` trials on `opts.jobs` threads, calling `progress` after each.

@@ -1,4 +1,9 @@
-//! Camera-to-robot registration with error.
+//! Camera-to-robot registration: the truth, and a drawn error for the old simulated lab.
+//!
+//! The main job's lab *estimates* its registration (beads on the jaws seen at a few poses, a
+//! rigid fit: `crate::run::hand_eye`) and is judged against [`Registration::true_left_camera_in_base`].
+//! The drawn estimate below is only what `--ideal-camera` hands the stack (a number, as the old
+//! lab did), kept to measure what the honest registration costs.
 //!
 //! The world knows the true poses: the left camera `camera_in_world` and each arm's base
 //! `base_in_world`, so the true registration is `left_camera_in_base = base_in_world⁻¹ ·

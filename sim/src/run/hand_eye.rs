@@ -1,0 +1,380 @@
+//! Camera-to-robot registration as a lab does it: a coloured bead on each instrument's jaw tip
+//! (green on the right arm, blue on the left), each arm driven to a few poses around its start,
+//! the bead found in both images and triangulated with the *estimated* stereo calibration, and a
+//! rigid point registration (Kabsch) between the triangulated beads (left camera frame) and where
+//! each arm reports its bead (its measured tool-tip pose, the tool's jaw offset and the bead's
+//! place on the jaw, from the tool's drawing).
+//!
+//! What the fit absorbs is what a lab's does: the arm's reported-pose error at those poses, the
+//! calibration's error, the bead's centroid offset from its centre in the images. The beads are
+//! in the scene only during the procedure ([`crate::run::bridge::SceneBridge::markers`]).
+
+use super::calibration::{triangulate, CalibrationError};
+use super::trial::RunError;
+use crate::render::{Material, ToolShape};
+use mts_fsm::Manipulator;
+use mts_hal::{HalError, Image, StereoCalibration, StereoCamera, StereoFrame};
+use nalgebra::{Isometry3, Matrix3, Point2, Point3, Translation3, UnitQuaternion, Vector3};
+use std::time::Duration;
+
+/// The bead's centre in the jaw frame (just past the jaw tips), m.
+pub const MARKER_IN_JAW: [f64; 3] = [0.0, 0.0, 0.0135];
+
+/// Half the bead's side (a 3 mm cube), m.
+pub const MARKER_HALF_SIDE: f64 = 1.5e-3;
+
+/// The bead's paint on arm `arm` (0 = right: green, else left: blue), matte.
+pub fn marker_material(arm: usize) -> Material {
+    if arm == 0 {
+        Material::new([0.08, 0.85, 0.12], 0.0, 1.0)
+    } else {
+        Material::new([0.10, 0.25, 0.95], 0.0, 1.0)
+    }
+}
+
+/// The bead of arm `arm` on a jaw at `jaw_in_world`.
+pub fn marker_shape(arm: usize, jaw_in_world: &Isometry3<f64>) -> ToolShape {
+    let [x, y, z] = MARKER_IN_JAW;
+    ToolShape::Cuboid {
+        pose: jaw_in_world * Isometry3::translation(x, y, z),
+        half_extents: Vector3::repeat(MARKER_HALF_SIDE),
+        material: marker_material(arm),
+    }
+}
+
+/// Whether an RGB pixel has the hue of bead `arm` (saturated green or blue).
+fn is_marker(p: &[u8], arm: usize) -> bool {
+    let (r, g, b) = (p[0] as i32, p[1] as i32, p[2] as i32);
+    if arm == 0 {
+        g > 70 && g > r + 40 && g > b + 40
+    } else {
+        b > 70 && b > r + 50 && b > g + 25
+    }
+}
+
+/// The bead of arm `arm` in `img`: the centroid (px) of the connected blob of its colour, of at
+/// least `min_pixels`, nearest the image centre (clutter of that hue lies on the table around
+/// the workspace), or `None`.
+pub fn find_marker(img: &Image, arm: usize, min_pixels: usize) -> Option<Point2<f64>> {
+    let (w, h) = (img.width as usize, img.height as usize);
+    if !img.is_well_formed() {
+        return None;
+    }
+    let mut seen = vec![false; w * h];
+    let mut best: Option<(f64, Point2<f64>)> = None;
+    let mut stack = Vec::new();
+    for start in 0..w * h {
+        if seen[start] || !is_marker(&img.data[3 * start..3 * start + 3], arm) {
+            continue;
+        }
+        // flood fill (4-connected) of this blob
+        seen[start] = true;
+        stack.push(start);
+        let (mut n, mut su, mut sv) = (0usize, 0.0, 0.0);
+        while let Some(i) = stack.pop() {
+            let (u, v) = (i % w, i / w);
+            n += 1;
+            su += u as f64;
+            sv += v as f64;
+            let mut visit = |j: usize| {
+                if !seen[j] && is_marker(&img.data[3 * j..3 * j + 3], arm) {
+                    seen[j] = true;
+                    stack.push(j);
+                }
+            };
+            if u > 0 {
+                visit(i - 1);
+            }
+            if u + 1 < w {
+                visit(i + 1);
+            }
+            if v > 0 {
+                visit(i - w);
+            }
+            if v + 1 < h {
+                visit(i + w);
+            }
+        }
+        if n >= min_pixels {
+            let c = Point2::new(su / n as f64, sv / n as f64);
+            let d = (c - Point2::new(0.5 * w as f64, 0.5 * h as f64)).norm();
+            if best.is_none_or(|(b, _)| d < b) {
+                best = Some((d, c));
+            }
+        }
+    }
+    best.map(|(_, c)| c)
+}
+
+/// The rigid transform `T` minimising `Σ |T a_k − b_k|²` (Kabsch) and its RMS residual, m;
+/// `None` for fewer than three pairs, lists of different lengths or a degenerate (collinear)
+/// set.
+pub fn rigid_fit(a: &[Point3<f64>], b: &[Point3<f64>]) -> Option<(Isometry3<f64>, f64)> {
+    if a.len() != b.len() || a.len() < 3 {
+        return None;
+    }
+    let n = a.len() as f64;
+    let ca = a.iter().fold(Vector3::zeros(), |s, p| s + p.coords) / n;
+    let cb = b.iter().fold(Vector3::zeros(), |s, p| s + p.coords) / n;
+    let mut h = Matrix3::zeros();
+    for (p, q) in a.iter().zip(b) {
+        h += (p.coords - ca) * (q.coords - cb).transpose();
+    }
+    let svd = h.svd(true, true);
+    let (u, v_t) = (svd.u?, svd.v_t?);
+    // two tiny singular values: the points are collinear, the rotation about them is free
+    let mut s = svd.singular_values.as_slice().to_vec();
+    s.sort_by(|x, y| y.total_cmp(x));
+    if s[1] < 1e-9 * s[0].max(1e-300) {
+        return None;
+    }
+    let v = v_t.transpose();
+    let d = (v * u.transpose()).determinant().signum();
+    let r = v * Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, d)) * u.transpose();
+    let rotation = UnitQuaternion::from_matrix(&r);
+    let t = cb - rotation * ca;
+    let iso = Isometry3::from_parts(Translation3::from(t), rotation);
+    let ss: f64 = a
+        .iter()
+        .zip(b)
+        .map(|(p, q)| (iso * p - q).norm_squared())
+        .sum();
+    Some((iso, (ss / n).sqrt()))
+}
+
+/// The poses the arms visit: each a shift of the tool tip in its base frame and a turn about the
+/// tip in the tool frame, from the arm's start.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RegistrationPlan {
+    /// `(shift in base, m; rotation vector in the tool frame, rad)` per pose.
+    pub poses: Vec<(Vector3<f64>, Vector3<f64>)>,
+    /// Tip speed between poses, m/s.
+    pub speed: f64,
+    /// Turn rate between poses, rad/s.
+    pub angular_speed: f64,
+    /// Wait at each pose before the frame is taken, s.
+    pub settle: f64,
+    /// Fewest poses at which an arm's bead must be seen.
+    pub min_poses: usize,
+}
+
+impl RegistrationPlan {
+    /// The corners of a 20 × 16 × 12 mm box around the start, each with a turn of 8° about one
+    /// of the tool's lateral axes; 20 mm/s, 0.3 s settle, at least 5 poses seen.
+    pub fn lab_default() -> Self {
+        let a = 8f64.to_radians();
+        let mut poses = Vec::new();
+        for (k, (sx, sy, sz)) in [
+            (-1.0, -1.0, -1.0),
+            (1.0, -1.0, 1.0),
+            (1.0, 1.0, -1.0),
+            (-1.0, 1.0, 1.0),
+            (-1.0, -1.0, 1.0),
+            (1.0, -1.0, -1.0),
+            (1.0, 1.0, 1.0),
+            (-1.0, 1.0, -1.0),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let turn = match k % 4 {
+                0 => Vector3::new(a, 0.0, 0.0),
+                1 => Vector3::new(0.0, a, 0.0),
+                2 => Vector3::new(-a, 0.0, 0.0),
+                _ => Vector3::new(0.0, -a, 0.0),
+            };
+            poses.push((Vector3::new(0.010 * sx, 0.008 * sy, 0.006 * sz), turn));
+        }
+        Self {
+            poses,
+            speed: 0.02,
+            angular_speed: 0.5,
+            settle: 0.3,
+            min_poses: 5,
+        }
+    }
+}
+
+/// The registration of the left camera to both arms as the procedure estimated it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RegistrationEstimate {
+    /// Estimated `left_camera_in_base` per arm (the left camera of the *estimated* calibration).
+    pub left_camera_in_base: [Isometry3<f64>; 2],
+    /// RMS residual of each arm's rigid fit, m.
+    pub rms: [f64; 2],
+    /// Poses at which each arm's bead was seen in both images.
+    pub poses_seen: [usize; 2],
+}
+
+/// Streams both arms from their current set points to `goals` along straight lines (tip) and
+/// shortest turns, then holds them for `settle` s; `tick` moves the lab on by one period.
+fn move_both(
+    arms: &mut [&mut dyn Manipulator<Error = HalError>; 2],
+    from: &[Isometry3<f64>; 2],
+    goals: &[Isometry3<f64>; 2],
+    plan: &RegistrationPlan,
+    period: f64,
+    tick: &mut dyn FnMut(&mut [&mut dyn Manipulator<Error = HalError>; 2]) -> Result<(), RunError>,
+) -> Result<(), RunError> {
+    let mut duration: f64 = 0.1;
+    for i in 0..2 {
+        let d = (goals[i].translation.vector - from[i].translation.vector).norm();
+        let a = from[i].rotation.angle_to(&goals[i].rotation);
+        duration = duration.max(d / plan.speed).max(a / plan.angular_speed);
+    }
+    let steps = (duration / period).ceil() as usize;
+    let hold = (plan.settle / period).ceil() as usize;
+    for k in 1..=steps + hold {
+        let s = (k as f64 / steps as f64).min(1.0);
+        for (i, arm) in arms.iter_mut().enumerate() {
+            let pose = from[i].lerp_slerp(&goals[i], s);
+            arm.servo_cp(&pose).map_err(|error| RunError::Arm {
+                arm: if i == 0 { "right" } else { "left" },
+                error,
+            })?;
+        }
+        tick(arms)?;
+    }
+    Ok(())
+}
+
+/// Runs the registration procedure (see the module docs) on both arms: `camera` must show the
+/// beads; `calibration` is the estimated stereo calibration; `marker_in_tip` is each bead in its
+/// arm's tool-tip frame (the tool's jaw offset × [`MARKER_IN_JAW`]); `tick` moves the lab on by
+/// one control period of `period` s. The arms end where they started.
+///
+/// # Errors
+/// [`RunError::Arm`] if an arm fails, [`RunError::Registration`] if a bead is seen at fewer than
+/// `plan.min_poses` poses or the fit is degenerate.
+pub fn register<C: StereoCamera>(
+    arms: &mut [&mut dyn Manipulator<Error = HalError>; 2],
+    camera: &mut C,
+    calibration: &StereoCalibration,
+    marker_in_tip: &[Isometry3<f64>; 2],
+    plan: &RegistrationPlan,
+    period: f64,
+    clock: &dyn mts_hal::Clock,
+    tick: &mut dyn FnMut(&mut [&mut dyn Manipulator<Error = HalError>; 2]) -> Result<(), RunError>,
+) -> Result<RegistrationEstimate, RunError> {
+    let arm_err = |i: usize| {
+        move |error| RunError::Arm {
+            arm: if i == 0 { "right" } else { "left" },
+            error,
+        }
+    };
+    let mut start = [Isometry3::identity(); 2];
+    for (i, arm) in arms.iter_mut().enumerate() {
+        start[i] = arm.measured_cp().map_err(arm_err(i))?.tip_in_base;
+    }
+    let mut in_base: [Vec<Point3<f64>>; 2] = [Vec::new(), Vec::new()];
+    let mut in_camera: [Vec<Point3<f64>>; 2] = [Vec::new(), Vec::new()];
+    let mut frame = StereoFrame::default();
+    let mut current = start;
+    for (shift, turn) in &plan.poses {
+        let goals = [0, 1].map(|i| {
+            let mut g = start[i] * UnitQuaternion::from_scaled_axis(*turn);
+            g.translation.vector += shift;
+            g
+        });
+        move_both(arms, &current, &goals, plan, period, tick)?;
+        current = goals;
+        // a frame exposed after the arms came to rest (it arrives a latency later)
+        let rest = clock.now() - Duration::from_secs_f64(plan.settle.min(0.1));
+        loop {
+            camera
+                .capture_into(&mut frame)
+                .map_err(|e| RunError::Registration(format!("camera: {e}")))?;
+            if frame.timestamp >= rest {
+                break;
+            }
+            for (i, arm) in arms.iter_mut().enumerate() {
+                arm.servo_cp(&goals[i]).map_err(arm_err(i))?;
+            }
+            tick(arms)?;
+        }
+        for (i, arm) in arms.iter_mut().enumerate() {
+            let (Some(l), Some(r)) = (
+                find_marker(&frame.left, i, 12),
+                find_marker(&frame.right, i, 12),
+            ) else {
+                continue;
+            };
+            let p = triangulate(calibration, &[l], &[r])
+                .map_err(|e: CalibrationError| RunError::Registration(format!("bead {i}: {e}")))?;
+            let reported = arm.measured_cp().map_err(arm_err(i))?.tip_in_base;
+            in_base[i].push(Point3::from(
+                (reported * marker_in_tip[i]).translation.vector,
+            ));
+            in_camera[i].push(p[0]);
+        }
+    }
+    move_both(arms, &current, &start, plan, period, tick)?;
+    let mut out = RegistrationEstimate {
+        left_camera_in_base: [Isometry3::identity(); 2],
+        rms: [0.0; 2],
+        poses_seen: [in_base[0].len(), in_base[1].len()],
+    };
+    for i in 0..2 {
+        if in_base[i].len() < plan.min_poses {
+            return Err(RunError::Registration(format!(
+                "arm {i}'s bead seen at {} of {} poses ({} needed)",
+                in_base[i].len(),
+                plan.poses.len(),
+                plan.min_poses
+            )));
+        }
+        let (base_in_camera, rms) = rigid_fit(&in_base[i], &in_camera[i])
+            .ok_or_else(|| RunError::Registration(format!("arm {i}: degenerate bead positions")))?;
+        out.left_camera_in_base[i] = base_in_camera.inverse();
+        out.rms[i] = rms;
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rigid_fit_recovers_a_known_transform() {
+        let t = Isometry3::new(Vector3::new(0.1, -0.2, 0.05), Vector3::new(0.3, -0.1, 0.7));
+        let a: Vec<Point3<f64>> = (0..8)
+            .map(|k| {
+                let k = k as f64;
+                Point3::new((k * 1.3).sin() * 0.02, (k * 0.7).cos() * 0.015, k * 0.003)
+            })
+            .collect();
+        let b: Vec<Point3<f64>> = a.iter().map(|p| t * p).collect();
+        let (fit, rms) = rigid_fit(&a, &b).expect("fits");
+        assert!(rms < 1e-12, "{rms}");
+        assert!((fit.translation.vector - t.translation.vector).norm() < 1e-9);
+        assert!(fit.rotation.angle_to(&t.rotation) < 1e-9);
+        // collinear points leave a rotation free: refused
+        let line: Vec<Point3<f64>> = (0..5)
+            .map(|k| Point3::new(k as f64 * 0.01, 0.0, 0.0))
+            .collect();
+        assert!(rigid_fit(&line, &line).is_none());
+        assert!(rigid_fit(&a[..2], &b[..2]).is_none());
+    }
+
+    #[test]
+    fn the_bead_nearest_the_centre_is_found() {
+        let mut img = Image::new(40, 30);
+        let mut paint = |u0: u32, v0: u32, n: u32, rgb: [u8; 3]| {
+            for v in v0..v0 + n {
+                for u in u0..u0 + n {
+                    let i = ((v * 40 + u) * 3) as usize;
+                    img.data[i..i + 3].copy_from_slice(&rgb);
+                }
+            }
+        };
+        paint(18, 13, 4, [20, 220, 30]); // the bead, centred at (19.5, 14.5)
+        paint(1, 1, 5, [20, 220, 30]); // green clutter in the corner
+        paint(30, 20, 4, [30, 60, 240]); // a blue bead
+        let c = find_marker(&img, 0, 4).expect("green bead");
+        assert!((c - Point2::new(19.5, 14.5)).norm() < 1e-9, "{c}");
+        let b = find_marker(&img, 1, 4).expect("blue bead");
+        assert!((b - Point2::new(31.5, 21.5)).norm() < 1e-9, "{b}");
+        assert!(find_marker(&img, 1, 17).is_none());
+    }
+}

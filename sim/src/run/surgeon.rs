@@ -1,0 +1,230 @@
+//! The surgeon's input as a lab gets it: the wound marked by clicks on the left and right camera
+//! images, and a few clicks on the tissue around it, triangulated with the lab's *estimated*
+//! stereo calibration.
+//!
+//! The surgeon clicks where the wound is drawn in each image: the renderer's projection of the
+//! wound's centre line, every [`Clicks::spacing`] m along it, each click off by a Gaussian
+//! [`Clicks::sigma_px`] px (the surgeon's hand and the wound's width on screen). Clicks on the
+//! tissue either side of the wound (at its ends and middle) fix the surface's plane; the wound
+//! points are put on that plane (a click's depth error from the 0.2 m baseline is about twice its
+//! lateral one) and the plane's normal is the surface normal the planner is told.
+
+use super::calibration::{triangulate, CalibrationError};
+use crate::render::{Side, StereoRig};
+use crate::world::SeededNoise;
+use mts_hal::StereoCalibration;
+use nalgebra::{Isometry3, Matrix3, Point2, Point3, Vector3};
+
+/// How the surgeon clicks.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Clicks {
+    /// Spacing of the clicks along the wound, m.
+    pub spacing: f64,
+    /// Standard deviation of a click, px per axis.
+    pub sigma_px: f64,
+    /// Distance of the surface clicks from the wound, m.
+    pub surface_offset: f64,
+    /// Seed of the clicks' scatter.
+    pub seed: u64,
+}
+
+impl Clicks {
+    /// Clicks every 5 mm along the wound with σ = 2 px, surface clicks 10 mm either side.
+    pub fn lab_default(seed: u64) -> Self {
+        Self {
+            spacing: 5e-3,
+            sigma_px: 2.0,
+            surface_offset: 10e-3,
+            seed,
+        }
+    }
+}
+
+/// The wound as the lab reconstructed it from the clicks, in the estimated left camera frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ClickedWound {
+    /// The wound's centre line, on the fitted surface plane, m.
+    pub path: Vec<Point3<f64>>,
+    /// The fitted surface's unit normal, towards the cameras.
+    pub surface_normal: Vector3<f64>,
+}
+
+/// Points every `spacing` m of arc length along `line` (both ends included).
+fn resample(line: &[Point3<f64>], spacing: f64) -> Vec<Point3<f64>> {
+    let mut out = Vec::new();
+    let Some(first) = line.first() else {
+        return out;
+    };
+    out.push(*first);
+    let mut carried = 0.0;
+    for w in line.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        let len = (b - a).norm();
+        let mut s = spacing - carried;
+        while s < len {
+            out.push(a + (b - a) * (s / len));
+            s += spacing;
+        }
+        carried = len - (s - spacing);
+    }
+    if let Some(last) = line.last() {
+        if out
+            .last()
+            .is_none_or(|p| (p - last).norm() > 0.25 * spacing)
+        {
+            out.push(*last);
+        }
+    }
+    out
+}
+
+/// Reconstructs the wound from clicks (see the module docs). `line_in_render` is the wound's
+/// true centre line and `up_in_render` the tissue's true surface normal, in the renderer's frame:
+/// they only say where the wound is drawn in the images the surgeon looks at (projected by `rig`,
+/// the cameras as they are); what the lab computes from the clicks uses `estimated` alone.
+///
+/// # Errors
+/// [`CalibrationError::Input`] if the wound has fewer than two points or leaves an image;
+/// triangulation errors.
+pub fn clicked_wound(
+    rig: &StereoRig,
+    line_in_render: &[Point3<f64>],
+    up_in_render: &Vector3<f64>,
+    estimated: &StereoCalibration,
+    clicks: &Clicks,
+) -> Result<ClickedWound, CalibrationError> {
+    let wound = resample(line_in_render, clicks.spacing);
+    if wound.len() < 2 {
+        return Err(CalibrationError::Input {
+            what: "wound",
+            reason: format!("{} points", wound.len()),
+        });
+    }
+    // surface points either side of the wound at its ends and middle
+    let mut surface = Vec::new();
+    for k in [0, wound.len() / 2, wound.len() - 1] {
+        let (a, b) = if k + 1 < wound.len() {
+            (wound[k], wound[k + 1])
+        } else {
+            (wound[k - 1], wound[k])
+        };
+        let across = up_in_render.cross(&(b - a)).normalize();
+        for side in [-1.0, 1.0] {
+            surface.push(wound[k] + side * clicks.surface_offset * across);
+        }
+    }
+    let mut noise = SeededNoise::new(clicks.seed, 0x636c_6963_6b73);
+    let mut click = |side: Side, p: &Point3<f64>| -> Result<Point2<f64>, CalibrationError> {
+        let px = rig
+            .project(side, p)
+            .filter(|px| rig.camera(side).in_image(px))
+            .ok_or_else(|| CalibrationError::Input {
+                what: "wound",
+                reason: format!("a point is outside the {side:?} image"),
+            })?;
+        Ok(px + nalgebra::Vector2::new(noise.gauss(clicks.sigma_px), noise.gauss(clicks.sigma_px)))
+    };
+    let mut reconstruct = |points: &[Point3<f64>]| -> Result<Vec<Point3<f64>>, CalibrationError> {
+        let mut l = Vec::with_capacity(points.len());
+        let mut r = Vec::with_capacity(points.len());
+        for p in points {
+            l.push(click(Side::Left, p)?);
+            r.push(click(Side::Right, p)?);
+        }
+        triangulate(estimated, &l, &r)
+    };
+    let path = reconstruct(&wound)?;
+    let around = reconstruct(&surface)?;
+    // plane through all clicked points: the normal is the direction of least spread
+    let all: Vec<&Point3<f64>> = path.iter().chain(around.iter()).collect();
+    let centroid = all.iter().fold(Vector3::zeros(), |s, p| s + p.coords) / all.len() as f64;
+    let mut cov = Matrix3::zeros();
+    for p in &all {
+        let d = p.coords - centroid;
+        cov += d * d.transpose();
+    }
+    let eig = cov.symmetric_eigen();
+    let (imin, _) = eig
+        .eigenvalues
+        .iter()
+        .enumerate()
+        .min_by(|a, b| a.1.total_cmp(b.1))
+        .unwrap_or((0, &0.0));
+    let mut n: Vector3<f64> = eig.eigenvectors.column(imin).into_owned();
+    // towards the cameras (the left camera is the frame's origin)
+    if n.dot(&(-centroid)) < 0.0 {
+        n = -n;
+    }
+    let path = path
+        .iter()
+        .map(|p| p - n * n.dot(&(p.coords - centroid)))
+        .collect();
+    Ok(ClickedWound {
+        path,
+        surface_normal: n,
+    })
+}
+
+/// `left_camera_in_render`⁻¹ applied to a polyline (render frame → true left camera frame), for
+/// judging a reconstruction against the truth in tests and reports.
+pub fn to_camera(left_camera_in_render: &Isometry3<f64>, line: &[Point3<f64>]) -> Vec<Point3<f64>> {
+    line.iter()
+        .map(|p| left_camera_in_render.inverse_transform_point(p))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn resampling_keeps_the_ends_and_the_spacing() {
+        let line = [
+            Point3::new(0.0, 0.0, 0.0),
+            Point3::new(0.012, 0.0, 0.0),
+            Point3::new(0.012, 0.011, 0.0),
+        ];
+        let r = resample(&line, 0.005);
+        assert_eq!(r.first(), Some(&line[0]));
+        assert_eq!(r.last(), Some(&line[2]));
+        // 23 mm of line: points at 0, 5, 10, 15, 20 mm and the end
+        assert_eq!(r.len(), 6, "{r:?}");
+        assert!((r[1] - Point3::new(0.005, 0.0, 0.0)).norm() < 1e-12);
+        assert!((r[3] - Point3::new(0.012, 0.003, 0.0)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn clicks_reconstruct_the_wound_within_their_noise() {
+        let rig = StereoRig::report_default();
+        let line: Vec<Point3<f64>> = (0..8)
+            .map(|k| {
+                Point3::new(
+                    -0.035 + 0.01 * k as f64,
+                    0.002 * (k as f64 * 0.5).sin(),
+                    0.01,
+                )
+            })
+            .collect();
+        let up = Vector3::z();
+        let truth = to_camera(&rig.left_camera_in_world, &line);
+        let exact = Clicks {
+            sigma_px: 0.0,
+            ..Clicks::lab_default(1)
+        };
+        let w = clicked_wound(&rig, &line, &up, &rig.calibration, &exact).expect("clicks");
+        // exact clicks with the true calibration: the wound's own points (float32 pixels)
+        assert!(
+            (w.path[0] - truth[0]).norm() < 2e-5
+                && (w.path.last().unwrap() - truth[7]).norm() < 2e-5
+        );
+        let n_true = rig.left_camera_in_world.inverse() * up;
+        assert!(w.surface_normal.angle(&n_true) < 1e-3);
+        // 2 px clicks: off by a fraction of a millimetre, never exactly on the truth
+        let noisy = clicked_wound(&rig, &line, &up, &rig.calibration, &Clicks::lab_default(1))
+            .expect("clicks");
+        let first_err = (noisy.path[0] - truth[0]).norm();
+        assert!(first_err > 1e-6 && first_err < 1.5e-3, "{first_err}");
+        assert!(noisy.surface_normal.angle(&n_true) < 3f64.to_radians());
+        assert!(clicked_wound(&rig, &line[..1], &up, &rig.calibration, &exact).is_err());
+    }
+}
