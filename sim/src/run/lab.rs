@@ -312,8 +312,9 @@ mod tests {
             &serde_json::to_value(TaskConfig::default()).unwrap(),
             &mut out,
         );
-        let paths: Vec<&str> = out.iter().map(|(p, _)| p.as_str()).collect();
-        assert_eq!(paths, ["config.speeds.free", "config.perception.retries"]);
+        let mut paths: Vec<&str> = out.iter().map(|(p, _)| p.as_str()).collect();
+        paths.sort_unstable();
+        assert_eq!(paths, ["config.perception.retries", "config.speeds.free"]);
         assert_eq!(
             documented("config.speeds.free").map(|h| h.kind),
             Some(Kind::Choice)

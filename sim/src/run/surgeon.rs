@@ -68,12 +68,15 @@ fn resample(line: &[Point3<f64>], spacing: f64) -> Vec<Point3<f64>> {
         carried = len - (s - spacing);
     }
     if let Some(last) = line.last() {
-        if out
-            .last()
-            .is_none_or(|p| (p - last).norm() > 0.25 * spacing)
+        // the end is clicked too: it replaces a click just short of it
+        if out.len() > 1
+            && out
+                .last()
+                .is_some_and(|p| (p - last).norm() < 0.25 * spacing)
         {
-            out.push(*last);
+            out.pop();
         }
+        out.push(*last);
     }
     out
 }
