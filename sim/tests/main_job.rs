@@ -15,6 +15,9 @@ fn exact(arms: ArmBackend) -> RunOptions {
         arms,
         kinematic_error: (0.0, 0.0),
         registration_error: (0.0, 0.0),
+        // no registration error exists only in the old lab: the lab's own registration and
+        // calibration are estimated (what they cost is measured, BENCHMARKS.md)
+        ideal_camera: true,
         ..RunOptions::default()
     }
 }

@@ -207,8 +207,8 @@ fn convergence(rig: &StereoRig) -> Point3<f64> {
 }
 
 /// Where the operator holds the board for view `k`: around the cameras' common target, facing
-/// the cameras within ±25°, its `x` along the rig's baseline within ±15°, ±30 mm across the
-/// view and ±40 mm along it.
+/// the cameras within ±25°, its `x` along the rig's baseline within ±15°, ±20 mm / ±15 mm across
+/// the view and 6 ± 2 cm towards the cameras (clear of the table).
 fn board_pose(rig: &StereoRig, board: &Checkerboard, noise: &mut SeededNoise) -> Isometry3<f64> {
     let target = convergence(rig);
     let l = rig.camera_in_world(Side::Left);
@@ -226,7 +226,9 @@ fn board_pose(rig: &StereoRig, board: &Checkerboard, noise: &mut SeededNoise) ->
         noise.uniform(15f64.to_radians()),
     ));
     let rotation = facing * tilt;
-    let shift = x * noise.uniform(0.03) + y * noise.uniform(0.02) + z * noise.uniform(0.04);
+    // held 6 cm in front of the target (clear of the table the cameras look down on)
+    let shift =
+        x * noise.uniform(0.02) + y * noise.uniform(0.015) + z * (0.06 + noise.uniform(0.02));
     let centre = target + shift;
     // place the board's centre (not its first corner) there
     let origin = centre - rotation * board.centre().coords;
@@ -260,7 +262,9 @@ fn find_corners(
     let gray = image_to_gray(img)?;
     let size = Size::new(board.inner.0 as i32, board.inner.1 as i32);
     let mut corners: Vector<Point2f> = Vector::new();
-    let flags = calib3d::CALIB_CB_ADAPTIVE_THRESH | calib3d::CALIB_CB_NORMALIZE_IMAGE;
+    let flags = calib3d::CALIB_CB_ADAPTIVE_THRESH
+        | calib3d::CALIB_CB_NORMALIZE_IMAGE
+        | calib3d::CALIB_CB_FAST_CHECK;
     let found = calib3d::find_chessboard_corners(&gray, size, &mut corners, flags)
         .map_err(cv("findChessboardCorners"))?;
     if !found || corners.len() != board.inner.0 * board.inner.1 {

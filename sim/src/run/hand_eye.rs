@@ -142,6 +142,36 @@ pub fn rigid_fit(a: &[Point3<f64>], b: &[Point3<f64>]) -> Option<(Isometry3<f64>
     Some((iso, (ss / n).sqrt()))
 }
 
+/// [`rigid_fit`] that drops, one at a time while more than `keep` pairs are left, a pair whose
+/// residual is over three times the median and over 0.3 mm (a bead half hidden by the needle or
+/// the other jaw: its centroid is off), as a lab drops a bad pose.
+pub fn robust_fit(
+    a: &mut Vec<Point3<f64>>,
+    b: &mut Vec<Point3<f64>>,
+    keep: usize,
+) -> Option<(Isometry3<f64>, f64)> {
+    loop {
+        let (fit, rms) = rigid_fit(a, b)?;
+        if a.len() <= keep.max(3) {
+            return Some((fit, rms));
+        }
+        let res: Vec<f64> = a
+            .iter()
+            .zip(b.iter())
+            .map(|(p, q)| (fit * p - q).norm())
+            .collect();
+        let mut sorted = res.clone();
+        sorted.sort_by(f64::total_cmp);
+        let median = sorted[sorted.len() / 2];
+        let (worst, &r) = res.iter().enumerate().max_by(|x, y| x.1.total_cmp(y.1))?;
+        if r <= (3.0 * median).max(0.3e-3) {
+            return Some((fit, rms));
+        }
+        a.remove(worst);
+        b.remove(worst);
+    }
+}
+
 /// The poses the arms visit: each a shift of the tool tip in its base frame and a turn about the
 /// tip in the tool frame, from the arm's start.
 #[derive(Debug, Clone, PartialEq)]
@@ -156,11 +186,14 @@ pub struct RegistrationPlan {
     pub settle: f64,
     /// Fewest poses at which an arm's bead must be seen.
     pub min_poses: usize,
+    /// Period of the streamed set points (the lab's control period), s.
+    pub period: f64,
 }
 
 impl RegistrationPlan {
     /// The corners of a 20 × 16 × 12 mm box around the start, each with a turn of 8° about one
-    /// of the tool's lateral axes; 20 mm/s, 0.3 s settle, at least 5 poses seen.
+    /// of the tool's lateral axes; 20 mm/s, 0.3 s settle, at least 5 poses seen; set points every
+    /// 10 ms.
     pub fn lab_default() -> Self {
         let a = 8f64.to_radians();
         let mut poses = Vec::new();
@@ -191,6 +224,7 @@ impl RegistrationPlan {
             angular_speed: 0.5,
             settle: 0.3,
             min_poses: 5,
+            period: 0.01,
         }
     }
 }
@@ -213,17 +247,16 @@ fn move_both(
     from: &[Isometry3<f64>; 2],
     goals: &[Isometry3<f64>; 2],
     plan: &RegistrationPlan,
-    period: f64,
     tick: &mut dyn FnMut(&mut [&mut dyn Manipulator<Error = HalError>; 2]) -> Result<(), RunError>,
 ) -> Result<(), RunError> {
     let mut duration: f64 = 0.1;
-    for i in 0..2 {
-        let d = (goals[i].translation.vector - from[i].translation.vector).norm();
-        let a = from[i].rotation.angle_to(&goals[i].rotation);
+    for (f, g) in from.iter().zip(goals) {
+        let d = (g.translation.vector - f.translation.vector).norm();
+        let a = f.rotation.angle_to(&g.rotation);
         duration = duration.max(d / plan.speed).max(a / plan.angular_speed);
     }
-    let steps = (duration / period).ceil() as usize;
-    let hold = (plan.settle / period).ceil() as usize;
+    let steps = (duration / plan.period).ceil() as usize;
+    let hold = (plan.settle / plan.period).ceil() as usize;
     for k in 1..=steps + hold {
         let s = (k as f64 / steps as f64).min(1.0);
         for (i, arm) in arms.iter_mut().enumerate() {
@@ -241,7 +274,7 @@ fn move_both(
 /// Runs the registration procedure (see the module docs) on both arms: `camera` must show the
 /// beads; `calibration` is the estimated stereo calibration; `marker_in_tip` is each bead in its
 /// arm's tool-tip frame (the tool's jaw offset × [`MARKER_IN_JAW`]); `tick` moves the lab on by
-/// one control period of `period` s. The arms end where they started.
+/// one period of `plan.period` s. The arms end where they started.
 ///
 /// # Errors
 /// [`RunError::Arm`] if an arm fails, [`RunError::Registration`] if a bead is seen at fewer than
@@ -252,7 +285,6 @@ pub fn register<C: StereoCamera>(
     calibration: &StereoCalibration,
     marker_in_tip: &[Isometry3<f64>; 2],
     plan: &RegistrationPlan,
-    period: f64,
     clock: &dyn mts_hal::Clock,
     tick: &mut dyn FnMut(&mut [&mut dyn Manipulator<Error = HalError>; 2]) -> Result<(), RunError>,
 ) -> Result<RegistrationEstimate, RunError> {
@@ -276,7 +308,7 @@ pub fn register<C: StereoCamera>(
             g.translation.vector += shift;
             g
         });
-        move_both(arms, &current, &goals, plan, period, tick)?;
+        move_both(arms, &current, &goals, plan, tick)?;
         current = goals;
         // a frame exposed after the arms came to rest (it arrives a latency later)
         let rest = clock.now() - Duration::from_secs_f64(plan.settle.min(0.1));
@@ -308,23 +340,24 @@ pub fn register<C: StereoCamera>(
             in_camera[i].push(p[0]);
         }
     }
-    move_both(arms, &current, &start, plan, period, tick)?;
+    move_both(arms, &current, &start, plan, tick)?;
     let mut out = RegistrationEstimate {
         left_camera_in_base: [Isometry3::identity(); 2],
         rms: [0.0; 2],
         poses_seen: [in_base[0].len(), in_base[1].len()],
     };
-    for i in 0..2 {
-        if in_base[i].len() < plan.min_poses {
+    for (i, (base, camera)) in in_base.iter_mut().zip(in_camera.iter_mut()).enumerate() {
+        if base.len() < plan.min_poses {
             return Err(RunError::Registration(format!(
                 "arm {i}'s bead seen at {} of {} poses ({} needed)",
-                in_base[i].len(),
+                base.len(),
                 plan.poses.len(),
                 plan.min_poses
             )));
         }
-        let (base_in_camera, rms) = rigid_fit(&in_base[i], &in_camera[i])
+        let (base_in_camera, rms) = robust_fit(base, camera, plan.min_poses)
             .ok_or_else(|| RunError::Registration(format!("arm {i}: degenerate bead positions")))?;
+        out.poses_seen[i] = base.len();
         out.left_camera_in_base[i] = base_in_camera.inverse();
         out.rms[i] = rms;
     }
@@ -355,6 +388,14 @@ mod tests {
             .collect();
         assert!(rigid_fit(&line, &line).is_none());
         assert!(rigid_fit(&a[..2], &b[..2]).is_none());
+        // one bad bead is dropped by the robust fit, none when all agree
+        let (mut a2, mut b2) = (a.clone(), b.clone());
+        b2[3].x += 0.004;
+        let (fit, rms) = robust_fit(&mut a2, &mut b2, 5).expect("fits");
+        assert_eq!(a2.len(), 7);
+        assert!(rms < 1e-9 && fit.rotation.angle_to(&t.rotation) < 1e-9);
+        let (mut a3, mut b3) = (a.clone(), b.clone());
+        assert!(robust_fit(&mut a3, &mut b3, 5).is_some() && a3.len() == 8);
     }
 
     #[test]

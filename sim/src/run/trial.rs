@@ -691,8 +691,10 @@ fn trial_inner(
                     &mut camera,
                     &estimate.calibration,
                     &marker_in_tip,
-                    &RegistrationPlan::lab_default(),
-                    period,
+                    &RegistrationPlan {
+                        period,
+                        ..RegistrationPlan::lab_default()
+                    },
                     &*dyn_clock,
                     &mut tick,
                 )?
@@ -709,12 +711,12 @@ fn trial_inner(
             .collect();
         lab_record.registration_rms = registration.rms;
         lab_record.registration_poses = registration.poses_seen;
-        for i in 0..2 {
+        for (i, out) in lab_record.registration_error_mm_deg.iter_mut().enumerate() {
             // the registration's error as the world sees it: where the task believes the
             // workspace centre (W's origin) is, against where it is, through each arm
             let believed_base = camera_in_world * registration.left_camera_in_base[i].inverse();
             let e = believed_base * bases[i].inverse();
-            lab_record.registration_error_mm_deg[i] = [
+            *out = [
                 (e * Point3::origin()).coords.norm() * 1e3,
                 e.rotation.angle().to_degrees(),
             ];

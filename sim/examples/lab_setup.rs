@@ -1,0 +1,37 @@
+//! The lab's set-up over seeds, against the world's truth: the stereo calibration's residuals,
+//! the camera-to-robot registration's true error at the workspace centre, the clicked wound's
+//! error. `cargo run --release -p mts-sim --example lab_setup -- [FIRST_SEED] [COUNT]`.
+
+use mts_sim::run::{audit_trial, ArmBackend, RunOptions};
+
+fn main() {
+    let mut args = std::env::args().skip(1);
+    let first: u64 = args.next().and_then(|s| s.parse().ok()).unwrap_or(1);
+    let count: usize = args.next().and_then(|s| s.parse().ok()).unwrap_or(5);
+    println!("seed  calib rms L/R/stereo px  reg rms R/L mm  reg error R/L mm, deg  wound mm  normal deg");
+    for k in 0..count {
+        let opts = RunOptions {
+            arms: ArmBackend::Kinematic,
+            seed: first + k as u64,
+            ..RunOptions::default()
+        };
+        match audit_trial(&opts, 0) {
+            Ok((_, r)) => println!(
+                "{:4}  {:.3}/{:.3}/{:.3}  {:.3}/{:.3}  {:.2}, {:.2} / {:.2}, {:.2}  {:.2}  {:.2}",
+                opts.seed,
+                r.calibration_rms_px[0],
+                r.calibration_rms_px[1],
+                r.calibration_rms_px[2],
+                r.registration_rms[0] * 1e3,
+                r.registration_rms[1] * 1e3,
+                r.registration_error_mm_deg[0][0],
+                r.registration_error_mm_deg[0][1],
+                r.registration_error_mm_deg[1][0],
+                r.registration_error_mm_deg[1][1],
+                r.wound_error_mm,
+                r.surface_normal_error_deg
+            ),
+            Err(e) => println!("{:4}  set-up failed: {e}", opts.seed),
+        }
+    }
+}
