@@ -49,8 +49,8 @@
 //! | `config.belief.kinematic` | choice | the accuracy the lab states for its arms: **here the run's kinematic error level** (the σ the world draws from, not the draw); a lab takes it from its own measurement of the arms (Table 7.1) |
 //! | `config.belief.drift` | choice | a tuning of the belief, by arm backend ([`trial::default_belief_drift`]) |
 //!
-//! Known leak outside this list while issue 13 step 3 is open: the jaw "contact sensor"
-//! ([`jaw_sensor`]) reports the world's grasp state through the arms' jaw angle.
+//! The jaws' angles come from the PSM plant's contact physics (`crate::plant`): the world says
+//! where the wire is, the plant's jaw stops on it.
 //!
 //! [`run_trials`] repeats trials over seeds (and over both cores), [`report`] turns the results
 //! into a table laid out like Tables 7.3/7.4 with the report's figures beside ours, JSON and SVG.
@@ -76,8 +76,8 @@ pub mod calibration;
 pub mod cli;
 pub mod driver;
 pub mod hand_eye;
-pub mod jaw_sensor;
 pub mod lab;
+pub mod paths_svg;
 pub mod report;
 pub mod surgeon;
 pub mod trial;
