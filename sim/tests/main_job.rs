@@ -15,6 +15,11 @@ use mts_sim::world::ThrowOutcome;
 fn exact(arms: ArmBackend) -> RunOptions {
     RunOptions {
         arms,
+        kinematic_error: (0.0, 0.0),
+        registration_error: (0.0, 0.0),
+        // no registration error exists only in the old lab: the lab's own registration and
+        // calibration are estimated (what they cost is measured, BENCHMARKS.md)
+        ideal_camera: true,
         ..RunOptions::default()
     }
     .with_errors(ErrorProfile::None)
