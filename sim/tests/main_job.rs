@@ -36,6 +36,14 @@ fn assert_four_throws(arms: ArmBackend) {
     assert!(t.success && t.throws_completed == 4);
     // the thread went through every throw and the report's time budget is met
     assert!(t.sim_time > 0.0 && t.sim_time < 383.0, "{}", t.sim_time);
+    // the table gives every rate with its Wilson 95 % interval (1 of 1 trial: [20.7, 100.0])
+    let table = mts_sim::run::report::table(&exact(arms), std::slice::from_ref(&t));
+    let line = table
+        .lines()
+        .find(|l| l.starts_with("four-throw success"))
+        .unwrap_or_default();
+    assert!(line.contains("100.0 % [20.7, 100.0]"), "{line}");
+    assert!(line.contains("50.0 % [26.8, 73.2]"), "{line}");
 }
 
 #[test]

@@ -15,6 +15,30 @@ pub const REPORT_SINGLE_THROW_SUCCESS: f64 = 0.863;
 pub const REPORT_FOUR_THROW_TIME: f64 = 383.0;
 /// Report: average one-throw time, s (Table 7.4).
 pub const REPORT_ONE_THROW_TIME: f64 = 112.33;
+/// Report: four-throw successes and trials of Table 7.3 (7 of 14).
+pub const REPORT_FOUR_THROW_COUNTS: (usize, usize) = (7, 14);
+/// Report: throws completed and attempted of Table 7.3 (44 of 51: the 86.3 %).
+pub const REPORT_SINGLE_THROW_COUNTS: (usize, usize) = (44, 51);
+
+/// The normal quantile of a two-sided 95 % interval.
+const Z95: f64 = 1.959_963_984_540_054;
+
+/// The Wilson score 95 % interval `[lo, hi]` of a rate of `successes` in `trials` (`None` for no
+/// trials, or more successes than trials). Unlike the normal approximation it stays inside
+/// [0, 1] and is honest at 0 % and 100 % (0 of 10: [0, 27.8 %]).
+pub fn wilson_interval(successes: usize, trials: usize) -> Option<[f64; 2]> {
+    if trials == 0 || successes > trials {
+        return None;
+    }
+    let n = trials as f64;
+    let p = successes as f64 / n;
+    let z2 = Z95 * Z95;
+    let denom = 1.0 + z2 / n;
+    let centre = (p + z2 / (2.0 * n)) / denom;
+    let half = Z95 / denom * (p * (1.0 - p) / n + z2 / (4.0 * n * n)).sqrt();
+    Some([(centre - half).max(0.0), (centre + half).min(1.0)])
+}
+
 /// JIGSAWS operators of Table 7.4: (name, one-throw s, four-throw s).
 pub const JIGSAWS: [(&str, f64, f64); 3] = [
     ("Expert", 19.03, 87.02),
@@ -29,11 +53,15 @@ pub struct Summary {
     pub trials: usize,
     /// Fraction of trials with all four throws completed.
     pub four_throw_success: f64,
+    /// Wilson 95 % interval of `four_throw_success`.
+    pub four_throw_interval: Option<[f64; 2]>,
     /// Completed throws / attempted throws. A throw counts as completed when the world judged it
     /// and every earlier throw of its trial a success (`TrialResult::throws_completed`): a
     /// throw that tore the tissue unnoticed makes the later ones of its trial count as failed
     /// too (conservative).
     pub single_throw_success: f64,
+    /// Wilson 95 % interval of `single_throw_success` (over the attempted throws).
+    pub single_throw_interval: Option<[f64; 2]>,
     /// Mean throws completed.
     pub mean_throws_completed: f64,
     /// Mean simulated task time of successful trials, s.
@@ -76,11 +104,13 @@ impl Summary {
         Self {
             trials: results.len(),
             four_throw_success: ok.len() as f64 / n,
+            four_throw_interval: wilson_interval(ok.len(), results.len()),
             single_throw_success: if attempted > 0 {
                 completed as f64 / attempted as f64
             } else {
                 0.0
             },
+            single_throw_interval: wilson_interval(completed, attempted),
             mean_throws_completed: completed as f64 / n,
             mean_success_time: mean(&ok.iter().map(|r| r.sim_time).collect::<Vec<_>>()),
             mean_throw_time: mean(&throw_times),
@@ -104,21 +134,34 @@ pub fn table(opts: &RunOptions, results: &[TrialResult]) -> String {
         opts.perception,
         opts.planner
     );
-    let _ = writeln!(out, "\nTable 7.3 (ours): per trial");
     let _ = writeln!(
         out,
-        "{:>5}  {:>8}  {:>17}  {:>6}  {:>8}  {:>6}  {:>9}  {:>7}",
-        "trial", "4-throw", "throws done(att.)", "mode", "trans x", "pitch", "time (s)", "wall s"
+        "\nTable 7.3 (ours): per trial (mode: the world's class of the first failure, by what \
+         physically happened; FSM mode: the state machine's own)"
+    );
+    let _ = writeln!(
+        out,
+        "{:>5}  {:>8}  {:>17}  {:>6}  {:>8}  {:>8}  {:>6}  {:>9}  {:>7}",
+        "trial",
+        "4-throw",
+        "throws done(att.)",
+        "mode",
+        "FSM mode",
+        "trans x",
+        "pitch",
+        "time (s)",
+        "wall s"
     );
     for r in results {
         let _ = writeln!(
             out,
-            "{:>5}  {:>8}  {:>11} ({})  {:>6}  {:>5.0} mm  {:>3.0} mm  {:>9}  {:>7.1}",
+            "{:>5}  {:>8}  {:>11} ({})  {:>6}  {:>8}  {:>5.0} mm  {:>3.0} mm  {:>9}  {:>7.1}",
             r.trial + 1,
             if r.success { "Success" } else { "Failure" },
             r.throws_completed,
             r.throws_attempted,
             r.failure_mode.as_deref().unwrap_or("-"),
+            r.fsm_failure_mode.as_deref().unwrap_or("-"),
             r.translation * 1e3,
             opts.pitch * 1e3,
             if r.success {
@@ -130,24 +173,34 @@ pub fn table(opts: &RunOptions, results: &[TrialResult]) -> String {
         );
     }
     let pct = |v: f64| format!("{:.1} %", 100.0 * v);
-    let _ = writeln!(out, "\n{:<34} {:>12} {:>12}", "", "ours", "report");
+    // a rate with its Wilson 95 % interval, e.g. "98.0 % [93.0, 99.4]"
+    let rate = |v: f64, ci: Option<[f64; 2]>| match ci {
+        Some([lo, hi]) => format!("{} [{:.1}, {:.1}]", pct(v), 100.0 * lo, 100.0 * hi),
+        None => pct(v),
+    };
+    let report_rate = |(k, n): (usize, usize)| rate(k as f64 / n as f64, wilson_interval(k, n));
     let _ = writeln!(
         out,
-        "{:<34} {:>12} {:>12}",
+        "\n{:<34} {:>22} {:>22}",
+        "(rates: Wilson 95 % intervals)", "ours", "report"
+    );
+    let _ = writeln!(
+        out,
+        "{:<34} {:>22} {:>22}",
         "four-throw success",
-        pct(s.four_throw_success),
-        pct(REPORT_FOUR_THROW_SUCCESS)
+        rate(s.four_throw_success, s.four_throw_interval),
+        report_rate(REPORT_FOUR_THROW_COUNTS)
     );
     let _ = writeln!(
         out,
-        "{:<34} {:>12} {:>12}",
+        "{:<34} {:>22} {:>22}",
         "single-throw success",
-        pct(s.single_throw_success),
-        pct(REPORT_SINGLE_THROW_SUCCESS)
+        rate(s.single_throw_success, s.single_throw_interval),
+        report_rate(REPORT_SINGLE_THROW_COUNTS)
     );
     let _ = writeln!(
         out,
-        "{:<34} {:>12.2} {:>12}",
+        "{:<34} {:>22.2} {:>22}",
         "mean throws completed", s.mean_throws_completed, "3.14"
     );
     let modes: Vec<String> = s
@@ -157,7 +210,7 @@ pub fn table(opts: &RunOptions, results: &[TrialResult]) -> String {
         .collect();
     let _ = writeln!(
         out,
-        "{:<34} {:>12} {:>12}",
+        "{:<34} {:>22} {:>22}",
         "first failures",
         if modes.is_empty() {
             "-".into()
@@ -296,4 +349,46 @@ pub fn write_outputs(
     std::fs::write(dir.join("report.json"), json)?;
     std::fs::write(dir.join("paths.svg"), svg_paths(results))?;
     Ok(text)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wilson_intervals_match_newcombe_1998() {
+        // Newcombe, "Two-sided confidence intervals for the single proportion", Stat. Med. 17
+        // (1998), Table I, method 3 (Wilson score, no continuity correction)
+        for (k, n, lo, hi) in [
+            (81, 263, 0.2553, 0.3662),
+            (15, 148, 0.0624, 0.1605),
+            (0, 20, 0.0, 0.1611),
+            (1, 29, 0.0061, 0.1718),
+        ] {
+            let [l, h] = wilson_interval(k, n).unwrap();
+            assert!(
+                (l - lo).abs() < 5e-5 && (h - hi).abs() < 5e-5,
+                "{k}/{n}: [{l:.5}, {h:.5}], expected [{lo}, {hi}]"
+            );
+        }
+        // symmetric about ½ for k and n − k
+        let [l, h] = wilson_interval(5, 10).unwrap();
+        assert!((l + h - 1.0).abs() < 1e-12 && (l - 0.2366).abs() < 5e-5);
+        // all successes: the upper end is 1, the lower one is not
+        let [l, h] = wilson_interval(10, 10).unwrap();
+        assert!(h == 1.0 && (l - 0.7225).abs() < 5e-5, "[{l}, {h}]");
+        assert_eq!(wilson_interval(0, 0), None);
+        assert_eq!(wilson_interval(3, 2), None);
+    }
+
+    #[test]
+    fn the_reports_own_rates_carry_wide_intervals() {
+        // 7 of 14 four-throw successes and 44 of 51 throws (Table 7.3)
+        let [l, h] = wilson_interval(7, 14).unwrap();
+        assert!((l - 0.2680).abs() < 5e-5 && (h - 0.7320).abs() < 5e-5);
+        let (k, n) = REPORT_SINGLE_THROW_COUNTS;
+        assert!((k as f64 / n as f64 - REPORT_SINGLE_THROW_SUCCESS).abs() < 5e-4);
+        let (k, n) = REPORT_FOUR_THROW_COUNTS;
+        assert!((k as f64 / n as f64 - REPORT_FOUR_THROW_SUCCESS).abs() < 1e-12);
+    }
 }

@@ -281,8 +281,12 @@ pub struct TrialResult {
     pub throws_completed: usize,
     /// Throws attempted.
     pub throws_attempted: usize,
-    /// The failure mode of the first failed throw ("N.I.", "G.P.", "H.O.", ...).
+    /// The failure mode of the first failed throw ("N.I.", "G.P.", "H.O."), as the world judges
+    /// it by what physically happened ([`world::judge`]).
     pub failure_mode: Option<String>,
+    /// The state machine's own view of its first failure ("N.I.", "G.P.", "H.O.", ...).
+    #[serde(default)]
+    pub fsm_failure_mode: Option<String>,
     /// The state machine's own report.
     pub task: RunReport,
     /// The world's records of each throw (ground truth).
@@ -691,13 +695,26 @@ pub fn run_trial_observed(
         .count()
         .min(report.throws_completed);
     let success = completed >= report.throws_planned && report.throws_planned > 0;
+    // the state machine's view of its first failure, and the world's by what physically
+    // happened (world::judge); the world's is the trial's
+    let fsm_failure_mode = report
+        .throws
+        .iter()
+        .find_map(|t| t.failure_mode.map(|m| m.label().to_string()));
     let failure_mode = if success {
         None
+    } else if report.throws_planned == 0 {
+        fsm_failure_mode.clone()
     } else {
-        report
-            .throws
-            .iter()
-            .find_map(|t| t.failure_mode.map(|m| m.label().to_string()))
+        let physical = world::judge::classify(
+            report.throws_planned,
+            world.throws(),
+            &outcomes,
+            world.events(),
+        );
+        physical
+            .map(|(_, class)| class.label().to_string())
+            .or_else(|| fsm_failure_mode.clone())
             .or_else(|| Some("N.I.".to_string()))
     };
     Ok(TrialResult {
@@ -708,6 +725,7 @@ pub fn run_trial_observed(
         throws_completed: completed,
         throws_attempted: report.throws_attempted,
         failure_mode,
+        fsm_failure_mode,
         sim_time: report.total_time,
         task: report,
         world_throws: world.throws().to_vec(),

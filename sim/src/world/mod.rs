@@ -50,6 +50,7 @@
 
 pub mod grasp;
 pub mod insertion;
+pub mod judge;
 pub mod noise;
 pub mod pickup;
 pub mod registration;
@@ -61,6 +62,7 @@ pub use insertion::{
     InsertionConfig, SurfacePoint, ThreadAtThrow, ThrowCriteria, ThrowFailure, ThrowOutcome,
     ThrowRecord, ThrowTarget,
 };
+pub use judge::PhysicalFailure;
 pub use noise::{PoseNoise, SeededNoise};
 pub use registration::Registration;
 pub use thread::{helical_loop_length, ThreadConfig};
