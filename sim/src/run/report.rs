@@ -37,7 +37,14 @@ pub fn wilson_interval(successes: usize, trials: usize) -> Option<[f64; 2]> {
     let denom = 1.0 + z2 / n;
     let centre = (p + z2 / (2.0 * n)) / denom;
     let half = Z95 / denom * (p * (1.0 - p) / n + z2 / (4.0 * n * n)).sqrt();
-    Some([(centre - half).max(0.0), (centre + half).min(1.0)])
+    // the ends are exact at 0 % and 100 % (rounding would leave 1 − 1e-16)
+    let lo = if successes == 0 { 0.0 } else { centre - half };
+    let hi = if successes == trials {
+        1.0
+    } else {
+        centre + half
+    };
+    Some([lo.max(0.0), hi.min(1.0)])
 }
 
 /// JIGSAWS operators of Table 7.4: (name, one-throw s, four-throw s).
