@@ -3,10 +3,12 @@
 //! Against the simulated boards (in another terminal):
 //! ```text
 //! mts-sim boards --arm PSM1 --listen per-board        # boards 6 and 7 at 127.0.0.106/107
-//! cargo run -p dvrk-driver --example circle -- --config dvrk-driver/config/psm1-sim.json
+//! cargo run -p dvrk-driver --example circle -- --system dvrk-driver/config/dvrk/jhu-dVRK/system-PSM1.json
 //! ```
-//! Options: `--config FILE` (our JSON; default the shipped PSM1 config, boards 6 and 7),
-//! `--saw FILE` (a sawRobotIO1394 JSON instead), `--udp BASE_IP` (default 127.0.0.100),
+//! Options: `--system FILE` and `--arm NAME` (a dVRK system or console file and the arm in it;
+//! default the repo's copy of the real `system-PSM1.json`, arm PSM1, boards 6 and 7), `--io
+//! FILE` (a sawRobotIO1394 IO file alone, JSON or XML), `--config FILE` (our own JSON of
+//! `ArmConfig`), `--share DIR` (the dVRK `share/` folder), `--udp BASE_IP` (default 127.0.0.100),
 //! `--port N` (1394), `--lockstep` (when the boards run `--clock lockstep`), `--radius M`
 //! (0.01), `--speed M_PER_S` (0.02), `--turns N` (2).
 
@@ -18,8 +20,11 @@ use nalgebra::{Isometry3, Vector3};
 use std::time::{Duration, Instant};
 
 struct Args {
-    config: String,
-    saw: Option<String>,
+    system: String,
+    arm: String,
+    io: Option<String>,
+    config: Option<String>,
+    share: Vec<std::path::PathBuf>,
     udp: std::net::Ipv4Addr,
     port: u16,
     lockstep: bool,
@@ -30,8 +35,11 @@ struct Args {
 
 fn parse() -> Result<Args, String> {
     let mut a = Args {
-        config: concat!(env!("CARGO_MANIFEST_DIR"), "/config/psm1-sim.json").into(),
-        saw: None,
+        system: concat!(env!("CARGO_MANIFEST_DIR"), "/config/dvrk/jhu-dVRK/system-PSM1.json").into(),
+        arm: "PSM1".into(),
+        io: None,
+        config: None,
+        share: Vec::new(),
         udp: std::net::Ipv4Addr::new(127, 0, 0, 100),
         port: 1394,
         lockstep: false,
@@ -43,8 +51,11 @@ fn parse() -> Result<Args, String> {
     while let Some(k) = it.next() {
         let mut val = |name: &str| it.next().ok_or(format!("{name} needs a value"));
         match k.as_str() {
-            "--config" => a.config = val("--config")?,
-            "--saw" => a.saw = Some(val("--saw")?),
+            "--system" => a.system = val("--system")?,
+            "--arm" => a.arm = val("--arm")?,
+            "--io" => a.io = Some(val("--io")?),
+            "--config" => a.config = Some(val("--config")?),
+            "--share" => a.share.push(val("--share")?.into()),
             "--udp" => a.udp = val("--udp")?.parse().map_err(|e| format!("--udp: {e}"))?,
             "--port" => a.port = val("--port")?.parse().map_err(|e| format!("--port: {e}"))?,
             "--lockstep" => a.lockstep = true,
@@ -52,7 +63,7 @@ fn parse() -> Result<Args, String> {
             "--speed" => a.speed = val("--speed")?.parse().map_err(|e| format!("--speed: {e}"))?,
             "--turns" => a.turns = val("--turns")?.parse().map_err(|e| format!("--turns: {e}"))?,
             "-h" | "--help" => {
-                return Err("usage: circle [--config FILE | --saw FILE] [--udp IP] [--port N] [--lockstep] [--radius M] [--speed M/S] [--turns N]".into())
+                return Err("usage: circle [--system FILE [--arm NAME] | --io FILE | --config FILE] [--share DIR] [--udp IP] [--port N] [--lockstep] [--radius M] [--speed M/S] [--turns N]".into())
             }
             other => return Err(format!("unknown argument {other:?}")),
         }
@@ -62,10 +73,14 @@ fn parse() -> Result<Args, String> {
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args = parse()?;
-    let cfg = match &args.saw {
-        Some(f) => ArmConfig::from_saw_robot_io_file(f, None)?,
-        None => ArmConfig::from_file(&args.config)?,
+    let cfg = match (&args.config, &args.io) {
+        (Some(f), _) => ArmConfig::from_file(f)?,
+        (None, Some(f)) => ArmConfig::from_io_file(f, None)?,
+        (None, None) => ArmConfig::from_system_file(&args.system, &args.arm, &args.share, None)?,
     };
+    for s in &cfg.sources {
+        println!("  {:9} {}{}", s.what, s.from, if s.fallback { " (fallback)" } else { "" });
+    }
     println!(
         "{}: boards {:?} at {}+id:{}",
         cfg.name,

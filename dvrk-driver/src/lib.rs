@@ -7,6 +7,8 @@
 //!   Usable by a host and by a (simulated) board alike.
 //! - [`transport`]: one `Transport` trait (UDP, raw Ethernet, CAN FD, in-memory), wrappers
 //!   (fault injection, pcap, tracing) and the request/response matcher `Port`.
+//! - [`config`]: the dVRK's own configuration files (IO JSON v6 and XML v4/v5, arm, kinematic,
+//!   tool, PID, system and console files), read into one model.
 //! - [`board`]: discovery, register access, power/amp/watchdog, and the allocation-free
 //!   real-time cycle (`board::rt::RtController`) over the three protocols.
 //!
@@ -20,5 +22,6 @@
 //! ```
 pub mod arm;
 pub mod board;
+pub mod config;
 pub mod transport;
 pub mod wire;

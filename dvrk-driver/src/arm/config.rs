@@ -1,28 +1,28 @@
-//! IO and control configuration of one arm, in SI units, read from JSON.
+//! IO and control configuration of one arm, in SI units.
 //!
-//! Two formats:
-//! - our own [`ArmConfig`] (serde, SI: rad, m, A, V, s), e.g. `dvrk-driver/config/psm1-sim.json`,
-//!   read with [`ArmConfig::from_file`];
-//! - the dVRK's `sawRobotIO1394` JSON (the lab's existing files), read with
-//!   [`ArmConfig::from_saw_robot_io_file`], which maps its `robots[].actuators[]` entries (drive
-//!   `amps-to-bits`, `bits-to-feedback-amps`, `nm-to-amps`, `maximum-current`; encoder
-//!   `bits-to-position`; pot `bits-to-voltage`, `voltage-to-position`; potentiometer
-//!   `tolerances`; optional `coupling`) onto an [`ArmConfig`] and fills what that format does not
-//!   hold (joint limits, PID gains, trajectory limits) with the PSM defaults.
+//! An [`ArmConfig`] is built from the dVRK's own files, as a lab has them
+//! ([`ArmConfig::from_system_file`], [`ArmConfig::from_io_file`], [`ArmConfig::from_dvrk`]; the
+//! readers are in [`crate::config`]), or read from our own serde JSON of this type
+//! ([`ArmConfig::from_file`]). [`ArmConfig::psm_default`] is the real PSM1 s/n 28007 (its
+//! dVRK 2.4 IO file, the sawIntuitiveResearchKit 2.4.0 kinematic, Large Needle Driver and PID
+//! files, all built in) on the boards asked for. [`ArmConfig::sources`] names every file a
+//! configuration came from, and which were fallbacks.
 //!
-//! Every error names the file and the field (`actuators[3].encoder.scale`).
+//! Every error names the file and the field (`actuators[3].encoder.scale`, or for the dVRK's
+//! files the path in that file, `robots[0].actuators[3].drive`).
 //!
 //! ```
 //! use dvrk_driver::arm::config::ArmConfig;
-//! let cfg = ArmConfig::psm_default("PSM1", 0, 1);
+//! let cfg = ArmConfig::psm_default("PSM1", 6, 7);
 //! cfg.validate("built-in").unwrap();
 //! assert_eq!(cfg.actuators.len(), 7);
+//! assert_eq!(cfg.serial_number.as_deref(), Some("28007"));
 //! let text = serde_json::to_string(&cfg).unwrap();
 //! let back = ArmConfig::from_json_str(&text, "inline").unwrap();
 //! assert_eq!(back, cfg);
 //! ```
 
-use super::kinematics::{LinkKind, PsmKinematics, PSM_JOINTS};
+use super::kinematics::{LinkKind, PsmKinematics};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -64,6 +64,31 @@ pub enum ConfigError {
         /// What is wrong.
         reason: String,
     },
+    /// A dVRK configuration file (IO, arm, kinematic, tool, PID, system, console).
+    #[error(transparent)]
+    File(#[from] crate::config::FileError),
+}
+
+/// One file an [`ArmConfig`] was built from.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ConfigSource {
+    /// What it gave: `IO`, `arm`, `kinematic`, `tool`, `PID`, `system`.
+    pub what: String,
+    /// The file (or the built-in copy, named).
+    pub from: String,
+    /// Whether it is a built-in fallback, used because no file was given.
+    pub fallback: bool,
+}
+
+impl ConfigSource {
+    /// A file given by the user.
+    pub fn file(what: &str, from: &str) -> Self {
+        Self {
+            what: what.into(),
+            from: from.into(),
+            fallback: false,
+        }
+    }
 }
 
 /// `y = offset + scale · x`.
@@ -141,7 +166,8 @@ pub struct ActuatorConfig {
     pub pot_bits_to_volts: Linear,
     /// Pot V → rad or m.
     pub pot_volts_to_position: Linear,
-    /// Largest |pot − encoder| tolerated after biasing, rad or m.
+    /// Largest |pot − encoder| tolerated after biasing, rad or m; 0 disables the check (as the
+    /// dVRK's tolerance `distance` 0).
     pub pot_tolerance: f64,
     /// How long the pot/encoder mismatch may last before a fault, s.
     pub pot_latency: f64,
@@ -186,8 +212,11 @@ pub struct PidGains {
     pub velocity_filter: f64,
 }
 
+/// Weight of the newest velocity sample when a configuration does not say.
+pub const DEFAULT_VELOCITY_FILTER: f64 = 0.3;
+
 fn default_velocity_filter() -> f64 {
-    0.3
+    DEFAULT_VELOCITY_FILTER
 }
 
 /// Timing of the IO loop and of the power/homing sequences, s.
@@ -258,6 +287,12 @@ pub struct ArmConfig {
     pub timing: TimingConfig,
     /// Safety checks.
     pub safety: SafetyConfig,
+    /// Serial number of the arm (from its IO file).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub serial_number: Option<String>,
+    /// The files this configuration was built from (empty for our own JSON format).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub sources: Vec<ConfigSource>,
 }
 
 const DEG: f64 = std::f64::consts::PI / 180.0;
@@ -309,194 +344,32 @@ pub fn psm_coupling() -> Vec<Vec<f64>> {
 }
 
 impl ArmConfig {
-    /// A PSM on two QLA boards (`board_a`: actuators 1–4, `board_b`: 5–7) with the values of
-    /// `dvrk-protocol.md` §4 (PSM1 s/n 28007, converted to SI) and §5 (limits, coupling), and
-    /// PID gains tuned for the simulated PSM plant.
+    /// The real PSM1 s/n 28007 on two QLA boards (`board_a`: actuators 1–4, `board_b`: 5–7):
+    /// its dVRK 2.4 IO file and the sawIntuitiveResearchKit 2.4.0 kinematic, Large Needle Driver
+    /// 400006 and PID files, built into this crate (`dvrk-driver/config/dvrk/`), with the board
+    /// ids 6 and 7 of the file replaced by `board_a` and `board_b`.
     pub fn psm_default(name: &str, board_a: u8, board_b: u8) -> Self {
-        let nominal_pot = Linear {
-            scale: 4.5 / 65535.0,
-            offset: 0.0,
-        };
-        #[allow(clippy::too_many_arguments)]
-        let act = |board: u8,
-                   axis: u8,
-                   kind,
-                   enc: f64,
-                   dac: (f64, f64),
-                   adc: (f64, f64),
-                   e2c: f64,
-                   max: f64,
-                   pot: (f64, f64),
-                   tol: f64| ActuatorConfig {
-            board,
-            axis,
-            kind,
-            encoder: Linear {
-                scale: enc,
-                offset: 0.0,
-            },
-            dac: Linear {
-                scale: dac.0,
-                offset: dac.1,
-            },
-            adc: Linear {
-                scale: adc.0,
-                offset: adc.1,
-            },
-            effort_to_current: e2c,
-            max_current: max,
-            pot_bits_to_volts: nominal_pot,
-            pot_volts_to_position: Linear {
-                scale: pot.0,
-                offset: pot.1,
-            },
-            pot_tolerance: tol,
-            pot_latency: 0.01,
-        };
-        let r = LinkKind::Revolute;
-        let disk_enc = 7.68574e-3 * DEG;
-        let disk = |axis: u8, sign: f64, dac_off: f64, pot_scale: f64, pot_off: f64| {
-            act(
-                board_b,
-                axis,
-                r,
-                sign * disk_enc,
-                (sign * 5242.88, dac_off),
-                (sign * 1.90738e-4, -sign * dac_off * 1.90738e-4),
-                1.949705,
-                0.67,
-                (pot_scale * DEG, pot_off * DEG),
-                10.0 * DEG,
-            )
-        };
-        let actuators = vec![
-            act(
-                board_a,
-                0,
-                r,
-                -4.4248e-4 * DEG,
-                (-5242.88, 32886.0),
-                (-1.90738e-4, 6.2672),
-                0.404089,
-                1.34,
-                (-43.75 * DEG, 99.18 * DEG),
-                5.0 * DEG,
-            ),
-            act(
-                board_a,
-                1,
-                r,
-                -4.4248e-4 * DEG,
-                (-5242.88, 32933.0),
-                (-1.90738e-4, 6.2592),
-                0.404089,
-                1.34,
-                (-28.69 * DEG, 65.13 * DEG),
-                5.0 * DEG,
-            ),
-            act(
-                board_a,
-                2,
-                LinkKind::Prismatic,
-                1.29629e-6,
-                (5242.88, 32872.0),
-                (1.90738e-4, -6.2467),
-                0.067828,
-                0.67,
-                (58.75e-3, -12.41e-3),
-                5e-3,
-            ),
-            disk(3, -1.0, 32830.0, -78.4, 176.0),
-            disk(0, 1.0, 32914.0, -79.3, 178.5),
-            disk(1, -1.0, 32860.0, -78.9, 177.2),
-            disk(2, 1.0, 32845.0, -78.6, 175.4),
-        ];
-        // the disk actuators: the 4th sits on board A axis 3, the rest on board B axes 0–2
-        let mut actuators = actuators;
-        actuators[3].board = board_a;
-        let k = PsmKinematics::large_needle_driver();
-        let names = [
-            "outer_yaw",
-            "outer_pitch",
-            "outer_insertion",
-            "outer_roll",
-            "outer_wrist_pitch",
-            "outer_wrist_yaw",
-            "jaw",
-        ];
-        let vmax = [
-            90.0 * DEG,
-            90.0 * DEG,
-            0.2,
-            1080.0 * DEG,
-            1080.0 * DEG,
-            1080.0 * DEG,
-            1080.0 * DEG,
-        ];
-        let amax = [
-            90.0 * DEG,
-            90.0 * DEG,
-            0.2,
-            1080.0 * DEG,
-            1080.0 * DEG,
-            1080.0 * DEG,
-            1080.0 * DEG,
-        ];
-        let mut joints = Vec::new();
-        for i in 0..7 {
-            let (kind, lower, upper) = if i < PSM_JOINTS {
-                (k.links[i].kind, k.links[i].lower, k.links[i].upper)
-            } else {
-                (LinkKind::Revolute, k.jaw_limits.0, k.jaw_limits.1)
-            };
-            joints.push(JointConfig {
-                name: names[i].into(),
-                kind,
-                lower,
-                upper,
-                max_velocity: vmax[i],
-                max_acceleration: amax[i],
-            });
+        use crate::config::build::{PSM1_28007_IO, PSM1_28007_IO_NAME};
+        // the built-in files are constant data, loaded by the tests of `crate::config`
+        let mut c = Self::from_io_str(PSM1_28007_IO, PSM1_28007_IO_NAME, None)
+            .expect("the built-in PSM1 28007 files are valid");
+        let map = |id: u8| if id == 6 { board_a } else { board_b };
+        for a in &mut c.actuators {
+            a.board = map(a.board);
         }
-        let pid = |kp: f64, ki: f64, kd: f64, il: f64| PidGains {
-            kp,
-            ki,
-            kd,
-            deadband: 0.0,
-            integral_limit: il,
-            feed_forward: 0.0,
-            velocity_filter: 0.3,
-        };
-        let pid = vec![
-            pid(60.0, 300.0, 3.0, 1.5),
-            pid(60.0, 300.0, 3.0, 1.5),
-            pid(1500.0, 8000.0, 60.0, 6.0),
-            pid(1.0, 10.0, 0.015, 0.1),
-            pid(1.0, 10.0, 0.015, 0.1),
-            pid(1.0, 10.0, 0.015, 0.1),
-            pid(0.8, 8.0, 0.012, 0.1),
-        ];
-        Self {
-            name: name.into(),
-            boards: vec![
-                BoardRef {
-                    id: board_a,
-                    kind: BoardType::Qla,
-                },
-                BoardRef {
-                    id: board_b,
-                    kind: BoardType::Qla,
-                },
-            ],
-            actuators,
-            coupling: psm_coupling(),
-            joints,
-            pid,
-            kinematics: k,
-            homing_goal: None,
-            timing: TimingConfig::default(),
-            safety: SafetyConfig::default(),
+        for b in &mut c.boards {
+            b.id = map(b.id);
         }
+        if board_a == board_b {
+            c.boards.truncate(1);
+        }
+        c.name = name.into();
+        if (board_a, board_b) != (6, 7) {
+            if let Some(s) = c.sources.first_mut() {
+                s.from = format!("{} (boards 6, 7 as {board_a}, {board_b})", s.from);
+            }
+        }
+        c
     }
 
     /// The PSM of [`ArmConfig::psm_default`] on one DQLA board (`board`): actuators 1–4 on axes
@@ -530,100 +403,6 @@ impl ArmConfig {
     pub fn from_file(path: impl AsRef<Path>) -> Result<Self, ConfigError> {
         let (text, file) = read(path.as_ref())?;
         Self::from_json_str(&text, &file)
-    }
-
-    /// Reads a dVRK `sawRobotIO1394` JSON file (the robot named `robot`, or the first one when
-    /// `None`), completing it with the PSM defaults for what the format does not hold.
-    ///
-    /// # Errors
-    /// As [`ArmConfig::from_saw_robot_io_str`].
-    pub fn from_saw_robot_io_file(
-        path: impl AsRef<Path>,
-        robot: Option<&str>,
-    ) -> Result<Self, ConfigError> {
-        let (text, file) = read(path.as_ref())?;
-        Self::from_saw_robot_io_str(&text, &file, robot)
-    }
-
-    /// Parses sawRobotIO1394 JSON text (see the module docs for the fields read).
-    ///
-    /// # Errors
-    /// [`ConfigError::Parse`] for malformed JSON or missing fields, [`ConfigError::Invalid`] for
-    /// unusable values or an unknown robot name.
-    pub fn from_saw_robot_io_str(
-        text: &str,
-        file: &str,
-        robot: Option<&str>,
-    ) -> Result<Self, ConfigError> {
-        let io: saw::IoFile = parse_json(text, file)?;
-        let (ri, r) = match robot {
-            Some(name) => io
-                .robots
-                .iter()
-                .enumerate()
-                .find(|(_, r)| r.name == name)
-                .ok_or_else(|| invalid(file, "robots", format!("no robot named {name:?}")))?,
-            None => io
-                .robots
-                .iter()
-                .enumerate()
-                .next()
-                .ok_or_else(|| invalid(file, "robots", "empty list".into()))?,
-        };
-        let n = r.actuators.len();
-        if n != 7 {
-            return Err(invalid(
-                file,
-                &format!("robots[{ri}].actuators"),
-                format!("{n} actuators; a PSM has 7"),
-            ));
-        }
-        let mut boards: Vec<BoardRef> = Vec::new();
-        let kind = match r.hardware_version.as_deref() {
-            Some("DQLA") => BoardType::Dqla,
-            _ => BoardType::Qla,
-        };
-        let mut cfg = ArmConfig::psm_default(&r.name, 0, 1);
-        for (i, a) in r.actuators.iter().enumerate() {
-            if !boards.iter().any(|b| b.id == a.board_id) {
-                boards.push(BoardRef {
-                    id: a.board_id,
-                    kind,
-                });
-            }
-            let field = |f: &str| format!("robots[{ri}].actuators[{i}].{f}");
-            let c = &mut cfg.actuators[i];
-            c.board = a.board_id;
-            c.axis = a.axis_id;
-            c.kind = match a.kind.as_deref() {
-                Some("PRISMATIC") | Some("prismatic") => LinkKind::Prismatic,
-                Some("REVOLUTE") | Some("revolute") | None => LinkKind::Revolute,
-                Some(other) => {
-                    return Err(invalid(file, &field("type"), format!("unknown {other:?}")))
-                }
-            };
-            c.dac = a.drive.amps_to_bits;
-            c.adc = a.drive.bits_to_feedback_amps;
-            c.effort_to_current = a.drive.nm_to_amps.scale;
-            c.max_current = a.drive.maximum_current;
-            c.encoder = a.encoder.bits_to_position;
-            if let Some(p) = &a.pot {
-                c.pot_bits_to_volts = p.bits_to_voltage;
-                c.pot_volts_to_position = p.voltage_to_position;
-            }
-            if let Some(t) = r.potentiometers.as_ref().and_then(|p| p.tolerances.get(i)) {
-                c.pot_tolerance = t.distance;
-                c.pot_latency = t.latency;
-            }
-        }
-        cfg.boards = boards;
-        if let Some(c) = &r.coupling {
-            if let Some(m) = &c.actuator_to_joint_position {
-                cfg.coupling = m.clone();
-            }
-        }
-        cfg.validate(file)?;
-        Ok(cfg)
     }
 
     /// Checks every value; errors name `file` and the field.
@@ -695,9 +474,9 @@ impl ArmConfig {
                 &[
                     ("effort_to_current", a.effort_to_current),
                     ("max_current", a.max_current),
-                    ("pot_tolerance", a.pot_tolerance),
                 ],
             )?;
+            check(&at, Rule::NonNegative, &[("pot_tolerance", a.pot_tolerance)])?;
             if a.max_current > 6.25 {
                 return bad(f("max_current"), "above the QLA's 6.25 A full scale");
             }
@@ -873,98 +652,26 @@ fn parse_json<T: serde::de::DeserializeOwned>(text: &str, file: &str) -> Result<
     }
 }
 
-/// The sawRobotIO1394 JSON schema (the part we read).
-mod saw {
-    use super::Linear;
-    use serde::Deserialize;
-
-    #[derive(Deserialize)]
-    pub(super) struct IoFile {
-        pub(super) robots: Vec<Robot>,
-    }
-
-    #[derive(Deserialize)]
-    #[serde(rename_all = "kebab-case")]
-    pub(super) struct Robot {
-        pub(super) name: String,
-        #[serde(default)]
-        pub(super) hardware_version: Option<String>,
-        pub(super) actuators: Vec<Actuator>,
-        #[serde(default)]
-        pub(super) potentiometers: Option<Pots>,
-        #[serde(default)]
-        pub(super) coupling: Option<Coupling>,
-    }
-
-    #[derive(Deserialize)]
-    #[serde(rename_all = "kebab-case")]
-    pub(super) struct Actuator {
-        #[serde(alias = "board")]
-        pub(super) board_id: u8,
-        #[serde(alias = "axis")]
-        pub(super) axis_id: u8,
-        #[serde(rename = "type", default)]
-        pub(super) kind: Option<String>,
-        pub(super) drive: Drive,
-        pub(super) encoder: Encoder,
-        #[serde(default)]
-        pub(super) pot: Option<Pot>,
-    }
-
-    #[derive(Deserialize)]
-    #[serde(rename_all = "kebab-case")]
-    pub(super) struct Drive {
-        pub(super) amps_to_bits: Linear,
-        pub(super) bits_to_feedback_amps: Linear,
-        #[serde(alias = "effort-to-current")]
-        pub(super) nm_to_amps: Linear,
-        pub(super) maximum_current: f64,
-    }
-
-    #[derive(Deserialize)]
-    #[serde(rename_all = "kebab-case")]
-    pub(super) struct Encoder {
-        pub(super) bits_to_position: Linear,
-    }
-
-    #[derive(Deserialize)]
-    #[serde(rename_all = "kebab-case")]
-    pub(super) struct Pot {
-        pub(super) bits_to_voltage: Linear,
-        pub(super) voltage_to_position: Linear,
-    }
-
-    #[derive(Deserialize)]
-    pub(super) struct Pots {
-        #[serde(default)]
-        pub(super) tolerances: Vec<Tolerance>,
-    }
-
-    #[derive(Deserialize)]
-    pub(super) struct Tolerance {
-        pub(super) distance: f64,
-        pub(super) latency: f64,
-    }
-
-    #[derive(Deserialize)]
-    #[serde(rename_all = "kebab-case")]
-    pub(super) struct Coupling {
-        #[serde(default)]
-        pub(super) actuator_to_joint_position: Option<Vec<Vec<f64>>>,
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
-    fn example_file_parses_and_matches_default() {
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/config/psm1-sim.json");
-        let cfg = ArmConfig::from_file(path).unwrap();
-        assert_eq!(cfg, ArmConfig::psm_default("PSM1", 6, 7));
-        // the doc's SI conversion of the encoder scale
-        assert!((cfg.actuators[0].encoder.scale - -7.723e-6).abs() < 1e-9);
+    fn psm_default_is_the_real_psm1_on_the_boards_asked_for() {
+        let c = ArmConfig::psm_default("PSM2", 8, 9);
+        assert_eq!(c.name, "PSM2");
+        assert_eq!(c.boards.iter().map(|b| b.id).collect::<Vec<_>>(), vec![8, 9]);
+        assert_eq!(c.actuators[3].board, 8);
+        assert_eq!(c.actuators[4].board, 9);
+        // sawRobotIO1394-PSM1-28007.json, actuator 0
+        assert_eq!(c.actuators[0].dac.offset, 33032.43877763718);
+        assert_eq!(c.actuators[0].encoder.scale, -7.722695805e-06);
+        // actuators 4 and 5 have opposite signs in the real file
+        assert!(c.actuators[4].encoder.scale < 0.0 && c.actuators[5].encoder.scale > 0.0);
+        assert!(c.sources.iter().any(|s| s.what == "tool" && s.fallback));
+        let d = ArmConfig::psm_dqla("PSM1", 6);
+        assert_eq!(d.boards.len(), 1);
+        d.validate("dqla").unwrap();
     }
 
     #[test]
@@ -990,75 +697,5 @@ mod tests {
         c.coupling[3][3] = 0.0;
         let e = c.validate("c").unwrap_err();
         assert!(e.to_string().contains("coupling"), "{e}");
-    }
-
-    #[test]
-    fn reads_saw_robot_io_json() {
-        let deg = DEG;
-        let mut acts = Vec::new();
-        for i in 0..7 {
-            acts.push(serde_json::json!({
-                "board-id": if i < 4 { 6 } else { 7 },
-                "axis-id": i % 4,
-                "type": if i == 2 { "PRISMATIC" } else { "REVOLUTE" },
-                "drive": {
-                    "amps-to-bits": { "scale": -5242.88, "offset": 32886 },
-                    "bits-to-feedback-amps": { "scale": -1.90738e-4, "offset": 6.2672 },
-                    "nm-to-amps": { "scale": 0.404089 },
-                    "maximum-current": 1.34
-                },
-                "encoder": { "bits-to-position": { "scale": -4.4248e-4 * deg } },
-                "pot": {
-                    "bits-to-voltage": { "scale": 6.8665e-5, "offset": 0 },
-                    "voltage-to-position": { "scale": -43.75 * deg, "offset": 99.18 * deg }
-                }
-            }));
-        }
-        let tol: Vec<_> = (0..7)
-            .map(|_| serde_json::json!({"distance": 0.1, "latency": 0.02}))
-            .collect();
-        let doc = serde_json::json!({"robots": [{
-            "name": "PSM1", "hardware-version": "QLA1", "actuators": acts,
-            "potentiometers": {"tolerances": tol}
-        }]});
-        let cfg = ArmConfig::from_saw_robot_io_str(&doc.to_string(), "saw.json", None).unwrap();
-        assert_eq!(
-            cfg.boards.iter().map(|b| b.id).collect::<Vec<_>>(),
-            vec![6, 7]
-        );
-        assert_eq!(cfg.actuators[2].kind, LinkKind::Prismatic);
-        assert_eq!(cfg.actuators[5].board, 7);
-        assert_eq!(cfg.actuators[5].axis, 1);
-        assert_eq!(cfg.actuators[0].dac.offset, 32886.0);
-        assert_eq!(cfg.actuators[6].pot_latency, 0.02);
-        let e = ArmConfig::from_saw_robot_io_str(&doc.to_string(), "saw.json", Some("PSM2"))
-            .unwrap_err();
-        assert!(matches!(e, ConfigError::Invalid { ref field, .. } if field == "robots"));
-        let mut broken = doc.clone();
-        broken["robots"][0]["actuators"][4]["drive"]
-            .as_object_mut()
-            .unwrap()
-            .remove("maximum-current");
-        let e =
-            ArmConfig::from_saw_robot_io_str(&broken.to_string(), "saw.json", None).unwrap_err();
-        assert!(
-            e.to_string().contains("robots[0].actuators[4].drive"),
-            "{e}"
-        );
-    }
-}
-
-#[cfg(test)]
-mod write_example {
-    /// Regenerates `config/psm1-sim.json` from [`super::ArmConfig::psm_default`]:
-    /// `cargo test -p dvrk-driver --lib write_psm1_sim_json -- --ignored`.
-    #[test]
-    #[ignore]
-    fn write_psm1_sim_json() {
-        // boards 6 and 7: PSM1 in the dVRK numbering (what `mts-sim boards --arm PSM1` serves)
-        let cfg = super::ArmConfig::psm_default("PSM1", 6, 7);
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/config/psm1-sim.json");
-        std::fs::create_dir_all(concat!(env!("CARGO_MANIFEST_DIR"), "/config")).unwrap();
-        std::fs::write(path, serde_json::to_string_pretty(&cfg).unwrap() + "\n").unwrap();
     }
 }

@@ -920,7 +920,8 @@ impl Controller {
             if self.biased {
                 let a = self.io.actuator(i);
                 let (pot, enc) = (self.a_pot[i], self.a_meas[i]);
-                if (pot - enc).abs() > a.pot_tolerance {
+                // tolerance 0 disables the check, as the dVRK's distance 0
+                if a.pot_tolerance > 0.0 && (pot - enc).abs() > a.pot_tolerance {
                     let since = *self.pot_bad_since[i].get_or_insert(self.time);
                     if self.time - since > a.pot_latency {
                         return self.fault(FaultReason::PotEncoderMismatch {

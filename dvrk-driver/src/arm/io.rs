@@ -213,12 +213,16 @@ mod tests {
             assert_eq!(b as f64, cfg.actuators[i].dac.offset.round());
             assert!(io.adc_current(i, b).abs() < 0.05, "act {i}");
         }
-        // yaw: 1 A → −5242.88 bits from 32886; clipped at 1.34 A
-        assert_eq!(io.dac_bits(0, 1.0), (32886.0f64 - 5242.88).round() as u16);
+        // yaw (PSM1 28007's IO file): 1 A → −5242.88 bits from the calibrated zero; clipped at
+        // 1.34 A
+        let dac = cfg.actuators[0].dac;
+        assert_eq!(dac.scale, -5242.88);
+        assert_eq!(io.dac_bits(0, 1.0), (dac.offset + dac.scale).round() as u16);
         assert_eq!(io.dac_bits(0, 10.0), io.dac_bits(0, 1.34));
-        assert_eq!(io.dac_bits(0, f64::NAN), 32886);
-        // pot: 2.267 V on yaw is ~0 rad
-        let bits = (99.18f64 / 43.75 / (4.5 / 65535.0)).round() as u16;
+        assert_eq!(io.dac_bits(0, f64::NAN), dac.offset.round() as u16);
+        // pot: the voltage the file maps to 0 rad reads ~0 rad
+        let p = cfg.actuators[0].pot_volts_to_position;
+        let bits = (-p.offset / p.scale / cfg.actuators[0].pot_bits_to_volts.scale).round() as u16;
         assert!(io.pot_position(0, bits).abs() < 1e-3);
     }
 

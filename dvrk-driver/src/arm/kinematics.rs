@@ -1,5 +1,6 @@
-//! PSM kinematics: modified Denavit–Hartenberg forward kinematics of the arm with the large
-//! needle driver (400006), the tool-tip offset, the geometric Jacobian and inverse kinematics
+//! PSM kinematics: modified Denavit–Hartenberg forward kinematics of the arm and its tool (from
+//! the dVRK's kinematic and tool files, or the built-in Large Needle Driver 400006), the
+//! tool-tip offset, the geometric Jacobian and inverse kinematics
 //! (damped least squares from a geometric seed, joint limits enforced).
 //!
 //! Convention (Craig's modified DH, as cisst's `robModifiedDH`): link *i* is
@@ -117,13 +118,20 @@ pub struct PsmKinematics {
     pub jaw_limits: (f64, f64),
 }
 
-const HALF_PI: f64 = std::f64::consts::FRAC_PI_2;
+/// Length of the Large Needle Driver's jaw past the dVRK 2.x tool tip (the wrist-yaw frame),
+/// along the tool-tip z axis, m: the tool-tip translation of dVRK 1.x tool definitions. The
+/// simulated world puts the jaw there (`mts-sim`).
+pub const LND_JAW_LENGTH: f64 = 0.0102;
 
 impl PsmKinematics {
-    /// The dVRK PSM (`kinematic/PSM.json`) with the large needle driver 400006
-    /// (`dvrk-protocol.md` §5). The tool-tip translation (0, 10.2 mm, 0) in the wrist-yaw frame
-    /// is the dVRK tool file's value (the protocol document gives only the rotation rows).
+    /// The dVRK PSM with the Large Needle Driver 400006, hard-coded: the values of
+    /// sawIntuitiveResearchKit 2.4.0's `share/kinematic/PSM.json` and
+    /// `share/tool/LARGE_NEEDLE_DRIVER_400006.json` (DH to 4 decimals as in the files, the
+    /// tool-tip offset a pure rotation as in every 2.x tool file). A configuration built from the
+    /// files ([`crate::arm::ArmConfig::from_dvrk`]) reads them instead; this is the documented
+    /// fallback of [`Default`], equal to what the built-in files give (tested).
     pub fn large_needle_driver() -> Self {
+        const Q: f64 = 1.5708; // the files' 90°
         let r = |alpha, a, d, offset, lower, upper| DhLink {
             kind: LinkKind::Revolute,
             alpha,
@@ -136,7 +144,7 @@ impl PsmKinematics {
         };
         let insertion = DhLink {
             kind: LinkKind::Prismatic,
-            alpha: HALF_PI,
+            alpha: Q,
             a: 0.0,
             theta: 0.0,
             d: 0.0,
@@ -146,20 +154,20 @@ impl PsmKinematics {
         };
         let rot = Matrix3::new(0.0, -1.0, 0.0, 0.0, 0.0, 1.0, -1.0, 0.0, 0.0);
         let tool = Isometry3::from_parts(
-            Translation3::new(0.0, 0.0102, 0.0),
+            Translation3::identity(),
             UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(rot)),
         );
         Self {
             links: [
-                r(HALF_PI, 0.0, 0.0, HALF_PI, -1.588, 1.588),
-                r(-HALF_PI, 0.0, 0.0, -HALF_PI, -0.925, 0.925),
+                r(Q, 0.0, 0.0, Q, -1.588, 1.588),
+                r(-Q, 0.0, 0.0, -Q, -0.925025, 0.925025),
                 insertion,
-                r(0.0, 0.0, 0.4162, 0.0, -4.538, 4.538),
-                r(-HALF_PI, 0.0, 0.0, -HALF_PI, -1.396, 1.396),
-                r(-HALF_PI, 0.0091, 0.0, -HALF_PI, -1.396, 1.396),
+                r(0.0, 0.0, 0.4162, 0.0, -4.53786, 4.53786),
+                r(-Q, 0.0, 0.0, -Q, -1.39626, 1.39626),
+                r(-Q, 0.0091, 0.0, -Q, -1.39626, 1.39626),
             ],
             tool_tip_offset: tool,
-            jaw_limits: (-0.698, 1.396),
+            jaw_limits: (-0.698132, 1.39626),
         }
     }
 
@@ -220,8 +228,8 @@ impl PsmKinematics {
         Vector6::new(dp.x, dp.y, dp.z, dr.x, dr.y, dr.z)
     }
 
-    /// A seed for the first three joints from the goal: the wrist-yaw axis point lies 10.2 mm
-    /// behind the tip and within 9.1 mm of the shaft, so yaw/pitch/insertion of the shaft
+    /// A seed for the first three joints from the goal: the wrist-yaw axis point (the tip less
+    /// the tool-tip offset) lies within 9.1 mm of the shaft, so yaw/pitch/insertion of the shaft
     /// through that point are within a few degrees of the answer.
     fn geometric_seed(&self, goal: &Isometry3<f64>, seed: &[f64; PSM_JOINTS]) -> [f64; PSM_JOINTS] {
         let r6 = goal.rotation * self.tool_tip_offset.rotation.inverse();
@@ -435,7 +443,8 @@ mod tests {
         let a = k.forward(&[0.0, 0.0, 0.1, 0.0, 0.0, 0.0]);
         let b = k.forward(&[0.0, 0.0, 0.15, 0.0, 0.0, 0.0]);
         let d = b.translation.vector - a.translation.vector;
-        assert!((d - Vector3::new(0.0, 0.0, -0.05)).norm() < 1e-12, "{d}");
+        // the files' 90° is 1.5708 (3.7 µrad past π/2)
+        assert!((d - Vector3::new(0.0, 0.0, -0.05)).norm() < 1e-6, "{d}");
         // the geometric seed's shaft formula
         let (frames, _) = k.frames(&[0.3, 0.2, 0.1, 0.0, 0.0, 0.0]);
         let z = frames[2].rotation * Vector3::z();
@@ -444,7 +453,7 @@ mod tests {
             -0.2f64.sin(),
             -0.3f64.cos() * 0.2f64.cos(),
         );
-        assert!((z - pred).norm() < 1e-12, "{z} vs {pred}");
+        assert!((z - pred).norm() < 1e-5, "{z} vs {pred}");
     }
 
     #[test]

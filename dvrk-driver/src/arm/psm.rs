@@ -32,7 +32,8 @@
 //! ```no_run
 //! use dvrk_driver::arm::{config::ArmConfig, link::UdpLink, psm::{IoPort, LoopOptions}};
 //! use mts_hal::{Arm, StateCommand};
-//! let cfg = ArmConfig::from_file("dvrk-driver/config/psm1-sim.json")?;
+//! let cfg = ArmConfig::from_system_file(
+//!     "dvrk-driver/config/dvrk/jhu-dVRK/system-PSM1.json", "PSM1", &[], None)?;
 //! let link = UdpLink::boards_at("127.0.0.100".parse()?)?;
 //! let (port, mut arms) = IoPort::start(Box::new(link), vec![cfg], LoopOptions::wall())?;
 //! let psm = &mut arms[0];

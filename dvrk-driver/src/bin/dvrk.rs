@@ -6,6 +6,8 @@
 //! dvrk --port eth:eth1 write 0 0x3 0x1680
 //! dvrk --port udp:127.0.0.100 --pcap cap.pcap block-read 0 0 32
 //! dvrk --port udp:127.0.0.100 monitor --protocol srbw
+//! dvrk config check sawRobotIO1394-PSM1-28007.json PSM1-28007.json system-PSM1.json
+//! dvrk config show sawRobotIO1394-PSM1-28007.xml --json
 //! ```
 
 use anyhow::{bail, Context, Result};
@@ -89,6 +91,134 @@ enum Cmd {
         #[arg(long)]
         write: bool,
     },
+    /// the dVRK's configuration files: check them, show what was understood (no board needed)
+    Config {
+        #[command(subcommand)]
+        cmd: ConfigCmd,
+    },
+}
+
+#[derive(Subcommand, Debug)]
+enum ConfigCmd {
+    /// load each file (IO JSON/XML, arm, kinematic, tool, tool index, PID, system, console) and
+    /// say whether this driver can drive what it describes; exit status 1 if any file fails
+    Check {
+        /// the files
+        #[arg(required = true)]
+        files: Vec<std::path::PathBuf>,
+        /// a dVRK `share/` folder for files named by others (repeatable)
+        #[arg(long)]
+        share: Vec<std::path::PathBuf>,
+    },
+    /// print what was understood of an IO file, per actuator in SI (system and console files:
+    /// the arm's configuration built from the files they name)
+    Show {
+        /// the file
+        file: std::path::PathBuf,
+        /// print the model as JSON with the sawRobotIO1394 v6 key names, whatever the input
+        #[arg(long)]
+        json: bool,
+        /// the arm of a system or console file (default: its first PSM)
+        #[arg(long)]
+        arm: Option<String>,
+        /// a dVRK `share/` folder (repeatable)
+        #[arg(long)]
+        share: Vec<std::path::PathBuf>,
+    },
+}
+
+fn run_config(cmd: &ConfigCmd) -> Result<std::process::ExitCode> {
+    use dvrk_driver::arm::ArmConfig;
+    use dvrk_driver::config::{self, report, Loaded};
+    match cmd {
+        ConfigCmd::Check { files, share } => {
+            let mut failed = 0;
+            for f in files {
+                let c = report::check_file(f, share);
+                println!("{c}");
+                if !c.ok() {
+                    failed += 1;
+                }
+            }
+            println!("{} files, {} loaded, {failed} failed", files.len(), files.len() - failed);
+            Ok(if failed > 0 {
+                std::process::ExitCode::FAILURE
+            } else {
+                std::process::ExitCode::SUCCESS
+            })
+        }
+        ConfigCmd::Show {
+            file,
+            json,
+            arm,
+            share,
+        } => {
+            let loaded = config::load(file)?;
+            match &loaded {
+                Loaded::Io(io) if *json => println!("{}", serde_json::to_string_pretty(io)?),
+                Loaded::Io(io) => print!("{}", report::show_io(io)),
+                Loaded::System(_) | Loaded::Console(_) => {
+                    let arms: Vec<_> = match &loaded {
+                        Loaded::System(s) => s.arms.clone(),
+                        Loaded::Console(c) => c.arms.clone(),
+                        _ => Vec::new(),
+                    };
+                    let name = match arm {
+                        Some(a) => a.clone(),
+                        None => arms
+                            .iter()
+                            .find(|a| a.kind.to_ascii_uppercase().starts_with("PSM"))
+                            .map(|a| a.name.clone())
+                            .context("no PSM in the file; name one with --arm")?,
+                    };
+                    let cfg = ArmConfig::from_system_file(file, &name, share, None)?;
+                    if *json {
+                        println!("{}", serde_json::to_string_pretty(&cfg)?);
+                    } else {
+                        println!("arm {} (s/n {})", cfg.name, cfg.serial_number.as_deref().unwrap_or("?"));
+                        for s in &cfg.sources {
+                            println!("  {:9} {}{}", s.what, s.from, if s.fallback { " (fallback)" } else { "" });
+                        }
+                        for (j, (jc, p)) in cfg.joints.iter().zip(&cfg.pid).enumerate() {
+                            println!(
+                                "  joint {j} {:18} [{:+.6}, {:+.6}] {}  PID p {} i {} d {}",
+                                jc.name,
+                                jc.lower,
+                                jc.upper,
+                                if jc.kind == dvrk_driver::arm::kinematics::LinkKind::Prismatic { "m  " } else { "rad" },
+                                p.kp,
+                                p.ki,
+                                p.kd
+                            );
+                        }
+                        let t = cfg.kinematics.tool_tip_offset;
+                        println!("  tool tip offset: translation {:?} m, rotation {:?}", t.translation.vector.as_slice(), t.rotation.to_rotation_matrix().matrix().as_slice());
+                    }
+                }
+                other => println!("{}", serde_json::to_string_pretty(&ShowAny(other))?),
+            }
+            Ok(std::process::ExitCode::SUCCESS)
+        }
+    }
+}
+
+/// Any loaded file as JSON.
+struct ShowAny<'a>(&'a dvrk_driver::config::Loaded);
+
+impl serde::Serialize for ShowAny<'_> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        use dvrk_driver::config::Loaded;
+        match self.0 {
+            Loaded::Io(x) => x.serialize(s),
+            Loaded::Arm(x) => x.serialize(s),
+            Loaded::Kinematic(x) => x.serialize(s),
+            Loaded::Tool(x) => x.serialize(s),
+            Loaded::ToolIndex(x) => x.serialize(s),
+            Loaded::Pid(x) => x.serialize(s),
+            Loaded::System(x) => x.serialize(s),
+            Loaded::Console(x) => x.serialize(s),
+        }
+    }
 }
 
 fn num(s: &str) -> Result<u64> {
@@ -145,8 +275,11 @@ fn discover<T: Transport>(port: &mut Port<T>, assign_ip: Option<Ipv4Addr>) -> Re
     Ok(board::discover(port, &opts)?)
 }
 
-fn main() -> Result<()> {
+fn main() -> Result<std::process::ExitCode> {
     let cli = Cli::parse();
+    if let Cmd::Config { cmd } = &cli.cmd {
+        return run_config(cmd);
+    }
     if cli.verbose {
         tracing_subscriber::fmt()
             .with_env_filter(
@@ -212,9 +345,10 @@ fn main() -> Result<()> {
             let mut ctl = RtController::new(&d, proto)?;
             monitor(&mut port, &mut ctl, &d, *rate, *plain, *write)?;
         }
+        Cmd::Config { .. } => unreachable!("handled before the port is opened"),
     }
     eprintln!("{}", summary(port.stats()));
-    Ok(())
+    Ok(std::process::ExitCode::SUCCESS)
 }
 
 fn summary(s: &transport::PortStats) -> String {

@@ -3,10 +3,15 @@
 //! Board ids follow the dVRK convention (MTML 0–1, MTMR 2–3, ECM 4–5, PSM1 6–7, PSM2 8–9,
 //! PSM3 10–11; two QLAs per arm, or one DQLA at the first id with `--dqla`).
 //!
-//! The actuators of a PSM are driven by the PSM plant ([`crate::plant::PsmPlant`], built from
-//! [`ArmConfig::psm_default`] / [`ArmConfig::psm_dqla`], the values of the shipped
-//! `dvrk-driver/config/psm1-sim.json`), so a driver with that configuration can power, bias,
-//! home and move the arm; other arms (MTMs, ECM) keep the default motor-and-inertia plant.
+//! The actuators of a PSM are driven by the PSM plant ([`crate::plant::PsmPlant`]) built from
+//! the arm's real dVRK IO file: `--io-config FILE` (sawRobotIO1394 JSON v6 or XML v4/v5, matched
+//! to the arm by the robot name in it; its board ids are the ones served), by default the repo's
+//! copy of the real file ([`ArmConfig::bundled_psm`]: PSM1 s/n 28007 on boards 6/7, PSM2 s/n
+//! 27374 on boards 8/9, PSM3 the PSM1 file on boards 10/11). So the simulated PSM has the real
+//! arm's scales, signs, DAC zero and current-feedback offsets and pot calibration, and a host
+//! (this driver or the dVRK's own software) drives it with the very files it would use on the
+//! robot. `--dqla` without a file serves the PSM1 28007 values on one DQLA board. Other arms
+//! (MTMs, ECM) keep the default motor-and-inertia plant.
 //! `--plant motor` serves every arm with the default plant; `--seed`, `--ideal-sensors` and
 //! `--joint-offset-mrad` configure the PSM plants.
 
@@ -66,6 +71,10 @@ pub struct BoardsArgs {
     /// Kinematic error of the PSM plants: offset added to the true yaw and pitch joints, mrad.
     #[arg(long, default_value_t = 0.0)]
     pub joint_offset_mrad: f64,
+    /// IO file of a PSM (sawRobotIO1394 JSON v6 or XML v4/v5), matched to an `--arm` by the robot
+    /// name in it (repeatable); default: the repo's copy of the real arm's file.
+    #[arg(long = "io-config")]
+    pub io_configs: Vec<std::path::PathBuf>,
 }
 
 /// Whether `name` is a PSM.
@@ -73,29 +82,62 @@ fn is_psm(name: &str) -> bool {
     name.to_ascii_uppercase().starts_with("PSM")
 }
 
-/// Attaches the PSM plant to the boards of every PSM in `arms` (see the module docs).
-/// Returns one line per plant for the start-up banner.
+/// The configuration of every PSM in `arms` (see the module docs): from the IO file of
+/// `io_configs` naming it, else the bundled real file (or, with `dqla`, the PSM1 28007 values on
+/// one DQLA board at the arm's first id).
+///
+/// # Errors
+/// A file that does not load, is not a PSM, or matches no `--arm`; an unknown arm name.
+pub fn psm_configs(
+    arms: &[String],
+    dqla: bool,
+    io_configs: &[std::path::PathBuf],
+) -> anyhow::Result<Vec<ArmConfig>> {
+    use dvrk_driver::config::io::IoConfig;
+    let mut files = Vec::new();
+    for p in io_configs {
+        let io = IoConfig::from_file(p)?;
+        let hit = arms
+            .iter()
+            .any(|a| is_psm(a) && io.robot(Some(a)).is_some());
+        anyhow::ensure!(
+            hit,
+            "{}: its robots ({}) match no PSM of --arm",
+            p.display(),
+            io.robots.iter().map(|r| r.name.as_str()).collect::<Vec<_>>().join(", ")
+        );
+        files.push((p, io));
+    }
+    let mut out = Vec::new();
+    for a in arms.iter().filter(|a| is_psm(a)) {
+        let name = a.to_ascii_uppercase();
+        let first = arm_first_board(&name)
+            .ok_or_else(|| anyhow::anyhow!("unknown arm {a:?} (PSM1-3, MTML, MTMR, ECM)"))?;
+        let cfg = match files.iter().find(|(_, io)| io.robot(Some(&name)).is_some()) {
+            Some((p, _)) => ArmConfig::from_io_file(p, Some(&name))?,
+            None if dqla => ArmConfig::psm_dqla(&name, first),
+            None => ArmConfig::bundled_psm(&name)
+                .ok_or_else(|| anyhow::anyhow!("no bundled IO file for {name}"))?,
+        };
+        out.push(cfg);
+    }
+    Ok(out)
+}
+
+/// Attaches a PSM plant built from each of `cfgs` to its boards in `rig`. Returns one line per
+/// plant for the start-up banner.
 ///
 /// # Errors
 /// A PSM's boards are not in the rig.
 pub fn attach_psm_plants(
     rig: &mut Rig,
-    arms: &[String],
-    dqla: bool,
+    cfgs: &[ArmConfig],
     seed: u64,
     ideal_sensors: bool,
     joint_offset: f64,
 ) -> anyhow::Result<Vec<String>> {
     let mut lines = Vec::new();
-    for (k, a) in (0u64..).zip(arms.iter().filter(|a| is_psm(a))) {
-        let name = a.to_ascii_uppercase();
-        let first = arm_first_board(&name)
-            .ok_or_else(|| anyhow::anyhow!("unknown arm {a:?} (PSM1-3, MTML, MTMR, ECM)"))?;
-        let io = if dqla {
-            ArmConfig::psm_dqla(&name, first)
-        } else {
-            ArmConfig::psm_default(&name, first, first + 1)
-        };
+    for (k, io) in (0u64..).zip(cfgs) {
         let mut pc = PsmPlantConfig {
             seed: seed + k,
             ..Default::default()
@@ -106,10 +148,18 @@ pub fn attach_psm_plants(
         }
         pc.joint_offsets[0] = joint_offset;
         pc.joint_offsets[1] = joint_offset;
-        attach_psm(rig, &io, pc)?;
+        // start inside the IO file's and the kinematics' limits
+        for (j, q) in pc.initial_joints.iter_mut().enumerate() {
+            if let Some(jc) = io.joints.get(j) {
+                *q = q.clamp(jc.lower, jc.upper);
+            }
+        }
+        attach_psm(rig, io, pc)?;
         lines.push(format!(
-            "{name}: PSM plant on boards {:?} (seed {}, {} sensors, joint offset {:.1} mrad)",
+            "{}: PSM plant on boards {:?} from {} (seed {}, {} sensors, joint offset {:.1} mrad)",
+            io.name,
             io.boards.iter().map(|b| b.id).collect::<Vec<_>>(),
+            io.sources.first().map_or("?", |s| s.from.as_str()),
             seed + k,
             if ideal_sensors { "ideal" } else { "noisy" },
             joint_offset * 1e3
@@ -131,13 +181,28 @@ pub fn arm_first_board(name: &str) -> Option<u8> {
     }
 }
 
-/// Board configurations for the named arms.
+/// Board configurations for the named arms; a PSM's boards are those of its configuration in
+/// `psms` when it has one there.
 ///
 /// # Errors
 /// An unknown arm name.
-pub fn arm_boards(arms: &[String], dqla: bool) -> anyhow::Result<Vec<(String, BoardConfig)>> {
+pub fn arm_boards(
+    arms: &[String],
+    dqla: bool,
+    psms: &[ArmConfig],
+) -> anyhow::Result<Vec<(String, BoardConfig)>> {
     let mut out = Vec::new();
     for a in arms {
+        if let Some(c) = psms.iter().find(|c| c.name.eq_ignore_ascii_case(a)) {
+            for b in &c.boards {
+                let kind = match b.kind {
+                    dvrk_driver::arm::config::BoardType::Qla => BoardKind::Qla,
+                    dvrk_driver::arm::config::BoardType::Dqla => BoardKind::Dqla,
+                };
+                out.push((a.to_ascii_uppercase(), BoardConfig::new(b.id, kind)));
+            }
+            continue;
+        }
         let first = arm_first_board(a)
             .ok_or_else(|| anyhow::anyhow!("unknown arm {a:?} (PSM1-3, MTML, MTMR, ECM)"))?;
         if dqla {
@@ -164,7 +229,12 @@ pub fn arm_boards(arms: &[String], dqla: bool) -> anyhow::Result<Vec<(String, Bo
 /// # Errors
 /// Unknown arm, duplicate arm, sockets that cannot be bound.
 pub fn run(args: BoardsArgs) -> anyhow::Result<()> {
-    let named = arm_boards(&args.arms, args.dqla)?;
+    let psms = if args.plant == "psm" || !args.io_configs.is_empty() {
+        psm_configs(&args.arms, args.dqla, &args.io_configs)?
+    } else {
+        Vec::new()
+    };
+    let named = arm_boards(&args.arms, args.dqla, &psms)?;
     let cfgs: Vec<BoardConfig> = named.iter().map(|(_, c)| *c).collect();
     let rc = if args.topology == "bridge" {
         RigConfig::bridge(cfgs)
@@ -175,8 +245,7 @@ pub fn run(args: BoardsArgs) -> anyhow::Result<()> {
     let plants = if args.plant == "psm" {
         attach_psm_plants(
             &mut rig,
-            &args.arms,
-            args.dqla,
+            &psms,
             args.seed,
             args.ideal_sensors,
             args.joint_offset_mrad * 1e-3,

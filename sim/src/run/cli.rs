@@ -64,6 +64,11 @@ pub struct RunArgs {
     /// Worker threads (default: the machine's cores).
     #[arg(long)]
     pub jobs: Option<usize>,
+    /// IO file of a driver arm (sawRobotIO1394 JSON v6 or XML v4/v5), matched to PSM1/PSM2 by the
+    /// robot name in it (repeatable); default: the repo's copies of the real PSM1 s/n 28007 and
+    /// PSM2 s/n 27374 files. The simulated boards and the driver both use it.
+    #[arg(long = "io-config")]
+    pub io_configs: Vec<PathBuf>,
     /// Output folder for report.txt, report.json, paths.svg.
     #[arg(long, default_value = "out/run")]
     pub out: PathBuf,
@@ -140,8 +145,25 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             .calibration_rounds
             .unwrap_or(if args.no_snap { 0 } else { 1 }),
         belief_drift,
+        io_configs: args.io_configs.clone(),
         ..RunOptions::default()
     };
+    if opts.arms == ArmBackend::Driver {
+        // load the arms' files once up front: a bad file is reported before any trial runs
+        let names = ["PSM1".to_string(), "PSM2".to_string()];
+        let cfgs = super::driver::lab_arm_configs(&names, &opts.io_configs)?;
+        for c in &cfgs {
+            eprintln!(
+                "{}: {}",
+                c.name,
+                c.sources
+                    .iter()
+                    .map(|s| format!("{} {}{}", s.what, s.from, if s.fallback { " (fallback)" } else { "" }))
+                    .collect::<Vec<_>>()
+                    .join("; ")
+            );
+        }
+    }
     let bar = indicatif::ProgressBar::new(opts.trials as u64);
     bar.set_style(
         indicatif::ProgressStyle::with_template(

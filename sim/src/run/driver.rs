@@ -1,8 +1,9 @@
 //! The dVRK-driver arm backend of the main job: two PSMs driven by `dvrk_driver::arm` over UDP
 //! loopback to simulated Rev 9 QLA boards whose registers are driven by the PSM plant.
 //!
-//! [`DriverLab::start`] builds the rig of the report's set-up (PSM1 on boards 6 and 7, PSM2 on
-//! boards 8 and 9, Ethernet-only, addressed at `base + id` as on a real rig and served by one
+//! [`DriverLab::start`] builds the rig of the report's set-up from the arms' real dVRK IO files
+//! ([`lab_arm_configs`]: PSM1 s/n 28007 on boards 6 and 7, PSM2 s/n 27374 on boards 8 and 9, by
+//! default; the driver and the plants use the same files), Ethernet-only, addressed at `base + id` as on a real rig and served by one
 //! wildcard socket on a port of the rig's own, [`udp_port`]), attaches a
 //! [`PsmPlant`](crate::plant::PsmPlant) to each arm's channels, starts the driver's IO loop
 //! (`IoPort`) on the gated lockstep clock, powers, biases and homes both arms and moves each
@@ -22,6 +23,7 @@ use crate::boards::{
 use crate::plant::{attach_psm, PlantHandle, PsmPlantConfig, PSM_ACTUATORS};
 use dvrk_driver::arm::link::UdpLink;
 use dvrk_driver::arm::psm::{IoPort, LoopOptions, PortClock, Psm, StartError};
+use dvrk_driver::arm::config::ConfigError;
 use dvrk_driver::arm::ArmConfig;
 use mts_hal::{Arm, Clock, Gripper, HalError, OperatingState, StateCommand};
 use nalgebra::Isometry3;
@@ -31,8 +33,44 @@ use rand_distr::{Distribution, Normal};
 use std::net::Ipv4Addr;
 use std::time::Duration;
 
-/// Board ids of each arm (PSM1: 6, 7; PSM2: 8, 9), as in the lab's set-up.
-pub const ARM_BOARDS: [(u8, u8); 2] = [(6, 7), (8, 9)];
+/// The two arms' configurations, each the driver's and its plant's (one source of truth): the
+/// IO file of `io_configs` whose robot is the arm's name (sawRobotIO1394 JSON v6 or XML v4/v5;
+/// kinematic, tool and PID from the built-in dVRK share copies), else the repo's copy of the
+/// real arm's file ([`ArmConfig::bundled_psm`]: PSM1 s/n 28007 on boards 6 and 7, PSM2 s/n
+/// 27374 on boards 8 and 9).
+///
+/// # Errors
+/// [`DriverLabError::Config`] for a file that does not load or is not a PSM, or an arm name
+/// with neither a file nor a bundled one.
+pub fn lab_arm_configs(
+    names: &[String],
+    io_configs: &[std::path::PathBuf],
+) -> Result<Vec<ArmConfig>, DriverLabError> {
+    use dvrk_driver::config::io::IoConfig;
+    let mut loaded = Vec::new();
+    for p in io_configs {
+        let io = IoConfig::from_file(p).map_err(ConfigError::from)?;
+        loaded.push((p, io));
+    }
+    let mut out = Vec::new();
+    for n in names {
+        let given = loaded
+            .iter()
+            .find(|(_, io)| io.robot(Some(n)).is_some());
+        let cfg = match given {
+            Some((p, _)) => ArmConfig::from_io_file(p, Some(n))?,
+            None => ArmConfig::bundled_psm(n).ok_or_else(|| {
+                ConfigError::Invalid {
+                    file: "--io-config".into(),
+                    field: n.clone(),
+                    reason: "no IO file names this arm and none is bundled".into(),
+                }
+            })?,
+        };
+        out.push(cfg);
+    }
+    Ok(out)
+}
 
 /// Insertion depth at which the tool-tip error of a yaw/pitch offset is computed, m (the tips of
 /// the task sit about this far below the remote centre of motion).
@@ -58,6 +96,9 @@ pub enum DriverLabError {
     /// The driver's IO loop refused its configuration.
     #[error("IO loop: {0}")]
     Start(#[from] StartError),
+    /// An arm's configuration files.
+    #[error("configuration: {0}")]
+    Config(#[from] ConfigError),
     /// An arm did not reach a state during the set-up.
     #[error("{arm}: {what} not reached within {budget_s} s simulated (state {state:?})")]
     NotReached {
@@ -154,6 +195,8 @@ pub struct LabSpec {
     pub speed: f64,
     /// Boards and IO loop on the wall clock (1.5 kHz) instead of the gated lockstep clock.
     pub real_time: bool,
+    /// IO files of the arms (`--io-config`; see [`lab_arm_configs`]); empty: the real files.
+    pub io_configs: Vec<std::path::PathBuf>,
 }
 
 impl DriverLab {
@@ -171,18 +214,21 @@ impl DriverLab {
             jaws,
             speed,
             real_time,
+            io_configs,
         } = spec.clone();
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7073_6d5f_6f66_6673);
-        let cfgs: Vec<ArmConfig> = names
-            .iter()
-            .zip(ARM_BOARDS)
-            .map(|(n, (a, b))| ArmConfig::psm_default(n, a, b))
-            .collect();
+        let cfgs = lab_arm_configs(&names, &io_configs)?;
         let period = cfgs[0].timing.period;
-        let board_cfgs = ARM_BOARDS
+        let board_cfgs = cfgs
             .iter()
-            .flat_map(|&(a, b)| [a, b])
-            .map(|id| BoardConfig::new(id, BoardKind::Qla))
+            .flat_map(|c| c.boards.iter())
+            .map(|b| {
+                let kind = match b.kind {
+                    dvrk_driver::arm::config::BoardType::Qla => BoardKind::Qla,
+                    dvrk_driver::arm::config::BoardType::Dqla => BoardKind::Dqla,
+                };
+                BoardConfig::new(b.id, kind)
+            })
             .collect();
         let mut rig = Rig::new(RigConfig::ethernet_only(board_cfgs))?;
         let mut plant = |k: usize, rng: &mut ChaCha8Rng| {

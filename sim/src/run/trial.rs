@@ -2,6 +2,7 @@
 
 use super::bridge::SceneBridge;
 use super::driver::{DriverLab, DriverLabError, LabSpec};
+use dvrk_driver::arm::kinematics::LND_JAW_LENGTH;
 use super::jaw_sensor::{JawContactHandle, JawContactSensor};
 use crate::render::{self, SharedScene, SimStereoCamera, StereoRig};
 use crate::world::{self, ArmInput, ThrowTarget, World, WorldConfig};
@@ -86,6 +87,9 @@ pub struct RunOptions {
     /// Random walk of the arm errors per estimate the FSM's belief allows (1σ per axis), m and
     /// rad. `None`: by backend ([`default_belief_drift`]).
     pub belief_drift: Option<(f64, f64)>,
+    /// IO files of the driver arms (`--io-config`, matched by robot name); empty: the repo's
+    /// copies of the real PSM1 28007 and PSM2 27374 files ([`super::driver::lab_arm_configs`]).
+    pub io_configs: Vec<std::path::PathBuf>,
 }
 
 /// The belief drift the main job gives each arm backend, (m, rad) per estimate: the ideal arms'
@@ -123,6 +127,7 @@ impl Default for RunOptions {
             jobs: 1,
             calibration_rounds: 1,
             belief_drift: None,
+            io_configs: Vec::new(),
         }
     }
 }
@@ -386,6 +391,13 @@ pub fn run_trial_observed(
 
     // --- the world, with the wound moved along its axis
     let mut wcfg = WorldConfig::with_snap(opts.snap);
+    if opts.arms == ArmBackend::Driver {
+        // the dVRK 2.x tool tip (`measured_cp`) is the wrist-yaw frame: the jaw is the Large
+        // Needle Driver's jaw length beyond it
+        for a in &mut wcfg.arms {
+            a.jaw_in_tip = Isometry3::translation(0.0, 0.0, LND_JAW_LENGTH) * a.jaw_in_tip;
+        }
+    }
     wcfg.seed = seed;
     wcfg.registration_error = world::PoseNoise::from_mm_deg(
         opts.registration_error.0 * 1e3,
@@ -420,7 +432,7 @@ pub fn run_trial_observed(
 
     // --- the arms, starting with the right arm's needle above the wound
     let bases = [wcfg.arms[0].base_in_world, wcfg.arms[1].base_in_world];
-    let start_tips = [
+    let mut start_tips = [
         tool_pose(
             &Point3::from(bases[0].translation.vector),
             &Point3::new(0.012, -0.012, 0.035),
@@ -430,6 +442,12 @@ pub fn run_trial_observed(
             &Point3::new(-0.03, -0.012, 0.04),
         ),
     ];
+    if opts.arms == ArmBackend::Driver {
+        // the same jaw poses with the jaw `LND_JAW_LENGTH` past the dVRK's tool tip
+        for t in &mut start_tips {
+            *t *= Isometry3::translation(0.0, 0.0, -LND_JAW_LENGTH);
+        }
+    }
     let kin_error = [
         pose_error(&mut rng, opts.kinematic_error),
         pose_error(&mut rng, opts.kinematic_error),
@@ -480,6 +498,7 @@ pub fn run_trial_observed(
                 jaws: jaws0,
                 speed: opts.speed,
                 real_time: opts.real_time,
+                io_configs: opts.io_configs.clone(),
             };
             let mut lab = DriverLab::start_free(&spec, trial)?;
             let mut arms = lab.take_arms().into_iter();
