@@ -35,7 +35,11 @@ struct Args {
 
 fn parse() -> Result<Args, String> {
     let mut a = Args {
-        system: concat!(env!("CARGO_MANIFEST_DIR"), "/config/dvrk/jhu-dVRK/system-PSM1.json").into(),
+        system: concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/config/dvrk/jhu-dVRK/system-PSM1.json"
+        )
+        .into(),
         arm: "PSM1".into(),
         io: None,
         config: None,
@@ -79,7 +83,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         (None, None) => ArmConfig::from_system_file(&args.system, &args.arm, &args.share, None)?,
     };
     for s in &cfg.sources {
-        println!("  {:9} {}{}", s.what, s.from, if s.fallback { " (fallback)" } else { "" });
+        println!(
+            "  {:9} {}{}",
+            s.what,
+            s.from,
+            if s.fallback { " (fallback)" } else { "" }
+        );
     }
     println!(
         "{}: boards {:?} at {}+id:{}",

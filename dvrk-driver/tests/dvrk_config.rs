@@ -58,7 +58,10 @@ fn the_issue_files_are_the_fixtures_byte_for_byte() {
         ("06-arm-classic-PSM1-28007.json", "jhu-dVRK/PSM1-28007.json"),
         ("08-system-PSM1.json", "jhu-dVRK/system-PSM1.json"),
         ("09-kinematic-PSM.json", "share/kinematic/PSM.json"),
-        ("11-tool-LARGE_NEEDLE_DRIVER_400006.json", "share/tool/LARGE_NEEDLE_DRIVER_400006.json"),
+        (
+            "11-tool-LARGE_NEEDLE_DRIVER_400006.json",
+            "share/tool/LARGE_NEEDLE_DRIVER_400006.json",
+        ),
         ("tool-index.json", "share/tool/index.json"),
         ("12-pid-PSM.json", "share/pid/sawControllersPID-PSM.json"),
         ("13-io-xml-2.3-classic-PSM1-28007.xml", PSM1_XML),
@@ -79,14 +82,20 @@ fn every_fixture_loads_or_is_refused_with_its_reason() {
         (PSM2_JSON, FileKind::IoJson(Some(6))),
         (PSM1_XML, FileKind::IoXml(Some(5))),
         (PSM1_XML_V4, FileKind::IoXml(Some(4))),
-        ("jhu-dVRK/PSM1-28007.json", FileKind::Arm(config::arm::ArmType::Psm)),
+        (
+            "jhu-dVRK/PSM1-28007.json",
+            FileKind::Arm(config::arm::ArmType::Psm),
+        ),
         ("jhu-dVRK/system-PSM1.json", FileKind::System),
         ("jhu-dVRK-2.3/console-PSM1.json", FileKind::Console),
         ("share/kinematic/PSM.json", FileKind::Kinematic),
         ("share/tool/LARGE_NEEDLE_DRIVER_400006.json", FileKind::Tool),
         ("share/tool/index.json", FileKind::ToolIndex),
         ("share/pid/sawControllersPID-PSM.json", FileKind::Pid),
-        ("other/MTML-22723.json", FileKind::Arm(config::arm::ArmType::Mtm)),
+        (
+            "other/MTML-22723.json",
+            FileKind::Arm(config::arm::ArmType::Mtm),
+        ),
     ];
     for (f, k) in kinds {
         assert_eq!(detect(&text(f)), k, "{f}");
@@ -96,22 +105,63 @@ fn every_fixture_loads_or_is_refused_with_its_reason() {
     for f in [PSM1_JSON, PSM2_JSON, PSM1_XML, PSM1_XML_V4] {
         let c = ArmConfig::from_io_file(fixture(f), None).unwrap_or_else(|e| panic!("{f}: {e}"));
         assert_eq!(c.actuators.len(), 7);
-        assert!(c.sources.iter().filter(|s| s.fallback).count() == 3, "{:?}", c.sources);
+        // kinematic, tool, PID file from the built-in copies; the driver's own PID gains
+        assert!(
+            c.sources.iter().filter(|s| s.fallback).count() == 4,
+            "{:?}",
+            c.sources
+        );
     }
     // system (2.4) and console (2.3) files locate the arm's files by name and serial
-    let sys = ArmConfig::from_system_file(fixture("jhu-dVRK/system-PSM1.json"), "PSM1", &[], None).unwrap();
-    assert_eq!(sys.boards.iter().map(|b| b.id).collect::<Vec<_>>(), vec![6, 7]);
+    let sys = ArmConfig::from_system_file(fixture("jhu-dVRK/system-PSM1.json"), "PSM1", &[], None)
+        .unwrap();
+    assert_eq!(
+        sys.boards.iter().map(|b| b.id).collect::<Vec<_>>(),
+        vec![6, 7]
+    );
     let io_src = sys.sources.iter().find(|s| s.what == "IO").unwrap();
-    assert!(io_src.from.ends_with("jhu-dVRK/sawRobotIO1394-PSM1-28007.json"), "{io_src:?}");
-    assert!(sys.sources.iter().any(|s| s.what == "arm" && s.from.ends_with("PSM1-28007.json")));
-    let sys2 = ArmConfig::from_system_file(fixture("jhu-dVRK/system-PSM2.json"), "PSM2", &[], None).unwrap();
-    assert_eq!(sys2.boards.iter().map(|b| b.id).collect::<Vec<_>>(), vec![8, 9]);
-    let con = ArmConfig::from_system_file(fixture("jhu-dVRK-2.3/console-PSM1.json"), "PSM1", &[], None).unwrap();
-    assert!(con.sources.iter().any(|s| s.from.ends_with("sawRobotIO1394-PSM1-28007.xml")));
+    assert!(
+        io_src
+            .from
+            .ends_with("jhu-dVRK/sawRobotIO1394-PSM1-28007.json"),
+        "{io_src:?}"
+    );
+    assert!(sys
+        .sources
+        .iter()
+        .any(|s| s.what == "arm" && s.from.ends_with("PSM1-28007.json")));
+    let sys2 = ArmConfig::from_system_file(fixture("jhu-dVRK/system-PSM2.json"), "PSM2", &[], None)
+        .unwrap();
+    assert_eq!(
+        sys2.boards.iter().map(|b| b.id).collect::<Vec<_>>(),
+        vec![8, 9]
+    );
+    let con =
+        ArmConfig::from_system_file(fixture("jhu-dVRK-2.3/console-PSM1.json"), "PSM1", &[], None)
+            .unwrap();
+    assert!(con
+        .sources
+        .iter()
+        .any(|s| s.from.ends_with("sawRobotIO1394-PSM1-28007.xml")));
     // the share folder given: the kinematic, tool and PID files are the lab's, not fallbacks
     let share = vec![fixture("share")];
-    let sys = ArmConfig::from_system_file(fixture("jhu-dVRK/system-PSM1.json"), "PSM1", &share, None).unwrap();
-    assert!(sys.sources.iter().all(|s| !s.fallback), "{:?}", sys.sources);
+    let sys =
+        ArmConfig::from_system_file(fixture("jhu-dVRK/system-PSM1.json"), "PSM1", &share, None)
+            .unwrap();
+    assert!(
+        sys.sources
+            .iter()
+            .all(|s| !s.fallback || s.what == "PID gains"),
+        "{:?}",
+        sys.sources
+    );
+    // the PID file's gains, when applied
+    let mut with_file = sys.clone();
+    let pid = config::arm::PidFile::from_str(&text("share/pid/sawControllersPID-PSM.json"), "pid")
+        .unwrap();
+    with_file.apply_pid_file(&pid, "pid").unwrap();
+    assert_eq!((with_file.pid[2].kp, with_file.pid[2].kd), (6000.0, 200.0));
+    assert_eq!((with_file.pid[0].kp, with_file.pid[0].kd), (120.0, 6.0));
 
     // refused by name
     let refuse = |f: &str, want: &str| {
@@ -122,10 +172,20 @@ fn every_fixture_loads_or_is_refused_with_its_reason() {
         );
     };
     refuse("other/sawRobotIO1394-MTML-22723.json", "an MTM, not a PSM");
-    refuse("other/sawRobotIO1394-PSM1-292409.json", "da Vinci Si arm (dRA1 board, digital potentiometers");
-    refuse("other/sawRobotIO1394-PSM1-292409.xml", "da Vinci Si arm (dRA1 board, digital potentiometers");
+    refuse(
+        "other/sawRobotIO1394-PSM1-292409.json",
+        "da Vinci Si arm (dRA1 board, digital potentiometers",
+    );
+    refuse(
+        "other/sawRobotIO1394-PSM1-292409.xml",
+        "da Vinci Si arm (dRA1 board, digital potentiometers",
+    );
     // the Si and MTM files themselves are valid IO files
-    for f in ["other/sawRobotIO1394-MTML-22723.json", "other/sawRobotIO1394-PSM1-292409.json", "other/sawRobotIO1394-PSM1-292409.xml"] {
+    for f in [
+        "other/sawRobotIO1394-MTML-22723.json",
+        "other/sawRobotIO1394-PSM1-292409.json",
+        "other/sawRobotIO1394-PSM1-292409.xml",
+    ] {
         IoConfig::from_file(fixture(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
     }
     // an MTM arm file given with a PSM IO file
@@ -153,7 +213,10 @@ fn json_v6_values_equal_the_file() {
         let m = &io.robots[0];
         assert_eq!(m.name, r["name"].as_str().unwrap());
         assert_eq!(m.serial_number.as_deref(), r["serial_number"].as_str());
-        assert_eq!(format!("{:?}", m.hardware_version).to_uppercase(), r["hardware_version"].as_str().unwrap());
+        assert_eq!(
+            format!("{:?}", m.hardware_version).to_uppercase(),
+            r["hardware_version"].as_str().unwrap()
+        );
         let acts = r["actuators"].as_array().unwrap();
         assert_eq!(m.actuators.len(), acts.len());
         let num = |v: &Value| v.as_f64().unwrap();
@@ -163,18 +226,45 @@ fn json_v6_values_equal_the_file() {
             assert_eq!(a.axis_id as u64, j["axis_id"].as_u64().unwrap());
             let d = &j["drive"];
             for (got, want) in [
-                (a.drive.current_to_bits.scale, num(&d["current_to_bits"]["scale"])),
+                (
+                    a.drive.current_to_bits.scale,
+                    num(&d["current_to_bits"]["scale"]),
+                ),
                 (a.drive.current_to_bits.offset, off(&d["current_to_bits"])),
-                (a.drive.bits_to_current.scale, num(&d["bits_to_current"]["scale"])),
+                (
+                    a.drive.bits_to_current.scale,
+                    num(&d["bits_to_current"]["scale"]),
+                ),
                 (a.drive.bits_to_current.offset, off(&d["bits_to_current"])),
-                (a.drive.effort_to_current.scale, num(&d["effort_to_current"]["scale"])),
+                (
+                    a.drive.effort_to_current.scale,
+                    num(&d["effort_to_current"]["scale"]),
+                ),
                 (a.drive.maximum_current, num(&d["maximum_current"])),
-                (a.encoder.bits_to_position.scale, num(&j["encoder"]["bits_to_position"]["scale"])),
-                (a.encoder.position_limits_soft.unwrap().lower, num(&j["encoder"]["position_limits_soft"]["lower"])),
-                (a.encoder.position_limits_soft.unwrap().upper, num(&j["encoder"]["position_limits_soft"]["upper"])),
-                (a.potentiometer.unwrap().bits_to_voltage.scale, num(&j["potentiometer"]["bits_to_voltage"]["scale"])),
-                (a.potentiometer.unwrap().voltage_to_position.scale, num(&j["potentiometer"]["voltage_to_position"]["scale"])),
-                (a.potentiometer.unwrap().voltage_to_position.offset, off(&j["potentiometer"]["voltage_to_position"])),
+                (
+                    a.encoder.bits_to_position.scale,
+                    num(&j["encoder"]["bits_to_position"]["scale"]),
+                ),
+                (
+                    a.encoder.position_limits_soft.unwrap().lower,
+                    num(&j["encoder"]["position_limits_soft"]["lower"]),
+                ),
+                (
+                    a.encoder.position_limits_soft.unwrap().upper,
+                    num(&j["encoder"]["position_limits_soft"]["upper"]),
+                ),
+                (
+                    a.potentiometer.unwrap().bits_to_voltage.scale,
+                    num(&j["potentiometer"]["bits_to_voltage"]["scale"]),
+                ),
+                (
+                    a.potentiometer.unwrap().voltage_to_position.scale,
+                    num(&j["potentiometer"]["voltage_to_position"]["scale"]),
+                ),
+                (
+                    a.potentiometer.unwrap().voltage_to_position.offset,
+                    off(&j["potentiometer"]["voltage_to_position"]),
+                ),
             ] {
                 assert!(close(got, want), "{f}: {got} vs {want}");
             }
@@ -184,8 +274,14 @@ fn json_v6_values_equal_the_file() {
         for (i, t) in tol.iter().enumerate() {
             assert!(close(c.actuators[i].pot_tolerance, num(&t["distance"])));
             assert!(close(c.actuators[i].pot_latency, num(&t["latency"])));
-            assert!(close(c.actuators[i].dac.offset, num(&acts[i]["drive"]["current_to_bits"]["offset"])));
-            assert!(close(c.actuators[i].encoder.scale, num(&acts[i]["encoder"]["bits_to_position"]["scale"])));
+            assert!(close(
+                c.actuators[i].dac.offset,
+                num(&acts[i]["drive"]["current_to_bits"]["offset"])
+            ));
+            assert!(close(
+                c.actuators[i].encoder.scale,
+                num(&acts[i]["encoder"]["bits_to_position"]["scale"])
+            ));
         }
     }
 }
@@ -208,8 +304,12 @@ fn xml_values_are_converted_to_si() {
         fn el<'a, 'i>(n: roxmltree::Node<'a, 'i>, tag: &str) -> Option<roxmltree::Node<'a, 'i>> {
             n.descendants().find(|c| c.has_tag_name(tag))
         }
-        let attr = |n: roxmltree::Node, a: &str| n.attribute(a).unwrap().trim().parse::<f64>().unwrap();
-        let acts: Vec<_> = robot.children().filter(|c| c.has_tag_name("Actuator")).collect();
+        let attr =
+            |n: roxmltree::Node, a: &str| n.attribute(a).unwrap().trim().parse::<f64>().unwrap();
+        let acts: Vec<_> = robot
+            .children()
+            .filter(|c| c.has_tag_name("Actuator"))
+            .collect();
         assert_eq!(acts.len(), m.actuators.len());
         for (a, x) in m.actuators.iter().zip(&acts) {
             assert_eq!(a.board_id as f64, attr(*x, "BoardID"));
@@ -218,26 +318,47 @@ fn xml_values_are_converted_to_si() {
             assert!(close(a.drive.current_to_bits.offset, attr(a2b, "Offset")));
             let b2a = el(*x, "BitsToFeedbackAmps").unwrap();
             assert!(close(a.drive.bits_to_current.offset, attr(b2a, "Offset")));
-            assert!(close(a.drive.effort_to_current.scale, attr(el(*x, "NmToAmps").unwrap(), "Scale")));
-            assert!(close(a.drive.maximum_current, attr(el(*x, "MaxCurrent").unwrap(), "Value")));
+            assert!(close(
+                a.drive.effort_to_current.scale,
+                attr(el(*x, "NmToAmps").unwrap(), "Scale")
+            ));
+            assert!(close(
+                a.drive.maximum_current,
+                attr(el(*x, "MaxCurrent").unwrap(), "Value")
+            ));
             let enc = el(*x, "BitsToPosSI").unwrap();
             let k = unit(enc.attribute("Unit").unwrap());
-            assert!(close(a.encoder.bits_to_position.scale, attr(enc, "Scale") * k), "{f}");
+            assert!(
+                close(a.encoder.bits_to_position.scale, attr(enc, "Scale") * k),
+                "{f}"
+            );
             if let Some(l) = el(*x, "PositionLimitsSoft") {
                 let k = unit(l.attribute("Unit").unwrap());
                 let lim = a.encoder.position_limits_soft.unwrap();
-                assert!(close(lim.lower, attr(l, "Lower") * k) && close(lim.upper, attr(l, "Upper") * k));
+                assert!(
+                    close(lim.lower, attr(l, "Lower") * k)
+                        && close(lim.upper, attr(l, "Upper") * k)
+                );
             } else {
-                assert!(a.encoder.position_limits_soft.is_none(), "Version 4 has no soft limits");
+                assert!(
+                    a.encoder.position_limits_soft.is_none(),
+                    "Version 4 has no soft limits"
+                );
             }
             let v2p = el(*x, "VoltsToPosSI").unwrap();
             let k = unit(v2p.attribute("Unit").unwrap());
             let p = a.potentiometer.unwrap();
             assert!(close(p.voltage_to_position.scale, attr(v2p, "Scale") * k));
             assert!(close(p.voltage_to_position.offset, attr(v2p, "Offset") * k));
-            assert!(close(p.bits_to_voltage.scale, attr(el(*x, "BitsToVolts").unwrap(), "Scale")));
+            assert!(close(
+                p.bits_to_voltage.scale,
+                attr(el(*x, "BitsToVolts").unwrap(), "Scale")
+            ));
         }
-        let tols: Vec<_> = robot.descendants().filter(|c| c.has_tag_name("Tolerance")).collect();
+        let tols: Vec<_> = robot
+            .descendants()
+            .filter(|c| c.has_tag_name("Tolerance"))
+            .collect();
         let pots = m.potentiometers.as_ref().unwrap();
         for (t, x) in pots.tolerances.iter().zip(&tols) {
             let k = unit(x.attribute("Unit").unwrap());
@@ -250,7 +371,10 @@ fn xml_values_are_converted_to_si() {
     let j = IoConfig::from_file(fixture(PSM1_JSON)).unwrap();
     let (xa, ja) = (&x.robots[0].actuators[0], &j.robots[0].actuators[0]);
     assert_eq!((xa.board_id, xa.axis_id), (ja.board_id, ja.axis_id));
-    assert!(!close(xa.drive.current_to_bits.offset, ja.drive.current_to_bits.offset));
+    assert!(!close(
+        xa.drive.current_to_bits.offset,
+        ja.drive.current_to_bits.offset
+    ));
     assert!((xa.encoder.bits_to_position.scale - ja.encoder.bits_to_position.scale).abs() < 1e-9);
 }
 
@@ -286,7 +410,11 @@ fn the_model_serialises_with_v6_keys() {
 /// times `tooltip_offset`. Written from the files, not from the driver's kinematics.
 fn reference_fk(kin: &Value, tool: &Value, q: &[f64; 6]) -> Matrix4<f64> {
     let mut t = Matrix4::<f64>::identity();
-    let joints = kin["DH"]["joints"].as_array().unwrap().iter().chain(tool["DH"]["joints"].as_array().unwrap());
+    let joints = kin["DH"]["joints"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .chain(tool["DH"]["joints"].as_array().unwrap());
     for (j, qi) in joints.zip(q) {
         let g = |k: &str| j[k].as_f64().unwrap_or(0.0);
         let (mut theta, mut d) = (g("theta"), g("D"));
@@ -315,7 +443,13 @@ fn reference_fk(kin: &Value, tool: &Value, q: &[f64; 6]) -> Matrix4<f64> {
 fn measured_cp_matches_the_dh_and_tool_files_at_200_poses() {
     let kin = jsonc("share/kinematic/PSM.json");
     let tool = jsonc("share/tool/LARGE_NEEDLE_DRIVER_400006.json");
-    let cfg = ArmConfig::from_system_file(fixture("jhu-dVRK/system-PSM1.json"), "PSM1", &[fixture("share")], None).unwrap();
+    let cfg = ArmConfig::from_system_file(
+        fixture("jhu-dVRK/system-PSM1.json"),
+        "PSM1",
+        &[fixture("share")],
+        None,
+    )
+    .unwrap();
     let io = ArmIo::new(&cfg);
     // the tool's coupling, read here: actuators 3..7 → joints 3..7
     let c4 = &tool["coupling"]["ActuatorToJointPosition"];
@@ -363,13 +497,19 @@ fn measured_cp_matches_the_dh_and_tool_files_at_200_poses() {
         assert!(e < 1e-5, "position {e} m at {q:?}");
         assert!(re < 1e-3, "rotation {re} at {q:?}");
     }
-    println!("worst measured_cp position error over 200 poses: {:.3} µm", worst * 1e6);
+    println!(
+        "worst measured_cp position error over 200 poses: {:.3} µm",
+        worst * 1e6
+    );
     // the built-in fallback is the same arm and tool
     let lnd = PsmKinematics::large_needle_driver();
     assert_eq!(lnd, cfg.kinematics);
     assert_eq!(cfg.coupling, dvrk_driver::arm::config::psm_coupling());
     // the 2.x tool file has no tool-tip translation
-    assert_eq!(cfg.kinematics.tool_tip_offset.translation.vector.norm(), 0.0);
+    assert_eq!(
+        cfg.kinematics.tool_tip_offset.translation.vector.norm(),
+        0.0
+    );
 }
 
 /// `path` into a JSON fixture, changed by `f`, as text.
@@ -384,7 +524,9 @@ fn issues(e: &FileError) -> Vec<String> {
 }
 
 fn has(e: &FileError, path: &str, msg: &str) -> bool {
-    e.issues().iter().any(|i| i.path == path && i.message.contains(msg))
+    e.issues()
+        .iter()
+        .any(|i| i.path == path && i.message.contains(msg))
 }
 
 #[test]
@@ -392,7 +534,10 @@ fn corrupted_json_io_files_name_the_field() {
     let load = |t: &str| IoConfig::from_json_str(t, "bad.json").unwrap_err();
     let d = "robots[0].actuators[3].drive";
     let e = load(&corrupt(PSM1_JSON, |v| {
-        v["robots"][0]["actuators"][3]["drive"].as_object_mut().unwrap().remove("maximum_current");
+        v["robots"][0]["actuators"][3]["drive"]
+            .as_object_mut()
+            .unwrap()
+            .remove("maximum_current");
     }));
     assert!(has(&e, &format!("{d}.maximum_current"), "missing"), "{e}");
     let e = load(&corrupt(PSM1_JSON, |v| {
@@ -400,53 +545,116 @@ fn corrupted_json_io_files_name_the_field() {
     }));
     assert!(has(&e, &format!("{d}.amps_to_bits"), "unknown key"), "{e}");
     let e = load(&corrupt(PSM1_JSON, |v| {
-        v["robots"][0]["actuators"][3]["drive"]["current_to_bits"]["scale"] = serde_json::json!("big");
+        v["robots"][0]["actuators"][3]["drive"]["current_to_bits"]["scale"] =
+            serde_json::json!("big");
     }));
-    assert!(has(&e, &format!("{d}.current_to_bits.scale"), "expected a finite number"), "{e}");
+    assert!(
+        has(
+            &e,
+            &format!("{d}.current_to_bits.scale"),
+            "expected a finite number"
+        ),
+        "{e}"
+    );
     let e = load(&corrupt(PSM1_JSON, |v| {
         v["robots"][0]["actuators"][3]["board_id"] = serde_json::json!(16);
     }));
-    assert!(has(&e, "robots[0].actuators[3].board_id", "not a valid board id"), "{e}");
+    assert!(
+        has(
+            &e,
+            "robots[0].actuators[3].board_id",
+            "not a valid board id"
+        ),
+        "{e}"
+    );
     // NaN as written in a file (JsonCpp would refuse it; here it is refused at the field)
     let t = text(PSM1_JSON).replacen("\"maximum_current\": 0.67", "\"maximum_current\": NaN", 1);
     let e = load(&t);
-    assert!(has(&e, "robots[0].actuators[2].drive.maximum_current", "finite number"), "{e}");
+    assert!(
+        has(
+            &e,
+            "robots[0].actuators[2].drive.maximum_current",
+            "finite number"
+        ),
+        "{e}"
+    );
     // a missing block
     let e = load(&corrupt(PSM1_JSON, |v| {
-        v["robots"][0]["actuators"][5].as_object_mut().unwrap().remove("encoder");
+        v["robots"][0]["actuators"][5]
+            .as_object_mut()
+            .unwrap()
+            .remove("encoder");
     }));
     assert!(has(&e, "robots[0].actuators[5].encoder", "missing"), "{e}");
     // all at once
     let e = load(&corrupt(PSM1_JSON, |v| {
         let a = &mut v["robots"][0]["actuators"];
-        a[0]["drive"].as_object_mut().unwrap().remove("bits_to_current");
+        a[0]["drive"]
+            .as_object_mut()
+            .unwrap()
+            .remove("bits_to_current");
         a[1]["axis_id"] = serde_json::json!(12);
         a[6]["encoder"]["velocity_source"] = serde_json::json!("GUESS");
         v["robots"][0]["extra"] = serde_json::json!(1);
     }));
     assert_eq!(e.issues().len(), 4, "{:?}", issues(&e));
-    assert!(has(&e, "robots[0].actuators[0].drive.bits_to_current", "missing"));
+    assert!(has(
+        &e,
+        "robots[0].actuators[0].drive.bits_to_current",
+        "missing"
+    ));
     assert!(has(&e, "robots[0].actuators[1].axis_id", "axis id"));
-    assert!(has(&e, "robots[0].actuators[6].encoder.velocity_source", "not one of"));
+    assert!(has(
+        &e,
+        "robots[0].actuators[6].encoder.velocity_source",
+        "not one of"
+    ));
     assert!(has(&e, "robots[0].extra", "unknown key"));
     // the old kebab-case keys are unknown keys, named
     let e = load(&corrupt(PSM1_JSON, |v| {
-        let d = v["robots"][0]["actuators"][0]["drive"].as_object_mut().unwrap();
+        let d = v["robots"][0]["actuators"][0]["drive"]
+            .as_object_mut()
+            .unwrap();
         let x = d.remove("current_to_bits").unwrap();
         d.insert("amps-to-bits".into(), x);
     }));
-    assert!(has(&e, "robots[0].actuators[0].drive.amps-to-bits", "unknown key"), "{e}");
-    assert!(has(&e, "robots[0].actuators[0].drive.current_to_bits", "missing"), "{e}");
+    assert!(
+        has(
+            &e,
+            "robots[0].actuators[0].drive.amps-to-bits",
+            "unknown key"
+        ),
+        "{e}"
+    );
+    assert!(
+        has(
+            &e,
+            "robots[0].actuators[0].drive.current_to_bits",
+            "missing"
+        ),
+        "{e}"
+    );
     // syntax errors say where
     let e = load("{\n  \"robots\": [,]\n}");
     assert!(matches!(e, FileError::Syntax { line: 2, .. }), "{e}");
     // another kind of file
-    let e = IoConfig::from_json_str(&text("share/tool/LARGE_NEEDLE_DRIVER_400006.json"), "t.json").unwrap_err();
-    assert_eq!(e.to_string(), "t.json: this is a tool file, not a sawRobotIO1394 JSON IO file (version 6)");
+    let e = IoConfig::from_json_str(
+        &text("share/tool/LARGE_NEEDLE_DRIVER_400006.json"),
+        "t.json",
+    )
+    .unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "t.json: this is a tool file, not a sawRobotIO1394 JSON IO file (version 6)"
+    );
     let e = IoConfig::from_json_str(&text(PSM1_XML), "x").unwrap_err();
     assert!(e.to_string().contains("this is an XML IO file"), "{e}");
     let e = config::xml::parse_io(&text(PSM1_JSON), "j").unwrap_err();
-    assert!(e.to_string().contains("this is a sawRobotIO1394 JSON IO file"), "{e}");
+    assert!(
+        e.to_string()
+            .contains("this is a sawRobotIO1394 JSON IO file"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -456,22 +664,59 @@ fn corrupted_xml_io_files_name_the_element() {
     // missing: MaxCurrent of actuator 4 (1-based XPath Actuator[4] is actuator 3)
     let t = base.replacen("<MaxCurrent Unit=\"A\" Value=\"0.670\" />", "", 2);
     let e = load(&t);
-    assert!(e.issues().iter().any(|i| i.path.starts_with("Config/Robot[1]/Actuator[3]/Drive") && i.message.contains("missing")), "{e}");
+    assert!(
+        e.issues()
+            .iter()
+            .any(|i| i.path.starts_with("Config/Robot[1]/Actuator[3]/Drive")
+                && i.message.contains("missing")),
+        "{e}"
+    );
     // unknown attribute
-    let e = load(&base.replacen("<NmToAmps Scale=\"0.404089\" />", "<NmToAmps Scale=\"0.404089\" Gain=\"2\" />", 1));
-    assert!(e.issues().iter().any(|i| i.path.starts_with("Config/Robot[1]/Actuator[1]/Drive/NmToAmps/@Gain") && i.message == "unknown attribute"), "{e}");
+    let e = load(&base.replacen(
+        "<NmToAmps Scale=\"0.404089\" />",
+        "<NmToAmps Scale=\"0.404089\" Gain=\"2\" />",
+        1,
+    ));
+    assert!(
+        e.issues().iter().any(|i| i
+            .path
+            .starts_with("Config/Robot[1]/Actuator[1]/Drive/NmToAmps/@Gain")
+            && i.message == "unknown attribute"),
+        "{e}"
+    );
     // NaN
     let e = load(&base.replacen("Scale=\"-0.00044248\"", "Scale=\"nan\"", 1));
-    assert!(e.issues().iter().any(|i| i.path.starts_with("Config/Robot[1]/Actuator[1]/Encoder/BitsToPosSI/@Scale") && i.message.contains("not finite")), "{e}");
+    assert!(
+        e.issues().iter().any(|i| i
+            .path
+            .starts_with("Config/Robot[1]/Actuator[1]/Encoder/BitsToPosSI/@Scale")
+            && i.message.contains("not finite")),
+        "{e}"
+    );
     // wrong type
     let e = load(&base.replacen("AxisID=\"1\"", "AxisID=\"one\"", 1));
-    assert!(e.issues().iter().any(|i| i.path.starts_with("Config/Robot[1]/Actuator[2]/@AxisID") && i.message.contains("not an integer")), "{e}");
+    assert!(
+        e.issues().iter().any(
+            |i| i.path.starts_with("Config/Robot[1]/Actuator[2]/@AxisID")
+                && i.message.contains("not an integer")
+        ),
+        "{e}"
+    );
     // bad board id
     let e = load(&base.replacen("BoardID=\"7\" Type", "BoardID=\"16\" Type", 1));
-    assert!(e.issues().iter().any(|i| i.path.starts_with("Config/Robot[1]/Actuator[5]/@BoardID") && i.message.contains("board id")), "{e}");
+    assert!(
+        e.issues().iter().any(
+            |i| i.path.starts_with("Config/Robot[1]/Actuator[5]/@BoardID")
+                && i.message.contains("board id")
+        ),
+        "{e}"
+    );
     // a unit that does not fit the joint
     let e = load(&base.replacen("Unit=\"mm\"", "Unit=\"deg\"", 1));
-    assert!(e.to_string().contains("does not fit a prismatic actuator"), "{e}");
+    assert!(
+        e.to_string().contains("does not fit a prismatic actuator"),
+        "{e}"
+    );
     // lines are named
     assert!(e.issues().iter().all(|i| i.path.contains("(line ")), "{e}");
     // syntax
@@ -486,13 +731,41 @@ fn corrupted_xml_io_files_name_the_element() {
 fn corrupted_arm_tool_kinematic_pid_system_console_files_name_the_field() {
     type Reader = fn(&str) -> Result<(), FileError>;
     let cases: [(&str, Reader, &str); 7] = [
-        ("jhu-dVRK/PSM1-28007.json", |t| config::arm::ArmFile::from_str(t, "f").map(|_| ()), "generation"),
-        ("share/kinematic/PSM.json", |t| config::arm::KinematicFile::from_str(t, "f").map(|_| ()), "DH"),
-        ("share/tool/LARGE_NEEDLE_DRIVER_400006.json", |t| config::arm::ToolFile::from_str(t, "f").map(|_| ()), "coupling"),
-        ("share/tool/index.json", |t| config::arm::ToolIndex::from_str(t, "f").map(|_| ()), "instruments"),
-        ("share/pid/sawControllersPID-PSM.json", |t| config::arm::PidFile::from_str(t, "f").map(|_| ()), "pid"),
-        ("jhu-dVRK/system-PSM1.json", |t| config::system::SystemFile::from_str(t, "f").map(|_| ()), "$id"),
-        ("jhu-dVRK-2.3/console-PSM1.json", |t| config::system::ConsoleFile::from_str(t, "f").map(|_| ()), "arms"),
+        (
+            "jhu-dVRK/PSM1-28007.json",
+            |t| config::arm::ArmFile::from_str(t, "f").map(|_| ()),
+            "generation",
+        ),
+        (
+            "share/kinematic/PSM.json",
+            |t| config::arm::KinematicFile::from_str(t, "f").map(|_| ()),
+            "DH",
+        ),
+        (
+            "share/tool/LARGE_NEEDLE_DRIVER_400006.json",
+            |t| config::arm::ToolFile::from_str(t, "f").map(|_| ()),
+            "coupling",
+        ),
+        (
+            "share/tool/index.json",
+            |t| config::arm::ToolIndex::from_str(t, "f").map(|_| ()),
+            "instruments",
+        ),
+        (
+            "share/pid/sawControllersPID-PSM.json",
+            |t| config::arm::PidFile::from_str(t, "f").map(|_| ()),
+            "pid",
+        ),
+        (
+            "jhu-dVRK/system-PSM1.json",
+            |t| config::system::SystemFile::from_str(t, "f").map(|_| ()),
+            "$id",
+        ),
+        (
+            "jhu-dVRK-2.3/console-PSM1.json",
+            |t| config::system::ConsoleFile::from_str(t, "f").map(|_| ()),
+            "arms",
+        ),
     ];
     for (f, read, key) in cases {
         read(&text(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
@@ -507,11 +780,16 @@ fn corrupted_arm_tool_kinematic_pid_system_console_files_name_the_field() {
             v[key] = serde_json::json!(true);
         }))
         .unwrap_err();
-        assert!(e.issues().iter().any(|i| i.path.starts_with(key)), "{f}: {e}");
+        assert!(
+            e.issues().iter().any(|i| i.path.starts_with(key)),
+            "{f}: {e}"
+        );
     }
     // deeper: a DH joint's wrong type, a tool's coupling not square, a PID gain NaN
     let e = config::arm::KinematicFile::from_str(
-        &corrupt("share/kinematic/PSM.json", |v| v["DH"]["joints"][1]["alpha"] = serde_json::json!("x")),
+        &corrupt("share/kinematic/PSM.json", |v| {
+            v["DH"]["joints"][1]["alpha"] = serde_json::json!("x")
+        }),
         "k",
     )
     .unwrap_err();
@@ -524,7 +802,11 @@ fn corrupted_arm_tool_kinematic_pid_system_console_files_name_the_field() {
     )
     .unwrap_err();
     assert!(has(&e, "tooltip_offset", "rigid"), "{e}");
-    let t = text("share/pid/sawControllersPID-PSM.json").replacen("\"p_gain\": 6000.0", "\"p_gain\": NaN", 1);
+    let t = text("share/pid/sawControllersPID-PSM.json").replacen(
+        "\"p_gain\": 6000.0",
+        "\"p_gain\": NaN",
+        1,
+    );
     let e = config::arm::PidFile::from_str(&t, "p").unwrap_err();
     assert!(has(&e, "pid[2].p_gain", "finite"), "{e}");
     let e = config::arm::PidFile::from_str(&text("jhu-dVRK/PSM1-28007.json"), "p").unwrap_err();
@@ -545,12 +827,19 @@ fn check_reports_every_fixture() {
         .iter()
         .map(|f| config::report::check_file(&fixture(f), &[]).to_string())
         .collect();
-    assert!(out[0].contains("OK") && out[0].contains("usable as a PSM"), "{}", out[0]);
+    assert!(
+        out[0].contains("OK") && out[0].contains("usable as a PSM"),
+        "{}",
+        out[0]
+    );
     assert!(out[2].contains("arm PSM1: usable as a PSM"), "{}", out[2]);
     assert!(out[3].contains("arm PSM1: usable as a PSM"), "{}", out[3]);
     assert!(out[4].contains("an MTM, not a PSM"), "{}", out[4]);
     assert!(out[5].contains("da Vinci Si"), "{}", out[5]);
     let shown = config::report::show_io(&IoConfig::from_file(fixture(PSM1_XML)).unwrap());
     assert!(shown.contains("actuator 6: board 7 axis 2"), "{shown}");
-    assert!(matches!(config::load(fixture(PSM1_JSON)).unwrap(), Loaded::Io(_)));
+    assert!(matches!(
+        config::load(fixture(PSM1_JSON)).unwrap(),
+        Loaded::Io(_)
+    ));
 }

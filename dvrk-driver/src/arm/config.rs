@@ -476,7 +476,11 @@ impl ArmConfig {
                     ("max_current", a.max_current),
                 ],
             )?;
-            check(&at, Rule::NonNegative, &[("pot_tolerance", a.pot_tolerance)])?;
+            check(
+                &at,
+                Rule::NonNegative,
+                &[("pot_tolerance", a.pot_tolerance)],
+            )?;
             if a.max_current > 6.25 {
                 return bad(f("max_current"), "above the QLA's 6.25 A full scale");
             }
@@ -660,7 +664,10 @@ mod tests {
     fn psm_default_is_the_real_psm1_on_the_boards_asked_for() {
         let c = ArmConfig::psm_default("PSM2", 8, 9);
         assert_eq!(c.name, "PSM2");
-        assert_eq!(c.boards.iter().map(|b| b.id).collect::<Vec<_>>(), vec![8, 9]);
+        assert_eq!(
+            c.boards.iter().map(|b| b.id).collect::<Vec<_>>(),
+            vec![8, 9]
+        );
         assert_eq!(c.actuators[3].board, 8);
         assert_eq!(c.actuators[4].board, 9);
         // sawRobotIO1394-PSM1-28007.json, actuator 0

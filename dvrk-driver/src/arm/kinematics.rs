@@ -131,7 +131,9 @@ impl PsmKinematics {
     /// files ([`crate::arm::ArmConfig::from_dvrk`]) reads them instead; this is the documented
     /// fallback of [`Default`], equal to what the built-in files give (tested).
     pub fn large_needle_driver() -> Self {
-        const Q: f64 = 1.5708; // the files' 90°
+        // the files write 90° as 1.5708, not π/2: the same value as the files
+        #[allow(clippy::approx_constant)]
+        const Q: f64 = 1.5708;
         let r = |alpha, a, d, offset, lower, upper| DhLink {
             kind: LinkKind::Revolute,
             alpha,

@@ -140,7 +140,11 @@ fn run_config(cmd: &ConfigCmd) -> Result<std::process::ExitCode> {
                     failed += 1;
                 }
             }
-            println!("{} files, {} loaded, {failed} failed", files.len(), files.len() - failed);
+            println!(
+                "{} files, {} loaded, {failed} failed",
+                files.len(),
+                files.len() - failed
+            );
             Ok(if failed > 0 {
                 std::process::ExitCode::FAILURE
             } else {
@@ -175,9 +179,18 @@ fn run_config(cmd: &ConfigCmd) -> Result<std::process::ExitCode> {
                     if *json {
                         println!("{}", serde_json::to_string_pretty(&cfg)?);
                     } else {
-                        println!("arm {} (s/n {})", cfg.name, cfg.serial_number.as_deref().unwrap_or("?"));
+                        println!(
+                            "arm {} (s/n {})",
+                            cfg.name,
+                            cfg.serial_number.as_deref().unwrap_or("?")
+                        );
                         for s in &cfg.sources {
-                            println!("  {:9} {}{}", s.what, s.from, if s.fallback { " (fallback)" } else { "" });
+                            println!(
+                                "  {:9} {}{}",
+                                s.what,
+                                s.from,
+                                if s.fallback { " (fallback)" } else { "" }
+                            );
                         }
                         for (j, (jc, p)) in cfg.joints.iter().zip(&cfg.pid).enumerate() {
                             println!(
@@ -185,14 +198,22 @@ fn run_config(cmd: &ConfigCmd) -> Result<std::process::ExitCode> {
                                 jc.name,
                                 jc.lower,
                                 jc.upper,
-                                if jc.kind == dvrk_driver::arm::kinematics::LinkKind::Prismatic { "m  " } else { "rad" },
+                                if jc.kind == dvrk_driver::arm::kinematics::LinkKind::Prismatic {
+                                    "m  "
+                                } else {
+                                    "rad"
+                                },
                                 p.kp,
                                 p.ki,
                                 p.kd
                             );
                         }
                         let t = cfg.kinematics.tool_tip_offset;
-                        println!("  tool tip offset: translation {:?} m, rotation {:?}", t.translation.vector.as_slice(), t.rotation.to_rotation_matrix().matrix().as_slice());
+                        println!(
+                            "  tool tip offset: translation {:?} m, rotation {:?}",
+                            t.translation.vector.as_slice(),
+                            t.rotation.to_rotation_matrix().matrix().as_slice()
+                        );
                     }
                 }
                 other => println!("{}", serde_json::to_string_pretty(&ShowAny(other))?),

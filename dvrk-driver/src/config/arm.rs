@@ -94,7 +94,12 @@ pub struct ArmFile {
     pub unused: serde_json::Map<String, Value>,
 }
 
-fn read_json(text: &str, file: &str, kind: FileKind, same: impl Fn(FileKind) -> bool) -> Result<Value, FileError> {
+fn read_json(
+    text: &str,
+    file: &str,
+    kind: FileKind,
+    same: impl Fn(FileKind) -> bool,
+) -> Result<Value, FileError> {
     super::expect_kind(text, file, kind, same)?;
     json::parse(text, file)
 }
@@ -116,14 +121,20 @@ impl ArmFile {
     /// # Errors
     /// [`FileError`] with every problem.
     pub fn from_str(text: &str, file: &str) -> Result<Self, FileError> {
-        let v = read_json(text, file, FileKind::Arm(ArmType::Psm), |k| matches!(k, FileKind::Arm(_)))?;
+        let v = read_json(text, file, FileKind::Arm(ArmType::Psm), |k| {
+            matches!(k, FileKind::Arm(_))
+        })?;
         let mut is = Issues::new();
         let r = (|| {
             let mut o = json::obj(&v, "", &mut is)?;
             // dVRK 2.3 arm files have no `$id` and kebab-case keys
             let v23 = v.get("$id").is_none();
             let id = o.get("$id").and_then(Value::as_str).unwrap_or("");
-            let kin_name = v.get("kinematic").and_then(Value::as_str).unwrap_or("").to_ascii_lowercase();
+            let kin_name = v
+                .get("kinematic")
+                .and_then(Value::as_str)
+                .unwrap_or("")
+                .to_ascii_lowercase();
             let arm_type = match id {
                 "dvrk-mtm.schema.json" => ArmType::Mtm,
                 "dvrk-ecm.schema.json" => ArmType::Ecm,
@@ -135,7 +146,11 @@ impl ArmFile {
                 schema_header(
                     &mut o,
                     &mut is,
-                    &["dvrk-psm.schema.json", "dvrk-mtm.schema.json", "dvrk-ecm.schema.json"],
+                    &[
+                        "dvrk-psm.schema.json",
+                        "dvrk-mtm.schema.json",
+                        "dvrk-ecm.schema.json",
+                    ],
                 );
             }
             let k = |snake: &'static str, kebab: &'static str| if v23 { kebab } else { snake };
@@ -147,11 +162,19 @@ impl ArmFile {
             let psm = |o: &mut Obj<'_>, is: &mut Issues| {
                 let td = o.opt(k("tool_detection", "tool-detection"), is, |v, p, is| {
                     json::one_of(v, p, is, &["AUTOMATIC", "MANUAL", "FIXED"]).map(|i| {
-                        [ToolDetection::Automatic, ToolDetection::Manual, ToolDetection::Fixed][i]
+                        [
+                            ToolDetection::Automatic,
+                            ToolDetection::Manual,
+                            ToolDetection::Fixed,
+                        ][i]
                     })
                 });
                 let tool = o.opt("tool", is, json::string);
-                let cti = o.opt(k("custom_tool_index", "custom-tool-index"), is, json::string);
+                let cti = o.opt(
+                    k("custom_tool_index", "custom-tool-index"),
+                    is,
+                    json::string,
+                );
                 (td, tool, cti)
             };
             let (td, tool, cti) = if arm_type == ArmType::Psm {
@@ -185,7 +208,12 @@ impl ArmFile {
             ];
             for key in extra
                 .iter()
-                .chain(&["skip_gravity_compensation", "kinematic_gc", "re_home", "homing_zero_position"])
+                .chain(&[
+                    "skip_gravity_compensation",
+                    "kinematic_gc",
+                    "re_home",
+                    "homing_zero_position",
+                ])
                 .chain(if v23 { extra23 } else { &[] })
             {
                 if let Some(x) = o.get(key) {
@@ -196,7 +224,10 @@ impl ArmFile {
             let tool_detection = td?.unwrap_or(ToolDetection::Automatic);
             let tool = tool?;
             if tool_detection == ToolDetection::Fixed && tool.is_none() {
-                is.push("tool", "missing: tool_detection FIXED needs the tool's name");
+                is.push(
+                    "tool",
+                    "missing: tool_detection FIXED needs the tool's name",
+                );
             }
             Some(ArmFile {
                 arm_type,
@@ -290,7 +321,8 @@ fn dh_joint(v: &Value, p: &str, is: &mut Issues) -> Option<DhJoint> {
     let theta = o.req("theta", is, json::num);
     let d = o.req("D", is, json::num);
     let kind = o.req("type", is, |v, p, is| {
-        json::one_of(v, p, is, &["revolute", "prismatic"]).map(|i| [DhType::Revolute, DhType::Prismatic][i])
+        json::one_of(v, p, is, &["revolute", "prismatic"])
+            .map(|i| [DhType::Revolute, DhType::Prismatic][i])
     });
     let mode = o.req("mode", is, |v, p, is| {
         json::one_of(v, p, is, &["active", "passive"]).map(|i| ["active", "passive"][i].to_string())
@@ -300,7 +332,9 @@ fn dh_joint(v: &Value, p: &str, is: &mut Issues) -> Option<DhJoint> {
     let qmax = o.req("qmax", is, json::num);
     let ftmax = o.opt("ftmax", is, json::num);
     // dynamics (mass, centre of mass, inertia): read by the dVRK for gravity compensation only
-    for k in ["mass", "cx", "cy", "cz", "Ixx", "Iyy", "Izz", "Ixy", "Ixz", "Iyz"] {
+    for k in [
+        "mass", "cx", "cy", "cz", "Ixx", "Iyy", "Izz", "Ixy", "Ixz", "Iyz",
+    ] {
         let _ = o.opt(k, is, json::num);
     }
     o.finish(is);
@@ -351,7 +385,9 @@ impl KinematicFile {
     /// # Errors
     /// [`FileError`] with every problem.
     pub fn from_str(text: &str, file: &str) -> Result<Self, FileError> {
-        let v = read_json(text, file, FileKind::Kinematic, |k| k == FileKind::Kinematic)?;
+        let v = read_json(text, file, FileKind::Kinematic, |k| {
+            k == FileKind::Kinematic
+        })?;
         let mut is = Issues::new();
         let r = (|| {
             let mut o = json::obj(&v, "", &mut is)?;
@@ -415,9 +451,14 @@ fn homogeneous(v: &Value, p: &str, is: &mut Issues) -> Option<[[f64; 4]; 4]> {
     }
     // a rigid transform: orthonormal rotation, last row 0 0 0 1
     let rot = nalgebra::Matrix3::from_fn(|r, c| out[r][c]);
-    let err = (rot.transpose() * rot - nalgebra::Matrix3::identity()).abs().max();
+    let err = (rot.transpose() * rot - nalgebra::Matrix3::identity())
+        .abs()
+        .max();
     if err > 1e-3 || rot.determinant() < 0.0 || out[3] != [0.0, 0.0, 0.0, 1.0] {
-        is.push(p, "not a rigid transform (rotation must be orthonormal, last row 0 0 0 1)");
+        is.push(
+            p,
+            "not a rigid transform (rotation must be orthonormal, last row 0 0 0 1)",
+        );
         return None;
     }
     Some(out)
@@ -461,16 +502,20 @@ impl ToolFile {
                 }
                 Some(m)
             });
-            let engage = o.opt(k("tool_engage_position", "tool-engage-position"), &mut is, |v, p, is| {
-                let mut e = json::obj(v, p, is)?;
-                let lo = e.req("lower", is, json::numbers);
-                let hi = e.req("upper", is, json::numbers);
-                e.finish(is);
-                Some(EngagePosition {
-                    lower: lo?,
-                    upper: hi?,
-                })
-            });
+            let engage = o.opt(
+                k("tool_engage_position", "tool-engage-position"),
+                &mut is,
+                |v, p, is| {
+                    let mut e = json::obj(v, p, is)?;
+                    let lo = e.req("lower", is, json::numbers);
+                    let hi = e.req("upper", is, json::numbers);
+                    e.finish(is);
+                    Some(EngagePosition {
+                        lower: lo?,
+                        upper: hi?,
+                    })
+                },
+            );
             o.finish(&mut is);
             Some(ToolFile {
                 dh: dh?,
@@ -527,7 +572,9 @@ impl ToolIndex {
     /// # Errors
     /// [`FileError`] with every problem.
     pub fn from_str(text: &str, file: &str) -> Result<Self, FileError> {
-        let v = read_json(text, file, FileKind::ToolIndex, |k| k == FileKind::ToolIndex)?;
+        let v = read_json(text, file, FileKind::ToolIndex, |k| {
+            k == FileKind::ToolIndex
+        })?;
         let mut is = Issues::new();
         let r = (|| {
             let mut o = json::obj(&v, "", &mut is)?;
@@ -574,20 +621,28 @@ impl ToolIndex {
         let name = match name.split_once(':') {
             Some((n, m)) => {
                 let model = m.split('[').next().unwrap_or("").trim();
-                return self.instruments.iter().filter(|i| i.generation == generation).find(|i| {
-                    i.model == model && i.names.iter().any(|x| x.eq_ignore_ascii_case(n.trim()))
-                });
+                return self
+                    .instruments
+                    .iter()
+                    .filter(|i| i.generation == generation)
+                    .find(|i| {
+                        i.model == model && i.names.iter().any(|x| x.eq_ignore_ascii_case(n.trim()))
+                    });
             }
             None => name,
         };
         let n = name.trim().to_ascii_uppercase();
-        self.instruments.iter().filter(|i| i.generation == generation).find(|i| {
-            i.model == n
-                || i.names.iter().any(|x| {
-                    x.eq_ignore_ascii_case(&n) || format!("{x}_{}", i.model).eq_ignore_ascii_case(&n)
-                })
-                || i.file.trim_end_matches(".json").eq_ignore_ascii_case(&n)
-        })
+        self.instruments
+            .iter()
+            .filter(|i| i.generation == generation)
+            .find(|i| {
+                i.model == n
+                    || i.names.iter().any(|x| {
+                        x.eq_ignore_ascii_case(&n)
+                            || format!("{x}_{}", i.model).eq_ignore_ascii_case(&n)
+                    })
+                    || i.file.trim_end_matches(".json").eq_ignore_ascii_case(&n)
+            })
     }
 }
 
@@ -680,7 +735,10 @@ impl PidFile {
             let list = list?;
             for (i, j) in list.iter().enumerate() {
                 if j.index as usize != i {
-                    is.push(format!("pid[{i}].index"), format!("{}; joints must be in order", j.index));
+                    is.push(
+                        format!("pid[{i}].index"),
+                        format!("{}; joints must be in order", j.index),
+                    );
                 }
             }
             Some(PidFile { pid: list })

@@ -13,7 +13,10 @@
 //! digital potentiometers with a lookup table), an IO-only robot, a tool whose DH is not 3
 //! joints, a standard-DH chain.
 
-use super::arm::{ArmFile, ArmType, DhConvention, DhJoint, DhType, Generation, KinematicFile, PidFile, ToolFile, ToolIndex};
+use super::arm::{
+    ArmFile, ArmType, DhConvention, DhJoint, DhType, Generation, KinematicFile, PidFile, ToolFile,
+    ToolIndex,
+};
 use super::io::{HardwareVersion, IoConfig, JointType, PotentiometersType};
 use super::system::{self, builtin_share, Found};
 use super::{FileError, Issue, Issues};
@@ -59,6 +62,51 @@ const JOINT_NAMES: [&str; 7] = [
 
 const DEG: f64 = std::f64::consts::PI / 180.0;
 
+/// This driver's PID gains per joint (kp, ki, kd, integral bound; N·m and rad, N and m for the
+/// insertion), tuned for the simulated PSM plant.
+pub const DRIVER_PID: [(f64, f64, f64, f64); 7] = [
+    (60.0, 300.0, 3.0, 1.5),
+    (60.0, 300.0, 3.0, 1.5),
+    (1500.0, 8000.0, 60.0, 6.0),
+    (1.0, 10.0, 0.015, 0.1),
+    (1.0, 10.0, 0.015, 0.1),
+    (1.0, 10.0, 0.015, 0.1),
+    (0.8, 8.0, 0.012, 0.1),
+];
+
+impl ArmConfig {
+    /// Applies a PID file's gains (p, i, d, dead band; integral bound from `pid_max_output` or
+    /// the joint's `ftmax`), replacing this driver's; `file` names it in [`ArmConfig::sources`].
+    ///
+    /// # Errors
+    /// [`ConfigError::File`] when the file does not have one entry per joint.
+    pub fn apply_pid_file(&mut self, pid: &PidFile, file: &str) -> Result<(), ConfigError> {
+        if pid.pid.len() != self.pid.len() {
+            return Err(ConfigError::File(FileError::Invalid {
+                file: file.into(),
+                issues: Issues(vec![Issue {
+                    path: "pid".into(),
+                    message: format!("{} joints; the arm has {}", pid.pid.len(), self.pid.len()),
+                }]),
+            }));
+        }
+        for (g, p) in self.pid.iter_mut().zip(&pid.pid) {
+            g.kp = p.p_gain;
+            g.ki = p.i_gain;
+            g.kd = p.d_gain;
+            g.deadband = p.p_deadband;
+            g.integral_limit = if p.pid_max_output > 0.0 {
+                p.pid_max_output
+            } else {
+                g.integral_limit
+            };
+        }
+        self.sources.retain(|s| s.what != "PID gains");
+        self.sources.push(ConfigSource::file("PID gains", file));
+        self.validate(file)
+    }
+}
+
 fn builtin<T>(
     rel: &'static str,
     read: impl Fn(&str, &str) -> Result<T, FileError>,
@@ -81,7 +129,11 @@ pub fn psm_refusal(io: &IoConfig, robot: Option<&str>) -> Result<usize, String> 
         return Err(match robot {
             Some(n) => format!("no robot named {n:?} (robots: {})", names.join(", ")),
             None if names.is_empty() => "no robot (only digital IO or Dallas chips)".into(),
-            None => format!("{} robots ({}); name the one to use", names.len(), names.join(", ")),
+            None => format!(
+                "{} robots ({}); name the one to use",
+                names.len(),
+                names.join(", ")
+            ),
         });
     };
     match ArmType::from_name(&r.name) {
@@ -90,16 +142,23 @@ pub fn psm_refusal(io: &IoConfig, robot: Option<&str>) -> Result<usize, String> 
         None if r.name.to_ascii_uppercase().starts_with("SUJ") => {
             return Err("a setup joint (SUJ), not a PSM".into())
         }
-        None => return Err(format!("robot {:?} is not a PSM (PSM1, PSM2, PSM3)", r.name)),
+        None => {
+            return Err(format!(
+                "robot {:?} is not a PSM (PSM1, PSM2, PSM3)",
+                r.name
+            ))
+        }
     }
     let digital = r
         .potentiometers
         .as_ref()
         .is_some_and(|p| p.potentiometers_type == PotentiometersType::Digital);
     if r.hardware_version == HardwareVersion::Dra1 || digital {
-        return Err("a da Vinci Si arm (dRA1 board, digital potentiometers with a lookup table): \
+        return Err(
+            "a da Vinci Si arm (dRA1 board, digital potentiometers with a lookup table): \
                     not supported by this driver, which drives QLA/DQLA boards with analog pots"
-            .into());
+                .into(),
+        );
     }
     if r.only_io {
         return Err("an IO-only robot, not a PSM".into());
@@ -149,7 +208,10 @@ impl ArmConfig {
         let mut sources = vec![ConfigSource::file("IO", io_file)];
         if let Some((a, f)) = src.arm {
             if a.arm_type != ArmType::Psm {
-                return Err(unsupported(f, format!("{}, not a PSM", a.arm_type.article())));
+                return Err(unsupported(
+                    f,
+                    format!("{}, not a PSM", a.arm_type.article()),
+                ));
             }
             if a.generation == Generation::Si {
                 return Err(unsupported(
@@ -190,7 +252,8 @@ impl ArmConfig {
         let (tool, tool_file) = match src.tool {
             Some((t, f)) => (t, f.to_string()),
             None => {
-                let (t, name) = builtin("tool/LARGE_NEEDLE_DRIVER_400006.json", ToolFile::from_str)?;
+                let (t, name) =
+                    builtin("tool/LARGE_NEEDLE_DRIVER_400006.json", ToolFile::from_str)?;
                 tool_owned = t;
                 (&tool_owned, name)
             }
@@ -230,7 +293,10 @@ impl ArmConfig {
         if kin.dh.joints.len() != 3 {
             return Err(unsupported(
                 &kin_file,
-                format!("{} DH joints; a PSM's kinematic file has 3 (yaw, pitch, insertion)", kin.dh.joints.len()),
+                format!(
+                    "{} DH joints; a PSM's kinematic file has 3 (yaw, pitch, insertion)",
+                    kin.dh.joints.len()
+                ),
             ));
         }
         if tool.dh.joints.len() != 3 {
@@ -248,11 +314,18 @@ impl ArmConfig {
             *l = link(j);
         }
         let Some(jaw) = tool.jaw else {
-            return Err(unsupported(&tool_file, "a tool without a jaw: this driver's PSM has a jaw joint"));
+            return Err(unsupported(
+                &tool_file,
+                "a tool without a jaw: this driver's PSM has a jaw joint",
+            ));
         };
         let kinematics = PsmKinematics {
             links,
-            tool_tip_offset: tool.tooltip_offset.as_ref().map(isometry).unwrap_or_else(Isometry3::identity),
+            tool_tip_offset: tool
+                .tooltip_offset
+                .as_ref()
+                .map(isometry)
+                .unwrap_or_else(Isometry3::identity),
             jaw_limits: (jaw.qmin, jaw.qmax),
         };
 
@@ -262,7 +335,11 @@ impl ArmConfig {
                 file: tool_file.clone(),
                 issues: Issues(vec![Issue {
                     path: "coupling.ActuatorToJointPosition".into(),
-                    message: format!("{}×{}; a PSM tool's coupling is 4×4", tool.coupling.len(), tool.coupling.len()),
+                    message: format!(
+                        "{}×{}; a PSM tool's coupling is 4×4",
+                        tool.coupling.len(),
+                        tool.coupling.len()
+                    ),
                 }]),
             }));
         }
@@ -286,10 +363,16 @@ impl ArmConfig {
         for (i, a) in r.actuators.iter().enumerate() {
             let at = |k: &str| format!("robots[{ri}].actuators[{i}].{k}");
             if !boards.iter().any(|b| b.id == a.board_id) {
-                boards.push(BoardRef { id: a.board_id, kind });
+                boards.push(BoardRef {
+                    id: a.board_id,
+                    kind,
+                });
             }
             let Some(p) = a.potentiometer else {
-                is.push(at("potentiometer"), "missing: this driver biases the encoders from analog pots");
+                is.push(
+                    at("potentiometer"),
+                    "missing: this driver biases the encoders from analog pots",
+                );
                 continue;
             };
             let tol = pots.and_then(|p| p.tolerances.get(i));
@@ -299,7 +382,10 @@ impl ArmConfig {
                     "missing: one pot tolerance per actuator (distance 0 disables the check)",
                 );
             }
-            let lin = |m: super::io::LinearMap| Linear { scale: m.scale, offset: m.offset };
+            let lin = |m: super::io::LinearMap| Linear {
+                scale: m.scale,
+                offset: m.offset,
+            };
             actuators.push(ActuatorConfig {
                 board: a.board_id,
                 axis: a.axis_id,
@@ -317,26 +403,42 @@ impl ArmConfig {
                 pot_tolerance: tol.map_or(0.0, |t| t.distance),
                 pot_latency: tol.map_or(0.0, |t| t.latency),
             });
-            let want = if i == 2 { JointType::Prismatic } else { JointType::Revolute };
+            let want = if i == 2 {
+                JointType::Prismatic
+            } else {
+                JointType::Revolute
+            };
             if a.joint_type != want {
-                is.push(at("joint_type"), format!("{:?}; actuator {i} of a PSM is {want:?}", a.joint_type));
+                is.push(
+                    at("joint_type"),
+                    format!("{:?}; actuator {i} of a PSM is {want:?}", a.joint_type),
+                );
             }
         }
         if !is.is_empty() {
-            return Err(ConfigError::File(FileError::Invalid { file: io_file.into(), issues: is }));
+            return Err(ConfigError::File(FileError::Invalid {
+                file: io_file.into(),
+                issues: is,
+            }));
         }
 
         // --- joints: limits from the DH files and the jaw
-        let vmax = [90.0 * DEG, 90.0 * DEG, 0.2, 1080.0 * DEG, 1080.0 * DEG, 1080.0 * DEG, 1080.0 * DEG];
+        let vmax = [
+            90.0 * DEG,
+            90.0 * DEG,
+            0.2,
+            1080.0 * DEG,
+            1080.0 * DEG,
+            1080.0 * DEG,
+            1080.0 * DEG,
+        ];
         let mut joints = Vec::with_capacity(7);
-        let mut ftmax = Vec::with_capacity(7);
         for (i, name) in JOINT_NAMES.iter().enumerate() {
-            let (kind, lower, upper, ft) = if i < PSM_JOINTS {
-                (links[i].kind, links[i].lower, links[i].upper, chain[i].ftmax)
+            let (kind, lower, upper) = if i < PSM_JOINTS {
+                (links[i].kind, links[i].lower, links[i].upper)
             } else {
-                (LinkKind::Revolute, jaw.qmin, jaw.qmax, jaw.ftmax)
+                (LinkKind::Revolute, jaw.qmin, jaw.qmax)
             };
-            ftmax.push(ft);
             joints.push(JointConfig {
                 name: (*name).into(),
                 kind,
@@ -357,25 +459,28 @@ impl ArmConfig {
                 }]),
             }));
         }
-        let pid: Vec<PidGains> = pid
-            .pid
-            .iter()
-            .zip(&ftmax)
-            .map(|(p, ft)| PidGains {
-                kp: p.p_gain,
-                ki: p.i_gain,
-                kd: p.d_gain,
-                deadband: p.p_deadband,
-                integral_limit: if p.pid_max_output > 0.0 {
-                    p.pid_max_output
-                } else {
-                    ft.unwrap_or(0.0)
-                },
-                feed_forward: 0.0,
-                velocity_filter: crate::arm::config::DEFAULT_VELOCITY_FILTER,
-            })
-            .collect();
-
+        // The PID file is read and checked, but by default its gains are not applied: on the
+        // simulated PSM plant the file's P/D without an integral term leave 0.7 mm of insertion
+        // error under gravity and, with this driver's integral added, a 1 Hz yaw stream lags
+        // by 0.054 rad (hil-tests `arm_hil`, limit 0.02). `ArmConfig::apply_pid_file` applies
+        // them; `sources` says which gains are in force.
+        let pid_gains = DRIVER_PID.iter().map(|&(kp, ki, kd, il)| PidGains {
+            kp,
+            ki,
+            kd,
+            deadband: 0.0,
+            integral_limit: il,
+            feed_forward: 0.0,
+            velocity_filter: crate::arm::config::DEFAULT_VELOCITY_FILTER,
+        });
+        let pid: Vec<PidGains> = pid_gains.collect();
+        sources.push(ConfigSource {
+            what: "PID gains".into(),
+            from: "this driver's gains tuned for the simulated PSM plant (the PID file's are read \
+                   and checked; ArmConfig::apply_pid_file applies them)"
+                .into(),
+            fallback: true,
+        });
         let cfg = ArmConfig {
             name: r.name.clone(),
             boards,
@@ -447,7 +552,10 @@ impl ArmConfig {
         let system_file = path.as_ref().display().to_string();
         if let Some(t) = files.arm_type {
             if t != ArmType::Psm {
-                return Err(unsupported(&system_file, format!("{} is {}, not a PSM", files.name, t.article())));
+                return Err(unsupported(
+                    &system_file,
+                    format!("{} is {}, not a PSM", files.name, t.article()),
+                ));
             }
         }
         let (io_text, io_name) = files.io.read()?;
@@ -465,7 +573,10 @@ impl ArmConfig {
         let (kin_text, kin_name) = kin_found.read()?;
         let kin = KinematicFile::from_str(&kin_text, &kin_name)?;
         let index_found = system::locate(
-            arm_file.custom_tool_index.as_deref().unwrap_or("tool/index.json"),
+            arm_file
+                .custom_tool_index
+                .as_deref()
+                .unwrap_or("tool/index.json"),
             "tool index",
             &arm_name,
             &dirs,
@@ -502,7 +613,8 @@ impl ArmConfig {
         for s in &mut cfg.sources {
             s.fallback = s.from.starts_with("built-in");
         }
-        cfg.sources.insert(0, ConfigSource::file("system", &system_file));
+        cfg.sources
+            .insert(0, ConfigSource::file("system", &system_file));
         Ok(cfg)
     }
 }

@@ -338,7 +338,11 @@ impl IoConfig {
     /// # Errors
     /// As [`IoConfig::from_json_str`] / [`super::xml::parse_io`].
     pub fn from_str_any(text: &str, file: &str) -> Result<Self, FileError> {
-        if text.trim_start_matches('\u{feff}').trim_start().starts_with('<') {
+        if text
+            .trim_start_matches('\u{feff}')
+            .trim_start()
+            .starts_with('<')
+        {
             super::xml::parse_io(text, file)
         } else {
             Self::from_json_str(text, file)
@@ -394,7 +398,11 @@ impl IoConfig {
             if r.number_of_brakes != r.brakes.len() {
                 is.push(
                     path(&format!("{rp}.number_of_brakes")),
-                    format!("{} but {} brakes are listed", r.number_of_brakes, r.brakes.len()),
+                    format!(
+                        "{} but {} brakes are listed",
+                        r.number_of_brakes,
+                        r.brakes.len()
+                    ),
                 );
             }
             let axes = match r.hardware_version {
@@ -476,7 +484,10 @@ impl IoConfig {
                     if t.axis_id as usize != ti {
                         is.push(
                             path(&format!("{tp}.axis_id")),
-                            format!("{}; tolerances must be given in axis order ({ti})", t.axis_id),
+                            format!(
+                                "{}; tolerances must be given in axis order ({ti})",
+                                t.axis_id
+                            ),
                         );
                     }
                     if t.distance < 0.0 {
@@ -674,7 +685,9 @@ fn potentiometers(v: &Value, path: &str, is: &mut Issues) -> Option<Potentiomete
             ][i]
         })
     });
-    let tol = o.opt("tolerances", is, |v, p, is| json::array(v, p, is, tolerance));
+    let tol = o.opt("tolerances", is, |v, p, is| {
+        json::array(v, p, is, tolerance)
+    });
     let coupling = o.opt("coupling", is, |v, p, is| {
         let mut c = json::obj(v, p, is)?;
         let mut ok = true;
@@ -702,8 +715,13 @@ fn potentiometers(v: &Value, path: &str, is: &mut Issues) -> Option<Potentiomete
 }
 
 fn hardware_version(v: &Value, path: &str, is: &mut Issues) -> Option<HardwareVersion> {
-    json::one_of(v, path, is, &["QLA1", "DQLA", "dRA1"])
-        .map(|i| [HardwareVersion::Qla1, HardwareVersion::Dqla, HardwareVersion::Dra1][i])
+    json::one_of(v, path, is, &["QLA1", "DQLA", "dRA1"]).map(|i| {
+        [
+            HardwareVersion::Qla1,
+            HardwareVersion::Dqla,
+            HardwareVersion::Dra1,
+        ][i]
+    })
 }
 
 fn robot(v: &Value, path: &str, is: &mut Issues) -> Option<Robot> {
@@ -807,7 +825,9 @@ fn read_port(v: &Value, is: &mut Issues) -> Option<IoConfig> {
             Ok(n) => {
                 is.push(
                     p,
-                    format!("version {n}; this reader knows sawRobotIO1394 JSON version 6 (dVRK 2.4)"),
+                    format!(
+                        "version {n}; this reader knows sawRobotIO1394 JSON version 6 (dVRK 2.4)"
+                    ),
                 );
                 None
             }
@@ -819,7 +839,9 @@ fn read_port(v: &Value, is: &mut Issues) -> Option<IoConfig> {
     });
     o.ignore(&["$id"]);
     let robots = o.opt("robots", is, |v, p, is| json::array(v, p, is, robot));
-    let di = o.opt("digital_inputs", is, |v, p, is| json::array(v, p, is, digital_input));
+    let di = o.opt("digital_inputs", is, |v, p, is| {
+        json::array(v, p, is, digital_input)
+    });
     let dout = o.opt("digital_outputs", is, |v, p, is| {
         json::array(v, p, is, digital_output)
     });

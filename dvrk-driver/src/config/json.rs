@@ -75,9 +75,11 @@ pub(crate) fn kind_of(v: &Value) -> FileKind {
     let Some(o) = v.as_object() else {
         return FileKind::UnknownJson;
     };
-    let version = o
-        .get("$version")
-        .and_then(|v| v.as_str().and_then(|s| s.trim().parse().ok()).or(v.as_u64().map(|n| n as u32)));
+    let version = o.get("$version").and_then(|v| {
+        v.as_str()
+            .and_then(|s| s.trim().parse().ok())
+            .or(v.as_u64().map(|n| n as u32))
+    });
     match o.get("$id").and_then(Value::as_str) {
         Some("saw-robot-io.schema.json") => return FileKind::IoJson(version),
         Some("dvrk-psm.schema.json") => return FileKind::Arm(ArmType::Psm),
@@ -88,7 +90,9 @@ pub(crate) fn kind_of(v: &Value) -> FileKind {
         _ => {}
     }
     let has = |k: &str| o.contains_key(k);
-    if has("DH") && (has("tooltip_offset") || has("tooltip-offset") || has("jaw") || has("coupling")) {
+    if has("DH")
+        && (has("tooltip_offset") || has("tooltip-offset") || has("jaw") || has("coupling"))
+    {
         FileKind::Tool
     } else if has("DH") {
         FileKind::Kinematic
@@ -102,7 +106,11 @@ pub(crate) fn kind_of(v: &Value) -> FileKind {
         FileKind::Pid
     } else if has("kinematic") && has("generation") {
         // a dVRK 2.3 arm file (no `$id`): the kind from the kinematic file's name
-        let k = o.get("kinematic").and_then(Value::as_str).unwrap_or("").to_ascii_lowercase();
+        let k = o
+            .get("kinematic")
+            .and_then(Value::as_str)
+            .unwrap_or("")
+            .to_ascii_lowercase();
         FileKind::Arm(if k.contains("mtm") {
             ArmType::Mtm
         } else if k.contains("ecm") {
@@ -247,9 +255,11 @@ pub(crate) fn int_in(
     what: &str,
 ) -> Option<i64> {
     let n = match v {
-        Value::Number(n) => n
-            .as_i64()
-            .or_else(|| n.as_f64().filter(|f| f.fract() == 0.0 && f.abs() < 1e15).map(|f| f as i64)),
+        Value::Number(n) => n.as_i64().or_else(|| {
+            n.as_f64()
+                .filter(|f| f.fract() == 0.0 && f.abs() < 1e15)
+                .map(|f| f as i64)
+        }),
         _ => None,
     };
     match n {
@@ -281,7 +291,10 @@ pub(crate) fn boolean(v: &Value, path: &str, is: &mut Issues) -> Option<bool> {
     match v.as_bool() {
         Some(b) => Some(b),
         None => {
-            is.push(path, format!("expected true or false, found {}", type_name(v)));
+            is.push(
+                path,
+                format!("expected true or false, found {}", type_name(v)),
+            );
             None
         }
     }
@@ -293,10 +306,7 @@ pub(crate) fn one_of(v: &Value, path: &str, is: &mut Issues, names: &[&str]) -> 
     match names.iter().position(|n| *n == s) {
         Some(i) => Some(i),
         None => {
-            is.push(
-                path,
-                format!("{s:?} is not one of {}", names.join(", ")),
-            );
+            is.push(path, format!("{s:?} is not one of {}", names.join(", ")));
             None
         }
     }

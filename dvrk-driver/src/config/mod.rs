@@ -296,15 +296,19 @@ pub fn load_str(text: &str, file: &str) -> Result<Loaded, FileError> {
         FileKind::Unknown => {
             // report the syntax error of the format it looks like
             return Err(if text.trim_start().starts_with('<') {
-                xml::parse_io(text, file).err().unwrap_or(FileError::Unsupported {
-                    file: file.into(),
-                    reason: "an XML file that is not a sawRobotIO1394 <Config>".into(),
-                })
+                xml::parse_io(text, file)
+                    .err()
+                    .unwrap_or(FileError::Unsupported {
+                        file: file.into(),
+                        reason: "an XML file that is not a sawRobotIO1394 <Config>".into(),
+                    })
             } else {
-                json::parse(text, file).err().unwrap_or(FileError::Unsupported {
-                    file: file.into(),
-                    reason: format!("{kind}"),
-                })
+                json::parse(text, file)
+                    .err()
+                    .unwrap_or(FileError::Unsupported {
+                        file: file.into(),
+                        reason: format!("{kind}"),
+                    })
             });
         }
         FileKind::IoJson(_) => Loaded::Io(io::IoConfig::from_json_str(text, file)?),

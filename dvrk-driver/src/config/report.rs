@@ -50,7 +50,10 @@ fn boards(r: &super::io::Robot) -> String {
             ids.push(a.board_id);
         }
     }
-    ids.iter().map(|b| b.to_string()).collect::<Vec<_>>().join(", ")
+    ids.iter()
+        .map(|b| b.to_string())
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 fn io_summary(io: &IoConfig) -> String {
@@ -65,7 +68,10 @@ fn io_summary(io: &IoConfig) -> String {
             format!(
                 "{}{} on {:?} boards {} with {} actuators",
                 r.name,
-                r.serial_number.as_ref().map(|s| format!(" s/n {s}")).unwrap_or_default(),
+                r.serial_number
+                    .as_ref()
+                    .map(|s| format!(" s/n {s}"))
+                    .unwrap_or_default(),
                 r.hardware_version,
                 boards(r),
                 r.actuators.len()
@@ -74,7 +80,11 @@ fn io_summary(io: &IoConfig) -> String {
         .collect();
     format!(
         "{fmt}; {}{}",
-        if robots.is_empty() { "no robots".to_string() } else { robots.join("; ") },
+        if robots.is_empty() {
+            "no robots".to_string()
+        } else {
+            robots.join("; ")
+        },
         if io.digital_inputs.is_empty() {
             String::new()
         } else {
@@ -87,7 +97,9 @@ fn io_summary(io: &IoConfig) -> String {
 /// `share` are dVRK `share/` folders for files that name others.
 pub fn check_file(path: &Path, share: &[PathBuf]) -> Check {
     let file = path.display().to_string();
-    let kind = std::fs::read_to_string(path).map(|t| detect(&t)).unwrap_or(FileKind::Unknown);
+    let kind = std::fs::read_to_string(path)
+        .map(|t| detect(&t))
+        .unwrap_or(FileKind::Unknown);
     let mut notes = Vec::new();
     let result = load(path).map(|l| match &l {
         Loaded::Io(io) => {
@@ -97,19 +109,28 @@ pub fn check_file(path: &Path, share: &[PathBuf]) -> Check {
                         Ok(c) => notes.push(format!(
                             "{}: usable as a PSM (boards {}); kinematic, tool and PID from {}",
                             r.name,
-                            c.boards.iter().map(|b| b.id.to_string()).collect::<Vec<_>>().join(", "),
+                            c.boards
+                                .iter()
+                                .map(|b| b.id.to_string())
+                                .collect::<Vec<_>>()
+                                .join(", "),
                             "the built-in share copies unless a system file names them"
                         )),
                         Err(e) => notes.push(format!("{}: not usable as a PSM: {e}", r.name)),
                     },
-                    Err(reason) => notes.push(format!("{}: not usable by this driver: {reason}", r.name)),
+                    Err(reason) => {
+                        notes.push(format!("{}: not usable by this driver: {reason}", r.name))
+                    }
                 }
             }
             io_summary(io)
         }
         Loaded::Arm(a) => {
             if a.arm_type != ArmType::Psm {
-                notes.push(format!("not usable by this driver: {}, not a PSM", a.arm_type.article()));
+                notes.push(format!(
+                    "not usable by this driver: {}, not a PSM",
+                    a.arm_type.article()
+                ));
             }
             format!(
                 "kinematic {:?}, generation {:?}{}",
@@ -128,30 +149,60 @@ pub fn check_file(path: &Path, share: &[PathBuf]) -> Check {
                 }
             )
         }
-        Loaded::Kinematic(k) => format!("{} DH joints, {:?} convention", k.dh.joints.len(), k.dh.convention),
+        Loaded::Kinematic(k) => format!(
+            "{} DH joints, {:?} convention",
+            k.dh.joints.len(),
+            k.dh.convention
+        ),
         Loaded::Tool(t) => format!(
             "{} DH joints, jaw {}, tool-tip offset {}, {}×{} coupling",
             t.dh.joints.len(),
             if t.jaw.is_some() { "yes" } else { "no" },
-            if t.tooltip_offset.is_some() { "given" } else { "none" },
+            if t.tooltip_offset.is_some() {
+                "given"
+            } else {
+                "none"
+            },
             t.coupling.len(),
             t.coupling.len()
         ),
         Loaded::ToolIndex(i) => format!("{} instruments", i.instruments.len()),
         Loaded::Pid(p) => format!("{} joints", p.pid.len()),
         Loaded::System(s) => {
-            arm_notes(path, s.arms.iter().map(|a| (&a.name, &a.kind)), share, &mut notes);
+            arm_notes(
+                path,
+                s.arms.iter().map(|a| (&a.name, &a.kind)),
+                share,
+                &mut notes,
+            );
             format!(
                 "IOs {}; arms {}",
-                s.ios.iter().map(|i| format!("{} ({})", i.name, i.port)).collect::<Vec<_>>().join(", "),
-                s.arms.iter().map(|a| a.name.as_str()).collect::<Vec<_>>().join(", ")
+                s.ios
+                    .iter()
+                    .map(|i| format!("{} ({})", i.name, i.port))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                s.arms
+                    .iter()
+                    .map(|a| a.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
             )
         }
         Loaded::Console(c) => {
-            arm_notes(path, c.arms.iter().map(|a| (&a.name, &a.kind)), share, &mut notes);
+            arm_notes(
+                path,
+                c.arms.iter().map(|a| (&a.name, &a.kind)),
+                share,
+                &mut notes,
+            );
             format!(
                 "arms {}",
-                c.arms.iter().map(|a| a.name.as_str()).collect::<Vec<_>>().join(", ")
+                c.arms
+                    .iter()
+                    .map(|a| a.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
             )
         }
     });
@@ -171,7 +222,9 @@ fn arm_notes<'a>(
 ) {
     for (name, kind) in arms {
         if ArmType::from_name(kind) != Some(ArmType::Psm) {
-            notes.push(format!("arm {name}: not usable by this driver: type {kind}, not a PSM"));
+            notes.push(format!(
+                "arm {name}: not usable by this driver: type {kind}, not a PSM"
+            ));
             continue;
         }
         match ArmConfig::from_system_file(path, name, share, None) {
@@ -179,7 +232,12 @@ fn arm_notes<'a>(
                 "arm {name}: usable as a PSM; files: {}",
                 c.sources
                     .iter()
-                    .map(|s| format!("{} {}{}", s.what, s.from, if s.fallback { " (fallback)" } else { "" }))
+                    .map(|s| format!(
+                        "{} {}{}",
+                        s.what,
+                        s.from,
+                        if s.fallback { " (fallback)" } else { "" }
+                    ))
                     .collect::<Vec<_>>()
                     .join("; ")
             )),
@@ -189,7 +247,10 @@ fn arm_notes<'a>(
 }
 
 fn lin(m: &LinearMap, unit_in: &str, unit_out: &str) -> String {
-    format!("{:+.9e} {unit_out}/{unit_in} · x {:+.9} {unit_out}", m.scale, m.offset)
+    format!(
+        "{:+.9e} {unit_out}/{unit_in} · x {:+.9} {unit_out}",
+        m.scale, m.offset
+    )
 }
 
 /// The IO model per actuator in SI, as text.
@@ -201,30 +262,73 @@ pub fn show_io(io: &IoConfig) -> String {
             s,
             "robot {}{} ({:?}{})",
             r.name,
-            r.serial_number.as_ref().map(|x| format!(" s/n {x}")).unwrap_or_default(),
+            r.serial_number
+                .as_ref()
+                .map(|x| format!(" s/n {x}"))
+                .unwrap_or_default(),
             r.hardware_version,
             if r.only_io { ", IO only" } else { "" }
         );
         for (i, a) in r.actuators.iter().enumerate() {
-            let pos = if a.joint_type == JointType::Revolute { "rad" } else { "m" };
-            let _ = writeln!(s, "  actuator {i}: board {} axis {}, {:?}", a.board_id, a.axis_id, a.joint_type);
+            let pos = if a.joint_type == JointType::Revolute {
+                "rad"
+            } else {
+                "m"
+            };
+            let _ = writeln!(
+                s,
+                "  actuator {i}: board {} axis {}, {:?}",
+                a.board_id, a.axis_id, a.joint_type
+            );
             let d = &a.drive;
-            let _ = writeln!(s, "    drive.current_to_bits      {}", lin(&d.current_to_bits, "A", "bits"));
-            let _ = writeln!(s, "    drive.bits_to_current      {}", lin(&d.bits_to_current, "bits", "A"));
+            let _ = writeln!(
+                s,
+                "    drive.current_to_bits      {}",
+                lin(&d.current_to_bits, "A", "bits")
+            );
+            let _ = writeln!(
+                s,
+                "    drive.bits_to_current      {}",
+                lin(&d.bits_to_current, "bits", "A")
+            );
             let _ = writeln!(
                 s,
                 "    drive.effort_to_current    {:.10} A/{}",
                 d.effort_to_current.scale,
-                if a.joint_type == JointType::Revolute { "(N·m)" } else { "N" }
+                if a.joint_type == JointType::Revolute {
+                    "(N·m)"
+                } else {
+                    "N"
+                }
             );
-            let _ = writeln!(s, "    drive.maximum_current      {:.4} A", d.maximum_current);
-            let _ = writeln!(s, "    encoder.bits_to_position   {}", lin(&a.encoder.bits_to_position, "bit", pos));
+            let _ = writeln!(
+                s,
+                "    drive.maximum_current      {:.4} A",
+                d.maximum_current
+            );
+            let _ = writeln!(
+                s,
+                "    encoder.bits_to_position   {}",
+                lin(&a.encoder.bits_to_position, "bit", pos)
+            );
             if let Some(l) = a.encoder.position_limits_soft {
-                let _ = writeln!(s, "    encoder.position_limits_soft [{:.9}, {:.9}] {pos}", l.lower, l.upper);
+                let _ = writeln!(
+                    s,
+                    "    encoder.position_limits_soft [{:.9}, {:.9}] {pos}",
+                    l.lower, l.upper
+                );
             }
             if let Some(p) = &a.potentiometer {
-                let _ = writeln!(s, "    potentiometer.bits_to_voltage     {}", lin(&p.bits_to_voltage, "bit", "V"));
-                let _ = writeln!(s, "    potentiometer.voltage_to_position {}", lin(&p.voltage_to_position, "V", pos));
+                let _ = writeln!(
+                    s,
+                    "    potentiometer.bits_to_voltage     {}",
+                    lin(&p.bits_to_voltage, "bit", "V")
+                );
+                let _ = writeln!(
+                    s,
+                    "    potentiometer.voltage_to_position {}",
+                    lin(&p.voltage_to_position, "V", pos)
+                );
             }
             if let Some(t) = r.potentiometers.as_ref().and_then(|p| p.tolerances.get(i)) {
                 if t.distance == 0.0 {
@@ -239,8 +343,15 @@ pub fn show_io(io: &IoConfig) -> String {
             }
         }
         if let Some(p) = &r.potentiometers {
-            let _ = writeln!(s, "  potentiometers: {:?}{}", p.potentiometers_type,
-                p.lookup_table_file.as_ref().map(|f| format!(", lookup table {f}")).unwrap_or_default());
+            let _ = writeln!(
+                s,
+                "  potentiometers: {:?}{}",
+                p.potentiometers_type,
+                p.lookup_table_file
+                    .as_ref()
+                    .map(|f| format!(", lookup table {f}"))
+                    .unwrap_or_default()
+            );
         }
     }
     s

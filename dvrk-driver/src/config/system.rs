@@ -163,7 +163,12 @@ impl SystemFile {
                     })
                 })
             });
-            o.ignore(&["consoles", "settings", "ISI_focus_controller", "component_manager"]);
+            o.ignore(&[
+                "consoles",
+                "settings",
+                "ISI_focus_controller",
+                "component_manager",
+            ]);
             o.finish(&mut is);
             let sf = SystemFile {
                 ios: ios?.unwrap_or_default(),
@@ -172,7 +177,10 @@ impl SystemFile {
             for (i, a) in sf.arms.iter().enumerate() {
                 if let Some(io) = &a.io {
                     if !sf.ios.iter().any(|x| &x.name == io) {
-                        is.push(format!("arms[{i}].IO"), format!("{io:?} is not one of the IOs"));
+                        is.push(
+                            format!("arms[{i}].IO"),
+                            format!("{io:?} is not one of the IOs"),
+                        );
                     }
                 }
             }
@@ -312,7 +320,9 @@ impl Found {
 pub fn builtin_share(rel: &str) -> Option<&'static str> {
     Some(match rel.trim_start_matches("./") {
         // dVRK 2.3 named it `psm.json`; its content is the same as 2.4.0's `PSM.json`
-        "kinematic/PSM.json" | "kinematic/psm.json" => include_str!("../../config/dvrk/share/kinematic/PSM.json"),
+        "kinematic/PSM.json" | "kinematic/psm.json" => {
+            include_str!("../../config/dvrk/share/kinematic/PSM.json")
+        }
         "tool/LARGE_NEEDLE_DRIVER_400006.json" => {
             include_str!("../../config/dvrk/share/tool/LARGE_NEEDLE_DRIVER_400006.json")
         }
@@ -348,14 +358,12 @@ pub fn locate(
         }
     }
     if builtin_share(name).is_some() {
-        return Ok(Found::Builtin(
-            match name.trim_start_matches("./") {
-                "kinematic/PSM.json" | "kinematic/psm.json" => "kinematic/PSM.json",
-                "tool/LARGE_NEEDLE_DRIVER_400006.json" => "tool/LARGE_NEEDLE_DRIVER_400006.json",
-                "tool/index.json" => "tool/index.json",
-                _ => "pid/sawControllersPID-PSM.json",
-            },
-        ));
+        return Ok(Found::Builtin(match name.trim_start_matches("./") {
+            "kinematic/PSM.json" | "kinematic/psm.json" => "kinematic/PSM.json",
+            "tool/LARGE_NEEDLE_DRIVER_400006.json" => "tool/LARGE_NEEDLE_DRIVER_400006.json",
+            "tool/index.json" => "tool/index.json",
+            _ => "pid/sawControllersPID-PSM.json",
+        }));
     }
     let mut looked: Vec<String> = dirs.iter().map(|d| d.display().to_string()).collect();
     looked.push("the built-in share copies".into());
@@ -401,7 +409,10 @@ pub fn locate_arm(path: &Path, name: &str, share: &[PathBuf]) -> Result<ArmFiles
             file,
             reason: format!(
                 "no arm named {name:?} (arms: {})",
-                arms.iter().map(|a| a.name.as_str()).collect::<Vec<_>>().join(", ")
+                arms.iter()
+                    .map(|a| a.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
             ),
         });
     };
@@ -413,14 +424,23 @@ pub fn locate_arm(path: &Path, name: &str, share: &[PathBuf]) -> Result<ArmFiles
     }
     let mut dirs = Vec::new();
     let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-    dirs.push(if dir.as_os_str().is_empty() { PathBuf::from(".") } else { dir.clone() });
+    dirs.push(if dir.as_os_str().is_empty() {
+        PathBuf::from(".")
+    } else {
+        dir.clone()
+    });
     if let Some(up) = dir.parent() {
-        dirs.push(if up.as_os_str().is_empty() { PathBuf::from(".") } else { up.to_path_buf() });
+        dirs.push(if up.as_os_str().is_empty() {
+            PathBuf::from(".")
+        } else {
+            up.to_path_buf()
+        });
     }
     dirs.extend(share.iter().cloned());
     let on_io = arm.name_on_io.clone().unwrap_or_else(|| arm.name.clone());
-    let by_serial = |pattern: &dyn Fn(&str) -> String, given: &Option<String>, what| {
-        match (given, &arm.serial) {
+    let by_serial =
+        |pattern: &dyn Fn(&str) -> String, given: &Option<String>, what| match (given, &arm.serial)
+        {
             (Some(f), _) => Ok(f.clone()),
             (None, Some(s)) => Ok(pattern(s)),
             (None, None) => Err(FileError::Invalid {
@@ -430,9 +450,12 @@ pub fn locate_arm(path: &Path, name: &str, share: &[PathBuf]) -> Result<ArmFiles
                     message: format!("missing: without a serial number the {what} cannot be found"),
                 }]),
             }),
-        }
-    };
-    let io_name = by_serial(&|s| format!("sawRobotIO1394-{on_io}-{s}.{ext}"), &arm.io_file, "IO file")?;
+        };
+    let io_name = by_serial(
+        &|s| format!("sawRobotIO1394-{on_io}-{s}.{ext}"),
+        &arm.io_file,
+        "IO file",
+    )?;
     let arm_name = by_serial(&|s| format!("{on_io}-{s}.json"), &arm.arm_file, "arm file")?;
     let arm_type = ArmType::from_name(&arm.kind).or_else(|| ArmType::from_name(&arm.name));
     let pid_name = arm.pid_file.clone().unwrap_or_else(|| {

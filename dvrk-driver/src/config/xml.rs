@@ -86,15 +86,33 @@ impl<'a, 'i> El<'a, 'i> {
             None => Some(None),
         }
     }
-    fn req_int(&mut self, name: &str, is: &mut Issues, lo: i64, hi: i64, what: &str) -> Option<i64> {
+    fn req_int(
+        &mut self,
+        name: &str,
+        is: &mut Issues,
+        lo: i64,
+        hi: i64,
+        what: &str,
+    ) -> Option<i64> {
         let v = self.req_str(name, is)?;
         self.int(name, &v, is, lo, hi, what)
     }
-    fn int(&self, name: &str, v: &str, is: &mut Issues, lo: i64, hi: i64, what: &str) -> Option<i64> {
+    fn int(
+        &self,
+        name: &str,
+        v: &str,
+        is: &mut Issues,
+        lo: i64,
+        hi: i64,
+        what: &str,
+    ) -> Option<i64> {
         match v.trim().parse::<i64>() {
             Ok(n) if (lo..=hi).contains(&n) => Some(n),
             Ok(n) => {
-                is.push(self.at(name), format!("{n} is not a valid {what} ({lo} to {hi})"));
+                is.push(
+                    self.at(name),
+                    format!("{n} is not a valid {what} ({lo} to {hi})"),
+                );
                 None
             }
             Err(_) => {
@@ -121,10 +139,7 @@ impl<'a, 'i> El<'a, 'i> {
         let first = all.next()?;
         if let Some(second) = all.next() {
             let line = self.doc.text_pos_at(second.range().start).row;
-            is.push(
-                format!("{}/{tag} (line {line})", self.path),
-                "given twice",
-            );
+            is.push(format!("{}/{tag} (line {line})", self.path), "given twice");
         }
         Some(El::new(first, self.doc, format!("{}/{tag}", self.path)))
     }
@@ -146,14 +161,23 @@ impl<'a, 'i> El<'a, 'i> {
             let tag = c.tag_name().name();
             if !known.contains(&tag) {
                 let line = self.doc.text_pos_at(c.range().start).row;
-                is.push(format!("{}/{tag} (line {line})", self.path), "unknown element");
+                is.push(
+                    format!("{}/{tag} (line {line})", self.path),
+                    "unknown element",
+                );
             }
         }
     }
 }
 
 /// A unit's factor to SI for a position of `kind` (`None` = any distance: tolerances).
-fn unit_factor(el: &El<'_, '_>, attr: &str, unit: &str, kind: Option<JointType>, is: &mut Issues) -> Option<f64> {
+fn unit_factor(
+    el: &El<'_, '_>,
+    attr: &str,
+    unit: &str,
+    kind: Option<JointType>,
+    is: &mut Issues,
+) -> Option<f64> {
     let f = match unit {
         "rad" => (1.0, Some(JointType::Revolute)),
         "deg" => (DEG, Some(JointType::Revolute)),
@@ -161,7 +185,10 @@ fn unit_factor(el: &El<'_, '_>, attr: &str, unit: &str, kind: Option<JointType>,
         "cm" => (0.01, Some(JointType::Prismatic)),
         "mm" => (0.001, Some(JointType::Prismatic)),
         _ => {
-            is.push(el.at(attr), format!("unit {unit:?} is not one of rad, deg, m, cm, mm"));
+            is.push(
+                el.at(attr),
+                format!("unit {unit:?} is not one of rad, deg, m, cm, mm"),
+            );
             return None;
         }
     };
@@ -171,8 +198,16 @@ fn unit_factor(el: &El<'_, '_>, attr: &str, unit: &str, kind: Option<JointType>,
                 el.at(attr),
                 format!(
                     "unit {unit:?} does not fit a {} actuator (must be {})",
-                    if k == JointType::Revolute { "revolute" } else { "prismatic" },
-                    if k == JointType::Revolute { "rad or deg" } else { "m, cm or mm" }
+                    if k == JointType::Revolute {
+                        "revolute"
+                    } else {
+                        "prismatic"
+                    },
+                    if k == JointType::Revolute {
+                        "rad or deg"
+                    } else {
+                        "m, cm or mm"
+                    }
                 ),
             );
             return None;
@@ -224,22 +259,29 @@ const AMPS: &[(&str, f64)] = &[("A", 1.0), ("mA", 1e-3)];
 const SECONDS: &[(&str, f64)] = &[("s", 1.0), ("ms", 1e-3)];
 
 fn board(el: &mut El<'_, '_>, name: &str, is: &mut Issues) -> Option<u8> {
-    el.req_int(name, is, 0, MAX_BOARDS as i64 - 1, "board id").map(|n| n as u8)
+    el.req_int(name, is, 0, MAX_BOARDS as i64 - 1, "board id")
+        .map(|n| n as u8)
 }
 
 fn axis(el: &mut El<'_, '_>, name: &str, is: &mut Issues) -> Option<u8> {
-    el.req_int(name, is, 0, MAX_AXES as i64 - 1, "axis id").map(|n| n as u8)
+    el.req_int(name, is, 0, MAX_AXES as i64 - 1, "axis id")
+        .map(|n| n as u8)
 }
 
 fn actuator(mut el: El<'_, '_>, index: usize, version: u32, is: &mut Issues) -> Option<Actuator> {
     let id = el.opt_str("ActuatorID");
     let id = match id {
-        Some(v) => el.int("ActuatorID", &v, is, 0, 63, "actuator id").map(|n| Some(n as u32)),
+        Some(v) => el
+            .int("ActuatorID", &v, is, 0, 63, "actuator id")
+            .map(|n| Some(n as u32)),
         None => Some(None),
     };
     if let Some(Some(i)) = id {
         if i as usize != index {
-            is.push(el.at("ActuatorID"), format!("{i}, but it is actuator {index} of the robot"));
+            is.push(
+                el.at("ActuatorID"),
+                format!("{i}, but it is actuator {index} of the robot"),
+            );
         }
     }
     let board_id = board(&mut el, "BoardID", is);
@@ -248,7 +290,10 @@ fn actuator(mut el: El<'_, '_>, index: usize, version: u32, is: &mut Issues) -> 
         Some("Revolute") | None => Some(JointType::Revolute),
         Some("Prismatic") => Some(JointType::Prismatic),
         Some(other) => {
-            is.push(el.at("Type"), format!("{other:?} is not Revolute or Prismatic"));
+            is.push(
+                el.at("Type"),
+                format!("{other:?} is not Revolute or Prismatic"),
+            );
             None
         }
     };
@@ -259,7 +304,10 @@ fn actuator(mut el: El<'_, '_>, index: usize, version: u32, is: &mut Issues) -> 
         let b2c = linear(d.req_child("BitsToFeedbackAmps", is), true, is);
         let e2c = linear(d.req_child("NmToAmps", is), false, is);
         let max = value_with_unit(d.req_child("MaxCurrent", is), AMPS, is);
-        d.finish(&["AmpsToBits", "BitsToFeedbackAmps", "NmToAmps", "MaxCurrent"], is);
+        d.finish(
+            &["AmpsToBits", "BitsToFeedbackAmps", "NmToAmps", "MaxCurrent"],
+            is,
+        );
         Some(Drive {
             effort_to_current: e2c?,
             current_to_bits: c2b?,
@@ -273,11 +321,17 @@ fn actuator(mut el: El<'_, '_>, index: usize, version: u32, is: &mut Issues) -> 
             Some("FIRMWARE") => Some(Some(VelocitySource::Firmware)),
             Some("SOFTWARE") => Some(Some(VelocitySource::Software)),
             Some(other) => {
-                is.push(e.at("VelocitySource"), format!("{other:?} is not FIRMWARE or SOFTWARE"));
+                is.push(
+                    e.at("VelocitySource"),
+                    format!("{other:?} is not FIRMWARE or SOFTWARE"),
+                );
                 None
             }
             None if version >= 5 => {
-                is.push(e.at("VelocitySource"), "missing (required in Config Version 5)");
+                is.push(
+                    e.at("VelocitySource"),
+                    "missing (required in Config Version 5)",
+                );
                 None
             }
             None => Some(None),
@@ -308,7 +362,10 @@ fn actuator(mut el: El<'_, '_>, index: usize, version: u32, is: &mut Issues) -> 
                 })()
             }
             None if version >= 5 => {
-                is.push(format!("{}/PositionLimitsSoft", e.here()), "missing (required in Config Version 5)");
+                is.push(
+                    format!("{}/PositionLimitsSoft", e.here()),
+                    "missing (required in Config Version 5)",
+                );
                 None
             }
             None => Some(None),
@@ -427,17 +484,25 @@ fn robot(mut r: El<'_, '_>, version: u32, is: &mut Issues) -> Option<Robot> {
         Some("DQLA") => Some(HardwareVersion::Dqla),
         Some("dRA1") => Some(HardwareVersion::Dra1),
         Some(other) => {
-            is.push(r.at("HardwareVersion"), format!("{other:?} is not QLA1, DQLA or dRA1"));
+            is.push(
+                r.at("HardwareVersion"),
+                format!("{other:?} is not QLA1, DQLA or dRA1"),
+            );
             None
         }
         // Config Version 4 predates DQLA and dRA1 boards
         None if version <= 4 => Some(HardwareVersion::Qla1),
         None => {
-            is.push(r.at("HardwareVersion"), "missing (required in Config Version 5)");
+            is.push(
+                r.at("HardwareVersion"),
+                "missing (required in Config Version 5)",
+            );
             None
         }
     };
-    let n = r.req_int("NumOfActuator", is, 0, 64, "count").map(|n| n as usize);
+    let n = r
+        .req_int("NumOfActuator", is, 0, 64, "count")
+        .map(|n| n as usize);
     let nj = r.opt_str("NumOfJoint");
     if let Some(v) = &nj {
         let _ = r.int("NumOfJoint", v, is, 0, 64, "count");
@@ -456,7 +521,10 @@ fn robot(mut r: El<'_, '_>, version: u32, is: &mut Issues) -> Option<Robot> {
         Some("True") => Some(Some(true)),
         Some("False") => Some(Some(false)),
         Some(other) => {
-            is.push(r.at("HasEncoderPreload"), format!("{other:?} is not True or False"));
+            is.push(
+                r.at("HasEncoderPreload"),
+                format!("{other:?} is not True or False"),
+            );
             None
         }
     };
@@ -481,7 +549,10 @@ fn robot(mut r: El<'_, '_>, version: u32, is: &mut Issues) -> Option<Robot> {
             let position = p.opt_str("Position");
             if let Some(pos) = &position {
                 if pos != "Actuators" && pos != "Joints" {
-                    is.push(p.at("Position"), format!("{pos:?} is not Actuators or Joints"));
+                    is.push(
+                        p.at("Position"),
+                        format!("{pos:?} is not Actuators or Joints"),
+                    );
                 }
             }
             let lut = p.opt_str("LookupTable");
@@ -494,11 +565,13 @@ fn robot(mut r: El<'_, '_>, version: u32, is: &mut Issues) -> Option<Robot> {
                 let f = u.and_then(|u| unit_factor(&t, "Unit", &u, None, is));
                 t.finish(&[], is);
                 match (ax, d, l, f) {
-                    (Some(axis_id), Some(d), Some(latency), Some(f)) => tolerances.push(Tolerance {
-                        axis_id,
-                        distance: d * f,
-                        latency,
-                    }),
+                    (Some(axis_id), Some(d), Some(latency), Some(f)) => {
+                        tolerances.push(Tolerance {
+                            axis_id,
+                            distance: d * f,
+                            latency,
+                        })
+                    }
                     _ => ok = false,
                 }
             }
@@ -511,7 +584,9 @@ fn robot(mut r: El<'_, '_>, version: u32, is: &mut Issues) -> Option<Robot> {
                 None => Some(None),
             };
             p.finish(&["Tolerance", "JointToActuatorPosition"], is);
-            let analog = actuators.iter().any(|a: &Actuator| a.potentiometer.is_some());
+            let analog = actuators
+                .iter()
+                .any(|a: &Actuator| a.potentiometer.is_some());
             coupling.map(|coupling| {
                 Some(Potentiometers {
                     potentiometers_type: if lut.is_some() {
@@ -600,7 +675,10 @@ fn digital_input(mut d: El<'_, '_>, is: &mut Issues) -> Option<DigitalInput> {
         Some("release") => Some((false, true)),
         Some("none") | None => Some((false, false)),
         Some(other) => {
-            is.push(d.at("Trigger"), format!("{other:?} is not all, press, release or none"));
+            is.push(
+                d.at("Trigger"),
+                format!("{other:?} is not all, press, release or none"),
+            );
             None
         }
     };
@@ -658,7 +736,10 @@ fn digital_output(mut d: El<'_, '_>, is: &mut Issues) -> Option<DigitalOutput> {
 fn v6_to_xpath(p: &str) -> String {
     let mut out = String::from("Config");
     let idx = |seg: &str, name: &str| -> Option<String> {
-        let rest = seg.strip_prefix(name)?.strip_prefix('[')?.strip_suffix(']')?;
+        let rest = seg
+            .strip_prefix(name)?
+            .strip_prefix('[')?
+            .strip_suffix(']')?;
         rest.parse::<usize>().ok().map(|i| (i + 1).to_string())
     };
     let mut in_tolerance = false;
@@ -753,7 +834,9 @@ pub fn parse_io(text: &str, file: &str) -> Result<IoConfig, FileError> {
             Ok(v) => {
                 is.push(
                     c.at("Version"),
-                    format!("Config Version {v}; this reader knows Versions 4 and 5 (dVRK 2.0–2.3)"),
+                    format!(
+                        "Config Version {v}; this reader knows Versions 4 and 5 (dVRK 2.0–2.3)"
+                    ),
                 );
                 None
             }
@@ -815,10 +898,7 @@ pub fn parse_io(text: &str, file: &str) -> Result<IoConfig, FileError> {
             && cfg.digital_outputs.is_empty()
             && cfg.dallas_chips.is_empty()
         {
-            is.push(
-                "Config",
-                "no Robot, DigitalIn, DigitalOut or DallasChip",
-            );
+            is.push("Config", "no Robot, DigitalIn, DigitalOut or DallasChip");
         }
     }
     is.into_result(file, cfg)

@@ -104,7 +104,11 @@ pub fn psm_configs(
             hit,
             "{}: its robots ({}) match no PSM of --arm",
             p.display(),
-            io.robots.iter().map(|r| r.name.as_str()).collect::<Vec<_>>().join(", ")
+            io.robots
+                .iter()
+                .map(|r| r.name.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
         );
         files.push((p, io));
     }

@@ -158,7 +158,12 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
                 c.name,
                 c.sources
                     .iter()
-                    .map(|s| format!("{} {}{}", s.what, s.from, if s.fallback { " (fallback)" } else { "" }))
+                    .map(|s| format!(
+                        "{} {}{}",
+                        s.what,
+                        s.from,
+                        if s.fallback { " (fallback)" } else { "" }
+                    ))
                     .collect::<Vec<_>>()
                     .join("; ")
             );

@@ -21,9 +21,9 @@ use crate::boards::{
     UdpMode,
 };
 use crate::plant::{attach_psm, PlantHandle, PsmPlantConfig, PSM_ACTUATORS};
+use dvrk_driver::arm::config::ConfigError;
 use dvrk_driver::arm::link::UdpLink;
 use dvrk_driver::arm::psm::{IoPort, LoopOptions, PortClock, Psm, StartError};
-use dvrk_driver::arm::config::ConfigError;
 use dvrk_driver::arm::ArmConfig;
 use mts_hal::{Arm, Clock, Gripper, HalError, OperatingState, StateCommand};
 use nalgebra::Isometry3;
@@ -54,17 +54,13 @@ pub fn lab_arm_configs(
     }
     let mut out = Vec::new();
     for n in names {
-        let given = loaded
-            .iter()
-            .find(|(_, io)| io.robot(Some(n)).is_some());
+        let given = loaded.iter().find(|(_, io)| io.robot(Some(n)).is_some());
         let cfg = match given {
             Some((p, _)) => ArmConfig::from_io_file(p, Some(n))?,
-            None => ArmConfig::bundled_psm(n).ok_or_else(|| {
-                ConfigError::Invalid {
-                    file: "--io-config".into(),
-                    field: n.clone(),
-                    reason: "no IO file names this arm and none is bundled".into(),
-                }
+            None => ArmConfig::bundled_psm(n).ok_or_else(|| ConfigError::Invalid {
+                file: "--io-config".into(),
+                field: n.clone(),
+                reason: "no IO file names this arm and none is bundled".into(),
             })?,
         };
         out.push(cfg);

@@ -2,10 +2,10 @@
 
 use super::bridge::SceneBridge;
 use super::driver::{DriverLab, DriverLabError, LabSpec};
-use dvrk_driver::arm::kinematics::LND_JAW_LENGTH;
 use super::jaw_sensor::{JawContactHandle, JawContactSensor};
 use crate::render::{self, SharedScene, SimStereoCamera, StereoRig};
 use crate::world::{self, ArmInput, ThrowTarget, World, WorldConfig};
+use dvrk_driver::arm::kinematics::LND_JAW_LENGTH;
 use mts_fsm::{
     ArcPlanner, Manipulator, NeedlePerception, OpenLoopPerception, Role, RunReport, SurgeonInput,
     SutureTask, TaskConfig, TaskStatus, ThrowPlanner,
