@@ -9,9 +9,11 @@
 //! [`WorldConfig::seed`] and input sequence.
 //!
 //! # Frames
-//! - **World `W`**: origin at the centre of the phantom's top (skin) surface, `z` up (out of the
-//!   tissue), `x` along the default wound. All poses the world takes and reports are in `W`, in
-//!   metres. The phantom occupies `|x| ≤ size_x/2, |y| ≤ size_y/2, −thickness ≤ z ≤ 0`.
+//! - **World `W`**: origin at the centre of the default (level) phantom's top (skin) surface, `z`
+//!   up (out of the tissue, against gravity), `x` along the default wound. All poses the world
+//!   takes and reports are in `W`, in metres. The default phantom occupies `|x| ≤ size_x/2,
+//!   |y| ≤ size_y/2, −thickness ≤ z ≤ 0`; a tilted or moved one is placed by its surface frame
+//!   `P` ([`tissue::TissuePhantom::surface_in_world`]) and occupies that box in `P`.
 //! - **Arm base `B_i`**: [`ArmConfig::base_in_world`]; `tip_in_world = base_in_world ·
 //!   tip_in_base` ([`ArmConfig::tip_in_world`]).
 //! - **Tool tip `T_i`**: the dVRK tool-tip frame (`z` along the jaws towards their tips, jaws
@@ -23,9 +25,9 @@
 //! - **Needle `N`**: the HAL's needle frame (centre of curvature, `z` normal, arc from the suture
 //!   end `N_S` at `+x` counter-clockwise to the tip `N_T`; `mts_hal::needle`). A held needle's pose
 //!   is `needle_in_world = jaw_in_world · needle_in_jaw`.
-//! - **Wound `D`**: [`tissue::Wound::wound_in_world`], origin at the wound's first centre-line
-//!   point on the surface, `x` along the wound, `z` = `W`'s `z`; the **left** tissue boundary is
-//!   `+y` of the centre line ([`Side::Left`]).
+//! - **Wound `D`**: [`tissue::Wound::wound_in_phantom`] (in `P`), origin at the wound's first
+//!   centre-line point on the surface, `x` along the wound, `z` = `P`'s `z`; the **left** tissue
+//!   boundary is `+y` of the centre line ([`Side::Left`]).
 //! - **Camera `C`**: the left camera, OpenCV convention (`z` forward, `x` right, `y` down),
 //!   [`WorldConfig::camera_in_world`]. See [`registration`] for the registration error.
 //!
@@ -768,10 +770,17 @@ impl World {
         let mut opening = [false; 2];
         for (i, input) in arms.iter().enumerate() {
             let g = &self.cfg.arms[i].grasp;
-            let now = if self.closed[i] {
-                input.jaw_angle < g.release_angle
-            } else {
-                input.jaw_angle <= g.close_angle
+            // the jaw stops on the wire (plant::jaw): it has closed on it once it reaches the
+            // wire's contact angle; closed on nothing, once it is nearly shut
+            let now = match (self.closed[i], self.holds[i]) {
+                (true, Some(_)) => {
+                    input.jaw_angle < self.jaw_obstacle(i).unwrap_or(0.0) + g.release_margin
+                }
+                (true, None) => input.jaw_angle < g.release_angle,
+                (false, _) => match self.jaw_obstacle(i) {
+                    Some(stop) => input.jaw_angle <= stop + g.contact_tolerance,
+                    None => input.jaw_angle <= g.close_angle,
+                },
             };
             if now && !self.closed[i] {
                 let a = &self.cfg.arms[i];
@@ -827,18 +836,22 @@ impl World {
                 let er = pa.rotation.angle_to(&pb.rotation);
                 let ca = &self.cfg.arms[0].grasp;
                 let cb = &self.cfg.arms[1].grasp;
-                let rho = (ep / (ca.cage_position + cb.cage_position))
-                    .max(er / (ca.cage_rotation + cb.cage_rotation));
-                if rho <= 1.0 {
-                    return Some(pa.lerp_slerp(&pb, 0.5));
-                }
-                let fa = self.cfg.arms[0].hold_capacity(a.seated).0;
-                let fb = self.cfg.arms[1].hold_capacity(b.seated).0;
+                // past the grips' play the wire bends between the grasps and strains both
+                // grips; the weaker lets it slip (or go) once the strain passes its hold
+                let span = (ga - gb).norm();
+                let (force, torque) = grasp::handoff_strain(ca, cb, ep, er, span);
+                let (fa, ta) = self.cfg.arms[0].hold_capacity(a.seated);
+                let (fb, tb) = self.cfg.arms[1].hold_capacity(b.seated);
                 let weak = if fa < fb || (fa == fb && a.since > b.since) {
                     0
                 } else {
                     1
                 };
+                let (fw, tw) = if weak == 0 { (fa, ta) } else { (fb, tb) };
+                let rho = (force / fw).max(torque / tw);
+                if rho <= 1.0 {
+                    return Some(pa.lerp_slerp(&pb, 0.5));
+                }
                 let strong = 1 - weak;
                 let p = if strong == 0 { pa } else { pb };
                 self.push(EventKind::HandOffStress {
@@ -980,7 +993,7 @@ impl World {
             if let Some(k) = k {
                 let side = region.side().unwrap_or(Side::Right);
                 if prev_region == Region::Outside {
-                    let surf = Point3::new(m.x, m.y, 0.0);
+                    let surf = self.tissue.surface_point(&m);
                     let sp = SurfacePoint {
                         point: surf,
                         wound: self.tissue.wound_coords(&surf),
@@ -1030,15 +1043,15 @@ impl World {
                     });
                     let rec = &mut self.throws[k];
                     rec.channel.push(m);
-                    rec.max_depth = rec.max_depth.max(-m.z);
+                    rec.max_depth = rec.max_depth.max(self.tissue.depth(&m));
                 }
             }
         } else if prev_region.is_tissue() {
             if let Some(k) = self.active {
                 if region == Region::Outside {
-                    if m.z > 0.0 {
+                    if self.tissue.depth(&m) < 0.0 {
                         let side = prev_region.side().unwrap_or(Side::Right);
-                        let surf = Point3::new(m.x, m.y, 0.0);
+                        let surf = self.tissue.surface_point(&m);
                         let wc = self.tissue.wound_coords(&surf);
                         let rec = &mut self.throws[k];
                         rec.exit = Some(SurfacePoint {
@@ -1404,6 +1417,24 @@ impl World {
         self.holds.get(arm)?.map(|h| h.needle_in_jaw)
     }
 
+    /// Where the needle's wire is between arm `arm`'s jaws: the jaw angle (rad) at which the
+    /// closing jaws touch it — the wire sunk in the SNAP's groove when it holds the needle
+    /// seated or the needle lies in the capture region, on the faces when it is pinched or
+    /// between flat jaws ([`SnapJaw::contact_angle`]) — or `None` when the wire is not between
+    /// the jaws. What the jaw's mechanics take as the obstacle it closes on (`plant::jaw`).
+    pub fn jaw_obstacle(&self, arm: usize) -> Option<f64> {
+        let a = self.cfg.arms.get(arm)?;
+        let wire = self.cfg.needle.wire_diameter;
+        let in_groove = match self.holds[arm] {
+            Some(h) => h.seated && a.snap,
+            None => {
+                let nj = self.jaw_in_world[arm].inverse() * self.needle_in_world;
+                grasp::wire_between(&a.jaw, a.snap, &self.cfg.needle, &nj)?
+            }
+        };
+        Some(a.jaw.contact_angle(wire, in_groove))
+    }
+
     /// Whether arm `arm`'s grasp sits in its SNAP groove (always true for flat jaws).
     pub fn grasp_seated(&self, arm: usize) -> Option<bool> {
         self.holds.get(arm)?.map(|h| h.seated)
@@ -1468,6 +1499,21 @@ impl World {
     /// The wound's centre line (world frame, sampled).
     pub fn wound_centre_line(&self) -> Vec<Point3<f64>> {
         self.tissue.centre_line().collect()
+    }
+
+    /// The wound's centre line in the phantom's surface frame `P` (sampled, `z = 0`).
+    pub fn wound_centre_line_on_surface(&self) -> Vec<Point3<f64>> {
+        self.tissue.centre_line_on_surface().collect()
+    }
+
+    /// The skin surface's outward normal, world frame.
+    pub fn surface_normal(&self) -> Vector3<f64> {
+        self.tissue.normal()
+    }
+
+    /// Depth of a world point below the skin surface's plane, m (negative above it).
+    pub fn depth_below_surface(&self, p: &Point3<f64>) -> f64 {
+        self.tissue.depth(p)
     }
 
     /// Length of the wound's centre line, m.
