@@ -50,6 +50,13 @@ pub struct RunArgs {
     /// else the scenario's, 1,1).
     #[arg(long)]
     pub registration_error: Option<String>,
+    /// The old simulated lab's camera: the renderer's own calibration, a drawn registration
+    /// error (--registration-error), no latency, the world's wound line.
+    #[arg(long)]
+    pub ideal_camera: bool,
+    /// Delay from a frame's exposure to its delivery, ms (30 fps camera).
+    #[arg(long, default_value_t = 1000.0 / 30.0)]
+    pub camera_latency_ms: f64,
     /// Robot top speed, mm/s (the report: 30).
     #[arg(long, default_value_t = 30.0)]
     pub speed_mm_s: f64,
@@ -237,6 +244,8 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         belief_drift,
         io_configs: args.io_configs.clone(),
         jaw_sensing: !args.no_jaw_sensing,
+        ideal_camera: args.ideal_camera,
+        camera_latency: args.camera_latency_ms * 1e-3,
         ..RunOptions::default()
     };
     if opts.arms == ArmBackend::Driver {
