@@ -38,7 +38,8 @@
 //! use dvrk_driver::arm::{config::ArmConfig, psm::{IoPort, LoopOptions}};
 //! use dvrk_driver::board::port::Port;
 //! use mts_hal::{Arm, StateCommand};
-//! let cfg = ArmConfig::from_file("dvrk-driver/config/psm1-sim.json")?;
+//! let cfg = ArmConfig::from_system_file(
+//!     "dvrk-driver/config/dvrk/jhu-dVRK/system-PSM1.json", "PSM1", &[], None)?;
 //! let spec: dvrk_driver::transport::PortSpec = "udp:127.0.0.100".parse()?;
 //! let opts = LoopOptions { topology: spec.topology(), ..LoopOptions::wall() };
 //! let (port, mut arms) = IoPort::start(Port::new(spec.open()?), vec![cfg], opts)?;

@@ -10,6 +10,7 @@ use crate::plant::{ErrorProfile, JawMechanics, ModelledJawArm};
 use crate::render::{self, SceneFeed, SharedFeed, SharedScene, SimStereoCamera};
 use crate::scenario::Scenario;
 use crate::world::{self, ArmInput, ThrowTarget, World, WorldConfig};
+use dvrk_driver::arm::kinematics::LND_JAW_LENGTH;
 use mts_fsm::{
     ArcPlanner, Manipulator, NeedlePerception, OpenLoopPerception, Role, RunReport, SurgeonInput,
     TaskConfig, TaskStatus, ThrowPlanner,
@@ -115,6 +116,9 @@ pub struct RunOptions {
     /// Random walk of the arm errors per estimate the FSM's belief allows (1σ per axis), m and
     /// rad. `None`: by backend ([`default_belief_drift`]).
     pub belief_drift: Option<(f64, f64)>,
+    /// IO files of the driver arms (`--io-config`, matched by robot name); empty: the repo's
+    /// copies of the real PSM1 28007 and PSM2 27374 files ([`super::driver::lab_arm_configs`]).
+    pub io_configs: Vec<std::path::PathBuf>,
 }
 
 fn yes() -> bool {
@@ -159,6 +163,7 @@ impl Default for RunOptions {
             calibration_rounds: 1,
             jaw_sensing: true,
             belief_drift: None,
+            io_configs: Vec::new(),
             ideal_camera: false,
             camera_latency: 1.0 / 30.0,
         }
@@ -367,8 +372,12 @@ pub struct TrialResult {
     pub throws_completed: usize,
     /// Throws attempted.
     pub throws_attempted: usize,
-    /// The failure mode of the first failed throw ("N.I.", "G.P.", "H.O.", ...).
+    /// The failure mode of the first failed throw ("N.I.", "G.P.", "H.O."), as the world judges
+    /// it by what physically happened ([`world::judge`]).
     pub failure_mode: Option<String>,
+    /// The state machine's own view of its first failure ("N.I.", "G.P.", "H.O.", ...).
+    #[serde(default)]
+    pub fsm_failure_mode: Option<String>,
     /// The state machine's own report.
     pub task: RunReport,
     /// The world's records of each throw (ground truth).
@@ -556,6 +565,13 @@ fn trial_inner(
 
     // --- the world of the scenario, with the wound moved along its axis
     let mut wcfg = WorldConfig::with_snap(opts.snap);
+    if opts.arms == ArmBackend::Driver {
+        // the dVRK 2.x tool tip (`measured_cp`) is the wrist-yaw frame: the jaw is the Large
+        // Needle Driver's jaw length beyond it
+        for a in &mut wcfg.arms {
+            a.jaw_in_tip = Isometry3::translation(0.0, 0.0, LND_JAW_LENGTH) * a.jaw_in_tip;
+        }
+    }
     wcfg.seed = seed;
     wcfg.registration_error = world::PoseNoise::from_mm_deg(
         opts.registration_error.0 * 1e3,
@@ -576,7 +592,7 @@ fn trial_inner(
 
     // --- the arms, starting with the right arm's needle above the wound
     let bases = [wcfg.arms[0].base_in_world, wcfg.arms[1].base_in_world];
-    let start_tips = [
+    let mut start_tips = [
         tool_pose(
             &Point3::from(bases[0].translation.vector),
             &(phantom * Point3::new(0.012, -0.012, 0.035)),
@@ -586,6 +602,12 @@ fn trial_inner(
             &(phantom * Point3::new(-0.03, -0.012, 0.04)),
         ),
     ];
+    if opts.arms == ArmBackend::Driver {
+        // the same jaw poses with the jaw `LND_JAW_LENGTH` past the dVRK's tool tip
+        for t in &mut start_tips {
+            *t *= Isometry3::translation(0.0, 0.0, -LND_JAW_LENGTH);
+        }
+    }
     let kin_error = [
         pose_error(&mut rng, opts.kinematic_error),
         pose_error(&mut rng, opts.kinematic_error),
@@ -691,6 +713,7 @@ fn trial_inner(
                     None => None,
                 },
                 pcap: opts.pcap.as_ref().map(|p| pcap_path(p, trial, opts.trials)),
+                io_configs: opts.io_configs.clone(),
             };
             let mut lab = DriverLab::start_free(&spec, trial)?;
             let mut arms = lab.take_arms().into_iter();
@@ -1092,13 +1115,26 @@ fn trial_inner(
         .count()
         .min(report.throws_completed);
     let success = completed >= report.throws_planned && report.throws_planned > 0;
+    // the state machine's view of its first failure, and the world's by what physically
+    // happened (world::judge); the world's is the trial's
+    let fsm_failure_mode = report
+        .throws
+        .iter()
+        .find_map(|t| t.failure_mode.map(|m| m.label().to_string()));
     let failure_mode = if success {
         None
+    } else if report.throws_planned == 0 {
+        fsm_failure_mode.clone()
     } else {
-        report
-            .throws
-            .iter()
-            .find_map(|t| t.failure_mode.map(|m| m.label().to_string()))
+        let physical = world::judge::classify(
+            report.throws_planned,
+            world.throws(),
+            &outcomes,
+            world.events(),
+        );
+        physical
+            .map(|(_, class)| class.label().to_string())
+            .or_else(|| fsm_failure_mode.clone())
             .or_else(|| Some("N.I.".to_string()))
     };
     let driver_io = lab.as_ref().map(|l| l.io_report());
@@ -1111,6 +1147,7 @@ fn trial_inner(
         throws_completed: completed,
         throws_attempted: report.throws_attempted,
         failure_mode,
+        fsm_failure_mode,
         sim_time: report.total_time,
         task: report,
         world_throws: world.throws().to_vec(),
