@@ -240,6 +240,9 @@ pub struct RegistrationEstimate {
     pub poses_seen: [usize; 2],
 }
 
+/// Moves the lab on by one control period with both arms (the caller's stepping of world and boards).
+pub type LabTick<'a> =
+    dyn FnMut(&mut [&mut dyn Manipulator<Error = HalError>; 2]) -> Result<(), RunError> + 'a;
 /// Streams both arms from their current set points to `goals` along straight lines (tip) and
 /// shortest turns, then holds them for `settle` s; `tick` moves the lab on by one period.
 fn move_both(
@@ -247,7 +250,7 @@ fn move_both(
     from: &[Isometry3<f64>; 2],
     goals: &[Isometry3<f64>; 2],
     plan: &RegistrationPlan,
-    tick: &mut dyn FnMut(&mut [&mut dyn Manipulator<Error = HalError>; 2]) -> Result<(), RunError>,
+    tick: &mut LabTick<'_>,
 ) -> Result<(), RunError> {
     let mut duration: f64 = 0.1;
     for (f, g) in from.iter().zip(goals) {
@@ -286,7 +289,7 @@ pub fn register<C: StereoCamera>(
     marker_in_tip: &[Isometry3<f64>; 2],
     plan: &RegistrationPlan,
     clock: &dyn mts_hal::Clock,
-    tick: &mut dyn FnMut(&mut [&mut dyn Manipulator<Error = HalError>; 2]) -> Result<(), RunError>,
+    tick: &mut LabTick<'_>,
 ) -> Result<RegistrationEstimate, RunError> {
     let arm_err = |i: usize| {
         move |error| RunError::Arm {
