@@ -246,7 +246,6 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         jaw_sensing: !args.no_jaw_sensing,
         ideal_camera: args.ideal_camera,
         camera_latency: args.camera_latency_ms * 1e-3,
-        ..RunOptions::default()
     };
     if opts.arms == ArmBackend::Driver {
         // load the arms' files once up front: a bad file is reported before any trial runs

@@ -17,6 +17,10 @@ use mts_hal::{HalError, Image, StereoCalibration, StereoCamera, StereoFrame};
 use nalgebra::{Isometry3, Matrix3, Point2, Point3, Translation3, UnitQuaternion, Vector3};
 use std::time::Duration;
 
+/// One step of the simulation, given both arms.
+type Tick<'a> =
+    dyn FnMut(&mut [&mut dyn Manipulator<Error = HalError>; 2]) -> Result<(), RunError> + 'a;
+
 /// The bead's centre in the jaw frame (just past the jaw tips), m.
 pub const MARKER_IN_JAW: [f64; 3] = [0.0, 0.0, 0.0135];
 
@@ -247,7 +251,7 @@ fn move_both(
     from: &[Isometry3<f64>; 2],
     goals: &[Isometry3<f64>; 2],
     plan: &RegistrationPlan,
-    tick: &mut dyn FnMut(&mut [&mut dyn Manipulator<Error = HalError>; 2]) -> Result<(), RunError>,
+    tick: &mut Tick<'_>,
 ) -> Result<(), RunError> {
     let mut duration: f64 = 0.1;
     for (f, g) in from.iter().zip(goals) {
@@ -286,7 +290,7 @@ pub fn register<C: StereoCamera>(
     marker_in_tip: &[Isometry3<f64>; 2],
     plan: &RegistrationPlan,
     clock: &dyn mts_hal::Clock,
-    tick: &mut dyn FnMut(&mut [&mut dyn Manipulator<Error = HalError>; 2]) -> Result<(), RunError>,
+    tick: &mut Tick<'_>,
 ) -> Result<RegistrationEstimate, RunError> {
     let arm_err = |i: usize| {
         move |error| RunError::Arm {

@@ -998,7 +998,7 @@ fn trial_inner(
                 // the needle as it was when the frame was exposed
                 let then = needle_history
                     .iter()
-                    .min_by_key(|(t, _)| if *t > stamp { *t - stamp } else { stamp - *t })
+                    .min_by_key(|(t, _)| (*t).abs_diff(stamp))
                     .map(|(_, p)| *p)
                     .unwrap_or_else(|| world.needle_in_world());
                 let truth = world_in_camera * then;
