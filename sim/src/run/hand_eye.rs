@@ -17,6 +17,10 @@ use mts_hal::{HalError, Image, StereoCalibration, StereoCamera, StereoFrame};
 use nalgebra::{Isometry3, Matrix3, Point2, Point3, Translation3, UnitQuaternion, Vector3};
 use std::time::Duration;
 
+/// One step of the simulation, given both arms.
+type Tick<'a> =
+    dyn FnMut(&mut [&mut dyn Manipulator<Error = HalError>; 2]) -> Result<(), RunError> + 'a;
+
 /// The bead's centre in the jaw frame (just past the jaw tips), m.
 pub const MARKER_IN_JAW: [f64; 3] = [0.0, 0.0, 0.0135];
 
@@ -240,9 +244,6 @@ pub struct RegistrationEstimate {
     pub poses_seen: [usize; 2],
 }
 
-/// Moves the lab on by one control period with both arms (the caller's stepping of world and boards).
-pub type LabTick<'a> =
-    dyn FnMut(&mut [&mut dyn Manipulator<Error = HalError>; 2]) -> Result<(), RunError> + 'a;
 /// Streams both arms from their current set points to `goals` along straight lines (tip) and
 /// shortest turns, then holds them for `settle` s; `tick` moves the lab on by one period.
 fn move_both(
@@ -250,7 +251,7 @@ fn move_both(
     from: &[Isometry3<f64>; 2],
     goals: &[Isometry3<f64>; 2],
     plan: &RegistrationPlan,
-    tick: &mut LabTick<'_>,
+    tick: &mut Tick<'_>,
 ) -> Result<(), RunError> {
     let mut duration: f64 = 0.1;
     for (f, g) in from.iter().zip(goals) {
@@ -289,7 +290,7 @@ pub fn register<C: StereoCamera>(
     marker_in_tip: &[Isometry3<f64>; 2],
     plan: &RegistrationPlan,
     clock: &dyn mts_hal::Clock,
-    tick: &mut LabTick<'_>,
+    tick: &mut Tick<'_>,
 ) -> Result<RegistrationEstimate, RunError> {
     let arm_err = |i: usize| {
         move |error| RunError::Arm {
