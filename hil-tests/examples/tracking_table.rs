@@ -449,6 +449,9 @@ pub fn table_7_1_driver(
         real_time: false,
         // the repo's copies of the real PSM1/PSM2 IO files (the main job's default)
         io_configs: Vec::new(),
+        port: Default::default(),
+        faults: None,
+        pcap: None,
     };
     let mut lab = DriverLab::start_free(&spec, seed as usize)?;
     // the jaw holds the needle seated: the wire stops it in the SNAP's groove
