@@ -60,6 +60,9 @@ pub(crate) struct Lane {
     active: Option<Active>,
     /// The last streamed set point (base frame).
     last_setpoint: Option<Isometry3<f64>>,
+    /// When the last move or jaw motion ended: the arm has been at rest since (as far as its
+    /// set points go).
+    at_rest_since: Option<Duration>,
 }
 
 impl Lane {
@@ -68,6 +71,7 @@ impl Lane {
             queue: VecDeque::with_capacity(16),
             active: None,
             last_setpoint: None,
+            at_rest_since: None,
         }
     }
 
@@ -84,6 +88,12 @@ impl Lane {
         self.queue.clear();
         self.active = None;
         self.last_setpoint = None;
+    }
+
+    /// When the lane's last move or jaw motion ended (`None` before the first): a camera frame
+    /// exposed before then shows the arm, and what it holds, where it no longer is.
+    pub(crate) fn at_rest_since(&self) -> Option<Duration> {
+        self.at_rest_since
     }
 
     /// Whether a move is being streamed right now.
@@ -204,6 +214,9 @@ impl Lane {
             }
         };
         if done {
+            if matches!(self.active, Some(Active::Move { .. } | Active::Jaw { .. })) {
+                self.at_rest_since = Some(now);
+            }
             self.active = None;
         }
         Ok(())

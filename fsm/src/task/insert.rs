@@ -102,6 +102,9 @@ where
             InsertStage::Advance => {
                 let last = self.ins.path.len() - 1;
                 if self.ins.check_due {
+                    if self.wait_for_fresh_frame(0) {
+                        return Ok(());
+                    }
                     self.ins.check_due = false;
                     self.rolling_check(last)?;
                 }

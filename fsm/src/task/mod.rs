@@ -327,6 +327,8 @@ where
                 misses: 0,
                 last_estimate: None,
                 regrasped: false,
+                frame_age: Duration::ZERO,
+                stale_waits: 0,
             },
             cal: Calibration {
                 left_calibrated: false,

@@ -136,6 +136,16 @@ where
                 kind: e.kind(),
                 message: e.to_string(),
             })?;
+        // a frame exposed while an arm still moved shows the needle where it no longer is
+        let now = self.rig.clock.now();
+        let exposed = self.seen.frame.timestamp;
+        let age = now.saturating_sub(exposed);
+        if age <= MAX_FRAME_AGE {
+            self.seen.frame_age = self.seen.frame_age.max(age);
+            if self.at_rest_since().is_some_and(|rest| exposed < rest) {
+                return Ok(Err(STALE_FRAME.to_string()));
+            }
+        }
         let result =
             self.perception
                 .estimate(&self.seen.frame, self.rig.camera.calibration(), Some(&hint));
@@ -157,11 +167,16 @@ where
     /// Perceives with bounded retries: `Ok(None)` means a retry wait was queued (call again
     /// when idle), an error that the retries are used up.
     pub(super) fn perceive(&mut self) -> Result<Option<NeedleEstimate>, FailureCause> {
+        if self.wait_for_fresh_frame(0) {
+            return Ok(None);
+        }
         match self.perceive_once()? {
             Ok(e) => {
                 self.seen.misses = 0;
+                self.seen.stale_waits = 0;
                 Ok(Some(e))
             }
+            Err(reason) if reason == STALE_FRAME && self.wait_for_fresh_frame(0) => Ok(None),
             Err(reason) => {
                 self.seen.misses += 1;
                 if self.seen.misses > self.cfg.perception.retries {
@@ -177,6 +192,36 @@ where
         }
     }
 
+    /// When the last move or jaw motion of either arm ended.
+    pub(super) fn at_rest_since(&self) -> Option<Duration> {
+        self.rig.lanes.iter().filter_map(|l| l.at_rest_since()).max()
+    }
+
+    /// Queues a wait on lane `lane` until the camera can deliver a frame exposed after the arms
+    /// came to rest (their last motion's end plus the oldest frame age seen), and says whether
+    /// it did: `false` when the newest frame may already be one, or after
+    /// [`MAX_STALE_WAITS`] waits in a row (a camera whose frames stop coming is then the
+    /// perception's miss, not a wait forever).
+    pub(super) fn wait_for_fresh_frame(&mut self, lane: usize) -> bool {
+        let Some(rest) = self.at_rest_since() else {
+            return false;
+        };
+        let ready = rest + self.seen.frame_age;
+        let now = self.rig.clock.now();
+        if ready <= now {
+            self.seen.stale_waits = 0;
+            return false;
+        }
+        if self.seen.stale_waits >= MAX_STALE_WAITS {
+            return false;
+        }
+        self.seen.stale_waits += 1;
+        self.rig.lanes[lane].push(Segment::Wait {
+            duration: ready - now,
+        });
+        true
+    }
+
     /// [`Self::perceive`] where losing sight of the needle is expected and the caller has
     /// something else to go on (the belief mid-pull, the jaw's reading after a hand-off): a lost
     /// estimate is [`Sight::Hidden`] instead of an error.
@@ -189,6 +234,18 @@ where
         }
     }
 }
+
+/// Why [`SutureTask::perceive_once`] refused a frame: it was exposed before the arms came to
+/// rest.
+pub(super) const STALE_FRAME: &str = "frame exposed before the arms came to rest";
+
+/// The oldest frame age the machine waits out after a motion: a frame older than this is not a
+/// live camera's at its usual latency (a test double's, or a camera that stalled) and is used as
+/// it comes.
+const MAX_FRAME_AGE: Duration = Duration::from_millis(250);
+
+/// Waits in a row for a fresh frame before a stale one counts as a miss.
+const MAX_STALE_WAITS: u32 = 3;
 
 /// Largest distance between corresponding points (`N_S`, mid-arc, `N_T`) of two needle poses, m.
 pub(super) fn needle_distance(

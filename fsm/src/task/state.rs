@@ -86,6 +86,11 @@ pub(super) struct Sensing {
     pub(super) last_estimate: Option<NeedleEstimate>,
     /// A new grasp since the last accepted estimate (a hint to the tracker).
     pub(super) regrasped: bool,
+    /// The oldest a delivered frame has been when captured (exposure to capture): after an
+    /// arm comes to rest, a frame exposed since is delivered by then.
+    pub(super) frame_age: Duration,
+    /// Waits in a row for a frame exposed after the arms came to rest.
+    pub(super) stale_waits: u32,
 }
 
 /// The left arm's calibration (S0), and the grasp search before it is calibrated.

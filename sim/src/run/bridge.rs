@@ -1,7 +1,8 @@
 //! The bridge from the world's scene ([`crate::world::Scene`], world frame `W` with the phantom's
 //! top at `z = 0`) to the renderer's scene ([`crate::render::Scene`], a frame `R` whose table is at
 //! `z = 0`): `R = W` lifted by the phantom's thickness, so the phantom stands on the table.
-//! During the camera-to-robot registration ([`super::hand_eye`]) it also draws each jaw's bead.
+//! During the camera-to-robot registration ([`super::hand_eye`]) it draws each jaw's bead and
+//! leaves the needle and thread out (the needle is loaded after the registration).
 
 use crate::render::{self, NeedleInstance, ToolShape};
 use crate::world::{self, World};
@@ -12,7 +13,11 @@ use nalgebra::{Isometry3, Point2, Point3};
 pub struct SceneBridge {
     /// `W` in `R`.
     pub world_in_render: Isometry3<f64>,
-    /// Draw the registration beads on the jaws ([`super::hand_eye::marker_shape`]).
+    /// The camera-to-robot registration is under way ([`super::hand_eye`]): draw each jaw's
+    /// bead ([`super::hand_eye::marker_shape`]), and neither needle nor thread — a lab registers
+    /// its cameras to the arms before the needle is loaded (a needle in the right jaw hides part
+    /// of its bead: 0.6–0.7 mm fit residuals and 2–3° registration error, against 0.2–0.35 mm
+    /// and 0.6–1.5° without, BENCHMARKS.md).
     pub markers: bool,
 }
 
@@ -47,14 +52,19 @@ impl SceneBridge {
     /// and sensor are left as they are). Reuses `out`'s buffers.
     pub fn update(&self, scene: &world::Scene<'_>, out: &mut render::Scene) {
         let m = self.world_in_render;
-        out.needle = Some(NeedleInstance::new(
-            *scene.needle,
-            m * scene.needle_in_world,
-        ));
         out.thread.points_in_world.clear();
-        out.thread
-            .points_in_world
-            .extend(scene.thread.iter().map(|p: &Point3<f64>| m * p));
+        if self.markers {
+            // the registration runs before the needle is loaded: no needle, no thread
+            out.needle = None;
+        } else {
+            out.needle = Some(NeedleInstance::new(
+                *scene.needle,
+                m * scene.needle_in_world,
+            ));
+            out.thread
+                .points_in_world
+                .extend(scene.thread.iter().map(|p: &Point3<f64>| m * p));
+        }
         out.tools.clear();
         for (i, tool) in scene.tools.iter().enumerate() {
             if self.markers {

@@ -7,7 +7,8 @@
 //!
 //! What the fit absorbs is what a lab's does: the arm's reported-pose error at those poses, the
 //! calibration's error, the bead's centroid offset from its centre in the images. The beads are
-//! in the scene only during the procedure ([`crate::run::bridge::SceneBridge::markers`]).
+//! in the scene only during the procedure, which runs before the needle is loaded (no needle or
+//! thread in its frames: [`crate::run::bridge::SceneBridge::markers`]).
 
 use super::calibration::{triangulate, CalibrationError};
 use super::trial::RunError;
