@@ -49,9 +49,16 @@ fn no_estimate_comes_from_a_frame_exposed_during_a_motion() {
         late: Duration::from_millis(50),
     };
     let period = cfg.period_duration();
-    let mut task =
-        SutureTask::new(cfg, r.right, r.left, camera, ArcPlanner::default(), r.perception, c)
-            .unwrap();
+    let mut task = SutureTask::new(
+        cfg,
+        r.right,
+        r.left,
+        camera,
+        ArcPlanner::default(),
+        r.perception,
+        c,
+    )
+    .unwrap();
     task.start(input()).unwrap();
     let roles = [Role::Right, Role::Left];
     let pose = |task: &mut SutureTask<_, _, _, _>, role: Role| {

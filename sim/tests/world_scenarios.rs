@@ -1,12 +1,12 @@
 //! Scenarios of the simulated world through its public API: insertion along the needle's arc,
-//! the failure cases of Figure 3.1, tissue deflection, hand-off, thread, and the qualitative
-//! result of Table 7.2.
+//! the failure cases of Figure 3.1, tissue deflection, hand-off, thread (a loop left loose, a
+//! thread run out and pulled on), and the qualitative result of Table 7.2.
 
 use mts_hal::SutureNeedle;
 use mts_sim::world::pickup::{run_pickups, PickupConfig};
 use mts_sim::world::{
-    ArmInput, EventKind, LossCause, NeedleSupport, Side, ThrowFailure, ThrowOutcome, World,
-    WorldConfig,
+    ArmInput, EventKind, LossCause, NeedleSupport, Side, ThreadFault, ThrowFailure, ThrowOutcome,
+    World, WorldConfig,
 };
 use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
@@ -508,4 +508,115 @@ fn table_7_2_snap_removes_orientation_spread() {
         flat.std
     );
     assert!(snap.success_rate >= 0.75 && snap.success_rate <= 1.0);
+}
+
+/// Throw 0 through the wound at `x0` with arm 0, handed to arm 1 and pulled about the centre
+/// until the needle is through (as in `tangent_insertion_succeeds_and_records_the_throw`).
+fn throw_through(rig: &mut Rig, x0: f64) {
+    let r = SutureNeedle::default().radius;
+    let zc = 0.0125;
+    let alpha = (zc / r).acos();
+    let th = theta_for_tip(alpha + 0.5);
+    rig.jaw = [CLOSED, OPEN];
+    rig.drive(0, x0, zc, theta_for_tip(-alpha - 0.1), th, 0.0);
+    let p = needle_pose(x0, 0.0, zc, th);
+    rig.hold_at(1, &p);
+    rig.jaw = [OPEN, CLOSED];
+    rig.step();
+    rig.drive(1, x0, zc, th, alpha + 0.3, 0.0);
+}
+
+/// Pulls arm 1 straight up by `height` (m), in 0.04 mm steps.
+fn pull_up(rig: &mut Rig, height: f64) -> Vec<EventKind> {
+    let start = rig.tip[1];
+    let n = ((height / 4e-5).ceil() as usize).max(1);
+    let mut ev = Vec::new();
+    for k in 0..=n {
+        rig.tip[1] = Translation3::new(0.0, 0.0, height * k as f64 / n as f64) * start;
+        ev.extend(rig.step());
+    }
+    ev
+}
+
+/// Hands the needle back from arm 1 to arm 0 where it is.
+fn hand_back(rig: &mut Rig) {
+    let needle = rig.world.needle_in_world();
+    rig.hold_at(0, &needle);
+    rig.jaw = [CLOSED, CLOSED];
+    rig.step();
+    rig.jaw = [CLOSED, OPEN];
+    rig.step();
+}
+
+#[test]
+fn a_second_throw_left_loose_fails_and_one_pulled_taut_holds() {
+    let outcome_of_second = |pull: f64| {
+        let mut rig = Rig::new(WorldConfig::default());
+        throw_through(&mut rig, 0.0);
+        // 60 mm of thread out of the first exit: the loop over the wound to the next entry
+        pull_up(&mut rig, 0.06);
+        hand_back(&mut rig);
+        throw_through(&mut rig, 0.003);
+        assert_eq!(rig.world.throws().len(), 2);
+        assert!(rig.world.throws()[1].needle_through);
+        pull_up(&mut rig, pull);
+        rig.world.end_throw();
+        let rec = &rig.world.throws()[1];
+        (
+            rec.outcome(&rig.world.config().criteria),
+            rec.thread.unwrap(),
+        )
+    };
+    // not pulled away: the loop keeps most of its slack
+    let (loose, th) = outcome_of_second(0.0);
+    assert!(th.slack > 0.005, "{th:?}");
+    assert!(
+        matches!(
+            loose,
+            ThrowOutcome::Failed(ThrowFailure::Thread(ThreadFault::Loose { .. }))
+        ),
+        "{loose:?}"
+    );
+    // pulled 60 mm away: taut, below the pucker tension
+    let (taut, th) = outcome_of_second(0.06);
+    assert_eq!(taut, ThrowOutcome::Succeeded, "{th:?}");
+    assert!(th.slack < 1e-3, "{th:?}");
+}
+
+#[test]
+fn pulling_on_a_thread_that_ran_out_puckers_the_wound() {
+    let mut cfg = WorldConfig::default();
+    cfg.thread.length = 0.08;
+    let mut rig = Rig::new(cfg);
+    throw_through(&mut rig, 0.0);
+    // the tail runs out (the stopper reaches the entry) and the pull goes on
+    let ev = pull_up(&mut rig, 0.08);
+    assert!(rig.world.thread_remaining() < 1e-3);
+    assert!(
+        ev.iter()
+            .any(|e| matches!(e, EventKind::WoundPuckered { throw: 0, .. })),
+        "{ev:?}"
+    );
+    let rec = &rig.world.throws()[0];
+    assert!(
+        matches!(
+            rec.outcome(&rig.world.config().criteria),
+            ThrowOutcome::Failed(ThrowFailure::Thread(
+                ThreadFault::Puckered { .. }
+                    | ThreadFault::CutThrough { .. }
+                    | ThreadFault::Broke { .. }
+            ))
+        ),
+        "{:?}",
+        rec.thread_fault
+    );
+    // the same pull on the main job's thread leaves the tail long and the throw sound
+    let mut rig = Rig::new(WorldConfig::default());
+    throw_through(&mut rig, 0.0);
+    pull_up(&mut rig, 0.08);
+    assert!(rig.world.thread_remaining() > 0.3);
+    assert_eq!(
+        rig.world.throws()[0].outcome(&rig.world.config().criteria),
+        ThrowOutcome::Succeeded
+    );
 }

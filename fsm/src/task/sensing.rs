@@ -194,7 +194,11 @@ where
 
     /// When the last move or jaw motion of either arm ended.
     pub(super) fn at_rest_since(&self) -> Option<Duration> {
-        self.rig.lanes.iter().filter_map(|l| l.at_rest_since()).max()
+        self.rig
+            .lanes
+            .iter()
+            .filter_map(|l| l.at_rest_since())
+            .max()
     }
 
     /// Queues a wait on lane `lane` until the camera can deliver a frame exposed after the arms

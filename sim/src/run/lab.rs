@@ -136,6 +136,11 @@ pub const HANDED: &[Handed] = &[
                       jaw at this arc parameter",
     },
     Handed {
+        path: "config.thread.length",
+        kind: Kind::Specification,
+        counterpart: "the suture packet's thread length (the world's thread is as long)",
+    },
+    Handed {
         path: "config.handling.calibration_rounds",
         kind: Kind::Choice,
         counterpart: "the operator's number of free-space calibration hand-offs",

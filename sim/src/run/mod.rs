@@ -43,6 +43,7 @@
 //! | `config.snap` | specification | the SNAP's drawing (none for flat jaws) |
 //! | `config.jaw_in_tip` | specification | the instrument's drawing |
 //! | `config.handling.suture_grasp_s` | specification | the protocol's loading point of the needle in the right jaw |
+//! | `config.thread.length` | specification | the suture packet's thread length (the world's thread is as long) |
 //! | `config.handling.calibration_rounds` | choice | the operator's free-space calibration hand-offs |
 //! | `config.speeds.free` | choice | the operator's top speed |
 //! | `config.belief.registration` | choice | the accuracy the lab states for its registration ([`trial::LAB_REGISTRATION_PRIOR`]) |

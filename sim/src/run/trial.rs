@@ -9,7 +9,7 @@ use super::surgeon::{clicked_wound, Clicks};
 use crate::plant::{ErrorProfile, JawMechanics, ModelledJawArm};
 use crate::render::{self, SceneFeed, SharedFeed, SharedScene, SimStereoCamera};
 use crate::scenario::Scenario;
-use crate::world::{self, ArmInput, ThrowTarget, World, WorldConfig};
+use crate::world::{self, ArmInput, SutureIntent, World, WorldConfig};
 use dvrk_driver::arm::kinematics::LND_JAW_LENGTH;
 use mts_fsm::{
     ArcPlanner, Manipulator, NeedlePerception, OpenLoopPerception, Role, RunReport, SurgeonInput,
@@ -366,7 +366,8 @@ pub struct TrialResult {
     /// Wound translation along its axis, m.
     pub translation: f64,
     /// Four-throw success: the task completed every throw and the world agrees each throw
-    /// crossed the wound and came out where planned.
+    /// crossed the wound, entered and came out within tolerance of its intended bite, and held
+    /// its thread ([`world::judge`]).
     pub success: bool,
     /// Throws completed by the world's judgement.
     pub throws_completed: usize,
@@ -585,6 +586,14 @@ fn trial_inner(
     // the world's camera is the renderer's left camera, expressed in W
     wcfg.camera_in_world = bridge.world_in_render.inverse() * rig_render.left_camera_in_world;
     let mut world = World::new(wcfg.clone())?;
+    // the world judges each throw against the suture the surgeon asks for, laid out on its own
+    // wound (not against the state machine's plan)
+    world.lay_out_suture(&SutureIntent {
+        width: scenario.suture.bite_width,
+        pitch: scenario.suture.pitch,
+        depth: scenario.suture.depth,
+        throws: scenario.suture.throws,
+    });
     // the task's world frame is the left camera frame C (as the lab's calibration has it)
     let camera_in_world = wcfg.camera_in_world;
     let world_in_camera = camera_in_world.inverse();
@@ -965,8 +974,9 @@ fn trial_inner(
             },
             ..mts_fsm::belief::BeliefConfig::default()
         },
+        // the thread the lab loaded (the world's), as its packet states it
         thread: mts_fsm::ThreadConfig {
-            length: scenario.suture.thread_budget(),
+            length: wcfg.thread.length,
             ..mts_fsm::ThreadConfig::default()
         },
         ..TaskConfig::default()
@@ -1069,18 +1079,11 @@ fn trial_inner(
                 sim_time: t,
             });
         }
-        // the world's next throw target comes from the plan (camera frame → world frame)
+        // the task moving on to its next throw ends the world's current one
         let k = task.current_throw();
         if k != last_throw {
             if last_throw != usize::MAX {
                 world.end_throw();
-            }
-            if let Some(plan) = task.plans().get(k) {
-                world.set_next_throw_target(ThrowTarget {
-                    entry: Point3::from((camera_in_world * plan.entry).translation.vector),
-                    exit: Point3::from((camera_in_world * plan.exit).translation.vector),
-                    depth: world.config().tissue.wound.depth,
-                });
             }
             last_throw = k;
         }
@@ -1114,7 +1117,9 @@ fn trial_inner(
         .take_while(|o| matches!(o, world::ThrowOutcome::Succeeded))
         .count()
         .min(report.throws_completed);
-    let success = completed >= report.throws_planned && report.throws_planned > 0;
+    // the surgeon's throws, not the plan's, are what the task had to do
+    let intended = scenario.suture.throws;
+    let success = completed >= intended && report.throws_planned >= intended;
     // the state machine's view of its first failure, and the world's by what physically
     // happened (world::judge); the world's is the trial's
     let fsm_failure_mode = report
@@ -1126,12 +1131,7 @@ fn trial_inner(
     } else if report.throws_planned == 0 {
         fsm_failure_mode.clone()
     } else {
-        let physical = world::judge::classify(
-            report.throws_planned,
-            world.throws(),
-            &outcomes,
-            world.events(),
-        );
+        let physical = world::judge::classify(intended, world.throws(), &outcomes, world.events());
         physical
             .map(|(_, class)| class.label().to_string())
             .or_else(|| fsm_failure_mode.clone())

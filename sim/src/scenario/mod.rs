@@ -500,22 +500,17 @@ impl Default for SuturePlan {
     }
 }
 
-/// Thread loaded per throw, m: 100 mm (the main job's 400 mm for four throws).
-pub const THREAD_PER_THROW: f64 = 0.10;
-/// The thread budget the state machine is told per throw, m: 125 mm (the main job's 500 mm for
-/// four; its helical-loop estimate of each throw's use, ≈ 104 mm with the report's needle, is
-/// conservative: the world's 400 mm do close four throws).
-pub const THREAD_BUDGET_PER_THROW: f64 = 0.125;
+/// Thread loaded per throw, m: 125 mm (the main job's 500 mm for four throws; the report gives no
+/// length). The state machine is told the same length (the suture's packet says it): its
+/// helical-loop estimate of each throw's use, ≈ 104 mm with the report's needle, fits four
+/// throws and the tail in it.
+pub const THREAD_PER_THROW: f64 = 0.125;
 
 impl SuturePlan {
-    /// Length of the thread the lab loads for these throws, m (at least four throws' worth).
+    /// Length of the thread the lab loads for these throws, m (at least four throws' worth):
+    /// the world's thread and what the state machine is told.
     pub fn thread_length(&self) -> f64 {
         THREAD_PER_THROW * self.throws.max(4) as f64
-    }
-
-    /// The thread budget the state machine is told, m (at least four throws' worth).
-    pub fn thread_budget(&self) -> f64 {
-        THREAD_BUDGET_PER_THROW * self.throws.max(4) as f64
     }
 
     fn validate(&self) -> Result<(), ScenarioError> {

@@ -12,7 +12,7 @@ fn the_default_scenario_is_the_main_jobs_world() {
     s.configure_world(&mut cfg);
     assert_eq!(cfg, WorldConfig::default());
     assert_eq!(
-        s.suture.thread_budget(),
+        s.suture.thread_length(),
         mts_fsm::ThreadConfig::default().length
     );
     // `{}` is the default, and the default survives a round trip through JSON bit for bit

@@ -97,6 +97,13 @@ pub struct ThrowCriteria {
     pub min_protrusion: f64,
     /// Largest distance between the actual and target exit points, m, when a target is set.
     pub exit_tolerance: f64,
+    /// Largest distance between the actual and target entry points, m, when a target is set.
+    #[serde(default = "default_entry_tolerance")]
+    pub entry_tolerance: f64,
+}
+
+fn default_entry_tolerance() -> f64 {
+    2.0e-3
 }
 
 impl Default for ThrowCriteria {
@@ -105,11 +112,12 @@ impl Default for ThrowCriteria {
             min_depth: 2.5e-3,
             min_protrusion: 6.0e-3,
             exit_tolerance: 2.0e-3,
+            entry_tolerance: default_entry_tolerance(),
         }
     }
 }
 
-/// The planned entry/exit of a throw (world frame), to judge its exit error.
+/// The intended entry/exit of a throw (world frame), to judge its entry and exit errors by.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ThrowTarget {
     /// Planned entry point on the skin, m.
@@ -173,6 +181,13 @@ pub enum ThrowFailure {
     NoExit,
     /// The needle left the phantom through its bottom or sides.
     ExitedPhantom,
+    /// The entry is too far from the target.
+    EntryOffTarget {
+        /// Distance from the target entry, m.
+        error: f64,
+        /// Allowed, m.
+        tolerance: f64,
+    },
     /// The exit is too far from the target.
     OffTarget {
         /// Distance from the target exit, m.
@@ -182,6 +197,9 @@ pub enum ThrowFailure {
     },
     /// The needle tore the skin (sideways cut beyond the tear length).
     TissueTorn,
+    /// The thread failed the stitch: left too loose, or pulled too tight
+    /// ([`super::thread::ThreadFault`]).
+    Thread(super::thread::ThreadFault),
 }
 
 /// A throw's outcome as judged by [`ThrowRecord::outcome`].
@@ -242,6 +260,9 @@ pub struct ThrowRecord {
     pub target: Option<ThrowTarget>,
     /// The thread once the needle is through.
     pub thread: Option<ThreadAtThrow>,
+    /// What the thread did to this throw, if it failed it (set by the world).
+    #[serde(default)]
+    pub thread_fault: Option<super::thread::ThreadFault>,
 }
 
 impl ThrowRecord {
@@ -268,6 +289,7 @@ impl ThrowRecord {
             channel: Vec::new(),
             target,
             thread: None,
+            thread_fault: None,
         }
     }
 
@@ -324,6 +346,14 @@ impl ThrowRecord {
                 required: criteria.min_protrusion,
             });
         }
+        if let Some(e) = self.entry_error() {
+            if e > criteria.entry_tolerance {
+                return ThrowOutcome::Failed(F::EntryOffTarget {
+                    error: e,
+                    tolerance: criteria.entry_tolerance,
+                });
+            }
+        }
         if let Some(e) = self.exit_error() {
             if e > criteria.exit_tolerance {
                 return ThrowOutcome::Failed(F::OffTarget {
@@ -331,6 +361,9 @@ impl ThrowRecord {
                     tolerance: criteria.exit_tolerance,
                 });
             }
+        }
+        if let Some(f) = self.thread_fault {
+            return ThrowOutcome::Failed(F::Thread(f));
         }
         ThrowOutcome::Succeeded
     }

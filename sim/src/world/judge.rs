@@ -4,16 +4,24 @@
 //! The first throw that did not physically complete decides the class:
 //!
 //! - **N.I.** (needle orientation or insertion): the throw's needle path failed Figure 3.1's
-//!   criteria (did not connect the sides, too shallow, no exit, left the phantom, off target,
+//!   criteria (did not connect the sides, too shallow, no exit, left the phantom, entry or exit
+//!   off its intended bite,
 //!   too little needle out to re-grasp), the skin tore before the tip came out, or the tip never
 //!   entered the tissue although the right arm held the needle;
 //! - **G.P.** (re-grasp and pull): the insertion came out right but the needle was not pulled
-//!   through, the skin tore after the exit, or the thread cut through the tissue or broke;
+//!   through, the skin tore after the exit, or the thread failed the stitch: left too loose,
+//!   pulled too tight (the wound puckered, the thread cut through the tissue or broke:
+//!   [`super::thread::ThreadFault`]);
 //! - **H.O.** (hand-off): the needle was pulled through but the right arm never took it back for
 //!   the next throw (or it was taken back and dropped before the next insertion began).
+//!
+//! A throw is judged against its *intended* bite ([`intended_bites`]: laid out from the world's
+//! wound and the surgeon's width and pitch, as the report's Table 7.3 judges them), never
+//! against the state machine's plan.
 
-use super::insertion::{ThrowFailure, ThrowOutcome, ThrowRecord};
+use super::insertion::{ThrowFailure, ThrowOutcome, ThrowRecord, ThrowTarget};
 use super::{EventKind, WorldEvent};
+use nalgebra::{Isometry3, Point3, Vector3};
 
 /// The report's failure classes as the world sees them.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -90,6 +98,7 @@ pub fn classify(
                 };
                 return Some((k, class));
             }
+            ThrowOutcome::Failed(ThrowFailure::Thread(_)) => return Some((k, P::GraspPull)),
             ThrowOutcome::Failed(_) => return Some((k, P::NeedleInsertion)),
             ThrowOutcome::InProgress if r.exit.is_none() => return Some((k, P::NeedleInsertion)),
             _ => {}
@@ -101,12 +110,76 @@ pub fn classify(
     None
 }
 
+/// The suture the surgeon asked for, as the world lays it out to judge the throws by: the
+/// report's layout (Section 3: throw `j`'s entry and exit are the first throw's moved along the
+/// wound by `j · pitch`; Table 7.3 judges the throws against these intended bites), computed
+/// from the world's own wound, independently of what the state machine planned.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SutureIntent {
+    /// Distance from entry to exit across the wound, m.
+    pub width: f64,
+    /// Distance between consecutive throws along the wound, m.
+    pub pitch: f64,
+    /// Suture depth below the skin, m.
+    pub depth: f64,
+    /// Number of throws.
+    pub throws: usize,
+}
+
+/// The intended bite of each throw: `intent.throws` bites `intent.pitch` apart (arc length)
+/// along the wound's centre line `line` (the phantom's surface frame, `z = 0`), centred on its
+/// length, each with its two points `intent.width / 2` either side of the line, across it on the
+/// skin, mapped to the world by `surface_in_world`. Which point is the entry is the throw's
+/// choice: the world matches the target to the side the needle entered
+/// ([`ThrowTarget::facing`]). Empty for a line of fewer than two points.
+pub fn intended_bites(
+    line: &[Point3<f64>],
+    surface_in_world: &Isometry3<f64>,
+    intent: &SutureIntent,
+) -> Vec<ThrowTarget> {
+    let mut cum = Vec::with_capacity(line.len());
+    let mut s = 0.0;
+    for (i, p) in line.iter().enumerate() {
+        if i > 0 {
+            s += (p - line[i - 1]).norm();
+        }
+        cum.push(s);
+    }
+    if line.len() < 2 || s <= 0.0 {
+        return Vec::new();
+    }
+    let span = intent.throws.saturating_sub(1) as f64 * intent.pitch;
+    let s0 = (0.5 * (s - span)).max(0.0);
+    (0..intent.throws)
+        .map(|j| {
+            let at = (s0 + j as f64 * intent.pitch).min(s);
+            let i = cum
+                .iter()
+                .rposition(|c| *c <= at)
+                .unwrap_or(0)
+                .min(line.len() - 2);
+            let (a, b) = (line[i], line[i + 1]);
+            let seg = (cum[i + 1] - cum[i]).max(1e-12);
+            let c = a + (b - a) * ((at - cum[i]) / seg).clamp(0.0, 1.0);
+            let t = Vector3::new(b.x - a.x, b.y - a.y, 0.0)
+                .try_normalize(1e-12)
+                .unwrap_or_else(Vector3::x);
+            // positive lateral is the wound's left (`Vector3::z() × t`)
+            let left = Vector3::z().cross(&t) * (0.5 * intent.width);
+            ThrowTarget {
+                entry: surface_in_world * (c + left),
+                exit: surface_in_world * (c - left),
+                depth: intent.depth,
+            }
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::world::insertion::SurfacePoint;
     use crate::world::tissue::{Side, WoundCoords};
-    use nalgebra::Point3;
 
     fn point(y: f64, time: f64) -> SurfacePoint {
         SurfacePoint {
@@ -143,6 +216,51 @@ mod tests {
         let c = crate::world::ThrowCriteria::default();
         let outcomes: Vec<ThrowOutcome> = throws.iter().map(|r| r.outcome(&c)).collect();
         classify(4, throws, &outcomes, events)
+    }
+
+    #[test]
+    fn intended_bites_lie_pitch_apart_across_the_wound_centred_on_it() {
+        // a 20 mm straight wound along x, the surface tilted and moved in the world
+        let line = [Point3::new(-0.01, 0.0, 0.0), Point3::new(0.01, 0.0, 0.0)];
+        let surface = Isometry3::new(Vector3::new(0.1, 0.0, 0.05), Vector3::new(0.3, 0.0, 0.0));
+        let intent = SutureIntent {
+            width: 0.02,
+            pitch: 0.003,
+            depth: 0.003,
+            throws: 4,
+        };
+        let bites = intended_bites(&line, &surface, &intent);
+        assert_eq!(bites.len(), 4);
+        for (j, b) in bites.iter().enumerate() {
+            let (e, x) = (surface.inverse() * b.entry, surface.inverse() * b.exit);
+            let along = -0.0045 + 0.003 * j as f64;
+            assert!((e - Point3::new(along, 0.01, 0.0)).norm() < 1e-12, "{e}");
+            assert!((x - Point3::new(along, -0.01, 0.0)).norm() < 1e-12, "{x}");
+            assert_eq!(b.depth, 0.003);
+        }
+        // along a bent line the bites turn with it and keep their arc-length spacing
+        let bent = [
+            Point3::new(0.0, 0.0, 0.0),
+            Point3::new(0.01, 0.0, 0.0),
+            Point3::new(0.01, 0.01, 0.0),
+        ];
+        let one = SutureIntent {
+            throws: 1,
+            ..intent
+        };
+        let b = intended_bites(&bent, &Isometry3::identity(), &one);
+        // the middle of the 20 mm line is the corner, where it turns to +y: across is ∓x
+        assert!(
+            (b[0].entry - Point3::new(0.0, 0.0, 0.0)).norm() < 1e-12,
+            "{}",
+            b[0].entry
+        );
+        assert!(
+            (b[0].exit - Point3::new(0.02, 0.0, 0.0)).norm() < 1e-12,
+            "{}",
+            b[0].exit
+        );
+        assert!(intended_bites(&line[..1], &surface, &intent).is_empty());
     }
 
     #[test]

@@ -64,10 +64,10 @@ pub use insertion::{
     InsertionConfig, SurfacePoint, ThreadAtThrow, ThrowCriteria, ThrowFailure, ThrowOutcome,
     ThrowRecord, ThrowTarget,
 };
-pub use judge::PhysicalFailure;
+pub use judge::{PhysicalFailure, SutureIntent};
 pub use noise::{PoseNoise, SeededNoise};
 pub use registration::Registration;
-pub use thread::{helical_loop_length, ThreadConfig};
+pub use thread::{helical_loop_length, ThreadConfig, ThreadFault};
 pub use tissue::{Region, Side, TissuePhantom, Wound, WoundCoords};
 
 use insertion::ChannelPoint;
@@ -376,6 +376,13 @@ pub enum EventKind {
         /// Tension, N.
         tension: f64,
     },
+    /// A loop's tension puckered the wound (above `ThreadConfig::pucker_tension`).
+    WoundPuckered {
+        /// Throw index whose loop puckered the wound.
+        throw: usize,
+        /// Tension, N.
+        tension: f64,
+    },
     /// A loop's tension cut the suture through the tissue.
     SutureCutThrough {
         /// Throw index.
@@ -463,6 +470,7 @@ struct ThrowState {
     thread_in: bool,
     loop_taut_reported: bool,
     cut_reported: bool,
+    pucker_reported: bool,
 }
 
 /// The simulated world (see the module docs).
@@ -486,7 +494,7 @@ pub struct World {
     throws: Vec<ThrowRecord>,
     states: Vec<ThrowState>,
     active: Option<usize>,
-    next_target: Option<ThrowTarget>,
+    intended: Vec<ThrowTarget>,
     segments: Vec<(SegKind, Segment)>,
     seg_buf: Vec<Segment>,
     thread_broken: bool,
@@ -650,7 +658,7 @@ impl World {
             throws: Vec::new(),
             states: Vec::new(),
             active: None,
-            next_target: None,
+            intended: Vec::new(),
             segments: vec![(SegKind::Tail, tail)],
             seg_buf: Vec::with_capacity(16),
             thread_broken: false,
@@ -670,17 +678,57 @@ impl World {
         self.time
     }
 
-    /// Sets the plan of the next throw (the one whose tip enters the tissue next), so that its
-    /// record carries the target and its outcome judges the exit error.
-    pub fn set_next_throw_target(&mut self, target: ThrowTarget) {
-        self.next_target = Some(target);
+    /// Lays out the suture the surgeon asked for on the world's own wound
+    /// ([`judge::intended_bites`]): throw `k`'s record carries the `k`-th intended bite as its
+    /// target, and its outcome judges the entry and exit against it. Returns the bites.
+    pub fn lay_out_suture(&mut self, intent: &SutureIntent) -> &[ThrowTarget] {
+        let line = self.wound_centre_line_on_surface();
+        self.intended = judge::intended_bites(&line, &self.cfg.tissue.surface_in_world, intent);
+        &self.intended
     }
 
-    /// Ends the current throw (the task gives up on it or moves on); its outcome is then final.
+    /// The intended bites ([`Self::lay_out_suture`]; empty before).
+    pub fn intended_bites(&self) -> &[ThrowTarget] {
+        &self.intended
+    }
+
+    /// Ends the current throw (the task gives up on it or moves on); its outcome is then final:
+    /// a throw pulled through whose loop kept more slack than `ThreadConfig::max_slack` is loose.
     pub fn end_throw(&mut self) {
         if let Some(k) = self.active.take() {
             if self.throws[k].ended_at.is_none() {
                 self.throws[k].ended_at = Some(self.time);
+            }
+            self.judge_slack(k);
+        }
+    }
+
+    /// Records what the thread did to throw `k` (a cut-through overrides a pucker; the first of
+    /// the others stays).
+    fn thread_fault(&mut self, k: usize, fault: ThreadFault) {
+        let Some(rec) = self.throws.get_mut(k) else {
+            return;
+        };
+        let replace = match (rec.thread_fault, fault) {
+            (None, _) => true,
+            (Some(ThreadFault::Puckered { .. }), ThreadFault::CutThrough { .. }) => true,
+            _ => false,
+        };
+        if replace {
+            rec.thread_fault = Some(fault);
+        }
+    }
+
+    /// Throw `k` has ended: its loop (over the wound from the previous throw; the first throw's
+    /// is the tail, anchored by the stopper, not judged) must be taut.
+    fn judge_slack(&mut self, k: usize) {
+        let rec = &self.throws[k];
+        if k == 0 || !rec.needle_through {
+            return;
+        }
+        if let Some(th) = rec.thread {
+            if th.slack > self.cfg.thread.max_slack {
+                self.thread_fault(k, ThreadFault::Loose { slack: th.slack });
             }
         }
     }
@@ -980,10 +1028,11 @@ impl World {
                     if self.throws[k].ended_at.is_none() {
                         self.throws[k].ended_at = Some(t);
                     }
+                    self.judge_slack(k);
                 }
                 let k = self.throws.len();
-                self.throws
-                    .push(ThrowRecord::new(k, t, self.next_target.take()));
+                let target = self.intended.get(k).copied();
+                self.throws.push(ThrowRecord::new(k, t, target));
                 self.states.push(ThrowState::default());
                 self.active = Some(k);
                 Some(k)
@@ -1001,8 +1050,17 @@ impl World {
                         wound: self.tissue.wound_coords(&surf),
                         time: t,
                     };
+                    // the intended bite's point on the side the needle entered is its entry
+                    let swap = self.throws[k].target.is_some_and(|tg| {
+                        Side::of(self.tissue.wound_coords(&tg.entry).lateral) != side
+                    });
                     let rec = &mut self.throws[k];
                     if rec.entry.is_none() {
+                        if swap {
+                            if let Some(tg) = rec.target.as_mut() {
+                                std::mem::swap(&mut tg.entry, &mut tg.exit);
+                            }
+                        }
                         rec.entry = Some(sp);
                         rec.entry_side = Some(side);
                         self.push(EventKind::TissueEntered { throw: k, side });
@@ -1295,6 +1353,9 @@ impl World {
         if tension > self.cfg.thread.break_tension {
             self.thread_broken = true;
             self.push(EventKind::ThreadBroke { tension });
+            if let Some(k) = self.active.or(self.throws.len().checked_sub(1)) {
+                self.thread_fault(k, ThreadFault::Broke { tension });
+            }
             return;
         }
         // loop events
@@ -1320,9 +1381,18 @@ impl World {
                         tension: tn,
                     });
                 }
+                if tn > self.cfg.thread.pucker_tension && !self.states[c].pucker_reported {
+                    self.states[c].pucker_reported = true;
+                    self.push(EventKind::WoundPuckered {
+                        throw: c,
+                        tension: tn,
+                    });
+                    self.thread_fault(c, ThreadFault::Puckered { tension: tn });
+                }
                 if tn > self.cfg.thread.cut_through_tension && !self.states[c].cut_reported {
                     self.states[c].cut_reported = true;
                     self.push(EventKind::SutureCutThrough { throw: c });
+                    self.thread_fault(c, ThreadFault::CutThrough { tension: tn });
                 }
             }
         }

@@ -14,6 +14,15 @@
 //! The report's estimate (section 6.1) for comparison: the thread used by one throw is a turn of a
 //! helix of radius `r` (the needle's) and pitch `w` (the suture pitch),
 //! [`helical_loop_length`] `= √((2πr)² + w²)`.
+//!
+//! What the thread decides ([`ThreadFault`]): a throw whose loop is left with more than
+//! [`ThreadConfig::max_slack`] when the throw ends does not appose the wound (left too loose); a
+//! loop pulled above [`ThreadConfig::pucker_tension`] puckers the wound, above
+//! [`ThreadConfig::cut_through_tension`] it cuts through the tissue, and the thread breaks above
+//! [`ThreadConfig::break_tension`] (pulled too tight — what pulling on a thread whose tail has
+//! run out comes to: the stopper at the first entry holds the thread and the next pull stretches
+//! it). The first throw's loop is the tail, anchored by the stopper at the thread's end: it is
+//! not judged loose (the tail is the reserve later throws draw on).
 
 use serde::{Deserialize, Serialize};
 
@@ -26,7 +35,9 @@ pub fn helical_loop_length(radius: f64, pitch: f64) -> f64 {
 /// Thread parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ThreadConfig {
-    /// Total thread length from the stopper to the needle, m.
+    /// Total thread length from the stopper to the needle, m: the main job's 500 mm for four
+    /// throws (the report gives none; what the state machine's helical-loop estimate needs, ≈
+    /// 104 mm a throw plus the tail, and what it is told it has: `mts_fsm::ThreadConfig`).
     pub length: f64,
     /// Axial stiffness `EA`, N (3-0 nylon, d ≈ 0.25 mm, E ≈ 2 GPa: ≈ 100 N).
     pub axial_stiffness: f64,
@@ -38,17 +49,59 @@ pub struct ThreadConfig {
     pub break_tension: f64,
     /// Tension at which a loop cuts through the tissue (the suture tears out), N.
     pub cut_through_tension: f64,
+    /// Tension above which a loop puckers the wound (draws its edges over each other), N.
+    #[serde(default = "default_pucker_tension")]
+    pub pucker_tension: f64,
+    /// Largest slack a throw's loop may keep when the throw ends (more: the stitch does not hold
+    /// the wound edges together), m.
+    #[serde(default = "default_max_slack")]
+    pub max_slack: f64,
+}
+
+fn default_pucker_tension() -> f64 {
+    4.0
+}
+
+fn default_max_slack() -> f64 {
+    2.0e-3
+}
+
+/// What the thread did to a throw, when it failed it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum ThreadFault {
+    /// The loop kept this much slack when the throw ended, m: the stitch is loose.
+    Loose {
+        /// Slack, m.
+        slack: f64,
+    },
+    /// The loop was pulled to this tension, N, above the pucker tension.
+    Puckered {
+        /// Tension, N.
+        tension: f64,
+    },
+    /// The loop cut through the tissue.
+    CutThrough {
+        /// Tension, N.
+        tension: f64,
+    },
+    /// The thread broke during the throw.
+    Broke {
+        /// Tension, N.
+        tension: f64,
+    },
 }
 
 impl Default for ThreadConfig {
     fn default() -> Self {
         Self {
-            length: 0.40,
+            length: 0.50,
             axial_stiffness: 100.0,
             channel_friction: 0.05,
             taut_tension: 0.1,
             break_tension: 20.0,
             cut_through_tension: 6.0,
+            pucker_tension: default_pucker_tension(),
+            max_slack: default_max_slack(),
         }
     }
 }
@@ -62,6 +115,8 @@ impl ThreadConfig {
             self.taut_tension,
             self.break_tension,
             self.cut_through_tension,
+            self.pucker_tension,
+            self.max_slack,
         ];
         f.iter().all(|v| v.is_finite() && *v >= 0.0)
             && self.length > 0.0
@@ -101,13 +156,28 @@ fn tension_at(seg: &Segment, length: f64, ea: f64) -> f64 {
 
 /// Redistributes thread between the loose segments: the last segment's length is whatever is
 /// left of `loose_total`; thread flows towards the needle through each channel while the
-/// downstream tension exceeds the upstream one by more than the friction. One sweep from the
-/// needle backwards (called once per step: quasi-static). Returns the last segment's tension.
+/// downstream tension exceeds the upstream one by more than the friction. Sweeps from the
+/// needle backwards until no more thread moves (at most one sweep per segment, so the tail's
+/// thread reaches the needle in one step: quasi-static). Returns the last segment's tension.
 pub(crate) fn relax(segments: &mut [Segment], loose_total: f64, cfg: &ThreadConfig) -> f64 {
+    let mut t = 0.0;
+    for _ in 0..segments.len().max(1) {
+        let (tension, moved) = sweep(segments, loose_total, cfg);
+        t = tension;
+        if moved < 1e-9 {
+            break;
+        }
+    }
+    t
+}
+
+/// One sweep of [`relax`]: the last segment's tension and the thread moved, m.
+fn sweep(segments: &mut [Segment], loose_total: f64, cfg: &ThreadConfig) -> (f64, f64) {
     let n = segments.len();
     if n == 0 {
-        return 0.0;
+        return (0.0, 0.0);
     }
+    let mut moved = 0.0;
     let ea = cfg.axial_stiffness;
     let others: f64 = segments[..n - 1].iter().map(|s| s.length).sum();
     segments[n - 1].length = (loose_total - others).max(1e-6);
@@ -145,12 +215,13 @@ pub(crate) fn relax(segments: &mut [Segment], loose_total: f64, cfg: &ThreadConf
         };
         segments[i].length -= d;
         segments[i + 1].length += d;
+        moved += d;
     }
     // the last segment was topped up above only through transfers into it: recompute it from the
     // total so thread is conserved exactly
     let others: f64 = segments[..n - 1].iter().map(|s| s.length).sum();
     segments[n - 1].length = (loose_total - others).max(1e-6);
-    segments[n - 1].tension(ea)
+    (segments[n - 1].tension(ea), moved)
 }
 
 #[cfg(test)]
@@ -195,9 +266,8 @@ mod tests {
         // pull 22 mm further: free span 72 mm, only 60 mm free thread: loop 2 gives its 10 mm of
         // slack, loop 1 the remaining 2 mm
         segs[3].span = 0.072;
-        for _ in 0..5 {
-            relax(&mut segs, 0.110, &cfg);
-        }
+        // one call settles the whole chain
+        relax(&mut segs, 0.110, &cfg);
         assert!(segs[2].slack() < 1e-3, "loop 2 taut first: {:?}", segs[2]);
         assert!(segs[1].slack() > 0.010, "loop 1 still loose: {:?}", segs[1]);
         // conservation
