@@ -296,8 +296,24 @@ impl WoundSpec {
     /// serde's message (JSON has no NaN or infinity: such values are syntax errors here).
     pub fn from_json(text: &str) -> Result<Self, PlanError> {
         let mut de = serde_json::Deserializer::from_str(text);
-        let parsed: Result<Self, _> = serde_path_to_error::deserialize(&mut de);
-        let wound = parsed.map_err(|e| {
+        let wound = Self::deserialize_named(&mut de)?;
+        de.end().map_err(|e| PlanError::InvalidInput {
+            field: "wound".into(),
+            reason: format!("trailing characters after the JSON object: {e}"),
+        })?;
+        Ok(wound)
+    }
+
+    /// Reads a wound from any serde data format (JSON text, a Python dict through `pythonize`,
+    /// ...), naming the field at fault as [`WoundSpec::from_json`] does. Unknown keys are
+    /// rejected; the values are checked when planning ([`throw_specs`]).
+    ///
+    /// # Errors
+    /// [`PlanError::InvalidInput`] naming the field at fault as a path (`spline[1][2]`,
+    /// `entry.tangent`, `depth`, or `wound` for input that is not a map).
+    pub fn deserialize_named<'de, D: serde::Deserializer<'de>>(de: D) -> Result<Self, PlanError> {
+        let parsed: Result<Self, _> = serde_path_to_error::deserialize(de);
+        parsed.map_err(|e| {
             let path = e.path().to_string();
             let inner = e.into_inner();
             let msg = inner.to_string();
@@ -318,12 +334,7 @@ impl WoundSpec {
                 field
             };
             PlanError::InvalidInput { field, reason: msg }
-        })?;
-        de.end().map_err(|e| PlanError::InvalidInput {
-            field: "wound".into(),
-            reason: format!("trailing characters after the JSON object: {e}"),
-        })?;
-        Ok(wound)
+        })
     }
 }
 
