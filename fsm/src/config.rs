@@ -164,6 +164,23 @@ pub struct HandlingConfig {
     /// camera cannot see (it moves the jaw, not the needle) and which stays the same all task.
     #[serde(default = "default_unseated_shift")]
     pub unseated_shift: f64,
+    /// Take each jaw's zero reference at set-up (with `jaw_sensing`): the left jaw closes on
+    /// nothing and the right reads its grasp of the needle at `N_S` (loaded seated), and every
+    /// later reading is told empty / seated / pinched by its change from that reference, not by
+    /// its absolute value. A tool's jaw zero is off by a degree or two, and the jaw's backlash
+    /// and cable stretch shift every reading of a closed jaw the same way; the thresholds lie
+    /// 2.6° (empty–seated) and 1.3° (seated–pinched) from the readings they separate, so an
+    /// unreferenced jaw misreads. Off: readings are taken as they are.
+    #[serde(default = "default_true")]
+    pub jaw_zero_reference: bool,
+    /// Largest jaw zero offset the set-up accepts, rad: a reference further off means the jaw
+    /// closed on something (or the tool is faulty) and is not used (noted in the log).
+    #[serde(default = "default_jaw_zero_limit")]
+    pub jaw_zero_limit: f64,
+}
+
+fn default_jaw_zero_limit() -> f64 {
+    0.15
 }
 
 fn default_true() -> bool {
@@ -193,6 +210,8 @@ impl Default for HandlingConfig {
             calibration_turn: 1.0,
             jaw_sensing: true,
             unseated_shift: default_unseated_shift(),
+            jaw_zero_reference: true,
+            jaw_zero_limit: default_jaw_zero_limit(),
         }
     }
 }
@@ -439,6 +458,7 @@ impl TaskConfig {
         pos("handling.waypoint_angle", self.handling.waypoint_angle)?;
         pos("handling.pull_chunk_angle", self.handling.pull_chunk_angle)?;
         pos("handling.unseated_shift", self.handling.unseated_shift)?;
+        pos("handling.jaw_zero_limit", self.handling.jaw_zero_limit)?;
         if !self.handling.calibration_turn.is_finite() {
             return Err(ConfigError {
                 field: "handling.calibration_turn",
@@ -519,8 +539,11 @@ mod tests {
         let m = v.as_object_mut().unwrap();
         m.remove("jaw_sensing");
         m.remove("unseated_shift");
+        m.remove("jaw_zero_reference");
+        m.remove("jaw_zero_limit");
         let h: HandlingConfig = serde_json::from_value(v).unwrap();
-        assert!(h.jaw_sensing);
+        assert!(h.jaw_sensing && h.jaw_zero_reference);
+        assert_eq!(h.jaw_zero_limit, HandlingConfig::default().jaw_zero_limit);
         assert_eq!(h.unseated_shift, HandlingConfig::default().unseated_shift);
     }
 }

@@ -172,10 +172,12 @@ fn four_throws_succeed_with_every_step_logged() {
         .windows(2)
         .all(|w| w[0].time <= w[1].time));
     assert_eq!(report.transitions.last().unwrap().to, "done");
-    // task time is the sum of the throws (planning takes no clock time here)
+    // task time is the set-up before the first throw (the jaws' zero reference; planning takes
+    // no clock time here) plus the sum of the throws
     let sum: f64 = report.throws.iter().map(|t| t.duration).sum();
+    assert!(report.throws[0].start > 0.5 && report.throws[0].start < 2.0);
     assert!(
-        (report.total_time - sum).abs() < 0.1,
+        (report.total_time - report.throws[0].start - sum).abs() < 0.1,
         "{} vs {sum}",
         report.total_time
     );
@@ -493,6 +495,65 @@ fn jaw_sensor_refuses_a_missed_grasp_before_the_other_arm_lets_go() {
         }
     ));
     assert_eq!(failures(&report).len() as u32, cfg.recovery.grasp + 1);
+}
+
+#[test]
+fn jaws_are_read_against_their_zero_reference() {
+    // each tool's jaw zero is off (the right reads 3° low, the left 2.5° high): referenced at
+    // set-up (left closed on nothing, right on the needle it holds), every grasp reads seated
+    let cfg = TaskConfig::default();
+    let offsets = [3f64.to_radians(), -2.5f64.to_radians()];
+    let mut h = harness(cfg.clone());
+    h.world.borrow_mut().jaw_zero_offset = offsets;
+    let report = h.run_to_success();
+    assert!(failures(&report).is_empty(), "{:#?}", failures(&report));
+    let setup = report
+        .transitions
+        .iter()
+        .find(|t| t.reason.starts_with("jaw zero references"))
+        .expect("a set-up of the jaw references");
+    assert!(setup.reason.contains("right -3.00°") && setup.reason.contains("left +2.50°"));
+    // a miss still reads as one
+    let mut h = harness(cfg.clone());
+    h.world.borrow_mut().jaw_zero_offset = offsets;
+    h.world.borrow_mut().grasp_misses[1] = 1;
+    let report = h.run_to_success();
+    let f = failures(&report);
+    assert_eq!(f.len(), 1, "{f:#?}");
+    assert!(matches!(
+        f[0].1,
+        FailureCause::JawEmpty {
+            role: Role::Left,
+            ..
+        }
+    ));
+
+    // unreferenced, the same tools misread: the left's seated grasps look pinched
+    let mut raw = cfg.clone();
+    raw.handling.jaw_zero_reference = false;
+    let mut h = harness(raw);
+    h.world.borrow_mut().jaw_zero_offset = offsets;
+    let report = h.run();
+    assert!(
+        failures(&report).iter().any(|f| matches!(
+            f.1,
+            FailureCause::GraspUnseated {
+                role: Role::Left,
+                ..
+            }
+        )),
+        "{:#?}",
+        failures(&report)
+    );
+
+    // a reference too far off (the jaw closed on something) is refused and not used
+    let mut h = harness(cfg.clone());
+    h.world.borrow_mut().jaw_zero_offset = [0.0, -0.2];
+    let report = h.run();
+    assert!(report
+        .transitions
+        .iter()
+        .any(|t| t.reason.contains("left refused")));
 }
 
 #[test]

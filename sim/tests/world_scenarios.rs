@@ -380,7 +380,8 @@ fn inconsistent_hand_off_stresses_the_needle() {
     // within the groove's play and the wire's elastic bend (`grasp::handoff_strain`) a small
     // disagreement strains nothing past the grips' hold; a large one
     // at 24° (7 mm / 25° apart at the grasps) bends the wire past the weaker grip's hold: it
-    // slips to the stronger's pose
+    // slips to the stronger's pose (of two equal grips the older, arm 0: the closing jaw
+    // squeezes the wire into its own groove)
     for (err_deg, expect_stress, expect_loss) in [
         (3.0f64, Some(false), false),
         (12.0, None, false),
@@ -422,7 +423,7 @@ fn inconsistent_hand_off_stresses_the_needle() {
         if expect_stress == Some(true) {
             assert!(
                 ev.iter()
-                    .any(|e| matches!(e, EventKind::Slipped { arm: 1 })),
+                    .any(|e| matches!(e, EventKind::Slipped { arm: 0 })),
                 "{ev:?}"
             );
         }

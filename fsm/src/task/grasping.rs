@@ -128,18 +128,27 @@ where
         })
     }
 
-    /// What `role`'s jaw holds by its measured angle, and the angle (rad).
+    /// What `role`'s jaw holds by its measured angle less the jaw's zero reference
+    /// ([`Self::jaw_zero`]; none taken: the reading as it is), and the measured angle (rad).
     pub(super) fn jaw_reading(&mut self, role: Role) -> Result<(JawContact, f64), FailureCause> {
+        let (_, raw) = self.raw_jaw_reading(role)?;
+        let zero = self.jaws.offset[role.index()].unwrap_or(0.0);
+        let geometry = self.cfg.snap.unwrap_or_default();
+        let wire = self.cfg.needle.wire_diameter;
+        Ok((
+            geometry.jaw_contact(wire, self.cfg.snap.is_some(), raw - zero),
+            raw,
+        ))
+    }
+
+    /// `role`'s jaw reading as the arm reports it: its effort (N·m) and angle (rad).
+    pub(super) fn raw_jaw_reading(&mut self, role: Role) -> Result<(f64, f64), FailureCause> {
         let js = self.rig.arms[role.index()]
             .jaw_measured_js()
             .map_err(|e| arm_cause(role, HalError::from_error(&e)))?;
         let angle = js.position.first().copied().unwrap_or(f64::NAN);
-        let geometry = self.cfg.snap.unwrap_or_default();
-        let wire = self.cfg.needle.wire_diameter;
-        Ok((
-            geometry.jaw_contact(wire, self.cfg.snap.is_some(), angle),
-            angle,
-        ))
+        let effort = js.effort.first().copied().unwrap_or(f64::NAN);
+        Ok((effort, angle))
     }
 
     /// A grasp the jaw check refused, while the other arm still holds the needle: logged as a

@@ -24,6 +24,7 @@
 //! | `state` | the machine's memory, grouped by what shares it |
 //! | `frames` | where the jaws and the needle are believed to be; goals to the motion lanes |
 //! | `sensing` | perception with retries, the belief update, the grasp-held check |
+//! | `jaw_zero` | set-up: each jaw's zero reference, against which the jaw checks read |
 //! | `grasping` | the grasp mechanics S0, S3 and S5 share (approach, close, jaw check, re-grasp) |
 //! | `plan` | planning the throws, the thread check before each, the step to the next |
 //! | `calibrate` | S0 calibration |
@@ -40,6 +41,7 @@ mod grasp;
 mod grasping;
 mod hand_off;
 mod insert;
+mod jaw_zero;
 mod orient;
 mod phase;
 mod plan;
@@ -60,8 +62,8 @@ use nalgebra::{Isometry3, Vector3};
 use phase::Phase;
 use recover::arm_cause;
 use state::{
-    AlongArcShift, Attempts, Belief, Bookkeeping, Calibration, Grips, Insertion, Pulling, Rig,
-    Sensing, Thread,
+    AlongArcShift, Attempts, Belief, Bookkeeping, Calibration, Grips, Insertion, JawZero, Pulling,
+    Rig, Sensing, Thread,
 };
 use std::sync::Arc;
 use std::time::Duration;
@@ -129,6 +131,7 @@ where
     perception: N,
     belief: Belief,
     seen: Sensing,
+    jaws: JawZero,
     cal: Calibration,
     ins: Insertion,
     pulling: Pulling,
@@ -328,6 +331,7 @@ where
                 last_estimate: None,
                 regrasped: false,
             },
+            jaws: JawZero::default(),
             cal: Calibration {
                 left_calibrated: false,
                 calibrating: false,
@@ -385,7 +389,15 @@ where
         self.report.transitions.clear();
         self.report.throws.clear();
         self.report.outcome = TaskOutcome::Running;
-        self.transition(Phase::Plan, "surgeon input received".into());
+        let h = self.cfg.handling;
+        if h.jaw_sensing && h.jaw_zero_reference && !self.jaws.done {
+            self.transition(
+                Phase::JawZero(phase::JawZeroStage::Close),
+                "surgeon input received; referencing the jaws".into(),
+            );
+        } else {
+            self.transition(Phase::Plan, "surgeon input received".into());
+        }
         Ok(())
     }
 
@@ -543,7 +555,7 @@ where
     fn transition(&mut self, to: Phase, reason: String) {
         let time = secs(self.rig.clock.now().saturating_sub(self.book.started_at));
         let throw = match to {
-            Phase::Idle | Phase::Plan => None,
+            Phase::Idle | Phase::JawZero(_) | Phase::Plan => None,
             _ => Some(self.book.throw),
         };
         self.report.transitions.push(Transition {
@@ -561,6 +573,7 @@ where
     fn advance(&mut self) -> Result<(), FailureCause> {
         match self.book.phase {
             Phase::Idle | Phase::Done | Phase::Failed => Ok(()),
+            Phase::JawZero(s) => self.jaw_zero(s),
             Phase::Plan => self.plan(),
             Phase::Calibrate(s) => self.calibrate(s),
             Phase::Orient(s) => self.orient(s),

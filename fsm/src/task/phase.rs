@@ -9,6 +9,14 @@ pub(super) enum OrientStage {
     Refine,
 }
 
+/// Set-up of each jaw's zero reference (before planning): the left jaw closes on nothing, the
+/// right holds the needle at `N_S`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum JawZeroStage {
+    Close,
+    Read,
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(super) enum CalibrateStage {
     Present,
@@ -73,6 +81,7 @@ pub(super) enum RecoverStage {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(super) enum Phase {
     Idle,
+    JawZero(JawZeroStage),
     Plan,
     Calibrate(CalibrateStage),
     Orient(OrientStage),
@@ -89,6 +98,7 @@ impl Phase {
     pub(super) fn label(&self) -> String {
         match self {
             Phase::Idle => "idle".into(),
+            Phase::JawZero(s) => format!("jaw zero/{s:?}").to_lowercase(),
             Phase::Plan => "plan".into(),
             Phase::Calibrate(s) => format!("s0 calibrate/{s:?}").to_lowercase(),
             Phase::Orient(s) => format!("S1 orient/{s:?}").to_lowercase(),
@@ -122,7 +132,9 @@ impl Phase {
             Phase::Grasp(..) | Phase::Pull(_) => FailureMode::GraspPull,
             Phase::HandOff(_) | Phase::Calibrate(_) => FailureMode::HandOff,
             Phase::Recover(m, _) => *m,
-            Phase::Idle | Phase::Plan | Phase::Done | Phase::Failed => FailureMode::Planning,
+            Phase::Idle | Phase::JawZero(_) | Phase::Plan | Phase::Done | Phase::Failed => {
+                FailureMode::Planning
+            }
         }
     }
 }

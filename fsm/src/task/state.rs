@@ -88,6 +88,17 @@ pub(super) struct Sensing {
     pub(super) regrasped: bool,
 }
 
+/// Each jaw's zero reference, taken at set-up (`jaw_zero`): a closed jaw is classified by how
+/// far its reading is from the reading at a known contact, not by the reading's absolute value.
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct JawZero {
+    /// Per arm (right, left): the reading minus the contact angle at the reference, rad; `None`
+    /// until taken (or when refused), and readings are taken as they are.
+    pub(super) offset: [Option<f64>; 2],
+    /// The set-up has run (taken or refused).
+    pub(super) done: bool,
+}
+
 /// The left arm's calibration (S0), and the grasp search before it is calibrated.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Calibration {

@@ -46,6 +46,8 @@ pub struct World {
     pub slip: Option<Isometry3<f64>>,
     /// Number of servo/move commands seen per arm.
     pub motions: [usize; 2],
+    /// Each tool's jaw zero offset: a closed jaw reads its stop less this, rad.
+    pub jaw_zero_offset: [f64; 2],
 }
 
 pub type Shared = Rc<RefCell<World>>;
@@ -70,15 +72,17 @@ impl World {
     }
 
     fn close(&mut self, i: usize, jaw_in_world: Isometry3<f64>) {
-        if self.grasp_misses[i] > 0 {
-            self.grasp_misses[i] -= 1;
-            return;
-        }
         let nj = jaw_in_world.inverse() * self.needle_in_world;
         let settled = match &self.snap {
             Some(snap) => snap.settle(&self.needle, &nj),
             None => SnapJaw::default().settle_flat(&self.needle, &nj),
         };
+        // a scripted miss is a closing that would have caught the needle (not one on nothing,
+        // such as the set-up's jaw zero reference)
+        if settled.is_some() && self.grasp_misses[i] > 0 {
+            self.grasp_misses[i] -= 1;
+            return;
+        }
         if let Some(rest) = settled {
             self.pinched[i] = self.pinches[i] > 0;
             self.pinches[i] = self.pinches[i].saturating_sub(1);
@@ -182,16 +186,19 @@ impl Arm for WorldArm {
 
 impl Gripper for WorldArm {
     fn jaw_measured_js(&mut self) -> Result<JointState, HalError> {
-        // a jaw holding the needle stops on the wire (seated in the groove with SNAP)
+        // a jaw holding the needle stops on the wire (seated in the groove with SNAP), one
+        // closed on nothing where the jaws meet
         let mut js = self.inner.jaw_measured_js()?;
         let w = self.world.borrow();
-        if w.holders[self.index].is_some() {
+        let stop = if w.holders[self.index].is_some() {
             let geometry = w.snap.unwrap_or_default();
             let in_groove = w.snap.is_some() && !w.pinched[self.index];
-            let stop = geometry.contact_angle(w.needle.wire_diameter, in_groove);
-            if let Some(q) = js.position.first_mut() {
-                *q = q.max(stop);
-            }
+            geometry.contact_angle(w.needle.wire_diameter, in_groove)
+        } else {
+            0.0
+        };
+        if let Some(q) = js.position.first_mut() {
+            *q = q.max(stop) - w.jaw_zero_offset[self.index];
         }
         Ok(js)
     }
@@ -341,6 +348,7 @@ pub fn rig(config: &TaskConfig, base_error: Isometry3<f64>) -> Rig {
         slip_depth: f64::INFINITY,
         slip: None,
         motions: [0, 0],
+        jaw_zero_offset: [0.0, 0.0],
     }));
     let right = WorldArm {
         inner: IdealArm::ready_at("PSM1", c.clone(), &(bases[0].inverse() * jaw_r)),
@@ -355,6 +363,13 @@ pub fn rig(config: &TaskConfig, base_error: Isometry3<f64>) -> Rig {
     left.inner
         .jaw_move_jp(mts_hal::gripper::JAW_OPEN_RAD)
         .unwrap();
+    // the right jaw is closed on the needle it holds
+    let mut right = right;
+    right
+        .inner
+        .jaw_move_jp(mts_hal::gripper::JAW_CLOSED_RAD)
+        .unwrap();
+    right.inner.log.clear();
     let perception = TruthPerception {
         world: world.clone(),
         bias: Isometry3::identity(),

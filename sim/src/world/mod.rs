@@ -839,12 +839,14 @@ impl World {
                 let ca = &self.cfg.arms[0].grasp;
                 let cb = &self.cfg.arms[1].grasp;
                 // past the grips' play the wire bends between the grasps and strains both
-                // grips; the weaker lets it slip (or go) once the strain passes its hold
+                // grips; the weaker lets it slip (or go) once the strain passes its hold. Of
+                // two equal grips the older gives: the jaw that closed last squeezes the wire
+                // into its own groove (the SNAP's capture), which turns it in the other grip
                 let span = (ga - gb).norm();
                 let (force, torque) = grasp::handoff_strain(ca, cb, ep, er, span);
                 let (fa, ta) = self.cfg.arms[0].hold_capacity(a.seated);
                 let (fb, tb) = self.cfg.arms[1].hold_capacity(b.seated);
-                let weak = if fa < fb || (fa == fb && a.since > b.since) {
+                let weak = if fa < fb || (fa == fb && a.since < b.since) {
                     0
                 } else {
                     1
@@ -860,9 +862,17 @@ impl World {
                     position_error: ep,
                     rotation_error: er,
                 });
-                if rho <= 3.0 {
+                // well past its hold the weak grip is wrenched out of its groove: it still
+                // pinches the wire where the strong grip put it if the wire is between its
+                // faces, else it has lost it
+                let nj = self.jaw_in_world[weak].inverse() * p;
+                let a = &self.cfg.arms[weak];
+                let between = rho <= 3.0
+                    || grasp::wire_between(&a.jaw, a.snap, &self.cfg.needle, &nj).is_some();
+                if between {
                     if let Some(h) = self.holds[weak].as_mut() {
-                        h.needle_in_jaw = self.jaw_in_world[weak].inverse() * p;
+                        h.needle_in_jaw = nj;
+                        h.seated &= rho <= 3.0;
                     }
                     self.push(EventKind::Slipped { arm: weak });
                 } else {
