@@ -130,8 +130,8 @@ pub struct SutureIntent {
 /// along the wound's centre line `line` (the phantom's surface frame, `z = 0`), centred on its
 /// length, each with its two points `intent.width / 2` either side of the line, across it on the
 /// skin, mapped to the world by `surface_in_world`. Which point is the entry is the throw's
-/// choice: the world matches the target to the side the needle entered
-/// ([`ThrowTarget::facing`]). Empty for a line of fewer than two points.
+/// choice: the world swaps the target's points when the needle enters on the other side
+/// ([`super::World::lay_out_suture`]). Empty for a line of fewer than two points.
 pub fn intended_bites(
     line: &[Point3<f64>],
     surface_in_world: &Isometry3<f64>,

@@ -709,11 +709,14 @@ impl World {
         let Some(rec) = self.throws.get_mut(k) else {
             return;
         };
-        let replace = match (rec.thread_fault, fault) {
-            (None, _) => true,
-            (Some(ThreadFault::Puckered { .. }), ThreadFault::CutThrough { .. }) => true,
-            _ => false,
-        };
+        let replace = matches!(
+            (rec.thread_fault, fault),
+            (None, _)
+                | (
+                    Some(ThreadFault::Puckered { .. }),
+                    ThreadFault::CutThrough { .. }
+                )
+        );
         if replace {
             rec.thread_fault = Some(fault);
         }
