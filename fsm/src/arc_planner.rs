@@ -1,18 +1,19 @@
 //! [`ArcPlanner`]: a geometric [`ThrowPlanner`] that follows the needle's natural curvature.
 //!
-//! Each throw's tip path is the arc of the needle's circle through the entry and exit points,
-//! in the plane across the wound (spanned by the across-wound direction and the surface normal),
-//! its centre above the surface. The depth this gives, r − √(r² − (l/2)²), must match the
+//! The throws' entry and exit points come from `needle-planner`'s throw placement
+//! ([`SurgeonInput::suture_row`], `needle_planner::throw_specs`: the row centred on the wound,
+//! `pitch` apart, each bite across the wound and turned with it). Each throw's tip path is the
+//! arc of the needle's circle through its entry and exit points, in the plane across the
+//! wound, its centre above the surface. The depth this gives, r − √(r² − (l/2)²), must match the
 //! requested depth within a tolerance, else the throw is infeasible (the SCP planner of
 //! `needle-planner` instead bends the path within the γ-cone). Re-planning continues the natural
 //! arc from the measured tip pose and is infeasible when that arc misses the exit point.
-//!
-//! Throws are spaced `pitch` apart along the wound polyline, centred on it.
 
-use crate::geometry::{natural_arc, polyline_at as along};
+use crate::geometry::natural_arc;
 use crate::planning::{PlanError, SurgeonInput, ThrowPlan, ThrowPlanner};
 use mts_hal::SutureNeedle;
 use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use needle_planner as np;
 
 /// A constant-curvature planner (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -25,6 +26,9 @@ pub struct ArcPlanner {
     pub protrusion: f64,
     /// A re-planned arc must pass the exit point within this distance, m.
     pub exit_tolerance: f64,
+    /// Width of the wound's opening (its stay-out volume, which the entry and exit points
+    /// must clear), m.
+    pub wound_opening: f64,
 }
 
 impl Default for ArcPlanner {
@@ -34,6 +38,7 @@ impl Default for ArcPlanner {
             depth_tolerance: 3e-3,
             protrusion: 0.5,
             exit_tolerance: 3e-3,
+            wound_opening: 0.001,
         }
     }
 }
@@ -58,26 +63,25 @@ fn tip_frame(
 }
 
 impl ArcPlanner {
-    fn throw_count(&self, input: &SurgeonInput) -> usize {
-        input
-            .throws
-            .unwrap_or_else(|| ((input.wound_length() / input.pitch).floor() as usize).max(1))
-    }
-
+    /// The natural arc of `needle` through the entry and exit points of `spec` (placed by
+    /// `needle-planner`), in the spec's needle plane, its centre on the side the tip comes from.
     fn plan_one(
         &self,
         input: &SurgeonInput,
         needle: &SutureNeedle,
         index: usize,
-        s: f64,
+        spec: &np::ThrowSpec,
     ) -> Result<ThrowPlan, PlanError> {
         let r = needle.radius;
-        let half = 0.5 * input.width;
+        let a = Point3::from(spec.entry.translation.vector);
+        let b = Point3::from(spec.exit.translation.vector);
+        let chord = b - a;
+        let half = 0.5 * chord.norm();
         if half >= r {
             return Err(PlanError::Infeasible {
                 reason: format!(
                     "suture width {:.1} mm exceeds the needle's diameter {:.1} mm",
-                    input.width * 1e3,
+                    2e3 * half,
                     2e3 * r
                 ),
             });
@@ -90,23 +94,22 @@ impl ArcPlanner {
                     "a natural arc of radius {:.1} mm over width {:.1} mm reaches {:.1} mm deep, \
                      {:.1} mm requested",
                     r * 1e3,
-                    input.width * 1e3,
+                    2e3 * half,
                     depth * 1e3,
                     input.depth * 1e3
                 ),
             });
         }
-        let (c, t) = along(&input.wound_path, s);
-        let n0 = input.surface_normal.normalize();
-        let n =
-            (n0 - t * t.dot(&n0))
-                .try_normalize(1e-9)
-                .ok_or_else(|| PlanError::InvalidInput {
-                    field: "surface_normal",
-                    reason: "parallel to the wound".into(),
-                })?;
-        let across = t.cross(&n);
-        let centre = c + n * h;
+        // across the wound (entry to exit), and out of the tissue: against the entry tangent,
+        // made orthogonal to the chord
+        let across = chord / (2.0 * half);
+        let inward = spec.entry.rotation * Vector3::x();
+        let n = (-inward + across * across.dot(&inward))
+            .try_normalize(1e-9)
+            .ok_or_else(|| PlanError::Infeasible {
+                reason: "the entry tangent runs along the bite".into(),
+            })?;
+        let centre = Point3::from(0.5 * (a.coords + b.coords)) + n * h;
         let theta_entry = (-h).atan2(-half);
         let theta_exit = (-h).atan2(half);
         let entry = tip_frame(&centre, &across, &n, r, theta_entry);
@@ -144,23 +147,25 @@ impl ThrowPlanner for ArcPlanner {
         input: &SurgeonInput,
         needle: &SutureNeedle,
     ) -> Result<Vec<ThrowPlan>, PlanError> {
-        input.validate()?;
-        let n = self.throw_count(input);
-        let span = (n - 1) as f64 * input.pitch;
-        let length = input.wound_length();
-        if span > length + 1e-9 {
-            return Err(PlanError::Infeasible {
-                reason: format!(
-                    "{n} throws at {:.1} mm pitch need {:.1} mm of wound, it is {:.1} mm",
-                    input.pitch * 1e3,
-                    span * 1e3,
-                    length * 1e3
-                ),
-            });
-        }
-        let start = 0.5 * (length - span);
-        (0..n)
-            .map(|j| self.plan_one(input, needle, j, start + j as f64 * input.pitch))
+        let mut wound = input
+            .suture_row(self.wound_opening)?
+            .wound()
+            .map_err(|e| PlanError::Infeasible {
+                reason: e.to_string(),
+            })?;
+        wound.catalogue = Some(np::NeedleCatalogue {
+            min_length: needle.length(),
+            max_length: needle.length(),
+            length_step: 1e-3,
+            fractions: vec![needle.arc_angle / std::f64::consts::TAU],
+        });
+        let specs = np::throw_specs(&wound).map_err(|e| PlanError::Infeasible {
+            reason: e.to_string(),
+        })?;
+        specs
+            .iter()
+            .enumerate()
+            .map(|(j, spec)| self.plan_one(input, needle, j, spec))
             .collect()
     }
 

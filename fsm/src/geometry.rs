@@ -95,47 +95,6 @@ pub fn natural_arc(tip: &Isometry3<f64>, radius: f64, step: f64, n: usize) -> Ve
         .collect()
 }
 
-/// Point and unit tangent of a polyline at arc length `s` (clamped to the ends). The polyline
-/// needs at least two points ([`crate::SurgeonInput::validate`] checks it).
-pub fn polyline_at(path: &[Point3<f64>], s: f64) -> (Point3<f64>, Vector3<f64>) {
-    let mut left = s.max(0.0);
-    let mut last = (Point3::origin(), Vector3::x());
-    for w in path.windows(2) {
-        let seg = w[1] - w[0];
-        let len = seg.norm();
-        if len <= 1e-12 {
-            continue;
-        }
-        if left <= len {
-            return (w[0] + seg * (left / len), seg / len);
-        }
-        left -= len;
-        last = (w[1], seg / len);
-    }
-    last
-}
-
-/// The polyline cut at arc length `end` (its points up to there, plus the cut point).
-pub fn polyline_trim(path: &[Point3<f64>], end: f64) -> Vec<Point3<f64>> {
-    let mut out = Vec::with_capacity(path.len());
-    let mut left = end.max(0.0);
-    if let Some(first) = path.first() {
-        out.push(*first);
-    }
-    for w in path.windows(2) {
-        let len = (w[1] - w[0]).norm();
-        if left <= len {
-            if left > 1e-12 {
-                out.push(w[0] + (w[1] - w[0]) * (left / len.max(1e-300)));
-            }
-            return out;
-        }
-        left -= len;
-        out.push(w[1]);
-    }
-    out
-}
-
 /// `pose` moved by `distance` along its own `axis` (a unit vector in the pose's frame).
 pub fn offset_along(pose: &Isometry3<f64>, axis: &Vector3<f64>, distance: f64) -> Isometry3<f64> {
     pose * Translation3::from(axis * distance)

@@ -29,7 +29,7 @@
 //! | [`arc_planner`] | [`ArcPlanner`], a constant-curvature planner |
 //! | [`open_loop`] | [`OpenLoopPerception`], kinematic prediction as the estimate |
 //! | [`erased`] | [`Manipulator`], [`erase`]: `Box<dyn Manipulator<Error = HalError>>` |
-//! | `adapters` | `needle-planner` (feature `planner`) and `needle-tracker` (feature `tracker`) |
+//! | `adapters` | `needle-planner` and `needle-tracker` (feature `tracker`) |
 //!
 //! ## Example: four throws with ideal arms, open loop
 //! ```

@@ -8,8 +8,10 @@
 //! (`x` forward tangent, `y` towards the centre of curvature, `z` the needle plane's normal).
 //!
 //! The real planner (`needle-planner`, sequential convex programming over SE(3)) is wrapped by
-//! the adapter in `adapters::planner` (feature `planner`); [`crate::ArcPlanner`] is a small
-//! geometric planner (constant curvature arcs) for tests and as a fallback.
+//! the adapter in `adapters::planner`; [`crate::ArcPlanner`] is a small geometric planner
+//! (the needle's natural arc through each throw's entry and exit) for tests and as a fallback.
+//! Both take the throws' entry and exit points from `needle-planner`'s one throw placement
+//! ([`SurgeonInput::suture_row`]).
 
 use mts_hal::SutureNeedle;
 use nalgebra::{Isometry3, Point3, Vector3};
@@ -80,6 +82,26 @@ impl SurgeonInput {
             .map(|w| (w[1] - w[0]).norm())
             .sum()
     }
+
+    /// The row of throws this input asks for, with a wound opening of `opening` m (its
+    /// stay-out volume). Its [`needle_planner::SutureRow::wound`] and
+    /// [`needle_planner::throw_specs`] place the throws: every planner of the state machine
+    /// takes its entry and exit points from there.
+    ///
+    /// # Errors
+    /// [`PlanError::InvalidInput`] naming the first bad field.
+    pub fn suture_row(&self, opening: f64) -> Result<needle_planner::SutureRow, PlanError> {
+        self.validate()?;
+        Ok(needle_planner::SutureRow {
+            centre_line: self.wound_path.iter().map(|p| [p.x, p.y, p.z]).collect(),
+            surface_normal: self.surface_normal.into(),
+            bite_width: self.width,
+            depth: self.depth,
+            opening,
+            pitch: self.pitch,
+            throws: self.throws,
+        })
+    }
 }
 
 /// The plan of one throw: entry and exit poses and the needle-tip trajectory between them.
@@ -141,8 +163,7 @@ pub enum PlanError {
 
 /// A needle path planner, as the state machine uses it.
 ///
-/// Implementations: the adapter for `needle-planner` (feature `planner`) and
-/// [`crate::ArcPlanner`].
+/// Implementations: the adapter for `needle-planner` and [`crate::ArcPlanner`].
 pub trait ThrowPlanner {
     /// Plans every throw of the suture: entry and exit poses along the wound and a tip
     /// trajectory for each, for `needle` (the needle held by the arms).

@@ -983,7 +983,6 @@ fn hints_carry_the_kinematic_prediction() {
     assert!(dt < 0.02);
 }
 
-#[cfg(feature = "planner")]
 #[test]
 fn four_throws_with_the_scp_planner() {
     use mts_fsm::adapters::planner::ScpPlanner;

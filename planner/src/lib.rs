@@ -85,8 +85,8 @@ pub use problem::{
 pub use scene::{ObstacleSpec, Surface, SurfaceSpec};
 pub use verify::verify_plan;
 pub use wound::{
-    plan_wound, throw_specs, GammaSpec, MultiThrowPlan, PoseSpec, ThrowOrientation, ToleranceSpec,
-    WoundSpec, WoundSpline,
+    plan_wound, throw_specs, GammaSpec, MultiThrowPlan, PoseSpec, SutureRow, ThrowOrientation,
+    ToleranceSpec, WoundSpec, WoundSpline,
 };
 pub use zones::StayOutZone;
 

@@ -22,7 +22,7 @@
 //!   "exit_tolerance": {"position": 2e-4},
 //!   "surface": {"plane": {"point": [0, 0, 0], "normal": [0, 0, 1]}},
 //!   "obstacles": [{"sphere": {"centre": [0, 0.02, -0.004], "radius": 0.002}}],
-//!   "throw_orientation": "follow_tangent"
+//!   "throw_orientation": "follow_tangent", "throws": 3
 //! }
 //! ```
 //! Optional keys and defaults: [`WoundSpec`]; obstacle and surface shapes:
@@ -250,6 +250,11 @@ pub struct WoundSpec {
     /// How the throws are turned along a curved wound (default: following its tangent).
     #[serde(default)]
     pub throw_orientation: ThrowOrientation,
+    /// Number of throws (default: as many as fit from the first throw to the spline's end at
+    /// the pitch). Given, exactly this many are planned, or the wound is refused (field
+    /// `throws`) when they do not fit.
+    #[serde(default)]
+    pub throws: Option<usize>,
 }
 
 impl WoundSpec {
@@ -283,6 +288,7 @@ impl WoundSpec {
             obstacles: Vec::new(),
             surface: None,
             throw_orientation: ThrowOrientation::default(),
+            throws: None,
         }
     }
 
@@ -323,6 +329,101 @@ impl WoundSpec {
             field: "wound".into(),
             reason: format!("trailing characters after the JSON object: {e}"),
         })?;
+        Ok(wound)
+    }
+}
+
+/// A row of throws as a surgeon describes it (the state machine's input, report Figure 6.1):
+/// the wound's centre line on the tissue surface, the bite width across it, the suture depth,
+/// the wound's opening, the pitch and the number of throws. [`SutureRow::wound`] places the
+/// row centred on the centre line and gives the [`WoundSpec`] whose first throw crosses the
+/// wound at right angles, orthogonal to the surface; [`throw_specs`] places the others. This
+/// is the project's one throw placement: the state machine's planners take their throws from
+/// it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SutureRow {
+    /// The wound's centre line on the surface, m (at least two points).
+    pub centre_line: Vec<[f64; 3]>,
+    /// Outward surface normal (need not be unit length).
+    pub surface_normal: [f64; 3],
+    /// Distance between each throw's entry and exit points, across the wound, m.
+    pub bite_width: f64,
+    /// Suture depth below the surface, m.
+    pub depth: f64,
+    /// Width of the wound's opening across the centre line (its stay-out volume), m.
+    pub opening: f64,
+    /// Distance between consecutive throws along the centre line, m.
+    pub pitch: f64,
+    /// Number of throws (`None`: the wound length over the pitch, at least one).
+    pub throws: Option<usize>,
+}
+
+impl SutureRow {
+    /// The row's wound: `throws` throws `pitch` apart, their span centred on the centre line;
+    /// the first throw's entry `bite_width / 2` to the right of the wound (facing along it,
+    /// surface normal up), its exit as far to the left, the tip entering along the inward
+    /// normal and turning in the plane across the wound. Every optional key at its default.
+    ///
+    /// # Errors
+    /// [`PlanError::InvalidInput`] naming the bad field (`spline`, `surface_normal`,
+    /// `bite_width`, `pitch`, `throws` when the throws do not fit on the wound).
+    pub fn wound(&self) -> Result<WoundSpec, PlanError> {
+        let spline = WoundSpline::new(&self.centre_line)?;
+        positive("pitch", self.pitch)?;
+        positive("bite_width", self.bite_width)?;
+        for (i, c) in self.surface_normal.iter().enumerate() {
+            finite(&format!("surface_normal[{i}]"), *c)?;
+        }
+        let n0 = Vector3::from(self.surface_normal)
+            .try_normalize(1e-12)
+            .ok_or_else(|| invalid("surface_normal", "zero vector"))?;
+        let length = spline.length();
+        let k = match self.throws {
+            Some(0) => return Err(invalid("throws", "must be at least 1")),
+            Some(k) => k,
+            None => ((length / self.pitch).floor() as usize).clamp(1, MAX_THROWS),
+        };
+        let span = (k - 1) as f64 * self.pitch;
+        if span > length + 1e-9 {
+            return Err(invalid(
+                "throws",
+                format!(
+                    "{k} throws at {:.1} mm pitch need {:.1} mm of wound, it is {:.1} mm",
+                    self.pitch * 1e3,
+                    span * 1e3,
+                    length * 1e3
+                ),
+            ));
+        }
+        let s0 = 0.5 * (length - span);
+        let c = spline.point_at(s0);
+        let t = spline.tangent_at(s0);
+        let n = (n0 - t * t.dot(&n0))
+            .try_normalize(1e-9)
+            .ok_or_else(|| invalid("surface_normal", "parallel to the wound"))?;
+        let across = t.cross(&n);
+        let half = 0.5 * self.bite_width;
+        let plane_normal: [f64; 3] = (-t).into();
+        let entry = PoseSpec {
+            position: (c - across * half).coords.into(),
+            tangent: (-n).into(),
+            plane_normal,
+        };
+        let exit = PoseSpec {
+            position: (c + across * half).coords.into(),
+            tangent: n.into(),
+            plane_normal,
+        };
+        let mut wound = WoundSpec::new(
+            self.centre_line.clone(),
+            self.depth,
+            self.opening,
+            self.pitch,
+            entry,
+            exit,
+        );
+        wound.surface_normal = n0.into();
+        wound.throws = Some(k);
         Ok(wound)
     }
 }
@@ -756,7 +857,25 @@ fn layout(wound: &WoundSpec) -> Result<Layout, PlanError> {
         });
     }
     // --- throws along the spline
-    let n_throws = ((spline.length() - s0) / wound.pitch + 1e-9).floor() as usize + 1;
+    let fit = ((spline.length() - s0) / wound.pitch + 1e-9).floor() as usize + 1;
+    let n_throws = match wound.throws {
+        None => fit,
+        Some(0) => return Err(invalid("throws", "must be at least 1")),
+        Some(k) if k > fit.min(MAX_THROWS) => {
+            return Err(invalid(
+                "throws",
+                format!(
+                    "{k} throws at {} m pitch need {:.4} m of wound from the first throw, \
+                     the spline has {:.4} m ({} fit)",
+                    wound.pitch,
+                    (k - 1) as f64 * wound.pitch,
+                    spline.length() - s0,
+                    fit.min(MAX_THROWS)
+                ),
+            ))
+        }
+        Some(k) => k,
+    };
     if n_throws > MAX_THROWS {
         return Err(invalid(
             "pitch",

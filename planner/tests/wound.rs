@@ -168,3 +168,68 @@ fn wound_json_round_trip_uses_defaults() {
     assert!(w.previous_throw_obstacle);
     assert_eq!(throw_specs(&w).unwrap().len(), 3);
 }
+
+/// The one throw placement: a surgeon's row of `k` throws is centred on the wound, each bite
+/// across it at the wound's tangent, exactly `k` of them; more than fit is refused by name.
+#[test]
+fn a_suture_row_is_centred_on_the_wound_with_exactly_its_throws() {
+    use needle_planner::SutureRow;
+    // a 40 mm-radius arc in the surface z = 0, 16 mm long
+    let r = 0.04;
+    let centre_line: Vec<[f64; 3]> = (0..=32)
+        .map(|i| {
+            let a = 0.016 / r * (i as f64 / 32.0 - 0.5);
+            [r * a.sin(), r * (1.0 - a.cos()), 0.0]
+        })
+        .collect();
+    let row = SutureRow {
+        centre_line: centre_line.clone(),
+        surface_normal: [0.0, 0.0, 2.0],
+        bite_width: 0.012,
+        depth: 0.003,
+        opening: 0.001,
+        pitch: 0.003,
+        throws: Some(4),
+    };
+    let w = row.wound().expect("wound");
+    let specs = throw_specs(&w).expect("throws");
+    assert_eq!(specs.len(), 4);
+    let spline = needle_planner::WoundSpline::new(&centre_line).unwrap();
+    let l = spline.length();
+    for (j, s) in specs.iter().enumerate() {
+        let a = Point3::from(s.entry.translation.vector);
+        let b = Point3::from(s.exit.translation.vector);
+        let mid = Point3::from(0.5 * (a.coords + b.coords));
+        // centred: throw j at (L - 3 pitch) / 2 + j pitch of arc length, on the wound
+        let sj = spline.project(&mid);
+        assert!((sj - (0.5 * (l - 0.009) + 0.003 * j as f64)).abs() < 5e-5, "{j}: {sj}");
+        assert!((mid - spline.point_at(sj)).norm() < 5e-5);
+        // the bite is across the wound, on the surface, `bite_width` long
+        assert!(((b - a).norm() - 0.012).abs() < 1e-6);
+        assert!((b - a).dot(&spline.tangent_at(sj)).abs() < 1e-4);
+        assert!(a.z.abs() < 1e-12 && b.z.abs() < 1e-12);
+        // the tip enters along the inward normal
+        assert!((s.entry.rotation * Vector3::x() - Vector3::new(0.0, 0.0, -1.0)).norm() < 1e-6);
+    }
+    // without a count: the wound length over the pitch
+    let all = SutureRow {
+        throws: None,
+        ..row.clone()
+    };
+    assert_eq!(
+        throw_specs(&all.wound().unwrap()).unwrap().len(),
+        (l / 0.003).floor() as usize
+    );
+    // more throws than fit, from the row or in the JSON: refused naming `throws`
+    let six = SutureRow {
+        throws: Some(7),
+        ..row.clone()
+    };
+    assert!(matches!(six.wound(), Err(PlanError::InvalidInput { ref field, .. }) if field == "throws"));
+    let mut w9 = w.clone();
+    w9.throws = Some(9);
+    assert!(matches!(throw_specs(&w9), Err(PlanError::InvalidInput { ref field, .. }) if field == "throws"));
+    let json = serde_json::to_string(&w).unwrap();
+    assert!(json.contains("\"throws\":4"));
+    assert_eq!(WoundSpec::from_json(&json).unwrap(), w);
+}

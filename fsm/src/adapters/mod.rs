@@ -1,9 +1,8 @@
 //! Adapters from the real planner and tracker crates to the state machine's traits.
 //!
-//! - `planner` (feature `planner`): `needle-planner` as a [`crate::ThrowPlanner`].
+//! - `planner`: `needle-planner` as a [`crate::ThrowPlanner`].
 //! - `tracker` (feature `tracker`): `needle-tracker` as a [`crate::NeedlePerception`].
 
-#[cfg(feature = "planner")]
 pub mod planner;
 #[cfg(feature = "tracker")]
 pub mod tracker;

@@ -1,17 +1,16 @@
 //! [`ScpPlanner`]: the SCP needle path planner of `needle-planner` as a [`ThrowPlanner`].
 //!
-//! The surgeon's input becomes a `needle_planner::WoundSpec`: the first throw is centred so that
-//! the throws sit symmetrically on the wound polyline, `pitch` apart; its entry and exit lie
-//! `width / 2` either side of the wound, across it, with an orthogonal entry (tangent into the
-//! tissue) and the needle plane across the wound. The catalogue is narrowed to the needle the
-//! arms hold, so the planner plans for it. Each planned throw ends at the exit point; the adapter
+//! The surgeon's input becomes a `needle_planner::WoundSpec` through the planner's one throw
+//! placement (`needle_planner::SutureRow`: the row centred on the wound, each bite across it,
+//! orthogonal entry). The catalogue is narrowed to the needle the arms hold, so the planner
+//! plans for it. Each planned throw ends at the exit point; the adapter
 //! continues it along the needle's natural arc by `protrusion` (as much as the needle's length
 //! allows) so that the tip stands out for the re-grasp.
 //!
 //! Re-planning calls `needle_planner::replan_from` on the plan being executed (the original or
 //! the latest re-plan of that throw), from the measured tip pose.
 
-use crate::geometry::{natural_arc, polyline_at, polyline_trim, pose_error};
+use crate::geometry::{natural_arc, pose_error};
 use crate::planning::{PlanError, SurgeonInput, ThrowPlan, ThrowPlanner};
 use mts_hal::SutureNeedle;
 use nalgebra::Isometry3;
@@ -93,59 +92,11 @@ impl ScpPlanner {
         input: &SurgeonInput,
         needle: &SutureNeedle,
     ) -> Result<np::WoundSpec, PlanError> {
-        input.validate()?;
-        let length = input.wound_length();
-        let k = input
-            .throws
-            .unwrap_or_else(|| ((length / input.pitch).floor() as usize).max(1));
-        let span = (k - 1) as f64 * input.pitch;
-        if span > length + 1e-9 {
-            return Err(PlanError::Infeasible {
-                reason: format!(
-                    "{k} throws at {:.1} mm pitch need {:.1} mm of wound, it is {:.1} mm",
-                    input.pitch * 1e3,
-                    span * 1e3,
-                    length * 1e3
-                ),
-            });
-        }
-        let s0 = 0.5 * (length - span);
-        let (c, t) = polyline_at(&input.wound_path, s0);
-        let n0 = input.surface_normal.normalize();
-        let n = (n0 - t * t.dot(&n0))
-            .try_normalize(1e-9)
-            .ok_or(PlanError::InvalidInput {
-                field: "surface_normal",
-                reason: "parallel to the wound".into(),
-            })?;
-        let across = t.cross(&n);
-        let half = 0.5 * input.width;
-        let plane_normal: [f64; 3] = (-t).into();
-        let entry = np::PoseSpec {
-            position: (c - across * half).coords.into(),
-            tangent: (-n).into(),
-            plane_normal,
-        };
-        let exit = np::PoseSpec {
-            position: (c + across * half).coords.into(),
-            tangent: n.into(),
-            plane_normal,
-        };
-        // end the wound half a pitch after the last throw so the planner places exactly k
-        let spline = polyline_trim(&input.wound_path, s0 + span + 0.5 * input.pitch)
-            .iter()
-            .map(|p| [p.x, p.y, p.z])
-            .collect();
+        let mut wound = input
+            .suture_row(self.wound_opening)?
+            .wound()
+            .map_err(convert)?;
         let fraction = needle.arc_angle / std::f64::consts::TAU;
-        let mut wound = np::WoundSpec::new(
-            spline,
-            input.depth,
-            self.wound_opening,
-            input.pitch,
-            entry,
-            exit,
-        );
-        wound.surface_normal = n0.into();
         wound.grip_length = self.grip_length;
         wound.safety_margin = self.safety_margin;
         wound.gamma0 = self.gamma0;
@@ -202,13 +153,7 @@ impl ThrowPlanner for ScpPlanner {
                 needle.length() * 1e3
             )));
         }
-        let k = input.throws.unwrap_or(multi.throws.len());
-        if multi.throws.len() < k {
-            return Err(PlanError::Infeasible {
-                reason: format!("{k} throws asked, {} fit", multi.throws.len()),
-            });
-        }
-        self.originals = multi.throws.into_iter().take(k).collect();
+        self.originals = multi.throws;
         self.current = None;
         let plans = self
             .originals
