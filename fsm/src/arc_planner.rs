@@ -147,12 +147,13 @@ impl ThrowPlanner for ArcPlanner {
         input: &SurgeonInput,
         needle: &SutureNeedle,
     ) -> Result<Vec<ThrowPlan>, PlanError> {
-        let mut wound = input
-            .suture_row(self.wound_opening)?
-            .wound()
-            .map_err(|e| PlanError::Infeasible {
-                reason: e.to_string(),
-            })?;
+        let mut wound =
+            input
+                .suture_row(self.wound_opening)?
+                .wound()
+                .map_err(|e| PlanError::Infeasible {
+                    reason: e.to_string(),
+                })?;
         wound.catalogue = Some(np::NeedleCatalogue {
             min_length: needle.length(),
             max_length: needle.length(),

@@ -202,7 +202,10 @@ fn a_suture_row_is_centred_on_the_wound_with_exactly_its_throws() {
         let mid = Point3::from(0.5 * (a.coords + b.coords));
         // centred: throw j at (L - 3 pitch) / 2 + j pitch of arc length, on the wound
         let sj = spline.project(&mid);
-        assert!((sj - (0.5 * (l - 0.009) + 0.003 * j as f64)).abs() < 5e-5, "{j}: {sj}");
+        assert!(
+            (sj - (0.5 * (l - 0.009) + 0.003 * j as f64)).abs() < 5e-5,
+            "{j}: {sj}"
+        );
         assert!((mid - spline.point_at(sj)).norm() < 5e-5);
         // the bite is across the wound, on the surface, `bite_width` long
         assert!(((b - a).norm() - 0.012).abs() < 1e-6);
@@ -225,10 +228,14 @@ fn a_suture_row_is_centred_on_the_wound_with_exactly_its_throws() {
         throws: Some(7),
         ..row.clone()
     };
-    assert!(matches!(six.wound(), Err(PlanError::InvalidInput { ref field, .. }) if field == "throws"));
+    assert!(
+        matches!(six.wound(), Err(PlanError::InvalidInput { ref field, .. }) if field == "throws")
+    );
     let mut w9 = w.clone();
     w9.throws = Some(9);
-    assert!(matches!(throw_specs(&w9), Err(PlanError::InvalidInput { ref field, .. }) if field == "throws"));
+    assert!(
+        matches!(throw_specs(&w9), Err(PlanError::InvalidInput { ref field, .. }) if field == "throws")
+    );
     let json = serde_json::to_string(&w).unwrap();
     assert!(json.contains("\"throws\":4"));
     assert_eq!(WoundSpec::from_json(&json).unwrap(), w);
