@@ -101,8 +101,11 @@ fn tension_at(seg: &Segment, length: f64, ea: f64) -> f64 {
 
 /// Redistributes thread between the loose segments: the last segment's length is whatever is
 /// left of `loose_total`; thread flows towards the needle through each channel while the
-/// downstream tension exceeds the upstream one by more than the friction. One sweep from the
-/// needle backwards (called once per step: quasi-static). Returns the last segment's tension.
+/// downstream tension exceeds the upstream one by more than the friction. Sweeps from the needle
+/// backwards until no channel passes thread any more (quasi-static: the thread is in equilibrium
+/// at every step; one sweep per step would move thread one channel per step, so that with many
+/// throws the needle's pull would stretch the thread before the tail's thread reached it).
+/// Returns the last segment's tension.
 pub(crate) fn relax(segments: &mut [Segment], loose_total: f64, cfg: &ThreadConfig) -> f64 {
     let n = segments.len();
     if n == 0 {
@@ -111,6 +114,24 @@ pub(crate) fn relax(segments: &mut [Segment], loose_total: f64, cfg: &ThreadConf
     let ea = cfg.axial_stiffness;
     let others: f64 = segments[..n - 1].iter().map(|s| s.length).sum();
     segments[n - 1].length = (loose_total - others).max(1e-6);
+    // each sweep carries thread one channel further; a few more than channels settle it
+    for _ in 0..4 * n {
+        if !sweep(segments, cfg) {
+            break;
+        }
+    }
+    // the last segment was topped up above only through transfers into it: recompute it from the
+    // total so thread is conserved exactly
+    let others: f64 = segments[..n - 1].iter().map(|s| s.length).sum();
+    segments[n - 1].length = (loose_total - others).max(1e-6);
+    segments[n - 1].tension(ea)
+}
+
+/// One sweep of [`relax`] from the needle backwards; whether any thread moved.
+fn sweep(segments: &mut [Segment], cfg: &ThreadConfig) -> bool {
+    let n = segments.len();
+    let ea = cfg.axial_stiffness;
+    let mut moved = false;
     for i in (0..n - 1).rev() {
         let up = segments[i];
         let down = segments[i + 1];
@@ -145,12 +166,9 @@ pub(crate) fn relax(segments: &mut [Segment], loose_total: f64, cfg: &ThreadConf
         };
         segments[i].length -= d;
         segments[i + 1].length += d;
+        moved |= d > 1e-7;
     }
-    // the last segment was topped up above only through transfers into it: recompute it from the
-    // total so thread is conserved exactly
-    let others: f64 = segments[..n - 1].iter().map(|s| s.length).sum();
-    segments[n - 1].length = (loose_total - others).max(1e-6);
-    segments[n - 1].tension(ea)
+    moved
 }
 
 #[cfg(test)]
@@ -162,6 +180,31 @@ mod tests {
         // r = 16.55 mm, w = 3 mm: sqrt(104.0² + 3²) = 104.04 mm
         let l = helical_loop_length(0.01655, 0.003);
         assert!((l - 0.104033).abs() < 1e-5, "{l}");
+    }
+
+    /// Thread from the tail reaches the needle through every channel in one call: pulling the
+    /// free end past what the loops' slack covers draws on the tail at once instead of
+    /// stretching the free segment (one sweep per call moved thread one channel per step).
+    #[test]
+    fn the_tails_thread_reaches_the_needle_through_many_channels_at_once() {
+        let cfg = ThreadConfig::default();
+        let seg = |length: f64, span: f64, tail: bool| Segment { length, span, tail };
+        // tail, six taut loops (22 mm spans), the free segment
+        let mut segs = vec![seg(0.3, 0.0, true)];
+        segs.extend((0..6).map(|_| seg(0.022, 0.022, false)));
+        segs.push(seg(0.0, 0.0, false));
+        let loose: f64 = segs.iter().map(|s| s.length).sum();
+        relax(&mut segs, loose, &cfg);
+        // the needle 40 mm out in one step: 40 mm must come from the tail through 6 channels
+        segs[7].span = 0.040;
+        let t = relax(&mut segs, loose, &cfg);
+        assert!(
+            t < 1.0,
+            "tension {t} N: the tail's thread did not get through"
+        );
+        assert!(segs[0].length < 0.3 - 0.039, "tail {}", segs[0].length);
+        let total: f64 = segs.iter().map(|s| s.length).sum();
+        assert!((total - loose).abs() < 1e-9);
     }
 
     #[test]
