@@ -381,7 +381,8 @@ pub struct RunReport {
     /// Estimates that showed the grasp had moved in a jaw (the error belief re-opened it).
     #[serde(default)]
     pub grasp_slips: u32,
-    /// Estimates refused as outliers where the needle could not have moved (mid-pull).
+    /// Estimates refused as outliers where the needle could not have moved (mid-pull, or far
+    /// off the path in tissue).
     #[serde(default)]
     pub estimates_rejected: u32,
 }

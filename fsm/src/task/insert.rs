@@ -3,6 +3,7 @@
 
 use super::phase::{AfterGrasp, GraspStage, InsertStage, Phase};
 use super::{pos, secs, SutureTask};
+use crate::belief::Outlier;
 use crate::geometry::{offset_along, pose_error};
 use crate::perception::NeedlePerception;
 use crate::planning::ThrowPlanner;
@@ -42,6 +43,7 @@ where
                 self.ins.check_due = false;
                 self.ins.inserted.clear();
                 self.ins.servo_iter = 0;
+                self.ins.far_estimates = 0;
                 let pre = self.pre_entry();
                 let goal = pre * self.tip_in_jaw().inverse();
                 self.queue_move(Role::Right, &[goal], self.cfg.speeds.free);
@@ -176,11 +178,35 @@ where
             r.perceived_tip_path.push(pos(&est.tip_in_world));
         }
         if deviation > self.cfg.insertion.abort_deviation {
-            return Err(FailureCause::TrackingDeviation {
-                deviation,
-                index: self.ins.progress,
-            });
+            // The needle is held and driven along the path: it cannot leave it by this much
+            // between two checks unless the grasp gave way. One such estimate is taken for a
+            // wrong one (the tracker matched a partly hidden needle to the wrong arc or end) and
+            // refused; a second in a row is believed.
+            self.ins.far_estimates += 1;
+            if self.ins.far_estimates >= 2 {
+                return Err(FailureCause::TrackingDeviation {
+                    deviation,
+                    index: self.ins.progress,
+                });
+            }
+            self.report.estimates_rejected += 1;
+            if let Some(r) = self.report.throws.get_mut(self.book.throw) {
+                r.replans.push(ReplanRecord {
+                    time,
+                    index: self.ins.progress,
+                    deviation,
+                    replanned: false,
+                    planner_error: Some(format!(
+                        "estimate refused: {:.1} mm off the path, beyond the {:.1} mm abort \
+                         deviation (carrying on open loop)",
+                        deviation * 1e3,
+                        self.cfg.insertion.abort_deviation * 1e3
+                    )),
+                });
+            }
+            return Ok(());
         }
+        self.ins.far_estimates = 0;
         let mut record = ReplanRecord {
             time,
             index: self.ins.progress,
@@ -194,7 +220,21 @@ where
         // tissue that is steered back onto the old path cuts the tissue sideways). Only a tip
         // that left the plan by more than the threshold (a slip) is re-planned.
         let noise = self.cfg.belief.in_tissue_noise;
-        self.fuse_scaled(&est, Role::Right, noise)?;
+        let refused = self.report.estimates_rejected;
+        self.fuse_with(&est, Role::Right, noise, Outlier::Reject)?;
+        if self.report.estimates_rejected > refused {
+            // Far off the belief: the needle, held by the jaw and by the tissue around it,
+            // cannot have gone there; the estimate of the partly hidden needle is refused and the
+            // path kept (re-anchoring on it would drive the needle sideways through the tissue).
+            record.planner_error = Some(format!(
+                "estimate refused by the belief's gate ({:.1} mm off the path): path kept",
+                deviation * 1e3
+            ));
+            if let Some(r) = self.report.throws.get_mut(self.book.throw) {
+                r.replans.push(record);
+            }
+            return Ok(());
+        }
         let believed = self.held_tip_in_world(Role::Right)?;
         let anchor = believed * self.ins.path[self.ins.progress].inverse();
         for x in self.ins.path[self.ins.progress..].iter_mut() {

@@ -342,6 +342,7 @@ where
                 approach_goals: Vec::with_capacity(4),
                 inserted: Vec::with_capacity(256),
                 servo_iter: 0,
+                far_estimates: 0,
             },
             pulling: Pulling::default(),
             thread: Thread { free, pending: 0.0 },

@@ -118,6 +118,9 @@ pub(super) struct Insertion {
     pub(super) inserted: Vec<Isometry3<f64>>,
     /// Visual-servo iterations at the pre-entry pose.
     pub(super) servo_iter: u32,
+    /// Consecutive rolling checks whose estimate lay beyond the abort deviation (one is
+    /// refused as a wrong estimate; a second in a row aborts the insertion).
+    pub(super) far_estimates: u32,
 }
 
 /// The pull of the needle through the tissue (S3).
