@@ -127,10 +127,18 @@ fn main() -> anyhow::Result<()> {
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(Settings::default().steps);
-    let set = Settings::builder().steps(steps).build()?;
+    // NP_TRUST: the initial trust region (a knob for speed studies; default the planner's)
+    let trust = std::env::var("NP_TRUST")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(Settings::default().trust_initial);
+    let set = Settings::builder()
+        .steps(steps)
+        .trust_initial(trust)
+        .build()?;
     println!(
-        "random throws: {count} per family (seed {seed}), T = {}; CPU = this thread's CPU time",
-        set.steps
+        "random throws: {count} per family (seed {seed}), T = {}, initial trust region {}; CPU = this thread's CPU time",
+        set.steps, set.trust_initial
     );
     println!(
         "| family | planned and verified | CPU per throw median / p95 / max (ms) | wall median (ms) | QPs median | finer T | steered γ | TL/chord |"
