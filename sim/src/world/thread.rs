@@ -182,11 +182,12 @@ mod tests {
         assert!((l - 0.104033).abs() < 1e-5, "{l}");
     }
 
-    /// Thread from the tail reaches the needle through every channel in one call: pulling the
-    /// free end past what the loops' slack covers draws on the tail at once instead of
-    /// stretching the free segment (one sweep per call moved thread one channel per step).
+    /// Thread from the tail reaches the needle through many channels within each step: the
+    /// needle pulled 40 mm at 30 mm/s (0.3 mm per 10 ms step) past six taut loops draws on the
+    /// tail without stretching the free segment (one sweep per step moved thread one channel per
+    /// step, and the deficit of the steps in between stretched the thread by several newtons).
     #[test]
-    fn the_tails_thread_reaches_the_needle_through_many_channels_at_once() {
+    fn the_tails_thread_reaches_the_needle_through_many_channels() {
         let cfg = ThreadConfig::default();
         let seg = |length: f64, span: f64, tail: bool| Segment { length, span, tail };
         // tail, six taut loops (22 mm spans), the free segment
@@ -195,12 +196,14 @@ mod tests {
         segs.push(seg(0.0, 0.0, false));
         let loose: f64 = segs.iter().map(|s| s.length).sum();
         relax(&mut segs, loose, &cfg);
-        // the needle 40 mm out in one step: 40 mm must come from the tail through 6 channels
-        segs[7].span = 0.040;
-        let t = relax(&mut segs, loose, &cfg);
+        let mut worst: f64 = 0.0;
+        for k in 1..=134 {
+            segs[7].span = 0.0003 * k as f64;
+            worst = worst.max(relax(&mut segs, loose, &cfg));
+        }
         assert!(
-            t < 1.0,
-            "tension {t} N: the tail's thread did not get through"
+            worst < 1.0,
+            "tension {worst} N: the tail's thread did not get through"
         );
         assert!(segs[0].length < 0.3 - 0.039, "tail {}", segs[0].length);
         let total: f64 = segs.iter().map(|s| s.length).sum();
