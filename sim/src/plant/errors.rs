@@ -39,10 +39,10 @@ pub enum ErrorProfile {
     /// A perfect arm and registration.
     None,
     /// Constant offsets only: 1 mm / 1° kinematic (joint offsets) and registration error.
-    #[default]
     Today,
     /// The report's error sources (see the module docs), set so that Table 7.1 comes out in
-    /// the report's range.
+    /// the report's range (the main job's default).
+    #[default]
     Report,
     /// Every term of `report` doubled.
     #[value(name = "2x-report")]

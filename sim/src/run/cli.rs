@@ -39,7 +39,8 @@ pub struct RunArgs {
     /// `today` (constant 1 mm / 1° offsets), `report` (the report's error sources: pot bias,
     /// cable compliance, backlash, coupling error, jaw zero offset, set so that Table 7.1 comes
     /// out in the report's range), `2x-report`. Given, its constant levels replace the
-    /// scenario's. Default: `today`'s error sources at the scenario's levels.
+    /// scenario's. Default: `report`'s error sources at the scenario's constant levels (the
+    /// default scenario's are `report`'s, 1 mm / 1°).
     #[arg(long, value_enum)]
     pub errors: Option<ErrorProfile>,
     /// Constant kinematic error of each arm, 1σ per axis: "MM,DEG" (default: the profile's,
@@ -241,7 +242,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         trials,
         translations: args.translation_mm.iter().map(|t| t * 1e-3).collect(),
         snap: !args.no_snap,
-        errors: args.errors.unwrap_or_default(),
+        errors: args.errors.unwrap_or(ErrorProfile::Report),
         kinematic_error: kinematic,
         registration_error: registration,
         speed: args.speed_mm_s * 1e-3,
