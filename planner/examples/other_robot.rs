@@ -25,7 +25,10 @@ struct PrintingArm(usize);
 impl Arm for PrintingArm {
     fn servo_cp(&mut self, tool_in_base: &Isometry3<f64>) {
         let p = tool_in_base.translation.vector * 1e3;
-        println!("servo_cp {:2}: tool at ({:7.2}, {:7.2}, {:7.2}) mm", self.0, p.x, p.y, p.z);
+        println!(
+            "servo_cp {:2}: tool at ({:7.2}, {:7.2}, {:7.2}) mm",
+            self.0, p.x, p.y, p.z
+        );
         self.0 += 1;
     }
 }
