@@ -84,12 +84,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         (None, None) => ArmConfig::from_system_file(&args.system, &args.arm, &args.share, None)?,
     };
     for s in &cfg.sources {
-        println!(
-            "  {:9} {}{}",
-            s.what,
-            s.from,
-            if s.fallback { " (fallback)" } else { "" }
-        );
+        println!("  {s:9}");
     }
     println!(
         "{}: boards {:?} at {}+id:{}",

@@ -452,6 +452,7 @@ pub fn table_7_1_driver(
         port: Default::default(),
         faults: None,
         pcap: None,
+        events: Vec::new(),
     };
     let mut lab = DriverLab::start_free(&spec, seed as usize)?;
     // the jaw holds the needle seated: the wire stops it in the SNAP's groove

@@ -1,7 +1,15 @@
 //! The full arm stack over UDP loopback: `dvrk_driver::arm` (config → IO loop → controller →
 //! `mts_hal::Arm`) against simulated Rev 9 QLA boards (`mts_sim::boards`) whose registers are
-//! driven by the PSM plant (`mts_sim::plant`). Lockstep clock where possible (deterministic and
-//! fast), wall clock for the faults that need real time to pass (host stall, link death).
+//! driven by the PSM plant (`mts_sim::plant`). The gated lockstep clock where possible (the loop
+//! only runs while the test sleeps on the port's clock: deterministic and fast, whatever the
+//! machine's load), wall clock for the faults that need real time to pass (host stall, link
+//! death).
+//!
+//! Every wait of these tests sleeps on the arm's clock ([`wait_for`]), never on the wall clock
+//! alone: on the gated clock nothing moves otherwise, and on the free-running lockstep clock a
+//! test thread descheduled by a loaded machine would let the loop run ahead of the set points
+//! it streams (`servo_jp` then tracked a sine played faster than asked: 0.044-0.061 rad of
+//! error under load instead of < 0.02).
 
 #![allow(clippy::needless_range_loop)]
 
@@ -12,7 +20,7 @@ use dvrk_driver::arm::ArmConfig;
 use dvrk_driver::board::port::Port;
 use dvrk_driver::transport::fault::{FaultConfig, FaultInjector};
 use dvrk_driver::transport::udp::UdpTransport;
-use dvrk_driver::transport::{Topology, Transport};
+use dvrk_driver::transport::{PortSpec, Topology, Transport};
 use mts_hal::{Arm, Clock, Gripper, OperatingState, StateCommand};
 use mts_sim::boards::{
     self, AxisFault, BoardConfig, BoardKind, ClockMode, Rig, RigConfig, ServerHandle, SharedSim,
@@ -45,14 +53,14 @@ fn bench(
     clock: ClockMode,
     plant_cfg: impl Fn(usize) -> PsmPlantConfig,
     arm_cfg: impl Fn(&mut ArmConfig),
-    wrap: impl FnOnce(UdpTransport) -> Box<dyn Transport + Send>,
+    wrap: impl FnOnce(Box<dyn Transport + Send>) -> Box<dyn Transport + Send>,
     opts: LoopOptions,
 ) -> Bench {
     bench_with(
         net,
         n_arms,
         clock,
-        UdpMode::PerBoard,
+        Wiring::Udp(UdpMode::PerBoard),
         plant_cfg,
         arm_cfg,
         wrap,
@@ -60,16 +68,31 @@ fn bench(
     )
 }
 
-/// As [`bench`], served in `mode` (library-compatible: one wildcard socket on a free port).
+/// How the host reaches the simulated boards.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Wiring {
+    /// `udp:`: Ethernet-only, served in this mode (library-compatible: one wildcard socket on
+    /// a free port).
+    Udp(UdpMode),
+    /// `udpfw:`: the FireWire bridge, the hub board at the base address (one wildcard socket).
+    UdpBridge,
+    /// `eth:hostB`: raw Ethernet frames over a veth pair (the boards on `simA`), Ethernet-only;
+    /// inside a network namespace.
+    Raw,
+}
+
+/// As [`bench`], wired as `wiring`; the host's topology is what the dVRK's port spec of that
+/// wiring says (`udpfw` the bridge, `udp`/`eth` discovered), except per-board UDP sockets,
+/// which answer no broadcast.
 #[allow(clippy::too_many_arguments)]
 fn bench_with(
     net: u8,
     n_arms: usize,
     clock: ClockMode,
-    mode: UdpMode,
+    wiring: Wiring,
     plant_cfg: impl Fn(usize) -> PsmPlantConfig,
     arm_cfg: impl Fn(&mut ArmConfig),
-    wrap: impl FnOnce(UdpTransport) -> Box<dyn Transport + Send>,
+    wrap: impl FnOnce(Box<dyn Transport + Send>) -> Box<dyn Transport + Send>,
     opts: LoopOptions,
 ) -> Bench {
     let mut boards_cfg = Vec::new();
@@ -82,7 +105,12 @@ fn bench_with(
         arm_cfg(&mut c);
         cfgs.push(c);
     }
-    let mut rig = Rig::new(RigConfig::ethernet_only(boards_cfg)).unwrap();
+    let rig_cfg = if wiring == Wiring::UdpBridge {
+        RigConfig::bridge(boards_cfg)
+    } else {
+        RigConfig::ethernet_only(boards_cfg)
+    };
+    let mut rig = Rig::new(rig_cfg).unwrap();
     let mut plants = Vec::new();
     for (k, c) in cfgs.iter().enumerate() {
         let p = PsmPlant::new(c, plant_cfg(k));
@@ -95,16 +123,29 @@ fn bench_with(
         rig.attach_plant(Box::new(p), &ch).unwrap();
     }
     let sim = boards::shared(rig, clock);
-    let (server, port) = serve_on(&sim, base(net), mode);
-    let link = UdpTransport::new(base(net), port).unwrap();
-    // per-board sockets answer no broadcast: say how the rig is wired instead of probing
-    let opts = if mode == UdpMode::PerBoard {
-        LoopOptions {
-            topology: Some(Topology::EthernetOnly),
-            ..opts
+    let (server, link, topology): (_, Box<dyn Transport + Send>, _) = match wiring {
+        Wiring::Udp(mode) => {
+            let (server, port) = serve_on(&sim, base(net), mode);
+            let link = UdpTransport::new(base(net), port).unwrap();
+            // per-board sockets answer no broadcast: say how the rig is wired instead of
+            // probing
+            let top = (mode == UdpMode::PerBoard).then_some(Topology::EthernetOnly);
+            (server, Box::new(link), top)
         }
-    } else {
-        opts
+        Wiring::UdpBridge => {
+            let (server, port) = serve_on(&sim, base(net), UdpMode::LibraryCompatible);
+            let spec: PortSpec = format!("udpfw:{}:{port}", base(net)).parse().unwrap();
+            (server, spec.open().unwrap(), spec.topology())
+        }
+        Wiring::Raw => {
+            let server = boards::serve_raw(&sim, "simA").unwrap();
+            let spec: PortSpec = "eth:hostB".parse().unwrap();
+            (server, spec.open().unwrap(), spec.topology())
+        }
+    };
+    let opts = LoopOptions {
+        topology: topology.or(opts.topology),
+        ..opts
     };
     let (port, arms) = IoPort::start(Port::new(wrap(link)), cfgs, opts).unwrap();
     Bench {
@@ -145,8 +186,8 @@ fn homed_arm(net: u8) -> (Bench, Psm) {
         lockstep(),
         |_| PsmPlantConfig::default(),
         |_| {},
-        |l| Box::new(l),
-        LoopOptions::lockstep(),
+        |l| l,
+        LoopOptions::gated(),
     );
     let mut arm = b.arms[0].clone();
     home(&mut arm);
@@ -187,8 +228,14 @@ fn wait_for(
             arm.name(),
             arm.snapshot()
         );
-        std::thread::sleep(Duration::from_millis(1));
+        tick(arm, Duration::from_millis(1));
     }
+}
+
+/// Lets `d` of the arm's loop time pass (gated clock: runs the loop that far; wall: sleeps).
+fn tick(arm: &Psm, d: Duration) {
+    let c = arm.clock();
+    c.sleep_until(c.now() + d);
 }
 
 fn home(arm: &mut Psm) {
@@ -225,14 +272,14 @@ fn amps_off(sim: &SharedSim) -> bool {
         .all(|b| (0..b.axes()).all(|a| !b.amp_on(a)))
 }
 
-fn wait_amps_off(b: &Bench) {
+fn wait_amps_off(b: &Bench, arm: &Psm) {
     let t0 = Instant::now();
     while !amps_off(&b.sim) {
         assert!(
             t0.elapsed() < Duration::from_secs(10),
             "amplifiers still on"
         );
-        std::thread::sleep(Duration::from_millis(2));
+        tick(arm, Duration::from_millis(2));
     }
 }
 
@@ -258,8 +305,8 @@ fn psm_powers_biases_homes_moves_and_streams_over_udp() {
         lockstep(),
         |_| ideal_sensors(7),
         |_| {},
-        |l| Box::new(l),
-        LoopOptions::lockstep(),
+        |l| l,
+        LoopOptions::gated(),
     );
     let arm = &mut b.arms[0].clone();
     assert_eq!(
@@ -381,7 +428,7 @@ fn psm_powers_biases_homes_moves_and_streams_over_udp() {
     wait_for(arm, "disabled", Duration::from_secs(5), |s| {
         s.state == OperatingState::Disabled && !s.is_busy
     });
-    wait_amps_off(&b);
+    wait_amps_off(&b, arm);
     let stats = b.port.take().unwrap().stop();
     assert!(stats.cycles > 1000);
     b.server.take().unwrap().shutdown();
@@ -395,8 +442,8 @@ fn two_psms_power_home_and_move_over_udp() {
         lockstep(),
         |k| ideal_sensors(10 + k as u64),
         |_| {},
-        |l| Box::new(l),
-        LoopOptions::lockstep(),
+        |l| l,
+        LoopOptions::gated(),
     );
     let (mut a1, mut a2) = (b.arms[0].clone(), b.arms[1].clone());
     a1.state_command(StateCommand::Home).unwrap();
@@ -453,7 +500,7 @@ fn ten_percent_loss_is_tolerated_and_disable_ends_safe() {
                 },
             ))
         },
-        LoopOptions::lockstep(),
+        LoopOptions::gated(),
     );
     let arm = &mut b.arms[0].clone();
     home(arm);
@@ -475,7 +522,7 @@ fn ten_percent_loss_is_tolerated_and_disable_ends_safe() {
     wait_for(arm, "disabled", Duration::from_secs(5), |s| {
         s.state == OperatingState::Disabled
     });
-    wait_amps_off(&b);
+    wait_amps_off(&b, arm);
 }
 
 #[test]
@@ -491,7 +538,7 @@ fn stuck_encoder_faults_on_pot_mismatch() {
         matches!(f, FaultReason::PotEncoderMismatch { actuator: 0, .. }),
         "{f}"
     );
-    wait_amps_off(&b);
+    wait_amps_off(&b, arm);
     // motion commands now report the fault
     let e = arm.move_jp(&g).unwrap_err();
     assert_eq!(mts_hal::Error::kind(&e), mts_hal::ErrorKind::Fault);
@@ -520,7 +567,7 @@ fn over_current_faults() {
         ),
         "{f}"
     );
-    wait_amps_off(&b);
+    wait_amps_off(&b, arm);
 }
 
 fn wall_cfg(c: &mut ArmConfig) {
@@ -543,7 +590,7 @@ fn host_stall_longer_than_watchdog_faults_on_watchdog() {
             wall_cfg(c);
             c.timing.watchdog = 0.1;
         },
-        |l| Box::new(l),
+        |l| l,
         LoopOptions::wall(),
     );
     let arm = &mut b.arms[0].clone();
@@ -554,7 +601,7 @@ fn host_stall_longer_than_watchdog_faults_on_watchdog() {
         .inject_stall(Duration::from_millis(400));
     let f = fault_of(arm, Duration::from_secs(10));
     assert!(matches!(f, FaultReason::WatchdogTimeout { .. }), "{f}");
-    wait_amps_off(&b);
+    wait_amps_off(&b, arm);
 }
 
 #[test]
@@ -579,7 +626,7 @@ fn link_death_faults_and_the_watchdog_turns_the_amps_off() {
     switch.unwrap().cut();
     let f = fault_of(arm, Duration::from_secs(10));
     assert!(matches!(f, FaultReason::CommunicationLost { .. }), "{f}");
-    wait_amps_off(&b);
+    wait_amps_off(&b, arm);
     assert!(boards::lock(&b.sim)
         .rig()
         .boards()
@@ -595,13 +642,13 @@ fn gated_run(net: u8, mode: UdpMode) -> (Vec<u64>, Duration, u64) {
         net,
         2,
         lockstep(),
-        mode,
+        Wiring::Udp(mode),
         |k| PsmPlantConfig {
             seed: 50 + k as u64,
             ..Default::default()
         },
         |_| {},
-        |l| Box::new(l),
+        |l| l,
         LoopOptions::gated(),
     );
     let port = b.port.take().unwrap();
@@ -686,4 +733,83 @@ fn gated_clock_is_deterministic() {
     assert_eq!(a.len(), b.len());
     let first = a.iter().zip(&b).position(|(x, y)| x != y);
     assert_eq!(first, None, "runs differ at sample {first:?}");
+}
+
+/// Homes PSM1 of `b`, moves it in joint space and checks the measured joints and the plant's.
+fn home_and_move(b: &mut Bench) {
+    let arm = &mut b.arms[0].clone();
+    home(arm);
+    let goal = [0.25, -0.15, 0.13, 0.4, -0.2, 0.3];
+    arm.move_jp(&goal).unwrap();
+    wait_motion(arm);
+    settle(arm, 0.4);
+    let q = arm.measured_js().unwrap().position;
+    let truth = b.plants[0].truth();
+    for j in 0..6 {
+        assert!((q[j] - goal[j]).abs() < 2e-3, "joint {j}: {} vs {}", q[j], goal[j]);
+        assert!((truth.joints[j] - goal[j]).abs() < 3e-3, "true joint {j}");
+    }
+    arm.state_command(StateCommand::Disable).unwrap();
+    wait_for(arm, "disabled", Duration::from_secs(5), |s| {
+        s.state == OperatingState::Disabled
+    });
+    wait_amps_off(b, arm);
+}
+
+#[test]
+fn psm_homes_and_moves_through_the_firewire_bridge_udpfw() {
+    let mut b = bench_with(
+        14,
+        1,
+        lockstep(),
+        Wiring::UdpBridge,
+        |_| ideal_sensors(21),
+        |_| {},
+        |l| l,
+        LoopOptions::gated(),
+    );
+    let port = b.port.as_ref().unwrap();
+    assert!(
+        matches!(port.discovery().topology, Topology::Bridge { .. }),
+        "{:?}",
+        port.discovery()
+    );
+    assert!(port.transport().contains("udp"), "{}", port.transport());
+    home_and_move(&mut b);
+    let stats = b.port.take().unwrap().stop();
+    assert_eq!(stats.io.wrong_board, 0, "{:?}", stats.io);
+}
+
+#[test]
+fn psm_homes_and_moves_over_raw_ethernet_eth_in_a_netns() {
+    let r = hil_tests::netns::in_netns(|_| -> Result<(), String> {
+        use hil_tests::netns::ip;
+        if !(ip(&["link", "add", "simA", "type", "veth", "peer", "name", "hostB"])
+            && ip(&["link", "set", "simA", "up"])
+            && ip(&["link", "set", "hostB", "up"]))
+        {
+            return Err("cannot create a veth pair".into());
+        }
+        let mut b = bench_with(
+            15,
+            1,
+            lockstep(),
+            Wiring::Raw,
+            |_| ideal_sensors(22),
+            |_| {},
+            |l| l,
+            LoopOptions::gated(),
+        );
+        let port = b.port.as_ref().unwrap();
+        assert_eq!(port.discovery().topology, Topology::EthernetOnly);
+        assert!(port.transport().contains("hostB"), "{}", port.transport());
+        home_and_move(&mut b);
+        let stats = b.port.take().unwrap().stop();
+        assert_eq!(stats.io.wrong_board, 0, "{:?}", stats.io);
+        Ok(())
+    });
+    match r {
+        Ok(Ok(())) => {}
+        Ok(Err(reason)) | Err(reason) => println!("skipping the arm over raw Ethernet: {reason}"),
+    }
 }

@@ -80,6 +80,38 @@ pub struct ConfigSource {
     pub fallback: bool,
 }
 
+/// `IO /path/to/file.json`, `tool built-in LARGE_NEEDLE_DRIVER_400006 (fallback)`: what it gave,
+/// the file, and whether it is a fallback. A width (`{:9}`) pads what it gave, for aligned
+/// lists.
+impl std::fmt::Display for ConfigSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{:w$} {}{}",
+            self.what,
+            self.from,
+            if self.fallback { " (fallback)" } else { "" },
+            w = f.width().unwrap_or(0)
+        )
+    }
+}
+
+/// An [`ArmConfig`]'s sources on one line, `; `-separated ([`ArmConfig::sources_line`]).
+#[derive(Debug, Clone, Copy)]
+pub struct SourcesLine<'a>(&'a [ConfigSource]);
+
+impl std::fmt::Display for SourcesLine<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        for (k, s) in self.0.iter().enumerate() {
+            if k > 0 {
+                f.write_str("; ")?;
+            }
+            write!(f, "{s}")?;
+        }
+        Ok(())
+    }
+}
+
 impl ConfigSource {
     /// A file given by the user.
     pub fn file(what: &str, from: &str) -> Self {
@@ -344,6 +376,11 @@ pub fn psm_coupling() -> Vec<Vec<f64>> {
 }
 
 impl ArmConfig {
+    /// The files this configuration was built from, on one line (`IO …; arm …; tool … (fallback)`).
+    pub fn sources_line(&self) -> SourcesLine<'_> {
+        SourcesLine(&self.sources)
+    }
+
     /// The real PSM1 s/n 28007 on two QLA boards (`board_a`: actuators 1–4, `board_b`: 5–7):
     /// its dVRK 2.4 IO file and the sawIntuitiveResearchKit 2.4.0 kinematic, Large Needle Driver
     /// 400006 and PID files, built into this crate (`dvrk-driver/config/dvrk/`), with the board

@@ -11,6 +11,21 @@
 //! pots) → Homing → Homed`, plus `Paused` and `Fault`. Any safety check that trips powers the arm
 //! off and enters `Fault` with a [`FaultReason`]; `Disable` clears it.
 //!
+//! The encoders' bias outlives a power-off: a fault that leaves the encoders counting (a
+//! watchdog timeout, an amplifier that went off, an over-current) keeps the arm *homed*
+//! (`Snapshot::is_homed`), and `Enable` then powers it back straight to `Homed`; a fault that
+//! loses them ([`FaultReason::loses_encoders`]: a board reset, an encoder overflow, a pot/encoder
+//! mismatch, lost communication) drops the bias, and the arm must be homed again.
+//!
+//! A board that reboots (power-up state, encoder counters restarted from their preload) is
+//! detected by the boards' FireWire bus generation changing ([`Inputs::bus_resets`]) while the
+//! board's power is off though the arm powers it: the arm faults with
+//! [`FaultReason::BoardReset`], its encoders lost (the counters restarted). A bus reset while
+//! the arm is powered off (disabled or in FAULT) cannot be told apart from another board's: the
+//! bias is dropped to be safe. Without a bus generation (an Ethernet-only rig with no FireWire
+//! between its boards) a reboot shows as an amplifier that went off, and the pot/encoder check
+//! catches the restarted counters.
+//!
 //! Conversions go through [`ArmIo`]; joints are the coupling's rows (PSM: 6 arm joints + jaw).
 //! The encoder bias is kept in software (an offset added to the encoder position) rather than
 //! written as a preload, so that a lost write on a lossy link cannot corrupt it.
@@ -165,6 +180,30 @@ pub enum FaultReason {
         /// Remaining error, rad or m.
         error: f64,
     },
+    /// A board came back in its power-up state (it rebooted, or lost power): the bus generation
+    /// changed with its power off.
+    #[error("board {board} was reset (rebooted){}", if *encoders_lost { "; its encoders were lost: home the arm again" } else { "; encoders kept" })]
+    BoardReset {
+        /// Board id.
+        board: u8,
+        /// Its encoder counters restarted from their preload: the bias is gone.
+        encoders_lost: bool,
+    },
+}
+
+impl FaultReason {
+    /// Whether the encoders can no longer be trusted after this fault (the arm must be homed
+    /// again): a board reset that lost them, an encoder overflow, a pot/encoder mismatch, or
+    /// lost communication (the boards may have rebooted unseen).
+    pub fn loses_encoders(&self) -> bool {
+        match self {
+            FaultReason::BoardReset { encoders_lost, .. } => *encoders_lost,
+            FaultReason::EncoderOverflow { .. }
+            | FaultReason::PotEncoderMismatch { .. }
+            | FaultReason::CommunicationLost { .. } => true,
+            _ => false,
+        }
+    }
 }
 
 /// One board's raw readings this cycle.
@@ -200,6 +239,10 @@ pub struct Inputs {
     pub boards: [BoardInputs; MAX_ARM_BOARDS],
     /// Per actuator.
     pub actuators: [ActuatorInputs; MAX_ACTUATORS],
+    /// FireWire bus generation changes the port has seen so far (bus resets: a board rebooted
+    /// or was replugged); an increase since the last cycle makes the controller look for a
+    /// board in its power-up state.
+    pub bus_resets: u64,
 }
 
 /// A register write the loop must send.
@@ -278,6 +321,10 @@ pub struct Snapshot {
     pub current: [f64; MAX_ACTUATORS],
     /// Last IK failure during a Cartesian trajectory (the arm then holds).
     pub ik_failed: bool,
+    /// Times the encoders were biased from the pots (homings begun), since the start.
+    pub homings: u32,
+    /// Faults so far.
+    pub faults: u32,
 }
 
 /// Normalised jerk-limited profile of a path parameter s: 0 → 1 (a "modified trapezoid").
@@ -431,6 +478,10 @@ pub struct Controller {
     temperature_warning: bool,
     time: f64,
     cycles: u64,
+    // board resets
+    bus_resets: u64,
+    homings: u32,
+    faults: u32,
 }
 
 const WATCHDOG_TICK: f64 = 256.0 / 49.152e6;
@@ -507,6 +558,9 @@ impl Controller {
             temperature_warning: false,
             time: 0.0,
             cycles: 0,
+            bus_resets: 0,
+            homings: 0,
+            faults: 0,
         }
     }
 
@@ -539,8 +593,9 @@ impl Controller {
             || (self.want_home && self.state == ArmState::Enabled);
         Snapshot {
             state: self.state,
-            is_homed: self.state == ArmState::Homed
-                || (self.state == ArmState::Paused && self.paused_from == ArmState::Homed),
+            // homed = the encoders' bias holds (also while powered off after a fault that kept
+            // them); not while a homing runs
+            is_homed: self.biased && !matches!(self.state, ArmState::Homing | ArmState::Biasing),
             is_busy: busy,
             fault: self.fault,
             temperature_warning: self.temperature_warning,
@@ -554,6 +609,8 @@ impl Controller {
             measured_time: self.measured_time,
             current: self.current,
             ik_failed: self.ik_failed,
+            homings: self.homings,
+            faults: self.faults,
         }
     }
 
@@ -567,7 +624,11 @@ impl Controller {
             return;
         }
         self.fault = Some(reason);
+        self.faults += 1;
         self.power_off();
+        if reason.loses_encoders() {
+            self.biased = false;
+        }
         self.enter(ArmState::Fault);
     }
 
@@ -577,7 +638,6 @@ impl Controller {
         self.jaw_motion = None;
         self.want_home = false;
         self.power_off_cycles = POWER_OFF_CYCLES;
-        self.biased = false;
     }
 
     fn hold_here(&mut self) {
@@ -727,6 +787,7 @@ impl Controller {
             StateCommand::Unhome => {
                 if matches!(self.state, ArmState::Homed | ArmState::Homing) {
                     self.hold_here();
+                    self.biased = false;
                     self.enter(ArmState::Enabled);
                 }
             }
@@ -772,6 +833,7 @@ impl Controller {
         self.bias_sum = [0.0; MAX_ACTUATORS];
         self.motion = ArmMotion::None;
         self.jaw_motion = None;
+        self.homings += 1;
         self.enter(ArmState::Biasing);
     }
 
@@ -789,6 +851,7 @@ impl Controller {
         if read_ok {
             self.failures = 0;
             self.measure(inp);
+            self.check_board_reset(inp);
         } else {
             self.failures += 1;
             self.failed_cycles += 1;
@@ -857,6 +920,32 @@ impl Controller {
             .actuator_effort_to_joint(&ta[..n], &mut self.tau_meas[..n]);
         self.have_meas = true;
         self.measured_time = inp.time;
+    }
+
+    /// A board back in its power-up state after a bus reset (see the [module docs](self)).
+    fn check_board_reset(&mut self, inp: &Inputs) {
+        if inp.bus_resets == self.bus_resets {
+            return;
+        }
+        self.bus_resets = inp.bus_resets;
+        if !self.powered() {
+            // whose board it was cannot be told: the counters may have restarted
+            self.biased = false;
+            return;
+        }
+        if self.state == ArmState::Powering {
+            // the boards' power comes up during the sequence, so it is no sign; the counters
+            // may have restarted
+            self.biased = false;
+            return;
+        }
+        let reset = (0..self.nb).find(|&b| inp.boards[b].status & status::POWER_ENABLE == 0);
+        if let Some(b) = reset {
+            self.fault(FaultReason::BoardReset {
+                board: self.cfg.boards[b].id,
+                encoders_lost: true,
+            });
+        }
     }
 
     fn check_safety(&mut self, inp: &Inputs) {
@@ -963,6 +1052,9 @@ impl Controller {
                             self.enter(ArmState::Enabled);
                             if self.want_home {
                                 self.start_bias();
+                            } else if self.biased {
+                                // the encoders kept their bias through the power-off
+                                self.enter(ArmState::Homed);
                             }
                         } else if t - self.state_since > self.cfg.timing.power_timeout {
                             self.fault(FaultReason::PowerTimeout {
@@ -1354,6 +1446,65 @@ mod tests {
             let f = s.fault.unwrap();
             assert!(expect(&f), "case {k}: {f}");
         }
+    }
+
+    /// Runs `c` for `cycles` idle cycles from `t` with `edit` applied to each input; returns
+    /// the time at the end.
+    fn run(c: &mut Controller, mut t: f64, cycles: usize, edit: impl Fn(&mut Inputs)) -> f64 {
+        let mut out = Outputs::default();
+        for _ in 0..cycles {
+            t += c.cfg.timing.period;
+            let mut inp = idle_inputs(c, t);
+            edit(&mut inp);
+            c.step(&inp, &mut out);
+        }
+        t
+    }
+
+    #[test]
+    fn a_watchdog_fault_keeps_the_bias_and_enable_comes_back_homed() {
+        let (mut c, t) = powered_controller();
+        let t = run(&mut c, t, 3, |i| i.boards[0].status |= status::WATCHDOG_TIMEOUT);
+        let s = c.snapshot();
+        assert!(matches!(s.fault, Some(FaultReason::WatchdogTimeout { board: 0 })));
+        assert!(s.is_homed, "the encoders kept counting");
+        assert_eq!((s.homings, s.faults), (1, 1));
+        c.request(Request::State(StateCommand::Disable));
+        c.request(Request::State(StateCommand::Enable));
+        run(&mut c, t, 200, |_| {});
+        let s = c.snapshot();
+        assert_eq!(s.state, ArmState::Homed, "{:?}", s.fault);
+        assert_eq!(s.homings, 1, "not homed again");
+    }
+
+    #[test]
+    fn a_board_reset_seen_by_the_bus_generation_loses_the_encoders() {
+        let (mut c, t) = powered_controller();
+        // a bus reset with every board powered: another arm's board; nothing happens
+        let t = run(&mut c, t, 3, |i| i.bus_resets = 1);
+        assert_eq!(c.state(), ArmState::Homed);
+        // board 1 back in its power-up state, and the bus generation changed
+        let t = run(&mut c, t, 3, |i| {
+            i.bus_resets = 2;
+            i.boards[1].status &= !status::POWER_ENABLE;
+        });
+        let s = c.snapshot();
+        assert_eq!(
+            s.fault,
+            Some(FaultReason::BoardReset {
+                board: 1,
+                encoders_lost: true
+            })
+        );
+        assert!(!s.is_homed, "the counters restarted: home again");
+        assert!(s.fault.unwrap().to_string().contains("board 1 was reset"));
+        // Enable powers up without homing; Home biases again
+        c.request(Request::State(StateCommand::Disable));
+        c.request(Request::State(StateCommand::Home));
+        run(&mut c, t, 200, |i| i.bus_resets = 2);
+        let s = c.snapshot();
+        assert_eq!(s.state, ArmState::Homed, "{:?}", s.fault);
+        assert_eq!(s.homings, 2);
     }
 
     #[test]

@@ -686,8 +686,10 @@ impl IoPort {
         self.period
     }
 
-    /// Fault injection: the IO thread stops for `d` (wall time) at the start of its next cycle,
-    /// as a host that stalls. On the lockstep clock no loop time passes meanwhile.
+    /// Fault injection: the IO thread stops for `d` at the start of its next cycle, as a host
+    /// that stalls: on the wall clock it sleeps `d`; on the virtual clocks its time jumps by `d`
+    /// (rounded to whole periods) with no reads or writes, so whatever simulates the boards
+    /// must let the same time pass without the host (`mts_sim::boards::Sim::host_stall`).
     pub fn inject_stall(&self, d: Duration) {
         self.shared
             .stall_ns
@@ -1009,6 +1011,14 @@ fn io_loop<T: Transport>(
         }
         let stall = port.stall_ns.swap(0, Ordering::AcqRel);
         if stall > 0 {
+            if virtual_time {
+                // the host stops for `stall` of loop time: no reads, no writes, time moves on
+                cycle += (stall as f64 / (period * 1e9)).round().max(1.0) as u64;
+                let now_ns = cycle_ns(cycle, period);
+                port.time_ns.store(now_ns, Ordering::SeqCst);
+                port.wake_sleepers(now_ns);
+                continue;
+            }
             std::thread::sleep(Duration::from_nanos(stall));
         }
         let cycle_start = Instant::now();
@@ -1028,10 +1038,12 @@ fn io_loop<T: Transport>(
         // every board's read goes out before the first answer is awaited (one round trip);
         // a board whose read failed is reported not ok in its arm's inputs
         let _ = rt.read(&mut link);
+        let bus_resets = rt.stats().generation_changes;
         for arm in arms.iter_mut() {
             read_arm(&rt, arm);
             arm.inputs.time = time;
             arm.inputs.dt = dt;
+            arm.inputs.bus_resets = bus_resets;
             take_requests(arm, gated);
             let inputs = arm.inputs;
             arm.ctl.step(&inputs, &mut arm.outputs);

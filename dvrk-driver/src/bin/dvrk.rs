@@ -187,12 +187,7 @@ fn run_config(cmd: &ConfigCmd) -> Result<std::process::ExitCode> {
                             cfg.serial_number.as_deref().unwrap_or("?")
                         );
                         for s in &cfg.sources {
-                            println!(
-                                "  {:9} {}{}",
-                                s.what,
-                                s.from,
-                                if s.fallback { " (fallback)" } else { "" }
-                            );
+                            println!("  {s:9}");
                         }
                         for (j, (jc, p)) in cfg.joints.iter().zip(&cfg.pid).enumerate() {
                             println!(

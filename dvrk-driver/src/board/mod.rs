@@ -344,7 +344,13 @@ pub fn discover<T: Transport>(port: &mut Port<T>, opts: &DiscoverOptions) -> Res
                 break;
             }
         }
-        let Some(hw) = soft(read_reg(port, node, BoardReg::HwVersion.addr()))? else {
+        let hw = match read_reg(port, node, BoardReg::HwVersion.addr()) {
+            // a forwarded request carrying an old FireWire bus generation is dropped (the
+            // answer's extra bytes gave the port the boards' generation): once more
+            Err(Error::Dropped { .. }) => soft(read_reg(port, node, BoardReg::HwVersion.addr()))?,
+            r => soft(r)?,
+        };
+        let Some(hw) = hw else {
             continue;
         };
         let fw = read_reg(port, node, BoardReg::FwVersion.addr())?;

@@ -511,24 +511,24 @@ impl IoConfig {
 }
 
 fn linear(v: &Value, path: &str, is: &mut Issues) -> Option<LinearMap> {
-    let mut o = json::obj(v, path, is)?;
-    let scale = o.req("scale", is, json::num);
-    let offset = o.opt("offset", is, json::num);
-    o.finish(is);
-    Some(LinearMap {
-        scale: scale?,
-        offset: offset?.unwrap_or(0.0),
+    json::object(v, path, is, |o, is| {
+        let scale = o.req("scale", is, json::num);
+        let offset = o.opt("offset", is, json::num);
+        Some(LinearMap {
+            scale: scale?,
+            offset: offset?.unwrap_or(0.0),
+        })
     })
 }
 
 fn limits(v: &Value, path: &str, is: &mut Issues) -> Option<Limits> {
-    let mut o = json::obj(v, path, is)?;
-    let lower = o.req("lower", is, json::num);
-    let upper = o.req("upper", is, json::num);
-    o.finish(is);
-    Some(Limits {
-        lower: lower?,
-        upper: upper?,
+    json::object(v, path, is, |o, is| {
+        let lower = o.req("lower", is, json::num);
+        let upper = o.req("upper", is, json::num);
+        Some(Limits {
+            lower: lower?,
+            upper: upper?,
+        })
     })
 }
 
@@ -540,279 +540,293 @@ fn axis_id(v: &Value, path: &str, is: &mut Issues) -> Option<u8> {
     json::int_in(v, path, is, 0, MAX_AXES as i64 - 1, "axis id").map(|n| n as u8)
 }
 
+/// A reader of a small index (0–63) named `what`: actuator, pot axis and bit ids.
+fn index(what: &'static str) -> impl Fn(&Value, &str, &mut Issues) -> Option<u32> {
+    move |v, p, is| json::int_in(v, p, is, 0, 63, what).map(|n| n as u32)
+}
+
 fn count(v: &Value, path: &str, is: &mut Issues) -> Option<usize> {
     json::int_in(v, path, is, 0, 64, "count").map(|n| n as usize)
 }
 
+/// The current maps and limit that a motor's and a brake's `drive` share:
+/// (`current_to_bits`, `bits_to_current`, `maximum_current`).
+fn current_drive(
+    o: &mut Obj<'_>,
+    is: &mut Issues,
+) -> (Option<LinearMap>, Option<LinearMap>, Option<f64>) {
+    (
+        o.req("current_to_bits", is, linear),
+        o.req("bits_to_current", is, linear),
+        o.req("maximum_current", is, json::num),
+    )
+}
+
 fn drive(v: &Value, path: &str, is: &mut Issues) -> Option<Drive> {
-    let mut o = json::obj(v, path, is)?;
-    let e2c = o.req("effort_to_current", is, linear);
-    let c2b = o.req("current_to_bits", is, linear);
-    let b2c = o.req("bits_to_current", is, linear);
-    let max = o.req("maximum_current", is, json::num);
-    o.finish(is);
-    Some(Drive {
-        effort_to_current: e2c?,
-        current_to_bits: c2b?,
-        bits_to_current: b2c?,
-        maximum_current: max?,
-    })
-}
-
-fn velocity_source(v: &Value, path: &str, is: &mut Issues) -> Option<VelocitySource> {
-    json::one_of(v, path, is, &["FIRMWARE", "SOFTWARE"]).map(|i| {
-        if i == 0 {
-            VelocitySource::Firmware
-        } else {
-            VelocitySource::Software
-        }
-    })
-}
-
-fn encoder(v: &Value, path: &str, is: &mut Issues) -> Option<Encoder> {
-    let mut o = json::obj(v, path, is)?;
-    let b2p = o.req("bits_to_position", is, linear);
-    let lim = o.req("position_limits_soft", is, limits);
-    let vs = o.req("velocity_source", is, velocity_source);
-    o.finish(is);
-    Some(Encoder {
-        bits_to_position: b2p?,
-        position_limits_soft: Some(lim?),
-        velocity_source: Some(vs?),
-    })
-}
-
-fn potentiometer(v: &Value, path: &str, is: &mut Issues) -> Option<Potentiometer> {
-    let mut o = json::obj(v, path, is)?;
-    let b2v = o.req("bits_to_voltage", is, linear);
-    let v2p = o.req("voltage_to_position", is, linear);
-    o.finish(is);
-    Some(Potentiometer {
-        bits_to_voltage: b2v?,
-        voltage_to_position: v2p?,
-    })
-}
-
-fn joint_type(v: &Value, path: &str, is: &mut Issues) -> Option<JointType> {
-    json::one_of(v, path, is, &["REVOLUTE", "PRISMATIC"]).map(|i| {
-        if i == 0 {
-            JointType::Revolute
-        } else {
-            JointType::Prismatic
-        }
-    })
-}
-
-fn actuator(v: &Value, path: &str, is: &mut Issues) -> Option<Actuator> {
-    let mut o = json::obj(v, path, is)?;
-    let id = o.opt("actuator_id", is, |v, p, is| {
-        json::int_in(v, p, is, 0, 63, "actuator id").map(|n| n as u32)
-    });
-    let board = o.req("board_id", is, board_id);
-    let axis = o.req("axis_id", is, axis_id);
-    let jt = o.req("joint_type", is, joint_type);
-    let d = o.req("drive", is, drive);
-    let e = o.req("encoder", is, encoder);
-    let p = o.opt("potentiometer", is, potentiometer);
-    o.finish(is);
-    Some(Actuator {
-        actuator_id: id?,
-        board_id: board?,
-        axis_id: axis?,
-        joint_type: jt?,
-        drive: d?,
-        encoder: e?,
-        potentiometer: p?,
-    })
-}
-
-fn brake(v: &Value, path: &str, is: &mut Issues) -> Option<Brake> {
-    let mut o = json::obj(v, path, is)?;
-    let board = o.req("board_id", is, board_id);
-    let axis = o.req("axis_id", is, axis_id);
-    let d = o.req("drive", is, |v, p, is| {
-        let mut d = json::obj(v, p, is)?;
-        let c2b = d.req("current_to_bits", is, linear);
-        let b2c = d.req("bits_to_current", is, linear);
-        let max = d.req("maximum_current", is, json::num);
-        d.finish(is);
-        Some(BrakeDrive {
+    json::object(v, path, is, |o, is| {
+        let e2c = o.req("effort_to_current", is, linear);
+        let (c2b, b2c, max) = current_drive(o, is);
+        Some(Drive {
+            effort_to_current: e2c?,
             current_to_bits: c2b?,
             bits_to_current: b2c?,
             maximum_current: max?,
         })
-    });
-    let rc = o.req("release_current", is, json::num);
-    let rt = o.req("release_time", is, json::num);
-    let rdc = o.req("released_current", is, json::num);
-    let ec = o.req("engaged_current", is, json::num);
-    o.finish(is);
-    Some(Brake {
-        board_id: board?,
-        axis_id: axis?,
-        drive: d?,
-        release_current: rc?,
-        release_time: rt?,
-        released_current: rdc?,
-        engaged_current: ec?,
+    })
+}
+
+fn velocity_source(v: &Value, path: &str, is: &mut Issues) -> Option<VelocitySource> {
+    json::choice(
+        v,
+        path,
+        is,
+        &[
+            ("FIRMWARE", VelocitySource::Firmware),
+            ("SOFTWARE", VelocitySource::Software),
+        ],
+    )
+}
+
+fn encoder(v: &Value, path: &str, is: &mut Issues) -> Option<Encoder> {
+    json::object(v, path, is, |o, is| {
+        let b2p = o.req("bits_to_position", is, linear);
+        let lim = o.req("position_limits_soft", is, limits);
+        let vs = o.req("velocity_source", is, velocity_source);
+        Some(Encoder {
+            bits_to_position: b2p?,
+            position_limits_soft: Some(lim?),
+            velocity_source: Some(vs?),
+        })
+    })
+}
+
+fn potentiometer(v: &Value, path: &str, is: &mut Issues) -> Option<Potentiometer> {
+    json::object(v, path, is, |o, is| {
+        let b2v = o.req("bits_to_voltage", is, linear);
+        let v2p = o.req("voltage_to_position", is, linear);
+        Some(Potentiometer {
+            bits_to_voltage: b2v?,
+            voltage_to_position: v2p?,
+        })
+    })
+}
+
+fn joint_type(v: &Value, path: &str, is: &mut Issues) -> Option<JointType> {
+    json::choice(
+        v,
+        path,
+        is,
+        &[
+            ("REVOLUTE", JointType::Revolute),
+            ("PRISMATIC", JointType::Prismatic),
+        ],
+    )
+}
+
+fn actuator(v: &Value, path: &str, is: &mut Issues) -> Option<Actuator> {
+    json::object(v, path, is, |o, is| {
+        let id = o.opt("actuator_id", is, index("actuator id"));
+        let board = o.req("board_id", is, board_id);
+        let axis = o.req("axis_id", is, axis_id);
+        let jt = o.req("joint_type", is, joint_type);
+        let d = o.req("drive", is, drive);
+        let e = o.req("encoder", is, encoder);
+        let p = o.opt("potentiometer", is, potentiometer);
+        Some(Actuator {
+            actuator_id: id?,
+            board_id: board?,
+            axis_id: axis?,
+            joint_type: jt?,
+            drive: d?,
+            encoder: e?,
+            potentiometer: p?,
+        })
+    })
+}
+
+fn brake(v: &Value, path: &str, is: &mut Issues) -> Option<Brake> {
+    json::object(v, path, is, |o, is| {
+        let board = o.req("board_id", is, board_id);
+        let axis = o.req("axis_id", is, axis_id);
+        let d = o.req("drive", is, |v, p, is| {
+            json::object(v, p, is, |d, is| {
+                let (c2b, b2c, max) = current_drive(d, is);
+                Some(BrakeDrive {
+                    current_to_bits: c2b?,
+                    bits_to_current: b2c?,
+                    maximum_current: max?,
+                })
+            })
+        });
+        let rc = o.req("release_current", is, json::num);
+        let rt = o.req("release_time", is, json::num);
+        let rdc = o.req("released_current", is, json::num);
+        let ec = o.req("engaged_current", is, json::num);
+        Some(Brake {
+            board_id: board?,
+            axis_id: axis?,
+            drive: d?,
+            release_current: rc?,
+            release_time: rt?,
+            released_current: rdc?,
+            engaged_current: ec?,
+        })
     })
 }
 
 fn tolerance(v: &Value, path: &str, is: &mut Issues) -> Option<Tolerance> {
-    let mut o = json::obj(v, path, is)?;
-    let axis = o.req("axis_id", is, |v, p, is| {
-        json::int_in(v, p, is, 0, 63, "axis id").map(|n| n as u32)
-    });
-    let d = o.req("distance", is, json::num);
-    let l = o.req("latency", is, json::num);
-    o.finish(is);
-    Some(Tolerance {
-        axis_id: axis?,
-        distance: d?,
-        latency: l?,
+    json::object(v, path, is, |o, is| {
+        let axis = o.req("axis_id", is, index("axis id"));
+        let d = o.req("distance", is, json::num);
+        let l = o.req("latency", is, json::num);
+        Some(Tolerance {
+            axis_id: axis?,
+            distance: d?,
+            latency: l?,
+        })
     })
 }
 
 fn potentiometers(v: &Value, path: &str, is: &mut Issues) -> Option<Potentiometers> {
-    let mut o = json::obj(v, path, is)?;
-    let t = o.req("potentiometers_type", is, |v, p, is| {
-        json::one_of(v, p, is, &["UNDEFINED", "NONE", "ANALOG", "DIGITAL"]).map(|i| {
-            [
-                PotentiometersType::Undefined,
-                PotentiometersType::None,
-                PotentiometersType::Analog,
-                PotentiometersType::Digital,
-            ][i]
+    json::object(v, path, is, |o, is| {
+        let t = o.req("potentiometers_type", is, |v, p, is| {
+            json::choice(
+                v,
+                p,
+                is,
+                &[
+                    ("UNDEFINED", PotentiometersType::Undefined),
+                    ("NONE", PotentiometersType::None),
+                    ("ANALOG", PotentiometersType::Analog),
+                    ("DIGITAL", PotentiometersType::Digital),
+                ],
+            )
+        });
+        let tol = o.opt("tolerances", is, json::list(tolerance));
+        let coupling = o.opt("coupling", is, |v, p, is| {
+            json::object(v, p, is, |c, is| {
+                let mut ok = true;
+                for k in [
+                    "ActuatorToJointPosition",
+                    "JointToActuatorPosition",
+                    "ActuatorToJointEffort",
+                    "JointToActuatorEffort",
+                ] {
+                    if c.opt(k, is, json::matrix).is_none() {
+                        ok = false;
+                    }
+                }
+                ok.then(|| v.as_object().cloned()).flatten()
+            })
+        });
+        let lut = o.opt("lookup_table_file", is, json::string);
+        Some(Potentiometers {
+            potentiometers_type: t?,
+            tolerances: tol?.unwrap_or_default(),
+            coupling: coupling?,
+            lookup_table_file: lut?.filter(|s| !s.is_empty()),
         })
-    });
-    let tol = o.opt("tolerances", is, |v, p, is| {
-        json::array(v, p, is, tolerance)
-    });
-    let coupling = o.opt("coupling", is, |v, p, is| {
-        let mut c = json::obj(v, p, is)?;
-        let mut ok = true;
-        for k in [
-            "ActuatorToJointPosition",
-            "JointToActuatorPosition",
-            "ActuatorToJointEffort",
-            "JointToActuatorEffort",
-        ] {
-            if c.opt(k, is, json::matrix).is_none() {
-                ok = false;
-            }
-        }
-        c.finish(is);
-        ok.then(|| v.as_object().cloned()).flatten()
-    });
-    let lut = o.opt("lookup_table_file", is, json::string);
-    o.finish(is);
-    Some(Potentiometers {
-        potentiometers_type: t?,
-        tolerances: tol?.unwrap_or_default(),
-        coupling: coupling?,
-        lookup_table_file: lut?.filter(|s| !s.is_empty()),
     })
 }
 
 fn hardware_version(v: &Value, path: &str, is: &mut Issues) -> Option<HardwareVersion> {
-    json::one_of(v, path, is, &["QLA1", "DQLA", "dRA1"]).map(|i| {
-        [
-            HardwareVersion::Qla1,
-            HardwareVersion::Dqla,
-            HardwareVersion::Dra1,
-        ][i]
-    })
+    json::choice(
+        v,
+        path,
+        is,
+        &[
+            ("QLA1", HardwareVersion::Qla1),
+            ("DQLA", HardwareVersion::Dqla),
+            ("dRA1", HardwareVersion::Dra1),
+        ],
+    )
 }
 
 fn robot(v: &Value, path: &str, is: &mut Issues) -> Option<Robot> {
-    let mut o = json::obj(v, path, is)?;
-    let name = o.req("name", is, json::string);
-    let hw = o.req("hardware_version", is, hardware_version);
-    let sn = o.opt("serial_number", is, json::string);
-    let only = o.opt("only_IO", is, json::boolean);
-    let pre = o.opt("has_encoder_preload", is, json::boolean);
-    let path_list = o.opt("path", is, |v, p, is| json::array(v, p, is, json::string));
-    let na = o.req("number_of_actuators", is, count);
-    let acts = o.req("actuators", is, |v, p, is| json::array(v, p, is, actuator));
-    let nb = o.opt("number_of_brakes", is, count);
-    let brakes = o.opt("brakes", is, |v, p, is| json::array(v, p, is, brake));
-    let pots = o.opt("potentiometers", is, potentiometers);
-    o.finish(is);
-    let _ = path_list?;
-    let brakes = brakes?.unwrap_or_default();
-    Some(Robot {
-        name: name?,
-        hardware_version: hw?,
-        serial_number: sn?,
-        only_io: only?.unwrap_or(false),
-        has_encoder_preload: pre?,
-        number_of_actuators: na?,
-        number_of_brakes: nb?.unwrap_or(brakes.len()),
-        actuators: acts?,
-        brakes,
-        potentiometers: pots?,
-        actuator_to_joint_position: None,
+    json::object(v, path, is, |o, is| {
+        let name = o.req("name", is, json::string);
+        let hw = o.req("hardware_version", is, hardware_version);
+        let sn = o.opt("serial_number", is, json::string);
+        let only = o.opt("only_IO", is, json::boolean);
+        let pre = o.opt("has_encoder_preload", is, json::boolean);
+        let path_list = o.opt("path", is, json::list(json::string));
+        let na = o.req("number_of_actuators", is, count);
+        let acts = o.req("actuators", is, json::list(actuator));
+        let nb = o.opt("number_of_brakes", is, count);
+        let brakes = o.opt("brakes", is, json::list(brake));
+        let pots = o.opt("potentiometers", is, potentiometers);
+        let _ = path_list?;
+        let brakes = brakes?.unwrap_or_default();
+        Some(Robot {
+            name: name?,
+            hardware_version: hw?,
+            serial_number: sn?,
+            only_io: only?.unwrap_or(false),
+            has_encoder_preload: pre?,
+            number_of_actuators: na?,
+            number_of_brakes: nb?.unwrap_or(brakes.len()),
+            actuators: acts?,
+            brakes,
+            potentiometers: pots?,
+            actuator_to_joint_position: None,
+        })
     })
 }
 
 fn digital_input(v: &Value, path: &str, is: &mut Issues) -> Option<DigitalInput> {
-    let mut o = json::obj(v, path, is)?;
-    let name = o.req("name", is, json::string);
-    let board = o.req("board_id", is, board_id);
-    let bit = o.req("bit_id", is, |v, p, is| {
-        json::int_in(v, p, is, 0, 63, "bit id").map(|n| n as u32)
-    });
-    let pv = o.opt("pressed_value", is, json::boolean);
-    let twp = o.opt("trigger_when_pressed", is, json::boolean);
-    let twr = o.opt("trigger_when_released", is, json::boolean);
-    let sfr = o.opt("skip_first_run", is, json::boolean);
-    let db = o.opt("debounce_time", is, json::num);
-    let dbc = o.opt("debounce_time_click", is, json::num);
-    o.finish(is);
-    Some(DigitalInput {
-        name: name?,
-        board_id: board?,
-        bit_id: bit?,
-        pressed_value: pv?.unwrap_or(true),
-        trigger_when_pressed: twp?.unwrap_or(false),
-        trigger_when_released: twr?.unwrap_or(false),
-        skip_first_run: sfr?.unwrap_or(false),
-        debounce_time: db?.unwrap_or(0.0),
-        debounce_time_click: dbc?.unwrap_or(0.0),
+    json::object(v, path, is, |o, is| {
+        let name = o.req("name", is, json::string);
+        let board = o.req("board_id", is, board_id);
+        let bit = o.req("bit_id", is, index("bit id"));
+        let pv = o.opt("pressed_value", is, json::boolean);
+        let twp = o.opt("trigger_when_pressed", is, json::boolean);
+        let twr = o.opt("trigger_when_released", is, json::boolean);
+        let sfr = o.opt("skip_first_run", is, json::boolean);
+        let db = o.opt("debounce_time", is, json::num);
+        let dbc = o.opt("debounce_time_click", is, json::num);
+        Some(DigitalInput {
+            name: name?,
+            board_id: board?,
+            bit_id: bit?,
+            pressed_value: pv?.unwrap_or(true),
+            trigger_when_pressed: twp?.unwrap_or(false),
+            trigger_when_released: twr?.unwrap_or(false),
+            skip_first_run: sfr?.unwrap_or(false),
+            debounce_time: db?.unwrap_or(0.0),
+            debounce_time_click: dbc?.unwrap_or(0.0),
+        })
     })
 }
 
 fn digital_output(v: &Value, path: &str, is: &mut Issues) -> Option<DigitalOutput> {
-    let mut o = json::obj(v, path, is)?;
-    let name = o.req("name", is, json::string);
-    let board = o.req("board_id", is, board_id);
-    let bit = o.req("bit_id", is, |v, p, is| {
-        json::int_in(v, p, is, 0, 63, "bit id").map(|n| n as u32)
-    });
-    let hd = o.opt("high_duration", is, json::num);
-    let ld = o.opt("low_duration", is, json::num);
-    let pwm = o.opt("is_PWM", is, json::boolean);
-    let f = o.opt("PWM_frequency", is, json::num);
-    o.finish(is);
-    Some(DigitalOutput {
-        name: name?,
-        board_id: board?,
-        bit_id: bit?,
-        high_duration: hd?,
-        low_duration: ld?,
-        is_pwm: pwm?.unwrap_or(false),
-        pwm_frequency: f?,
+    json::object(v, path, is, |o, is| {
+        let name = o.req("name", is, json::string);
+        let board = o.req("board_id", is, board_id);
+        let bit = o.req("bit_id", is, index("bit id"));
+        let hd = o.opt("high_duration", is, json::num);
+        let ld = o.opt("low_duration", is, json::num);
+        let pwm = o.opt("is_PWM", is, json::boolean);
+        let f = o.opt("PWM_frequency", is, json::num);
+        Some(DigitalOutput {
+            name: name?,
+            board_id: board?,
+            bit_id: bit?,
+            high_duration: hd?,
+            low_duration: ld?,
+            is_pwm: pwm?.unwrap_or(false),
+            pwm_frequency: f?,
+        })
     })
 }
 
 fn dallas(v: &Value, path: &str, is: &mut Issues) -> Option<DallasChip> {
-    let mut o = json::obj(v, path, is)?;
-    let name = o.req("name", is, json::string);
-    let board = o.req("board_id", is, board_id);
-    o.finish(is);
-    Some(DallasChip {
-        name: name?,
-        board_id: board?,
+    json::object(v, path, is, |o, is| {
+        let name = o.req("name", is, json::string);
+        let board = o.req("board_id", is, board_id);
+        Some(DallasChip {
+            name: name?,
+            board_id: board?,
+        })
     })
 }
 
@@ -838,14 +852,10 @@ fn read_port(v: &Value, is: &mut Issues) -> Option<IoConfig> {
         }
     });
     o.ignore(&["$id"]);
-    let robots = o.opt("robots", is, |v, p, is| json::array(v, p, is, robot));
-    let di = o.opt("digital_inputs", is, |v, p, is| {
-        json::array(v, p, is, digital_input)
-    });
-    let dout = o.opt("digital_outputs", is, |v, p, is| {
-        json::array(v, p, is, digital_output)
-    });
-    let dc = o.opt("dallas_chips", is, |v, p, is| json::array(v, p, is, dallas));
+    let robots = o.opt("robots", is, json::list(robot));
+    let di = o.opt("digital_inputs", is, json::list(digital_input));
+    let dout = o.opt("digital_outputs", is, json::list(digital_output));
+    let dc = o.opt("dallas_chips", is, json::list(dallas));
     o.finish(is);
     let cfg = IoConfig {
         format: IoFormat::Json(version?),

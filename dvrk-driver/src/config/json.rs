@@ -231,6 +231,45 @@ impl<'v> Obj<'v> {
     }
 }
 
+/// Reads the object at `path` with `read` (which takes its keys with [`Obj::req`] and
+/// [`Obj::opt`]), then reports every key `read` did not take: one block of a file.
+pub(crate) fn object<'v, T>(
+    v: &'v Value,
+    path: &str,
+    is: &mut Issues,
+    read: impl FnOnce(&mut Obj<'v>, &mut Issues) -> Option<T>,
+) -> Option<T> {
+    let mut o = obj(v, path, is)?;
+    let out = read(&mut o, is);
+    o.finish(is);
+    out
+}
+
+/// One of the names of `options` (exactly), returned as its value.
+pub(crate) fn choice<T: Copy>(
+    v: &Value,
+    path: &str,
+    is: &mut Issues,
+    options: &[(&str, T)],
+) -> Option<T> {
+    let s = string(v, path, is)?;
+    match options.iter().find(|(n, _)| *n == s) {
+        Some((_, t)) => Some(*t),
+        None => {
+            let names: Vec<&str> = options.iter().map(|(n, _)| *n).collect();
+            is.push(path, format!("{s:?} is not one of {}", names.join(", ")));
+            None
+        }
+    }
+}
+
+/// A reader of an array whose items `f` reads (for [`Obj::req`] / [`Obj::opt`]).
+pub(crate) fn list<'v, T>(
+    f: impl FnMut(&'v Value, &str, &mut Issues) -> Option<T>,
+) -> impl FnOnce(&'v Value, &str, &mut Issues) -> Option<Vec<T>> {
+    move |v, p, is| array(v, p, is, f)
+}
+
 /// A finite number.
 pub(crate) fn num(v: &Value, path: &str, is: &mut Issues) -> Option<f64> {
     match v.as_f64() {

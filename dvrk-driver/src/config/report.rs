@@ -230,16 +230,7 @@ fn arm_notes<'a>(
         match ArmConfig::from_system_file(path, name, share, None) {
             Ok(c) => notes.push(format!(
                 "arm {name}: usable as a PSM; files: {}",
-                c.sources
-                    .iter()
-                    .map(|s| format!(
-                        "{} {}{}",
-                        s.what,
-                        s.from,
-                        if s.fallback { " (fallback)" } else { "" }
-                    ))
-                    .collect::<Vec<_>>()
-                    .join("; ")
+                c.sources_line()
             )),
             Err(e) => notes.push(format!("arm {name}: {e}")),
         }

@@ -227,6 +227,8 @@ pub struct Board {
     watchdog_led: bool,
     last_write: SimTime,
     watchdog_timeout: bool,
+    /// When the watchdog last timed out (simulated time of the step that cut the amplifiers).
+    watchdog_tripped_at: Option<SimTime>,
     last_rt_read: SimTime,
     dout: u8,
     ip: u32,
@@ -268,6 +270,7 @@ impl Board {
             watchdog_led: false,
             last_write: Duration::ZERO,
             watchdog_timeout: false,
+            watchdog_tripped_at: None,
             last_rt_read: Duration::ZERO,
             dout: 0,
             ip: IP_UNASSIGNED,
@@ -333,6 +336,21 @@ impl Board {
     /// Whether the watchdog has timed out (status bit 23).
     pub fn watchdog_timed_out(&self) -> bool {
         self.watchdog_timeout
+    }
+
+    /// When the watchdog last timed out and cut the amplifiers (simulated time), if it did.
+    pub fn watchdog_tripped_at(&self) -> Option<SimTime> {
+        self.watchdog_tripped_at
+    }
+
+    /// When a write addressed to this board last arrived (what the watchdog counts from).
+    pub fn last_write(&self) -> SimTime {
+        self.last_write
+    }
+
+    /// The watchdog period (0 = off).
+    pub fn watchdog_period(&self) -> Duration {
+        ticks_to_duration(self.watchdog_period as u64 * WATCHDOG_TICKS_PER_COUNT)
     }
     /// Whether board power is enabled (status bit 18).
     pub fn power_enabled(&self) -> bool {
@@ -489,6 +507,7 @@ impl Board {
             let period = ticks_to_duration(self.watchdog_period as u64 * WATCHDOG_TICKS_PER_COUNT);
             if now.saturating_sub(self.last_write) >= period {
                 self.watchdog_timeout = true;
+                self.watchdog_tripped_at = Some(now);
                 for a in &mut self.axes {
                     a.enable_requested = false;
                     a.amp_on = false;

@@ -14,6 +14,13 @@
 //! (MTMs, ECM) keep the default motor-and-inertia plant.
 //! `--plant motor` serves every arm with the default plant; `--seed`, `--ideal-sensors` and
 //! `--joint-offset-mrad` configure the PSM plants.
+//!
+//! Where the boards are served, in the dVRK's port syntax (the one `dvrk --port` and the arm
+//! layer take, [`dvrk_driver::transport::PortSpec`]), repeatable: `--port udp:IP[:PORT]`
+//! (Ethernet-only, board *n* at IP+n), `--port udpfw:IP[:PORT]` (the FireWire bridge: the hub
+//! board at IP forwards to the others by node id), `--port eth:IFACE` / `ethfw:IFACE` (raw
+//! Ethernet frames on an interface, root). Without `--port`: `udp:127.0.0.100:1394`, or what
+//! the lower-level `--udp`, `--udp-port`, `--topology` and `--raw` say.
 
 use super::{
     board_ip, serve_raw, serve_udp, shared, BoardConfig, BoardKind, ClockMode, Instrument, Rig,
@@ -30,12 +37,17 @@ pub struct BoardsArgs {
     /// Arm whose boards to serve (repeatable): PSM1, PSM2, PSM3, MTML, MTMR, ECM.
     #[arg(long = "arm", required = true)]
     pub arms: Vec<String>,
+    /// Where to serve, in the dVRK's port syntax (repeatable): `udp:IP[:PORT]`,
+    /// `udpfw:IP[:PORT]`, `eth:IFACE`, `ethfw:IFACE`; one topology for all. Overrides `--udp`,
+    /// `--udp-port`, `--topology` and `--raw`.
+    #[arg(long = "port")]
+    pub ports: Vec<String>,
     /// Base IP address (board b answers at base + b).
     #[arg(long = "udp", default_value = "127.0.0.100")]
     pub udp: Ipv4Addr,
     /// UDP port.
-    #[arg(long, default_value_t = 1394)]
-    pub port: u16,
+    #[arg(long = "udp-port", default_value_t = 1394)]
+    pub udp_port: u16,
     /// `library`: wildcard socket with broadcast + multicast (what the dVRK host library needs);
     /// `per-board`: one unicast socket per board address.
     #[arg(long, default_value = "library", value_parser = ["library", "per-board"])]
@@ -75,6 +87,70 @@ pub struct BoardsArgs {
     /// name in it (repeatable); default: the repo's copy of the real arm's file.
     #[arg(long = "io-config")]
     pub io_configs: Vec<std::path::PathBuf>,
+}
+
+/// Where `mts-sim boards` serves: UDP base address and port, raw Ethernet interface, topology.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Serving {
+    /// UDP base address and port (`None`: no UDP, only raw Ethernet).
+    pub udp: Option<(Ipv4Addr, u16)>,
+    /// Raw Ethernet interface.
+    pub raw: Option<String>,
+    /// The FireWire bridge (`udpfw`/`ethfw`, `--topology bridge`) instead of Ethernet-only.
+    pub bridge: bool,
+}
+
+/// Where to serve, from `--port` specs (the dVRK's syntax) or, without any, the lower-level
+/// options.
+///
+/// # Errors
+/// A spec that does not parse, CAN (`can:` is served in-process only), two UDP or two raw
+/// ports, or specs of both topologies.
+pub fn serving(args: &BoardsArgs) -> anyhow::Result<Serving> {
+    use dvrk_driver::transport::{PortKind, PortSpec};
+    if args.ports.is_empty() {
+        return Ok(Serving {
+            udp: Some((args.udp, args.udp_port)),
+            raw: args.raw.clone(),
+            bridge: args.topology == "bridge",
+        });
+    }
+    let mut out = Serving {
+        udp: None,
+        raw: None,
+        bridge: false,
+    };
+    let mut bridge = None;
+    for p in &args.ports {
+        let spec: PortSpec = p.parse().map_err(|e| {
+            anyhow::anyhow!("--port {p:?}: {e} (the UDP port number is --udp-port)")
+        })?;
+        let is_bridge = matches!(spec.kind, PortKind::UdpBridge | PortKind::EthBridge);
+        if bridge.is_some_and(|b| b != is_bridge) {
+            anyhow::bail!("--port {p}: one rig has one topology (Ethernet-only or the bridge)");
+        }
+        bridge = Some(is_bridge);
+        match spec.kind {
+            PortKind::Udp | PortKind::UdpBridge => {
+                anyhow::ensure!(out.udp.is_none(), "--port {p}: a second UDP port");
+                let (ip, port) = match spec.address.split_once(':') {
+                    Some((ip, port)) => (ip, port.parse::<u16>()?),
+                    None => (spec.address.as_str(), 1394),
+                };
+                out.udp = Some((ip.parse()?, port));
+            }
+            PortKind::Eth | PortKind::EthBridge => {
+                anyhow::ensure!(out.raw.is_none(), "--port {p}: a second raw Ethernet port");
+                out.raw = Some(spec.address.clone());
+            }
+            PortKind::Can => anyhow::bail!(
+                "--port {p}: CAN FD boards are served in-process only (the in-memory bus; \
+                 this machine's kernel has no AF_CAN to serve on)"
+            ),
+        }
+    }
+    out.bridge = bridge.unwrap_or(false);
+    Ok(out)
 }
 
 /// Whether `name` is a PSM.
@@ -233,6 +309,7 @@ pub fn arm_boards(
 /// # Errors
 /// Unknown arm, duplicate arm, sockets that cannot be bound.
 pub fn run(args: BoardsArgs) -> anyhow::Result<()> {
+    let serve = serving(&args)?;
     let psms = if args.plant == "psm" || !args.io_configs.is_empty() {
         psm_configs(&args.arms, args.dqla, &args.io_configs)?
     } else {
@@ -240,7 +317,7 @@ pub fn run(args: BoardsArgs) -> anyhow::Result<()> {
     };
     let named = arm_boards(&args.arms, args.dqla, &psms)?;
     let cfgs: Vec<BoardConfig> = named.iter().map(|(_, c)| *c).collect();
-    let rc = if args.topology == "bridge" {
+    let rc = if serve.bridge {
         RigConfig::bridge(cfgs)
     } else {
         RigConfig::ethernet_only(cfgs)
@@ -282,15 +359,18 @@ pub fn run(args: BoardsArgs) -> anyhow::Result<()> {
     } else {
         UdpMode::LibraryCompatible
     };
-    let server = serve_udp(
-        &sim,
-        UdpConfig {
-            base: args.udp,
-            port: args.port,
-            mode: udp_mode,
-        },
-    )?;
-    let raw = match &args.raw {
+    let server = match serve.udp {
+        Some((base, port)) => Some(serve_udp(
+            &sim,
+            UdpConfig {
+                base,
+                port,
+                mode: udp_mode,
+            },
+        )?),
+        None => None,
+    };
+    let raw = match &serve.raw {
         Some(iface) => Some(serve_raw(&sim, iface)?),
         None => None,
     };
@@ -299,26 +379,30 @@ pub fn run(args: BoardsArgs) -> anyhow::Result<()> {
         mode
     );
     for (arm, c) in &named {
+        let at = match serve.udp {
+            Some((base, port)) if !serve.bridge => {
+                format!(" at {}:{port}", board_ip(base, c.id))
+            }
+            _ => String::new(),
+        };
         println!(
-            "  {arm:5} board {:2} {:?} ({} axes) at {}:{}",
+            "  {arm:5} board {:2} {:?} ({} axes){at}",
             c.id,
             c.kind,
             c.kind.axes(),
-            board_ip(args.udp, c.id),
-            args.port
         );
     }
     for p in &plants {
         println!("  {p}");
     }
     for (id, ep) in server
-        .endpoints()
         .iter()
-        .chain(raw.iter().flat_map(|r| r.endpoints()))
+        .chain(raw.iter())
+        .flat_map(|s| s.endpoints())
     {
         println!("  serving board {id:2}: {ep}");
     }
-    for n in server.notes() {
+    for n in server.iter().flat_map(|s| s.notes()) {
         println!("  note: {n}");
     }
     use std::io::Write;
@@ -331,9 +415,75 @@ pub fn run(args: BoardsArgs) -> anyhow::Result<()> {
     }
     let stats = super::lock(&sim).rig().stats();
     println!("mts-sim boards: stopped; {stats:?}");
-    server.shutdown();
+    if let Some(s) = server {
+        s.shutdown();
+    }
     if let Some(r) = raw {
         r.shutdown();
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cmd {
+        #[command(flatten)]
+        args: BoardsArgs,
+    }
+
+    fn serving_of(extra: &[&str]) -> anyhow::Result<Serving> {
+        let mut argv = vec!["boards", "--arm", "PSM1"];
+        argv.extend_from_slice(extra);
+        serving(&Cmd::try_parse_from(argv)?.args)
+    }
+
+    #[test]
+    fn ports_in_the_dvrk_syntax_say_where_and_how_to_serve() {
+        let ip = |s: &str| s.parse::<Ipv4Addr>().unwrap();
+        assert_eq!(
+            serving_of(&[]).unwrap(),
+            Serving {
+                udp: Some((ip("127.0.0.100"), 1394)),
+                raw: None,
+                bridge: false
+            }
+        );
+        assert_eq!(
+            serving_of(&["--port", "udpfw:10.1.2.3:2000"]).unwrap(),
+            Serving {
+                udp: Some((ip("10.1.2.3"), 2000)),
+                raw: None,
+                bridge: true
+            }
+        );
+        assert_eq!(
+            serving_of(&["--port", "eth:veth0", "--port", "udp:127.0.0.1"]).unwrap(),
+            Serving {
+                udp: Some((ip("127.0.0.1"), 1394)),
+                raw: Some("veth0".into()),
+                bridge: false
+            }
+        );
+        assert_eq!(
+            serving_of(&["--port", "ethfw:veth0"]).unwrap(),
+            Serving {
+                udp: None,
+                raw: Some("veth0".into()),
+                bridge: true
+            }
+        );
+        for (bad, says) in [
+            (vec!["--port", "1394"], "--udp-port"),
+            (vec!["--port", "can:can0"], "in-process"),
+            (vec!["--port", "udp:1.2.3.4", "--port", "ethfw:x"], "topology"),
+            (vec!["--port", "udp:1.2.3.4", "--port", "udp:1.2.3.5"], "second UDP"),
+        ] {
+            let e = serving_of(&bad).unwrap_err().to_string();
+            assert!(e.contains(says), "{bad:?}: {e}");
+        }
+    }
 }

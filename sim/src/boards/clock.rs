@@ -69,6 +69,12 @@ impl LockstepClock {
             self.tick();
         }
     }
+    /// Let `d` pass with no host traffic (a host that stalls): the next cycle starts at
+    /// `now + d`, and the boards' watchdogs see the silence when the rig is advanced there.
+    pub fn skip(&mut self, d: Duration) {
+        self.now += d;
+        self.written = 0;
+    }
     fn tick(&mut self) {
         self.now += self.period;
         self.written = 0;
@@ -130,5 +136,10 @@ mod tests {
         c.observe(0b01, 0b11);
         assert_eq!(c.now(), 3 * p);
         assert_eq!(c.cycles(), 3);
+        // a host stall: time passes, the half-written cycle is forgotten
+        c.skip(Duration::from_millis(200));
+        assert_eq!(c.now(), 3 * p + Duration::from_millis(200));
+        c.observe(0b10, 0b11);
+        assert_eq!(c.now(), 3 * p + Duration::from_millis(200));
     }
 }

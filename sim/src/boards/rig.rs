@@ -415,6 +415,31 @@ impl Rig {
         Ok(())
     }
 
+    /// Board `id` reboots now (as after a power glitch or a reboot request): back to its
+    /// power-up state, encoder counters at their preload where the axes are, amplifiers off.
+    /// The boards' FireWire bus is reset as the node leaves and rejoins: the bus generation
+    /// the boards report goes up by one (on an Ethernet-only rig too: the boards keep their
+    /// FireWire side). Returns the new generation.
+    ///
+    /// # Errors
+    /// [`RigError::UnknownBoard`] for an id not in the rig.
+    pub fn reboot_board(&mut self, id: u8) -> Result<u8, RigError> {
+        let bi = self
+            .boards
+            .iter()
+            .position(|b| b.id() == id)
+            .ok_or(RigError::UnknownBoard { id })?;
+        let now = self.time;
+        self.boards[bi].reboot(now);
+        self.fw_generation = self.fw_generation.wrapping_add(1);
+        Ok(self.fw_generation)
+    }
+
+    /// The FireWire bus generation the boards report.
+    pub fn fw_generation(&self) -> u8 {
+        self.fw_generation
+    }
+
     /// Advance boards and plants to `now` (no-op if `now` is not later than [`Rig::time`]).
     /// Plants are stepped in steps of at most [`MAX_STEP`]; interlocks (watchdog, enable delays,
     /// safety trip) are evaluated at every step.

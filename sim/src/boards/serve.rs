@@ -78,6 +78,17 @@ impl Sim {
             self.rig.advance(now);
         }
     }
+    /// A host stall of `d` as the boards see it: on the lockstep clock `d` passes with no host
+    /// traffic and the rig is advanced over it (the watchdogs trip, the plants coast); on the
+    /// wall clock a no-op (the real time passes by itself). Returns the rig's time after it.
+    pub fn host_stall(&mut self, d: Duration) -> Duration {
+        if let RigClock::Lockstep(c) = &mut self.clock {
+            c.skip(d);
+            let now = c.now();
+            self.rig.advance(now);
+        }
+        self.rig.time()
+    }
     /// The rig.
     pub fn rig(&self) -> &Rig {
         &self.rig

@@ -251,6 +251,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         port: args.port.parse().map_err(|e: String| anyhow::anyhow!(e))?,
         faults: args.faults.clone(),
         pcap: args.pcap.clone(),
+        lab_events: Vec::new(),
         perception: args.perception,
         planner: args.planner,
         jobs,
@@ -268,20 +269,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         let names = ["PSM1".to_string(), "PSM2".to_string()];
         let cfgs = super::driver::lab_arm_configs(&names, &opts.io_configs)?;
         for c in &cfgs {
-            eprintln!(
-                "{}: {}",
-                c.name,
-                c.sources
-                    .iter()
-                    .map(|s| format!(
-                        "{} {}{}",
-                        s.what,
-                        s.from,
-                        if s.fallback { " (fallback)" } else { "" }
-                    ))
-                    .collect::<Vec<_>>()
-                    .join("; ")
-            );
+            eprintln!("{}: {}", c.name, c.sources_line());
         }
     }
     let bar = indicatif::ProgressBar::new(opts.trials as u64);

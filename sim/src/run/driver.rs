@@ -16,14 +16,22 @@
 //! the HAL like any other arm; the runner reads the *true* tool tip from each plant (not what
 //! the driver believes) to move the needle in the world.
 //!
+//! Faults of the lab itself ([`LabEvent`], [`LabSpec::events`]) are played at their task time
+//! by [`DriverLab::run_events`], between two cycles of the gated loop (so a run is still
+//! deterministic): a host stall (the IO loop stops; the boards' lockstep clock lets the same time
+//! pass without it, so their watchdogs trip as on a real rig) and a board reboot (power-up
+//! state, encoders back at their preload, FireWire bus generation + 1). What each did to the
+//! boards is recorded in [`IoReport::events`], and each arm's faults and homings in
+//! [`IoReport::arms`].
+//!
 //! Kinematic error on this backend is physical: each plant's true joints are its sensed joints
 //! plus seeded offsets ([`joint_offsets`]), so the driver's forward kinematics is wrong by
 //! about the requested tool-tip error, as on a real rig; on top of that come the plant's pot
 //! offsets and noise (the bias from the pots) and encoder quantisation.
 
 use crate::boards::{
-    self, BoardConfig, BoardKind, ClockMode, Rig, RigConfig, RigError, ServerHandle, UdpConfig,
-    UdpMode,
+    self, BoardConfig, BoardKind, ClockMode, Rig, RigConfig, RigError, ServerHandle, SharedSim,
+    UdpConfig, UdpMode,
 };
 use crate::plant::{attach_psm, ArmErrorModel, PlantHandle, PsmPlantConfig, PSM_ACTUATORS};
 use dvrk_driver::arm::config::ConfigError;
@@ -41,7 +49,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use std::net::Ipv4Addr;
 use std::path::PathBuf;
-use std::sync::{Arc, OnceLock};
+use std::sync::{Arc, Mutex, OnceLock};
 use std::time::Duration;
 
 /// The two arms' configurations, each the driver's and its plant's (one source of truth): the
@@ -212,6 +220,89 @@ impl Clock for LateClock {
     }
 }
 
+/// A fault of the lab played during the task ([`LabSpec::events`]).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct LabEvent {
+    /// When, s after the task starts (task time).
+    pub at: f64,
+    /// What.
+    pub kind: LabEventKind,
+}
+
+/// What a [`LabEvent`] does.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub enum LabEventKind {
+    /// The host's IO loop stops for this long, s (no reads, no writes); the boards' time
+    /// passes without it.
+    HostStall {
+        /// Duration, s.
+        seconds: f64,
+    },
+    /// A board reboots (power-up state, encoders at their preload, bus generation + 1).
+    BoardReboot {
+        /// Board id.
+        board: u8,
+    },
+}
+
+impl LabEventKind {
+    /// Checks the values; the reason names the field.
+    ///
+    /// # Errors
+    /// A non-finite or negative stall.
+    pub fn validate(&self) -> Result<(), String> {
+        match self {
+            LabEventKind::HostStall { seconds } if !(seconds.is_finite() && *seconds >= 0.0) => {
+                Err(format!("HostStall.seconds {seconds}: not a duration"))
+            }
+            _ => Ok(()),
+        }
+    }
+}
+
+/// One board right after a [`LabEvent`], as the simulated rig saw it.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct BoardAfterEvent {
+    /// Board id.
+    pub board: u8,
+    /// Its watchdog period, s.
+    pub watchdog_period: f64,
+    /// When its watchdog cut the amplifiers, s after the host's last write to it (`None`: it
+    /// did not trip).
+    pub watchdog_tripped_after: Option<f64>,
+    /// Every amplifier of the board is off.
+    pub amps_off: bool,
+}
+
+/// A [`LabEvent`] as played.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct LabEventRecord {
+    /// The event.
+    pub event: LabEvent,
+    /// The IO loop's time when it was played, s.
+    pub loop_time: f64,
+    /// What it did, in words.
+    pub what: String,
+    /// The boards right after it (lockstep clock; empty on the wall clock, where a stall
+    /// happens later, in the IO thread).
+    pub boards: Vec<BoardAfterEvent>,
+}
+
+/// An arm at the end of a trial, as the driver reported it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ArmRecord {
+    /// Arm name.
+    pub name: String,
+    /// The controller's state at the end.
+    pub state: dvrk_driver::arm::control::ArmState,
+    /// Its fault at the end, in words.
+    pub fault: Option<String>,
+    /// Faults over the trial.
+    pub faults: u32,
+    /// Homings (encoder biasing from the pots) over the trial, the set-up's included.
+    pub homings: u32,
+}
+
 /// The IO loop's health over a trial, for the report.
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct IoReport {
@@ -231,6 +322,12 @@ pub struct IoReport {
     pub injected: InjectedFaults,
     /// What the IO thread could not get of the real-time mode (priority, locked memory).
     pub realtime_note: Option<String>,
+    /// The lab's faults played during the task ([`LabSpec::events`]).
+    #[serde(default)]
+    pub events: Vec<LabEventRecord>,
+    /// Each arm at the end.
+    #[serde(default)]
+    pub arms: Vec<ArmRecord>,
 }
 
 /// [`FaultStats`] for the report.
@@ -271,8 +368,13 @@ pub struct DriverLab {
     server: Option<ServerHandle>,
     plants: [PlantHandle; 2],
     arms: Vec<Psm>,
+    /// Clones of the arms, for the report (the task holds the others).
+    watch: Vec<Psm>,
     clock: PortClock,
     base: Ipv4Addr,
+    sim: SharedSim,
+    /// Events not yet played (sorted by time) and those played.
+    events: Mutex<(Vec<LabEvent>, Vec<LabEventRecord>)>,
 }
 
 impl std::fmt::Debug for DriverLab {
@@ -310,6 +412,8 @@ pub struct LabSpec {
     pub pcap: Option<PathBuf>,
     /// IO files of the arms (`--io-config`; see [`lab_arm_configs`]); empty: the real files.
     pub io_configs: Vec<std::path::PathBuf>,
+    /// The lab's faults to play during the task (host stalls, board reboots).
+    pub events: Vec<LabEvent>,
 }
 
 impl DriverLab {
@@ -332,7 +436,10 @@ impl DriverLab {
             faults,
             pcap,
             io_configs,
+            events,
         } = spec.clone();
+        let mut events = events;
+        events.sort_by(|a, b| a.at.total_cmp(&b.at));
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7073_6d5f_6f66_6673);
         let mut cfgs = lab_arm_configs(&names, &io_configs)?;
         for c in &mut cfgs {
@@ -394,6 +501,7 @@ impl DriverLab {
             )
         };
         let sim = boards::shared(rig, board_clock);
+        let sim_handle = sim.clone();
         let udp = |error| DriverLabError::Udp { base, error };
         // one wildcard socket (the dVRK library's addressing, boards told apart by destination
         // address): it keeps the host's packets in the order sent, which the gated clock's
@@ -450,9 +558,12 @@ impl DriverLab {
             port: Some(port),
             server: Some(server),
             plants,
+            watch: arms.clone(),
             arms,
             clock,
             base,
+            sim: sim_handle,
+            events: Mutex::new((events, Vec::new())),
         };
         lab.prepare(start_in_base, jaws, speed)?;
         Ok(lab)
@@ -565,6 +676,66 @@ impl DriverLab {
         self.clock.clone()
     }
 
+    /// Plays every [`LabEvent`] due at task time `task_time` (s) that was not played yet. Call
+    /// it between two steps of the task (the gated loop then waits at its horizon, so the
+    /// event falls between the same two cycles on every run).
+    pub fn run_events(&self, task_time: f64) {
+        let mut g = self.events.lock().unwrap_or_else(|e| e.into_inner());
+        while g.0.first().is_some_and(|e| e.at <= task_time) {
+            let e = g.0.remove(0);
+            let rec = self.play(e);
+            g.1.push(rec);
+        }
+    }
+
+    fn play(&self, event: LabEvent) -> LabEventRecord {
+        let loop_time = self.clock.now().as_secs_f64();
+        let mut boards_after = Vec::new();
+        let what = match event.kind {
+            LabEventKind::HostStall { seconds } => {
+                let d = Duration::from_secs_f64(seconds.max(0.0));
+                let mut g = boards::lock(&self.sim);
+                let virtual_clock = matches!(g.clock(), boards::RigClock::Lockstep(_));
+                g.host_stall(d);
+                if virtual_clock {
+                    boards_after = g
+                        .rig()
+                        .boards()
+                        .iter()
+                        .map(|b| BoardAfterEvent {
+                            board: b.id(),
+                            watchdog_period: b.watchdog_period().as_secs_f64(),
+                            watchdog_tripped_after: b
+                                .watchdog_tripped_at()
+                                .filter(|t| *t >= b.last_write())
+                                .map(|t| (t - b.last_write()).as_secs_f64()),
+                            amps_off: (0..b.axes()).all(|a| !b.amp_on(a)),
+                        })
+                        .collect();
+                }
+                drop(g);
+                if let Some(p) = &self.port {
+                    p.inject_stall(d);
+                }
+                format!("host stall of {:.0} ms", seconds * 1e3)
+            }
+            LabEventKind::BoardReboot { board } => {
+                let mut g = boards::lock(&self.sim);
+                let before = g.rig().fw_generation();
+                match g.rig_mut().reboot_board(board) {
+                    Ok(after) => format!("board {board} rebooted (bus generation {before} → {after})"),
+                    Err(e) => format!("board {board} not rebooted: {e}"),
+                }
+            }
+        };
+        LabEventRecord {
+            event,
+            loop_time,
+            what,
+            boards: boards_after,
+        }
+    }
+
     /// The IO loop's health so far (or at its stop).
     pub fn io_report(&self) -> IoReport {
         let Some(p) = &self.port else {
@@ -587,6 +758,26 @@ impl DriverLab {
                 (Some(a), Some(b)) => Some(format!("{a}; {b}")),
                 (a, b) => a.or_else(|| b.clone()),
             },
+            events: self
+                .events
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .1
+                .clone(),
+            arms: self
+                .watch
+                .iter()
+                .map(|a| {
+                    let s = a.snapshot();
+                    ArmRecord {
+                        name: a.name().to_string(),
+                        state: s.state,
+                        fault: s.fault.map(|f| f.to_string()),
+                        faults: s.faults,
+                        homings: s.homings,
+                    }
+                })
+                .collect(),
         }
     }
 

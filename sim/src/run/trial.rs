@@ -2,7 +2,7 @@
 
 use super::bridge::SceneBridge;
 use super::calibration::{calibrate_cached, CalibrationError, CalibrationSession};
-use super::driver::{DriverLab, DriverLabError, IoReport, LabPort, LabSpec};
+use super::driver::{DriverLab, DriverLabError, IoReport, LabEvent, LabPort, LabSpec};
 use super::hand_eye::{self, RegistrationPlan};
 use super::lab::{LabAudit, LabInputs, Truth};
 use super::surgeon::{clicked_wound, Clicks};
@@ -100,6 +100,10 @@ pub struct RunOptions {
     /// Capture the driver's port to this pcap file (trial *k* of several: `NAME-k.pcap`).
     #[serde(default)]
     pub pcap: Option<std::path::PathBuf>,
+    /// Faults of the lab played during the task: host stalls, board reboots (driver arms
+    /// only; [`LabEvent`]).
+    #[serde(default)]
+    pub lab_events: Vec<LabEvent>,
     /// Perception.
     pub perception: PerceptionBackend,
     /// Planner.
@@ -157,6 +161,7 @@ impl Default for RunOptions {
             port: LabPort::Udp,
             faults: None,
             pcap: None,
+            lab_events: Vec::new(),
             perception: PerceptionBackend::Tracker,
             planner: PlannerBackend::Scp,
             jobs: 1,
@@ -231,7 +236,15 @@ impl RunOptions {
                 return bad("faults", e.to_string());
             }
         }
-        let port_opts = self.faults.is_some() || self.pcap.is_some() || self.port != LabPort::Udp;
+        for e in &self.lab_events {
+            if let Err(r) = e.kind.validate() {
+                return bad("lab_events", r);
+            }
+        }
+        let port_opts = self.faults.is_some()
+            || self.pcap.is_some()
+            || self.port != LabPort::Udp
+            || !self.lab_events.is_empty();
         if port_opts && self.arms != ArmBackend::Driver {
             return bad(
                 "faults",
@@ -714,6 +727,7 @@ fn trial_inner(
                 },
                 pcap: opts.pcap.as_ref().map(|p| pcap_path(p, trial, opts.trials)),
                 io_configs: opts.io_configs.clone(),
+                events: opts.lab_events.clone(),
             };
             let mut lab = DriverLab::start_free(&spec, trial)?;
             let mut arms = lab.take_arms().into_iter();
@@ -1059,6 +1073,9 @@ fn trial_inner(
         }
         stepper.advance(Duration::from_secs_f64(period));
         let t = dyn_clock.now().as_secs_f64();
+        if let Some(l) = &lab {
+            l.run_events(t - task_start);
+        }
         if t >= next_report {
             next_report = t + 1.0;
             observe(&TrialProgress {

@@ -1,0 +1,204 @@
+//! The whole task through the dVRK driver under faults: the main job's trial (state machine on
+//! the HAL, `dvrk_driver::arm` over UDP loopback, simulated Rev 9 QLA boards with PSM physics,
+//! the world, the stereo renderer) with a lossy, slow link, a host that stalls, and a board
+//! that reboots. Judged by the world (ground truth) and by what the simulated rig and the
+//! driver recorded, not by the state machine's belief.
+//!
+//! The events are played on the gated lockstep clock between the same two cycles on every run
+//! (`mts_sim::run::driver::LabEvent`): a host stall lets the boards' time pass without the host,
+//! so their watchdogs trip as on a real rig, at a fraction of the wall time.
+//!
+//! CI time: three driver trials of one to four throws (about 10-40 s each on a loaded 2-core
+//! machine, release-mode dependencies not assumed).
+
+use mts_sim::plant::ErrorProfile;
+use mts_sim::run::driver::{LabEvent, LabEventKind};
+use mts_sim::run::{run_trial, ArmBackend, RunOptions, TrialResult};
+use mts_sim::scenario::{Scenario, SuturePlan};
+use mts_sim::world::{EventKind, ThrowOutcome};
+
+/// The main job's driver trial with no kinematic or registration error (it must complete every
+/// throw when nothing else goes wrong), `throws` throws.
+fn exact(throws: usize) -> RunOptions {
+    let base = Scenario::default();
+    RunOptions {
+        arms: ArmBackend::Driver,
+        kinematic_error: (0.0, 0.0),
+        registration_error: (0.0, 0.0),
+        ideal_camera: true,
+        scenarios: vec![Scenario {
+            suture: SuturePlan {
+                throws,
+                ..base.suture
+            },
+            ..base
+        }],
+        ..RunOptions::default()
+    }
+    .with_errors(ErrorProfile::None)
+}
+
+fn summary(t: &TrialResult) -> String {
+    format!(
+        "{}/{} throws, {:.1} s simulated, {:.1} s wall, outcome {:?}, failures {:?}, io {:?}",
+        t.throws_completed,
+        t.throws_attempted,
+        t.sim_time,
+        t.wall_time,
+        t.task.outcome,
+        t.task
+            .throws
+            .iter()
+            .flat_map(|th| th.failures.iter())
+            .map(|f| format!("{:.2} s {}: {:?}", f.time, f.step, f.cause))
+            .collect::<Vec<_>>(),
+        t.io
+    )
+}
+
+/// Every failure the state machine recorded, as text.
+fn failures(t: &TrialResult) -> Vec<String> {
+    t.task
+        .throws
+        .iter()
+        .flat_map(|th| th.failures.iter())
+        .map(|f| format!("{:?}", f.cause))
+        .collect()
+}
+
+/// The needle never fell (held by no jaw and not in tissue): a fault does not make the task
+/// open a jaw on it; and the world says where it is at the end.
+fn assert_needle_kept(t: &TrialResult) {
+    assert!(
+        !t.world_events
+            .iter()
+            .any(|e| matches!(e.kind, EventKind::NeedleDropped)),
+        "needle dropped: {:?}",
+        t.world_events
+    );
+}
+
+#[test]
+fn four_throws_through_the_driver_with_one_percent_loss_and_2ms_delays() {
+    let opts = RunOptions {
+        faults: Some("loss=0.01,delay=2ms@0.01".into()),
+        ..exact(4)
+    };
+    let t = run_trial(&opts, 0).expect("the simulated lab sets up");
+    println!("{}", summary(&t));
+    let io = t.io.as_ref().expect("driver arms report their IO");
+    // the faults were there, and the loop rode them out
+    assert!(
+        io.injected.dropped_tx + io.injected.dropped_rx > 100,
+        "{io:?}"
+    );
+    assert!(io.injected.delayed > 100, "{io:?}");
+    assert!(io.health.retries > 0 && io.failed_cycles > 0, "{io:?}");
+    assert_eq!(io.health.wrong_board, 0, "another board's answer was used");
+    assert!(
+        t.world_outcomes
+            .iter()
+            .all(|o| matches!(o, ThrowOutcome::Succeeded))
+            && t.world_outcomes.len() == 4,
+        "{:?} {:?}",
+        t.world_outcomes,
+        failures(&t)
+    );
+    assert!(t.success && t.throws_completed == 4, "{}", summary(&t));
+    // no arm faulted: the losses never reached the controller's communication limit
+    assert!(io.arms.iter().all(|a| a.faults == 0), "{:?}", io.arms);
+}
+
+/// Task time of the events: inside the first throw, after the set-up and the calibration
+/// round (the needle is in a jaw).
+const EVENT_AT: f64 = 12.0;
+
+#[test]
+fn a_200ms_host_stall_trips_the_watchdog_and_the_task_says_so() {
+    let opts = RunOptions {
+        lab_events: vec![LabEvent {
+            at: EVENT_AT,
+            kind: LabEventKind::HostStall { seconds: 0.2 },
+        }],
+        ..exact(1)
+    };
+    let t = run_trial(&opts, 0).expect("the simulated lab sets up");
+    println!("{}", summary(&t));
+    let io = t.io.as_ref().expect("driver arms report their IO");
+    assert_eq!(io.events.len(), 1, "{:?}", io.events);
+    let ev = &io.events[0];
+    // every board's watchdog cut its amplifiers within one watchdog period of the host's
+    // last write (plus the rig's 250 µs step)
+    assert_eq!(ev.boards.len(), 4, "{ev:?}");
+    for b in &ev.boards {
+        let after = b
+            .watchdog_tripped_after
+            .unwrap_or_else(|| panic!("board {} watchdog did not trip: {ev:?}", b.board));
+        assert!(
+            b.watchdog_period > 0.0 && after <= b.watchdog_period + 3e-4,
+            "board {}: tripped {after} s after the last write, period {}",
+            b.board,
+            b.watchdog_period
+        );
+        assert!(b.amps_off, "board {} amplifiers on: {ev:?}", b.board);
+    }
+    // each arm reported FAULT with the watchdog as the reason, and the task said so
+    assert!(io.arms.iter().all(|a| a.faults >= 1), "{:?}", io.arms);
+    let f = failures(&t);
+    assert!(
+        f.iter().any(|c| c.contains("watchdog timeout")),
+        "no watchdog failure recorded: {f:?}"
+    );
+    // the encoders kept counting through the stall: no arm was homed again (the set-up's
+    // homing only)
+    assert!(io.arms.iter().all(|a| a.homings == 1), "{:?}", io.arms);
+    assert_needle_kept(&t);
+    // the task either recovered and completed the throw or stopped on that failure
+    let outcome = format!("{:?}", t.task.outcome);
+    if outcome.starts_with("Success") {
+        assert!(t.success, "{}", summary(&t));
+    } else {
+        assert!(outcome.starts_with("Failed"), "task neither finished nor stopped: {outcome}");
+    }
+}
+
+#[test]
+fn a_board_that_reboots_mid_task_is_detected_and_the_arm_homed_again() {
+    // board 7: PSM1's second QLA (wrist and jaw actuators)
+    let opts = RunOptions {
+        lab_events: vec![LabEvent {
+            at: EVENT_AT,
+            kind: LabEventKind::BoardReboot { board: 7 },
+        }],
+        ..exact(1)
+    };
+    let t = run_trial(&opts, 0).expect("the simulated lab sets up");
+    println!("{}", summary(&t));
+    let io = t.io.as_ref().expect("driver arms report their IO");
+    assert_eq!(io.events.len(), 1, "{:?}", io.events);
+    assert!(io.events[0].what.contains("rebooted"), "{:?}", io.events);
+    // the bus generation changed and the driver saw it
+    assert!(io.health.generation_changes >= 1, "{io:?}");
+    let f = failures(&t);
+    assert!(
+        f.iter().any(|c| c.contains("board 7 was reset")),
+        "no board-reset failure recorded: {f:?}"
+    );
+    let psm1 = io.arms.iter().find(|a| a.name == "PSM1").expect("PSM1");
+    let psm2 = io.arms.iter().find(|a| a.name == "PSM2").expect("PSM2");
+    assert!(psm1.faults >= 1, "{psm1:?}");
+    // the rebooted board's encoders restarted from their preload: PSM1 was homed again (once
+    // at the set-up, once after the reboot); PSM2 kept its encoders and was not
+    let lost = f.iter().any(|c| c.contains("encoders were lost"));
+    assert!(lost, "{f:?}");
+    assert_eq!(psm1.homings, 2, "{psm1:?}");
+    assert_eq!(psm2.homings, 1, "{psm2:?}");
+    assert_needle_kept(&t);
+    let outcome = format!("{:?}", t.task.outcome);
+    if outcome.starts_with("Success") {
+        assert!(t.success, "{}", summary(&t));
+    } else {
+        assert!(outcome.starts_with("Failed"), "task neither finished nor stopped: {outcome}");
+        println!("stopped: {outcome}");
+    }
+}
