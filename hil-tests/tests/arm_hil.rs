@@ -746,7 +746,12 @@ fn home_and_move(b: &mut Bench) {
     let q = arm.measured_js().unwrap().position;
     let truth = b.plants[0].truth();
     for j in 0..6 {
-        assert!((q[j] - goal[j]).abs() < 2e-3, "joint {j}: {} vs {}", q[j], goal[j]);
+        assert!(
+            (q[j] - goal[j]).abs() < 2e-3,
+            "joint {j}: {} vs {}",
+            q[j],
+            goal[j]
+        );
         assert!((truth.joints[j] - goal[j]).abs() < 3e-3, "true joint {j}");
     }
     arm.state_command(StateCommand::Disable).unwrap();
@@ -784,8 +789,9 @@ fn psm_homes_and_moves_through_the_firewire_bridge_udpfw() {
 fn psm_homes_and_moves_over_raw_ethernet_eth_in_a_netns() {
     let r = hil_tests::netns::in_netns(|_| -> Result<(), String> {
         use hil_tests::netns::ip;
-        if !(ip(&["link", "add", "simA", "type", "veth", "peer", "name", "hostB"])
-            && ip(&["link", "set", "simA", "up"])
+        if !(ip(&[
+            "link", "add", "simA", "type", "veth", "peer", "name", "hostB",
+        ]) && ip(&["link", "set", "simA", "up"])
             && ip(&["link", "set", "hostB", "up"]))
         {
             return Err("cannot create a veth pair".into());

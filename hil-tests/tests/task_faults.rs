@@ -158,7 +158,10 @@ fn a_200ms_host_stall_trips_the_watchdog_and_the_task_says_so() {
     if outcome.starts_with("Success") {
         assert!(t.success, "{}", summary(&t));
     } else {
-        assert!(outcome.starts_with("Failed"), "task neither finished nor stopped: {outcome}");
+        assert!(
+            outcome.starts_with("Failed"),
+            "task neither finished nor stopped: {outcome}"
+        );
     }
 }
 
@@ -198,7 +201,10 @@ fn a_board_that_reboots_mid_task_is_detected_and_the_arm_homed_again() {
     if outcome.starts_with("Success") {
         assert!(t.success, "{}", summary(&t));
     } else {
-        assert!(outcome.starts_with("Failed"), "task neither finished nor stopped: {outcome}");
+        assert!(
+            outcome.starts_with("Failed"),
+            "task neither finished nor stopped: {outcome}"
+        );
         println!("stopped: {outcome}");
     }
 }

@@ -1464,9 +1464,14 @@ mod tests {
     #[test]
     fn a_watchdog_fault_keeps_the_bias_and_enable_comes_back_homed() {
         let (mut c, t) = powered_controller();
-        let t = run(&mut c, t, 3, |i| i.boards[0].status |= status::WATCHDOG_TIMEOUT);
+        let t = run(&mut c, t, 3, |i| {
+            i.boards[0].status |= status::WATCHDOG_TIMEOUT
+        });
         let s = c.snapshot();
-        assert!(matches!(s.fault, Some(FaultReason::WatchdogTimeout { board: 0 })));
+        assert!(matches!(
+            s.fault,
+            Some(FaultReason::WatchdogTimeout { board: 0 })
+        ));
         assert!(s.is_homed, "the encoders kept counting");
         assert_eq!((s.homings, s.faults), (1, 1));
         c.request(Request::State(StateCommand::Disable));

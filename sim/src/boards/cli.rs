@@ -395,11 +395,7 @@ pub fn run(args: BoardsArgs) -> anyhow::Result<()> {
     for p in &plants {
         println!("  {p}");
     }
-    for (id, ep) in server
-        .iter()
-        .chain(raw.iter())
-        .flat_map(|s| s.endpoints())
-    {
+    for (id, ep) in server.iter().chain(raw.iter()).flat_map(|s| s.endpoints()) {
         println!("  serving board {id:2}: {ep}");
     }
     for n in server.iter().flat_map(|s| s.notes()) {
@@ -479,8 +475,14 @@ mod tests {
         for (bad, says) in [
             (vec!["--port", "1394"], "--udp-port"),
             (vec!["--port", "can:can0"], "in-process"),
-            (vec!["--port", "udp:1.2.3.4", "--port", "ethfw:x"], "topology"),
-            (vec!["--port", "udp:1.2.3.4", "--port", "udp:1.2.3.5"], "second UDP"),
+            (
+                vec!["--port", "udp:1.2.3.4", "--port", "ethfw:x"],
+                "topology",
+            ),
+            (
+                vec!["--port", "udp:1.2.3.4", "--port", "udp:1.2.3.5"],
+                "second UDP",
+            ),
         ] {
             let e = serving_of(&bad).unwrap_err().to_string();
             assert!(e.contains(says), "{bad:?}: {e}");

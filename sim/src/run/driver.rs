@@ -723,7 +723,9 @@ impl DriverLab {
                 let mut g = boards::lock(&self.sim);
                 let before = g.rig().fw_generation();
                 match g.rig_mut().reboot_board(board) {
-                    Ok(after) => format!("board {board} rebooted (bus generation {before} → {after})"),
+                    Ok(after) => {
+                        format!("board {board} rebooted (bus generation {before} → {after})")
+                    }
                     Err(e) => format!("board {board} not rebooted: {e}"),
                 }
             }
