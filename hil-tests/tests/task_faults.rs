@@ -69,11 +69,10 @@ fn failures(t: &TrialResult) -> Vec<String> {
 /// The needle did not fall (held by no jaw and not in tissue) from the lab event on: the
 /// fault does not make the task open a jaw on it (the world's events say where it was).
 fn assert_needle_kept(t: &TrialResult) {
-    let since = t
-        .io
-        .as_ref()
-        .and_then(|io| io.events.first())
-        .map_or(0.0, |e| e.loop_time);
+    let since =
+        t.io.as_ref()
+            .and_then(|io| io.events.first())
+            .map_or(0.0, |e| e.loop_time);
     assert!(
         !t.world_events
             .iter()
