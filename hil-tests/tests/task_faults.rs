@@ -118,20 +118,24 @@ fn four_throws_through_the_driver_with_one_percent_loss_and_2ms_delays() {
 /// round (the needle is in a jaw).
 const EVENT_AT: f64 = 12.0;
 
-#[test]
-#[ignore = "known-broken on main after session 6's last merges: with no error and the ideal camera the driver trial now fails in S0 (arm goal timeouts, 4-38 mm off after 2 s) before any fault is injected; main_job's driver trial still passes. See issue 15's note"]
-fn a_200ms_host_stall_trips_the_watchdog_and_the_task_says_so() {
+/// The four-throw driver trial with one lab event at [`EVENT_AT`]; asserts the event was played.
+fn four_throws_with_event(kind: LabEventKind) -> TrialResult {
     let opts = RunOptions {
-        lab_events: vec![LabEvent {
-            at: EVENT_AT,
-            kind: LabEventKind::HostStall { seconds: 0.2 },
-        }],
+        lab_events: vec![LabEvent { at: EVENT_AT, kind }],
         ..exact(4)
     };
     let t = run_trial(&opts, 0).expect("the simulated lab sets up");
     println!("{}", summary(&t));
     let io = t.io.as_ref().expect("driver arms report their IO");
     assert_eq!(io.events.len(), 1, "{:?}", io.events);
+    t
+}
+
+#[test]
+#[ignore = "known-broken on main after session 6's last merges: with no error and the ideal camera the driver trial now fails in S0 (arm goal timeouts, 4-38 mm off after 2 s) before any fault is injected; main_job's driver trial still passes. See issue 15's note"]
+fn a_200ms_host_stall_trips_the_watchdog_and_the_task_says_so() {
+    let t = four_throws_with_event(LabEventKind::HostStall { seconds: 0.2 });
+    let io = t.io.as_ref().expect("driver arms report their IO");
     let ev = &io.events[0];
     // every board's watchdog cut its amplifiers within one watchdog period of the host's
     // last write (plus the rig's 250 µs step)
@@ -175,17 +179,8 @@ fn a_200ms_host_stall_trips_the_watchdog_and_the_task_says_so() {
 #[ignore = "after merging main's FSM changes (20:00 UTC) the trial sometimes ends before task time 12 s and the reboot is never played; passed before the merge (board 7 reset detected, PSM1 homed again, PSM2 not)"]
 fn a_board_that_reboots_mid_task_is_detected_and_the_arm_homed_again() {
     // board 7: PSM1's second QLA (wrist and jaw actuators)
-    let opts = RunOptions {
-        lab_events: vec![LabEvent {
-            at: EVENT_AT,
-            kind: LabEventKind::BoardReboot { board: 7 },
-        }],
-        ..exact(4)
-    };
-    let t = run_trial(&opts, 0).expect("the simulated lab sets up");
-    println!("{}", summary(&t));
+    let t = four_throws_with_event(LabEventKind::BoardReboot { board: 7 });
     let io = t.io.as_ref().expect("driver arms report their IO");
-    assert_eq!(io.events.len(), 1, "{:?}", io.events);
     assert!(io.events[0].what.contains("rebooted"), "{:?}", io.events);
     // the bus generation changed and the driver saw it
     assert!(io.health.generation_changes >= 1, "{io:?}");
