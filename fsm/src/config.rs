@@ -239,7 +239,7 @@ impl Default for ThreadConfig {
 }
 
 /// Bounded recovery: how many times each failure class may be retried within one throw.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct RecoveryLimits {
     /// N.I.: retract, re-orient, re-insert.
     pub insertion: u32,
@@ -249,6 +249,14 @@ pub struct RecoveryLimits {
     pub handoff: u32,
     /// Disable/enable cycles after an arm fault, over the whole task.
     pub arm_resets: u32,
+    /// After such a reset, how long the arms may take to be ready again (powered, biased from
+    /// their pots, homed again if a board lost its encoders), s.
+    #[serde(default = "default_ready_timeout")]
+    pub ready_timeout: f64,
+}
+
+fn default_ready_timeout() -> f64 {
+    30.0
 }
 
 impl Default for RecoveryLimits {
@@ -259,6 +267,7 @@ impl Default for RecoveryLimits {
             grasp: 4,
             handoff: 2,
             arm_resets: 2,
+            ready_timeout: default_ready_timeout(),
         }
     }
 }
@@ -459,6 +468,7 @@ impl TaskConfig {
         pos("handling.pull_chunk_angle", self.handling.pull_chunk_angle)?;
         pos("handling.unseated_shift", self.handling.unseated_shift)?;
         pos("handling.jaw_zero_limit", self.handling.jaw_zero_limit)?;
+        pos("recovery.ready_timeout", self.recovery.ready_timeout)?;
         if !self.handling.calibration_turn.is_finite() {
             return Err(ConfigError {
                 field: "handling.calibration_turn",

@@ -22,6 +22,9 @@ pub(crate) enum Segment {
     Jaw { angle: f64 },
     /// Do nothing for a while.
     Wait { duration: Duration },
+    /// Wait until the arm is ready for motion (enabled, homed, not busy: after a reset it
+    /// powers, biases and may home again); a timeout error after `timeout`.
+    Ready { timeout: Duration },
 }
 
 #[derive(Debug)]
@@ -39,6 +42,10 @@ enum Active {
     },
     Wait {
         duration: Duration,
+        until: Option<Duration>,
+    },
+    Ready {
+        timeout: Duration,
         until: Option<Duration>,
     },
 }
@@ -128,6 +135,10 @@ impl Lane {
                     duration,
                     until: None,
                 }),
+                Some(Segment::Ready { timeout }) => Some(Active::Ready {
+                    timeout,
+                    until: None,
+                }),
             };
         }
         let done = match self.active.as_mut() {
@@ -135,6 +146,29 @@ impl Lane {
             Some(Active::Wait { duration, until }) => {
                 let end = *until.get_or_insert(now + *duration);
                 now >= end
+            }
+            Some(Active::Ready { timeout, until }) => {
+                let end = *until.get_or_insert(now + *timeout);
+                let status = arm.operating_state().map_err(erase)?;
+                if status.is_ready() {
+                    true
+                } else if now >= end {
+                    return Err(HalError::new(
+                        ErrorKind::Timeout,
+                        format!(
+                            "{} not ready after {:.1} s: {:?}{}",
+                            arm.name(),
+                            timeout.as_secs_f64(),
+                            status.state,
+                            status
+                                .fault_reason
+                                .map(|r| format!(" ({r})"))
+                                .unwrap_or_default()
+                        ),
+                    ));
+                } else {
+                    false
+                }
             }
             Some(Active::Jaw { angle, until }) => match until {
                 None => {

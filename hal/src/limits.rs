@@ -95,9 +95,11 @@ fn check_len_finite<E>(info: &[JointInfo], q: &[f64]) -> Result<(), GuardError<E
     Ok(())
 }
 
-/// Implements the pass-through part of `Arm` for a decorator with field `inner`.
+/// Implements the pass-through part of `Arm` for a decorator with field `inner`. With
+/// `forget = method`, `self.method()` runs after every state command and `hold` (the arm's set
+/// point restarts from where it is, so a decorator's history of set points no longer applies).
 macro_rules! pass_through {
-    () => {
+    ($(forget = $forget:ident)?) => {
         fn name(&self) -> &str {
             self.inner.name()
         }
@@ -108,6 +110,7 @@ macro_rules! pass_through {
             self.inner.operating_state().map_err(GuardError::Device)
         }
         fn state_command(&mut self, command: StateCommand) -> Result<(), Self::Error> {
+            $(self.$forget();)?
             self.inner
                 .state_command(command)
                 .map_err(GuardError::Device)
@@ -125,6 +128,7 @@ macro_rules! pass_through {
             self.inner.setpoint_cp().map_err(GuardError::Device)
         }
         fn hold(&mut self) -> Result<(), Self::Error> {
+            $(self.$forget();)?
             self.inner.hold().map_err(GuardError::Device)
         }
         fn trajectory_limits(&self) -> TrajectoryLimits {
@@ -259,6 +263,14 @@ impl<A: Arm, C: Clock> VelocityLimitGuard<A, C> {
         &mut self.inner
     }
 
+    /// Drops the history of streamed set points: after a state command (enable after a fault,
+    /// say) or a hold the arm's set point restarts from where the arm is, and the next streamed
+    /// step is measured from the arm's own set point, not from one before the fault.
+    fn forget_setpoints(&mut self) {
+        self.last_jp = None;
+        self.last_cp = None;
+    }
+
     fn dt(&self, since: Duration) -> f64 {
         let now = self.clock.now();
         now.saturating_sub(since)
@@ -273,7 +285,7 @@ impl<A: Arm, C: Clock> ErrorType for VelocityLimitGuard<A, C> {
 }
 
 impl<A: Arm, C: Clock> Arm for VelocityLimitGuard<A, C> {
-    pass_through!();
+    pass_through!(forget = forget_setpoints);
     fn servo_jp(&mut self, position: &[f64]) -> Result<(), Self::Error> {
         let info = self.inner.configuration_js();
         check_len_finite(info, position)?;

@@ -83,6 +83,41 @@ fn velocity_limit_uses_the_clock() {
     assert!(matches!(g.servo_cp(&p), Err(GuardError::Velocity { .. })));
 }
 
+/// After an arm fault the arm sags, is enabled again and holds where it is: the guard measures
+/// the next streamed step from that set point, not from the last one streamed before the fault
+/// (which would read as a jump at tool-tip speed).
+#[test]
+fn velocity_limit_restarts_from_the_arm_after_a_state_command_or_hold() {
+    let clock = Arc::new(ManualClock::new());
+    let mut g = VelocityLimitGuard::new(
+        arm(&clock),
+        clock.clone(),
+        0.5,
+        0.05,
+        Duration::from_millis(1),
+    );
+    let before = Isometry3::translation(0.0, 0.0, 0.0);
+    g.servo_cp(&before).unwrap();
+    // the arm moves 100 mm without the guard (unpowered sag, a move by another client) in 1 s
+    clock.advance(Duration::from_secs(1));
+    let sagged = Isometry3::translation(0.0, 0.0, 0.1);
+    g.inner().move_cp(&sagged).unwrap();
+    let step = Isometry3::translation(0.0, 0.0, 0.1 + 1e-5);
+    // measured from the set point streamed before: 100 mm in 1 s = 0.1 m/s > 0.05 m/s
+    assert!(matches!(
+        g.servo_cp(&step),
+        Err(GuardError::Velocity { .. })
+    ));
+    // after the arm is enabled again, the step is measured from its own set point: 10 µm
+    g.state_command(StateCommand::Enable).unwrap();
+    g.servo_cp(&step).unwrap();
+    // and the same after a hold
+    clock.advance(Duration::from_secs(1));
+    g.inner().move_cp(&before).unwrap();
+    g.hold().unwrap();
+    g.servo_cp(&Isometry3::translation(0.0, 0.0, 1e-5)).unwrap();
+}
+
 #[test]
 fn workspace_limit_names_the_axis_and_rejects_nan() {
     let clock = Arc::new(ManualClock::new());

@@ -83,7 +83,6 @@ fn assert_needle_kept(t: &TrialResult) {
 }
 
 #[test]
-#[ignore = "known-broken on main after session 6's last merges: with no error and the ideal camera the driver trial now fails in S0 (arm goal timeouts, 4-38 mm off after 2 s) before any fault is injected; main_job's driver trial still passes. See issue 15's note"]
 fn four_throws_through_the_driver_with_one_percent_loss_and_2ms_delays() {
     let opts = RunOptions {
         faults: Some("loss=0.01,delay=2ms@0.01".into()),
@@ -132,7 +131,6 @@ fn four_throws_with_event(kind: LabEventKind) -> TrialResult {
 }
 
 #[test]
-#[ignore = "known-broken on main after session 6's last merges: with no error and the ideal camera the driver trial now fails in S0 (arm goal timeouts, 4-38 mm off after 2 s) before any fault is injected; main_job's driver trial still passes. See issue 15's note"]
 fn a_200ms_host_stall_trips_the_watchdog_and_the_task_says_so() {
     let t = four_throws_with_event(LabEventKind::HostStall { seconds: 0.2 });
     let io = t.io.as_ref().expect("driver arms report their IO");
@@ -176,7 +174,6 @@ fn a_200ms_host_stall_trips_the_watchdog_and_the_task_says_so() {
 }
 
 #[test]
-#[ignore = "after merging main's FSM changes (20:00 UTC) the trial sometimes ends before task time 12 s and the reboot is never played; passed before the merge (board 7 reset detected, PSM1 homed again, PSM2 not)"]
 fn a_board_that_reboots_mid_task_is_detected_and_the_arm_homed_again() {
     // board 7: PSM1's second QLA (wrist and jaw actuators)
     let t = four_throws_with_event(LabEventKind::BoardReboot { board: 7 });

@@ -141,6 +141,27 @@ where
         ))
     }
 
+    /// Whether `role`'s jaw holds the needle by what the arm reports: commanded closed and
+    /// stopped on the wire in the groove. `None` with `handling.jaw_sensing` off (the task then
+    /// goes by its belief).
+    pub(super) fn jaw_holds(&mut self, role: Role) -> Result<Option<bool>, FailureCause> {
+        if !self.cfg.handling.jaw_sensing {
+            return Ok(None);
+        }
+        let commanded = self.rig.arms[role.index()]
+            .jaw_setpoint_js()
+            .map_err(|e| arm_cause(role, HalError::from_error(&e)))?
+            .position
+            .first()
+            .copied()
+            .unwrap_or(f64::NAN);
+        let closed =
+            commanded < 0.5 * (mts_hal::gripper::JAW_OPEN_RAD + mts_hal::gripper::JAW_CLOSED_RAD);
+        Ok(Some(
+            closed && self.jaw_reading(role)?.0 == JawContact::Seated,
+        ))
+    }
+
     /// `role`'s jaw reading as the arm reports it: its effort (N·m) and angle (rad).
     pub(super) fn raw_jaw_reading(&mut self, role: Role) -> Result<(f64, f64), FailureCause> {
         let js = self.rig.arms[role.index()]

@@ -165,10 +165,25 @@ where
                     })
                 );
                 if faulted {
+                    // a jaw closed before the fault no longer squeezes (the arm holds where it
+                    // is once enabled again): close it again once its arm is ready, so its grip
+                    // and its reading are those of the jaw checks
+                    let mut closed = [false; 2];
+                    for role in [Role::Right, Role::Left] {
+                        let (_, angle) = self.raw_jaw_reading(role)?;
+                        closed[role.index()] = angle
+                            < 0.5
+                                * (mts_hal::gripper::JAW_OPEN_RAD
+                                    + mts_hal::gripper::JAW_CLOSED_RAD);
+                    }
                     self.reset_arms()?;
-                    self.rig.lanes[0].push(Segment::Wait {
-                        duration: Duration::from_millis(500),
-                    });
+                    let timeout = Duration::from_secs_f64(self.cfg.recovery.ready_timeout);
+                    for role in [Role::Right, Role::Left] {
+                        self.rig.lanes[role.index()].push(Segment::Ready { timeout });
+                        if closed[role.index()] {
+                            self.queue_jaw(role, mts_hal::gripper::JAW_CLOSED_RAD);
+                        }
+                    }
                 }
                 self.transition(
                     Phase::Recover(mode, RecoverStage::Retreat),
@@ -218,12 +233,23 @@ where
                         "left arm released and retreated"
                     }
                     FailureMode::HandOff => {
-                        self.queue_jaw(Role::Right, mts_hal::gripper::JAW_OPEN_RAD);
-                        self.queue_retreat(Role::Right)?;
-                        if self.belief.holder == Some(Role::Right) {
-                            self.belief.holder = None;
+                        // the jaws say who holds: the one jaw still holding the needle is not
+                        // opened (after a fault cut the amplifiers and the arms sagged, one
+                        // grip may have given; after a lost sight the right may hold alone)
+                        let right = self.jaw_holds(Role::Right)?;
+                        let left = self.jaw_holds(Role::Left)?;
+                        if right == Some(true) && left == Some(false) {
+                            self.queue_jaw(Role::Left, mts_hal::gripper::JAW_OPEN_RAD);
+                            self.belief.holder = Some(Role::Right);
+                            "the right jaw holds the needle, the left not: left released"
+                        } else {
+                            self.queue_jaw(Role::Right, mts_hal::gripper::JAW_OPEN_RAD);
+                            self.queue_retreat(Role::Right)?;
+                            if self.belief.holder == Some(Role::Right) {
+                                self.belief.holder = None;
+                            }
+                            "right arm released and retreated"
                         }
-                        "right arm released and retreated"
                     }
                     FailureMode::Planning | FailureMode::Thread => "no recovery",
                 };
@@ -239,6 +265,10 @@ where
                     FailureMode::GraspPull => (
                         Phase::Grasp(GraspStage::Locate, AfterGrasp::Pull),
                         "re-grasping at N_T",
+                    ),
+                    FailureMode::HandOff if self.belief.holder == Some(Role::Right) => (
+                        Phase::HandOff(HandOffStage::Separate),
+                        "the right jaw holds: arms separating",
                     ),
                     FailureMode::HandOff if self.belief.holder == Some(Role::Left) => (
                         Phase::HandOff(HandOffStage::Align),
