@@ -177,6 +177,16 @@ pub struct HandlingConfig {
     /// closed on something (or the tool is faulty) and is not used (noted in the log).
     #[serde(default = "default_jaw_zero_limit")]
     pub jaw_zero_limit: f64,
+    /// Renew a jaw's zero reference before each grasp (with `jaw_zero_reference`): on its
+    /// approach the jaw closes on nothing at twice `approach_distance` short of the grasp and
+    /// its reading there becomes the reference for the grasp's check. The tool's coupling error
+    /// moves a closed jaw's reading with the wrist's pose (a few percent of the wrist's disk
+    /// angles: degrees across the workspace, more than the 1.3° the seated–pinched threshold
+    /// allows), so a reference taken once at set-up misreads grasps at other poses; one taken a
+    /// few millimetres from the grasp, with the same orientation, does not. A reference outside
+    /// `jaw_zero_limit` is not used.
+    #[serde(default = "default_true")]
+    pub jaw_tare: bool,
 }
 
 fn default_jaw_zero_limit() -> f64 {
@@ -212,6 +222,7 @@ impl Default for HandlingConfig {
             unseated_shift: default_unseated_shift(),
             jaw_zero_reference: true,
             jaw_zero_limit: default_jaw_zero_limit(),
+            jaw_tare: true,
         }
     }
 }

@@ -20,6 +20,9 @@ pub(crate) enum Segment {
     },
     /// Jaw to `angle` rad.
     Jaw { angle: f64 },
+    /// Jaw to `angle` rad (closed on nothing), then its measured angle is kept as a zero
+    /// reference ([`Lane::take_tare`]).
+    Tare { angle: f64 },
     /// Do nothing for a while.
     Wait { duration: Duration },
     /// Wait until the arm is ready for motion (enabled, homed, not busy: after a reset it
@@ -39,6 +42,7 @@ enum Active {
     Jaw {
         angle: f64,
         until: Option<Duration>,
+        tare: bool,
     },
     Wait {
         duration: Duration,
@@ -70,6 +74,8 @@ pub(crate) struct Lane {
     /// When the last move or jaw motion ended: the arm has been at rest since (as far as its
     /// set points go).
     at_rest_since: Option<Duration>,
+    /// The jaw's measured angle at the end of the last [`Segment::Tare`], rad.
+    tare: Option<f64>,
 }
 
 impl Lane {
@@ -79,7 +85,13 @@ impl Lane {
             active: None,
             last_setpoint: None,
             at_rest_since: None,
+            tare: None,
         }
+    }
+
+    /// The jaw's measured angle at the end of the last [`Segment::Tare`] (once).
+    pub(crate) fn take_tare(&mut self) -> Option<f64> {
+        self.tare.take()
     }
 
     pub(crate) fn push(&mut self, segment: Segment) {
@@ -130,7 +142,16 @@ impl Lane {
                     speed,
                     reached_at: None,
                 }),
-                Some(Segment::Jaw { angle }) => Some(Active::Jaw { angle, until: None }),
+                Some(Segment::Jaw { angle }) => Some(Active::Jaw {
+                    angle,
+                    until: None,
+                    tare: false,
+                }),
+                Some(Segment::Tare { angle }) => Some(Active::Jaw {
+                    angle,
+                    until: None,
+                    tare: true,
+                }),
                 Some(Segment::Wait { duration }) => Some(Active::Wait {
                     duration,
                     until: None,
@@ -170,7 +191,7 @@ impl Lane {
                     false
                 }
             }
-            Some(Active::Jaw { angle, until }) => match until {
+            Some(Active::Jaw { angle, until, tare }) => match until {
                 None => {
                     let current = arm
                         .jaw_setpoint_js()
@@ -184,7 +205,14 @@ impl Lane {
                     *until = Some(now + Duration::from_secs_f64(dt.max(p.period)));
                     false
                 }
-                Some(end) => now >= *end && !arm.operating_state().map_err(erase)?.is_busy,
+                Some(end) => {
+                    let done = now >= *end && !arm.operating_state().map_err(erase)?.is_busy;
+                    if done && *tare {
+                        let js = arm.jaw_measured_js().map_err(erase)?;
+                        self.tare = js.position.first().copied().filter(|a| a.is_finite());
+                    }
+                    done
+                }
             },
             Some(Active::Move {
                 waypoints,

@@ -8,6 +8,11 @@
 //! (`mts_sim::run::driver::LabEvent`): a host stall lets the boards' time pass without the host,
 //! so their watchdogs trip as on a real rig, at a fraction of the wall time.
 //!
+//! The trials run one at a time (a lock): each is a whole lab (four threads of boards, IO loop,
+//! task and renderer), and three at once on a 2-core machine starve the gated loop's reads of
+//! wall time until one times out, which the host then handles as a lost packet (a fault of the
+//! machine, not of the link under test).
+//!
 //! CI time: three driver trials of the main job's four-throw scenario (10-40 s each in the test
 //! profile on a loaded 2-core machine; the two event trials stop or go on after the event).
 
@@ -16,6 +21,15 @@ use mts_sim::run::driver::{LabEvent, LabEventKind};
 use mts_sim::run::{run_trial, ArmBackend, RunOptions, TrialResult};
 use mts_sim::scenario::{Scenario, SuturePlan};
 use mts_sim::world::{EventKind, ThrowOutcome};
+
+/// One lab trial at a time (module docs).
+static ONE_LAB: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// Runs `opts`' first trial holding [`ONE_LAB`].
+fn run_alone(opts: &RunOptions) -> TrialResult {
+    let _lab = ONE_LAB.lock().unwrap_or_else(|e| e.into_inner());
+    run_trial(opts, 0).expect("the simulated lab sets up")
+}
 
 /// The main job's driver trial with no kinematic or registration error (it must complete every
 /// throw when nothing else goes wrong), `throws` throws.
@@ -88,7 +102,7 @@ fn four_throws_through_the_driver_with_one_percent_loss_and_2ms_delays() {
         faults: Some("loss=0.01,delay=2ms@0.01".into()),
         ..exact(4)
     };
-    let t = run_trial(&opts, 0).expect("the simulated lab sets up");
+    let t = run_alone(&opts);
     println!("{}", summary(&t));
     let io = t.io.as_ref().expect("driver arms report their IO");
     // the faults were there, and the loop rode them out
@@ -123,7 +137,7 @@ fn four_throws_with_event(kind: LabEventKind) -> TrialResult {
         lab_events: vec![LabEvent { at: EVENT_AT, kind }],
         ..exact(4)
     };
-    let t = run_trial(&opts, 0).expect("the simulated lab sets up");
+    let t = run_alone(&opts);
     println!("{}", summary(&t));
     let io = t.io.as_ref().expect("driver arms report their IO");
     assert_eq!(io.events.len(), 1, "{:?}", io.events);

@@ -6,6 +6,7 @@ use super::recover::arm_cause;
 use super::state::AlongArcShift;
 use super::{SutureTask, GRASP_MARGIN_RAD};
 use crate::geometry::offset_along;
+use crate::motion::Segment;
 use crate::perception::NeedlePerception;
 use crate::planning::ThrowPlanner;
 use crate::report::{FailureCause, Role};
@@ -33,7 +34,16 @@ where
         let rest = self.grasp_rest_for(role, s, needle_in_world)?;
         self.belief.grasp_needle = *needle_in_world;
         let goal = offset_along(&(needle_in_world * rest.inverse()), &Vector3::z(), along);
-        let pre = offset_along(&goal, &Vector3::z(), -self.cfg.handling.approach_distance);
+        let h = &self.cfg.handling;
+        let pre = offset_along(&goal, &Vector3::z(), -h.approach_distance);
+        if h.jaw_sensing && h.jaw_zero_reference && h.jaw_tare {
+            // the jaw's reference renewed close to the grasp (`handling.jaw_tare`)
+            let tare = offset_along(&goal, &Vector3::z(), -2.0 * h.approach_distance);
+            self.queue_move(role, &[tare], self.cfg.speeds.free);
+            self.rig.lanes[role.index()].push(Segment::Tare {
+                angle: mts_hal::gripper::JAW_CLOSED_RAD,
+            });
+        }
         self.queue_jaw(role, mts_hal::gripper::JAW_OPEN_RAD);
         self.queue_move(role, &[pre, goal], self.cfg.speeds.free);
         Ok(())
@@ -131,6 +141,7 @@ where
     /// What `role`'s jaw holds by its measured angle less the jaw's zero reference
     /// ([`Self::jaw_zero`]; none taken: the reading as it is), and the measured angle (rad).
     pub(super) fn jaw_reading(&mut self, role: Role) -> Result<(JawContact, f64), FailureCause> {
+        self.renew_jaw_zero(role);
         let (_, raw) = self.raw_jaw_reading(role)?;
         let zero = self.jaws.offset[role.index()].unwrap_or(0.0);
         let geometry = self.cfg.snap.unwrap_or_default();
@@ -160,6 +171,27 @@ where
         Ok(Some(
             closed && self.jaw_reading(role)?.0 == JawContact::Seated,
         ))
+    }
+
+    /// Takes the reading of `role`'s last tare (`handling.jaw_tare`: the jaw closed on nothing
+    /// on its approach) as its zero reference, unless it lies outside `handling.jaw_zero_limit`.
+    fn renew_jaw_zero(&mut self, role: Role) {
+        let i = role.index();
+        let Some(tare) = self.rig.lanes[i].take_tare() else {
+            return;
+        };
+        let seated = self
+            .grips
+            .snap
+            .contact_angle(self.cfg.needle.wire_diameter, self.cfg.snap.is_some());
+        // the tare pose is twice the approach distance short of the grasp, the needle ahead of
+        // the jaw's tips: what the jaw closed on is nothing. The coupling's error moves an empty
+        // jaw's reading by degrees between poses (up to 8° seen between the hand-offs of one
+        // task on the report profile), so it is not compared with the last reference.
+        let plausible = tare.abs() <= self.cfg.handling.jaw_zero_limit;
+        if plausible {
+            self.jaws.offset[i] = Some(tare);
+        }
     }
 
     /// `role`'s jaw reading as the arm reports it: its effort (N·m) and angle (rad).
