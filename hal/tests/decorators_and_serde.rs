@@ -13,6 +13,17 @@ fn arm(clock: &Arc<ManualClock>) -> IdealArm {
     IdealArm::ready_at("PSM1", clock.clone(), &Isometry3::identity())
 }
 
+/// Joint max velocity 0.2 m/s × ratio 0.5 = 0.1 m/s; tip 0.05 m/s; min period 1 ms.
+fn velocity_guard(clock: &Arc<ManualClock>) -> VelocityLimitGuard<IdealArm, Arc<ManualClock>> {
+    VelocityLimitGuard::new(
+        arm(clock),
+        clock.clone(),
+        0.5,
+        0.05,
+        Duration::from_millis(1),
+    )
+}
+
 #[test]
 fn joint_limit_is_refused_with_the_joint_named_and_nothing_sent() {
     let clock = Arc::new(ManualClock::new());
@@ -54,14 +65,7 @@ fn joint_limit_is_refused_with_the_joint_named_and_nothing_sent() {
 #[test]
 fn velocity_limit_uses_the_clock() {
     let clock = Arc::new(ManualClock::new());
-    // joint max velocity 0.2 m/s × ratio 0.5 = 0.1 m/s; min period 1 ms
-    let mut g = VelocityLimitGuard::new(
-        arm(&clock),
-        clock.clone(),
-        0.5,
-        0.05,
-        Duration::from_millis(1),
-    );
+    let mut g = velocity_guard(&clock);
     clock.advance(Duration::from_millis(10));
     // 0.5 mm in the first 1 ms window... the first command is compared with the set point
     g.servo_jp(&[0.0, 0.0, 5e-5, 0.0, 0.0, 0.0]).unwrap();
@@ -89,13 +93,7 @@ fn velocity_limit_uses_the_clock() {
 #[test]
 fn velocity_limit_restarts_from_the_arm_after_a_state_command_or_hold() {
     let clock = Arc::new(ManualClock::new());
-    let mut g = VelocityLimitGuard::new(
-        arm(&clock),
-        clock.clone(),
-        0.5,
-        0.05,
-        Duration::from_millis(1),
-    );
+    let mut g = velocity_guard(&clock);
     let before = Isometry3::translation(0.0, 0.0, 0.0);
     g.servo_cp(&before).unwrap();
     // the arm moves 100 mm without the guard (unpowered sag, a move by another client) in 1 s
