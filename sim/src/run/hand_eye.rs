@@ -147,17 +147,67 @@ pub fn rigid_fit(a: &[Point3<f64>], b: &[Point3<f64>]) -> Option<(Isometry3<f64>
     Some((iso, (ss / n).sqrt()))
 }
 
-/// [`rigid_fit`] that drops, one at a time while more than `keep` pairs are left, a pair whose
-/// residual is over three times the median and over 0.3 mm (a bead half hidden by the needle or
-/// the other jaw: its centroid is off), as a lab drops a bad pose.
+/// Largest residual of a bead that agrees with a fit, m: the arm's reported-pose error varies
+/// by about a millimetre across the registration box on the report profile, while a bead
+/// taken for another blob of its colour (or a left and right blob that are not the same
+/// bead) lands centimetres off.
+pub const CONSENSUS_TOLERANCE: f64 = 2.5e-3;
+
+/// A robust [`rigid_fit`]: first the largest set of pairs that one rigid transform explains
+/// within [`CONSENSUS_TOLERANCE`] (every three pairs are tried as the seed of a fit, as a lab
+/// drops poses whose bead was mistaken), then, one at a time while more than `keep` pairs are
+/// left, a pair whose residual is over three times the median and over 0.3 mm (a bead half
+/// hidden by the needle or the other jaw: its centroid is off). The pairs kept are left in
+/// `a` and `b`. `None` if fewer than `keep.max(3)` pairs agree, or the fit is degenerate.
 pub fn robust_fit(
     a: &mut Vec<Point3<f64>>,
     b: &mut Vec<Point3<f64>>,
     keep: usize,
 ) -> Option<(Isometry3<f64>, f64)> {
+    let keep = keep.max(3);
+    if a.len() != b.len() || a.len() < keep {
+        return None;
+    }
+    let agree = |fit: &Isometry3<f64>| -> Vec<usize> {
+        (0..a.len())
+            .filter(|&k| (fit * a[k] - b[k]).norm() <= CONSENSUS_TOLERANCE)
+            .collect()
+    };
+    let n = a.len();
+    let mut best: Vec<usize> = Vec::new();
+    for i in 0..n {
+        for j in i + 1..n {
+            for k in j + 1..n {
+                let Some((fit, _)) = rigid_fit(&[a[i], a[j], a[k]], &[b[i], b[j], b[k]]) else {
+                    continue;
+                };
+                let set = agree(&fit);
+                if set.len() > best.len() {
+                    best = set;
+                }
+            }
+        }
+    }
+    // the consensus set refitted until it is stable (a refit may take in or leave out a pair)
+    for _ in 0..3 {
+        let (pa, pb): (Vec<_>, Vec<_>) = best.iter().map(|&k| (a[k], b[k])).unzip();
+        let Some((fit, _)) = rigid_fit(&pa, &pb) else {
+            break;
+        };
+        let set = agree(&fit);
+        if set == best || set.len() < keep {
+            break;
+        }
+        best = set;
+    }
+    if best.len() < keep {
+        return None;
+    }
+    *a = best.iter().map(|&k| a[k]).collect();
+    *b = best.iter().map(|&k| b[k]).collect();
     loop {
         let (fit, rms) = rigid_fit(a, b)?;
-        if a.len() <= keep.max(3) {
+        if a.len() <= keep {
             return Some((fit, rms));
         }
         let res: Vec<f64> = a
@@ -360,8 +410,15 @@ pub fn register<C: StereoCamera>(
                 plan.min_poses
             )));
         }
-        let (base_in_camera, rms) = robust_fit(base, camera, plan.min_poses)
-            .ok_or_else(|| RunError::Registration(format!("arm {i}: degenerate bead positions")))?;
+        let seen = base.len();
+        let (base_in_camera, rms) = robust_fit(base, camera, plan.min_poses).ok_or_else(|| {
+            RunError::Registration(format!(
+                "arm {i}: the bead positions of fewer than {} of the {seen} poses agree within \
+                 {:.1} mm on one rigid transform (beads mistaken, or degenerate poses)",
+                plan.min_poses,
+                CONSENSUS_TOLERANCE * 1e3
+            ))
+        })?;
         out.poses_seen[i] = base.len();
         out.left_camera_in_base[i] = base_in_camera.inverse();
         out.rms[i] = rms;
@@ -401,6 +458,21 @@ mod tests {
         assert!(rms < 1e-9 && fit.rotation.angle_to(&t.rotation) < 1e-9);
         let (mut a3, mut b3) = (a.clone(), b.clone());
         assert!(robust_fit(&mut a3, &mut b3, 5).is_some() && a3.len() == 8);
+        // three beads mistaken for blobs centimetres away (more than the median test can
+        // drop): the consensus of the other five is kept
+        let (mut a4, mut b4) = (a.clone(), b.clone());
+        b4[0].x += 0.03;
+        b4[2].y -= 0.02;
+        b4[5].z += 0.05;
+        let (fit, rms) = robust_fit(&mut a4, &mut b4, 5).expect("five agree");
+        assert_eq!(a4.len(), 5);
+        assert!(rms < 1e-9 && fit.rotation.angle_to(&t.rotation) < 1e-9);
+        // four mistaken: fewer than five agree, refused
+        let (mut a5, mut b5) = (a.clone(), b.clone());
+        for k in [0, 2, 4, 6] {
+            b5[k].x += 0.01 * (k as f64 + 1.0);
+        }
+        assert!(robust_fit(&mut a5, &mut b5, 5).is_none());
     }
 
     #[test]
