@@ -180,10 +180,6 @@ where
         let Some(tare) = self.rig.lanes[i].take_tare() else {
             return;
         };
-        let seated = self
-            .grips
-            .snap
-            .contact_angle(self.cfg.needle.wire_diameter, self.cfg.snap.is_some());
         // the tare pose is twice the approach distance short of the grasp, the needle ahead of
         // the jaw's tips: what the jaw closed on is nothing. The coupling's error moves an empty
         // jaw's reading by degrees between poses (up to 8° seen between the hand-offs of one
