@@ -284,3 +284,89 @@ impl Lane {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mts_hal::mock::{IdealArm, ManualClock};
+    use mts_hal::{Clock, StateCommand};
+    use std::sync::Arc;
+
+    fn params() -> MotionParams {
+        MotionParams {
+            period: 0.01,
+            angular: 1.0,
+            jaw_speed: 2.0,
+            settle_tolerance: 1e-4,
+            settle_timeout: Duration::from_secs(1),
+        }
+    }
+
+    /// Ticks `lane` every period until it is idle (at most `max` ticks); the ticks taken.
+    fn run(lane: &mut Lane, arm: &mut IdealArm, clock: &ManualClock, max: usize) -> usize {
+        for k in 0..max {
+            if lane.is_idle() {
+                return k;
+            }
+            lane.tick(arm, clock.now(), &params()).expect("tick");
+            clock.advance(Duration::from_millis(10));
+        }
+        max
+    }
+
+    #[test]
+    fn a_tare_keeps_the_closed_jaws_reading_once() {
+        let clock = Arc::new(ManualClock::new());
+        let mut arm = IdealArm::ready_at("PSM1", clock.clone(), &Isometry3::identity());
+        let mut lane = Lane::new();
+        lane.push(Segment::Jaw { angle: 0.3 });
+        assert!(run(&mut lane, &mut arm, &clock, 1000) < 1000);
+        assert_eq!(
+            lane.take_tare(),
+            None,
+            "a plain jaw move keeps no reference"
+        );
+        let closed = mts_hal::gripper::JAW_CLOSED_RAD;
+        lane.push(Segment::Tare { angle: closed });
+        lane.push(Segment::Jaw {
+            angle: mts_hal::gripper::JAW_OPEN_RAD,
+        });
+        assert!(run(&mut lane, &mut arm, &clock, 1000) < 1000);
+        // the reading where the jaw stopped closed, not where it went after
+        assert_eq!(lane.take_tare(), Some(closed));
+        assert_eq!(lane.take_tare(), None);
+    }
+
+    #[test]
+    fn ready_waits_for_the_arm_and_times_out_naming_its_state() {
+        let clock = Arc::new(ManualClock::new());
+        let mut arm = IdealArm::ready_at("PSM1", clock.clone(), &Isometry3::identity());
+        arm.trip("board 6 watchdog timeout");
+        let mut lane = Lane::new();
+        lane.push(Segment::Ready {
+            timeout: Duration::from_millis(100),
+        });
+        // FAULT past the timeout: an error that says so
+        let mut err = None;
+        for _ in 0..20 {
+            if let Err(e) = lane.tick(&mut arm, clock.now(), &params()) {
+                err = Some(e);
+                break;
+            }
+            clock.advance(Duration::from_millis(10));
+        }
+        let err = err.expect("a timeout");
+        assert_eq!(err.kind, ErrorKind::Timeout);
+        assert!(err.message.contains("Fault"), "{}", err.message);
+        // enabled again within the timeout: the lane goes on
+        lane.clear();
+        lane.push(Segment::Ready {
+            timeout: Duration::from_millis(100),
+        });
+        lane.tick(&mut arm, clock.now(), &params())
+            .expect("waiting");
+        assert!(!lane.is_idle());
+        arm.state_command(StateCommand::Enable).expect("enable");
+        assert!(run(&mut lane, &mut arm, &clock, 5) < 5);
+    }
+}

@@ -103,6 +103,22 @@ fn failures(report: &RunReport) -> Vec<(FailureMode, FailureCause, bool)> {
         .collect()
 }
 
+/// Runs `h` to success and asserts its one failure was the left jaw's missed grasp (read as
+/// empty); the report for more checks.
+fn run_with_one_left_miss(h: &mut Harness) -> RunReport {
+    let report = h.run_to_success();
+    let f = failures(&report);
+    assert_eq!(f.len(), 1, "{f:#?}");
+    assert!(matches!(
+        f[0].1,
+        FailureCause::JawEmpty {
+            role: Role::Left,
+            ..
+        }
+    ));
+    report
+}
+
 #[test]
 fn four_throws_succeed_with_every_step_logged() {
     let cfg = TaskConfig::default();
@@ -448,16 +464,7 @@ fn jaw_sensor_refuses_a_missed_grasp_before_the_other_arm_lets_go() {
     let cfg = TaskConfig::default();
     let mut h = harness(cfg.clone());
     h.world.borrow_mut().grasp_misses[1] = 1;
-    let report = h.run_to_success();
-    let f = failures(&report);
-    assert_eq!(f.len(), 1, "{f:#?}");
-    assert!(matches!(
-        f[0].1,
-        FailureCause::JawEmpty {
-            role: Role::Left,
-            ..
-        }
-    ));
+    let report = run_with_one_left_miss(&mut h);
     // the right arm never let go: no needle lost, no G.P. recovery
     assert!(!report
         .transitions
@@ -517,16 +524,7 @@ fn jaws_are_read_against_their_zero_reference() {
     let mut h = harness(cfg.clone());
     h.world.borrow_mut().jaw_zero_offset = offsets;
     h.world.borrow_mut().grasp_misses[1] = 1;
-    let report = h.run_to_success();
-    let f = failures(&report);
-    assert_eq!(f.len(), 1, "{f:#?}");
-    assert!(matches!(
-        f[0].1,
-        FailureCause::JawEmpty {
-            role: Role::Left,
-            ..
-        }
-    ));
+    run_with_one_left_miss(&mut h);
 
     // unreferenced, the same tools misread: the left's seated grasps look pinched
     let mut raw = cfg.clone();

@@ -127,6 +127,21 @@ fn four_throws_through_the_driver_with_one_percent_loss_and_2ms_delays() {
     assert!(io.arms.iter().all(|a| a.faults == 0), "{:?}", io.arms);
 }
 
+/// After a lab event the task either recovered and finished (then the world must agree every
+/// throw is good) or stopped on a failure; it never claims success the world does not see.
+fn assert_finished_or_stopped(t: &TrialResult) {
+    let outcome = format!("{:?}", t.task.outcome);
+    if outcome.starts_with("Success") {
+        assert!(t.success, "{}", summary(t));
+    } else {
+        assert!(
+            outcome.starts_with("Failed"),
+            "task neither finished nor stopped: {outcome}"
+        );
+        println!("stopped: {outcome}");
+    }
+}
+
 /// Task time of the events: inside the first throw, after the set-up and the calibration
 /// round (the needle is in a jaw).
 const EVENT_AT: f64 = 12.0;
@@ -176,16 +191,7 @@ fn a_200ms_host_stall_trips_the_watchdog_and_the_task_says_so() {
     // homing only)
     assert!(io.arms.iter().all(|a| a.homings == 1), "{:?}", io.arms);
     assert_needle_kept(&t);
-    // the task either recovered and completed the throw or stopped on that failure
-    let outcome = format!("{:?}", t.task.outcome);
-    if outcome.starts_with("Success") {
-        assert!(t.success, "{}", summary(&t));
-    } else {
-        assert!(
-            outcome.starts_with("Failed"),
-            "task neither finished nor stopped: {outcome}"
-        );
-    }
+    assert_finished_or_stopped(&t);
 }
 
 #[test]
@@ -211,14 +217,5 @@ fn a_board_that_reboots_mid_task_is_detected_and_the_arm_homed_again() {
     assert_eq!(psm1.homings, 2, "{psm1:?}");
     assert_eq!(psm2.homings, 1, "{psm2:?}");
     assert_needle_kept(&t);
-    let outcome = format!("{:?}", t.task.outcome);
-    if outcome.starts_with("Success") {
-        assert!(t.success, "{}", summary(&t));
-    } else {
-        assert!(
-            outcome.starts_with("Failed"),
-            "task neither finished nor stopped: {outcome}"
-        );
-        println!("stopped: {outcome}");
-    }
+    assert_finished_or_stopped(&t);
 }

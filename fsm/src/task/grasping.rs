@@ -13,6 +13,12 @@ use crate::report::{FailureCause, Role};
 use mts_hal::{Arm, Gripper, HalError, JawContact, NeedleFace, StereoCamera};
 use nalgebra::{Isometry3, Vector3};
 
+/// Whether a jaw angle (rad, commanded or measured) is on the closed side of the mid-way
+/// between the open and the closed command.
+pub(super) fn is_closed(angle: f64) -> bool {
+    angle < 0.5 * (mts_hal::gripper::JAW_OPEN_RAD + mts_hal::gripper::JAW_CLOSED_RAD)
+}
+
 impl<A, S, P, N> SutureTask<A, S, P, N>
 where
     A: Arm + Gripper,
@@ -166,8 +172,7 @@ where
             .first()
             .copied()
             .unwrap_or(f64::NAN);
-        let closed =
-            commanded < 0.5 * (mts_hal::gripper::JAW_OPEN_RAD + mts_hal::gripper::JAW_CLOSED_RAD);
+        let closed = is_closed(commanded);
         Ok(Some(
             closed && self.jaw_reading(role)?.0 == JawContact::Seated,
         ))
@@ -184,8 +189,7 @@ where
         // the jaw's tips: what the jaw closed on is nothing. The coupling's error moves an empty
         // jaw's reading by degrees between poses (up to 8° seen between the hand-offs of one
         // task on the report profile), so it is not compared with the last reference.
-        let plausible = tare.abs() <= self.cfg.handling.jaw_zero_limit;
-        if plausible {
+        if tare.abs() <= self.cfg.handling.jaw_zero_limit {
             self.jaws.offset[i] = Some(tare);
         }
     }

@@ -1,6 +1,7 @@
 //! Failures and recovery: log a failure, count it against its class's limit, and retract or
 //! release and resume (or fail the task).
 
+use super::grasping::is_closed;
 use super::phase::{AfterGrasp, GraspStage, HandOffStage, OrientStage, Phase, RecoverStage};
 use super::{secs, SutureTask};
 use crate::motion::Segment;
@@ -171,10 +172,7 @@ where
                     let mut closed = [false; 2];
                     for role in [Role::Right, Role::Left] {
                         let (_, angle) = self.raw_jaw_reading(role)?;
-                        closed[role.index()] = angle
-                            < 0.5
-                                * (mts_hal::gripper::JAW_OPEN_RAD
-                                    + mts_hal::gripper::JAW_CLOSED_RAD);
+                        closed[role.index()] = is_closed(angle);
                     }
                     self.reset_arms()?;
                     let timeout = Duration::from_secs_f64(self.cfg.recovery.ready_timeout);
