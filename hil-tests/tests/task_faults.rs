@@ -54,9 +54,10 @@ fn exact(throws: usize) -> RunOptions {
 
 fn summary(t: &TrialResult) -> String {
     format!(
-        "{}/{} throws, {:.1} s simulated, {:.1} s wall, outcome {:?}, failures {:?}, io {:?}",
+        "{}/{} throws (world: {:?}), {:.1} s simulated, {:.1} s wall, outcome {:?}, failures {:?}, io {:?}",
         t.throws_completed,
         t.throws_attempted,
+        t.world_outcomes,
         t.sim_time,
         t.wall_time,
         t.task.outcome,
@@ -160,7 +161,7 @@ fn four_throws_with_event(kind: LabEventKind) -> TrialResult {
 }
 
 #[test]
-#[ignore = "open (issue 15): since the jaw tare (7a3969c) the task recovers from the stall and reports Success while the world judges 0 of 4 throws good (ideal camera, no error): the FSM does not re-estimate the needle after the grips were disturbed. Passed at b48a4ec, where the retry stopped on an IK refusal"]
+#[ignore = "open (issue 15): the task recovers from the stall and reports Success while the world judges 0 of 4 throws good (ideal camera, no error). World events: 260 ms after the stall (the arms sagging unpowered, 57 mm between the jaws) the held needle is carried into the phantom from the side (TissueEntered, PhantomExited 10 ms later) and stays engaged there until 31 s (then a thread tension of 3e6 N); the state machine never sees it, and the world's first throw record is that one, so every later bite is judged against the next intended bite (3 mm, one pitch, off). Needs: the world to stop a needle driven into tissue faster than it can cut, and the task to re-perceive after a fault"]
 fn a_200ms_host_stall_trips_the_watchdog_and_the_task_says_so() {
     let t = four_throws_with_event(LabEventKind::HostStall { seconds: 0.2 });
     let io = t.io.as_ref().expect("driver arms report their IO");

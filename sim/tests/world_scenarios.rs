@@ -212,6 +212,46 @@ fn tangent_insertion_succeeds_and_records_the_throw() {
     assert!(line.len() > 10);
 }
 
+/// A needle pushed in a little and drawn back out along its channel (as the state machine's
+/// insertion recovery retracts it) is not a bite: the next insertion is the same throw, judged
+/// against the same intended bite, not the next.
+#[test]
+fn a_withdrawn_insertion_is_the_same_throw_tried_again() {
+    let mut rig = Rig::new(WorldConfig::default());
+    let r = SutureNeedle::default().radius;
+    let zc = 0.0125;
+    let alpha = (zc / r).acos();
+    let (outside, inside) = (theta_for_tip(-alpha - 0.1), theta_for_tip(-alpha + 0.3));
+    let mut ev = rig.drive(0, 0.0, zc, outside, inside, 0.0);
+    ev.extend(rig.drive(0, 0.0, zc, inside, outside, 0.0));
+    assert!(
+        ev.iter()
+            .any(|e| matches!(e, EventKind::NeedleWithdrawn { throw: 0 })),
+        "{ev:?}"
+    );
+    assert!(!ev
+        .iter()
+        .any(|e| matches!(e, EventKind::NeedleThrough { .. })));
+    assert_eq!(rig.world.throws().len(), 1);
+    assert!(rig.world.throws()[0].entry.is_none());
+    // the insertion again, all the way: still throw 0, entered and exited as a bite
+    let ev = rig.drive(0, 0.0, zc, outside, theta_for_tip(alpha + 0.5), 0.0);
+    assert!(ev.iter().any(|e| matches!(
+        e,
+        EventKind::TissueEntered {
+            throw: 0,
+            side: Side::Left
+        }
+    )));
+    assert!(ev
+        .iter()
+        .any(|e| matches!(e, EventKind::WoundCrossed { throw: 0 })));
+    assert_eq!(rig.world.throws().len(), 1);
+    let rec = &rig.world.throws()[0];
+    assert_eq!(rec.withdrawals, 1);
+    assert!(rec.crossed_wound && rec.exit_side == Some(Side::Right));
+}
+
 #[test]
 fn entry_orientation_error_is_magnified_at_the_exit() {
     let r = SutureNeedle::default().radius;

@@ -213,6 +213,12 @@ pub enum ThrowOutcome {
     Failed(ThrowFailure),
 }
 
+/// Largest distance between a throw's entry and exit points that counts as the tip leaving
+/// through its own entry hole, m: a needle withdrawn along its channel comes out where it went
+/// in (the skin's deflection moves the hole by tenths of a millimetre), while a bite that
+/// surfaces on the side it entered (case 1 of the report) comes out millimetres away.
+pub const WITHDRAWN_DISTANCE: f64 = 1.5e-3;
+
 /// Everything recorded about one throw.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ThrowRecord {
@@ -237,6 +243,10 @@ pub struct ThrowRecord {
     pub exited_phantom: bool,
     /// Times the tip re-entered the skin after exiting within this throw.
     pub reentries: u32,
+    /// Times the insertion was withdrawn (the tip back out of its entry hole, the needle out of
+    /// the tissue, the wound not crossed) before the entry this record judges.
+    #[serde(default)]
+    pub withdrawals: u32,
     /// Deepest point of the channel below the skin surface, m.
     pub max_depth: f64,
     /// Lateral distance between entry and exit across the wound, m.
@@ -266,6 +276,32 @@ pub struct ThrowRecord {
 }
 
 impl ThrowRecord {
+    /// Whether the tip left the tissue through its own entry hole (within
+    /// [`WITHDRAWN_DISTANCE`]) on the side it entered, the wound not crossed.
+    pub(crate) fn is_withdrawal(&self) -> bool {
+        let (Some(entry), Some(exit)) = (self.entry, self.exit) else {
+            return false;
+        };
+        self.entry_side == self.exit_side
+            && !self.crossed_wound
+            && (exit.point - entry.point).norm() < WITHDRAWN_DISTANCE
+    }
+
+    /// Forgets the withdrawn insertion's bite (entry, exit, channel, depth, protrusion) and
+    /// keeps its damage (tear, cut area, largest force and deflection) for the next entry.
+    pub(crate) fn withdraw(&mut self) {
+        let fresh = Self::new(self.index, self.started_at, self.target);
+        *self = Self {
+            withdrawals: self.withdrawals + 1,
+            torn: self.torn,
+            lateral_cut_area: self.lateral_cut_area,
+            max_tissue_force: self.max_tissue_force,
+            max_deflection: self.max_deflection,
+            exited_phantom: self.exited_phantom,
+            ..fresh
+        };
+    }
+
     pub(crate) fn new(index: usize, t: f64, target: Option<ThrowTarget>) -> Self {
         Self {
             index,
@@ -278,6 +314,7 @@ impl ThrowRecord {
             crossed_wound: false,
             exited_phantom: false,
             reentries: 0,
+            withdrawals: 0,
             max_depth: 0.0,
             bite_width: None,
             max_protrusion: 0.0,

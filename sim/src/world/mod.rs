@@ -359,6 +359,12 @@ pub enum EventKind {
         /// Throw index.
         throw: usize,
     },
+    /// The needle left the tissue back out of its entry hole without crossing the wound (a
+    /// withdrawn insertion): the throw starts again at the next entry.
+    NeedleWithdrawn {
+        /// Throw index.
+        throw: usize,
+    },
     /// The needle has been pulled completely through.
     NeedleThrough {
         /// Throw index.
@@ -796,6 +802,13 @@ impl World {
             if !held {
                 pose = lay_flat(&pose, self.cfg.table_z, self.cfg.needle.wire_diameter);
             }
+            if self.tip_region.is_tissue() {
+                // the tip left the tissue with nothing of the needle left in it: drawn back
+                // out of its entry hole, or out of a channel the body no longer occupies
+                let tip = pose * self.cfg.needle.point_at(self.cfg.needle.arc_angle);
+                let (m, _) = self.material_tip(&tip);
+                self.record_tip_exit(t, &m, self.tip_region);
+            }
             self.tip_region = Region::Outside;
         }
         self.needle_in_world = pose;
@@ -1119,28 +1132,8 @@ impl World {
                     rec.max_depth = rec.max_depth.max(self.tissue.depth(&m));
                 }
             }
-        } else if prev_region.is_tissue() {
-            if let Some(k) = self.active {
-                if region == Region::Outside {
-                    if self.tissue.depth(&m) < 0.0 {
-                        let side = prev_region.side().unwrap_or(Side::Right);
-                        let surf = self.tissue.surface_point(&m);
-                        let wc = self.tissue.wound_coords(&surf);
-                        let rec = &mut self.throws[k];
-                        rec.exit = Some(SurfacePoint {
-                            point: surf,
-                            wound: wc,
-                            time: t,
-                        });
-                        rec.exit_side = Some(side);
-                        rec.bite_width = rec.entry.map(|e| (e.wound.lateral - wc.lateral).abs());
-                        self.push(EventKind::TissueExited { throw: k, side });
-                    } else {
-                        self.throws[k].exited_phantom = true;
-                        self.push(EventKind::PhantomExited { throw: k });
-                    }
-                }
-            }
+        } else if prev_region.is_tissue() && region == Region::Outside {
+            self.record_tip_exit(t, &m, prev_region);
         }
         self.tip_region = region;
         // 4. protrusion beyond the exit
@@ -1276,6 +1269,29 @@ impl World {
         }
     }
 
+    /// The active throw's tip left the tissue (from `prev_region`) at material point `m`:
+    /// through the skin (an exit) or through the phantom's bottom or sides.
+    fn record_tip_exit(&mut self, t: f64, m: &Point3<f64>, prev_region: Region) {
+        let Some(k) = self.active else { return };
+        if self.tissue.depth(m) < 0.0 {
+            let side = prev_region.side().unwrap_or(Side::Right);
+            let surf = self.tissue.surface_point(m);
+            let wc = self.tissue.wound_coords(&surf);
+            let rec = &mut self.throws[k];
+            rec.exit = Some(SurfacePoint {
+                point: surf,
+                wound: wc,
+                time: t,
+            });
+            rec.exit_side = Some(side);
+            rec.bite_width = rec.entry.map(|e| (e.wound.lateral - wc.lateral).abs());
+            self.push(EventKind::TissueExited { throw: k, side });
+        } else {
+            self.throws[k].exited_phantom = true;
+            self.push(EventKind::PhantomExited { throw: k });
+        }
+    }
+
     /// Marks the active throw through once the needle has exited and left the tissue.
     fn check_through(&mut self, t: f64) {
         let Some(k) = self.active else { return };
@@ -1284,6 +1300,17 @@ impl World {
             return;
         }
         if self.needle_engaged(&self.needle_in_world) {
+            return;
+        }
+        if rec.is_withdrawal() {
+            // the tip came back out of its own entry hole and the needle left the tissue: the
+            // insertion was withdrawn (a retraction to try again, or a touch), not a bite. The
+            // throw starts again at the next entry, judged against the same intended bite; the
+            // damage done stays with it.
+            let rec = &mut self.throws[k];
+            rec.withdraw();
+            self.states[k] = ThrowState::default();
+            self.push(EventKind::NeedleWithdrawn { throw: k });
             return;
         }
         let rec = &mut self.throws[k];
