@@ -1,6 +1,7 @@
 //! The lab's set-up over seeds, against the world's truth: the stereo calibration's residuals,
 //! the camera-to-robot registration's true error at the workspace centre, the clicked wound's
-//! error. `cargo run --release -p mts-sim --example lab_setup -- [FIRST_SEED] [COUNT]`.
+//! error, and how far the estimated calibration bends the workspace beyond a rigid transform.
+//! `cargo run --release -p mts-sim --example lab_setup -- [FIRST_SEED] [COUNT]`.
 
 use mts_sim::run::{audit_trial, ArmBackend, RunOptions};
 
@@ -8,7 +9,7 @@ fn main() {
     let mut args = std::env::args().skip(1);
     let first: u64 = args.next().and_then(|s| s.parse().ok()).unwrap_or(1);
     let count: usize = args.next().and_then(|s| s.parse().ok()).unwrap_or(5);
-    println!("seed  calib rms L/R/stereo px  reg rms R/L mm  reg error R/L mm, deg  wound mm  normal deg");
+    println!("seed  calib rms L/R/stereo px  reg rms R/L mm  reg error R/L mm, deg  wound mm  normal deg  calib residual rms/max mm");
     for k in 0..count {
         let opts = RunOptions {
             arms: ArmBackend::Kinematic,
@@ -17,7 +18,7 @@ fn main() {
         };
         match audit_trial(&opts, 0) {
             Ok((_, r)) => println!(
-                "{:4}  {:.3}/{:.3}/{:.3}  {:.3}/{:.3}  {:.2}, {:.2} / {:.2}, {:.2}  {:.2}  {:.2}",
+                "{:4}  {:.3}/{:.3}/{:.3}  {:.3}/{:.3}  {:.2}, {:.2} / {:.2}, {:.2}  {:.2}  {:.2}  {:.3}/{:.3}",
                 opts.seed,
                 r.calibration_rms_px[0],
                 r.calibration_rms_px[1],
@@ -29,7 +30,9 @@ fn main() {
                 r.registration_error_mm_deg[1][0],
                 r.registration_error_mm_deg[1][1],
                 r.wound_error_mm,
-                r.surface_normal_error_deg
+                r.surface_normal_error_deg,
+                r.calibration_residual_mm[0],
+                r.calibration_residual_mm[1]
             ),
             Err(e) => println!("{:4}  set-up failed: {e}", opts.seed),
         }

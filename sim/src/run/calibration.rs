@@ -496,6 +496,57 @@ pub fn calibrate_cached(
     Ok(estimate)
 }
 
+/// How far an estimated calibration bends space where the task works: a grid of 5 × 5 × 3
+/// points in a box of `half` (m) around `centre` (both in the rig's world frame) is projected
+/// by the rig's own cameras, triangulated with `calibration`, and fitted to the true points
+/// (in the left camera's frame) by a rigid transform; returns the fit's RMS and largest
+/// residual, m. The rigid part is what the camera-to-robot registration absorbs; the residual
+/// is what every estimate of the tracker carries on top of its own error.
+///
+/// # Errors
+/// [`CalibrationError::Input`] if a grid point does not project into both images (a box
+/// outside the view), or triangulation fails.
+pub fn workspace_residual(
+    rig: &StereoRig,
+    calibration: &StereoCalibration,
+    centre: &Point3<f64>,
+    half: f64,
+) -> Result<(f64, f64), CalibrationError> {
+    let mut truth = Vec::new();
+    let (mut left, mut right) = (Vec::new(), Vec::new());
+    let steps = [-1.0, -0.5, 0.0, 0.5, 1.0];
+    for x in steps {
+        for y in steps {
+            for z in [-0.5, 0.0, 0.5] {
+                let p = centre + Vector3::new(x, y, z) * half;
+                let (Some(l), Some(r)) =
+                    (rig.project(Side::Left, &p), rig.project(Side::Right, &p))
+                else {
+                    return Err(CalibrationError::Input {
+                        what: "workspace_residual",
+                        reason: format!("grid point {p} is behind a camera"),
+                    });
+                };
+                truth.push(rig.camera_in_world(Side::Left).inverse_transform_point(&p));
+                left.push(l);
+                right.push(r);
+            }
+        }
+    }
+    let seen = triangulate(calibration, &left, &right)?;
+    let (fit, rms) =
+        super::hand_eye::rigid_fit(&seen, &truth).ok_or_else(|| CalibrationError::Input {
+            what: "workspace_residual",
+            reason: "degenerate grid".into(),
+        })?;
+    let worst = seen
+        .iter()
+        .zip(&truth)
+        .map(|(a, b)| (fit * a - b).norm())
+        .fold(0.0, f64::max);
+    Ok((rms, worst))
+}
+
 /// Triangulates matching pixels of the left and right images with `calibration` (OpenCV
 /// `undistortPoints` then `triangulatePoints`): points in the left camera frame, m.
 ///
@@ -619,5 +670,23 @@ mod tests {
             triangulate(cal, &proj(Side::Left), &[]),
             Err(CalibrationError::Input { .. })
         ));
+    }
+
+    #[test]
+    fn the_workspace_residual_sees_a_bent_calibration_and_not_an_exact_one() {
+        let rig = StereoRig::report_default();
+        // a point 0.3 m in front of the left camera, in the rig's world
+        let centre = rig.left_camera_in_world * Point3::new(0.0, 0.0, 0.3);
+        let (rms, worst) =
+            workspace_residual(&rig, &rig.calibration, &centre, 0.02).expect("in view");
+        assert!(rms < 2e-5 && worst < 5e-5, "{rms} {worst}");
+        // a baseline 2 % long scales depth, which no rigid transform undoes
+        let mut bent = rig.calibration.clone();
+        bent.left_in_right.translation.vector *= 1.02;
+        let (rms, worst) = workspace_residual(&rig, &bent, &centre, 0.02).expect("in view");
+        assert!(rms > 1e-4 && worst >= rms, "{rms} {worst}");
+        // a box behind the camera is refused
+        let behind = rig.left_camera_in_world * Point3::new(0.0, 0.0, -0.3);
+        assert!(workspace_residual(&rig, &rig.calibration, &behind, 0.02).is_err());
     }
 }

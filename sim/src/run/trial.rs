@@ -1,7 +1,9 @@
 //! One trial of the four-throw task, and many of them.
 
 use super::bridge::SceneBridge;
-use super::calibration::{calibrate_cached, CalibrationError, CalibrationSession};
+use super::calibration::{
+    calibrate_cached, workspace_residual, CalibrationError, CalibrationSession,
+};
 use super::driver::{DriverLab, DriverLabError, IoReport, LabEvent, LabPort, LabSpec};
 use super::hand_eye::{self, RegistrationPlan};
 use super::lab::{LabAudit, LabInputs, Truth};
@@ -440,6 +442,11 @@ pub struct LabRecord {
     pub wound_error_mm: f64,
     /// Angle between the clicked surface normal and the true one, degrees.
     pub surface_normal_error_deg: f64,
+    /// How far the estimated stereo calibration bends space in a 40 mm box around the
+    /// workspace centre, beyond a rigid transform: RMS and largest residual, mm
+    /// ([`super::calibration::workspace_residual`]).
+    #[serde(default)]
+    pub calibration_residual_mm: [f64; 2],
 }
 
 /// Distance from `p` to the segment `a`–`b`, m.
@@ -844,6 +851,9 @@ fn trial_inner(
         let estimate = calibrate_cached(&rig_render, &CalibrationSession::lab_default(seed))?;
         lab_record.calibration_rms_px =
             [estimate.rms_left, estimate.rms_right, estimate.rms_stereo];
+        let centre = bridge.world_in_render * Point3::origin();
+        let (rms, worst) = workspace_residual(&rig_render, &estimate.calibration, &centre, 0.02)?;
+        lab_record.calibration_residual_mm = [rms * 1e3, worst * 1e3];
         let mut camera = SimStereoCamera::delayed(
             rig_render.clone(),
             feed.clone(),
