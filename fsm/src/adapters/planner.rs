@@ -42,7 +42,13 @@ pub struct ScpPlanner {
     pub previous_throw_obstacle: bool,
     /// `γ_0` of the linear curvature-deviation schedule, 1/m (`None`: 4 / bite).
     pub gamma0: Option<f64>,
+    /// When no plan keeps the whole `safety_margin` (a clicked wound line that bends, throws
+    /// crowding each other on its inside), the wound is planned again with this fraction of it
+    /// before the task gives up (`None`: it gives up). On fresh seeds 9201–9220 the refusals
+    /// were all keep-out violations of 0.03–0.13 mm into the 0.5 mm margin.
+    pub reduced_margin: Option<f64>,
     originals: Vec<np::ThrowPlan>,
+    margin_used: f64,
     current: Option<(usize, np::ThrowPlan, usize)>,
 }
 
@@ -59,7 +65,9 @@ impl Default for ScpPlanner {
             natural_arc_first: true,
             previous_throw_obstacle: true,
             gamma0: None,
+            reduced_margin: Some(0.5),
             originals: Vec::new(),
+            margin_used: 0.0,
             current: None,
         }
     }
@@ -77,6 +85,26 @@ fn convert(e: np::PlanError) -> PlanError {
 }
 
 impl ScpPlanner {
+    /// The margin to the wound volume and the earlier throws the last `plan_throws` kept, m:
+    /// `safety_margin`, or its `reduced_margin` fraction.
+    pub fn margin_used(&self) -> f64 {
+        self.margin_used
+    }
+
+    /// Plans `wound`: its natural arcs first (`natural_arc_first`), else steered.
+    fn plan_wound(&self, wound: &np::WoundSpec) -> Result<np::MultiThrowPlan, np::PlanError> {
+        let natural = self.natural_arc_first.then(|| np::WoundSpec {
+            gamma0: Some(0.0),
+            free_entry_angle: true,
+            ..wound.clone()
+        });
+        match natural.map(|w| np::plan_wound(&w, &self.settings)) {
+            Some(Ok(m)) => Ok(m),
+            // no natural arc fits: the steered plan (or its refusal) is the answer
+            _ => np::plan_wound(wound, &self.settings),
+        }
+    }
+
     /// The planner's own plans of the last `plan_throws` (statistics, needle choice).
     pub fn scp_plans(&self) -> &[np::ThrowPlan] {
         &self.originals
@@ -136,16 +164,22 @@ impl ThrowPlanner for ScpPlanner {
         needle: &SutureNeedle,
     ) -> Result<Vec<ThrowPlan>, PlanError> {
         let wound = self.wound_spec(input, needle)?;
-        let natural = self.natural_arc_first.then(|| np::WoundSpec {
-            gamma0: Some(0.0),
-            free_entry_angle: true,
-            ..wound.clone()
-        });
-        let multi = match natural.map(|w| np::plan_wound(&w, &self.settings)) {
-            Some(Ok(m)) => m,
-            // no natural arc fits: the steered plan (or its refusal) is the answer
-            _ => np::plan_wound(&wound, &self.settings).map_err(convert)?,
+        let (multi, margin) = match self.plan_wound(&wound) {
+            Ok(m) => (m, wound.safety_margin),
+            Err(full) => {
+                let Some(f) = self.reduced_margin.filter(|f| *f > 0.0 && *f < 1.0) else {
+                    return Err(convert(full));
+                };
+                let reduced = np::WoundSpec {
+                    safety_margin: wound.safety_margin * f,
+                    ..wound.clone()
+                };
+                // the refusal with the whole margin is the one reported if this fails too
+                let m = self.plan_wound(&reduced).map_err(|_| convert(full))?;
+                (m, reduced.safety_margin)
+            }
         };
+        self.margin_used = margin;
         if (multi.needle.radius - needle.radius).abs() > 1e-6 * needle.radius {
             return Err(PlanError::Other(format!(
                 "the planner chose a {:.1} mm needle, the arms hold a {:.1} mm one",
@@ -259,6 +293,46 @@ mod tests {
             off > 1e-4,
             "the steered plan follows the natural arc ({off} m)"
         );
+    }
+
+    /// A wound line bent on an 8 mm radius: four throws 3 mm apart crowd each other on its
+    /// inside, and no plan keeps the 0.5 mm margin; with half of it they fit.
+    #[test]
+    fn a_margin_no_plan_keeps_is_reduced_before_the_task_gives_up() {
+        let needle = SutureNeedle::default();
+        let radius = 0.008;
+        let input = SurgeonInput {
+            wound_path: (0..=8)
+                .map(|k| {
+                    let a = k as f64 / 8.0 * 1.2;
+                    Point3::new(radius * a.sin(), radius * (1.0 - a.cos()), 0.2)
+                })
+                .collect(),
+            width: 0.02,
+            depth: 0.003,
+            pitch: 0.003,
+            surface_normal: Vector3::new(0.0, 0.0, -1.0),
+            throws: Some(4),
+        };
+        let mut strict = ScpPlanner {
+            reduced_margin: None,
+            ..ScpPlanner::default()
+        };
+        let r = strict.plan_throws(&input, &needle);
+        assert!(matches!(r, Err(PlanError::Infeasible { .. })), "{r:?}");
+        let mut planner = ScpPlanner::default();
+        let plans = planner
+            .plan_throws(&input, &needle)
+            .expect("planned with half the margin");
+        assert_eq!(plans.len(), 4);
+        assert_eq!(planner.margin_used(), 0.5 * planner.safety_margin);
+        // a straight wound keeps the whole margin
+        let straight = SurgeonInput {
+            wound_path: vec![Point3::new(-0.006, 0.0, 0.2), Point3::new(0.006, 0.0, 0.2)],
+            ..input
+        };
+        planner.plan_throws(&straight, &needle).expect("plans");
+        assert_eq!(planner.margin_used(), planner.safety_margin);
     }
 
     #[test]
