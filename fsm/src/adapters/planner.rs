@@ -38,6 +38,13 @@ pub struct ScpPlanner {
     /// for the bite and needle) is the plan made with the settings above (steered: the
     /// curvature may deviate by `gamma0`).
     pub natural_arc_first: bool,
+    /// When no natural arc meets the bite points within the planner's default 0.1 mm, natural
+    /// arcs are tried again with the entry and exit free by this much per axis, m, before a
+    /// steered plan (`None`: straight to the steered plan). A natural arc whose bite is half a
+    /// millimetre wider or deeper does not cut the tissue; a steered path does (1.5 mm off the
+    /// needle's circle on seeds 9301 and 9304, where a clicked wound's 3 mm bite needed the
+    /// needle 0.6 mm past its reach: every throw tore the skin).
+    pub natural_arc_tolerance: Option<f64>,
     /// Treat each planned throw as an obstacle for the next.
     pub previous_throw_obstacle: bool,
     /// `γ_0` of the linear curvature-deviation schedule, 1/m (`None`: 4 / bite).
@@ -63,6 +70,7 @@ impl Default for ScpPlanner {
             orthogonal_exit: false,
             free_entry_angle: false,
             natural_arc_first: true,
+            natural_arc_tolerance: Some(0.0005),
             previous_throw_obstacle: true,
             gamma0: None,
             reduced_margin: Some(0.5),
@@ -91,18 +99,35 @@ impl ScpPlanner {
         self.margin_used
     }
 
-    /// Plans `wound`: its natural arcs first (`natural_arc_first`), else steered.
+    /// Plans `wound`: its natural arcs first (`natural_arc_first`), then natural arcs with the
+    /// bite points `natural_arc_tolerance` free, else steered.
     fn plan_wound(&self, wound: &np::WoundSpec) -> Result<np::MultiThrowPlan, np::PlanError> {
-        let natural = self.natural_arc_first.then(|| np::WoundSpec {
-            gamma0: Some(0.0),
-            free_entry_angle: true,
-            ..wound.clone()
-        });
-        match natural.map(|w| np::plan_wound(&w, &self.settings)) {
-            Some(Ok(m)) => Ok(m),
-            // no natural arc fits: the steered plan (or its refusal) is the answer
-            _ => np::plan_wound(wound, &self.settings),
+        if self.natural_arc_first {
+            let natural = np::WoundSpec {
+                gamma0: Some(0.0),
+                free_entry_angle: true,
+                ..wound.clone()
+            };
+            if let Ok(m) = np::plan_wound(&natural, &self.settings) {
+                return Ok(m);
+            }
+            if let Some(tol) = self.natural_arc_tolerance {
+                let free = Some(np::ToleranceSpec {
+                    position: tol,
+                    orientation: None,
+                });
+                let loose = np::WoundSpec {
+                    entry_tolerance: free,
+                    exit_tolerance: free,
+                    ..natural
+                };
+                if let Ok(m) = np::plan_wound(&loose, &self.settings) {
+                    return Ok(m);
+                }
+            }
         }
+        // no natural arc fits: the steered plan (or its refusal) is the answer
+        np::plan_wound(wound, &self.settings)
     }
 
     /// The planner's own plans of the last `plan_throws` (statistics, needle choice).
@@ -293,6 +318,51 @@ mod tests {
             off > 1e-4,
             "the steered plan follows the natural arc ({off} m)"
         );
+    }
+
+    /// A bite a little deeper than the needle's natural arc reaches between the two bite points
+    /// (the 20 mm chord of the 39 mm needle sags 3.36 mm; 3.1 mm plus the 0.5 mm margin is
+    /// asked): with the bite points free by half a millimetre the plan is still the natural arc,
+    /// without that slack it is steered (which cuts the tissue sideways).
+    #[test]
+    fn a_bite_just_past_the_natural_arc_is_reached_by_widening_it_not_by_steering() {
+        let needle = SutureNeedle::default();
+        let input = SurgeonInput {
+            wound_path: vec![Point3::new(-0.004, 0.0, 0.2), Point3::new(0.004, 0.0, 0.2)],
+            width: 0.02,
+            depth: 0.0031,
+            pitch: 0.003,
+            surface_normal: Vector3::new(0.0, 0.0, -1.0),
+            throws: Some(2),
+        };
+        let tip_in_needle_inv = needle.tip_in_needle().inverse();
+        let centre_travel = |p: &ThrowPlan| {
+            let centre = |x: &Isometry3<f64>| (x * tip_in_needle_inv).translation.vector;
+            let c0 = centre(&p.tip_path[0]);
+            p.tip_path
+                .iter()
+                .map(|x| (centre(x) - c0).norm())
+                .fold(0.0, f64::max)
+        };
+        let mut planner = ScpPlanner::default();
+        let plans = planner.plan_throws(&input, &needle).expect("planned");
+        for p in &plans {
+            let off = centre_travel(p);
+            assert!(off < 1e-4, "the needle centre moved {off} m: steered");
+            // the bite points moved by at most the slack (0.5 mm per axis)
+            let bite = (p.exit.translation.vector - p.entry.translation.vector).norm();
+            assert!(
+                (bite - 0.02).abs() < 2.0 * 0.0005 * 3f64.sqrt(),
+                "bite {bite} m"
+            );
+        }
+        let mut strict = ScpPlanner {
+            natural_arc_tolerance: None,
+            ..ScpPlanner::default()
+        };
+        let plans = strict.plan_throws(&input, &needle).expect("steered plan");
+        let off = centre_travel(&plans[0]);
+        assert!(off > 1e-4, "no slack, yet a natural arc ({off} m)");
     }
 
     /// A wound line bent on an 8 mm radius: four throws 3 mm apart crowd each other on its

@@ -8,12 +8,20 @@
 //! tissue either side of the wound (at its ends and middle) fix the surface's plane; the wound
 //! points are put on that plane (a click's depth error from the 0.2 m baseline is about twice its
 //! lateral one) and the plane's normal is the surface normal the planner is told.
+//!
+//! The clicked points scatter by about half a millimetre each, and a line drawn through them
+//! wobbles: 5 mm apart, its direction is off by up to 10–15° from one click to the next, and
+//! every bite is laid across that direction (on seeds 9301–9306 the entries and exits were 2–3 mm
+//! off along the wound, in opposite senses). So the lab smooths the clicks as one would a
+//! digitised curve ([`smooth_polyline`]): a least-squares polynomial in arc length whose degree
+//! (1 to 5) is chosen by the corrected Akaike criterion: a straight cut gets a line, a curved
+//! one a curve.
 
 use super::calibration::{triangulate, CalibrationError};
 use crate::render::{Side, StereoRig};
 use crate::world::SeededNoise;
 use mts_hal::StereoCalibration;
-use nalgebra::{Isometry3, Matrix3, Point2, Point3, Vector3};
+use nalgebra::{DMatrix, Isometry3, Matrix3, Point2, Point3, Vector3};
 
 /// How the surgeon clicks.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -158,14 +166,69 @@ pub fn clicked_wound(
     if n.dot(&(-centroid)) < 0.0 {
         n = -n;
     }
-    let path = path
+    let on_plane: Vec<Point3<f64>> = path
         .iter()
         .map(|p| p - n * n.dot(&(p.coords - centroid)))
         .collect();
+    // an affine fit of points on the plane stays on it
+    let path = smooth_polyline(&on_plane, 5);
     Ok(ClickedWound {
         path,
         surface_normal: n,
     })
+}
+
+/// A noisy polyline smoothed by a least-squares polynomial in its normalised arc length: of the
+/// degree from 1 to `max_degree` (and at most `points − 3`) with the smallest corrected Akaike
+/// criterion (AICc: the residual against the parameters spent, strict with few points, so a
+/// straight cut gets a line and only a curve the data show gets more); the output has one point
+/// per input point, at the same arc-length parameter. Fewer than four points come back unchanged.
+/// The points are taken to lie in a plane (two coordinates of residual per point).
+pub fn smooth_polyline(points: &[Point3<f64>], max_degree: usize) -> Vec<Point3<f64>> {
+    let n = points.len();
+    if n < 4 || max_degree == 0 {
+        return points.to_vec();
+    }
+    let mut s = vec![0.0; n];
+    for k in 1..n {
+        s[k] = s[k - 1] + (points[k] - points[k - 1]).norm();
+    }
+    let total = s[n - 1];
+    if !(total.is_finite() && total > 0.0) {
+        return points.to_vec();
+    }
+    // parameter in [−1, 1] keeps the monomials well conditioned
+    let t: Vec<f64> = s.iter().map(|v| 2.0 * v / total - 1.0).collect();
+    let y = DMatrix::from_fn(n, 3, |r, c| points[r][c]);
+    // the residual's scale floor: float noise of the coordinates (a fit cannot beat it)
+    let floor = (1e-9 * total).powi(2) * n as f64;
+    let obs = 2.0 * n as f64;
+    let mut best: Option<(f64, DMatrix<f64>)> = None;
+    for degree in 1..=max_degree.min(n - 3) {
+        let a = DMatrix::from_fn(n, degree + 1, |r, c| t[r].powi(c as i32));
+        let Some(coef) = (a.transpose() * &a)
+            .try_inverse()
+            .map(|inv| inv * a.transpose() * &y)
+        else {
+            continue;
+        };
+        let fitted = &a * coef;
+        let rss = (&y - &fitted).norm_squared().max(floor);
+        let k = 2.0 * (degree + 1) as f64;
+        if obs - k - 1.0 <= 0.0 {
+            break;
+        }
+        let aicc = obs * (rss / obs).ln() + 2.0 * k + 2.0 * k * (k + 1.0) / (obs - k - 1.0);
+        if best.as_ref().is_none_or(|(b, _)| aicc < *b) {
+            best = Some((aicc, fitted));
+        }
+    }
+    match best {
+        Some((_, f)) => (0..n)
+            .map(|r| Point3::new(f[(r, 0)], f[(r, 1)], f[(r, 2)]))
+            .collect(),
+        None => points.to_vec(),
+    }
 }
 
 /// `left_camera_in_render`⁻¹ applied to a polyline (render frame → true left camera frame), for
@@ -197,6 +260,47 @@ mod tests {
     }
 
     #[test]
+    fn smoothing_gives_a_straight_cut_a_line_and_keeps_a_curve() {
+        let mut noise = SeededNoise::new(7, 1);
+        let jitter =
+            |noise: &mut SeededNoise| Vector3::new(noise.gauss(5e-4), noise.gauss(5e-4), 0.0);
+        // a straight wound clicked with 0.5 mm scatter: the smoothed line's direction is far
+        // nearer the truth than the clicks' own segments
+        let clicks: Vec<Point3<f64>> = (0..5)
+            .map(|k| Point3::new(0.005 * k as f64, 0.0, 0.0) + jitter(&mut noise))
+            .collect();
+        let smooth = smooth_polyline(&clicks, 3);
+        assert_eq!(smooth.len(), clicks.len());
+        let worst_dir = |p: &[Point3<f64>]| {
+            p.windows(2)
+                .map(|w| (w[1] - w[0]).angle(&Vector3::x()))
+                .fold(0.0, f64::max)
+        };
+        assert!(
+            worst_dir(&smooth) < 0.5 * worst_dir(&clicks),
+            "{} vs {}",
+            worst_dir(&smooth),
+            worst_dir(&clicks)
+        );
+        // a quarter circle of 20 mm radius, clicked exactly: kept within a tenth of a millimetre
+        let arc: Vec<Point3<f64>> = (0..7)
+            .map(|k| {
+                let a = k as f64 / 6.0 * std::f64::consts::FRAC_PI_2;
+                Point3::new(0.02 * a.sin(), 0.02 * (1.0 - a.cos()), 0.0)
+            })
+            .collect();
+        let kept = smooth_polyline(&arc, 3);
+        let off = kept
+            .iter()
+            .zip(&arc)
+            .map(|(a, b)| (a - b).norm())
+            .fold(0.0, f64::max);
+        assert!(off < 1e-4, "{off}");
+        // too few points to smooth: unchanged
+        assert_eq!(smooth_polyline(&arc[..3], 3), arc[..3].to_vec());
+    }
+
+    #[test]
     fn clicks_reconstruct_the_wound_within_their_noise() {
         let rig = StereoRig::report_default();
         let line: Vec<Point3<f64>> = (0..8)
@@ -215,11 +319,13 @@ mod tests {
             ..Clicks::lab_default(1)
         };
         let w = clicked_wound(&rig, &line, &up, &rig.calibration, &exact).expect("clicks");
-        // exact clicks with the true calibration: the wound's own points (float32 pixels)
-        assert!(
-            (w.path[0] - truth[0]).norm() < 2e-5
-                && (w.path.last().unwrap() - truth[7]).norm() < 2e-5
-        );
+        // exact clicks with the true calibration: the wound's own points (float32 pixels), within
+        // what the smoothing polynomial leaves of this 2 mm sine
+        let ends = [
+            (w.path[0] - truth[0]).norm(),
+            (w.path.last().unwrap() - truth[7]).norm(),
+        ];
+        assert!(ends[0] < 1e-4 && ends[1] < 1e-4, "{ends:?}");
         let n_true = rig.left_camera_in_world.inverse() * up;
         assert!(w.surface_normal.angle(&n_true) < 1e-3);
         // 2 px clicks: off by a fraction of a millimetre, never exactly on the truth
