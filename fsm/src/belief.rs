@@ -113,6 +113,15 @@ pub struct BeliefConfig {
     pub measurement: PoseSigma,
     /// Drift of the arm errors per estimate (random walk): real errors change with the pose.
     pub drift: PoseSigma,
+    /// Drift of the arm errors per radian the jaw turned since the arm's last estimate: the
+    /// errors of a cable-driven wrist (joint offsets seen through the wrist's own turning,
+    /// compliance, backlash) change with its orientation, so a needle turned about its centre,
+    /// as the insertion and the pull do, is known less well the further it turned. Without it the
+    /// filter grew certain of a split it could not make: on kinematic seed 9404 its rotation
+    /// error grew from 0.3° to 3.7° over a 1.9 rad pull while every estimate was within 0.7°, and
+    /// the pull tore the skin at the exit.
+    #[serde(default = "default_drift_per_radian")]
+    pub drift_per_radian: PoseSigma,
     /// Factor on the measurement noise while the needle is partly in tissue (a shorter visible
     /// arc, partly occluded).
     pub in_tissue_noise: f64,
@@ -132,10 +141,15 @@ impl Default for BeliefConfig {
             slip: PoseSigma::mm_deg(2.0, 15.0),
             measurement: PoseSigma::mm_deg(0.2, 0.6),
             drift: PoseSigma::mm_deg(0.02, 0.05),
+            drift_per_radian: default_drift_per_radian(),
             in_tissue_noise: 2.5,
             slip_gate: 22.5,
         }
     }
+}
+
+fn default_drift_per_radian() -> PoseSigma {
+    PoseSigma::mm_deg(0.25, 1.0)
 }
 
 impl BeliefConfig {
@@ -149,6 +163,7 @@ impl BeliefConfig {
             ("belief.slip", self.slip),
             ("belief.measurement", self.measurement),
             ("belief.drift", self.drift),
+            ("belief.drift_per_radian", self.drift_per_radian),
         ];
         if let Some((name, _)) = sigmas.iter().find(|(_, s)| !s.is_valid()) {
             return Some(name);
@@ -237,6 +252,8 @@ pub struct ArmErrors {
     pub grasp: Isometry3<f64>,
     /// Covariance of `[w, k, g]`.
     pub covariance: Covariance,
+    /// The raw jaw pose of the last estimate (for the drift per radian turned).
+    pub last_jaw: Option<Isometry3<f64>>,
 }
 
 impl ArmErrors {
@@ -253,6 +270,7 @@ impl ArmErrors {
             kinematic: Isometry3::identity(),
             grasp: Isometry3::identity(),
             covariance: Covariance::from_diagonal(&d),
+            last_jaw: None,
         }
     }
 
@@ -382,11 +400,16 @@ impl ArmErrors {
         quality: f64,
         outlier: Outlier,
     ) -> Result<Update, BeliefError> {
-        // the arm errors drift a little between estimates
-        let drift = cfg.drift.variances();
+        // the arm errors drift a little between estimates, and more the further the jaw turned
+        let turned = self
+            .last_jaw
+            .map_or(0.0, |last| (last.rotation.inverse() * raw.rotation).angle());
+        let per_rad = cfg.drift_per_radian.variances() * turned.powi(2);
+        let drift = cfg.drift.variances() + per_rad;
         for i in 0..12 {
             self.covariance[(i, i)] += drift[i % 6];
         }
+        self.last_jaw = Some(*raw);
         let q = if quality.is_finite() {
             quality.clamp(0.05, 1.0)
         } else {
@@ -471,6 +494,48 @@ mod tests {
         Isometry3::new(Vector3::from(t), Vector3::from(r))
     }
 
+    /// A filter made certain by many estimates near one jaw orientation follows an estimate taken
+    /// after the jaw turned 1.5 rad further with the drift per radian than without it: the
+    /// errors of a turning wrist are not the ones it measured.
+    #[test]
+    fn a_turned_jaw_is_known_less_well_the_further_it_turned() {
+        let with = BeliefConfig::default();
+        let without = BeliefConfig {
+            drift_per_radian: PoseSigma::mm_deg(0.0, 0.0),
+            ..BeliefConfig::default()
+        };
+        let pivot = Vector3::zeros();
+        let nominal = Isometry3::translation(0.0, 0.0, 0.01);
+        let jaw = Isometry3::identity();
+        let turned = pose([0.0, 0.0, 0.0], [0.0, 0.0, 1.5]);
+        let moved = |cfg: &BeliefConfig| {
+            let mut arm = ArmErrors::new(cfg);
+            arm.regrasp(cfg, true, &nominal);
+            // estimates at three orientations near the start (the split learned), without error
+            for k in 0..30 {
+                let at = jaw * pose([0.0, 0.0, 0.0], [0.2 * (k % 3) as f64, 0.0, 0.0]);
+                let seen = arm.needle(&at, &nominal);
+                arm.observe(cfg, &pivot, &at, &nominal, &seen, 1.0, Outlier::Slip)
+                    .unwrap();
+            }
+            let before = arm.needle(&turned, &nominal);
+            let seen = before * pose([0.0005, 0.0, 0.0], [0.0, 0.0, 0.0]);
+            let out = arm
+                .observe(cfg, &pivot, &turned, &nominal, &seen, 1.0, Outlier::Slip)
+                .unwrap();
+            let after = arm.needle(&turned, &nominal);
+            let followed = (after.translation.vector - before.translation.vector).norm();
+            (out.nis, followed)
+        };
+        let (nis_with, followed_with) = moved(&with);
+        let (nis_without, followed_without) = moved(&without);
+        assert!(nis_with < nis_without, "{nis_with} vs {nis_without}");
+        assert!(
+            followed_with > 1.05 * followed_without,
+            "{followed_with} vs {followed_without}"
+        );
+    }
+
     /// Truth: a world error, a jaw error and a grasp residual. Estimates at several needle
     /// orientations (exact) must drive the belief to the truth at a new, unseen orientation,
     /// which a single world-frame correction cannot do.
@@ -479,6 +544,7 @@ mod tests {
         let cfg = BeliefConfig {
             measurement: PoseSigma::mm_deg(0.01, 0.02),
             drift: PoseSigma::mm_deg(0.0, 0.0),
+            drift_per_radian: PoseSigma::mm_deg(0.0, 0.0),
             ..BeliefConfig::default()
         };
         let pivot = Vector3::new(0.0, 0.0, 0.05);

@@ -448,6 +448,38 @@ fn right_misses_once_in_the_second_hand_off(cfg: &TaskConfig) -> RunReport {
     h.finish()
 }
 
+/// A grasp the jaw check refused is not tried again where it closed: with the needle where it
+/// was and the belief unchanged, the same approach closes on the same miss. The right jaw misses
+/// twice in the second hand-off; its three closings there lie 0, +d/2 and −d/2 along the jaw
+/// (`d` = `handling.grasp_search_step`), and the third holds.
+#[test]
+fn a_refused_hand_off_grasp_is_tried_again_a_little_further_along_the_jaw() {
+    let cfg = TaskConfig::default();
+    let mut h = harness(cfg.clone());
+    h.start();
+    assert!(h.run_until(|s, j| j == 1 && s.starts_with("s5 hand-off/")));
+    let before = h.world.borrow().closings.len();
+    h.world.borrow_mut().grasp_misses[0] = 2;
+    let report = h.finish();
+    assert_success(&report);
+    let closings: Vec<Isometry3<f64>> = h.world.borrow().closings[before..]
+        .iter()
+        .filter(|c| c.0 == 0)
+        .map(|c| c.1)
+        .take(3)
+        .collect();
+    assert_eq!(closings.len(), 3);
+    let d = 0.5 * cfg.handling.grasp_search_step;
+    for (k, want) in [(1, d), (2, -d)] {
+        let along = closings[0].inverse() * closings[k];
+        let off = along.translation.vector;
+        assert!(
+            (off.z - want).abs() < 1e-6 && off.xy().norm() < 1e-6,
+            "closing {k}: {off:?} from the first, want {want} along z"
+        );
+    }
+}
+
 /// The arc parameters of the left jaw's grasps so far, in order.
 fn left_grasps<P: ThrowPlanner>(h: &Harness<P>) -> Vec<f64> {
     h.world

@@ -33,7 +33,7 @@ where
                     self.pulling.channel = Some(self.believed_needle(Role::Right)?);
                 }
                 let search = if self.cal.left_calibrated {
-                    0.0
+                    self.retry_offset(Role::Left)
                 } else {
                     self.search_offset()
                 };

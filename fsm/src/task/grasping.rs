@@ -87,6 +87,7 @@ where
         let (contact, angle) = self.jaw_reading(role)?;
         Ok(match contact {
             JawContact::Seated => {
+                self.cal.retry_search[i] = 0;
                 if let AlongArcShift::Applied(_) = self.belief.along_arc[i] {
                     self.belief.along_arc[i] = AlongArcShift::Settled;
                 }
@@ -232,6 +233,7 @@ where
         if count > limit {
             return Err(cause);
         }
+        self.cal.retry_search[role.index()] += 1;
         let step = self.book.phase.step_name().to_string();
         self.record_failure(step, mode, &cause, count, true);
         self.queue_jaw(role, mts_hal::gripper::JAW_OPEN_RAD);
@@ -265,10 +267,18 @@ where
     /// along the jaw: an offset across it would change where the needle crosses the groove and
     /// be mistaken for arm error at the first hold.
     pub(super) fn search_offset(&self) -> f64 {
-        let k = self.cal.grasp_search;
-        let ring = k.div_ceil(2) as f64;
-        let sign = if k % 2 == 1 { 1.0 } else { -1.0 };
-        sign * ring * self.cfg.handling.grasp_search_step
+        search_step(self.cal.grasp_search, self.cfg.handling.grasp_search_step)
+    }
+
+    /// Offset along `role`'s jaw axis of its next grasp after refused ones while the other arm
+    /// holds ([`Calibration::retry_search`](super::state::Calibration)): the same sequence as
+    /// [`Self::search_offset`] with half its step (the needle was seen where it is; the jaw
+    /// closed a little off it).
+    pub(super) fn retry_offset(&self, role: Role) -> f64 {
+        search_step(
+            self.cal.retry_search[role.index()],
+            0.5 * self.cfg.handling.grasp_search_step,
+        )
     }
 
     /// The rest pose with which `role` grasps the needle at `needle_in_world` at arc parameter
@@ -294,4 +304,11 @@ where
             None => self.grasp_rest(s, NeedleFace::Front),
         }
     }
+}
+
+/// The `k`-th offset of a search along a line: 0, +d, −d, +2d, −2d, … (`d` = `step`).
+fn search_step(k: usize, step: f64) -> f64 {
+    let ring = k.div_ceil(2) as f64;
+    let sign = if k % 2 == 1 { 1.0 } else { -1.0 };
+    sign * ring * step
 }

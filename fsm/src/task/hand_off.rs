@@ -41,7 +41,13 @@ where
                 let before = self.belief.before_motion;
                 self.check_held(&est, Role::Left, before)?;
                 self.fuse(&est, Role::Left)?;
-                self.approach_grasp(Role::Right, self.grips.suture_s, &est.needle_in_world, 0.0)?;
+                let along = self.retry_offset(Role::Right);
+                self.approach_grasp(
+                    Role::Right,
+                    self.grips.suture_s,
+                    &est.needle_in_world,
+                    along,
+                )?;
                 self.transition(
                     Phase::HandOff(HandOffStage::Exchange),
                     "N_S located; right arm approaching".into(),

@@ -340,6 +340,7 @@ where
                 rounds: 0,
                 residual: f64::INFINITY,
                 grasp_search: 0,
+                retry_search: [0; 2],
             },
             ins: Insertion {
                 path: Vec::with_capacity(256),

@@ -117,6 +117,10 @@ pub(super) struct Calibration {
     pub(super) residual: f64,
     /// Index of the grasp-search offset of the left arm's next grasp.
     pub(super) grasp_search: usize,
+    /// Per arm (right, left): grasps the jaw check refused in a row while the other arm held
+    /// the needle; the next approach is moved by the search offset of this index (a retry
+    /// aimed as before closes where the refused one did: same belief, same estimate).
+    pub(super) retry_search: [usize; 2],
 }
 
 /// The insertion under way (S2).

@@ -38,6 +38,8 @@ pub struct World {
     pub pinched: [bool; 2],
     /// Every grasp: (arm, arc parameter of the needle point nearest the jaw's origin, rad).
     pub grasps: Vec<(usize, f64)>,
+    /// Every closing of a jaw on the needle (held or missed): (arm, jaw pose in the world).
+    pub closings: Vec<(usize, Isometry3<f64>)>,
     /// Tissue surface height along the camera axis (z grows into the tissue), m.
     pub surface_z: f64,
     /// Once the held tip is this deep below the surface, the needle slips in the right jaw by
@@ -79,6 +81,9 @@ impl World {
         };
         // a scripted miss is a closing that would have caught the needle (not one on nothing,
         // such as the set-up's jaw zero reference)
+        if settled.is_some() {
+            self.closings.push((i, jaw_in_world));
+        }
         if settled.is_some() && self.grasp_misses[i] > 0 {
             self.grasp_misses[i] -= 1;
             return;
@@ -344,6 +349,7 @@ pub fn rig(config: &TaskConfig, base_error: Isometry3<f64>) -> Rig {
         pinches: [0, 0],
         pinched: [false, false],
         grasps: Vec::new(),
+        closings: Vec::new(),
         surface_z: 0.2,
         slip_depth: f64::INFINITY,
         slip: None,

@@ -87,7 +87,8 @@ pub const HANDED: &[Handed] = &[
         path: "surgeon.wound_path",
         kind: Kind::Observation,
         counterpart: "the surgeon's clicks along the wound on both images (σ 2 px), triangulated \
-                      with the estimated calibration, on the clicked surface plane (run::surgeon)",
+                      with the estimated calibration, on the clicked surface plane, smoothed by a \
+                      least-squares polynomial (run::surgeon)",
     },
     Handed {
         path: "surgeon.surface_normal",
