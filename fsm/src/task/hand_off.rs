@@ -1,8 +1,9 @@
 //! S5 hand-off: the left arm aligns the needle, the right engages at `N_S`, the left lets go.
 
 use super::phase::{HandOffStage, Phase};
-use super::sensing::Sight;
+use super::sensing::{needle_distance, Sight};
 use super::SutureTask;
+use crate::belief::Outlier;
 use crate::perception::NeedlePerception;
 use crate::planning::ThrowPlanner;
 use crate::report::{FailureCause, Role};
@@ -113,8 +114,31 @@ where
                     }
                 };
                 let before = Some(self.belief.grasp_needle);
-                self.check_held(&est, Role::Right, before)?;
-                self.fuse(&est, Role::Right)?;
+                if let Err(cause) = self.check_held(&est, Role::Right, before) {
+                    // The right jaw reads seated and the needle went up with it: it holds the
+                    // needle, only not where it aimed (a retry moved along the jaw lands elsewhere
+                    // on the arc: 4 mm along it on driver seeds 9608, 9617). The camera says where:
+                    // the grasp belief is re-opened on the estimate instead of failing the throw.
+                    let carried = needle_distance(
+                        &self.cfg.needle,
+                        &self.belief.grasp_needle,
+                        &est.needle_in_world,
+                    ) > 0.5 * self.cfg.handling.retreat_distance;
+                    if !(carried && self.jaw_holds(Role::Right)? == Some(true)) {
+                        return Err(cause);
+                    }
+                    self.fuse_with(&est, Role::Right, 1.0, Outlier::Slip)?;
+                    let phase = self.book.phase;
+                    self.transition(
+                        phase,
+                        format!(
+                            "the right jaw holds the needle, not where it aimed ({cause:?}): \
+                             grasp belief re-opened on the estimate"
+                        ),
+                    );
+                } else {
+                    self.fuse(&est, Role::Right)?;
+                }
                 if self.cal.calibrating {
                     self.after_calibration()?;
                 } else {
