@@ -480,6 +480,36 @@ fn a_refused_hand_off_grasp_is_tried_again_a_little_further_along_the_jaw() {
     }
 }
 
+/// An N.I. failure before the throw's insertion has begun has nothing to retract: the last
+/// throw's inserted path is not retraced (it had been, with the needle at `N_S`, through the
+/// tissue and out of the phantom's side). The needle turns 1 rad in the right jaw at the start
+/// of the second throw; S1 finds it far from the belief and fails N.I.
+#[test]
+fn a_failure_before_the_insertion_retracts_nothing() {
+    let cfg = TaskConfig::default();
+    let mut h = harness(cfg.clone());
+    h.start();
+    assert!(h.run_until(|s, j| j == 1 && s.starts_with("s1 orient/")));
+    {
+        let mut w = h.world.borrow_mut();
+        let turn = Isometry3::rotation(Vector3::z());
+        let nj = w.holders[0].expect("the right jaw holds the needle");
+        w.holders[0] = Some(nj * turn);
+        w.needle_in_world *= turn;
+    }
+    let before = h.task.report().transitions.len();
+    assert!(h.run_until(|s, _| s.starts_with("s2 insert/") || s.starts_with("failed")));
+    let after = &h.task.report().transitions[before..];
+    assert!(
+        after.iter().any(|t| t.to.starts_with("recover n.i.")),
+        "no N.I. recovery: {after:#?}"
+    );
+    assert!(
+        !after.iter().any(|t| t.reason.contains("retracting")),
+        "{after:#?}"
+    );
+}
+
 /// The arc parameters of the left jaw's grasps so far, in order.
 fn left_grasps<P: ThrowPlanner>(h: &Harness<P>) -> Vec<f64> {
     h.world

@@ -124,7 +124,13 @@ where
                         &self.belief.grasp_needle,
                         &est.needle_in_world,
                     ) > 0.5 * self.cfg.handling.retreat_distance;
-                    if !(carried && self.jaw_holds(Role::Right)? == Some(true)) {
+                    // a grasp elsewhere along the arc, not an estimate of something else (30 mm /
+                    // 56° was taken for one on seed 9766 and failed the next check)
+                    let p = &self.cfg.perception;
+                    let near = matches!(cause, FailureCause::GraspNotHeld { translation, rotation, .. }
+                        if translation <= 1.5 * p.consistency_translation
+                            && rotation <= 1.5 * p.consistency_rotation);
+                    if !(carried && near && self.jaw_holds(Role::Right)? == Some(true)) {
                         return Err(cause);
                     }
                     self.fuse_with(&est, Role::Right, 1.0, Outlier::Slip)?;

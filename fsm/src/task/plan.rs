@@ -82,6 +82,9 @@ where
             });
         }
         self.report.throws_attempted = self.book.throw + 1;
+        // nothing of this throw is in the tissue yet
+        self.ins.inserted.clear();
+        self.ins.approach_goals.clear();
         self.transition(Phase::Orient(OrientStage::Locate), reason);
         Ok(())
     }
