@@ -439,11 +439,17 @@ fn no_jaw_sensing() -> TaskConfig {
     cfg
 }
 
-/// Runs the task with `cfg`; the right jaw misses the needle once in the second throw's S5.
-fn right_misses_once_in_the_second_hand_off(cfg: &TaskConfig) -> RunReport {
+/// A harness with `cfg`, started and run until throw `throw` is in a state labelled `state…`.
+fn harness_at(cfg: &TaskConfig, throw: usize, state: &str) -> Harness {
     let mut h = harness(cfg.clone());
     h.start();
-    assert!(h.run_until(|s, j| j == 1 && s.starts_with("s5 hand-off/")));
+    assert!(h.run_until(|s, j| j == throw && s.starts_with(state)));
+    h
+}
+
+/// Runs the task with `cfg`; the right jaw misses the needle once in the second throw's S5.
+fn right_misses_once_in_the_second_hand_off(cfg: &TaskConfig) -> RunReport {
+    let mut h = harness_at(cfg, 1, "s5 hand-off/");
     h.world.borrow_mut().grasp_misses[0] = 1;
     h.finish()
 }
@@ -455,9 +461,7 @@ fn right_misses_once_in_the_second_hand_off(cfg: &TaskConfig) -> RunReport {
 #[test]
 fn a_refused_hand_off_grasp_is_tried_again_a_little_further_along_the_jaw() {
     let cfg = TaskConfig::default();
-    let mut h = harness(cfg.clone());
-    h.start();
-    assert!(h.run_until(|s, j| j == 1 && s.starts_with("s5 hand-off/")));
+    let mut h = harness_at(&cfg, 1, "s5 hand-off/");
     let before = h.world.borrow().closings.len();
     h.world.borrow_mut().grasp_misses[0] = 2;
     let report = h.finish();
@@ -486,10 +490,7 @@ fn a_refused_hand_off_grasp_is_tried_again_a_little_further_along_the_jaw() {
 /// of the second throw; S1 finds it far from the belief and fails N.I.
 #[test]
 fn a_failure_before_the_insertion_retracts_nothing() {
-    let cfg = TaskConfig::default();
-    let mut h = harness(cfg.clone());
-    h.start();
-    assert!(h.run_until(|s, j| j == 1 && s.starts_with("s1 orient/")));
+    let mut h = harness_at(&TaskConfig::default(), 1, "s1 orient/");
     {
         let mut w = h.world.borrow_mut();
         let turn = Isometry3::rotation(Vector3::z());

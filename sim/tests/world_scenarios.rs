@@ -114,6 +114,22 @@ fn theta_for_tip(phi: f64) -> f64 {
     phi - SutureNeedle::default().arc_angle
 }
 
+/// Asserts that `ev` has throw `throw` entering the tissue on the left and crossing the wound.
+fn assert_entered_left_and_crossed(ev: &[EventKind], throw: usize) {
+    assert!(
+        ev.iter().any(|e| matches!(
+            e,
+            EventKind::TissueEntered { throw: k, side: Side::Left } if *k == throw
+        )),
+        "throw {throw} did not enter on the left: {ev:?}"
+    );
+    assert!(
+        ev.iter()
+            .any(|e| matches!(e, EventKind::WoundCrossed { throw: k } if *k == throw)),
+        "throw {throw} did not cross the wound: {ev:?}"
+    );
+}
+
 #[test]
 fn tangent_insertion_succeeds_and_records_the_throw() {
     let mut rig = Rig::new(WorldConfig::default());
@@ -128,16 +144,7 @@ fn tangent_insertion_succeeds_and_records_the_throw() {
         theta_for_tip(alpha + 0.5),
         0.0,
     );
-    assert!(ev.iter().any(|e| matches!(
-        e,
-        EventKind::TissueEntered {
-            throw: 0,
-            side: Side::Left
-        }
-    )));
-    assert!(ev
-        .iter()
-        .any(|e| matches!(e, EventKind::WoundCrossed { throw: 0 })));
+    assert_entered_left_and_crossed(&ev, 0);
     assert!(ev.iter().any(|e| matches!(
         e,
         EventKind::TissueExited {
@@ -236,16 +243,7 @@ fn a_withdrawn_insertion_is_the_same_throw_tried_again() {
     assert!(rig.world.throws()[0].entry.is_none());
     // the insertion again, all the way: still throw 0, entered and exited as a bite
     let ev = rig.drive(0, 0.0, zc, outside, theta_for_tip(alpha + 0.5), 0.0);
-    assert!(ev.iter().any(|e| matches!(
-        e,
-        EventKind::TissueEntered {
-            throw: 0,
-            side: Side::Left
-        }
-    )));
-    assert!(ev
-        .iter()
-        .any(|e| matches!(e, EventKind::WoundCrossed { throw: 0 })));
+    assert_entered_left_and_crossed(&ev, 0);
     assert_eq!(rig.world.throws().len(), 1);
     let rec = &rig.world.throws()[0];
     assert_eq!(rec.withdrawals, 1);

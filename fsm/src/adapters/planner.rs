@@ -276,35 +276,43 @@ mod tests {
     use super::*;
     use nalgebra::{Point3, Vector3};
 
+    /// The report's wound: 8 mm straight along `x` on a surface facing `−z` at 0.2 m, a 20 mm
+    /// bite `depth` m deep, two throws 3 mm apart.
+    fn straight_wound(depth: f64) -> SurgeonInput {
+        SurgeonInput {
+            wound_path: vec![Point3::new(-0.004, 0.0, 0.2), Point3::new(0.004, 0.0, 0.2)],
+            width: 0.02,
+            depth,
+            pitch: 0.003,
+            surface_normal: Vector3::new(0.0, 0.0, -1.0),
+            throws: Some(2),
+        }
+    }
+
+    /// Largest distance of the needle's centre along `plan` from where it starts, m (0 for a
+    /// natural arc: a turn about one fixed centre).
+    fn centre_travel(needle: &SutureNeedle, plan: &ThrowPlan) -> f64 {
+        let tip_in_needle_inv = needle.tip_in_needle().inverse();
+        let centre = |x: &Isometry3<f64>| (x * tip_in_needle_inv).translation.vector;
+        let c0 = centre(&plan.tip_path[0]);
+        plan.tip_path
+            .iter()
+            .map(|x| (centre(x) - c0).norm())
+            .fold(0.0, f64::max)
+    }
+
     /// Where a natural arc fits (the main job's 3 mm deep bite), the planned motion in tissue is
     /// a turn about one fixed needle centre: the needle never moves off its own channel.
     #[test]
     fn a_bite_the_needle_can_reach_is_planned_as_its_natural_arc() {
         let needle = SutureNeedle::default();
-        let input = SurgeonInput {
-            wound_path: vec![Point3::new(-0.004, 0.0, 0.2), Point3::new(0.004, 0.0, 0.2)],
-            width: 0.02,
-            depth: 0.003,
-            pitch: 0.003,
-            surface_normal: Vector3::new(0.0, 0.0, -1.0),
-            throws: Some(2),
-        };
-        // largest distance of the needle's centre along a plan from where it starts, m
-        let centre_travel = |p: &ThrowPlan| {
-            let tip_in_needle_inv = needle.tip_in_needle().inverse();
-            let centre = |x: &Isometry3<f64>| (x * tip_in_needle_inv).translation.vector;
-            let c0 = centre(&p.tip_path[0]);
-            p.tip_path
-                .iter()
-                .map(|x| (centre(x) - c0).norm())
-                .fold(0.0, f64::max)
-        };
+        let input = straight_wound(0.003);
         let mut planner = ScpPlanner::default();
         let plans = planner
             .plan_throws(&input, &needle)
             .expect("a natural arc fits");
         for p in &plans {
-            let off = centre_travel(p);
+            let off = centre_travel(&needle, p);
             assert!(off < 1e-4, "the needle centre moved {off} m along the plan");
         }
         // steered planning is the explicit choice
@@ -313,7 +321,7 @@ mod tests {
             ..ScpPlanner::default()
         };
         let plans = steered.plan_throws(&input, &needle).expect("steered plan");
-        let off = centre_travel(&plans[0]);
+        let off = centre_travel(&needle, &plans[0]);
         assert!(
             off > 1e-4,
             "the steered plan follows the natural arc ({off} m)"
@@ -327,27 +335,11 @@ mod tests {
     #[test]
     fn a_bite_just_past_the_natural_arc_is_reached_by_widening_it_not_by_steering() {
         let needle = SutureNeedle::default();
-        let input = SurgeonInput {
-            wound_path: vec![Point3::new(-0.004, 0.0, 0.2), Point3::new(0.004, 0.0, 0.2)],
-            width: 0.02,
-            depth: 0.0031,
-            pitch: 0.003,
-            surface_normal: Vector3::new(0.0, 0.0, -1.0),
-            throws: Some(2),
-        };
-        let tip_in_needle_inv = needle.tip_in_needle().inverse();
-        let centre_travel = |p: &ThrowPlan| {
-            let centre = |x: &Isometry3<f64>| (x * tip_in_needle_inv).translation.vector;
-            let c0 = centre(&p.tip_path[0]);
-            p.tip_path
-                .iter()
-                .map(|x| (centre(x) - c0).norm())
-                .fold(0.0, f64::max)
-        };
+        let input = straight_wound(0.0031);
         let mut planner = ScpPlanner::default();
         let plans = planner.plan_throws(&input, &needle).expect("planned");
         for p in &plans {
-            let off = centre_travel(p);
+            let off = centre_travel(&needle, p);
             assert!(off < 1e-4, "the needle centre moved {off} m: steered");
             // the bite points moved by at most the slack (0.5 mm per axis)
             let bite = (p.exit.translation.vector - p.entry.translation.vector).norm();
@@ -361,7 +353,7 @@ mod tests {
             ..ScpPlanner::default()
         };
         let plans = strict.plan_throws(&input, &needle).expect("steered plan");
-        let off = centre_travel(&plans[0]);
+        let off = centre_travel(&needle, &plans[0]);
         assert!(off > 1e-4, "no slack, yet a natural arc ({off} m)");
     }
 
@@ -408,14 +400,7 @@ mod tests {
     #[test]
     fn plans_the_report_wound_with_the_held_needle() {
         let needle = SutureNeedle::default();
-        let input = SurgeonInput {
-            wound_path: vec![Point3::new(-0.004, 0.0, 0.2), Point3::new(0.004, 0.0, 0.2)],
-            width: 0.02,
-            depth: 0.004,
-            pitch: 0.003,
-            surface_normal: Vector3::new(0.0, 0.0, -1.0),
-            throws: Some(2),
-        };
+        let input = straight_wound(0.004);
         let mut planner = ScpPlanner::default();
         let plans = match planner.plan_throws(&input, &needle) {
             Ok(p) => p,

@@ -146,12 +146,6 @@ where
                 if error > self.cfg.insertion.exit_tolerance {
                     return Err(FailureCause::ExitOffTarget { error });
                 }
-                // the needle is through: from here on a failure has nothing to retract (the
-                // right arm lets go of it in S3; an N.I. failure of the next throw's S1 had
-                // retraced this path with the needle at N_S, through the tissue and out of the
-                // phantom's side: 10 of 100 driver trials)
-                self.ins.inserted.clear();
-                self.ins.approach_goals.clear();
                 self.transition(
                     Phase::Grasp(GraspStage::Locate, AfterGrasp::Pull),
                     format!("needle tip out {:.2} mm from the planned pose", error * 1e3),

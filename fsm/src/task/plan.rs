@@ -82,7 +82,9 @@ where
             });
         }
         self.report.throws_attempted = self.book.throw + 1;
-        // nothing of this throw is in the tissue yet
+        // nothing of this throw is in the tissue yet: an N.I. failure before its insertion has
+        // nothing to retract (the last throw's path had been retraced with the needle at N_S,
+        // through the tissue and out of the phantom's side: 10 of 100 driver trials)
         self.ins.inserted.clear();
         self.ins.approach_goals.clear();
         self.transition(Phase::Orient(OrientStage::Locate), reason);

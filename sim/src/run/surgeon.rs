@@ -214,10 +214,8 @@ pub fn smooth_polyline(points: &[Point3<f64>], max_degree: usize) -> Vec<Point3<
         };
         let fitted = &a * coef;
         let rss = (&y - &fitted).norm_squared().max(floor);
+        // degree ≤ n − 3 leaves obs − k − 1 ≥ 3
         let k = 2.0 * (degree + 1) as f64;
-        if obs - k - 1.0 <= 0.0 {
-            break;
-        }
         let aicc = obs * (rss / obs).ln() + 2.0 * k + 2.0 * k * (k + 1.0) / (obs - k - 1.0);
         if best.as_ref().is_none_or(|(b, _)| aicc < *b) {
             best = Some((aicc, fitted));
