@@ -52,6 +52,7 @@ mod geometry;
 pub mod kalman;
 mod refine;
 pub mod segment;
+pub mod surface;
 pub mod synth;
 mod tracker;
 
@@ -59,6 +60,7 @@ pub use cpd::{Cpd, CpdConfig, CpdResult, CpdStatus, Transform};
 pub use error::{ConfigError, CpdError, Side, TrackError};
 pub use kalman::{FilterStatus, KalmanConfig, PoseFilter, UpdateOutcome};
 pub use segment::{HsvBand, SearchRegion, Segmentation, SegmentationConfig, Segmenter};
+pub use surface::{fit_surface_plane, Plane, SurfaceConfig, SurfaceError, SurfacePlane};
 pub use tracker::{
     FitQuality, NeedleEstimate, Prior, StereoConfig, TipSource, Tracker, TrackerConfig, WorldPoses,
 };

@@ -87,13 +87,14 @@ pub const HANDED: &[Handed] = &[
         path: "surgeon.wound_path",
         kind: Kind::Observation,
         counterpart: "the surgeon's clicks along the wound on both images (σ 2 px), triangulated \
-                      with the estimated calibration, on the clicked surface plane, smoothed by a \
+                      with the estimated calibration, on the measured surface plane, smoothed by a \
                       least-squares polynomial (run::surgeon)",
     },
     Handed {
         path: "surgeon.surface_normal",
         kind: Kind::Observation,
-        counterpart: "the normal of the plane through the surgeon's clicks on the tissue",
+        counterpart: "the normal of the tissue's plane around the wound, measured by aligning \
+                      the two images through it (run::surgeon; the clicks' plane if that fails)",
     },
     Handed {
         path: "surgeon.width",

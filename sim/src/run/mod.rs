@@ -36,8 +36,8 @@
 //! | `perception` | choice | the needle tracker, built with the camera's reported calibration |
 //! | `planner` | choice | the throw planner (software) |
 //! | `clock` | device | the lab's clock (the IO loop's on the driver) |
-//! | `surgeon.wound_path` | observation | clicks along the wound on both images (σ 2 px), triangulated with the estimated calibration, on the clicked surface plane, smoothed by a least-squares polynomial ([`surgeon`]) |
-//! | `surgeon.surface_normal` | observation | the normal of the plane through the clicks on the tissue |
+//! | `surgeon.wound_path` | observation | clicks along the wound on both images (σ 2 px), triangulated with the estimated calibration, on the measured surface plane, smoothed by a least-squares polynomial ([`surgeon`]) |
+//! | `surgeon.surface_normal` | observation | the normal of the tissue's plane around the wound, measured by aligning the two images through it (the clicks' plane if that fails) |
 //! | `surgeon.width`, `surgeon.depth`, `surgeon.pitch`, `surgeon.throws` | choice | the surgeon's suture |
 //! | `config.needle` | specification | the needle's data sheet |
 //! | `config.snap` | specification | the SNAP's drawing (none for flat jaws) |

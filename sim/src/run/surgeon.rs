@@ -1,27 +1,41 @@
 //! The surgeon's input as a lab gets it: the wound marked by clicks on the left and right camera
-//! images, and a few clicks on the tissue around it, triangulated with the lab's *estimated*
-//! stereo calibration.
+//! images, triangulated with the lab's *estimated* stereo calibration, and laid on the tissue's
+//! surface as the stereo pair measures it.
 //!
 //! The surgeon clicks where the wound is drawn in each image: the renderer's projection of the
 //! wound's centre line, every [`Clicks::spacing`] m along it, each click off by a Gaussian
-//! [`Clicks::sigma_px`] px (the surgeon's hand and the wound's width on screen). Clicks on the
-//! tissue either side of the wound (at its ends and middle) fix the surface's plane; the wound
-//! points are put on that plane (a click's depth error from the 0.2 m baseline is about twice its
-//! lateral one) and the plane's normal is the surface normal the planner is told.
+//! [`Clicks::sigma_px`] px (the surgeon's hand and the wound's width on screen), and a few clicks
+//! on the tissue either side of it (at its ends and middle) that outline the region around the
+//! wound and give a rough plane.
 //!
-//! The clicked points scatter by about half a millimetre each, and a line drawn through them
-//! wobbles: 5 mm apart, its direction is off by up to 10–15° from one click to the next, and
-//! every bite is laid across that direction (on seeds 9301–9306 the entries and exits were 2–3 mm
-//! off along the wound, in opposite senses). So the lab smooths the clicks as one would a
-//! digitised curve ([`smooth_polyline`]): a least-squares polynomial in arc length whose degree
-//! (1 to 5) is chosen by the corrected Akaike criterion: a straight cut gets a line, a curved
-//! one a curve.
+//! The surface is then measured, not clicked: the stereo pair is aligned through a plane over
+//! the region the surface clicks outline ([`needle_tracker::fit_surface_plane`], started from
+//! the clicks' plane), on a frame taken once the registration's beads are off the jaws. Thirteen
+//! clicks fix a plane to 1–4° (a click's depth error from the 0.2 m baseline is about twice its
+//! lateral one; a needle's exit moves about 1.4 mm for each millimetre its circle sits too deep
+//! and half a millimetre per degree of tilt); the aligned images fix it to a few tenths of a
+//! degree (0.17° on a rendered frame with the true calibration, where the clicks' plane is
+//! 1–2° off). On driver seeds 9901–9920 the median exit error went from 1.19 to 0.96 mm; the
+//! exits more than 2 mm off, most of them the first throw's, stayed at 10–13 %. If the region has
+//! too little texture the clicks' plane is kept, and [`ClickedWound::surface`] says so.
+//!
+//! The wound points are put on that plane, and the clicked points scatter by about half a
+//! millimetre each along it: a line drawn through them wobbles (5 mm apart, its direction is off
+//! by up to 10–15° from one click to the next, and every bite is laid across that direction: on
+//! seeds 9301–9306 the entries and exits were 2–3 mm off along the wound, in opposite senses).
+//! So the lab smooths the clicks as one would a digitised curve ([`smooth_polyline`]): a
+//! least-squares polynomial in arc length whose degree (1 to 5) is chosen by the corrected Akaike
+//! criterion: a straight cut gets a line, a curved one a curve.
 
 use super::calibration::{triangulate, CalibrationError};
 use crate::render::{Side, StereoRig};
 use crate::world::SeededNoise;
-use mts_hal::StereoCalibration;
+use mts_hal::{StereoCalibration, StereoFrame};
 use nalgebra::{DMatrix, Isometry3, Matrix3, Point2, Point3, Vector3};
+use needle_tracker::{fit_surface_plane, Plane, SurfaceConfig};
+
+/// The left-image pixels of a set of clicks.
+type LeftClicks = Vec<Point2<f64>>;
 
 /// How the surgeon clicks.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -51,10 +65,34 @@ impl Clicks {
 /// The wound as the lab reconstructed it from the clicks, in the estimated left camera frame.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ClickedWound {
-    /// The wound's centre line, on the fitted surface plane, m.
+    /// The wound's centre line, on the surface plane, m.
     pub path: Vec<Point3<f64>>,
-    /// The fitted surface's unit normal, towards the cameras.
+    /// The surface plane's unit normal, towards the cameras.
     pub surface_normal: Vector3<f64>,
+    /// Where the surface plane came from.
+    pub surface: SurfaceSource,
+}
+
+/// Where [`ClickedWound`]'s surface plane came from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SurfaceSource {
+    /// Measured by the stereo pair: the plane that aligns the two images of the region
+    /// ([`needle_tracker::fit_surface_plane`]).
+    Stereo {
+        /// Pixels of the region aligned.
+        samples: usize,
+        /// Correlation of the aligned images.
+        correlation: f64,
+        /// One standard deviation of the normal's direction, rad.
+        normal_sigma: f64,
+        /// One standard deviation of the plane's distance at the region's centre, m.
+        offset_sigma: f64,
+    },
+    /// The plane through the clicks (the stereo measurement failed for `reason`).
+    Clicks {
+        /// Why the stereo measurement failed.
+        reason: String,
+    },
 }
 
 /// Points every `spacing` m of arc length along `line` (both ends included).
@@ -92,16 +130,19 @@ fn resample(line: &[Point3<f64>], spacing: f64) -> Vec<Point3<f64>> {
 /// Reconstructs the wound from clicks (see the module docs). `line_in_render` is the wound's
 /// true centre line and `up_in_render` the tissue's true surface normal, in the renderer's frame:
 /// they only say where the wound is drawn in the images the surgeon looks at (projected by `rig`,
-/// the cameras as they are); what the lab computes from the clicks uses `estimated` alone.
+/// the cameras as they are); what the lab computes from the clicks uses `estimated` and `frame`
+/// (a stereo frame of the tissue, the surface measured in it) alone.
 ///
 /// # Errors
 /// [`CalibrationError::Input`] if the wound has fewer than two points or leaves an image;
-/// triangulation errors.
+/// triangulation errors. A surface the stereo pair cannot measure is not an error: the clicks'
+/// plane is kept ([`SurfaceSource::Clicks`]).
 pub fn clicked_wound(
     rig: &StereoRig,
     line_in_render: &[Point3<f64>],
     up_in_render: &Vector3<f64>,
     estimated: &StereoCalibration,
+    frame: &StereoFrame,
     clicks: &Clicks,
 ) -> Result<ClickedWound, CalibrationError> {
     let wound = resample(line_in_render, clicks.spacing);
@@ -111,16 +152,23 @@ pub fn clicked_wound(
             reason: format!("{} points", wound.len()),
         });
     }
-    // surface points either side of the wound at its ends and middle
+    // surface points either side of the wound at its ends and middle, in order around the
+    // wound (one side forwards, the other back): the outline of the region measured
+    let mids = [0, wound.len() / 2, wound.len() - 1];
     let mut surface = Vec::new();
-    for k in [0, wound.len() / 2, wound.len() - 1] {
-        let (a, b) = if k + 1 < wound.len() {
-            (wound[k], wound[k + 1])
+    for side in [-1.0, 1.0] {
+        let ks: Vec<usize> = if side < 0.0 {
+            mids.to_vec()
         } else {
-            (wound[k - 1], wound[k])
+            mids.iter().rev().copied().collect()
         };
-        let across = up_in_render.cross(&(b - a)).normalize();
-        for side in [-1.0, 1.0] {
+        for k in ks {
+            let (a, b) = if k + 1 < wound.len() {
+                (wound[k], wound[k + 1])
+            } else {
+                (wound[k - 1], wound[k])
+            };
+            let across = up_in_render.cross(&(b - a)).normalize();
             surface.push(wound[k] + side * clicks.surface_offset * across);
         }
     }
@@ -135,18 +183,19 @@ pub fn clicked_wound(
             })?;
         Ok(px + nalgebra::Vector2::new(noise.gauss(clicks.sigma_px), noise.gauss(clicks.sigma_px)))
     };
-    let mut reconstruct = |points: &[Point3<f64>]| -> Result<Vec<Point3<f64>>, CalibrationError> {
-        let mut l = Vec::with_capacity(points.len());
-        let mut r = Vec::with_capacity(points.len());
-        for p in points {
-            l.push(click(Side::Left, p)?);
-            r.push(click(Side::Right, p)?);
-        }
-        triangulate(estimated, &l, &r)
-    };
-    let path = reconstruct(&wound)?;
-    let around = reconstruct(&surface)?;
-    // plane through all clicked points: the normal is the direction of least spread
+    let mut reconstruct =
+        |points: &[Point3<f64>]| -> Result<(Vec<Point3<f64>>, LeftClicks), CalibrationError> {
+            let mut l = Vec::with_capacity(points.len());
+            let mut r = Vec::with_capacity(points.len());
+            for p in points {
+                l.push(click(Side::Left, p)?);
+                r.push(click(Side::Right, p)?);
+            }
+            Ok((triangulate(estimated, &l, &r)?, l))
+        };
+    let (path, _) = reconstruct(&wound)?;
+    let (around, outline) = reconstruct(&surface)?;
+    // the rough plane through all clicked points: the normal is the direction of least spread
     let all: Vec<&Point3<f64>> = path.iter().chain(around.iter()).collect();
     let centroid = all.iter().fold(Vector3::zeros(), |s, p| s + p.coords) / all.len() as f64;
     let mut cov = Matrix3::zeros();
@@ -166,15 +215,42 @@ pub fn clicked_wound(
     if n.dot(&(-centroid)) < 0.0 {
         n = -n;
     }
-    let on_plane: Vec<Point3<f64>> = path
-        .iter()
-        .map(|p| p - n * n.dot(&(p.coords - centroid)))
-        .collect();
+    let clicked = Plane {
+        point: Point3::from(centroid),
+        normal: n,
+    };
+    // the surface measured by the stereo pair inside the clicked outline
+    let (plane, source) = match fit_surface_plane(
+        frame,
+        estimated,
+        &outline,
+        &clicked,
+        &SurfaceConfig::default(),
+    ) {
+        Ok(fit) => (
+            fit.plane,
+            SurfaceSource::Stereo {
+                samples: fit.samples,
+                correlation: fit.correlation,
+                normal_sigma: fit.normal_sigma,
+                offset_sigma: fit.offset_sigma,
+            },
+        ),
+        Err(e) => (
+            clicked,
+            SurfaceSource::Clicks {
+                reason: e.to_string(),
+            },
+        ),
+    };
+    let n = plane.normal;
+    let on_plane: Vec<Point3<f64>> = path.iter().map(|p| p - n * plane.distance(p)).collect();
     // an affine fit of points on the plane stays on it
     let path = smooth_polyline(&on_plane, 5);
     Ok(ClickedWound {
         path,
         surface_normal: n,
+        surface: source,
     })
 }
 
@@ -316,7 +392,15 @@ mod tests {
             sigma_px: 0.0,
             ..Clicks::lab_default(1)
         };
-        let w = clicked_wound(&rig, &line, &up, &rig.calibration, &exact).expect("clicks");
+        let frame =
+            crate::render::render(&crate::render::Scene::default(), &rig, 1).expect("frame");
+        let w = clicked_wound(&rig, &line, &up, &rig.calibration, &frame, &exact).expect("clicks");
+        // the surface measured on the rendered tissue's texture
+        assert!(
+            matches!(w.surface, SurfaceSource::Stereo { samples, .. } if samples >= 1000),
+            "{:?}",
+            w.surface
+        );
         // exact clicks with the true calibration: the wound's own points (float32 pixels), within
         // what the smoothing polynomial leaves of this 2 mm sine
         let ends = [
@@ -325,13 +409,34 @@ mod tests {
         ];
         assert!(ends[0] < 1e-4 && ends[1] < 1e-4, "{ends:?}");
         let n_true = rig.left_camera_in_world.inverse() * up;
-        assert!(w.surface_normal.angle(&n_true) < 1e-3);
-        // 2 px clicks: off by a fraction of a millimetre, never exactly on the truth
-        let noisy = clicked_wound(&rig, &line, &up, &rig.calibration, &Clicks::lab_default(1))
-            .expect("clicks");
+        let tilt = w.surface_normal.angle(&n_true).to_degrees();
+        assert!(tilt < 0.3, "{tilt}°");
+        // 2 px clicks: off by a fraction of a millimetre, never exactly on the truth; the
+        // measured surface within a few tenths of a degree whatever the clicks (the clicks'
+        // own plane: 1–4°)
+        let noisy = clicked_wound(
+            &rig,
+            &line,
+            &up,
+            &rig.calibration,
+            &frame,
+            &Clicks::lab_default(1),
+        )
+        .expect("clicks");
         let first_err = (noisy.path[0] - truth[0]).norm();
         assert!(first_err > 1e-6 && first_err < 1.5e-3, "{first_err}");
-        assert!(noisy.surface_normal.angle(&n_true) < 3f64.to_radians());
-        assert!(clicked_wound(&rig, &line[..1], &up, &rig.calibration, &exact).is_err());
+        let tilt = noisy.surface_normal.angle(&n_true).to_degrees();
+        assert!(tilt < 0.3, "{tilt}°");
+        assert!(clicked_wound(&rig, &line[..1], &up, &rig.calibration, &frame, &exact).is_err());
+        // no texture to match (a blank frame): the clicks' plane, and the reason why
+        let mut blank = frame.clone();
+        blank.left.data.fill(90);
+        let w = clicked_wound(&rig, &line, &up, &rig.calibration, &blank, &exact).expect("clicks");
+        assert!(
+            matches!(w.surface, SurfaceSource::Clicks { .. }),
+            "{:?}",
+            w.surface
+        );
+        assert!(w.surface_normal.angle(&n_true) < 1e-3);
     }
 }

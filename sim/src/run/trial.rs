@@ -7,7 +7,7 @@ use super::calibration::{
 use super::driver::{DriverLab, DriverLabError, IoReport, LabEvent, LabPort, LabSpec};
 use super::hand_eye::{self, RegistrationPlan};
 use super::lab::{LabAudit, LabInputs, Truth};
-use super::surgeon::{clicked_wound, Clicks};
+use super::surgeon::{clicked_wound, Clicks, SurfaceSource};
 use crate::plant::{ErrorProfile, JawMechanics, ModelledJawArm};
 use crate::render::{self, SceneFeed, SharedFeed, SharedScene, SimStereoCamera};
 use crate::scenario::Scenario;
@@ -440,8 +440,19 @@ pub struct LabRecord {
     pub registration_error_mm_deg: [[f64; 2]; 2],
     /// Largest distance of a clicked wound point from the true centre line, mm.
     pub wound_error_mm: f64,
-    /// Angle between the clicked surface normal and the true one, degrees.
+    /// Angle between the surface normal the task is told and the true one, degrees.
     pub surface_normal_error_deg: f64,
+    /// Pixels the stereo pair aligned to measure the surface plane (0: the clicks' plane was
+    /// kept, see `surface_fallback`).
+    #[serde(default)]
+    pub surface_samples: usize,
+    /// The measured plane's own uncertainty: its normal (degrees) and its distance at the
+    /// wound (mm), one standard deviation.
+    #[serde(default)]
+    pub surface_sigma_deg_mm: [f64; 2],
+    /// Why the stereo measurement of the surface failed, when it did.
+    #[serde(default)]
+    pub surface_fallback: Option<String>,
     /// How far the estimated stereo calibration bends space in a 40 mm box around the
     /// workspace centre, beyond a rigid transform: RMS and largest residual, mm
     /// ([`super::calibration::workspace_residual`]).
@@ -921,13 +932,52 @@ fn trial_inner(
             .map(|p| bridge.world_in_render * p)
             .collect();
         let up = bridge.world_in_render.rotation * world.surface_normal();
+        // a frame of the tissue, in which the lab measures its surface: the first exposed after
+        // the beads came off (the camera delivers a frame late)
+        let beads_off = dyn_clock.now();
+        let mut waited = 0.0;
+        let tissue_frame = loop {
+            stepper.advance(Duration::from_secs_f64(period));
+            waited += period;
+            let t = dyn_clock.now().as_secs_f64();
+            let inputs = [truth(0, &mut *right)?, truth(1, &mut *left)?];
+            world.step(t, &inputs)?;
+            tell_jaws(&world, &lab, &jaw_handles);
+            bridge.update(&world.scene(), &mut rscene);
+            offer(&feed, &rscene);
+            // no frame exposed since can have arrived before a frame period and the latency
+            if waited < 1.0 / 30.0 + opts.camera_latency {
+                continue;
+            }
+            match camera.capture() {
+                Ok(f) if f.timestamp >= beads_off => break f,
+                Ok(_) | Err(render::RenderError::NoExposure) if waited < 1.0 => {}
+                Ok(_) | Err(render::RenderError::NoExposure) => {
+                    return Err(render::RenderError::NoExposure.into())
+                }
+                Err(e) => return Err(e.into()),
+            }
+        };
         let wound = clicked_wound(
             &rig_render,
             &line,
             &up,
             &calibration,
+            &tissue_frame,
             &Clicks::lab_default(seed),
         )?;
+        match &wound.surface {
+            SurfaceSource::Stereo {
+                samples,
+                normal_sigma,
+                offset_sigma,
+                ..
+            } => {
+                lab_record.surface_samples = *samples;
+                lab_record.surface_sigma_deg_mm = [normal_sigma.to_degrees(), offset_sigma * 1e3];
+            }
+            SurfaceSource::Clicks { reason } => lab_record.surface_fallback = Some(reason.clone()),
+        }
         let true_line: Vec<Point3<f64>> = world
             .wound_centre_line()
             .iter()
