@@ -95,7 +95,10 @@ impl Default for InsertionConfig {
             // about the tracker's accuracy (≈ 0.4 mm / 1°): tighter only chases its noise
             servo_tolerance: 0.0005,
             servo_rotation_tolerance: 2f64.to_radians(),
-            servo_iterations: 3,
+            // each correction takes out about half of the error (the belief weighs the estimate
+            // against its prior): three left the first throw 0.5 mm / 1° off in half the driver
+            // trials
+            servo_iterations: 6,
         }
     }
 }
