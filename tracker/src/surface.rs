@@ -659,6 +659,22 @@ mod tests {
         ]
     }
 
+    /// The plane fitted over the image's centre from `guess`, with its normal's angle to
+    /// `truth`'s (degrees) and its distance from `truth` (m).
+    fn fit_centre(
+        frame: &StereoFrame,
+        cal: &StereoCalibration,
+        guess: &Plane,
+        truth: &Plane,
+    ) -> (SurfacePlane, f64, f64) {
+        let region = centre_region(cal, 0.2);
+        let fit = fit_surface_plane(frame, cal, &region, guess, &SurfaceConfig::default())
+            .expect("a plane");
+        let angle = fit.plane.normal.angle(&truth.normal).to_degrees();
+        let offset = truth.distance(&fit.plane.point).abs();
+        (fit, angle, offset)
+    }
+
     #[test]
     fn a_textured_plane_is_found_from_a_guess_two_millimetres_and_three_degrees_off() {
         let cal = rig();
@@ -668,16 +684,7 @@ mod tests {
             point: truth.point + truth.normal * 2e-3,
             normal: UnitQuaternion::from_euler_angles(0.0, 3f64.to_radians(), 0.0) * truth.normal,
         };
-        let fit = fit_surface_plane(
-            &frame,
-            &cal,
-            &centre_region(&cal, 0.2),
-            &guess,
-            &SurfaceConfig::default(),
-        )
-        .unwrap();
-        let angle = fit.plane.normal.angle(&truth.normal).to_degrees();
-        let offset = truth.distance(&fit.plane.point).abs();
+        let (fit, angle, offset) = fit_centre(&frame, &cal, &guess, &truth);
         assert!(fit.samples >= 1000, "{fit:?}");
         assert!(fit.correlation > 0.9, "{fit:?}");
         assert!(
@@ -703,16 +710,7 @@ mod tests {
             point: truth.point + truth.normal * 1e-3,
             normal: UnitQuaternion::from_euler_angles(2f64.to_radians(), 0.0, 0.0) * truth.normal,
         };
-        let fit = fit_surface_plane(
-            &frame,
-            &cal,
-            &centre_region(&cal, 0.2),
-            &guess,
-            &SurfaceConfig::default(),
-        )
-        .unwrap();
-        let angle = fit.plane.normal.angle(&truth.normal).to_degrees();
-        let offset = truth.distance(&fit.plane.point).abs();
+        let (fit, angle, offset) = fit_centre(&frame, &cal, &guess, &truth);
         assert!(angle < 0.05, "normal {angle}° off ({fit:?})");
         assert!(offset < 0.02e-3, "plane {offset} m off ({fit:?})");
     }
