@@ -22,7 +22,7 @@
 //! phantom works as well as a textured one. All in the left camera frame, metres; pixels only
 //! where a name says `px`.
 
-use crate::geometry::undistort;
+use crate::geometry::{fit_plane, undistort};
 use mts_hal::{Image, StereoCalibration, StereoFrame};
 use nalgebra::{Matrix5, Point2, Point3, Vector2, Vector3, Vector5};
 use opencv::core::{self, Mat, Point, Scalar, Vector};
@@ -77,6 +77,16 @@ pub struct Plane {
 }
 
 impl Plane {
+    /// The least-squares plane through `points` (left camera frame), its normal towards the
+    /// camera at the origin; `None` for fewer than three points or points on a line.
+    pub fn fit(points: &[Point3<f64>]) -> Option<Plane> {
+        let (point, mut normal, _) = fit_plane(points)?;
+        if normal.dot(&(-point.coords)) < 0.0 {
+            normal = -normal;
+        }
+        Some(Plane { point, normal })
+    }
+
     /// Where the ray from the left camera's centre along `dir` meets the plane, or `None` if it
     /// runs parallel to it or meets it behind the camera.
     pub fn intersect_ray(&self, dir: &Vector3<f64>) -> Option<Point3<f64>> {

@@ -31,7 +31,7 @@ use super::calibration::{triangulate, CalibrationError};
 use crate::render::{Side, StereoRig};
 use crate::world::SeededNoise;
 use mts_hal::{StereoCalibration, StereoFrame};
-use nalgebra::{DMatrix, Isometry3, Matrix3, Point2, Point3, Vector3};
+use nalgebra::{DMatrix, Isometry3, Point2, Point3, Vector3};
 use needle_tracker::{fit_surface_plane, Plane, SurfaceConfig};
 
 /// The left-image pixels of a set of clicks.
@@ -156,12 +156,8 @@ pub fn clicked_wound(
     // wound (one side forwards, the other back): the outline of the region measured
     let mids = [0, wound.len() / 2, wound.len() - 1];
     let mut surface = Vec::new();
-    for side in [-1.0, 1.0] {
-        let ks: Vec<usize> = if side < 0.0 {
-            mids.to_vec()
-        } else {
-            mids.iter().rev().copied().collect()
-        };
+    let back = [mids[2], mids[1], mids[0]];
+    for (side, ks) in [(-1.0, mids), (1.0, back)] {
         for k in ks {
             let (a, b) = if k + 1 < wound.len() {
                 (wound[k], wound[k + 1])
@@ -195,30 +191,12 @@ pub fn clicked_wound(
         };
     let (path, _) = reconstruct(&wound)?;
     let (around, outline) = reconstruct(&surface)?;
-    // the rough plane through all clicked points: the normal is the direction of least spread
-    let all: Vec<&Point3<f64>> = path.iter().chain(around.iter()).collect();
-    let centroid = all.iter().fold(Vector3::zeros(), |s, p| s + p.coords) / all.len() as f64;
-    let mut cov = Matrix3::zeros();
-    for p in &all {
-        let d = p.coords - centroid;
-        cov += d * d.transpose();
-    }
-    let eig = cov.symmetric_eigen();
-    let (imin, _) = eig
-        .eigenvalues
-        .iter()
-        .enumerate()
-        .min_by(|a, b| a.1.total_cmp(b.1))
-        .unwrap_or((0, &0.0));
-    let mut n: Vector3<f64> = eig.eigenvectors.column(imin).into_owned();
-    // towards the cameras (the left camera is the frame's origin)
-    if n.dot(&(-centroid)) < 0.0 {
-        n = -n;
-    }
-    let clicked = Plane {
-        point: Point3::from(centroid),
-        normal: n,
-    };
+    // the rough plane through all clicked points
+    let all: Vec<Point3<f64>> = path.iter().chain(around.iter()).copied().collect();
+    let clicked = Plane::fit(&all).ok_or_else(|| CalibrationError::Input {
+        what: "surface clicks",
+        reason: "the clicked points lie on a line".into(),
+    })?;
     // the surface measured by the stereo pair inside the clicked outline
     let (plane, source) = match fit_surface_plane(
         frame,
