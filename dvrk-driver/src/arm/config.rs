@@ -239,6 +239,10 @@ pub struct PidGains {
     /// Constant feed-forward effort added to the output, N·m or N.
     #[serde(default)]
     pub feed_forward: f64,
+    /// Bound on the PID's own effort (P + I + D, before the feed-forward), N·m or N; `None`:
+    /// unbounded (sawControllersPID's `pid_max_output`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_output: Option<f64>,
     /// Velocity filter: weight of the newest finite-difference sample (0, 1].
     #[serde(default = "default_velocity_filter")]
     pub velocity_filter: f64,
@@ -570,6 +574,9 @@ impl ArmConfig {
                 ],
             )?;
             check(&f(""), Rule::Finite, &[("feed_forward", p.feed_forward)])?;
+            if let Some(m) = p.max_output {
+                check(&f(""), Rule::NonNegative, &[("max_output", m)])?;
+            }
             if !(p.velocity_filter > 0.0 && p.velocity_filter <= 1.0) {
                 return bad(f("velocity_filter"), "must be in (0, 1]");
             }

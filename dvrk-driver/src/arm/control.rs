@@ -1278,14 +1278,22 @@ impl Controller {
         let mut tq = [0.0; MAX_ACTUATORS];
         for (j, t) in tq.iter_mut().enumerate().take(n) {
             let g = &self.cfg.pid[j];
-            let mut e = self.q_set[j] - self.q_meas[j];
-            if e.abs() < g.deadband {
-                e = 0.0;
-            }
-            let ed = self.qd_set[j] - self.qd_meas[j];
+            // the dead band as sawControllersPID's: no error (and no damping) inside it, the
+            // error less the band outside
+            let e = self.q_set[j] - self.q_meas[j];
+            let (e, ed) = if g.deadband > 0.0 && e.abs() < g.deadband {
+                (0.0, 0.0)
+            } else {
+                (e - g.deadband.copysign(e), self.qd_set[j] - self.qd_meas[j])
+            };
             self.integral[j] =
                 (self.integral[j] + g.ki * e * dt).clamp(-g.integral_limit, g.integral_limit);
-            *t = g.kp * e + g.kd * ed + self.integral[j] + g.feed_forward;
+            let pid = g.kp * e + g.kd * ed + self.integral[j];
+            let pid = match g.max_output {
+                Some(m) => pid.clamp(-m, m),
+                None => pid,
+            };
+            *t = pid + g.feed_forward;
         }
         let mut ta = [0.0; MAX_ACTUATORS];
         self.io.joint_effort_to_actuator(&tq[..n], &mut ta[..n]);

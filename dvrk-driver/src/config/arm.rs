@@ -155,10 +155,22 @@ impl ArmFile {
             }
             let k = |snake: &'static str, kebab: &'static str| if v23 { kebab } else { snake };
             let kinematic = o.req("kinematic", &mut is, json::string);
-            let generation = o.req("generation", &mut is, |v, p, is| {
+            let generation = o.opt("generation", &mut is, |v, p, is| {
                 json::one_of(v, p, is, &["Classic", "Si"])
                     .map(|i| [Generation::Classic, Generation::Si][i])
             });
+            let generation = match generation {
+                Some(None) => {
+                    // sawIntuitiveResearchKit 2.2 and later stop without it; 2.0–2.1 had no key
+                    is.push(
+                        "generation",
+                        "missing (required since dVRK 2.2: without it this is an arm file of \
+                         dVRK 2.0–2.1, which had no Si arms; add \"generation\": \"Classic\")",
+                    );
+                    None
+                }
+                g => g.flatten(),
+            };
             let psm = |o: &mut Obj<'_>, is: &mut Issues| {
                 let td = o.opt(k("tool_detection", "tool-detection"), is, |v, p, is| {
                     json::one_of(v, p, is, &["AUTOMATIC", "MANUAL", "FIXED"]).map(|i| {
@@ -295,10 +307,13 @@ pub struct DhJoint {
     pub mode: String,
     /// Added to the joint value, rad or m.
     pub offset: f64,
-    /// Lower limit.
-    pub qmin: f64,
-    /// Upper limit.
-    pub qmax: f64,
+    /// Lower limit (absent in the dVRK's gravity-compensation `*_physical.json` files; cisst
+    /// reads it as 0 there, a PSM built here requires it).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub qmin: Option<f64>,
+    /// Upper limit (as `qmin`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub qmax: Option<f64>,
     /// Largest effort, N·m or N.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ftmax: Option<f64>,
@@ -328,19 +343,23 @@ fn dh_joint(v: &Value, p: &str, is: &mut Issues) -> Option<DhJoint> {
         json::one_of(v, p, is, &["active", "passive"]).map(|i| ["active", "passive"][i].to_string())
     });
     let offset = o.opt("offset", is, json::num);
-    let qmin = o.req("qmin", is, json::num);
-    let qmax = o.req("qmax", is, json::num);
+    let qmin = o.opt("qmin", is, json::num);
+    let qmax = o.opt("qmax", is, json::num);
     let ftmax = o.opt("ftmax", is, json::num);
-    // dynamics (mass, centre of mass, inertia): read by the dVRK for gravity compensation only
+    // dynamics (mass, centre of mass, principal moments and axes of inertia, as cisst's robMass
+    // reads them): used by the dVRK for gravity compensation only
     for k in [
-        "mass", "cx", "cy", "cz", "Ixx", "Iyy", "Izz", "Ixy", "Ixz", "Iyz",
+        "mass", "cx", "cy", "cz", "Ixx", "Iyy", "Izz", "Ixy", "Ixz", "Iyz", "x1", "x2", "x3", "y1",
+        "y2", "y3", "z1", "z2", "z3",
     ] {
         let _ = o.opt(k, is, json::num);
     }
     o.finish(is);
     let (qmin, qmax) = (qmin?, qmax?);
-    if qmin > qmax {
-        is.push(format!("{p}.qmin"), "above qmax");
+    if let (Some(lo), Some(hi)) = (qmin, qmax) {
+        if lo > hi {
+            is.push(format!("{p}.qmin"), "above qmax");
+        }
     }
     Some(DhJoint {
         name: name?,
@@ -363,7 +382,20 @@ fn dh_chain(v: &Value, p: &str, is: &mut Issues) -> Option<DhChain> {
         json::one_of(v, p, is, &["modified", "standard"])
             .map(|i| [DhConvention::Modified, DhConvention::Standard][i])
     });
-    let joints = o.req("joints", is, |v, p, is| json::array(v, p, is, dh_joint));
+    // cisst's robManipulator takes the links as `links` or `joints`
+    let joints = o.opt("joints", is, |v, p, is| json::array(v, p, is, dh_joint));
+    let links = o.opt("links", is, |v, p, is| json::array(v, p, is, dh_joint));
+    let joints = match (joints?, links?) {
+        (Some(j), None) | (None, Some(j)) => Some(j),
+        (Some(_), Some(_)) => {
+            is.push(o.at("links"), "both `joints` and `links`: give one");
+            None
+        }
+        (None, None) => {
+            is.push(o.at("joints"), "missing (required; or `links`)");
+            None
+        }
+    };
     o.finish(is);
     Some(DhChain {
         convention: conv?,
@@ -392,6 +424,8 @@ impl KinematicFile {
         let r = (|| {
             let mut o = json::obj(&v, "", &mut is)?;
             let dh = o.req("DH", &mut is, dh_chain);
+            // an MTM's platform coupling (its kinematic files have one); not used by a PSM
+            o.ignore(&["coupling"]);
             o.finish(&mut is);
             Some(KinematicFile { dh: dh? })
         })();
@@ -437,6 +471,9 @@ pub struct ToolFile {
     /// Engage positions.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub tool_engage_position: Option<EngagePosition>,
+    /// A snake-like tool (`"snake-like": true`: 5 DH joints of its own, 8 in all).
+    #[serde(rename = "snake-like")]
+    pub snake_like: bool,
 }
 
 fn homogeneous(v: &Value, p: &str, is: &mut Issues) -> Option<[[f64; 4]; 4]> {
@@ -475,6 +512,7 @@ impl ToolFile {
         let r = (|| {
             let mut o = json::obj(&v, "", &mut is)?;
             let dh = o.req("DH", &mut is, dh_chain);
+            let snake = o.opt("snake-like", &mut is, json::boolean);
             let jaw = o.opt("jaw", &mut is, |v, p, is| {
                 let mut j = json::obj(v, p, is)?;
                 let lo = j.req("qmin", is, json::num);
@@ -523,6 +561,7 @@ impl ToolFile {
                 tooltip_offset: tip?,
                 coupling: coupling?,
                 tool_engage_position: engage?,
+                snake_like: snake?.unwrap_or(false),
             })
         })();
         is.into_result(file, r)
@@ -646,7 +685,12 @@ impl ToolIndex {
     }
 }
 
-/// PID gains of one joint (sawControllersPID).
+/// PID gains of one joint, as sawControllersPID (`mtsPIDConfiguration.cdg`) defines them.
+///
+/// sawControllersPID's law, per IO cycle: `e = setpoint − measured` less the dead band; the
+/// error sum `Σ ← i_forget_rate·Σ + e`, clamped to ±`i_limit`; effort `p_gain·e + d_gain·ė +
+/// i_gain·Σ`, clamped to ±`pid_max_output` when that is ≥ 0; then `offset` and the arm's
+/// feed-forward are added. The sum is per cycle, not per second.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct PidJoint {
     /// Joint index.
@@ -658,16 +702,26 @@ pub struct PidJoint {
     pub kind: DhType,
     /// P gain, N·m/rad or N/m.
     pub p_gain: f64,
-    /// D gain.
+    /// D gain, N·m·s/rad or N·s/m.
     pub d_gain: f64,
-    /// I gain.
+    /// I gain, N·m/rad (or N/m) per cycle of summed error.
     pub i_gain: f64,
-    /// Output bound (≤ 0: disabled).
+    /// Bound on the summed error, rad or m (sawControllersPID's default 0: no integral).
+    pub i_limit: f64,
+    /// Factor on the summed error each cycle (default 1: no forgetting).
+    pub i_forget_rate: f64,
+    /// Bound on the PID's effort, N·m or N (< 0: none; the dVRK's files give −1).
     pub pid_max_output: f64,
-    /// Largest |setpoint − measured| before a fault, rad or m.
+    /// Largest |setpoint − measured| before a fault, rad or m (0: no check).
     pub p_measured_setpoint_tolerance: f64,
     /// Position dead band, rad or m.
     pub p_deadband: f64,
+    /// Outer edge of the soft dead band (≤ `p_deadband`: a hard dead band).
+    pub p_deadband_outer: f64,
+    /// Constant effort added to the PID's, N·m or N.
+    pub offset: f64,
+    /// Low-pass weight on the setpoint velocity, (0, 1] (default 1: none).
+    pub v_low_pass_cutoff: f64,
     /// Disturbance observer (not used by this driver).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub use_disturbance_observer: Option<bool>,
@@ -690,7 +744,10 @@ impl PidFile {
         let mut is = Issues::new();
         let r = (|| {
             let mut o = json::obj(&v, "", &mut is)?;
-            schema_header(&mut o, &mut is, &["saw-controllers-pid.schema.json"]);
+            // dVRK 2.2–2.3 PID files have no header; 2.4 requires it
+            if v.get("$id").is_some() || v.get("$version").is_some() {
+                schema_header(&mut o, &mut is, &["saw-controllers-pid.schema.json"]);
+            }
             let list = o.req("pid", &mut is, |v, p, is| {
                 json::array(v, p, is, |v, p, is| {
                     let mut j = json::obj(v, p, is)?;
@@ -705,17 +762,36 @@ impl PidFile {
                     let pg = j.req("p_gain", is, json::num);
                     let dg = j.req("d_gain", is, json::num);
                     let ig = j.req("i_gain", is, json::num);
+                    let il = j.opt("i_limit", is, json::num);
+                    let ifr = j.opt("i_forget_rate", is, json::num);
                     let mo = j.opt("pid_max_output", is, json::num);
                     let tol = j.opt("p_measured_setpoint_tolerance", is, json::num);
                     let db = j.opt("p_deadband", is, json::num);
+                    let dbo = j.opt("p_deadband_outer", is, json::num);
+                    let off = j.opt("offset", is, json::num);
+                    let vlp = j.opt("v_low_pass_cutoff", is, json::num);
                     let udo = j.opt("use_disturbance_observer", is, json::boolean);
                     let _ = j.opt("nominal_mass", is, json::num);
                     let _ = j.opt("disturbance_cutoff", is, json::num);
                     j.finish(is);
-                    for (k, g) in [("p_gain", &pg), ("d_gain", &dg), ("i_gain", &ig)] {
+                    for (k, g) in [
+                        ("p_gain", &pg),
+                        ("d_gain", &dg),
+                        ("i_gain", &ig),
+                        ("i_limit", &il.flatten()),
+                        ("p_deadband", &db.flatten()),
+                        ("p_measured_setpoint_tolerance", &tol.flatten()),
+                    ] {
                         if g.is_some_and(|g| g < 0.0) {
                             is.push(format!("{p}.{k}"), "must be ≥ 0");
                         }
+                    }
+                    if ifr.flatten().is_some_and(|r| !(0.0..=1.0).contains(&r)) {
+                        is.push(format!("{p}.i_forget_rate"), "must be in [0, 1]");
+                    }
+                    // sawControllersPID stops on a cut-off outside ]0, 1]
+                    if vlp.flatten().is_some_and(|c| !(c > 0.0 && c <= 1.0)) {
+                        is.push(format!("{p}.v_low_pass_cutoff"), "must be in ]0, 1]");
                     }
                     Some(PidJoint {
                         index: index?,
@@ -724,9 +800,17 @@ impl PidFile {
                         p_gain: pg?,
                         d_gain: dg?,
                         i_gain: ig?,
+                        i_limit: il?.unwrap_or(0.0),
+                        i_forget_rate: ifr?.unwrap_or(1.0),
+                        // sawControllersPID's default (0) would clamp the PID's effort to 0;
+                        // every dVRK file that has the key gives −1, files before it had none
+                        // and no bound
                         pid_max_output: mo?.unwrap_or(-1.0),
                         p_measured_setpoint_tolerance: tol?.unwrap_or(0.0),
                         p_deadband: db?.unwrap_or(0.0),
+                        p_deadband_outer: dbo?.unwrap_or(0.0),
+                        offset: off?.unwrap_or(0.0),
+                        v_low_pass_cutoff: vlp?.unwrap_or(1.0),
                         use_disturbance_observer: udo?,
                     })
                 })

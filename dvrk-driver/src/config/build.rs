@@ -75,35 +75,93 @@ pub const DRIVER_PID: [(f64, f64, f64, f64); 7] = [
 ];
 
 impl ArmConfig {
-    /// Applies a PID file's gains (p, i, d, dead band; integral bound from `pid_max_output` or
-    /// the joint's `ftmax`), replacing this driver's; `file` names it in [`ArmConfig::sources`].
+    /// Applies a PID file's gains as sawControllersPID would use them, replacing this driver's;
+    /// `file` names it in [`ArmConfig::sources`]. `p_gain` and `d_gain` as they are;
+    /// sawControllersPID sums the error once per IO cycle, so `ki = i_gain / period` and the
+    /// integral's effort is bounded by `i_gain · i_limit` (`i_limit` absent: 0, no integral, as
+    /// in sawControllersPID); `p_deadband` as its dead band; `offset` as the feed-forward;
+    /// `pid_max_output` ≥ 0 bounds the PID's effort. The file's `p_measured_setpoint_tolerance`
+    /// is read but this driver has no tracking-error check.
     ///
     /// # Errors
-    /// [`ConfigError::File`] when the file does not have one entry per joint.
+    /// [`ConfigError::File`] naming the field when the file does not have one entry per joint,
+    /// or asks for what this driver's PID does not do: a forgetting integral
+    /// (`i_forget_rate` ≠ 1 with an integral), a soft dead band (`p_deadband_outer` above
+    /// `p_deadband`), a setpoint-velocity filter (`v_low_pass_cutoff` ≠ 1), a disturbance
+    /// observer.
     pub fn apply_pid_file(&mut self, pid: &PidFile, file: &str) -> Result<(), ConfigError> {
-        if pid.pid.len() != self.pid.len() {
+        let mut is = self.pid_file_fits(pid);
+        for (i, p) in pid.pid.iter().enumerate() {
+            let mut no = |k: &str, what: &str| {
+                is.push(
+                    format!("pid[{i}].{k}"),
+                    format!("{what}: not supported by this driver's PID"),
+                )
+            };
+            if p.i_gain != 0.0 && p.i_limit != 0.0 && p.i_forget_rate != 1.0 {
+                no("i_forget_rate", "a forgetting integral (≠ 1)");
+            }
+            if p.p_deadband_outer > p.p_deadband {
+                no("p_deadband_outer", "a soft dead band");
+            }
+            if p.v_low_pass_cutoff != 1.0 {
+                no("v_low_pass_cutoff", "a setpoint-velocity filter (≠ 1)");
+            }
+            if p.use_disturbance_observer == Some(true) {
+                no("use_disturbance_observer", "a disturbance observer");
+            }
+        }
+        if !is.is_empty() {
             return Err(ConfigError::File(FileError::Invalid {
                 file: file.into(),
-                issues: Issues(vec![Issue {
-                    path: "pid".into(),
-                    message: format!("{} joints; the arm has {}", pid.pid.len(), self.pid.len()),
-                }]),
+                issues: is,
             }));
         }
+        let period = self.timing.period;
         for (g, p) in self.pid.iter_mut().zip(&pid.pid) {
             g.kp = p.p_gain;
-            g.ki = p.i_gain;
             g.kd = p.d_gain;
+            g.ki = p.i_gain / period;
+            g.integral_limit = p.i_gain * p.i_limit;
             g.deadband = p.p_deadband;
-            g.integral_limit = if p.pid_max_output > 0.0 {
-                p.pid_max_output
-            } else {
-                g.integral_limit
-            };
+            g.feed_forward = p.offset;
+            g.max_output = (p.pid_max_output >= 0.0).then_some(p.pid_max_output);
         }
         self.sources.retain(|s| s.what != "PID gains");
         self.sources.push(ConfigSource::file("PID gains", file));
         self.validate(file)
+    }
+
+    /// Whether a PID file is one for this arm: one entry per joint, each of the joint's type
+    /// (an MTM's file, all revolute, does not fit a PSM's prismatic insertion).
+    fn pid_file_fits(&self, pid: &PidFile) -> Issues {
+        let mut is = Issues::new();
+        if pid.pid.len() != self.joints.len() {
+            is.push(
+                "pid",
+                format!(
+                    "{} joints; the arm has {}",
+                    pid.pid.len(),
+                    self.joints.len()
+                ),
+            );
+        }
+        for (i, (p, j)) in pid.pid.iter().zip(&self.joints).enumerate() {
+            let same = matches!(
+                (p.kind, j.kind),
+                (DhType::Revolute, LinkKind::Revolute) | (DhType::Prismatic, LinkKind::Prismatic)
+            );
+            if !same {
+                is.push(
+                    format!("pid[{i}].type"),
+                    format!(
+                        "{:?}, but the arm's joint {i} ({}) is {:?}",
+                        p.kind, j.name, j.kind
+                    ),
+                );
+            }
+        }
+        is
     }
 }
 
@@ -122,6 +180,21 @@ fn unsupported(file: &str, reason: impl Into<String>) -> ConfigError {
     })
 }
 
+/// Why a robot cannot be a PSM by what it is, if it cannot: its name (`MTML`, `ECM`, `SUJ`, …)
+/// or, with `only_io`, because the file makes it IO-only.
+pub fn not_a_psm(name: &str, only_io: bool) -> Option<String> {
+    match ArmType::from_name(name) {
+        Some(ArmType::Psm) if only_io => Some("an IO-only robot, not a PSM".into()),
+        Some(ArmType::Psm) => None,
+        Some(t) => Some(format!("{}, not a PSM", t.article())),
+        None if name.to_ascii_uppercase().starts_with("SUJ") => {
+            Some("a setup joint (SUJ), not a PSM".into())
+        }
+        None if only_io => Some("an IO-only robot, not a PSM".into()),
+        None => Some(format!("robot {name:?} is not a PSM (PSM1, PSM2, PSM3)")),
+    }
+}
+
 /// Why a robot of an IO file cannot be driven as a PSM here, if it cannot.
 pub fn psm_refusal(io: &IoConfig, robot: Option<&str>) -> Result<usize, String> {
     let Some((ri, r)) = io.robot(robot) else {
@@ -136,18 +209,8 @@ pub fn psm_refusal(io: &IoConfig, robot: Option<&str>) -> Result<usize, String> 
             ),
         });
     };
-    match ArmType::from_name(&r.name) {
-        Some(ArmType::Psm) => {}
-        Some(t) => return Err(format!("{}, not a PSM", t.article())),
-        None if r.name.to_ascii_uppercase().starts_with("SUJ") => {
-            return Err("a setup joint (SUJ), not a PSM".into())
-        }
-        None => {
-            return Err(format!(
-                "robot {:?} is not a PSM (PSM1, PSM2, PSM3)",
-                r.name
-            ))
-        }
+    if let Some(reason) = not_a_psm(&r.name, false) {
+        return Err(reason);
     }
     let digital = r
         .potentiometers
@@ -180,8 +243,9 @@ fn link(j: &DhJoint) -> DhLink {
         theta: j.theta,
         d: j.d,
         offset: j.offset,
-        lower: j.qmin,
-        upper: j.qmax,
+        // checked by the caller
+        lower: j.qmin.unwrap_or(0.0),
+        upper: j.qmax.unwrap_or(0.0),
     }
 }
 
@@ -264,7 +328,7 @@ impl ArmConfig {
             fallback: src.tool.is_none(),
         });
         let pid_owned;
-        let (pid, pid_file) = match src.pid {
+        let (pid_src, pid_file) = match src.pid {
             Some((p, f)) => (p, f.to_string()),
             None => {
                 let (p, name) = builtin("pid/sawControllersPID-PSM.json", PidFile::from_str)?;
@@ -299,6 +363,13 @@ impl ArmConfig {
                 ),
             ));
         }
+        if tool.snake_like {
+            return Err(unsupported(
+                &tool_file,
+                "a snake-like tool (\"snake-like\": true, 8 joints in all): not supported by this \
+                 driver's PSM kinematics",
+            ));
+        }
         if tool.dh.joints.len() != 3 {
             return Err(unsupported(
                 &tool_file,
@@ -309,6 +380,25 @@ impl ArmConfig {
             ));
         }
         let chain: Vec<&DhJoint> = kin.dh.joints.iter().chain(&tool.dh.joints).collect();
+        for (dh, f) in [(&kin.dh, &kin_file), (&tool.dh, &tool_file)] {
+            let mut is = Issues::new();
+            for (i, j) in dh.joints.iter().enumerate() {
+                for (k, v) in [("qmin", j.qmin), ("qmax", j.qmax)] {
+                    if v.is_none() {
+                        is.push(
+                            format!("DH.joints[{i}].{k}"),
+                            "missing: a PSM's joints need their limits",
+                        );
+                    }
+                }
+            }
+            if !is.is_empty() {
+                return Err(ConfigError::File(FileError::Invalid {
+                    file: f.clone(),
+                    issues: is,
+                }));
+            }
+        }
         let mut links = [link(chain[0]); PSM_JOINTS];
         for (l, j) in links.iter_mut().zip(&chain) {
             *l = link(j);
@@ -449,16 +539,7 @@ impl ArmConfig {
             });
         }
 
-        // --- PID gains, one per joint
-        if pid.pid.len() != 7 {
-            return Err(ConfigError::File(FileError::Invalid {
-                file: pid_file,
-                issues: Issues(vec![Issue {
-                    path: "pid".into(),
-                    message: format!("{} joints; a PSM has 7 (6 and the jaw)", pid.pid.len()),
-                }]),
-            }));
-        }
+        // --- PID gains (the PID file is checked against the joints once they are built)
         // The PID file is read and checked, but by default its gains are not applied: on the
         // simulated PSM plant the file's P/D without an integral term leave 0.7 mm of insertion
         // error under gravity and, with this driver's integral added, a 1 Hz yaw stream lags
@@ -471,6 +552,7 @@ impl ArmConfig {
             deadband: 0.0,
             integral_limit: il,
             feed_forward: 0.0,
+            max_output: None,
             velocity_filter: crate::arm::config::DEFAULT_VELOCITY_FILTER,
         });
         let pid: Vec<PidGains> = pid_gains.collect();
@@ -496,6 +578,13 @@ impl ArmConfig {
             sources,
         };
         cfg.validate(io_file)?;
+        let is = cfg.pid_file_fits(pid_src);
+        if !is.is_empty() {
+            return Err(ConfigError::File(FileError::Invalid {
+                file: pid_file,
+                issues: is,
+            }));
+        }
         Ok(cfg)
     }
 
@@ -560,6 +649,8 @@ impl ArmConfig {
         }
         let (io_text, io_name) = files.io.read()?;
         let io = IoConfig::from_str_any(&io_text, &io_name)?;
+        // what the IO file's robot is decides first (an Si arm's kinematic file is not looked for)
+        psm_refusal(&io, Some(&files.name_on_io)).map_err(|r| unsupported(&io_name, r))?;
         let (arm_text, arm_name) = files.arm.read()?;
         let arm_file = ArmFile::from_str(&arm_text, &arm_name)?;
         let mut dirs: Vec<PathBuf> = Vec::new();

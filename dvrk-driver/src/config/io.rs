@@ -364,7 +364,25 @@ impl IoConfig {
         if let Some(c) = &cfg {
             c.check(&mut is, &|p: &str| p.to_string());
         }
-        is.into_result(file, cfg)
+        is.into_result(file, cfg).map_err(|e| {
+            // `type: "io-only"` is what the XML's `Type="io-only"` became in files converted
+            // by sawRobotIO1394's xml-to-json (sawRobotIO1394 2.4 does not read it)
+            let robots: Vec<(String, bool)> = v
+                .get("robots")
+                .and_then(Value::as_array)
+                .map(|rs| {
+                    rs.iter()
+                        .map(|r| {
+                            let name = r.get("name").and_then(Value::as_str).unwrap_or("");
+                            let io_only = r.get("only_IO").and_then(Value::as_bool) == Some(true)
+                                || r.get("type").and_then(Value::as_str) == Some("io-only");
+                            (name.to_string(), io_only)
+                        })
+                        .collect()
+                })
+                .unwrap_or_default();
+            super::refuse_non_psm(e, &robots)
+        })
     }
 
     /// The robot named `name`, or the only one when `None`.

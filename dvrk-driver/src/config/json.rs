@@ -90,8 +90,15 @@ pub(crate) fn kind_of(v: &Value) -> FileKind {
         _ => {}
     }
     let has = |k: &str| o.contains_key(k);
+    // a tool file has a jaw, a tool tip or engage positions; an MTM's kinematic file has a
+    // `coupling` too, so that alone does not make a tool
     if has("DH")
-        && (has("tooltip_offset") || has("tooltip-offset") || has("jaw") || has("coupling"))
+        && (has("tooltip_offset")
+            || has("tooltip-offset")
+            || has("jaw")
+            || has("tool_engage_position")
+            || has("tool-engage-position")
+            || has("snake-like"))
     {
         FileKind::Tool
     } else if has("DH") {
@@ -104,8 +111,8 @@ pub(crate) fn kind_of(v: &Value) -> FileKind {
         FileKind::PotLookupTable
     } else if has("pid") {
         FileKind::Pid
-    } else if has("kinematic") && has("generation") {
-        // a dVRK 2.3 arm file (no `$id`): the kind from the kinematic file's name
+    } else if o.get("kinematic").is_some_and(Value::is_string) {
+        // a dVRK 2.0–2.3 arm file (no `$id`): the kind from the kinematic file's name
         let k = o
             .get("kinematic")
             .and_then(Value::as_str)
@@ -118,6 +125,21 @@ pub(crate) fn kind_of(v: &Value) -> FileKind {
         } else {
             ArmType::Psm
         })
+    } else if has("GC_controller") || (has("ARM_NAME") && has("lse")) {
+        FileKind::MtmGravity
+    } else if has("Robots") || has("DigitalInputs") || has("DallasChips") {
+        FileKind::IoXmlDump
+    } else if o.get("arms").and_then(Value::as_array).is_some_and(|a| {
+        a.iter().any(|arm| {
+            ["measured_cp", "DH", "primary_offsets"]
+                .iter()
+                .any(|k| arm.get(k).is_some())
+                && arm.get("io").is_none()
+                && arm.get("serial").is_none()
+        })
+    }) {
+        // the SUJ's own file: arms with their DH, pot calibration or fixed poses, no IO file
+        FileKind::Suj
     } else if has("arms") || has("io") || has("psm-teleops") {
         // 2.3 console files have no `$id`; 2.4 system files always do
         if has("IOs") {

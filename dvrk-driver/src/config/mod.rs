@@ -201,6 +201,18 @@ pub enum FileKind {
     Console,
     /// A potentiometer lookup table of a da Vinci Si arm.
     PotLookupTable,
+    /// A sawControllersPID XML file (`<controller type="PID">`, dVRK ≤ 2.1).
+    PidXml,
+    /// The setup joints' file (`suj-*.json`: the SUJ arms' DH, pot calibration or fixed poses).
+    Suj,
+    /// An MTM gravity-compensation file (`gc-MTML-*.json`, written by the dVRK's GC tool).
+    MtmGravity,
+    /// The CamelCase JSON dump of an XML IO file that sawRobotIO1394 2.3's `xml-to-json` writes
+    /// on the way to v6 (`Robots`, `DigitalInputs`, …; no dVRK reads it).
+    IoXmlDump,
+    /// An Intuitive Surgical calibration file (`.cal`, `%` comments): the input of the dVRK's
+    /// configuration generator.
+    CalFile,
     /// JSON, but none of the above.
     UnknownJson,
     /// Neither JSON nor XML.
@@ -221,6 +233,19 @@ impl fmt::Display for FileKind {
             FileKind::System => write!(f, "a dVRK 2.4 system file"),
             FileKind::Console => write!(f, "a dVRK 2.3 console file"),
             FileKind::PotLookupTable => write!(f, "a potentiometer lookup table"),
+            FileKind::PidXml => write!(f, "a sawControllersPID XML file (dVRK 2.1 and older)"),
+            FileKind::Suj => write!(f, "a setup-joints (SUJ) file"),
+            FileKind::MtmGravity => write!(f, "an MTM gravity-compensation file (gc-*.json)"),
+            FileKind::IoXmlDump => write!(
+                f,
+                "the CamelCase JSON dump of an XML IO file written by sawRobotIO1394 2.3's \
+                 xml-to-json (no dVRK reads it; its XML, or the dVRK 2.4 v6 file, is the IO file)"
+            ),
+            FileKind::CalFile => write!(
+                f,
+                "an Intuitive Surgical calibration (.cal) file, the input of the dVRK's \
+                 configuration generator, not a configuration file"
+            ),
             FileKind::UnknownJson => write!(f, "a JSON file of no dVRK kind known here"),
             FileKind::Unknown => write!(f, "neither JSON nor XML"),
         }
@@ -237,8 +262,17 @@ pub fn detect(text: &str) -> FileKind {
                     .attribute("Version")
                     .and_then(|v| v.trim().parse().ok()),
             ),
+            Ok(doc)
+                if doc.root_element().has_tag_name("controller")
+                    && doc.root_element().attribute("type") == Some("PID") =>
+            {
+                FileKind::PidXml
+            }
             _ => FileKind::Unknown,
         };
+    }
+    if t.starts_with('%') {
+        return FileKind::CalFile;
     }
     match json::parse(t, "") {
         Ok(v) => json::kind_of(&v),
@@ -327,6 +361,16 @@ pub fn load_str(text: &str, file: &str) -> Result<Loaded, FileError> {
                     .into(),
             })
         }
+        FileKind::PidXml
+        | FileKind::Suj
+        | FileKind::MtmGravity
+        | FileKind::IoXmlDump
+        | FileKind::CalFile => {
+            return Err(FileError::Unsupported {
+                file: file.into(),
+                reason: format!("{kind}: not read by this driver"),
+            })
+        }
         FileKind::UnknownJson => {
             return Err(FileError::Unsupported {
                 file: file.into(),
@@ -346,6 +390,41 @@ pub fn load_str(text: &str, file: &str) -> Result<Loaded, FileError> {
 pub fn load(path: impl AsRef<Path>) -> Result<Loaded, FileError> {
     let (text, file) = read_text(path.as_ref())?;
     load_str(&text, &file)
+}
+
+/// An IO file with problems none of whose robots could be a PSM (by name, or made IO-only) is
+/// refused for what its robots are, first; its problems follow in the reason, since a driver that
+/// would not drive those robots has no use for them. `robots` are `(name, io_only)` as the file
+/// gives them. Other errors, and files with a possible PSM, are returned as they are.
+pub(crate) fn refuse_non_psm(err: FileError, robots: &[(String, bool)]) -> FileError {
+    let FileError::Invalid { file, issues } = &err else {
+        return err;
+    };
+    if robots.is_empty() {
+        return err;
+    }
+    let reasons: Option<Vec<String>> = robots
+        .iter()
+        .map(|(n, io)| build::not_a_psm(n, *io).map(|r| format!("{n}: {r}")))
+        .collect();
+    let Some(reasons) = reasons else {
+        return err;
+    };
+    let n = issues.0.len();
+    FileError::Unsupported {
+        file: file.clone(),
+        reason: format!(
+            "{} (this reader also found {n} problem{} in it: {})",
+            reasons.join("; "),
+            if n == 1 { "" } else { "s" },
+            issues
+                .0
+                .iter()
+                .map(Issue::to_string)
+                .collect::<Vec<_>>()
+                .join("; ")
+        ),
+    }
 }
 
 /// Checks that `text` is of kind `expected` (by [`detect`]); `same` says when two kinds match.

@@ -370,7 +370,18 @@ fn actuator(mut el: El<'_, '_>, index: usize, version: u32, is: &mut Issues) -> 
             }
             None => Some(None),
         };
-        e.finish(&["BitsToPosSI", "PositionLimitsSoft"], is);
+        // velocity-estimation elements sawRobotIO1394 read until 2017 (1.x) and has ignored
+        // since; Config Version 4 files converted from older ones still carry them
+        e.finish(
+            &[
+                "BitsToPosSI",
+                "PositionLimitsSoft",
+                "BitsToDeltaPosSI",
+                "BitsToDeltaT",
+                "CountsPerTurn",
+            ],
+            is,
+        );
         Some(Encoder {
             bits_to_position: b2p?,
             position_limits_soft: lim?,
@@ -847,6 +858,16 @@ pub fn parse_io(text: &str, file: &str) -> Result<IoConfig, FileError> {
         },
         None => None,
     };
+    let robot_ids: Vec<(String, bool)> = root
+        .children()
+        .filter(|n| n.has_tag_name("Robot"))
+        .map(|r| {
+            (
+                r.attribute("Name").unwrap_or("").to_string(),
+                r.attribute("Type") == Some("io-only"),
+            )
+        })
+        .collect();
     let Some(version) = version else {
         return is.into_result(file, None);
     };
@@ -902,4 +923,5 @@ pub fn parse_io(text: &str, file: &str) -> Result<IoConfig, FileError> {
         }
     }
     is.into_result(file, cfg)
+        .map_err(|e| super::refuse_non_psm(e, &robot_ids))
 }

@@ -1,0 +1,470 @@
+//! Other labs' real dVRK files (`dvrk-driver/config/dvrk/labs/`, copied byte for byte; its
+//! SOURCES.md gives each file's repository, path and commit, and the outcome expected of it):
+//! IO files of other serial numbers, boards and hardware (PSM1/2/3 on QLA1 and DQLA boards, Si
+//! arms on dRA1, MTMs, ECMs, SUJs), XML Config Versions 2 to 5, JSON v6, arm files of dVRK 2.0 to
+//! 2.4, console files of 2.0 to 2.3, system files of 2.4, every tool file of sawIntuitiveResearchKit
+//! 2.4.0's `share/tool` and some of 2.3.0's, kinematic and PID files, and files of other kinds.
+//!
+//! Each file must come out as SOURCES.md says: loaded (and, for what a PSM is built from, built
+//! into a PSM with the real PSM1 28007 IO file, or refused with the reason), or refused with its
+//! reason. A few files' values are compared with what this test reads from them on its own.
+
+use dvrk_driver::arm::config::{ArmConfig, ConfigError};
+use dvrk_driver::config::arm::{PidFile, ToolFile};
+use dvrk_driver::config::build::{psm_refusal, DvrkSources};
+use dvrk_driver::config::io::IoConfig;
+use dvrk_driver::config::{self, FileError, Loaded};
+use std::path::{Path, PathBuf};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("config/dvrk")
+}
+
+fn labs() -> PathBuf {
+    root().join("labs")
+}
+
+/// `(file, outcome)` of each row of `labs/SOURCES.md`'s table.
+fn expected() -> Vec<(String, String)> {
+    let t = std::fs::read_to_string(labs().join("SOURCES.md")).unwrap();
+    t.lines()
+        .filter(|l| l.starts_with("| `"))
+        .map(|l| {
+            let cells: Vec<&str> = l.trim_matches('|').split(" | ").map(str::trim).collect();
+            assert_eq!(cells.len(), 5, "row {l}");
+            (cells[0].trim_matches('`').to_string(), cells[4].to_string())
+        })
+        .collect()
+}
+
+/// An error in a few words, without the file's name: the reason of a refusal up to the problems
+/// it lists, the first problem of an invalid file (and how many more), the kind of a syntax error.
+fn short(e: &FileError) -> String {
+    match e {
+        FileError::Unsupported { reason, .. } => reason
+            .split(" (this reader also found")
+            .next()
+            .unwrap()
+            .to_string(),
+        FileError::Invalid { issues, .. } => {
+            let n = issues.0.len();
+            let first = issues.0[0].to_string();
+            // an XML path's `(line N)` stays: it is where the user looks
+            if n > 1 {
+                format!("{first} (+{} more)", n - 1)
+            } else {
+                first
+            }
+        }
+        FileError::Syntax { format, .. } => format!("not valid {format}"),
+        FileError::WrongKind { found, .. } => format!("this is {found}"),
+        FileError::NotFound { what, name, .. } => format!("cannot find {what} {name:?}"),
+        FileError::Read { reason, .. } => format!("cannot read: {reason}"),
+    }
+}
+
+fn short_cfg(e: &ConfigError) -> String {
+    match e {
+        ConfigError::File(f) => short(f),
+        other => other.to_string(),
+    }
+}
+
+fn psm_or(r: Result<ArmConfig, ConfigError>) -> String {
+    match r {
+        Ok(_) => "a PSM".into(),
+        Err(e) => short_cfg(&e),
+    }
+}
+
+/// The real PSM1 28007 IO file the tool, kinematic and PID files are tried with.
+fn psm1() -> IoConfig {
+    IoConfig::from_file(root().join("jhu-dVRK/sawRobotIO1394-PSM1-28007.json")).unwrap()
+}
+
+fn with_psm1(
+    f: impl FnOnce(DvrkSources<'_>) -> Result<ArmConfig, ConfigError>,
+) -> Result<ArmConfig, ConfigError> {
+    let io = psm1();
+    f(DvrkSources {
+        io: (&io, "psm1"),
+        robot: None,
+        arm: None,
+        kinematic: None,
+        tool: None,
+        pid: None,
+    })
+}
+
+/// What this driver makes of one file, in one line.
+fn outcome(path: &Path) -> String {
+    let loaded = match config::load(path) {
+        Ok(l) => l,
+        Err(e) => return format!("refused: {}", short(&e)),
+    };
+    match loaded {
+        Loaded::Io(io) => {
+            let robots: Vec<String> = io
+                .robots
+                .iter()
+                .map(|r| {
+                    let what = match psm_refusal(&io, Some(&r.name)) {
+                        Ok(_) => psm_or(ArmConfig::from_io_file(path, Some(&r.name))),
+                        Err(reason) => reason,
+                    };
+                    format!("{}: {what}", r.name)
+                })
+                .collect();
+            if robots.is_empty() {
+                format!(
+                    "IO file; no robots ({} digital inputs, {} outputs)",
+                    io.digital_inputs.len(),
+                    io.digital_outputs.len()
+                )
+            } else {
+                format!("IO file; {}", robots.join("; "))
+            }
+        }
+        Loaded::Arm(a) => format!("{} arm file", a.arm_type.article()),
+        Loaded::Kinematic(k) => format!(
+            "kinematic file; with PSM1 28007: {}",
+            psm_or(with_psm1(|s| ArmConfig::from_dvrk(DvrkSources {
+                kinematic: Some((&k, "k")),
+                ..s
+            })))
+        ),
+        Loaded::Tool(t) => format!(
+            "tool file; with PSM1 28007: {}",
+            psm_or(with_psm1(|s| ArmConfig::from_dvrk(DvrkSources {
+                tool: Some((&t, "t")),
+                ..s
+            })))
+        ),
+        Loaded::ToolIndex(i) => format!("tool index of {} instruments", i.instruments.len()),
+        Loaded::Pid(p) => {
+            let applied = with_psm1(|s| {
+                let mut c = ArmConfig::from_dvrk(s)?;
+                c.apply_pid_file(&p, "p")?;
+                Ok(c)
+            });
+            format!(
+                "PID file; applied to PSM1 28007: {}",
+                match applied {
+                    Ok(_) => "yes".into(),
+                    Err(e) => short_cfg(&e),
+                }
+            )
+        }
+        Loaded::System(s) => arms_outcome("system file", path, s.arms.iter().map(|a| &a.name)),
+        Loaded::Console(c) => arms_outcome("console file", path, c.arms.iter().map(|a| &a.name)),
+    }
+}
+
+fn arms_outcome<'a>(what: &str, path: &Path, arms: impl Iterator<Item = &'a String>) -> String {
+    let mut out = what.to_string();
+    for name in arms {
+        if config::arm::ArmType::from_name(name) != Some(config::arm::ArmType::Psm) {
+            continue;
+        }
+        out += &format!(
+            "; {name}: {}",
+            psm_or(ArmConfig::from_system_file(path, name, &[], None))
+        );
+    }
+    out
+}
+
+#[test]
+fn every_lab_file_comes_out_as_its_sources_line_says() {
+    let rows = expected();
+    assert!(rows.len() >= 30, "{} rows", rows.len());
+    // every file of the folder has a row, and every row a file
+    let mut on_disk = Vec::new();
+    let mut stack = vec![labs()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if p.file_name().unwrap() != "SOURCES.md" {
+                on_disk.push(p.strip_prefix(labs()).unwrap().display().to_string());
+            }
+        }
+    }
+    let listed: Vec<&String> = rows.iter().map(|(f, _)| f).collect();
+    let unlisted: Vec<&String> = on_disk.iter().filter(|f| !listed.contains(f)).collect();
+    let missing: Vec<&&String> = listed.iter().filter(|f| !on_disk.contains(f)).collect();
+    let mut twice = listed.clone();
+    twice.sort();
+    twice.dedup();
+    assert!(
+        unlisted.is_empty() && missing.is_empty() && twice.len() == listed.len(),
+        "labs/SOURCES.md: files without a row {unlisted:?}, rows without a file {missing:?}, \
+         {} rows twice",
+        listed.len() - twice.len()
+    );
+
+    let mut wrong = Vec::new();
+    for (f, want) in &rows {
+        let got = outcome(&labs().join(f));
+        if &got != want {
+            wrong.push(format!("{f}\n   expected: {want}\n   got:      {got}"));
+        }
+    }
+    assert!(
+        wrong.is_empty(),
+        "{} of {} files:\n{}",
+        wrong.len(),
+        rows.len(),
+        wrong.join("\n")
+    );
+}
+
+fn close(a: f64, b: f64) -> bool {
+    a == b || (a - b).abs() <= 1e-9 * a.abs().max(b.abs())
+}
+
+/// JSON v6 files of other arms and boards (PSM1 49695, PSM2 32204 on boards 8/9, PSM3 28613 on
+/// boards 10/11), read here with serde_json on their own.
+#[test]
+fn other_psms_json_v6_values_equal_the_file() {
+    for f in [
+        "dvrk_config_jhu-2.4.0/jhu-daVinci/sawRobotIO1394-PSM1-49695.json",
+        "dvrk_config_jhu-2.4.0/jhu-daVinci/sawRobotIO1394-PSM2-32204.json",
+        "dvrk_config_jhu-2.4.0/jhu-daVinci/sawRobotIO1394-PSM3-28613.json",
+    ] {
+        let p = labs().join(f);
+        let raw: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap();
+        let io = IoConfig::from_file(&p).unwrap();
+        let r = &raw["robots"][0];
+        let m = &io.robots[0];
+        assert_eq!(m.name, r["name"].as_str().unwrap(), "{f}");
+        let num = |v: &serde_json::Value| v.as_f64().unwrap();
+        let off = |v: &serde_json::Value| v.get("offset").map_or(0.0, |o| o.as_f64().unwrap());
+        let acts = r["actuators"].as_array().unwrap();
+        assert_eq!(m.actuators.len(), acts.len());
+        for (a, j) in m.actuators.iter().zip(acts) {
+            assert_eq!(a.board_id as u64, j["board_id"].as_u64().unwrap());
+            assert_eq!(a.axis_id as u64, j["axis_id"].as_u64().unwrap());
+            let d = &j["drive"];
+            let pot = a.potentiometer.unwrap();
+            for (got, want) in [
+                (
+                    a.drive.current_to_bits.scale,
+                    num(&d["current_to_bits"]["scale"]),
+                ),
+                (a.drive.current_to_bits.offset, off(&d["current_to_bits"])),
+                (
+                    a.drive.bits_to_current.scale,
+                    num(&d["bits_to_current"]["scale"]),
+                ),
+                (a.drive.bits_to_current.offset, off(&d["bits_to_current"])),
+                (
+                    a.drive.effort_to_current.scale,
+                    num(&d["effort_to_current"]["scale"]),
+                ),
+                (a.drive.maximum_current, num(&d["maximum_current"])),
+                (
+                    a.encoder.bits_to_position.scale,
+                    num(&j["encoder"]["bits_to_position"]["scale"]),
+                ),
+                (
+                    a.encoder.position_limits_soft.unwrap().lower,
+                    num(&j["encoder"]["position_limits_soft"]["lower"]),
+                ),
+                (
+                    pot.bits_to_voltage.scale,
+                    num(&j["potentiometer"]["bits_to_voltage"]["scale"]),
+                ),
+                (
+                    pot.voltage_to_position.scale,
+                    num(&j["potentiometer"]["voltage_to_position"]["scale"]),
+                ),
+                (
+                    pot.voltage_to_position.offset,
+                    off(&j["potentiometer"]["voltage_to_position"]),
+                ),
+            ] {
+                assert!(close(got, want), "{f}: {got} vs {want}");
+            }
+        }
+        // the arm built from it drives these boards
+        let c = ArmConfig::from_io_file(&p, None).unwrap();
+        let mut boards: Vec<u64> = acts
+            .iter()
+            .map(|a| a["board_id"].as_u64().unwrap())
+            .collect();
+        boards.dedup();
+        let got: Vec<u64> = c.boards.iter().map(|b| b.id as u64).collect();
+        assert_eq!(got, boards, "{f}");
+    }
+}
+
+/// XML IO files of other labs (Config Version 4 with pre-2017 encoder elements, Version 4 on
+/// boards 10/11, Version 5 on one DQLA board), read here with roxmltree and converted to SI here.
+#[test]
+fn other_labs_xml_values_are_converted_to_si() {
+    for f in [
+        "sawIntuitiveResearchKit-2.1.0/share/bgu-dvrk/sawRobotIO1394-PSM2-28060.xml",
+        "dvrk_config_ucl-b091e48/ucl-CBH-dVRK/sawRobotIO1394-PSM3-25389.xml",
+        "dvrk_config_vu-54bb776/vu-maple-dVRK/sawRobotIO1394-PSM1-26611.xml",
+        "dvrk_config_jhu-2.3.0/jhu-daVinci/sawRobotIO1394-PSM3-28613.xml",
+    ] {
+        let p = labs().join(f);
+        let t = std::fs::read_to_string(&p).unwrap();
+        let doc = roxmltree::Document::parse(&t).unwrap();
+        let robot = doc.descendants().find(|n| n.has_tag_name("Robot")).unwrap();
+        let io = IoConfig::from_file(&p).unwrap();
+        let m = &io.robots[0];
+        let unit = |u: &str| match u {
+            "deg" => std::f64::consts::PI / 180.0,
+            "mm" => 1e-3,
+            "rad" | "m" => 1.0,
+            other => panic!("unit {other} in {f}"),
+        };
+        fn el<'a, 'i>(n: roxmltree::Node<'a, 'i>, tag: &str) -> Option<roxmltree::Node<'a, 'i>> {
+            n.descendants().find(|c| c.has_tag_name(tag))
+        }
+        let attr =
+            |n: roxmltree::Node, a: &str| n.attribute(a).unwrap().trim().parse::<f64>().unwrap();
+        let acts: Vec<_> = robot
+            .children()
+            .filter(|c| c.has_tag_name("Actuator"))
+            .collect();
+        assert_eq!(acts.len(), m.actuators.len(), "{f}");
+        for (a, x) in m.actuators.iter().zip(&acts) {
+            assert_eq!(a.board_id as f64, attr(*x, "BoardID"));
+            assert_eq!(a.axis_id as f64, attr(*x, "AxisID"));
+            let a2b = el(*x, "AmpsToBits").unwrap();
+            assert!(close(a.drive.current_to_bits.scale, attr(a2b, "Scale")));
+            assert!(close(a.drive.current_to_bits.offset, attr(a2b, "Offset")));
+            let b2a = el(*x, "BitsToFeedbackAmps").unwrap();
+            assert!(close(a.drive.bits_to_current.scale, attr(b2a, "Scale")));
+            assert!(close(a.drive.bits_to_current.offset, attr(b2a, "Offset")));
+            assert!(close(
+                a.drive.effort_to_current.scale,
+                attr(el(*x, "NmToAmps").unwrap(), "Scale")
+            ));
+            assert!(close(
+                a.drive.maximum_current,
+                attr(el(*x, "MaxCurrent").unwrap(), "Value")
+            ));
+            let enc = el(*x, "BitsToPosSI").unwrap();
+            let k = unit(enc.attribute("Unit").unwrap());
+            assert!(
+                close(a.encoder.bits_to_position.scale, attr(enc, "Scale") * k),
+                "{f}"
+            );
+            match el(*x, "PositionLimitsSoft") {
+                Some(l) => {
+                    let k = unit(l.attribute("Unit").unwrap());
+                    let lim = a.encoder.position_limits_soft.unwrap();
+                    assert!(
+                        close(lim.lower, attr(l, "Lower") * k)
+                            && close(lim.upper, attr(l, "Upper") * k),
+                        "{f}"
+                    );
+                }
+                None => assert!(a.encoder.position_limits_soft.is_none(), "{f}"),
+            }
+            let v2p = el(*x, "VoltsToPosSI").unwrap();
+            let k = unit(v2p.attribute("Unit").unwrap());
+            let pot = a.potentiometer.unwrap();
+            assert!(close(pot.voltage_to_position.scale, attr(v2p, "Scale") * k));
+            assert!(close(
+                pot.voltage_to_position.offset,
+                attr(v2p, "Offset") * k
+            ));
+            assert!(close(
+                pot.bits_to_voltage.scale,
+                attr(el(*x, "BitsToVolts").unwrap(), "Scale")
+            ));
+        }
+        let tols: Vec<_> = robot
+            .descendants()
+            .filter(|c| c.has_tag_name("Tolerance"))
+            .collect();
+        let pots = m.potentiometers.as_ref().unwrap();
+        assert_eq!(pots.tolerances.len(), tols.len(), "{f}");
+        for (t, x) in pots.tolerances.iter().zip(&tols) {
+            let k = unit(x.attribute("Unit").unwrap());
+            assert!(close(t.distance, attr(*x, "Distance") * k), "{f}");
+            assert!(close(t.latency, attr(*x, "Latency")), "{f}");
+        }
+    }
+}
+
+/// A tool file of another instrument (Mega Needle Driver 400194) gives the arm its tool-tip
+/// offset and jaw limits, read here on their own.
+#[test]
+fn another_tool_file_gives_its_tool_tip_and_jaw() {
+    let f = labs().join("sawIntuitiveResearchKit-2.4.0/share/tool/MEGA_NEEDLE_DRIVER_400194.json");
+    let t = std::fs::read_to_string(&f).unwrap();
+    let raw: serde_json::Value =
+        jsonc_parser::parse_to_serde_value(&t, &Default::default()).unwrap();
+    let tool = ToolFile::from_str(&t, "mega").unwrap();
+    let c = with_psm1(|s| {
+        ArmConfig::from_dvrk(DvrkSources {
+            tool: Some((&tool, "mega")),
+            ..s
+        })
+    })
+    .unwrap();
+    let tip = &raw["tooltip_offset"];
+    let iso = c.kinematics.tool_tip_offset;
+    for (i, want) in [&tip[0][3], &tip[1][3], &tip[2][3]].into_iter().enumerate() {
+        assert!(
+            close(iso.translation.vector[i], want.as_f64().unwrap()),
+            "tip {i}"
+        );
+    }
+    let (lo, hi) = c.kinematics.jaw_limits;
+    assert!(close(lo, raw["jaw"]["qmin"].as_f64().unwrap()));
+    assert!(close(hi, raw["jaw"]["qmax"].as_f64().unwrap()));
+    assert!(c
+        .sources
+        .iter()
+        .any(|s| s.what == "tool" && s.from == "mega" && !s.fallback));
+}
+
+/// A PID file applied: the gains the arm uses are the file's (sawControllersPID's per-cycle
+/// integral turned into a per-second one), and the arm names the file.
+#[test]
+fn a_pid_file_applied_gives_the_arm_its_gains() {
+    let f = labs().join("sawIntuitiveResearchKit-2.4.0/share/pid/sawControllersPID-PSM-Si.json");
+    let t = std::fs::read_to_string(&f).unwrap();
+    let raw: serde_json::Value =
+        jsonc_parser::parse_to_serde_value(&t, &Default::default()).unwrap();
+    let mut pid = PidFile::from_str(&t, "pid-si").unwrap();
+    let mut c = with_psm1(ArmConfig::from_dvrk).unwrap();
+    // a disturbance observer is refused by name
+    if pid
+        .pid
+        .iter()
+        .any(|p| p.use_disturbance_observer == Some(true))
+    {
+        let e = c.clone().apply_pid_file(&pid, "pid-si").unwrap_err();
+        assert!(e.to_string().contains("use_disturbance_observer"), "{e}");
+    }
+    for p in &mut pid.pid {
+        p.use_disturbance_observer = None;
+        p.i_gain = 2.0;
+        p.i_limit = 0.5;
+    }
+    c.apply_pid_file(&pid, "pid-si").unwrap();
+    let period = c.timing.period;
+    for (i, g) in c.pid.iter().enumerate() {
+        let j = &raw["pid"][i];
+        assert!(close(g.kp, j["p_gain"].as_f64().unwrap()), "joint {i}");
+        assert!(close(g.kd, j["d_gain"].as_f64().unwrap()), "joint {i}");
+        assert!(close(g.ki, 2.0 / period), "joint {i}");
+        assert!(close(g.integral_limit, 2.0 * 0.5), "joint {i}");
+        let mo = j["pid_max_output"].as_f64().unwrap();
+        assert_eq!(g.max_output, (mo >= 0.0).then_some(mo), "joint {i}");
+    }
+    assert!(c
+        .sources
+        .iter()
+        .any(|s| s.what == "PID gains" && s.from == "pid-si"));
+}
