@@ -428,40 +428,65 @@ fn another_tool_file_gives_its_tool_tip_and_jaw() {
         .any(|s| s.what == "tool" && s.from == "mega" && !s.fallback));
 }
 
-/// A PID file applied: the gains the arm uses are the file's (sawControllersPID's per-cycle
-/// integral turned into a per-second one), and the arm names the file.
+/// A PID file applied: the file's gains are the dVRK's actuator (disk) gains; the arm's joint
+/// gains are the diagonal of `C⁻ᵀ·K·C⁻¹`, computed here from the tool file's coupling read on
+/// its own; sawControllersPID's per-cycle integral becomes a per-second one; the arm names the
+/// file.
 #[test]
 fn a_pid_file_applied_gives_the_arm_its_gains() {
     let f = labs().join("sawIntuitiveResearchKit-2.4.0/share/pid/sawControllersPID-PSM-Si.json");
     let t = std::fs::read_to_string(&f).unwrap();
-    let raw: serde_json::Value =
-        jsonc_parser::parse_to_serde_value(&t, &Default::default()).unwrap();
+    let jsonc = |t: &str| -> serde_json::Value {
+        jsonc_parser::parse_to_serde_value(t, &Default::default()).unwrap()
+    };
+    let raw = jsonc(&t);
     let mut pid = PidFile::from_str(&t, "pid-si").unwrap();
     let mut c = with_psm1(ArmConfig::from_dvrk).unwrap();
-    // a disturbance observer is refused by name
-    if pid
-        .pid
+    assert!(c
+        .sources
         .iter()
-        .any(|p| p.use_disturbance_observer == Some(true))
-    {
-        let e = c.clone().apply_pid_file(&pid, "pid-si").unwrap_err();
-        assert!(e.to_string().contains("use_disturbance_observer"), "{e}");
-    }
+        .any(|s| s.what == "PID gains" && s.from.starts_with("this driver's gains")));
+    // the Si file asks for a disturbance observer: refused by name
+    let e = c.clone().apply_pid_file(&pid, "pid-si").unwrap_err();
+    assert!(
+        e.to_string().contains("pid[0].use_disturbance_observer"),
+        "{e}"
+    );
     for p in &mut pid.pid {
         p.use_disturbance_observer = None;
         p.i_gain = 2.0;
         p.i_limit = 0.5;
     }
     c.apply_pid_file(&pid, "pid-si").unwrap();
+    // the arm's coupling: identity on yaw, pitch, insertion; the default tool's (the Large
+    // Needle Driver's) ActuatorToJointPosition on the rest
+    let tool = jsonc(
+        &std::fs::read_to_string(root().join("share/tool/LARGE_NEEDLE_DRIVER_400006.json"))
+            .unwrap(),
+    );
+    let a2j = &tool["coupling"]["ActuatorToJointPosition"];
+    let cm = nalgebra::DMatrix::<f64>::from_fn(7, 7, |r, k| match (r, k) {
+        (r, k) if r < 3 || k < 3 => f64::from(u8::from(r == k)),
+        (r, k) => a2j[r - 3][k - 3].as_f64().unwrap(),
+    });
+    let ci = cm.try_inverse().unwrap();
+    let joint = |j: usize, key: &str| -> f64 {
+        (0..7)
+            .map(|k| ci[(k, j)].powi(2) * raw["pid"][k][key].as_f64().unwrap())
+            .sum()
+    };
     let period = c.timing.period;
-    for (i, g) in c.pid.iter().enumerate() {
-        let j = &raw["pid"][i];
-        assert!(close(g.kp, j["p_gain"].as_f64().unwrap()), "joint {i}");
-        assert!(close(g.kd, j["d_gain"].as_f64().unwrap()), "joint {i}");
-        assert!(close(g.ki, 2.0 / period), "joint {i}");
-        assert!(close(g.integral_limit, 2.0 * 0.5), "joint {i}");
-        let mo = j["pid_max_output"].as_f64().unwrap();
-        assert_eq!(g.max_output, (mo >= 0.0).then_some(mo), "joint {i}");
+    for (j, g) in c.pid.iter().enumerate() {
+        assert!(close(g.kp, joint(j, "p_gain")), "joint {j}: kp {}", g.kp);
+        assert!(close(g.kd, joint(j, "d_gain")), "joint {j}: kd {}", g.kd);
+        let i_sum: f64 = (0..7).map(|k| ci[(k, j)].powi(2) * 2.0).sum();
+        assert!(close(g.ki, i_sum / period), "joint {j}");
+        assert!(g.max_output.is_none(), "the file gives pid_max_output -1");
+    }
+    // yaw, pitch, insertion: the file's own gains
+    for j in 0..3 {
+        assert_eq!(c.pid[j].kp, raw["pid"][j]["p_gain"].as_f64().unwrap());
+        assert!(close(c.pid[j].integral_limit, 2.0 * 0.5));
     }
     assert!(c
         .sources

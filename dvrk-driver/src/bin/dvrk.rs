@@ -126,6 +126,10 @@ enum ConfigCmd {
         /// a dVRK `share/` folder (repeatable)
         #[arg(long)]
         share: Vec<std::path::PathBuf>,
+        /// system and console files: use the arm's PID file's gains (converted from the dVRK's
+        /// actuator-space PID to joint gains) instead of this driver's (see the README)
+        #[arg(long)]
+        file_pid: bool,
     },
 }
 
@@ -158,6 +162,7 @@ fn run_config(cmd: &ConfigCmd) -> Result<std::process::ExitCode> {
             json,
             arm,
             share,
+            file_pid,
         } => {
             let loaded = config::load(file)?;
             match &loaded {
@@ -177,7 +182,25 @@ fn run_config(cmd: &ConfigCmd) -> Result<std::process::ExitCode> {
                             .map(|a| a.name.clone())
                             .context("no PSM in the file; name one with --arm")?,
                     };
-                    let cfg = ArmConfig::from_system_file(file, &name, share, None)?;
+                    let mut cfg = ArmConfig::from_system_file(file, &name, share, None)?;
+                    if *file_pid {
+                        let src = cfg
+                            .sources
+                            .iter()
+                            .find(|s| s.what == "PID")
+                            .context("the arm names no PID file")?
+                            .from
+                            .clone();
+                        let text = match config::system::builtin_share(src.trim_start_matches(
+                            "built-in copy of sawIntuitiveResearchKit 2.4.0 share/",
+                        )) {
+                            Some(t) if src.starts_with("built-in") => t.to_string(),
+                            _ => std::fs::read_to_string(&src)
+                                .with_context(|| format!("reading {src}"))?,
+                        };
+                        let pid = config::arm::PidFile::from_str(&text, &src)?;
+                        cfg.apply_pid_file(&pid, &src)?;
+                    }
                     if *json {
                         println!("{}", serde_json::to_string_pretty(&cfg)?);
                     } else {

@@ -63,7 +63,8 @@ const JOINT_NAMES: [&str; 7] = [
 const DEG: f64 = std::f64::consts::PI / 180.0;
 
 /// This driver's PID gains per joint (kp, ki, kd, integral bound; N·m and rad, N and m for the
-/// insertion), tuned for the simulated PSM plant.
+/// insertion), tuned for the simulated PSM plant: PI-D where the dVRK's PID file has PD, so that
+/// gravity on the insertion (no gravity compensation on a Classic PSM) leaves no steady error.
 pub const DRIVER_PID: [(f64, f64, f64, f64); 7] = [
     (60.0, 300.0, 3.0, 1.5),
     (60.0, 300.0, 3.0, 1.5),
@@ -75,20 +76,29 @@ pub const DRIVER_PID: [(f64, f64, f64, f64); 7] = [
 ];
 
 impl ArmConfig {
-    /// Applies a PID file's gains as sawControllersPID would use them, replacing this driver's;
-    /// `file` names it in [`ArmConfig::sources`]. `p_gain` and `d_gain` as they are;
-    /// sawControllersPID sums the error once per IO cycle, so `ki = i_gain / period` and the
-    /// integral's effort is bounded by `i_gain · i_limit` (`i_limit` absent: 0, no integral, as
-    /// in sawControllersPID); `p_deadband` as its dead band; `offset` as the feed-forward;
-    /// `pid_max_output` ≥ 0 bounds the PID's effort. The file's `p_measured_setpoint_tolerance`
-    /// is read but this driver has no tracking-error check.
+    /// Applies a PID file's gains, replacing this driver's; `file` names it in
+    /// [`ArmConfig::sources`].
+    ///
+    /// The dVRK runs sawControllersPID on the *actuators*: the PSM's arm code turns each
+    /// joint setpoint into actuator setpoints through the tool's coupling (identity on yaw,
+    /// pitch and insertion) and the PID file's entries 3–6 are the four tool disks. This driver's
+    /// PID runs on the joints, so the file's actuator gains `K_a` become the joint gains
+    /// `K_q = C⁻ᵀ·K_a·C⁻¹` (`q = C·a`, `τ_a = Cᵀ·τ_q`), of which the diagonal is kept: exact for
+    /// the first three joints, and for the tool joints without the cross terms the dVRK's disk
+    /// PID has. Likewise the dead band (`p_deadband`, a box on the actuators: `Σ_k |C_jk|·db_k`
+    /// on joint j), the PID effort bound (`pid_max_output` ≥ 0 on every actuator:
+    /// `Σ_k |C⁻ᵀ_jk|·max_k`) and `offset` (`C⁻ᵀ·offset`, as the feed-forward).
+    /// sawControllersPID sums the error once per IO cycle, so the integral gain is
+    /// `i_gain / period` and its effort is bounded by `i_gain · i_limit` (`i_limit` absent: 0,
+    /// no integral, as in sawControllersPID). `p_measured_setpoint_tolerance` is read but this
+    /// driver has no tracking-error check.
     ///
     /// # Errors
-    /// [`ConfigError::File`] naming the field when the file does not have one entry per joint,
-    /// or asks for what this driver's PID does not do: a forgetting integral
-    /// (`i_forget_rate` ≠ 1 with an integral), a soft dead band (`p_deadband_outer` above
-    /// `p_deadband`), a setpoint-velocity filter (`v_low_pass_cutoff` ≠ 1), a disturbance
-    /// observer.
+    /// [`ConfigError::File`] naming the field when the file does not fit the arm (one entry per
+    /// joint, of the joint's type), or asks for what this driver's PID does not do: a forgetting
+    /// integral (`i_forget_rate` ≠ 1 with an integral), a soft dead band (`p_deadband_outer`
+    /// above `p_deadband`), a setpoint-velocity filter (`v_low_pass_cutoff` ≠ 1), a disturbance
+    /// observer; [`ConfigError::Invalid`] when the arm's coupling cannot be inverted.
     pub fn apply_pid_file(&mut self, pid: &PidFile, file: &str) -> Result<(), ConfigError> {
         let mut is = self.pid_file_fits(pid);
         for (i, p) in pid.pid.iter().enumerate() {
@@ -117,16 +127,44 @@ impl ArmConfig {
                 issues: is,
             }));
         }
+        let n = self.pid.len();
+        let c = nalgebra::DMatrix::from_fn(n, n, |r, k| self.coupling[r][k]);
+        let Some(c_inv) = c.clone().try_inverse() else {
+            return Err(ConfigError::Invalid {
+                file: file.into(),
+                field: "coupling".into(),
+                reason: "not invertible: the PID file's actuator gains cannot be turned into \
+                         joint gains"
+                    .into(),
+            });
+        };
+        let c_inv_t = c_inv.transpose();
+        // the diagonal of C⁻ᵀ·diag(g)·C⁻¹
+        let joint_gain = |j: usize, g: &dyn Fn(&super::arm::PidJoint) -> f64| -> f64 {
+            (0..n).map(|k| c_inv[(k, j)].powi(2) * g(&pid.pid[k])).sum()
+        };
         let period = self.timing.period;
-        for (g, p) in self.pid.iter_mut().zip(&pid.pid) {
-            g.kp = p.p_gain;
-            g.kd = p.d_gain;
-            g.ki = p.i_gain / period;
-            g.integral_limit = p.i_gain * p.i_limit;
-            g.deadband = p.p_deadband;
-            g.feed_forward = p.offset;
-            g.max_output = (p.pid_max_output >= 0.0).then_some(p.pid_max_output);
-        }
+        let all_bounded = pid.pid.iter().all(|p| p.pid_max_output >= 0.0);
+        let gains: Vec<PidGains> = (0..n)
+            .map(|j| {
+                let row = |g: &dyn Fn(&super::arm::PidJoint) -> f64| -> f64 {
+                    (0..n).map(|k| c_inv_t[(j, k)].abs() * g(&pid.pid[k])).sum()
+                };
+                PidGains {
+                    kp: joint_gain(j, &|p| p.p_gain),
+                    kd: joint_gain(j, &|p| p.d_gain),
+                    ki: joint_gain(j, &|p| p.i_gain) / period,
+                    integral_limit: row(&|p| p.i_gain * p.i_limit),
+                    deadband: (0..n)
+                        .map(|k| c[(j, k)].abs() * pid.pid[k].p_deadband)
+                        .sum(),
+                    feed_forward: (0..n).map(|k| c_inv_t[(j, k)] * pid.pid[k].offset).sum(),
+                    max_output: all_bounded.then(|| row(&|p| p.pid_max_output)),
+                    velocity_filter: self.pid[j].velocity_filter,
+                }
+            })
+            .collect();
+        self.pid = gains;
         self.sources.retain(|s| s.what != "PID gains");
         self.sources.push(ConfigSource::file("PID gains", file));
         self.validate(file)
@@ -540,11 +578,16 @@ impl ArmConfig {
         }
 
         // --- PID gains (the PID file is checked against the joints once they are built)
-        // The PID file is read and checked, but by default its gains are not applied: on the
-        // simulated PSM plant the file's P/D without an integral term leave 0.7 mm of insertion
-        // error under gravity and, with this driver's integral added, a 1 Hz yaw stream lags
-        // by 0.054 rad (hil-tests `arm_hil`, limit 0.02). `ArmConfig::apply_pid_file` applies
-        // them; `sources` says which gains are in force.
+        // The PID file is read and checked against the joints, but by default its gains are
+        // not applied. They are the dVRK's PD (i_gain 0 on every joint) and a Classic PSM has no
+        // gravity compensation in dVRK 2.4 (only Si arms get one, from `kinematic_gc` or
+        // PSM_Si_physical.json), so under gravity the insertion sits m·g/p_gain below its
+        // setpoint: 0.4 kg · 9.81 / 6000 = 0.65 mm for the simulated plant's shaft, 0.69 mm
+        // measured in an earlier session (hil-tests `arm_hil` move_cp). The dVRK accepts that error; the
+        // suturing job, which closes no Cartesian loop on the arm, needs sub-millimetre poses, so
+        // this driver adds integral terms (DRIVER_PID). `ArmConfig::apply_pid_file` (and
+        // `dvrk config show --file-pid`) uses the file's gains instead; `sources` says which
+        // gains are in force.
         let pid_gains = DRIVER_PID.iter().map(|&(kp, ki, kd, il)| PidGains {
             kp,
             ki,
@@ -558,8 +601,8 @@ impl ArmConfig {
         let pid: Vec<PidGains> = pid_gains.collect();
         sources.push(ConfigSource {
             what: "PID gains".into(),
-            from: "this driver's gains tuned for the simulated PSM plant (the PID file's are read \
-                   and checked; ArmConfig::apply_pid_file applies them)"
+            from: "this driver's gains with integral terms (the PID file's, the dVRK's PD, are \
+                   read and checked; ArmConfig::apply_pid_file applies them)"
                 .into(),
             fallback: true,
         });
