@@ -155,21 +155,39 @@ fn outcome(path: &Path) -> String {
                 }
             )
         }
-        Loaded::System(s) => arms_outcome("system file", path, s.arms.iter().map(|a| &a.name)),
-        Loaded::Console(c) => arms_outcome("console file", path, c.arms.iter().map(|a| &a.name)),
+        Loaded::System(s) => arms_outcome(
+            "system file",
+            path,
+            s.arms.iter().map(|a| (&a.name, &a.kind)),
+        ),
+        Loaded::Console(c) => arms_outcome(
+            "console file",
+            path,
+            c.arms.iter().map(|a| (&a.name, &a.kind)),
+        ),
     }
 }
 
-fn arms_outcome<'a>(what: &str, path: &Path, arms: impl Iterator<Item = &'a String>) -> String {
+/// Each PSM of a system or console file built (or its refusal); the other arms by their type.
+fn arms_outcome<'a>(
+    what: &str,
+    path: &Path,
+    arms: impl Iterator<Item = (&'a String, &'a String)>,
+) -> String {
     let mut out = what.to_string();
-    for name in arms {
+    let mut others = Vec::new();
+    for (name, kind) in arms {
         if config::arm::ArmType::from_name(name) != Some(config::arm::ArmType::Psm) {
+            others.push(format!("{name} ({kind})"));
             continue;
         }
         out += &format!(
             "; {name}: {}",
             psm_or(ArmConfig::from_system_file(path, name, &[], None))
         );
+    }
+    if !others.is_empty() {
+        out += &format!("; not PSMs: {}", others.join(", "));
     }
     out
 }

@@ -127,8 +127,12 @@ impl ArmFile {
         let mut is = Issues::new();
         let r = (|| {
             let mut o = json::obj(&v, "", &mut is)?;
-            // dVRK 2.3 arm files have no `$id` and kebab-case keys
-            let v23 = v.get("$id").is_none();
+            // dVRK ≤ 2.3 arm files have kebab-case keys (`tool-detection`), 2.4's snake_case
+            // (`tool_detection`, port-utils/2.4.dict); neither dVRK checks `$id`, so the
+            // spelling is told by the keys
+            let v23 = v
+                .as_object()
+                .is_some_and(|o| o.keys().any(|k| !k.starts_with('$') && k.contains('-')));
             let id = o.get("$id").and_then(Value::as_str).unwrap_or("");
             let kin_name = v
                 .get("kinematic")
@@ -142,7 +146,7 @@ impl ArmFile {
                 "" if kin_name.contains("ecm") => ArmType::Ecm,
                 _ => ArmType::Psm,
             };
-            if !v23 {
+            if v.get("$id").is_some() || v.get("$version").is_some() {
                 schema_header(
                     &mut o,
                     &mut is,
@@ -164,8 +168,9 @@ impl ArmFile {
                     // sawIntuitiveResearchKit 2.2 and later stop without it; 2.0–2.1 had no key
                     is.push(
                         "generation",
-                        "missing (required since dVRK 2.2: without it this is an arm file of \
-                         dVRK 2.0–2.1, which had no Si arms; add \"generation\": \"Classic\")",
+                        "missing (required: dVRK 2.2 and later stop without it; the arm files \
+                         of dVRK 2.0–2.1, which had no Si arms, have none: add \"generation\": \
+                         \"Classic\")",
                     );
                     None
                 }

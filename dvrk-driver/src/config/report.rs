@@ -177,11 +177,15 @@ pub fn check_file(path: &Path, share: &[PathBuf]) -> Check {
             );
             format!(
                 "IOs {}; arms {}",
-                s.ios
-                    .iter()
-                    .map(|i| format!("{} ({})", i.name, i.port))
-                    .collect::<Vec<_>>()
-                    .join(", "),
+                if s.ios.is_empty() {
+                    "none (simulated or remote arms only)".to_string()
+                } else {
+                    s.ios
+                        .iter()
+                        .map(|i| format!("{} ({})", i.name, i.port))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                },
                 s.arms
                     .iter()
                     .map(|a| a.name.as_str())

@@ -243,6 +243,8 @@ impl ConsoleFile {
                     let sim = opt_str(&mut a, "simulation", is);
                     a.ignore(&[
                         "base-frame",
+                        // the 2.4 spelling (port-utils/2.4.dict), in console files half-ported
+                        "base_frame",
                         "period",
                         "component",
                         "interface",
@@ -270,6 +272,10 @@ impl ConsoleFile {
             });
             o.ignore(&[
                 "psm-teleops",
+                // the spellings of port-utils/2.4.dict, in console files half-ported to 2.4
+                "PSM-teleops",
+                "teleop_PSMs",
+                "teleop_ECMs",
                 "ecm-teleop",
                 "operator-present",
                 "console-inputs",
@@ -416,6 +422,18 @@ pub fn locate_arm(path: &Path, name: &str, share: &[PathBuf]) -> Result<ArmFiles
             ),
         });
     };
+    if arm.kind.to_ascii_uppercase().ends_with("_GENERIC") {
+        // the dVRK's *_GENERIC arm types are provided by another component (ROS, a haptic
+        // device's driver), not by IO boards
+        return Err(FileError::Unsupported {
+            file,
+            reason: format!(
+                "arm {name} is of type {}: provided by another component, not driven from an IO \
+                 file",
+                arm.kind
+            ),
+        });
+    }
     if arm.simulation.is_some() {
         return Err(FileError::Unsupported {
             file,
