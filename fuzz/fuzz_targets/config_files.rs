@@ -37,7 +37,8 @@ fn base() -> &'static Base {
         })
         .expect("the PSM1 file builds a PSM");
         Base {
-            kinematic: KinematicFile::from_str(share("kinematic/PSM.json"), "k").expect("kinematic"),
+            kinematic: KinematicFile::from_str(share("kinematic/PSM.json"), "k")
+                .expect("kinematic"),
             tool: ToolFile::from_str(share("tool/LARGE_NEEDLE_DRIVER_400006.json"), "t")
                 .expect("tool"),
             pid: PidFile::from_str(share("pid/sawControllersPID-PSM.json"), "p").expect("pid"),
