@@ -10,7 +10,7 @@
 //! reason. A few files' values are compared with what this test reads from them on its own.
 
 use dvrk_driver::arm::config::{ArmConfig, ConfigError};
-use dvrk_driver::config::arm::{PidFile, ToolFile};
+use dvrk_driver::config::arm::{KinematicFile, PidFile, ToolFile};
 use dvrk_driver::config::build::{psm_refusal, DvrkSources};
 use dvrk_driver::config::io::IoConfig;
 use dvrk_driver::config::{self, FileError, Loaded};
@@ -510,4 +510,115 @@ fn a_pid_file_applied_gives_the_arm_its_gains() {
         .sources
         .iter()
         .any(|s| s.what == "PID gains" && s.from == "pid-si"));
+}
+
+/// A real file, changed: parsed here (comments dropped), `f` applied, written back as JSON.
+fn corrupt(rel: &str, f: impl FnOnce(&mut serde_json::Value)) -> String {
+    let t = std::fs::read_to_string(labs().join(rel)).unwrap();
+    let mut v: serde_json::Value =
+        jsonc_parser::parse_to_serde_value(&t, &Default::default()).unwrap();
+    f(&mut v);
+    serde_json::to_string_pretty(&v).unwrap()
+}
+
+fn issues_of(e: &FileError) -> Vec<String> {
+    e.issues().iter().map(|i| i.to_string()).collect()
+}
+
+/// The checks added for other labs' files name the field in the user's file.
+#[test]
+fn corrupted_lab_files_name_the_field() {
+    let pid = "sawIntuitiveResearchKit-2.4.0/share/pid/sawControllersPID-PSM.json";
+    let t = corrupt(pid, |v| {
+        v["pid"][0]["i_forget_rate"] = 2.0.into();
+        v["pid"][3]["v_low_pass_cutoff"] = 0.0.into();
+        v["pid"][2]["i_limit"] = (-1.0).into();
+    });
+    let e = PidFile::from_str(&t, "pid").unwrap_err();
+    let is = issues_of(&e);
+    assert!(
+        is.contains(&"pid[0].i_forget_rate: must be in [0, 1]".to_string()),
+        "{is:?}"
+    );
+    assert!(
+        is.contains(&"pid[3].v_low_pass_cutoff: must be in ]0, 1]".to_string()),
+        "{is:?}"
+    );
+    assert!(
+        is.contains(&"pid[2].i_limit: must be ≥ 0".to_string()),
+        "{is:?}"
+    );
+    assert_eq!(is.len(), 3, "{is:?}");
+
+    // a PID file this driver reads but whose law it does not have: refused when applied
+    let t = corrupt(pid, |v| {
+        v["pid"][4]["p_deadband"] = 0.001.into();
+        v["pid"][4]["p_deadband_outer"] = 0.002.into();
+    });
+    let p = PidFile::from_str(&t, "pid").unwrap();
+    let e = with_psm1(ArmConfig::from_dvrk)
+        .unwrap()
+        .apply_pid_file(&p, "pid")
+        .unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("pid[4].p_deadband_outer: a soft dead band: not supported"),
+        "{e}"
+    );
+
+    // a kinematic file with both spellings of its links
+    let kin = "sawIntuitiveResearchKit-2.4.0/share/kinematic/PSM.json";
+    let t = corrupt(kin, |v| {
+        let j = v["DH"]["joints"].clone();
+        v["DH"]["links"] = j;
+    });
+    let e = KinematicFile::from_str(&t, "kin").unwrap_err();
+    assert_eq!(
+        issues_of(&e),
+        ["DH.links: both `joints` and `links`: give one"],
+        "{e}"
+    );
+    // without limits it loads (as cisst reads it) but does not make a PSM
+    let t = corrupt(kin, |v| {
+        v["DH"]["joints"][1].as_object_mut().unwrap().remove("qmax");
+    });
+    let k = KinematicFile::from_str(&t, "kin").unwrap();
+    let e = with_psm1(|s| {
+        ArmConfig::from_dvrk(DvrkSources {
+            kinematic: Some((&k, "kin")),
+            ..s
+        })
+    })
+    .unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("DH.joints[1].qmax: missing: a PSM's joints need their limits"),
+        "{e}"
+    );
+
+    // an ECM's IO file with a typo: refused for being an ECM, the typo listed after
+    let ecm = "dvrk_config_jhu-2.4.0/jhu-daVinci-Si/sawRobotIO1394-ECM-438610.json";
+    let t = corrupt(ecm, |v| {
+        v["robots"][0]["actuators"][1]["drive"]["maximum_currrent"] = 1.0.into();
+    });
+    match IoConfig::from_json_str(&t, "ecm") {
+        Err(FileError::Unsupported { reason, .. }) => {
+            assert!(reason.starts_with("ECM: an ECM, not a PSM"), "{reason}");
+            assert!(
+                reason.contains("robots[0].actuators[1].drive.maximum_currrent: unknown key"),
+                "{reason}"
+            );
+        }
+        other => panic!("{other:?}"),
+    }
+    // the same typo in a PSM's file is the error itself
+    let psm = "dvrk_config_jhu-2.4.0/jhu-daVinci/sawRobotIO1394-PSM3-28613.json";
+    let t = corrupt(psm, |v| {
+        v["robots"][0]["actuators"][1]["drive"]["maximum_currrent"] = 1.0.into();
+    });
+    let e = IoConfig::from_json_str(&t, "psm3").unwrap_err();
+    assert_eq!(
+        issues_of(&e),
+        ["robots[0].actuators[1].drive.maximum_currrent: unknown key"]
+    );
 }
