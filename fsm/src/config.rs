@@ -82,6 +82,16 @@ pub struct InsertionConfig {
     pub servo_rotation_tolerance: f64,
     /// Most corrective moves of the visual servo before the insertion starts anyway.
     pub servo_iterations: u32,
+    /// How much of the tip's measured deviation from the path a rolling check moves the rest of
+    /// the path by (1: all of it, the same motion started from where the needle is believed to
+    /// be; 0: none, the arm is driven back onto the planned path, steering the needle a little
+    /// off its own circle). On the driver arms a drift of the arm's error while the wrist turns
+    /// moves the tip off the plan by 1–2 mm over the first third of an insertion; re-anchored,
+    /// the rest of the throw carried it to the exit (2–3 mm past the bite on 5 of 20 first
+    /// throws, seeds 9901–9920); steered back, the exits were 0.6 mm (median) from the planned
+    /// bite and the sideways cut no larger (BENCHMARKS.md, session 10).
+    #[serde(default)]
+    pub reanchor: f64,
 }
 
 impl Default for InsertionConfig {
@@ -99,6 +109,7 @@ impl Default for InsertionConfig {
             // against its prior): three left the first throw 0.5 mm / 1° off in half the driver
             // trials
             servo_iterations: 6,
+            reanchor: 0.0,
         }
     }
 }
@@ -455,6 +466,7 @@ impl TaskConfig {
             self.insertion.replan_threshold,
         )?;
         pos("insertion.abort_deviation", self.insertion.abort_deviation)?;
+        unit("insertion.reanchor", self.insertion.reanchor)?;
         pos("insertion.exit_tolerance", self.insertion.exit_tolerance)?;
         pos(
             "insertion.approach_distance",

@@ -100,6 +100,25 @@ pub fn offset_along(pose: &Isometry3<f64>, axis: &Vector3<f64>, distance: f64) -
     pose * Translation3::from(axis * distance)
 }
 
+/// Way-points that turn a tool at `at` back through the orientations of `history` (oldest
+/// first) in reverse, ending on the oldest: each kept orientation at most `step` rad (plus one of
+/// the history's own steps) from the one before, so that every leg, taken the short way round,
+/// goes the way the history came. Positions stay at `at`'s. The first way-point is `at`.
+pub fn unwinding_waypoints(
+    at: &Isometry3<f64>,
+    history: &[Isometry3<f64>],
+    step: f64,
+) -> Vec<Isometry3<f64>> {
+    let mut out = vec![*at];
+    for (k, goal) in history.iter().rev().enumerate() {
+        let kept = out.last().map(|w| w.rotation).unwrap_or(at.rotation);
+        if kept.angle_to(&goal.rotation) >= step || k + 1 == history.len() {
+            out.push(Isometry3::from_parts(at.translation, goal.rotation));
+        }
+    }
+    out
+}
+
 /// A unit vector, or `None` for a (near) zero one.
 pub fn unit(v: &Vector3<f64>) -> Option<Unit<Vector3<f64>>> {
     Unit::try_new(*v, 1e-12)
@@ -109,6 +128,42 @@ pub fn unit(v: &Vector3<f64>) -> Option<Unit<Vector3<f64>>> {
 mod tests {
     use super::*;
     use std::f64::consts::PI;
+
+    #[test]
+    fn unwinding_goes_back_the_way_the_history_turned() {
+        // a turn of 240° about z in 8° steps: the short way back would be +120°
+        let history: Vec<Isometry3<f64>> = (0..=30)
+            .map(|k| {
+                Isometry3::from_parts(
+                    Translation3::new(0.0, 0.0, k as f64 * 1e-3),
+                    UnitQuaternion::from_axis_angle(
+                        &Vector3::z_axis(),
+                        (8.0 * k as f64).to_radians(),
+                    ),
+                )
+            })
+            .collect();
+        let at = Isometry3::from_parts(Translation3::new(0.05, 0.0, 0.0), history[30].rotation);
+        let w = unwinding_waypoints(&at, &history, 0.2);
+        assert_eq!(w[0], at);
+        assert!(w.iter().all(|p| p.translation == at.translation));
+        let last = w.last().expect("way-points");
+        assert!(last.rotation.angle_to(&history[0].rotation) < 1e-12);
+        // each leg is short, and summed about z (signed) the legs turn back by 240°
+        let mut turned = 0.0;
+        for pair in w.windows(2) {
+            let d = pair[0].rotation.rotation_to(&pair[1].rotation);
+            assert!(d.angle() < 0.2 + 8f64.to_radians() + 1e-9, "{}", d.angle());
+            turned += d.scaled_axis().z;
+        }
+        assert!(
+            (turned + 240f64.to_radians()).abs() < 1e-9,
+            "{}",
+            turned.to_degrees()
+        );
+        // nothing to unwind: only the start
+        assert_eq!(unwinding_waypoints(&at, &[], 0.2), vec![at]);
+    }
 
     #[test]
     fn interpolation_ends_and_half_turn() {

@@ -232,12 +232,13 @@ fn streamed_set_points_respect_the_speed_limit() {
             "{role:?}: {fastest} m per period > {step_max}"
         );
     }
-    // the slower robot takes longer than at the report's 3 cm/s
+    // the slower robot takes longer than at the report's 3 cm/s (not 1.5 times: turns, such
+    // as the right wrist's unwinding after each insertion, go at the angular speed)
     let mut fast = harness(TaskConfig::default());
     fast.start();
     let fast = fast.finish();
     assert!(
-        report.total_time > 1.2 * fast.total_time,
+        report.total_time > 1.15 * fast.total_time,
         "{} vs {}",
         report.total_time,
         fast.total_time

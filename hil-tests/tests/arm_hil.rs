@@ -15,7 +15,7 @@
 
 use dvrk_driver::arm::control::{ArmState, FaultReason};
 use dvrk_driver::arm::kinematics::PsmKinematics;
-use dvrk_driver::arm::psm::{IoPort, LoopOptions, Psm};
+use dvrk_driver::arm::psm::{IoPort, LoopOptions, Psm, PsmError};
 use dvrk_driver::arm::ArmConfig;
 use dvrk_driver::board::port::Port;
 use dvrk_driver::transport::fault::{FaultConfig, FaultInjector};
@@ -523,6 +523,43 @@ fn ten_percent_loss_is_tolerated_and_disable_ends_safe() {
         s.state == OperatingState::Disabled
     });
     wait_amps_off(&b, arm);
+}
+
+/// A `servo_cp` set point that the IK can only meet on another branch (the roll a full turn
+/// back, past its limit) is refused before anything is sent: the PID would spin the tool to it
+/// at full torque. A stream of small steps up to the limit is served.
+#[test]
+fn a_servo_cp_needing_the_roll_a_turn_back_is_refused() {
+    let (_b, mut arm) = homed_arm(16);
+    let arm = &mut arm;
+    let upper = arm.configuration_js()[3].upper;
+    let mut q = arm.setpoint_js().unwrap().position;
+    q[3] = upper - 0.05;
+    arm.move_jp(&q).unwrap();
+    wait_motion(arm);
+    let kin = *arm.kinematics();
+    let mut q6 = [0.0; 6];
+    q6.copy_from_slice(&q[..6]);
+    // a small step back from the limit is a stream's step: served
+    let mut near = q6;
+    near[3] -= 0.01;
+    arm.servo_cp(&kin.forward(&near))
+        .expect("a small step is served");
+    tick(arm, Duration::from_millis(5));
+    // the same pose as 0.2 rad past the limit is only reachable a turn back
+    let mut past = q6;
+    past[3] = upper + 0.2;
+    let e = arm.servo_cp(&kin.forward(&past)).unwrap_err();
+    assert!(matches!(e, PsmError::Jump { .. }), "{e}");
+    assert_eq!(mts_hal::Error::kind(&e), mts_hal::ErrorKind::LimitViolated);
+    let text = e.to_string();
+    assert!(
+        text.contains("outer_roll") || text.contains("roll"),
+        "{text}"
+    );
+    // nothing was sent: the roll's set point stayed where the stream left it
+    let sp = arm.setpoint_js().unwrap().position;
+    assert!((sp[3] - near[3]).abs() < 1e-3, "{} vs {}", sp[3], near[3]);
 }
 
 #[test]

@@ -124,6 +124,12 @@ pub struct LoopOptions {
 /// Read timeout of the virtual clocks.
 const VIRTUAL_READ_TIMEOUT: Duration = Duration::from_secs(1);
 
+/// How far one `servo_cp` set point may move a joint: as far as the joint goes in this long at
+/// its speed limit (`max_velocity` of its config), s. A stream sends a set point every few
+/// milliseconds; a quarter of a second covers slow streams and still refuses any IK branch
+/// change ([`PsmError::Jump`]).
+pub const SERVO_JUMP_S: f64 = 0.25;
+
 impl LoopOptions {
     /// Wall clock at the configured rate, no spinning.
     pub fn wall() -> Self {
@@ -211,6 +217,24 @@ pub enum PsmError {
         #[source]
         source: IkError,
     },
+    /// A `servo_cp` set point would move a joint farther than a stream can in one step: the
+    /// inverse kinematics found the pose only on another branch (a full turn of the roll at its
+    /// limit). Nothing was sent; a joint-space move (`move_jp`) can turn it there.
+    #[error(
+        "{arm}: servo_cp would move joint {joint} from {from:.3} to {to:.3} in one set point          (at most {most:.3} per set point): the pose is on another IK branch; nothing sent"
+    )]
+    Jump {
+        /// Arm name.
+        arm: String,
+        /// Joint name.
+        joint: String,
+        /// The joint's set point now, rad or m.
+        from: f64,
+        /// What the pose needs, rad or m.
+        to: f64,
+        /// The largest step accepted, rad or m ([`SERVO_JUMP_S`] at its speed limit).
+        most: f64,
+    },
     /// The IO loop is not running.
     #[error("{arm}: IO loop stopped")]
     Stopped {
@@ -225,7 +249,9 @@ impl mts_hal::Error for PsmError {
             PsmError::NotReady { .. } => ErrorKind::NotReady,
             PsmError::Fault { .. } => ErrorKind::Fault,
             PsmError::Invalid { .. } => ErrorKind::InvalidArgument,
-            PsmError::JointLimit { .. } | PsmError::Unreachable { .. } => ErrorKind::LimitViolated,
+            PsmError::JointLimit { .. } | PsmError::Unreachable { .. } | PsmError::Jump { .. } => {
+                ErrorKind::LimitViolated
+            }
             PsmError::Stopped { .. } => ErrorKind::CommunicationLost,
         }
     }
@@ -1348,6 +1374,28 @@ impl Arm for Psm {
     fn servo_cp(&mut self, tip_in_base: &Isometry3<f64>) -> Result<(), PsmError> {
         let s = self.ready("servo_cp")?;
         let q = self.ik(tip_in_base, &s)?;
+        // A stream's set points are a period's motion apart. A joint asked to move farther than
+        // it can in SERVO_JUMP_S at its speed limit is the IK changing branches (the roll at its
+        // ±260° limit, where the same pose is a full turn back): the PID would chase the step
+        // at full torque, spinning the tool and what it holds. The dVRK's PID refuses such a
+        // step as a tracking error; so does this arm, before anything is sent.
+        for (j, (joint, (to, from))) in self
+            .joints
+            .iter()
+            .zip(q.iter().zip(&s.setpoint))
+            .enumerate()
+        {
+            let most = joint.max_velocity * SERVO_JUMP_S;
+            if j < PSM_JOINTS && (to - from).abs() > most {
+                return Err(PsmError::Jump {
+                    arm: self.name.clone(),
+                    joint: joint.name.clone(),
+                    from: *from,
+                    to: *to,
+                    most,
+                });
+            }
+        }
         self.send(Request::ServoJp(q))
     }
 

@@ -3,7 +3,7 @@
 
 use super::recover::arm_cause;
 use super::{SutureTask, MAX_JAW_TO_SHAFT_RAD};
-use crate::geometry::{align_with_image_plane, interpolate, offset_along};
+use crate::geometry::{align_with_image_plane, interpolate, offset_along, unwinding_waypoints};
 use crate::motion::Segment;
 use crate::perception::NeedlePerception;
 use crate::planning::ThrowPlanner;
@@ -58,6 +58,31 @@ where
         let jaw = self.jaw_in_world(role)?;
         let back = offset_along(&jaw, &Vector3::z(), -self.cfg.handling.retreat_distance);
         self.queue_move(role, &[back], self.cfg.speeds.free);
+        Ok(())
+    }
+
+    /// Queues `role`'s retreat, then turns its jaw back, in place at the retreat, through the
+    /// orientations of `history` (tool-tip goals in the arm's base, oldest first) in reverse:
+    /// the wrist unwinds what that motion wound. An insertion turns the needle, and with it the
+    /// tool's roll, by most of a turn; the way to the next grasp of the needle would otherwise
+    /// take the short way round and wind the roll on by the rest of the turn, every throw, into
+    /// its limit (±260° on the PSM), where the only way on is a full turn back.
+    pub(super) fn queue_retreat_unwinding(
+        &mut self,
+        role: Role,
+        history: &[Isometry3<f64>],
+    ) -> Result<(), FailureCause> {
+        /// Turn between two kept way-points (the history's own steps are smaller): far under
+        /// half a turn, so each leg's shortest way round is the way the history went.
+        const STEP_RAD: f64 = 0.2;
+        let jaw = self.jaw_in_world(role)?;
+        let back = offset_along(&jaw, &Vector3::z(), -self.cfg.handling.retreat_distance);
+        let at = self.goal_in_base(role, &back);
+        let waypoints = unwinding_waypoints(&at, history, STEP_RAD);
+        self.rig.lanes[role.index()].push(Segment::Move {
+            waypoints,
+            speed: self.cfg.speeds.free,
+        });
         Ok(())
     }
 

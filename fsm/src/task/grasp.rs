@@ -62,7 +62,13 @@ where
                 self.closed_grasp(Role::Left, self.grips.tip_s)?;
                 if previous == Some(Role::Right) {
                     self.queue_jaw(Role::Right, mts_hal::gripper::JAW_OPEN_RAD);
-                    self.queue_retreat(Role::Right)?;
+                    // the insertion's turn, undone while the left arm pulls (the approach,
+                    // then the path, in reverse)
+                    let history: Vec<Isometry3<f64>> = (self.ins.approach_goals.iter())
+                        .chain(&self.ins.inserted)
+                        .copied()
+                        .collect();
+                    self.queue_retreat_unwinding(Role::Right, &history)?;
                 }
                 self.transition(
                     Phase::Grasp(GraspStage::Verify, after),

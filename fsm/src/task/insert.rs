@@ -217,11 +217,12 @@ where
             replanned: false,
             planner_error: None,
         };
-        // The estimate (noisier in tissue) updates the error belief; the rest of the path is
-        // then re-anchored on the believed tip: the same motion, started from where the needle
-        // is believed to be, so that the needle keeps turning about its own centre (a needle in
-        // tissue that is steered back onto the old path cuts the tissue sideways). Only a tip
-        // that left the plan by more than the threshold (a slip) is re-planned.
+        // The estimate (noisier in tissue) updates the error belief, which corrects the arm's
+        // next goals. The rest of the path is moved by `insertion.reanchor` of the tip's
+        // deviation: all of it keeps the needle turning about its own (moved) centre, so the
+        // deviation is carried to the exit; none steers it back onto the plan (a little
+        // sideways cut, and the planned exit). Only a tip that left the plan by more than the
+        // threshold (a slip) is re-planned.
         let noise = self.cfg.belief.in_tissue_noise;
         let refused = self.report.estimates_rejected;
         self.fuse_with(&est, Role::Right, noise, Outlier::Reject)?;
@@ -239,7 +240,13 @@ where
             return Ok(());
         }
         let believed = self.held_tip_in_world(Role::Right)?;
-        let anchor = believed * self.ins.path[self.ins.progress].inverse();
+        let full = believed * self.ins.path[self.ins.progress].inverse();
+        let share = self.cfg.insertion.reanchor;
+        let anchor = if share >= 1.0 {
+            full
+        } else {
+            Isometry3::identity().lerp_slerp(&full, share.max(0.0))
+        };
         for x in self.ins.path[self.ins.progress..].iter_mut() {
             *x = anchor * *x;
             x.rotation.renormalize();

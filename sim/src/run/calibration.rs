@@ -496,12 +496,26 @@ pub fn calibrate_cached(
     Ok(estimate)
 }
 
+/// How an estimated calibration maps space where the task works, against the rig's own
+/// cameras ([`workspace_residual`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WorkspaceFit {
+    /// The rigid transform that best carries points triangulated with the estimate (the frame
+    /// the task works in) onto the true left camera frame: what the camera-to-robot
+    /// registration absorbs.
+    pub estimated_in_camera: Isometry3<f64>,
+    /// RMS residual beyond that transform, m.
+    pub rms: f64,
+    /// Largest residual beyond that transform, m.
+    pub worst: f64,
+}
+
 /// How far an estimated calibration bends space where the task works: a grid of 5 × 5 × 3
 /// points in a box of `half` (m) around `centre` (both in the rig's world frame) is projected
 /// by the rig's own cameras, triangulated with `calibration`, and fitted to the true points
-/// (in the left camera's frame) by a rigid transform; returns the fit's RMS and largest
-/// residual, m. The rigid part is what the camera-to-robot registration absorbs; the residual
-/// is what every estimate of the tracker carries on top of its own error.
+/// (in the left camera's frame) by a rigid transform; returns that transform with the fit's
+/// RMS and largest residual, m. The rigid part is what the camera-to-robot registration
+/// absorbs; the residual is what every estimate of the tracker carries on top of its own error.
 ///
 /// # Errors
 /// [`CalibrationError::Input`] if a grid point does not project into both images (a box
@@ -511,7 +525,7 @@ pub fn workspace_residual(
     calibration: &StereoCalibration,
     centre: &Point3<f64>,
     half: f64,
-) -> Result<(f64, f64), CalibrationError> {
+) -> Result<WorkspaceFit, CalibrationError> {
     let mut truth = Vec::new();
     let (mut left, mut right) = (Vec::new(), Vec::new());
     let steps = [-1.0, -0.5, 0.0, 0.5, 1.0];
@@ -544,7 +558,11 @@ pub fn workspace_residual(
         .zip(&truth)
         .map(|(a, b)| (fit * a - b).norm())
         .fold(0.0, f64::max);
-    Ok((rms, worst))
+    Ok(WorkspaceFit {
+        estimated_in_camera: fit,
+        rms,
+        worst,
+    })
 }
 
 /// Triangulates matching pixels of the left and right images with `calibration` (OpenCV
@@ -677,14 +695,24 @@ mod tests {
         let rig = StereoRig::report_default();
         // a point 0.3 m in front of the left camera, in the rig's world
         let centre = rig.left_camera_in_world * Point3::new(0.0, 0.0, 0.3);
-        let (rms, worst) =
-            workspace_residual(&rig, &rig.calibration, &centre, 0.02).expect("in view");
-        assert!(rms < 2e-5 && worst < 5e-5, "{rms} {worst}");
+        let exact = workspace_residual(&rig, &rig.calibration, &centre, 0.02).expect("in view");
+        assert!(exact.rms < 2e-5 && exact.worst < 5e-5, "{exact:?}");
+        assert!(
+            exact.estimated_in_camera.translation.vector.norm() < 2e-5,
+            "{exact:?}"
+        );
+        // a left camera whose principal point is 3 px off turns space: rigid, absorbed
+        let mut turned = rig.calibration.clone();
+        turned.left.intrinsics.cx += 3.0;
+        turned.right.intrinsics.cx += 3.0;
+        let fit = workspace_residual(&rig, &turned, &centre, 0.02).expect("in view");
+        let angle = fit.estimated_in_camera.rotation.angle();
+        assert!(angle > 3.0 / turned.left.intrinsics.fx * 0.5, "{fit:?}");
         // a baseline 2 % long scales depth, which no rigid transform undoes
         let mut bent = rig.calibration.clone();
         bent.left_in_right.translation.vector *= 1.02;
-        let (rms, worst) = workspace_residual(&rig, &bent, &centre, 0.02).expect("in view");
-        assert!(rms > 1e-4 && worst >= rms, "{rms} {worst}");
+        let fit = workspace_residual(&rig, &bent, &centre, 0.02).expect("in view");
+        assert!(fit.rms > 1e-4 && fit.worst >= fit.rms, "{fit:?}");
         // a box behind the camera is refused
         let behind = rig.left_camera_in_world * Point3::new(0.0, 0.0, -0.3);
         assert!(workspace_residual(&rig, &rig.calibration, &behind, 0.02).is_err());

@@ -105,6 +105,11 @@ pub struct RunArgs {
     /// missed/unseated-grasp detection).
     #[arg(long)]
     pub no_jaw_sensing: bool,
+    /// Sets one field of the state machine's configuration, `PATH=VALUE` (repeatable): PATH
+    /// its dotted keys in the configuration's JSON form, VALUE JSON (a bare word is taken as a
+    /// string), e.g. `--task-set insertion.horizon=2 --task-set belief.in_tissue_noise=1.5`.
+    #[arg(long = "task-set", value_name = "PATH=VALUE")]
+    pub task_set: Vec<String>,
     /// Worker threads (default: the machine's cores).
     #[arg(long)]
     pub jobs: Option<usize>,
@@ -133,6 +138,21 @@ fn pair(field: &str, s: &str) -> anyhow::Result<(f64, f64)> {
     };
     anyhow::ensure!(v.len() == 2, "--{field} takes \"MM,DEG\", got {s:?}");
     Ok((parse(v[0])?, parse(v[1])?))
+}
+
+/// One `--task-set PATH=VALUE`: the value as JSON, a bare word as a string.
+fn task_setting(s: &str) -> anyhow::Result<(String, serde_json::Value)> {
+    let Some((path, value)) = s.split_once('=') else {
+        anyhow::bail!("--task-set takes PATH=VALUE, got {s:?}");
+    };
+    let path = path.trim();
+    anyhow::ensure!(
+        !path.is_empty() && path.split('.').all(|k| !k.is_empty()),
+        "--task-set {s:?}: the path is empty or has an empty key"
+    );
+    let value = serde_json::from_str(value.trim())
+        .unwrap_or_else(|_| serde_json::Value::String(value.trim().to_string()));
+    Ok((path.to_string(), value))
 }
 
 /// Runs the main job and prints the table.
@@ -262,6 +282,11 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         belief_drift,
         io_configs: args.io_configs.clone(),
         jaw_sensing: !args.no_jaw_sensing,
+        task_settings: args
+            .task_set
+            .iter()
+            .map(|s| task_setting(s))
+            .collect::<anyhow::Result<_>>()?,
         ideal_camera: args.ideal_camera,
         camera_latency: args.camera_latency_ms * 1e-3,
     };

@@ -125,6 +125,68 @@ pub struct RunOptions {
     /// IO files of the driver arms (`--io-config`, matched by robot name); empty: the repo's
     /// copies of the real PSM1 28007 and PSM2 27374 files ([`super::driver::lab_arm_configs`]).
     pub io_configs: Vec<std::path::PathBuf>,
+    /// The operator's own settings of the state machine (`--task-set insertion.horizon=2`):
+    /// dotted paths into [`TaskConfig`]'s JSON form with their new values, applied last, over
+    /// what the runner sets ([`apply_task_settings`]). They show in the lab audit's
+    /// `config_changes` like any other choice.
+    #[serde(default)]
+    pub task_settings: Vec<(String, serde_json::Value)>,
+}
+
+/// `cfg` with each `(path, value)` of `settings` set: `path` names a field of [`TaskConfig`]'s
+/// JSON form by its dotted keys (`belief.in_tissue_noise`), `value` replaces it whole.
+///
+/// # Errors
+/// [`RunError::Option`] (field `task_settings`) naming the setting: a path that is not a field
+/// of the configuration, or a value of the wrong type.
+pub fn apply_task_settings(
+    cfg: &TaskConfig,
+    settings: &[(String, serde_json::Value)],
+) -> Result<TaskConfig, RunError> {
+    let bad = |reason: String| RunError::Option {
+        field: "task_settings",
+        reason,
+    };
+    if settings.is_empty() {
+        return Ok(cfg.clone());
+    }
+    let mut value =
+        serde_json::to_value(cfg).map_err(|e| bad(format!("configuration to JSON: {e}")))?;
+    for (path, v) in settings {
+        let mut node = &mut value;
+        let mut at = String::new();
+        for key in path.split('.') {
+            let here = if at.is_empty() {
+                "the task configuration".to_string()
+            } else {
+                format!("`{at}`")
+            };
+            let serde_json::Value::Object(map) = node else {
+                return Err(bad(format!("`{path}`: {here} has no fields")));
+            };
+            if !map.contains_key(key) {
+                let mut known: Vec<&str> = map.keys().map(String::as_str).collect();
+                known.sort_unstable();
+                return Err(bad(format!(
+                    "`{path}`: {here} has no field `{key}` (it has: {})",
+                    known.join(", ")
+                )));
+            }
+            let Some(next) = map.get_mut(key) else {
+                return Err(bad(format!("`{path}`: no field `{key}`")));
+            };
+            node = next;
+            if !at.is_empty() {
+                at.push('.');
+            }
+            at.push_str(key);
+        }
+        *node = v.clone();
+    }
+    serde_json::from_value(value).map_err(|e| {
+        let names: Vec<&str> = settings.iter().map(|(p, _)| p.as_str()).collect();
+        bad(format!("{}: {e}", names.join(", ")))
+    })
 }
 
 fn yes() -> bool {
@@ -171,6 +233,7 @@ impl Default for RunOptions {
             jaw_sensing: true,
             belief_drift: None,
             io_configs: Vec::new(),
+            task_settings: Vec::new(),
             ideal_camera: false,
             camera_latency: 1.0 / 30.0,
         }
@@ -232,6 +295,7 @@ impl RunOptions {
             non_negative("belief_drift.1", ang)?;
         }
         non_negative("camera_latency", self.camera_latency)?;
+        apply_task_settings(&TaskConfig::default(), &self.task_settings)?;
         positive("speed", self.speed)?;
         if let Some(f) = &self.faults {
             if let Err(e) = f.parse::<dvrk_driver::transport::fault::FaultConfig>() {
@@ -346,10 +410,15 @@ pub struct PerceptionSample {
     pub state: String,
     /// How old the estimate's frame was when the machine got it, s.
     pub age: f64,
-    /// Tip `N_T` position error of the estimate against the needle when its frame was exposed, m.
+    /// Tip `N_T` position error of the estimate against the needle when its frame was exposed, m
+    /// (the estimate carried from the task's frame into the true camera frame by
+    /// [`LabRecord::estimated_in_camera`]).
     pub estimate_tip_error: f64,
     /// Needle frame rotation error of the estimate, rad.
     pub estimate_rotation_error: f64,
+    /// The estimate's tip minus the true tip, in the true left camera's axes, m.
+    #[serde(default)]
+    pub estimate_tip_offset: [f64; 3],
     /// Tip position error of the machine's belief after it used the estimate, m (the holding
     /// arm's corrected kinematics and grasp belief).
     pub belief_tip_error: f64,
@@ -458,6 +527,12 @@ pub struct LabRecord {
     /// ([`super::calibration::workspace_residual`]).
     #[serde(default)]
     pub calibration_residual_mm: [f64; 2],
+    /// The rigid transform that best carries the task's frame (the left camera as the
+    /// estimated calibration triangulates it) onto the true left camera frame
+    /// ([`super::calibration::WorkspaceFit`]): for judging the task's plans and estimates in
+    /// the world, never handed to the task. `None` with the renderer's calibration.
+    #[serde(default)]
+    pub estimated_in_camera: Option<Isometry3<f64>>,
 }
 
 /// Distance from `p` to the segment `a`–`b`, m.
@@ -863,8 +938,9 @@ fn trial_inner(
         lab_record.calibration_rms_px =
             [estimate.rms_left, estimate.rms_right, estimate.rms_stereo];
         let centre = bridge.world_in_render * Point3::origin();
-        let (rms, worst) = workspace_residual(&rig_render, &estimate.calibration, &centre, 0.02)?;
-        lab_record.calibration_residual_mm = [rms * 1e3, worst * 1e3];
+        let fit = workspace_residual(&rig_render, &estimate.calibration, &centre, 0.02)?;
+        lab_record.calibration_residual_mm = [fit.rms * 1e3, fit.worst * 1e3];
+        lab_record.estimated_in_camera = Some(fit.estimated_in_camera);
         let mut camera = SimStereoCamera::delayed(
             rig_render.clone(),
             feed.clone(),
@@ -1073,6 +1149,7 @@ fn trial_inner(
             Box::new(mts_fsm::adapters::tracker::TrackerPerception::new(tracker))
         }
     };
+    let cfg = apply_task_settings(&cfg, &opts.task_settings)?;
     let inputs = LabInputs {
         config: cfg,
         arms: [right, left],
@@ -1101,6 +1178,9 @@ fn trial_inner(
     }
     let task_start = dyn_clock.now().as_secs_f64();
     let mut task = inputs.start()?;
+    let task_in_camera = lab_record
+        .estimated_in_camera
+        .unwrap_or_else(Isometry3::identity);
 
     // --- lockstep loop
     let mut last_throw = usize::MAX;
@@ -1126,11 +1206,16 @@ fn trial_inner(
                     .map(|(_, p)| *p)
                     .unwrap_or_else(|| world.needle_in_world());
                 let truth = world_in_camera * then;
-                let belief = task.believed_needle_in_world();
+                // the task's frame is the left camera as its calibration triangulates it
+                let est = task_in_camera * est;
+                let belief = task_in_camera * task.believed_needle_in_world();
                 let needle = &wcfg.needle;
                 let (et, er) = needle_errors(needle, &est, &truth);
                 let (bt, br) = needle_errors(needle, &belief, &truth);
+                let tip = needle.tip_in_needle().translation.vector;
+                let offset = (est * Point3::from(tip)) - (truth * Point3::from(tip));
                 samples.push(PerceptionSample {
+                    estimate_tip_offset: offset.into(),
                     age: (dyn_clock.now().saturating_sub(stamp)).as_secs_f64(),
                     time: dyn_clock.now().as_secs_f64() - task_start,
                     state: task.state_label(),
@@ -1301,4 +1386,32 @@ pub fn run_trials_observed(
     }
     out.sort_by_key(|t| t.trial);
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn task_settings_set_fields_and_refuse_unknown_paths_by_name() {
+        let cfg = TaskConfig::default();
+        let set = |p: &str, v: serde_json::Value| vec![(p.to_string(), v)];
+        let c = apply_task_settings(&cfg, &set("insertion.horizon", serde_json::json!(2)))
+            .expect("a known field");
+        assert_eq!(c.insertion.horizon, 2);
+        assert_eq!(c.belief, cfg.belief);
+        let e = apply_task_settings(&cfg, &set("insertion.nope", serde_json::json!(2)))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("insertion.nope") && e.contains("horizon"), "{e}");
+        let e = apply_task_settings(&cfg, &set("insertion.horizon.x", serde_json::json!(2)))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("has no fields"), "{e}");
+        let e = apply_task_settings(&cfg, &set("insertion.horizon", serde_json::json!("two")))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("insertion.horizon"), "{e}");
+        assert_eq!(apply_task_settings(&cfg, &[]).expect("nothing to set"), cfg);
+    }
 }
