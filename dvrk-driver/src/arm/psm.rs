@@ -126,9 +126,9 @@ const VIRTUAL_READ_TIMEOUT: Duration = Duration::from_secs(1);
 
 /// How far one `servo_cp` set point may move a joint: as far as the joint goes in this long at
 /// its speed limit (`max_velocity` of its config), s. A stream sends a set point every few
-/// milliseconds; a quarter of a second covers slow streams and still refuses any IK branch
+/// milliseconds; 50 ms covers a 20 Hz stream at full speed and still refuses any IK branch
 /// change ([`PsmError::Jump`]).
-pub const SERVO_JUMP_S: f64 = 0.25;
+pub const SERVO_JUMP_S: f64 = 0.05;
 
 impl LoopOptions {
     /// Wall clock at the configured rate, no spinning.
