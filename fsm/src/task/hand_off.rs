@@ -42,6 +42,12 @@ where
                 let before = self.belief.before_motion;
                 self.check_held(&est, Role::Left, before)?;
                 self.fuse(&est, Role::Left)?;
+                if self.cal.retry_search[Role::Right.index()] == 0 {
+                    if let Some(errors) = self.belief.at_hand_off.clone() {
+                        // the right arm grasps where it last took the needle: its error there
+                        self.belief.errors[Role::Right.index()] = errors;
+                    }
+                }
                 let along = self.retry_offset(Role::Right);
                 self.approach_grasp(
                     Role::Right,
@@ -145,6 +151,7 @@ where
                 } else {
                     self.fuse(&est, Role::Right)?;
                 }
+                self.belief.at_hand_off = Some(self.belief.errors[Role::Right.index()].clone());
                 if self.cal.calibrating {
                     self.after_calibration()?;
                 } else {

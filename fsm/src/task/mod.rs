@@ -324,6 +324,7 @@ where
                 grasp_needle: Isometry3::identity(),
                 before_motion: None,
                 along_arc: [AlongArcShift::Untried; 2],
+                at_hand_off: None,
             },
             seen: Sensing {
                 frame: StereoFrame::default(),

@@ -73,6 +73,10 @@ pub(super) struct Belief {
     pub(super) before_motion: Option<Isometry3<f64>>,
     /// Each arm's correction along the needle after an unseated grasp (see `jaw_check`).
     pub(super) along_arc: [AlongArcShift; 2],
+    /// The right arm's error belief just after it last took the needle in a hand-off: its
+    /// next hand-off grasp is made at about the same configuration (the wrist unwound), where
+    /// the error of a cable-driven wrist is what it was then, not what the insertion left.
+    pub(super) at_hand_off: Option<ArmErrors>,
 }
 
 /// The last look at the needle.
