@@ -15,6 +15,9 @@ use rand_chacha::ChaCha8Rng;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 
+mod v6;
+use v6::close;
+
 fn dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("config/dvrk")
 }
@@ -30,10 +33,6 @@ fn text(rel: &str) -> String {
 /// JSON with comments, parsed here on its own (not through the readers under test).
 fn jsonc(rel: &str) -> Value {
     jsonc_parser::parse_to_serde_value::<Value>(&text(rel), &Default::default()).unwrap()
-}
-
-fn close(a: f64, b: f64) -> bool {
-    a == b || (a - b).abs() <= 1e-9 * a.abs().max(b.abs())
 }
 
 const PSM1_JSON: &str = "jhu-dVRK/sawRobotIO1394-PSM1-28007.json";
@@ -219,56 +218,8 @@ fn json_v6_values_equal_the_file() {
         );
         let acts = r["actuators"].as_array().unwrap();
         assert_eq!(m.actuators.len(), acts.len());
+        v6::assert_actuators_match(f, &m.actuators, acts);
         let num = |v: &Value| v.as_f64().unwrap();
-        let off = |v: &Value| v.get("offset").map_or(0.0, |o| o.as_f64().unwrap());
-        for (a, j) in m.actuators.iter().zip(acts) {
-            assert_eq!(a.board_id as u64, j["board_id"].as_u64().unwrap());
-            assert_eq!(a.axis_id as u64, j["axis_id"].as_u64().unwrap());
-            let d = &j["drive"];
-            for (got, want) in [
-                (
-                    a.drive.current_to_bits.scale,
-                    num(&d["current_to_bits"]["scale"]),
-                ),
-                (a.drive.current_to_bits.offset, off(&d["current_to_bits"])),
-                (
-                    a.drive.bits_to_current.scale,
-                    num(&d["bits_to_current"]["scale"]),
-                ),
-                (a.drive.bits_to_current.offset, off(&d["bits_to_current"])),
-                (
-                    a.drive.effort_to_current.scale,
-                    num(&d["effort_to_current"]["scale"]),
-                ),
-                (a.drive.maximum_current, num(&d["maximum_current"])),
-                (
-                    a.encoder.bits_to_position.scale,
-                    num(&j["encoder"]["bits_to_position"]["scale"]),
-                ),
-                (
-                    a.encoder.position_limits_soft.unwrap().lower,
-                    num(&j["encoder"]["position_limits_soft"]["lower"]),
-                ),
-                (
-                    a.encoder.position_limits_soft.unwrap().upper,
-                    num(&j["encoder"]["position_limits_soft"]["upper"]),
-                ),
-                (
-                    a.potentiometer.unwrap().bits_to_voltage.scale,
-                    num(&j["potentiometer"]["bits_to_voltage"]["scale"]),
-                ),
-                (
-                    a.potentiometer.unwrap().voltage_to_position.scale,
-                    num(&j["potentiometer"]["voltage_to_position"]["scale"]),
-                ),
-                (
-                    a.potentiometer.unwrap().voltage_to_position.offset,
-                    off(&j["potentiometer"]["voltage_to_position"]),
-                ),
-            ] {
-                assert!(close(got, want), "{f}: {got} vs {want}");
-            }
-        }
         let tol = r["potentiometers"]["tolerances"].as_array().unwrap();
         let c = ArmConfig::from_io_file(fixture(f), None).unwrap();
         for (i, t) in tol.iter().enumerate() {

@@ -16,6 +16,9 @@ use dvrk_driver::config::io::IoConfig;
 use dvrk_driver::config::{self, FileError, Loaded};
 use std::path::{Path, PathBuf};
 
+mod v6;
+use v6::close;
+
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("config/dvrk")
 }
@@ -238,10 +241,6 @@ fn every_lab_file_comes_out_as_its_sources_line_says() {
     );
 }
 
-fn close(a: f64, b: f64) -> bool {
-    a == b || (a - b).abs() <= 1e-9 * a.abs().max(b.abs())
-}
-
 /// JSON v6 files of other arms and boards (PSM1 49695, PSM2 32204 on boards 8/9, PSM3 28613 on
 /// boards 10/11), read here with serde_json on their own.
 #[test]
@@ -258,55 +257,8 @@ fn other_psms_json_v6_values_equal_the_file() {
         let r = &raw["robots"][0];
         let m = &io.robots[0];
         assert_eq!(m.name, r["name"].as_str().unwrap(), "{f}");
-        let num = |v: &serde_json::Value| v.as_f64().unwrap();
-        let off = |v: &serde_json::Value| v.get("offset").map_or(0.0, |o| o.as_f64().unwrap());
         let acts = r["actuators"].as_array().unwrap();
-        assert_eq!(m.actuators.len(), acts.len());
-        for (a, j) in m.actuators.iter().zip(acts) {
-            assert_eq!(a.board_id as u64, j["board_id"].as_u64().unwrap());
-            assert_eq!(a.axis_id as u64, j["axis_id"].as_u64().unwrap());
-            let d = &j["drive"];
-            let pot = a.potentiometer.unwrap();
-            for (got, want) in [
-                (
-                    a.drive.current_to_bits.scale,
-                    num(&d["current_to_bits"]["scale"]),
-                ),
-                (a.drive.current_to_bits.offset, off(&d["current_to_bits"])),
-                (
-                    a.drive.bits_to_current.scale,
-                    num(&d["bits_to_current"]["scale"]),
-                ),
-                (a.drive.bits_to_current.offset, off(&d["bits_to_current"])),
-                (
-                    a.drive.effort_to_current.scale,
-                    num(&d["effort_to_current"]["scale"]),
-                ),
-                (a.drive.maximum_current, num(&d["maximum_current"])),
-                (
-                    a.encoder.bits_to_position.scale,
-                    num(&j["encoder"]["bits_to_position"]["scale"]),
-                ),
-                (
-                    a.encoder.position_limits_soft.unwrap().lower,
-                    num(&j["encoder"]["position_limits_soft"]["lower"]),
-                ),
-                (
-                    pot.bits_to_voltage.scale,
-                    num(&j["potentiometer"]["bits_to_voltage"]["scale"]),
-                ),
-                (
-                    pot.voltage_to_position.scale,
-                    num(&j["potentiometer"]["voltage_to_position"]["scale"]),
-                ),
-                (
-                    pot.voltage_to_position.offset,
-                    off(&j["potentiometer"]["voltage_to_position"]),
-                ),
-            ] {
-                assert!(close(got, want), "{f}: {got} vs {want}");
-            }
-        }
+        v6::assert_actuators_match(f, &m.actuators, acts);
         // the arm built from it drives these boards
         let c = ArmConfig::from_io_file(&p, None).unwrap();
         let mut boards: Vec<u64> = acts
