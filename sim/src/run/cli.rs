@@ -105,6 +105,10 @@ pub struct RunArgs {
     /// missed/unseated-grasp detection).
     #[arg(long)]
     pub no_jaw_sensing: bool,
+    /// Records both arms' measured joints (and jaws) every SECONDS of task time into each
+    /// trial's `joint_log` in report.json (e.g. 0.25: to see a wrist wind into its limit).
+    #[arg(long, value_name = "SECONDS")]
+    pub joint_log: Option<f64>,
     /// Sets one field of the state machine's configuration, `PATH=VALUE` (repeatable): PATH
     /// its dotted keys in the configuration's JSON form, VALUE JSON (a bare word is taken as a
     /// string), e.g. `--task-set insertion.horizon=2 --task-set belief.in_tissue_noise=1.5`.
@@ -282,6 +286,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         belief_drift,
         io_configs: args.io_configs.clone(),
         jaw_sensing: !args.no_jaw_sensing,
+        joint_log: args.joint_log,
         task_settings: args
             .task_set
             .iter()

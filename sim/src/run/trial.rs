@@ -125,6 +125,10 @@ pub struct RunOptions {
     /// IO files of the driver arms (`--io-config`, matched by robot name); empty: the repo's
     /// copies of the real PSM1 28007 and PSM2 27374 files ([`super::driver::lab_arm_configs`]).
     pub io_configs: Vec<std::path::PathBuf>,
+    /// Record both arms' measured joints every this many seconds of task time into the trial's
+    /// [`TrialResult::joint_log`] (`--joint-log SECONDS`); `None`: no log.
+    #[serde(default)]
+    pub joint_log: Option<f64>,
     /// The operator's own settings of the state machine (`--task-set insertion.horizon=2`):
     /// dotted paths into [`TaskConfig`]'s JSON form with their new values, applied last, over
     /// what the runner sets ([`apply_task_settings`]). They show in the lab audit's
@@ -234,6 +238,7 @@ impl Default for RunOptions {
             belief_drift: None,
             io_configs: Vec::new(),
             task_settings: Vec::new(),
+            joint_log: None,
             ideal_camera: false,
             camera_latency: 1.0 / 30.0,
         }
@@ -295,6 +300,9 @@ impl RunOptions {
             non_negative("belief_drift.1", ang)?;
         }
         non_negative("camera_latency", self.camera_latency)?;
+        if let Some(every) = self.joint_log {
+            positive("joint_log", every)?;
+        }
         apply_task_settings(&TaskConfig::default(), &self.task_settings)?;
         positive("speed", self.speed)?;
         if let Some(f) = &self.faults {
@@ -492,6 +500,22 @@ pub struct TrialResult {
     pub io: Option<IoReport>,
     /// How well the lab's calibration, registration and clicked wound came out.
     pub lab: LabRecord,
+    /// Both arms' measured joints through the task ([`RunOptions::joint_log`]; empty without).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub joint_log: Vec<JointLogRow>,
+}
+
+/// One row of a trial's joint log.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct JointLogRow {
+    /// Task time, s.
+    pub time: f64,
+    /// The state machine's state.
+    pub state: String,
+    /// The right arm's measured joints (rad, m; the jaw last), as its `measured_js` reports.
+    pub right: Vec<f64>,
+    /// The left arm's.
+    pub left: Vec<f64>,
 }
 
 /// The lab's set-up as it came out in one trial, against the world's truth (zeros with
@@ -1187,6 +1211,8 @@ fn trial_inner(
     let roles = [Role::Right, Role::Left];
     let mut next_report = 0.0;
     let mut samples: Vec<PerceptionSample> = Vec::new();
+    let mut joint_log: Vec<JointLogRow> = Vec::new();
+    let mut next_joint_log = 0.0;
     let mut last_stamp: Option<Duration> = None;
     let mut needle_history: std::collections::VecDeque<(Duration, Isometry3<f64>)> =
         std::collections::VecDeque::with_capacity(65);
@@ -1252,6 +1278,28 @@ fn trial_inner(
         let mut inputs = first;
         for (i, role) in roles.into_iter().enumerate() {
             inputs[i] = truth(i, &mut **task.arm_mut(role))?;
+        }
+        if let Some(every) = opts.joint_log {
+            if t - task_start >= next_joint_log {
+                next_joint_log = t - task_start + every;
+                let mut joints = |role| -> Vec<f64> {
+                    let arm = task.arm_mut(role);
+                    let mut q = arm.measured_js().map(|j| j.position).unwrap_or_default();
+                    q.extend(
+                        arm.jaw_measured_js()
+                            .map(|j| j.position)
+                            .unwrap_or_default(),
+                    );
+                    q
+                };
+                let (right, left) = (joints(Role::Right), joints(Role::Left));
+                joint_log.push(JointLogRow {
+                    time: t - task_start,
+                    state: task.state_label(),
+                    right,
+                    left,
+                });
+            }
         }
         world.step(t, &inputs)?;
         tell_jaws(&world, &lab, &jaw_handles);
@@ -1322,6 +1370,7 @@ fn trial_inner(
         perception: samples,
         io: driver_io,
         lab: lab_record,
+        joint_log,
     })))
 }
 
@@ -1413,5 +1462,42 @@ mod tests {
             .to_string();
         assert!(e.contains("insertion.horizon"), "{e}");
         assert_eq!(apply_task_settings(&cfg, &[]).expect("nothing to set"), cfg);
+        // the same paths are checked before any trial runs
+        let bad = RunOptions {
+            task_settings: set("insertion.nope", serde_json::json!(2)),
+            ..RunOptions::default()
+        };
+        assert!(matches!(
+            bad.validate(),
+            Err(RunError::Option {
+                field: "task_settings",
+                ..
+            })
+        ));
+    }
+
+    #[test]
+    fn a_joint_log_period_must_be_positive() {
+        for every in [0.0, -1.0, f64::NAN] {
+            let o = RunOptions {
+                joint_log: Some(every),
+                ..RunOptions::default()
+            };
+            assert!(
+                matches!(
+                    o.validate(),
+                    Err(RunError::Option {
+                        field: "joint_log",
+                        ..
+                    })
+                ),
+                "{every}"
+            );
+        }
+        let o = RunOptions {
+            joint_log: Some(0.25),
+            ..RunOptions::default()
+        };
+        assert!(o.validate().is_ok());
     }
 }
