@@ -55,10 +55,8 @@ where
     }
 
     pub(super) fn queue_retreat(&mut self, role: Role) -> Result<(), FailureCause> {
-        let jaw = self.jaw_in_world(role)?;
-        let back = offset_along(&jaw, &Vector3::z(), -self.cfg.handling.retreat_distance);
-        self.queue_move(role, &[back], self.cfg.speeds.free);
-        Ok(())
+        // nothing to unwind: the move to the retreat alone
+        self.queue_retreat_unwinding(role, &[])
     }
 
     /// Queues `role`'s retreat, then turns its jaw back, in place at the retreat, through the
