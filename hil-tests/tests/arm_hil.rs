@@ -607,26 +607,26 @@ fn over_current_faults() {
     wait_amps_off(&b, arm);
 }
 
+/// The arm configuration of the wall-clock tests. A loaded 2-core CI machine running this
+/// binary's other tests beside them stalls the IO loop for tens of ms now and then: neither the
+/// IO-period check nor the default 30 ms board watchdog may take that for the injected fault (CI
+/// once saw `board 0 watchdog timeout` while homing, before the link was cut). 200 ms is well
+/// under the injected 400 ms stall and inside the board's 341 ms maximum.
 fn wall_cfg(c: &mut ArmConfig) {
     c.timing.bias_samples = 300;
-    // a loaded CI machine must not trip the IO-period check before the injected fault
     c.safety.io_period_factor = 20.0;
+    c.timing.watchdog = 0.2;
 }
 
 #[test]
 fn host_stall_longer_than_watchdog_faults_on_watchdog() {
-    // a 100 ms watchdog: a loaded 2-core CI machine running this binary's other wall-clock
-    // benches beside it stalls the IO loop for tens of ms now and then, which the default 30 ms
-    // watchdog took for the injected stall (during homing); the injected stall is 4× longer
+    // the watchdog of `wall_cfg` (200 ms): the injected stall is twice as long
     let b = bench(
         6,
         1,
         ClockMode::Wall,
         |_| PsmPlantConfig::default(),
-        |c| {
-            wall_cfg(c);
-            c.timing.watchdog = 0.1;
-        },
+        wall_cfg,
         |l| l,
         LoopOptions::wall(),
     );
