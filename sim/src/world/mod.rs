@@ -1339,7 +1339,10 @@ impl World {
             return;
         }
         let ns = self.needle_in_world * self.cfg.needle.point_at(0.0);
-        // thread entering the active channel, and the segment bookkeeping
+        // thread entering the active channel, and the segment bookkeeping. `feed`: the segment
+        // at the entry of the active channel, which the thread the channels took this step came
+        // out of (the last one, unless a free segment is pushed past it below)
+        let mut feed = self.segments.len().saturating_sub(1);
         if let Some(k) = self.active {
             let first_free = self.states[k]
                 .pts
@@ -1364,6 +1367,10 @@ impl World {
                 if !self.states[k].thread_in {
                     self.states[k].thread_in = true;
                 }
+                // the thread the channel took since the last step came in at its entry, from the
+                // segment before; the new free segment starts empty and draws its thread out of
+                // the exit through the channel (against its friction) in `relax`
+                feed = self.segments.len().saturating_sub(1);
                 self.segments.push((
                     SegKind::Free(k),
                     Segment {
@@ -1384,17 +1391,24 @@ impl World {
         // a reused buffer: no allocation per step once the segments exist
         self.seg_buf.clear();
         self.seg_buf.extend(self.segments.iter().map(|s| s.1));
-        let tension = thread::relax(&mut self.seg_buf, loose, &self.cfg.thread);
+        let tension = thread::relax(&mut self.seg_buf, loose, feed, &self.cfg.thread);
         for (s, n) in self.segments.iter_mut().zip(self.seg_buf.iter()) {
             s.1 = *n;
         }
         self.thread_tension = tension;
         let ea = self.cfg.thread.axial_stiffness;
-        if tension > self.cfg.thread.break_tension {
+        // the thread breaks where it is pulled hardest: at the needle, or at a segment its
+        // channel overdrew (the tail, with the stopper pulled into the first entry)
+        let worst = self
+            .seg_buf
+            .iter()
+            .map(|s| s.tension(ea))
+            .fold(tension, f64::max);
+        if worst > self.cfg.thread.break_tension {
             self.thread_broken = true;
-            self.push(EventKind::ThreadBroke { tension });
+            self.push(EventKind::ThreadBroke { tension: worst });
             if let Some(k) = self.active.or(self.throws.len().checked_sub(1)) {
-                self.thread_fault(k, ThreadFault::Broke { tension });
+                self.thread_fault(k, ThreadFault::Broke { tension: worst });
             }
             return;
         }

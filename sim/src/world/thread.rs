@@ -10,6 +10,12 @@
 //! Pulling the needle lengthens the last span; thread slides from a segment into the next one
 //! through a channel when their tension difference exceeds the channel friction, so the most
 //! recent loop tightens first and tension reaches older loops only when the newer ones are taut.
+//! The loose thread is conserved: what a channel takes as the needle draws the thread into it
+//! comes out of the segment at its entry, and a free segment pushed at the needle's exit starts
+//! empty and draws its thread out of the exit through the channel; no segment is given thread
+//! that is not there, so the tension stays a continuous function of the motion (the strain of
+//! each segment against its rest length) and only a real overload (the tail run out and the
+//! needle pulled on) takes it to the break tension.
 //!
 //! The report's estimate (section 6.1) for comparison: the thread used by one throw is a turn of a
 //! helix of radius `r` (the needle's) and pitch `w` (the suture pitch),
@@ -124,6 +130,10 @@ impl ThreadConfig {
     }
 }
 
+/// Rest length below which a segment's strain is taken against this length (m): a segment left
+/// with less thread than this has been overdrawn by its channel (see [`Segment::tension`]).
+pub(crate) const MIN_REST_LENGTH: f64 = 1e-6;
+
 /// One loose segment.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Segment {
@@ -136,11 +146,20 @@ pub(crate) struct Segment {
 }
 
 impl Segment {
+    /// Tension, N: the strain of the segment's thread against its rest length `length`, times
+    /// `EA`; 0 while slack. Below [`MIN_REST_LENGTH`] (a segment the channels overdrew) the strain
+    /// is taken against that length: linear, finite and still growing with the overdraw. The tail
+    /// hangs loose from the stopper (0) until it is overdrawn: the stopper pulled into the entry.
     pub(crate) fn tension(&self, ea: f64) -> f64 {
-        if self.tail || self.length >= self.span {
-            0.0
+        let taut = if self.tail {
+            self.length < 0.0
         } else {
-            ea * (self.span - self.length) / self.length.max(1e-6)
+            self.length < self.span
+        };
+        if taut {
+            ea * (self.span - self.length) / self.length.max(MIN_REST_LENGTH)
+        } else {
+            0.0
         }
     }
 
@@ -154,31 +173,54 @@ fn tension_at(seg: &Segment, length: f64, ea: f64) -> f64 {
     Segment { length, ..*seg }.tension(ea)
 }
 
-/// Redistributes thread between the loose segments: the last segment's length is whatever is
-/// left of `loose_total`; thread flows towards the needle through each channel while the
+/// Redistributes thread between the loose segments. The loose thread is conserved:
+/// `loose_total − Σ length` (what the channels gave back since the last step, negative when they
+/// took thread) is credited to segment `feed`, the one whose downstream end is the entry of the
+/// channel that took it (the active throw's; the last segment unless a free segment was pushed
+/// past it this step). Then thread flows towards the needle through each channel while the
 /// downstream tension exceeds the upstream one by more than the friction. Sweeps from the needle
 /// backwards until no channel passes thread any more (quasi-static: the thread is in equilibrium
 /// at every step; one sweep per step would move thread one channel per step, so that with many
 /// throws the needle's pull would stretch the thread before the tail's thread reached it).
 /// Returns the last segment's tension.
-pub(crate) fn relax(segments: &mut [Segment], loose_total: f64, cfg: &ThreadConfig) -> f64 {
+///
+/// No segment is ever given thread that is not there: a segment the channels overdrew (a length
+/// below its span, down to zero or below) draws thread through its channel like any taut one,
+/// and its tension is the strain against its rest length (linear below 1 µm, finite). Crediting
+/// the channel's thread to the segment at the needle instead (a free segment just pushed, of
+/// length 0) and flooring that segment at 1 µm made up thread that the final balance took back:
+/// a 0.5 mm span on a 1 µm segment read 50 kN while the loop upstream had 16 mm of slack.
+pub(crate) fn relax(
+    segments: &mut [Segment],
+    loose_total: f64,
+    feed: usize,
+    cfg: &ThreadConfig,
+) -> f64 {
     let n = segments.len();
     if n == 0 {
         return 0.0;
     }
     let ea = cfg.axial_stiffness;
-    let others: f64 = segments[..n - 1].iter().map(|s| s.length).sum();
-    segments[n - 1].length = (loose_total - others).max(1e-6);
+    let feed = feed.min(n - 1);
+    let balance = |segments: &mut [Segment]| {
+        let others: f64 = segments
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| *i != feed)
+            .map(|(_, s)| s.length)
+            .sum();
+        segments[feed].length = loose_total - others;
+    };
+    balance(segments);
     // each sweep carries thread one channel further; a few more than channels settle it
     for _ in 0..4 * n {
         if !sweep(segments, cfg) {
             break;
         }
     }
-    // the last segment was topped up above only through transfers into it: recompute it from the
-    // total so thread is conserved exactly
-    let others: f64 = segments[..n - 1].iter().map(|s| s.length).sum();
-    segments[n - 1].length = (loose_total - others).max(1e-6);
+    // the transfers conserve thread up to rounding: settle the rounding on the feed so that the
+    // loose thread sums to `loose_total` exactly
+    balance(segments);
     segments[n - 1].tension(ea)
 }
 
@@ -198,8 +240,9 @@ fn sweep(segments: &mut [Segment], cfg: &ThreadConfig) -> bool {
         let max = if up.tail {
             up.length
         } else {
-            (up.length - 1e-6).max(0.0)
-        };
+            up.length - MIN_REST_LENGTH
+        }
+        .max(0.0);
         let f = |d: f64| {
             tension_at(&down, down.length + d, ea)
                 - tension_at(&up, up.length - d, ea)
@@ -250,11 +293,11 @@ mod tests {
         segs.extend((0..6).map(|_| seg(0.022, 0.022, false)));
         segs.push(seg(0.0, 0.0, false));
         let loose: f64 = segs.iter().map(|s| s.length).sum();
-        relax(&mut segs, loose, &cfg);
+        relax(&mut segs, loose, 7, &cfg);
         let mut worst: f64 = 0.0;
         for k in 1..=134 {
             segs[7].span = 0.0003 * k as f64;
-            worst = worst.max(relax(&mut segs, loose, &cfg));
+            worst = worst.max(relax(&mut segs, loose, 7, &cfg));
         }
         assert!(
             worst < 1.0,
@@ -291,18 +334,141 @@ mod tests {
             }, // free: needle 50 mm away
         ];
         // loose thread total: 50 mm of loops + 60 mm free
-        let t = relax(&mut segs, 0.110, &cfg);
+        let t = relax(&mut segs, 0.110, 3, &cfg);
         assert!(t < cfg.taut_tension);
         // pull 22 mm further: free span 72 mm, only 60 mm free thread: loop 2 gives its 10 mm of
         // slack, loop 1 the remaining 2 mm
         segs[3].span = 0.072;
         for _ in 0..5 {
-            relax(&mut segs, 0.110, &cfg);
+            relax(&mut segs, 0.110, 3, &cfg);
         }
         assert!(segs[2].slack() < 1e-3, "loop 2 taut first: {:?}", segs[2]);
         assert!(segs[1].slack() > 0.010, "loop 1 still loose: {:?}", segs[1]);
         // conservation
         let total: f64 = segs.iter().map(|s| s.length).sum();
         assert!((total - 0.110).abs() < 1e-9);
+    }
+
+    fn seg(length: f64, span: f64, tail: bool) -> Segment {
+        Segment { length, span, tail }
+    }
+
+    /// Seed 10108's throw 1 at the step its needle came through (t = 96.80 s): the tail 414 mm,
+    /// the loop over the wound 37.1 mm of thread over a 20.6 mm span (16.5 mm slack), the free
+    /// segment just pushed, empty, its suture end already 0.5 mm past the exit, and the channel's
+    /// last 0.54 mm counted in at once. The thread the channel took comes out of the loop at its
+    /// entry, the free segment's 0.5 mm out of the exit through the channel against friction:
+    /// the needle reads the channel friction. (Flooring the free segment at 1 µm made up thread
+    /// that the final balance took back, and it read 50 131 N; seeds 10143 and 10148 read 1 568
+    /// and 155 N the same way.) Whichever segment is credited with the channel's intake, nothing
+    /// but the friction is read, and the thread is conserved.
+    #[test]
+    fn a_free_segment_pushed_past_its_exit_reads_the_friction() {
+        let cfg = ThreadConfig::default();
+        let before = [
+            seg(0.41427, 0.0, true),
+            seg(0.03708, 0.02056, false),
+            seg(0.0, 0.00050, false),
+        ];
+        let had: f64 = before.iter().map(|s| s.length).sum();
+        let loose = had - 0.00054;
+        for feed in [1, 2] {
+            let mut segs = before;
+            let t = relax(&mut segs, loose, feed, &cfg);
+            assert!(
+                t <= cfg.channel_friction + 1e-9 && t < cfg.taut_tension,
+                "feed {feed}: tension {t} N at the needle"
+            );
+            for s in &segs {
+                assert!(
+                    s.tension(cfg.axial_stiffness) < cfg.taut_tension,
+                    "{segs:?}"
+                );
+            }
+            // the free segment holds the 0.5 mm out of the exit, nearly unstrained
+            assert!((segs[2].length - 0.0005).abs() < 1e-6, "{segs:?}");
+            // the loop gave both the channel's 0.54 mm and the free segment's 0.5 mm
+            assert!(
+                (segs[1].length - (0.03708 - 0.00104)).abs() < 1e-6,
+                "{segs:?}"
+            );
+            assert_eq!(segs[0].length, before[0].length, "the tail is not reached");
+            let total: f64 = segs.iter().map(|s| s.length).sum();
+            assert!((total - loose).abs() < 1e-12, "{total} vs {loose}");
+        }
+    }
+
+    /// Thread is never made up: a channel taking more than the feed segment holds overdraws it,
+    /// and the overdrawn segment draws its thread from upstream through its channel; the loose
+    /// thread sums to what the channels left, step after step.
+    #[test]
+    fn relax_conserves_the_thread_when_a_channel_overdraws_its_feed() {
+        let cfg = ThreadConfig::default();
+        // tail, a loop with 1 mm of slack feeding the active channel
+        let mut segs = vec![seg(0.2, 0.0, true), seg(0.021, 0.020, false)];
+        let mut loose: f64 = segs.iter().map(|s| s.length).sum();
+        let mut worst: f64 = 0.0;
+        // the channel takes 0.25 mm a step, 3 mm at once at the 10th step
+        for k in 0..40 {
+            loose -= if k == 10 { 0.003 } else { 0.00025 };
+            worst = worst.max(relax(&mut segs, loose, 1, &cfg));
+            let total: f64 = segs.iter().map(|s| s.length).sum();
+            assert!(
+                (total - loose).abs() < 1e-12,
+                "step {k}: {total} vs {loose}"
+            );
+            assert!(segs.iter().all(|s| s.length >= 0.0), "{segs:?}");
+        }
+        // the tail fed the loop at the friction, the 3 mm step included
+        assert!(worst <= cfg.channel_friction + 1e-9, "tension {worst} N");
+        // what the tail gave: all the channel took, less the loop's slack and its strain at
+        // the friction
+        let taken = 39.0 * 0.00025 + 0.003;
+        let loop_at_friction = 0.020 / (1.0 + cfg.channel_friction / cfg.axial_stiffness);
+        let tail = 0.2 - (taken - (0.021 - loop_at_friction));
+        assert!(
+            (segs[0].length - tail).abs() < 1e-9,
+            "tail {} vs {tail}",
+            segs[0].length
+        );
+    }
+
+    /// A real overload still breaks the thread: with the tail run out (the stopper at the first
+    /// entry) and a taut loop, pulling the needle on stretches the loop and the free segment
+    /// together: the tension grows smoothly (≈ EA · 0.3 mm / 70 mm a step) through the break
+    /// tension after ≈ 14 mm (20 % strain), instead of jumping.
+    #[test]
+    fn a_thread_run_out_and_pulled_on_stretches_smoothly_past_its_break_tension() {
+        let cfg = ThreadConfig::default();
+        let mut segs = vec![
+            seg(0.0, 0.0, true),
+            seg(0.020, 0.020, false),
+            seg(0.050, 0.050, false),
+        ];
+        let loose: f64 = segs.iter().map(|s| s.length).sum();
+        let mut prev = relax(&mut segs, loose, 2, &cfg);
+        assert!(prev < cfg.taut_tension);
+        let mut broke_at = None;
+        for k in 1..=100 {
+            segs[2].span = 0.050 + 0.0003 * k as f64;
+            let t = relax(&mut segs, loose, 2, &cfg);
+            assert!(t >= prev, "step {k}: {t} < {prev}");
+            assert!(t - prev < 1.0, "step {k}: jumped from {prev} to {t} N");
+            let total: f64 = segs.iter().map(|s| s.length).sum();
+            assert!((total - loose).abs() < 1e-12);
+            if t > cfg.break_tension {
+                broke_at = Some(0.0003 * k as f64);
+                break;
+            }
+            prev = t;
+        }
+        let pulled = broke_at.expect("the overloaded thread never reached its break tension");
+        // 20 N over EA = 100 N: 20 % of the 70 mm of thread, less what the channel's friction
+        // keeps in the loop
+        assert!((0.012..0.016).contains(&pulled), "broke after {pulled} m");
+        assert!(
+            segs[1].tension(cfg.axial_stiffness) > cfg.pucker_tension,
+            "{segs:?}"
+        );
     }
 }
