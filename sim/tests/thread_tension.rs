@@ -1,6 +1,7 @@
 //! The thread's tension through the world's public API: a needle pulled through its channel
 //! reads the channel's friction, not a number made up by the segment bookkeeping, and a thread
-//! that has run out still stretches smoothly up to its break tension and breaks there.
+//! that has run out still stretches smoothly up to its break tension and breaks there; a throw
+//! withdrawn and tried again leaves its loop to the entry it finally made.
 
 use mts_hal::SutureNeedle;
 use mts_sim::world::{ArmInput, EventKind, World, WorldConfig};
@@ -81,10 +82,20 @@ impl Rig {
 
     /// Drives the needle held by `arm` about its centre from `from` to `to` (rad).
     fn drive(&mut self, arm: usize, x0: f64, zc: f64, from: f64, to: f64) {
-        let n = ((to - from).abs() / 0.002).ceil().max(1.0) as usize;
+        self.drive_drifting(arm, x0, zc, (from, to), (0.0, 0.0));
+    }
+
+    /// [`Rig::drive`] with the centre moving sideways (y) from `drift.0` to `drift.1` (m).
+    fn drive_drifting(&mut self, arm: usize, x0: f64, zc: f64, th: (f64, f64), drift: (f64, f64)) {
+        let n = ((th.1 - th.0).abs() / 0.002).ceil().max(1.0) as usize;
         for k in 0..=n {
-            let th = from + (to - from) * k as f64 / n as f64;
-            let p = needle_pose(x0, 0.0, zc, th);
+            let f = k as f64 / n as f64;
+            let p = needle_pose(
+                x0,
+                drift.0 + (drift.1 - drift.0) * f,
+                zc,
+                th.0 + (th.1 - th.0) * f,
+            );
             self.hold_at(arm, &p);
             self.step();
         }
@@ -104,6 +115,29 @@ impl Rig {
         self.jaw = [OPEN, CLOSED];
         self.step();
         self.drive(1, x0, zc, th, alpha + 0.3);
+    }
+
+    /// Hands the needle back from arm 1 to arm 0 where it is.
+    fn hand_back(&mut self) {
+        let needle = self.world.needle_in_world();
+        self.hold_at(0, &needle);
+        self.jaw = [CLOSED, CLOSED];
+        self.step();
+        self.jaw = [CLOSED, OPEN];
+        self.step();
+    }
+
+    /// Pushes the needle (arm 0) 0.3 rad into the tissue at `x0` and draws it back out along its
+    /// channel: an insertion withdrawn to be tried again.
+    fn poke(&mut self, x0: f64, drift: f64) {
+        let r = SutureNeedle::default().radius;
+        let zc = 0.0125;
+        let alpha = (zc / r).acos();
+        let tip = |phi: f64| phi - SutureNeedle::default().arc_angle;
+        let (outside, inside) = (tip(-alpha - 0.1), tip(-alpha + 0.3));
+        self.jaw = [CLOSED, OPEN];
+        self.drive_drifting(0, x0, zc, (outside, inside), (0.0, drift));
+        self.drive_drifting(0, x0, zc, (inside, outside), (drift, 0.0));
     }
 
     /// Pulls arm 1 straight up by `height` (m) in 0.04 mm steps, stopping once the thread broke.
@@ -174,4 +208,47 @@ fn a_thread_run_out_and_pulled_on_breaks_at_its_break_tension() {
         before > brk - 0.5 && before <= brk,
         "{before} N the step before"
     );
+}
+
+/// A second throw tried at one place, withdrawn, and thrown 3 mm further on: its loop over the
+/// wound runs from the first exit to the entry the throw finally made, as if it had been thrown
+/// there at once; the withdrawn attempt's channel gave its thread back (the same slack, the same
+/// thread used).
+#[test]
+fn a_withdrawn_attempt_leaves_the_loop_to_the_entry_finally_made() {
+    let second = |poke_at: Option<f64>| {
+        let mut rig = Rig::new(WorldConfig::default());
+        rig.throw_through(0.0);
+        // 60 mm of thread out of the first exit: the loop over the wound to the next entry
+        rig.pull_up(0.06);
+        rig.hand_back();
+        if let Some(x0) = poke_at {
+            rig.poke(x0, 0.004);
+            assert!(
+                rig.events
+                    .iter()
+                    .any(|e| matches!(e, EventKind::NeedleWithdrawn { throw: 1 })),
+                "{:?}",
+                rig.events
+            );
+        }
+        rig.throw_through(0.006);
+        let rec = &rig.world.throws()[1];
+        assert!(rec.needle_through, "{:?}", rig.events);
+        assert_eq!(rec.withdrawals, u32::from(poke_at.is_some()));
+        (rec.thread.unwrap(), rig.world.thread_loose_length())
+    };
+    let (direct, loose_direct) = second(None);
+    let (retried, loose_retried) = second(Some(0.003));
+    assert!(
+        (direct.slack - retried.slack).abs() < 1e-4,
+        "slack {} thrown at once, {} after the withdrawn attempt",
+        direct.slack,
+        retried.slack
+    );
+    assert!(
+        (direct.consumed - retried.consumed).abs() < 1e-4,
+        "{direct:?} {retried:?}"
+    );
+    assert!((loose_direct - loose_retried).abs() < 1e-4);
 }

@@ -1344,6 +1344,18 @@ impl World {
         // out of (the last one, unless a free segment is pushed past it below)
         let mut feed = self.segments.len().saturating_sub(1);
         if let Some(k) = self.active {
+            // a withdrawn insertion gave its channel's thread back (its state reset): the loop
+            // to its entry is the free segment to the needle again, and becomes the loop to the
+            // entry the throw makes next (not the withdrawn one's)
+            if !self.states[k].thread_in && !self.throws[k].needle_through {
+                if let Some((kind, _)) = self.segments.last_mut() {
+                    if let SegKind::Loop(j) = *kind {
+                        if j + 1 == k {
+                            *kind = SegKind::Free(j);
+                        }
+                    }
+                }
+            }
             let first_free = self.states[k]
                 .pts
                 .first()
