@@ -201,6 +201,45 @@ pub struct HandlingConfig {
     /// `jaw_zero_limit` is not used.
     #[serde(default = "default_true")]
     pub jaw_tare: bool,
+    /// Look at the needle once the left jaw has closed on it at `N_T`, before the right jaw lets
+    /// go: a needle held by two grips that disagree is pulled part of the way towards the new
+    /// grip's groove, and the rest of the way when the old grip opens — through the tissue it is
+    /// in, which tears the skin (the first throw's grasp, made with the left arm's error
+    /// measured elsewhere, disagreed by 2–3 mm / 5–10° in driver trials: torn skin at the right
+    /// jaw's release). If the needle moved more than `second_grip_tolerance` since it was
+    /// located, the left jaw opens again, the left arm's error is corrected by where its groove
+    /// must have been (the move divided by `second_grip_share`) and the grasp is made again
+    /// (at most `second_grip_retries` times a throw; then the hand-over goes on).
+    #[serde(default = "default_true")]
+    pub second_grip_check: bool,
+    /// Largest move of the needle (m, at `N_S`, mid-arc or `N_T`) and turn (rad) the closing left
+    /// jaw may cause before the grasp is made again: above the tracker's accuracy in the tissue
+    /// and the half-moves of grasps that held without a tear (0.3–0.75 mm, 1–2.5°).
+    #[serde(default = "default_second_grip_tolerance")]
+    pub second_grip_tolerance: (f64, f64),
+    /// Share of two grips' disagreement by which the needle moves towards the new grip while
+    /// both hold, in (0, 1]. Two like grips on a free wire would share it half each, a stiffer
+    /// old grip or tissue holding the needle less; the default 1 takes the whole move for the
+    /// disagreement, which under-corrects wherever the needle moved less (the next look
+    /// corrects the rest) and never over-corrects into a miss (a correction twice the error
+    /// made the left jaw close beside the needle in every retry of a test).
+    #[serde(default = "default_second_grip_share")]
+    pub second_grip_share: f64,
+    /// Re-made grasps at `N_T` per throw after the needle moved as the left jaw closed.
+    #[serde(default = "default_second_grip_retries")]
+    pub second_grip_retries: u32,
+}
+
+fn default_second_grip_tolerance() -> (f64, f64) {
+    (0.0008, 3f64.to_radians())
+}
+
+fn default_second_grip_share() -> f64 {
+    1.0
+}
+
+fn default_second_grip_retries() -> u32 {
+    2
 }
 
 fn default_jaw_zero_limit() -> f64 {
@@ -237,6 +276,10 @@ impl Default for HandlingConfig {
             jaw_zero_reference: true,
             jaw_zero_limit: default_jaw_zero_limit(),
             jaw_tare: true,
+            second_grip_check: true,
+            second_grip_tolerance: default_second_grip_tolerance(),
+            second_grip_share: default_second_grip_share(),
+            second_grip_retries: default_second_grip_retries(),
         }
     }
 }
@@ -494,6 +537,21 @@ impl TaskConfig {
         pos("handling.pull_chunk_angle", self.handling.pull_chunk_angle)?;
         pos("handling.unseated_shift", self.handling.unseated_shift)?;
         pos("handling.jaw_zero_limit", self.handling.jaw_zero_limit)?;
+        pos(
+            "handling.second_grip_tolerance.0",
+            self.handling.second_grip_tolerance.0,
+        )?;
+        pos(
+            "handling.second_grip_tolerance.1",
+            self.handling.second_grip_tolerance.1,
+        )?;
+        let share = self.handling.second_grip_share;
+        if !(share.is_finite() && share > 0.0 && share <= 1.0) {
+            return Err(ConfigError {
+                field: "handling.second_grip_share",
+                reason: "must be in (0, 1]".into(),
+            });
+        }
         pos("recovery.ready_timeout", self.recovery.ready_timeout)?;
         if !self.handling.calibration_turn.is_finite() {
             return Err(ConfigError {
@@ -570,6 +628,18 @@ mod tests {
         let mut c = TaskConfig::default();
         c.handling.unseated_shift = -0.1;
         assert_eq!(c.validate().unwrap_err().field, "handling.unseated_shift");
+        let mut c = TaskConfig::default();
+        c.handling.second_grip_share = 1.5;
+        assert_eq!(
+            c.validate().unwrap_err().field,
+            "handling.second_grip_share"
+        );
+        let mut c = TaskConfig::default();
+        c.handling.second_grip_tolerance.1 = f64::NAN;
+        assert_eq!(
+            c.validate().unwrap_err().field,
+            "handling.second_grip_tolerance.1"
+        );
         // a config file written before the jaw sensing existed still reads, with it on
         let mut v = serde_json::to_value(TaskConfig::default().handling).unwrap();
         let m = v.as_object_mut().unwrap();
@@ -577,8 +647,10 @@ mod tests {
         m.remove("unseated_shift");
         m.remove("jaw_zero_reference");
         m.remove("jaw_zero_limit");
+        m.remove("second_grip_check");
+        m.remove("second_grip_tolerance");
         let h: HandlingConfig = serde_json::from_value(v).unwrap();
-        assert!(h.jaw_sensing && h.jaw_zero_reference);
+        assert!(h.jaw_sensing && h.jaw_zero_reference && h.second_grip_check);
         assert_eq!(h.jaw_zero_limit, HandlingConfig::default().jaw_zero_limit);
         assert_eq!(h.unseated_shift, HandlingConfig::default().unseated_shift);
     }

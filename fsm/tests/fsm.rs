@@ -738,6 +738,74 @@ fn the_pull_keeps_the_needle_on_its_channel_despite_the_left_arms_error() {
     );
 }
 
+/// How far the needle moved as the left jaw closed on it at `N_T` in the first throw, once per
+/// closing (m), and the task's report.
+fn left_closings_moves(cfg: TaskConfig) -> (Vec<f64>, RunReport) {
+    let mut h = harness(cfg);
+    {
+        // the left arm's base 1 mm off its registration: its first grasp at N_T (no
+        // calibration round) is made with an error no estimate has shown yet
+        let mut w = h.world.borrow_mut();
+        let err = Isometry3::translation(0.0009, 0.0005, 0.0);
+        w.base_in_world[1] = err * w.base_in_world[1];
+    }
+    h.start();
+    let mut moves = Vec::new();
+    loop {
+        let closing = h.run_until(|s, j| {
+            j > 0 || s.starts_with("s3 grasp/close") || s.starts_with("s3 grasp/verify")
+        });
+        if !closing || !h.task.state_label().starts_with("s3 grasp/close") {
+            break;
+        }
+        let before = h.world.borrow().needle_in_world;
+        assert!(h.run_until(|s, _| !s.starts_with("s3 grasp/close")));
+        let released = h.run_until(|s, _| !s.starts_with("s3 grasp/release"));
+        assert!(released, "{:#?}", failures(h.task.report()));
+        let after = h.world.borrow().needle_in_world;
+        moves.push((after.translation.vector - before.translation.vector).norm());
+    }
+    (moves, h.finish())
+}
+
+#[test]
+fn a_needle_the_closing_left_jaw_moved_is_grasped_again_with_the_left_arm_corrected() {
+    // in this world the needle jumps into the seat of the jaw that closed last: by the left
+    // arm's error, here at its first grasp at N_T (no calibration round); seen before the right
+    // jaw lets go, the left opens, its error is corrected by the move and it grasps again
+    let (moves, report) = left_closings_moves(TaskConfig::default());
+    assert_success(&report);
+    let again = report
+        .transitions
+        .iter()
+        .filter(|t| t.reason.contains("as the left jaw closed"))
+        .count();
+    assert!(again >= 1, "no second grasp: moves {moves:?}");
+    assert!(moves.len() >= 2, "{moves:?}");
+    let tol = TaskConfig::default().handling.second_grip_tolerance.0;
+    assert!(
+        moves[0] > tol,
+        "the error did not move the needle: {moves:?}"
+    );
+    let last = moves[moves.len() - 1];
+    assert!(
+        last < 0.5 * moves[0] && last <= tol,
+        "the corrected grasp moved the needle {:.2} mm (first {:.2} mm)",
+        last * 1e3,
+        moves[0] * 1e3
+    );
+    // without the check the right jaw lets go of a needle the left jaw has moved
+    let mut cfg = TaskConfig::default();
+    cfg.handling.second_grip_check = false;
+    let (moves_off, report_off) = left_closings_moves(cfg);
+    assert!(report_off
+        .transitions
+        .iter()
+        .all(|t| !t.reason.contains("as the left jaw closed")));
+    assert_eq!(moves_off.len(), 1, "{moves_off:?}");
+    assert!((moves_off[0] - moves[0]).abs() < 1e-9);
+}
+
 #[test]
 fn needle_unseen_after_the_hand_off_is_kept_when_the_right_jaw_holds_it() {
     let cfg = TaskConfig::default();

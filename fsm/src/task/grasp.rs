@@ -2,15 +2,15 @@
 //! out of the tissue about its centre of curvature, along the channel the insertion cut.
 
 use super::phase::{AfterGrasp, GraspStage, HandOffStage, Phase, PullStage};
-use super::sensing::Sight;
+use super::sensing::{needle_distance, Sight};
 use super::SutureTask;
 use crate::belief::Outlier;
-use crate::geometry::{arc_parameter, rotate_about_centre};
+use crate::geometry::{arc_parameter, pose_error, rotate_about_centre};
 use crate::perception::NeedlePerception;
 use crate::planning::ThrowPlanner;
 use crate::report::{FailureCause, Role};
 use mts_hal::{Arm, Gripper, StereoCamera};
-use nalgebra::{Isometry3, Point3, Vector3};
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
 impl<A, S, P, N> SutureTask<A, S, P, N>
 where
@@ -59,23 +59,58 @@ where
                         Phase::Grasp(GraspStage::Locate, after),
                     );
                 }
-                self.closed_grasp(Role::Left, self.grips.tip_s)?;
-                if previous == Some(Role::Right) {
-                    self.queue_jaw(Role::Right, mts_hal::gripper::JAW_OPEN_RAD);
-                    // the insertion's turn, undone while the left arm pulls (the approach,
-                    // then the path, in reverse)
-                    let history: Vec<Isometry3<f64>> = (self.ins.approach_goals.iter())
-                        .chain(&self.ins.inserted)
-                        .copied()
-                        .collect();
-                    self.queue_retreat_unwinding(Role::Right, &history)?;
+                let h = self.cfg.handling;
+                // (a grasp aimed off the needle on purpose, a search, moves it by design)
+                let aimed_on = if self.cal.left_calibrated {
+                    self.retry_offset(Role::Left)
+                } else {
+                    self.search_offset()
+                } == 0.0;
+                if previous == Some(Role::Right)
+                    && aimed_on
+                    && h.second_grip_check
+                    && self.pulling.second_grip_retries < h.second_grip_retries
+                {
+                    self.transition(
+                        Phase::Grasp(GraspStage::Steady, after),
+                        "left engaged; seeing whether the needle moved before the right lets go"
+                            .into(),
+                    );
+                    return Ok(());
                 }
+                self.hand_over_to_left(previous, after)?;
+            }
+            GraspStage::Steady => {
+                let est = match self.perceive_maybe_hidden()? {
+                    Sight::Seen(e) => e,
+                    Sight::Retry => return Ok(()),
+                    Sight::Hidden(_) => return self.hand_over_to_left(self.belief.holder, after),
+                };
+                let located = self.belief.grasp_needle;
+                let moved = needle_distance(&self.cfg.needle, &located, &est.needle_in_world);
+                let turned = pose_error(&located, &est.needle_in_world).1;
+                let (tol, tol_r) = self.cfg.handling.second_grip_tolerance;
+                if moved <= tol && turned <= tol_r {
+                    return self.hand_over_to_left(self.belief.holder, after);
+                }
+                self.correct_from_second_grip(&est, &located)?;
+                self.pulling.second_grip_retries += 1;
+                self.queue_jaw(Role::Left, mts_hal::gripper::JAW_OPEN_RAD);
+                self.queue_retreat(Role::Left)?;
                 self.transition(
-                    Phase::Grasp(GraspStage::Verify, after),
-                    "left holds; right released N_S".into(),
+                    Phase::Grasp(GraspStage::Locate, after),
+                    format!(
+                        "the needle moved {:.2} mm / {:.1}° as the left jaw closed: left arm \
+                         corrected, grasping again before the right lets go ({} of {})",
+                        moved * 1e3,
+                        turned.to_degrees(),
+                        self.pulling.second_grip_retries,
+                        self.cfg.handling.second_grip_retries
+                    ),
                 );
             }
             GraspStage::Verify => {
+                self.pulling.second_grip_retries = 0;
                 // see where the new grasp put the needle before turning it about its centre: a
                 // centre off by the grasp residual (or the left arm's unknown error) would cut
                 // the tissue sideways; if the check after the turn finds the grasp did not hold,
@@ -178,6 +213,70 @@ where
             }
         }
         Ok(())
+    }
+
+    /// The left jaw holds at `N_T`: the grasp becomes the needle's belief and, if the right arm
+    /// held it, the right jaw opens and retreats, unwinding the insertion's turn.
+    fn hand_over_to_left(
+        &mut self,
+        previous: Option<Role>,
+        after: AfterGrasp,
+    ) -> Result<(), FailureCause> {
+        self.closed_grasp(Role::Left, self.grips.tip_s)?;
+        if previous == Some(Role::Right) {
+            self.queue_jaw(Role::Right, mts_hal::gripper::JAW_OPEN_RAD);
+            // the insertion's turn, undone while the left arm pulls (the approach, then the
+            // path, in reverse)
+            let history: Vec<Isometry3<f64>> = (self.ins.approach_goals.iter())
+                .chain(&self.ins.inserted)
+                .copied()
+                .collect();
+            self.queue_retreat_unwinding(Role::Right, &history)?;
+        }
+        self.transition(
+            Phase::Grasp(GraspStage::Verify, after),
+            "left holds; right released N_S".into(),
+        );
+        Ok(())
+    }
+
+    /// Corrects the left arm's error belief from a needle that moved from `located` to `est` as
+    /// the left jaw closed on it while the right still held it: the left's groove lies the move
+    /// divided by [`crate::HandlingConfig::second_grip_share`] from `located` (the move itself
+    /// by default), and that pose,
+    /// taken as an estimate of the needle in the left jaw, updates the left arm's belief. The
+    /// right arm's grasp belief is kept (it still holds the needle).
+    fn correct_from_second_grip(
+        &mut self,
+        est: &crate::NeedleEstimate,
+        located: &Isometry3<f64>,
+    ) -> Result<(), FailureCause> {
+        let share = self.cfg.handling.second_grip_share;
+        let d = located.inverse() * est.needle_in_world;
+        let scaled = Isometry3::from_parts(
+            Translation3::from(d.translation.vector / share),
+            UnitQuaternion::from_scaled_axis(d.rotation.scaled_axis() / share),
+        );
+        let groove = located * scaled;
+        let kept = (
+            self.belief.grasp_nominal,
+            self.belief.needle_in_jaw,
+            self.belief.holder,
+        );
+        self.closed_grasp(Role::Left, self.grips.tip_s)?;
+        let implied = crate::NeedleEstimate::from_needle_pose(
+            &self.cfg.needle,
+            groove,
+            est.quality,
+            est.timestamp,
+        );
+        let fused = self.fuse(&implied, Role::Left);
+        (
+            self.belief.grasp_nominal,
+            self.belief.needle_in_jaw,
+            self.belief.holder,
+        ) = kept;
+        fused
     }
 
     /// The angle to turn the needle about its centre until it is out of the tissue: the arc

@@ -41,6 +41,7 @@ pub(super) enum GraspStage {
     Locate,
     Close,
     Release,
+    Steady,
     Verify,
     Check,
     Pulling,

@@ -70,6 +70,7 @@ where
     pub(super) fn begin_throw(&mut self, reason: String) -> Result<(), FailureCause> {
         let needed = helix_turn_length(self.cfg.needle.radius, self.entry_spacing(self.book.throw));
         self.book.attempts = Attempts::default();
+        self.pulling.second_grip_retries = 0;
         self.book.throw_started = self.rig.clock.now();
         if let Some(r) = self.report.throws.get_mut(self.book.throw) {
             r.start = secs(self.book.throw_started.saturating_sub(self.book.started_at));

@@ -158,6 +158,9 @@ pub(super) struct Pulling {
     pub(super) channel: Option<Isometry3<f64>>,
     /// The left arm's belief before the test pull's update (restored if the grasp did not hold).
     pub(super) snapshot: Option<ArmErrors>,
+    /// Grasps at `N_T` re-made in this throw because the needle moved as the left jaw closed
+    /// ([`crate::HandlingConfig::second_grip_check`]).
+    pub(super) second_grip_retries: u32,
 }
 
 /// The thread budget (S4).
