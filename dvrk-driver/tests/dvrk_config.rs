@@ -16,6 +16,7 @@ use serde_json::Value;
 use std::path::{Path, PathBuf};
 
 mod v6;
+mod xml;
 use v6::close;
 
 fn dir() -> PathBuf {
@@ -242,80 +243,8 @@ fn json_v6_values_equal_the_file() {
 fn xml_values_are_converted_to_si() {
     for f in [PSM1_XML, PSM1_XML_V4] {
         let t = text(f);
-        let doc = roxmltree::Document::parse(&t).unwrap();
-        let robot = doc.descendants().find(|n| n.has_tag_name("Robot")).unwrap();
         let io = IoConfig::from_file(fixture(f)).unwrap();
-        let m = &io.robots[0];
-        let unit = |u: &str| match u {
-            "deg" => std::f64::consts::PI / 180.0,
-            "mm" => 1e-3,
-            "rad" | "m" => 1.0,
-            other => panic!("unit {other}"),
-        };
-        fn el<'a, 'i>(n: roxmltree::Node<'a, 'i>, tag: &str) -> Option<roxmltree::Node<'a, 'i>> {
-            n.descendants().find(|c| c.has_tag_name(tag))
-        }
-        let attr =
-            |n: roxmltree::Node, a: &str| n.attribute(a).unwrap().trim().parse::<f64>().unwrap();
-        let acts: Vec<_> = robot
-            .children()
-            .filter(|c| c.has_tag_name("Actuator"))
-            .collect();
-        assert_eq!(acts.len(), m.actuators.len());
-        for (a, x) in m.actuators.iter().zip(&acts) {
-            assert_eq!(a.board_id as f64, attr(*x, "BoardID"));
-            let a2b = el(*x, "AmpsToBits").unwrap();
-            assert!(close(a.drive.current_to_bits.scale, attr(a2b, "Scale")));
-            assert!(close(a.drive.current_to_bits.offset, attr(a2b, "Offset")));
-            let b2a = el(*x, "BitsToFeedbackAmps").unwrap();
-            assert!(close(a.drive.bits_to_current.offset, attr(b2a, "Offset")));
-            assert!(close(
-                a.drive.effort_to_current.scale,
-                attr(el(*x, "NmToAmps").unwrap(), "Scale")
-            ));
-            assert!(close(
-                a.drive.maximum_current,
-                attr(el(*x, "MaxCurrent").unwrap(), "Value")
-            ));
-            let enc = el(*x, "BitsToPosSI").unwrap();
-            let k = unit(enc.attribute("Unit").unwrap());
-            assert!(
-                close(a.encoder.bits_to_position.scale, attr(enc, "Scale") * k),
-                "{f}"
-            );
-            if let Some(l) = el(*x, "PositionLimitsSoft") {
-                let k = unit(l.attribute("Unit").unwrap());
-                let lim = a.encoder.position_limits_soft.unwrap();
-                assert!(
-                    close(lim.lower, attr(l, "Lower") * k)
-                        && close(lim.upper, attr(l, "Upper") * k)
-                );
-            } else {
-                assert!(
-                    a.encoder.position_limits_soft.is_none(),
-                    "Version 4 has no soft limits"
-                );
-            }
-            let v2p = el(*x, "VoltsToPosSI").unwrap();
-            let k = unit(v2p.attribute("Unit").unwrap());
-            let p = a.potentiometer.unwrap();
-            assert!(close(p.voltage_to_position.scale, attr(v2p, "Scale") * k));
-            assert!(close(p.voltage_to_position.offset, attr(v2p, "Offset") * k));
-            assert!(close(
-                p.bits_to_voltage.scale,
-                attr(el(*x, "BitsToVolts").unwrap(), "Scale")
-            ));
-        }
-        let tols: Vec<_> = robot
-            .descendants()
-            .filter(|c| c.has_tag_name("Tolerance"))
-            .collect();
-        let pots = m.potentiometers.as_ref().unwrap();
-        for (t, x) in pots.tolerances.iter().zip(&tols) {
-            let k = unit(x.attribute("Unit").unwrap());
-            assert!(close(t.distance, attr(*x, "Distance") * k));
-            assert!(close(t.latency, attr(*x, "Latency")));
-        }
+        xml::assert_actuators_match(f, &t, &io);
     }
     // the 2.3 XML and the 2.4 JSON of PSM1 28007 were calibrated apart: same arm, other values
     let x = IoConfig::from_file(fixture(PSM1_XML)).unwrap();
