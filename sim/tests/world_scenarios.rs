@@ -5,114 +5,12 @@
 use mts_hal::SutureNeedle;
 use mts_sim::world::pickup::{run_pickups, PickupConfig};
 use mts_sim::world::{
-    ArmInput, EventKind, LossCause, NeedleSupport, Side, ThreadFault, ThrowFailure, ThrowOutcome,
-    World, WorldConfig,
+    EventKind, LossCause, NeedleSupport, Side, ThreadFault, ThrowFailure, ThrowOutcome, WorldConfig,
 };
-use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
-/// A needle frame in the plane `x = x0` (normal −x), centre at height `zc`, rotated by `theta`
-/// about its normal: arc point `s` sits at angle `φ = s + θ` from straight below the centre,
-/// travelling from the left (+y) side towards the right (−y) as `φ` grows.
-fn needle_pose(x0: f64, yc: f64, zc: f64, theta: f64) -> Isometry3<f64> {
-    let u = -Vector3::z();
-    let v = -Vector3::y();
-    let z = -Vector3::x();
-    let x_n = u * theta.cos() + v * theta.sin();
-    let y_n = -u * theta.sin() + v * theta.cos();
-    let rot = Rotation3::from_basis_unchecked(&[x_n, y_n, z]);
-    Isometry3::from_parts(
-        Translation3::new(x0, yc, zc),
-        UnitQuaternion::from_rotation_matrix(&rot),
-    )
-}
-
-struct Rig {
-    world: World,
-    t: f64,
-    /// needle_in_jaw of the grasps we command.
-    nj: [Isometry3<f64>; 2],
-    jaw_in_tip: [Isometry3<f64>; 2],
-    jaw: [f64; 2],
-    tip: [Isometry3<f64>; 2],
-}
-
-const CLOSED: f64 = -0.17;
-const OPEN: f64 = 1.0;
-
-impl Rig {
-    fn new(cfg: WorldConfig) -> Self {
-        let n = cfg.needle;
-        let nj0 = cfg.arms[0].jaw.needle_in_jaw(&n, 0.35).unwrap();
-        let nj1 = cfg.arms[1]
-            .jaw
-            .needle_in_jaw(&n, n.arc_angle - 0.35)
-            .unwrap();
-        let jaw_in_tip = [cfg.arms[0].jaw_in_tip, cfg.arms[1].jaw_in_tip];
-        let mut cfg = cfg;
-        cfg.initial_needle = mts_sim::world::InitialNeedle::InJaw {
-            arm: 0,
-            grasp_s: 0.35,
-        };
-        Self {
-            world: World::new(cfg).unwrap(),
-            t: 0.0,
-            nj: [nj0, nj1],
-            jaw_in_tip,
-            jaw: [CLOSED, OPEN],
-            tip: [
-                Isometry3::identity(),
-                Isometry3::translation(-0.1, 0.0, 0.1),
-            ],
-        }
-    }
-
-    /// Puts arm `arm`'s tip where it would hold the needle at `needle` (its nominal grasp).
-    fn hold_at(&mut self, arm: usize, needle: &Isometry3<f64>) {
-        self.tip[arm] = needle * self.nj[arm].inverse() * self.jaw_in_tip[arm].inverse();
-    }
-
-    fn step(&mut self) -> Vec<EventKind> {
-        self.t += 0.002;
-        let inputs = [0, 1].map(|i| ArmInput {
-            tip_in_world: self.tip[i],
-            jaw_angle: self.jaw[i],
-        });
-        self.world
-            .step(self.t, &inputs)
-            .unwrap()
-            .iter()
-            .map(|e| e.kind)
-            .collect()
-    }
-
-    /// Drives the needle (held by `arm`) through `theta` from `from` to `to` in steps of
-    /// `dtheta`, with the centre drifting sideways (+y) by `drift` in total.
-    fn drive(
-        &mut self,
-        arm: usize,
-        x0: f64,
-        zc: f64,
-        from: f64,
-        to: f64,
-        drift: f64,
-    ) -> Vec<EventKind> {
-        let n = ((to - from).abs() / 0.002).ceil().max(1.0) as usize;
-        let mut ev = Vec::new();
-        for k in 0..=n {
-            let f = k as f64 / n as f64;
-            let th = from + (to - from) * f;
-            let p = needle_pose(x0, drift * f, zc, th);
-            self.hold_at(arm, &p);
-            ev.extend(self.step());
-        }
-        ev
-    }
-}
-
-/// θ such that the tip is at φ.
-fn theta_for_tip(phi: f64) -> f64 {
-    phi - SutureNeedle::default().arc_angle
-}
+mod common;
+use common::{needle_pose, theta_for_tip, Rig, CLOSED, OPEN};
 
 /// Asserts that `ev` has throw `throw` entering the tissue on the left and crossing the wound.
 fn assert_entered_left_and_crossed(ev: &[EventKind], throw: usize) {
@@ -549,56 +447,18 @@ fn table_7_2_snap_removes_orientation_spread() {
     assert!(snap.success_rate >= 0.75 && snap.success_rate <= 1.0);
 }
 
-/// Throw 0 through the wound at `x0` with arm 0, handed to arm 1 and pulled about the centre
-/// until the needle is through (as in `tangent_insertion_succeeds_and_records_the_throw`).
-fn throw_through(rig: &mut Rig, x0: f64) {
-    let r = SutureNeedle::default().radius;
-    let zc = 0.0125;
-    let alpha = (zc / r).acos();
-    let th = theta_for_tip(alpha + 0.5);
-    rig.jaw = [CLOSED, OPEN];
-    rig.drive(0, x0, zc, theta_for_tip(-alpha - 0.1), th, 0.0);
-    let p = needle_pose(x0, 0.0, zc, th);
-    rig.hold_at(1, &p);
-    rig.jaw = [OPEN, CLOSED];
-    rig.step();
-    rig.drive(1, x0, zc, th, alpha + 0.3, 0.0);
-}
-
-/// Pulls arm 1 straight up by `height` (m), in 0.04 mm steps.
-fn pull_up(rig: &mut Rig, height: f64) -> Vec<EventKind> {
-    let start = rig.tip[1];
-    let n = ((height / 4e-5).ceil() as usize).max(1);
-    let mut ev = Vec::new();
-    for k in 0..=n {
-        rig.tip[1] = Translation3::new(0.0, 0.0, height * k as f64 / n as f64) * start;
-        ev.extend(rig.step());
-    }
-    ev
-}
-
-/// Hands the needle back from arm 1 to arm 0 where it is.
-fn hand_back(rig: &mut Rig) {
-    let needle = rig.world.needle_in_world();
-    rig.hold_at(0, &needle);
-    rig.jaw = [CLOSED, CLOSED];
-    rig.step();
-    rig.jaw = [CLOSED, OPEN];
-    rig.step();
-}
-
 #[test]
 fn a_second_throw_left_loose_fails_and_one_pulled_taut_holds() {
     let outcome_of_second = |pull: f64| {
         let mut rig = Rig::new(WorldConfig::default());
-        throw_through(&mut rig, 0.0);
+        rig.throw_through(0.0);
         // 60 mm of thread out of the first exit: the loop over the wound to the next entry
-        pull_up(&mut rig, 0.06);
-        hand_back(&mut rig);
-        throw_through(&mut rig, 0.003);
+        rig.pull_up(0.06);
+        rig.hand_back();
+        rig.throw_through(0.003);
         assert_eq!(rig.world.throws().len(), 2);
         assert!(rig.world.throws()[1].needle_through);
-        pull_up(&mut rig, pull);
+        rig.pull_up(pull);
         rig.world.end_throw();
         let rec = &rig.world.throws()[1];
         (
@@ -627,9 +487,9 @@ fn pulling_on_a_thread_that_ran_out_puckers_the_wound() {
     let mut cfg = WorldConfig::default();
     cfg.thread.length = 0.08;
     let mut rig = Rig::new(cfg);
-    throw_through(&mut rig, 0.0);
+    rig.throw_through(0.0);
     // the tail runs out (the stopper reaches the entry) and the pull goes on
-    let ev = pull_up(&mut rig, 0.08);
+    let ev = rig.pull_up(0.08);
     assert!(rig.world.thread_remaining() < 1e-3);
     assert!(
         ev.iter()
@@ -651,8 +511,8 @@ fn pulling_on_a_thread_that_ran_out_puckers_the_wound() {
     );
     // the same pull on the main job's thread leaves the tail long and the throw sound
     let mut rig = Rig::new(WorldConfig::default());
-    throw_through(&mut rig, 0.0);
-    pull_up(&mut rig, 0.08);
+    rig.throw_through(0.0);
+    rig.pull_up(0.08);
     assert!(rig.world.thread_remaining() > 0.3);
     assert_eq!(
         rig.world.throws()[0].outcome(&rig.world.config().criteria),
