@@ -32,11 +32,7 @@ where
                 if after == AfterGrasp::Pull && self.belief.holder == Some(Role::Right) {
                     self.pulling.channel = Some(self.believed_needle(Role::Right)?);
                 }
-                let search = if self.cal.left_calibrated {
-                    self.retry_offset(Role::Left)
-                } else {
-                    self.search_offset()
-                };
+                let search = self.tip_grasp_offset();
                 self.approach_grasp(Role::Left, self.grips.tip_s, &est.needle_in_world, search)?;
                 self.transition(
                     Phase::Grasp(GraspStage::Close, after),
@@ -61,11 +57,7 @@ where
                 }
                 let h = self.cfg.handling;
                 // (a grasp aimed off the needle on purpose, a search, moves it by design)
-                let aimed_on = if self.cal.left_calibrated {
-                    self.retry_offset(Role::Left)
-                } else {
-                    self.search_offset()
-                } == 0.0;
+                let aimed_on = self.tip_grasp_offset() == 0.0;
                 if previous == Some(Role::Right)
                     && aimed_on
                     && h.second_grip_check
@@ -215,6 +207,16 @@ where
         Ok(())
     }
 
+    /// Offset along the left jaw's axis of its grasp at `N_T` (m): the retry offset once the left
+    /// arm is calibrated, the grasp search before.
+    fn tip_grasp_offset(&self) -> f64 {
+        if self.cal.left_calibrated {
+            self.retry_offset(Role::Left)
+        } else {
+            self.search_offset()
+        }
+    }
+
     /// The left jaw holds at `N_T`: the grasp becomes the needle's belief and, if the right arm
     /// held it, the right jaw opens and retreats, unwinding the insertion's turn.
     fn hand_over_to_left(
@@ -243,8 +245,8 @@ where
     /// Corrects the left arm's error belief from a needle that moved from `located` to `est` as
     /// the left jaw closed on it while the right still held it: the left's groove lies the move
     /// divided by [`crate::HandlingConfig::second_grip_share`] from `located` (the move itself
-    /// by default), and that pose,
-    /// taken as an estimate of the needle in the left jaw, updates the left arm's belief. The
+    /// by default), and that pose, taken as an estimate of the needle in the left jaw, updates
+    /// the left arm's belief. The
     /// right arm's grasp belief is kept (it still holds the needle).
     fn correct_from_second_grip(
         &mut self,

@@ -287,7 +287,6 @@ mod tests {
     #[test]
     fn the_tails_thread_reaches_the_needle_through_many_channels() {
         let cfg = ThreadConfig::default();
-        let seg = |length: f64, span: f64, tail: bool| Segment { length, span, tail };
         // tail, six taut loops (22 mm spans), the free segment
         let mut segs = vec![seg(0.3, 0.0, true)];
         segs.extend((0..6).map(|_| seg(0.022, 0.022, false)));
