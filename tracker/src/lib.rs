@@ -46,10 +46,12 @@
 //! assert!(err < 1e-3, "tip error {err} m");
 //! ```
 
+mod coldstart;
 pub mod cpd;
 pub mod error;
 mod geometry;
 pub mod kalman;
+pub mod lab_scene;
 mod refine;
 pub mod segment;
 pub mod surface;

@@ -12,6 +12,7 @@ use nalgebra::{
 };
 use serde::{Deserialize, Serialize};
 
+use crate::coldstart::{frame_on_circle, ransac_circles, stereo_points, ColdStartSettings};
 use crate::cpd::{Cpd, CpdConfig, CpdResult, Transform};
 use crate::error::{ConfigError, Side, TrackError};
 use crate::geometry::{
@@ -618,6 +619,9 @@ impl Tracker {
         prior: Option<&(Isometry3<f64>, f64)>,
     ) -> Result<Measurement, TrackError> {
         let segs = self.segment_both(frame, prior)?;
+        if prior.is_none() {
+            return self.cold_measure(frame, segs);
+        }
         let mut first_err = None;
         if let Some((pn, sigma)) = prior {
             match self.refine_measure(&segs, pn, *sigma, prior) {
@@ -641,6 +645,125 @@ impl Tracker {
         m.quality.cpd_sigma_px = start.quality.cpd_sigma_px;
         m.quality.triangulated = start.quality.triangulated;
         Ok(m)
+    }
+
+    /// The cold start (no prior, no track): circle hypotheses from the stereo needle pixels
+    /// ([`crate::coldstart`]) and the CPD start, each refined against the reduced images' needle
+    /// pixels; the one that explains the most pixels in both images is refined at full
+    /// resolution.
+    fn cold_measure(
+        &mut self,
+        frame: &StereoFrame,
+        segs: [Segmentation; 2],
+    ) -> Result<Measurement, TrackError> {
+        let cal = &self.calibration;
+        let sc = &self.config.stereo;
+        let ds = segs[0].downsample.max(segs[1].downsample).max(1) as f64;
+        let und = |seg: &Segmentation, cam: &CameraModel| -> Vec<Vector2<f64>> {
+            seg.fine.iter().map(|p| undistort(cam, p)).collect()
+        };
+        let left = und(&segs[0], &cal.left);
+        let right = und(&segs[1], &cal.right);
+        let set = ColdStartSettings {
+            epipolar_px: 0.75 * ds,
+            max_run_px: 4.0 * self.needle.wire_diameter * cal.right.intrinsics.fx / 0.15 + 4.0 * ds,
+            max_ray_gap: sc.max_ray_gap,
+            iterations: 500,
+            radius_tolerance: 0.15,
+            inlier_m: 1.0e-3,
+            hypotheses: 4,
+        };
+        let focal_r = 0.5 * (cal.right.intrinsics.fx + cal.right.intrinsics.fy);
+        let pts = stereo_points(cal, &self.essential, &left, &right, focal_r, &set);
+        let mut starts: Vec<Isometry3<f64>> =
+            ransac_circles(&pts, self.needle.radius, &set, 0x5EED)
+                .iter()
+                .map(frame_on_circle)
+                .collect();
+        let cpd_err = match self.cpd_measure(&segs, None) {
+            Ok(m) => {
+                starts.push(m.needle);
+                None
+            }
+            Err(e) => Some(e),
+        };
+        let mut best: Option<(usize, Isometry3<f64>)> = None;
+        for s in &starts {
+            if let Some((score, pose)) = self.score_start(&segs, s, ds) {
+                if best.as_ref().is_none_or(|b| score > b.0) {
+                    best = Some((score, pose));
+                }
+            }
+        }
+        let Some((_, start)) = best else {
+            return Err(cpd_err.unwrap_or(TrackError::TooFewCorrespondences {
+                got: pts.len(),
+                needed: sc.min_points,
+            }));
+        };
+        let around = (start, 1.5e-3);
+        let fine = if segs.iter().all(|s| s.downsample == 1) {
+            segs
+        } else {
+            self.segment_both(frame, Some(&around))?
+        };
+        self.refine_measure(&fine, &start, 1.5e-3, None)
+    }
+
+    /// Refines a cold start against one segmentation's needle pixels (robust, gated as the
+    /// measurement's refinement) and checks the radius: the number of needle pixels of both
+    /// images on the refined arc and the refined frame, or `None` for a start that explains too
+    /// few pixels in either image or whose free-radius fit contradicts the needle.
+    fn score_start(
+        &self,
+        segs: &[Segmentation; 2],
+        init: &Isometry3<f64>,
+        ds: f64,
+    ) -> Option<(usize, Isometry3<f64>)> {
+        let cal = &self.calibration;
+        let sc = &self.config.stereo;
+        let r = self.needle.radius;
+        let alpha = self.needle.arc_angle;
+        let mut views = refine::views_for(cal);
+        for (v, (seg, cam)) in views
+            .iter_mut()
+            .zip(segs.iter().zip([&cal.left, &cal.right]))
+        {
+            v.pts = seg.fine.iter().map(|p| undistort(cam, p)).collect();
+        }
+        let z = init.translation.vector.z.max(1e-2);
+        let f = views[0].focal;
+        let set = RefineSettings {
+            gate_px: (3.0 * 3e-3 * f / z + 8.0).clamp(12.0, 80.0),
+            min_gate_px: (2.5 * sc.refine_cauchy_px).max(4.0) * ds,
+            cauchy_px: sc.refine_cauchy_px * ds,
+            iterations: sc.refine_iterations,
+            free_radius: false,
+        };
+        let margin = 0.6;
+        let fit = refine::refine(&mut views, init, r, -margin, alpha + margin, &set)?;
+        let need = (sc.min_refine_inliers as f64 / ds).ceil() as usize;
+        if fit.inliers.iter().any(|&n| n < need) || fit.inlier_fraction < 0.3 {
+            return None;
+        }
+        let free_set = RefineSettings {
+            gate_px: set.min_gate_px,
+            iterations: 5,
+            free_radius: true,
+            ..set
+        };
+        let free = refine::refine(
+            &mut views,
+            &fit.needle,
+            r,
+            -margin,
+            alpha + margin,
+            &free_set,
+        )?;
+        if (free.radius - r).abs() > sc.radius_tolerance * r {
+            return None;
+        }
+        Some((fit.inliers[0] + fit.inliers[1], fit.needle))
     }
 
     /// CPD ellipse fits, correspondences, triangulation and the 3-D fit (the start of the

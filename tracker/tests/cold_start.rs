@@ -1,0 +1,34 @@
+//! The cold start (no prior) on the second scene generator ([`needle_tracker::lab_scene`]):
+//! ground truth is the drawn pose; the tracker is told the needle's size.
+
+use nalgebra::Vector3;
+use needle_tracker::lab_scene::{lab_rig, random_lab_scene, render_lab};
+use needle_tracker::{Tracker, TrackerConfig};
+
+/// Seeds 500.. (not among those looked at while developing, 0..40).
+#[test]
+fn a_needle_is_found_without_a_prior_on_distorted_rotated_rigs() {
+    let mut found = 0;
+    let cases = [(500, 0.0), (501, 0.3), (502, 0.6)];
+    for &(seed, occ) in &cases {
+        let cal = lab_rig(seed, true);
+        let scene = random_lab_scene(&cal, seed, occ);
+        let frame = render_lab(&cal, &scene).unwrap();
+        let mut tr = Tracker::new(cal, scene.needle, TrackerConfig::default()).unwrap();
+        let Ok(est) = tr.update(&frame, None) else {
+            continue;
+        };
+        found += 1;
+        let truth = scene.needle_in_left;
+        let c_err = (est.needle_in_left.translation.vector - truth.translation.vector).norm();
+        let n_est = est.needle_in_left.rotation * Vector3::z();
+        let n_true = truth.rotation * Vector3::z();
+        assert!(c_err < 2e-3, "seed {seed}: centre error {c_err} m");
+        assert!(
+            n_est.dot(&n_true).abs() > 5f64.to_radians().cos(),
+            "seed {seed}: normal off by {}°",
+            n_est.dot(&n_true).abs().acos().to_degrees()
+        );
+    }
+    assert!(found >= 2, "only {found} of {} found", cases.len());
+}
