@@ -24,8 +24,13 @@
 //! Frames and conventions are `mts_hal`'s: OpenCV camera axes, the needle frame of
 //! [`mts_hal::needle`], poses in the left camera frame and, through a registration, in a robot
 //! base. Which end is the tip is decided by the prior (the caller's [`Prior::Needle`], e.g. the
-//! grasp geometry, or the filter's state); without either the estimate says
-//! [`TipSource::Unresolved`].
+//! grasp geometry, or the filter's state); without either, by the images ([`ends`]: the tip's
+//! taper and the thread at the suture end, [`TipSource::Image`] with a confidence), and when
+//! they are not decisive the estimate says [`TipSource::Unresolved`].
+//!
+//! Without a prior (the first frame, or after a lost track) the start comes from circle
+//! hypotheses triangulated from both images' needle pixels (a RANSAC with the needle's radius)
+//! beside the CPD start; the best explains the most needle pixels after refinement.
 //!
 //! ```
 //! use needle_tracker::{synth, Prior, Tracker, TrackerConfig};
@@ -48,6 +53,7 @@
 
 mod coldstart;
 pub mod cpd;
+pub mod ends;
 pub mod error;
 mod geometry;
 pub mod kalman;
@@ -59,6 +65,7 @@ pub mod synth;
 mod tracker;
 
 pub use cpd::{Cpd, CpdConfig, CpdResult, CpdStatus, Transform};
+pub use ends::EndConfig;
 pub use error::{ConfigError, CpdError, Side, TrackError};
 pub use kalman::{FilterStatus, KalmanConfig, PoseFilter, UpdateOutcome};
 pub use segment::{HsvBand, SearchRegion, Segmentation, SegmentationConfig, Segmenter};

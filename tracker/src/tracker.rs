@@ -14,6 +14,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::coldstart::{frame_on_circle, ransac_circles, stereo_points, ColdStartSettings};
 use crate::cpd::{Cpd, CpdConfig, CpdResult, Transform};
+use crate::ends::{call_ends, Arc3, EndCall, EndConfig};
 use crate::error::{ConfigError, Side, TrackError};
 use crate::geometry::{
     circle_residual, distort_to_px, essential, fit_circle_2d, fit_plane, plane_basis, triangulate,
@@ -90,6 +91,9 @@ pub struct TrackerConfig {
     pub stereo: StereoConfig,
     /// Tip-pose filter.
     pub kalman: KalmanConfig,
+    /// Telling the tip from the suture end in the images (no prior).
+    #[serde(default)]
+    pub ends: EndConfig,
     /// Robot whose base frame is "world" in [`NeedleEstimate::world`] (a registration in the
     /// calibration), or none.
     pub world_robot: Option<String>,
@@ -107,6 +111,7 @@ impl Default for TrackerConfig {
             },
             stereo: StereoConfig::default(),
             kalman: KalmanConfig::default(),
+            ends: EndConfig::default(),
             world_robot: None,
         }
     }
@@ -121,6 +126,7 @@ impl TrackerConfig {
         self.segmentation.validate()?;
         self.cpd.validate()?;
         self.kalman.validate()?;
+        self.ends.validate()?;
         let s = &self.stereo;
         let bad = |field, reason| Err(ConfigError::OutOfRange { field, reason });
         if s.model_points < 4 || s.ellipse_samples < 36 || s.min_points < 6 {
@@ -185,6 +191,9 @@ pub enum TipSource {
     Prior,
     /// From the filter's state.
     Filter,
+    /// From the images (no prior): the tip's taper and the thread at the suture end
+    /// ([`crate::ends`]); how sure is [`NeedleEstimate::tip_confidence`].
+    Image,
     /// No information: the needle normal `z` was taken facing the camera. The tip may be
     /// swapped with the suture end.
     Unresolved,
@@ -249,6 +258,10 @@ pub struct NeedleEstimate {
     pub filter: UpdateOutcome,
     /// How the tip was told from the suture end.
     pub tip_source: TipSource,
+    /// Probability that `tip_in_left` is at the tip and not at the suture end: 1 when a prior
+    /// or the filter decided, the images' confidence for [`TipSource::Image`], 0.5 unresolved.
+    #[serde(default)]
+    pub tip_confidence: f64,
     /// Fit statistics.
     pub quality: FitQuality,
     /// The poses in the configured world robot's base, if any.
@@ -519,10 +532,10 @@ impl Tracker {
                 return Err(e);
             }
         };
-        let tip_source = if m.tip_resolved {
-            source
-        } else {
-            TipSource::Unresolved
+        let (tip_source, tip_confidence) = match (m.tip_call, m.tip_resolved) {
+            (Some(c), _) => (TipSource::Image, c.confidence),
+            (None, true) => (source, 1.0),
+            (None, false) => (TipSource::Unresolved, 0.5),
         };
         let outcome = self.filter.update(&m.tip, &m.tip_cov);
         if let UpdateOutcome::Rejected { d2 } = outcome {
@@ -543,6 +556,7 @@ impl Tracker {
             filtered_covariance: *self.filter.covariance(),
             filter: outcome,
             tip_source,
+            tip_confidence,
             quality: m.quality,
             world: None,
         };
@@ -624,7 +638,7 @@ impl Tracker {
         }
         let mut first_err = None;
         if let Some((pn, sigma)) = prior {
-            match self.refine_measure(&segs, pn, *sigma, prior) {
+            match self.refine_measure(&segs, pn, *sigma, prior, None) {
                 Ok(m) => return Ok(m),
                 Err(e) => first_err = Some(e),
             }
@@ -640,7 +654,7 @@ impl Tracker {
         } else {
             self.segment_both(frame, Some(&around))?
         };
-        let mut m = self.refine_measure(&fine, &start.needle, 1.5e-3, prior)?;
+        let mut m = self.refine_measure(&fine, &start.needle, 1.5e-3, prior, None)?;
         m.quality.cpd_points = start.quality.cpd_points;
         m.quality.cpd_sigma_px = start.quality.cpd_sigma_px;
         m.quality.triangulated = start.quality.triangulated;
@@ -707,7 +721,7 @@ impl Tracker {
         } else {
             self.segment_both(frame, Some(&around))?
         };
-        self.refine_measure(&fine, &start, 1.5e-3, None)
+        self.refine_measure(&fine, &start, 1.5e-3, None, Some(frame))
     }
 
     /// Refines a cold start against one segmentation's needle pixels (robust, gated as the
@@ -786,13 +800,16 @@ impl Tracker {
     }
 
     /// Model-to-image refinement from `init` (see [`crate::refine`]), the radius check, the
-    /// visible ends, and the pose and covariance of `N` and `N_T`.
+    /// visible ends, and the pose and covariance of `N` and `N_T`. Without a prior, `frame` (the
+    /// images `segs` came from, at full resolution) lets [`crate::ends`] tell the tip from the
+    /// suture end.
     fn refine_measure(
         &self,
         segs: &[Segmentation; 2],
         init: &Isometry3<f64>,
         sigma: f64,
         prior: Option<&(Isometry3<f64>, f64)>,
+        frame: Option<&StereoFrame>,
     ) -> Result<Measurement, TrackError> {
         let cal = &self.calibration;
         let sc = &self.config.stereo;
@@ -886,7 +903,20 @@ impl Tracker {
         let c = fit.needle.translation.vector;
         let ex = fit.needle.rotation * Vector3::x();
         let zn = fit.needle.rotation * Vector3::z();
-        let (chosen, resolved) = self.choose_ends(&c, &zn, &ex, lo, extent, prior);
+        let call = match frame {
+            Some(fr) if prior.is_none() => {
+                let arc = Arc3 {
+                    c,
+                    ex,
+                    ey: zn.cross(&ex),
+                    r,
+                };
+                let wire = self.needle.wire_diameter;
+                call_ends(fr, segs, cal, &arc, lo, hi, wire, &self.config.ends)
+            }
+            _ => None,
+        };
+        let (chosen, resolved) = self.choose_ends(&c, &zn, &ex, lo, extent, prior, call.as_ref());
         let (needle_pose, ambiguity) = chosen;
         let ambiguity = if full { 0.0 } else { ambiguity };
         // with a prior the visible end is committed to (see `choose_ends`); without one the end
@@ -911,6 +941,7 @@ impl Tracker {
             tip,
             tip_cov,
             tip_resolved: resolved,
+            tip_call: call,
             quality: FitQuality {
                 pixels: [segs[0].pixels, segs[1].pixels],
                 cpd_points: [0; 2],
@@ -927,8 +958,9 @@ impl Tracker {
     /// The needle frame from a circle (centre `c`, normal `n`, angle origin `ex`) whose visible
     /// arc starts at angle `phi_a` (CCW about `n`) and spans `extent`: both orientation
     /// hypotheses (`z = ±n`), the occluded end placed by the prior if any; the choice between the
-    /// hypotheses by the prior, else the normal facing the camera. Returns `((pose, width of the
-    /// admissible end interval), resolved)`.
+    /// hypotheses by the prior, else by the images' `call`, else the normal facing the camera.
+    /// Returns `((pose, width of the admissible end interval), resolved)`.
+    #[allow(clippy::too_many_arguments)]
     fn choose_ends(
         &self,
         c: &Vector3<f64>,
@@ -937,6 +969,7 @@ impl Tracker {
         phi_a: f64,
         extent: f64,
         prior: Option<&(Isometry3<f64>, f64)>,
+        call: Option<&EndCall>,
     ) -> ((Isometry3<f64>, f64), bool) {
         let alpha = self.needle.arc_angle;
         let full = extent >= alpha * (1.0 - self.config.stereo.full_view_tolerance);
@@ -976,7 +1009,12 @@ impl Tracker {
                         amin
                     }
                 }
-                None => (amin + amax) / 2.0,
+                // amax puts the suture end at its visible end, amin the tip at its own
+                None => match call {
+                    Some(c) if c.tail_anchored => amax,
+                    Some(_) => amin,
+                    None => (amin + amax) / 2.0,
+                },
             };
             let xa = ex * psi.cos() + ey * psi.sin();
             let ya = z.cross(&xa);
@@ -999,6 +1037,11 @@ impl Tracker {
                         + (s.translation.vector - ps.translation.vector).norm_squared()
                 };
                 let i = usize::from(score(&cands[0].0) > score(&cands[1].0));
+                (cands[i], true)
+            }
+            None if call.is_some() => {
+                // candidate 0 has the tip at the high end of the visible arc
+                let i = usize::from(call.is_some_and(|c| c.low_is_tip));
                 (cands[i], true)
             }
             None => {
@@ -1442,7 +1485,7 @@ impl Tracker {
         extent = extent.min(std::f64::consts::TAU);
         // the two orientation hypotheses: z = +n (tip at the CCW end) or z = −n
         let full = extent >= alpha * (1.0 - sc.full_view_tolerance);
-        let (chosen, resolved) = self.choose_ends(&c, &n, &b1, phi_a, extent, prior);
+        let (chosen, resolved) = self.choose_ends(&c, &n, &b1, phi_a, extent, prior, None);
         let (needle_pose, ambiguity) = chosen;
         let ambiguity = if full { 0.0 } else { ambiguity };
         // covariance of the needle frame: (δc, δθ) in left axes
@@ -1473,6 +1516,7 @@ impl Tracker {
             tip,
             tip_cov,
             tip_resolved: resolved,
+            tip_call: None,
             quality: FitQuality {
                 pixels: [0; 2],
                 cpd_points: [0; 2],
@@ -1494,6 +1538,8 @@ struct Measurement {
     tip: Isometry3<f64>,
     tip_cov: Matrix6<f64>,
     tip_resolved: bool,
+    /// The images' call on the ends (no prior), if confident.
+    tip_call: Option<EndCall>,
     quality: FitQuality,
 }
 

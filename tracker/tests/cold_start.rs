@@ -3,12 +3,13 @@
 
 use nalgebra::Vector3;
 use needle_tracker::lab_scene::{lab_rig, random_lab_scene, render_lab};
-use needle_tracker::{Tracker, TrackerConfig};
+use needle_tracker::{TipSource, Tracker, TrackerConfig};
 
 /// Seeds 500.. (not among those looked at while developing, 0..40).
 #[test]
 fn a_needle_is_found_without_a_prior_on_distorted_rotated_rigs() {
     let mut found = 0;
+    let mut called = 0;
     let cases = [(500, 0.0), (501, 0.3), (502, 0.6)];
     for &(seed, occ) in &cases {
         let cal = lab_rig(seed, true);
@@ -29,6 +30,26 @@ fn a_needle_is_found_without_a_prior_on_distorted_rotated_rigs() {
             "seed {seed}: normal off by {}°",
             n_est.dot(&n_true).abs().acos().to_degrees()
         );
+        // the end: called from the image (taper, thread) and then right, or flagged
+        let tip_true = (truth * scene.needle.tip_in_needle()).translation.vector;
+        let tip_err = (est.tip_in_left.translation.vector - tip_true).norm();
+        match est.tip_source {
+            TipSource::Image => {
+                called += 1;
+                assert!(
+                    est.tip_confidence >= 0.9,
+                    "seed {seed}: {}",
+                    est.tip_confidence
+                );
+                assert!(tip_err < 2e-3, "seed {seed}: tip called {tip_err} m off");
+            }
+            TipSource::Unresolved => assert_eq!(est.tip_confidence, 0.5),
+            other => panic!("seed {seed}: tip source {other:?} without a prior"),
+        }
     }
     assert!(found >= 2, "only {found} of {} found", cases.len());
+    assert!(
+        called >= 2,
+        "the tip was called in only {called} of {found}"
+    );
 }
