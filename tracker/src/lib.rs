@@ -51,6 +51,7 @@
 //! assert!(err < 1e-3, "tip error {err} m");
 //! ```
 
+pub mod calib_file;
 mod coldstart;
 pub mod cpd;
 pub mod ends;
