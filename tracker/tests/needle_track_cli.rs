@@ -1,0 +1,105 @@
+//! The `needle-track` binary on a folder written as a lab would: PNG pairs from the second
+//! scene generator, the calibration as OpenCV stereoCalibrate YAML in millimetres.
+
+use mts_hal::Image;
+use needle_tracker::calib_file::opencv_stereo_to_string;
+use needle_tracker::lab_scene::{lab_rig, random_lab_scene, render_lab};
+use opencv::core::{Mat, Vector};
+use opencv::prelude::*;
+use std::process::Command;
+
+fn write_png(img: &Image, path: &std::path::Path) {
+    let mut m = Mat::new_rows_cols_with_default(
+        img.height as i32,
+        img.width as i32,
+        opencv::core::CV_8UC3,
+        opencv::core::Scalar::all(0.0),
+    )
+    .unwrap();
+    for (d, s) in m
+        .data_bytes_mut()
+        .unwrap()
+        .chunks_exact_mut(3)
+        .zip(img.data.chunks_exact(3))
+    {
+        d.copy_from_slice(&[s[2], s[1], s[0]]);
+    }
+    opencv::imgcodecs::imwrite(path.to_str().unwrap(), &m, &Vector::new()).unwrap();
+}
+
+#[test]
+fn a_folder_of_pairs_gives_json_lines_and_overlays() {
+    let dir = std::env::temp_dir().join(format!("needle-track-test-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let seed = 510;
+    let cal = lab_rig(seed, true);
+    let scene = random_lab_scene(&cal, seed, 0.0);
+    let frame = render_lab(&cal, &scene).unwrap();
+    write_png(&frame.left, &dir.join("a_left.png"));
+    write_png(&frame.right, &dir.join("a_right.png"));
+    // a pair that is not a needle scene: an error line, not a crash
+    write_png(&Image::new(1024, 768), &dir.join("b_left.png"));
+    write_png(&Image::new(1024, 768), &dir.join("b_right.png"));
+    // T in millimetres, as a board measured in mm gives it
+    let mut text = opencv_stereo_to_string(&cal, false).unwrap();
+    let t = cal.left_in_right.translation.vector * 1e3;
+    let start = text.rfind("data:").unwrap();
+    let end = text[start..].find(']').unwrap() + start + 1;
+    text.replace_range(
+        start..end,
+        &format!("data: [ {:e}, {:e}, {:e} ]", t.x, t.y, t.z),
+    );
+    std::fs::write(dir.join("stereo.yml"), text).unwrap();
+    let n = &scene.needle;
+    let out = Command::new(env!("CARGO_BIN_EXE_needle-track"))
+        .arg("--pairs")
+        .arg(&dir)
+        .arg("--calib")
+        .arg(dir.join("stereo.yml"))
+        .args(["--radius-mm", &format!("{}", n.radius * 1e3)])
+        .args([
+            "--arc-fraction",
+            &format!("{}", n.arc_angle / std::f64::consts::TAU),
+        ])
+        .args(["--wire-mm", &format!("{}", n.wire_diameter * 1e3)])
+        .arg("--overlay")
+        .arg(dir.join("overlay"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let lines: Vec<serde_json::Value> = String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 2);
+    assert_eq!(lines[0]["pair"], "a");
+    let tip = &lines[0]["tip"];
+    let truth = (scene.needle_in_left * n.tip_in_needle())
+        .translation
+        .vector;
+    let got = nalgebra::Vector3::new(
+        tip[0].as_f64().unwrap(),
+        tip[1].as_f64().unwrap(),
+        tip[2].as_f64().unwrap(),
+    );
+    let src = lines[0]["tip_source"].as_str().unwrap();
+    if src == "Image" {
+        assert!((got - truth).norm() < 2e-3, "tip {got} vs {truth}");
+    } else {
+        assert_eq!(src, "Unresolved");
+        let tail = (scene.needle_in_left * n.suture_end_in_needle())
+            .translation
+            .vector;
+        assert!((got - truth).norm().min((got - tail).norm()) < 2e-3);
+    }
+    assert_eq!(lines[0]["tip_covariance"].as_array().unwrap().len(), 6);
+    assert!(lines[1]["error"].as_str().unwrap().contains("no needle"));
+    assert!(dir.join("overlay/a_left.png").is_file() && dir.join("overlay/a_right.png").is_file());
+    let _ = std::fs::remove_dir_all(&dir);
+}
