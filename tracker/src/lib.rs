@@ -52,19 +52,23 @@
 //! ```
 
 pub mod calib_file;
+pub mod camera;
 mod coldstart;
 pub mod cpd;
+pub mod cv_image;
 pub mod ends;
 pub mod error;
 mod geometry;
 pub mod kalman;
 pub mod lab_scene;
+pub mod recording;
 mod refine;
 pub mod segment;
 pub mod surface;
 pub mod synth;
 mod tracker;
 
+pub use camera::{CameraError, FolderCamera, StereoVideo, VideoCamera, VideoSource};
 pub use cpd::{Cpd, CpdConfig, CpdResult, CpdStatus, Transform};
 pub use ends::EndConfig;
 pub use error::{ConfigError, CpdError, Side, TrackError};

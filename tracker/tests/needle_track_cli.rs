@@ -103,3 +103,75 @@ fn a_folder_of_pairs_gives_json_lines_and_overlays() {
     assert!(dir.join("overlay/a_left.png").is_file() && dir.join("overlay/a_right.png").is_file());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Two MJPG videos (left, right) written with OpenCV's `VideoWriter`: one JSON line a frame,
+/// named by the frame index, stamped by the video's frame rate. (MJPG's chroma subsampling
+/// costs the cold start on some scenes — seed 511 comes back 7.7 mm off through MJPG, 0.08 mm
+/// from the PNG; this checks the plumbing on a scene it does not break: seed 700, as in
+/// tests/cameras.rs.)
+#[test]
+fn a_video_pair_gives_a_json_line_a_frame() {
+    use opencv::videoio::VideoWriter;
+    let dir = std::env::temp_dir().join(format!("needle-track-video-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let seed = 700;
+    let cal = lab_rig(seed, false);
+    let scene = random_lab_scene(&cal, seed, 0.0);
+    let frame = render_lab(&cal, &scene).unwrap();
+    for (img, name) in [(&frame.left, "left.avi"), (&frame.right, "right.avi")] {
+        let m = needle_tracker::cv_image::bgr_from_image(img).unwrap();
+        let fourcc = VideoWriter::fourcc('M', 'J', 'P', 'G').unwrap();
+        let size = opencv::core::Size::new(m.cols(), m.rows());
+        let path = dir.join(name);
+        let mut w = VideoWriter::new(path.to_str().unwrap(), fourcc, 10.0, size, true).unwrap();
+        assert!(w.is_opened().unwrap());
+        w.write(&m).unwrap();
+        w.write(&m).unwrap();
+        w.release().unwrap();
+    }
+    std::fs::write(
+        dir.join("stereo.yml"),
+        opencv_stereo_to_string(&cal, false).unwrap(),
+    )
+    .unwrap();
+    let n = &scene.needle;
+    let out = Command::new(env!("CARGO_BIN_EXE_needle-track"))
+        .arg("--video")
+        .arg(dir.join("left.avi"))
+        .arg(dir.join("right.avi"))
+        .arg("--calib")
+        .arg(dir.join("stereo.yml"))
+        .args(["--radius-mm", &format!("{}", n.radius * 1e3)])
+        .args([
+            "--arc-fraction",
+            &format!("{}", n.arc_angle / std::f64::consts::TAU),
+        ])
+        .args(["--wire-mm", &format!("{}", n.wire_diameter * 1e3)])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let lines: Vec<serde_json::Value> = String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 2);
+    for (i, l) in lines.iter().enumerate() {
+        assert_eq!(l["pair"], format!("{i:06}"));
+        assert!((l["timestamp_s"].as_f64().unwrap() - i as f64 / 10.0).abs() < 1e-9);
+        let c = &l["centre"];
+        let got = nalgebra::Vector3::new(
+            c[0].as_f64().unwrap(),
+            c[1].as_f64().unwrap(),
+            c[2].as_f64().unwrap(),
+        );
+        let err = (got - scene.needle_in_left.translation.vector).norm();
+        assert!(err < 2e-3, "frame {i}: centre {err} m off: {l}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

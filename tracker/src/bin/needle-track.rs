@@ -4,12 +4,21 @@
 //! needle-track --calib stereo.yml --pairs DIR [--radius-mm 16.55 --arc-fraction 0.375]
 //!              [--overlay OUT] [--track] > poses.jsonl
 //! needle-track --ros-left left.yaml --ros-right right.yaml --pairs DIR ...
+//! needle-track --calib stereo.yml --video left.avi right.avi ...     # two videos
+//! needle-track --calib stereo.yml --video side_by_side.mp4 ...       # one, left|right halves
+//! needle-track --calib stereo.yml --video 0 1 ...                    # V4L2 devices
+//! needle-track --calib stereo.yml --video "decklinkvideosrc ! videoconvert ! appsink" ...
 //! ```
 //!
 //! **Pairs**: `DIR/<name>_left.<ext>` with `DIR/<name>_right.<ext>`, or `DIR/left/<name>.<ext>`
 //! with `DIR/right/<name>.<ext>` (`ext` png, jpg or jpeg), taken in the order of `<name>`. Time
 //! stamps from `DIR/timestamps.txt` (`<name> <seconds>` a line) if present, else the pair's index
-//! over `--fps`.
+//! over `--fps` (see `needle_tracker::recording`).
+//!
+//! **Video** (`--video`, through `needle_tracker::camera::VideoCamera`): one source (a file, a
+//! device index or a GStreamer pipeline) holding side-by-side frames, or two sources, left then
+//! right. Pairs are named by their frame index (`000000`, `000001`, ...); time stamps as
+//! `VideoCamera` gives them. `--frames N` stops after N pairs (for a live device).
 //!
 //! **Calibration**: OpenCV `stereoCalibrate` YAML/XML (`--calib`, `T` in metres or millimetres:
 //! `--units`) or a ROS `camera_info` pair; see `needle_tracker::calib_file`.
@@ -23,28 +32,36 @@
 //! `--overlay OUT` writes `OUT/<name>_left.png` and `_right.png` with the fitted arc (green), the
 //! tip (red) and the suture end (blue) drawn.
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::Parser;
-use mts_hal::{Image, StereoCalibration, StereoFrame, SutureNeedle};
+use mts_hal::{StereoCalibration, StereoCamera, StereoFrame, SutureNeedle};
 use nalgebra::{Isometry3, Point3, Vector3};
 use needle_tracker::calib_file::{load_opencv_stereo, load_ros_pair, Units};
+use needle_tracker::camera::{CameraError, FolderCamera, StereoVideo, VideoCamera, VideoSource};
+use needle_tracker::cv_image::{bgr_from_image, read_image};
+use needle_tracker::recording::Recording;
 use needle_tracker::{NeedleEstimate, Tracker, TrackerConfig};
-use opencv::core::{Mat, Point, Scalar, Vector};
-use opencv::prelude::*;
+use opencv::core::{Point, Scalar, Vector};
 use opencv::{imgcodecs, imgproc};
 
 #[derive(Parser, Debug)]
 #[command(
     name = "needle-track",
-    about = "Stereo needle poses of a folder of image pairs, as JSON lines"
+    about = "Stereo needle poses of a folder of image pairs or a video, as JSON lines"
 )]
 struct Args {
     /// Folder of stereo pairs (see the naming in the docs).
+    #[arg(long, required_unless_present = "video", conflicts_with = "video")]
+    pairs: Option<PathBuf>,
+    /// Video: one side-by-side source, or two (left right); a file, a device index or a
+    /// GStreamer pipeline.
+    #[arg(long, num_args = 1..=2, value_names = ["LEFT_OR_SBS", "RIGHT"])]
+    video: Option<Vec<String>>,
+    /// Stop after this many pairs.
     #[arg(long)]
-    pairs: PathBuf,
+    frames: Option<u64>,
     /// OpenCV stereoCalibrate file (YAML or XML).
     #[arg(long, conflicts_with_all = ["ros_left", "ros_right"])]
     calib: Option<PathBuf>,
@@ -79,102 +96,6 @@ struct Args {
 
 type Res<T> = Result<T, String>;
 
-fn read_rgb(path: &Path) -> Res<(Image, Mat)> {
-    let p = path.to_str().ok_or("non-UTF-8 path")?;
-    let bgr =
-        imgcodecs::imread(p, imgcodecs::IMREAD_COLOR).map_err(|e| format!("{p}: {}", e.message))?;
-    if bgr.empty() {
-        return Err(format!("{p}: not an image OpenCV can read"));
-    }
-    let (w, h) = (bgr.cols() as u32, bgr.rows() as u32);
-    let mut data = Vec::with_capacity((w * h * 3) as usize);
-    let cont = bgr.try_clone().map_err(|e| e.message)?;
-    for px in cont.data_bytes().map_err(|e| e.message)?.chunks_exact(3) {
-        data.extend_from_slice(&[px[2], px[1], px[0]]);
-    }
-    Ok((
-        Image {
-            width: w,
-            height: h,
-            data,
-        },
-        bgr,
-    ))
-}
-
-/// `(name, left, right)` of every pair in `dir`, sorted by name.
-fn find_pairs(dir: &Path) -> Res<Vec<(String, PathBuf, PathBuf)>> {
-    let is_img = |p: &Path| {
-        p.extension()
-            .and_then(|e| e.to_str())
-            .is_some_and(|e| matches!(e.to_ascii_lowercase().as_str(), "png" | "jpg" | "jpeg"))
-    };
-    let list = |d: &Path| -> Res<Vec<PathBuf>> {
-        let rd = std::fs::read_dir(d).map_err(|e| format!("{}: {e}", d.display()))?;
-        Ok(rd
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| is_img(p))
-            .collect())
-    };
-    let mut out = BTreeMap::new();
-    if dir.join("left").is_dir() && dir.join("right").is_dir() {
-        let rights: BTreeMap<String, PathBuf> = list(&dir.join("right"))?
-            .into_iter()
-            .filter_map(|p| Some((p.file_stem()?.to_str()?.to_owned(), p)))
-            .collect();
-        for l in list(&dir.join("left"))? {
-            let Some(stem) = l.file_stem().and_then(|s| s.to_str()).map(str::to_owned) else {
-                continue;
-            };
-            if let Some(r) = rights.get(&stem) {
-                out.insert(stem, (l, r.clone()));
-            }
-        }
-    } else {
-        let files = list(dir)?;
-        for l in &files {
-            let Some(stem) = l.file_stem().and_then(|s| s.to_str()) else {
-                continue;
-            };
-            let Some(name) = stem.strip_suffix("_left") else {
-                continue;
-            };
-            if let Some(r) = files
-                .iter()
-                .find(|r| r.file_stem().and_then(|s| s.to_str()) == Some(&format!("{name}_right")))
-            {
-                out.insert(name.to_owned(), (l.clone(), r.clone()));
-            }
-        }
-    }
-    if out.is_empty() {
-        return Err(format!(
-            "{}: no pairs (<name>_left.png + <name>_right.png, or left/ and right/)",
-            dir.display()
-        ));
-    }
-    Ok(out.into_iter().map(|(n, (l, r))| (n, l, r)).collect())
-}
-
-fn timestamps(dir: &Path) -> Res<BTreeMap<String, f64>> {
-    let p = dir.join("timestamps.txt");
-    let Ok(text) = std::fs::read_to_string(&p) else {
-        return Ok(BTreeMap::new());
-    };
-    let mut m = BTreeMap::new();
-    for (i, line) in text.lines().enumerate() {
-        let mut it = line.split_whitespace();
-        let (Some(n), Some(t)) = (it.next(), it.next()) else {
-            continue;
-        };
-        let t: f64 = t
-            .parse()
-            .map_err(|_| format!("{}:{}: `{t}` is not seconds", p.display(), i + 1))?;
-        m.insert(n.to_owned(), t);
-    }
-    Ok(m)
-}
-
 fn v3(v: &Vector3<f64>) -> serde_json::Value {
     serde_json::json!([v.x, v.y, v.z])
 }
@@ -203,14 +124,14 @@ fn pose_json(est: &NeedleEstimate) -> serde_json::Value {
 }
 
 fn draw_overlay(
-    bgr: &Mat,
+    image: &mts_hal::Image,
     cam: &mts_hal::CameraModel,
     to_cam: &Isometry3<f64>,
     needle: &SutureNeedle,
     est: &NeedleEstimate,
     path: &Path,
 ) -> Res<()> {
-    let mut img = bgr.try_clone().map_err(|e| e.message)?;
+    let mut img = bgr_from_image(image).map_err(|e| e.to_string())?;
     let cv = |e: opencv::Error| e.message;
     let pts: Vector<Point> = needle
         .sample(120)
@@ -244,7 +165,31 @@ fn draw_overlay(
     Ok(())
 }
 
-fn calibration(a: &Args, first: &Path) -> Res<StereoCalibration> {
+/// The image size of the source's views, for calibration files that do not say it.
+fn source_size(a: &Args) -> Option<(u32, u32)> {
+    match (&a.pairs, &a.video) {
+        (Some(dir), _) => {
+            let rec = Recording::open(dir).ok()?;
+            let img = read_image(&rec.pairs.first()?.left).ok()?;
+            Some((img.width, img.height))
+        }
+        (None, Some(v)) => VideoCamera::probe_size(&stereo_video(v)?).ok(),
+        _ => None,
+    }
+}
+
+fn stereo_video(v: &[String]) -> Option<StereoVideo> {
+    match v {
+        [one] => Some(StereoVideo::SideBySide(VideoSource::parse(one))),
+        [l, r] => Some(StereoVideo::Pair {
+            left: VideoSource::parse(l),
+            right: VideoSource::parse(r),
+        }),
+        _ => None,
+    }
+}
+
+fn calibration(a: &Args) -> Res<StereoCalibration> {
     if let (Some(l), Some(r)) = (&a.ros_left, &a.ros_right) {
         return load_ros_pair(l, r).map_err(|e| e.to_string());
     }
@@ -257,15 +202,45 @@ fn calibration(a: &Args, first: &Path) -> Res<StereoCalibration> {
         "mm" => Units::Millimetres,
         u => return Err(format!("--units {u}: auto, m or mm")),
     };
-    // the image size from the first image, for files that do not say it
-    let size = read_rgb(first).ok().map(|(i, _)| (i.width, i.height));
-    load_opencv_stereo(c, units, size).map_err(|e| format!("{}: {e}", c.display()))
+    load_opencv_stereo(c, units, source_size(a)).map_err(|e| format!("{}: {e}", c.display()))
+}
+
+/// The folder or video as a camera, and how to name the pair just captured.
+enum Source {
+    Folder(FolderCamera),
+    Video(VideoCamera),
+}
+
+impl Source {
+    fn capture(&mut self, frame: &mut StereoFrame) -> Result<(), CameraError> {
+        match self {
+            Source::Folder(c) => c.capture_into(frame),
+            Source::Video(c) => c.capture_into(frame),
+        }
+    }
+
+    fn name(&self, index: u64) -> String {
+        match self {
+            Source::Folder(c) => c.last_name().unwrap_or_default().to_owned(),
+            Source::Video(_) => format!("{index:06}"),
+        }
+    }
 }
 
 fn run(a: &Args) -> Res<()> {
-    let pairs = find_pairs(&a.pairs)?;
-    let stamps = timestamps(&a.pairs)?;
-    let cal = calibration(a, &pairs[0].1)?;
+    let cal = calibration(a)?;
+    let mut source = match (&a.pairs, &a.video) {
+        (Some(dir), _) => Source::Folder(
+            FolderCamera::open(dir, cal.clone())
+                .map_err(|e| e.to_string())?
+                .with_fps(a.fps),
+        ),
+        (None, Some(v)) => {
+            let video = stereo_video(v).ok_or("--video takes one or two sources")?;
+            Source::Video(VideoCamera::open(&video, cal.clone()).map_err(|e| e.to_string())?)
+        }
+        (None, None) => return Err("give --pairs DIR or --video SOURCE [RIGHT]".into()),
+    };
     let default = SutureNeedle::default();
     let radius = a.radius_mm.map_or(default.radius, |r| r * 1e-3);
     let needle = SutureNeedle {
@@ -279,24 +254,24 @@ fn run(a: &Args) -> Res<()> {
     if let Some(o) = &a.overlay {
         std::fs::create_dir_all(o).map_err(|e| format!("{}: {e}", o.display()))?;
     }
-    for (i, (name, l, r)) in pairs.iter().enumerate() {
-        let t = stamps
-            .get(name)
-            .copied()
-            .unwrap_or(i as f64 / a.fps.max(1e-9));
-        let mut line = serde_json::json!({ "pair": name, "timestamp_s": t });
-        let images = read_rgb(l).and_then(|x| Ok((x, read_rgb(r)?)));
-        match images {
-            Err(e) => line["error"] = e.into(),
-            Ok(((li, lm), (ri, rm))) => {
+    let mut frame = StereoFrame::default();
+    for i in 0.. {
+        if a.frames.is_some_and(|n| i >= n) {
+            break;
+        }
+        let captured = source.capture(&mut frame);
+        if let Err(CameraError::EndOfStream { .. }) = captured {
+            break;
+        }
+        let name = source.name(i);
+        let mut line = serde_json::json!({ "pair": name });
+        match captured {
+            Err(e) => line["error"] = e.to_string().into(),
+            Ok(()) => {
+                line["timestamp_s"] = frame.timestamp.as_secs_f64().into();
                 if !a.track {
                     tracker = make()?;
                 }
-                let frame = StereoFrame {
-                    left: li,
-                    right: ri,
-                    timestamp: std::time::Duration::from_secs_f64(t.max(0.0)),
-                };
                 match tracker.update(&frame, None) {
                     Ok(est) => {
                         if let serde_json::Value::Object(m) = pose_json(&est) {
@@ -306,7 +281,7 @@ fn run(a: &Args) -> Res<()> {
                         }
                         if let Some(o) = &a.overlay {
                             draw_overlay(
-                                &lm,
+                                &frame.left,
                                 &cal.left,
                                 &Isometry3::identity(),
                                 &needle,
@@ -314,7 +289,7 @@ fn run(a: &Args) -> Res<()> {
                                 &o.join(format!("{name}_left.png")),
                             )?;
                             draw_overlay(
-                                &rm,
+                                &frame.right,
                                 &cal.right,
                                 &cal.left_in_right,
                                 &needle,
