@@ -1,24 +1,34 @@
 //! The lab's set-up over seeds, against the world's truth: the stereo calibration's residuals,
 //! the camera-to-robot registration's true error at the workspace centre, the clicked wound's
 //! error, and how far the estimated calibration bends the workspace beyond a rigid transform.
-//! `cargo run --release -p mts-sim --example lab_setup -- [FIRST_SEED] [COUNT]`.
+//! `cargo run --release -p mts-sim --example lab_setup -- [FIRST_SEED] [COUNT] [random]`: with
+//! `random`, seed `s` sets up the generator's random scenario `s` (`mts-sim scenario --random s`)
+//! instead of the main job's.
 
 use mts_sim::run::{audit_trial, ArmBackend, RunOptions};
+use mts_sim::scenario::{random::random_scenario, Scenario};
 
 fn main() {
     let mut args = std::env::args().skip(1);
     let first: u64 = args.next().and_then(|s| s.parse().ok()).unwrap_or(1);
     let count: usize = args.next().and_then(|s| s.parse().ok()).unwrap_or(5);
-    println!("seed  calib rms L/R/stereo px  reg rms R/L mm  reg error R/L mm, deg  wound mm  normal deg  calib residual rms/max mm");
+    let random = args.next().as_deref() == Some("random");
+    println!("seed  calib rms L/R/stereo px  reg rms R/L mm  reg error R/L mm, deg  wound mm  normal deg (σ, samples)  calib residual rms/max mm");
     for k in 0..count {
+        let seed = first + k as u64;
         let opts = RunOptions {
             arms: ArmBackend::Kinematic,
-            seed: first + k as u64,
+            seed,
+            scenarios: vec![if random {
+                random_scenario(seed)
+            } else {
+                Scenario::default()
+            }],
             ..RunOptions::default()
         };
         match audit_trial(&opts, 0) {
             Ok((_, r)) => println!(
-                "{:4}  {:.3}/{:.3}/{:.3}  {:.3}/{:.3}  {:.2}, {:.2} / {:.2}, {:.2}  {:.2}  {:.2}  {:.3}/{:.3}",
+                "{:4}  {:.3}/{:.3}/{:.3}  {:.3}/{:.3}  {:.2}, {:.2} / {:.2}, {:.2}  {:.2}  {:.2} ({:.2}, {}{})  {:.3}/{:.3}",
                 opts.seed,
                 r.calibration_rms_px[0],
                 r.calibration_rms_px[1],
@@ -31,6 +41,12 @@ fn main() {
                 r.registration_error_mm_deg[1][1],
                 r.wound_error_mm,
                 r.surface_normal_error_deg,
+                r.surface_sigma_deg_mm[0],
+                r.surface_samples,
+                r.surface_fallback
+                    .as_deref()
+                    .map(|f| format!(", kept the clicks' plane: {f}"))
+                    .unwrap_or_default(),
                 r.calibration_residual_mm[0],
                 r.calibration_residual_mm[1]
             ),

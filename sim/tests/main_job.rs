@@ -43,7 +43,7 @@ fn assert_four_throws(arms: ArmBackend) {
     // the thread went through every throw and the report's time budget is met
     assert!(t.sim_time > 0.0 && t.sim_time < 383.0, "{}", t.sim_time);
     // the table gives every rate with its Wilson 95 % interval (1 of 1 trial: [20.7, 100.0])
-    let table = mts_sim::run::report::table(&exact(arms), std::slice::from_ref(&t));
+    let table = mts_sim::run::report::table(&exact(arms), std::slice::from_ref(&t), &[]);
     let line = table
         .lines()
         .find(|l| l.starts_with("four-throw success"))

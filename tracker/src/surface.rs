@@ -50,11 +50,21 @@ pub struct SurfaceConfig {
     /// Least correlation of the aligned, band-passed images: below it the region has too little
     /// texture (or is not one plane).
     pub min_correlation: f64,
+    /// Align only the pixels that look like the region's tissue: of a chromaticity within this
+    /// many robust standard deviations of the region's median one (`None`: every pixel). What is
+    /// not tissue — the thread lying over it, the needle, an instrument, the wound's own cleft,
+    /// seen from two views 37° apart over different parts of the skin, or not on the plane at
+    /// all — is filled with the tissue's median grey level before the band-pass (so that its
+    /// edges do not ring into the samples around it) and its samples are dropped, in both images.
+    /// Without it, on tilted phantoms a thread hanging from the loaded needle onto the wound
+    /// turned the measured plane by 9–43° about the wound's line, the only other strong feature
+    /// in the region (12 of 18 random scenarios, the fit's own σ 0.1–0.3°).
+    pub tissue_sigmas: Option<f64>,
 }
 
 impl Default for SurfaceConfig {
     /// Bands 3–12 px then 1.5–6 px, every second pixel, 20 iterations a band, Tukey at 4.685σ,
-    /// ≥ 500 samples, correlation ≥ 0.3.
+    /// ≥ 500 samples, correlation ≥ 0.3, tissue pixels within 5 robust σ of its chromaticity.
     fn default() -> Self {
         Self {
             bands_px: [[3.0, 12.0], [1.5, 6.0]],
@@ -63,6 +73,7 @@ impl Default for SurfaceConfig {
             tukey: 4.685,
             min_samples: 500,
             min_correlation: 0.3,
+            tissue_sigmas: Some(5.0),
         }
     }
 }
@@ -196,6 +207,11 @@ impl SurfaceConfig {
         if !(self.min_correlation > 0.0 && self.min_correlation < 1.0) {
             return bad("min_correlation");
         }
+        if let Some(k) = self.tissue_sigmas {
+            if !(k.is_finite() && k > 0.0) {
+                return bad("tissue_sigmas");
+            }
+        }
         Ok(())
     }
 }
@@ -227,6 +243,110 @@ fn grey(img: &Image, side: crate::Side, width: u32, height: u32) -> Result<Mat, 
     Ok(m)
 }
 
+/// Chromaticity `(r, g) / (r + g + b)` of an RGB pixel, `None` for a pixel too dark to have one.
+fn chromaticity(px: &[u8]) -> Option<[f64; 2]> {
+    let (r, g, b) = (f64::from(px[0]), f64::from(px[1]), f64::from(px[2]));
+    let sum = r + g + b;
+    (sum >= 30.0).then(|| [r / sum, g / sum])
+}
+
+/// The tissue's colour in a region: its median chromaticity and the robust spread of the
+/// pixels' distances from it (1.4826 × their median, at least 0.002).
+#[derive(Debug, Clone, Copy)]
+struct TissueColour {
+    chroma: [f64; 2],
+    spread: f64,
+}
+
+impl TissueColour {
+    /// Of the left image's `pixels` (x, y); `None` when none has a chromaticity.
+    fn of(img: &Image, pixels: &[(usize, usize)]) -> Option<Self> {
+        let w = img.width as usize;
+        let cs: Vec<[f64; 2]> = pixels
+            .iter()
+            .filter_map(|&(x, y)| chromaticity(&img.data[3 * (y * w + x)..3 * (y * w + x) + 3]))
+            .collect();
+        if cs.is_empty() {
+            return None;
+        }
+        let median = |k: usize| {
+            let mut v: Vec<f64> = cs.iter().map(|c| c[k]).collect();
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2]
+        };
+        let chroma = [median(0), median(1)];
+        let mut d: Vec<f64> = cs
+            .iter()
+            .map(|c| (c[0] - chroma[0]).hypot(c[1] - chroma[1]))
+            .collect();
+        d.sort_by(f64::total_cmp);
+        Some(Self {
+            chroma,
+            spread: (1.4826 * d[d.len() / 2]).max(0.002),
+        })
+    }
+
+    /// Which pixels of `img` are tissue (within `sigmas` spreads of the colour), row-major.
+    fn mask(&self, img: &Image, sigmas: f64) -> Vec<bool> {
+        img.data
+            .chunks_exact(3)
+            .map(|px| {
+                chromaticity(px).is_some_and(|c| {
+                    (c[0] - self.chroma[0]).hypot(c[1] - self.chroma[1]) <= sigmas * self.spread
+                })
+            })
+            .collect()
+    }
+}
+
+/// Fills the pixels of the `CV_8UC1` image `grey` that are not tissue with the tissue's median
+/// grey level, and returns the tissue mask shrunk by `margin` px (pixels near what is not tissue
+/// are not sampled either).
+fn fill_non_tissue(
+    grey: &mut Mat,
+    tissue: &[bool],
+    margin: i32,
+) -> Result<Vec<bool>, SurfaceError> {
+    let data = grey.data_bytes_mut()?;
+    let mut levels: Vec<u8> = data
+        .iter()
+        .zip(tissue)
+        .filter_map(|(&v, &t)| t.then_some(v))
+        .collect();
+    if levels.is_empty() {
+        return Ok(vec![false; tissue.len()]);
+    }
+    let mid = levels.len() / 2;
+    let fill = *levels.select_nth_unstable(mid).1;
+    for (v, &t) in data.iter_mut().zip(tissue) {
+        if !t {
+            *v = fill;
+        }
+    }
+    // shrink the mask: erode the tissue by `margin` px
+    let mut m =
+        Mat::new_rows_cols_with_default(grey.rows(), grey.cols(), core::CV_8UC1, Scalar::all(0.0))?;
+    for (o, &t) in m.data_bytes_mut()?.iter_mut().zip(tissue) {
+        *o = if t { 255 } else { 0 };
+    }
+    let mut eroded = Mat::default();
+    let kernel = imgproc::get_structuring_element(
+        imgproc::MORPH_ELLIPSE,
+        core::Size::new(2 * margin + 1, 2 * margin + 1),
+        Point::new(-1, -1),
+    )?;
+    imgproc::erode(
+        &m,
+        &mut eroded,
+        &kernel,
+        Point::new(-1, -1),
+        1,
+        core::BORDER_REPLICATE,
+        imgproc::morphology_default_border_value()?,
+    )?;
+    Ok(eroded.data_bytes()?.iter().map(|&v| v != 0).collect())
+}
+
 /// The band-pass of `img` (difference of Gaussians of standard deviations `band`, px) as a
 /// row-major `f32` buffer.
 fn band_pass(img: &Mat, band: [f64; 2]) -> Result<Vec<f32>, SurfaceError> {
@@ -255,6 +375,8 @@ struct Sampled<'a> {
     data: &'a [f32],
     width: usize,
     height: usize,
+    /// Which pixels may be sampled (row-major; `None`: all).
+    valid: Option<&'a [bool]>,
 }
 
 impl Sampled<'_> {
@@ -272,6 +394,11 @@ impl Sampled<'_> {
             return None;
         }
         let (x0, y0) = (p.x.floor() as usize, p.y.floor() as usize);
+        if let Some(valid) = self.valid {
+            if !valid[y0 * self.width + x0] {
+                return None;
+            }
+        }
         let (fx, fy) = (p.x - x0 as f64, p.y - y0 as f64);
         let v = |x: usize, y: usize| {
             let a = self.at(x, y) * (1.0 - fx) + self.at(x + 1, y) * fx;
@@ -317,8 +444,8 @@ pub fn fit_surface_plane(
 ) -> Result<SurfacePlane, SurfaceError> {
     cfg.validate()?;
     let (kl, kr) = (&cal.left.intrinsics, &cal.right.intrinsics);
-    let left = grey(&frame.left, crate::Side::Left, kl.width, kl.height)?;
-    let right = grey(&frame.right, crate::Side::Right, kr.width, kr.height)?;
+    let mut left = grey(&frame.left, crate::Side::Left, kl.width, kl.height)?;
+    let mut right = grey(&frame.right, crate::Side::Right, kr.width, kr.height)?;
     if region.len() < 3 || region.iter().any(|p| !(p.x.is_finite() && p.y.is_finite())) {
         return Err(SurfaceError::BadRegion {
             reason: format!("{} vertices, need 3 finite ones", region.len()),
@@ -357,6 +484,22 @@ pub fn fit_surface_plane(
             reason: "the region is outside the left image".into(),
         });
     }
+    // only the tissue: what is not is filled and not sampled, in both images
+    let mut right_tissue = None;
+    if let Some(sigmas) = cfg.tissue_sigmas {
+        let colour = TissueColour::of(&frame.left, &pixels).ok_or(SurfaceError::TooFewSamples {
+            got: 0,
+            needed: cfg.min_samples,
+        })?;
+        let margin = 2;
+        let lt = fill_non_tissue(&mut left, &colour.mask(&frame.left, sigmas), margin)?;
+        right_tissue = Some(fill_non_tissue(
+            &mut right,
+            &colour.mask(&frame.right, sigmas),
+            margin,
+        )?);
+        pixels.retain(|&(x, y)| lt[y * w + x]);
+    }
     let rays: Vec<Vector3<f64>> = pixels
         .iter()
         .map(|&(x, y)| {
@@ -376,6 +519,7 @@ pub fn fit_surface_plane(
             data: &rb,
             width: kr.width as usize,
             height: kr.height as usize,
+            valid: right_tissue.as_deref(),
         };
         let (qn, fit) = align(cal, &rays, &lv, &rs, q, cfg)?;
         q = qn;
@@ -602,6 +746,17 @@ mod tests {
         plane: &Plane,
         ball: Option<(Point3<f64>, f64)>,
     ) -> StereoFrame {
+        render_scene(cal, plane, ball, None)
+    }
+
+    /// [`render_with`], the tissue pink instead of grey when `thread` is given, and a purple
+    /// thread of radius `thread.2` from `thread.0` to `thread.1` in front of it.
+    fn render_scene(
+        cal: &StereoCalibration,
+        plane: &Plane,
+        ball: Option<(Point3<f64>, f64)>,
+        thread: Option<(Point3<f64>, Point3<f64>, f64)>,
+    ) -> StereoFrame {
         let (e1, e2) = crate::geometry::plane_basis(&plane.normal);
         let draw = |cam: &CameraModel, cam_in_left: &Isometry3<f64>| -> Image {
             let k = &cam.intrinsics;
@@ -627,9 +782,26 @@ mod tests {
                             g = 0.1 + 0.05 * (miss / r);
                         }
                     }
-                    let g = (g * 255.0).clamp(0.0, 255.0) as u8;
+                    let mut rgb = [g, g, g];
+                    if let Some((a, b, r)) = thread {
+                        rgb = [g, 0.75 * g, 0.7 * g];
+                        // the ray's nearest approach to the thread's segment
+                        let (ab, ao) = (b - a, Point3::from(o) - a);
+                        let m =
+                            nalgebra::Matrix2::new(1.0, -dl.dot(&ab), dl.dot(&ab), -ab.dot(&ab));
+                        if let Some(inv) = m.try_inverse() {
+                            let st = inv * nalgebra::Vector2::new(-dl.dot(&ao), -ab.dot(&ao));
+                            let (t, w) = (st[0], st[1].clamp(0.0, 1.0));
+                            let miss = (o + dl * t - (a.coords + ab * w)).norm();
+                            if miss < r && t < s {
+                                rgb = [0.3, 0.1, 0.45];
+                            }
+                        }
+                    }
                     let i = (v * k.width + u) as usize * 3;
-                    img.data[i..i + 3].copy_from_slice(&[g, g, g]);
+                    for (c, x) in img.data[i..i + 3].iter_mut().zip(rgb) {
+                        *c = (x * 255.0).clamp(0.0, 255.0) as u8;
+                    }
                 }
             }
             img
@@ -723,6 +895,38 @@ mod tests {
         let (fit, angle, offset) = fit_centre(&frame, &cal, &guess, &truth);
         assert!(angle < 0.05, "normal {angle}° off ({fit:?})");
         assert!(offset < 0.02e-3, "plane {offset} m off ({fit:?})");
+    }
+
+    #[test]
+    fn a_thread_hanging_over_the_tissue_does_not_turn_the_plane() {
+        // a thread from 20 mm in front of the tissue down to it, across the region: a thin line
+        // the two cameras see over different parts of the tissue
+        let cal = rig();
+        let truth = tissue();
+        let (e1, e2) = crate::geometry::plane_basis(&truth.normal);
+        let a = truth.point + truth.normal * 20e-3 + e2 * 12e-3;
+        let b = truth.point - e1 * 3e-3 - e2 * 8e-3;
+        let frame = render_scene(&cal, &truth, None, Some((a, b, 0.3e-3)));
+        let guess = Plane {
+            point: truth.point + truth.normal * 1e-3,
+            normal: UnitQuaternion::from_euler_angles(2f64.to_radians(), 0.0, 0.0) * truth.normal,
+        };
+        let (fit, angle, offset) = fit_centre(&frame, &cal, &guess, &truth);
+        assert!(angle < 0.1, "normal {angle}° off ({fit:?})");
+        assert!(offset < 0.05e-3, "plane {offset} m off ({fit:?})");
+        // every pixel is one colour when all are aligned: the thread's are dropped
+        let all = fit_surface_plane(
+            &frame,
+            &cal,
+            &centre_region(&cal, 0.2),
+            &guess,
+            &SurfaceConfig {
+                tissue_sigmas: None,
+                ..SurfaceConfig::default()
+            },
+        )
+        .expect("a plane");
+        assert!(all.samples > fit.samples, "{all:?} vs {fit:?}");
     }
 
     #[test]

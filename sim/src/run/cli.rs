@@ -358,6 +358,20 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             }
         },
         &observe,
+        &|f| {
+            bar.inc(1);
+            let line = format!(
+                "trial {} ({}): lab set-up failed: {}",
+                f.trial + 1,
+                f.scenario,
+                f.reason
+            );
+            if bar.is_hidden() {
+                eprintln!("{line}");
+            } else {
+                bar.println(line);
+            }
+        },
     )?;
     bar.finish_and_clear();
     let text = super::report::write_outputs(&args.out, &opts, &results)?;

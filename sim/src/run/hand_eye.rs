@@ -10,7 +10,7 @@
 //! in the scene only during the procedure, which runs before the needle is loaded (no needle or
 //! thread in its frames: [`crate::run::bridge::SceneBridge::markers`]).
 
-use super::calibration::{triangulate, CalibrationError};
+use super::calibration::triangulate;
 use super::trial::RunError;
 use crate::render::{Material, ToolShape};
 use mts_fsm::Manipulator;
@@ -61,12 +61,27 @@ fn is_marker(p: &[u8], arm: usize) -> bool {
 /// least `min_pixels`, nearest the image centre (clutter of that hue lies on the table around
 /// the workspace), or `None`.
 pub fn find_marker(img: &Image, arm: usize, min_pixels: usize) -> Option<Point2<f64>> {
+    nearest_centre(img, &find_markers(img, arm, min_pixels))
+}
+
+/// Of `blobs` (px), the one nearest the centre of `img`.
+fn nearest_centre(img: &Image, blobs: &[Point2<f64>]) -> Option<Point2<f64>> {
+    let centre = Point2::new(0.5 * img.width as f64, 0.5 * img.height as f64);
+    blobs
+        .iter()
+        .min_by(|a, b| (*a - centre).norm().total_cmp(&(*b - centre).norm()))
+        .copied()
+}
+
+/// Every connected blob of bead `arm`'s colour in `img` of at least `min_pixels`: their
+/// centroids, px (empty for a malformed image).
+pub fn find_markers(img: &Image, arm: usize, min_pixels: usize) -> Vec<Point2<f64>> {
     let (w, h) = (img.width as usize, img.height as usize);
+    let mut found = Vec::new();
     if !img.is_well_formed() {
-        return None;
+        return found;
     }
     let mut seen = vec![false; w * h];
-    let mut best: Option<(f64, Point2<f64>)> = None;
     let mut stack = Vec::new();
     for start in 0..w * h {
         if seen[start] || !is_marker(&img.data[3 * start..3 * start + 3], arm) {
@@ -101,14 +116,81 @@ pub fn find_marker(img: &Image, arm: usize, min_pixels: usize) -> Option<Point2<
             }
         }
         if n >= min_pixels {
-            let c = Point2::new(su / n as f64, sv / n as f64);
-            let d = (c - Point2::new(0.5 * w as f64, 0.5 * h as f64)).norm();
-            if best.is_none_or(|(b, _)| d < b) {
-                best = Some((d, c));
+            found.push(Point2::new(su / n as f64, sv / n as f64));
+        }
+    }
+    found
+}
+
+/// Largest reprojection error of a triangulated left/right blob pair for it to be one point,
+/// px.
+pub const PAIR_REPROJECTION_PX: f64 = 2.0;
+
+/// Every left/right pairing of `left` and `right` blobs (px) that triangulates, with the
+/// estimated calibration, to a point in front of both cameras that reprojects within
+/// [`PAIR_REPROJECTION_PX`] in both images: the 3-D candidates of a bead, left camera frame, m.
+fn bead_candidates(
+    calibration: &StereoCalibration,
+    left: &[Point2<f64>],
+    right: &[Point2<f64>],
+) -> Vec<Point3<f64>> {
+    let mut out = Vec::new();
+    for l in left {
+        for r in right {
+            let Ok(p) = triangulate(calibration, &[*l], &[*r]) else {
+                continue;
+            };
+            let p = p[0];
+            let (Some(lp), Some(rp)) = (
+                calibration.left.project(&p),
+                calibration.right.project(&(calibration.left_in_right * p)),
+            ) else {
+                continue;
+            };
+            if (lp - l).norm() <= PAIR_REPROJECTION_PX && (rp - r).norm() <= PAIR_REPROJECTION_PX {
+                out.push(p);
             }
         }
     }
-    best.map(|(_, c)| c)
+    out
+}
+
+/// Per pose, the bead among `candidates[k]` (camera frame) that moves as the arm says its bead
+/// moved (`reported[k]`, base frame): a rigid transform keeps distances, so the true bead's
+/// distance to the bead at another pose is the reported one, within `tolerance` (m); clutter of
+/// the bead's colour does not move, or not so. Each candidate is scored by the poses at which
+/// some candidate is at the reported distance from it, and the best scored is taken (the first
+/// of equals); `None` for a pose with no candidate.
+fn moving_with_the_arm(
+    candidates: &[Vec<Point3<f64>>],
+    reported: &[Point3<f64>],
+    tolerance: f64,
+) -> Vec<Option<Point3<f64>>> {
+    candidates
+        .iter()
+        .enumerate()
+        .map(|(k, list)| {
+            let score = |c: &Point3<f64>| {
+                (0..candidates.len())
+                    .filter(|&j| j != k)
+                    .filter(|&j| {
+                        let d = (reported[k] - reported[j]).norm();
+                        candidates[j]
+                            .iter()
+                            .any(|o| ((c - o).norm() - d).abs() <= tolerance)
+                    })
+                    .count()
+            };
+            let mut best: Option<(usize, Point3<f64>)> = None;
+            for c in list {
+                let sc = score(c);
+                if best.is_none_or(|(b, _)| sc > b) {
+                    best = Some((sc, *c));
+                }
+            }
+            best.map(|(_, c)| c)
+        })
+        .collect()
 }
 
 /// The rigid transform `T` minimising `Σ |T a_k − b_k|²` (Kabsch) and its RMS residual, m;
@@ -353,8 +435,9 @@ pub fn register<C: StereoCamera>(
     for (i, arm) in arms.iter_mut().enumerate() {
         start[i] = arm.measured_cp().map_err(arm_err(i))?.tip_in_base;
     }
-    let mut in_base: [Vec<Point3<f64>>; 2] = [Vec::new(), Vec::new()];
-    let mut in_camera: [Vec<Point3<f64>>; 2] = [Vec::new(), Vec::new()];
+    // per arm and pose: where the arm reports its bead, and the blobs of its colour in each image
+    let mut reported: [Vec<Point3<f64>>; 2] = [Vec::new(), Vec::new()];
+    let mut blobs: [[Vec<Vec<Point2<f64>>>; 2]; 2] = Default::default();
     let mut frame = StereoFrame::default();
     let mut current = start;
     for (shift, turn) in &plan.poses {
@@ -380,22 +463,31 @@ pub fn register<C: StereoCamera>(
             tick(arms)?;
         }
         for (i, arm) in arms.iter_mut().enumerate() {
-            let (Some(l), Some(r)) = (
-                find_marker(&frame.left, i, 12),
-                find_marker(&frame.right, i, 12),
-            ) else {
-                continue;
-            };
-            let p = triangulate(calibration, &[l], &[r])
-                .map_err(|e: CalibrationError| RunError::Registration(format!("bead {i}: {e}")))?;
-            let reported = arm.measured_cp().map_err(arm_err(i))?.tip_in_base;
-            in_base[i].push(Point3::from(
-                (reported * marker_in_tip[i]).translation.vector,
-            ));
-            in_camera[i].push(p[0]);
+            let tip = arm.measured_cp().map_err(arm_err(i))?.tip_in_base;
+            reported[i].push(Point3::from((tip * marker_in_tip[i]).translation.vector));
+            blobs[i][0].push(find_markers(&frame.left, i, 12));
+            blobs[i][1].push(find_markers(&frame.right, i, 12));
         }
     }
     move_both(arms, &current, &start, plan, tick)?;
+    // the bead is what moves with the arm: clutter of its colour stays where it is, or moves
+    // otherwise (a blob the instrument passes over)
+    let mut in_base: [Vec<Point3<f64>>; 2] = [Vec::new(), Vec::new()];
+    let mut in_camera: [Vec<Point3<f64>>; 2] = [Vec::new(), Vec::new()];
+    for i in 0..2 {
+        let candidates: Vec<Vec<Point3<f64>>> = blobs[i][0]
+            .iter()
+            .zip(&blobs[i][1])
+            .map(|(l, r)| bead_candidates(calibration, l, r))
+            .collect();
+        let beads = moving_with_the_arm(&candidates, &reported[i], CONSENSUS_TOLERANCE);
+        for (at, bead) in reported[i].iter().zip(beads) {
+            if let Some(p) = bead {
+                in_base[i].push(*at);
+                in_camera[i].push(p);
+            }
+        }
+    }
     let mut out = RegistrationEstimate {
         left_camera_in_base: [Isometry3::identity(); 2],
         rms: [0.0; 2],
@@ -429,6 +521,41 @@ pub fn register<C: StereoCamera>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_bead_is_the_candidate_that_moves_as_the_arm_says() {
+        // the arm's bead at five poses (base frame), seen through a camera 0.3 m away; at every
+        // pose a static blob of the bead's colour, and at one pose a second, wandering one
+        let base_in_camera =
+            Isometry3::new(Vector3::new(0.01, -0.02, 0.3), Vector3::new(0.4, -0.2, 0.1));
+        let reported: Vec<Point3<f64>> = [
+            [0.0, 0.0, 0.0],
+            [0.010, 0.008, 0.006],
+            [-0.010, 0.008, -0.006],
+            [0.010, -0.008, -0.006],
+            [-0.010, -0.008, 0.006],
+        ]
+        .iter()
+        .map(|p| Point3::new(p[0], p[1], p[2]))
+        .collect();
+        let clutter = Point3::new(0.03, 0.02, 0.32);
+        let mut candidates: Vec<Vec<Point3<f64>>> = reported
+            .iter()
+            .map(|p| vec![clutter, base_in_camera * p])
+            .collect();
+        candidates[2].insert(0, Point3::new(-0.02, 0.01, 0.29));
+        let beads = moving_with_the_arm(&candidates, &reported, CONSENSUS_TOLERANCE);
+        for (k, b) in beads.iter().enumerate() {
+            let want = base_in_camera * reported[k];
+            assert!(
+                (b.expect("a bead") - want).norm() < 1e-12,
+                "pose {k}: {b:?}"
+            );
+        }
+        // a pose with no blob has no bead
+        candidates[1].clear();
+        assert!(moving_with_the_arm(&candidates, &reported, CONSENSUS_TOLERANCE)[1].is_none());
+    }
 
     #[test]
     fn rigid_fit_recovers_a_known_transform() {

@@ -86,5 +86,6 @@ pub mod trial;
 pub use report::{write_outputs, Summary};
 pub use trial::{
     audit_trial, run_trial, run_trial_observed, run_trials, run_trials_observed, ArmBackend,
-    LabRecord, PerceptionBackend, PlannerBackend, RunError, RunOptions, TrialProgress, TrialResult,
+    LabRecord, PerceptionBackend, PlannerBackend, RunError, RunOptions, SetupFailure,
+    TrialProgress, TrialResult, TrialRuns,
 };

@@ -2,7 +2,7 @@
 //! report's figures beside ours, JSON for machines, and an SVG of planned vs executed tip paths
 //! ([`super::paths_svg`]).
 
-use super::trial::{RunOptions, TrialResult};
+use super::trial::{RunOptions, SetupFailure, TrialResult, TrialRuns};
 use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -54,6 +54,9 @@ pub const JIGSAWS: [(&str, f64, f64); 3] = [
     ("Novice", 32.14, 136.85),
 ];
 
+/// The first-failure mode of a trial whose lab set-up failed ([`SetupFailure`]).
+pub const SETUP_FAILURE_MODE: &str = "lab set-up";
+
 /// Aggregate figures of a set of trials.
 #[derive(Debug, Clone, Serialize)]
 pub struct Summary {
@@ -83,9 +86,11 @@ pub struct Summary {
 }
 
 impl Summary {
-    /// Summarises `results`.
-    pub fn of(results: &[TrialResult]) -> Self {
-        let n = results.len().max(1) as f64;
+    /// Summarises `results` and the trials whose lab set-up failed (failed trials with no
+    /// throw attempted, their first failure "lab set-up").
+    pub fn of(results: &[TrialResult], setup_failures: &[SetupFailure]) -> Self {
+        let trials = results.len() + setup_failures.len();
+        let n = trials.max(1) as f64;
         let ok: Vec<&TrialResult> = results.iter().filter(|r| r.success).collect();
         let attempted: usize = results.iter().map(|r| r.throws_attempted).sum();
         let completed: usize = results.iter().map(|r| r.throws_completed).sum();
@@ -102,7 +107,14 @@ impl Summary {
         let mut walls: Vec<f64> = results.iter().map(|r| r.wall_time).collect();
         walls.sort_by(f64::total_cmp);
         let mut modes: Vec<(String, usize)> = Vec::new();
-        for m in results.iter().filter_map(|r| r.failure_mode.clone()) {
+        let lab = setup_failures
+            .iter()
+            .map(|_| SETUP_FAILURE_MODE.to_string());
+        for m in results
+            .iter()
+            .filter_map(|r| r.failure_mode.clone())
+            .chain(lab)
+        {
             match modes.iter_mut().find(|(k, _)| *k == m) {
                 Some((_, c)) => *c += 1,
                 None => modes.push((m, 1)),
@@ -110,9 +122,9 @@ impl Summary {
         }
         let mean = |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
         Self {
-            trials: results.len(),
+            trials,
             four_throw_success: ok.len() as f64 / n,
-            four_throw_interval: wilson_interval(ok.len(), results.len()),
+            four_throw_interval: wilson_interval(ok.len(), trials),
             single_throw_success: if attempted > 0 {
                 completed as f64 / attempted as f64
             } else {
@@ -143,8 +155,12 @@ fn scenario_names(opts: &RunOptions) -> String {
 }
 
 /// The Table 7.3 / 7.4 text for people.
-pub fn table(opts: &RunOptions, results: &[TrialResult]) -> String {
-    let s = Summary::of(results);
+pub fn table(
+    opts: &RunOptions,
+    results: &[TrialResult],
+    setup_failures: &[SetupFailure],
+) -> String {
+    let s = Summary::of(results, setup_failures);
     let mut out = String::new();
     let _ = writeln!(
         out,
@@ -192,6 +208,15 @@ pub fn table(opts: &RunOptions, results: &[TrialResult]) -> String {
                 "-".into()
             },
             r.wall_time
+        );
+    }
+    for f in setup_failures {
+        let _ = writeln!(
+            out,
+            "{:>5}  {:>8}  lab set-up failed: {}",
+            f.trial + 1,
+            "Failure",
+            f.reason
         );
     }
     let pct = |v: f64| format!("{:.1} %", 100.0 * v);
@@ -293,24 +318,23 @@ pub fn table(opts: &RunOptions, results: &[TrialResult]) -> String {
 ///
 /// # Errors
 /// I/O or serialisation errors.
-pub fn write_outputs(
-    dir: &Path,
-    opts: &RunOptions,
-    results: &[TrialResult],
-) -> std::io::Result<String> {
+pub fn write_outputs(dir: &Path, opts: &RunOptions, runs: &TrialRuns) -> std::io::Result<String> {
+    let (results, setup_failures) = (&runs.results[..], &runs.setup_failures[..]);
     std::fs::create_dir_all(dir)?;
-    let text = table(opts, results);
+    let text = table(opts, results, setup_failures);
     std::fs::write(dir.join("report.txt"), &text)?;
     #[derive(Serialize)]
     struct Json<'a> {
         options: &'a RunOptions,
         summary: Summary,
         trials: &'a [TrialResult],
+        setup_failures: &'a [SetupFailure],
     }
     let json = serde_json::to_string_pretty(&Json {
         options: opts,
-        summary: Summary::of(results),
+        summary: Summary::of(results, setup_failures),
         trials: results,
+        setup_failures,
     })
     .map_err(std::io::Error::other)?;
     std::fs::write(dir.join("report.json"), json)?;
@@ -346,6 +370,25 @@ mod tests {
         assert!(h == 1.0 && (l - 0.7225).abs() < 5e-5, "[{l}, {h}]");
         assert_eq!(wilson_interval(0, 0), None);
         assert_eq!(wilson_interval(3, 2), None);
+    }
+
+    #[test]
+    fn a_trial_whose_lab_set_up_failed_counts_as_a_failed_trial() {
+        let failed = [SetupFailure {
+            trial: 0,
+            seed: 1,
+            scenario: "default".into(),
+            reason: "camera-to-robot registration: arm 1's bead seen at 3 of 8 poses".into(),
+        }];
+        let s = Summary::of(&[], &failed);
+        assert_eq!(s.trials, 1);
+        assert_eq!(s.four_throw_success, 0.0);
+        assert_eq!(s.failure_modes, vec![(SETUP_FAILURE_MODE.to_string(), 1)]);
+        let t = table(&RunOptions::default(), &[], &failed);
+        assert!(
+            t.contains("lab set-up failed: camera-to-robot registration"),
+            "{t}"
+        );
     }
 
     #[test]

@@ -16,8 +16,14 @@
 //! and half a millimetre per degree of tilt); the aligned images fix it to a few tenths of a
 //! degree (0.17° on a rendered frame with the true calibration, where the clicks' plane is
 //! 1–2° off). On driver seeds 9901–9920 the median exit error went from 1.19 to 0.96 mm; the
-//! exits more than 2 mm off, most of them the first throw's, stayed at 10–13 %. If the region has
-//! too little texture the clicks' plane is kept, and [`ClickedWound::surface`] says so.
+//! exits more than 2 mm off, most of them the first throw's, stayed at 10–13 %. Only the tissue's
+//! own pixels are aligned (`SurfaceConfig::tissue_sigmas`: the thread lying over the wound, the
+//! needle and the instruments are not on the plane): with them, on the generator's random
+//! scenarios, the plane came out 9–43° off in 12 of 18 (0.1–2.8° without; the main job's
+//! 0.3–1.5° became 0.2°; `cargo run --release -p mts-sim --example lab_setup -- 6000 18 random`).
+//! If the region has too little texture, or the stereo plane disagrees with the clicks' by more
+//! than they can be off ([`SURFACE_GATE_SIGMAS`], [`SURFACE_GATE_FLOOR`]), the clicks' plane is
+//! kept, and [`ClickedWound::surface`] says why.
 //!
 //! The wound points are put on that plane, and the clicked points scatter by about half a
 //! millimetre each along it: a line drawn through them wobbles (5 mm apart, its direction is off
@@ -198,13 +204,33 @@ pub fn clicked_wound(
         reason: "the clicked points lie on a line".into(),
     })?;
     // the surface measured by the stereo pair inside the clicked outline
+    let clicked_sigma = clicked_tilt_sigma(&all, &clicked);
     let (plane, source) = match fit_surface_plane(
         frame,
         estimated,
         &outline,
         &clicked,
         &SurfaceConfig::default(),
-    ) {
+    )
+    .and_then(|fit| {
+        // the stereo plane must agree with the clicks within what the clicks can be off
+        let apart = fit.plane.normal.angle(&clicked.normal);
+        let gate = (SURFACE_GATE_SIGMAS * clicked_sigma).max(SURFACE_GATE_FLOOR);
+        if apart > gate {
+            Err(needle_tracker::SurfaceError::BadRegion {
+                reason: format!(
+                    "the stereo plane is {:.1}° from the clicks' plane, more than their {:.1}° \
+                     ({SURFACE_GATE_SIGMAS}σ of the clicks' {:.1}°, at least {:.0}°)",
+                    apart.to_degrees(),
+                    gate.to_degrees(),
+                    clicked_sigma.to_degrees(),
+                    SURFACE_GATE_FLOOR.to_degrees()
+                ),
+            })
+        } else {
+            Ok(fit)
+        }
+    }) {
         Ok(fit) => (
             fit.plane,
             SurfaceSource::Stereo {
@@ -230,6 +256,49 @@ pub fn clicked_wound(
         surface_normal: n,
         surface: source,
     })
+}
+
+/// The stereo surface plane is kept only within this many of the clicks' plane's standard
+/// deviations of it ([`clicked_tilt_sigma`], 1–3° with the lab's clicks)...
+pub const SURFACE_GATE_SIGMAS: f64 = 3.0;
+/// ... or within this angle of it, rad (5°), whichever is larger: a backstop against a stereo
+/// fit that aligned something other than the tissue (before the fit was restricted to tissue
+/// pixels, a thread over the wound turned it by up to 43°, its own σ claiming 0.2°).
+pub const SURFACE_GATE_FLOOR: f64 = 0.087_266_462_599_716_48;
+
+/// One standard deviation of the direction of `plane`'s normal as fitted by least squares to
+/// `points` (rad, along the worst-determined axis): the points' scatter off the plane, σ², over
+/// their spread on it (the 2×2 second moment `M` of their in-plane offsets from the centroid):
+/// `σ_tilt = σ / √λ_min(M)`. A handful of clicks a few centimetres apart, each a millimetre off in
+/// depth, fix a plane to a degree or two; `INFINITY` for fewer than four points or points on a line.
+pub fn clicked_tilt_sigma(points: &[Point3<f64>], plane: &Plane) -> f64 {
+    let n = points.len();
+    if n < 4 {
+        return f64::INFINITY;
+    }
+    let c = points.iter().fold(Vector3::zeros(), |a, p| a + p.coords) / n as f64;
+    let nrm = plane.normal;
+    let e1 = nrm
+        .cross(&if nrm.x.abs() < 0.9 {
+            Vector3::x()
+        } else {
+            Vector3::y()
+        })
+        .normalize();
+    let e2 = nrm.cross(&e1);
+    let (mut m, mut r2) = (nalgebra::Matrix2::zeros(), 0.0);
+    for p in points {
+        let d = p.coords - c;
+        let u = nalgebra::Vector2::new(d.dot(&e1), d.dot(&e2));
+        m += u * u.transpose();
+        r2 += d.dot(&nrm).powi(2);
+    }
+    let sigma2 = r2 / (n - 3) as f64;
+    let lmin = m.symmetric_eigenvalues().min();
+    if lmin <= 0.0 {
+        return f64::INFINITY;
+    }
+    (sigma2 / lmin).sqrt()
 }
 
 /// A noisy polyline smoothed by a least-squares polynomial in its normalised arc length: of the

@@ -1391,29 +1391,77 @@ fn pcap_path(path: &std::path::Path, trial: usize, trials: usize) -> std::path::
     path.with_file_name(format!("{stem}-{}.{ext}", trial + 1))
 }
 
+/// A trial whose lab set-up failed ([`RunError::is_lab_setup`]: the stereo calibration or the
+/// camera-to-robot registration came out unusable), as a lab would log it: the trial is a failed
+/// trial of the run, not the end of the run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SetupFailure {
+    /// Trial number (0-based).
+    pub trial: usize,
+    /// Seed.
+    pub seed: u64,
+    /// Name of the scenario the trial was to run.
+    pub scenario: String,
+    /// What failed, as the lab's procedure said it.
+    pub reason: String,
+}
+
+impl SetupFailure {
+    fn of(opts: &RunOptions, trial: usize, error: &RunError) -> Self {
+        Self {
+            trial,
+            seed: opts.seed.wrapping_add(trial as u64),
+            scenario: opts.scenario_of(trial).name.clone(),
+            reason: error.to_string(),
+        }
+    }
+}
+
+/// What [`run_trials`] ends with: the trials that ran, and those whose lab set-up failed (each
+/// counts as a failed trial in the summary).
+#[derive(Debug, Clone, Default)]
+pub struct TrialRuns {
+    /// The trials that ran, in trial order.
+    pub results: Vec<TrialResult>,
+    /// The trials whose lab set-up failed, in trial order.
+    pub setup_failures: Vec<SetupFailure>,
+}
+
+impl RunError {
+    /// Whether the error is a failure of the lab's own set-up procedures (stereo calibration,
+    /// camera-to-robot registration) — an outcome of the trial, as it would be in a lab — rather
+    /// than a bad option, an unavailable backend or a broken simulation.
+    pub fn is_lab_setup(&self) -> bool {
+        matches!(self, RunError::Calibration(_) | RunError::Registration(_))
+    }
+}
+
 /// Runs `opts.trials` trials on `opts.jobs` threads, calling `progress` after each.
 ///
 /// # Errors
-/// The first set-up error of any trial.
+/// The first set-up error of any trial that is not a lab set-up failure (those are recorded in
+/// [`TrialRuns::setup_failures`] and the run goes on).
 pub fn run_trials(
     opts: &RunOptions,
     progress: &(dyn Fn(&TrialResult) + Sync),
-) -> Result<Vec<TrialResult>, RunError> {
-    run_trials_observed(opts, progress, &|_| {})
+) -> Result<TrialRuns, RunError> {
+    run_trials_observed(opts, progress, &|_| {}, &|_| {})
 }
 
-/// [`run_trials`], also calling `observe` with each running trial's progress.
+/// [`run_trials`], also calling `observe` with each running trial's progress and `failed` with
+/// each lab set-up failure.
 ///
 /// # Errors
-/// The first set-up error of any trial.
+/// As [`run_trials`].
 pub fn run_trials_observed(
     opts: &RunOptions,
     progress: &(dyn Fn(&TrialResult) + Sync),
     observe: &(dyn Fn(&TrialProgress) + Sync),
-) -> Result<Vec<TrialResult>, RunError> {
+    failed: &(dyn Fn(&SetupFailure) + Sync),
+) -> Result<TrialRuns, RunError> {
     let jobs = opts.jobs.max(1).min(opts.trials.max(1));
     let next = std::sync::atomic::AtomicUsize::new(0);
-    let results: Mutex<Vec<Result<TrialResult, RunError>>> = Mutex::new(Vec::new());
+    let results: Mutex<Vec<(usize, Result<TrialResult, RunError>)>> = Mutex::new(Vec::new());
     std::thread::scope(|s| {
         for _ in 0..jobs {
             s.spawn(|| loop {
@@ -1422,18 +1470,28 @@ pub fn run_trials_observed(
                     break;
                 }
                 let r = run_trial_observed(opts, k, observe);
-                if let Ok(t) = &r {
-                    progress(t);
+                match &r {
+                    Ok(t) => progress(t),
+                    Err(e) if e.is_lab_setup() => failed(&SetupFailure::of(opts, k, e)),
+                    Err(_) => {}
                 }
-                results.lock().unwrap_or_else(|e| e.into_inner()).push(r);
+                results
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .push((k, r));
             });
         }
     });
-    let mut out = Vec::new();
-    for r in results.into_inner().unwrap_or_else(|e| e.into_inner()) {
-        out.push(r?);
+    let mut out = TrialRuns::default();
+    let mut all = results.into_inner().unwrap_or_else(|e| e.into_inner());
+    all.sort_by_key(|(k, _)| *k);
+    for (k, r) in all {
+        match r {
+            Ok(t) => out.results.push(t),
+            Err(e) if e.is_lab_setup() => out.setup_failures.push(SetupFailure::of(opts, k, &e)),
+            Err(e) => return Err(e),
+        }
     }
-    out.sort_by_key(|t| t.trial);
     Ok(out)
 }
 
