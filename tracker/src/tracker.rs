@@ -701,7 +701,7 @@ impl Tracker {
             }
             Err(e) => Some(e),
         };
-        let mut best: Option<(usize, Isometry3<f64>)> = None;
+        let mut best: Option<((bool, usize), Isometry3<f64>)> = None;
         for s in &starts {
             if let Some((score, pose)) = self.score_start(&segs, s, ds) {
                 if best.as_ref().is_none_or(|b| score > b.0) {
@@ -726,14 +726,15 @@ impl Tracker {
 
     /// Refines a cold start against one segmentation's needle pixels (robust, gated as the
     /// measurement's refinement) and checks the radius: the number of needle pixels of both
-    /// images on the refined arc and the refined frame, or `None` for a start that explains too
-    /// few pixels in either image or whose free-radius fit contradicts the needle.
+    /// images on the refined arc (ranked after whether the pixels' extent on the arc is one the
+    /// needle can have) and the refined frame, or `None` for a start that explains too few pixels
+    /// in either image or whose free-radius fit contradicts the needle.
     fn score_start(
         &self,
         segs: &[Segmentation; 2],
         init: &Isometry3<f64>,
         ds: f64,
-    ) -> Option<(usize, Isometry3<f64>)> {
+    ) -> Option<((bool, usize), Isometry3<f64>)> {
         let cal = &self.calibration;
         let sc = &self.config.stereo;
         let r = self.needle.radius;
@@ -777,7 +778,16 @@ impl Tracker {
         if (free.radius - r).abs() > sc.radius_tolerance * r {
             return None;
         }
-        Some((fit.inliers[0] + fit.inliers[1], fit.needle))
+        // a start whose pixels cover more of its circle than the needle has is not this needle:
+        // a short, small arc is also explained by a tilted circle of the same radius seen
+        // obliquely, over which the same pixels spread past the needle's length (and the
+        // measurement refuses that as `DegenerateFit`). Such starts are only taken when no
+        // other is left (the reduced images' extent is coarse, so not a hard rejection).
+        let zc = fit.needle.translation.vector.z.max(1e-2);
+        let px_rad = zc / f / r * ds;
+        let admissible = refine::extent(&fit.feet, 3, 6.0 * px_rad)
+            .is_some_and(|(lo, hi)| hi - lo <= alpha * (1.0 + 2.0 * sc.full_view_tolerance) + 0.1);
+        Some(((admissible, fit.inliers[0] + fit.inliers[1]), fit.needle))
     }
 
     /// CPD ellipse fits, correspondences, triangulation and the 3-D fit (the start of the
