@@ -61,6 +61,7 @@ pub mod error;
 mod geometry;
 pub mod kalman;
 pub mod lab_scene;
+pub mod needle_catalogue;
 pub mod recording;
 mod refine;
 pub mod segment;
@@ -73,6 +74,9 @@ pub use cpd::{Cpd, CpdConfig, CpdResult, CpdStatus, Transform};
 pub use ends::EndConfig;
 pub use error::{ConfigError, CpdError, Side, TrackError};
 pub use kalman::{FilterStatus, KalmanConfig, PoseFilter, UpdateOutcome};
+pub use needle_catalogue::{
+    choose_needle, common_needles, CatalogueNeedle, ChooseNeedleError, NeedleChoice,
+};
 pub use segment::{HsvBand, SearchRegion, Segmentation, SegmentationConfig, Segmenter};
 pub use surface::{fit_surface_plane, Plane, SurfaceConfig, SurfaceError, SurfacePlane};
 pub use tracker::{

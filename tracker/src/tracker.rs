@@ -218,6 +218,9 @@ pub struct FitQuality {
     pub visible_arc: f64,
     /// Width of the interval an occluded end may lie in, rad (0 when both ends are visible).
     pub end_ambiguity: f64,
+    /// Needle pixels the refined arc explains (inside the refinement's gate), `[left, right]`.
+    #[serde(default)]
+    pub inliers: [usize; 2],
 }
 
 /// Poses in the world (a robot base, through the registration).
@@ -961,6 +964,7 @@ impl Tracker {
                 rms,
                 visible_arc: extent,
                 end_ambiguity: ambiguity,
+                inliers: fit.inliers,
             },
         })
     }
@@ -1536,6 +1540,7 @@ impl Tracker {
                 rms,
                 visible_arc: extent,
                 end_ambiguity: ambiguity,
+                inliers: [0; 2],
             },
         })
     }

@@ -175,3 +175,45 @@ fn a_video_pair_gives_a_json_line_a_frame() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Without `--radius-mm` the needle's size is chosen from the catalogue and reported.
+#[test]
+fn without_a_radius_the_catalogue_size_is_chosen_and_reported() {
+    let dir = std::env::temp_dir().join(format!("needle-track-size-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let seed = 723;
+    let cal = lab_rig(seed, false);
+    let mut scene = random_lab_scene(&cal, seed, 0.0);
+    let truth = needle_tracker::common_needles()
+        .into_iter()
+        .find(|c| c.name == "CT-1")
+        .unwrap();
+    scene.needle = truth.needle;
+    let frame = render_lab(&cal, &scene).unwrap();
+    write_png(&frame.left, &dir.join("a_left.png"));
+    write_png(&frame.right, &dir.join("a_right.png"));
+    std::fs::write(
+        dir.join("stereo.yml"),
+        opencv_stereo_to_string(&cal, false).unwrap(),
+    )
+    .unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_needle-track"))
+        .arg("--pairs")
+        .arg(&dir)
+        .arg("--calib")
+        .arg(dir.join("stereo.yml"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let line: serde_json::Value =
+        serde_json::from_str(String::from_utf8(out.stdout).unwrap().trim()).unwrap();
+    assert_eq!(line["needle"]["name"], "CT-1", "{line}");
+    let r = line["needle"]["radius_m"].as_f64().unwrap();
+    assert!((r - truth.needle.radius).abs() < 1e-9);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -27,7 +27,14 @@
 //! camera frame (OpenCV axes, metres), `tip`, `tail` (the suture end `N_S`), `centre`,
 //! `normal` (the needle frame's `z`), `tip_tangent` (the direction the tip moves when driven),
 //! `tip_covariance` (6 × 6, `(δp, δθ)`, m² and rad²), `tip_source` (`Image`, `Filter` or
-//! `Unresolved`), `tip_confidence` (probability the tip is the tip), `rms_m`, `visible_arc_rad`.
+//! `Unresolved`), `tip_confidence` (probability the tip is the tip), `rms_m`, `visible_arc_rad`,
+//! and `needle` (`name` — `given` or the catalogue size chosen —, `radius_m`, `arc_fraction`,
+//! `wire_m`).
+//!
+//! **Needle**: `--radius-mm` (with `--arc-fraction`, default 0.375, and `--wire-mm`), or without
+//! it the size is chosen from `needle_tracker::needle_catalogue::common_needles` (each tried, the
+//! one explaining the most needle pixels kept; about 1 s a pair), optionally only those of
+//! `--arc-fraction`.
 //! Each pair is a cold start unless `--track` (then the filter's track is the prior of the next).
 //! `--overlay OUT` writes `OUT/<name>_left.png` and `_right.png` with the fitted arc (green), the
 //! tip (red) and the suture end (blue) drawn.
@@ -42,7 +49,9 @@ use needle_tracker::calib_file::{load_opencv_stereo, load_ros_pair, Units};
 use needle_tracker::camera::{CameraError, FolderCamera, StereoVideo, VideoCamera, VideoSource};
 use needle_tracker::cv_image::{bgr_from_image, read_image};
 use needle_tracker::recording::Recording;
-use needle_tracker::{NeedleEstimate, Tracker, TrackerConfig};
+use needle_tracker::{
+    choose_needle, common_needles, ChooseNeedleError, NeedleEstimate, Tracker, TrackerConfig,
+};
 use opencv::core::{Point, Scalar, Vector};
 use opencv::{imgcodecs, imgproc};
 
@@ -74,12 +83,14 @@ struct Args {
     /// ROS camera_info YAML of the right camera.
     #[arg(long, requires = "ros_left")]
     ros_right: Option<PathBuf>,
-    /// Needle radius, mm (default: the report's 39 mm 3/8 needle, 16.55 mm).
+    /// Needle radius, mm. Without it the size is chosen from the catalogue
+    /// (`needle_tracker::needle_catalogue`) on each pair (on the first only with --track).
     #[arg(long)]
     radius_mm: Option<f64>,
-    /// Fraction of a circle the needle spans.
-    #[arg(long, default_value_t = 0.375)]
-    arc_fraction: f64,
+    /// Fraction of a circle the needle spans (with --radius-mm: default 0.375; without:
+    /// only catalogue needles of this fraction are tried).
+    #[arg(long)]
+    arc_fraction: Option<f64>,
     /// Wire diameter, mm.
     #[arg(long, default_value_t = 0.9)]
     wire_mm: f64,
@@ -241,16 +252,32 @@ fn run(a: &Args) -> Res<()> {
         }
         (None, None) => return Err("give --pairs DIR or --video SOURCE [RIGHT]".into()),
     };
-    let default = SutureNeedle::default();
-    let radius = a.radius_mm.map_or(default.radius, |r| r * 1e-3);
-    let needle = SutureNeedle {
-        radius,
-        wire_diameter: a.wire_mm * 1e-3,
-        arc_angle: a.arc_fraction * std::f64::consts::TAU,
+    // the needle given, or the catalogue's candidates
+    let candidates: Vec<(String, SutureNeedle)> = match a.radius_mm {
+        Some(r) => vec![(
+            "given".into(),
+            SutureNeedle {
+                radius: r * 1e-3,
+                wire_diameter: a.wire_mm * 1e-3,
+                arc_angle: a.arc_fraction.unwrap_or(0.375) * std::f64::consts::TAU,
+            },
+        )],
+        None => common_needles()
+            .into_iter()
+            .filter(|c| {
+                a.arc_fraction
+                    .is_none_or(|f| (c.needle.arc_angle - f * std::f64::consts::TAU).abs() < 1e-6)
+            })
+            .map(|c| (c.name.to_owned(), c.needle))
+            .collect(),
     };
-    let make =
-        || Tracker::new(cal.clone(), needle, TrackerConfig::default()).map_err(|e| e.to_string());
-    let mut tracker = make()?;
+    if candidates.is_empty() {
+        return Err("no catalogue needle has that --arc-fraction".into());
+    }
+    let needles: Vec<SutureNeedle> = candidates.iter().map(|c| c.1).collect();
+    let config = TrackerConfig::default();
+    // the tracker kept from pair to pair with --track, and its needle's index
+    let mut kept: Option<(usize, Tracker)> = None;
     if let Some(o) = &a.overlay {
         std::fs::create_dir_all(o).map_err(|e| format!("{}: {e}", o.display()))?;
     }
@@ -269,16 +296,32 @@ fn run(a: &Args) -> Res<()> {
             Err(e) => line["error"] = e.to_string().into(),
             Ok(()) => {
                 line["timestamp_s"] = frame.timestamp.as_secs_f64().into();
-                if !a.track {
-                    tracker = make()?;
-                }
-                match tracker.update(&frame, None) {
-                    Ok(est) => {
+                let result = match &mut kept {
+                    Some((k, tr)) if a.track => tr.update(&frame, None).map(|e| (*k, e)),
+                    _ => match choose_needle(&cal, &frame, &needles, &config) {
+                        Ok(c) => {
+                            let out = (c.index, c.estimate);
+                            kept = Some((c.index, c.tracker));
+                            Ok(out)
+                        }
+                        Err(ChooseNeedleError::Track(e)) => Err(e),
+                        Err(e) => return Err(e.to_string()),
+                    },
+                };
+                match result {
+                    Ok((k, est)) => {
+                        let needle = needles[k];
                         if let serde_json::Value::Object(m) = pose_json(&est) {
-                            for (k, v) in m {
-                                line[k] = v;
+                            for (key, v) in m {
+                                line[key] = v;
                             }
                         }
+                        line["needle"] = serde_json::json!({
+                            "name": candidates[k].0,
+                            "radius_m": needle.radius,
+                            "arc_fraction": needle.arc_angle / std::f64::consts::TAU,
+                            "wire_m": needle.wire_diameter,
+                        });
                         if let Some(o) = &a.overlay {
                             draw_overlay(
                                 &frame.left,
