@@ -15,7 +15,7 @@ use nalgebra::{
     Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector2, Vector3,
 };
 
-use crate::geometry::{circle_residual, plane_basis, triangulate};
+use crate::geometry::{circle_residual, largest_angular_gap, plane_basis, triangulate};
 use crate::synth::SplitMix;
 
 /// A circle hypothesis: centre, unit normal, and the points that agree with it.
@@ -194,28 +194,7 @@ pub(crate) fn ransac_circles(
 pub(crate) fn frame_on_circle(h: &CircleHypothesis) -> Isometry3<f64> {
     let z = h.normal;
     let (b1, b2) = plane_basis(&z);
-    let mut ang: Vec<f64> = h
-        .inliers
-        .iter()
-        .map(|p| {
-            let d = p.coords - h.centre;
-            d.dot(&b2).atan2(d.dot(&b1))
-        })
-        .collect();
-    ang.sort_by(f64::total_cmp);
-    let mut start = 0.0;
-    let mut gap = -1.0;
-    for i in 0..ang.len() {
-        let next = if i + 1 < ang.len() {
-            ang[i + 1]
-        } else {
-            ang[0] + std::f64::consts::TAU
-        };
-        if next - ang[i] > gap {
-            gap = next - ang[i];
-            start = next;
-        }
-    }
+    let (start, _) = largest_angular_gap(&h.inliers, &h.centre, &z);
     let x = b1 * start.cos() + b2 * start.sin();
     let y = z.cross(&x);
     let rot = Rotation3::from_basis_unchecked(&[x, y, z]);

@@ -100,6 +100,41 @@ pub(crate) fn fit_plane(pts: &[Point3<f64>]) -> Option<(Point3<f64>, Vector3<f64
     Some((Point3::from(c), normal, (l0.max(0.0) / n).sqrt()))
 }
 
+/// The largest angular gap between `points` seen about the axis `n` through `centre` (in the
+/// basis [`plane_basis`] of `n`): `(start, gap)`, rad, where `start` is the angle at which the
+/// points resume after the gap (so they span `TAU - gap` from `start` on). `(0, TAU)` for no
+/// points.
+pub(crate) fn largest_angular_gap(
+    points: &[Point3<f64>],
+    centre: &Vector3<f64>,
+    n: &Vector3<f64>,
+) -> (f64, f64) {
+    let (b1, b2) = plane_basis(n);
+    let mut ang: Vec<f64> = points
+        .iter()
+        .map(|p| {
+            let d = p.coords - centre;
+            d.dot(&b2).atan2(d.dot(&b1))
+        })
+        .collect();
+    ang.sort_by(f64::total_cmp);
+    let Some(&first) = ang.first() else {
+        return (0.0, std::f64::consts::TAU);
+    };
+    let (mut start, mut gap) = (first, 0.0);
+    for i in 0..ang.len() {
+        let next = ang
+            .get(i + 1)
+            .copied()
+            .unwrap_or(first + std::f64::consts::TAU);
+        if next - ang[i] > gap {
+            gap = next - ang[i];
+            start = next;
+        }
+    }
+    (start, gap)
+}
+
 /// An orthonormal basis `(e1, e2)` of the plane with normal `n`.
 pub(crate) fn plane_basis(n: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
     let a = if n.x.abs() < 0.9 {

@@ -17,8 +17,8 @@ use crate::cpd::{Cpd, CpdConfig, CpdResult, Transform};
 use crate::ends::{call_ends, Arc3, EndCall, EndConfig};
 use crate::error::{ConfigError, Side, TrackError};
 use crate::geometry::{
-    circle_residual, distort_to_px, essential, fit_circle_2d, fit_plane, plane_basis, triangulate,
-    undistort,
+    circle_residual, distort_to_px, essential, fit_circle_2d, fit_plane, largest_angular_gap,
+    plane_basis, triangulate, undistort,
 };
 use crate::kalman::{FilterStatus, KalmanConfig, PoseFilter, UpdateOutcome};
 use crate::refine::{self, RefineSettings};
@@ -727,6 +727,19 @@ impl Tracker {
         self.refine_measure(&fine, &start, 1.5e-3, None, Some(frame))
     }
 
+    /// The refinement's two views, holding `segs`' fine needle pixels, undistorted.
+    fn views_of(&self, segs: &[Segmentation; 2]) -> [refine::View; 2] {
+        let cal = &self.calibration;
+        let mut views = refine::views_for(cal);
+        for (v, (seg, cam)) in views
+            .iter_mut()
+            .zip(segs.iter().zip([&cal.left, &cal.right]))
+        {
+            v.pts = seg.fine.iter().map(|p| undistort(cam, p)).collect();
+        }
+        views
+    }
+
     /// Refines a cold start against one segmentation's needle pixels (robust, gated as the
     /// measurement's refinement) and checks the radius: the number of needle pixels of both
     /// images on the refined arc (ranked after whether the pixels' extent on the arc is one the
@@ -738,17 +751,10 @@ impl Tracker {
         init: &Isometry3<f64>,
         ds: f64,
     ) -> Option<((bool, usize), Isometry3<f64>)> {
-        let cal = &self.calibration;
         let sc = &self.config.stereo;
         let r = self.needle.radius;
         let alpha = self.needle.arc_angle;
-        let mut views = refine::views_for(cal);
-        for (v, (seg, cam)) in views
-            .iter_mut()
-            .zip(segs.iter().zip([&cal.left, &cal.right]))
-        {
-            v.pts = seg.fine.iter().map(|p| undistort(cam, p)).collect();
-        }
+        let mut views = self.views_of(segs);
         let z = init.translation.vector.z.max(1e-2);
         let f = views[0].focal;
         let set = RefineSettings {
@@ -828,13 +834,7 @@ impl Tracker {
         let sc = &self.config.stereo;
         let r = self.needle.radius;
         let alpha = self.needle.arc_angle;
-        let mut views = refine::views_for(cal);
-        for (v, (seg, cam)) in views
-            .iter_mut()
-            .zip(segs.iter().zip([&cal.left, &cal.right]))
-        {
-            v.pts = seg.fine.iter().map(|p| undistort(cam, p)).collect();
-        }
+        let mut views = self.views_of(segs);
         let z = init.translation.vector.z.max(1e-2);
         let f = views[0].focal;
         let set = RefineSettings {
@@ -1460,28 +1460,8 @@ impl Tracker {
             });
         }
         // visible extent: angles about n
-        let (b1, b2) = plane_basis(&n);
-        let mut ang: Vec<f64> = pts
-            .iter()
-            .map(|p| {
-                let d = p.coords - c;
-                d.dot(&b2).atan2(d.dot(&b1))
-            })
-            .collect();
-        ang.sort_by(f64::total_cmp);
-        let mut gap = 0.0;
-        let mut start = ang[0];
-        for i in 0..ang.len() {
-            let next = if i + 1 < ang.len() {
-                ang[i + 1]
-            } else {
-                ang[0] + std::f64::consts::TAU
-            };
-            if next - ang[i] > gap {
-                gap = next - ang[i];
-                start = next;
-            }
-        }
+        let (b1, _) = plane_basis(&n);
+        let (start, gap) = largest_angular_gap(pts, &c, &n);
         let z_mean = c.z.max(1e-3);
         let bias = sc.end_bias_px * z_mean / self.calibration.left.intrinsics.fx / r;
         let mut extent = (std::f64::consts::TAU - gap - 2.0 * bias).max(0.0);
