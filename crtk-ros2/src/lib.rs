@@ -1,0 +1,33 @@
+//! # mts-crtk: CRTK over ROS 2, both ways
+//!
+//! Labs run the dVRK with ROS 2: the dVRK console publishes each arm as CRTK topics
+//! (`/PSM1/measured_js`, `/PSM1/servo_jp`, …) and their tools talk to those over DDS. This crate
+//! speaks the same topics with a pure-Rust ROS 2 client (`ros2-client` over RustDDS: DDS/RTPS,
+//! no ROS installation), both ways:
+//!
+//! | module | what |
+//! |---|---|
+//! | [`msg`] | the ROS 2 message types of the dVRK's topics, defined once (serde CDR, ROS 2 type names) |
+//! | [`convert`] | between `mts-hal` values and those messages |
+//! | [`ros`] | a ROS 2 node on a DDS domain; an arm's topic names; the QoS |
+//! | [`server`] | [`server::ArmServer`]: any `mts-hal` arm served as the dVRK's topics, behind the HAL's safety decorators |
+//! | [`client`] | [`client::CrtkArm`]: someone else's arm, through its topics, as a `mts-hal` `Arm` + `Gripper` |
+//! | [`sim`] | the arms `mts-crtk serve` drives: simulated PSMs in-process (feature `sim`), or real boards through a dVRK port |
+//!
+//! The binary `mts-crtk serve --sim PSM1,PSM2` serves simulated PSMs driven by `dvrk-driver`;
+//! `mts-crtk serve --port udp:IP --io-config FILE` the same driver on real boards.
+//!
+//! ```
+//! use mts_crtk::msg::{JointState, RosMessage};
+//! use mts_crtk::ros::ArmTopics;
+//! // the DDS names ROS 2 gives the dVRK's topics
+//! assert_eq!(JointState::dds_type_name(), "sensor_msgs::msg::dds_::JointState_");
+//! assert_eq!(ArmTopics::new("PSM1").unwrap().topic("jaw/measured_js"), "/PSM1/jaw/measured_js");
+//! ```
+
+pub mod client;
+pub mod convert;
+pub mod msg;
+pub mod ros;
+pub mod server;
+pub mod sim;

@@ -1,0 +1,208 @@
+//! The ROS 2 side: a node on a DDS domain (RustDDS through `ros2-client`, no ROS installation),
+//! the dVRK's topic names under an arm's namespace, and the QoS the dVRK's topics use.
+//!
+//! A topic `/PSM1/measured_js` is the DDS topic `rt/PSM1/measured_js` (ROS 2's `rt/` prefix for
+//! topics), of DDS type `sensor_msgs::msg::dds_::JointState_`; both follow from [`RosMessage`]
+//! and `ros2-client`'s name mangling.
+
+use crate::msg::RosMessage;
+use ros2_client::{
+    Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher,
+    QosProfile, Subscription,
+};
+
+/// What the ROS 2 layer refused.
+#[derive(Debug, thiserror::Error)]
+pub enum RosError {
+    /// The DDS participant or an endpoint could not be made (sockets, domain id).
+    #[error("DDS: {what}: {reason}")]
+    Dds {
+        /// What was being made.
+        what: String,
+        /// Why, as the DDS layer says.
+        reason: String,
+    },
+    /// A name that ROS 2 does not accept.
+    #[error("ROS 2 name {name:?}: {reason}")]
+    Name {
+        /// The name.
+        name: String,
+        /// Why.
+        reason: String,
+    },
+}
+
+/// A topic name, split for `ros2-client`: `"/PSM1/jaw/measured_js"`.
+fn parse_name(full: &str) -> Result<Name, RosError> {
+    Name::parse(full).map_err(|e| RosError::Name {
+        name: full.to_string(),
+        reason: e.to_string(),
+    })
+}
+
+/// The QoS of the dVRK's state topics and of commands: reliable, volatile, the last 10 (rclcpp's
+/// and rclpy's default profile, which the dVRK and the crtk Python client use).
+pub fn default_qos() -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability_reliable(ros2_client::qos::WhenFull::DEFAULT)
+        .durability(ros2_client::qos::Durability::Volatile)
+        .history(ros2_client::qos::History::KeepLast { depth: 10 })
+}
+
+/// One ROS 2 node on a DDS domain.
+pub struct RosNode {
+    // the node keeps the context alive; both are dropped together
+    node: Node,
+    _context: Context,
+    domain_id: u16,
+}
+
+impl std::fmt::Debug for RosNode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RosNode")
+            .field("name", &self.node.fully_qualified_name())
+            .field("domain_id", &self.domain_id)
+            .finish()
+    }
+}
+
+impl RosNode {
+    /// A node `name` (no slashes) in namespace `/` on DDS domain `domain_id` (ROS_DOMAIN_ID).
+    ///
+    /// # Errors
+    /// [`RosError::Dds`] when the participant cannot open its sockets,
+    /// [`RosError::Name`] for a bad node name.
+    pub fn new(domain_id: u16, name: &str) -> Result<Self, RosError> {
+        let context =
+            Context::with_options(ContextOptions::new().domain_id(domain_id)).map_err(|e| {
+                RosError::Dds {
+                    what: format!("participant on domain {domain_id}"),
+                    reason: e.to_string(),
+                }
+            })?;
+        let node_name = NodeName::new("/", name).map_err(|e| RosError::Name {
+            name: name.to_string(),
+            reason: e.to_string(),
+        })?;
+        let node = context
+            .new_node(node_name, NodeOptions::new().enable_rosout(false))
+            .map_err(|e| RosError::Dds {
+                what: format!("node {name}"),
+                reason: format!("{e:?}"),
+            })?;
+        Ok(Self {
+            node,
+            _context: context,
+            domain_id,
+        })
+    }
+
+    /// The DDS domain.
+    pub fn domain_id(&self) -> u16 {
+        self.domain_id
+    }
+
+    fn topic<M: RosMessage>(
+        &mut self,
+        name: &str,
+    ) -> Result<ros2_client::dds::rustdds::Topic, RosError> {
+        let n = parse_name(name)?;
+        self.node
+            .create_topic(
+                &n,
+                MessageTypeName::new(M::PACKAGE, M::NAME),
+                &default_qos(),
+            )
+            .map_err(|e| RosError::Dds {
+                what: format!("topic {name}"),
+                reason: e.to_string(),
+            })
+    }
+
+    /// A publisher of `M` on topic `name` (absolute, e.g. `/PSM1/measured_js`).
+    ///
+    /// # Errors
+    /// As [`RosNode::new`].
+    pub fn publisher<M: RosMessage>(&mut self, name: &str) -> Result<Publisher<M>, RosError> {
+        let t = self.topic::<M>(name)?;
+        self.node
+            .create_publisher(&t, None)
+            .map_err(|e| RosError::Dds {
+                what: format!("publisher {name}"),
+                reason: e.to_string(),
+            })
+    }
+
+    /// A subscription to `M` on topic `name`.
+    ///
+    /// # Errors
+    /// As [`RosNode::new`].
+    pub fn subscription<M: RosMessage>(&mut self, name: &str) -> Result<Subscription<M>, RosError> {
+        let t = self.topic::<M>(name)?;
+        self.node
+            .create_subscription(&t, None)
+            .map_err(|e| RosError::Dds {
+                what: format!("subscription {name}"),
+                reason: e.to_string(),
+            })
+    }
+}
+
+/// The dVRK's CRTK topic names of one arm (`/PSM1/...`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ArmTopics {
+    ns: String,
+}
+
+impl ArmTopics {
+    /// Topics under `namespace` (`"PSM1"`, `"/PSM1"` or `"/lab/PSM1"`).
+    ///
+    /// # Errors
+    /// [`RosError::Name`] for a namespace ROS 2 refuses.
+    pub fn new(namespace: &str) -> Result<Self, RosError> {
+        let ns = format!("/{}", namespace.trim_matches('/'));
+        // check it once with a topic under it
+        parse_name(&format!("{ns}/measured_js"))?;
+        Name::new(&ns, "measured_js").map_err(|e| RosError::Name {
+            name: ns.clone(),
+            reason: e.to_string(),
+        })?;
+        Ok(Self { ns })
+    }
+
+    /// The namespace, `/PSM1`.
+    pub fn namespace(&self) -> &str {
+        &self.ns
+    }
+
+    /// The arm's name: the namespace's last part (`PSM1`).
+    pub fn arm_name(&self) -> &str {
+        self.ns.rsplit('/').next().unwrap_or(&self.ns)
+    }
+
+    /// `/NS/<suffix>`, e.g. `topic("jaw/measured_js")`.
+    pub fn topic(&self, suffix: &str) -> String {
+        format!("{}/{}", self.ns, suffix)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn topics_under_a_namespace_and_their_dds_names() {
+        let t = ArmTopics::new("PSM1").unwrap();
+        assert_eq!(t.namespace(), "/PSM1");
+        assert_eq!(t.arm_name(), "PSM1");
+        assert_eq!(t.topic("jaw/measured_js"), "/PSM1/jaw/measured_js");
+        let n = parse_name(&t.topic("jaw/measured_js")).unwrap();
+        let node = NodeName::new("/", "x").unwrap();
+        assert_eq!(n.to_dds_name("rt", &node, ""), "rt/PSM1/jaw/measured_js");
+        assert_eq!(ArmTopics::new("/lab/PSM2/").unwrap().arm_name(), "PSM2");
+        assert!(matches!(
+            ArmTopics::new("PSM 1"),
+            Err(RosError::Name { .. })
+        ));
+    }
+}
