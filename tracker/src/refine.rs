@@ -338,9 +338,19 @@ pub(crate) fn refine(
 /// The visible angular extent `[lo, hi]` of the inlier feet of both images: the union of each
 /// image's extent, each end being the extreme foot that has `support` others within `reach` rad.
 pub(crate) fn extent(feet: &[Vec<f64>; 2], support: usize, reach: f64) -> Option<(f64, f64)> {
+    extent_of(feet, [true, true], support, reach)
+}
+
+/// [`extent`] over the images `seen` marks only.
+fn extent_of(
+    feet: &[Vec<f64>; 2],
+    seen: [bool; 2],
+    support: usize,
+    reach: f64,
+) -> Option<(f64, f64)> {
     let mut lo = f64::MAX;
     let mut hi = f64::MIN;
-    for f in feet {
+    for (f, _) in feet.iter().zip(seen).filter(|(_, s)| *s) {
         let mut s = f.clone();
         s.sort_by(f64::total_cmp);
         if s.len() <= support {
@@ -358,6 +368,43 @@ pub(crate) fn extent(feet: &[Vec<f64>; 2], support: usize, reach: f64) -> Option
         }
     }
     (lo < hi).then_some((lo, hi))
+}
+
+/// Half the minor axis, px, of the ellipse the circle (`needle` frame, radius `r`) projects to in
+/// each view: `r · |cos ∠(normal, line of sight)| · f / distance`.
+pub(crate) fn minor_semi_axes_px(views: &[View; 2], needle: &Isometry3<f64>, r: f64) -> [f64; 2] {
+    let c = needle.translation.vector;
+    let n = needle.rotation * Vector3::z();
+    let mut out = [0.0; 2];
+    for (o, v) in out.iter_mut().zip(views) {
+        let eye = v.left_in_cam.inverse().translation.vector;
+        let d = c - eye;
+        let dist = d.norm().max(1e-6);
+        *o = r * (n.dot(&d) / dist).abs() * v.focal / dist;
+    }
+    out
+}
+
+/// [`extent`] without the views that see the circle so nearly edge-on (its projected ellipse's
+/// minor semi-axis below `min_minor_px`) that a pixel's foot on it is ambiguous: there a point
+/// of the arc and its mirror about the line of sight's plane project to the same pixels, so the
+/// feet spread past the needle's ends. If both views are that edge-on, both are used.
+pub(crate) fn extent_seen(
+    feet: &[Vec<f64>; 2],
+    views: &[View; 2],
+    needle: &Isometry3<f64>,
+    r: f64,
+    min_minor_px: f64,
+    support: usize,
+    reach: f64,
+) -> Option<(f64, f64)> {
+    let minor = minor_semi_axes_px(views, needle, r);
+    let seen = minor.map(|m| m >= min_minor_px);
+    if seen.iter().any(|&s| s) {
+        extent_of(feet, seen, support, reach)
+    } else {
+        extent(feet, support, reach)
+    }
 }
 
 /// Views for a calibration: left (identity) and right (`left_in_right`), focal = mean of fx, fy.

@@ -628,50 +628,73 @@ impl Tracker {
     }
 
     /// The measurement pipeline (no filter): with a prior, the model-to-image refinement starts
-    /// from it; if that fails (or without a prior) the CPD ellipse fits, dense correspondences
-    /// and the 3-D fit give the start, and the refinement finishes.
+    /// from it; if that fails the CPD ellipse fits, dense correspondences and the 3-D fit give
+    /// the start, and the refinement finishes; if that fails too, the cold start's hypotheses
+    /// (as without a prior) are tried, the prior then only deciding the ends and refusing a
+    /// needle found farther than 3σ from it. Without a prior, the cold start.
     fn measure(
         &mut self,
         frame: &StereoFrame,
         prior: Option<&(Isometry3<f64>, f64)>,
     ) -> Result<Measurement, TrackError> {
         let segs = self.segment_both(frame, prior)?;
-        if prior.is_none() {
-            return self.cold_measure(frame, segs);
-        }
-        let mut first_err = None;
-        if let Some((pn, sigma)) = prior {
-            match self.refine_measure(&segs, pn, *sigma, prior, None) {
-                Ok(m) => return Ok(m),
-                Err(e) => first_err = Some(e),
-            }
-        }
-        let start = match self.cpd_measure(&segs, prior) {
-            Ok(m) => m,
-            Err(e) => return Err(first_err.unwrap_or(e)),
+        let Some((pn, sigma)) = prior else {
+            return self.cold_measure(frame, segs, None);
         };
-        // refine on full-resolution pixels around the CPD estimate
+        let first_err = match self.refine_measure(&segs, pn, *sigma, prior, None) {
+            Ok(m) => return Ok(m),
+            Err(e) => e,
+        };
+        match self.cpd_refine(frame, &segs, prior) {
+            Ok(m) => return Ok(m),
+            Err(e @ TrackError::OpenCv { .. }) => return Err(e),
+            Err(_) => {}
+        }
+        // a start from the prior's neighbourhood can settle on a circle seen obliquely whose
+        // pixels spread past the needle's length: the hypotheses of the cold start do not depend
+        // on the prior
+        match self.cold_measure(frame, segs, prior) {
+            Ok(m)
+                if (m.needle.translation.vector - pn.translation.vector).norm() <= 3.0 * sigma =>
+            {
+                Ok(m)
+            }
+            _ => Err(first_err),
+        }
+    }
+
+    /// The CPD start (with the prior, if any) refined at full resolution.
+    fn cpd_refine(
+        &mut self,
+        frame: &StereoFrame,
+        segs: &[Segmentation; 2],
+        prior: Option<&(Isometry3<f64>, f64)>,
+    ) -> Result<Measurement, TrackError> {
+        let start = self.cpd_measure(segs, prior)?;
         let around = (start.needle, 1.5e-3);
+        let resegmented;
         let fine = if segs.iter().all(|s| s.downsample == 1) {
             segs
         } else {
-            self.segment_both(frame, Some(&around))?
+            resegmented = self.segment_both(frame, Some(&around))?;
+            &resegmented
         };
-        let mut m = self.refine_measure(&fine, &start.needle, 1.5e-3, prior, None)?;
+        let mut m = self.refine_measure(fine, &start.needle, 1.5e-3, prior, None)?;
         m.quality.cpd_points = start.quality.cpd_points;
         m.quality.cpd_sigma_px = start.quality.cpd_sigma_px;
         m.quality.triangulated = start.quality.triangulated;
         Ok(m)
     }
 
-    /// The cold start (no prior, no track): circle hypotheses from the stereo needle pixels
+    /// The cold start (no track): circle hypotheses from the stereo needle pixels
     /// ([`crate::coldstart`]) and the CPD start, each refined against the reduced images' needle
     /// pixels; the one that explains the most pixels in both images is refined at full
-    /// resolution.
+    /// resolution. `prior`, if any, only decides the ends (without one the image does).
     fn cold_measure(
         &mut self,
         frame: &StereoFrame,
         segs: [Segmentation; 2],
+        prior: Option<&(Isometry3<f64>, f64)>,
     ) -> Result<Measurement, TrackError> {
         let cal = &self.calibration;
         let sc = &self.config.stereo;
@@ -724,7 +747,14 @@ impl Tracker {
         } else {
             self.segment_both(frame, Some(&around))?
         };
-        self.refine_measure(&fine, &start, 1.5e-3, None, Some(frame))
+        self.refine_measure(&fine, &start, 1.5e-3, prior, Some(frame))
+    }
+
+    /// The projected circle's minor semi-axis, px, below which a view sees the needle too
+    /// nearly edge-on to place its ends (the two sides of the ellipse within the wire's width
+    /// of each other), for the needle at depth `z` m seen with focal length `f` px.
+    fn edge_on_minor_px(&self, z: f64, f: f64) -> f64 {
+        (self.needle.wire_diameter * f / z).max(2.0)
     }
 
     /// The refinement's two views, holding `segs`' fine needle pixels, undistorted.
@@ -794,8 +824,16 @@ impl Tracker {
         // other is left (the reduced images' extent is coarse, so not a hard rejection).
         let zc = fit.needle.translation.vector.z.max(1e-2);
         let px_rad = zc / f / r * ds;
-        let admissible = refine::extent(&fit.feet, 3, 6.0 * px_rad)
-            .is_some_and(|(lo, hi)| hi - lo <= alpha * (1.0 + 2.0 * sc.full_view_tolerance) + 0.1);
+        let admissible = refine::extent_seen(
+            &fit.feet,
+            &views,
+            &fit.needle,
+            r,
+            self.edge_on_minor_px(zc, f),
+            3,
+            6.0 * px_rad,
+        )
+        .is_some_and(|(lo, hi)| hi - lo <= alpha * (1.0 + 2.0 * sc.full_view_tolerance) + 0.1);
         Some(((admissible, fit.inliers[0] + fit.inliers[1]), fit.needle))
     }
 
@@ -894,10 +932,18 @@ impl Tracker {
             });
         }
         let px_rad = px_m / r; // arc angle per pixel
-        let (lo, hi) =
-            refine::extent(&fit.feet, 3, 6.0 * px_rad).ok_or(TrackError::DegenerateFit {
-                reason: "no visible arc",
-            })?;
+        let (lo, hi) = refine::extent_seen(
+            &fit.feet,
+            &views,
+            &fit.needle,
+            r,
+            self.edge_on_minor_px(zc, f),
+            3,
+            6.0 * px_rad,
+        )
+        .ok_or(TrackError::DegenerateFit {
+            reason: "no visible arc",
+        })?;
         // the extreme inlier pixels are the ends' centres within a pixel: no shortening (the
         // CPD path's `end_bias_px` compensates its support radius, which this path has not)
         let bias = 0.0;

@@ -322,3 +322,48 @@ fn held_needle_is_filtered_with_the_gripper_motion_and_lost_after_misses() {
     }
     assert_eq!(t.status(), FilterStatus::Lost);
 }
+
+/// A needle whose plane holds the right camera's line of sight projects to a line segment in the
+/// right image; the left camera sees it open. Pixels of that line have two feet on the circle (a
+/// point and its mirror), so measuring the visible arc over the right image spreads it past the
+/// needle's length (the refusal "visible arc longer than the needle" the state machine met at
+/// the pre-entry pose). The arc's extent comes from the view that sees it open.
+#[test]
+fn a_needle_seen_edge_on_by_one_camera_is_tracked_from_a_prior() {
+    let cal = synth::report_rig();
+    let centre = Vector3::new(0.002, 0.004, 0.25);
+    let right_eye = cal.left_in_right.inverse().translation.vector;
+    let d_r = (centre - right_eye).normalize();
+    let d_l = centre.normalize();
+    let normal = (d_l - d_r * d_l.dot(&d_r)).normalize();
+    let mut errors = Vec::new();
+    for k in 0..6 {
+        let spin = k as f64 * std::f64::consts::TAU / 6.0;
+        let x = UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_normalize(normal), spin)
+            * d_r.cross(&normal).normalize();
+        let rot = nalgebra::Rotation3::from_basis_unchecked(&[x, normal.cross(&x), normal]);
+        let truth = Isometry3::from_parts(
+            Translation3::from(centre),
+            UnitQuaternion::from_rotation_matrix(&rot),
+        );
+        let frame = synth::render(&cal, &Scene::new(truth, 700 + k)).unwrap();
+        let prior = Prior::Needle {
+            needle_in_left: perturbed(&truth, 0.002, 0.05),
+            position_sigma: 0.005,
+        };
+        let est = tracker()
+            .update(&frame, Some(&prior))
+            .unwrap_or_else(|e| panic!("spin {k}: {e}"));
+        let (p, a) = tip_errors(&est.tip_in_left, &truth);
+        assert!(
+            est.quality.visible_arc <= SutureNeedle::default().arc_angle * 1.15,
+            "spin {k}: visible arc {} rad",
+            est.quality.visible_arc
+        );
+        errors.push((p, a));
+    }
+    let mut pos: Vec<f64> = errors.iter().map(|e| e.0).collect();
+    pos.sort_by(f64::total_cmp);
+    assert!(pos[pos.len() / 2] < 1.0e-3, "tip errors {errors:?}");
+    assert!(pos[pos.len() - 1] < 3.0e-3, "tip errors {errors:?}");
+}
