@@ -109,6 +109,11 @@ pub struct RunArgs {
     /// trial's `joint_log` in report.json (e.g. 0.25: to see a wrist wind into its limit).
     #[arg(long, value_name = "SECONDS")]
     pub joint_log: Option<f64>,
+    /// Saves each stereo pair the tracker does not find the needle in, with the state machine's
+    /// prediction and the calibration it was given, into DIR/trial-SEED/ (a `needle-track
+    /// --pairs` folder with `priors.jsonl`; at most 40 pairs a trial).
+    #[arg(long, value_name = "DIR")]
+    pub save_lost_frames: Option<std::path::PathBuf>,
     /// Sets one field of the state machine's configuration, `PATH=VALUE` (repeatable): PATH
     /// its dotted keys in the configuration's JSON form, VALUE JSON (a bare word is taken as a
     /// string), e.g. `--task-set insertion.horizon=2 --task-set belief.in_tissue_noise=1.5`.
@@ -287,6 +292,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         io_configs: args.io_configs.clone(),
         jaw_sensing: !args.no_jaw_sensing,
         joint_log: args.joint_log,
+        lost_frames: args.save_lost_frames.clone(),
         task_settings: args
             .task_set
             .iter()

@@ -78,6 +78,7 @@ pub mod cli;
 pub mod driver;
 pub mod hand_eye;
 pub mod lab;
+pub mod lost_frames;
 pub mod paths_svg;
 pub mod report;
 pub mod surgeon;

@@ -135,6 +135,11 @@ pub struct RunOptions {
     /// `config_changes` like any other choice.
     #[serde(default)]
     pub task_settings: Vec<(String, serde_json::Value)>,
+    /// Save the stereo pairs the perception fails on, with the state machine's prediction and
+    /// the calibration, into `DIR/trial-SEED/` (`--save-lost-frames DIR`; see
+    /// [`super::lost_frames`]); `None`: nothing saved.
+    #[serde(default)]
+    pub lost_frames: Option<std::path::PathBuf>,
 }
 
 /// `cfg` with each `(path, value)` of `settings` set: `path` names a field of [`TaskConfig`]'s
@@ -239,6 +244,7 @@ impl Default for RunOptions {
             io_configs: Vec::new(),
             task_settings: Vec::new(),
             joint_log: None,
+            lost_frames: None,
             ideal_camera: false,
             camera_latency: 1.0 / 30.0,
         }
@@ -1172,6 +1178,13 @@ fn trial_inner(
             .map_err(|e| RunError::Unavailable(format!("tracker set-up: {e}")))?;
             Box::new(mts_fsm::adapters::tracker::TrackerPerception::new(tracker))
         }
+    };
+    let perception: Box<dyn NeedlePerception> = match &opts.lost_frames {
+        Some(dir) => Box::new(super::lost_frames::LostFrameRecorder::new(
+            perception,
+            dir.join(format!("trial-{seed}")),
+        )),
+        None => perception,
     };
     let cfg = apply_task_settings(&cfg, &opts.task_settings)?;
     let inputs = LabInputs {

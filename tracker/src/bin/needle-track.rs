@@ -35,7 +35,12 @@
 //! it the size is chosen from `needle_tracker::needle_catalogue::common_needles` (each tried, the
 //! one explaining the most needle pixels kept; about 1 s a pair), optionally only those of
 //! `--arc-fraction`.
-//! Each pair is a cold start unless `--track` (then the filter's track is the prior of the next).
+//! Each pair is a cold start unless `--track` (then the filter's track is the prior of the next)
+//! or `--priors FILE` gives it a prior: JSON lines with `pair` (the pair's name) and
+//! `needle_in_left` (the predicted needle frame in the left camera frame, nalgebra's `Isometry3`
+//! JSON form, metres; `null` for none), optionally `position_sigma_m` (default 5 mm) — the form
+//! `mts-sim run --save-lost-frames` writes, to replay a lost track as the state machine saw it.
+//! A pair the file does not list is a cold start.
 //! `--overlay OUT` writes `OUT/<name>_left.png` and `_right.png` with the fitted arc (green), the
 //! tip (red) and the suture end (blue) drawn.
 
@@ -50,7 +55,7 @@ use needle_tracker::camera::{CameraError, FolderCamera, StereoVideo, VideoCamera
 use needle_tracker::cv_image::{bgr_from_image, read_image};
 use needle_tracker::recording::Recording;
 use needle_tracker::{
-    choose_needle, common_needles, ChooseNeedleError, NeedleEstimate, Tracker, TrackerConfig,
+    choose_needle, common_needles, ChooseNeedleError, NeedleEstimate, Prior, Tracker, TrackerConfig,
 };
 use opencv::core::{Point, Scalar, Vector};
 use opencv::{imgcodecs, imgproc};
@@ -103,6 +108,46 @@ struct Args {
     /// Write overlay images here.
     #[arg(long)]
     overlay: Option<PathBuf>,
+    /// Per-pair priors (JSON lines with `pair` and `needle_in_left`; see the docs); needs
+    /// --radius-mm.
+    #[arg(long, requires = "radius_mm")]
+    priors: Option<PathBuf>,
+}
+
+/// One prior of a `--priors` file.
+#[derive(serde::Deserialize)]
+struct PriorLine {
+    pair: String,
+    needle_in_left: Option<Isometry3<f64>>,
+    #[serde(default = "default_prior_sigma")]
+    position_sigma_m: f64,
+}
+
+fn default_prior_sigma() -> f64 {
+    0.005
+}
+
+/// The priors of a `--priors` file by pair name.
+fn read_priors(path: &Path) -> Res<std::collections::HashMap<String, Prior>> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut out = std::collections::HashMap::new();
+    for (i, line) in text.lines().enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let p: PriorLine =
+            serde_json::from_str(line).map_err(|e| format!("{}:{}: {e}", path.display(), i + 1))?;
+        if let Some(n) = p.needle_in_left {
+            out.insert(
+                p.pair,
+                Prior::Needle {
+                    needle_in_left: n,
+                    position_sigma: p.position_sigma_m,
+                },
+            );
+        }
+    }
+    Ok(out)
 }
 
 type Res<T> = Result<T, String>;
@@ -281,6 +326,10 @@ fn run(a: &Args) -> Res<()> {
     if let Some(o) = &a.overlay {
         std::fs::create_dir_all(o).map_err(|e| format!("{}: {e}", o.display()))?;
     }
+    let priors = match &a.priors {
+        Some(p) => read_priors(p)?,
+        None => Default::default(),
+    };
     let mut frame = StereoFrame::default();
     for i in 0.. {
         if a.frames.is_some_and(|n| i >= n) {
@@ -296,8 +345,17 @@ fn run(a: &Args) -> Res<()> {
             Err(e) => line["error"] = e.to_string().into(),
             Ok(()) => {
                 line["timestamp_s"] = frame.timestamp.as_secs_f64().into();
+                let prior = priors.get(&name);
                 let result = match &mut kept {
-                    Some((k, tr)) if a.track => tr.update(&frame, None).map(|e| (*k, e)),
+                    Some((k, tr)) if a.track => tr.update(&frame, prior).map(|e| (*k, e)),
+                    _ if prior.is_some() => {
+                        // a given prior: the given needle (the file's predictions are of it)
+                        let mut tr = Tracker::new(cal.clone(), needles[0], config.clone())
+                            .map_err(|e| e.to_string())?;
+                        let r = tr.update(&frame, prior).map(|e| (0, e));
+                        kept = Some((0, tr));
+                        r
+                    }
                     _ => match choose_needle(&cal, &frame, &needles, &config) {
                         Ok(c) => {
                             let out = (c.index, c.estimate);
