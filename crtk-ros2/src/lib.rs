@@ -12,10 +12,12 @@
 //! | [`ros`] | a ROS 2 node on a DDS domain; an arm's topic names; the QoS |
 //! | [`server`] | [`server::ArmServer`]: any `mts-hal` arm served as the dVRK's topics, behind the HAL's safety decorators |
 //! | [`client`] | [`client::CrtkArm`]: someone else's arm, through its topics, as a `mts-hal` `Arm` + `Gripper` |
+//! | [`record`] | [`record::Recorder`]: the arms' CRTK topics (state and commands) as an MCAP file of ROS 2 CDR messages with their schemas |
 //! | [`sim`] | the arms `mts-crtk serve` drives: simulated PSMs in-process (feature `sim`), or real boards through a dVRK port |
 //!
 //! The binary `mts-crtk serve --sim PSM1,PSM2` serves simulated PSMs driven by `dvrk-driver`;
-//! `mts-crtk serve --port udp:IP --io-config FILE` the same driver on real boards.
+//! `mts-crtk serve --port udp:IP --io-config FILE` the same driver on real boards;
+//! `mts-crtk record FILE.mcap --arms PSM1,PSM2` records every arm's topics.
 //!
 //! ```
 //! use mts_crtk::msg::{JointState, RosMessage};
@@ -28,6 +30,7 @@
 pub mod client;
 pub mod convert;
 pub mod msg;
+pub mod record;
 pub mod ros;
 pub mod server;
 pub mod sim;

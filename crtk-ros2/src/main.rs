@@ -3,7 +3,8 @@
 //! `mts-crtk serve --sim PSM1,PSM2` starts simulated boards with PSM physics in-process, drives
 //! them with `dvrk-driver` and serves each arm under `/PSM1/...` (see `mts_crtk::server`);
 //! `mts-crtk serve --port udp:IP --io-config FILE` does the same on real boards. It prints
-//! `serving /PSM1 /PSM2 on ROS_DOMAIN_ID N` once its topics exist.
+//! `serving /PSM1 /PSM2 on ROS_DOMAIN_ID N` once its topics exist. `mts-crtk record FILE.mcap
+//! --arms PSM1,PSM2` records every arm's topics until SIGINT/SIGTERM or `--duration-s`.
 
 use anyhow::{bail, Context as _};
 use clap::{Parser, Subcommand};
@@ -30,6 +31,23 @@ struct Cli {
 enum Cmd {
     /// Serve arms as the dVRK's CRTK topics.
     Serve(ServeArgs),
+    /// Record arms' CRTK topics (state and commands) to an MCAP file (ROS 2 CDR with schemas).
+    Record(RecordArgs),
+}
+
+#[derive(clap::Args)]
+struct RecordArgs {
+    /// The MCAP file to write.
+    file: PathBuf,
+    /// The arms' namespaces, e.g. `PSM1,PSM2`.
+    #[arg(long, value_delimiter = ',', required = true)]
+    arms: Vec<String>,
+    /// DDS domain (ROS_DOMAIN_ID); default: the environment's, else 0.
+    #[arg(long)]
+    domain: Option<u16>,
+    /// Stop after this many seconds (default: until SIGINT or SIGTERM).
+    #[arg(long)]
+    duration_s: Option<f64>,
 }
 
 #[derive(clap::Args)]
@@ -80,7 +98,53 @@ fn main() -> anyhow::Result<()> {
         .init();
     match Cli::parse().command {
         Cmd::Serve(a) => serve(a),
+        Cmd::Record(a) => record(a),
     }
+}
+
+/// A flag set by SIGINT, SIGTERM or, with `duration_s`, a timer.
+fn stop_flag(duration_s: Option<f64>) -> anyhow::Result<Arc<AtomicBool>> {
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, stop.clone()).context("signal handler")?;
+    }
+    if let Some(s) = duration_s {
+        let stop = stop.clone();
+        let d = Duration::from_secs_f64(s.max(0.0));
+        std::thread::spawn(move || {
+            std::thread::sleep(d);
+            stop.store(true, std::sync::atomic::Ordering::Release);
+        });
+    }
+    Ok(stop)
+}
+
+fn record(a: RecordArgs) -> anyhow::Result<()> {
+    let domain = domain(a.domain)?;
+    let stop = stop_flag(a.duration_s)?;
+    let mut node = RosNode::new(domain, "mts_crtk_record").context("ROS 2 node")?;
+    let mut rec = mts_crtk::record::Recorder::create(&a.file)?;
+    for ns in &a.arms {
+        rec.record_arm(&mut node, ns)
+            .with_context(|| format!("arm {ns}"))?;
+    }
+    println!(
+        "recording {} on ROS_DOMAIN_ID {domain} to {}",
+        a.arms.join(" "),
+        a.file.display()
+    );
+    let clock = UtcClock;
+    while !stop.load(std::sync::atomic::Ordering::Acquire) {
+        rec.poll(clock.now())?;
+        clock.sleep(Duration::from_millis(2));
+    }
+    rec.poll(clock.now())?;
+    let (summary, mut file) = rec.finish()?;
+    std::io::Write::flush(&mut file).context("writing the recording")?;
+    for (topic, n) in &summary.messages {
+        println!("{topic}: {n} messages");
+    }
+    Ok(())
 }
 
 fn domain(given: Option<u16>) -> anyhow::Result<u16> {
@@ -165,15 +229,7 @@ fn serve(a: ServeArgs) -> anyhow::Result<()> {
         "serving {} on ROS_DOMAIN_ID {domain}",
         server.namespaces().join(" ")
     );
-    let stop = Arc::new(AtomicBool::new(false));
-    if let Some(s) = a.duration_s {
-        let stop = stop.clone();
-        let d = Duration::from_secs_f64(s.max(0.0));
-        std::thread::spawn(move || {
-            std::thread::sleep(d);
-            stop.store(true, std::sync::atomic::Ordering::Release);
-        });
-    }
+    let stop = stop_flag(a.duration_s)?;
     server.run(&clock, &stop);
     Ok(())
 }

@@ -7,6 +7,9 @@ methods) homes the simulated PSM, streams `servo_jp`, sends `move_cp`, and check
 arm's measured state got there; a NaN `servo_jp` and an out-of-range `move_jp` must be refused
 on `/PSM1/error` and leave the arm where it was.
 
+`mts-crtk record` records the whole session; the last test reads the file back with the `mcap`
+and `mcap-ros2-support` Python readers.
+
 Run by scripts/test-python inside a private network namespace (root), so that DDS discovery
 stays on that namespace's loopback; the server binary is `$MTS_CRTK_BIN`, the DDS domain
 `$MTS_CRTK_DOMAIN`.
@@ -174,28 +177,37 @@ class Crtk:
         return s is not None and s.state == "ENABLED" and s.is_homed and not s.is_busy
 
 
+def start(args, expect):
+    p = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    line = p.stdout.readline()
+    if expect not in line:
+        p.kill()
+        raise AssertionError(f"{args} did not start: {line!r} {p.stderr.read()}")
+    return p
+
+
 @pytest.fixture(scope="module")
-def server():
+def server(tmp_path_factory):
+    """The server, and `mts-crtk record` recording it from the start (`recording` below)."""
     binary = os.environ.get("MTS_CRTK_BIN")
     domain = os.environ.get("MTS_CRTK_DOMAIN")
     if not binary or not domain:
         pytest.skip("MTS_CRTK_BIN / MTS_CRTK_DOMAIN not set (scripts/test-python sets them)")
-    p = subprocess.Popen(
-        [binary, "serve", "--sim", "PSM1", "--domain", domain, "--duration-s", "120"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )
-    line = p.stdout.readline()
-    if "serving /PSM1" not in line:
-        p.kill()
-        raise AssertionError(f"server did not start: {line!r} {p.stderr.read()}")
-    yield int(domain)
-    p.terminate()
-    p.wait(timeout=10)
+    path = tmp_path_factory.mktemp("crtk") / "run.mcap"
+    rec = start([binary, "record", str(path), "--arms", "PSM1", "--domain", domain,
+                 "--duration-s", "120"], "recording PSM1")
+    srv = start([binary, "serve", "--sim", "PSM1", "--domain", domain, "--duration-s", "120"],
+                "serving /PSM1")
+    yield {"domain": int(domain), "recorder": rec, "path": path}
+    for p in (srv, rec):
+        if p.poll() is None:
+            p.terminate()
+            p.wait(timeout=10)
 
 
 @pytest.fixture(scope="module")
 def arm(server):
-    dp = DomainParticipant(server)
+    dp = DomainParticipant(server["domain"])
     c = Crtk(dp, "PSM1")
     # discovery, then the arm's state
     c.wait("operating_state", lambda: "state" in c.last, 20)
@@ -279,3 +291,36 @@ def test_bad_commands_are_refused_on_the_error_topic(arm):
     assert all(abs(a - b) < 0.002 for a, b in zip(q, q0)), (q, q0)
     s = arm.last["state"]
     assert s.state == "ENABLED" and not s.is_busy, s
+
+
+def test_the_run_was_recorded_as_mcap_that_ros2_readers_decode(arm, server):
+    """The recording so far, ended by SIGTERM, read with the `mcap` / `mcap-ros2-support`
+    readers (what Foxglove's ROS 2 decoding is built on): schemas, CDR, the commands sent."""
+    mcap_ros2 = pytest.importorskip("mcap_ros2.reader")
+    time.sleep(0.3)
+    rec = server["recorder"]
+    rec.terminate()
+    rec.wait(timeout=10)
+    out = rec.stdout.read()
+    assert "/PSM1/measured_js:" in out, out
+    topics = {}
+    move_cp = servo = None
+    errors = []
+    with open(server["path"], "rb") as f:
+        for m in mcap_ros2.read_ros2_messages(f):
+            topics.setdefault(m.channel.topic, m.schema.name)
+            if m.channel.topic == "/PSM1/move_cp":
+                move_cp = m.ros_msg
+            elif m.channel.topic == "/PSM1/servo_jp":
+                servo = m.ros_msg
+            elif m.channel.topic == "/PSM1/error":
+                errors.append(m.ros_msg.string)
+    assert topics["/PSM1/measured_js"] == "sensor_msgs/msg/JointState"
+    assert topics["/PSM1/measured_cp"] == "geometry_msgs/msg/PoseStamped"
+    assert topics["/PSM1/operating_state"] == "crtk_msgs/msg/OperatingState"
+    assert topics["/PSM1/state_command"] == "crtk_msgs/msg/StringStamped"
+    assert move_cp is not None and abs(move_cp.pose.orientation.w ** 2 + move_cp.pose.orientation.x ** 2
+                                       + move_cp.pose.orientation.y ** 2
+                                       + move_cp.pose.orientation.z ** 2 - 1) < 1e-9
+    assert servo is not None and len(servo.position) == 6
+    assert any("servo_jp refused" in e for e in errors), errors
