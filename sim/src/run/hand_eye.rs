@@ -321,6 +321,9 @@ pub struct RegistrationPlan {
     pub angular_speed: f64,
     /// Wait at each pose before the frame is taken, s.
     pub settle: f64,
+    /// Poses visited only when an arm's bead was seen at fewer than `min_poses` of `poses`
+    /// (hidden by a shaft, the other arm, or turned away), same form.
+    pub extra_poses: Vec<(Vector3<f64>, Vector3<f64>)>,
     /// Fewest poses at which an arm's bead must be seen.
     pub min_poses: usize,
     /// Period of the streamed set points (the lab's control period), s.
@@ -329,8 +332,9 @@ pub struct RegistrationPlan {
 
 impl RegistrationPlan {
     /// The corners of a 20 × 16 × 12 mm box around the start, each with a turn of 8° about one
-    /// of the tool's lateral axes; 20 mm/s, 0.3 s settle, at least 5 poses seen; set points every
-    /// 10 ms.
+    /// of the tool's lateral axes; if a bead is seen at fewer than 5 of them, the corners of a
+    /// box twice as large, each with a roll of ±30° or ±60° about the shaft; 20 mm/s, 0.3 s
+    /// settle, set points every 10 ms.
     pub fn lab_default() -> Self {
         let a = 8f64.to_radians();
         let mut poses = Vec::new();
@@ -355,8 +359,19 @@ impl RegistrationPlan {
             };
             poses.push((Vector3::new(0.010 * sx, 0.008 * sy, 0.006 * sz), turn));
         }
+        // the extra round: the box twice as large, each corner with a roll of the tool about
+        // its shaft (±30°, ±60°) that turns the bead round the shaft
+        let extra_poses = poses
+            .iter()
+            .enumerate()
+            .map(|(k, (shift, _))| {
+                let roll = [30.0, -30.0, 60.0, -60.0][k % 4] * std::f64::consts::PI / 180.0;
+                (-2.0 * shift, Vector3::new(0.0, 0.0, roll))
+            })
+            .collect();
         Self {
             poses,
+            extra_poses,
             speed: 0.02,
             angular_speed: 0.5,
             settle: 0.3,
@@ -408,6 +423,33 @@ fn move_both(
     Ok(())
 }
 
+/// One arm's bead per pose where it was told from clutter: the pose's reported bead (base
+/// frame) and the bead triangulated from `blobs` (`[left, right]` images, a list a pose) in the
+/// camera, for the poses whose candidate moved with the arm. The bead is what moves with the
+/// arm: clutter of its colour stays where it is, or moves otherwise (a blob the instrument
+/// passes over).
+fn beads_seen(
+    calibration: &StereoCalibration,
+    blobs: &[Vec<Vec<Point2<f64>>>; 2],
+    reported: &[Point3<f64>],
+) -> (Vec<Point3<f64>>, Vec<Point3<f64>>) {
+    let candidates: Vec<Vec<Point3<f64>>> = blobs[0]
+        .iter()
+        .zip(&blobs[1])
+        .map(|(l, r)| bead_candidates(calibration, l, r))
+        .collect();
+    let beads = moving_with_the_arm(&candidates, reported, CONSENSUS_TOLERANCE);
+    let mut in_base = Vec::new();
+    let mut in_camera = Vec::new();
+    for (at, bead) in reported.iter().zip(beads) {
+        if let Some(p) = bead {
+            in_base.push(*at);
+            in_camera.push(p);
+        }
+    }
+    (in_base, in_camera)
+}
+
 /// Runs the registration procedure (see the module docs) on both arms: `camera` must show the
 /// beads; `calibration` is the estimated stereo calibration; `marker_in_tip` is each bead in its
 /// arm's tool-tip frame (the tool's jaw offset × [`MARKER_IN_JAW`]); `tick` moves the lab on by
@@ -440,54 +482,50 @@ pub fn register<C: StereoCamera>(
     let mut blobs: [[Vec<Vec<Point2<f64>>>; 2]; 2] = Default::default();
     let mut frame = StereoFrame::default();
     let mut current = start;
-    for (shift, turn) in &plan.poses {
-        let goals = [0, 1].map(|i| {
-            let mut g = start[i] * UnitQuaternion::from_scaled_axis(*turn);
-            g.translation.vector += shift;
-            g
-        });
-        move_both(arms, &current, &goals, plan, tick)?;
-        current = goals;
-        // a frame exposed after the arms came to rest (it arrives a latency later)
-        let rest = clock.now() - Duration::from_secs_f64(plan.settle.min(0.1));
-        loop {
-            camera
-                .capture_into(&mut frame)
-                .map_err(|e| RunError::Registration(format!("camera: {e}")))?;
-            if frame.timestamp >= rest {
-                break;
+    let mut visited = 0;
+    for (round, poses) in [&plan.poses, &plan.extra_poses].into_iter().enumerate() {
+        // the extra poses only when a bead was seen at too few of the first
+        if round > 0
+            && (0..2)
+                .all(|i| beads_seen(calibration, &blobs[i], &reported[i]).0.len() >= plan.min_poses)
+        {
+            break;
+        }
+        visited += poses.len();
+        for (shift, turn) in poses {
+            let goals = [0, 1].map(|i| {
+                let mut g = start[i] * UnitQuaternion::from_scaled_axis(*turn);
+                g.translation.vector += shift;
+                g
+            });
+            move_both(arms, &current, &goals, plan, tick)?;
+            current = goals;
+            // a frame exposed after the arms came to rest (it arrives a latency later)
+            let rest = clock.now() - Duration::from_secs_f64(plan.settle.min(0.1));
+            loop {
+                camera
+                    .capture_into(&mut frame)
+                    .map_err(|e| RunError::Registration(format!("camera: {e}")))?;
+                if frame.timestamp >= rest {
+                    break;
+                }
+                for (i, arm) in arms.iter_mut().enumerate() {
+                    arm.servo_cp(&goals[i]).map_err(arm_err(i))?;
+                }
+                tick(arms)?;
             }
             for (i, arm) in arms.iter_mut().enumerate() {
-                arm.servo_cp(&goals[i]).map_err(arm_err(i))?;
+                let tip = arm.measured_cp().map_err(arm_err(i))?.tip_in_base;
+                reported[i].push(Point3::from((tip * marker_in_tip[i]).translation.vector));
+                blobs[i][0].push(find_markers(&frame.left, i, 12));
+                blobs[i][1].push(find_markers(&frame.right, i, 12));
             }
-            tick(arms)?;
-        }
-        for (i, arm) in arms.iter_mut().enumerate() {
-            let tip = arm.measured_cp().map_err(arm_err(i))?.tip_in_base;
-            reported[i].push(Point3::from((tip * marker_in_tip[i]).translation.vector));
-            blobs[i][0].push(find_markers(&frame.left, i, 12));
-            blobs[i][1].push(find_markers(&frame.right, i, 12));
         }
     }
     move_both(arms, &current, &start, plan, tick)?;
-    // the bead is what moves with the arm: clutter of its colour stays where it is, or moves
-    // otherwise (a blob the instrument passes over)
-    let mut in_base: [Vec<Point3<f64>>; 2] = [Vec::new(), Vec::new()];
-    let mut in_camera: [Vec<Point3<f64>>; 2] = [Vec::new(), Vec::new()];
-    for i in 0..2 {
-        let candidates: Vec<Vec<Point3<f64>>> = blobs[i][0]
-            .iter()
-            .zip(&blobs[i][1])
-            .map(|(l, r)| bead_candidates(calibration, l, r))
-            .collect();
-        let beads = moving_with_the_arm(&candidates, &reported[i], CONSENSUS_TOLERANCE);
-        for (at, bead) in reported[i].iter().zip(beads) {
-            if let Some(p) = bead {
-                in_base[i].push(*at);
-                in_camera[i].push(p);
-            }
-        }
-    }
+    let [(b0, c0), (b1, c1)] = [0, 1].map(|i| beads_seen(calibration, &blobs[i], &reported[i]));
+    let mut in_base = [b0, b1];
+    let mut in_camera = [c0, c1];
     let mut out = RegistrationEstimate {
         left_camera_in_base: [Isometry3::identity(); 2],
         rms: [0.0; 2],
@@ -496,9 +534,8 @@ pub fn register<C: StereoCamera>(
     for (i, (base, camera)) in in_base.iter_mut().zip(in_camera.iter_mut()).enumerate() {
         if base.len() < plan.min_poses {
             return Err(RunError::Registration(format!(
-                "arm {i}'s bead seen at {} of {} poses ({} needed)",
+                "arm {i}'s bead seen at {} of {visited} poses ({} needed)",
                 base.len(),
-                plan.poses.len(),
                 plan.min_poses
             )));
         }
