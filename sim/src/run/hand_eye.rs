@@ -322,7 +322,8 @@ pub struct RegistrationPlan {
     /// Wait at each pose before the frame is taken, s.
     pub settle: f64,
     /// Poses visited only when an arm's bead was seen at fewer than `min_poses` of `poses`
-    /// (hidden by a shaft, the other arm, or turned away), same form.
+    /// (hidden by a shaft, the other arm, or turned away), or fewer than that agree on one
+    /// rigid transform (a bead half hidden, or mistaken), same form.
     pub extra_poses: Vec<(Vector3<f64>, Vector3<f64>)>,
     /// Fewest poses at which an arm's bead must be seen.
     pub min_poses: usize,
@@ -484,10 +485,13 @@ pub fn register<C: StereoCamera>(
     let mut current = start;
     let mut visited = 0;
     for (round, poses) in [&plan.poses, &plan.extra_poses].into_iter().enumerate() {
-        // the extra poses only when a bead was seen at too few of the first
+        // the extra poses only when a bead was seen at too few of the first, or too few of
+        // those agree on one rigid transform
         if round > 0
-            && (0..2)
-                .all(|i| beads_seen(calibration, &blobs[i], &reported[i]).0.len() >= plan.min_poses)
+            && (0..2).all(|i| {
+                let (mut b, mut c) = beads_seen(calibration, &blobs[i], &reported[i]);
+                robust_fit(&mut b, &mut c, plan.min_poses).is_some()
+            })
         {
             break;
         }
