@@ -217,3 +217,83 @@ fn without_a_radius_the_catalogue_size_is_chosen_and_reported() {
     assert!((r - truth.needle.radius).abs() < 1e-9);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `--priors`: a pair given a prior (the form `mts-sim run --save-lost-frames` writes: nalgebra's
+/// `Isometry3` JSON) is fitted from it, its tip told by it; a pair the file does not list is a
+/// cold start; a malformed line is refused with its line number.
+#[test]
+fn priors_from_a_file_start_the_fit_and_tell_the_tip() {
+    let dir = std::env::temp_dir().join(format!("needle-track-priors-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let seed = 512;
+    let cal = lab_rig(seed, false);
+    let scene = random_lab_scene(&cal, seed, 0.0);
+    let frame = render_lab(&cal, &scene).unwrap();
+    for name in ["a", "b"] {
+        write_png(&frame.left, &dir.join(format!("{name}_left.png")));
+        write_png(&frame.right, &dir.join(format!("{name}_right.png")));
+    }
+    std::fs::write(
+        dir.join("stereo.yml"),
+        opencv_stereo_to_string(&cal, false).unwrap(),
+    )
+    .unwrap();
+    let mut prior = scene.needle_in_left;
+    prior.translation.vector += nalgebra::Vector3::new(0.0015, -0.001, 0.001);
+    let line = serde_json::json!({ "pair": "a", "needle_in_left": prior });
+    std::fs::write(dir.join("priors.jsonl"), format!("{line}\n")).unwrap();
+    let n = &scene.needle;
+    let run = |priors: &str| {
+        Command::new(env!("CARGO_BIN_EXE_needle-track"))
+            .arg("--pairs")
+            .arg(&dir)
+            .arg("--calib")
+            .arg(dir.join("stereo.yml"))
+            .args(["--units", "m"])
+            .args(["--radius-mm", &format!("{}", n.radius * 1e3)])
+            .args([
+                "--arc-fraction",
+                &format!("{}", n.arc_angle / std::f64::consts::TAU),
+            ])
+            .args(["--wire-mm", &format!("{}", n.wire_diameter * 1e3)])
+            .arg("--priors")
+            .arg(dir.join(priors))
+            .output()
+            .unwrap()
+    };
+    let out = run("priors.jsonl");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let lines: Vec<serde_json::Value> = String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 2);
+    assert_eq!(lines[0]["tip_source"], "Prior", "{}", lines[0]);
+    assert_ne!(lines[1]["tip_source"], "Prior", "{}", lines[1]);
+    let tip = &lines[0]["tip"];
+    let got = nalgebra::Vector3::new(
+        tip[0].as_f64().unwrap(),
+        tip[1].as_f64().unwrap(),
+        tip[2].as_f64().unwrap(),
+    );
+    let truth = (scene.needle_in_left * n.tip_in_needle())
+        .translation
+        .vector;
+    assert!((got - truth).norm() < 1.5e-3, "tip {got} vs {truth}");
+    std::fs::write(
+        dir.join("bad.jsonl"),
+        "\n{\"pair\": \"a\", \"needle_in_left\": 3}\n",
+    )
+    .unwrap();
+    let out = run("bad.jsonl");
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("bad.jsonl:2"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
