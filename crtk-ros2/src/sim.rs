@@ -62,6 +62,27 @@ pub fn io_file_configs(io_configs: &[PathBuf]) -> Result<Vec<ArmConfig>, ArmsErr
     Ok(out)
 }
 
+/// The first `n` joints of an arm's configuration as CRTK's `configuration_js` (what a
+/// [`crate::client::CrtkArm`] of that arm is given: the dVRK has no topic for it). A PSM: `n` =
+/// 6 (the jaw is the `jaw/` topics').
+pub fn joint_infos(cfg: &ArmConfig, n: usize) -> Vec<mts_hal::JointInfo> {
+    use dvrk_driver::arm::kinematics::LinkKind;
+    cfg.joints
+        .iter()
+        .take(n)
+        .map(|j| mts_hal::JointInfo {
+            name: j.name.clone(),
+            kind: match j.kind {
+                LinkKind::Revolute => mts_hal::JointKind::Revolute,
+                LinkKind::Prismatic => mts_hal::JointKind::Prismatic,
+            },
+            lower: j.lower,
+            upper: j.upper,
+            max_velocity: j.max_velocity,
+        })
+        .collect()
+}
+
 /// The driver on a real port (`udp:192.168.0.100`, `udpfw:…`, `eth:IFACE`, `can:IFACE`) with
 /// the arms of `configs`, on the wall clock. The arms start as the driver starts them
 /// (disabled): send `enable` / `home`.
