@@ -57,22 +57,6 @@ fn is_marker(p: &[u8], arm: usize) -> bool {
     }
 }
 
-/// The bead of arm `arm` in `img`: the centroid (px) of the connected blob of its colour, of at
-/// least `min_pixels`, nearest the image centre (clutter of that hue lies on the table around
-/// the workspace), or `None`.
-pub fn find_marker(img: &Image, arm: usize, min_pixels: usize) -> Option<Point2<f64>> {
-    nearest_centre(img, &find_markers(img, arm, min_pixels))
-}
-
-/// Of `blobs` (px), the one nearest the centre of `img`.
-fn nearest_centre(img: &Image, blobs: &[Point2<f64>]) -> Option<Point2<f64>> {
-    let centre = Point2::new(0.5 * img.width as f64, 0.5 * img.height as f64);
-    blobs
-        .iter()
-        .min_by(|a, b| (*a - centre).norm().total_cmp(&(*b - centre).norm()))
-        .copied()
-}
-
 /// Every connected blob of bead `arm`'s colour in `img` of at least `min_pixels`: their
 /// centroids, px (empty for a malformed image).
 pub fn find_markers(img: &Image, arm: usize, min_pixels: usize) -> Vec<Point2<f64>> {
@@ -644,7 +628,7 @@ mod tests {
     }
 
     #[test]
-    fn the_bead_nearest_the_centre_is_found() {
+    fn every_blob_of_a_beads_colour_is_found() {
         let mut img = Image::new(40, 30);
         let mut paint = |u0: u32, v0: u32, n: u32, rgb: [u8; 3]| {
             for v in v0..v0 + n {
@@ -657,10 +641,30 @@ mod tests {
         paint(18, 13, 4, [20, 220, 30]); // the bead, centred at (19.5, 14.5)
         paint(1, 1, 5, [20, 220, 30]); // green clutter in the corner
         paint(30, 20, 4, [30, 60, 240]); // a blue bead
-        let c = find_marker(&img, 0, 4).expect("green bead");
-        assert!((c - Point2::new(19.5, 14.5)).norm() < 1e-9, "{c}");
-        let b = find_marker(&img, 1, 4).expect("blue bead");
-        assert!((b - Point2::new(31.5, 21.5)).norm() < 1e-9, "{b}");
-        assert!(find_marker(&img, 1, 17).is_none());
+        let mut green = find_markers(&img, 0, 4);
+        green.sort_by(|a, b| a.x.total_cmp(&b.x));
+        assert_eq!(green.len(), 2, "{green:?}");
+        assert!(
+            (green[0] - Point2::new(3.0, 3.0)).norm() < 1e-9,
+            "{green:?}"
+        );
+        assert!(
+            (green[1] - Point2::new(19.5, 14.5)).norm() < 1e-9,
+            "{green:?}"
+        );
+        let blue = find_markers(&img, 1, 4);
+        assert_eq!(blue.len(), 1);
+        assert!(
+            (blue[0] - Point2::new(31.5, 21.5)).norm() < 1e-9,
+            "{blue:?}"
+        );
+        assert!(
+            find_markers(&img, 1, 17).is_empty(),
+            "a 16-pixel blob is under 17"
+        );
+        assert!(
+            find_markers(&img, 0, 17).len() == 1,
+            "only the 25-pixel corner blob"
+        );
     }
 }
