@@ -139,6 +139,9 @@ fn run(steps: usize, rate: f64) {
     std::thread::sleep(Duration::from_millis(500));
     let mut rest = take_all(&sub_js).last().map_or(start[0], |m| m.position[0]);
     take_all(&sub_sp);
+    take_all(&sub_state);
+    let stream_start = Instant::now();
+    let mut states_in_stream = 0;
 
     let step = 0.002;
     let (mut to_setpoint, mut to_measured) = (Vec::new(), Vec::new());
@@ -170,6 +173,7 @@ fn run(steps: usize, rate: f64) {
                 }
                 last = m.position[0];
             }
+            states_in_stream += take_all(&sub_state).len();
             std::thread::sleep(Duration::from_micros(200));
         }
         rest = last;
@@ -181,6 +185,8 @@ fn run(steps: usize, rate: f64) {
             _ => missed += 1,
         }
     }
+    states_in_stream += take_all(&sub_state).len();
+    let stream_s = stream_start.elapsed().as_secs_f64();
     // sustained rates
     take_all(&sub_js);
     take_all(&sub_sp);
@@ -225,6 +231,9 @@ fn run(steps: usize, rate: f64) {
         pct(&mut to_measured.clone(), 0.5),
         pct(&mut to_measured.clone(), 0.99),
         pct(&mut to_measured, 1.0),
+    );
+    println!(
+        "operating_state during the servo_jp steps: {states_in_stream} messages in {stream_s:.1} s"
     );
     let names = [
         "measured_js",

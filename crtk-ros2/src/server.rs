@@ -9,7 +9,7 @@
 //! | `measured_cp`, `setpoint_cp` | `geometry_msgs/PoseStamped` | out | same |
 //! | `measured_cv` | `geometry_msgs/TwistStamped` | out | same (finite difference of `measured_cp`) |
 //! | `jaw/measured_js`, `jaw/setpoint_js` | `sensor_msgs/JointState` | out | same |
-//! | `operating_state` | `crtk_msgs/OperatingState` | out | on change, and every [`ServerOptions::state_heartbeat`] |
+//! | `operating_state` | `crtk_msgs/OperatingState` | out | on change (busy once it lasts [`BUSY_SETTLE`]), and every [`ServerOptions::state_heartbeat`] |
 //! | `error` | `crtk_msgs/StringStamped` | out | each refused or failed command |
 //! | `servo_jp`, `move_jp`, `jaw/servo_jp`, `jaw/move_jp` | `sensor_msgs/JointState` | in | |
 //! | `servo_cp`, `move_cp` | `geometry_msgs/PoseStamped` | in | |
@@ -60,6 +60,10 @@ impl Default for ServerOptions {
         }
     }
 }
+
+/// How long `is_busy` must last, the rest of the state unchanged, before `operating_state`
+/// reports it (a command waiting for the driver's next IO cycle is busy for less than one).
+pub const BUSY_SETTLE: Duration = Duration::from_millis(5);
 
 /// The limits of the decorators [`guard`] puts in front of an arm.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -187,6 +191,7 @@ struct Endpoint<A> {
     subs: Subs,
     last_cp: Option<CartesianState>,
     last_state: Option<OperatingStatus>,
+    busy_since: Option<Duration>,
     next_publish: Duration,
     next_heartbeat: Duration,
     stats: CommandStats,
@@ -296,6 +301,7 @@ where
                 subs,
                 last_cp: None,
                 last_state: None,
+                busy_since: None,
                 next_publish: Duration::ZERO,
                 next_heartbeat: Duration::ZERO,
                 stats: CommandStats::default(),
@@ -506,7 +512,24 @@ where
         let arm_name = self.topics.arm_name().to_string();
         if let Ok(s) = self.arm.operating_state() {
             let changed = self.last_state.as_ref() != Some(&s);
-            if changed || now >= self.next_heartbeat {
+            // busy rising alone: a streamed command waiting for the driver's next IO cycle
+            // shows as busy for less than a cycle; it is reported once it lasts BUSY_SETTLE
+            let busy_rose = self.last_state.as_ref().is_some_and(|l| {
+                !l.is_busy
+                    && s.is_busy
+                    && l.state == s.state
+                    && l.is_homed == s.is_homed
+                    && l.fault_reason == s.fault_reason
+            });
+            let settled = if busy_rose {
+                let since = *self.busy_since.get_or_insert(now);
+                now.saturating_sub(since) >= BUSY_SETTLE
+            } else {
+                self.busy_since = None;
+                true
+            };
+            if (changed && settled) || now >= self.next_heartbeat {
+                self.busy_since = None;
                 let m = convert::operating_state_msg(
                     &s,
                     convert::header(msg::Time::from_duration(ros_now), ""),

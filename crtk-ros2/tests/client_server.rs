@@ -149,7 +149,29 @@ fn ideal_arm_driven_through_the_client_and_bad_commands_refused() {
             Duration::from_secs(5)
         ));
 
-        // the jaw
+        // servo_cp: a 0.5 mm step of the tip
+        let mut tip = client.measured_cp().unwrap().tip_in_base;
+        tip.translation.vector.x += 0.0005;
+        client.servo_cp(&tip).unwrap();
+        assert!(pump(
+            &mut step,
+            || (client.measured_cp().unwrap().tip_in_base.translation.vector
+                - tip.translation.vector)
+                .norm()
+                < 1e-9,
+            Duration::from_secs(5)
+        ));
+        q = client.measured_js().unwrap().position;
+
+        // the jaw, streamed and moved
+        client.jaw_servo_jp(0.2).unwrap();
+        assert!(pump(
+            &mut step,
+            || client
+                .jaw_measured_js()
+                .is_ok_and(|j| (j.position[0] - 0.2).abs() < 1e-12),
+            Duration::from_secs(5)
+        ));
         client.jaw_move_jp(0.3).unwrap();
         assert!(pump(
             &mut step,
@@ -240,7 +262,7 @@ fn ideal_arm_driven_through_the_client_and_bad_commands_refused() {
         }
         let st = server.stats("/PSM1").unwrap();
         assert_eq!(st.refused, 7, "{st:?}");
-        assert!(st.accepted >= 5, "{st:?}");
+        assert!(st.accepted >= 7, "{st:?}");
     });
 }
 
