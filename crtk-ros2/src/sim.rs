@@ -7,7 +7,9 @@
 //! (`mts_sim::run::driver::lab_arm_configs`: PSM1 s/n 28007 on boards 6/7, PSM2 s/n 27374 on boards 8/9 unless
 //! `--io-config` names others), a PSM plant attached to each arm's channels, simulated Rev 9
 //! QLA boards served over UDP loopback on a base address and port of the rig's own, and the
-//! driver's IO loop at 1.5 kHz over a UDP transport to them. [`open_port`] is the same driver
+//! driver's IO loop at 1.5 kHz over a UDP transport to them; the boards' threads and the IO
+//! thread ask for real-time scheduling (SCHED_FIFO, locked memory) as the main job's
+//! `--real-time` does. [`open_port`] is the same driver
 //! over a real port (`udp:IP`, `udpfw:IP`, `eth:IFACE`, …).
 
 use dvrk_driver::arm::config::ConfigError;
@@ -84,7 +86,8 @@ pub fn joint_infos(cfg: &ArmConfig, n: usize) -> Vec<mts_hal::JointInfo> {
 }
 
 /// The driver on a real port (`udp:192.168.0.100`, `udpfw:…`, `eth:IFACE`, `can:IFACE`) with
-/// the arms of `configs`, on the wall clock. The arms start as the driver starts them
+/// the arms of `configs`, on the wall clock, its IO thread asking for SCHED_FIFO and locked
+/// memory (a warning says what the system refused). The arms start as the driver starts them
 /// (disabled): send `enable` / `home`.
 ///
 /// # Errors
@@ -94,9 +97,14 @@ pub fn open_port(spec: &str, configs: Vec<ArmConfig>) -> Result<(IoPort, Vec<Psm
     let t = spec.open()?;
     let opts = LoopOptions {
         topology: spec.topology(),
+        realtime: true,
         ..LoopOptions::wall()
     };
-    Ok(IoPort::start(Port::new(t), configs, opts)?)
+    let (port, arms) = IoPort::start(Port::new(t), configs, opts)?;
+    if let Some(n) = port.realtime_note() {
+        tracing::warn!("IO loop not real time: {n}");
+    }
+    Ok((port, arms))
 }
 
 #[cfg(feature = "sim")]
@@ -205,7 +213,22 @@ mod simulated {
                     e => ArmsError::Transport(e),
                 },
             )?;
-            let (port, arms) = IoPort::start(Port::new(host), cfgs.to_vec(), LoopOptions::wall())?;
+            // real time, as the main job's --real-time: the boards' threads and the IO loop at
+            // SCHED_FIFO and the memory locked where the system allows (root), so that a loaded
+            // machine does not stretch the IO period past the driver's safety limit (2x)
+            let mut notes: Vec<String> = server
+                .set_realtime_priority(dvrk_driver::arm::psm::IO_THREAD_PRIORITY)
+                .into_iter()
+                .collect();
+            let opts = LoopOptions {
+                realtime: true,
+                ..LoopOptions::wall()
+            };
+            let (port, arms) = IoPort::start(Port::new(host), cfgs.to_vec(), opts)?;
+            notes.extend(port.realtime_note());
+            for n in notes {
+                tracing::warn!("simulated arms not real time: {n}");
+            }
             Ok(Self {
                 port: Some(port),
                 server: Some(server),

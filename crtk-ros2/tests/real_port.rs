@@ -59,6 +59,10 @@ fn run(ns: &str) {
         },
     )
     .expect("boards on 127.0.0.100+id:1394");
+    // as a board's FPGA is never descheduled (root; refused otherwise, and said so)
+    if let Some(note) = boards.set_realtime_priority(dvrk_driver::arm::psm::IO_THREAD_PRIORITY) {
+        println!("real_port: {note}");
+    }
 
     let mut server = Command::new("ip")
         .args(["netns", "exec", ns, env!("CARGO_BIN_EXE_mts-crtk"), "serve"])
