@@ -119,7 +119,11 @@ pub struct BeliefConfig {
     /// as the insertion and the pull do, is known less well the further it turned. Without it the
     /// filter grew certain of a split it could not make: on kinematic seed 9404 its rotation
     /// error grew from 0.3° to 3.7° over a 1.9 rad pull while every estimate was within 0.7°, and
-    /// the pull tore the skin at the exit.
+    /// the pull tore the skin at the exit. 0.8 mm / 2° a radian: on random scenario 6200
+    /// (kinematic arms, `report` error sources) the needle's true centre drifted 1.4 mm and its
+    /// plane 3° over a 1.7 rad pull while the belief stayed sure of it, and tore the skin as the
+    /// suture end passed (0.25 mm / 1° before); the same order as Table 7.1's spread of the
+    /// jaw's error over poses (1.2–2.2 mm, 2.5–4.7°).
     #[serde(default = "default_drift_per_radian")]
     pub drift_per_radian: PoseSigma,
     /// Factor on the measurement noise while the needle is partly in tissue (a shorter visible
@@ -149,7 +153,7 @@ impl Default for BeliefConfig {
 }
 
 fn default_drift_per_radian() -> PoseSigma {
-    PoseSigma::mm_deg(0.25, 1.0)
+    PoseSigma::mm_deg(0.8, 2.0)
 }
 
 impl BeliefConfig {
