@@ -77,6 +77,11 @@ struct ServeArgs {
     /// The tool tip's box in each arm's base frame, m: `xmin,ymin,zmin,xmax,ymax,zmax`.
     #[arg(long, value_delimiter = ',', num_args = 6)]
     workspace: Option<Vec<f64>>,
+    /// `--port`: fault an arm when its averaged IO period exceeds this multiple of the period
+    /// (default: the configuration's, the dVRK's 2); `--sim` uses at least
+    /// `mts_crtk::sim::SIM_IO_PERIOD_FACTOR`.
+    #[arg(long)]
+    io_period_factor: Option<f64>,
     /// Home every arm at start (else they start disabled, as the dVRK console does).
     #[arg(long)]
     home: bool,
@@ -201,7 +206,15 @@ fn serve(a: ServeArgs) -> anyhow::Result<()> {
         #[cfg(not(feature = "sim"))]
         bail!("--sim needs the `sim` feature of mts-crtk");
     } else if let Some(spec) = &a.port {
-        let cfgs = mts_crtk::sim::io_file_configs(&a.io_config).context("--io-config")?;
+        let mut cfgs = mts_crtk::sim::io_file_configs(&a.io_config).context("--io-config")?;
+        if let Some(f) = a.io_period_factor {
+            if !(f.is_finite() && f >= 1.0) {
+                bail!("--io-period-factor {f}: at least 1");
+            }
+            for c in &mut cfgs {
+                c.safety.io_period_factor = f;
+            }
+        }
         let (port, arms) = mts_crtk::sim::open_port(spec, cfgs).context("opening the port")?;
         _port = Some(port);
         arms

@@ -108,7 +108,7 @@ pub fn open_port(spec: &str, configs: Vec<ArmConfig>) -> Result<(IoPort, Vec<Psm
 }
 
 #[cfg(feature = "sim")]
-pub use simulated::SimArms;
+pub use simulated::{SimArms, SIM_IO_PERIOD_FACTOR};
 
 #[cfg(feature = "sim")]
 mod simulated {
@@ -120,6 +120,13 @@ mod simulated {
     use mts_sim::run::driver::{base_address, lab_arm_configs, udp_port};
     use nalgebra::Isometry3;
     use std::net::Ipv4Addr;
+
+    /// The IO-period safety limit of simulated arms, a multiple of the period (the dVRK's, and
+    /// the `--port` path's, is 2): the simulated lab shares a 2-core machine with whatever else
+    /// runs there, and with SCHED_FIFO granted the averaged period still reached 2.1x under a
+    /// parallel build (the arm then faults, as a real one would). The boards' 30 ms watchdog
+    /// is unchanged.
+    pub const SIM_IO_PERIOD_FACTOR: f64 = 5.0;
 
     /// Simulated PSMs (boards with PSM physics, served over UDP loopback) behind the driver.
     /// Dropping it stops the IO loop, then the boards.
@@ -163,7 +170,10 @@ mod simulated {
             if names.is_empty() {
                 return Err(ArmsError::Names(Vec::new()));
             }
-            let cfgs = lab_arm_configs(names, io_configs)?;
+            let mut cfgs = lab_arm_configs(names, io_configs)?;
+            for c in &mut cfgs {
+                c.safety.io_period_factor = c.safety.io_period_factor.max(SIM_IO_PERIOD_FACTOR);
+            }
             let mut last = None;
             for k in 0..64 {
                 let base = base_address(slot.wrapping_mul(97).wrapping_add(k * 131));

@@ -305,7 +305,11 @@ fn simulated_psm_homed_and_moved_through_the_client() {
                 if s.is_ready() {
                     return;
                 }
-                assert!(s.state != OperatingState::Fault, "{what}: {s:?}");
+                assert!(
+                    s.state != OperatingState::Fault,
+                    "{what}: {s:?} {:?}",
+                    arm.take_errors()
+                );
                 assert!(t0.elapsed().as_secs() < secs, "{what}: {s:?}");
                 std::thread::sleep(Duration::from_millis(5));
             }

@@ -68,6 +68,8 @@ fn run(ns: &str) {
         .args(["netns", "exec", ns, env!("CARGO_BIN_EXE_mts-crtk"), "serve"])
         .args(["--port", "udp:127.0.0.100", "--io-config", IO_FILE])
         .args(["--domain", "26", "--duration-s", "60"])
+        // the boards and the server share this 2-core machine with the rest of the suite
+        .args(["--io-period-factor", "5"])
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
         .spawn()
@@ -103,7 +105,11 @@ fn run(ns: &str) {
             if s.is_ready() {
                 return;
             }
-            assert!(s.state != OperatingState::Fault, "{what}: {s:?}");
+            assert!(
+                s.state != OperatingState::Fault,
+                "{what}: {s:?} {:?}",
+                arm.take_errors()
+            );
             assert!(t0.elapsed() < Duration::from_secs(60), "{what}: {s:?}");
             std::thread::sleep(Duration::from_millis(5));
         }

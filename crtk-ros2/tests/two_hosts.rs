@@ -111,7 +111,11 @@ fn the_lab_on_one_host_the_arm_driven_from_another() {
                 if s.is_ready() {
                     return;
                 }
-                assert!(s.state != OperatingState::Fault, "{what}: {s:?}");
+                assert!(
+                    s.state != OperatingState::Fault,
+                    "{what}: {s:?} {:?}",
+                    arm.take_errors()
+                );
                 assert!(t0.elapsed() < Duration::from_secs(60), "{what}: {s:?}");
                 std::thread::sleep(Duration::from_millis(5));
             }
