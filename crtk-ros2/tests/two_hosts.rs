@@ -130,10 +130,23 @@ fn the_lab_on_one_host_the_arm_driven_from_another() {
         goal.translation.vector += Vector3::new(0.0, 0.01, 0.0);
         arm.move_cp(&goal).unwrap();
         ready(&mut arm, "move_cp");
-        std::thread::sleep(Duration::from_millis(300));
-        let m = arm.measured_cp().unwrap().tip_in_base;
-        let err = (m.translation.vector - goal.translation.vector).norm();
-        assert!(err < 1e-3, "{:.2} mm off across the veth", err * 1e3);
+        // the busy state reaches the client a few ms after the command (the server reports a
+        // busy that lasts), so "ready" can be read before the move began: wait for the arm to
+        // arrive, at most 5 s
+        let t0 = Instant::now();
+        let err = loop {
+            let m = arm.measured_cp().unwrap().tip_in_base;
+            let err = (m.translation.vector - goal.translation.vector).norm();
+            if err < 1e-3 || t0.elapsed() > Duration::from_secs(5) {
+                break err;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        };
+        assert!(
+            err < 1e-3,
+            "{:.2} mm off across the veth after 5 s",
+            err * 1e3
+        );
         assert!(arm.take_errors().is_empty());
         drop(lab);
         Ok(())
