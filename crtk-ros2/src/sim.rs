@@ -114,7 +114,7 @@ pub use simulated::{SimArms, SIM_IO_PERIOD_FACTOR};
 mod simulated {
     use super::*;
     use mts_sim::boards::{
-        self, BoardConfig, BoardKind, ClockMode, Rig, RigConfig, ServerHandle, UdpConfig, UdpMode,
+        self, BoardConfig, ClockMode, Rig, RigConfig, ServerHandle, UdpConfig, UdpMode,
     };
     use mts_sim::plant::{attach_psm, PlantHandle, PsmPlantConfig};
     use mts_sim::run::driver::{base_address, lab_arm_configs, udp_port};
@@ -190,17 +190,7 @@ mod simulated {
         }
 
         fn start_at(cfgs: &[ArmConfig], seed: u64, base: Ipv4Addr) -> Result<Self, ArmsError> {
-            let board_cfgs = cfgs
-                .iter()
-                .flat_map(|c| c.boards.iter())
-                .map(|b| {
-                    let kind = match b.kind {
-                        dvrk_driver::arm::config::BoardType::Qla => BoardKind::Qla,
-                        dvrk_driver::arm::config::BoardType::Dqla => BoardKind::Dqla,
-                    };
-                    BoardConfig::new(b.id, kind)
-                })
-                .collect();
+            let board_cfgs = cfgs.iter().flat_map(BoardConfig::for_arm).collect();
             let mut rig = Rig::new(RigConfig::ethernet_only(board_cfgs))?;
             let mut plants = Vec::new();
             for (k, c) in cfgs.iter().enumerate() {

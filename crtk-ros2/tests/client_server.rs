@@ -7,6 +7,8 @@
 //! `dvrk-driver`) served from a thread, driven by the client as the state machine would, and
 //! judged by the plant's true tool tip.
 
+mod common;
+
 use mts_crtk::client::{ClientOptions, CrtkArm};
 use mts_crtk::msg;
 use mts_crtk::ros::RosNode;
@@ -298,35 +300,19 @@ fn simulated_psm_homed_and_moved_through_the_client() {
             CrtkArm::new(RosNode::new(22, "client").unwrap(), "PSM1", opts, UtcClock).unwrap();
         arm.wait_connected(Duration::from_secs(20))
             .expect("connected");
-        let wait = |arm: &mut CrtkArm<UtcClock>, what: &str, secs: u64| {
-            let t0 = Instant::now();
-            loop {
-                let s = arm.operating_state().unwrap();
-                if s.is_ready() {
-                    return;
-                }
-                assert!(
-                    s.state != OperatingState::Fault,
-                    "{what}: {s:?} {:?}",
-                    arm.take_errors()
-                );
-                assert!(t0.elapsed().as_secs() < secs, "{what}: {s:?}");
-                std::thread::sleep(Duration::from_millis(5));
-            }
-        };
         arm.state_command(StateCommand::Home).unwrap();
-        wait(&mut arm, "homing", 60);
+        common::wait_ready(&mut arm, "homing", Duration::from_secs(60));
         arm.move_jp(&[0.1, -0.1, 0.12, 0.2, 0.1, -0.1]).unwrap();
-        wait(&mut arm, "move_jp", 30);
+        common::wait_ready(&mut arm, "move_jp", Duration::from_secs(30));
         let start = arm.measured_cp().unwrap().tip_in_base;
         let goal = Isometry3::from_parts(
             (start.translation.vector + Vector3::new(0.01, -0.005, 0.003)).into(),
             start.rotation,
         );
         arm.move_cp(&goal).unwrap();
-        wait(&mut arm, "move_cp", 30);
+        common::wait_ready(&mut arm, "move_cp", Duration::from_secs(30));
         arm.jaw_move_jp(0.4).unwrap();
-        wait(&mut arm, "jaw", 30);
+        common::wait_ready(&mut arm, "jaw", Duration::from_secs(30));
         // let the PID settle
         std::thread::sleep(Duration::from_millis(300));
         let measured = arm.measured_cp().unwrap().tip_in_base;

@@ -5,6 +5,8 @@
 //! Inside a private network namespace (root; otherwise one line and a skip): port 1394 and
 //! DDS's multicast stay there.
 
+mod common;
+
 use mts_crtk::client::{ClientOptions, CrtkArm};
 use mts_crtk::ros::RosNode;
 use mts_hal::{Arm, Gripper, OperatingState, StateCommand, UtcClock};
@@ -14,7 +16,7 @@ use mts_sim::boards::{
 use mts_sim::plant::{attach_psm, PsmPlantConfig};
 use std::net::Ipv4Addr;
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 const IO_FILE: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
@@ -98,29 +100,13 @@ fn run(ns: &str) {
         OperatingState::Disabled,
         "the arm starts disabled, as the dVRK console starts it"
     );
-    let ready = |arm: &mut CrtkArm<UtcClock>, what: &str| {
-        let t0 = Instant::now();
-        loop {
-            let s = arm.operating_state().unwrap();
-            if s.is_ready() {
-                return;
-            }
-            assert!(
-                s.state != OperatingState::Fault,
-                "{what}: {s:?} {:?}",
-                arm.take_errors()
-            );
-            assert!(t0.elapsed() < Duration::from_secs(60), "{what}: {s:?}");
-            std::thread::sleep(Duration::from_millis(5));
-        }
-    };
     arm.state_command(StateCommand::Home).unwrap();
-    ready(&mut arm, "homed");
+    common::wait_ready(&mut arm, "homed", Duration::from_secs(60));
     let goal = [-0.1, 0.1, 0.1, -0.2, 0.2, 0.1];
     arm.move_jp(&goal).unwrap();
-    ready(&mut arm, "move_jp");
+    common::wait_ready(&mut arm, "move_jp", Duration::from_secs(60));
     arm.jaw_move_jp(0.5).unwrap();
-    ready(&mut arm, "jaw");
+    common::wait_ready(&mut arm, "jaw", Duration::from_secs(60));
     std::thread::sleep(Duration::from_millis(300));
     let q = arm.measured_js().unwrap().position;
     let truth = plant.truth();

@@ -4,9 +4,11 @@
 //! addresses are TEST-NET-2 (198.51.100.0/24) inside the two namespaces this test makes, with
 //! the multicast route on the veth, so nothing leaves them.
 
+mod common;
+
 use mts_crtk::client::{ClientOptions, CrtkArm};
 use mts_crtk::ros::RosNode;
-use mts_hal::{Arm, OperatingState, StateCommand, UtcClock};
+use mts_hal::{Arm, StateCommand, UtcClock};
 use nalgebra::Vector3;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -104,32 +106,16 @@ fn the_lab_on_one_host_the_arm_driven_from_another() {
         arm.wait_connected(Duration::from_secs(20))
             .map_err(|e| format!("over the veth: {e}"))
             .unwrap();
-        let ready = |arm: &mut CrtkArm<UtcClock>, what: &str| {
-            let t0 = Instant::now();
-            loop {
-                let s = arm.operating_state().unwrap();
-                if s.is_ready() {
-                    return;
-                }
-                assert!(
-                    s.state != OperatingState::Fault,
-                    "{what}: {s:?} {:?}",
-                    arm.take_errors()
-                );
-                assert!(t0.elapsed() < Duration::from_secs(60), "{what}: {s:?}");
-                std::thread::sleep(Duration::from_millis(5));
-            }
-        };
         // started with --home; home again through the topic all the same
         arm.state_command(StateCommand::Home).unwrap();
-        ready(&mut arm, "homed");
+        common::wait_ready(&mut arm, "homed", Duration::from_secs(60));
         arm.move_jp(&[0.0, 0.0, 0.12, 0.0, 0.0, 0.0]).unwrap();
-        ready(&mut arm, "move_jp");
+        common::wait_ready(&mut arm, "move_jp", Duration::from_secs(60));
         let start = arm.measured_cp().unwrap().tip_in_base;
         let mut goal = start;
         goal.translation.vector += Vector3::new(0.0, 0.01, 0.0);
         arm.move_cp(&goal).unwrap();
-        ready(&mut arm, "move_cp");
+        common::wait_ready(&mut arm, "move_cp", Duration::from_secs(60));
         // the busy state reaches the client a few ms after the command (the server reports a
         // busy that lasts), so "ready" can be read before the move began: wait for the arm to
         // arrive, at most 5 s

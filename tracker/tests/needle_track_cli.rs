@@ -8,6 +8,18 @@ use opencv::core::{Mat, Vector};
 use opencv::prelude::*;
 use std::process::Command;
 
+/// `--radius-mm`, `--arc-fraction` and `--wire-mm` of `n`.
+fn needle_args(n: &mts_hal::SutureNeedle) -> [String; 6] {
+    [
+        "--radius-mm".into(),
+        format!("{}", n.radius * 1e3),
+        "--arc-fraction".into(),
+        format!("{}", n.arc_angle / std::f64::consts::TAU),
+        "--wire-mm".into(),
+        format!("{}", n.wire_diameter * 1e3),
+    ]
+}
+
 fn write_png(img: &Image, path: &std::path::Path) {
     let mut m = Mat::new_rows_cols_with_default(
         img.height as i32,
@@ -57,12 +69,7 @@ fn a_folder_of_pairs_gives_json_lines_and_overlays() {
         .arg(&dir)
         .arg("--calib")
         .arg(dir.join("stereo.yml"))
-        .args(["--radius-mm", &format!("{}", n.radius * 1e3)])
-        .args([
-            "--arc-fraction",
-            &format!("{}", n.arc_angle / std::f64::consts::TAU),
-        ])
-        .args(["--wire-mm", &format!("{}", n.wire_diameter * 1e3)])
+        .args(needle_args(n))
         .arg("--overlay")
         .arg(dir.join("overlay"))
         .output()
@@ -142,12 +149,7 @@ fn a_video_pair_gives_a_json_line_a_frame() {
         .arg(dir.join("right.avi"))
         .arg("--calib")
         .arg(dir.join("stereo.yml"))
-        .args(["--radius-mm", &format!("{}", n.radius * 1e3)])
-        .args([
-            "--arc-fraction",
-            &format!("{}", n.arc_angle / std::f64::consts::TAU),
-        ])
-        .args(["--wire-mm", &format!("{}", n.wire_diameter * 1e3)])
+        .args(needle_args(n))
         .output()
         .unwrap();
     assert!(
@@ -251,12 +253,7 @@ fn priors_from_a_file_start_the_fit_and_tell_the_tip() {
             .arg("--calib")
             .arg(dir.join("stereo.yml"))
             .args(["--units", "m"])
-            .args(["--radius-mm", &format!("{}", n.radius * 1e3)])
-            .args([
-                "--arc-fraction",
-                &format!("{}", n.arc_angle / std::f64::consts::TAU),
-            ])
-            .args(["--wire-mm", &format!("{}", n.wire_diameter * 1e3)])
+            .args(needle_args(n))
             .arg("--priors")
             .arg(dir.join(priors))
             .output()

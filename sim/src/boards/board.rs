@@ -110,7 +110,24 @@ pub struct BoardConfig {
     pub qla_serials: [SerialNumber; 2],
 }
 
+impl From<dvrk_driver::arm::config::BoardType> for BoardKind {
+    fn from(t: dvrk_driver::arm::config::BoardType) -> Self {
+        match t {
+            dvrk_driver::arm::config::BoardType::Qla => BoardKind::Qla,
+            dvrk_driver::arm::config::BoardType::Dqla => BoardKind::Dqla,
+        }
+    }
+}
+
 impl BoardConfig {
+    /// The boards an arm's IO configuration names, in its order, each a default V3 board
+    /// ([`BoardConfig::new`]) of the configured id and kind.
+    pub fn for_arm(arm: &dvrk_driver::arm::ArmConfig) -> impl Iterator<Item = BoardConfig> + '_ {
+        arm.boards
+            .iter()
+            .map(|b| BoardConfig::new(b.id, b.kind.into()))
+    }
+
     /// A V3 board of the given kind and id with default timing and serial numbers (FPGA
     /// `9000-<id>`, QLA `8000-<id>1`, second QLA of a DQLA `8000-<id>2`).
     pub fn new(id: u8, kind: BoardKind) -> Self {

@@ -274,12 +274,8 @@ pub fn arm_boards(
     let mut out = Vec::new();
     for a in arms {
         if let Some(c) = psms.iter().find(|c| c.name.eq_ignore_ascii_case(a)) {
-            for b in &c.boards {
-                let kind = match b.kind {
-                    dvrk_driver::arm::config::BoardType::Qla => BoardKind::Qla,
-                    dvrk_driver::arm::config::BoardType::Dqla => BoardKind::Dqla,
-                };
-                out.push((a.to_ascii_uppercase(), BoardConfig::new(b.id, kind)));
+            for b in BoardConfig::for_arm(c) {
+                out.push((a.to_ascii_uppercase(), b));
             }
             continue;
         }

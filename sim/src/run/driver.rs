@@ -30,8 +30,8 @@
 //! offsets and noise (the bias from the pots) and encoder quantisation.
 
 use crate::boards::{
-    self, BoardConfig, BoardKind, ClockMode, Rig, RigConfig, RigError, ServerHandle, SharedSim,
-    UdpConfig, UdpMode,
+    self, BoardConfig, ClockMode, Rig, RigConfig, RigError, ServerHandle, SharedSim, UdpConfig,
+    UdpMode,
 };
 use crate::plant::{attach_psm, ArmErrorModel, PlantHandle, PsmPlantConfig, PSM_ACTUATORS};
 use dvrk_driver::arm::config::ConfigError;
@@ -453,17 +453,7 @@ impl DriverLab {
             }
         }
         let period = cfgs[0].timing.period;
-        let board_cfgs = cfgs
-            .iter()
-            .flat_map(|c| c.boards.iter())
-            .map(|b| {
-                let kind = match b.kind {
-                    dvrk_driver::arm::config::BoardType::Qla => BoardKind::Qla,
-                    dvrk_driver::arm::config::BoardType::Dqla => BoardKind::Dqla,
-                };
-                BoardConfig::new(b.id, kind)
-            })
-            .collect();
+        let board_cfgs = cfgs.iter().flat_map(BoardConfig::for_arm).collect();
         let rig_cfg = match lab_port {
             LabPort::Udp => RigConfig::ethernet_only(board_cfgs),
             LabPort::UdpBridge => RigConfig::bridge(board_cfgs),
