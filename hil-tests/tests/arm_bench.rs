@@ -7,6 +7,12 @@
 //! - `lockstep_speed`: two PSMs (4 QLA boards), lockstep: simulated seconds per wall second.
 //! - `wall_clock_two_psms`: two PSMs at 1.5 kHz on the wall clock: start jitter p50/p99/max,
 //!   missed deadlines (`ARM_BENCH_WALL_S` seconds, default 10).
+//! - `wall_clock_real_time`: the main job's real-time set-up (`mts-sim run --real-time`): two
+//!   PSMs at 1.5 kHz on the wall clock against the library-compatible board server, both in
+//!   SCHED_FIFO with locked memory, the host's reads spinning 150 µs before they sleep; for
+//!   `ARM_BENCH_WALL_S` seconds (default 60) per spin setting of the loop's deadline (0 and
+//!   200 µs): the period histogram, start jitter, read times, missed deadlines, the boards'
+//!   watchdog events, the slowest cycles, and the machine's load and steal time meanwhile.
 //! - `max_sustained_rate`: the highest wall-clock rate with < 1 % missed deadlines and no fault.
 //! - `move_cp_accuracy`: final `move_cp` error on the plant with ideal sensors, no kinematic error.
 //! - `serve_psm1_for_the_circle_example`: serves PSM1's boards (6, 7) with the PSM plant at
@@ -231,6 +237,163 @@ fn wall_clock_two_psms() {
             s.jitter_p99 * 1e6,
             s.jitter_max * 1e6,
             s.mean_work * 1e6
+        );
+    }
+}
+
+/// (load average over 1 min, CPU ticks busy / steal / total of all CPUs) from /proc.
+fn machine_load() -> (f64, [u64; 3]) {
+    let load = std::fs::read_to_string("/proc/loadavg")
+        .ok()
+        .and_then(|l| l.split_whitespace().next().and_then(|v| v.parse().ok()))
+        .unwrap_or(f64::NAN);
+    let stat = std::fs::read_to_string("/proc/stat").unwrap_or_default();
+    let cpu: Vec<u64> = stat
+        .lines()
+        .next()
+        .unwrap_or("")
+        .split_whitespace()
+        .skip(1)
+        .filter_map(|v| v.parse().ok())
+        .collect();
+    let get = |i: usize| cpu.get(i).copied().unwrap_or(0);
+    // user nice system idle iowait irq softirq steal
+    let total: u64 = cpu.iter().take(8).sum();
+    let busy = total - get(3) - get(4) - get(7);
+    (load, [busy, get(7), total])
+}
+
+#[test]
+#[ignore]
+fn wall_clock_real_time() {
+    use dvrk_driver::arm::psm::IO_THREAD_PRIORITY;
+    use dvrk_driver::arm::PERIOD_BIN_EDGES_MS;
+    let secs: f64 = std::env::var("ARM_BENCH_WALL_S")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(60.0);
+    for (k, spin) in [Duration::ZERO, Duration::from_micros(200)]
+        .into_iter()
+        .enumerate()
+    {
+        let net = 24 + k as u8;
+        // the main job's rig: library-compatible wildcard socket, SCHED_FIFO server
+        let mut bc = Vec::new();
+        let mut cfgs = Vec::new();
+        for a in 0..2u8 {
+            bc.push(BoardConfig::new(2 * a, BoardKind::Qla));
+            bc.push(BoardConfig::new(2 * a + 1, BoardKind::Qla));
+            let mut c = ArmConfig::psm_default(&format!("PSM{}", a + 1), 2 * a, 2 * a + 1);
+            c.timing.bias_samples = 300;
+            cfgs.push(c);
+        }
+        let mut rig = Rig::new(RigConfig::ethernet_only(bc)).unwrap();
+        for (i, c) in cfgs.iter().enumerate() {
+            let pc = PsmPlantConfig {
+                seed: i as u64 + 1,
+                ..Default::default()
+            };
+            attach_psm(&mut rig, c, pc).unwrap();
+        }
+        let sim = boards::shared(rig, ClockMode::Wall);
+        let base = Ipv4Addr::new(127, 0, net, 100);
+        let port_no = 56_100 + net as u16;
+        let server = boards::serve_udp(
+            &sim,
+            UdpConfig {
+                base,
+                port: port_no,
+                mode: UdpMode::LibraryCompatible,
+            },
+        )
+        .unwrap();
+        let server_note = server.set_realtime_priority(IO_THREAD_PRIORITY);
+        let mut host = UdpTransport::new(base, port_no).unwrap();
+        host.set_spin(Duration::from_micros(150));
+        let opts = LoopOptions {
+            spin,
+            realtime: true,
+            ..LoopOptions::wall()
+        };
+        let (port, mut arms) = IoPort::start(Port::new(host), cfgs, opts).unwrap();
+        home_all(&mut arms);
+        if let Some(n) = port.realtime_note().or(server_note) {
+            println!("real-time mode refused: {n}");
+        }
+        let s0 = port.stats();
+        let (load0, cpu0) = machine_load();
+        let goal = [
+            [0.3, 0.2, 0.15, 0.5, 0.2, 0.1],
+            [-0.3, -0.2, 0.1, -0.5, -0.2, -0.1],
+        ];
+        for (a, g) in arms.iter_mut().zip(goal) {
+            a.move_jp(&g).unwrap();
+        }
+        std::thread::sleep(Duration::from_secs_f64(secs));
+        let (load1, cpu1) = machine_load();
+        let faults: Vec<String> = arms
+            .iter()
+            .filter_map(|a| a.snapshot().fault.map(|f| format!("{}: {f}", a.name())))
+            .collect();
+        let s = port.stop();
+        server.shutdown();
+        let cycles = s.cycles - s0.cycles;
+        let p = &s.periods;
+        let d = |i: usize| (cpu1[i] - cpu0[i]) as f64;
+        println!(
+            "wall clock 1.5 kHz, 2 PSMs / 4 QLA, library-compatible server, SCHED_FIFO, {secs} s, deadline spin {spin:?}: {cycles} cycles ({:.1} Hz over the whole run incl. homing: {} cycles in {:.1} s)",
+            cycles as f64 / secs,
+            s.cycles,
+            s.wall_time
+        );
+        println!(
+            "  period p50 {:.3} ms, p99 {:.3} ms, p99.9 {:.3} ms, max {:.3} ms; above 2x: {}, above 10 ms: {}, above 30 ms: {}",
+            p.p50 * 1e3,
+            p.p99 * 1e3,
+            p.p999 * 1e3,
+            p.max * 1e3,
+            p.over_2x,
+            p.over_10ms,
+            p.over_30ms
+        );
+        let mut edges = String::new();
+        let mut lo = 0.0;
+        for (i, c) in p.bins.iter().enumerate() {
+            match PERIOD_BIN_EDGES_MS.get(i) {
+                Some(e) => edges += &format!(" [{lo}, {e}) ms: {c};"),
+                None => edges += &format!(" >= {lo} ms: {c}"),
+            }
+            lo = PERIOD_BIN_EDGES_MS.get(i).copied().unwrap_or(lo);
+        }
+        println!("  period histogram (whole run):{edges}");
+        println!(
+            "  start jitter p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs; read p99 {:.1} µs, max {:.1} µs; mean work {:.1} µs; missed deadlines {} (whole run); failed cycles {}; watchdog events {}; timeouts {}; faults {:?}",
+            s.jitter_p50 * 1e6,
+            s.jitter_p99 * 1e6,
+            s.jitter_max * 1e6,
+            p.read_p99 * 1e6,
+            p.read_max * 1e6,
+            s.mean_work * 1e6,
+            s.missed_deadlines,
+            s.failed_cycles,
+            s.io.watchdog_events,
+            s.io.timeouts,
+            faults
+        );
+        for c in &p.slowest {
+            println!(
+                "  slow cycle at {:.3} s: period {:.3} ms, started {:.3} ms late, previous read {:.3} ms, work {:.3} ms",
+                c.at,
+                c.period * 1e3,
+                c.late * 1e3,
+                c.prev_read * 1e3,
+                c.prev_work * 1e3
+            );
+        }
+        println!(
+            "  machine meanwhile: load average {load0:.2} → {load1:.2}; CPUs busy {:.0} %, steal {:.1} % (of 2 CPUs, /proc/stat)",
+            100.0 * d(0) / d(2).max(1.0),
+            100.0 * d(1) / d(2).max(1.0)
         );
     }
 }

@@ -25,4 +25,7 @@ pub mod psm;
 pub use config::ArmConfig;
 pub use control::{ArmState, FaultReason};
 pub use kinematics::PsmKinematics;
-pub use psm::{IoHealth, IoPort, LoopClock, LoopOptions, LoopStats, PortClock, Psm, PsmError};
+pub use psm::{
+    IoHealth, IoPort, LoopClock, LoopOptions, LoopStats, PeriodStats, PortClock, Psm, PsmError,
+    SlowCycle, PERIOD_BIN_EDGES_MS,
+};

@@ -346,12 +346,89 @@ pub struct LoopStats {
     pub wall_time: f64,
     /// Loop time (virtual in lockstep) at the end, s.
     pub loop_time: f64,
+    /// Wall clock: the cycles' periods (start to start), see [`PeriodStats`].
+    pub periods: PeriodStats,
     /// What the port and the real-time cycle counted.
     pub io: IoHealth,
 }
 
+/// Wall clock: the distribution of the IO loop's cycle periods (one cycle's start to the next
+/// one's), and of the real-time read (every board's read sent until the last answer taken):
+/// what tells a stall of the loop (a long period) from a slow answer (a long read). All zero on
+/// the virtual clocks.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct PeriodStats {
+    /// Median period, s (10 µs resolution).
+    pub p50: f64,
+    /// 99th-percentile period, s.
+    pub p99: f64,
+    /// 99.9th-percentile period, s.
+    pub p999: f64,
+    /// Longest period, s.
+    pub max: f64,
+    /// Periods above twice the nominal one.
+    pub over_2x: u64,
+    /// Periods above 10 ms.
+    pub over_10ms: u64,
+    /// Periods above 30 ms (the dVRK's watchdog period: the boards cut their amplifiers).
+    pub over_30ms: u64,
+    /// 99th-percentile read time, s.
+    pub read_p99: f64,
+    /// Longest read time, s.
+    pub read_max: f64,
+    /// Histogram of the periods: `bins[k]` counts the periods from
+    /// [`PERIOD_BIN_EDGES_MS`]`[k - 1]` (0 for the first) up to `[k]` ms; the last bin, those
+    /// above the last edge.
+    #[serde(default)]
+    pub bins: Vec<u64>,
+    /// The slowest cycles (longest period first, at most [`SLOWEST_KEPT`]).
+    pub slowest: Vec<SlowCycle>,
+}
+
+/// Upper edges of [`PeriodStats::bins`], ms.
+pub const PERIOD_BIN_EDGES_MS: [f64; 9] = [0.6, 0.65, 0.7, 0.75, 1.0, 2.0, 5.0, 10.0, 30.0];
+
+/// One slow cycle of the IO loop ([`PeriodStats::slowest`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SlowCycle {
+    /// When it started, s after the loop started (wall clock).
+    pub at: f64,
+    /// Its period: from the previous cycle's start to its own, s.
+    pub period: f64,
+    /// How late it started after its deadline, s (the sleep's overshoot: the thread was
+    /// runnable but not run, or the previous cycle's work ran long).
+    pub late: f64,
+    /// The previous cycle's read time, s.
+    pub prev_read: f64,
+    /// The previous cycle's work (read, control, write), s.
+    pub prev_work: f64,
+}
+
+/// Slow cycles kept in [`PeriodStats::slowest`].
+pub const SLOWEST_KEPT: usize = 8;
+
 const JITTER_BUCKET_S: f64 = 1e-6;
 const JITTER_BUCKETS: usize = 20_000;
+const PERIOD_BUCKET_S: f64 = 1e-5;
+const PERIOD_BUCKETS: usize = 10_000;
+
+/// Percentile `p` of a histogram of `bucket`-wide bins (`fallback` when it is beyond the
+/// last bin).
+fn percentile(hist: &[u32], bucket: f64, p: f64, fallback: f64) -> f64 {
+    let total: u64 = hist.iter().map(|&c| c as u64).sum();
+    if total == 0 {
+        return 0.0;
+    }
+    let want = ((p * total as f64).ceil() as u64).max(1);
+    let mut acc = 0u64;
+    for (i, &c) in hist.iter().enumerate() {
+        acc += c as u64;
+        if acc >= want {
+            return (i + 1) as f64 * bucket;
+        }
+    }
+    fallback
+}
 
 struct Stats {
     cycles: u64,
@@ -363,28 +440,65 @@ struct Stats {
     wall: f64,
     time: f64,
     io: IoHealth,
+    period_hist: Vec<u32>,
+    read_hist: Vec<u32>,
+    period_max: f64,
+    read_max: f64,
+    over: [u64; 3],
+    slowest: [SlowCycle; SLOWEST_KEPT],
 }
 
 impl Stats {
+    fn new() -> Self {
+        Self {
+            cycles: 0,
+            missed: 0,
+            failed: 0,
+            hist: vec![0; JITTER_BUCKETS],
+            max_late: 0.0,
+            work_sum: 0.0,
+            wall: 0.0,
+            time: 0.0,
+            io: IoHealth::default(),
+            period_hist: vec![0; PERIOD_BUCKETS],
+            read_hist: vec![0; PERIOD_BUCKETS],
+            period_max: 0.0,
+            read_max: 0.0,
+            over: [0; 3],
+            slowest: [SlowCycle::default(); SLOWEST_KEPT],
+        }
+    }
+
+    /// Wall clock: records one cycle's period (no allocation).
+    fn record_period(&mut self, c: SlowCycle, nominal: f64) {
+        let b = ((c.period / PERIOD_BUCKET_S) as usize).min(PERIOD_BUCKETS - 1);
+        self.period_hist[b] += 1;
+        self.period_max = self.period_max.max(c.period);
+        for (k, limit) in [2.0 * nominal, 0.010, 0.030].into_iter().enumerate() {
+            self.over[k] += (c.period > limit) as u64;
+        }
+        // keep the slowest, longest first
+        if let Some(i) = self.slowest.iter().position(|s| c.period > s.period) {
+            self.slowest.copy_within(i..SLOWEST_KEPT - 1, i + 1);
+            self.slowest[i] = c;
+        }
+    }
+
+    fn record_read(&mut self, read: f64) {
+        let b = ((read / PERIOD_BUCKET_S) as usize).min(PERIOD_BUCKETS - 1);
+        self.read_hist[b] += 1;
+        self.read_max = self.read_max.max(read);
+    }
+
     fn report(&self) -> LoopStats {
-        let total: u64 = self.hist.iter().map(|&c| c as u64).sum();
-        let pct = |p: f64| {
-            let want = (p * total as f64).ceil() as u64;
-            let mut acc = 0u64;
-            for (i, &c) in self.hist.iter().enumerate() {
-                acc += c as u64;
-                if acc >= want.max(1) {
-                    return i as f64 * JITTER_BUCKET_S;
-                }
-            }
-            self.max_late
-        };
+        let pct = |p: f64| percentile(&self.hist, JITTER_BUCKET_S, p, self.max_late);
+        let period = |p: f64| percentile(&self.period_hist, PERIOD_BUCKET_S, p, self.period_max);
         LoopStats {
             cycles: self.cycles,
             missed_deadlines: self.missed,
             failed_cycles: self.failed,
-            jitter_p50: if total > 0 { pct(0.5) } else { 0.0 },
-            jitter_p99: if total > 0 { pct(0.99) } else { 0.0 },
+            jitter_p50: pct(0.5),
+            jitter_p99: pct(0.99),
             jitter_max: self.max_late,
             mean_work: if self.cycles > 0 {
                 self.work_sum / self.cycles as f64
@@ -393,6 +507,36 @@ impl Stats {
             },
             wall_time: self.wall,
             loop_time: self.time,
+            periods: PeriodStats {
+                p50: period(0.5),
+                p99: period(0.99),
+                p999: period(0.999),
+                max: self.period_max,
+                over_2x: self.over[0],
+                over_10ms: self.over[1],
+                over_30ms: self.over[2],
+                read_p99: percentile(&self.read_hist, PERIOD_BUCKET_S, 0.99, self.read_max),
+                read_max: self.read_max,
+                bins: {
+                    let mut bins = vec![0u64; PERIOD_BIN_EDGES_MS.len() + 1];
+                    for (i, &c) in self.period_hist.iter().enumerate() {
+                        // bucket i holds periods in [i, i + 1) × 10 µs
+                        let lo_ms = i as f64 * PERIOD_BUCKET_S * 1e3;
+                        let k = PERIOD_BIN_EDGES_MS
+                            .iter()
+                            .position(|&e| lo_ms < e - 1e-9)
+                            .unwrap_or(PERIOD_BIN_EDGES_MS.len());
+                        bins[k] += c as u64;
+                    }
+                    bins
+                },
+                slowest: self
+                    .slowest
+                    .iter()
+                    .copied()
+                    .filter(|s| s.period > 0.0)
+                    .collect(),
+            },
             io: self.io,
         }
     }
@@ -608,17 +752,7 @@ impl IoPort {
             loop_cv: Condvar::new(),
             progress_cv: Condvar::new(),
             rt_note: Mutex::new(None),
-            stats: Mutex::new(Stats {
-                cycles: 0,
-                missed: 0,
-                failed: 0,
-                hist: vec![0; JITTER_BUCKETS],
-                max_late: 0.0,
-                work_sum: 0.0,
-                wall: 0.0,
-                time: 0.0,
-                io: IoHealth::default(),
-            }),
+            stats: Mutex::new(Stats::new()),
         });
         let mut slots = Vec::new();
         let mut psms = Vec::new();
@@ -1029,6 +1163,8 @@ fn io_loop<T: Transport>(
     let mut next = start;
     let mut cycle: u64 = 0;
     let mut last_time = 0.0;
+    // wall clock: the previous cycle's start, read time and work (for the period statistics)
+    let mut prev: Option<(Instant, f64, f64)> = None;
     let virtual_time = opts.clock.is_virtual();
     let gated = opts.clock == LoopClock::Gated;
     while !port.stop.load(Ordering::Acquire) {
@@ -1064,6 +1200,7 @@ fn io_loop<T: Transport>(
         // every board's read goes out before the first answer is awaited (one round trip);
         // a board whose read failed is reported not ok in its arm's inputs
         let _ = rt.read(&mut link);
+        let read = cycle_start.elapsed().as_secs_f64();
         let bus_resets = rt.stats().generation_changes;
         for arm in arms.iter_mut() {
             read_arm(&rt, arm);
@@ -1102,7 +1239,23 @@ fn io_loop<T: Transport>(
                 let b = ((late / JITTER_BUCKET_S) as usize).min(JITTER_BUCKETS - 1);
                 s.hist[b] += 1;
                 s.max_late = s.max_late.max(late);
+                s.record_read(read);
+                if let Some((start0, prev_read, prev_work)) = prev {
+                    s.record_period(
+                        SlowCycle {
+                            at: cycle_start.duration_since(start).as_secs_f64(),
+                            period: cycle_start.duration_since(start0).as_secs_f64(),
+                            late,
+                            prev_read,
+                            prev_work,
+                        },
+                        period,
+                    );
+                }
             }
+        }
+        if !virtual_time {
+            prev = Some((cycle_start, read, work));
         }
         if !virtual_time {
             next += period_d;
@@ -1482,5 +1635,68 @@ impl Psm {
             });
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cycle(at: f64, period: f64) -> SlowCycle {
+        SlowCycle {
+            at,
+            period,
+            late: period - 1.0 / 1500.0,
+            prev_read: 1e-4,
+            prev_work: 2e-4,
+        }
+    }
+
+    #[test]
+    fn period_statistics_keep_the_slowest_and_the_tail() {
+        let nominal = 1.0 / 1500.0;
+        let mut s = Stats::new();
+        for k in 0..9_990 {
+            s.record_period(cycle(k as f64 * nominal, nominal), nominal);
+        }
+        // ten slow ones: 2, 4, ..., 20 ms, the 31 ms one a watchdog's worth
+        for k in 1..=9 {
+            s.record_period(cycle(100.0 + k as f64, 2e-3 * k as f64), nominal);
+        }
+        s.record_period(cycle(200.0, 0.031), nominal);
+        let r = s.report().periods;
+        assert!((r.p50 - 0.00067).abs() < 1.5e-5, "{}", r.p50);
+        assert!((r.p99 - 0.00067).abs() < 1.5e-5, "{}", r.p99);
+        // the 99.9th percentile is the 9 990th period, the last nominal one
+        assert!((r.p999 - 0.00067).abs() < 1.5e-5, "{}", r.p999);
+        assert_eq!(r.max, 0.031);
+        assert_eq!((r.over_2x, r.over_10ms, r.over_30ms), (10, 5, 1));
+        let periods_us: Vec<i64> = r
+            .slowest
+            .iter()
+            .map(|c| (c.period * 1e6).round() as i64)
+            .collect();
+        assert_eq!(
+            periods_us,
+            [31_000, 18_000, 16_000, 14_000, 12_000, 10_000, 8_000, 6_000]
+        );
+        assert_eq!(r.slowest[0].at, 200.0);
+        // the bins add up, and the slow ones sit where they belong
+        assert_eq!(r.bins.iter().sum::<u64>(), 10_000);
+        assert_eq!(r.bins[2], 9_990, "[0.65, 0.7) ms: {:?}", r.bins);
+        assert_eq!(
+            r.bins[PERIOD_BIN_EDGES_MS.len()],
+            1,
+            "above 30 ms: {:?}",
+            r.bins
+        );
+    }
+
+    #[test]
+    fn virtual_clocks_report_no_periods() {
+        let s = Stats::new();
+        let r = s.report();
+        assert_eq!(r.periods.p99, 0.0);
+        assert!(r.periods.slowest.is_empty());
     }
 }

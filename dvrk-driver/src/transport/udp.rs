@@ -9,16 +9,21 @@ use super::{Dest, Error, Limits, PeerAddr, Received, Result, Topology, Transport
 use crate::wire::eth::{MULTICAST_IP, UDP_PORT};
 use socket2::{Domain, Protocol, Socket, Type};
 use std::net::{Ipv4Addr, SocketAddr, SocketAddrV4, UdpSocket};
-use std::time::Duration;
+use std::os::fd::AsRawFd;
+use std::time::{Duration, Instant};
 
 /// UDP link to boards.
+///
+/// The socket is non-blocking: a receive first takes what is there, then (with
+/// [`UdpTransport::set_spin`]) polls the socket without sleeping for up to the spin time, then
+/// waits in `ppoll` for the rest of the timeout. No socket option is changed per receive.
 #[derive(Debug)]
 pub struct UdpTransport {
     socket: UdpSocket,
     base: Ipv4Addr,
     port: u16,
     topology: Topology,
-    read_timeout: Option<Duration>,
+    spin: Duration,
 }
 
 /// Class-based broadcast address of `ip` (what the host library uses for IP assignment).
@@ -73,13 +78,50 @@ impl UdpTransport {
         let _ = s.set_recv_buffer_size(1 << 20);
         s.bind(&SocketAddr::from(SocketAddrV4::new(Ipv4Addr::UNSPECIFIED, 0)).into())
             .map_err(io("udp bind"))?;
+        s.set_nonblocking(true).map_err(io("O_NONBLOCK"))?;
         Ok(Self {
             socket: s.into(),
             base,
             port,
             topology: Topology::EthernetOnly,
-            read_timeout: None,
+            spin: Duration::ZERO,
         })
+    }
+
+    /// Wall-clock real time: how long a receive polls the socket without sleeping before it
+    /// waits in the kernel (default 0). An answer that comes within the spin time is taken
+    /// without the thread being put to sleep and woken again, which on a loaded machine (or a
+    /// kernel without preemption) can cost milliseconds; the price is the spin's CPU time.
+    pub fn set_spin(&mut self, spin: Duration) {
+        self.spin = spin;
+    }
+
+    /// Waits until the socket is readable or `timeout` passes; `Ok(false)` on the timeout.
+    #[allow(unsafe_code)]
+    fn wait_readable(&self, timeout: Duration) -> std::io::Result<bool> {
+        let mut fd = libc::pollfd {
+            fd: self.socket.as_raw_fd(),
+            events: libc::POLLIN,
+            revents: 0,
+        };
+        let ts = libc::timespec {
+            tv_sec: timeout.as_secs().min(i32::MAX as u64) as libc::time_t,
+            tv_nsec: timeout.subsec_nanos() as libc::c_long,
+        };
+        // SAFETY: `fd` and `ts` are live locals for the duration of the call; one pollfd.
+        let r = unsafe { libc::ppoll(&mut fd, 1, &ts, std::ptr::null()) };
+        match r {
+            0 => Ok(false),
+            r if r > 0 => Ok(true),
+            _ => {
+                let e = std::io::Error::last_os_error();
+                if e.kind() == std::io::ErrorKind::Interrupted {
+                    Ok(true)
+                } else {
+                    Err(e)
+                }
+            }
+        }
     }
 
     /// Local socket address.
@@ -129,34 +171,47 @@ impl Transport for UdpTransport {
     }
 
     fn recv(&mut self, buf: &mut [u8], timeout: Duration) -> Result<Received> {
-        let t = timeout.max(Duration::from_micros(1));
-        if self.read_timeout != Some(t) {
-            self.socket
-                .set_read_timeout(Some(t))
-                .map_err(|source| Error::Io {
-                    op: "SO_RCVTIMEO",
-                    source,
-                })?;
-            self.read_timeout = Some(t);
-        }
-        match self.socket.recv_from(buf) {
-            Ok((len, SocketAddr::V4(a))) => Ok(Received {
-                len,
-                peer: PeerAddr::Udp(a),
-            }),
-            Ok((_, SocketAddr::V6(_))) => Err(Error::Timeout(timeout)),
-            Err(e)
-                if matches!(
-                    e.kind(),
-                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
-                ) =>
-            {
-                Err(Error::Timeout(timeout))
+        let start = Instant::now();
+        loop {
+            match self.socket.recv_from(buf) {
+                Ok((len, SocketAddr::V4(a))) => {
+                    return Ok(Received {
+                        len,
+                        peer: PeerAddr::Udp(a),
+                    })
+                }
+                // not ours (an IPv4 socket gets none)
+                Ok((_, SocketAddr::V6(_))) => {}
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::Interrupted
+                    ) => {}
+                Err(source) => {
+                    return Err(Error::Io {
+                        op: "udp recv",
+                        source,
+                    })
+                }
             }
-            Err(source) => Err(Error::Io {
-                op: "udp recv",
-                source,
-            }),
+            let waited = start.elapsed();
+            if waited >= timeout {
+                return Err(Error::Timeout(timeout));
+            }
+            if waited < self.spin {
+                std::hint::spin_loop();
+                continue;
+            }
+            match self.wait_readable(timeout - waited) {
+                Ok(true) => {}
+                Ok(false) => return Err(Error::Timeout(timeout)),
+                Err(source) => {
+                    return Err(Error::Io {
+                        op: "udp poll",
+                        source,
+                    })
+                }
+            }
         }
     }
 
@@ -217,5 +272,54 @@ mod tests {
             "127.0.0.100:1394".parse().unwrap()
         );
         assert!(UdpTransport::open("nonsense").is_err());
+    }
+
+    /// A board on loopback: a plain socket that answers every datagram with its own bytes.
+    fn echo_board() -> (std::net::UdpSocket, SocketAddrV4) {
+        let b = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+        let SocketAddr::V4(a) = b.local_addr().unwrap() else {
+            unreachable!()
+        };
+        (b, a)
+    }
+
+    #[test]
+    fn receive_waits_for_the_answer_and_times_out_on_silence() {
+        for spin in [Duration::ZERO, Duration::from_micros(300)] {
+            let (board, at) = echo_board();
+            let mut t = UdpTransport::new(*at.ip(), at.port()).unwrap();
+            t.set_topology(Topology::Bridge { hub: None });
+            t.set_spin(spin);
+            let mut buf = [0u8; 64];
+            // silence: a timeout after the time asked for (not before, and not much later)
+            let t0 = Instant::now();
+            assert!(matches!(
+                t.recv(&mut buf, Duration::from_millis(5)),
+                Err(Error::Timeout(_))
+            ));
+            let waited = t0.elapsed();
+            assert!(waited >= Duration::from_millis(5), "{spin:?}: {waited:?}");
+            assert!(waited < Duration::from_millis(500), "{spin:?}: {waited:?}");
+            // an answer that comes later than the spin is still taken (from the kernel's wait)
+            t.send(Dest::Node(0), b"ping").unwrap();
+            let mut req = [0u8; 16];
+            let (n, host) = board.recv_from(&mut req).unwrap();
+            let echo = std::thread::spawn(move || {
+                std::thread::sleep(Duration::from_millis(3));
+                board.send_to(&req[..n], host).unwrap();
+                board
+            });
+            let got = t.recv(&mut buf, Duration::from_secs(2)).unwrap();
+            assert_eq!(&buf[..got.len], b"ping");
+            assert_eq!(got.peer, PeerAddr::Udp(at));
+            let board = echo.join().unwrap();
+            // and one already queued comes at once
+            t.send(Dest::Node(0), b"pong").unwrap();
+            let (n, host) = board.recv_from(&mut req).unwrap();
+            board.send_to(&req[..n], host).unwrap();
+            std::thread::sleep(Duration::from_millis(2));
+            let got = t.recv(&mut buf, Duration::ZERO).unwrap();
+            assert_eq!(&buf[..got.len], b"pong");
+        }
     }
 }

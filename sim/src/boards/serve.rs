@@ -60,9 +60,24 @@ impl Sim {
     /// take effect together, whatever order they are handled in (one plant can span two
     /// boards), so a run does not depend on how the server threads are scheduled.
     pub fn handle(&mut self, arrival: Arrival, payload: &[u8]) -> Option<&[u8]> {
+        self.handle_received(arrival, payload, Duration::ZERO)
+    }
+
+    /// [`Sim::handle`] for a request that arrived `age` ago (the socket's receive time): on the
+    /// wall clock the boards take it at its arrival, as an FPGA does, so that the serving
+    /// thread's own scheduling delay is not seen as the host's silence (by the watchdog) nor
+    /// as a late command (by the plants). Never earlier than the rig's time (a request cannot
+    /// act before what was already handled). The lockstep clock ignores `age`.
+    pub fn handle_received(
+        &mut self,
+        arrival: Arrival,
+        payload: &[u8],
+        age: Duration,
+    ) -> Option<&[u8]> {
         let now = match self.clock {
             RigClock::Lockstep(_) if !samples(payload) => self.rig.time(),
-            _ => self.clock.now(),
+            RigClock::Lockstep(_) => self.clock.now(),
+            RigClock::Wall(_) => self.clock.now().saturating_sub(age),
         };
         let n = self.rig.handle(arrival, payload, now).map(|r| r.len());
         self.clock
@@ -444,6 +459,12 @@ fn udp_boards_loop(mut queues: Vec<BoardQueue>, sim: SharedSim, stop: Arc<Atomic
     }
 }
 
+/// Wall clock: after a request, how long the serving thread polls its socket for the next one
+/// without sleeping (the host's reads and writes of one cycle come microseconds apart: each
+/// sleep and wake-up is a chance, on a loaded machine or a kernel without preemption, to be run
+/// milliseconds late).
+const SERVE_SPIN: Duration = Duration::from_micros(150);
+
 fn udp_library_loop(
     sock: PktInfoSocket,
     addrs: Vec<(u8, Ipv4Addr)>,
@@ -452,8 +473,24 @@ fn udp_library_loop(
     stop: Arc<AtomicBool>,
 ) {
     let mut buf = [0u8; 4096];
+    let wall = matches!(lock(&sim).clock(), RigClock::Wall(_));
+    let mut spin_until: Option<std::time::Instant> = None;
     while !stop.load(Ordering::Relaxed) {
-        match sock.recv(&mut buf) {
+        let got = match spin_until {
+            Some(t) => match sock.try_recv(&mut buf) {
+                Err(e) if e.kind() == io::ErrorKind::WouldBlock => {
+                    if std::time::Instant::now() >= t {
+                        spin_until = None;
+                    } else {
+                        std::hint::spin_loop();
+                    }
+                    continue;
+                }
+                other => other,
+            },
+            None => sock.recv(&mut buf),
+        };
+        match got {
             Ok(info) => {
                 let (arrival, src) =
                     if let Some(&(id, ip)) = addrs.iter().find(|(_, ip)| *ip == info.dst) {
@@ -467,11 +504,21 @@ fn udp_library_loop(
                         continue;
                     };
                 let mut g = lock(&sim);
-                if let Some(r) = g.handle(arrival, &buf[..info.len]) {
+                if let Some(r) = g.handle_received(arrival, &buf[..info.len], info.age) {
                     let _ = sock.send_from(r, info.peer, src);
                 }
+                drop(g);
+                if wall {
+                    spin_until = Some(std::time::Instant::now() + SERVE_SPIN);
+                }
             }
-            Err(e) if is_timeout(&e) => lock(&sim).tick(),
+            // idle: let the boards' time pass (watchdog), unless a request came meanwhile (it
+            // must be taken at its arrival, before the boards' time moves past it)
+            Err(e) if is_timeout(&e) => {
+                if !sock.ready() {
+                    lock(&sim).tick();
+                }
+            }
             Err(_) => std::thread::sleep(IDLE_TICK),
         }
     }
@@ -695,4 +742,57 @@ fn can_loop<C: embedded_can::nb::Can>(mut tp: IsoTp<C>, sim: SharedSim, stop: Ar
 /// Socket address of board `id` in per-board UDP serving.
 pub fn board_socket_addr(cfg: &UdpConfig, id: u8) -> SocketAddr {
     SocketAddr::V4(SocketAddrV4::new(board_ip(cfg.base, id), cfg.port))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::boards::{BoardConfig, BoardKind, RigConfig};
+
+    /// The dVRK library's first read: register 4 of node 63, broadcast (dvrk-protocol.md §1.7).
+    const READ_REG4: [u8; 18] = [
+        0x01, 0x00, 0xff, 0xff, 0x08, 0x40, 0xff, 0xd0, 0, 0, 0, 0, 0, 4, 0x58, 0xff, 0xb1, 0x82,
+    ];
+
+    #[test]
+    fn on_the_wall_clock_a_request_acts_when_it_arrived() {
+        let rig = Rig::new(RigConfig::ethernet_only(vec![BoardConfig::new(
+            0,
+            BoardKind::Qla,
+        )]))
+        .unwrap();
+        let mut sim = Sim::new(rig, ClockMode::Wall);
+        std::thread::sleep(Duration::from_millis(30));
+        // a request that waited 20 ms in the socket is taken 20 ms ago
+        assert!(sim
+            .handle_received(Arrival::Broadcast, &READ_REG4, Duration::from_millis(20))
+            .is_some());
+        let t1 = sim.rig().time();
+        assert!(t1 >= Duration::from_millis(9), "{t1:?}");
+        assert!(
+            t1 + Duration::from_millis(20) <= sim.clock().now(),
+            "{t1:?} vs {:?}",
+            sim.clock().now()
+        );
+        // one taken at once is taken now
+        sim.handle_received(Arrival::Broadcast, &READ_REG4, Duration::ZERO);
+        let t2 = sim.rig().time();
+        assert!(t2 >= t1 + Duration::from_millis(19), "{t2:?}");
+        // never before what was handled already
+        sim.handle_received(Arrival::Broadcast, &READ_REG4, Duration::from_secs(1));
+        assert_eq!(sim.rig().time(), t2);
+    }
+
+    #[test]
+    fn the_lockstep_clock_ignores_the_arrival() {
+        let rig = Rig::new(RigConfig::ethernet_only(vec![BoardConfig::new(
+            0,
+            BoardKind::Qla,
+        )]))
+        .unwrap();
+        let period = Duration::from_micros(667);
+        let mut a = Sim::new(rig, ClockMode::Lockstep { period });
+        a.handle_received(Arrival::Broadcast, &READ_REG4, Duration::from_millis(5));
+        assert_eq!(a.rig().time(), Duration::ZERO);
+    }
 }

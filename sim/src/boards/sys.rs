@@ -67,6 +67,33 @@ pub(crate) struct RecvInfo {
     pub(crate) len: usize,
     pub(crate) peer: SocketAddrV4,
     pub(crate) dst: Ipv4Addr,
+    /// How long ago the kernel took the datagram in (`SO_TIMESTAMPNS`), at most 1 s; zero
+    /// when the kernel gave no stamp.
+    pub(crate) age: Duration,
+}
+
+/// `SO_TIMESTAMPNS` (= `SCM_TIMESTAMPNS`) of the asm-generic socket options (x86, Arm,
+/// RISC-V; 64-bit `timespec` on the 64-bit ones); the libc crate names it only for Android.
+const SO_TIMESTAMPNS: libc::c_int = 35;
+
+/// Largest receive age believed (a stamp older than this is a clock step, not a delay).
+const MAX_AGE: Duration = Duration::from_secs(1);
+
+/// Age of a `CLOCK_REALTIME` stamp: now minus the stamp, within `[0, MAX_AGE]`.
+fn age_of(stamp: libc::timespec) -> Duration {
+    // SAFETY: `now` is a live local that clock_gettime fills.
+    let mut now: libc::timespec = unsafe { zeroed() };
+    // SAFETY: valid clock id and pointer.
+    if unsafe { libc::clock_gettime(libc::CLOCK_REALTIME, &mut now) } != 0 {
+        return Duration::ZERO;
+    }
+    let ns = |t: libc::timespec| t.tv_sec as i128 * 1_000_000_000 + t.tv_nsec as i128;
+    let d = ns(now) - ns(stamp);
+    if d <= 0 {
+        Duration::ZERO
+    } else {
+        Duration::from_nanos(d.min(MAX_AGE.as_nanos() as i128) as u64)
+    }
 }
 
 impl PktInfoSocket {
@@ -80,6 +107,9 @@ impl PktInfoSocket {
         setsockopt_int(fd, libc::SOL_SOCKET, libc::SO_REUSEADDR, 1)?;
         setsockopt_int(fd, libc::SOL_SOCKET, libc::SO_BROADCAST, 1)?;
         setsockopt_int(fd, libc::IPPROTO_IP, libc::IP_PKTINFO, 1)?;
+        // the kernel's receive time of each datagram: a board takes a request when it arrives,
+        // not when the serving thread gets to run
+        setsockopt_int(fd, libc::SOL_SOCKET, SO_TIMESTAMPNS, 1)?;
         let mut sa: libc::sockaddr_in = unsafe_zeroed_sockaddr_in();
         sa.sin_family = libc::AF_INET as libc::sa_family_t;
         sa.sin_port = port.to_be();
@@ -110,6 +140,20 @@ impl PktInfoSocket {
 
     /// Receive one datagram (times out per the socket's receive timeout).
     pub(crate) fn recv(&self, buf: &mut [u8]) -> io::Result<RecvInfo> {
+        self.recv_flags(buf, 0)
+    }
+
+    /// Receive one datagram if one is queued (`WouldBlock` otherwise).
+    pub(crate) fn try_recv(&self, buf: &mut [u8]) -> io::Result<RecvInfo> {
+        self.recv_flags(buf, libc::MSG_DONTWAIT)
+    }
+
+    /// Whether a datagram is queued now.
+    pub(crate) fn ready(&self) -> bool {
+        poll_readable(std::iter::once(self.sock.as_raw_fd()), Duration::ZERO).unwrap_or(0) > 0
+    }
+
+    fn recv_flags(&self, buf: &mut [u8], flags: libc::c_int) -> io::Result<RecvInfo> {
         let fd = self.sock.as_raw_fd();
         let mut peer: libc::sockaddr_in = unsafe_zeroed_sockaddr_in();
         let mut iov = libc::iovec {
@@ -126,11 +170,12 @@ impl PktInfoSocket {
         msg.msg_control = cbuf.as_mut_ptr().cast();
         msg.msg_controllen = size_of::<[u64; 16]>() as _;
         // SAFETY: every pointer in `msg` refers to a live local buffer of the stated length.
-        let n = unsafe { libc::recvmsg(fd, &mut msg, 0) };
+        let n = unsafe { libc::recvmsg(fd, &mut msg, flags) };
         if n < 0 {
             return Err(io::Error::last_os_error());
         }
         let mut dst = Ipv4Addr::UNSPECIFIED;
+        let mut age = Duration::ZERO;
         // SAFETY: CMSG_* walk the control buffer the kernel just filled, bounded by
         // msg_controllen; we read an in_pktinfo only from an IP_PKTINFO cmsg, unaligned.
         unsafe {
@@ -140,6 +185,9 @@ impl PktInfoSocket {
                     let info: libc::in_pktinfo =
                         std::ptr::read_unaligned(libc::CMSG_DATA(c).cast());
                     dst = Ipv4Addr::from(u32::from_be(info.ipi_addr.s_addr));
+                } else if (*c).cmsg_level == libc::SOL_SOCKET && (*c).cmsg_type == SO_TIMESTAMPNS {
+                    let stamp: libc::timespec = std::ptr::read_unaligned(libc::CMSG_DATA(c).cast());
+                    age = age_of(stamp);
                 }
                 c = libc::CMSG_NXTHDR(&msg, c);
             }
@@ -152,6 +200,7 @@ impl PktInfoSocket {
             len: n as usize,
             peer,
             dst,
+            age,
         })
     }
 
@@ -357,4 +406,36 @@ pub(crate) fn set_realtime_priority(priority: i32) -> io::Result<()> {
         return Err(io::Error::from_raw_os_error(r));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_datagram_knows_how_long_ago_it_arrived() {
+        let sock = PktInfoSocket::bind(0, Duration::from_millis(200)).unwrap();
+        let port = sock.local_port().unwrap();
+        let mut buf = [0u8; 64];
+        assert!(!sock.ready());
+        assert_eq!(
+            sock.try_recv(&mut buf).unwrap_err().kind(),
+            io::ErrorKind::WouldBlock
+        );
+        let host = UdpSocket::bind("127.0.0.1:0").unwrap();
+        host.send_to(b"late", ("127.0.0.1", port)).unwrap();
+        std::thread::sleep(Duration::from_millis(20));
+        assert!(sock.ready());
+        let got = sock.try_recv(&mut buf).unwrap();
+        assert_eq!(&buf[..got.len], b"late");
+        assert_eq!(got.dst, Ipv4Addr::LOCALHOST);
+        // it waited in the socket at least the 20 ms slept (the stamp is the kernel's)
+        assert!(got.age >= Duration::from_millis(19), "{:?}", got.age);
+        assert!(got.age < MAX_AGE, "{:?}", got.age);
+        // one taken at once is young
+        host.send_to(b"now", ("127.0.0.1", port)).unwrap();
+        let got = sock.recv(&mut buf).unwrap();
+        assert_eq!(&buf[..got.len], b"now");
+        assert!(got.age < Duration::from_millis(19), "{:?}", got.age);
+    }
 }

@@ -94,6 +94,19 @@ const LEVER_M: f64 = 0.13;
 /// Simulated time the set-up (power, bias, homing, move to the start) may take, s.
 const SETUP_BUDGET_S: f64 = 60.0;
 
+/// Real time: the arms fault on an averaged IO period above this many periods (the dVRK's
+/// check is 2×, kept on the lockstep clock, where the period is exact). On this project's
+/// shared 2-core virtual machine, whose kernel does not preempt (`PREEMPT_NONE`), a SCHED_FIFO
+/// IO thread is woken up to 8–10 ms late while another process is in a long system call or
+/// page fault; ten such cycles in a row (a compiler writing its output) put the 64-cycle
+/// average above 2× with no stall of the loop itself (BENCHMARKS.md, "Real time"). The same
+/// limit as `mts_crtk::sim::SIM_IO_PERIOD_FACTOR`. The boards' 30 ms watchdog is unchanged.
+pub const REAL_TIME_IO_PERIOD_FACTOR: f64 = 5.0;
+
+/// Real time: how long the host's UDP receive polls for an answer before it sleeps
+/// ([`UdpTransport::set_spin`]): an answer takes 30–60 µs on loopback.
+const REAL_TIME_READ_SPIN: Duration = Duration::from_micros(150);
+
 /// Why the driver lab could not be set up.
 #[derive(Debug, thiserror::Error)]
 pub enum DriverLabError {
@@ -118,7 +131,10 @@ pub enum DriverLabError {
     #[error("configuration: {0}")]
     Config(#[from] ConfigError),
     /// An arm did not reach a state during the set-up.
-    #[error("{arm}: {what} not reached within {budget_s} s simulated (state {state:?})")]
+    #[error(
+        "{arm}: {what} not reached within {budget_s} s simulated (state {state:?}{})",
+        fault.as_ref().map(|f| format!(": {f}")).unwrap_or_default()
+    )]
     NotReached {
         /// Arm name.
         arm: String,
@@ -128,6 +144,8 @@ pub enum DriverLabError {
         budget_s: f64,
         /// The arm's state at the end.
         state: OperatingState,
+        /// Its fault, in words, when the state is FAULT.
+        fault: Option<String>,
     },
     /// An arm refused a command during the set-up.
     #[error("{arm}: {error}")]
@@ -316,6 +334,10 @@ pub struct IoReport {
     pub failed_cycles: u64,
     /// Wall clock: 99th-percentile start lateness, s.
     pub jitter_p99: f64,
+    /// Wall clock: the cycles' periods and read times, and the slowest cycles (what tells a
+    /// stall of the IO loop from slow answers of the boards).
+    #[serde(default)]
+    pub periods: dvrk_driver::arm::PeriodStats,
     /// What the board layer counted (retries, rejected and stale answers, watchdog events, …).
     pub health: dvrk_driver::arm::psm::IoHealth,
     /// Faults injected (zero without `--faults`).
@@ -451,6 +473,10 @@ impl DriverLab {
                 jaw.kp = 0.5;
                 jaw.integral_limit = 0.02;
             }
+            if real_time {
+                c.safety.io_period_factor =
+                    c.safety.io_period_factor.max(REAL_TIME_IO_PERIOD_FACTOR);
+            }
         }
         let period = cfgs[0].timing.period;
         let board_cfgs = cfgs.iter().flat_map(BoardConfig::for_arm).collect();
@@ -509,13 +535,16 @@ impl DriverLab {
         } else {
             None
         };
-        let host = UdpTransport::new(base, ucfg.port).map_err(|e| match e {
+        let mut host = UdpTransport::new(base, ucfg.port).map_err(|e| match e {
             transport::Error::Io { source, .. } => DriverLabError::Udp {
                 base,
                 error: source,
             },
             e => DriverLabError::Transport(e),
         })?;
+        if real_time {
+            host.set_spin(REAL_TIME_READ_SPIN);
+        }
         if lab_port == LabPort::UdpBridge {
             loop_clock.topology = Some(transport::Topology::Bridge { hub: None });
         }
@@ -644,6 +673,7 @@ impl DriverLab {
                         what,
                         budget_s: SETUP_BUDGET_S,
                         state: s.state,
+                        fault: arm.snapshot().fault.map(|f| f.to_string()),
                     });
                 }
                 all &= done(&s);
@@ -740,6 +770,7 @@ impl DriverLab {
             missed_deadlines: stats.missed_deadlines,
             failed_cycles: stats.failed_cycles,
             jitter_p99: stats.jitter_p99,
+            periods: stats.periods,
             health: stats.io,
             injected: self
                 .faults
