@@ -62,12 +62,14 @@ mod geometry;
 pub mod kalman;
 pub mod lab_scene;
 pub mod needle_catalogue;
+pub mod polyline;
 pub mod recording;
 mod refine;
 pub mod segment;
 pub mod surface;
 pub mod synth;
 mod tracker;
+pub mod wound;
 
 pub use camera::{CameraError, FolderCamera, StereoVideo, VideoCamera, VideoSource};
 pub use cpd::{Cpd, CpdConfig, CpdResult, CpdStatus, Transform};
@@ -82,3 +84,4 @@ pub use surface::{fit_surface_plane, Plane, SurfaceConfig, SurfaceError, Surface
 pub use tracker::{
     FitQuality, NeedleEstimate, Prior, StereoConfig, TipSource, Tracker, TrackerConfig, WorldPoses,
 };
+pub use wound::{trace_wound, WoundTrace, WoundTraceConfig, WoundTraceError};

@@ -105,6 +105,10 @@ pub struct RunArgs {
     /// missed/unseated-grasp detection).
     #[arg(long)]
     pub no_jaw_sensing: bool,
+    /// The lab's wound line is the surgeon's smoothed clicks alone, not traced in the images
+    /// from them (the set-up before the trace; for comparison).
+    #[arg(long)]
+    pub no_wound_trace: bool,
     /// Records both arms' measured joints (and jaws) every SECONDS of task time into each
     /// trial's `joint_log` in report.json (e.g. 0.25: to see a wrist wind into its limit).
     #[arg(long, value_name = "SECONDS")]
@@ -291,6 +295,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         belief_drift,
         io_configs: args.io_configs.clone(),
         jaw_sensing: !args.no_jaw_sensing,
+        wound_trace: !args.no_wound_trace,
         joint_log: args.joint_log,
         lost_frames: args.save_lost_frames.clone(),
         task_settings: args

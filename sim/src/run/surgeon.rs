@@ -29,19 +29,26 @@
 //! millimetre each along it: a line drawn through them wobbles (5 mm apart, its direction is off
 //! by up to 10–15° from one click to the next, and every bite is laid across that direction: on
 //! seeds 9301–9306 the entries and exits were 2–3 mm off along the wound, in opposite senses).
-//! So the lab smooths the clicks as one would a digitised curve ([`smooth_polyline`]): a
-//! least-squares polynomial in arc length whose degree (1 to 5) is chosen by the corrected Akaike
-//! criterion: a straight cut gets a line, a curved one a curve.
+//! Smoothed as a digitised curve ([`needle_tracker::polyline::smooth_polyline`]: a least-squares
+//! polynomial in arc length whose degree, 1 to 5, the corrected Akaike criterion picks) the line
+//! was still up to 2–2.7 mm off the wound in places on the random scenarios (its ends, where a
+//! polynomial is least held), and those trials failed on entries and exits off target. So the
+//! lab then traces the wound itself in the images, starting from the clicks
+//! ([`needle_tracker::trace_wound`]: the dark cleft's centre across the clicked curve, every
+//! 2 px, in both images, carried onto the measured surface plane): the clicks say which line and
+//! how far along it, the images where it is. If the trace fails (the wound not visible, covered),
+//! the smoothed clicks are kept and [`ClickedWound::trace`] says why.
 
 use super::calibration::{triangulate, CalibrationError};
 use crate::render::{Side, StereoRig};
 use crate::world::SeededNoise;
 use mts_hal::{StereoCalibration, StereoFrame};
-use nalgebra::{DMatrix, Isometry3, Point2, Point3, Vector3};
-use needle_tracker::{fit_surface_plane, Plane, SurfaceConfig};
+use nalgebra::{Isometry3, Point2, Point3, Vector3};
+use needle_tracker::polyline::{resample, smooth_polyline};
+use needle_tracker::{fit_surface_plane, trace_wound, Plane, SurfaceConfig, WoundTraceConfig};
 
-/// The left-image pixels of a set of clicks.
-type LeftClicks = Vec<Point2<f64>>;
+/// The pixels of a set of clicks in the left and the right image.
+type ImageClicks = [Vec<Point2<f64>>; 2];
 
 /// How the surgeon clicks.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -77,6 +84,29 @@ pub struct ClickedWound {
     pub surface_normal: Vector3<f64>,
     /// Where the surface plane came from.
     pub surface: SurfaceSource,
+    /// Where the line came from.
+    pub trace: WoundSource,
+}
+
+/// Where [`ClickedWound`]'s line came from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum WoundSource {
+    /// Traced in the images from the clicks ([`needle_tracker::trace_wound`]).
+    Traced {
+        /// Profiles that found the wound (left, right).
+        found: [usize; 2],
+        /// Profiles read (left, right).
+        profiles: [usize; 2],
+        /// RMS distance of the traced points from the fitted line, m.
+        rms: f64,
+        /// Largest distance of the traced line from the clicks' own, m.
+        moved: f64,
+    },
+    /// The smoothed clicks (the trace failed for `reason`).
+    Clicks {
+        /// Why the trace failed.
+        reason: String,
+    },
 }
 
 /// Where [`ClickedWound`]'s surface plane came from.
@@ -101,38 +131,6 @@ pub enum SurfaceSource {
     },
 }
 
-/// Points every `spacing` m of arc length along `line` (both ends included).
-fn resample(line: &[Point3<f64>], spacing: f64) -> Vec<Point3<f64>> {
-    let mut out = Vec::new();
-    let Some(first) = line.first() else {
-        return out;
-    };
-    out.push(*first);
-    let mut carried = 0.0;
-    for w in line.windows(2) {
-        let (a, b) = (w[0], w[1]);
-        let len = (b - a).norm();
-        let mut s = spacing - carried;
-        while s < len {
-            out.push(a + (b - a) * (s / len));
-            s += spacing;
-        }
-        carried = len - (s - spacing);
-    }
-    if let Some(last) = line.last() {
-        // the end is clicked too: it replaces a click just short of it
-        if out.len() > 1
-            && out
-                .last()
-                .is_some_and(|p| (p - last).norm() < 0.25 * spacing)
-        {
-            out.pop();
-        }
-        out.push(*last);
-    }
-    out
-}
-
 /// Reconstructs the wound from clicks (see the module docs). `line_in_render` is the wound's
 /// true centre line and `up_in_render` the tissue's true surface normal, in the renderer's frame:
 /// they only say where the wound is drawn in the images the surgeon looks at (projected by `rig`,
@@ -150,6 +148,7 @@ pub fn clicked_wound(
     estimated: &StereoCalibration,
     frame: &StereoFrame,
     clicks: &Clicks,
+    trace: Option<&WoundTraceConfig>,
 ) -> Result<ClickedWound, CalibrationError> {
     let wound = resample(line_in_render, clicks.spacing);
     if wound.len() < 2 {
@@ -186,17 +185,17 @@ pub fn clicked_wound(
         Ok(px + nalgebra::Vector2::new(noise.gauss(clicks.sigma_px), noise.gauss(clicks.sigma_px)))
     };
     let mut reconstruct =
-        |points: &[Point3<f64>]| -> Result<(Vec<Point3<f64>>, LeftClicks), CalibrationError> {
+        |points: &[Point3<f64>]| -> Result<(Vec<Point3<f64>>, ImageClicks), CalibrationError> {
             let mut l = Vec::with_capacity(points.len());
             let mut r = Vec::with_capacity(points.len());
             for p in points {
                 l.push(click(Side::Left, p)?);
                 r.push(click(Side::Right, p)?);
             }
-            Ok((triangulate(estimated, &l, &r)?, l))
+            Ok((triangulate(estimated, &l, &r)?, [l, r]))
         };
-    let (path, _) = reconstruct(&wound)?;
-    let (around, outline) = reconstruct(&surface)?;
+    let (path, wound_clicks) = reconstruct(&wound)?;
+    let (around, [outline, _]) = reconstruct(&surface)?;
     // the rough plane through all clicked points
     let all: Vec<Point3<f64>> = path.iter().chain(around.iter()).copied().collect();
     let clicked = Plane::fit(&all).ok_or_else(|| CalibrationError::Input {
@@ -248,13 +247,42 @@ pub fn clicked_wound(
         ),
     };
     let n = plane.normal;
-    let on_plane: Vec<Point3<f64>> = path.iter().map(|p| p - n * plane.distance(p)).collect();
-    // an affine fit of points on the plane stays on it
-    let path = smooth_polyline(&on_plane, 5);
+    let traced = match trace {
+        Some(cfg) => trace_wound(
+            frame,
+            estimated,
+            [&wound_clicks[0], &wound_clicks[1]],
+            &plane,
+            cfg,
+        )
+        .map_err(|e| e.to_string()),
+        None => Err("not asked for (--no-wound-trace)".to_string()),
+    };
+    let (path, trace) = match traced {
+        Ok(t) => (
+            t.path,
+            WoundSource::Traced {
+                found: t.found,
+                profiles: t.profiles,
+                rms: t.rms,
+                moved: t.moved,
+            },
+        ),
+        Err(e) => {
+            let on_plane: Vec<Point3<f64>> =
+                path.iter().map(|p| p - n * plane.distance(p)).collect();
+            // an affine fit of points on the plane stays on it
+            (
+                smooth_polyline(&on_plane, 5),
+                WoundSource::Clicks { reason: e },
+            )
+        }
+    };
     Ok(ClickedWound {
         path,
         surface_normal: n,
         surface: source,
+        trace,
     })
 }
 
@@ -301,57 +329,6 @@ pub fn clicked_tilt_sigma(points: &[Point3<f64>], plane: &Plane) -> f64 {
     (sigma2 / lmin).sqrt()
 }
 
-/// A noisy polyline smoothed by a least-squares polynomial in its normalised arc length: of the
-/// degree from 1 to `max_degree` (and at most `points − 3`) with the smallest corrected Akaike
-/// criterion (AICc: the residual against the parameters spent, strict with few points, so a
-/// straight cut gets a line and only a curve the data show gets more); the output has one point
-/// per input point, at the same arc-length parameter. Fewer than four points come back unchanged.
-/// The points are taken to lie in a plane (two coordinates of residual per point).
-pub fn smooth_polyline(points: &[Point3<f64>], max_degree: usize) -> Vec<Point3<f64>> {
-    let n = points.len();
-    if n < 4 || max_degree == 0 {
-        return points.to_vec();
-    }
-    let mut s = vec![0.0; n];
-    for k in 1..n {
-        s[k] = s[k - 1] + (points[k] - points[k - 1]).norm();
-    }
-    let total = s[n - 1];
-    if !(total.is_finite() && total > 0.0) {
-        return points.to_vec();
-    }
-    // parameter in [−1, 1] keeps the monomials well conditioned
-    let t: Vec<f64> = s.iter().map(|v| 2.0 * v / total - 1.0).collect();
-    let y = DMatrix::from_fn(n, 3, |r, c| points[r][c]);
-    // the residual's scale floor: float noise of the coordinates (a fit cannot beat it)
-    let floor = (1e-9 * total).powi(2) * n as f64;
-    let obs = 2.0 * n as f64;
-    let mut best: Option<(f64, DMatrix<f64>)> = None;
-    for degree in 1..=max_degree.min(n - 3) {
-        let a = DMatrix::from_fn(n, degree + 1, |r, c| t[r].powi(c as i32));
-        let Some(coef) = (a.transpose() * &a)
-            .try_inverse()
-            .map(|inv| inv * a.transpose() * &y)
-        else {
-            continue;
-        };
-        let fitted = &a * coef;
-        let rss = (&y - &fitted).norm_squared().max(floor);
-        // degree ≤ n − 3 leaves obs − k − 1 ≥ 3
-        let k = 2.0 * (degree + 1) as f64;
-        let aicc = obs * (rss / obs).ln() + 2.0 * k + 2.0 * k * (k + 1.0) / (obs - k - 1.0);
-        if best.as_ref().is_none_or(|(b, _)| aicc < *b) {
-            best = Some((aicc, fitted));
-        }
-    }
-    match best {
-        Some((_, f)) => (0..n)
-            .map(|r| Point3::new(f[(r, 0)], f[(r, 1)], f[(r, 2)]))
-            .collect(),
-        None => points.to_vec(),
-    }
-}
-
 /// `left_camera_in_render`⁻¹ applied to a polyline (render frame → true left camera frame), for
 /// judging a reconstruction against the truth in tests and reports.
 pub fn to_camera(left_camera_in_render: &Isometry3<f64>, line: &[Point3<f64>]) -> Vec<Point3<f64>> {
@@ -363,63 +340,6 @@ pub fn to_camera(left_camera_in_render: &Isometry3<f64>, line: &[Point3<f64>]) -
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn resampling_keeps_the_ends_and_the_spacing() {
-        let line = [
-            Point3::new(0.0, 0.0, 0.0),
-            Point3::new(0.012, 0.0, 0.0),
-            Point3::new(0.012, 0.011, 0.0),
-        ];
-        let r = resample(&line, 0.005);
-        assert_eq!(r.first(), Some(&line[0]));
-        assert_eq!(r.last(), Some(&line[2]));
-        // 23 mm of line: points at 0, 5, 10, 15, 20 mm and the end
-        assert_eq!(r.len(), 6, "{r:?}");
-        assert!((r[1] - Point3::new(0.005, 0.0, 0.0)).norm() < 1e-12);
-        assert!((r[3] - Point3::new(0.012, 0.003, 0.0)).norm() < 1e-12);
-    }
-
-    #[test]
-    fn smoothing_gives_a_straight_cut_a_line_and_keeps_a_curve() {
-        let mut noise = SeededNoise::new(7, 1);
-        let jitter =
-            |noise: &mut SeededNoise| Vector3::new(noise.gauss(5e-4), noise.gauss(5e-4), 0.0);
-        // a straight wound clicked with 0.5 mm scatter: the smoothed line's direction is far
-        // nearer the truth than the clicks' own segments
-        let clicks: Vec<Point3<f64>> = (0..5)
-            .map(|k| Point3::new(0.005 * k as f64, 0.0, 0.0) + jitter(&mut noise))
-            .collect();
-        let smooth = smooth_polyline(&clicks, 3);
-        assert_eq!(smooth.len(), clicks.len());
-        let worst_dir = |p: &[Point3<f64>]| {
-            p.windows(2)
-                .map(|w| (w[1] - w[0]).angle(&Vector3::x()))
-                .fold(0.0, f64::max)
-        };
-        assert!(
-            worst_dir(&smooth) < 0.5 * worst_dir(&clicks),
-            "{} vs {}",
-            worst_dir(&smooth),
-            worst_dir(&clicks)
-        );
-        // a quarter circle of 20 mm radius, clicked exactly: kept within a tenth of a millimetre
-        let arc: Vec<Point3<f64>> = (0..7)
-            .map(|k| {
-                let a = k as f64 / 6.0 * std::f64::consts::FRAC_PI_2;
-                Point3::new(0.02 * a.sin(), 0.02 * (1.0 - a.cos()), 0.0)
-            })
-            .collect();
-        let kept = smooth_polyline(&arc, 3);
-        let off = kept
-            .iter()
-            .zip(&arc)
-            .map(|(a, b)| (a - b).norm())
-            .fold(0.0, f64::max);
-        assert!(off < 1e-4, "{off}");
-        // too few points to smooth: unchanged
-        assert_eq!(smooth_polyline(&arc[..3], 3), arc[..3].to_vec());
-    }
 
     #[test]
     fn clicks_reconstruct_the_wound_within_their_noise() {
@@ -441,7 +361,8 @@ mod tests {
         };
         let frame =
             crate::render::render(&crate::render::Scene::default(), &rig, 1).expect("frame");
-        let w = clicked_wound(&rig, &line, &up, &rig.calibration, &frame, &exact).expect("clicks");
+        let w = clicked_wound(&rig, &line, &up, &rig.calibration, &frame, &exact, None)
+            .expect("clicks");
         // the surface measured on the rendered tissue's texture
         assert!(
             matches!(w.surface, SurfaceSource::Stereo { samples, .. } if samples >= 1000),
@@ -468,22 +389,109 @@ mod tests {
             &rig.calibration,
             &frame,
             &Clicks::lab_default(1),
+            None,
         )
         .expect("clicks");
         let first_err = (noisy.path[0] - truth[0]).norm();
         assert!(first_err > 1e-6 && first_err < 1.5e-3, "{first_err}");
         let tilt = noisy.surface_normal.angle(&n_true).to_degrees();
         assert!(tilt < 0.3, "{tilt}°");
-        assert!(clicked_wound(&rig, &line[..1], &up, &rig.calibration, &frame, &exact).is_err());
+        assert!(clicked_wound(
+            &rig,
+            &line[..1],
+            &up,
+            &rig.calibration,
+            &frame,
+            &exact,
+            None
+        )
+        .is_err());
         // no texture to match (a blank frame): the clicks' plane, and the reason why
         let mut blank = frame.clone();
         blank.left.data.fill(90);
-        let w = clicked_wound(&rig, &line, &up, &rig.calibration, &blank, &exact).expect("clicks");
+        let w = clicked_wound(&rig, &line, &up, &rig.calibration, &blank, &exact, None)
+            .expect("clicks");
         assert!(
             matches!(w.surface, SurfaceSource::Clicks { .. }),
             "{:?}",
             w.surface
         );
         assert!(w.surface_normal.angle(&n_true) < 1e-3);
+    }
+
+    /// Largest distance of `path` from the polyline `truth`, m.
+    fn off_line(path: &[Point3<f64>], truth: &[Point3<f64>]) -> f64 {
+        path.iter()
+            .map(|p| {
+                needle_tracker::polyline::project_onto(truth, p).map_or(f64::INFINITY, |(_, d)| d)
+            })
+            .fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn the_wound_traced_in_the_images_is_nearer_than_the_clicks() {
+        use crate::render::{Scene, TissuePhantom};
+        let rig = StereoRig::report_default();
+        // a curved wound (an arc of 40 mm radius, 30 mm long) drawn on the phantom
+        let arc: Vec<Point2<f64>> = (0..=30)
+            .map(|k| {
+                let a = (k as f64 / 30.0 - 0.5) * 0.75;
+                Point2::new(0.04 * a.sin(), 0.04 * (1.0 - a.cos()) - 0.005)
+            })
+            .collect();
+        let tissue = TissuePhantom {
+            wound: arc.clone(),
+            ..TissuePhantom::default()
+        };
+        let line: Vec<Point3<f64>> = arc
+            .iter()
+            .map(|p| tissue.surface_in_world * Point3::new(p.x, p.y, 0.0))
+            .collect();
+        let up = tissue.surface_in_world.rotation * Vector3::z();
+        let scene = Scene {
+            tissue: Some(tissue),
+            ..Scene::default()
+        };
+        let frame = crate::render::render(&scene, &rig, 1).expect("frame");
+        let truth = to_camera(&rig.left_camera_in_world, &line);
+        let cfg = WoundTraceConfig::default();
+        let (mut clicked, mut traced) = (Vec::new(), Vec::new());
+        for seed in 1..=6 {
+            let clicks = Clicks::lab_default(seed);
+            let c = clicked_wound(&rig, &line, &up, &rig.calibration, &frame, &clicks, None)
+                .expect("clicks");
+            let t = clicked_wound(
+                &rig,
+                &line,
+                &up,
+                &rig.calibration,
+                &frame,
+                &clicks,
+                Some(&cfg),
+            )
+            .expect("clicks");
+            assert!(
+                matches!(t.trace, WoundSource::Traced { .. }),
+                "{:?}",
+                t.trace
+            );
+            assert!(
+                matches!(c.trace, WoundSource::Clicks { .. }),
+                "{:?}",
+                c.trace
+            );
+            assert_eq!(t.path.len(), c.path.len());
+            // across the wound, inside its ends (the ends' places along it are the clicks')
+            let n = c.path.len();
+            clicked.push(off_line(&c.path[1..n - 1], &truth));
+            traced.push(off_line(&t.path[1..n - 1], &truth));
+        }
+        // measured: clicks 0.15–0.72 mm off across the wound, traced 0.02–0.03 mm
+        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+        assert!(traced.iter().all(|e| *e < 1e-4), "traced {traced:?}");
+        assert!(
+            mean(&traced) < 0.25 * mean(&clicked),
+            "traced {traced:?}, clicked {clicked:?}"
+        );
     }
 }

@@ -7,7 +7,7 @@ use super::calibration::{
 use super::driver::{DriverLab, DriverLabError, IoReport, LabEvent, LabPort, LabSpec};
 use super::hand_eye::{self, RegistrationPlan};
 use super::lab::{LabAudit, LabInputs, Truth};
-use super::surgeon::{clicked_wound, Clicks, SurfaceSource};
+use super::surgeon::{clicked_wound, Clicks, SurfaceSource, WoundSource};
 use crate::plant::{ErrorProfile, JawMechanics, ModelledJawArm};
 use crate::render::{self, SceneFeed, SharedFeed, SharedScene, SimStereoCamera};
 use crate::scenario::Scenario;
@@ -20,6 +20,7 @@ use mts_fsm::{
 use mts_hal::mock::{IdealArm, ManualClock};
 use mts_hal::{Clock, Gripper, HalError, RobotRegistration, StereoCamera};
 use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use needle_tracker::WoundTraceConfig;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -119,6 +120,10 @@ pub struct RunOptions {
     /// (`HandlingConfig::jaw_sensing`; `false`: it never looks).
     #[serde(default = "yes")]
     pub jaw_sensing: bool,
+    /// The lab traces the wound's line in the images from the surgeon's clicks
+    /// ([`needle_tracker::trace_wound`]; `false`: the smoothed clicks are the line).
+    #[serde(default = "yes")]
+    pub wound_trace: bool,
     /// Random walk of the arm errors per estimate the FSM's belief allows (1σ per axis), m and
     /// rad. `None`: by backend ([`default_belief_drift`]).
     pub belief_drift: Option<(f64, f64)>,
@@ -240,6 +245,7 @@ impl Default for RunOptions {
             jobs: 1,
             calibration_rounds: 1,
             jaw_sensing: true,
+            wound_trace: true,
             belief_drift: None,
             io_configs: Vec::new(),
             task_settings: Vec::new(),
@@ -537,8 +543,21 @@ pub struct LabRecord {
     /// The registration's true error per arm: where the task believes the workspace centre is
     /// (mm) and the rotation (degrees).
     pub registration_error_mm_deg: [[f64; 2]; 2],
-    /// Largest distance of a clicked wound point from the true centre line, mm.
+    /// Largest distance of a point of the task's wound line from the true centre line, mm (the
+    /// line as the task has it, in the estimated camera frame, against the truth in the true
+    /// one: includes the estimated calibration's rigid offset, which moves the needle's estimates
+    /// alike).
     pub wound_error_mm: f64,
+    /// The same with that offset removed (the line carried by `estimated_in_camera`): what the
+    /// bites inherit, mm (0 with the renderer's calibration: then equal to `wound_error_mm`).
+    #[serde(default)]
+    pub wound_error_task_mm: f64,
+    /// Why the wound's line is the smoothed clicks and not traced in the images, when it is.
+    #[serde(default)]
+    pub wound_fallback: Option<String>,
+    /// How far the trace in the images moved the clicked line, at most, mm.
+    #[serde(default)]
+    pub wound_trace_moved_mm: f64,
     /// Angle between the surface normal the task is told and the true one, degrees.
     pub surface_normal_error_deg: f64,
     /// Pixels the stereo pair aligned to measure the surface plane (0: the clicks' plane was
@@ -1071,6 +1090,7 @@ fn trial_inner(
             &calibration,
             &tissue_frame,
             &Clicks::lab_default(seed),
+            opts.wound_trace.then(WoundTraceConfig::default).as_ref(),
         )?;
         match &wound.surface {
             SurfaceSource::Stereo {
@@ -1089,17 +1109,30 @@ fn trial_inner(
             .iter()
             .map(|p| world_in_camera * p)
             .collect();
-        lab_record.wound_error_mm = wound
-            .path
-            .iter()
-            .map(|p| {
-                true_line
-                    .windows(2)
-                    .map(|w| distance_to_segment(p, &w[0], &w[1]))
-                    .fold(f64::INFINITY, f64::min)
-                    * 1e3
-            })
-            .fold(0.0, f64::max);
+        let line_error = |carry: &Isometry3<f64>| {
+            wound
+                .path
+                .iter()
+                .map(|p| {
+                    let p = carry * p;
+                    true_line
+                        .windows(2)
+                        .map(|w| distance_to_segment(&p, &w[0], &w[1]))
+                        .fold(f64::INFINITY, f64::min)
+                        * 1e3
+                })
+                .fold(0.0, f64::max)
+        };
+        lab_record.wound_error_mm = line_error(&Isometry3::identity());
+        lab_record.wound_error_task_mm = line_error(
+            &lab_record
+                .estimated_in_camera
+                .unwrap_or_else(Isometry3::identity),
+        );
+        match &wound.trace {
+            WoundSource::Traced { moved, .. } => lab_record.wound_trace_moved_mm = moved * 1e3,
+            WoundSource::Clicks { reason } => lab_record.wound_fallback = Some(reason.clone()),
+        }
         lab_record.surface_normal_error_deg = wound
             .surface_normal
             .angle(&(world_in_camera * world.surface_normal()))
