@@ -74,6 +74,13 @@ pub struct InsertionConfig {
     pub exit_tolerance: f64,
     /// Distance before the entry pose (back along the tip tangent) where the approach ends, m.
     pub approach_distance: f64,
+    /// The move from afar stops this much farther back along the tip's tangent than the
+    /// pre-entry pose, m, and the visual servo closes the rest in free space: a long free move
+    /// lands a few millimetres off (the grasp's and the arms' errors at a new pose: 2.5–5 mm on
+    /// the random scenarios), and forward of the pre-entry pose that is tissue (seed 6310: every
+    /// throw's tip entered the skin during the approach, off the bite, and tore it).
+    #[serde(default = "default_approach_standoff")]
+    pub approach_standoff: f64,
     /// Visual servo at the pre-entry pose (S1's re-estimate in free space): the tip is measured,
     /// the arm's correction set to the measurement and the pose commanded again until the tip is
     /// within this of the pre-entry pose, m.
@@ -102,6 +109,7 @@ impl Default for InsertionConfig {
             abort_deviation: 0.008,
             exit_tolerance: 0.004,
             approach_distance: 0.005,
+            approach_standoff: default_approach_standoff(),
             // about the tracker's accuracy (≈ 0.4 mm / 1°): tighter only chases its noise
             servo_tolerance: 0.0005,
             servo_rotation_tolerance: 2f64.to_radians(),
@@ -112,6 +120,10 @@ impl Default for InsertionConfig {
             reanchor: 0.0,
         }
     }
+}
+
+fn default_approach_standoff() -> f64 {
+    0.005
 }
 
 /// Grasp (S3), pull (S4) and hand-off (S5) geometry.
@@ -515,6 +527,14 @@ impl TaskConfig {
             "insertion.approach_distance",
             self.insertion.approach_distance,
         )?;
+        if !(self.insertion.approach_standoff.is_finite()
+            && self.insertion.approach_standoff >= 0.0)
+        {
+            return Err(ConfigError {
+                field: "insertion.approach_standoff",
+                reason: "must be finite and non-negative".into(),
+            });
+        }
         pos("insertion.servo_tolerance", self.insertion.servo_tolerance)?;
         pos(
             "insertion.servo_rotation_tolerance",

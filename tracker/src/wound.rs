@@ -52,11 +52,14 @@ pub struct WoundTraceConfig {
     pub outlier_floor: f64,
     /// Least fraction of the profiles (both images) that must find the wound.
     pub min_found: f64,
+    /// How far past (or short of) each clicked end the wound's end is looked for, px.
+    pub end_search_px: f64,
 }
 
 impl Default for WoundTraceConfig {
     /// Profiles every 2 px, ±12 px long; a band 8 grey levels deep, rivals at 70 %; degree ≤ 5;
-    /// outliers past 3σ and 0.3 mm; at least 30 % of the profiles found.
+    /// outliers past 3σ and 0.3 mm; at least 30 % of the profiles found; ends looked for 16 px
+    /// either side of the clicked ones.
     fn default() -> Self {
         Self {
             step_px: 2.0,
@@ -67,13 +70,15 @@ impl Default for WoundTraceConfig {
             outlier_sigmas: 3.0,
             outlier_floor: 3e-4,
             min_found: 0.3,
+            end_search_px: 16.0,
         }
     }
 }
 
 impl WoundTraceConfig {
     fn validate(&self) -> Result<(), WoundTraceError> {
-        let checks: [(&'static str, bool); 8] = [
+        let checks: [(&'static str, bool); 9] = [
+            ("end_search_px", (0.0..=200.0).contains(&self.end_search_px)),
             ("step_px", self.step_px >= 0.25 && self.step_px.is_finite()),
             (
                 "search_px",
@@ -111,7 +116,15 @@ pub struct WoundTrace {
     /// The wound's line at the left clicks' places along it (as many points, first and last at
     /// the clicked ends), on the surface plane, m.
     pub path: Vec<Point3<f64>>,
-    /// Profiles that found the wound, per image (left, right), of [`WoundTrace::profiles`].
+    /// Whether each end (the first click's, the last's) is where the images show the wound's
+    /// end (`false`: the click's, the images' end not found or beyond
+    /// [`WoundTraceConfig::end_search_px`] of it).
+    pub ends_traced: [bool; 2],
+    /// How far along the wound each end moved from the click's, m (positive: towards the last
+    /// click's end).
+    pub ends_moved: [f64; 2],
+    /// Profiles inside the clicked ends that found the wound, per image (left, right), of
+    /// [`WoundTrace::profiles`].
     pub found: [usize; 2],
     /// Profiles read, per image.
     pub profiles: [usize; 2],
@@ -207,27 +220,67 @@ pub fn trace_wound(
             side: Side::Left,
             reason: "a click's ray misses the surface plane".into(),
         })?;
+    // the left clicks' line run on past its ends: where along the wound a point is, also
+    // beyond a clicked end that falls short of the wound's
+    let reach = cfg.end_search_px * pixel_size(&cal.left, &reference);
+    let extended = extend(&reference, reach);
+    let along = |q: &Point3<f64>| project_onto(&extended, q).map_or(0.0, |(s, _)| s - reach);
     let mut points = Vec::new();
+    let mut s = Vec::new();
     let (mut found, mut profiles) = ([0usize; 2], [0usize; 2]);
+    // per image, the ends' places along the wound where the images show them
+    let mut ends: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
     for (k, (side, img, cam, cam_in_left)) in views.iter().enumerate() {
         let luma = Luma::of(img, cam, *side)?;
         let curve = clicked_curve(clicks[k], cfg.max_degree, *side)?;
-        let dense = resample(&curve, cfg.step_px);
-        profiles[k] = dense.len();
-        for (i, p) in dense.iter().enumerate() {
-            let a = dense[i.saturating_sub(1)];
-            let b = dense[(i + 1).min(dense.len() - 1)];
-            let Some(t) = Vector2::new(b.x - a.x, b.y - a.y).try_normalize(1e-12) else {
+        let walk = walk_along(&curve, cfg.step_px, cfg.end_search_px);
+        profiles[k] = walk.iter().filter(|w| w.inside).count();
+        let bands: Vec<Option<Band>> = walk
+            .iter()
+            .map(|w| band_at(&luma, &w.at, &w.normal, cfg))
+            .collect();
+        let Some(run) = wound_run(&walk, &bands) else {
+            continue;
+        };
+        for i in run.clone() {
+            let (Some(b), w) = (bands[i], &walk[i]) else {
                 continue;
             };
-            let n = Vector2::new(-t.y, t.x);
-            let centre = Point2::new(p.x, p.y);
-            let Some(offset) = band_centre(&luma, &centre, &n, cfg) else {
-                continue;
-            };
-            if let Some(q) = on_plane(cam, cam_in_left, plane, &(centre + n * offset)) {
-                found[k] += 1;
+            if let Some(q) = on_plane(cam, cam_in_left, plane, &(w.at + w.normal * b.offset)) {
+                found[k] += usize::from(w.inside);
+                s.push(along(&q));
                 points.push(q);
+            }
+        }
+        // each end: the last profile of the run, moved on by the step's fraction its darkness
+        // says, less the band's half-width (a dark line's end shows as far past its centre
+        // line's end as the line is wide)
+        for (end, (i, j)) in [
+            (run.start, run.start.checked_sub(1)),
+            (run.end - 1, Some(run.end)),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let Some(b) = bands[i] else { continue };
+            // the next profile's darkness where the line would run on (a band too faint or too
+            // broken to be taken still says how dark it is there)
+            let depth_on = j.filter(|j| *j < walk.len()).map_or(0.0, |j| {
+                bands[j].map_or_else(
+                    || {
+                        let w = &walk[j];
+                        darkness_near(&luma, &(w.at + w.normal * b.offset), &w.normal, cfg)
+                    },
+                    |o| o.depth,
+                )
+            });
+            let frac = ((b.depth - 0.5 * run_depth(&bands, &run)) / (b.depth - depth_on).max(1e-9))
+                .clamp(0.0, 1.0);
+            let w = &walk[i];
+            let outward = if end == 0 { -w.tangent } else { w.tangent };
+            let px = w.at + w.normal * b.offset + outward * (frac * cfg.step_px - b.half_width);
+            if let Some(q) = on_plane(cam, cam_in_left, plane, &px) {
+                ends[end].push(along(&q));
             }
         }
     }
@@ -241,11 +294,7 @@ pub fn trace_wound(
             needed,
         });
     }
-    // along the wound by the left clicks' line; fit, drop the outliers, fit again
-    let mut s: Vec<f64> = Vec::with_capacity(points.len());
-    for q in &points {
-        s.push(project_onto(&reference, q).map_or(0.0, |(s, _)| s));
-    }
+    // fit, drop the outliers, fit again
     let mut keep = vec![true; points.len()];
     let mut curve = None;
     for _ in 0..3 {
@@ -293,11 +342,38 @@ pub fn trace_wound(
         .map(|((s, p), _)| (p - curve.at(*s)).norm_squared())
         .collect();
     let rms = (kept.iter().sum::<f64>() / kept.len().max(1) as f64).sqrt();
-    // read at the left clicks' own places, kept on the plane
-    let path: Vec<Point3<f64>> = arc_lengths(&reference)
+    // the ends: where both images (or the one that shows it) put it, if within reach of the
+    // click; else the click
+    let clicked_s = arc_lengths(&reference);
+    let length = clicked_s.last().copied().unwrap_or(0.0);
+    let mut traced_end = [false; 2];
+    let mut end_s = [0.0, length];
+    for (e, list) in ends.iter().enumerate() {
+        let near: Vec<f64> = list
+            .iter()
+            .copied()
+            .filter(|v| (v - end_s[e]).abs() <= reach)
+            .collect();
+        if !near.is_empty() {
+            end_s[e] = near.iter().sum::<f64>() / near.len() as f64;
+            traced_end[e] = true;
+        }
+    }
+    if end_s[1] - end_s[0] < 0.5 * length {
+        // the images' ends contradict the clicks: keep the clicked extent
+        end_s = [0.0, length];
+        traced_end = [false; 2];
+    }
+    // read at the left clicks' places, spread over the traced extent, kept on the plane
+    let scale = if length > 0.0 {
+        (end_s[1] - end_s[0]) / length
+    } else {
+        1.0
+    };
+    let path: Vec<Point3<f64>> = clicked_s
         .iter()
         .map(|s| {
-            let p = curve.at(*s);
+            let p = curve.at(end_s[0] + s * scale);
             p - plane.normal * plane.distance(&p)
         })
         .collect();
@@ -307,6 +383,8 @@ pub fn trace_wound(
         .fold(0.0, f64::max);
     Ok(WoundTrace {
         path,
+        ends_traced: traced_end,
+        ends_moved: [end_s[0], end_s[1] - length],
         found,
         profiles,
         outliers: keep.iter().filter(|k| !**k).count(),
@@ -408,14 +486,173 @@ impl Luma {
 /// Profile samples per px.
 const PER_PX: f64 = 2.0;
 
-/// The offset (px, along `n`) from `p` of the centre of the one dark band of the profile across
-/// `p`, or `None` if the profile leaves the image or has no such band (see the module docs).
-fn band_centre(
-    luma: &Luma,
-    p: &Point2<f64>,
-    n: &Vector2<f64>,
-    cfg: &WoundTraceConfig,
-) -> Option<f64> {
+/// One dark band across the clicked curve.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Band {
+    /// Offset of its centre from the profile's, along the normal, px.
+    offset: f64,
+    /// Its depth below the profile's ends, grey levels.
+    depth: f64,
+    /// Half its width at half its depth, px.
+    half_width: f64,
+}
+
+/// A place of the walk along the clicked curve.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct WalkPoint {
+    at: Point2<f64>,
+    tangent: Vector2<f64>,
+    normal: Vector2<f64>,
+    /// Between the clicked ends (not on their extensions).
+    inside: bool,
+}
+
+/// Every `step` px along `curve` (px, `z = 0`), run on `reach` px past both ends along their
+/// tangents.
+fn walk_along(curve: &[Point3<f64>], step: f64, reach: f64) -> Vec<WalkPoint> {
+    let dense: Vec<Point2<f64>> = resample(curve, step)
+        .iter()
+        .map(|p| Point2::new(p.x, p.y))
+        .collect();
+    let n = dense.len();
+    let tangent = |i: usize| {
+        let (a, b) = (dense[i.saturating_sub(1)], dense[(i + 1).min(n - 1)]);
+        (b - a).try_normalize(1e-12)
+    };
+    let point = |at: Point2<f64>, t: Vector2<f64>, inside: bool| WalkPoint {
+        at,
+        tangent: t,
+        normal: Vector2::new(-t.y, t.x),
+        inside,
+    };
+    let mut walk = Vec::with_capacity(n + 2 * (reach / step) as usize + 2);
+    if n < 2 {
+        return walk;
+    }
+    let extra = (reach / step).ceil() as usize;
+    if let Some(t) = tangent(0) {
+        for k in (1..=extra).rev() {
+            walk.push(point(dense[0] - t * (k as f64 * step), t, false));
+        }
+    }
+    for (i, p) in dense.iter().enumerate() {
+        if let Some(t) = tangent(i) {
+            walk.push(point(*p, t, true));
+        }
+    }
+    if let Some(t) = tangent(n - 1) {
+        for k in 1..=extra {
+            walk.push(point(dense[n - 1] + t * (k as f64 * step), t, false));
+        }
+    }
+    walk
+}
+
+/// `line` run on by `reach` m past both ends along their last segments.
+fn extend(line: &[Point3<f64>], reach: f64) -> Vec<Point3<f64>> {
+    let n = line.len();
+    if n < 2 {
+        return line.to_vec();
+    }
+    let dir = |a: Point3<f64>, b: Point3<f64>| (b - a).try_normalize(1e-15).unwrap_or_default();
+    let mut out = Vec::with_capacity(n + 2);
+    out.push(line[0] - dir(line[0], line[1]) * reach);
+    out.extend_from_slice(line);
+    out.push(line[n - 1] + dir(line[n - 2], line[n - 1]) * reach);
+    out
+}
+
+/// About how many metres one pixel of `cam` spans at `points` (their mean depth over the focal
+/// length).
+fn pixel_size(cam: &CameraModel, points: &[Point3<f64>]) -> f64 {
+    let z = points.iter().map(|p| p.z).sum::<f64>() / points.len().max(1) as f64;
+    (z / cam.intrinsics.fx).abs()
+}
+
+/// The median depth of the bands found in `run`.
+fn run_depth(bands: &[Option<Band>], run: &std::ops::Range<usize>) -> f64 {
+    let mut d: Vec<f64> = bands[run.clone()]
+        .iter()
+        .flatten()
+        .map(|b| b.depth)
+        .collect();
+    if d.is_empty() {
+        return 0.0;
+    }
+    let mid = d.len() / 2;
+    *d.select_nth_unstable_by(mid, f64::total_cmp).1
+}
+
+/// The walk's stretch the wound runs along: from the middle of the clicked part outwards while
+/// the band is found at least half as deep as its median (gaps of up to [`MAX_GAP`] profiles
+/// bridged: a thread or a glint across it); `None` when the middle finds no band near it.
+fn wound_run(walk: &[WalkPoint], bands: &[Option<Band>]) -> Option<std::ops::Range<usize>> {
+    let inside: Vec<usize> = (0..walk.len()).filter(|i| walk[*i].inside).collect();
+    let mid = *inside.get(inside.len() / 2)?;
+    let all = 0..bands.len();
+    let floor = 0.5 * run_depth(bands, &all);
+    let strong = |i: usize| bands[i].is_some_and(|b| b.depth >= floor);
+    // the found profile nearest the middle
+    let start = (0..=MAX_GAP)
+        .flat_map(|d| [mid.checked_sub(d), Some(mid + d)])
+        .flatten()
+        .find(|i| *i < bands.len() && strong(*i))?;
+    let (mut lo, mut hi) = (start, start);
+    let mut gap = 0;
+    let mut i = start;
+    while i > 0 && gap <= MAX_GAP {
+        i -= 1;
+        if strong(i) {
+            lo = i;
+            gap = 0;
+        } else {
+            gap += 1;
+        }
+    }
+    gap = 0;
+    i = start;
+    while i + 1 < bands.len() && gap <= MAX_GAP {
+        i += 1;
+        if strong(i) {
+            hi = i;
+            gap = 0;
+        } else {
+            gap += 1;
+        }
+    }
+    Some(lo..hi + 1)
+}
+
+/// Profiles without the band that a run of the wound bridges.
+const MAX_GAP: usize = 3;
+
+/// How much darker than the profile's ends the profile across `p` along `n` is within
+/// [`NEAR_PX`] of `p`, grey levels (0 when it leaves the image).
+fn darkness_near(luma: &Luma, p: &Point2<f64>, n: &Vector2<f64>, cfg: &WoundTraceConfig) -> f64 {
+    let half = (cfg.search_px * PER_PX).round() as i64;
+    let edge = (3.0 * PER_PX) as i64;
+    let mut ends = Vec::with_capacity(2 * edge as usize);
+    for k in (-half..-half + edge).chain(half - edge + 1..=half) {
+        match luma.at(&(p + n * (k as f64 / PER_PX))) {
+            Some(v) => ends.push(v),
+            None => return 0.0,
+        }
+    }
+    let mid = ends.len() / 2;
+    let base = *ends.select_nth_unstable_by(mid, f64::total_cmp).1;
+    let near = (NEAR_PX * PER_PX).round() as i64;
+    (-near..=near)
+        .filter_map(|k| luma.at(&(p + n * (k as f64 / PER_PX))))
+        .map(|v| base - v)
+        .fold(0.0, f64::max)
+}
+
+/// Half-length of the stretch of a profile [`darkness_near`] looks at, px.
+const NEAR_PX: f64 = 3.0;
+
+/// The one dark band of the profile across `p` along `n`, or `None` if the profile leaves the
+/// image or has no such band (see the module docs).
+fn band_at(luma: &Luma, p: &Point2<f64>, n: &Vector2<f64>, cfg: &WoundTraceConfig) -> Option<Band> {
     let half = (cfg.search_px * PER_PX).round() as i64;
     let mut prof = Vec::with_capacity((2 * half + 1) as usize);
     for k in -half..=half {
@@ -476,7 +713,18 @@ fn band_centre(
         sw += d;
         swk += d * (i as f64 - half as f64) / PER_PX;
     }
-    (sw > 0.0).then(|| swk / sw)
+    // the half-width at half depth, the crossings interpolated
+    let cross = |inner: usize, outer: usize| {
+        let (di, dout) = (dark[inner], dark[outer]);
+        let f = ((di - half_peak) / (di - dout).max(1e-9)).clamp(0.0, 1.0);
+        inner as f64 + f * (outer as f64 - inner as f64)
+    };
+    let half_width = 0.5 * (cross(hi, hi + 1) - cross(lo, lo - 1)) / PER_PX;
+    (sw > 0.0).then(|| Band {
+        offset: swk / sw,
+        depth: dmax,
+        half_width,
+    })
 }
 
 #[cfg(test)]
@@ -523,20 +771,23 @@ mod tests {
         let luma = Luma::of(&img, &cam, Side::Left).expect("image");
         let cfg = WoundTraceConfig::default();
         // the clicked point 4 px left of the band's centre: the offset brings it back
-        let off = band_centre(&luma, &Point2::new(99.3, 50.0), &Vector2::x(), &cfg).expect("band");
+        let b = band_at(&luma, &Point2::new(99.3, 50.0), &Vector2::x(), &cfg).expect("band");
+        let off = b.offset;
+        // 6 px wide: half-width 3 px at half depth
+        assert!((b.half_width - 3.0).abs() < 0.5, "{b:?}");
         assert!((off - 4.0).abs() < 0.15, "{off}");
         // nothing dark: no band
         let blank = Luma::of(&flat(200, 100, 180), &cam, Side::Left).expect("image");
-        assert!(band_centre(&blank, &Point2::new(99.3, 50.0), &Vector2::x(), &cfg).is_none());
+        assert!(band_at(&blank, &Point2::new(99.3, 50.0), &Vector2::x(), &cfg).is_none());
         // a second band as dark 9 px away: ambiguous
         band(&mut img, 112.3, 6.0, 60.0);
         let luma = Luma::of(&img, &cam, Side::Left).expect("image");
-        assert!(band_centre(&luma, &Point2::new(103.3, 50.0), &Vector2::x(), &cfg).is_none());
+        assert!(band_at(&luma, &Point2::new(103.3, 50.0), &Vector2::x(), &cfg).is_none());
         // a band wider than the window (an instrument's shaft): not a line
         let mut wide = flat(200, 100, 180);
         band(&mut wide, 100.0, 40.0, 120.0);
         let luma = Luma::of(&wide, &cam, Side::Left).expect("image");
-        assert!(band_centre(&luma, &Point2::new(100.0, 50.0), &Vector2::x(), &cfg).is_none());
+        assert!(band_at(&luma, &Point2::new(100.0, 50.0), &Vector2::x(), &cfg).is_none());
     }
 
     #[test]

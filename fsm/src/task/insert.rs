@@ -44,8 +44,14 @@ where
                 self.ins.inserted.clear();
                 self.ins.servo_iter = 0;
                 self.ins.far_estimates = 0;
-                let pre = self.pre_entry();
-                let goal = pre * self.tip_in_jaw().inverse();
+                // to a stand-off behind the pre-entry pose: where a long move lands off by the
+                // grasp's and the arms' errors is still out of the tissue; the servo closes in
+                let standoff = offset_along(
+                    &self.pre_entry(),
+                    &Vector3::x(),
+                    -self.cfg.insertion.approach_standoff,
+                );
+                let goal = standoff * self.tip_in_jaw().inverse();
                 self.queue_move(Role::Right, &[goal], self.cfg.speeds.free);
                 self.transition(
                     Phase::Insert(InsertStage::Servo),

@@ -456,6 +456,7 @@ mod tests {
         let truth = to_camera(&rig.left_camera_in_world, &line);
         let cfg = WoundTraceConfig::default();
         let (mut clicked, mut traced) = (Vec::new(), Vec::new());
+        let (mut clicked_ends, mut traced_ends) = (Vec::new(), Vec::new());
         for seed in 1..=6 {
             let clicks = Clicks::lab_default(seed);
             let c = clicked_wound(&rig, &line, &up, &rig.calibration, &frame, &clicks, None)
@@ -485,13 +486,30 @@ mod tests {
             let n = c.path.len();
             clicked.push(off_line(&c.path[1..n - 1], &truth));
             traced.push(off_line(&t.path[1..n - 1], &truth));
+            let ends = |p: &[Point3<f64>]| {
+                (p[0] - truth[0])
+                    .norm()
+                    .max((p[n - 1] - truth[truth.len() - 1]).norm())
+            };
+            clicked_ends.push(ends(&c.path));
+            traced_ends.push(ends(&t.path));
         }
-        // measured: clicks 0.15–0.72 mm off across the wound, traced 0.02–0.03 mm
+        // measured: clicks 0.15–0.72 mm off across the wound, traced 0.02–0.03 mm; the ends
+        // clicked 0.47–1.02 mm off, traced 0.32–0.44 mm (all of it along the wound, past the
+        // true ends: the trace's ends sit 0.24–0.44 mm beyond them, a bias not yet explained)
         let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
         assert!(traced.iter().all(|e| *e < 1e-4), "traced {traced:?}");
         assert!(
             mean(&traced) < 0.25 * mean(&clicked),
             "traced {traced:?}, clicked {clicked:?}"
+        );
+        assert!(
+            traced_ends.iter().all(|e| *e < 5e-4),
+            "traced ends {traced_ends:?}"
+        );
+        assert!(
+            mean(&traced_ends) < 0.7 * mean(&clicked_ends),
+            "ends traced {traced_ends:?}, clicked {clicked_ends:?}"
         );
     }
 }

@@ -548,10 +548,11 @@ pub struct LabRecord {
     /// one: includes the estimated calibration's rigid offset, which moves the needle's estimates
     /// alike).
     pub wound_error_mm: f64,
-    /// The same with that offset removed (the line carried by `estimated_in_camera`): what the
-    /// bites inherit, mm (0 with the renderer's calibration: then equal to `wound_error_mm`).
+    /// With that offset removed (the line carried by `estimated_in_camera`), what the bites
+    /// inherit: the largest distance of the line's interior points from the true centre line
+    /// (across the wound), and of its two ends from the true ends, mm.
     #[serde(default)]
-    pub wound_error_task_mm: f64,
+    pub wound_error_task_mm: [f64; 2],
     /// Why the wound's line is the smoothed clicks and not traced in the images, when it is.
     #[serde(default)]
     pub wound_fallback: Option<String>,
@@ -1109,9 +1110,8 @@ fn trial_inner(
             .iter()
             .map(|p| world_in_camera * p)
             .collect();
-        let line_error = |carry: &Isometry3<f64>| {
-            wound
-                .path
+        let line_error = |carry: &Isometry3<f64>, points: &[Point3<f64>]| {
+            points
                 .iter()
                 .map(|p| {
                     let p = carry * p;
@@ -1123,12 +1123,29 @@ fn trial_inner(
                 })
                 .fold(0.0, f64::max)
         };
-        lab_record.wound_error_mm = line_error(&Isometry3::identity());
-        lab_record.wound_error_task_mm = line_error(
-            &lab_record
-                .estimated_in_camera
-                .unwrap_or_else(Isometry3::identity),
-        );
+        lab_record.wound_error_mm = line_error(&Isometry3::identity(), &wound.path);
+        let carry = lab_record
+            .estimated_in_camera
+            .unwrap_or_else(Isometry3::identity);
+        let n = wound.path.len();
+        let ends = match (
+            wound.path.first(),
+            wound.path.last(),
+            true_line.first(),
+            true_line.last(),
+        ) {
+            (Some(a), Some(b), Some(ta), Some(tb)) => {
+                1e3 * ((carry * a - ta).norm()).max((carry * b - tb).norm())
+            }
+            _ => f64::NAN,
+        };
+        lab_record.wound_error_task_mm = [
+            line_error(
+                &carry,
+                wound.path.get(1..n.saturating_sub(1)).unwrap_or(&[]),
+            ),
+            ends,
+        ];
         match &wound.trace {
             WoundSource::Traced { moved, .. } => lab_record.wound_trace_moved_mm = moved * 1e3,
             WoundSource::Clicks { reason } => lab_record.wound_fallback = Some(reason.clone()),
