@@ -212,6 +212,14 @@ pub fn trace_wound(
         (Side::Right, &frame.right, &cal.right, right_in_left),
     ];
     // the left clicks on the plane: where along the wound every point is
+    for (side, c) in [(Side::Left, clicks[0]), (Side::Right, clicks[1])] {
+        if c.len() < 2 {
+            return Err(WoundTraceError::BadClicks {
+                side,
+                reason: format!("{} clicks, need two finite ones", c.len()),
+            });
+        }
+    }
     let reference: Vec<Point3<f64>> = clicks[0]
         .iter()
         .map(|px| on_plane(&cal.left, &Isometry3::identity(), plane, px))
@@ -225,6 +233,16 @@ pub fn trace_wound(
     let reach = cfg.end_search_px * pixel_size(&cal.left, &reference);
     let extended = extend(&reference, reach);
     let along = |q: &Point3<f64>| project_onto(&extended, q).map_or(0.0, |(s, _)| s - reach);
+    // the wound's direction at its two ends, on the plane
+    let nref = reference.len();
+    let ends_dir = [
+        (reference[1.min(nref - 1)] - reference[0])
+            .try_normalize(1e-15)
+            .unwrap_or_default(),
+        (reference[nref - 1] - reference[nref.saturating_sub(2)])
+            .try_normalize(1e-15)
+            .unwrap_or_default(),
+    ];
     let mut points = Vec::new();
     let mut s = Vec::new();
     let (mut found, mut profiles) = ([0usize; 2], [0usize; 2]);
@@ -278,10 +296,21 @@ pub fn trace_wound(
                 .clamp(0.0, 1.0);
             let w = &walk[i];
             let outward = if end == 0 { -w.tangent } else { w.tangent };
-            let px = w.at + w.normal * b.offset + outward * (frac * cfg.step_px - b.half_width);
-            if let Some(q) = on_plane(cam, cam_in_left, plane, &px) {
-                ends[end].push(along(&q));
-            }
+            let c = w.at + w.normal * b.offset;
+            // the half-width taken off on the plane, across the wound: a pixel along an
+            // obliquely seen wound spans more of it than one across
+            let at = |px: Point2<f64>| on_plane(cam, cam_in_left, plane, &px);
+            let (Some(q), Some(qa), Some(qb)) = (
+                at(c + outward * (frac * cfg.step_px)),
+                at(c + w.normal * b.half_width),
+                at(c - w.normal * b.half_width),
+            ) else {
+                continue;
+            };
+            let across = qa - qb;
+            let half_width = 0.5 * (across - ends_dir[end] * across.dot(&ends_dir[end])).norm();
+            let inward = if end == 0 { half_width } else { -half_width };
+            ends[end].push(along(&q) + inward);
         }
     }
     let total: usize = profiles.iter().sum();

@@ -495,8 +495,9 @@ mod tests {
             traced_ends.push(ends(&t.path));
         }
         // measured: clicks 0.15–0.72 mm off across the wound, traced 0.02–0.03 mm; the ends
-        // clicked 0.47–1.02 mm off, traced 0.32–0.44 mm (all of it along the wound, past the
-        // true ends: the trace's ends sit 0.24–0.44 mm beyond them, a bias not yet explained)
+        // clicked 0.47–1.02 mm off, traced 0.3–0.4 mm (all of it along the wound, past the true
+        // ends: in the images the band fades to half its depth ~4 px past the end along the
+        // line but ~2.5 px from its centre across it; a bias not yet explained)
         let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
         assert!(traced.iter().all(|e| *e < 1e-4), "traced {traced:?}");
         assert!(
