@@ -585,18 +585,6 @@ pub struct LabRecord {
     pub estimated_in_camera: Option<Isometry3<f64>>,
 }
 
-/// Distance from `p` to the segment `a`–`b`, m.
-fn distance_to_segment(p: &Point3<f64>, a: &Point3<f64>, b: &Point3<f64>) -> f64 {
-    let ab = b - a;
-    let l2 = ab.norm_squared();
-    let t = if l2 > 0.0 {
-        ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (p - (a + ab * t)).norm()
-}
-
 /// The error belief's prior for a noise level `(m, rad)`: the level, at least 0.1 mm / 0.1°.
 fn prior_sigma((lin, ang): (f64, f64)) -> mts_fsm::belief::PoseSigma {
     mts_fsm::belief::PoseSigma {
@@ -1114,12 +1102,8 @@ fn trial_inner(
             points
                 .iter()
                 .map(|p| {
-                    let p = carry * p;
-                    true_line
-                        .windows(2)
-                        .map(|w| distance_to_segment(&p, &w[0], &w[1]))
-                        .fold(f64::INFINITY, f64::min)
-                        * 1e3
+                    needle_tracker::polyline::project_onto(&true_line, &(carry * p))
+                        .map_or(f64::INFINITY, |(_, d)| d * 1e3)
                 })
                 .fold(0.0, f64::max)
         };
