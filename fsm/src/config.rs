@@ -78,7 +78,8 @@ pub struct InsertionConfig {
     /// pre-entry pose, m, and the visual servo closes the rest in free space: a long free move
     /// lands a few millimetres off (the grasp's and the arms' errors at a new pose: 2.5–5 mm on
     /// the random scenarios), and forward of the pre-entry pose that is tissue (seed 6310: every
-    /// throw's tip entered the skin during the approach, off the bite, and tore it).
+    /// throw's tip entered the skin during the approach, off the bite, and tore it). Default 0
+    /// (off): not yet measured to help, and 5 mm changed the zero-error driver trial's outcome.
     #[serde(default = "default_approach_standoff")]
     pub approach_standoff: f64,
     /// Visual servo at the pre-entry pose (S1's re-estimate in free space): the tip is measured,
@@ -123,7 +124,9 @@ impl Default for InsertionConfig {
 }
 
 fn default_approach_standoff() -> f64 {
-    0.005
+    // off by default: with 5 mm the zero-error driver trial under 1 % loss and 2 ms delays
+    // (hil-tests task_faults) tore its fourth throw, and no trial set measured a gain
+    0.0
 }
 
 /// Grasp (S3), pull (S4) and hand-off (S5) geometry.
