@@ -213,7 +213,7 @@ pub fn trace_wound(
     ];
     // the left clicks on the plane: where along the wound every point is
     for (side, c) in [(Side::Left, clicks[0]), (Side::Right, clicks[1])] {
-        if c.len() < 2 {
+        if c.len() < 2 || c.iter().any(|p| !(p.x.is_finite() && p.y.is_finite())) {
             return Err(WoundTraceError::BadClicks {
                 side,
                 reason: format!("{} clicks, need two finite ones", c.len()),
@@ -250,7 +250,7 @@ pub fn trace_wound(
     let mut ends: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
     for (k, (side, img, cam, cam_in_left)) in views.iter().enumerate() {
         let luma = Luma::of(img, cam, *side)?;
-        let curve = clicked_curve(clicks[k], cfg.max_degree, *side)?;
+        let curve = clicked_curve(clicks[k], cfg.max_degree);
         let walk = walk_along(&curve, cfg.step_px, cfg.end_search_px);
         profiles[k] = walk.iter().filter(|w| w.inside).count();
         let bands: Vec<Option<Band>> = walk
@@ -423,19 +423,9 @@ pub fn trace_wound(
 }
 
 /// The clicks of one image smoothed as a digitised curve, as points `(x, y, 0)` in px.
-fn clicked_curve(
-    clicks: &[Point2<f64>],
-    max_degree: usize,
-    side: Side,
-) -> Result<Vec<Point3<f64>>, WoundTraceError> {
-    if clicks.len() < 2 || clicks.iter().any(|p| !(p.x.is_finite() && p.y.is_finite())) {
-        return Err(WoundTraceError::BadClicks {
-            side,
-            reason: format!("{} clicks, need two finite ones", clicks.len()),
-        });
-    }
+fn clicked_curve(clicks: &[Point2<f64>], max_degree: usize) -> Vec<Point3<f64>> {
     let pts: Vec<Point3<f64>> = clicks.iter().map(|p| Point3::new(p.x, p.y, 0.0)).collect();
-    Ok(crate::polyline::smooth_polyline(&pts, max_degree))
+    crate::polyline::smooth_polyline(&pts, max_degree)
 }
 
 /// Where the ray of pixel `px` of camera `cam` (at `cam_in_left`) meets `plane`, left frame.
@@ -655,6 +645,17 @@ fn wound_run(walk: &[WalkPoint], bands: &[Option<Band>]) -> Option<std::ops::Ran
 /// Profiles without the band that a run of the wound bridges.
 const MAX_GAP: usize = 3;
 
+/// The stretch `lo..=hi` widened on both sides while `dark` stays above `level`.
+fn spread(dark: &[f64], mut lo: usize, mut hi: usize, level: f64) -> (usize, usize) {
+    while lo > 0 && dark[lo - 1] > level {
+        lo -= 1;
+    }
+    while hi + 1 < dark.len() && dark[hi + 1] > level {
+        hi += 1;
+    }
+    (lo, hi)
+}
+
 /// How much darker than the profile's ends the profile across `p` along `n` is within
 /// [`NEAR_PX`] of `p`, grey levels (0 when it leaves the image).
 fn darkness_near(luma: &Luma, p: &Point2<f64>, n: &Vector2<f64>, cfg: &WoundTraceConfig) -> f64 {
@@ -707,14 +708,7 @@ fn band_at(luma: &Luma, p: &Point2<f64>, n: &Vector2<f64>, cfg: &WoundTraceConfi
     }
     // the band: where the darkness stays above half its peak; it must not reach the window's end
     let half_peak = 0.5 * dmax;
-    let mut lo = imax;
-    while lo > 0 && dark[lo - 1] > half_peak {
-        lo -= 1;
-    }
-    let mut hi = imax;
-    while hi + 1 < dark.len() && dark[hi + 1] > half_peak {
-        hi += 1;
-    }
+    let (lo, hi) = spread(&dark, imax, imax, half_peak);
     if lo == 0 || hi + 1 == dark.len() {
         return None;
     }
@@ -728,15 +722,7 @@ fn band_at(luma: &Luma, p: &Point2<f64>, n: &Vector2<f64>, cfg: &WoundTraceConfi
         return None;
     }
     // the darkness-weighted centre over the band and its flanks down to a quarter of the peak
-    let quarter = 0.25 * dmax;
-    let mut a = lo;
-    while a > 0 && dark[a - 1] > quarter {
-        a -= 1;
-    }
-    let mut b = hi;
-    while b + 1 < dark.len() && dark[b + 1] > quarter {
-        b += 1;
-    }
+    let (a, b) = spread(&dark, lo, hi, 0.25 * dmax);
     let (mut sw, mut swk) = (0.0, 0.0);
     for (i, d) in dark.iter().enumerate().take(b + 1).skip(a) {
         sw += d;
