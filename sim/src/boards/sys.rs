@@ -68,7 +68,9 @@ pub(crate) struct RecvInfo {
     pub(crate) peer: SocketAddrV4,
     pub(crate) dst: Ipv4Addr,
     /// How long ago the kernel took the datagram in (`SO_TIMESTAMPNS`), at most 1 s; zero
-    /// when the kernel gave no stamp.
+    /// when the kernel gave no stamp. Right after the first socket of the host asks for
+    /// stamps the kernel may still stamp on read (it turns arrival stamping on from a worker
+    /// thread), so the first datagrams can read as just arrived.
     pub(crate) age: Duration,
 }
 
@@ -423,15 +425,24 @@ mod tests {
             io::ErrorKind::WouldBlock
         );
         let host = UdpSocket::bind("127.0.0.1:0").unwrap();
-        host.send_to(b"late", ("127.0.0.1", port)).unwrap();
-        std::thread::sleep(Duration::from_millis(20));
-        assert!(sock.ready());
-        let got = sock.try_recv(&mut buf).unwrap();
-        assert_eq!(&buf[..got.len], b"late");
-        assert_eq!(got.dst, Ipv4Addr::LOCALHOST);
-        // it waited in the socket at least the 20 ms slept (the stamp is the kernel's)
-        assert!(got.age >= Duration::from_millis(19), "{:?}", got.age);
-        assert!(got.age < MAX_AGE, "{:?}", got.age);
+        // The kernel switches receive stamping on for the whole stack lazily (a deferred
+        // static key, set by a kernel worker after the first socket asks); until then a
+        // datagram is stamped when it is read, age ~0. So: until a stamp says "arrived 20 ms
+        // ago" (at most 100 tries, 2 s), and it must say so in the end.
+        let mut ages = Vec::new();
+        let stamped_on_arrival = (0..100).any(|_| {
+            host.send_to(b"late", ("127.0.0.1", port)).unwrap();
+            std::thread::sleep(Duration::from_millis(20));
+            assert!(sock.ready());
+            let got = sock.try_recv(&mut buf).unwrap();
+            assert_eq!(&buf[..got.len], b"late");
+            assert_eq!(got.dst, Ipv4Addr::LOCALHOST);
+            assert!(got.age < MAX_AGE, "{:?}", got.age);
+            ages.push(got.age);
+            // it waited in the socket at least the 20 ms slept (the stamp is the kernel's)
+            got.age >= Duration::from_millis(19)
+        });
+        assert!(stamped_on_arrival, "no arrival stamp in 2 s: ages {ages:?}");
         // one taken at once is young
         host.send_to(b"now", ("127.0.0.1", port)).unwrap();
         let got = sock.recv(&mut buf).unwrap();
