@@ -284,23 +284,40 @@ impl RtReadRepr {
     }
 
     /// Parse a checked view into `self` (in place, for the control loop).
+    ///
+    /// Performance: one pass over the block's quadlets (no per-channel range checks); the
+    /// channel slots beyond the layout's M and E are zeroed.
     pub fn parse_into<T: AsRef<[u8]>>(&mut self, v: &RtRead<T>) {
         let l = v.layout;
+        let (m, e) = (l.m(), l.e());
+        // `new_checked` guaranteed `read_len()` bytes; the `get` keeps this panic-free anyway.
+        let Some(b) = v.buffer.as_ref().get(..l.read_len()) else {
+            *self = Self::zeroed(l);
+            return;
+        };
+        let mut q = b
+            .chunks_exact(4)
+            .map(|c| u32::from_be_bytes([c[0], c[1], c[2], c[3]]));
+        let mut next = || q.next().unwrap_or(0);
         self.layout = l;
-        self.timestamp = v.timestamp();
-        self.status = v.status();
-        self.digital_inputs = v.digital_inputs();
-        self.temperature = v.temperature();
-        for i in 0..MAX_MOTORS {
-            self.adc[i] = v.adc(i).unwrap_or(0);
-            self.motor_status[i] = v.motor_status(i).unwrap_or(0);
+        self.timestamp = next();
+        self.status = next();
+        self.digital_inputs = next();
+        self.temperature = next();
+        fn fill(dst: &mut [u32], n: usize, next: &mut impl FnMut() -> u32) {
+            let (used, rest) = dst.split_at_mut(n.min(dst.len()));
+            used.iter_mut().for_each(|d| *d = next());
+            rest.fill(0);
         }
-        for i in 0..MAX_ENCODERS {
-            self.enc_position[i] = v.enc_position(i).unwrap_or(0);
-            self.enc_period[i] = v.enc_period(i).unwrap_or(0);
-            self.enc_qtr1[i] = v.enc_qtr1(i).unwrap_or(0);
-            self.enc_qtr5[i] = v.enc_qtr5(i).unwrap_or(0);
-            self.enc_running[i] = v.enc_running(i).unwrap_or(0);
+        fill(&mut self.adc, m, &mut next);
+        fill(&mut self.enc_position, e, &mut next);
+        fill(&mut self.enc_period, e, &mut next);
+        fill(&mut self.enc_qtr1, e, &mut next);
+        fill(&mut self.enc_qtr5, e, &mut next);
+        fill(&mut self.enc_running, e, &mut next);
+        match l.format {
+            RtFormat::Rev7 => self.motor_status = [0; MAX_MOTORS],
+            RtFormat::Rev8 => fill(&mut self.motor_status, m, &mut next),
         }
     }
 
