@@ -7,16 +7,19 @@
 //! [`ServerHandle::shutdown`] (or drop). While idle, servers advance the rig every few
 //! milliseconds so the watchdog trips on the wall clock even when no packet arrives.
 //!
-//! The socket-serving threads ask for real-time scheduling (SCHED_FIFO, priority 20) so that the boards answer within the host library's 20 ms
-//! receive timeout however loaded the machine is: on a busy machine a normal thread can wait
-//! longer than that to run, and its late answers then meet the host's next request
-//! ("Inconsistent source node", "flushed N packets"). Where the OS refuses (no root), a note
-//! says so and the threads run at normal priority.
+//! On the wall clock the socket-serving threads ask for real-time scheduling (SCHED_FIFO,
+//! priority 20) so that the boards answer within the host library's 20 ms receive timeout
+//! however loaded the machine is: on a busy machine a normal thread can wait longer than that
+//! to run, and its late answers then meet the host's next request ("Inconsistent source
+//! node", "flushed N packets"). Where the OS refuses (no root), a note says so and the threads
+//! run at normal priority. On the lockstep clock they keep the normal class (virtual time:
+//! nothing to miss, and a SCHED_FIFO server only preempted the host at every datagram).
 
 use super::clock::{ClockMode, RigClock};
 use super::rig::{Arrival, Rig, Topology};
 use super::sys::{
-    poll_readable, set_realtime_priority, PacketSocket, PktInfoSocket, SERVE_PRIORITY,
+    poll_readable, recv_batch, set_realtime_priority, PacketSocket, PktInfoSocket, MAX_POLL,
+    SERVE_PRIORITY,
 };
 use dvrk_driver::transport::can::{node_of_request, request_id, response_id, IsoTp};
 use dvrk_driver::transport::mem::Responder;
@@ -243,12 +246,28 @@ impl Drop for ServerHandle {
     }
 }
 
-/// Spawns a serving thread that first asks for real-time scheduling; records in `h` a note
-/// when the OS refuses.
-fn spawn_serving(h: &mut ServerHandle, what: &str, f: impl FnOnce() + Send + 'static) {
+/// Spawns a serving thread that first asks for real-time scheduling when `sim` runs on the wall
+/// clock; records in `h` a note when the OS refuses.
+///
+/// On the lockstep clock the thread keeps the normal class: the boards' time is virtual, so
+/// nothing waits on the wall clock but the host's 1 s read timeout, and a SCHED_FIFO server
+/// only slowed the run down — it preempted the host at each datagram of a cycle (four reads
+/// sent back to back became four wake-ups and answers instead of one batch when both threads
+/// shared a CPU). `lockstep_speed` of `hil-tests/tests/arm_bench.rs`: see BENCHMARKS.md.
+fn spawn_serving(
+    h: &mut ServerHandle,
+    sim: &SharedSim,
+    what: &str,
+    f: impl FnOnce() + Send + 'static,
+) {
+    let wall = matches!(lock(sim).clock(), RigClock::Wall(_));
     let (tx, rx) = std::sync::mpsc::channel();
     h.threads.push(std::thread::spawn(move || {
-        let _ = tx.send(set_realtime_priority(SERVE_PRIORITY));
+        let _ = tx.send(if wall {
+            set_realtime_priority(SERVE_PRIORITY)
+        } else {
+            Ok(())
+        });
         f()
     }));
     if let Ok(Err(e)) = rx.recv() {
@@ -302,8 +321,10 @@ pub fn serve_udp(sim: &SharedSim, cfg: UdpConfig) -> io::Result<ServerHandle> {
                 h.endpoints.push((id, format!("udp {local}")));
                 socks.push(BoardQueue::new(id, sock));
             }
-            let (sim, stop) = (sim.clone(), stop.clone());
-            spawn_serving(&mut h, "udp", move || udp_boards_loop(socks, sim, stop));
+            let (sim2, stop) = (sim.clone(), stop.clone());
+            spawn_serving(&mut h, sim, "udp", move || {
+                udp_boards_loop(socks, sim2, stop)
+            });
             if topology == Topology::Bridge {
                 for &id in ids.iter().filter(|&&i| i != hub) {
                     h.endpoints
@@ -340,9 +361,9 @@ pub fn serve_udp(sim: &SharedSim, cfg: UdpConfig) -> io::Result<ServerHandle> {
                 .find(|(i, _)| *i == hub)
                 .map(|(_, ip)| *ip)
                 .unwrap_or(cfg.base);
-            let (sim, stop) = (sim.clone(), stop.clone());
-            spawn_serving(&mut h, "udp", move || {
-                udp_library_loop(sock, addrs, hub_ip, sim, stop)
+            let (sim2, stop) = (sim.clone(), stop.clone());
+            spawn_serving(&mut h, sim, "udp", move || {
+                udp_library_loop(sock, addrs, hub_ip, sim2, stop)
             });
         }
     }
@@ -376,16 +397,21 @@ impl BoardQueue {
             len: 0,
         }
     }
-    /// Takes what the socket holds (non-blocking) until the queue is full.
+    /// Takes what the socket holds (non-blocking, one `recvmmsg` per contiguous run of free
+    /// slots) until the queue is full.
     fn fill(&mut self) {
         while self.len < QUEUE {
-            let slot = (self.head + self.len) % QUEUE;
-            match self.sock.recv_from(&mut self.bufs[slot]) {
-                Ok((n, peer)) => {
-                    self.meta[slot] = (n, peer);
-                    self.len += 1;
-                }
-                Err(_) => return,
+            let tail = (self.head + self.len) % QUEUE;
+            let run = (QUEUE - self.len).min(QUEUE - tail);
+            let got = recv_batch(
+                &self.sock,
+                &mut self.bufs[tail..tail + run],
+                &mut self.meta[tail..tail + run],
+            )
+            .unwrap_or(0);
+            self.len += got;
+            if got < run {
+                return;
             }
         }
     }
@@ -433,16 +459,26 @@ fn is_read_request(payload: &[u8]) -> bool {
 /// whatever board it was for, as on a real rig (the lockstep clock then gives the same results
 /// on every run).
 fn udp_boards_loop(mut queues: Vec<BoardQueue>, sim: SharedSim, stop: Arc<AtomicBool>) {
+    let fds: Vec<_> = queues.iter().map(|q| q.sock.as_raw_fd()).collect();
     while !stop.load(Ordering::Relaxed) {
-        for q in queues.iter_mut() {
-            q.fill();
+        // one poll tells which sockets hold datagrams (a round used to try every socket)
+        let ready = match poll_readable(&fds, IDLE_TICK) {
+            Ok(0) => {
+                lock(&sim).tick();
+                continue;
+            }
+            Ok(m) => m,
+            Err(_) => {
+                std::thread::sleep(IDLE_TICK);
+                continue;
+            }
+        };
+        for (i, q) in queues.iter_mut().enumerate() {
+            if i >= MAX_POLL || ready & (1 << i) != 0 {
+                q.fill();
+            }
         }
         if queues.iter().all(|q| q.len == 0) {
-            match poll_readable(queues.iter().map(|q| q.sock.as_raw_fd()), IDLE_TICK) {
-                Ok(0) => lock(&sim).tick(),
-                Ok(_) => {}
-                Err(_) => std::thread::sleep(IDLE_TICK),
-            }
             continue;
         }
         let mut g = lock(&sim);
@@ -557,9 +593,9 @@ pub fn serve_raw(sim: &SharedSim, iface: &str) -> io::Result<ServerHandle> {
             ),
         ));
     }
-    let sim = sim.clone();
-    spawn_serving(&mut h, "raw", move || {
-        raw_loop(sock, served, hub, sim, stop)
+    let sim2 = sim.clone();
+    spawn_serving(&mut h, sim, "raw", move || {
+        raw_loop(sock, served, hub, sim2, stop)
     });
     Ok(h)
 }

@@ -5,7 +5,7 @@
 
 use std::io;
 use std::mem::{size_of, zeroed};
-use std::net::{Ipv4Addr, SocketAddrV4, UdpSocket};
+use std::net::{Ipv4Addr, SocketAddr, SocketAddrV4, UdpSocket};
 use std::os::fd::{AsRawFd, FromRawFd, OwnedFd, RawFd};
 use std::time::Duration;
 
@@ -152,7 +152,7 @@ impl PktInfoSocket {
 
     /// Whether a datagram is queued now.
     pub(crate) fn ready(&self) -> bool {
-        poll_readable(std::iter::once(self.sock.as_raw_fd()), Duration::ZERO).unwrap_or(0) > 0
+        poll_readable(&[self.sock.as_raw_fd()], Duration::ZERO).unwrap_or(0) > 0
     }
 
     fn recv_flags(&self, buf: &mut [u8], flags: libc::c_int) -> io::Result<RecvInfo> {
@@ -359,32 +359,105 @@ impl PacketSocket {
     }
 }
 
-/// Waits until at least one of the sockets `fds` is readable or `timeout` passes. Returns how
-/// many are readable (0 on timeout or interruption). At most 16 sockets are watched.
-pub(crate) fn poll_readable(
-    fds: impl Iterator<Item = RawFd>,
-    timeout: Duration,
-) -> io::Result<usize> {
+/// Most sockets [`poll_readable`] watches.
+pub(crate) const MAX_POLL: usize = 16;
+
+/// Waits until one of `fds` (the first [`MAX_POLL`]) is readable or `timeout` (whole
+/// milliseconds) passes; returns a bit mask of the ready ones (bit `i`: `fds[i]` can be read
+/// without blocking, a datagram or an error), 0 on the timeout or a signal.
+pub(crate) fn poll_readable(fds: &[RawFd], timeout: Duration) -> io::Result<u32> {
     let mut set = [libc::pollfd {
         fd: -1,
         events: 0,
         revents: 0,
-    }; 16];
-    let mut n = 0;
-    for (p, fd) in set.iter_mut().zip(fds) {
+    }; MAX_POLL];
+    let n = fds.len().min(MAX_POLL);
+    for (p, &fd) in set.iter_mut().zip(fds) {
         p.fd = fd;
         p.events = libc::POLLIN;
-        n += 1;
     }
     let ms = timeout.as_millis().min(i32::MAX as u128) as libc::c_int;
     // SAFETY: `set` is a live array whose first `n` entries are initialised pollfd structs for
     // the duration of the call; poll writes only their `revents` fields.
     let r = unsafe { libc::poll(set.as_mut_ptr(), n as libc::nfds_t, ms) };
     match cvt(r) {
-        Ok(k) => Ok(k as usize),
+        Ok(_) => Ok(set[..n]
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| p.revents != 0)
+            .fold(0, |m, (i, _)| m | 1 << i)),
         Err(e) if e.kind() == io::ErrorKind::Interrupted => Ok(0),
         Err(e) => Err(e),
     }
+}
+
+/// Most datagrams [`recv_batch`] takes in one call.
+pub(crate) const MAX_BATCH: usize = 16;
+
+/// Takes the datagrams waiting on `sock` (up to `bufs.len()`, at most [`MAX_BATCH`]) in one
+/// system call (`recvmmsg`, non-blocking): datagram `k` into `bufs[k]` (cut to its size, as
+/// `recv_from` does), its length and IPv4 sender into `meta[k]`. Returns how many, 0 when none
+/// is waiting.
+///
+/// # Errors
+/// The socket's error other than "would block" / "interrupted".
+pub(crate) fn recv_batch<const N: usize>(
+    sock: &UdpSocket,
+    bufs: &mut [[u8; N]],
+    meta: &mut [(usize, SocketAddr)],
+) -> io::Result<usize> {
+    let n = bufs.len().min(meta.len()).min(MAX_BATCH);
+    if n == 0 {
+        return Ok(0);
+    }
+    let mut peers = [unsafe_zeroed_sockaddr_in(); MAX_BATCH];
+    let mut iov = [libc::iovec {
+        iov_base: std::ptr::null_mut(),
+        iov_len: 0,
+    }; MAX_BATCH];
+    // SAFETY: an all-zero mmsghdr is valid (null pointers, zero lengths).
+    let mut msgs: [libc::mmsghdr; MAX_BATCH] = unsafe { zeroed() };
+    for k in 0..n {
+        iov[k] = libc::iovec {
+            iov_base: bufs[k].as_mut_ptr().cast(),
+            iov_len: N,
+        };
+        let h = &mut msgs[k].msg_hdr;
+        h.msg_name = (&mut peers[k] as *mut libc::sockaddr_in).cast();
+        h.msg_namelen = size_of::<libc::sockaddr_in>() as libc::socklen_t;
+        h.msg_iov = &mut iov[k];
+        h.msg_iovlen = 1;
+    }
+    // SAFETY: the first `n` headers point at live, distinct buffers (`bufs[k]`, `N` bytes),
+    // iovecs and sockaddr_in slots that outlive the call; the kernel writes only into them and
+    // into the headers' `msg_len`/`msg_namelen`/`msg_flags`; no timeout pointer.
+    let r = unsafe {
+        libc::recvmmsg(
+            sock.as_raw_fd(),
+            msgs.as_mut_ptr(),
+            n as libc::c_uint,
+            libc::MSG_DONTWAIT,
+            std::ptr::null_mut(),
+        )
+    };
+    if r < 0 {
+        let e = io::Error::last_os_error();
+        return match e.kind() {
+            io::ErrorKind::WouldBlock | io::ErrorKind::Interrupted => Ok(0),
+            _ => Err(e),
+        };
+    }
+    let got = (r as usize).min(n);
+    for k in 0..got {
+        let sa = &peers[k];
+        let ip = Ipv4Addr::from(u32::from_be(sa.sin_addr.s_addr));
+        let port = u16::from_be(sa.sin_port);
+        meta[k] = (
+            (msgs[k].msg_len as usize).min(N),
+            SocketAddr::V4(SocketAddrV4::new(ip, port)),
+        );
+    }
+    Ok(got)
 }
 
 /// Real-time priority (SCHED_FIFO) of the serving threads: above every normal process, below
