@@ -299,11 +299,112 @@ impl PlantHandle {
     }
 }
 
+/// One of `ArmIo`'s dense products (`ArmIo::actuator_to_joint`, ...).
+type DenseMap = fn(&ArmIo, &[f64], &mut [f64]);
+
+/// One of [`ArmIo`]'s 7×7 maps (`y = M·x`: coupling, its inverse, their transposes) with only
+/// its non-zero entries kept — the PSM's coupling `C` has 10 of 49 — for the integration loop,
+/// which applies three of them per substep.
+///
+/// The entries are read back from the map itself (the columns are `M·e_k`, exact) and summed
+/// in `ArmIo`'s order from `+0.0`, so for finite `x` the result has the same bits as the
+/// dense product (a skipped `0·x` adds `±0`, which changes no sum that starts at `+0.0`). A
+/// non-finite `x` (or matrix entry) goes through `ArmIo` itself, where `0·∞` is NaN.
+#[derive(Debug, Clone)]
+struct SparseMap {
+    /// `ArmIo`'s own product, for the non-finite cases.
+    dense: DenseMap,
+    /// rows `0..rows` are written (`ArmIo::len`); the others are left as they are
+    rows: usize,
+    /// per row, `(start, end)` in `entries`
+    row_at: [(u8, u8); PSM_ACTUATORS],
+    /// `(column, value)`, row by row, columns increasing
+    entries: [(u8, f64); PSM_ACTUATORS * PSM_ACTUATORS],
+    /// every entry is finite
+    finite: bool,
+}
+
+impl SparseMap {
+    fn new(io: &ArmIo, dense: DenseMap) -> Self {
+        let rows = io.len().min(PSM_ACTUATORS);
+        let mut m = [[0.0; PSM_ACTUATORS]; PSM_ACTUATORS];
+        let mut finite = true;
+        for k in 0..PSM_ACTUATORS {
+            let mut e = [0.0; PSM_ACTUATORS];
+            e[k] = 1.0;
+            let mut col = [0.0; PSM_ACTUATORS];
+            dense(io, &e, &mut col);
+            for r in 0..rows {
+                m[r][k] = col[r];
+                finite &= col[r].is_finite();
+            }
+        }
+        let mut row_at = [(0u8, 0u8); PSM_ACTUATORS];
+        let mut entries = [(0u8, 0.0); PSM_ACTUATORS * PSM_ACTUATORS];
+        let mut at = 0;
+        for r in 0..rows {
+            let start = at;
+            for (k, &v) in m[r].iter().enumerate() {
+                if v != 0.0 {
+                    entries[at] = (k as u8, v);
+                    at += 1;
+                }
+            }
+            row_at[r] = (start as u8, at as u8);
+        }
+        Self {
+            dense,
+            rows,
+            row_at,
+            entries,
+            finite,
+        }
+    }
+
+    /// `y = M·x` with `io` the map this was built from.
+    #[inline]
+    fn apply(&self, io: &ArmIo, x: &[f64; PSM_ACTUATORS], y: &mut [f64; PSM_ACTUATORS]) {
+        if !(self.finite && x.iter().all(|v| v.is_finite())) {
+            (self.dense)(io, x, y);
+            return;
+        }
+        for (out, &(a, b)) in y.iter_mut().zip(&self.row_at).take(self.rows) {
+            let mut s = 0.0;
+            for &(k, v) in &self.entries[a as usize..b as usize] {
+                s += v * x[k as usize];
+            }
+            *out = s;
+        }
+    }
+}
+
+/// The three maps of the integration loop.
+#[derive(Debug, Clone)]
+struct PlantMaps {
+    /// `q = C·a` ([`ArmIo::actuator_to_joint`])
+    to_joint: SparseMap,
+    /// `τ_a = Cᵀ·τ_q` ([`ArmIo::joint_effort_to_actuator`])
+    effort_to_actuator: SparseMap,
+    /// `τ_q = C⁻ᵀ·τ_a` ([`ArmIo::actuator_effort_to_joint`])
+    effort_to_joint: SparseMap,
+}
+
+impl PlantMaps {
+    fn new(io: &ArmIo) -> Self {
+        Self {
+            to_joint: SparseMap::new(io, ArmIo::actuator_to_joint),
+            effort_to_actuator: SparseMap::new(io, ArmIo::joint_effort_to_actuator),
+            effort_to_joint: SparseMap::new(io, ArmIo::actuator_effort_to_joint),
+        }
+    }
+}
+
 /// The PSM plant. See the [module docs](self).
 #[derive(Debug)]
 pub struct PsmPlant {
     cfg: PsmPlantConfig,
     io: ArmIo,
+    maps: PlantMaps,
     limits: [(f64, f64); PSM_ACTUATORS],
     torque_per_amp: [f64; PSM_ACTUATORS],
     inertia: [f64; PSM_ACTUATORS],
@@ -358,6 +459,7 @@ impl PsmPlant {
             }
         }
         let mut p = Self {
+            maps: PlantMaps::new(&arm_io),
             io: arm_io,
             limits,
             torque_per_amp,
@@ -459,12 +561,13 @@ impl PsmPlant {
         for (i, t) in ta_motor.iter_mut().enumerate() {
             *t = self.torque_per_amp[i] * self.cur[i];
         }
-        self.io
-            .actuator_effort_to_joint(&ta_motor, &mut self.motor_torque);
+        self.maps
+            .effort_to_joint
+            .apply(&self.io, &ta_motor, &mut self.motor_torque);
         self.advance_true_joints();
         let q = self.true_joints();
         let mut qd = [0.0; PSM_ACTUATORS];
-        self.io.actuator_to_joint(&self.vel, &mut qd);
+        self.maps.to_joint.apply(&self.io, &self.vel, &mut qd);
         let mut tq = [0.0; PSM_ACTUATORS];
         let grav = self.gravity(&q);
         tq[..3].copy_from_slice(&grav);
@@ -487,7 +590,7 @@ impl PsmPlant {
             }
         }
         let mut ta = [0.0; PSM_ACTUATORS];
-        self.io.joint_effort_to_actuator(&tq, &mut ta);
+        self.maps.effort_to_actuator.apply(&self.io, &tq, &mut ta);
         for i in 0..PSM_ACTUATORS {
             let p = self.cfg.actuators[i];
             let alpha = if p.current_tau > 0.0 {
@@ -655,6 +758,51 @@ mod tests {
 
     fn cfg() -> ArmConfig {
         ArmConfig::psm_default("PSM1", 0, 1)
+    }
+
+    #[test]
+    fn sparse_maps_give_the_dense_products_bits() {
+        let io = ArmIo::new(&cfg());
+        let maps = PlantMaps::new(&io);
+        let pairs: [(&SparseMap, DenseMap); 3] = [
+            (&maps.to_joint, ArmIo::actuator_to_joint),
+            (&maps.effort_to_actuator, ArmIo::joint_effort_to_actuator),
+            (&maps.effort_to_joint, ArmIo::actuator_effort_to_joint),
+        ];
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let special = [
+            0.0,
+            -0.0,
+            1e-300,
+            -1e300,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        for t in 0..20_000 {
+            let mut x = [0.0; PSM_ACTUATORS];
+            for v in &mut x {
+                *v = match t % 4 {
+                    0 => rand::Rng::random_range(&mut rng, -10.0..10.0),
+                    1 => special[rand::Rng::random_range(&mut rng, 0..4)],
+                    2 if rand::Rng::random_bool(&mut rng, 0.5) => 0.0,
+                    3 if rand::Rng::random_bool(&mut rng, 0.1) => {
+                        special[rand::Rng::random_range(&mut rng, 0..special.len())]
+                    }
+                    _ => rand::Rng::random_range(&mut rng, -1e3..1e3),
+                };
+            }
+            for (sparse, dense) in pairs {
+                let (mut a, mut b) = ([7.0; PSM_ACTUATORS], [7.0; PSM_ACTUATORS]);
+                sparse.apply(&io, &x, &mut a);
+                dense(&io, &x, &mut b);
+                assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits), "{x:?}");
+            }
+        }
+        let nonzero = |m: &SparseMap| m.entries.iter().filter(|e| e.1 != 0.0).count();
+        assert_eq!(nonzero(&maps.to_joint), 10);
+        assert_eq!(nonzero(&maps.effort_to_actuator), 10);
+        assert!(nonzero(&maps.effort_to_joint) < 49);
     }
 
     #[test]
