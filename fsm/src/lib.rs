@@ -104,4 +104,4 @@ pub use report::{
     FailureCause, FailureMode, FailureRecord, ReplanRecord, Role, RunReport, StepTimes,
     TaskOutcome, ThreadUse, ThrowOutcome, ThrowReport, Transition,
 };
-pub use task::{Guarded, SutureTask, TaskError, TaskStatus, GRASP_MARGIN_RAD};
+pub use task::{Guarded, JawBelief, SutureTask, TaskError, TaskStatus, GRASP_MARGIN_RAD};

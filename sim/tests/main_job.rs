@@ -40,6 +40,28 @@ fn assert_four_throws(arms: ArmBackend) {
         t.world_outcomes
     );
     assert!(t.success && t.throws_completed == 4);
+    // every grasp is recorded against its aim: at least the left's at N_T and the right's at
+    // N_S of each throw; with no arm or registration error the jaws land where aimed, up to
+    // the estimate the aim came from
+    for side in ["left", "right"] {
+        let n = t.grasp_aims.iter().filter(|a| a.arm == side).count();
+        assert!(n >= 4, "{n} {side} grasps recorded: {:?}", t.grasp_aims);
+    }
+    let worst = t
+        .grasp_aims
+        .iter()
+        .map(|a| a.aim_error)
+        .fold((0.0f64, 0.0f64), |(p, r), (ap, ar)| (p.max(ap), r.max(ar)));
+    println!(
+        "{arms:?}: worst grasp aim {:.2} mm / {:.2}°",
+        worst.0 * 1e3,
+        worst.1.to_degrees()
+    );
+    assert!(
+        worst.0 < 1.5e-3 && worst.1 < 3f64.to_radians(),
+        "{:?}",
+        t.grasp_aims
+    );
     // the thread went through every throw and the report's time budget is met
     assert!(t.sim_time > 0.0 && t.sim_time < 383.0, "{}", t.sim_time);
     // the table gives every rate with its Wilson 95 % interval (1 of 1 trial: [20.7, 100.0])

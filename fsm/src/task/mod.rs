@@ -112,6 +112,17 @@ pub enum TaskError {
     AlreadyRunning,
 }
 
+/// What [`SutureTask::jaw_belief`] reports of one arm's jaw (world frame).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JawBelief {
+    /// The jaw as the arm reports it, corrected by the arm's error belief.
+    pub believed: Isometry3<f64>,
+    /// The jaw as the arm reports it (registered base, reported tip, jaw in tip).
+    pub raw: Isometry3<f64>,
+    /// The needle pose the arm's last grasp approach aimed at.
+    pub aimed_needle: Isometry3<f64>,
+}
+
 /// The multi-throw suturing state machine over two arms `A` (right = index 0, left = index 1),
 /// a stereo camera `S`, a planner `P` and a needle perception `N`.
 ///
@@ -464,6 +475,21 @@ where
     /// corrected kinematics and the grasp belief, or the last estimate when no arm holds it.
     pub fn believed_needle_in_world(&mut self) -> Isometry3<f64> {
         self.predicted_needle()
+    }
+
+    /// Where the machine believes `role`'s jaw is (world frame): its reported kinematics
+    /// corrected by the arm's error belief, and uncorrected (`raw`), with the needle pose the
+    /// last grasp approach aimed at. For a simulator or a test comparing a grasp's aim with
+    /// the truth; `None` when the arm does not answer.
+    pub fn jaw_belief(&mut self, role: Role) -> Option<JawBelief> {
+        let i = role.index();
+        let m = self.rig.arms[i].measured_cp().ok()?;
+        let raw = self.rig.base_in_world[i] * m.tip_in_base * self.cfg.jaw_in_tip;
+        Some(JawBelief {
+            believed: self.belief.errors[i].jaw(&raw),
+            raw,
+            aimed_needle: self.belief.grasp_needle,
+        })
     }
 
     /// The raw arm inside its safety decorators (for a simulator or a test).

@@ -446,6 +446,31 @@ pub struct PerceptionSample {
     pub belief_rotation_error: f64,
 }
 
+/// One grasp as the world saw it close, against where the state machine aimed it: the true
+/// jaw relative to the true needle, against the jaw the machine believed relative to the needle
+/// pose it aimed at (frame-free: the calibration's rigid offset cancels).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GraspAimSample {
+    /// Task time of the grasp, s.
+    pub time: f64,
+    /// The state that closed the jaw.
+    pub state: String,
+    /// `"right"` or `"left"`.
+    pub arm: String,
+    /// Arc parameter at which the world's jaw took the needle, rad.
+    pub grasp_s: f64,
+    /// Where the true jaw sat relative to the needle against where the machine believed its
+    /// jaw sat relative to the needle it aimed at: position (m, at the jaw origin) and rotation
+    /// (rad).
+    pub aim_error: (f64, f64),
+    /// The same with the arm's reported jaw, uncorrected by the machine's error belief.
+    pub raw_error: (f64, f64),
+    /// The aim error as a motion of the believed jaw, in its own axes: translation (m) and
+    /// rotation vector (rad), `[x, y, z, rx, ry, rz]`.
+    #[serde(default)]
+    pub aim_offset: [f64; 6],
+}
+
 /// Tip position error (m) and needle-frame rotation error (rad) of `estimate` against `truth`.
 fn needle_errors(
     needle: &mts_hal::SutureNeedle,
@@ -506,6 +531,9 @@ pub struct TrialResult {
     pub frames: u64,
     /// Every accepted needle estimate against the truth (empty in open loop).
     pub perception: Vec<PerceptionSample>,
+    /// Every grasp the world saw close, against the machine's aim.
+    #[serde(default)]
+    pub grasp_aims: Vec<GraspAimSample>,
     /// The driver's IO loop over the trial (driver arms): cycles, missed deadlines, retries,
     /// rejected and stale answers, watchdog events, faults injected.
     #[serde(default)]
@@ -1258,6 +1286,7 @@ fn trial_inner(
     let roles = [Role::Right, Role::Left];
     let mut next_report = 0.0;
     let mut samples: Vec<PerceptionSample> = Vec::new();
+    let mut grasp_aims: Vec<GraspAimSample> = Vec::new();
     let mut joint_log: Vec<JointLogRow> = Vec::new();
     let mut next_joint_log = 0.0;
     let mut last_stamp: Option<Duration> = None;
@@ -1348,7 +1377,36 @@ fn trial_inner(
                 });
             }
         }
+        let (events_before, needle_before) = (world.events().len(), world.needle_in_world());
         world.step(t, &inputs)?;
+        for k in events_before..world.events().len() {
+            let world::EventKind::Grasped { arm, grasp_s, .. } = world.events()[k].kind else {
+                continue;
+            };
+            let role = roles[arm];
+            let Some(b) = task.jaw_belief(role) else {
+                continue;
+            };
+            let jaw = world.tools()[arm].jaw_in_world;
+            let truth = needle_before.inverse() * jaw;
+            let offset =
+                |believed: &Isometry3<f64>| (b.aimed_needle.inverse() * believed).inverse() * truth;
+            let error = |believed: &Isometry3<f64>| {
+                let e = offset(believed);
+                (e.translation.vector.norm(), e.rotation.angle())
+            };
+            let e = offset(&b.believed);
+            let (v, w) = (e.translation.vector, e.rotation.scaled_axis());
+            grasp_aims.push(GraspAimSample {
+                time: t - task_start,
+                state: task.state_label(),
+                arm: if role == Role::Right { "right" } else { "left" }.to_string(),
+                grasp_s,
+                aim_error: error(&b.believed),
+                raw_error: error(&b.raw),
+                aim_offset: [v.x, v.y, v.z, w.x, w.y, w.z],
+            });
+        }
         tell_jaws(&world, &lab, &jaw_handles);
         if opts.ideal_camera {
             let mut s = shared.lock().unwrap_or_else(|e| e.into_inner());
@@ -1415,6 +1473,7 @@ fn trial_inner(
         wall_time: wall.elapsed().as_secs_f64(),
         frames: task.camera_mut().frames_captured(),
         perception: samples,
+        grasp_aims,
         io: driver_io,
         lab: lab_record,
         joint_log,
