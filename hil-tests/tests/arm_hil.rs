@@ -741,12 +741,24 @@ fn gated_run(net: u8, mode: UdpMode) -> (Vec<u64>, Duration, u64) {
     for (a, g) in b.arms.iter_mut().zip(goals) {
         a.move_jp(&g).unwrap();
     }
+    let counted = |port: &IoPort| {
+        // the loop's count of cycles as soon as a sleep on its clock returns: every cycle
+        // before `now()` (the loop stores its statistics before it publishes its time)
+        let k = (clock.now().as_secs_f64() / port.period()).round() as u64;
+        assert_eq!(port.stats().cycles, k, "at {:?}", clock.now());
+    };
     for _ in 0..300 {
         t += step;
         port.advance_to(t);
+        counted(&port);
         sample(&mut b.arms, &mut trace);
     }
+    for _ in 0..200 {
+        port.advance_cycles(1);
+        counted(&port);
+    }
     port.advance_cycles(7);
+    counted(&port);
     sample(&mut b.arms, &mut trace);
     let end = clock.now();
     let stats = port.stop();

@@ -1177,6 +1177,8 @@ fn io_loop<T: Transport>(
                 // the host stops for `stall` of loop time: no reads, no writes, time moves on
                 cycle += (stall as f64 / (period * 1e9)).round().max(1.0) as u64;
                 let now_ns = cycle_ns(cycle, period);
+                // the statistics before the time: a sleeper woken by it reads them complete
+                lock(&port.stats).cycles = cycle;
                 port.time_ns.store(now_ns, Ordering::SeqCst);
                 port.wake_sleepers(now_ns);
                 continue;
@@ -1221,11 +1223,6 @@ fn io_loop<T: Transport>(
             publish(arm);
         }
         cycle += 1;
-        if virtual_time {
-            let now_ns = cycle_ns(cycle, period);
-            port.time_ns.store(now_ns, Ordering::SeqCst);
-            port.wake_sleepers(now_ns);
-        }
         let work = cycle_start.elapsed().as_secs_f64();
         {
             let mut s = lock(&port.stats);
@@ -1254,7 +1251,13 @@ fn io_loop<T: Transport>(
                 }
             }
         }
-        if !virtual_time {
+        if virtual_time {
+            // after the statistics: a sleeper that `now()` wakes (the task reading the report
+            // right after its last sleep) sees this cycle counted, whatever the scheduling
+            let now_ns = cycle_ns(cycle, period);
+            port.time_ns.store(now_ns, Ordering::SeqCst);
+            port.wake_sleepers(now_ns);
+        } else {
             prev = Some((cycle_start, read, work));
         }
         if !virtual_time {
