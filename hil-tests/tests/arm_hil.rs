@@ -15,9 +15,10 @@
 
 use dvrk_driver::arm::control::{ArmState, FaultReason};
 use dvrk_driver::arm::kinematics::PsmKinematics;
-use dvrk_driver::arm::psm::{IoPort, LoopOptions, Psm, PsmError};
+use dvrk_driver::arm::psm::{IoPort, LoopOptions, Psm, PsmError, DEFAULT_PROTOCOL};
 use dvrk_driver::arm::ArmConfig;
 use dvrk_driver::board::port::Port;
+use dvrk_driver::board::rt::RtProtocol;
 use dvrk_driver::transport::fault::{FaultConfig, FaultInjector};
 use dvrk_driver::transport::udp::UdpTransport;
 use dvrk_driver::transport::{PortSpec, Topology, Transport};
@@ -675,6 +676,15 @@ fn link_death_faults_and_the_watchdog_turns_the_amps_off() {
 /// the test sleeps on the port's clock. Returns every measured joint position (as bits) sampled every 5 ms of
 /// loop time, the loop time and the cycle count at the end.
 fn gated_run(net: u8, mode: UdpMode) -> (Vec<u64>, Duration, u64) {
+    gated_run_with(net, mode, None)
+}
+
+/// [`gated_run`] in the real-time protocol `protocol` (`None`: the default).
+fn gated_run_with(
+    net: u8,
+    mode: UdpMode,
+    protocol: Option<RtProtocol>,
+) -> (Vec<u64>, Duration, u64) {
     let mut b = bench_with(
         net,
         2,
@@ -686,9 +696,16 @@ fn gated_run(net: u8, mode: UdpMode) -> (Vec<u64>, Duration, u64) {
         },
         |_| {},
         |l| l,
-        LoopOptions::gated(),
+        LoopOptions {
+            protocol,
+            ..LoopOptions::gated()
+        },
     );
     let port = b.port.take().unwrap();
+    assert_eq!(
+        port.protocol(),
+        protocol.unwrap_or(dvrk_driver::arm::psm::DEFAULT_PROTOCOL)
+    );
     let clock = port.clock();
     let period = Duration::from_secs_f64(port.period());
     // the gate is closed: no cycle runs while nobody sleeps on the clock ...
@@ -782,6 +799,25 @@ fn gated_clock_is_deterministic() {
     assert_eq!(a.len(), b.len());
     let first = a.iter().zip(&b).position(|(x, y)| x != y);
     assert_eq!(first, None, "runs differ at sample {first:?}");
+}
+
+#[test]
+fn the_three_protocols_give_the_same_bits() {
+    // on the lockstep clock every board is sampled at the cycle's time whether it is read on
+    // its own (srw, srbw) or latched into the hub by the broadcast query (bqrw, the default),
+    // and a cycle's writes take effect together: the same run, bit for bit
+    let (a, ta, ca) = gated_run_with(17, UdpMode::LibraryCompatible, None);
+    assert_eq!(DEFAULT_PROTOCOL, RtProtocol::BroadcastQueryReadWrite);
+    for (net, p) in [
+        (18, RtProtocol::SequentialReadBroadcastWrite),
+        (19, RtProtocol::SequentialReadWrite),
+    ] {
+        let (b, tb, cb) = gated_run_with(net, UdpMode::LibraryCompatible, Some(p));
+        assert_eq!((ta, ca), (tb, cb), "{p}");
+        assert_eq!(a.len(), b.len(), "{p}");
+        let first = a.iter().zip(&b).position(|(x, y)| x != y);
+        assert_eq!(first, None, "{p}: differs from bqrw at sample {first:?}");
+    }
 }
 
 /// Homes PSM1 of `b`, moves it in joint space and checks the measured joints and the plant's.

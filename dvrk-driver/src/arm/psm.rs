@@ -4,10 +4,12 @@
 //! CAN FD, in-memory, wrapped in fault injection or pcap capture), finds the arms' boards with
 //! the driver's discovery ([`crate::board::discover`]) and spawns one thread that runs every arm
 //! on that port at a fixed rate through the board layer's real-time cycle
-//! ([`RtController`]): read every board's real-time block (pipelined: all requests out before
-//! the first answer is awaited; each answer checked for label, source, length and board id),
-//! run each arm's [`Controller`] (conversions, checks, states, PID, trajectories), write every
-//! board (`srw` or `srbw`), publish a snapshot. Nothing is allocated per cycle. Three clocks
+//! ([`RtController`]) in the protocol [`LoopOptions::protocol`] names (by default the dVRK's,
+//! `broadcast-query-read-write`: one broadcast query, one hub answer with every board's block,
+//! one broadcast write; `sequential-read-broadcast-write` and `sequential-read-write` read
+//! each board's block, pipelined: all requests out before the first answer is awaited; every
+//! answer checked for label, source, length and board id), run each arm's [`Controller`]
+//! (conversions, checks, states, PID, trajectories), write every board, publish a snapshot. Nothing is allocated per cycle. Three clocks
 //! ([`LoopClock`]):
 //! - `Wall`: cycles start on deadlines of the OS monotonic clock (default 1.5 kHz);
 //! - `Lockstep`: no sleeping, time advances one period per cycle; against simulated boards
@@ -101,9 +103,12 @@ pub struct LoopOptions {
     /// Wall clock only: busy-wait this long before each deadline instead of sleeping, for
     /// lower jitter at the cost of CPU.
     pub spin: Duration,
-    /// Write all boards with one broadcast block write (`srbw`, the dVRK default) instead of
-    /// one block write per board (`srw`). Rev 8+ boards only.
-    pub broadcast_write: bool,
+    /// The real-time protocol, by the dVRK's names (`"broadcast-query-read-write"`, `"bqrw"`,
+    /// ... parse into [`RtProtocol`]). `None`: the dVRK's default — the 2.4 system file's IO
+    /// default, [`DEFAULT_PROTOCOL`] (`broadcast-query-read-write`) — where the boards and
+    /// the transport support it, else the next slower one ([`RtProtocol::best_supported`]).
+    /// Asked for explicitly and not supported, [`IoPort::start`] fails (the dVRK exits).
+    pub protocol: Option<RtProtocol>,
     /// Receive timeout of the real-time reads; `None` = the first arm's
     /// `timing.read_timeout` (2 ms). The virtual clocks use 1 s: no time passes while the
     /// loop waits, and a short timeout on a loaded machine (a 2-core CI runner under a parallel
@@ -121,6 +126,12 @@ pub struct LoopOptions {
     pub realtime: bool,
 }
 
+/// The protocol the dVRK uses when its system file names none: `broadcast-query-read-write`
+/// (sawIntuitiveResearchKit 2.4, `IO_proxy_configuration.cdg`; the 2.2–2.3 console files'
+/// `firewire-protocol` defaulted to `sequential-read-broadcast-write`). One broadcast
+/// query and one hub answer read every board; one broadcast write writes them.
+pub const DEFAULT_PROTOCOL: RtProtocol = RtProtocol::BroadcastQueryReadWrite;
+
 /// Read timeout of the virtual clocks.
 const VIRTUAL_READ_TIMEOUT: Duration = Duration::from_secs(1);
 
@@ -137,7 +148,7 @@ impl LoopOptions {
             clock: LoopClock::Wall,
             period: None,
             spin: Duration::ZERO,
-            broadcast_write: true,
+            protocol: None,
             read_timeout: None,
             read_retries: 0,
             topology: None,
@@ -275,6 +286,15 @@ pub enum StartError {
     /// Discovery or the real-time set-up failed.
     #[error("boards: {0}")]
     Board(#[from] board::Error),
+    /// The protocol asked for ([`LoopOptions::protocol`]) is not supported by the boards or
+    /// the transport.
+    #[error("protocol {protocol}: {why}")]
+    Protocol {
+        /// The protocol.
+        protocol: RtProtocol,
+        /// Why not.
+        why: String,
+    },
     /// A configured board was not found, or is not the kind the config says.
     #[error("board {board}: {what}")]
     Missing {
@@ -677,6 +697,7 @@ pub struct IoPort {
     period_ns: f64,
     found: Discovery,
     description: String,
+    protocol: RtProtocol,
 }
 
 impl std::fmt::Debug for IoPort {
@@ -739,6 +760,7 @@ impl IoPort {
             .unwrap_or(Duration::from_millis(2));
         let (rt, found) = setup_boards(&mut port, &arms, &opts, read_timeout)?;
         let description = port.transport().describe();
+        let protocol = rt.protocol();
         let shared_port = Arc::new(PortShared {
             stop: AtomicBool::new(false),
             running: AtomicBool::new(true),
@@ -791,6 +813,7 @@ impl IoPort {
                 period_ns: period * 1e9,
                 found,
                 description,
+                protocol,
             },
             psms,
         ))
@@ -799,6 +822,12 @@ impl IoPort {
     /// What discovery found (topology, hub, the arms' boards).
     pub fn discovery(&self) -> &Discovery {
         &self.found
+    }
+
+    /// The real-time protocol the loop runs ([`LoopOptions::protocol`], or the default the
+    /// boards support).
+    pub fn protocol(&self) -> RtProtocol {
+        self.protocol
     }
 
     /// The transport, as [`Transport::describe`] gives it (e.g. `fault(udp:127.0.0.100:1394)`).
@@ -940,16 +969,25 @@ fn setup_boards<T: Transport>(
             .copied()
             .collect(),
     };
-    let protocol = if opts.broadcast_write {
-        RtProtocol::SequentialReadBroadcastWrite
-    } else {
-        RtProtocol::SequentialReadWrite
+    let limits = port.transport().limits();
+    let protocol = match opts.protocol {
+        Some(p) => {
+            p.check(&found, limits)
+                .map_err(|why| StartError::Protocol { protocol: p, why })?;
+            p
+        }
+        None => RtProtocol::best_supported(DEFAULT_PROTOCOL, &found, limits),
     };
     let mut rt = RtController::new(&found, protocol)?;
     if found.topology == Topology::EthernetOnly {
-        // the broadcast write through the first board (every board on the Ethernet chain
-        // takes it): no multicast route or subnet broadcast needed
+        // the broadcasts (write, query) through the first board (every board on the Ethernet
+        // chain takes them): no multicast route or subnet broadcast needed
         rt.set_broadcast_dest(Dest::Node(found.boards[0].node));
+    }
+    if opts.clock.is_virtual() {
+        // bridge: no time passes between the query and the hub read (the boards take the
+        // query before the read that follows it)
+        rt.set_query_wait(Duration::ZERO);
     }
     rt.set_read_retries(opts.read_retries);
     port.set_timeout(read_timeout);

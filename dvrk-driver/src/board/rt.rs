@@ -33,15 +33,125 @@ pub enum RtProtocol {
     BroadcastQueryReadWrite,
 }
 
+impl RtProtocol {
+    /// The three, fastest last.
+    pub const ALL: [RtProtocol; 3] = [
+        RtProtocol::SequentialReadWrite,
+        RtProtocol::SequentialReadBroadcastWrite,
+        RtProtocol::BroadcastQueryReadWrite,
+    ];
+
+    /// The dVRK's name (`BasePort::ProtocolString`), e.g. `broadcast-query-read-write`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::SequentialReadWrite => "sequential-read-write",
+            Self::SequentialReadBroadcastWrite => "sequential-read-broadcast-write",
+            Self::BroadcastQueryReadWrite => "broadcast-query-read-write",
+        }
+    }
+
+    /// The dVRK's short name: `srw`, `srbw` or `bqrw`.
+    pub fn short_name(self) -> &'static str {
+        match self {
+            Self::SequentialReadWrite => "srw",
+            Self::SequentialReadBroadcastWrite => "srbw",
+            Self::BroadcastQueryReadWrite => "bqrw",
+        }
+    }
+
+    /// Whether the boards of `found` can run this protocol over a transport whose largest
+    /// read and write are `limits` (as the dVRK library's `BasePort::SetProtocol`: broadcast
+    /// needs one real-time format on every board; here also Rev 7+ for the query and a hub
+    /// buffer / broadcast write that fits one packet). `Err` says why not.
+    ///
+    /// # Errors
+    /// A one-line reason.
+    pub fn check(
+        self,
+        found: &Discovery,
+        limits: crate::transport::Limits,
+    ) -> core::result::Result<(), String> {
+        let boards = &found.boards;
+        let Some(b0) = boards.first() else {
+            return Err("no boards".into());
+        };
+        if self == Self::SequentialReadWrite {
+            return Ok(());
+        }
+        if boards.iter().any(|b| b.layout.format != b0.layout.format) {
+            return Err("a mix of Rev 7 and Rev 8+ boards".into());
+        }
+        let write_len: usize = boards.iter().map(|b| b.layout.write_len()).sum();
+        if write_len > limits.max_write {
+            return Err(format!(
+                "the broadcast write ({write_len} B) exceeds the transport's {} B",
+                limits.max_write
+            ));
+        }
+        if self == Self::BroadcastQueryReadWrite {
+            if let Some(b) = boards.iter().find(|b| b.firmware < 7) {
+                return Err(format!(
+                    "board {} has firmware Rev {} (the broadcast query needs Rev 7+)",
+                    b.board_id, b.firmware
+                ));
+            }
+            let hub = hub_len(b0.layout.format, boards);
+            if hub > limits.max_read {
+                return Err(format!(
+                    "the hub buffer ({hub} B) exceeds the transport's {} B",
+                    limits.max_read
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The fastest protocol of `preferred` and the ones after it in `srw` ← `srbw` ←
+    /// `bqrw` order that the boards support ([`RtProtocol::check`]): `bqrw` falls back to
+    /// `srbw`, which falls back to `srw` (always supported).
+    pub fn best_supported(
+        preferred: RtProtocol,
+        found: &Discovery,
+        limits: crate::transport::Limits,
+    ) -> RtProtocol {
+        let start = Self::ALL.iter().position(|&p| p == preferred).unwrap_or(0);
+        Self::ALL[..=start]
+            .iter()
+            .rev()
+            .copied()
+            .find(|p| p.check(found, limits).is_ok())
+            .unwrap_or(Self::SequentialReadWrite)
+    }
+}
+
+impl std::fmt::Display for RtProtocol {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 impl std::str::FromStr for RtProtocol {
     type Err = &'static str;
+    /// The dVRK's names (`BasePort::ParseProtocol`): `sequential-read-write` / `srw`,
+    /// `sequential-read-broadcast-write` / `srbw`, `broadcast-query-read-write` / `bqrw`
+    /// (also its older spelling `broadcast-read-write` / `brw`).
     fn from_str(s: &str) -> core::result::Result<Self, Self::Err> {
         match s {
             "srw" | "sequential-read-write" => Ok(Self::SequentialReadWrite),
             "srbw" | "sequential-read-broadcast-write" => Ok(Self::SequentialReadBroadcastWrite),
-            "bqrw" | "broadcast-query-read-write" => Ok(Self::BroadcastQueryReadWrite),
-            _ => Err("expected srw, srbw or bqrw"),
+            "bqrw" | "broadcast-query-read-write" | "brw" | "broadcast-read-write" => {
+                Ok(Self::BroadcastQueryReadWrite)
+            }
+            _ => Err("expected sequential-read-write (srw), sequential-read-broadcast-write (srbw) or broadcast-query-read-write (bqrw)"),
         }
+    }
+}
+
+/// Bytes of the hub buffer of `boards` (one broadcast-query answer).
+fn hub_len(format: RtFormat, boards: &[BoardInfo]) -> usize {
+    match format {
+        RtFormat::Rev8 => HubBuffer::len_for(boards.iter().map(|b| b.layout.read_quadlets())),
+        RtFormat::Rev7 => 4 * (29 * boards.len() + 1),
     }
 }
 
@@ -420,10 +530,7 @@ impl RtController {
             .iter()
             .find(|b| b.board_id == hub_board)
             .map_or(boards[0].node, |b| b.node);
-        let hub_len = match f0 {
-            RtFormat::Rev8 => HubBuffer::len_for(boards.iter().map(|b| b.layout.read_quadlets())),
-            RtFormat::Rev7 => 4 * (29 * boards.len() + 1),
-        };
+        let hub_len = hub_len(f0, &boards);
         let write_len = boards.iter().map(|b| b.layout.write_len()).sum();
         let all9 = boards.iter().all(|b| b.firmware >= 9);
         let broadcast_dest = match found.topology {
@@ -494,8 +601,9 @@ impl RtController {
     pub fn set_broadcast_dest(&mut self, d: Dest) {
         self.broadcast_dest = d;
     }
-    /// Sequential protocols: send a failed board read again up to `n` times in the same cycle
-    /// (default 0, as the dVRK host library). Counted in [`RtStats::retries`].
+    /// Send a failed board read (sequential protocols) or the broadcast query and hub read
+    /// (`bqrw`) again up to `n` times in the same cycle (default 0, as the dVRK host
+    /// library). Counted in [`RtStats::retries`].
     pub fn set_read_retries(&mut self, n: u8) {
         self.read_retries = n;
     }
@@ -665,7 +773,28 @@ impl RtController {
         }
     }
 
+    /// Broadcast query and hub read, sent again (a new query) up to `read_retries` times while
+    /// a board's entry is missing; the boards without a valid entry after the last attempt
+    /// count as read errors.
     fn read_hub<T: Transport>(&mut self, port: &mut Port<T>) -> Result<()> {
+        let mut r = self.read_hub_once(port);
+        for _ in 0..self.read_retries {
+            if r.is_ok() {
+                break;
+            }
+            self.stats.retries += 1;
+            for s in &mut self.states {
+                s.valid = false;
+            }
+            r = self.read_hub_once(port);
+        }
+        if r.is_err() {
+            self.stats.read_errors += self.states.iter().filter(|s| !s.valid).count() as u64;
+        }
+        r
+    }
+
+    fn read_hub_once<T: Transport>(&mut self, port: &mut Port<T>) -> Result<()> {
         self.sequence = BroadcastQuery::next_sequence(self.sequence);
         let mask = self
             .boards
@@ -708,7 +837,6 @@ impl RtController {
             }
         };
         if let Err(e) = res {
-            self.stats.read_errors += self.boards.len() as u64;
             return Err(Error::from_transport(hub, e));
         }
         let format = self.boards[0].layout.format;
@@ -728,15 +856,12 @@ impl RtController {
                 continue;
             }
             let layout = self.boards[i].layout;
-            if self.states[i].decode(layout, e.block).is_err() {
-                self.stats.read_errors += 1;
+            if let Err(Error::WrongBoard { .. }) = self.states[i].decode(layout, e.block) {
+                self.stats.wrong_board += 1;
             }
         }
         match self.states.iter().find(|s| !s.valid) {
-            Some(s) => {
-                self.stats.read_errors += 1;
-                Err(Error::StaleHub { board: s.board_id })
-            }
+            Some(s) => Err(Error::StaleHub { board: s.board_id }),
             None => Ok(()),
         }
     }

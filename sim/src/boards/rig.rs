@@ -38,9 +38,11 @@
 //!   is answered by the hub alone, and only with the NOFORWARD flag. Nodes that are not there
 //!   never answer.
 //! - One compatibility rule beyond the firmware: FireWire's "fake broadcast" real-time write
-//!   (node 0, offset 0xFFFF_FFFF_0000), which Rev 9 honours on FireWire only, reaches every
-//!   board from any link (the project's own arm link sends that form; the dVRK host library
-//!   does not).
+//!   (node 0, offset 0xFFFF_FFFF_0000) and broadcast query (node 0, quadlet write to 0x1800),
+//!   which Rev 9 honours on FireWire only, reach every board from any link (the project's
+//!   arm layer sends them to the first board's address in Ethernet-only mode, so that it needs
+//!   no multicast route; the dVRK host library sends node 63 to the multicast group). In
+//!   Ethernet-only mode the hub answers such a query as it answers a broadcast one.
 
 use super::board::{ticks, Board, BoardConfig, FpgaGen, SimTime, StatusEffect};
 use super::plant::{ActuatorCommand, ActuatorSense, MotorInertiaPlant, Plant};
@@ -560,18 +562,15 @@ impl Rig {
             let _ = extra.emit(&mut self.resp[..EXTRA_LEN]);
             return Some(EXTRA_LEN);
         }
-        // FireWire's "fake broadcast": node 0, the real-time write at 0xFFFF_FFFF_0000 or (on
-        // the bridge's FireWire side) the query at 0x1800, processed by every node. Firmware
-        // Rev 9 honours the write on FireWire only (over Ethernet it is a packet for node 0;
-        // the dVRK host library sends node 63, offset 0); the rig accepts it from any link,
-        // reaching every board, so that hosts written for the FireWire form keep working (see
-        // the module docs).
+        // FireWire's "fake broadcast": node 0, the real-time write at 0xFFFF_FFFF_0000 or the
+        // query at 0x1800, processed by every node. Firmware Rev 9 honours them on FireWire
+        // only (over Ethernet they are packets for node 0; the dVRK host library sends node
+        // 63); the rig accepts them from any link, reaching every board, so that hosts written
+        // for the FireWire form keep working (see the module docs).
         let fake_broadcast = node == 0
             && match req.kind {
                 Kind::BlockWrite { offset, .. } => offset == BROADCAST_WRITE_OFFSET,
-                Kind::QuadWrite { offset, .. } => {
-                    self.topology == Topology::Bridge && addr_of(offset) == HUB_QUERY_ADDR
-                }
+                Kind::QuadWrite { offset, .. } => addr_of(offset) == HUB_QUERY_ADDR,
                 _ => false,
             };
         if is_write && (broadcast_node || fake_broadcast) {
