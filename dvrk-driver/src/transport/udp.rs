@@ -14,9 +14,14 @@ use std::time::{Duration, Instant};
 
 /// UDP link to boards.
 ///
-/// The socket is non-blocking: a receive first takes what is there, then (with
+/// A receive of a long timeout (≥ [`BLOCKING_RECV_MIN`]: the virtual clocks' 1 s, discovery's
+/// 100 ms) is one blocking `recvfrom` that sleeps in the kernel until the answer comes (the
+/// socket's `SO_RCVTIMEO`, set once per timeout to ¾ of it, then the rest as below): one
+/// system call per answer. A short one (the wall clock's 2 ms; `SO_RCVTIMEO` counts in
+/// scheduler ticks, up to 10 ms) first takes what is there (`MSG_DONTWAIT`), then (with
 /// [`UdpTransport::set_spin`]) polls the socket without sleeping for up to the spin time, then
-/// waits in `ppoll` for the rest of the timeout. No socket option is changed per receive.
+/// waits in `ppoll` for the rest of the timeout. A receive never returns before its timeout
+/// without an answer, nor waits longer than it (but for the scheduler's lateness).
 #[derive(Debug)]
 pub struct UdpTransport {
     socket: UdpSocket,
@@ -24,7 +29,16 @@ pub struct UdpTransport {
     port: u16,
     topology: Topology,
     spin: Duration,
+    /// The socket's `SO_RCVTIMEO` (`None`: not set, blocking receives not used).
+    rcvtimeo: Option<Duration>,
 }
+
+/// Shortest receive timeout served by a blocking `recvfrom` (see [`UdpTransport`]).
+pub const BLOCKING_RECV_MIN: Duration = Duration::from_millis(100);
+
+/// How much later than asked the kernel may end a blocking receive (`SO_RCVTIMEO` is rounded
+/// up to whole scheduler ticks: 10 ms at the slowest tick rate, 100 Hz).
+const RCVTIMEO_SLACK: Duration = Duration::from_millis(10);
 
 /// Class-based broadcast address of `ip` (what the host library uses for IP assignment).
 pub fn subnet_broadcast(ip: Ipv4Addr) -> Ipv4Addr {
@@ -78,13 +92,13 @@ impl UdpTransport {
         let _ = s.set_recv_buffer_size(1 << 20);
         s.bind(&SocketAddr::from(SocketAddrV4::new(Ipv4Addr::UNSPECIFIED, 0)).into())
             .map_err(io("udp bind"))?;
-        s.set_nonblocking(true).map_err(io("O_NONBLOCK"))?;
         Ok(Self {
             socket: s.into(),
             base,
             port,
             topology: Topology::EthernetOnly,
             spin: Duration::ZERO,
+            rcvtimeo: None,
         })
     }
 
@@ -94,6 +108,68 @@ impl UdpTransport {
     /// kernel without preemption) can cost milliseconds; the price is the spin's CPU time.
     pub fn set_spin(&mut self, spin: Duration) {
         self.spin = spin;
+    }
+
+    /// One `recvfrom` into `buf`: with `flags` 0 it sleeps until a datagram comes or the
+    /// socket's `SO_RCVTIMEO` passes (`WouldBlock`), with `MSG_DONTWAIT` it does not wait.
+    /// Returns the length and the sender (`None`: not IPv4).
+    #[allow(unsafe_code)]
+    fn recv_once(
+        &self,
+        buf: &mut [u8],
+        flags: libc::c_int,
+    ) -> std::io::Result<(usize, Option<SocketAddrV4>)> {
+        let mut addr = libc::sockaddr_in {
+            sin_family: 0,
+            sin_port: 0,
+            sin_addr: libc::in_addr { s_addr: 0 },
+            sin_zero: [0; 8],
+        };
+        let mut alen = std::mem::size_of::<libc::sockaddr_in>() as libc::socklen_t;
+        // SAFETY: `buf` is a live, writable slice of `buf.len()` bytes and `addr` / `alen` are
+        // live locals for the duration of the call; the kernel writes at most `buf.len()` bytes
+        // into `buf` and at most `alen` bytes into `addr` (and updates `alen`).
+        let r = unsafe {
+            libc::recvfrom(
+                self.socket.as_raw_fd(),
+                buf.as_mut_ptr().cast(),
+                buf.len(),
+                flags,
+                (&mut addr as *mut libc::sockaddr_in).cast(),
+                &mut alen,
+            )
+        };
+        if r < 0 {
+            return Err(std::io::Error::last_os_error());
+        }
+        let from = (addr.sin_family == libc::AF_INET as libc::sa_family_t).then(|| {
+            SocketAddrV4::new(
+                Ipv4Addr::from(u32::from_be(addr.sin_addr.s_addr)),
+                u16::from_be(addr.sin_port),
+            )
+        });
+        Ok((r as usize, from))
+    }
+
+    /// Sets `SO_RCVTIMEO` to ¾ of `timeout` unless it is already within [½, ¾] of it (so a
+    /// port's steady timeout sets it once); not for timeouts below [`BLOCKING_RECV_MIN`].
+    fn fit_rcvtimeo(&mut self, timeout: Duration) -> Result<()> {
+        if timeout < BLOCKING_RECV_MIN
+            || self
+                .rcvtimeo
+                .is_some_and(|t| t >= timeout / 2 && t <= timeout * 3 / 4)
+        {
+            return Ok(());
+        }
+        let t = timeout * 3 / 4;
+        self.socket
+            .set_read_timeout(Some(t))
+            .map_err(|source| Error::Io {
+                op: "SO_RCVTIMEO",
+                source,
+            })?;
+        self.rcvtimeo = Some(t);
+        Ok(())
     }
 
     /// Waits until the socket is readable or `timeout` passes; `Ok(false)` on the timeout.
@@ -160,9 +236,10 @@ impl UdpTransport {
 
 impl Transport for UdpTransport {
     fn send(&mut self, dest: Dest, payload: &[u8]) -> Result<()> {
-        let to = self.addr_of(dest);
-        self.socket
-            .send_to(payload, to)
+        let to = socket2::SockAddr::from(self.addr_of(dest));
+        // never waits (the socket itself blocks, for the receives)
+        socket2::SockRef::from(&self.socket)
+            .send_to_with_flags(payload, &to, libc::MSG_DONTWAIT)
             .map_err(|source| Error::Io {
                 op: "udp send",
                 source,
@@ -172,16 +249,27 @@ impl Transport for UdpTransport {
 
     fn recv(&mut self, buf: &mut [u8], timeout: Duration) -> Result<Received> {
         let start = Instant::now();
+        if self.spin.is_zero() {
+            self.fit_rcvtimeo(timeout)?;
+        }
         loop {
-            match self.socket.recv_from(buf) {
-                Ok((len, SocketAddr::V4(a))) => {
+            let waited = start.elapsed();
+            // sleep in recvfrom itself when the socket's timeout (and the kernel's rounding of
+            // it) ends before ours: one system call per answer
+            let blocking = waited >= self.spin
+                && self
+                    .rcvtimeo
+                    .is_some_and(|t| t + RCVTIMEO_SLACK <= timeout.saturating_sub(waited));
+            let flags = if blocking { 0 } else { libc::MSG_DONTWAIT };
+            match self.recv_once(buf, flags) {
+                Ok((len, Some(a))) => {
                     return Ok(Received {
                         len,
                         peer: PeerAddr::Udp(a),
                     })
                 }
                 // not ours (an IPv4 socket gets none)
-                Ok((_, SocketAddr::V6(_))) => {}
+                Ok((_, None)) => continue,
                 Err(e)
                     if matches!(
                         e.kind(),
@@ -198,8 +286,17 @@ impl Transport for UdpTransport {
             if waited >= timeout {
                 return Err(Error::Timeout(timeout));
             }
+            if blocking {
+                continue;
+            }
             if waited < self.spin {
                 std::hint::spin_loop();
+                continue;
+            }
+            if self
+                .rcvtimeo
+                .is_some_and(|t| t + RCVTIMEO_SLACK <= timeout - waited)
+            {
                 continue;
             }
             match self.wait_readable(timeout - waited) {
@@ -300,6 +397,16 @@ mod tests {
             let waited = t0.elapsed();
             assert!(waited >= Duration::from_millis(5), "{spin:?}: {waited:?}");
             assert!(waited < Duration::from_millis(500), "{spin:?}: {waited:?}");
+            // the same for a long timeout (without spin: a blocking recvfrom for ¾ of it, then
+            // ppoll for the rest)
+            let t0 = Instant::now();
+            assert!(matches!(
+                t.recv(&mut buf, BLOCKING_RECV_MIN + Duration::from_millis(20)),
+                Err(Error::Timeout(_))
+            ));
+            let waited = t0.elapsed();
+            assert!(waited >= Duration::from_millis(120), "{spin:?}: {waited:?}");
+            assert!(waited < Duration::from_millis(700), "{spin:?}: {waited:?}");
             // an answer that comes later than the spin is still taken (from the kernel's wait)
             t.send(Dest::Node(0), b"ping").unwrap();
             let mut req = [0u8; 16];
