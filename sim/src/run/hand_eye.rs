@@ -139,12 +139,19 @@ fn bead_candidates(
     out
 }
 
+/// Other poses that must see a candidate at the distance the arm reports before it is taken
+/// for the bead: one agreeing pose can be chance (two static blobs at the right distance).
+pub const MIN_CORROBORATING_POSES: usize = 2;
+
 /// Per pose, the bead among `candidates[k]` (camera frame) that moves as the arm says its bead
 /// moved (`reported[k]`, base frame): a rigid transform keeps distances, so the true bead's
 /// distance to the bead at another pose is the reported one, within `tolerance` (m); clutter of
 /// the bead's colour does not move, or not so. Each candidate is scored by the poses at which
 /// some candidate is at the reported distance from it, and the best scored is taken (the first
-/// of equals); `None` for a pose with no candidate.
+/// of equals) if at least [`MIN_CORROBORATING_POSES`] other poses agree with it; `None` for a
+/// pose with no candidate, or none so corroborated (seed 7069 of the random scenarios: the left
+/// bead out of the right camera's view at 12 of 16 poses, and a static blob of its colour, the
+/// only candidate there, was taken for it at all of them).
 fn moving_with_the_arm(
     candidates: &[Vec<Point3<f64>>],
     reported: &[Point3<f64>],
@@ -168,7 +175,7 @@ fn moving_with_the_arm(
             let mut best: Option<(usize, Point3<f64>)> = None;
             for c in list {
                 let sc = score(c);
-                if best.is_none_or(|(b, _)| sc > b) {
+                if sc >= MIN_CORROBORATING_POSES && best.is_none_or(|(b, _)| sc > b) {
                     best = Some((sc, *c));
                 }
             }
@@ -580,6 +587,22 @@ mod tests {
         // a pose with no blob has no bead
         candidates[1].clear();
         assert!(moving_with_the_arm(&candidates, &reported, CONSENSUS_TOLERANCE)[1].is_none());
+        // where the bead is out of view at every pose but two, the static blob, alone, is no
+        // bead (it was taken for one before: no other candidate to beat it), and the two seen
+        // beads are not corroborated by enough poses either
+        let hidden: Vec<Vec<Point3<f64>>> = reported
+            .iter()
+            .enumerate()
+            .map(|(k, p)| {
+                if k < 2 {
+                    vec![clutter, base_in_camera * p]
+                } else {
+                    vec![clutter]
+                }
+            })
+            .collect();
+        let beads = moving_with_the_arm(&hidden, &reported, CONSENSUS_TOLERANCE);
+        assert!(beads.iter().all(|b| b.is_none()), "{beads:?}");
     }
 
     #[test]
