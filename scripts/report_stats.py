@@ -1,15 +1,20 @@
 #!/usr/bin/env python3
 """Per-throw figures of `mts-sim run` reports (report.json), as BENCHMARKS.md quotes them.
 
-    scripts/report_stats.py OUT_DIR [OUT_DIR ...] [--count PHRASE]
+    scripts/report_stats.py OUT_DIR [OUT_DIR ...] [--count PHRASE] [--grasps]
 
 For each run directory: four-throw successes; the world's exit error of the first throw and of
 later throws and the entry error (mm, in the wound's plane, against the intended bite points:
 median, p90, how many past 2 mm); the sideways cut per throw (mm^2, median / p90 / max) and the
 torn throws; the world's first failure of each failed trial. With `--count PHRASE`, how many of
 the state machine's transitions give a reason containing PHRASE, by throw (e.g. "as the left jaw
-closed" for the second-grip re-grasps). Standard library only.
+closed" for the second-grip re-grasps). With `--grasps`: the left arm's grasps at N_T against
+their aim (`grasp_aims`: each trial's first one and the later ones, mm and degrees), the looks
+at the needle that aimed them against the belief (perception samples of `s3 grasp/close`), and
+the arms' refusals of the task's goals (failures naming "IK did not converge": trials, count,
+range of the errors). Standard library only.
 """
+import re
 import json
 import sys
 from collections import Counter
@@ -39,7 +44,46 @@ def summary(name, xs, limit=None):
     return s
 
 
+def grasp_stats(trials):
+    """The `--grasps` lines of one run (see the module docs)."""
+    first, later = [], []
+    for t in trials:
+        s3 = [a for a in t.get("grasp_aims", [])
+              if a["arm"] == "left" and a["state"].startswith("s3 grasp/release")]
+        for k, a in enumerate(s3):
+            (first if k == 0 else later).append(a["aim_error"])
+    out = []
+    for name, v in (("first N_T grasp", first), ("later N_T grasps", later)):
+        out.append(summary(f"{name} n={len(v)} mm", [1e3 * p for p, _ in v]) + " | "
+                   + summary("deg", [r * 57.29578 for _, r in v]))
+    looks = [p for t in trials for p in t["perception"]
+             if p["state"].startswith("s3 grasp/close")]
+    if looks:
+        better = sum(p["estimate_tip_error"] < p["belief_tip_error"] for p in looks)
+        out.append(summary(f"S3 looks n={len(looks)}: estimate tip mm",
+                           [1e3 * p["estimate_tip_error"] for p in looks]) + " | "
+                   + summary("belief tip mm", [1e3 * p["belief_tip_error"] for p in looks])
+                   + f" | estimate better in {better}/{len(looks)}")
+    refused, errs = set(), []
+    for t in trials:
+        for th in t["task"]["throws"]:
+            for f in th["failures"]:
+                arm = f["cause"].get("Arm") if isinstance(f["cause"], dict) else None
+                m = arm and re.search(r"position error ([0-9.e+-]+) m, rotation error "
+                                      r"([0-9.e+-]+) rad", arm["message"])
+                if m:
+                    refused.add(t["seed"])
+                    errs.append((1e3 * float(m.group(1)), float(m.group(2)) * 57.29578))
+    if errs:
+        out.append(f"IK refusals: {len(errs)} in {len(refused)} trials, "
+                   f"{min(e[0] for e in errs):.2f}-{max(e[0] for e in errs):.2f} mm / "
+                   f"{min(e[1] for e in errs):.2f}-{max(e[1] for e in errs):.2f} deg")
+    return out
+
+
 def main(argv):
+    grasps = "--grasps" in argv
+    argv = [a for a in argv if a != "--grasps"]
     phrase = None
     if "--count" in argv:
         i = argv.index("--count")
@@ -77,6 +121,9 @@ def main(argv):
             by = Counter(x["throw"] for t in trials for x in t["task"]["transitions"]
                          if phrase in x["reason"])
             print(f"  transitions with {phrase!r}: {sum(by.values())}, by throw {dict(sorted(by.items()))}")
+        if grasps:
+            for line in grasp_stats(trials):
+                print("  " + line)
 
 
 if __name__ == "__main__":

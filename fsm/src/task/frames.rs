@@ -18,13 +18,21 @@ where
     P: ThrowPlanner,
     N: NeedlePerception,
 {
-    pub(super) fn jaw_in_world(&mut self, role: Role) -> Result<Isometry3<f64>, FailureCause> {
+    /// `role`'s jaw as the arm reports it, world frame: registered base × reported tip × jaw in
+    /// tip, uncorrected by the error belief.
+    pub(super) fn raw_jaw_in_world(&mut self, role: Role) -> Result<Isometry3<f64>, FailureCause> {
         let i = role.index();
         let m = self.rig.arms[i]
             .measured_cp()
             .map_err(|e| arm_cause(role, HalError::from_error(&e)))?;
-        Ok(self.belief.errors[i]
-            .jaw(&(self.rig.base_in_world[i] * m.tip_in_base * self.cfg.jaw_in_tip)))
+        Ok(self.rig.base_in_world[i] * m.tip_in_base * self.cfg.jaw_in_tip)
+    }
+
+    /// `role`'s jaw where the machine believes it is: the raw jaw corrected by the arm's error
+    /// belief, world frame.
+    pub(super) fn jaw_in_world(&mut self, role: Role) -> Result<Isometry3<f64>, FailureCause> {
+        let raw = self.raw_jaw_in_world(role)?;
+        Ok(self.belief.errors[role.index()].jaw(&raw))
     }
 
     pub(super) fn goal_in_base(&self, role: Role, jaw_in_world: &Isometry3<f64>) -> Isometry3<f64> {

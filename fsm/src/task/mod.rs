@@ -482,11 +482,9 @@ where
     /// last grasp approach aimed at. For a simulator or a test comparing a grasp's aim with
     /// the truth; `None` when the arm does not answer.
     pub fn jaw_belief(&mut self, role: Role) -> Option<JawBelief> {
-        let i = role.index();
-        let m = self.rig.arms[i].measured_cp().ok()?;
-        let raw = self.rig.base_in_world[i] * m.tip_in_base * self.cfg.jaw_in_tip;
+        let raw = self.raw_jaw_in_world(role).ok()?;
         Some(JawBelief {
-            believed: self.belief.errors[i].jaw(&raw),
+            believed: self.belief.errors[role.index()].jaw(&raw),
             raw,
             aimed_needle: self.belief.grasp_needle,
         })

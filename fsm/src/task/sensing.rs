@@ -1,7 +1,6 @@
 //! Perception and the belief update: one look at the needle with bounded retries, the Kalman
 //! update of the holding arm's error belief, and the check that the grasp held.
 
-use super::recover::arm_cause;
 use super::SutureTask;
 use crate::belief::Outlier;
 use crate::geometry::pose_error;
@@ -9,7 +8,7 @@ use crate::motion::Segment;
 use crate::perception::{NeedleEstimate, NeedleHint, NeedlePerception};
 use crate::planning::ThrowPlanner;
 use crate::report::{FailureCause, Role};
-use mts_hal::{Arm, Error, Gripper, HalError, StereoCamera};
+use mts_hal::{Arm, Error, Gripper, StereoCamera};
 use nalgebra::Isometry3;
 use std::time::Duration;
 
@@ -59,10 +58,7 @@ where
         outlier: Outlier,
     ) -> Result<(), FailureCause> {
         let i = role.index();
-        let m = self.rig.arms[i]
-            .measured_cp()
-            .map_err(|e| arm_cause(role, HalError::from_error(&e)))?;
-        let raw = self.rig.base_in_world[i] * m.tip_in_base * self.cfg.jaw_in_tip;
+        let raw = self.raw_jaw_in_world(role)?;
         let nominal = self.belief.grasp_nominal;
         let result = self.belief.errors[i].observe(
             &self.cfg.belief,

@@ -406,7 +406,7 @@ fn move_both(
         for (i, arm) in arms.iter_mut().enumerate() {
             let pose = from[i].lerp_slerp(&goals[i], s);
             arm.servo_cp(&pose).map_err(|error| RunError::Arm {
-                arm: if i == 0 { "right" } else { "left" },
+                arm: super::arm_name(i),
                 error,
             })?;
         }
@@ -461,7 +461,7 @@ pub fn register<C: StereoCamera>(
 ) -> Result<RegistrationEstimate, RunError> {
     let arm_err = |i: usize| {
         move |error| RunError::Arm {
-            arm: if i == 0 { "right" } else { "left" },
+            arm: super::arm_name(i),
             error,
         }
     };

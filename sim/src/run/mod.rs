@@ -85,6 +85,15 @@ pub mod surgeon;
 pub mod trial;
 
 pub use report::{write_outputs, Summary};
+
+/// The name of the world's arm `i` in reports and errors: 0 is the right arm, 1 the left.
+pub(crate) fn arm_name(i: usize) -> &'static str {
+    if i == 0 {
+        "right"
+    } else {
+        "left"
+    }
+}
 pub use trial::{
     audit_trial, run_trial, run_trial_observed, run_trials, run_trials_observed, ArmBackend,
     LabRecord, PerceptionBackend, PlannerBackend, RunError, RunOptions, SetupFailure,

@@ -915,7 +915,7 @@ fn trial_inner(
     // the world's arm inputs: each arm's true tool tip and jaw
     let truth =
         |i: usize, arm: &mut dyn Manipulator<Error = HalError>| -> Result<ArmInput, RunError> {
-            let name = if i == 0 { "right" } else { "left" };
+            let name = super::arm_name(i);
             match &lab {
                 Some(lab) => {
                     let (tip, jaw) = lab.truth(i);
@@ -1377,33 +1377,33 @@ fn trial_inner(
                 });
             }
         }
-        let (events_before, needle_before) = (world.events().len(), world.needle_in_world());
+        let events_before = world.events().len();
         world.step(t, &inputs)?;
         for k in events_before..world.events().len() {
             let world::EventKind::Grasped { arm, grasp_s, .. } = world.events()[k].kind else {
                 continue;
             };
-            let role = roles[arm];
-            let Some(b) = task.jaw_belief(role) else {
+            let Some(b) = task.jaw_belief(roles[arm]) else {
                 continue;
             };
-            let jaw = world.tools()[arm].jaw_in_world;
-            let truth = needle_before.inverse() * jaw;
+            // the needle before this step: the history's newest entry (the step moved it)
+            let needle_before = needle_history
+                .back()
+                .map_or_else(|| world.needle_in_world(), |(_, p)| *p);
+            let truth = needle_before.inverse() * world.tools()[arm].jaw_in_world;
+            // where the true jaw is, seen from the one believed, both relative to the needle
             let offset =
                 |believed: &Isometry3<f64>| (b.aimed_needle.inverse() * believed).inverse() * truth;
-            let error = |believed: &Isometry3<f64>| {
-                let e = offset(believed);
-                (e.translation.vector.norm(), e.rotation.angle())
-            };
-            let e = offset(&b.believed);
-            let (v, w) = (e.translation.vector, e.rotation.scaled_axis());
+            let size = |e: &Isometry3<f64>| (e.translation.vector.norm(), e.rotation.angle());
+            let (aim, raw) = (offset(&b.believed), offset(&b.raw));
+            let (v, w) = (aim.translation.vector, aim.rotation.scaled_axis());
             grasp_aims.push(GraspAimSample {
                 time: t - task_start,
                 state: task.state_label(),
-                arm: if role == Role::Right { "right" } else { "left" }.to_string(),
+                arm: super::arm_name(arm).to_string(),
                 grasp_s,
-                aim_error: error(&b.believed),
-                raw_error: error(&b.raw),
+                aim_error: size(&aim),
+                raw_error: size(&raw),
                 aim_offset: [v.x, v.y, v.z, w.x, w.y, w.z],
             });
         }
