@@ -12,9 +12,9 @@
 
 use mts_crtk::msg;
 use mts_crtk::ros::RosNode;
+use mts_crtk::ros2_client::Subscription;
 use mts_crtk::server::{guard, ArmServer, GuardConfig, ServerOptions};
 use mts_hal::{Clock, UtcClock};
-use ros2_client::Subscription;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};

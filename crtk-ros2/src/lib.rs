@@ -15,6 +15,11 @@
 //! | [`record`] | [`record::Recorder`]: the arms' CRTK topics (state and commands) as an MCAP file of ROS 2 CDR messages with their schemas |
 //! | [`sim`] | the arms `mts-crtk serve` drives: simulated PSMs in-process (feature `sim`), or real boards through a dVRK port |
 //!
+//! All but [`sim`] are `mts-crtk-core`'s modules, re-exported under the same names: that crate
+//! depends on neither the driver nor the simulator, so the simulator's main job builds on it too
+//! (`mts-sim run --arms crtk:…`), while this crate's `sim` (and so `mts-crtk serve --sim`) builds
+//! on the simulator.
+//!
 //! The binary `mts-crtk serve --sim PSM1,PSM2` serves simulated PSMs driven by `dvrk-driver`;
 //! `mts-crtk serve --port udp:IP --io-config FILE` the same driver on real boards;
 //! `mts-crtk record FILE.mcap --arms PSM1,PSM2` records every arm's topics.
@@ -27,10 +32,5 @@
 //! assert_eq!(ArmTopics::new("PSM1").unwrap().topic("jaw/measured_js"), "/PSM1/jaw/measured_js");
 //! ```
 
-pub mod client;
-pub mod convert;
-pub mod msg;
-pub mod record;
-pub mod ros;
-pub mod server;
+pub use mts_crtk_core::{client, convert, msg, record, ros, ros2_client, server};
 pub mod sim;

@@ -154,7 +154,7 @@ impl<W: Write + Seek> Recorder<W> {
     pub fn new(w: W) -> Result<Self, RecordError> {
         let writer = mcap::WriteOptions::new()
             .profile("ros2")
-            .library(concat!("mts-crtk ", env!("CARGO_PKG_VERSION")))
+            .library(concat!("mts-crtk-core ", env!("CARGO_PKG_VERSION")))
             .compression(None)
             .create(w)?;
         Ok(Self {
