@@ -14,19 +14,26 @@
 //! one it refused). What the server refuses arrives on its `error` topic:
 //! [`CrtkArm::take_errors`].
 //!
+//! A client made [`CrtkArm::gated`] (a [`crate::lockstep`] link, server and clients in one
+//! process on a virtual clock) first waits, in each query, until it has taken every message the
+//! server has published so far; and counts what it publishes, so that the link can wait until
+//! the server has taken it.
+//!
 //! Not on the dVRK's topics, so not sent: trajectory limits (kept and returned by
 //! [`Arm::trajectory_limits`]; the remote arm uses its own); [`Arm::hold`] is a `servo_jp` to
 //! the last `setpoint_js`.
 
 use crate::convert;
+use crate::lockstep::Gate;
 use crate::msg;
-use crate::ros::{ArmTopics, RosError, RosNode};
+use crate::ros::{
+    ArmTopics, CountedPublisher, CountedSubscription, RosError, RosNode, TopicCounts,
+};
 use mts_hal::{
     Arm, CartesianState, Clock, ErrorKind, ErrorType, Gripper, JointInfo, JointState,
     OperatingState, OperatingStatus, StateCommand, TrajectoryLimits,
 };
 use nalgebra::Isometry3;
-use ros2_client::{Publisher, Subscription};
 use std::collections::VecDeque;
 use std::time::Duration;
 
@@ -122,6 +129,7 @@ pub struct CrtkArm<C> {
     errors: VecDeque<String>,
     /// A move was sent at this time (clock) and the server has not said busy since.
     awaiting_busy: Option<Duration>,
+    gate: Option<Gate>,
     _node: RosNode,
 }
 
@@ -134,24 +142,55 @@ impl<C> std::fmt::Debug for CrtkArm<C> {
 }
 
 struct Subs {
-    measured_js: Subscription<msg::JointState>,
-    setpoint_js: Subscription<msg::JointState>,
-    measured_cp: Subscription<msg::PoseStamped>,
-    setpoint_cp: Subscription<msg::PoseStamped>,
-    jaw_measured_js: Subscription<msg::JointState>,
-    jaw_setpoint_js: Subscription<msg::JointState>,
-    operating_state: Subscription<msg::OperatingState>,
-    error: Subscription<msg::StringStamped>,
+    measured_js: CountedSubscription<msg::JointState>,
+    setpoint_js: CountedSubscription<msg::JointState>,
+    measured_cp: CountedSubscription<msg::PoseStamped>,
+    setpoint_cp: CountedSubscription<msg::PoseStamped>,
+    measured_cv: CountedSubscription<msg::TwistStamped>,
+    jaw_measured_js: CountedSubscription<msg::JointState>,
+    jaw_setpoint_js: CountedSubscription<msg::JointState>,
+    operating_state: CountedSubscription<msg::OperatingState>,
+    error: CountedSubscription<msg::StringStamped>,
+}
+
+impl Subs {
+    fn counts(&self) -> TopicCounts {
+        let mut c = TopicCounts::new();
+        self.measured_js.count_into(&mut c);
+        self.setpoint_js.count_into(&mut c);
+        self.measured_cp.count_into(&mut c);
+        self.setpoint_cp.count_into(&mut c);
+        self.measured_cv.count_into(&mut c);
+        self.jaw_measured_js.count_into(&mut c);
+        self.jaw_setpoint_js.count_into(&mut c);
+        self.operating_state.count_into(&mut c);
+        self.error.count_into(&mut c);
+        c
+    }
 }
 
 struct Pubs {
-    state_command: Publisher<msg::StringStamped>,
-    servo_jp: Publisher<msg::JointState>,
-    move_jp: Publisher<msg::JointState>,
-    servo_cp: Publisher<msg::PoseStamped>,
-    move_cp: Publisher<msg::PoseStamped>,
-    jaw_servo_jp: Publisher<msg::JointState>,
-    jaw_move_jp: Publisher<msg::JointState>,
+    state_command: CountedPublisher<msg::StringStamped>,
+    servo_jp: CountedPublisher<msg::JointState>,
+    move_jp: CountedPublisher<msg::JointState>,
+    servo_cp: CountedPublisher<msg::PoseStamped>,
+    move_cp: CountedPublisher<msg::PoseStamped>,
+    jaw_servo_jp: CountedPublisher<msg::JointState>,
+    jaw_move_jp: CountedPublisher<msg::JointState>,
+}
+
+impl Pubs {
+    fn counts(&self) -> TopicCounts {
+        let mut c = TopicCounts::new();
+        self.state_command.count_into(&mut c);
+        self.servo_jp.count_into(&mut c);
+        self.move_jp.count_into(&mut c);
+        self.servo_cp.count_into(&mut c);
+        self.move_cp.count_into(&mut c);
+        self.jaw_servo_jp.count_into(&mut c);
+        self.jaw_move_jp.count_into(&mut c);
+        c
+    }
 }
 
 #[derive(Default)]
@@ -160,6 +199,7 @@ struct Last {
     setpoint_js: Option<msg::JointState>,
     measured_cp: Option<msg::PoseStamped>,
     setpoint_cp: Option<msg::PoseStamped>,
+    measured_cv: Option<msg::TwistStamped>,
     jaw_measured_js: Option<msg::JointState>,
     jaw_setpoint_js: Option<msg::JointState>,
     operating_state: Option<OperatingStatus>,
@@ -167,13 +207,10 @@ struct Last {
     saw_busy: bool,
 }
 
-fn latest<M: crate::msg::RosMessage>(s: &Subscription<M>, slot: &mut Option<M>) -> usize {
-    let mut n = 0;
-    while let Ok(Some((m, _))) = s.take() {
+fn latest<M: crate::msg::RosMessage>(s: &mut CountedSubscription<M>, slot: &mut Option<M>) {
+    while let Some(m) = s.take() {
         *slot = Some(m);
-        n += 1;
     }
-    n
 }
 
 impl<C: Clock> CrtkArm<C> {
@@ -189,25 +226,26 @@ impl<C: Clock> CrtkArm<C> {
         clock: C,
     ) -> Result<Self, RosError> {
         let topics = ArmTopics::new(namespace)?;
-        let t = |s: &str| topics.topic(s);
+        let (n, t) = (&mut node, &topics);
         let subs = Subs {
-            measured_js: node.subscription(&t("measured_js"))?,
-            setpoint_js: node.subscription(&t("setpoint_js"))?,
-            measured_cp: node.subscription(&t("measured_cp"))?,
-            setpoint_cp: node.subscription(&t("setpoint_cp"))?,
-            jaw_measured_js: node.subscription(&t("jaw/measured_js"))?,
-            jaw_setpoint_js: node.subscription(&t("jaw/setpoint_js"))?,
-            operating_state: node.subscription(&t("operating_state"))?,
-            error: node.subscription(&t("error"))?,
+            measured_js: CountedSubscription::new(n, t, "measured_js")?,
+            setpoint_js: CountedSubscription::new(n, t, "setpoint_js")?,
+            measured_cp: CountedSubscription::new(n, t, "measured_cp")?,
+            setpoint_cp: CountedSubscription::new(n, t, "setpoint_cp")?,
+            measured_cv: CountedSubscription::new(n, t, "measured_cv")?,
+            jaw_measured_js: CountedSubscription::new(n, t, "jaw/measured_js")?,
+            jaw_setpoint_js: CountedSubscription::new(n, t, "jaw/setpoint_js")?,
+            operating_state: CountedSubscription::new(n, t, "operating_state")?,
+            error: CountedSubscription::new(n, t, "error")?,
         };
         let pubs = Pubs {
-            state_command: node.publisher(&t("state_command"))?,
-            servo_jp: node.publisher(&t("servo_jp"))?,
-            move_jp: node.publisher(&t("move_jp"))?,
-            servo_cp: node.publisher(&t("servo_cp"))?,
-            move_cp: node.publisher(&t("move_cp"))?,
-            jaw_servo_jp: node.publisher(&t("jaw/servo_jp"))?,
-            jaw_move_jp: node.publisher(&t("jaw/move_jp"))?,
+            state_command: CountedPublisher::new(n, t, "state_command")?,
+            servo_jp: CountedPublisher::new(n, t, "servo_jp")?,
+            move_jp: CountedPublisher::new(n, t, "move_jp")?,
+            servo_cp: CountedPublisher::new(n, t, "servo_cp")?,
+            move_cp: CountedPublisher::new(n, t, "move_cp")?,
+            jaw_servo_jp: CountedPublisher::new(n, t, "jaw/servo_jp")?,
+            jaw_move_jp: CountedPublisher::new(n, t, "jaw/move_jp")?,
         };
         Ok(Self {
             name: topics.arm_name().to_string(),
@@ -220,21 +258,117 @@ impl<C: Clock> CrtkArm<C> {
             last: Last::default(),
             errors: VecDeque::new(),
             awaiting_busy: None,
+            gate: None,
             _node: node,
         })
     }
 
+    /// This client on a lockstep link's `gate` ([`crate::lockstep`]): every query first waits
+    /// until the client has taken all that the server had published when the link last
+    /// stepped it, and every publish is counted for the link.
+    pub fn gated(mut self, gate: Gate) -> Self {
+        self.gate = Some(gate);
+        self
+    }
+
+    /// What the client has published per command topic and, per state topic and `error`, the
+    /// sequence number of the last message it took ([`TopicCounts`]).
+    pub fn counts(&self) -> (TopicCounts, TopicCounts) {
+        (self.pubs.counts(), self.subs.counts())
+    }
+
+    /// The last `measured_cv` (the tool tip's twist) received, if any.
+    pub fn measured_cv(&mut self) -> Result<msg::TwistStamped, ClientError> {
+        self.poll()?;
+        self.last
+            .measured_cv
+            .clone()
+            .ok_or_else(|| self.no_data("measured_cv"))
+    }
+
+    /// Publishes on each command topic one message the server must refuse (no joint values, a
+    /// zero quaternion, an empty state command): the lockstep link's handshake, which learns
+    /// from the refusals on `error` that both directions of every topic are matched. Nothing
+    /// reaches the arm.
+    pub(crate) fn probe(&mut self) -> Result<(), ClientError> {
+        let header = self.header();
+        let joints = msg::JointState {
+            header: header.clone(),
+            ..Default::default()
+        };
+        let pose = msg::PoseStamped {
+            header: header.clone(),
+            pose: msg::Pose {
+                orientation: msg::Quaternion {
+                    x: 0.0,
+                    y: 0.0,
+                    z: 0.0,
+                    w: 0.0,
+                },
+                ..convert::pose_msg(&Isometry3::identity())
+            },
+        };
+        let t = self.topics.clone();
+        let p = &mut self.pubs;
+        Self::send(
+            &mut p.state_command,
+            &t,
+            "state_command",
+            msg::StringStamped {
+                header,
+                string: String::new(),
+            },
+        )?;
+        Self::send(&mut p.servo_jp, &t, "servo_jp", joints.clone())?;
+        Self::send(&mut p.move_jp, &t, "move_jp", joints.clone())?;
+        Self::send(&mut p.jaw_servo_jp, &t, "jaw/servo_jp", joints.clone())?;
+        Self::send(&mut p.jaw_move_jp, &t, "jaw/move_jp", joints)?;
+        Self::send(&mut p.servo_cp, &t, "servo_cp", pose.clone())?;
+        Self::send(&mut p.move_cp, &t, "move_cp", pose)?;
+        self.record_sent();
+        Ok(())
+    }
+
+    /// Tells the gate (if any) what has been published.
+    fn record_sent(&self) {
+        if let Some(g) = &self.gate {
+            g.record_sent(self.pubs.counts());
+        }
+    }
+
+    /// Takes every message that has arrived; gated, first waits until everything the server
+    /// has published has arrived.
+    ///
+    /// # Errors
+    /// [`ClientError::Timeout`] when a gated client waited longer than its gate allows.
+    fn poll(&mut self) -> Result<(), ClientError> {
+        let Some(gate) = self.gate.clone() else {
+            self.take_arrived();
+            return Ok(());
+        };
+        gate.wait(|| {
+            self.take_arrived();
+            self.subs.counts()
+        })
+        .map_err(|waited| ClientError::Timeout {
+            arm: self.name.clone(),
+            what: "the server's messages (lockstep gate)",
+            waited_s: waited.as_secs_f64(),
+        })
+    }
+
     /// Takes every message that has arrived.
-    fn poll(&mut self) {
-        let s = &self.subs;
+    fn take_arrived(&mut self) {
+        let s = &mut self.subs;
         let l = &mut self.last;
-        latest(&s.measured_js, &mut l.measured_js);
-        latest(&s.setpoint_js, &mut l.setpoint_js);
-        latest(&s.measured_cp, &mut l.measured_cp);
-        latest(&s.setpoint_cp, &mut l.setpoint_cp);
-        latest(&s.jaw_measured_js, &mut l.jaw_measured_js);
-        latest(&s.jaw_setpoint_js, &mut l.jaw_setpoint_js);
-        while let Ok(Some((m, _))) = s.operating_state.take() {
+        latest(&mut s.measured_js, &mut l.measured_js);
+        latest(&mut s.setpoint_js, &mut l.setpoint_js);
+        latest(&mut s.measured_cp, &mut l.measured_cp);
+        latest(&mut s.setpoint_cp, &mut l.setpoint_cp);
+        latest(&mut s.measured_cv, &mut l.measured_cv);
+        latest(&mut s.jaw_measured_js, &mut l.jaw_measured_js);
+        latest(&mut s.jaw_setpoint_js, &mut l.jaw_setpoint_js);
+        while let Some(m) = s.operating_state.take() {
             if let Ok(st) = convert::operating_status_from_msg(&m) {
                 if st.is_busy {
                     l.saw_busy = true;
@@ -242,7 +376,7 @@ impl<C: Clock> CrtkArm<C> {
                 l.operating_state = Some(st);
             }
         }
-        while let Ok(Some((m, _))) = s.error.take() {
+        while let Some(m) = s.error.take() {
             // a refusal ends the wait for the move it refused
             self.awaiting_busy = None;
             if self.errors.len() >= 64 {
@@ -259,7 +393,9 @@ impl<C: Clock> CrtkArm<C> {
 
     /// The server's messages on `error` since the last call (at most the last 64).
     pub fn take_errors(&mut self) -> Vec<String> {
-        self.poll();
+        if let Err(e) = self.poll() {
+            self.errors.push_back(e.to_string());
+        }
         self.errors.drain(..).collect()
     }
 
@@ -271,7 +407,7 @@ impl<C: Clock> CrtkArm<C> {
     pub fn wait_connected(&mut self, timeout: Duration) -> Result<(), ClientError> {
         let t0 = self.clock.now();
         loop {
-            self.poll();
+            self.poll()?;
             if self.last.measured_js.is_some() && self.last.operating_state.is_some() {
                 return Ok(());
             }
@@ -298,19 +434,32 @@ impl<C: Clock> CrtkArm<C> {
     }
 
     fn send<M: crate::msg::RosMessage>(
-        p: &Publisher<M>,
-        topic: String,
+        p: &mut CountedPublisher<M>,
+        topics: &ArmTopics,
+        suffix: &str,
         m: M,
     ) -> Result<(), ClientError> {
-        p.publish(m).map_err(|e| ClientError::Dds {
-            topic,
-            reason: e.to_string(),
+        p.publish(m).map_err(|reason| ClientError::Dds {
+            topic: topics.topic(suffix),
+            reason,
         })
+    }
+
+    /// Publishes a command on the topic `suffix` of `pubs` and tells the gate.
+    fn command<M: crate::msg::RosMessage>(
+        &mut self,
+        pick: impl FnOnce(&mut Pubs) -> &mut CountedPublisher<M>,
+        suffix: &str,
+        m: M,
+    ) -> Result<(), ClientError> {
+        let r = Self::send(pick(&mut self.pubs), &self.topics, suffix, m);
+        self.record_sent();
+        r
     }
 
     /// Refuses a motion command unless the remote arm is enabled and homed.
     fn ready(&mut self, command: &'static str) -> Result<(), ClientError> {
-        self.poll();
+        self.poll()?;
         let Some(s) = &self.last.operating_state else {
             return Err(self.no_data("operating_state"));
         };
@@ -405,7 +554,7 @@ impl<C: Clock> Arm for CrtkArm<C> {
     }
 
     fn operating_state(&mut self) -> Result<OperatingStatus, ClientError> {
-        self.poll();
+        self.poll()?;
         let mut s = self
             .last
             .operating_state
@@ -423,11 +572,7 @@ impl<C: Clock> Arm for CrtkArm<C> {
             header: self.header(),
             string: command.as_crtk().to_string(),
         };
-        Self::send(
-            &self.pubs.state_command,
-            self.topics.topic("state_command"),
-            m,
-        )?;
+        self.command(|p| &mut p.state_command, "state_command", m)?;
         if matches!(command, StateCommand::Home | StateCommand::Enable) {
             self.started_move();
         }
@@ -435,7 +580,7 @@ impl<C: Clock> Arm for CrtkArm<C> {
     }
 
     fn measured_js(&mut self) -> Result<JointState, ClientError> {
-        self.poll();
+        self.poll()?;
         self.last
             .measured_js
             .as_ref()
@@ -444,7 +589,7 @@ impl<C: Clock> Arm for CrtkArm<C> {
     }
 
     fn setpoint_js(&mut self) -> Result<JointState, ClientError> {
-        self.poll();
+        self.poll()?;
         self.last
             .setpoint_js
             .as_ref()
@@ -453,7 +598,7 @@ impl<C: Clock> Arm for CrtkArm<C> {
     }
 
     fn measured_cp(&mut self) -> Result<CartesianState, ClientError> {
-        self.poll();
+        self.poll()?;
         let m = self
             .last
             .measured_cp
@@ -463,7 +608,7 @@ impl<C: Clock> Arm for CrtkArm<C> {
     }
 
     fn setpoint_cp(&mut self) -> Result<CartesianState, ClientError> {
-        self.poll();
+        self.poll()?;
         let m = self
             .last
             .setpoint_cp
@@ -475,19 +620,19 @@ impl<C: Clock> Arm for CrtkArm<C> {
     fn servo_jp(&mut self, position: &[f64]) -> Result<(), ClientError> {
         let m = self.joints_msg(position, "servo_jp")?;
         self.ready("servo_jp")?;
-        Self::send(&self.pubs.servo_jp, self.topics.topic("servo_jp"), m)
+        self.command(|p| &mut p.servo_jp, "servo_jp", m)
     }
 
     fn servo_cp(&mut self, tip_in_base: &Isometry3<f64>) -> Result<(), ClientError> {
         let m = self.pose_msg(tip_in_base, "servo_cp")?;
         self.ready("servo_cp")?;
-        Self::send(&self.pubs.servo_cp, self.topics.topic("servo_cp"), m)
+        self.command(|p| &mut p.servo_cp, "servo_cp", m)
     }
 
     fn move_jp(&mut self, goal: &[f64]) -> Result<(), ClientError> {
         let m = self.joints_msg(goal, "move_jp")?;
         self.ready("move_jp")?;
-        Self::send(&self.pubs.move_jp, self.topics.topic("move_jp"), m)?;
+        self.command(|p| &mut p.move_jp, "move_jp", m)?;
         self.started_move();
         Ok(())
     }
@@ -495,7 +640,7 @@ impl<C: Clock> Arm for CrtkArm<C> {
     fn move_cp(&mut self, goal_tip_in_base: &Isometry3<f64>) -> Result<(), ClientError> {
         let m = self.pose_msg(goal_tip_in_base, "move_cp")?;
         self.ready("move_cp")?;
-        Self::send(&self.pubs.move_cp, self.topics.topic("move_cp"), m)?;
+        self.command(|p| &mut p.move_cp, "move_cp", m)?;
         self.started_move();
         Ok(())
     }
@@ -504,7 +649,7 @@ impl<C: Clock> Arm for CrtkArm<C> {
         let q = self.setpoint_js()?.position;
         self.awaiting_busy = None;
         let m = self.joints_msg(&q, "hold")?;
-        Self::send(&self.pubs.servo_jp, self.topics.topic("servo_jp"), m)
+        self.command(|p| &mut p.servo_jp, "servo_jp", m)
     }
 
     fn trajectory_limits(&self) -> TrajectoryLimits {
@@ -532,7 +677,7 @@ impl<C: Clock> Arm for CrtkArm<C> {
 
 impl<C: Clock> Gripper for CrtkArm<C> {
     fn jaw_measured_js(&mut self) -> Result<JointState, ClientError> {
-        self.poll();
+        self.poll()?;
         self.last
             .jaw_measured_js
             .as_ref()
@@ -541,7 +686,7 @@ impl<C: Clock> Gripper for CrtkArm<C> {
     }
 
     fn jaw_setpoint_js(&mut self) -> Result<JointState, ClientError> {
-        self.poll();
+        self.poll()?;
         self.last
             .jaw_setpoint_js
             .as_ref()
@@ -552,17 +697,13 @@ impl<C: Clock> Gripper for CrtkArm<C> {
     fn jaw_servo_jp(&mut self, angle: f64) -> Result<(), ClientError> {
         let m = self.jaw_msg(angle, "jaw/servo_jp")?;
         self.ready("jaw/servo_jp")?;
-        Self::send(
-            &self.pubs.jaw_servo_jp,
-            self.topics.topic("jaw/servo_jp"),
-            m,
-        )
+        self.command(|p| &mut p.jaw_servo_jp, "jaw/servo_jp", m)
     }
 
     fn jaw_move_jp(&mut self, angle: f64) -> Result<(), ClientError> {
         let m = self.jaw_msg(angle, "jaw/move_jp")?;
         self.ready("jaw/move_jp")?;
-        Self::send(&self.pubs.jaw_move_jp, self.topics.topic("jaw/move_jp"), m)?;
+        self.command(|p| &mut p.jaw_move_jp, "jaw/move_jp", m)?;
         self.started_move();
         Ok(())
     }

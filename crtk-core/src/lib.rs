@@ -12,6 +12,7 @@
 //! | [`ros`] | a ROS 2 node on a DDS domain; an arm's topic names; the QoS |
 //! | [`server`] | [`server::ArmServer`]: any `mts-hal` arm served as the dVRK's topics, behind the HAL's safety decorators |
 //! | [`client`] | [`client::CrtkArm`]: someone else's arm, through its topics, as a `mts-hal` `Arm` + `Gripper` |
+//! | [`lockstep`] | [`lockstep::LockstepLink`]: a server and its clients in one process on a virtual clock, every message delivered before the clock moves on (the simulator's `--arms crtk`) |
 //! | [`record`] | [`record::Recorder`]: CRTK topics (state and commands) and messages of the caller's own as an MCAP file of ROS 2 CDR messages with their schemas |
 //!
 //! It depends on neither the driver nor the simulator, so that both the simulator's main job
@@ -29,6 +30,7 @@
 
 pub mod client;
 pub mod convert;
+pub mod lockstep;
 pub mod msg;
 pub mod record;
 pub mod ros;

@@ -148,6 +148,95 @@ impl RosNode {
     }
 }
 
+/// Messages sent or taken per topic of one arm, by topic suffix (`"measured_js"`): for a
+/// publisher the messages it has published, for a subscription the DDS sequence number of the
+/// last sample it took. A DDS writer numbers its samples 1, 2, 3, … and a reliable reader
+/// receives them in order once matched, so a reader has everything a writer has sent when its
+/// last sequence number reaches the writer's count (the lockstep link's barrier,
+/// [`crate::lockstep`]).
+pub type TopicCounts = std::collections::BTreeMap<&'static str, i64>;
+
+/// A publisher that counts what it published.
+pub(crate) struct CountedPublisher<M: RosMessage> {
+    publisher: Publisher<M>,
+    suffix: &'static str,
+    sent: i64,
+}
+
+impl<M: RosMessage> CountedPublisher<M> {
+    /// A publisher of `M` on `topics.topic(suffix)`.
+    pub(crate) fn new(
+        node: &mut RosNode,
+        topics: &ArmTopics,
+        suffix: &'static str,
+    ) -> Result<Self, RosError> {
+        Ok(Self {
+            publisher: node.publisher(&topics.topic(suffix))?,
+            suffix,
+            sent: 0,
+        })
+    }
+
+    /// Publishes `m`; counted when DDS took it.
+    pub(crate) fn publish(&mut self, m: M) -> Result<(), String> {
+        self.publisher.publish(m).map_err(|e| e.to_string())?;
+        self.sent += 1;
+        Ok(())
+    }
+
+    /// Adds this publisher's count to `counts`.
+    pub(crate) fn count_into(&self, counts: &mut TopicCounts) {
+        counts.insert(self.suffix, self.sent);
+    }
+}
+
+/// A subscription that keeps the sequence number of the last sample it took.
+pub(crate) struct CountedSubscription<M: RosMessage> {
+    subscription: Subscription<M>,
+    suffix: &'static str,
+    last: i64,
+}
+
+impl<M: RosMessage> CountedSubscription<M> {
+    /// A subscription to `M` on `topics.topic(suffix)`.
+    pub(crate) fn new(
+        node: &mut RosNode,
+        topics: &ArmTopics,
+        suffix: &'static str,
+    ) -> Result<Self, RosError> {
+        Ok(Self {
+            subscription: node.subscription(&topics.topic(suffix))?,
+            suffix,
+            last: 0,
+        })
+    }
+
+    /// The next sample that has arrived, if any (a read error is logged and ends the batch).
+    pub(crate) fn take(&mut self) -> Option<M> {
+        match self.subscription.take() {
+            Ok(Some((m, info))) => {
+                self.last = self.last.max(info.sequence_number());
+                Some(m)
+            }
+            Ok(None) => None,
+            Err(e) => {
+                tracing::warn!("{}: {e}", self.suffix);
+                None
+            }
+        }
+    }
+
+    /// Every sample that has arrived.
+    pub(crate) fn drain(&mut self) -> Vec<M> {
+        std::iter::from_fn(|| self.take()).collect()
+    }
+
+    /// Adds this subscription's last sequence number to `counts`.
+    pub(crate) fn count_into(&self, counts: &mut TopicCounts) {
+        counts.insert(self.suffix, self.last);
+    }
+}
+
 /// The dVRK's CRTK topic names of one arm (`/PSM1/...`).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ArmTopics {

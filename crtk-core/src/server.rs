@@ -27,12 +27,13 @@
 
 use crate::convert::{self, ConvertError};
 use crate::msg::{self, RosMessage};
-use crate::ros::{ArmTopics, RosError, RosNode};
+use crate::ros::{
+    ArmTopics, CountedPublisher, CountedSubscription, RosError, RosNode, TopicCounts,
+};
 use mts_hal::limits::{
     GuardError, JointLimitGuard, VelocityLimitGuard, WorkspaceBox, WorkspaceLimitGuard,
 };
 use mts_hal::{Arm, CartesianState, Clock, Gripper, OperatingStatus, StateCommand};
-use ros2_client::{Publisher, Subscription};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
@@ -136,25 +137,55 @@ pub struct CommandStats {
 }
 
 struct Pubs {
-    measured_js: Publisher<msg::JointState>,
-    setpoint_js: Publisher<msg::JointState>,
-    measured_cp: Publisher<msg::PoseStamped>,
-    setpoint_cp: Publisher<msg::PoseStamped>,
-    measured_cv: Publisher<msg::TwistStamped>,
-    jaw_measured_js: Publisher<msg::JointState>,
-    jaw_setpoint_js: Publisher<msg::JointState>,
-    operating_state: Publisher<msg::OperatingState>,
-    error: Publisher<msg::StringStamped>,
+    measured_js: CountedPublisher<msg::JointState>,
+    setpoint_js: CountedPublisher<msg::JointState>,
+    measured_cp: CountedPublisher<msg::PoseStamped>,
+    setpoint_cp: CountedPublisher<msg::PoseStamped>,
+    measured_cv: CountedPublisher<msg::TwistStamped>,
+    jaw_measured_js: CountedPublisher<msg::JointState>,
+    jaw_setpoint_js: CountedPublisher<msg::JointState>,
+    operating_state: CountedPublisher<msg::OperatingState>,
+    error: CountedPublisher<msg::StringStamped>,
+}
+
+impl Pubs {
+    fn counts(&self) -> TopicCounts {
+        let mut c = TopicCounts::new();
+        self.measured_js.count_into(&mut c);
+        self.setpoint_js.count_into(&mut c);
+        self.measured_cp.count_into(&mut c);
+        self.setpoint_cp.count_into(&mut c);
+        self.measured_cv.count_into(&mut c);
+        self.jaw_measured_js.count_into(&mut c);
+        self.jaw_setpoint_js.count_into(&mut c);
+        self.operating_state.count_into(&mut c);
+        self.error.count_into(&mut c);
+        c
+    }
 }
 
 struct Subs {
-    state_command: Subscription<msg::StringStamped>,
-    servo_jp: Subscription<msg::JointState>,
-    move_jp: Subscription<msg::JointState>,
-    servo_cp: Subscription<msg::PoseStamped>,
-    move_cp: Subscription<msg::PoseStamped>,
-    jaw_servo_jp: Subscription<msg::JointState>,
-    jaw_move_jp: Subscription<msg::JointState>,
+    state_command: CountedSubscription<msg::StringStamped>,
+    servo_jp: CountedSubscription<msg::JointState>,
+    move_jp: CountedSubscription<msg::JointState>,
+    servo_cp: CountedSubscription<msg::PoseStamped>,
+    move_cp: CountedSubscription<msg::PoseStamped>,
+    jaw_servo_jp: CountedSubscription<msg::JointState>,
+    jaw_move_jp: CountedSubscription<msg::JointState>,
+}
+
+impl Subs {
+    fn counts(&self) -> TopicCounts {
+        let mut c = TopicCounts::new();
+        self.state_command.count_into(&mut c);
+        self.servo_jp.count_into(&mut c);
+        self.move_jp.count_into(&mut c);
+        self.servo_cp.count_into(&mut c);
+        self.move_cp.count_into(&mut c);
+        self.jaw_servo_jp.count_into(&mut c);
+        self.jaw_move_jp.count_into(&mut c);
+        c
+    }
 }
 
 /// One command as read from its topic.
@@ -221,27 +252,11 @@ impl<A> std::fmt::Debug for ArmServer<A> {
     }
 }
 
-fn publish<M: RosMessage>(p: &Publisher<M>, m: M, stats: &mut CommandStats) {
+fn publish<M: RosMessage>(p: &mut CountedPublisher<M>, m: M, stats: &mut CommandStats) {
     match p.publish(m) {
         Ok(()) => stats.published += 1,
         Err(e) => tracing::warn!("publish: {e}"),
     }
-}
-
-/// Takes everything waiting on `s` (a read error is logged and ends the batch).
-fn drain<M: RosMessage>(s: &Subscription<M>, topic: &str) -> Vec<M> {
-    let mut out = Vec::new();
-    loop {
-        match s.take() {
-            Ok(Some((m, _))) => out.push(m),
-            Ok(None) => break,
-            Err(e) => {
-                tracing::warn!("{topic}: {e}");
-                break;
-            }
-        }
-    }
-    out
 }
 
 impl<A, E> ArmServer<A>
@@ -267,26 +282,25 @@ where
             if eps.iter().any(|e| e.topics == topics) {
                 return Err(ServerError::DuplicateNamespace(topics.namespace().into()));
             }
-            let t = |s: &str| topics.topic(s);
             let pubs = Pubs {
-                measured_js: node.publisher(&t("measured_js"))?,
-                setpoint_js: node.publisher(&t("setpoint_js"))?,
-                measured_cp: node.publisher(&t("measured_cp"))?,
-                setpoint_cp: node.publisher(&t("setpoint_cp"))?,
-                measured_cv: node.publisher(&t("measured_cv"))?,
-                jaw_measured_js: node.publisher(&t("jaw/measured_js"))?,
-                jaw_setpoint_js: node.publisher(&t("jaw/setpoint_js"))?,
-                operating_state: node.publisher(&t("operating_state"))?,
-                error: node.publisher(&t("error"))?,
+                measured_js: CountedPublisher::new(&mut node, &topics, "measured_js")?,
+                setpoint_js: CountedPublisher::new(&mut node, &topics, "setpoint_js")?,
+                measured_cp: CountedPublisher::new(&mut node, &topics, "measured_cp")?,
+                setpoint_cp: CountedPublisher::new(&mut node, &topics, "setpoint_cp")?,
+                measured_cv: CountedPublisher::new(&mut node, &topics, "measured_cv")?,
+                jaw_measured_js: CountedPublisher::new(&mut node, &topics, "jaw/measured_js")?,
+                jaw_setpoint_js: CountedPublisher::new(&mut node, &topics, "jaw/setpoint_js")?,
+                operating_state: CountedPublisher::new(&mut node, &topics, "operating_state")?,
+                error: CountedPublisher::new(&mut node, &topics, "error")?,
             };
             let subs = Subs {
-                state_command: node.subscription(&t("state_command"))?,
-                servo_jp: node.subscription(&t("servo_jp"))?,
-                move_jp: node.subscription(&t("move_jp"))?,
-                servo_cp: node.subscription(&t("servo_cp"))?,
-                move_cp: node.subscription(&t("move_cp"))?,
-                jaw_servo_jp: node.subscription(&t("jaw/servo_jp"))?,
-                jaw_move_jp: node.subscription(&t("jaw/move_jp"))?,
+                state_command: CountedSubscription::new(&mut node, &topics, "state_command")?,
+                servo_jp: CountedSubscription::new(&mut node, &topics, "servo_jp")?,
+                move_jp: CountedSubscription::new(&mut node, &topics, "move_jp")?,
+                servo_cp: CountedSubscription::new(&mut node, &topics, "servo_cp")?,
+                move_cp: CountedSubscription::new(&mut node, &topics, "move_cp")?,
+                jaw_servo_jp: CountedSubscription::new(&mut node, &topics, "jaw/servo_jp")?,
+                jaw_move_jp: CountedSubscription::new(&mut node, &topics, "jaw/move_jp")?,
             };
             let names = arm
                 .configuration_js()
@@ -337,6 +351,26 @@ where
             .iter_mut()
             .find(|a| a.topics.namespace() == namespace)
             .map(|a| &mut a.arm)
+    }
+
+    /// What the arm under `namespace` has exchanged, per topic suffix: the messages published
+    /// on each state topic and `error`, and the DDS sequence number of the last message taken
+    /// on each command topic ([`TopicCounts`]; the lockstep link's barrier).
+    pub fn counts(&self, namespace: &str) -> Option<(TopicCounts, TopicCounts)> {
+        self.arms
+            .iter()
+            .find(|a| a.topics.namespace() == namespace)
+            .map(|a| (a.pubs.counts(), a.subs.counts()))
+    }
+
+    /// [`ArmServer::step`], publishing every state topic (and `operating_state`) now whether
+    /// due or not; the next publish is then a period later.
+    pub fn publish_now(&mut self, now: Duration) {
+        for ep in &mut self.arms {
+            ep.next_publish = Duration::ZERO;
+            ep.next_heartbeat = Duration::ZERO;
+        }
+        self.step(now);
     }
 
     /// One step at arm-clock time `now`: every waiting command is read, checked and applied
@@ -422,9 +456,8 @@ where
         };
         let joints = self.arm.configuration_js().to_vec();
         let mut out = Vec::new();
-        let s = &self.subs;
-        let ns = self.topics.namespace().to_string();
-        for m in drain(&s.state_command, &ns) {
+        let s = &mut self.subs;
+        for m in s.state_command.drain() {
             let c = fresh(&m.header).and_then(|()| {
                 m.string
                     .parse::<StateCommand>()
@@ -433,32 +466,32 @@ where
             });
             out.push(("state_command", c));
         }
-        for m in drain(&s.move_jp, &ns) {
+        for m in s.move_jp.drain() {
             let c = fresh(&m.header)
                 .and_then(|()| Ok(Command::MoveJp(convert::joint_positions(&m, &joints)?)));
             out.push(("move_jp", c));
         }
-        for m in drain(&s.move_cp, &ns) {
+        for m in s.move_cp.drain() {
             let c = fresh(&m.header)
                 .and_then(|()| Ok(Command::MoveCp(convert::pose_from_msg(&m.pose)?)));
             out.push(("move_cp", c));
         }
-        for m in drain(&s.servo_jp, &ns) {
+        for m in s.servo_jp.drain() {
             let c = fresh(&m.header)
                 .and_then(|()| Ok(Command::ServoJp(convert::joint_positions(&m, &joints)?)));
             out.push(("servo_jp", c));
         }
-        for m in drain(&s.servo_cp, &ns) {
+        for m in s.servo_cp.drain() {
             let c = fresh(&m.header)
                 .and_then(|()| Ok(Command::ServoCp(convert::pose_from_msg(&m.pose)?)));
             out.push(("servo_cp", c));
         }
-        for m in drain(&s.jaw_move_jp, &ns) {
+        for m in s.jaw_move_jp.drain() {
             let c =
                 fresh(&m.header).and_then(|()| Ok(Command::JawMoveJp(convert::jaw_position(&m)?)));
             out.push(("jaw/move_jp", c));
         }
-        for m in drain(&s.jaw_servo_jp, &ns) {
+        for m in s.jaw_servo_jp.drain() {
             let c =
                 fresh(&m.header).and_then(|()| Ok(Command::JawServoJp(convert::jaw_position(&m)?)));
             out.push(("jaw/servo_jp", c));
@@ -497,7 +530,7 @@ where
             header: convert::header(msg::Time::from_duration(ros_now), ""),
             string: text,
         };
-        publish(&self.pubs.error, m, &mut self.stats);
+        publish(&mut self.pubs.error, m, &mut self.stats);
     }
 
     fn publish_state(
@@ -534,13 +567,13 @@ where
                     &s,
                     convert::header(msg::Time::from_duration(ros_now), ""),
                 );
-                publish(&self.pubs.operating_state, m, &mut self.stats);
+                publish(&mut self.pubs.operating_state, m, &mut self.stats);
                 if let (true, Some(reason)) = (changed, &s.fault_reason) {
                     let m = msg::StringStamped {
                         header: convert::header(msg::Time::from_duration(ros_now), ""),
                         string: format!("{arm_name}: FAULT: {reason}"),
                     };
-                    publish(&self.pubs.error, m, &mut self.stats);
+                    publish(&mut self.pubs.error, m, &mut self.stats);
                 }
                 self.next_heartbeat = now + heartbeat;
                 self.last_state = Some(s);
@@ -556,7 +589,7 @@ where
                 &self.names,
                 convert::header(stamp(js.timestamp), ""),
             );
-            publish(&self.pubs.measured_js, m, &mut self.stats);
+            publish(&mut self.pubs.measured_js, m, &mut self.stats);
         }
         if let Ok(js) = self.arm.setpoint_js() {
             let m = convert::joint_state_msg(
@@ -564,7 +597,7 @@ where
                 &self.names,
                 convert::header(stamp(js.timestamp), ""),
             );
-            publish(&self.pubs.setpoint_js, m, &mut self.stats);
+            publish(&mut self.pubs.setpoint_js, m, &mut self.stats);
         }
         if let Ok(cp) = self.arm.measured_cp() {
             let h = convert::header(stamp(cp.timestamp), &frame);
@@ -574,7 +607,7 @@ where
                 .map(|b| convert::twist_between(b, &cp))
                 .unwrap_or_default();
             publish(
-                &self.pubs.measured_cv,
+                &mut self.pubs.measured_cv,
                 msg::TwistStamped {
                     header: h.clone(),
                     twist: tw,
@@ -582,7 +615,7 @@ where
                 &mut self.stats,
             );
             publish(
-                &self.pubs.measured_cp,
+                &mut self.pubs.measured_cp,
                 convert::pose_stamped_msg(&cp, h),
                 &mut self.stats,
             );
@@ -591,7 +624,7 @@ where
         if let Ok(cp) = self.arm.setpoint_cp() {
             let h = convert::header(stamp(cp.timestamp), &frame);
             publish(
-                &self.pubs.setpoint_cp,
+                &mut self.pubs.setpoint_cp,
                 convert::pose_stamped_msg(&cp, h),
                 &mut self.stats,
             );
@@ -599,11 +632,11 @@ where
         let jaw = vec!["jaw".to_string()];
         if let Ok(js) = self.arm.jaw_measured_js() {
             let m = convert::joint_state_msg(&js, &jaw, convert::header(stamp(js.timestamp), ""));
-            publish(&self.pubs.jaw_measured_js, m, &mut self.stats);
+            publish(&mut self.pubs.jaw_measured_js, m, &mut self.stats);
         }
         if let Ok(js) = self.arm.jaw_setpoint_js() {
             let m = convert::joint_state_msg(&js, &jaw, convert::header(stamp(js.timestamp), ""));
-            publish(&self.pubs.jaw_setpoint_js, m, &mut self.stats);
+            publish(&mut self.pubs.jaw_setpoint_js, m, &mut self.stats);
         }
     }
 }

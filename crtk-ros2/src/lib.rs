@@ -32,5 +32,5 @@
 //! assert_eq!(ArmTopics::new("PSM1").unwrap().topic("jaw/measured_js"), "/PSM1/jaw/measured_js");
 //! ```
 
-pub use mts_crtk_core::{client, convert, msg, record, ros, ros2_client, server};
+pub use mts_crtk_core::{client, convert, lockstep, msg, record, ros, ros2_client, server};
 pub mod sim;

@@ -1,5 +1,6 @@
 //! `mts-sim run`: the command line of the main job.
 
+use super::crtk::CrtkOptions;
 use super::trial::{
     run_trials_observed, ArmBackend, PerceptionBackend, PlannerBackend, RunOptions, TrialProgress,
 };
@@ -65,11 +66,24 @@ pub struct RunArgs {
     #[arg(long)]
     pub pitch_mm: Option<f64>,
     /// Arms: `driver` = two PSMs through the dVRK driver over UDP to simulated QLA boards with
-    /// PSM physics (the real stack); `kinematic` = ideal arms (fast, for planner/FSM studies).
-    #[arg(long, value_enum, default_value_t = ArmBackend::Driver)]
-    pub arms: ArmBackend,
-    /// Run on the wall clock in real time instead of lockstep (driver arms only): the IO loop
-    /// at 1.5 kHz, the task at its control period, the simulated boards on the wall clock.
+    /// PSM physics (the real stack); `kinematic` = ideal arms (fast, for planner/FSM studies);
+    /// `crtk:/PSM1,/PSM2` = the driver's two PSMs served in-process as the dVRK's CRTK topics
+    /// over ROS 2 (DDS) under those namespaces (right arm, then left; `crtk` alone: /PSM1,/PSM2)
+    /// and driven by the state machine through CRTK clients, which see only what the topics
+    /// carry. In simulation the server is always ours: the world is stepped with the true tool
+    /// tips of the simulated PSMs behind it, which a foreign console cannot give (against a
+    /// lab's dVRK console the same clients run without a world: `mts_crtk_core::client`).
+    /// Lockstep: every message is delivered before the clock moves on (deterministic);
+    /// `--real-time`: the server on its own thread, DDS's latency part of the run.
+    #[arg(long, default_value = "driver", value_parser = parse_arms)]
+    pub arms: (ArmBackend, Option<Box<CrtkOptions>>),
+    /// DDS domain (ROS_DOMAIN_ID) of `--arms crtk` (trial k: domain + k); default: the
+    /// environment's ROS_DOMAIN_ID, else 0.
+    #[arg(long)]
+    pub crtk_domain: Option<u16>,
+    /// Run on the wall clock in real time instead of lockstep (driver and CRTK arms only): the
+    /// IO loop at 1.5 kHz, the task at its control period, the simulated boards on the wall
+    /// clock.
     #[arg(long)]
     pub real_time: bool,
     /// The driver's port to the simulated boards, in the dVRK's syntax: `udp` (Ethernet-only,
@@ -134,6 +148,19 @@ pub struct RunArgs {
     /// Output folder for report.txt, report.json, paths.svg.
     #[arg(long, default_value = "out/run")]
     pub out: PathBuf,
+}
+
+/// `--arms`: `driver`, `kinematic` or `crtk[:/NS1,/NS2]` (the namespaces checked here, the
+/// domain set later from `--crtk-domain`).
+fn parse_arms(s: &str) -> Result<(ArmBackend, Option<Box<CrtkOptions>>), String> {
+    match s {
+        "driver" => Ok((ArmBackend::Driver, None)),
+        "kinematic" => Ok((ArmBackend::Kinematic, None)),
+        s if s.starts_with("crtk") => {
+            Ok((ArmBackend::Crtk, Some(Box::new(CrtkOptions::parse(s, 0)?))))
+        }
+        s => Err(format!("{s:?}: one of driver, kinematic, crtk[:/NS1,/NS2]")),
+    }
 }
 
 fn pair(field: &str, s: &str) -> anyhow::Result<(f64, f64)> {
@@ -261,10 +288,22 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         args.translation_mm.iter().all(|t| t.is_finite()),
         "--translation-mm must be finite"
     );
+    let (arms, crtk) = args.arms.clone();
     anyhow::ensure!(
-        !args.real_time || args.arms == ArmBackend::Driver,
-        "--real-time needs --arms driver (kinematic arms only run lockstep)"
+        !args.real_time || arms.drives_boards(),
+        "--real-time needs --arms driver or crtk (kinematic arms only run lockstep)"
     );
+    let domain = match (args.crtk_domain, std::env::var("ROS_DOMAIN_ID")) {
+        (Some(d), _) => d,
+        (None, Ok(v)) if !v.is_empty() => v
+            .parse()
+            .map_err(|_| anyhow::anyhow!("ROS_DOMAIN_ID={v:?} is not a domain id"))?,
+        _ => 0,
+    };
+    let crtk = CrtkOptions {
+        domain,
+        ..crtk.map(|c| *c).unwrap_or_default()
+    };
     let jobs = args.jobs.unwrap_or_else(|| {
         std::thread::available_parallelism()
             .map(|n| n.get())
@@ -280,7 +319,8 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         registration_error: registration,
         speed: args.speed_mm_s * 1e-3,
         scenarios,
-        arms: args.arms,
+        arms,
+        crtk,
         real_time: args.real_time,
         port: args.port.parse().map_err(|e: String| anyhow::anyhow!(e))?,
         faults: args.faults.clone(),
@@ -306,7 +346,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         ideal_camera: args.ideal_camera,
         camera_latency: args.camera_latency_ms * 1e-3,
     };
-    if opts.arms == ArmBackend::Driver {
+    if opts.arms.drives_boards() {
         // load the arms' files once up front: a bad file is reported before any trial runs
         let names = ["PSM1".to_string(), "PSM2".to_string()];
         let cfgs = super::driver::lab_arm_configs(&names, &opts.io_configs)?;

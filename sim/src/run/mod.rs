@@ -63,7 +63,10 @@
 //! virtual clock is the task's clock) or in real time. [`ArmBackend::Kinematic`] are ideal
 //! kinematic arms (the HAL's ideal arm: the streamed `servo_cp` set point is the pose, plus a
 //! seeded tool-tip error between what the arm reports and where its tip truly is), for fast
-//! studies of the planner and the state machine.
+//! studies of the planner and the state machine. [`ArmBackend::Crtk`] are the driver's arms
+//! served in-process as the dVRK's CRTK topics over ROS 2, the state machine driving them
+//! through CRTK clients over DDS ([`crtk`]; the world still gets the plants' truth, so the
+//! server must be ours).
 //!
 //! ```no_run
 //! use mts_sim::run::{run_trial, RunOptions};
@@ -75,6 +78,7 @@
 pub mod bridge;
 pub mod calibration;
 pub mod cli;
+pub mod crtk;
 pub mod driver;
 pub mod hand_eye;
 pub mod lab;

@@ -4,6 +4,7 @@ use super::bridge::SceneBridge;
 use super::calibration::{
     calibrate_cached, workspace_residual, CalibrationError, CalibrationSession,
 };
+use super::crtk::{CrtkError, CrtkLink, CrtkOptions};
 use super::driver::{DriverLab, DriverLabError, IoReport, LabEvent, LabPort, LabSpec};
 use super::hand_eye::{self, RegistrationPlan};
 use super::lab::{LabAudit, LabInputs, Truth};
@@ -34,6 +35,17 @@ pub enum ArmBackend {
     Kinematic,
     /// The dVRK driver over UDP to simulated QLA boards with PSM physics.
     Driver,
+    /// The driver's arms served in-process as the dVRK's CRTK topics over ROS 2 (DDS), driven
+    /// through CRTK clients ([`super::crtk`]; where: [`RunOptions::crtk`]).
+    Crtk,
+}
+
+impl ArmBackend {
+    /// Whether the arms are the driver lab's (simulated boards behind `dvrk-driver`): the
+    /// driver's and the CRTK arms.
+    pub fn drives_boards(self) -> bool {
+        matches!(self, ArmBackend::Driver | ArmBackend::Crtk)
+    }
 }
 
 /// Where needle pose estimates come from.
@@ -91,8 +103,11 @@ pub struct RunOptions {
     pub scenarios: Vec<Scenario>,
     /// Arms.
     pub arms: ArmBackend,
-    /// Wall clock in real time instead of lockstep (driver arms only).
+    /// Wall clock in real time instead of lockstep (driver and CRTK arms only).
     pub real_time: bool,
+    /// Where the CRTK arms are served (CRTK arms only): namespaces, DDS domain.
+    #[serde(default)]
+    pub crtk: CrtkOptions,
     /// How the driver reaches the simulated boards (driver arms only).
     #[serde(default)]
     pub port: LabPort,
@@ -218,7 +233,7 @@ fn yes() -> bool {
 pub fn default_belief_drift(arms: ArmBackend) -> (f64, f64) {
     match arms {
         ArmBackend::Kinematic => (0.02e-3, 0.05f64.to_radians()),
-        ArmBackend::Driver => (0.05e-3, 0.3f64.to_radians()),
+        ArmBackend::Driver | ArmBackend::Crtk => (0.05e-3, 0.3f64.to_radians()),
     }
 }
 
@@ -236,6 +251,7 @@ impl Default for RunOptions {
             scenarios: vec![Scenario::default()],
             arms: ArmBackend::Driver,
             real_time: false,
+            crtk: CrtkOptions::default(),
             port: LabPort::Udp,
             faults: None,
             pcap: None,
@@ -331,7 +347,7 @@ impl RunOptions {
             || self.pcap.is_some()
             || self.port != LabPort::Udp
             || !self.lab_events.is_empty();
-        if port_opts && self.arms != ArmBackend::Driver {
+        if port_opts && !self.arms.drives_boards() {
             return bad(
                 "faults",
                 "--port, --faults and --pcap act on the driver's port: use the driver arms".into(),
@@ -346,7 +362,12 @@ impl RunOptions {
                 reason: format!("{}: {e}", s.name),
             })?;
         }
-        if self.real_time && self.arms != ArmBackend::Driver {
+        if self.arms == ArmBackend::Crtk {
+            if let Err(r) = self.crtk.validate() {
+                return bad("crtk", r);
+            }
+        }
+        if self.real_time && !self.arms.drives_boards() {
             return bad(
                 "real_time",
                 "real time needs the driver arms (kinematic arms only run lockstep)".into(),
@@ -387,6 +408,9 @@ pub enum RunError {
     /// The dVRK-driver backend could not be set up (boards, sockets, IO loop, homing).
     #[error("driver backend: {0}")]
     Driver(#[from] DriverLabError),
+    /// The CRTK arms could not be set up, or DDS stopped delivering.
+    #[error("CRTK arms: {0}")]
+    Crtk(#[from] CrtkError),
     /// The lab's stereo calibration failed.
     #[error("stereo calibration: {0}")]
     Calibration(#[from] CalibrationError),
@@ -404,6 +428,9 @@ enum Stepper {
     Manual(Arc<ManualClock>),
     /// Driver arms: the IO loop's lockstep clock; advancing waits for the loop to get there.
     Port(dvrk_driver::arm::psm::PortClock),
+    /// CRTK arms: the same clock, the server's messages delivered on the way
+    /// ([`CrtkLink::advance`]).
+    Crtk(CrtkLink),
 }
 
 impl Stepper {
@@ -411,13 +438,16 @@ impl Stepper {
         match self {
             Stepper::Manual(c) => c.clone(),
             Stepper::Port(c) => Arc::new(c.clone()),
+            Stepper::Crtk(l) => Arc::new(l.clock()),
         }
     }
-    fn advance(&self, d: Duration) {
+    fn advance(&self, d: Duration) -> Result<(), RunError> {
         match self {
             Stepper::Manual(c) => c.advance(d),
             Stepper::Port(c) => c.sleep_until(c.now() + d),
+            Stepper::Crtk(l) => l.advance(d)?,
         }
+        Ok(())
     }
 }
 
@@ -738,7 +768,7 @@ fn trial_inner(
 
     // --- the world of the scenario, with the wound moved along its axis
     let mut wcfg = WorldConfig::with_snap(opts.snap);
-    if opts.arms == ArmBackend::Driver {
+    if opts.arms.drives_boards() {
         // the dVRK 2.x tool tip (`measured_cp`) is the wrist-yaw frame: the jaw is the Large
         // Needle Driver's jaw length beyond it
         for a in &mut wcfg.arms {
@@ -783,7 +813,7 @@ fn trial_inner(
             &(phantom * Point3::new(-0.03, -0.012, 0.04)),
         ),
     ];
-    if opts.arms == ArmBackend::Driver {
+    if opts.arms.drives_boards() {
         // the same jaw poses with the jaw `LND_JAW_LENGTH` past the dVRK's tool tip
         for t in &mut start_tips {
             *t *= Isometry3::translation(0.0, 0.0, -LND_JAW_LENGTH);
@@ -868,7 +898,7 @@ fn trial_inner(
                 Stepper::Manual(clock),
             )
         }
-        ArmBackend::Driver => {
+        ArmBackend::Driver | ArmBackend::Crtk => {
             // the driver commands what it believes; the plants' joint offsets make the truth
             // differ from it by about the kinematic error
             let spec = LabSpec {
@@ -898,17 +928,29 @@ fn trial_inner(
                 events: opts.lab_events.clone(),
             };
             let mut lab = DriverLab::start_free(&spec, trial)?;
-            let mut arms = lab.take_arms().into_iter();
-            let (Some(r), Some(l)) = (arms.next(), arms.next()) else {
-                return Err(RunError::Unavailable("the driver lab has no arms".into()));
-            };
-            let clock = lab.clock();
-            (
-                mts_fsm::erase(r),
-                mts_fsm::erase(l),
-                Some(lab),
-                Stepper::Port(clock),
-            )
+            if opts.arms == ArmBackend::Crtk {
+                // the same lab behind a CRTK server; the task gets its clients
+                let (link, [r, l]) =
+                    super::crtk::serve(&mut lab, &opts.crtk, opts.real_time, trial)?;
+                (
+                    mts_fsm::erase(r),
+                    mts_fsm::erase(l),
+                    Some(lab),
+                    Stepper::Crtk(link),
+                )
+            } else {
+                let mut arms = lab.take_arms().into_iter();
+                let (Some(r), Some(l)) = (arms.next(), arms.next()) else {
+                    return Err(RunError::Unavailable("the driver lab has no arms".into()));
+                };
+                let clock = lab.clock();
+                (
+                    mts_fsm::erase(r),
+                    mts_fsm::erase(l),
+                    Some(lab),
+                    Stepper::Port(clock),
+                )
+            }
         }
     };
     let dyn_clock = stepper.clock();
@@ -1022,7 +1064,7 @@ fn trial_inner(
         let registration = {
             let mut tick =
                 |arms: &mut [&mut dyn Manipulator<Error = HalError>; 2]| -> Result<(), RunError> {
-                    stepper.advance(Duration::from_secs_f64(period));
+                    stepper.advance(Duration::from_secs_f64(period))?;
                     let t = dyn_clock.now().as_secs_f64();
                     let inputs = [truth(0, &mut *arms[0])?, truth(1, &mut *arms[1])?];
                     world.step(t, &inputs)?;
@@ -1079,7 +1121,7 @@ fn trial_inner(
         let beads_off = dyn_clock.now();
         let mut waited = 0.0;
         let tissue_frame = loop {
-            stepper.advance(Duration::from_secs_f64(period));
+            stepper.advance(Duration::from_secs_f64(period))?;
             waited += period;
             let t = dyn_clock.now().as_secs_f64();
             let inputs = [truth(0, &mut *right)?, truth(1, &mut *left)?];
@@ -1328,7 +1370,7 @@ fn trial_inner(
                 });
             }
         }
-        stepper.advance(Duration::from_secs_f64(period));
+        stepper.advance(Duration::from_secs_f64(period))?;
         let t = dyn_clock.now().as_secs_f64();
         if let Some(l) = &lab {
             l.run_events(t - task_start);
