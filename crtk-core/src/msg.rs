@@ -212,6 +212,18 @@ pub struct StringStamped {
     pub string: String,
 }
 
+/// `sensor_msgs/CompressedImage`: an image in a compressed format (`"png"`, `"jpeg"`), as
+/// image transport's `compressed` topics carry it.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct CompressedImage {
+    /// Exposure stamp and the camera's frame.
+    pub header: Header,
+    /// `"png"` or `"jpeg"`.
+    pub format: String,
+    /// The compressed bytes.
+    pub data: Vec<u8>,
+}
+
 macro_rules! header_def {
     () => {
         "================================================================================
@@ -327,6 +339,16 @@ ros_message!(
     "crtk_msgs",
     "StringStamped",
     concat!("std_msgs/Header header\nstring string\n", header_def!())
+);
+
+ros_message!(
+    CompressedImage,
+    "sensor_msgs",
+    "CompressedImage",
+    concat!(
+        "std_msgs/Header header\nstring format\nuint8[] data\n",
+        header_def!()
+    )
 );
 
 /// The `std_msgs/Header` part shared by every definition above (exposed for tests and for
@@ -475,6 +497,7 @@ mod tests {
             WrenchStamped::DEFINITION,
             OperatingState::DEFINITION,
             StringStamped::DEFINITION,
+            CompressedImage::DEFINITION,
         ] {
             assert!(d.starts_with("std_msgs/Header header\n"), "{d}");
             assert!(d.contains(HEADER_DEFINITION), "{d}");

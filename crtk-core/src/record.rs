@@ -5,7 +5,7 @@
 //! [`Recorder::record_arm`] subscribes to an arm's topics (see [`ARM_TOPICS`]);
 //! [`Recorder::poll`] writes what has arrived, each message logged at the time it is given
 //! (ROS time) and published at its header's stamp; [`Recorder::write`] adds a message of the
-//! caller's own (a needle estimate, say) on a topic of its own. Chunks are not compressed, so
+//! caller's own (a needle estimate, say) on a topic of its own; [`read`] reads a recording back. Chunks are not compressed, so
 //! that any reader opens the file without a codec.
 
 use crate::msg::{self, RosMessage};
@@ -72,6 +72,7 @@ macro_rules! stamped {
     )*};
 }
 stamped!(
+    msg::CompressedImage,
     msg::JointState,
     msg::PoseStamped,
     msg::TwistStamped,
@@ -296,4 +297,43 @@ impl<W: Write + Seek> Recorder<W> {
         self.writer.finish()?;
         Ok((self.summary, self.writer.into_inner()))
     }
+}
+
+/// One message of a recording, as [`read`] returns it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RecordedMessage {
+    /// The channel's topic.
+    pub topic: String,
+    /// The channel's schema name (`sensor_msgs/msg/JointState`).
+    pub schema: String,
+    /// Log time, ns (ROS time).
+    pub log_time: u64,
+    /// Publish time, ns (the header's stamp where the message has one).
+    pub publish_time: u64,
+    /// The CDR payload ([`msg::from_cdr`]).
+    pub data: Vec<u8>,
+}
+
+/// Every message of the MCAP recording `bytes`, in the file's order.
+///
+/// # Errors
+/// [`RecordError::Mcap`] for a file the `mcap` reader refuses.
+pub fn read(bytes: &[u8]) -> Result<Vec<RecordedMessage>, RecordError> {
+    let mut out = Vec::new();
+    for m in mcap::MessageStream::new(bytes)? {
+        let m = m?;
+        out.push(RecordedMessage {
+            topic: m.channel.topic.clone(),
+            schema: m
+                .channel
+                .schema
+                .as_ref()
+                .map(|s| s.name.clone())
+                .unwrap_or_default(),
+            log_time: m.log_time,
+            publish_time: m.publish_time,
+            data: m.data.into_owned(),
+        });
+    }
+    Ok(out)
 }

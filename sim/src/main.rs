@@ -21,7 +21,7 @@ enum Cmd {
     /// Serve the simulated QLA/DQLA boards of the named arms until stopped.
     Boards(mts_sim::boards::cli::BoardsArgs),
     /// Run the four-throw suturing task end to end in simulation (the main job).
-    Run(mts_sim::run::cli::RunArgs),
+    Run(Box<mts_sim::run::cli::RunArgs>),
     /// Check a scenario file, or write a random or the default one.
     Scenario(mts_sim::scenario::cli::ScenarioArgs),
 }
@@ -30,7 +30,7 @@ fn main() -> anyhow::Result<()> {
     let cli = Cli::parse();
     match cli.cmd {
         Cmd::Boards(args) => mts_sim::boards::cli::run(args),
-        Cmd::Run(args) => mts_sim::run::cli::run(args),
+        Cmd::Run(args) => mts_sim::run::cli::run(*args),
         Cmd::Scenario(args) => mts_sim::scenario::cli::run(args),
     }
 }

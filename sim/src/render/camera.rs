@@ -137,7 +137,12 @@ pub struct SimStereoCamera {
     frames: u64,
     period: Duration,
     reported: StereoCalibration,
+    tap: Option<FrameTap>,
 }
+
+/// Where a camera leaves a copy of each frame it captures ([`SimStereoCamera::with_tap`]):
+/// the newest, until taken.
+pub type FrameTap = Arc<Mutex<Option<StereoFrame>>>;
 
 impl std::fmt::Debug for SimStereoCamera {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -167,6 +172,7 @@ impl SimStereoCamera {
             frames: 0,
             period: Duration::from_secs_f64(1.0 / 33.0),
             reported,
+            tap: None,
         })
     }
 
@@ -189,6 +195,7 @@ impl SimStereoCamera {
             frames: 0,
             period: Duration::from_secs_f64(1.0 / 30.0),
             reported,
+            tap: None,
         })
     }
 
@@ -205,6 +212,13 @@ impl SimStereoCamera {
     /// robots); the renderer keeps the rig's.
     pub fn with_reported_calibration(mut self, calibration: StereoCalibration) -> Self {
         self.reported = calibration;
+        self
+    }
+
+    /// Leaves a copy of every frame captured from now on in `tap` (a recording of the run:
+    /// `mts-sim run --record`); the frames themselves are unchanged.
+    pub fn with_tap(mut self, tap: FrameTap) -> Self {
+        self.tap = Some(tap);
         self
     }
 
@@ -245,6 +259,9 @@ impl StereoCamera for SimStereoCamera {
             }
         };
         self.frames += 1;
+        if let Some(t) = &self.tap {
+            *t.lock().unwrap_or_else(|e| e.into_inner()) = Some(frame.clone());
+        }
         Ok(())
     }
 

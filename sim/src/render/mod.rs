@@ -65,7 +65,7 @@ mod visibility;
 #[cfg(test)]
 mod tests;
 
-pub use camera::{SceneFeed, SharedFeed, SharedScene, SimStereoCamera};
+pub use camera::{FrameTap, SceneFeed, SharedFeed, SharedScene, SimStereoCamera};
 pub use colour::rgb8_to_hsv_opencv;
 pub use io::{write_png, write_stereo_png};
 pub use renderer::{render, Renderer};

@@ -145,6 +145,14 @@ pub struct RunArgs {
     /// PSM2 s/n 27374 files. The simulated boards and the driver both use it.
     #[arg(long = "io-config")]
     pub io_configs: Vec<PathBuf>,
+    /// Record each trial as MCAP (ROS 2 CDR messages with their schemas: Foxglove, PlotJuggler,
+    /// the `mcap` Python readers): the arms' CRTK topics (with `--arms crtk` every topic as it
+    /// went over DDS, commands included; other arms: their measured state read each period),
+    /// the state machine's state changes, its needle estimates and belief, the world's truth
+    /// (needle, true tool tips and jaws) on topics of its own, and every stereo pair the task's
+    /// camera captured (PNG). One file per trial when there are several: NAME-k.mcap.
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
     /// Output folder for report.txt, report.json, paths.svg.
     #[arg(long, default_value = "out/run")]
     pub out: PathBuf,
@@ -338,6 +346,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         wound_trace: !args.no_wound_trace,
         joint_log: args.joint_log,
         lost_frames: args.save_lost_frames.clone(),
+        record: args.record.clone(),
         task_settings: args
             .task_set
             .iter()

@@ -84,6 +84,7 @@ pub mod hand_eye;
 pub mod lab;
 pub mod lost_frames;
 pub mod paths_svg;
+pub mod recording;
 pub mod report;
 pub mod surgeon;
 pub mod trial;

@@ -160,6 +160,10 @@ pub struct RunOptions {
     /// [`super::lost_frames`]); `None`: nothing saved.
     #[serde(default)]
     pub lost_frames: Option<std::path::PathBuf>,
+    /// Record each trial as MCAP to this file (`--record FILE.mcap`; trial *k* of several:
+    /// `NAME-k.mcap`; [`super::recording`]); `None`: no recording.
+    #[serde(default)]
+    pub record: Option<std::path::PathBuf>,
 }
 
 /// `cfg` with each `(path, value)` of `settings` set: `path` names a field of [`TaskConfig`]'s
@@ -267,6 +271,7 @@ impl Default for RunOptions {
             task_settings: Vec::new(),
             joint_log: None,
             lost_frames: None,
+            record: None,
             ideal_camera: false,
             camera_latency: 1.0 / 30.0,
         }
@@ -411,6 +416,9 @@ pub enum RunError {
     /// The CRTK arms could not be set up, or DDS stopped delivering.
     #[error("CRTK arms: {0}")]
     Crtk(#[from] CrtkError),
+    /// The run's recording (`--record`) could not be written.
+    #[error("{0}")]
+    Record(#[from] super::recording::RecordingError),
     /// The lab's stereo calibration failed.
     #[error("stereo calibration: {0}")]
     Calibration(#[from] CalibrationError),
@@ -923,7 +931,10 @@ fn trial_inner(
                     )?),
                     None => None,
                 },
-                pcap: opts.pcap.as_ref().map(|p| pcap_path(p, trial, opts.trials)),
+                pcap: opts
+                    .pcap
+                    .as_ref()
+                    .map(|p| per_trial_path(p, trial, opts.trials, "pcap")),
                 io_configs: opts.io_configs.clone(),
                 events: opts.lab_events.clone(),
             };
@@ -954,6 +965,16 @@ fn trial_inner(
         }
     };
     let dyn_clock = stepper.clock();
+    // the recording, made now so that its subscriptions to CRTK arms match during the set-up
+    let mut recorder = match &opts.record {
+        Some(p) => Some(super::recording::RunRecorder::create(
+            &per_trial_path(p, trial, opts.trials, "mcap"),
+            [&wcfg.arms[0].name, &wcfg.arms[1].name],
+            (opts.arms == ArmBackend::Crtk).then_some(&opts.crtk),
+            trial,
+        )?),
+        None => None,
+    };
     // the world's arm inputs: each arm's true tool tip and jaw
     let truth =
         |i: usize, arm: &mut dyn Manipulator<Error = HalError>| -> Result<ArmInput, RunError> {
@@ -1291,6 +1312,10 @@ fn trial_inner(
         None => perception,
     };
     let cfg = apply_task_settings(&cfg, &opts.task_settings)?;
+    let camera = match &recorder {
+        Some(r) => camera.with_tap(r.frame_tap()),
+        None => camera,
+    };
     let inputs = LabInputs {
         config: cfg,
         arms: [right, left],
@@ -1351,8 +1376,12 @@ fn trial_inner(
                     .unwrap_or_else(|| world.needle_in_world());
                 let truth = world_in_camera * then;
                 // the task's frame is the left camera as its calibration triangulates it
+                let believed = task.believed_needle_in_world();
+                if let Some(r) = &mut recorder {
+                    r.estimate(dyn_clock.now(), stamp, &est, &believed)?;
+                }
                 let est = task_in_camera * est;
-                let belief = task_in_camera * task.believed_needle_in_world();
+                let belief = task_in_camera * believed;
                 let needle = &wcfg.needle;
                 let (et, er) = needle_errors(needle, &est, &truth);
                 let (bt, br) = needle_errors(needle, &belief, &truth);
@@ -1450,6 +1479,16 @@ fn trial_inner(
             });
         }
         tell_jaws(&world, &lab, &jaw_handles);
+        if let Some(r) = &mut recorder {
+            let now = dyn_clock.now();
+            if !r.takes_arm_topics() {
+                for (i, role) in roles.into_iter().enumerate() {
+                    r.arm_state(i, now, &mut **task.arm_mut(role))?;
+                }
+            }
+            let state = format!("throw {}: {}", task.current_throw() + 1, task.state_label());
+            r.period(now, state, &world, &inputs)?;
+        }
         if opts.ideal_camera {
             let mut s = shared.lock().unwrap_or_else(|e| e.into_inner());
             bridge.update(&world.scene(), &mut s);
@@ -1466,6 +1505,9 @@ fn trial_inner(
         }
     }
     world.end_throw();
+    if let Some(r) = recorder {
+        r.finish(dyn_clock.now())?;
+    }
 
     let report = task.report().clone();
     let outcomes = world.outcomes();
@@ -1522,9 +1564,14 @@ fn trial_inner(
     })))
 }
 
-/// The capture file of trial `trial` of `trials`: `path` itself for one trial, else
-/// `STEM-(trial+1).EXT`.
-fn pcap_path(path: &std::path::Path, trial: usize, trials: usize) -> std::path::PathBuf {
+/// The capture or recording file of trial `trial` of `trials`: `path` itself for one trial,
+/// else `STEM-(trial+1).EXT` (`ext` where `path` has none).
+fn per_trial_path(
+    path: &std::path::Path,
+    trial: usize,
+    trials: usize,
+    ext: &str,
+) -> std::path::PathBuf {
     if trials <= 1 {
         return path.to_path_buf();
     }
@@ -1535,7 +1582,7 @@ fn pcap_path(path: &std::path::Path, trial: usize, trials: usize) -> std::path::
     let ext = path
         .extension()
         .map(|e| e.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "pcap".into());
+        .unwrap_or_else(|| ext.into());
     path.with_file_name(format!("{stem}-{}.{ext}", trial + 1))
 }
 
