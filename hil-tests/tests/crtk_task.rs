@@ -4,6 +4,9 @@
 //! (RustDDS on both ends, UDP), in lockstep. Judged by the world (ground truth: the plants'
 //! true tool tips behind the server), not by the state machine's belief.
 //!
+//! The trial is recorded (`--record`) and the recording read back: the CRTK topics as they
+//! went over DDS, the state machine's commands among them.
+//!
 //! DDS discovery multicasts: the trial runs inside a private network namespace whose loopback
 //! carries the multicast route (root; otherwise the test prints one line and skips).
 //!
@@ -44,10 +47,24 @@ fn a_throw_through_crtk_arms_over_dds() {
         use hil_tests::netns::ip;
         let ok = ip(&["link", "set", "lo", "multicast", "on"])
             && ip(&["route", "add", "224.0.0.0/4", "dev", "lo"]);
-        ok.then(|| run_trial(&single_throw(), 0))
+        ok.then(|| {
+            let path =
+                std::env::temp_dir().join(format!("mts-crtk-task-{}.mcap", std::process::id()));
+            let opts = RunOptions {
+                record: Some(path.clone()),
+                ..single_throw()
+            };
+            let t = run_trial(&opts, 0);
+            let bytes = std::fs::read(&path);
+            let _ = std::fs::remove_file(&path);
+            (t, bytes)
+        })
     });
-    let t = match r {
-        Ok(Some(t)) => t.expect("the CRTK lab sets up"),
+    let (t, bytes) = match r {
+        Ok(Some((t, bytes))) => (
+            t.expect("the CRTK lab sets up"),
+            bytes.expect("the recording"),
+        ),
         Ok(None) => {
             println!("a_throw_through_crtk_arms_over_dds: skipped: no multicast route on the namespace's loopback");
             return;
@@ -72,6 +89,39 @@ fn a_throw_through_crtk_arms_over_dds() {
     let io = t.io.expect("the driver lab's IO report");
     assert!(io.cycles > 0, "{io:?}");
     assert!(io.arms.iter().all(|a| a.faults == 0), "{:?}", io.arms);
+    // the recording: every state topic as the server published it, the task's commands
+    let all = mts_crtk_core::record::read(&bytes).expect("a readable MCAP file");
+    let count = |topic: &str| all.iter().filter(|m| m.topic == topic).count();
+    let periods = (t.sim_time / 0.01).round() as usize;
+    for arm in ["/lab/PSM1", "/lab/PSM2"] {
+        for suffix in [
+            "measured_js",
+            "measured_cp",
+            "jaw/measured_js",
+            "setpoint_cp",
+        ] {
+            let n = count(&format!("{arm}/{suffix}"));
+            assert!(
+                n + 200 > periods,
+                "{arm}/{suffix}: {n} messages, {periods} periods"
+            );
+        }
+        assert!(count(&format!("{arm}/operating_state")) > 0);
+        assert!(count(&format!("{arm}/servo_cp")) > 100, "{arm}: servo_cp");
+        assert!(
+            count(&format!("{arm}/jaw/move_jp")) > 0,
+            "{arm}: jaw/move_jp"
+        );
+    }
+    let js = all
+        .iter()
+        .find(|m| m.topic == "/lab/PSM1/measured_js")
+        .expect("measured_js");
+    assert_eq!(js.schema, "sensor_msgs/msg/JointState");
+    let m: mts_crtk_core::msg::JointState =
+        mts_crtk_core::msg::from_cdr(&js.data).expect("a JointState");
+    assert_eq!(m.position.len(), 6);
+    assert!(count("/world/needle") > 0 && count("/task/state") > 0);
 }
 
 #[test]
