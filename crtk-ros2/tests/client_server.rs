@@ -336,3 +336,90 @@ fn simulated_psm_homed_and_moved_through_the_client() {
         assert!(stats.accepted >= 4, "{stats:?}");
     });
 }
+
+/// The lockstep link (`mts_crtk::lockstep`): on a manual clock, with no sleep between the
+/// steps, every command is taken by the server when `deliver` returns and every state message
+/// by the gated client when it answers, by the topics' sequence numbers; the probes of the
+/// handshake never reach the arm.
+#[test]
+fn lockstep_link_delivers_every_message_before_the_clock_moves() {
+    use mts_crtk::lockstep::{Gate, LockstepLink};
+    use mts_hal::mock::ManualClock;
+    in_private_net("lockstep_link_delivers_every_message", || {
+        let clock = Arc::new(ManualClock::new());
+        let dyn_clock: Arc<dyn Clock> = clock.clone();
+        let start = Isometry3::translation(0.0, 0.0, -0.1);
+        let arm = IdealArm::ready_at("PSM1", dyn_clock, &start);
+        let joints = arm.configuration_js().to_vec();
+        let node = RosNode::new(23, "server").expect("server node");
+        let served = vec![(
+            "PSM1".to_string(),
+            guard(arm, clock.clone(), &GuardConfig::default()),
+        )];
+        let server =
+            ArmServer::new(node, served, ServerOptions::default(), Duration::ZERO).unwrap();
+        let gate = Gate::new(Duration::from_secs(20));
+        let mut link = LockstepLink::new(
+            server,
+            vec![("/PSM1".into(), gate.clone())],
+            Duration::from_secs(20),
+        )
+        .unwrap();
+        let opts = ClientOptions {
+            joints,
+            busy_grace: Duration::from_millis(50),
+        };
+        let mut client = CrtkArm::new(
+            RosNode::new(23, "client").unwrap(),
+            "PSM1",
+            opts,
+            clock.clone(),
+        )
+        .unwrap();
+        link.connect(clock.now(), &mut [&mut client])
+            .expect("handshake");
+        let mut client = client.gated(gate.clone());
+        assert!(
+            client.take_errors().is_empty(),
+            "the probes' refusals are taken off"
+        );
+        let q0 = client.measured_js().unwrap().position;
+        for k in 1..=100 {
+            let mut q = q0.clone();
+            q[0] += 1e-5 * k as f64;
+            client.servo_jp(&q).unwrap();
+            link.deliver(clock.now()).unwrap();
+            // the server has taken it at once: the arm has it before the clock moves
+            let logged = link
+                .server_mut()
+                .arm_mut("/PSM1")
+                .unwrap()
+                .inner()
+                .inner()
+                .inner()
+                .log
+                .last()
+                .cloned();
+            assert_eq!(logged, Some(Command::ServoJp(q.clone())), "step {k}");
+            clock.advance(Duration::from_millis(10));
+            link.publish(clock.now());
+            // and the client has the state published after it, with no wait of its own
+            let js = client.measured_js().unwrap();
+            assert_eq!(js.position, q, "step {k}");
+        }
+        let (sent, _) = client.counts();
+        let (_, taken) = link.server_mut().counts("/PSM1").unwrap();
+        assert_eq!(sent.get("servo_jp"), taken.get("servo_jp"));
+        // nothing but the stream (and no probe) reached the arm
+        let log = link
+            .server_mut()
+            .arm_mut("/PSM1")
+            .unwrap()
+            .inner()
+            .inner()
+            .inner()
+            .log
+            .clone();
+        assert_eq!(log.len(), 100, "{:?}", &log[..log.len().min(5)]);
+    });
+}
