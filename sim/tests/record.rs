@@ -1,7 +1,7 @@
 //! `mts-sim run --record`: a single-throw trial on kinematic arms recorded as MCAP, read back
 //! with `mts_crtk_core::record::read` and decoded from CDR: every topic with its ROS 2 schema,
 //! the world's truth each period, the state machine's transitions, its needle estimates, and
-//! the stereo pairs as PNG; and the run itself unchanged by the recording.
+//! the stereo pairs as JPEG; and the run itself unchanged by the recording.
 
 use mts_crtk_core::msg::{self, CompressedImage, JointState, PoseStamped, StringStamped};
 use mts_crtk_core::record::{read, RecordedMessage};
@@ -103,12 +103,12 @@ fn a_recorded_trial_reads_back_with_every_topic() {
     let estimates = &by_topic["/task/needle_estimate"];
     assert_eq!(estimates.len(), t.perception.len());
     assert!(estimates.iter().all(|m| m.publish_time <= m.log_time));
-    // the stereo pairs as PNG, one a frame the camera captured
+    // the stereo pairs as JPEG, one a frame the camera captured
     let left = &by_topic["/camera/left/image/compressed"];
     assert_eq!(left.len(), by_topic["/camera/right/image/compressed"].len());
     assert!(!left.is_empty() && left.len() as u64 <= t.frames);
     let image: CompressedImage = decode(left[0]);
-    assert_eq!(image.format, "png");
-    assert_eq!(&image.data[..8], b"\x89PNG\r\n\x1a\n");
+    assert_eq!(image.format, "jpeg");
+    assert_eq!(&image.data[..3], b"\xff\xd8\xff");
     assert_eq!(image.header.frame_id, "left_camera");
 }

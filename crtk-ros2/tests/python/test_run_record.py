@@ -68,5 +68,5 @@ def test_the_truth_the_transitions_and_the_images_decode(recording):
     assert any("s2" in s for s in states), states
     assert all(a != b for a, b in zip(states, states[1:])), states
     image = first["/camera/left/image/compressed"]
-    assert image.format == "png" and bytes(image.data[:8]) == b"\x89PNG\r\n\x1a\n"
+    assert image.format == "jpeg" and bytes(image.data[:3]) == b"\xff\xd8\xff"
     assert counts["/camera/left/image/compressed"] == counts["/camera/right/image/compressed"]

@@ -150,7 +150,7 @@ pub struct RunArgs {
     /// went over DDS, commands included; other arms: their measured state read each period),
     /// the state machine's state changes, its needle estimates and belief, the world's truth
     /// (needle, true tool tips and jaws) on topics of its own, and every stereo pair the task's
-    /// camera captured (PNG). One file per trial when there are several: NAME-k.mcap.
+    /// camera captured (JPEG). One file per trial when there are several: NAME-k.mcap.
     #[arg(long, value_name = "FILE.mcap")]
     pub record: Option<PathBuf>,
     /// Output folder for report.txt, report.json, paths.svg.

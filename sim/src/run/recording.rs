@@ -12,7 +12,7 @@
 //! | `/task/needle_belief` | `geometry_msgs/PoseStamped` | the state machine's believed needle after each estimate (`task` frame) |
 //! | `/world/needle`, `/world/PSM1/tip`, `/world/PSM2/tip` | `geometry_msgs/PoseStamped` | the world's truth each period (frame `world`): the needle, the true tool tips |
 //! | `/world/PSM1/jaw`, `/world/PSM2/jaw` | `sensor_msgs/JointState` | the true jaw angles |
-//! | `/camera/left/image/compressed`, `/camera/right/image/compressed` | `sensor_msgs/CompressedImage` | every stereo pair the state machine's camera captured (PNG), stamped with its exposure |
+//! | `/camera/left/image/compressed`, `/camera/right/image/compressed` | `sensor_msgs/CompressedImage` | every stereo pair the state machine's camera captured (JPEG, quality 90), stamped with its exposure |
 
 use super::crtk::CrtkOptions;
 use crate::render::FrameTap;
@@ -39,8 +39,8 @@ pub enum RecordingError {
     #[error("recording: {0}")]
     Ros(#[from] mts_crtk_core::ros::RosError),
     /// A stereo image could not be compressed.
-    #[error("recording: PNG of a {width}x{height} image: {reason}")]
-    Png {
+    #[error("recording: JPEG of a {width}x{height} image: {reason}")]
+    Jpeg {
         /// Width, pixels.
         width: u32,
         /// Height, pixels.
@@ -80,22 +80,25 @@ fn pose(t: Duration, frame: &str, p: &Isometry3<f64>) -> msg::PoseStamped {
     }
 }
 
-fn png(image: &Image) -> Result<Vec<u8>, RecordingError> {
-    let bad = |reason: String| RecordingError::Png {
+/// JPEG quality of the recorded stereo pairs (OpenCV's 0–100; a 1280×960 pair of the
+/// renderer's noisy images is about 4 MB as PNG).
+const JPEG_QUALITY: i32 = 90;
+
+fn jpeg(image: &Image) -> Result<Vec<u8>, RecordingError> {
+    use opencv::core::{Vector, VectorToVec};
+    let bad = |reason: String| RecordingError::Jpeg {
         width: image.width,
         height: image.height,
         reason,
     };
-    let mut out = Vec::new();
-    let mut enc = png::Encoder::new(&mut out, image.width, image.height);
-    enc.set_color(png::ColorType::Rgb);
-    enc.set_depth(png::BitDepth::Eight);
-    enc.set_compression(png::Compression::Fast);
-    let mut w = enc.write_header().map_err(|e| bad(e.to_string()))?;
-    w.write_image_data(&image.data)
-        .map_err(|e| bad(e.to_string()))?;
-    w.finish().map_err(|e| bad(e.to_string()))?;
-    Ok(out)
+    let bgr = needle_tracker::cv_image::bgr_from_image(image).map_err(|e| bad(e.to_string()))?;
+    let params = Vector::from_slice(&[opencv::imgcodecs::IMWRITE_JPEG_QUALITY, JPEG_QUALITY]);
+    let mut out = Vector::<u8>::new();
+    match opencv::imgcodecs::imencode(".jpg", &bgr, &mut out, &params) {
+        Ok(true) => Ok(out.to_vec()),
+        Ok(false) => Err(bad("imencode wrote nothing".into())),
+        Err(e) => Err(bad(e.to_string())),
+    }
 }
 
 impl RunRecorder {
@@ -209,7 +212,7 @@ impl RunRecorder {
 
     /// One period at lab time `now`: the arms' topics taken from DDS (`--arms crtk`), the
     /// state machine's state `state` when it changed, the world's truth (`world`, the arms'
-    /// true `inputs`) and the newest stereo pair the task's camera captured.
+    /// true `inputs`) and the newest stereo pair the task's camera captured (JPEG).
     ///
     /// # Errors
     /// [`RecordingError`] when a message cannot be encoded or written.
@@ -257,8 +260,8 @@ impl RunRecorder {
                         msg::Time::from_duration(f.timestamp),
                         &format!("{side}_camera"),
                     ),
-                    format: "png".into(),
-                    data: png(image)?,
+                    format: "jpeg".into(),
+                    data: jpeg(image)?,
                 };
                 self.write(
                     &format!("/camera/{side}/image/compressed"),
