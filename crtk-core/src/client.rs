@@ -27,7 +27,8 @@ use crate::convert;
 use crate::lockstep::Gate;
 use crate::msg;
 use crate::ros::{
-    ArmTopics, CountedPublisher, CountedSubscription, RosError, RosNode, TopicCounts,
+    ArmTopics, CommandTopics, CountedPublisher, CountedSubscription, Publish, RosError, RosNode,
+    StateTopics, Subscribe, TopicCounts,
 };
 use mts_hal::{
     Arm, CartesianState, Clock, ErrorKind, ErrorType, Gripper, JointInfo, JointState,
@@ -123,8 +124,8 @@ pub struct CrtkArm<C> {
     opts: ClientOptions,
     clock: C,
     limits: TrajectoryLimits,
-    subs: Subs,
-    pubs: Pubs,
+    subs: StateTopics<Subscribe>,
+    pubs: CommandTopics<Publish>,
     last: Last,
     errors: VecDeque<String>,
     /// A move was sent at this time (clock) and the server has not said busy since.
@@ -138,58 +139,6 @@ impl<C> std::fmt::Debug for CrtkArm<C> {
         f.debug_struct("CrtkArm")
             .field("namespace", &self.topics.namespace())
             .finish_non_exhaustive()
-    }
-}
-
-struct Subs {
-    measured_js: CountedSubscription<msg::JointState>,
-    setpoint_js: CountedSubscription<msg::JointState>,
-    measured_cp: CountedSubscription<msg::PoseStamped>,
-    setpoint_cp: CountedSubscription<msg::PoseStamped>,
-    measured_cv: CountedSubscription<msg::TwistStamped>,
-    jaw_measured_js: CountedSubscription<msg::JointState>,
-    jaw_setpoint_js: CountedSubscription<msg::JointState>,
-    operating_state: CountedSubscription<msg::OperatingState>,
-    error: CountedSubscription<msg::StringStamped>,
-}
-
-impl Subs {
-    fn counts(&self) -> TopicCounts {
-        let mut c = TopicCounts::new();
-        self.measured_js.count_into(&mut c);
-        self.setpoint_js.count_into(&mut c);
-        self.measured_cp.count_into(&mut c);
-        self.setpoint_cp.count_into(&mut c);
-        self.measured_cv.count_into(&mut c);
-        self.jaw_measured_js.count_into(&mut c);
-        self.jaw_setpoint_js.count_into(&mut c);
-        self.operating_state.count_into(&mut c);
-        self.error.count_into(&mut c);
-        c
-    }
-}
-
-struct Pubs {
-    state_command: CountedPublisher<msg::StringStamped>,
-    servo_jp: CountedPublisher<msg::JointState>,
-    move_jp: CountedPublisher<msg::JointState>,
-    servo_cp: CountedPublisher<msg::PoseStamped>,
-    move_cp: CountedPublisher<msg::PoseStamped>,
-    jaw_servo_jp: CountedPublisher<msg::JointState>,
-    jaw_move_jp: CountedPublisher<msg::JointState>,
-}
-
-impl Pubs {
-    fn counts(&self) -> TopicCounts {
-        let mut c = TopicCounts::new();
-        self.state_command.count_into(&mut c);
-        self.servo_jp.count_into(&mut c);
-        self.move_jp.count_into(&mut c);
-        self.servo_cp.count_into(&mut c);
-        self.move_cp.count_into(&mut c);
-        self.jaw_servo_jp.count_into(&mut c);
-        self.jaw_move_jp.count_into(&mut c);
-        c
     }
 }
 
@@ -226,27 +175,8 @@ impl<C: Clock> CrtkArm<C> {
         clock: C,
     ) -> Result<Self, RosError> {
         let topics = ArmTopics::new(namespace)?;
-        let (n, t) = (&mut node, &topics);
-        let subs = Subs {
-            measured_js: CountedSubscription::new(n, t, "measured_js")?,
-            setpoint_js: CountedSubscription::new(n, t, "setpoint_js")?,
-            measured_cp: CountedSubscription::new(n, t, "measured_cp")?,
-            setpoint_cp: CountedSubscription::new(n, t, "setpoint_cp")?,
-            measured_cv: CountedSubscription::new(n, t, "measured_cv")?,
-            jaw_measured_js: CountedSubscription::new(n, t, "jaw/measured_js")?,
-            jaw_setpoint_js: CountedSubscription::new(n, t, "jaw/setpoint_js")?,
-            operating_state: CountedSubscription::new(n, t, "operating_state")?,
-            error: CountedSubscription::new(n, t, "error")?,
-        };
-        let pubs = Pubs {
-            state_command: CountedPublisher::new(n, t, "state_command")?,
-            servo_jp: CountedPublisher::new(n, t, "servo_jp")?,
-            move_jp: CountedPublisher::new(n, t, "move_jp")?,
-            servo_cp: CountedPublisher::new(n, t, "servo_cp")?,
-            move_cp: CountedPublisher::new(n, t, "move_cp")?,
-            jaw_servo_jp: CountedPublisher::new(n, t, "jaw/servo_jp")?,
-            jaw_move_jp: CountedPublisher::new(n, t, "jaw/move_jp")?,
-        };
+        let subs = StateTopics::open(&mut node, &topics)?;
+        let pubs = CommandTopics::open(&mut node, &topics)?;
         Ok(Self {
             name: topics.arm_name().to_string(),
             topics,
@@ -448,7 +378,7 @@ impl<C: Clock> CrtkArm<C> {
     /// Publishes a command on the topic `suffix` of `pubs` and tells the gate.
     fn command<M: crate::msg::RosMessage>(
         &mut self,
-        pick: impl FnOnce(&mut Pubs) -> &mut CountedPublisher<M>,
+        pick: impl FnOnce(&mut CommandTopics<Publish>) -> &mut CountedPublisher<M>,
         suffix: &str,
         m: M,
     ) -> Result<(), ClientError> {

@@ -237,6 +237,110 @@ impl<M: RosMessage> CountedSubscription<M> {
     }
 }
 
+/// How one end of an arm's topics is opened: a counted publisher or a counted subscription of
+/// each topic of a set ([`StateTopics`], [`CommandTopics`]).
+pub(crate) trait Endpoint {
+    /// The endpoint of a topic of `M`.
+    type Of<M: RosMessage>;
+    /// The endpoint of `topics.topic(suffix)`.
+    fn open<M: RosMessage>(
+        node: &mut RosNode,
+        topics: &ArmTopics,
+        suffix: &'static str,
+    ) -> Result<Self::Of<M>, RosError>;
+    /// Adds the endpoint's count to `counts`.
+    fn count<M: RosMessage>(e: &Self::Of<M>, counts: &mut TopicCounts);
+}
+
+/// Publishers ([`Endpoint`]).
+pub(crate) struct Publish;
+
+/// Subscriptions ([`Endpoint`]).
+pub(crate) struct Subscribe;
+
+impl Endpoint for Publish {
+    type Of<M: RosMessage> = CountedPublisher<M>;
+    fn open<M: RosMessage>(
+        node: &mut RosNode,
+        topics: &ArmTopics,
+        suffix: &'static str,
+    ) -> Result<CountedPublisher<M>, RosError> {
+        CountedPublisher::new(node, topics, suffix)
+    }
+    fn count<M: RosMessage>(e: &CountedPublisher<M>, counts: &mut TopicCounts) {
+        e.count_into(counts);
+    }
+}
+
+impl Endpoint for Subscribe {
+    type Of<M: RosMessage> = CountedSubscription<M>;
+    fn open<M: RosMessage>(
+        node: &mut RosNode,
+        topics: &ArmTopics,
+        suffix: &'static str,
+    ) -> Result<CountedSubscription<M>, RosError> {
+        CountedSubscription::new(node, topics, suffix)
+    }
+    fn count<M: RosMessage>(e: &CountedSubscription<M>, counts: &mut TopicCounts) {
+        e.count_into(counts);
+    }
+}
+
+/// A set of an arm's topics, each field an endpoint of one topic (its suffix given once).
+macro_rules! topic_set {
+    ($(#[$doc:meta])* $name:ident { $($field:ident: $ty:ty = $suffix:literal),* $(,)? }) => {
+        $(#[$doc])*
+        pub(crate) struct $name<E: Endpoint> {
+            $(pub(crate) $field: E::Of<$ty>,)*
+        }
+
+        impl<E: Endpoint> $name<E> {
+            /// Every topic's endpoint under `topics` on `node`.
+            pub(crate) fn open(node: &mut RosNode, topics: &ArmTopics) -> Result<Self, RosError> {
+                Ok(Self {
+                    $($field: E::open::<$ty>(node, topics, $suffix)?,)*
+                })
+            }
+
+            /// Every endpoint's count, by topic suffix.
+            pub(crate) fn counts(&self) -> TopicCounts {
+                let mut c = TopicCounts::new();
+                $(E::count::<$ty>(&self.$field, &mut c);)*
+                c
+            }
+        }
+    };
+}
+
+topic_set!(
+    /// The state topics of one arm and its `error`: the server publishes them, a client takes
+    /// them.
+    StateTopics {
+        measured_js: crate::msg::JointState = "measured_js",
+        setpoint_js: crate::msg::JointState = "setpoint_js",
+        measured_cp: crate::msg::PoseStamped = "measured_cp",
+        setpoint_cp: crate::msg::PoseStamped = "setpoint_cp",
+        measured_cv: crate::msg::TwistStamped = "measured_cv",
+        jaw_measured_js: crate::msg::JointState = "jaw/measured_js",
+        jaw_setpoint_js: crate::msg::JointState = "jaw/setpoint_js",
+        operating_state: crate::msg::OperatingState = "operating_state",
+        error: crate::msg::StringStamped = "error",
+    }
+);
+
+topic_set!(
+    /// The command topics of one arm: a client publishes them, the server takes them.
+    CommandTopics {
+        state_command: crate::msg::StringStamped = "state_command",
+        servo_jp: crate::msg::JointState = "servo_jp",
+        move_jp: crate::msg::JointState = "move_jp",
+        servo_cp: crate::msg::PoseStamped = "servo_cp",
+        move_cp: crate::msg::PoseStamped = "move_cp",
+        jaw_servo_jp: crate::msg::JointState = "jaw/servo_jp",
+        jaw_move_jp: crate::msg::JointState = "jaw/move_jp",
+    }
+);
+
 /// The dVRK's CRTK topic names of one arm (`/PSM1/...`).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ArmTopics {

@@ -28,7 +28,8 @@
 use crate::convert::{self, ConvertError};
 use crate::msg::{self, RosMessage};
 use crate::ros::{
-    ArmTopics, CountedPublisher, CountedSubscription, RosError, RosNode, TopicCounts,
+    ArmTopics, CommandTopics, CountedPublisher, Publish, RosError, RosNode, StateTopics, Subscribe,
+    TopicCounts,
 };
 use mts_hal::limits::{
     GuardError, JointLimitGuard, VelocityLimitGuard, WorkspaceBox, WorkspaceLimitGuard,
@@ -136,58 +137,6 @@ pub struct CommandStats {
     pub published: u64,
 }
 
-struct Pubs {
-    measured_js: CountedPublisher<msg::JointState>,
-    setpoint_js: CountedPublisher<msg::JointState>,
-    measured_cp: CountedPublisher<msg::PoseStamped>,
-    setpoint_cp: CountedPublisher<msg::PoseStamped>,
-    measured_cv: CountedPublisher<msg::TwistStamped>,
-    jaw_measured_js: CountedPublisher<msg::JointState>,
-    jaw_setpoint_js: CountedPublisher<msg::JointState>,
-    operating_state: CountedPublisher<msg::OperatingState>,
-    error: CountedPublisher<msg::StringStamped>,
-}
-
-impl Pubs {
-    fn counts(&self) -> TopicCounts {
-        let mut c = TopicCounts::new();
-        self.measured_js.count_into(&mut c);
-        self.setpoint_js.count_into(&mut c);
-        self.measured_cp.count_into(&mut c);
-        self.setpoint_cp.count_into(&mut c);
-        self.measured_cv.count_into(&mut c);
-        self.jaw_measured_js.count_into(&mut c);
-        self.jaw_setpoint_js.count_into(&mut c);
-        self.operating_state.count_into(&mut c);
-        self.error.count_into(&mut c);
-        c
-    }
-}
-
-struct Subs {
-    state_command: CountedSubscription<msg::StringStamped>,
-    servo_jp: CountedSubscription<msg::JointState>,
-    move_jp: CountedSubscription<msg::JointState>,
-    servo_cp: CountedSubscription<msg::PoseStamped>,
-    move_cp: CountedSubscription<msg::PoseStamped>,
-    jaw_servo_jp: CountedSubscription<msg::JointState>,
-    jaw_move_jp: CountedSubscription<msg::JointState>,
-}
-
-impl Subs {
-    fn counts(&self) -> TopicCounts {
-        let mut c = TopicCounts::new();
-        self.state_command.count_into(&mut c);
-        self.servo_jp.count_into(&mut c);
-        self.move_jp.count_into(&mut c);
-        self.servo_cp.count_into(&mut c);
-        self.move_cp.count_into(&mut c);
-        self.jaw_servo_jp.count_into(&mut c);
-        self.jaw_move_jp.count_into(&mut c);
-        c
-    }
-}
-
 /// One command as read from its topic.
 enum Command {
     State(StateCommand),
@@ -218,8 +167,8 @@ struct Endpoint<A> {
     arm: A,
     topics: ArmTopics,
     names: Vec<String>,
-    pubs: Pubs,
-    subs: Subs,
+    pubs: StateTopics<Publish>,
+    subs: CommandTopics<Subscribe>,
     last_cp: Option<CartesianState>,
     last_state: Option<OperatingStatus>,
     busy_since: Option<Duration>,
@@ -282,26 +231,8 @@ where
             if eps.iter().any(|e| e.topics == topics) {
                 return Err(ServerError::DuplicateNamespace(topics.namespace().into()));
             }
-            let pubs = Pubs {
-                measured_js: CountedPublisher::new(&mut node, &topics, "measured_js")?,
-                setpoint_js: CountedPublisher::new(&mut node, &topics, "setpoint_js")?,
-                measured_cp: CountedPublisher::new(&mut node, &topics, "measured_cp")?,
-                setpoint_cp: CountedPublisher::new(&mut node, &topics, "setpoint_cp")?,
-                measured_cv: CountedPublisher::new(&mut node, &topics, "measured_cv")?,
-                jaw_measured_js: CountedPublisher::new(&mut node, &topics, "jaw/measured_js")?,
-                jaw_setpoint_js: CountedPublisher::new(&mut node, &topics, "jaw/setpoint_js")?,
-                operating_state: CountedPublisher::new(&mut node, &topics, "operating_state")?,
-                error: CountedPublisher::new(&mut node, &topics, "error")?,
-            };
-            let subs = Subs {
-                state_command: CountedSubscription::new(&mut node, &topics, "state_command")?,
-                servo_jp: CountedSubscription::new(&mut node, &topics, "servo_jp")?,
-                move_jp: CountedSubscription::new(&mut node, &topics, "move_jp")?,
-                servo_cp: CountedSubscription::new(&mut node, &topics, "servo_cp")?,
-                move_cp: CountedSubscription::new(&mut node, &topics, "move_cp")?,
-                jaw_servo_jp: CountedSubscription::new(&mut node, &topics, "jaw/servo_jp")?,
-                jaw_move_jp: CountedSubscription::new(&mut node, &topics, "jaw/move_jp")?,
-            };
+            let pubs = StateTopics::open(&mut node, &topics)?;
+            let subs = CommandTopics::open(&mut node, &topics)?;
             let names = arm
                 .configuration_js()
                 .iter()

@@ -379,6 +379,15 @@ fn lockstep_link_delivers_every_message_before_the_clock_moves() {
         link.connect(clock.now(), &mut [&mut client])
             .expect("handshake");
         let mut client = client.gated(gate.clone());
+        // what reached the ideal arm behind the server's decorators
+        fn arm_log(
+            link: &mut LockstepLink<mts_crtk::server::Guarded<IdealArm, Arc<ManualClock>>>,
+        ) -> Vec<Command> {
+            link.server_mut()
+                .arm_mut("/PSM1")
+                .map(|a| a.inner().inner().inner().log.clone())
+                .unwrap_or_default()
+        }
         assert!(
             client.take_errors().is_empty(),
             "the probes' refusals are taken off"
@@ -390,16 +399,7 @@ fn lockstep_link_delivers_every_message_before_the_clock_moves() {
             client.servo_jp(&q).unwrap();
             link.deliver(clock.now()).unwrap();
             // the server has taken it at once: the arm has it before the clock moves
-            let logged = link
-                .server_mut()
-                .arm_mut("/PSM1")
-                .unwrap()
-                .inner()
-                .inner()
-                .inner()
-                .log
-                .last()
-                .cloned();
+            let logged = arm_log(&mut link).last().cloned();
             assert_eq!(logged, Some(Command::ServoJp(q.clone())), "step {k}");
             clock.advance(Duration::from_millis(10));
             link.publish(clock.now());
@@ -411,15 +411,7 @@ fn lockstep_link_delivers_every_message_before_the_clock_moves() {
         let (_, taken) = link.server_mut().counts("/PSM1").unwrap();
         assert_eq!(sent.get("servo_jp"), taken.get("servo_jp"));
         // nothing but the stream (and no probe) reached the arm
-        let log = link
-            .server_mut()
-            .arm_mut("/PSM1")
-            .unwrap()
-            .inner()
-            .inner()
-            .inner()
-            .log
-            .clone();
+        let log = arm_log(&mut link);
         assert_eq!(log.len(), 100, "{:?}", &log[..log.len().min(5)]);
     });
 }
