@@ -6,8 +6,11 @@
 //!
 //! Seeds `FIRST_SEED .. FIRST_SEED + N` (default 20 from 0). Each seed draws its own rig, needle
 //! (radius, arc fraction, wire), pose, thread and shaft. The tracker is told the needle's size.
-//! Prints a markdown table; with `--dump DIR` writes each pair as `DIR/<case>_<seed>_left.png`
-//! and `_right.png` to look at.
+//! Prints a markdown table ("pose off": found with the centre more than 3 mm off, counted among
+//! the found; "wrong end": the estimate's tip nearer the true suture end, counted among the found
+//! that are not pose off, i.e. the end call itself), then how the cold start's image calls of the
+//! tip end fare by their stated confidence (its calibration). With `--dump DIR` writes each pair
+//! as `DIR/<case>_<seed>_left.png` and `_right.png` to look at.
 
 use mts_hal::{Image, SutureNeedle};
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
@@ -59,6 +62,7 @@ struct Row {
     tip_mm: Vec<f64>,
     wrong_end: usize,
     unresolved: usize,
+    pose_off: usize,
     errors: BTreeMap<&'static str, usize>,
 }
 
@@ -88,6 +92,9 @@ fn main() {
         std::fs::create_dir_all(d).expect("dump dir");
     }
     let mut rows: BTreeMap<(bool, u32, bool), Row> = BTreeMap::new();
+    // cold-start image calls by stated confidence: (lower bound, calls, wrong)
+    let mut bins: Vec<(f64, usize, usize)> =
+        vec![(0.9, 0, 0), (0.95, 0, 0), (0.99, 0, 0), (0.999, 0, 0)];
     for distorted in [false, true] {
         for occ in [0u32, 30, 60] {
             for seed in first..first + n {
@@ -126,10 +133,27 @@ fn main() {
                             row.ok += 1;
                             let tip = est.tip_in_left.translation.vector;
                             row.tip_mm.push((tip - tip_true).norm() * 1e3);
-                            if est.tip_source == TipSource::Unresolved {
+                            let centre_err = (est.needle_in_left.translation.vector
+                                - truth.translation.vector)
+                                .norm();
+                            let wrong = (tip - tail_true).norm() < (tip - tip_true).norm();
+                            if centre_err > 3e-3 {
+                                row.pose_off += 1;
+                            } else if est.tip_source == TipSource::Unresolved {
                                 row.unresolved += 1;
-                            } else if (tip - tail_true).norm() < (tip - tip_true).norm() {
+                            } else if wrong {
                                 row.wrong_end += 1;
+                            }
+                            if !with_prior
+                                && centre_err <= 3e-3
+                                && est.tip_source == TipSource::Image
+                            {
+                                if let Some(b) =
+                                    bins.iter_mut().rev().find(|b| est.tip_confidence >= b.0)
+                                {
+                                    b.1 += 1;
+                                    b.2 += usize::from(wrong);
+                                }
                             }
                         }
                         Err(e) => {
@@ -142,11 +166,11 @@ fn main() {
         }
     }
     println!("seeds {first}..{}", first + n);
-    println!("| rig | occluded | prior | found | median tip mm | p90 tip mm | wrong end | unresolved | typed errors |");
-    println!("|---|---|---|---|---|---|---|---|---|");
+    println!("| rig | occluded | prior | found | median tip mm | p90 tip mm | pose off | wrong end | unresolved | typed errors |");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
     for ((distorted, occ, with_prior), row) in rows.iter_mut() {
         println!(
-            "| {} | {occ} % | {} | {}/{} ({:.0} %) | {:.3} | {:.3} | {} | {} | {:?} |",
+            "| {} | {occ} % | {} | {}/{} ({:.0} %) | {:.3} | {:.3} | {} | {} | {} | {:?} |",
             if *distorted { "distorted" } else { "plain" },
             if *with_prior { "2 mm / 3°" } else { "none" },
             row.ok,
@@ -154,9 +178,25 @@ fn main() {
             100.0 * row.ok as f64 / row.n.max(1) as f64,
             q(&mut row.tip_mm, 0.5),
             q(&mut row.tip_mm, 0.9),
+            row.pose_off,
             row.wrong_end,
             row.unresolved,
             row.errors
+        );
+    }
+    println!();
+    println!("cold start, tip end called from the image (pose within 3 mm), by stated confidence:");
+    println!("| confidence | calls | wrong | right fraction |");
+    println!("|---|---|---|---|");
+    for (i, (lo, n, w)) in bins.iter().enumerate() {
+        let hi = bins.get(i + 1).map_or(1.0, |b| b.0);
+        println!(
+            "| {lo}–{hi} | {n} | {w} | {:.3} |",
+            if *n > 0 {
+                1.0 - *w as f64 / *n as f64
+            } else {
+                f64::NAN
+            }
         );
     }
 }

@@ -6,16 +6,27 @@
 //!   mean width over the last [`EndConfig::taper_probe`] of the visible arc, as a fraction of the
 //!   width further in; the thinner end is the tip.
 //! - **thread**: the suture leaves the needle at its tail `N_S`, roughly along the needle's
-//!   tangent. Just beyond each end, on a fan of lines around the tangent's continuation, a pixel
-//!   counts when it differs from both pixels beside it (across the line) more than those two
-//!   differ from each other: a thin line of another colour. The end with more such pixels is
-//!   the tail. (A background of tissue texture gives both ends about the same count.)
+//!   tangent. Just beyond each end, on a fan of lines around the tangent's continuation (at least
+//!   8 px long however foreshortened the tangent is), a pixel counts when it differs from both
+//!   pixels beside it (across the line) more than those two differ from each other: a thin line
+//!   of another colour. The end with more such pixels is the tail. (A background of tissue
+//!   texture gives both ends about the same count.)
 //!
-//! The cues are turned into a score in units of their typical separation and summed; the tip is
-//! called when the logistic of the score reaches [`EndConfig::min_confidence`]. The call also
-//! says which visible end is a real end of the needle (the one whose cue was stronger), so an
-//! occluded end can be placed from it. A needle in full view without thread and without a
-//! visible taper (a drawing, say) gives no call: the caller then reports the end unresolved.
+//! An image counts at an end only where it sees that end: where its needle mask stops well short
+//! of where the other image's does (farther than 5 px or 0.6 mm), something in front of the
+//! needle hides the end in that image (an instrument a few centimetres nearer the cameras shifts
+//! by tens of pixels between the views), and its cues there would describe the occluder's edge:
+//! no thread, an abrupt "blunt" end or a sliver that looks tapered.
+//!
+//! The cues are averaged over the images that see each end, turned into a score in units of
+//! their typical separation and summed; the tip is called when the logistic of the score reaches
+//! [`EndConfig::min_confidence`]. The units are the weights of a logistic regression of the true
+//! end on the two cues (no intercept), fitted on the second scene generator's seeds 1000–1039 and
+//! 2000–2039 (both rigs, 0/30/60 % hidden; BENCHMARKS.md, issue 18, third pass), so the
+//! confidence is the probability of a right call on scenes like those. The call also says which
+//! visible end is a real end of the needle (the one whose cue was stronger), so an occluded end
+//! can be placed from it. A needle in full view without thread and without a visible taper (a
+//! drawing, say) gives no call: the caller then reports the end unresolved.
 
 use mts_hal::{CameraModel, Image, StereoCalibration, StereoFrame};
 use nalgebra::{Isometry3, Point2, Point3, Vector2, Vector3};
@@ -46,10 +57,10 @@ impl Default for EndConfig {
     fn default() -> Self {
         Self {
             taper_probe: 0.8e-3,
-            taper_unit: 0.2,
+            taper_unit: 0.1,
             thread_probe: 2.5e-3,
             thread_contrast: 14.0,
-            thread_unit: 0.25,
+            thread_unit: 0.18,
             min_confidence: 0.9,
         }
     }
@@ -95,6 +106,19 @@ pub(crate) struct EndCall {
     pub(crate) confidence: f64,
     /// The tail's visible end is a real end (true) or the tip's is (false).
     pub(crate) tail_anchored: bool,
+}
+
+/// What one image measured at one visible end of the fitted arc.
+#[derive(Debug, Clone, Copy)]
+struct EndSeen {
+    /// Arc angle where this image's needle mask ends.
+    phi_end: f64,
+    /// How far inside another image's end this one may stop and still see the same end, rad.
+    tolerance: f64,
+    /// Mean mask width over the probe as a fraction of the wire's.
+    taper: Option<f64>,
+    /// Thread evidence beyond the end ([`thread_at`]).
+    thread: Option<f64>,
 }
 
 /// The cues of one end, summed over the images that measured them.
@@ -201,11 +225,14 @@ fn thread_at(
     let p0 = cam.project(&(to_cam * end))?;
     let p1 = cam.project(&(to_cam * (end + out * probe)))?;
     let len = (p1 - p0).norm();
-    if len < 4.0 {
+    if len < 1.0 {
         return None;
     }
     let base = (p1 - p0) / len;
     let start = side_px.max(2.0);
+    // an end whose tangent leans toward the camera foreshortens the probe, not the thread's
+    // width: look at least 8 px past the wire's side
+    let len = len.max(start + 8.0);
     let n = ((len - start).max(0.0)).ceil() as usize;
     if n < 3 {
         return None;
@@ -259,23 +286,28 @@ pub(crate) fn call_ends(
     wire: f64,
     cfg: &EndConfig,
 ) -> Option<EndCall> {
-    let mut cues = [Cues::default(); 2];
     let probe_rad = cfg.taper_probe / arc.r;
     let visible = hi - lo;
     if visible <= 4.0 * probe_rad {
         return None;
     }
-    for (img, seg, cam, to_cam) in [
+    // what each view (index 0 left, 1 right) sees at each end (0 the low angle, 1 the high)
+    let mut seen: [[Option<EndSeen>; 2]; 2] = [[None; 2]; 2];
+    for (v, (img, seg, cam, to_cam)) in [
         (&frame.left, &segs[0], &cal.left, Isometry3::identity()),
         (&frame.right, &segs[1], &cal.right, cal.left_in_right),
-    ] {
+    ]
+    .into_iter()
+    .enumerate()
+    {
         let z = (to_cam * Point3::from(arc.c)).z.max(1e-3);
         let f = cam.intrinsics.fx;
         let wire_px = f * wire / z;
         let reach = wire_px + 3.0;
-        let px_rad = z / f / arc.r; // arc angle per pixel
-                                    // reference width: the median over the visible arc's inner 70 % where there is mask
-                                    // (an occluder may hide any part of it)
+        // arc angle per pixel
+        let px_rad = z / f / arc.r;
+        // reference width: the median over the visible arc's inner 70 % where there is mask
+        // (an occluder may hide any part of it)
         let mut refw: Vec<f64> = (0..30)
             .filter_map(|k| {
                 let phi = lo + visible * (0.15 + 0.7 * k as f64 / 29.0);
@@ -296,57 +328,76 @@ pub(crate) fn call_ends(
             // step, to the last sample with mask (gaps of up to 2 samples bridged)
             let inside = (2e-3 / arc.r).min(0.5 * visible);
             let n_walk = ((inside + 2e-3 / arc.r) / px_rad).ceil() as usize;
-            let mut phi_end = phi_fit;
+            let mut phi_end = None;
             let mut misses = 0;
             for k in 0..=n_walk {
                 let phi = phi_fit + inward * inside - inward * k as f64 * px_rad;
                 match width_at(seg, cam, &to_cam, arc, phi, reach) {
                     Some(w) if w > 0.0 => {
-                        phi_end = phi;
+                        phi_end = Some(phi);
                         misses = 0;
                     }
                     _ => {
                         misses += 1;
-                        if misses > 2 {
+                        if misses > 2 && phi_end.is_some() {
                             break;
                         }
                     }
                 }
             }
+            // no needle near this end in this view
+            let Some(phi_end) = phi_end else {
+                continue;
+            };
             // taper: mean width over the probe, from half a pixel inside the mask's end
             let steps = ((probe_rad / px_rad).ceil() as usize).max(3);
             let ws: Vec<f64> = (0..steps)
                 .filter_map(|k| {
                     let a = (0.5 + k as f64) * px_rad;
-                    width_at(
-                        seg,
-                        cam,
-                        &to_cam,
-                        arc,
-                        phi_end + inward * a.min(probe_rad),
-                        reach,
-                    )
+                    let phi = phi_end + inward * a.min(probe_rad);
+                    width_at(seg, cam, &to_cam, arc, phi, reach)
                 })
                 .collect();
-            if !ws.is_empty() {
-                cues[e].taper += ws.iter().sum::<f64>() / ws.len() as f64 / w_ref;
-                cues[e].taper_n += 1.0;
-            }
+            let taper = (!ws.is_empty()).then(|| ws.iter().sum::<f64>() / ws.len() as f64 / w_ref);
             // thread: beyond the end along the outward tangent
             let out = arc.tangent(phi_end) * -inward;
-            let end = arc.at(phi_end);
             let side = (0.5 * wire_px + 2.5).max(3.0);
-            if let Some(t) = thread_at(
+            let thread = thread_at(
                 img,
                 seg,
                 cam,
                 &to_cam,
-                &end,
+                &arc.at(phi_end),
                 &out,
                 cfg.thread_probe,
                 side,
                 cfg.thread_contrast,
-            ) {
+            );
+            seen[v][e] = Some(EndSeen {
+                phi_end,
+                tolerance: (5.0 * px_rad).max(0.6e-3 / arc.r),
+                taper,
+                thread,
+            });
+        }
+    }
+    // a view whose mask stops well short of where the other view sees this end has something in
+    // front of the needle there: its cues would describe that occluder's edge, not the end
+    let mut cues = [Cues::default(); 2];
+    for (e, inward) in [1.0, -1.0].into_iter().enumerate() {
+        let outer = seen
+            .iter()
+            .filter_map(|s| s[e].map(|o| o.phi_end * inward))
+            .fold(f64::INFINITY, f64::min);
+        for s in seen.iter().filter_map(|s| s[e]) {
+            if s.phi_end * inward - outer > s.tolerance {
+                continue;
+            }
+            if let Some(t) = s.taper {
+                cues[e].taper += t;
+                cues[e].taper_n += 1.0;
+            }
+            if let Some(t) = s.thread {
                 cues[e].thread += t;
                 cues[e].thread_n += 1.0;
             }
@@ -379,4 +430,51 @@ pub(crate) fn call_ends(
         confidence,
         tail_anchored: thread.abs() >= taper.abs(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mts_hal::{Distortion, Intrinsics};
+
+    /// A thread leaving an end whose tangent points nearly at the camera: the 2.5 mm probe
+    /// projects to about a pixel, the thread in the image runs on (it bends away from the
+    /// tangent). The probe still looks 8 px past the wire's side.
+    #[test]
+    fn a_thread_beyond_a_foreshortened_end_is_seen() {
+        let cam = CameraModel {
+            intrinsics: Intrinsics {
+                fx: 1000.0,
+                fy: 1000.0,
+                cx: 100.0,
+                cy: 100.0,
+                width: 200,
+                height: 200,
+            },
+            distortion: Distortion::default(),
+        };
+        let mut img = Image::new(200, 200);
+        img.data.fill(180);
+        // a dark line 2 px wide from the end's pixel (100, 100) to the right
+        for x in 100..140u32 {
+            for y in 99..101u32 {
+                let k = ((y * 200 + x) * 3) as usize;
+                img.data[k..k + 3].copy_from_slice(&[40, 40, 120]);
+            }
+        }
+        let end = Point3::new(0.0, 0.0, 0.2);
+        let out = Vector3::new(0.08, 0.0, -1.0).normalize();
+        let seg = Segmentation::default();
+        let to_cam = Isometry3::identity();
+        let probe_px =
+            (cam.project(&(end + out * 2.5e-3)).unwrap() - Point2::new(100.0, 100.0)).norm();
+        assert!(probe_px < 4.0, "{probe_px}");
+        let t = thread_at(&img, &seg, &cam, &to_cam, &end, &out, 2.5e-3, 3.0, 14.0);
+        assert!(t.is_some_and(|f| f > 0.8), "{t:?}");
+        // and no thread where there is none
+        let mut plain = img.clone();
+        plain.data.fill(180);
+        let t = thread_at(&plain, &seg, &cam, &to_cam, &end, &out, 2.5e-3, 3.0, 14.0);
+        assert_eq!(t, Some(0.0));
+    }
 }

@@ -24,6 +24,10 @@ use crate::kalman::{FilterStatus, KalmanConfig, PoseFilter, UpdateOutcome};
 use crate::refine::{self, RefineSettings};
 use crate::segment::{SearchRegion, Segmentation, SegmentationConfig, Segmenter};
 
+/// Margin, rad, either side of the needle's arc over which a start is refined (pixels past an end
+/// of a misplaced start pull the arc along).
+const ARC_MARGIN: f64 = 0.6;
+
 /// Stereo and 3-D fitting settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct StereoConfig {
@@ -567,11 +571,15 @@ impl Tracker {
         Ok(est)
     }
 
+    /// The box around the needle's arc from angle `span.0` to `span.1` (the needle is
+    /// `(0, arc_angle)`) seen by `cam` with the needle frame `in_cam`, with the configured margin
+    /// plus 3 σ.
     fn search_region(
         &self,
         cam: &CameraModel,
         in_cam: &Isometry3<f64>,
         sigma: f64,
+        span: (f64, f64),
     ) -> Option<SearchRegion> {
         let mut r = SearchRegion {
             u_min: f64::MAX,
@@ -581,8 +589,9 @@ impl Tracker {
         };
         let mut zsum = 0.0;
         let n = 24;
-        for p in self.needle.sample(n) {
-            let q = in_cam * p;
+        for i in 0..n {
+            let a = span.0 + (span.1 - span.0) * i as f64 / (n - 1) as f64;
+            let q = in_cam * self.needle.point_at(a);
             let px = cam.project(&q)?;
             zsum += q.z;
             r.u_min = r.u_min.min(px.x);
@@ -605,6 +614,7 @@ impl Tracker {
         &mut self,
         frame: &StereoFrame,
         prior: Option<&(Isometry3<f64>, f64)>,
+        span: (f64, f64),
     ) -> Result<[Segmentation; 2], TrackError> {
         let cal = &self.calibration;
         let seg_cfg = self.config.segmentation;
@@ -615,7 +625,7 @@ impl Tracker {
             } else {
                 (&frame.right, &cal.right, cal.left_in_right)
             };
-            let region = prior.and_then(|(n, s)| self.search_region(cam, &(to_cam * n), *s));
+            let region = prior.and_then(|(n, s)| self.search_region(cam, &(to_cam * n), *s, span));
             out[i] = match self.seg[i].segment(img, side, &seg_cfg, region.as_ref()) {
                 Ok(s) => s,
                 Err(TrackError::NoNeedle { .. }) if region.is_some() => {
@@ -637,7 +647,8 @@ impl Tracker {
         frame: &StereoFrame,
         prior: Option<&(Isometry3<f64>, f64)>,
     ) -> Result<Measurement, TrackError> {
-        let segs = self.segment_both(frame, prior)?;
+        let needle_span = (0.0, self.needle.arc_angle);
+        let segs = self.segment_both(frame, prior, needle_span)?;
         let Some((pn, sigma)) = prior else {
             return self.cold_measure(frame, segs, None);
         };
@@ -676,7 +687,7 @@ impl Tracker {
         let fine = if segs.iter().all(|s| s.downsample == 1) {
             segs
         } else {
-            resegmented = self.segment_both(frame, Some(&around))?;
+            resegmented = self.segment_both(frame, Some(&around), (0.0, self.needle.arc_angle))?;
             &resegmented
         };
         let mut m = self.refine_measure(fine, &start.needle, 1.5e-3, prior, None)?;
@@ -745,7 +756,10 @@ impl Tracker {
         let fine = if segs.iter().all(|s| s.downsample == 1) {
             segs
         } else {
-            self.segment_both(frame, Some(&around))?
+            // the start's frame is the refined arc's, whose angle origin need not be the
+            // needle's: the box covers the bounded arc the start was refined over
+            let span = (-ARC_MARGIN, self.needle.arc_angle + ARC_MARGIN);
+            self.segment_both(frame, Some(&around), span)?
         };
         self.refine_measure(&fine, &start, 1.5e-3, prior, Some(frame))
     }
@@ -794,7 +808,7 @@ impl Tracker {
             iterations: sc.refine_iterations,
             free_radius: false,
         };
-        let margin = 0.6;
+        let margin = ARC_MARGIN;
         let fit = refine::refine(&mut views, init, r, -margin, alpha + margin, &set)?;
         let need = (sc.min_refine_inliers as f64 / ds).ceil() as usize;
         if fit.inliers.iter().any(|&n| n < need) || fit.inlier_fraction < 0.3 {
@@ -884,7 +898,7 @@ impl Tracker {
         };
         // the bounded arc: the needle plus a margin either side, so that pixels past an end of a
         // misplaced start pull the arc along
-        let margin = 0.6;
+        let margin = ARC_MARGIN;
         let fit = refine::refine(&mut views, init, r, -margin, alpha + margin, &set).ok_or(
             TrackError::DegenerateFit {
                 reason: "model-to-image refinement found no consistent arc",
