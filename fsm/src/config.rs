@@ -379,6 +379,48 @@ impl Default for ArmSafety {
     }
 }
 
+/// The instrument roll (the tool's turn about its shaft) and how the task keeps it in range.
+///
+/// A motion between two poses takes the short way round, and the roll follows: an insertion
+/// that starts with the roll near a stop winds it into the stop. Before such a motion the task
+/// draws the jaw back along the shaft, turns it the long way round about the shaft, and goes on
+/// (`task::reach`). The roll's position and limits come from the arm's `measured_js` and
+/// `configuration_js` by name; an arm without a joint of that name (an ideal arm) is never
+/// turned so.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct ReachConfig {
+    /// Name of the roll joint in the arm's `configuration_js` (the dVRK PSM's `outer_roll`).
+    /// `None`: the roll is not watched.
+    pub roll_joint: Option<String>,
+    /// Direction of a positive roll: +1 when a positive roll turns the tool positively about the
+    /// shaft's direction from the remote centre of motion towards the tip (the dVRK PSM's), −1
+    /// for the other way.
+    pub roll_sign: f64,
+    /// Distance from each roll stop the predicted roll must keep, rad. The prediction (the turn
+    /// about the shaft) ignores what the wrist's own turn adds, some tenths of a radian at large
+    /// bends.
+    pub roll_margin: f64,
+    /// How far the jaw is drawn back along the shaft (towards the remote centre) before it turns
+    /// the long way round, m: clear of the tissue with the needle it holds.
+    pub spin_lift: f64,
+    /// Largest turn between two way-points of that turn, rad (well under half a turn, so that
+    /// every leg goes the way the turn goes).
+    pub spin_step: f64,
+}
+
+impl Default for ReachConfig {
+    fn default() -> Self {
+        Self {
+            roll_joint: Some("outer_roll".into()),
+            roll_sign: 1.0,
+            roll_margin: 0.6,
+            spin_lift: 0.03,
+            spin_step: 0.5,
+        }
+    }
+}
+
 /// Everything the state machine is told.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TaskConfig {
@@ -399,6 +441,9 @@ pub struct TaskConfig {
     pub insertion: InsertionConfig,
     /// Grasp, pull and hand-off geometry.
     pub handling: HandlingConfig,
+    /// The wrists' reach: the instrument roll's range.
+    #[serde(default)]
+    pub reach: ReachConfig,
     /// Thread.
     pub thread: ThreadConfig,
     /// Recovery bounds.
@@ -429,6 +474,7 @@ impl Default for TaskConfig {
             belief: BeliefConfig::default(),
             insertion: InsertionConfig::default(),
             handling: HandlingConfig::default(),
+            reach: ReachConfig::default(),
             thread: ThreadConfig::default(),
             recovery: RecoveryLimits::default(),
             right_safety: ArmSafety::default(),
@@ -555,6 +601,26 @@ impl TaskConfig {
             self.handling.approach_distance,
         )?;
         pos("handling.retreat_distance", self.handling.retreat_distance)?;
+        pos("reach.spin_lift", self.reach.spin_lift)?;
+        pos("reach.spin_step", self.reach.spin_step)?;
+        if self.reach.spin_step >= std::f64::consts::PI {
+            return Err(ConfigError {
+                field: "reach.spin_step",
+                reason: format!("{} must be under half a turn (π)", self.reach.spin_step),
+            });
+        }
+        if !(self.reach.roll_margin.is_finite() && self.reach.roll_margin >= 0.0) {
+            return Err(ConfigError {
+                field: "reach.roll_margin",
+                reason: format!("{} must be finite and not negative", self.reach.roll_margin),
+            });
+        }
+        if self.reach.roll_sign.abs() != 1.0 {
+            return Err(ConfigError {
+                field: "reach.roll_sign",
+                reason: format!("{} must be 1 or -1", self.reach.roll_sign),
+            });
+        }
         pos("handling.verify_angle", self.handling.verify_angle)?;
         pos("handling.waypoint_angle", self.handling.waypoint_angle)?;
         pos("handling.pull_chunk_angle", self.handling.pull_chunk_angle)?;

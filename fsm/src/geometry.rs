@@ -16,6 +16,59 @@ pub fn interpolate(a: &Isometry3<f64>, b: &Isometry3<f64>, f: f64) -> Isometry3<
     Isometry3::from_parts(Translation3::from(t), r)
 }
 
+/// A tool pose `f` ∈ [0, 1] of the way from `a` to `b` as a wrist turns a jaw: the position
+/// linear, the jaw's direction (`z`) along the great circle from `a`'s to `b`'s, and the turn
+/// about the jaw's own axis in proportion. Unlike the geodesic of [`interpolate`], which can
+/// swing the jaw far out on the way between two directions near a shaft, the direction stays on
+/// the shortest arc between the two: within any cone (under a right angle) that holds both
+/// ends. Falls back on the geodesic when the two directions are opposite.
+pub fn interpolate_jaw(a: &Isometry3<f64>, b: &Isometry3<f64>, f: f64) -> Isometry3<f64> {
+    let f = f.clamp(0.0, 1.0);
+    let Some((swing, twist)) = swing_twist(&a.rotation, &b.rotation) else {
+        return interpolate(a, b, f);
+    };
+    let t = a.translation.vector.lerp(&b.translation.vector, f);
+    let mut r = UnitQuaternion::from_scaled_axis(swing.scaled_axis() * f)
+        * a.rotation
+        * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), twist * f);
+    r.renormalize();
+    Isometry3::from_parts(Translation3::from(t), r)
+}
+
+/// The length of [`interpolate_jaw`]'s turn from `a` to `b`, rad: at most its swing of the jaw's
+/// direction plus its turn about the jaw (the geodesic angle when it falls back on that).
+pub fn jaw_turn_length(a: &UnitQuaternion<f64>, b: &UnitQuaternion<f64>) -> f64 {
+    match swing_twist(a, b) {
+        Some((swing, twist)) => swing.angle() + twist.abs(),
+        None => a.angle_to(b),
+    }
+}
+
+/// `b = swing · a · Rz(twist)`: the smallest rotation `swing` taking `a`'s `z` onto `b`'s and the
+/// turn `twist` (rad, in (−π, π]) about `z` that is left; `None` when the two `z` are opposite.
+fn swing_twist(
+    a: &UnitQuaternion<f64>,
+    b: &UnitQuaternion<f64>,
+) -> Option<(UnitQuaternion<f64>, f64)> {
+    let (za, zb) = (a * Vector3::z(), b * Vector3::z());
+    if za.dot(&zb) < -1.0 + 1e-9 {
+        return None;
+    }
+    let swing = UnitQuaternion::rotation_between(&za, &zb).unwrap_or_else(UnitQuaternion::identity);
+    let rest = (swing * a).inverse() * b;
+    // `rest` keeps z: a turn about it
+    let q = rest.quaternion();
+    let twist = 2.0 * q.imag().z.atan2(q.w);
+    let twist = if twist > std::f64::consts::PI {
+        twist - std::f64::consts::TAU
+    } else if twist <= -std::f64::consts::PI {
+        twist + std::f64::consts::TAU
+    } else {
+        twist
+    };
+    Some((swing, twist))
+}
+
 /// Distance between two poses: (translation in m, rotation angle in rad).
 pub fn pose_error(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, f64) {
     (
@@ -128,6 +181,40 @@ pub fn unit(v: &Vector3<f64>) -> Option<Unit<Vector3<f64>>> {
 mod tests {
     use super::*;
     use std::f64::consts::PI;
+
+    #[test]
+    fn a_jaw_turned_as_a_wrist_turns_it_stays_near_the_shaft() {
+        // two jaw poses 55° and 60° off a shaft along z (found by a random search over pairs
+        // within 60°): the geodesic between them swings the jaw out past 80°, the wrist's path
+        // keeps it within the two ends' cone
+        let shaft = Vector3::z();
+        let pose = |round: f64, off: f64, about: f64, x: f64| {
+            let r = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), round.to_radians())
+                * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), off.to_radians())
+                * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), about.to_radians());
+            Isometry3::from_parts(Translation3::new(x, 0.0, 0.1), r)
+        };
+        let a = pose(-77.07, 55.28, 27.79, 0.0);
+        let b = pose(161.36, 59.59, -55.64, 0.01);
+        let bend = |p: &Isometry3<f64>| (p.rotation * Vector3::z()).angle(&shaft).to_degrees();
+        let worst = |f: &dyn Fn(f64) -> Isometry3<f64>| {
+            (0..=50)
+                .map(|k| bend(&f(k as f64 / 50.0)))
+                .fold(0.0, f64::max)
+        };
+        let geodesic = worst(&|t| interpolate(&a, &b, t));
+        let wrist = worst(&|t| interpolate_jaw(&a, &b, t));
+        assert!(geodesic > 80.0, "geodesic {geodesic:.1}°");
+        assert!(wrist <= 60.0, "wrist {wrist:.1}°");
+        // both end where they should
+        assert!(interpolate_jaw(&a, &b, 0.0).rotation.angle_to(&a.rotation) < 1e-9);
+        let end = interpolate_jaw(&a, &b, 1.0);
+        assert!(end.rotation.angle_to(&b.rotation) < 1e-9);
+        assert!((end.translation.vector - b.translation.vector).norm() < 1e-12);
+        assert!(
+            jaw_turn_length(&a.rotation, &b.rotation) >= a.rotation.angle_to(&b.rotation) - 1e-12
+        );
+    }
 
     #[test]
     fn unwinding_goes_back_the_way_the_history_turned() {

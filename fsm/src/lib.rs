@@ -93,8 +93,8 @@ pub mod task;
 
 pub use arc_planner::ArcPlanner;
 pub use config::{
-    ArmSafety, ConfigError, HandlingConfig, InsertionConfig, PerceptionConfig, RecoveryLimits,
-    Speeds, TaskConfig, ThreadConfig,
+    ArmSafety, ConfigError, HandlingConfig, InsertionConfig, PerceptionConfig, ReachConfig,
+    RecoveryLimits, Speeds, TaskConfig, ThreadConfig,
 };
 pub use erased::{erase, Manipulator};
 pub use open_loop::OpenLoopPerception;

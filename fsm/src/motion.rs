@@ -1,10 +1,11 @@
 //! Streaming Cartesian motion: one [`Lane`] per arm holds a queue of segments (way-point moves,
 //! jaw moves, waits) and, once per control period, sends the next `servo_cp` set point, moving
 //! the tool tip at most `speed · period` and `angular · period` towards the next way-point
-//! (linear in position, geodesic in rotation). A move ends when the measured pose is within the
+//! (linear in position; in rotation the jaw's direction along a great circle and its turn about
+//! itself in proportion, as a wrist turns it: [`crate::geometry::interpolate_jaw`]). A move ends when the measured pose is within the
 //! settle tolerance of its last way-point. The queue is pre-allocated; a tick allocates nothing.
 
-use crate::geometry::interpolate;
+use crate::geometry::{interpolate_jaw, jaw_turn_length};
 use mts_hal::{Arm, Error, ErrorKind, Gripper, HalError, OperatingState};
 use nalgebra::Isometry3;
 use std::collections::VecDeque;
@@ -231,14 +232,14 @@ impl Lane {
                     while budget > 0.0 && *next < waypoints.len() {
                         let target = &waypoints[*next];
                         let d = (target.translation.vector - sp.translation.vector).norm();
-                        let a = sp.rotation.angle_to(&target.rotation);
+                        let a = jaw_turn_length(&sp.rotation, &target.rotation);
                         let need = (d / *speed).max(a / p.angular);
                         if need <= budget {
                             sp = *target;
                             *next += 1;
                             budget -= need;
                         } else {
-                            sp = interpolate(&sp, target, budget / need);
+                            sp = interpolate_jaw(&sp, target, budget / need);
                             budget = 0.0;
                         }
                     }

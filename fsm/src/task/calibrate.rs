@@ -33,7 +33,7 @@ where
                 let shown =
                     self.reachable_alignment(&needle, Role::Right, Some((Role::Left, s_cal)));
                 let goal = shown * self.belief.needle_in_jaw.inverse();
-                self.queue_move(Role::Right, &[goal], free);
+                self.queue_move_in_roll(Role::Right, &[goal], &[], free)?;
                 self.transition(
                     Phase::Calibrate(CalibrateStage::Locate),
                     format!(

@@ -1,9 +1,9 @@
 //! Frames and beliefs: where each arm's jaw and the needle it holds are believed to be (the
-//! arm's corrected kinematics), the goals sent to the arms' motion lanes, and the wrist's reach.
+//! arm's corrected kinematics) and the goals sent to the arms' motion lanes.
 
 use super::recover::arm_cause;
-use super::{SutureTask, MAX_JAW_TO_SHAFT_RAD};
-use crate::geometry::{align_with_image_plane, interpolate, offset_along, unwinding_waypoints};
+use super::SutureTask;
+use crate::geometry::{offset_along, unwinding_waypoints};
 use crate::motion::Segment;
 use crate::perception::NeedlePerception;
 use crate::planning::ThrowPlanner;
@@ -83,6 +83,20 @@ where
         const STEP_RAD: f64 = 0.2;
         let jaw = self.jaw_in_world(role)?;
         let back = offset_along(&jaw, &Vector3::z(), -self.cfg.handling.retreat_distance);
+        // An arm whose roll the task can read unwinds by the roll alone, about its shaft (drawn
+        // back clear first): its wrist keeps the bend it has. Turned through the history's own
+        // orientations at the retreat instead, the jaw sits a few degrees further off the shaft
+        // than it was there, which at a bent wrist is past the stop (seed 7238, throw 6).
+        let in_world: Vec<Isometry3<f64>> = history
+            .iter()
+            .map(|g| self.rig.base_in_world[role.index()] * g * self.cfg.jaw_in_tip)
+            .collect();
+        if let Some(wound) = self.roll_along(role, &in_world)? {
+            let mut waypoints = vec![back];
+            waypoints.extend(self.spin_about_shaft(role, &back, -wound));
+            self.queue_move(role, &waypoints, self.cfg.speeds.free);
+            return Ok(());
+        }
         let at = self.goal_in_base(role, &back);
         let waypoints = unwinding_waypoints(&at, history, STEP_RAD);
         self.rig.lanes[role.index()].push(Segment::Move {
@@ -130,49 +144,5 @@ where
         self.belief.needle_in_jaw = nominal;
         self.belief.holder = Some(role);
         self.seen.regrasped = true;
-    }
-
-    /// The angle between `jaw_in_world`'s jaw direction (`z`) and `role`'s shaft direction (from
-    /// its remote centre of motion, the base origin, to the jaw), rad.
-    pub(super) fn jaw_to_shaft(&self, role: Role, jaw_in_world: &Isometry3<f64>) -> f64 {
-        let i = role.index();
-        let rcm = (self.belief.errors[i].world * self.rig.base_in_world[i])
-            .translation
-            .vector;
-        let shaft = (jaw_in_world.translation.vector - rcm)
-            .try_normalize(1e-9)
-            .unwrap_or_else(Vector3::z);
-        (jaw_in_world.rotation * Vector3::z()).angle(&shaft)
-    }
-
-    /// The needle pose to hold, turned from `needle` towards the image plane
-    /// ([`align_with_image_plane`]) as far as the wrists allow: the holder's jaw, and the jaw of
-    /// `grasper` grasping at arc parameter `s` if given, must stay within
-    /// [`MAX_JAW_TO_SHAFT_RAD`] of their shafts. Tries the full turn first, then shorter ones.
-    pub(super) fn reachable_alignment(
-        &self,
-        needle: &Isometry3<f64>,
-        holder: Role,
-        grasper: Option<(Role, f64)>,
-    ) -> Isometry3<f64> {
-        let full = align_with_image_plane(needle, &Vector3::z());
-        for k in (0..=10).rev() {
-            let candidate = interpolate(needle, &full, k as f64 / 10.0);
-            let holder_ok = self
-                .jaw_to_shaft(holder, &(candidate * self.belief.needle_in_jaw.inverse()))
-                <= MAX_JAW_TO_SHAFT_RAD;
-            let grasper_ok = grasper.is_none_or(|(role, s)| {
-                self.grasp_rest_for(role, s, &candidate)
-                    .map(|rest| {
-                        self.jaw_to_shaft(role, &(candidate * rest.inverse()))
-                            <= MAX_JAW_TO_SHAFT_RAD
-                    })
-                    .unwrap_or(false)
-            });
-            if holder_ok && grasper_ok {
-                return candidate;
-            }
-        }
-        *needle
     }
 }

@@ -1,11 +1,11 @@
 //! The grasp mechanics the stages share (S0 calibration, S3 grasp, S5 hand-off): approach,
 //! close, read the jaw, re-grasp while the other arm holds, and the SNAP rest poses.
 
-use super::phase::Phase;
+use super::phase::{AfterGrasp, Phase};
 use super::recover::arm_cause;
 use super::state::AlongArcShift;
 use super::{SutureTask, GRASP_MARGIN_RAD};
-use crate::geometry::offset_along;
+use crate::geometry::{offset_along, rotate_about_centre};
 use crate::motion::Segment;
 use crate::perception::NeedlePerception;
 use crate::planning::ThrowPlanner;
@@ -40,11 +40,25 @@ where
         let rest = self.grasp_rest_for(role, s, needle_in_world)?;
         self.belief.grasp_needle = *needle_in_world;
         let goal = offset_along(&(needle_in_world * rest.inverse()), &Vector3::z(), along);
-        let h = &self.cfg.handling;
+        let h = self.cfg.handling;
         let pre = offset_along(&goal, &Vector3::z(), -h.approach_distance);
-        if h.jaw_sensing && h.jaw_zero_reference && h.jaw_tare {
+        let tare = (h.jaw_sensing && h.jaw_zero_reference && h.jaw_tare)
+            .then(|| offset_along(&goal, &Vector3::z(), -2.0 * h.approach_distance));
+        // the approach, and the pull that follows a grasp at N_T, with the roll's stops in
+        // view: the empty jaw turns the long way round first where the short way winds into one
+        let mut ahead: Vec<Isometry3<f64>> = tare.into_iter().chain([pre, goal]).collect();
+        if role == Role::Left && matches!(self.book.phase, Phase::Grasp(_, AfterGrasp::Pull)) {
+            let arc = self.cfg.needle.arc_angle;
+            ahead.extend((1..=8).map(|k| {
+                rotate_about_centre(needle_in_world, arc * k as f64 / 8.0) * rest.inverse()
+            }));
+        }
+        let spin = self.roll_spin(role, &ahead)?;
+        if !spin.is_empty() {
+            self.queue_move(role, &spin, self.cfg.speeds.free);
+        }
+        if let Some(tare) = tare {
             // the jaw's reference renewed close to the grasp (`handling.jaw_tare`)
-            let tare = offset_along(&goal, &Vector3::z(), -2.0 * h.approach_distance);
             self.queue_move(role, &[tare], self.cfg.speeds.free);
             self.rig.lanes[role.index()].push(Segment::Tare {
                 angle: mts_hal::gripper::JAW_CLOSED_RAD,
@@ -282,15 +296,21 @@ where
     }
 
     /// The rest pose with which `role` grasps the needle at `needle_in_world` at arc parameter
-    /// `s`: of the two faces ([`NeedleFace`]) the one whose jaw direction (`z`) lies nearest the
-    /// arm's shaft direction (from its remote centre of motion, the base origin, to the jaw), so
-    /// that the wrist can reach it; the arm across a hand-off grasps the other face.
+    /// `s`. The right arm takes the face its next insertion needs ([`Self::insertion_face`]);
+    /// otherwise, of the two faces ([`NeedleFace`]), the one whose jaw direction (`z`) lies
+    /// nearest the arm's shaft ([`Self::jaw_to_shaft`]), so that the wrist can reach it; the arm
+    /// across a hand-off grasps the other face.
     pub(super) fn grasp_rest_for(
         &self,
         role: Role,
         s: f64,
         needle_in_world: &Isometry3<f64>,
     ) -> Result<Isometry3<f64>, FailureCause> {
+        if role == Role::Right {
+            if let Some(face) = self.insertion_face(s) {
+                return self.grasp_rest(s, face);
+            }
+        }
         let mut best: Option<(f64, Isometry3<f64>)> = None;
         for face in [NeedleFace::Front, NeedleFace::Back] {
             let rest = self.grasp_rest(s, face)?;

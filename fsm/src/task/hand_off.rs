@@ -29,7 +29,7 @@ where
                     Some((Role::Right, self.grips.suture_s)),
                 );
                 let goal = aligned * self.belief.needle_in_jaw.inverse();
-                self.queue_move(Role::Left, &[goal], free);
+                self.queue_move_in_roll(Role::Left, &[goal], &[], free)?;
                 self.transition(
                     Phase::HandOff(HandOffStage::Locate),
                     "left arm aligning the needle with the image plane".into(),

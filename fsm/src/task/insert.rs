@@ -51,12 +51,21 @@ where
                     &Vector3::x(),
                     -self.cfg.insertion.approach_standoff,
                 );
-                let goal = standoff * self.tip_in_jaw().inverse();
-                self.queue_move(Role::Right, &[goal], self.cfg.speeds.free);
-                self.transition(
-                    Phase::Insert(InsertStage::Servo),
-                    "approaching the pre-entry pose".into(),
-                );
+                let tip_in_jaw_inv = self.tip_in_jaw().inverse();
+                let goal = standoff * tip_in_jaw_inv;
+                // the approach and the insertion with the roll's stops in view: where the short
+                // way round would wind the roll into one, the jaw turns the long way first
+                let path: Vec<Isometry3<f64>> =
+                    self.ins.path.iter().map(|x| x * tip_in_jaw_inv).collect();
+                let spun =
+                    self.queue_move_in_roll(Role::Right, &[goal], &path, self.cfg.speeds.free)?;
+                let reason = if spun {
+                    "approaching the pre-entry pose, the tool first turned the long way round \
+                     about its shaft (the short way winds its roll into a stop)"
+                } else {
+                    "approaching the pre-entry pose"
+                };
+                self.transition(Phase::Insert(InsertStage::Servo), reason.into());
                 Ok(())
             }
             InsertStage::Servo => {

@@ -46,6 +46,7 @@ mod orient;
 mod phase;
 mod plan;
 mod pull;
+mod reach;
 mod recover;
 mod sensing;
 mod state;

@@ -34,7 +34,7 @@ where
                 let needle = self.believed_needle(Role::Right)?;
                 let aligned = self.reachable_alignment(&needle, Role::Right, None);
                 let goal = aligned * self.belief.needle_in_jaw.inverse();
-                self.queue_move(Role::Right, &[goal], self.cfg.speeds.free);
+                self.queue_move_in_roll(Role::Right, &[goal], &[], self.cfg.speeds.free)?;
                 self.transition(
                     Phase::Orient(OrientStage::Refine),
                     "needle located; aligning its plane with the image plane".into(),

@@ -6,7 +6,7 @@ use super::state::Attempts;
 use super::{pos, secs, SutureTask};
 use crate::geometry::helix_turn_length;
 use crate::perception::NeedlePerception;
-use crate::planning::ThrowPlanner;
+use crate::planning::{ThrowPlan, ThrowPlanner};
 use crate::report::{FailureCause, Role, TaskOutcome, ThrowOutcome, ThrowReport};
 use mts_hal::{Arm, Gripper, StereoCamera};
 
@@ -34,6 +34,18 @@ where
                 reason: "the planner returned no throw or an empty trajectory".into(),
             });
         }
+        // each throw leaned about its bite where its natural plane asks a wrist for too much
+        let mut leans = Vec::new();
+        let plans: Vec<ThrowPlan> = plans
+            .iter()
+            .map(|p| {
+                let (leaned, lean) = self.lean_for_reach(p);
+                if lean != 0.0 {
+                    leans.push(format!("throw {} {:.0}°", p.index, lean.to_degrees()));
+                }
+                leaned
+            })
+            .collect();
         self.report.throws_planned = plans.len();
         self.report.throws = (0..plans.len()).map(ThrowReport::new).collect();
         for (r, p) in self.report.throws.iter_mut().zip(&plans) {
@@ -50,11 +62,14 @@ where
             self.cal.rounds = 0;
             self.transition(
                 Phase::Calibrate(CalibrateStage::Present),
-                format!("{n} throws planned; calibrating the left arm by a hand-off in free space"),
+                format!(
+                    "{n} throws planned{}; calibrating the left arm by a hand-off in free space",
+                    leaned_note(&leans)
+                ),
             );
             return Ok(());
         }
-        self.begin_throw(format!("{n} throws planned"))
+        self.begin_throw(format!("{n} throws planned{}", leaned_note(&leans)))
     }
 
     pub(super) fn entry_spacing(&self, j: usize) -> f64 {
@@ -108,5 +123,17 @@ where
         let done = self.book.throw;
         self.book.throw += 1;
         self.begin_throw(format!("throw {done} completed; needle back at N_S"))
+    }
+}
+
+/// ", leaned about the bite for the wrists: throw 2 10°, …" for the plan's transition, or "".
+fn leaned_note(leans: &[String]) -> String {
+    if leans.is_empty() {
+        String::new()
+    } else {
+        format!(
+            ", leaned about the bite for the wrists: {}",
+            leans.join(", ")
+        )
     }
 }
