@@ -272,14 +272,27 @@ where
     }
 
     /// The roll's change, rad, when `role`'s jaw moves from `from` to `to` (world) as the motion
-    /// lanes move it ([`crate::geometry::interpolate_jaw`]): the path's turn about the shaft,
-    /// summed over steps of at most [`ROLL_STEP_RAD`] (so that each step's is unambiguous and
-    /// the sum winds as the path does). What the wrist's own pitch and yaw add is left out.
+    /// lanes move it ([`crate::geometry::interpolate_jaw`]), summed over steps of at most
+    /// [`ROLL_STEP_RAD`] (so that it winds as the path does).
+    ///
+    /// The roll is read from the jaw's hinge axis (`x`, the wrist's last axis): a pitch–yaw
+    /// wrist keeps that axis square to the pitch axis, which the roll turns about the shaft, so
+    /// the hinge axis's direction across the shaft turns with the roll, exactly, whatever the
+    /// wrist's bend (a turn of the jaw about its own axis at a 60° bend takes twice its angle of
+    /// roll, where the turn's twist about the shaft would say half). Between steps the shaft's
+    /// own turn is taken out by the smallest rotation between the two shafts.
     fn roll_change(&self, role: Role, from: &Isometry3<f64>, to: &Isometry3<f64>) -> f64 {
         let i = role.index();
         let rcm = (self.belief.errors[i].world * self.rig.base_in_world[i])
             .translation
             .vector;
+        let shaft_of = |jaw: &Isometry3<f64>| {
+            ((jaw * self.cfg.jaw_in_tip.inverse()).translation.vector - rcm).try_normalize(1e-9)
+        };
+        let across = |jaw: &Isometry3<f64>, shaft: &Vector3<f64>| {
+            let hinge = jaw.rotation * Vector3::x();
+            (hinge - shaft * hinge.dot(shaft)).try_normalize(1e-6)
+        };
         let steps = (jaw_turn_length(&from.rotation, &to.rotation) / ROLL_STEP_RAD)
             .ceil()
             .max(1.0) as usize;
@@ -287,9 +300,13 @@ where
         let mut prev = *from;
         for k in 1..=steps {
             let next = interpolate_jaw(from, to, k as f64 / steps as f64);
-            let wrist = (prev * self.cfg.jaw_in_tip.inverse()).translation.vector;
-            if let Some(shaft) = (wrist - rcm).try_normalize(1e-9) {
-                total += twist_about(&(next.rotation * prev.rotation.inverse()), &shaft);
+            if let (Some(s0), Some(s1)) = (shaft_of(&prev), shaft_of(&next)) {
+                if let (Some(a0), Some(a1)) = (across(&prev, &s0), across(&next, &s1)) {
+                    let carried = UnitQuaternion::rotation_between(&s0, &s1)
+                        .map(|q| q * a0)
+                        .unwrap_or(a0);
+                    total += carried.cross(&a1).dot(&s1).atan2(carried.dot(&a1));
+                }
             }
             prev = next;
         }
@@ -435,23 +452,6 @@ where
     }
 }
 
-/// The angle (rad, in (−π, π]) of `rotation`'s twist about the unit `axis` (the swing–twist
-/// split: `rotation = swing · twist`, the twist about `axis`, the swing about an axis normal to
-/// it).
-fn twist_about(rotation: &UnitQuaternion<f64>, axis: &Vector3<f64>) -> f64 {
-    let q = rotation.quaternion();
-    let along = q.imag().dot(axis);
-    let angle = 2.0 * along.atan2(q.w);
-    // (−2π, 2π] → (−π, π]
-    if angle > std::f64::consts::PI {
-        angle - std::f64::consts::TAU
-    } else if angle <= -std::f64::consts::PI {
-        angle + std::f64::consts::TAU
-    } else {
-        angle
-    }
-}
-
 /// `needle` turned about its own origin (the centre of curvature) by the smallest rotation that
 /// takes its normal onto `normal` (a half turn about the needle's `x` when they are opposite).
 fn turn_normal(needle: &Isometry3<f64>, normal: &Vector3<f64>) -> Isometry3<f64> {
@@ -499,22 +499,6 @@ mod tests {
                 nearest.to_degrees()
             );
         }
-    }
-
-    #[test]
-    fn the_twist_about_an_axis_is_the_turn_about_it_whatever_the_swing() {
-        let axis = Vector3::new(0.3, -0.5, 0.8).normalize();
-        let normal = axis.cross(&Vector3::x()).normalize();
-        for twist in [0.0, 0.4, -1.2, 2.9, -3.1] {
-            let about = UnitQuaternion::from_axis_angle(&Unit::new_normalize(axis), twist);
-            assert!((twist_about(&about, &axis) - twist).abs() < 1e-12);
-            // a swing about a normal axis applied after the twist leaves it
-            let swing = UnitQuaternion::from_axis_angle(&Unit::new_normalize(normal), 0.7);
-            assert!((twist_about(&(swing * about), &axis) - twist).abs() < 1e-9);
-        }
-        // the other way round the axis
-        let about = UnitQuaternion::from_axis_angle(&Unit::new_normalize(axis), 1.0);
-        assert!((twist_about(&about, &-axis) + 1.0).abs() < 1e-12);
     }
 
     #[test]
