@@ -286,13 +286,7 @@ where
         let rcm = (self.belief.errors[i].world * self.rig.base_in_world[i])
             .translation
             .vector;
-        let shaft_of = |jaw: &Isometry3<f64>| {
-            ((jaw * self.cfg.jaw_in_tip.inverse()).translation.vector - rcm).try_normalize(1e-9)
-        };
-        let across = |jaw: &Isometry3<f64>, shaft: &Vector3<f64>| {
-            let hinge = jaw.rotation * Vector3::x();
-            (hinge - shaft * hinge.dot(shaft)).try_normalize(1e-6)
-        };
+        let jaw_in_tip = self.cfg.jaw_in_tip;
         let steps = (jaw_turn_length(&from.rotation, &to.rotation) / ROLL_STEP_RAD)
             .ceil()
             .max(1.0) as usize;
@@ -300,14 +294,7 @@ where
         let mut prev = *from;
         for k in 1..=steps {
             let next = interpolate_jaw(from, to, k as f64 / steps as f64);
-            if let (Some(s0), Some(s1)) = (shaft_of(&prev), shaft_of(&next)) {
-                if let (Some(a0), Some(a1)) = (across(&prev, &s0), across(&next, &s1)) {
-                    let carried = UnitQuaternion::rotation_between(&s0, &s1)
-                        .map(|q| q * a0)
-                        .unwrap_or(a0);
-                    total += carried.cross(&a1).dot(&s1).atan2(carried.dot(&a1));
-                }
-            }
+            total += hinge_roll_step(&prev, &next, &rcm, &jaw_in_tip);
             prev = next;
         }
         self.cfg.reach.roll_sign * total
@@ -452,6 +439,35 @@ where
     }
 }
 
+/// The roll (rad, about the shaft from `rcm` towards the wrist) between two nearby jaw poses
+/// (world): the turn about the shaft of the jaw's hinge axis (`x`) across the shaft, the shaft's
+/// own turn between the two taken out by the smallest rotation between them (see
+/// [`SutureTask::roll_change`]). 0 where the hinge lies along the shaft (a 90° bend).
+fn hinge_roll_step(
+    prev: &Isometry3<f64>,
+    next: &Isometry3<f64>,
+    rcm: &Vector3<f64>,
+    jaw_in_tip: &Isometry3<f64>,
+) -> f64 {
+    let shaft_of = |jaw: &Isometry3<f64>| {
+        ((jaw * jaw_in_tip.inverse()).translation.vector - rcm).try_normalize(1e-9)
+    };
+    let across = |jaw: &Isometry3<f64>, shaft: &Vector3<f64>| {
+        let hinge = jaw.rotation * Vector3::x();
+        (hinge - shaft * hinge.dot(shaft)).try_normalize(1e-6)
+    };
+    let (Some(s0), Some(s1)) = (shaft_of(prev), shaft_of(next)) else {
+        return 0.0;
+    };
+    let (Some(a0), Some(a1)) = (across(prev, &s0), across(next, &s1)) else {
+        return 0.0;
+    };
+    let carried = UnitQuaternion::rotation_between(&s0, &s1)
+        .map(|q| q * a0)
+        .unwrap_or(a0);
+    carried.cross(&a1).dot(&s1).atan2(carried.dot(&a1))
+}
+
 /// `needle` turned about its own origin (the centre of curvature) by the smallest rotation that
 /// takes its normal onto `normal` (a half turn about the needle's `x` when they are opposite).
 fn turn_normal(needle: &Isometry3<f64>, normal: &Vector3<f64>) -> Isometry3<f64> {
@@ -499,6 +515,34 @@ mod tests {
                 nearest.to_degrees()
             );
         }
+    }
+
+    /// A pitch–yaw wrist on a shaft along `shaft_frame`'s `z`: roll about the shaft, pitch about
+    /// the rolled `y`, yaw about the pitched `x` (the jaw's hinge); the jaw 0.1 m down the shaft.
+    fn wrist(shaft_frame: &UnitQuaternion<f64>, roll: f64, pitch: f64, yaw: f64) -> Isometry3<f64> {
+        let r = shaft_frame
+            * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), roll)
+            * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), pitch)
+            * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), yaw);
+        Isometry3::from_parts(Translation3::from(shaft_frame * Vector3::z() * 0.1), r)
+    }
+
+    #[test]
+    fn the_hinge_axis_reads_the_roll_whatever_the_wrist_does() {
+        let frame = UnitQuaternion::from_scaled_axis(Vector3::new(0.4, -0.9, 0.2));
+        let rcm = Vector3::zeros();
+        for (r0, p0, y0) in [(0.3, 1.2, -0.7), (-2.5, -0.9, 1.1), (4.0, 0.2, 0.0)] {
+            for (dr, dp, dy) in [(0.05, 0.0, 0.0), (-0.08, 0.06, -0.04), (0.02, -0.09, 0.09)] {
+                let a = wrist(&frame, r0, p0, y0);
+                let b = wrist(&frame, r0 + dr, p0 + dp, y0 + dy);
+                let got = hinge_roll_step(&a, &b, &rcm, &Isometry3::identity());
+                assert!((got - dr).abs() < 1e-9, "{got} vs {dr} at {r0} {p0} {y0}");
+            }
+        }
+        // a pure roll at a 60° bend: the jaw's turn has only half that twist about the shaft
+        let a = wrist(&frame, 0.0, 60f64.to_radians(), 0.0);
+        let b = wrist(&frame, 0.1, 60f64.to_radians(), 0.0);
+        assert!((hinge_roll_step(&a, &b, &rcm, &Isometry3::identity()) - 0.1).abs() < 1e-9);
     }
 
     #[test]
