@@ -447,6 +447,7 @@ pub fn table_7_1_driver(
         ],
         speed: 0.03,
         real_time: false,
+        protocol: None,
         // the repo's copies of the real PSM1/PSM2 IO files (the main job's default)
         io_configs: Vec::new(),
         port: Default::default(),

@@ -86,6 +86,12 @@ pub struct RunArgs {
     /// clock.
     #[arg(long)]
     pub real_time: bool,
+    /// The arms' real-time protocol, by the dVRK's names: `sequential-read-write` (`srw`),
+    /// `sequential-read-broadcast-write` (`srbw`) or `broadcast-query-read-write` (`bqrw`).
+    /// Default: the dVRK 2.4's, bqrw, where the boards and the port support it, else the next
+    /// slower one. Driver and CRTK arms only.
+    #[arg(long, value_name = "NAME")]
+    pub protocol: Option<String>,
     /// The driver's port to the simulated boards, in the dVRK's syntax: `udp` (Ethernet-only,
     /// the default) or `udpfw` (the FireWire bridge: Ethernet to the hub board, which forwards
     /// to the others); an address after the colon is ignored (each trial's rig has its own).
@@ -331,6 +337,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         crtk,
         real_time: args.real_time,
         port: args.port.parse().map_err(|e: String| anyhow::anyhow!(e))?,
+        protocol: args.protocol.clone(),
         faults: args.faults.clone(),
         pcap: args.pcap.clone(),
         lab_events: Vec::new(),

@@ -426,6 +426,9 @@ pub struct LabSpec {
     pub speed: f64,
     /// Boards and IO loop on the wall clock (1.5 kHz) instead of the gated lockstep clock.
     pub real_time: bool,
+    /// The IO loop's real-time protocol (`None`: the dVRK's default where supported,
+    /// [`LoopOptions::protocol`]).
+    pub protocol: Option<dvrk_driver::board::rt::RtProtocol>,
     /// How the host reaches the boards.
     pub port: LabPort,
     /// Faults injected between the driver and the boards (`None`: none).
@@ -454,6 +457,7 @@ impl DriverLab {
             jaws,
             speed,
             real_time,
+            protocol,
             port: lab_port,
             faults,
             pcap,
@@ -516,6 +520,7 @@ impl DriverLab {
                 LoopOptions::gated(),
             )
         };
+        loop_clock.protocol = protocol;
         let sim = boards::shared(rig, board_clock);
         let sim_handle = sim.clone();
         let udp = |error| DriverLabError::Udp { base, error };

@@ -111,6 +111,13 @@ pub struct RunOptions {
     /// How the driver reaches the simulated boards (driver arms only).
     #[serde(default)]
     pub port: LabPort,
+    /// The arms' real-time protocol by the dVRK's name (`--protocol`: `sequential-read-write` /
+    /// `srw`, `sequential-read-broadcast-write` / `srbw`, `broadcast-query-read-write` / `bqrw`;
+    /// driver and CRTK arms only). `None`: the dVRK 2.4's default, broadcast-query-read-write,
+    /// where the boards and the port support it, else the next slower one; asked for and not
+    /// supported, the lab's set-up fails (as the dVRK exits).
+    #[serde(default)]
+    pub protocol: Option<String>,
     /// Faults injected on the driver's port (`--faults`, e.g. `loss=0.01,delay=2ms@0.01`;
     /// driver arms only).
     #[serde(default)]
@@ -257,6 +264,7 @@ impl Default for RunOptions {
             real_time: false,
             crtk: CrtkOptions::default(),
             port: LabPort::Udp,
+            protocol: None,
             faults: None,
             pcap: None,
             lab_events: Vec::new(),
@@ -341,6 +349,18 @@ impl RunOptions {
         if let Some(f) = &self.faults {
             if let Err(e) = f.parse::<dvrk_driver::transport::fault::FaultConfig>() {
                 return bad("faults", e.to_string());
+            }
+        }
+        if let Some(p) = &self.protocol {
+            if let Err(e) = p.parse::<dvrk_driver::board::rt::RtProtocol>() {
+                return bad("protocol", format!("{p:?}: {e}"));
+            }
+            if !self.arms.drives_boards() {
+                return bad(
+                    "protocol",
+                    "--protocol is the driver's real-time protocol: use the driver or CRTK arms"
+                        .into(),
+                );
             }
         }
         for e in &self.lab_events {
@@ -921,6 +941,13 @@ fn trial_inner(
                 jaws: jaws0,
                 speed: opts.speed,
                 real_time: opts.real_time,
+                protocol: match &opts.protocol {
+                    Some(p) => Some(p.parse().map_err(|e: &'static str| RunError::Option {
+                        field: "protocol",
+                        reason: e.to_string(),
+                    })?),
+                    None => None,
+                },
                 port: opts.port,
                 faults: match &opts.faults {
                     Some(f) => Some(f.parse().map_err(
@@ -1727,6 +1754,35 @@ mod tests {
                 ..
             })
         ));
+    }
+
+    #[test]
+    fn a_protocol_is_taken_by_the_dvrk_names_and_only_for_arms_on_boards() {
+        for name in ["srw", "sequential-read-broadcast-write", "bqrw"] {
+            let o = RunOptions {
+                protocol: Some(name.into()),
+                ..RunOptions::default()
+            };
+            assert!(o.validate().is_ok(), "{name}");
+        }
+        for (protocol, arms) in [("fast", ArmBackend::Driver), ("srw", ArmBackend::Kinematic)] {
+            let o = RunOptions {
+                protocol: Some(protocol.into()),
+                arms,
+                ..RunOptions::default()
+            };
+            let e = o.validate().unwrap_err();
+            assert!(
+                matches!(
+                    e,
+                    RunError::Option {
+                        field: "protocol",
+                        ..
+                    }
+                ),
+                "{protocol} {arms:?}: {e}"
+            );
+        }
     }
 
     #[test]
