@@ -40,6 +40,11 @@ fn assert_four_throws(arms: ArmBackend) {
         t.world_outcomes
     );
     assert!(t.success && t.throws_completed == 4);
+    // the driver's IO loop ran the dVRK 2.4's default real-time protocol on the simulated boards
+    if arms == ArmBackend::Driver {
+        let protocol = t.io.as_ref().map(|io| io.protocol.as_str());
+        assert_eq!(protocol, Some("broadcast-query-read-write"), "{:?}", t.io);
+    }
     // every grasp is recorded against its aim: at least the left's at N_T and the right's at
     // N_S of each throw; with no arm or registration error the jaws land where aimed, up to
     // the estimate the aim came from

@@ -326,6 +326,10 @@ pub struct ArmRecord {
 pub struct IoReport {
     /// The host transport as the driver describes it (e.g. `fault(pcap(udp:…))`).
     pub transport: String,
+    /// The real-time protocol the IO loop ran, by the dVRK's name (e.g.
+    /// `broadcast-query-read-write`).
+    #[serde(default)]
+    pub protocol: String,
     /// IO cycles run.
     pub cycles: u64,
     /// Wall clock: cycles whose work ended after the next deadline.
@@ -771,6 +775,7 @@ impl DriverLab {
         let (stats, transport, note) = (p.stats(), p.transport().to_string(), p.realtime_note());
         IoReport {
             transport,
+            protocol: p.protocol().name().to_string(),
             cycles: stats.cycles,
             missed_deadlines: stats.missed_deadlines,
             failed_cycles: stats.failed_cycles,
