@@ -68,15 +68,31 @@ where
     /// registration belief) to the wrist at the tool tip. (Taken to the jaw instead, the line
     /// leans towards the bend by the jaw's length: 8° short at a 70° bend on the dVRK.)
     pub(super) fn jaw_to_shaft(&self, role: Role, jaw_in_world: &Isometry3<f64>) -> f64 {
-        let i = role.index();
-        let rcm = (self.belief.errors[i].world * self.rig.base_in_world[i])
-            .translation
-            .vector;
-        let wrist = (jaw_in_world * self.cfg.jaw_in_tip.inverse())
-            .translation
-            .vector;
-        let shaft = (wrist - rcm).try_normalize(1e-9).unwrap_or_else(Vector3::z);
+        let shaft = shaft_direction(jaw_in_world, &self.rcm(role), &self.cfg.jaw_in_tip)
+            .unwrap_or_else(Vector3::z);
         (jaw_in_world.rotation * Vector3::z()).angle(&shaft)
+    }
+
+    /// `role`'s remote centre of motion in the world: its registered base's origin, corrected
+    /// by the registration belief.
+    fn rcm(&self, role: Role) -> Vector3<f64> {
+        let i = role.index();
+        (self.belief.errors[i].world * self.rig.base_in_world[i])
+            .translation
+            .vector
+    }
+
+    /// The worst wrist bend (rad) of the right arm along `path` (tip poses, world) holding the
+    /// needle at arc parameter `s` with `face`; `None` when the SNAP has no rest pose there.
+    fn insertion_bend(&self, path: &[Isometry3<f64>], s: f64, face: NeedleFace) -> Option<f64> {
+        let rest = self.grasp_rest(s, face).ok()?;
+        let jaw_from_tip = (rest * self.cfg.needle.tip_in_needle()).inverse();
+        let sampled = path.iter().step_by(PATH_STRIDE).chain(path.last());
+        Some(
+            sampled
+                .map(|x| self.jaw_to_shaft(Role::Right, &(x * jaw_from_tip)))
+                .fold(0.0, f64::max),
+        )
     }
 
     /// The needle pose to hold, turned from `needle` about its centre of curvature so that its
@@ -95,6 +111,14 @@ where
         let view = Vector3::z();
         let n0 = needle.rotation * Vector3::z();
         let holder_in_needle = self.belief.needle_in_jaw.inverse();
+        // the right arm's face is its next insertion's whatever the candidate: its rest pose
+        // once, not the insertion's path per candidate
+        let fixed_rest = grasper.and_then(|(role, s)| {
+            (role == Role::Right)
+                .then(|| self.insertion_face(s))
+                .flatten()
+                .and_then(|face| self.grasp_rest(s, face).ok())
+        });
         let mut reachable: Option<(f64, Isometry3<f64>)> = None;
         let mut least_bent: Option<(f64, Isometry3<f64>)> = None;
         let candidates = [n0, view, -view]
@@ -104,7 +128,11 @@ where
             let candidate = turn_normal(needle, &n);
             let mut bend = self.jaw_to_shaft(holder, &(candidate * holder_in_needle));
             if let Some((role, s)) = grasper {
-                bend = bend.max(match self.grasp_rest_for(role, s, &candidate) {
+                let rest = match fixed_rest {
+                    Some(rest) => Ok(rest),
+                    None => self.grasp_rest_for(role, s, &candidate),
+                };
+                bend = bend.max(match rest {
                     Ok(rest) => self.jaw_to_shaft(role, &(candidate * rest.inverse())),
                     Err(_) => f64::INFINITY,
                 });
@@ -138,19 +166,8 @@ where
             self.book.throw
         };
         let path = &self.book.plans.get(next)?.tip_path;
-        let tip_in_needle = self.cfg.needle.tip_in_needle();
-        let worst_bend = |face: NeedleFace| -> Option<f64> {
-            let rest = self.grasp_rest(s, face).ok()?;
-            let jaw_in_tip_pose = (rest * tip_in_needle).inverse();
-            let sampled = path.iter().step_by(PATH_STRIDE).chain(path.last());
-            Some(
-                sampled
-                    .map(|x| self.jaw_to_shaft(Role::Right, &(x * jaw_in_tip_pose)))
-                    .fold(0.0, f64::max),
-            )
-        };
-        let front = worst_bend(NeedleFace::Front)?;
-        let back = worst_bend(NeedleFace::Back)?;
+        let front = self.insertion_bend(path, s, NeedleFace::Front)?;
+        let back = self.insertion_bend(path, s, NeedleFace::Back)?;
         Some(if back < front {
             NeedleFace::Back
         } else {
@@ -167,20 +184,7 @@ where
         let faces = [NeedleFace::Front, NeedleFace::Back];
         let right = faces
             .iter()
-            .filter_map(|&f| {
-                let rest = self.grasp_rest(self.grips.suture_s, f).ok()?;
-                let jaw_from_tip = (rest * tip_in_needle).inverse();
-                let sampled = plan
-                    .tip_path
-                    .iter()
-                    .step_by(PATH_STRIDE)
-                    .chain(plan.tip_path.last());
-                Some(
-                    sampled
-                        .map(|x| self.jaw_to_shaft(Role::Right, &(x * jaw_from_tip)))
-                        .fold(0.0, f64::max),
-                )
-            })
+            .filter_map(|&f| self.insertion_bend(&plan.tip_path, self.grips.suture_s, f))
             .fold(f64::INFINITY, f64::min);
         let Some(last) = plan.tip_path.last() else {
             return right;
@@ -282,10 +286,7 @@ where
     /// roll, where the turn's twist about the shaft would say half). Between steps the shaft's
     /// own turn is taken out by the smallest rotation between the two shafts.
     fn roll_change(&self, role: Role, from: &Isometry3<f64>, to: &Isometry3<f64>) -> f64 {
-        let i = role.index();
-        let rcm = (self.belief.errors[i].world * self.rig.base_in_world[i])
-            .translation
-            .vector;
+        let rcm = self.rcm(role);
         let jaw_in_tip = self.cfg.jaw_in_tip;
         let steps = (jaw_turn_length(&from.rotation, &to.rotation) / ROLL_STEP_RAD)
             .ceil()
@@ -300,14 +301,14 @@ where
         self.cfg.reach.roll_sign * total
     }
 
-    /// The roll's lowest and highest excursion (rad, from where it starts) along `start` and
-    /// then `goals` in order.
+    /// The roll's lowest and highest excursion and its change at the end (rad, from where it
+    /// starts) along `start` and then `goals` in order.
     fn roll_excursion(
         &self,
         role: Role,
         start: &Isometry3<f64>,
         goals: &[Isometry3<f64>],
-    ) -> (f64, f64) {
+    ) -> (f64, f64, f64) {
         let (mut r, mut lo, mut hi) = (0.0_f64, 0.0_f64, 0.0_f64);
         let mut prev = start;
         for g in goals {
@@ -316,7 +317,7 @@ where
             hi = hi.max(r);
             prev = g;
         }
-        (lo, hi)
+        (lo, hi, r)
     }
 
     /// Way-points to queue for `role` before `goals` (jaw poses, world frame, in the order they
@@ -342,7 +343,7 @@ where
         let margin = self.cfg.reach.roll_margin;
         let (lo, hi) = (lower + margin, upper - margin);
         let jaw = self.jaw_in_world(role)?;
-        let (r_lo, r_hi) = self.roll_excursion(role, &jaw, goals);
+        let (r_lo, r_hi, _) = self.roll_excursion(role, &jaw, goals);
         if q0 + r_lo >= lo && q0 + r_hi <= hi {
             return Ok(Vec::new());
         }
@@ -355,7 +356,7 @@ where
             let Some(spun) = spin.last() else {
                 continue;
             };
-            let (r_lo, r_hi) = self.roll_excursion(role, spun, goals);
+            let (r_lo, r_hi, _) = self.roll_excursion(role, spun, goals);
             if q + r_lo >= lo && q + r_hi <= hi {
                 return Ok(spin);
             }
@@ -373,12 +374,8 @@ where
         from: &Isometry3<f64>,
         angle: f64,
     ) -> Vec<Isometry3<f64>> {
-        let i = role.index();
-        let rcm = (self.belief.errors[i].world * self.rig.base_in_world[i])
-            .translation
-            .vector;
-        let wrist = (from * self.cfg.jaw_in_tip.inverse()).translation.vector;
-        let Some(shaft) = (wrist - rcm).try_normalize(1e-9) else {
+        let rcm = self.rcm(role);
+        let Some(shaft) = shaft_direction(from, &rcm, &self.cfg.jaw_in_tip) else {
             return Vec::new();
         };
         if angle.abs() < 1e-6 || !angle.is_finite() {
@@ -408,12 +405,10 @@ where
         if self.roll_joint(role)?.is_none() {
             return Ok(None);
         }
-        Ok(Some(
-            poses
-                .windows(2)
-                .map(|w| self.roll_change(role, &w[0], &w[1]))
-                .sum(),
-        ))
+        let Some((first, rest)) = poses.split_first() else {
+            return Ok(Some(0.0));
+        };
+        Ok(Some(self.roll_excursion(role, first, rest).2))
     }
 
     /// Queues `role`'s move through `goals` (jaw poses, world frame) at `speed`, first turned the
@@ -439,6 +434,16 @@ where
     }
 }
 
+/// The unit direction of the shaft from `rcm` to the wrist of the jaw at `jaw` (the tool tip,
+/// `jaw · jaw_in_tip⁻¹`); `None` when the two coincide.
+fn shaft_direction(
+    jaw: &Isometry3<f64>,
+    rcm: &Vector3<f64>,
+    jaw_in_tip: &Isometry3<f64>,
+) -> Option<Vector3<f64>> {
+    ((jaw * jaw_in_tip.inverse()).translation.vector - rcm).try_normalize(1e-9)
+}
+
 /// The roll (rad, about the shaft from `rcm` towards the wrist) between two nearby jaw poses
 /// (world): the turn about the shaft of the jaw's hinge axis (`x`) across the shaft, the shaft's
 /// own turn between the two taken out by the smallest rotation between them (see
@@ -449,9 +454,7 @@ fn hinge_roll_step(
     rcm: &Vector3<f64>,
     jaw_in_tip: &Isometry3<f64>,
 ) -> f64 {
-    let shaft_of = |jaw: &Isometry3<f64>| {
-        ((jaw * jaw_in_tip.inverse()).translation.vector - rcm).try_normalize(1e-9)
-    };
+    let shaft_of = |jaw: &Isometry3<f64>| shaft_direction(jaw, rcm, jaw_in_tip);
     let across = |jaw: &Isometry3<f64>, shaft: &Vector3<f64>| {
         let hinge = jaw.rotation * Vector3::x();
         (hinge - shaft * hinge.dot(shaft)).try_normalize(1e-6)
